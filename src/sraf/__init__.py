@@ -1,0 +1,36 @@
+"""sraf: survivability-optimal paths and formations for robot teams crossing threat maps.
+
+Implements (and extends) Shapira & Agmon, *Path Planning for Optimizing
+Survivability of Multi-Robot Formation in Adversarial Environments* (IROS 2015).
+
+>>> import sraf
+>>> res = sraf.plan(sraf.paper_environment(0), "column", robots=3)
+>>> 0.0 < res.objective <= 1.0
+True
+"""
+
+from .errors import FormationError, MapError, NoPathError, SettingsError, SrafError
+from .formation import BUILTINS, Formation, make_formation
+from .maps import Threat, ThreatMap, paper_environment, threat_field
+from .planner import Choice, PlanResult, choose, plan
+
+__all__ = [
+    "plan",
+    "choose",
+    "PlanResult",
+    "Choice",
+    "ThreatMap",
+    "Threat",
+    "threat_field",
+    "paper_environment",
+    "Formation",
+    "make_formation",
+    "BUILTINS",
+    "SrafError",
+    "MapError",
+    "FormationError",
+    "SettingsError",
+    "NoPathError",
+]
+
+__version__ = "0.1.0"

@@ -1,0 +1,42 @@
+"""``sraf demo``: choose a formation and plan it across a built-in paper-like 20x20 map."""
+
+from __future__ import annotations
+
+import sys
+
+from ..maps import paper_environment
+from ..planner import choose
+from .plan import format_plan
+
+__all__ = ["register", "ascii_map"]
+
+
+def register(sub) -> None:
+    p = sub.add_parser("demo", help="plan a 3-robot team across a built-in paper-like 20x20 map",
+                       description=__doc__)
+    p.add_argument("--seed", type=int, default=1, help="seed of the built-in map (default 1)")
+    p.add_argument("--robots", type=int, default=3)
+    p.add_argument("--model", default="continuous", help="discrete | continuous (default continuous)")
+    p.set_defaults(func=run)
+
+
+def ascii_map(harm, cells) -> str:
+    """The map as shades (' .:-=+*#%@' from harm 0 to 1) with the robots' cells as digits."""
+    shades = " .:-=+*#%@"
+    grid = [[shades[min(9, int(h * 10))] for h in row] for row in harm]
+    for step in cells:
+        for i, (r, c) in enumerate(step):
+            grid[r][c] = str(i % 10)
+    return "\n".join("|" + "".join(row) + "|" for row in grid)
+
+
+def run(args) -> int:
+    tmap = paper_environment(args.seed)
+    choice = choose(tmap, robots=args.robots, rotation_steps=[0, 90], team="tspr", path="pts",
+                    model=args.model, start="bottom", goal="top")
+    sys.stdout.write(f"sraf demo: {args.robots} robots cross {tmap.name}, a paper-like 20x20 threat map,\n"
+                     "from the bottom edge to the top edge; every built-in formation, rigid and 90-degree rotating.\n\n")
+    sys.stdout.write(format_plan(choice.best, choice))
+    sys.stdout.write("\nmap (harm ' ' = 0 ... '@' = 1; digits = robots along the plan):\n")
+    sys.stdout.write(ascii_map(tmap.harm, choice.best.cells) + "\n")
+    return 0

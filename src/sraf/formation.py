@@ -1,0 +1,277 @@
+"""Formations: robot offsets, the connectivity check, and rotation layers.
+
+A formation is ``k`` robots at integer offsets ``(dr, dc)`` from robot 0 (the
+anchor, at ``(0, 0)``).  Rotating it gives *layers*; a layer is named by its
+rotation index ``j`` (rotation by ``j * step`` degrees clockwise on screen).
+"""
+
+from __future__ import annotations
+
+import math
+import warnings
+from dataclasses import dataclass
+
+import numpy as np
+
+from .errors import FormationError
+
+__all__ = ["Formation", "BUILTINS", "builtin_offsets", "make_formation", "rotation_layers"]
+
+BUILTINS = ("column", "line", "wedge", "diamond")
+
+Offsets = tuple[tuple[int, int], ...]
+
+
+def builtin_offsets(name: str, robots: int) -> Offsets:
+    """Offsets of a built-in formation with spacing 1 (robot 0 first).
+
+    Examples
+    --------
+    >>> builtin_offsets("wedge", 5)
+    ((0, 0), (1, -1), (1, 1), (2, -2), (2, 2))
+    >>> builtin_offsets("line", 3)
+    ((0, 0), (0, -1), (0, 1))
+    """
+    if name not in BUILTINS:
+        raise FormationError(
+            f"formation {name!r} is unknown; choose one of {', '.join(BUILTINS)} or give offsets 'r,c;r,c;...'"
+        )
+    k = int(robots)
+    if k < 1:
+        raise FormationError(f"robots must be at least 1, got {robots}")
+    if name == "column":
+        return tuple((i, 0) for i in range(k))
+    if name == "diamond":
+        if k != 4:
+            raise FormationError(f"the diamond formation has exactly 4 robots, got robots={k}")
+        return ((0, 0), (1, -1), (1, 1), (2, 0))
+    out = [(0, 0)]
+    for i in range(1, k):
+        m = (i + 1) // 2
+        side = -1 if i % 2 else 1
+        out.append((0, side * m) if name == "line" else (m, side * m))
+    return tuple(out)
+
+
+def _connected(offsets: Offsets, sensing_range: float) -> bool:
+    k = len(offsets)
+    seen = {0}
+    stack = [0]
+    while stack:
+        i = stack.pop()
+        for j in range(k):
+            if j not in seen:
+                d = max(abs(offsets[i][0] - offsets[j][0]), abs(offsets[i][1] - offsets[j][1]))
+                if d <= sensing_range:
+                    seen.add(j)
+                    stack.append(j)
+    return len(seen) == k
+
+
+def _problem(offsets: Offsets, sensing_range: float) -> str | None:
+    if len(set(offsets)) != len(offsets):
+        return "two robots share a cell"
+    if not _connected(offsets, sensing_range):
+        return f"its control graph is disconnected at sensing range {sensing_range:g}"
+    return None
+
+
+def _ring_step(dr: int, dc: int, steps: int) -> tuple[int, int]:
+    """Move ``(dr, dc)`` ``steps`` cells clockwise (on screen) along its Chebyshev ring."""
+    d = max(abs(dr), abs(dc))
+    if d == 0:
+        return (0, 0)
+    for _ in range(steps % (8 * d)):
+        if dr == -d and dc < d:
+            dc += 1
+        elif dc == d and dr < d:
+            dr += 1
+        elif dr == d and dc > -d:
+            dc -= 1
+        else:
+            dr -= 1
+    return (dr, dc)
+
+
+def _rotate(offsets: Offsets, step: int, j: int) -> Offsets:
+    if j == 0:
+        return offsets
+    if step == 90:
+        out = []
+        for dr, dc in offsets:
+            for _ in range(j):
+                dr, dc = dc, -dr
+            out.append((dr, dc))
+        return tuple(out)
+    if step == 45:
+        return tuple(_ring_step(dr, dc, j * max(abs(dr), abs(dc))) for dr, dc in offsets)
+    theta = math.radians(step * j)
+    ct, st = math.cos(theta), math.sin(theta)
+    out = []
+    for dr, dc in offsets:
+        x, y = dc, -dr  # screen -> maths axes (y up)
+        xr, yr = x * ct + y * st, -x * st + y * ct  # clockwise on screen
+        # round half away from zero, after removing float noise such as 0.5000000001
+        r_new, c_new = (int(math.copysign(math.floor(abs(round(v, 9)) + 0.5), v)) for v in (-yr, xr))
+        out.append((r_new, c_new))
+    return tuple(out)
+
+
+def rotation_layers(offsets: Offsets, rotation_step: int, sensing_range: float) -> dict[int, Offsets]:
+    """Kept rotation layers ``{j: offsets}`` of a formation (DESIGN.md "Layers").
+
+    Rotated layers whose robots collide or whose control graph is disconnected
+    are dropped with a :class:`UserWarning`; the base layer must be valid.
+
+    Examples
+    --------
+    >>> sorted(rotation_layers(((0, 0), (1, -1), (1, 1), (2, 0)), 45, 1))
+    [0, 2, 4, 6]
+    >>> rotation_layers(((0, 0), (1, 0), (2, 0)), 45, 1)[1]
+    ((0, 0), (1, -1), (2, -2))
+    """
+    step = _check_step(rotation_step)
+    n = 1 if step == 0 else 360 // step
+    layers: dict[int, Offsets] = {}
+    dropped = []
+    for j in range(n):
+        lay = _rotate(offsets, step, j)
+        why = _problem(lay, sensing_range)
+        if why is None:
+            layers[j] = lay
+        elif j == 0:
+            raise FormationError(f"formation is invalid: {why}")
+        else:
+            dropped.append(f"{j * step} deg ({why})")
+    if dropped:
+        warnings.warn(
+            f"rotation layers dropped: {'; '.join(dropped)}", UserWarning, stacklevel=3
+        )
+    return layers
+
+
+def _check_step(rotation_step) -> int:
+    try:
+        step = int(rotation_step)
+    except (TypeError, ValueError):
+        raise FormationError(f"rotation step must be an integer number of degrees, got {rotation_step!r}") from None
+    if step != rotation_step or step < 0 or step > 360 or (step and 360 % step):
+        raise FormationError(
+            f"rotation step {rotation_step} does not divide 360; use 0 (rigid), 90, 45 or another divisor of 360"
+        )
+    return 0 if step == 360 else step
+
+
+@dataclass(frozen=True)
+class Formation:
+    """A validated formation with its rotation layers.
+
+    Build one with :func:`make_formation`.  ``layers`` maps rotation index ``j``
+    to that layer's offsets; ``order`` lists the kept indices in cyclic order.
+    """
+
+    name: str
+    offsets: Offsets
+    spacing: int
+    sensing_range: float
+    rotation_step: int
+    layers: dict[int, Offsets]
+
+    @property
+    def robots(self) -> int:
+        """Number of robots ``k``."""
+        return len(self.offsets)
+
+    @property
+    def order(self) -> tuple[int, ...]:
+        """Kept rotation indices, in increasing (cyclic) order."""
+        return tuple(sorted(self.layers))
+
+    def to_dict(self) -> dict:
+        """Plain-data description (round-trips through :func:`make_formation`)."""
+        return {
+            "name": self.name,
+            "offsets": [list(o) for o in self.offsets],
+            "spacing": self.spacing,
+            "sensing_range": self.sensing_range,
+            "rotation_step": self.rotation_step,
+        }
+
+
+def _parse_offsets(spec) -> Offsets:
+    if isinstance(spec, str):
+        try:
+            pairs = [p.split(",") for p in spec.strip().strip(";").split(";")]
+            spec = [(int(a), int(b)) for a, b in pairs]
+        except ValueError:
+            raise FormationError(
+                f"formation offsets {spec!r} are not of the form 'r,c;r,c;...' with integers"
+            ) from None
+    try:
+        arr = np.asarray(spec)
+    except ValueError:
+        raise FormationError("formation offsets must be a list of (row, col) integer pairs") from None
+    if arr.ndim != 2 or arr.shape[1] != 2 or arr.shape[0] == 0:
+        raise FormationError("formation offsets must be a non-empty list of (row, col) pairs")
+    if not np.issubdtype(arr.dtype, np.number) or not np.all(np.mod(arr, 1) == 0):
+        raise FormationError("formation offsets must be integers")
+    return tuple((int(a), int(b)) for a, b in arr)
+
+
+def make_formation(
+    formation="column",
+    *,
+    robots: int | None = None,
+    spacing: int = 1,
+    sensing_range: float | None = None,
+    rotation_step: int = 0,
+) -> Formation:
+    """Build and validate a formation with its rotation layers.
+
+    Parameters
+    ----------
+    formation : str or sequence of (int, int)
+        A built-in name (``column``, ``line``, ``wedge``, ``diamond``), offsets
+        as ``"r,c;r,c;..."``, or a list of ``(dr, dc)``.  Custom offsets are
+        shifted so that the first robot is the anchor at ``(0, 0)``.
+    robots : int
+        Team size for built-ins (default 3; 4 for ``diamond``).
+    spacing : int
+        Multiplies every offset.
+    sensing_range : float
+        Chebyshev distance at which robots see each other (default: ``spacing``).
+    rotation_step : int
+        0 (rigid), 90, 45, or another divisor of 360.
+
+    Examples
+    --------
+    >>> f = make_formation("column", robots=3, rotation_step=90)
+    >>> f.order, f.layers[1]
+    ((0, 1, 2, 3), ((0, 0), (0, -1), (0, -2)))
+    """
+    if isinstance(formation, Formation):
+        formation = formation.offsets if formation.name == "custom" else formation.name
+    try:
+        sp = int(spacing)
+    except (TypeError, ValueError):
+        raise FormationError(f"spacing must be a positive integer, got {spacing!r}") from None
+    if sp != spacing or sp < 1:
+        raise FormationError(f"spacing must be a positive integer, got {spacing!r}")
+    if isinstance(formation, str) and formation.strip().lower() in BUILTINS:
+        name = formation.strip().lower()
+        k = (4 if name == "diamond" else 3) if robots is None else robots
+        base = builtin_offsets(name, k)
+    else:
+        name = "custom"
+        base = _parse_offsets(formation)
+        if robots is not None and int(robots) != len(base):
+            raise FormationError(f"robots={robots} but the offsets give {len(base)} robots")
+        r0, c0 = base[0]
+        base = tuple((r - r0, c - c0) for r, c in base)
+    offsets = tuple((dr * sp, dc * sp) for dr, dc in base)
+    rng = float(sp if sensing_range is None else sensing_range)
+    if not (rng > 0):
+        raise FormationError(f"sensing range must be positive, got {sensing_range}")
+    step = _check_step(rotation_step)
+    layers = rotation_layers(offsets, step, rng)
+    return Formation(name, offsets, sp, rng, step, layers)

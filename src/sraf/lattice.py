@@ -1,0 +1,139 @@
+"""The pose lattice: valid poses and the moves between them, kept implicit.
+
+A pose ``(j, r, c)`` puts robot 0 at ``(r, c)`` and robot ``i`` at
+``(r, c) + offset_i`` of rotation layer ``j``.  Poses are never listed: the
+lattice is ``L`` layers of ``H x W`` anchor positions with a validity mask, and
+a short table of *move types* (translation or pivot rotation), each the same
+at every anchor position.  Internally layers are numbered ``0..L-1`` in the
+order of their rotation indices; ``Lattice.rotation[l]`` maps back.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from .formation import Formation
+from .geometry import sweep_cells
+from .maps import ThreatMap
+
+__all__ = ["Move", "Lattice", "build_lattice", "shifted"]
+
+_STEPS8 = ((-1, 0), (0, 1), (1, 0), (0, -1), (-1, 1), (1, 1), (1, -1), (-1, -1))
+
+
+@dataclass(frozen=True)
+class Move:
+    """One move type from layer ``src`` to layer ``dst`` shifting the anchor by ``(dr, dc)``.
+
+    ``segments[i] = (a, b)`` are robot ``i``'s start and end cells relative to the
+    *source* anchor.  ``pivot`` is the robot that keeps its cell in a rotation
+    (``None`` for translations).
+    """
+
+    src: int
+    dst: int
+    dr: int
+    dc: int
+    pivot: int | None
+    segments: tuple[tuple[tuple[int, int], tuple[int, int]], ...]
+
+
+def shifted(padded: np.ndarray, pad: int, dr: int, dc: int, shape: tuple[int, int]) -> np.ndarray:
+    """View of ``padded`` such that ``out[r, c] = original[r + dr, c + dc]``."""
+    h, w = shape
+    return padded[..., pad + dr : pad + dr + h, pad + dc : pad + dc + w]
+
+
+@dataclass(frozen=True, eq=False)
+class Lattice:
+    """Valid poses and move types of a formation on a map."""
+
+    shape: tuple[int, int]
+    rotation: tuple[int, ...]
+    offsets: np.ndarray  # (L, k, 2) int
+    valid: np.ndarray  # (L, H, W) bool
+    moves: tuple[Move, ...]  # sorted by src
+    layer_start: np.ndarray  # (L + 1,) index of each layer's first move
+    pad: int  # how far any stencil reaches from the anchor
+
+    @property
+    def n_layers(self) -> int:
+        return len(self.rotation)
+
+    @property
+    def n_poses(self) -> int:
+        """Number of anchor positions times layers (valid or not)."""
+        return self.n_layers * self.shape[0] * self.shape[1]
+
+    def layer_index(self, rotation_index: int) -> int:
+        return self.rotation.index(rotation_index)
+
+    def legal(self, k: int, free_padded: np.ndarray) -> np.ndarray:
+        """Mask over source anchors where move ``k`` is legal.
+
+        Legal: the source and target poses are valid and no robot's body sweeps
+        across an obstacle (``free_padded`` is the free-cell mask padded with
+        ``False`` by :attr:`pad`).
+        """
+        m = self.moves[k]
+        ok = self.valid[m.src].copy()
+        ok &= shifted(_pad(self.valid[m.dst], self.pad, False), self.pad, m.dr, m.dc, self.shape)
+        cells = {cell for a, b in m.segments if a != b and abs(a[0] - b[0]) + abs(a[1] - b[1]) > 1
+                 for cell in sweep_cells(a, b)}
+        for r, c in cells:
+            ok &= shifted(free_padded, self.pad, r, c, self.shape)
+        return ok
+
+
+def _pad(a: np.ndarray, pad: int, value) -> np.ndarray:
+    return np.pad(a, [(0, 0)] * (a.ndim - 2) + [(pad, pad), (pad, pad)], constant_values=value)
+
+
+def _valid_mask(free: np.ndarray, offsets: np.ndarray, pad: int) -> np.ndarray:
+    fp = _pad(free, pad, False)
+    ok = np.ones(free.shape, dtype=bool)
+    for dr, dc in offsets:
+        ok &= shifted(fp, pad, int(dr), int(dc), free.shape)
+    return ok
+
+
+def build_lattice(tmap: ThreatMap, formation: Formation, connectivity: int = 8) -> Lattice:
+    """Valid poses and move types for ``formation`` on ``tmap``.
+
+    Translations: the 8 (or 4) unit steps inside a layer.  Rotations: to the
+    next kept layer either way round, through each pivot robot in turn.
+    """
+    steps = _STEPS8[:4] if connectivity == 4 else _STEPS8
+    rot = formation.order
+    offs = np.array([formation.layers[j] for j in rot], dtype=np.int64)
+    n = len(rot)
+    moves: list[Move] = []
+    for l in range(n):
+        here = [tuple(map(int, o)) for o in offs[l]]
+        for dr, dc in steps:
+            segs = tuple(((r, c), (r + dr, c + dc)) for r, c in here)
+            moves.append(Move(l, l, dr, dc, None, segs))
+        seen = set()
+        for nb in dict.fromkeys(((l + 1) % n, (l - 1) % n)):
+            if nb == l:
+                continue
+            there = [tuple(map(int, o)) for o in offs[nb]]
+            for i in range(len(here)):
+                dr, dc = here[i][0] - there[i][0], here[i][1] - there[i][1]
+                segs = tuple((a, (dr + b[0], dc + b[1])) for a, b in zip(here, there))
+                key = (nb, segs)
+                if key in seen:
+                    continue
+                seen.add(key)
+                moves.append(Move(l, nb, dr, dc, i, segs))
+    pad = 1
+    for m in moves:
+        pad = max(pad, abs(m.dr), abs(m.dc))
+        for a, b in m.segments:
+            pad = max(pad, abs(a[0]), abs(a[1]), abs(b[0]), abs(b[1]))
+    free = tmap.free
+    valid = np.stack([_valid_mask(free, offs[l], pad) for l in range(n)])
+    starts = np.searchsorted([m.src for m in moves], np.arange(n + 1)).astype(np.int64)
+    return Lattice(tmap.shape, rot, offs, valid, tuple(moves), starts, pad)

@@ -1,0 +1,221 @@
+"""Threat maps: a validated harm grid, optional obstacles, and seeded generators.
+
+``harm[r, c]`` is the probability that a robot passing cell ``(r, c)`` is
+harmed (the paper's ``P^E * P^H``); survivability is ``s = 1 - harm``.  Row 0
+is the top of the map and "forward" is towards row 0.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Literal
+
+import numpy as np
+
+from .errors import MapError
+
+__all__ = [
+    "ThreatMap",
+    "Threat",
+    "PROFILES",
+    "as_threat_map",
+    "threat_field",
+    "paper_environment",
+]
+
+PROFILES = ("step", "linear", "gaussian", "exponential")
+
+
+@dataclass(frozen=True, eq=False)
+class ThreatMap:
+    """A harm grid with an optional obstacle mask, validated on construction.
+
+    Parameters
+    ----------
+    harm : array_like, shape (H, W)
+        Harm probabilities, finite, every value in ``[0, 1]``.
+    obstacles : array_like of bool, shape (H, W), optional
+        ``True`` where no robot may stand or sweep.
+    resolution : float
+        Metres per cell (used for world coordinates by I/O and export).
+    origin : (float, float)
+        World ``(x, y)`` of the lower-left corner of the map, as in ROS map_server.
+    name : str
+        Where the map came from, used in messages and figure titles.
+
+    Examples
+    --------
+    >>> m = ThreatMap([[0.0, 0.5], [0.25, 1.0]])
+    >>> m.shape
+    (2, 2)
+    >>> float(m.survivability[0, 1])
+    0.5
+    """
+
+    harm: np.ndarray
+    obstacles: np.ndarray | None = None
+    resolution: float = 1.0
+    origin: tuple[float, float] = (0.0, 0.0)
+    name: str = "map"
+    meta: dict = field(default_factory=dict, compare=False)
+
+    def __post_init__(self) -> None:
+        try:
+            harm = np.array(self.harm, dtype=np.float64)
+        except (TypeError, ValueError) as exc:
+            raise MapError(f"{self.name}: harm is not a numeric grid ({exc})") from None
+        if harm.ndim != 2:
+            raise MapError(f"{self.name}: harm must be a 2-D grid, got {harm.ndim} dimension(s)")
+        if harm.size == 0:
+            raise MapError(f"{self.name}: harm grid is empty")
+        bad = ~np.isfinite(harm)
+        if bad.any():
+            r, c = np.argwhere(bad)[0]
+            raise MapError(f"{self.name}: harm[{r}, {c}] is {harm[r, c]}; every value must be finite")
+        out = (harm < 0) | (harm > 1)
+        if out.any():
+            r, c = np.argwhere(out)[0]
+            raise MapError(
+                f"{self.name}: harm[{r}, {c}] = {harm[r, c]:g} is outside [0, 1]; "
+                "harm values are probabilities"
+            )
+        harm.setflags(write=False)
+        object.__setattr__(self, "harm", harm)
+        if self.obstacles is not None:
+            obs = np.asarray(self.obstacles)
+            if obs.shape != harm.shape:
+                raise MapError(
+                    f"{self.name}: obstacle mask has shape {obs.shape}, harm has {harm.shape}"
+                )
+            obs = obs.astype(bool, copy=True)
+            obs.setflags(write=False)
+            object.__setattr__(self, "obstacles", obs)
+        if not (np.isfinite(self.resolution) and self.resolution > 0):
+            raise MapError(f"{self.name}: resolution must be a positive number, got {self.resolution}")
+        object.__setattr__(self, "origin", (float(self.origin[0]), float(self.origin[1])))
+
+    @property
+    def shape(self) -> tuple[int, int]:
+        """``(H, W)`` of the grid."""
+        return self.harm.shape  # type: ignore[return-value]
+
+    @property
+    def survivability(self) -> np.ndarray:
+        """``1 - harm``."""
+        return 1.0 - self.harm
+
+    @property
+    def free(self) -> np.ndarray:
+        """Boolean mask of cells a robot may occupy."""
+        if self.obstacles is None:
+            return np.ones(self.shape, dtype=bool)
+        return ~self.obstacles
+
+    def log_survivability(self) -> np.ndarray:
+        """``ln(1 - harm)``, with ``-inf`` (never NaN) where harm is 1."""
+        with np.errstate(divide="ignore"):
+            return np.log1p(-self.harm)
+
+
+def as_threat_map(harm, obstacles=None) -> ThreatMap:
+    """Return ``harm`` as a :class:`ThreatMap` (arrays and nested lists are validated)."""
+    if isinstance(harm, ThreatMap):
+        if obstacles is None:
+            return harm
+        return ThreatMap(harm.harm, obstacles, harm.resolution, harm.origin, harm.name)
+    return ThreatMap(harm, obstacles)
+
+
+@dataclass(frozen=True)
+class Threat:
+    """A threat at ``position`` (row, col) whose influence fades to 0 at ``range``.
+
+    ``harm(d) = p_exist * p_harm * profile(d / range)`` for distance ``d`` (in cells,
+    Euclidean between cell centres).  Profiles, all non-increasing and 0 beyond
+    the range:
+
+    - ``step``: 1 within the range;
+    - ``linear``: ``1 - d / range``;
+    - ``gaussian``: ``exp(-2 (d / range)^2)`` (sigma = range / 2);
+    - ``exponential``: ``exp(-3 d / range)``.
+    """
+
+    position: tuple[float, float]
+    range: float
+    profile: Literal["step", "linear", "gaussian", "exponential"] = "linear"
+    p_exist: float = 1.0
+    p_harm: float = 1.0
+
+    def __post_init__(self) -> None:
+        if self.profile not in PROFILES:
+            raise MapError(f"threat profile {self.profile!r} is unknown; choose one of {', '.join(PROFILES)}")
+        if not (np.isfinite(self.range) and self.range > 0):
+            raise MapError(f"threat range must be a positive number, got {self.range}")
+        for name in ("p_exist", "p_harm"):
+            v = getattr(self, name)
+            if not (0.0 <= v <= 1.0):
+                raise MapError(f"threat {name} = {v} is outside [0, 1]")
+
+    def harm_at(self, rows: np.ndarray, cols: np.ndarray) -> np.ndarray:
+        """Harm this threat alone causes at the given cell centres."""
+        d = np.hypot(rows - self.position[0], cols - self.position[1]) / self.range
+        inside = d <= 1.0
+        if self.profile == "step":
+            f = np.ones_like(d)
+        elif self.profile == "linear":
+            f = 1.0 - d
+        elif self.profile == "gaussian":
+            f = np.exp(-2.0 * d * d)
+        else:
+            f = np.exp(-3.0 * d)
+        return np.where(inside, self.p_exist * self.p_harm * f, 0.0)
+
+
+def threat_field(shape: tuple[int, int], threats, *, obstacles=None, name: str = "threats") -> ThreatMap:
+    """Combine threats into a map: ``harm = 1 - prod(1 - h_threat)``.
+
+    Examples
+    --------
+    >>> m = threat_field((3, 3), [Threat((1, 1), 1.0, "step", 0.5, 1.0)])
+    >>> m.harm[1, 1], m.harm[0, 0]
+    (0.5, 0.0)
+    """
+    h, w = int(shape[0]), int(shape[1])
+    if h <= 0 or w <= 0:
+        raise MapError(f"map shape must be positive, got {shape}")
+    rows, cols = np.mgrid[0:h, 0:w].astype(np.float64)
+    log_safe = np.zeros((h, w))
+    with np.errstate(divide="ignore"):
+        for t in threats:
+            log_safe += np.log1p(-t.harm_at(rows, cols))
+    harm = -np.expm1(log_safe)
+    return ThreatMap(np.clip(harm, 0.0, 1.0), obstacles, name=name)
+
+
+def paper_environment(seed: int = 0, *, size: int = 20, n_threats: int | None = None) -> ThreatMap:
+    """A paper-like environment: ``size`` x ``size`` cells of random threats (seeded).
+
+    Like the paper's 20x20 experimental maps: ``n_threats`` (default 8-14) threats
+    scattered uniformly, each with a range of influence of 2-6 cells, a random
+    profile, existence probability 0.5-1 and harm probability 0.3-0.9.  The same
+    seed gives the same map.
+
+    Examples
+    --------
+    >>> a, b = paper_environment(3), paper_environment(3)
+    >>> bool((a.harm == b.harm).all()), a.shape
+    (True, (20, 20))
+    """
+    rng = np.random.default_rng(seed)
+    n = int(rng.integers(8, 15)) if n_threats is None else int(n_threats)
+    threats = [
+        Threat(
+            position=(float(rng.uniform(0, size - 1)), float(rng.uniform(0, size - 1))),
+            range=float(rng.uniform(2.0, 6.0)),
+            profile=PROFILES[int(rng.integers(0, len(PROFILES)))],
+            p_exist=float(rng.uniform(0.5, 1.0)),
+            p_harm=float(rng.uniform(0.3, 0.9)),
+        )
+        for _ in range(n)
+    ]
+    return threat_field((size, size), threats, name=f"paper-env-{seed}")

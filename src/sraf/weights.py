@@ -1,0 +1,128 @@
+"""Move weights: ``-ln`` of each move's team survivability, as numpy stencils.
+
+The two move models are two ways of turning ``ln s`` into move weights in
+front of one search engine (like scikit-image's ``MCP`` / ``MCP_Geometric``):
+
+- *discrete*: a move is worth the team survivability of the pose it enters
+  (the path also counts its start pose);
+- *continuous*: robot ``i`` sliding along its segment gets
+  ``ln S_i = sum(coef * ln s)`` over the segment's stencil
+  (:func:`sraf.geometry.segment_stencil`); a move is worth the team criterion
+  over the robots' ``S_i``.
+
+Each weight is computed for every anchor position at once by shifting the
+padded ``ln s`` array; nothing loops over cells in Python.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from .geometry import segment_stencil
+from .lattice import Lattice, _pad, shifted
+from .maps import ThreatMap
+
+__all__ = ["ILLEGAL", "TEAM_CRITERIA", "MODELS", "pose_log_tsc", "move_costs", "path_log_survival"]
+
+#: Weight of a move that may not be taken (weights of legal moves are >= 0).
+ILLEGAL = -1.0
+TEAM_CRITERIA = ("tspr", "tsvi")
+MODELS = ("discrete", "continuous")
+
+
+def _combine(parts, team: str, shape) -> np.ndarray:
+    """Team criterion over per-robot log survivabilities: sum (tspr) or min (tsvi)."""
+    out = np.zeros(shape)
+    for p in parts:
+        if team == "tspr":
+            out += p
+        else:
+            np.minimum(out, p, out=out)
+    return out
+
+
+def pose_log_tsc(lat: Lattice, lns_padded: np.ndarray, team: str) -> np.ndarray:
+    """``ln TSC`` of every pose, shape ``(L, H, W)`` (meaningless where invalid)."""
+    return np.stack(
+        [
+            _combine((shifted(lns_padded, lat.pad, int(dr), int(dc), lat.shape) for dr, dc in lat.offsets[l]),
+                     team, lat.shape)
+            for l in range(lat.n_layers)
+        ]
+    )
+
+
+def _robot_log_survival(lns_padded: np.ndarray, pad: int, shape, a, b) -> np.ndarray | float:
+    out = np.zeros(shape)
+    for r, c, w in segment_stencil(a, b):
+        out += w * shifted(lns_padded, pad, r, c, shape)
+    return out
+
+
+def padded_log_survival(lat: Lattice, tmap: ThreatMap) -> np.ndarray:
+    return _pad(tmap.log_survivability(), lat.pad, 0.0)
+
+
+def move_costs(lat: Lattice, tmap: ThreatMap, team: str, model: str, dtype=np.float64):
+    """Weights ``cost[k, r, c] = -ln TSC`` of move ``k`` from anchor ``(r, c)``.
+
+    Returns ``(cost, start_cost)``: ``cost`` has shape ``(M, H, W)`` with
+    :data:`ILLEGAL` where the move may not be taken; ``start_cost`` (shape
+    ``(L, H, W)``) is what a path pays for its start pose (``-ln TSC`` of the pose
+    in the discrete model, 0 in the continuous one).
+    """
+    lns = padded_log_survival(lat, tmap)
+    free = _pad(tmap.free, lat.pad, False)
+    cost = np.empty((len(lat.moves),) + lat.shape, dtype=dtype)
+    if model == "discrete":
+        pose = pose_log_tsc(lat, lns, team)
+        pose_padded = _pad(pose, lat.pad, 0.0)
+        start = -pose
+    else:
+        start = np.zeros((lat.n_layers,) + lat.shape)
+    with np.errstate(invalid="ignore"):
+        for k, m in enumerate(lat.moves):
+            if model == "discrete":
+                value = shifted(pose_padded[m.dst], lat.pad, m.dr, m.dc, lat.shape)
+            else:
+                value = _combine(
+                    (_robot_log_survival(lns, lat.pad, lat.shape, a, b) for a, b in m.segments), team, lat.shape
+                )
+            np.negative(value, out=cost[k], casting="unsafe")
+            cost[k][~lat.legal(k, free)] = ILLEGAL
+    return cost, start
+
+
+def path_log_survival(lat: Lattice, tmap: ThreatMap, model: str, poses) -> np.ndarray:
+    """Each robot's ``ln`` survivability at each step of a path of internal poses ``(l, r, c)``.
+
+    Discrete model: one row per pose visited (start included), ``ln s`` of each
+    robot's cell.  Continuous model: one row per move, each robot's ``ln S_i``.
+    Raises ``ValueError`` if two consecutive poses are not joined by a legal move.
+    """
+    lns = tmap.log_survivability()
+    free = tmap.free
+    k = lat.offsets.shape[1]
+    by_key = {(m.src, m.dst, m.dr, m.dc): m for m in lat.moves}
+    for l, r, c in poses:
+        if not lat.valid[l, r, c]:
+            raise ValueError(f"pose {(lat.rotation[l], r, c)} is not valid")
+    rows = []
+    if model == "discrete":
+        for l, r, c in poses:
+            rows.append([lns[r + dr, c + dc] for dr, dc in lat.offsets[l]])
+    steps = []
+    for (l0, r0, c0), (l1, r1, c1) in zip(poses[:-1], poses[1:]):
+        m = by_key.get((l0, l1, r1 - r0, c1 - c0))
+        if m is None:
+            raise ValueError(f"no move joins pose {(lat.rotation[l0], r0, c0)} to {(lat.rotation[l1], r1, c1)}")
+        steps.append((m, r0, c0))
+        for a, b in m.segments:
+            for rr, cc, _ in segment_stencil(a, b):
+                if not free[r0 + rr, c0 + cc]:
+                    raise ValueError(f"move from {(lat.rotation[l0], r0, c0)} sweeps across obstacle {(r0 + rr, c0 + cc)}")
+        if model == "continuous":
+            rows.append(
+                [sum(w * lns[r0 + rr, c0 + cc] for rr, cc, w in segment_stencil(a, b)) for a, b in m.segments]
+            )
+    return np.array(rows, dtype=np.float64).reshape(len(rows), k)

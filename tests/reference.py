@@ -1,0 +1,766 @@
+"""Independent reference implementation of the sraf model (DESIGN.md §1).
+
+Written without looking at ``src/sraf``: everything here is derived from
+DESIGN.md and the paper, and is deliberately simple (pure Python, exact
+rational geometry, plain value iteration).  Speed is irrelevant; it is meant
+for tiny maps only.
+
+Conventions
+-----------
+* A cell ``(r, c)`` has its centre at ``(r, c)`` and side 1; row 0 is the top
+  of the map, rows grow downward.
+* A pose is ``(j, r, c)``: rotation index ``j`` (layer), anchor (robot 0) at
+  ``(r, c)``; robot ``i`` sits on ``(r + dr_i^j, c + dc_i^j)``.
+* All survivabilities are handled as natural logs; ``s = 0`` is ``-inf``.
+  "Unreachable" is ``None``, never ``-inf``: a path through an ``s = 0`` cell
+  is a path of value 0.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from fractions import Fraction
+
+import networkx as nx
+import numpy as np
+
+NEG_INF = float("-inf")
+SIDES = ("bottom", "top", "left", "right")
+TEAMS = ("tspr", "tsvi")
+PATHS = ("pts", "pmm")
+MODELS = ("discrete", "continuous")
+
+
+# ---------------------------------------------------------------------------
+# Formations and layers
+# ---------------------------------------------------------------------------
+
+
+def builtin_offsets(name: str, k: int, spacing: int = 1) -> tuple:
+    """Offsets of a built-in formation (DESIGN.md table), spacing applied."""
+    if name == "column":
+        offs = [(i, 0) for i in range(k)]
+    elif name == "line":
+        offs = [(0, 0)]
+        m = 1
+        while len(offs) < k:
+            offs.append((0, -m))
+            if len(offs) < k:
+                offs.append((0, m))
+            m += 1
+    elif name == "wedge":
+        offs = [(0, 0)]
+        m = 1
+        while len(offs) < k:
+            offs.append((m, -m))
+            if len(offs) < k:
+                offs.append((m, m))
+            m += 1
+    elif name == "diamond":
+        if k != 4:
+            raise ValueError("diamond needs k = 4")
+        offs = [(0, 0), (1, -1), (1, 1), (2, 0)]
+    else:
+        raise ValueError(f"unknown formation {name!r}")
+    return tuple((spacing * a, spacing * b) for a, b in offs)
+
+
+def chebyshev_ring(d: int) -> list:
+    """Cells of the Chebyshev ring of radius d, in clockwise order on screen.
+
+    Starts at the top-left corner (-d, -d), walks right along the top edge,
+    down the right edge, left along the bottom edge and up the left edge.
+    Rows grow downward, so this is clockwise as seen on the screen.
+    """
+    if d == 0:
+        return [(0, 0)]
+    ring = []
+    for c in range(-d, d):  # top edge, left to right (excluding top-right)
+        ring.append((-d, c))
+    for r in range(-d, d):  # right edge, top to bottom
+        ring.append((r, d))
+    for c in range(d, -d, -1):  # bottom edge, right to left
+        ring.append((d, c))
+    for r in range(d, -d, -1):  # left edge, bottom to top
+        ring.append((r, -d))
+    assert len(ring) == 8 * d and len(set(ring)) == 8 * d
+    return ring
+
+
+def rotate_ring(off, j: int) -> tuple:
+    """45-degree step j: move the offset j*d cells clockwise along its ring."""
+    dr, dc = off
+    d = max(abs(dr), abs(dc))
+    if d == 0:
+        return (0, 0)
+    ring = chebyshev_ring(d)
+    idx = ring.index((dr, dc))
+    return ring[(idx + j * d) % (8 * d)]
+
+
+def rotate_quarter(off, j: int) -> tuple:
+    """90-degree step j: (dr, dc) -> (dc, -dr) applied j times."""
+    dr, dc = off
+    for _ in range(j % 4):
+        dr, dc = dc, -dr
+    return (dr, dc)
+
+
+def _round_half_away(x: float) -> int:
+    x = round(x, 9)  # snap floating noise such as cos(90deg) = 6e-17
+    return int(math.floor(abs(x) + 0.5)) * (1 if x >= 0 else -1)
+
+
+def rotate_euclid(off, degrees: float) -> tuple:
+    """Rotate clockwise on screen by ``degrees`` and round to the nearest cell.
+
+    Screen coordinates: x = c, y = -r.  A clockwise rotation by t maps
+    r -> r cos t + c sin t and c -> c cos t - r sin t (t = 90 gives
+    (dr, dc) -> (dc, -dr), as for the quarter turns).
+    """
+    dr, dc = off
+    t = math.radians(degrees)
+    r2 = dr * math.cos(t) + dc * math.sin(t)
+    c2 = dc * math.cos(t) - dr * math.sin(t)
+    return (_round_half_away(r2), _round_half_away(c2))
+
+
+def formation_ok(offs, sensing_range) -> bool:
+    """Distinct cells and a connected control graph (Chebyshev <= range)."""
+    offs = list(offs)
+    if len(set(offs)) != len(offs):
+        return False
+    n = len(offs)
+    seen = {0}
+    stack = [0]
+    while stack:
+        a = stack.pop()
+        for b in range(n):
+            if b not in seen:
+                cheb = max(abs(offs[a][0] - offs[b][0]), abs(offs[a][1] - offs[b][1]))
+                if cheb <= sensing_range:
+                    seen.add(b)
+                    stack.append(b)
+    return len(seen) == n
+
+
+def raw_layers(offsets, rotation_step) -> dict:
+    """All rotated layers {j: offsets}, before dropping invalid ones."""
+    offs = tuple((int(a), int(b)) for a, b in offsets)
+    if rotation_step == 0:
+        return {0: offs}
+    if rotation_step <= 0 or 360 % rotation_step != 0:
+        raise ValueError(f"rotation step {rotation_step} does not divide 360")
+    n = 360 // rotation_step
+    out = {}
+    for j in range(n):
+        if rotation_step == 90:
+            out[j] = tuple(rotate_quarter(o, j) for o in offs)
+        elif rotation_step == 45:
+            out[j] = tuple(rotate_ring(o, j) for o in offs)
+        else:
+            out[j] = tuple(rotate_euclid(o, j * rotation_step) for o in offs)
+    return out
+
+
+def layers(offsets, rotation_step, sensing_range=None) -> dict:
+    """Kept layers {rotation index j: tuple of (dr, dc)} (DESIGN.md 'Layers').
+
+    ``sensing_range`` defaults to 1 (raw offsets; for a built-in with spacing
+    d pass d).  Raises ValueError if the base layer itself is invalid.
+    """
+    sr = 1 if sensing_range is None else sensing_range
+    offs = tuple((int(a), int(b)) for a, b in offsets)
+    if not offs or offs[0] != (0, 0):
+        raise ValueError("robot 0 must be at offset (0, 0)")
+    if not formation_ok(offs, sr):
+        raise ValueError("base formation invalid")
+    return {j: lay for j, lay in raw_layers(offs, rotation_step).items() if formation_ok(lay, sr)}
+
+
+# ---------------------------------------------------------------------------
+# Geometry of one robot's straight move (exact, rational)
+# ---------------------------------------------------------------------------
+
+_STENCIL_CACHE: dict = {}
+
+
+def _linear_factor(delta: int, R: int, t_mid: Fraction):
+    """Overlap factor 1 - |t*delta - R| on a piece, as (alpha, beta): alpha + beta*t."""
+    p = t_mid * delta
+    if delta == 0:
+        # p == 0 for all t; factor is 1 for R == 0 (only R with |R| < 1)
+        assert R == 0
+        return Fraction(1), Fraction(0)
+    sign = 1 if p > R else -1  # p != R inside an open piece
+    # 1 - sign*(t*delta - R) = (1 + sign*R) - sign*delta*t
+    return Fraction(1 + sign * R), Fraction(-sign * delta)
+
+
+def segment_weights_exact(dr: int, dc: int) -> dict:
+    """Exact rational weights for a unit square sliding from (0,0) to (dr,dc).
+
+    Returns {(R, C): F} where ln S = |b - a| * sum F * ln s(R, C); i.e.
+    F = integral over t in [0, 1] of overlap_area(t) with cell (R, C).  The
+    centre's path is split at every t where a coordinate crosses an integer;
+    on each open piece the set of overlapped cells is constant and each
+    overlap is a product of two linear functions of t, integrated exactly.
+    Only cells with positive overlap on a piece are listed, so the keys are
+    exactly the cells the body sweeps with positive area.
+    """
+    key = (dr, dc)
+    if key in _STENCIL_CACHE:
+        return _STENCIL_CACHE[key]
+    out: dict = {}
+    if dr == 0 and dc == 0:
+        _STENCIL_CACHE[key] = out
+        return out
+    bps = {Fraction(0), Fraction(1)}
+    for delta in (dr, dc):
+        if delta != 0:
+            for m in range(abs(delta) + 1):
+                bps.add(Fraction(m, abs(delta)))
+    bps = sorted(bps)
+    for t0, t1 in zip(bps, bps[1:]):
+        tm = (t0 + t1) / 2
+        pr, pc = tm * dr, tm * dc
+        rows = {R for R in (math.floor(pr), math.ceil(pr)) if abs(pr - R) < 1}
+        cols = {C for C in (math.floor(pc), math.ceil(pc)) if abs(pc - C) < 1}
+        for R in rows:
+            a1, b1 = _linear_factor(dr, R, tm)
+            for C in cols:
+                a2, b2 = _linear_factor(dc, C, tm)
+                # integral of (a1 + b1 t)(a2 + b2 t) over [t0, t1]
+                val = (
+                    a1 * a2 * (t1 - t0)
+                    + (a1 * b2 + b1 * a2) * (t1**2 - t0**2) / 2
+                    + b1 * b2 * (t1**3 - t0**3) / 3
+                )
+                assert val > 0
+                out[(R, C)] = out.get((R, C), Fraction(0)) + val
+    _STENCIL_CACHE[key] = out
+    return out
+
+
+def segment_stencil(dr: int, dc: int) -> dict:
+    """Float weights w = |b-a| * F: ln S = sum w * ln s over swept cells."""
+    length = math.hypot(dr, dc)
+    return {cell: length * float(F) for cell, F in segment_weights_exact(dr, dc).items()}
+
+
+def swept_cells(a, b) -> set:
+    """Absolute cells the unit-square body overlaps with positive area
+    over a positive length when sliding from centre a to centre b."""
+    dr, dc = b[0] - a[0], b[1] - a[1]
+    return {(a[0] + R, a[1] + C) for (R, C) in segment_weights_exact(dr, dc)}
+
+
+def segment_log_survival(logs, a, b) -> float:
+    """ln S of one robot sliding from cell centre a to cell centre b."""
+    dr, dc = b[0] - a[0], b[1] - a[1]
+    total = 0.0
+    for (R, C), w in segment_stencil(dr, dc).items():
+        ls = logs[a[0] + R][a[1] + C]
+        if ls == NEG_INF:
+            return NEG_INF
+        total += w * ls
+    return total
+
+
+# ---------------------------------------------------------------------------
+# The lattice of poses and moves
+# ---------------------------------------------------------------------------
+
+
+def _log(s: float) -> float:
+    return math.log(s) if s > 0 else NEG_INF
+
+
+@dataclass
+class Move:
+    target: tuple
+    robot_logs: tuple  # per robot: discrete ln s(entered cell), continuous ln S_i
+
+
+@dataclass
+class Lattice:
+    H: int
+    W: int
+    logs: list
+    free: list
+    layers: dict
+    connectivity: int
+    model: str
+    poses: list = field(default_factory=list)
+    valid: set = field(default_factory=set)
+    moves: dict = field(default_factory=dict)
+
+    # -- geometry ---------------------------------------------------------
+    def cells(self, pose) -> list:
+        j, r, c = pose
+        return [(r + dr, c + dc) for dr, dc in self.layers[j]]
+
+    def pose_is_valid(self, pose) -> bool:
+        if pose[0] not in self.layers:
+            return False
+        for r, c in self.cells(pose):
+            if not (0 <= r < self.H and 0 <= c < self.W) or not self.free[r][c]:
+                return False
+        return True
+
+    def pose_robot_logs(self, pose) -> tuple:
+        return tuple(self.logs[r][c] for r, c in self.cells(pose))
+
+    def neighbour_layers(self, j) -> list:
+        ids = sorted(self.layers)
+        i = ids.index(j)
+        n = len(ids)
+        return sorted({ids[(i + 1) % n], ids[(i - 1) % n]} - {j})
+
+    def candidate_targets(self, pose) -> set:
+        j, r, c = pose
+        out = set()
+        steps = [(-1, 0), (1, 0), (0, -1), (0, 1)]
+        if self.connectivity == 8:
+            steps += [(-1, -1), (-1, 1), (1, -1), (1, 1)]
+        for a, b in steps:
+            out.add((j, r + a, c + b))
+        for j2 in self.neighbour_layers(j):
+            for (r1, c1), (r2, c2) in zip(self.layers[j], self.layers[j2]):
+                # pivot robot keeps its cell: anchor moves by off^j - off^j2
+                out.add((j2, r + r1 - r2, c + c1 - c2))
+        out.discard(pose)
+        return out
+
+    def move_is_legal(self, src, dst) -> bool:
+        if not (self.pose_is_valid(src) and self.pose_is_valid(dst)) or src == dst:
+            return False
+        if dst not in self.candidate_targets(src):
+            return False
+        for a, b in zip(self.cells(src), self.cells(dst)):
+            for R, C in swept_cells(a, b):
+                assert 0 <= R < self.H and 0 <= C < self.W
+                if not self.free[R][C]:
+                    return False
+        return True
+
+    def move_robot_logs(self, src, dst) -> tuple:
+        if self.model == "discrete":
+            return self.pose_robot_logs(dst)
+        return tuple(segment_log_survival(self.logs, a, b) for a, b in zip(self.cells(src), self.cells(dst)))
+
+    # -- construction -----------------------------------------------------
+    def build(self) -> Lattice:
+        reach = max(max(abs(a), abs(b)) for lay in self.layers.values() for a, b in lay)
+        for j in sorted(self.layers):
+            for r in range(-reach, self.H + reach):
+                for c in range(-reach, self.W + reach):
+                    if self.pose_is_valid((j, r, c)):
+                        self.poses.append((j, r, c))
+        self.valid = set(self.poses)
+        for p in self.poses:
+            ms = []
+            for t in sorted(self.candidate_targets(p)):
+                if self.move_is_legal(p, t):
+                    ms.append(Move(t, self.move_robot_logs(p, t)))
+            self.moves[p] = ms
+        return self
+
+    # -- start / goal -----------------------------------------------------
+    def on_side(self, pose, side) -> bool:
+        for r, c in self.cells(pose):
+            if (
+                (side == "top" and r == 0)
+                or (side == "bottom" and r == self.H - 1)
+                or (side == "left" and c == 0)
+                or (side == "right" and c == self.W - 1)
+            ):
+                return True
+        return False
+
+    def start_poses(self, start) -> list:
+        if isinstance(start, str):
+            if start not in SIDES:
+                raise ValueError(start)
+            return [p for p in self.poses if p[0] == 0 and self.on_side(p, start)]
+        p = (0, int(start[0]), int(start[1]))
+        return [p] if p in self.valid else []
+
+    def goal_poses(self, goal) -> list:
+        if isinstance(goal, str):
+            if goal not in SIDES:
+                raise ValueError(goal)
+            return [p for p in self.poses if self.on_side(p, goal)]
+        return [p for p in self.poses if (p[1], p[2]) == (int(goal[0]), int(goal[1]))]
+
+
+def tsc(robot_logs, team) -> float:
+    """Team criterion in log space: tspr = sum of logs, tsvi = min of logs."""
+    if team == "tspr":
+        return math.fsum(robot_logs) if all(x != NEG_INF for x in robot_logs) else NEG_INF
+    if team == "tsvi":
+        return min(robot_logs)
+    raise ValueError(team)
+
+
+_LATTICE_CACHE: dict = {}
+
+
+def _prep_map(harm, obstacles):
+    harm = np.asarray(harm, dtype=float)
+    if harm.ndim != 2:
+        raise ValueError("harm must be 2-D")
+    obst = np.zeros(harm.shape, dtype=bool) if obstacles is None else np.asarray(obstacles, dtype=bool)
+    return harm, obst
+
+
+def get_lattice(harm, obstacles, layer_dict, connectivity, model) -> Lattice:
+    harm, obst = _prep_map(harm, obstacles)
+    key = (
+        harm.shape,
+        harm.tobytes(),
+        obst.tobytes(),
+        tuple(sorted(layer_dict.items())),
+        connectivity,
+        model,
+    )
+    lat = _LATTICE_CACHE.get(key)
+    if lat is None:
+        H, W = harm.shape
+        logs = [[_log(1.0 - float(harm[r, c])) for c in range(W)] for r in range(H)]
+        free = [[not bool(obst[r, c]) for c in range(W)] for r in range(H)]
+        lat = Lattice(H, W, logs, free, dict(layer_dict), connectivity, model).build()
+        _LATTICE_CACHE[key] = lat
+    return lat
+
+
+def lattice_for(harm, obstacles, offsets, *, model, rotation_step, connectivity, sensing_range=None) -> Lattice:
+    return get_lattice(harm, obstacles, layers(offsets, rotation_step, sensing_range), connectivity, model)
+
+
+# ---------------------------------------------------------------------------
+# Brute force: value iteration over all walks
+# ---------------------------------------------------------------------------
+
+
+@dataclass
+class BruteResult:
+    log_objective: float
+    log_tiebreak_pts: float  # best pts among paths with exactly optimal pmm
+    log_tiebreak_pts_loose: float  # best pts among paths within 1e-9 of optimal pmm
+    pareto: list  # goal Pareto front (pmm only): [(log bottleneck, log pts)]
+
+    @property
+    def objective(self) -> float:
+        return math.exp(self.log_objective)
+
+    @property
+    def tiebreak_pts(self) -> float:
+        return math.exp(self.log_tiebreak_pts)
+
+    @property
+    def tiebreak_pts_loose(self) -> float:
+        return math.exp(self.log_tiebreak_pts_loose)
+
+
+def _start_label(lat: Lattice, pose, team) -> float:
+    if lat.model == "discrete":
+        return tsc(lat.pose_robot_logs(pose), team)
+    return 0.0  # continuous: no move yet, value 1
+
+
+def _insert_label(front: list, new) -> bool:
+    """Insert (b, q) into a Pareto front (maximise both); True if inserted."""
+    b, q = new
+    for b2, q2 in front:
+        if b2 >= b and q2 >= q:
+            return False
+    front[:] = [(b2, q2) for b2, q2 in front if not (b >= b2 and q >= q2)]
+    front.append(new)
+    return True
+
+
+def _close_tol(x: float) -> float:
+    return 1e-9 * max(1.0, abs(x))
+
+
+def brute_force_lattice(lat: Lattice, start, goal, team, path):
+    starts = lat.start_poses(start)
+    goals = lat.goal_poses(goal)
+    if not starts or not goals:
+        return None
+    wts = {p: [(m.target, tsc(m.robot_logs, team)) for m in lat.moves[p]] for p in lat.poses}
+    if path == "pts":
+        best = {p: None for p in lat.poses}
+        for s in starts:
+            v = _start_label(lat, s, team)
+            if best[s] is None or v > best[s]:
+                best[s] = v
+        changed = True
+        while changed:
+            changed = False
+            for p in lat.poses:
+                v = best[p]
+                if v is None:
+                    continue
+                for t, w in wts[p]:
+                    nv = v + w
+                    if best[t] is None or nv > best[t]:
+                        best[t] = nv
+                        changed = True
+        vals = [best[g] for g in goals if best[g] is not None]
+        if not vals:
+            return None
+        v = max(vals)
+        return BruteResult(v, v, v, [])
+    if path == "pmm":
+        fronts = {p: [] for p in lat.poses}
+        for s in starts:
+            v = _start_label(lat, s, team)
+            _insert_label(fronts[s], (v, v))
+        changed = True
+        while changed:
+            changed = False
+            for p in lat.poses:
+                for b, q in list(fronts[p]):
+                    for t, w in wts[p]:
+                        if _insert_label(fronts[t], (min(b, w), q + w)):
+                            changed = True
+        goal_front: list = []
+        for g in goals:
+            for lab in fronts[g]:
+                _insert_label(goal_front, lab)
+        if not goal_front:
+            return None
+        bstar = max(b for b, _ in goal_front)
+        tie = max(q for b, q in goal_front if b == bstar)
+        if bstar == NEG_INF:
+            loose = tie
+        else:
+            loose = max(q for b, q in goal_front if b >= bstar - _close_tol(bstar))
+        return BruteResult(bstar, tie, loose, sorted(goal_front))
+    raise ValueError(path)
+
+
+def brute_force(
+    harm,
+    obstacles,
+    offsets,
+    *,
+    start,
+    goal,
+    team,
+    path,
+    model,
+    rotation_step,
+    connectivity,
+    sensing_range=None,
+):
+    """Best objective by value iteration over all walks; None if unreachable."""
+    lat = lattice_for(
+        harm,
+        obstacles,
+        offsets,
+        model=model,
+        rotation_step=rotation_step,
+        connectivity=connectivity,
+        sensing_range=sensing_range,
+    )
+    return brute_force_lattice(lat, start, goal, team, path)
+
+
+# ---------------------------------------------------------------------------
+# networkx model
+# ---------------------------------------------------------------------------
+
+SRC = "SOURCE"
+SNK = "SINK"
+
+
+def networkx_model(
+    harm,
+    obstacles,
+    offsets,
+    *,
+    start,
+    goal,
+    team,
+    model,
+    rotation_step,
+    connectivity,
+    sensing_range=None,
+) -> nx.DiGraph:
+    """DiGraph of the lattice: nodes = valid poses + SOURCE + SINK.
+
+    Edge attributes: ``logv`` (ln of the move value), ``weight`` = -logv.
+    SOURCE -> start pose carries the start pose's TSC (discrete) or 1
+    (continuous); goal -> SINK carries 1.
+    """
+    lat = lattice_for(
+        harm,
+        obstacles,
+        offsets,
+        model=model,
+        rotation_step=rotation_step,
+        connectivity=connectivity,
+        sensing_range=sensing_range,
+    )
+    G = nx.DiGraph()
+    G.add_node(SRC)
+    G.add_node(SNK)
+    G.add_nodes_from(lat.poses)
+    for p in lat.poses:
+        for m in lat.moves[p]:
+            lv = tsc(m.robot_logs, team)
+            G.add_edge(p, m.target, logv=lv, weight=-lv)
+    for s in lat.start_poses(start):
+        lv = _start_label(lat, s, team)
+        G.add_edge(SRC, s, logv=lv, weight=-lv)
+    for g in lat.goal_poses(goal):
+        G.add_edge(g, SNK, logv=0.0, weight=0.0)
+    return G
+
+
+def _subgraph(G, threshold, finite_only=False):
+    H = nx.DiGraph()
+    H.add_nodes_from(G.nodes)
+    for u, v, d in G.edges(data=True):
+        if d["logv"] >= threshold and (not finite_only or d["logv"] > NEG_INF):
+            H.add_edge(u, v, **d)
+    return H
+
+
+def _nx_pts(G, method="dijkstra"):
+    Gf = _subgraph(G, NEG_INF, finite_only=True)
+    if nx.has_path(Gf, SRC, SNK):
+        if method == "dijkstra":
+            d = nx.dijkstra_path_length(Gf, SRC, SNK, weight="weight")
+        else:
+            d = nx.bellman_ford_path_length(Gf, SRC, SNK, weight="weight")
+        return -d
+    if nx.has_path(G, SRC, SNK):
+        return NEG_INF
+    return None
+
+
+def networkx_best(
+    harm,
+    obstacles,
+    offsets,
+    *,
+    start,
+    goal,
+    team,
+    path,
+    model,
+    rotation_step,
+    connectivity,
+    sensing_range=None,
+    method="dijkstra",
+):
+    """(log objective, log tie-break pts) via networkx; None if unreachable.
+
+    pts: shortest path on -ln weights (edges of value 0 removed; if only
+    paths through them exist the value is -inf).  pmm: widest path by binary
+    search on the threshold over the sorted distinct edge values with a
+    reachability test, then the best pts on the edges above the threshold.
+    """
+    G = networkx_model(
+        harm,
+        obstacles,
+        offsets,
+        start=start,
+        goal=goal,
+        team=team,
+        model=model,
+        rotation_step=rotation_step,
+        connectivity=connectivity,
+        sensing_range=sensing_range,
+    )
+    if not nx.has_path(G, SRC, SNK):
+        return None
+    if path == "pts":
+        v = _nx_pts(G, method)
+        return (v, v)
+    vals = sorted({d["logv"] for _, _, d in G.edges(data=True)})
+    lo, hi = 0, len(vals) - 1  # vals[lo] always feasible (lowest threshold = all edges)
+    assert nx.has_path(_subgraph(G, vals[0]), SRC, SNK)
+    while lo < hi:
+        mid = (lo + hi + 1) // 2
+        if nx.has_path(_subgraph(G, vals[mid]), SRC, SNK):
+            lo = mid
+        else:
+            hi = mid - 1
+    tau = vals[lo]
+    tie = _nx_pts(_subgraph(G, tau), method)
+    return (tau, tie)
+
+
+# ---------------------------------------------------------------------------
+# Evaluation of a given pose sequence
+# ---------------------------------------------------------------------------
+
+
+@dataclass
+class Evaluation:
+    log_objective: float
+    log_pts: float
+    log_team: float
+    log_robot: list
+
+    @property
+    def objective(self):
+        return math.exp(self.log_objective)
+
+    @property
+    def pts_value(self):
+        return math.exp(self.log_pts)
+
+    @property
+    def team_survival(self):
+        return math.exp(self.log_team)
+
+    @property
+    def robot_survival(self):
+        return [math.exp(x) for x in self.log_robot]
+
+    def __iter__(self):
+        return iter((self.objective, self.pts_value, self.team_survival, self.robot_survival))
+
+
+def _lsum(xs) -> float:
+    xs = list(xs)
+    return NEG_INF if any(x == NEG_INF for x in xs) else math.fsum(xs)
+
+
+def evaluate(harm, obstacles, layers_dict, poses, *, team, path, model, connectivity) -> Evaluation:
+    """Recompute a path's values from its poses, asserting every move is legal.
+
+    Returns an Evaluation, iterable as (objective, pts_value, team_survival,
+    robot_survival); log-space fields are attributes.
+    """
+    layers_dict = {int(j): tuple((int(a), int(b)) for a, b in offs) for j, offs in layers_dict.items()}
+    lat = get_lattice(harm, obstacles, layers_dict, connectivity, model)
+    poses = [tuple(int(x) for x in p) for p in poses]
+    assert len(poses) >= 1, "empty path"
+    for p in poses:
+        assert lat.pose_is_valid(p), f"invalid pose {p}"
+    k = len(layers_dict[0])
+    values = []  # per counted step: tuple of per-robot logs
+    if model == "discrete":
+        values.append(lat.pose_robot_logs(poses[0]))
+    for a, b in zip(poses, poses[1:]):
+        assert lat.move_is_legal(a, b), f"illegal move {a} -> {b}"
+        values.append(lat.move_robot_logs(a, b))
+    step_tsc = [tsc(v, team) for v in values]
+    log_pts = _lsum(step_tsc)
+    if path == "pts":
+        log_obj = log_pts
+    elif path == "pmm":
+        log_obj = min(step_tsc) if step_tsc else 0.0
+    else:
+        raise ValueError(path)
+    log_robot = [_lsum(v[i] for v in values) for i in range(k)]
+    log_team = _lsum(log_robot)
+    return Evaluation(log_obj, log_pts, log_team, log_robot)
