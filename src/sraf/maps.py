@@ -177,7 +177,7 @@ def threat_field(shape: tuple[int, int], threats, *, obstacles=None, name: str =
     Examples
     --------
     >>> m = threat_field((3, 3), [Threat((1, 1), 1.0, "step", 0.5, 1.0)])
-    >>> m.harm[1, 1], m.harm[0, 0]
+    >>> float(m.harm[1, 1]), float(m.harm[0, 0])
     (0.5, 0.0)
     """
     h, w = int(shape[0]), int(shape[1])
@@ -188,7 +188,7 @@ def threat_field(shape: tuple[int, int], threats, *, obstacles=None, name: str =
     with np.errstate(divide="ignore"):
         for t in threats:
             log_safe += np.log1p(-t.harm_at(rows, cols))
-    harm = -np.expm1(log_safe)
+    harm = 0.0 - np.expm1(log_safe)  # 0.0 - x: no -0.0 harm
     return ThreatMap(np.clip(harm, 0.0, 1.0), obstacles, name=name)
 
 

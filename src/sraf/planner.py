@@ -403,7 +403,7 @@ def choose(harm, formations=None, *, robots: int = 3, rotation_steps=None, **kwa
     >>> import numpy as np
     >>> ch = choose(np.full((6, 6), 0.1), robots=3)
     >>> [row["formation"] for row in ch.table][:1], ch.best.formation.name
-    (['line'], 'line')
+    (['column'], 'column')
     """
     if formations is None:
         formations = [b for b in BUILTINS if b != "diamond" or robots == 4]
@@ -411,26 +411,23 @@ def choose(harm, formations=None, *, robots: int = 3, rotation_steps=None, **kwa
         rotation_steps = [kwargs.pop("rotation_step", 0)]
     else:
         kwargs.pop("rotation_step", None)
-    rows, results = [], []
+    entries = []  # (sort key, table row, result or None)
     for f in formations:
         for step in rotation_steps:
-            name = f if isinstance(f, str) else "custom"
-            row = {"formation": name, "rotation_step": step}
+            row = {"formation": f if isinstance(f, str) else "custom", "rotation_step": step}
             try:
                 res = plan(harm, f, robots=robots if isinstance(f, str) else None, rotation_step=step, **kwargs)
             except SrafError as exc:
                 row.update(objective=0.0, log_objective=None, team_survival=0.0, expected_survivors=0.0,
                            steps=None, error=str(exc))
+                entries.append(((False, -math.inf, -math.inf), row, None))
             else:
-                results.append(res)
                 row.update(objective=res.objective, log_objective=res.log_objective,
                            team_survival=res.team_survival, expected_survivors=res.expected_survivors,
                            steps=res.steps, error=None)
-            rows.append(row)
-    if not results:
-        raise NoPathError("no candidate formation has a path: " + "; ".join(r["error"] for r in rows))
-    order = sorted(range(len(rows)), key=lambda i: (rows[i]["error"] is not None,
-                                                    -(rows[i]["log_objective"] if rows[i]["log_objective"] is not None else -math.inf)))
-    table = tuple(rows[i] for i in order)
-    best = max(results, key=lambda r: (r.log_objective, r.log_pts_value))
-    return Choice(best, table)
+                # best first: higher objective, then higher pts value (the pmm tie-break)
+                entries.append(((True, res.log_objective, res.log_pts_value), row, res))
+    entries.sort(key=lambda e: e[0], reverse=True)
+    if entries[0][2] is None:
+        raise NoPathError("no candidate formation has a path: " + "; ".join(e[1]["error"] for e in entries))
+    return Choice(entries[0][2], tuple(e[1] for e in entries))

@@ -9,6 +9,7 @@ import sys
 from ..formation import BUILTINS
 from ..io import load_map
 from ..planner import Choice, PlanResult, choose, plan
+from .outputs import add_output_arguments, write_outputs
 
 __all__ = ["register", "add_plan_arguments", "plan_kwargs", "format_plan", "candidates"]
 
@@ -50,6 +51,7 @@ def register(sub) -> None:
     p.add_argument("--map", required=True, metavar="FILE", help="harm map (.csv: comma-separated, first line = row 0; .npy)")
     add_plan_arguments(p)
     p.add_argument("--json", action="store_true", help="print one JSON object instead of a summary")
+    add_output_arguments(p)
     p.set_defaults(func=run)
 
 
@@ -62,6 +64,7 @@ def run(args) -> int:
     else:
         choice = choose(tmap, cands, robots=3 if args.robots is None else args.robots, **plan_kwargs(args))
         result = choice.best
+    write_outputs(args, result, tmap, choice)
     if args.json:
         out = result.to_dict()
         if choice is not None:
