@@ -22,6 +22,12 @@ BUILTINS = ("column", "line", "wedge", "diamond")
 Offsets = tuple[tuple[int, int], ...]
 
 
+def _unknown_name(name: str) -> FormationError:
+    return FormationError(
+        f"formation {name!r} is unknown; choose one of {', '.join(BUILTINS)} or give offsets 'r,c;r,c;...'"
+    )
+
+
 def builtin_offsets(name: str, robots: int) -> Offsets:
     """Offsets of a built-in formation with spacing 1 (robot 0 first).
 
@@ -33,9 +39,7 @@ def builtin_offsets(name: str, robots: int) -> Offsets:
     ((0, 0), (0, -1), (0, 1))
     """
     if name not in BUILTINS:
-        raise FormationError(
-            f"formation {name!r} is unknown; choose one of {', '.join(BUILTINS)} or give offsets 'r,c;r,c;...'"
-        )
+        raise _unknown_name(name)
     k = int(robots)
     if k < 1:
         raise FormationError(f"robots must be at least 1, got {robots}")
@@ -261,6 +265,8 @@ def make_formation(
         name = formation.strip().lower()
         k = (4 if name == "diamond" else 3) if robots is None else robots
         base = builtin_offsets(name, k)
+    elif isinstance(formation, str) and not any(ch.isdigit() for ch in formation):
+        raise _unknown_name(formation)
     else:
         name = "custom"
         base = _parse_offsets(formation)
