@@ -1,0 +1,397 @@
+"""Exposure of a plan or a driven trajectory: the paper's sampled metric and its exact limit.
+
+The paper (section IV-E) judges a plan by sampling: at every time sample several
+points on each robot's body are read, each contributing ``-ln s`` of the cell
+it lies in, and the sum is divided by the number of samples (lower is better).
+This module pins that metric down:
+
+**Motion.** A plan of ``T`` moves lasts ``T`` time units: during step ``t`` every
+robot moves at constant velocity from the centre of its cell at step ``t`` to
+the centre of its cell at step ``t + 1`` (a robot that keeps its cell, such as
+a rotation's pivot, stands still for the step).  A plan with no move is the
+team standing on its start cells for one time unit.
+
+**Time samples.** ``n_time`` samples per time unit, at the midpoints
+``t = (j + 1/2) / n_time``.  An arbitrary trajectory (rows ``(t, x, y)``,
+linearly interpolated) gets ``ceil(n_time * duration)`` samples at the
+midpoints of that many equal slices of its own ``[t_first, t_last]`` (one sample
+if its duration is 0).
+
+**Body points.** ``n_points = m * m`` points on the robot's unit-square body:
+the centres of a regular ``m x m`` grid of sub-squares, i.e. offsets
+``(i + 1/2) / m - 1/2`` for ``i = 0 .. m-1`` along each axis.  A point at
+``(row, col)`` lies in cell ``(floor(row + 1/2), floor(col + 1/2))``.
+
+**Metric.** ``metric = total / samples`` where ``total`` is the sum of
+``-ln s`` over every reading and ``samples`` counts the *readings*:
+``time samples x robots x n_points`` (``T * n_time * k * n_points`` for a plan).
+So the metric is the mean ``-ln s`` under a point of a robot's body at a
+uniformly random time of the traverse.  As ``n_time`` and ``n_points`` grow it
+converges to :attr:`ExactExposure.metric`, the time-average of the exact
+area-weighted exposure ``(1 / (k T)) sum_i int_0^T sum_cells overlap_i(t) (-ln s) dt``.
+
+That time integral is not the continuous planning model's ``ln S``: the model
+integrates over *distance* (a diagonal move counts sqrt(2) times as much as
+its duration, a pivot counts nothing), while the samples are taken in *time*.
+:class:`ExactExposure` gives both; ``path_integral`` is ``-ln`` of the team's
+survival under the continuous model (``tspr``).
+
+Survivability 0 gives ``-ln 0 = inf`` readings, so metrics can be ``inf``, never NaN.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import asdict, dataclass
+
+import numpy as np
+
+from .errors import SettingsError
+from .geometry import segment_stencil
+from .maps import ThreatMap, as_threat_map
+
+__all__ = [
+    "SampledExposure",
+    "ExactExposure",
+    "sampled_exposure",
+    "exact_exposure",
+    "trajectories_from_cells",
+    "body_offsets",
+    "plan_cells",
+    "DEFAULT_N_TIME",
+    "DEFAULT_N_POINTS",
+]
+
+#: default time samples per time unit (per plan step)
+DEFAULT_N_TIME = 10
+#: default points per robot body (a 3 x 3 grid)
+DEFAULT_N_POINTS = 9
+
+
+@dataclass(frozen=True)
+class SampledExposure:
+    """The paper's sampled-exposure metric of a plan or trajectory set (lower is better).
+
+    Attributes
+    ----------
+    metric : float
+        ``total / samples``; ``inf`` if some reading lies on a cell of survivability 0.
+    total : float
+        Sum of ``-ln s`` over every reading.
+    samples : int
+        Number of readings: time samples x robots x ``n_points``.
+    robot_metric : tuple of float
+        Each robot's own ``total / samples``.
+    n_time, n_points : int
+        Time samples per time unit and points per body.
+    duration : float
+        Time covered (plan steps; at least 1 for a plan, see the module docs).
+    outside : int
+        Readings that fell off the map (only possible for trajectories); they
+        read the nearest edge cell.
+    """
+
+    metric: float
+    total: float
+    samples: int
+    robot_metric: tuple[float, ...]
+    n_time: int
+    n_points: int
+    duration: float
+    outside: int = 0
+
+    def to_dict(self) -> dict:
+        """Plain dict of the fields (floats may be ``inf``)."""
+        d = asdict(self)
+        d["robot_metric"] = list(self.robot_metric)
+        return d
+
+
+@dataclass(frozen=True)
+class ExactExposure:
+    """Exact exposure of a grid plan, the limits the sampled metric converges to.
+
+    Attributes
+    ----------
+    metric : float
+        ``time_integral / (robots * duration)``: the limit of
+        :attr:`SampledExposure.metric` as ``n_time, n_points -> inf``.
+    time_integral : float
+        ``sum_i int_0^T sum_cells overlap_i(t) * (-ln s_cell) dt`` (a move lasts one
+        time unit; a robot standing still is exposed to its own cell).
+    path_integral : float
+        ``sum_i sum_moves -ln S_i``, the continuous model's exposure over distance
+        (``= -ln`` team survival of the continuous model; 0 for a plan with no move).
+    robot_metric, robot_time_integral, robot_path_integral : tuple of float
+        The same per robot.
+    robots : int
+    duration : float
+        ``T`` time units (1 for a plan with no move).
+    """
+
+    metric: float
+    time_integral: float
+    path_integral: float
+    robot_metric: tuple[float, ...]
+    robot_time_integral: tuple[float, ...]
+    robot_path_integral: tuple[float, ...]
+    robots: int
+    duration: float
+
+    def to_dict(self) -> dict:
+        """Plain dict of the fields (floats may be ``inf``)."""
+        d = asdict(self)
+        for k in ("robot_metric", "robot_time_integral", "robot_path_integral"):
+            d[k] = list(d[k])
+        return d
+
+
+# ---------------------------------------------------------------------------
+# inputs
+# ---------------------------------------------------------------------------
+
+
+def plan_cells(result_or_cells) -> np.ndarray:
+    """Cells per step per robot as an int array of shape ``(T + 1, k, 2)``.
+
+    Accepts a :class:`sraf.PlanResult` (its ``cells``) or the cells themselves.
+    """
+    cells = getattr(result_or_cells, "cells", result_or_cells)
+    try:
+        arr = np.asarray(cells, dtype=np.float64)
+    except (TypeError, ValueError):
+        raise SettingsError("cells must be a sequence of steps, each a sequence of (row, col) per robot") from None
+    if arr.ndim != 3 or arr.shape[-1] != 2 or arr.shape[0] == 0 or arr.shape[1] == 0:
+        raise SettingsError(
+            f"cells must have shape (steps + 1, robots, 2), got {arr.shape}"
+        )
+    if not np.all(np.isfinite(arr)) or not np.all(arr == np.round(arr)):
+        raise SettingsError("cells must be integer (row, col) pairs")
+    return arr.astype(np.int64)
+
+
+def _check_cells_on_map(cells: np.ndarray, tmap: ThreatMap) -> None:
+    h, w = tmap.shape
+    bad = (cells[..., 0] < 0) | (cells[..., 0] >= h) | (cells[..., 1] < 0) | (cells[..., 1] >= w)
+    if bad.any():
+        t, i = np.argwhere(bad)[0]
+        raise SettingsError(f"robot {i} at step {t} is on cell {tuple(int(v) for v in cells[t, i])}, off the {h}x{w} map")
+
+
+def trajectories_from_cells(result_or_cells) -> list[np.ndarray]:
+    """Each robot's trajectory ``(t, x, y)`` in cell coordinates for a grid plan.
+
+    One row per step: ``t`` = step index, ``x`` = column, ``y`` = row (cell
+    ``(r, c)`` is centred at ``x = c, y = r``), so linear interpolation between
+    rows is the constant-velocity motion of the module docs.
+
+    Examples
+    --------
+    >>> trajectories_from_cells([[(2, 0)], [(1, 1)]])[0].tolist()
+    [[0.0, 0.0, 2.0], [1.0, 1.0, 1.0]]
+    """
+    cells = plan_cells(result_or_cells)
+    t = np.arange(cells.shape[0], dtype=np.float64)
+    return [np.column_stack([t, cells[:, i, 1], cells[:, i, 0]]).astype(np.float64) for i in range(cells.shape[1])]
+
+
+def _as_trajectories(obj) -> tuple[list[np.ndarray], bool]:
+    """(trajectories, came_from_grid_plan)."""
+    if hasattr(obj, "cells"):
+        return trajectories_from_cells(obj), True
+    try:
+        arr = np.asarray(obj, dtype=np.float64)
+    except (TypeError, ValueError):
+        arr = None  # ragged: trajectories of different lengths
+    if arr is not None and arr.ndim == 3 and arr.shape[-1] == 2:
+        return trajectories_from_cells(arr), True
+    trajs = []
+    for i, tr in enumerate(obj):
+        a = np.asarray(tr, dtype=np.float64)
+        if a.ndim != 2 or a.shape[1] != 3 or a.shape[0] == 0:
+            raise SettingsError(f"trajectory of robot {i} must be rows (t, x, y), got shape {a.shape}")
+        if not np.all(np.isfinite(a)):
+            raise SettingsError(f"trajectory of robot {i} has non-finite values")
+        if np.any(np.diff(a[:, 0]) < 0):
+            raise SettingsError(f"trajectory of robot {i}: times must be non-decreasing")
+        trajs.append(a)
+    if not trajs:
+        raise SettingsError("no trajectories given")
+    return trajs, False
+
+
+def body_offsets(n_points: int) -> np.ndarray:
+    """The ``n_points = m*m`` sample points of a unit-square body, as ``(drow, dcol)`` offsets.
+
+    Examples
+    --------
+    >>> body_offsets(4).tolist()
+    [[-0.25, -0.25], [-0.25, 0.25], [0.25, -0.25], [0.25, 0.25]]
+    """
+    m = math.isqrt(int(n_points)) if int(n_points) > 0 else 0
+    if m < 1 or m * m != n_points:
+        raise SettingsError(f"n_points must be a perfect square (1, 4, 9, 16, ...), got {n_points!r}")
+    g = (np.arange(m) + 0.5) / m - 0.5
+    dr, dc = np.meshgrid(g, g, indexing="ij")
+    return np.column_stack([dr.ravel(), dc.ravel()])
+
+
+def _check_n_time(n_time) -> int:
+    if int(n_time) != n_time or n_time < 1:
+        raise SettingsError(f"n_time must be a positive integer, got {n_time!r}")
+    return int(n_time)
+
+
+def _neg_log_s(tmap: ThreatMap) -> np.ndarray:
+    # -ln s >= 0 everywhere; +inf (not NaN) where s = 0; 0.0 - x avoids -0.0
+    return 0.0 - tmap.log_survivability()
+
+
+# ---------------------------------------------------------------------------
+# metrics
+# ---------------------------------------------------------------------------
+
+
+def sampled_exposure(result_or_cells, tmap, *, n_time: int = DEFAULT_N_TIME,
+                     n_points: int = DEFAULT_N_POINTS) -> SampledExposure:
+    """The paper's sampled-exposure metric of a plan or of driven trajectories (lower is better).
+
+    Parameters
+    ----------
+    result_or_cells : PlanResult, cells, or list of trajectories
+        A plan (its ``cells``), cells of shape ``(T + 1, k, 2)``, or one array of
+        rows ``(t, x, y)`` per robot in cell coordinates (``x`` = column, ``y`` =
+        row, cell ``(r, c)`` centred at ``(x, y) = (c, r)``), e.g. recorded by
+        :func:`sraf.simulate.replay`.
+    tmap : ThreatMap or array_like
+        The harm map read at every sample point.
+    n_time : int
+        Time samples per time unit (per plan step).
+    n_points : int
+        Points per robot body, a perfect square (``m x m`` grid of sub-square centres).
+
+    Returns
+    -------
+    SampledExposure
+
+    Examples
+    --------
+    >>> import math, numpy as np
+    >>> harm = np.array([[0.5], [0.0]])
+    >>> e = sampled_exposure([[(1, 0)], [(0, 0)]], harm, n_time=2, n_points=1)
+    >>> e.samples, round(e.metric / math.log(2), 6)      # samples at t = 1/4 (row 0.75) and 3/4 (row 0.25)
+    (2, 0.5)
+    """
+    tmap = as_threat_map(tmap)
+    n_time = _check_n_time(n_time)
+    offs = body_offsets(n_points)
+    trajs, grid = _as_trajectories(result_or_cells)
+    if grid:
+        _check_cells_on_map(plan_cells(result_or_cells), tmap)
+    nls = _neg_log_s(tmap)
+    h, w = tmap.shape
+    totals, counts, outside = [], [], 0
+    duration = 0.0
+    for tr in trajs:
+        t0, t1 = float(tr[0, 0]), float(tr[-1, 0])
+        dur = t1 - t0
+        if dur > 0:
+            # ceil with a tolerance so that a plan's integer duration gives exactly n_time per step
+            n = max(1, math.ceil(n_time * dur - 1e-9))
+            ts = t0 + (np.arange(n) + 0.5) * (dur / n)
+            x = np.interp(ts, tr[:, 0], tr[:, 1])
+            y = np.interp(ts, tr[:, 0], tr[:, 2])
+        else:
+            n = 1
+            x, y = tr[-1:, 1], tr[-1:, 2]
+        duration = max(duration, dur)
+        rows = np.floor(y[:, None] + offs[None, :, 0] + 0.5).astype(np.int64)
+        cols = np.floor(x[:, None] + offs[None, :, 1] + 0.5).astype(np.int64)
+        off = (rows < 0) | (rows >= h) | (cols < 0) | (cols >= w)
+        outside += int(off.sum())
+        vals = nls[np.clip(rows, 0, h - 1), np.clip(cols, 0, w - 1)]
+        totals.append(float(vals.sum()))
+        counts.append(int(vals.size))
+    total = float(sum(totals))
+    samples = int(sum(counts))
+    return SampledExposure(
+        metric=total / samples,
+        total=total,
+        samples=samples,
+        robot_metric=tuple(tt / c for tt, c in zip(totals, counts)),
+        n_time=n_time,
+        n_points=int(n_points),
+        duration=max(duration, 1.0) if grid else duration,
+        outside=outside,
+    )
+
+
+def exact_exposure(result_or_cells, tmap) -> ExactExposure:
+    """The exact exposure of a grid plan: the sampled metric's limit and the continuous model's integral.
+
+    Each move's swept-square integral comes from
+    :func:`sraf.geometry.segment_stencil` (exact): a robot moving a distance
+    ``L`` in one time unit has time integral ``(1 / L) sum(coef * -ln s)`` and path
+    integral ``sum(coef * -ln s)``; a robot standing still has time integral
+    ``-ln s`` of its cell and path integral 0.
+
+    Parameters
+    ----------
+    result_or_cells : PlanResult or cells of shape ``(T + 1, k, 2)``
+    tmap : ThreatMap or array_like
+
+    Returns
+    -------
+    ExactExposure
+
+    Examples
+    --------
+    >>> import math, numpy as np
+    >>> harm = np.array([[0.5], [0.0]])
+    >>> e = exact_exposure([[(1, 0)], [(0, 0)]], harm)
+    >>> round(e.metric / math.log(2), 6), round(e.path_integral / math.log(2), 6)
+    (0.5, 0.5)
+    """
+    if not hasattr(result_or_cells, "cells"):
+        arr = None
+        try:
+            arr = np.asarray(result_or_cells, dtype=np.float64)
+        except (TypeError, ValueError):
+            pass
+        if arr is None or arr.ndim != 3 or arr.shape[-1] != 2:
+            raise SettingsError("exact_exposure needs a grid plan (a PlanResult or cells); "
+                                "for driven trajectories use sampled_exposure")
+    cells = plan_cells(result_or_cells)
+    tmap = as_threat_map(tmap)
+    _check_cells_on_map(cells, tmap)
+    nls = _neg_log_s(tmap)
+    steps, k = cells.shape[0] - 1, cells.shape[1]
+    time_i, path_i = [], []
+    for i in range(k):
+        tt = pp = 0.0
+        if steps == 0:
+            tt = float(nls[cells[0, i, 0], cells[0, i, 1]])
+        for s in range(steps):
+            a = (int(cells[s, i, 0]), int(cells[s, i, 1]))
+            b = (int(cells[s + 1, i, 0]), int(cells[s + 1, i, 1]))
+            if a == b:
+                tt += float(nls[a])
+                continue
+            length = math.hypot(b[0] - a[0], b[1] - a[1])
+            # coefficients are positive, so inf * coef stays inf (no 0 * inf NaN)
+            v = sum(w * float(nls[r, c]) for r, c, w in segment_stencil(a, b))
+            pp += v
+            tt += v / length
+        time_i.append(tt)
+        path_i.append(pp)
+    duration = float(max(steps, 1))
+    return ExactExposure(
+        metric=float(sum(time_i)) / (k * duration),
+        time_integral=float(sum(time_i)),
+        path_integral=float(sum(path_i)),
+        robot_metric=tuple(x / duration for x in time_i),
+        robot_time_integral=tuple(time_i),
+        robot_path_integral=tuple(path_i),
+        robots=k,
+        duration=duration,
+    )
