@@ -1,0 +1,226 @@
+"""Monte Carlo survival: draw harm events along a plan and count who comes through.
+
+Two event models, matching the planner's two survivability models:
+
+- ``discrete``: every pose the plan visits — the start pose included, as in the
+  planner's discrete model — is one independent Bernoulli(``harm``) event per
+  robot, on the cell that robot stands on.  A robot that keeps its cell through
+  a move (a rotation's pivot) meets that cell again at the next pose.
+- ``continuous``: every move is one event per robot, harming it with probability
+  ``1 - S_i`` where ``ln S_i = sum(coef * ln s)`` over the move's swept-square
+  stencil (:func:`sraf.geometry.segment_stencil`); a robot that does not move
+  has ``S_i = 1``.  A plan with no move has no event.
+
+A robot survives a trial when no event harms it; the team survives when every
+robot does.  Proportions come with Wilson score intervals (default 95 %).
+Trials are drawn in chunks with ``numpy.random.default_rng(seed)``, so the same
+seed and ``trials`` give the same result whatever the chunk size.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+from scipy.stats import norm
+
+from .errors import SettingsError
+from .evaluate import plan_cells
+from .geometry import segment_stencil
+from .maps import as_threat_map
+
+__all__ = ["Proportion", "SurvivalEstimate", "simulate_survival", "event_probabilities", "wilson_interval"]
+
+MODELS = ("discrete", "continuous")
+#: random numbers drawn per chunk (bounds memory; results do not depend on it)
+_CHUNK_DRAWS = 4_000_000
+
+
+@dataclass(frozen=True)
+class Proportion:
+    """A simulated probability with its confidence interval."""
+
+    estimate: float
+    low: float
+    high: float
+    successes: int
+    trials: int
+
+    def contains(self, p: float) -> bool:
+        """Whether ``p`` lies inside ``[low, high]``."""
+        return self.low <= p <= self.high
+
+
+@dataclass(frozen=True)
+class SurvivalEstimate:
+    """Simulated team and per-robot survival of a plan.
+
+    Attributes
+    ----------
+    team : Proportion
+        Fraction of trials in which every robot came through.
+    robots : tuple of Proportion
+        Each robot's own fraction.
+    expected_survivors : float
+        Mean number of robots that came through per trial.
+    model : str
+        ``discrete`` or ``continuous`` event model.
+    trials, seed : int
+    confidence : float
+        Level of the Wilson intervals.
+    predicted_team, predicted_robots : float, tuple of float
+        The exact probabilities the events imply (what the planner reports for
+        the same model), for comparison.
+    """
+
+    team: Proportion
+    robots: tuple[Proportion, ...]
+    expected_survivors: float
+    model: str
+    trials: int
+    seed: int
+    confidence: float
+    predicted_team: float
+    predicted_robots: tuple[float, ...]
+
+    def to_dict(self) -> dict:
+        """JSON-ready dict."""
+        def prop(p: Proportion) -> dict:
+            return {"estimate": p.estimate, "low": p.low, "high": p.high, "successes": p.successes, "trials": p.trials}
+
+        return {
+            "model": self.model, "trials": self.trials, "seed": self.seed, "confidence": self.confidence,
+            "team": prop(self.team), "robots": [prop(p) for p in self.robots],
+            "expected_survivors": self.expected_survivors,
+            "predicted_team": self.predicted_team, "predicted_robots": list(self.predicted_robots),
+        }
+
+
+def wilson_interval(successes: int, trials: int, confidence: float = 0.95) -> tuple[float, float]:
+    """Wilson score interval for a binomial proportion.
+
+    Examples
+    --------
+    >>> lo, hi = wilson_interval(50, 100)
+    >>> round(lo, 4), round(hi, 4)
+    (0.4038, 0.5962)
+    >>> wilson_interval(0, 10)[0], wilson_interval(10, 10)[1]
+    (0.0, 1.0)
+    """
+    if trials <= 0:
+        raise SettingsError(f"trials must be positive, got {trials}")
+    if not 0.0 < confidence < 1.0:
+        raise SettingsError(f"confidence must be in (0, 1), got {confidence}")
+    z = float(norm.ppf(0.5 + confidence / 2.0))
+    n, p = float(trials), successes / trials
+    denom = 1.0 + z * z / n
+    centre = (p + z * z / (2.0 * n)) / denom
+    half = z * math.sqrt(p * (1.0 - p) / n + z * z / (4.0 * n * n)) / denom
+    # clamp the rounding noise at the ends (0 or all successes)
+    lo = 0.0 if successes == 0 else max(0.0, centre - half)
+    hi = 1.0 if successes == trials else min(1.0, centre + half)
+    return lo, hi
+
+
+def event_probabilities(result_or_cells, tmap, model: str = "discrete") -> np.ndarray:
+    """Harm probability of every event, shape ``(events, robots)`` (see the module docs).
+
+    Examples
+    --------
+    >>> event_probabilities([[(1, 0)], [(0, 0)]], [[0.5], [0.0]], "discrete").tolist()
+    [[0.0], [0.5]]
+    >>> [round(float(p), 6) for p in event_probabilities([[(1, 0)], [(0, 0)]], [[0.75], [0.0]], "continuous")[:, 0]]
+    [0.5]
+    """
+    if model not in MODELS:
+        raise SettingsError(f"model {model!r} is unknown; choose one of {', '.join(MODELS)}")
+    cells = plan_cells(result_or_cells)
+    tmap = as_threat_map(tmap)
+    h, w = tmap.shape
+    if cells[..., 0].min() < 0 or cells[..., 0].max() >= h or cells[..., 1].min() < 0 or cells[..., 1].max() >= w:
+        raise SettingsError(f"the plan leaves the {h}x{w} map")
+    if model == "discrete":
+        return tmap.harm[cells[..., 0], cells[..., 1]].astype(np.float64)
+    lns = tmap.log_survivability()
+    steps, k = cells.shape[0] - 1, cells.shape[1]
+    out = np.zeros((steps, k))
+    for s in range(steps):
+        for i in range(k):
+            a, b = tuple(int(v) for v in cells[s, i]), tuple(int(v) for v in cells[s + 1, i])
+            log_s = sum(wt * lns[r, c] for r, c, wt in segment_stencil(a, b))
+            out[s, i] = -math.expm1(log_s)  # 1 - S, accurate for small harms; S = 0 gives 1
+    return out
+
+
+def simulate_survival(result_or_cells, tmap, *, model: str | None = None, trials: int = 100_000, seed: int = 0,
+                      confidence: float = 0.95) -> SurvivalEstimate:
+    """Simulate harm events along a plan: team and per-robot survival with Wilson intervals.
+
+    Parameters
+    ----------
+    result_or_cells : PlanResult or cells ``(T + 1, k, 2)``
+    tmap : ThreatMap or array_like
+    model : {"discrete", "continuous"}, optional
+        Event model; default the plan's own ``settings["model"]`` (``discrete``
+        for bare cells).
+    trials : int
+        Independent repetitions of the traverse.
+    seed : int
+        Seed of ``numpy.random.default_rng``.
+    confidence : float
+        Level of the intervals.
+
+    Returns
+    -------
+    SurvivalEstimate
+
+    Examples
+    --------
+    >>> est = simulate_survival([[(1, 0)], [(0, 0)]], [[0.5], [0.0]], trials=2000, seed=1)
+    >>> est.team.contains(0.5), est.predicted_team
+    (True, 0.5)
+    """
+    if model is None:
+        model = getattr(result_or_cells, "settings", {}).get("model", "discrete")
+    if int(trials) != trials or trials < 1:
+        raise SettingsError(f"trials must be a positive integer, got {trials!r}")
+    trials = int(trials)
+    probs = event_probabilities(result_or_cells, tmap, model)
+    n_events, k = probs.shape
+    rng = np.random.default_rng(seed)
+    alive_count = np.zeros(k, dtype=np.int64)
+    team_count = 0
+    survivors_sum = 0
+    per_chunk = max(1, _CHUNK_DRAWS // max(1, n_events * k))
+    done = 0
+    while done < trials:
+        n = min(per_chunk, trials - done)
+        if n_events:
+            u = rng.random((n, n_events, k))
+            alive = ~(u < probs[None]).any(axis=1)  # (n, k): no event harmed the robot
+        else:
+            alive = np.ones((n, k), dtype=bool)
+        alive_count += alive.sum(axis=0)
+        team_count += int(alive.all(axis=1).sum())
+        survivors_sum += int(alive.sum())
+        done += n
+    with np.errstate(divide="ignore"):
+        log_surv = np.log1p(-probs).sum(axis=0) if n_events else np.zeros(k)
+    pred_robots = tuple(float(math.exp(x)) for x in log_surv)
+
+    def prop(s: int) -> Proportion:
+        lo, hi = wilson_interval(s, trials, confidence)
+        return Proportion(s / trials, lo, hi, int(s), trials)
+
+    return SurvivalEstimate(
+        team=prop(team_count),
+        robots=tuple(prop(int(s)) for s in alive_count),
+        expected_survivors=survivors_sum / trials,
+        model=model,
+        trials=trials,
+        seed=int(seed),
+        confidence=float(confidence),
+        predicted_team=float(math.exp(float(log_surv.sum()))),
+        predicted_robots=pred_robots,
+    )
