@@ -227,7 +227,7 @@ def plot_plan(result: PlanResult, tmap, ax=None, *, footprints: int = 3, title: 
         handles = [
             Line2D([], [], color=PATH_COLOR, linewidth=2, label="robot paths"),
             Line2D([], [], marker="o", linestyle="none", color=START_COLOR, markeredgecolor="white",
-                   label="start (robot 0)"),
+                   markersize=8, label="start (robot 0)"),
             Line2D([], [], marker="*", linestyle="none", color=GOAL_COLOR, markeredgecolor="black",
                    markersize=10, label="goal (robot 0)"),
             Patch(fill=False, edgecolor=FOOTPRINT_COLOR, linestyle="--", label="formation en route"),

@@ -27,6 +27,11 @@ from .errors import SrafError
 from .maps import ThreatMap
 from .planner import PlanResult
 
+try:  # one place for the convention when the I/O layer provides it
+    from .io import cell_to_world as _io_cell_to_world
+except ImportError:  # pragma: no cover - older sraf.io
+    _io_cell_to_world = None
+
 __all__ = [
     "BagError",
     "MAP_TOPIC",
@@ -68,14 +73,12 @@ def cell_to_world(tmap: ThreatMap, r: float, c: float) -> tuple[float, float]:
     >>> cell_to_world(m, 0, 1)   # top-right cell
     (10.75, 0.25)
     """
-    try:  # one place for the convention, if the I/O layer provides it
-        from .io import cell_to_world as _io_cell_to_world  # type: ignore[attr-defined]
-    except ImportError:
-        h = tmap.shape[0]
-        ox, oy = tmap.origin
-        return (ox + (c + 0.5) * tmap.resolution, oy + (h - 1 - r + 0.5) * tmap.resolution)
-    x, y = _io_cell_to_world(tmap, r, c)
-    return (float(x), float(y))
+    if _io_cell_to_world is not None:
+        x, y = _io_cell_to_world(tmap, r, c)
+        return (float(x), float(y))
+    h = tmap.shape[0]
+    ox, oy = tmap.origin
+    return (ox + (c + 0.5) * tmap.resolution, oy + (h - 1 - r + 0.5) * tmap.resolution)
 
 
 def robot_yaws(cells: list[tuple[int, int]]) -> list[float]:
@@ -101,11 +104,11 @@ def robot_yaws(cells: list[tuple[int, int]]) -> list[float]:
         yaws[t] = nxt
     last = None
     for t in range(n):  # after the last move (or never moved): keep the last heading / face forward
-        if yaws[t] is None:
-            yaws[t] = last if last is not None else math.pi / 2
         if t > 0 and cells[t] != cells[t - 1]:
             (r0, c0), (r1, c1) = cells[t - 1], cells[t]
             last = math.atan2(-(r1 - r0), c1 - c0)
+        if yaws[t] is None:
+            yaws[t] = last if last is not None else math.pi / 2
     return [float(y) for y in yaws]  # type: ignore[arg-type]
 
 
