@@ -1,0 +1,345 @@
+"""Replay a plan in the IR-SIM robot simulator and measure the exposure of what the robots drove.
+
+One IR-SIM robot per formation member starts on its first planned cell; the
+simulator's own ``dash`` controller (omnidirectional by default, or
+differential drive) drives it to each next waypoint, the centre of its next
+planned cell in world coordinates.  The team advances in *lockstep*: every
+robot gets waypoint ``t + 1`` once every robot is within the goal threshold of
+waypoint ``t`` (a formation keeps together; a robot that arrives early waits,
+and a rotation's pivot simply stays).  Each robot's pose is recorded after
+every simulator step, and the paper's sampled-exposure metric
+(:func:`sraf.evaluate.sampled_exposure`) is evaluated on those recorded
+trajectories.
+
+**Coordinates.** Cell ``(r, c)`` of an ``H x W`` map with ``resolution`` metres
+per cell and lower-left corner ``origin = (ox, oy)`` (as in ROS map_server) has
+its centre at ``x = ox + (c + 1/2) res``, ``y = oy + (H - r - 1/2) res``.
+Recorded trajectories are returned both in world coordinates (seconds, metres,
+heading) and in cell coordinates ``(t, x = column, y = row)`` with time in
+*nominal steps* (``resolution / speed`` seconds, the time an orthogonal move
+takes at full speed), so that ``n_time`` means samples per plan step as for a
+plan.
+
+**What IR-SIM does not model here.** Robots are drawn as squares of 0.8 cell but
+collisions are ignored (``collision_mode: unobstructed``): neighbouring
+formation members stand one cell apart, so their unit bodies touch by design.
+The body read by the metric is always the axis-aligned unit square centred on
+the robot (a differential-drive robot's heading is not used).  Threats are
+not simulated by IR-SIM; the harm map is read by the metric, and drawn under
+the robots in the GIF.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import os
+import io
+import math
+import shutil
+import tempfile
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+import yaml
+
+from .errors import SettingsError
+from .evaluate import DEFAULT_N_POINTS, DEFAULT_N_TIME, SampledExposure, plan_cells, sampled_exposure
+from .maps import ThreatMap, as_threat_map
+
+__all__ = ["Replay", "replay", "cell_to_world", "world_to_cell", "world_yaml", "KINEMATICS"]
+
+KINEMATICS = ("omni", "diff")
+
+
+@dataclass(frozen=True)
+class Replay:
+    """What the simulated robots drove, and its sampled exposure.
+
+    Attributes
+    ----------
+    trajectories : tuple of ndarray
+        Per robot, rows ``(t, x, y)`` in cell coordinates (``x`` = column, ``y`` =
+        row; ``t`` in nominal steps), the input :func:`sraf.evaluate.sampled_exposure` takes.
+    world_trajectories : tuple of ndarray
+        Per robot, rows ``(seconds, x, y, heading)`` in world coordinates.
+    exposure : SampledExposure
+        The sampled-exposure metric of ``trajectories``.
+    arrived : bool
+        Every robot reached every waypoint (within ``goal_threshold``) before its time limit.
+    sim_steps : int
+        Simulator steps taken.
+    sim_time : float
+        Seconds of simulated time.
+    kinematics : str
+        ``omni`` or ``diff``.
+    world : str
+        The IR-SIM world file (YAML) the replay ran.
+    gif : str or None
+        Path of the saved animation.
+    """
+
+    trajectories: tuple[np.ndarray, ...]
+    world_trajectories: tuple[np.ndarray, ...]
+    exposure: SampledExposure
+    arrived: bool
+    sim_steps: int
+    sim_time: float
+    kinematics: str
+    world: str
+    gif: str | None = None
+
+    def to_dict(self) -> dict:
+        """JSON-ready summary (trajectories included, in world coordinates)."""
+        return {
+            "exposure": self.exposure.to_dict(), "arrived": self.arrived, "sim_steps": self.sim_steps,
+            "sim_time": self.sim_time, "kinematics": self.kinematics, "gif": self.gif,
+            "world_trajectories": [tr.tolist() for tr in self.world_trajectories],
+        }
+
+
+def cell_to_world(tmap: ThreatMap, rows, cols) -> tuple[np.ndarray, np.ndarray]:
+    """World ``(x, y)`` of cell coordinates ``(row, col)`` (see the module docs).
+
+    Examples
+    --------
+    >>> m = ThreatMap([[0.0, 0.0], [0.0, 0.0], [0.0, 0.0]], resolution=2.0, origin=(10.0, 0.0))
+    >>> [float(v) for v in cell_to_world(m, 0, 1)]
+    [13.0, 5.0]
+    """
+    h, _ = tmap.shape
+    res, (ox, oy) = tmap.resolution, tmap.origin
+    return ox + (np.asarray(cols, dtype=float) + 0.5) * res, oy + (h - np.asarray(rows, dtype=float) - 0.5) * res
+
+
+def world_to_cell(tmap: ThreatMap, x, y) -> tuple[np.ndarray, np.ndarray]:
+    """Cell coordinates ``(row, col)`` (floats) of world points, the inverse of :func:`cell_to_world`."""
+    h, _ = tmap.shape
+    res, (ox, oy) = tmap.resolution, tmap.origin
+    return h - 0.5 - (np.asarray(y, dtype=float) - oy) / res, (np.asarray(x, dtype=float) - ox) / res - 0.5
+
+
+def _import_irsim():
+    """Import IR-SIM quietly: it prints its backend probing to stdout and switches matplotlib's backend."""
+    import matplotlib
+
+    before = matplotlib.get_backend()
+    with contextlib.redirect_stdout(io.StringIO()):
+        import irsim
+    if matplotlib.get_backend() != before:
+        with contextlib.suppress(Exception):
+            matplotlib.use(before)
+    return irsim
+
+
+def world_yaml(result_or_cells, tmap, *, kinematics: str = "omni", speed: float = 1.0, step_time: float = 0.1,
+               goal_threshold: float | None = None) -> str:
+    """The IR-SIM world file that replays a plan: one robot per formation member on its start cell."""
+    if kinematics not in KINEMATICS:
+        raise SettingsError(f"kinematics {kinematics!r} is unknown; choose one of {', '.join(KINEMATICS)}")
+    if not (math.isfinite(speed) and speed > 0):
+        raise SettingsError(f"speed must be a positive number of metres per second, got {speed!r}")
+    if not (math.isfinite(step_time) and step_time > 0):
+        raise SettingsError(f"step_time must be a positive number of seconds, got {step_time!r}")
+    tmap = as_threat_map(tmap)
+    cells = plan_cells(result_or_cells)
+    h, w = tmap.shape
+    res = tmap.resolution
+    thr = _threshold(goal_threshold, speed, step_time)
+    xs, ys = cell_to_world(tmap, cells[..., 0], cells[..., 1])
+    robots = []
+    for i in range(cells.shape[1]):
+        heading = _heading(xs[:, i], ys[:, i])
+        robot = {
+            "name": f"robot_{i}",
+            "kinematics": {"name": kinematics},
+            "shape": {"name": "rectangle", "length": 0.8 * res, "width": 0.8 * res},
+            "state": [float(xs[0, i]), float(ys[0, i]), heading],
+            "goal": [float(xs[0, i]), float(ys[0, i]), heading],
+            "goal_threshold": thr,
+            "behavior": {"name": "dash"},
+            "plot": {"show_trajectory": True, "show_goal": False},
+        }
+        if kinematics == "omni":
+            robot["vel_max"] = [speed, speed]
+            robot["vel_min"] = [-speed, -speed]
+        else:
+            # a quick turn keeps the drive's turning circle inside the goal threshold
+            robot["vel_max"] = [speed, 8.0]
+            robot["vel_min"] = [-speed, -8.0]
+        robots.append(robot)
+    world = {
+        "world": {
+            "height": float(h * res), "width": float(w * res), "step_time": float(step_time),
+            "sample_time": float(step_time), "offset": [float(tmap.origin[0]), float(tmap.origin[1])],
+            "collision_mode": "unobstructed",
+        },
+        "robot": robots,
+    }
+    return yaml.safe_dump(world, sort_keys=False)
+
+
+def _threshold(goal_threshold, speed, step_time) -> float:
+    # an omni robot moves speed*step_time per step: a threshold above half of that always stops it
+    thr = 0.6 * speed * step_time if goal_threshold is None else float(goal_threshold)
+    if not (math.isfinite(thr) and thr > 0):
+        raise SettingsError(f"goal_threshold must be a positive number of metres, got {goal_threshold!r}")
+    return thr
+
+
+def _heading(xs: np.ndarray, ys: np.ndarray) -> float:
+    """Direction of the first move (so a differential drive starts facing it), 0 if it never moves."""
+    for x, y in zip(xs[1:], ys[1:]):
+        if (x, y) != (xs[0], ys[0]):
+            return float(math.atan2(y - ys[0], x - xs[0]))
+    return 0.0
+
+
+def replay(result_or_cells, tmap, *, kinematics: str = "omni", speed: float = 1.0, step_time: float = 0.1,
+           goal_threshold: float | None = None, gif=None, frames_per_step: int = 3, max_seconds_per_step: float | None = None,
+           n_time: int = DEFAULT_N_TIME, n_points: int = DEFAULT_N_POINTS) -> Replay:
+    """Drive a plan in IR-SIM (headless, deterministic) and evaluate the trajectories the robots drove.
+
+    Parameters
+    ----------
+    result_or_cells : PlanResult or cells ``(T + 1, k, 2)``
+    tmap : ThreatMap or array_like
+        Gives the world coordinates (``resolution``, ``origin``; 1 m cells at the
+        origin for a bare array) and the harm the metric reads.
+    kinematics : {"omni", "diff"}
+        Omnidirectional or differential-drive robots.
+    speed : float
+        Top speed in metres per second.
+    step_time : float
+        Simulator time step in seconds.
+    goal_threshold : float, optional
+        Distance (metres) at which a waypoint counts as reached (default
+        ``0.6 * speed * step_time``).
+    gif : path, optional
+        Save an animation there (written atomically).
+    frames_per_step : int
+        GIF frames per nominal step.
+    max_seconds_per_step : float, optional
+        Time limit per waypoint (default 10 nominal steps); a team that misses
+        it moves on and the result has ``arrived=False``.
+    n_time, n_points : int
+        Sampling of the exposure metric (per nominal step, per body).
+
+    Returns
+    -------
+    Replay
+    """
+    tmap = as_threat_map(tmap)
+    cells = plan_cells(result_or_cells)
+    h, w = tmap.shape
+    if cells[..., 0].min() < 0 or cells[..., 0].max() >= h or cells[..., 1].min() < 0 or cells[..., 1].max() >= w:
+        raise SettingsError(f"the plan leaves the {h}x{w} map")
+    text = world_yaml(cells, tmap, kinematics=kinematics, speed=speed, step_time=step_time, goal_threshold=goal_threshold)
+    thr = _threshold(goal_threshold, speed, step_time)
+    nominal = tmap.resolution / speed  # seconds per orthogonal step at full speed
+    limit = 10.0 * nominal if max_seconds_per_step is None else float(max_seconds_per_step)
+    if not (math.isfinite(limit) and limit > 0):
+        raise SettingsError(f"max_seconds_per_step must be positive, got {max_seconds_per_step!r}")
+    max_sim = max(1, math.ceil(limit / step_time))
+    frame_every = max(1, round(nominal / step_time / max(1, int(frames_per_step))))
+    xs, ys = cell_to_world(tmap, cells[..., 0], cells[..., 1])
+    k = cells.shape[1]
+
+    irsim = _import_irsim()
+    gif_path = Path(gif) if gif is not None else None
+    with tempfile.TemporaryDirectory(prefix="sraf-irsim-") as tmp:
+        world_file = Path(tmp) / "sraf_replay.yaml"
+        world_file.write_text(text, encoding="utf-8")
+        if gif_path is None:
+            env = irsim.make(str(world_file), headless=True, log_level="ERROR", seed=0)
+        else:
+            env = irsim.make(str(world_file), display=False, save_ani=True, log_level="ERROR", seed=0)
+            env._path_manager.ani_buffer_path = str(Path(tmp) / "frames")
+            env._path_manager.ani_path = str(Path(tmp) / "animation")
+            _draw_background(env, tmap, xs, ys)
+        try:
+            robots = env.robot_list
+            if len(robots) != k:  # pragma: no cover - IR-SIM built another scene
+                raise RuntimeError(f"IR-SIM created {len(robots)} robots for {k} formation members")
+            rec = [[_state_row(0.0, r)] for r in robots]
+            arrived, n_steps = True, 0
+            if gif_path is not None:
+                env.render(figure_kwargs={"dpi": 60})
+            for s in range(1, cells.shape[0]):
+                goals = [[float(xs[s, i]), float(ys[s, i]), 0.0] for i in range(k)]
+                for r, g in zip(robots, goals):
+                    r.set_goal(g)
+                for _ in range(max_sim):
+                    if all(r.check_arrive(g, thr) for r, g in zip(robots, goals)):
+                        break
+                    env.step()
+                    n_steps += 1
+                    for row, r in zip(rec, robots):
+                        row.append(_state_row(n_steps * step_time, r))
+                    if gif_path is not None and n_steps % frame_every == 0:
+                        env.render(figure_kwargs={"dpi": 60})
+                else:
+                    arrived = arrived and all(r.check_arrive(g, thr) for r, g in zip(robots, goals))
+            if gif_path is not None:
+                env.render(figure_kwargs={"dpi": 60})
+                env.end(0, ani_name="replay", suffix=".gif")
+                produced = Path(tmp) / "animation" / "replay.gif"
+                if not produced.is_file():  # pragma: no cover - IR-SIM saved no frames
+                    raise RuntimeError("IR-SIM saved no animation")
+                _move_into_place(produced, gif_path)
+            else:
+                env.end(0)
+        finally:
+            env._env_param.objects = []
+    world_trajs = tuple(np.array(r, dtype=np.float64) for r in rec)
+    cell_trajs = []
+    for tr in world_trajs:
+        rows, cols = world_to_cell(tmap, tr[:, 1], tr[:, 2])
+        cell_trajs.append(np.column_stack([tr[:, 0] / nominal, cols, rows]))
+    exposure = sampled_exposure(cell_trajs, tmap, n_time=n_time, n_points=n_points)
+    return Replay(
+        trajectories=tuple(cell_trajs),
+        world_trajectories=world_trajs,
+        exposure=exposure,
+        arrived=bool(arrived),
+        sim_steps=n_steps,
+        sim_time=n_steps * step_time,
+        kinematics=kinematics,
+        world=text,
+        gif=str(gif_path) if gif_path is not None else None,
+    )
+
+
+def _state_row(t: float, robot) -> list[float]:
+    st = np.asarray(robot.state, dtype=float).ravel()
+    return [t, float(st[0]), float(st[1]), float(st[2]) if st.size > 2 else 0.0]
+
+
+def _move_into_place(src: Path, dst: Path) -> None:
+    """Copy next to ``dst`` then rename: the GIF appears whole or not at all."""
+    dst.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(prefix=f".{dst.name}.", suffix=dst.suffix, dir=dst.parent)
+    os.close(fd)
+    try:
+        shutil.copyfile(src, tmp)
+        os.replace(tmp, dst)
+    except BaseException:
+        Path(tmp).unlink(missing_ok=True)
+        raise
+
+
+def _draw_background(env, tmap: ThreatMap, xs: np.ndarray, ys: np.ndarray) -> None:
+    """The harm map (light blue = 0 to black = 1, as in the paper) and the planned paths under the robots."""
+    from matplotlib.colors import LinearSegmentedColormap
+
+    ax = env._env_plot.ax
+    h, w = tmap.shape
+    res, (ox, oy) = tmap.resolution, tmap.origin
+    cmap = LinearSegmentedColormap.from_list("harm", ["#cfe8ff", "#000000"])
+    ax.imshow(tmap.harm, cmap=cmap, vmin=0.0, vmax=1.0, extent=(ox, ox + w * res, oy, oy + h * res),
+              origin="upper", zorder=0, interpolation="nearest")
+    if tmap.obstacles is not None and tmap.obstacles.any():
+        ax.imshow(np.ma.masked_where(~tmap.obstacles, np.ones(tmap.shape)), cmap="Greys", vmin=0, vmax=1.5,
+                  extent=(ox, ox + w * res, oy, oy + h * res), origin="upper", zorder=0.5, interpolation="nearest")
+    for i in range(xs.shape[1]):
+        ax.plot(xs[:, i], ys[:, i], "-", color="red", lw=1.0, alpha=0.7, zorder=1)
