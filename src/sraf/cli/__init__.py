@@ -15,7 +15,7 @@ from ..errors import SrafError
 __all__ = ["main", "UsageError", "ArgumentParser"]
 
 #: subcommand modules, in the order ``sraf --help`` lists them
-COMMANDS = ("plan", "demo", "experiment", "compare")
+COMMANDS = ("plan", "demo", "experiment", "compare", "simulate", "reproduce")
 
 
 class UsageError(SrafError):

@@ -1,0 +1,71 @@
+"""``sraf simulate``: plan, then replay the plan in IR-SIM and measure the exposure the robots drove."""
+
+from __future__ import annotations
+
+import json
+import sys
+
+from ..evaluate import exact_exposure, sampled_exposure
+from ..io import atomic_write, load_map
+from ..planner import plan
+from ..simulate import KINEMATICS, replay
+from .plan import add_plan_arguments, plan_kwargs
+
+__all__ = ["register", "run"]
+
+
+def register(sub) -> None:
+    p = sub.add_parser("simulate", help="replay a plan in the IR-SIM robot simulator and measure its exposure",
+                       description=__doc__)
+    p.add_argument("--map", required=True, metavar="FILE", help="harm map (.csv or .npy)")
+    add_plan_arguments(p)
+    p.add_argument("--kinematics", default="omni", choices=KINEMATICS, help="omnidirectional or differential drive")
+    p.add_argument("--speed", type=float, default=1.0, help="top speed, metres per second (default 1)")
+    p.add_argument("--step-time", type=float, default=0.1, help="simulator time step, seconds (default 0.1)")
+    p.add_argument("--n-time", type=int, default=10, help="exposure time samples per plan step (default 10)")
+    p.add_argument("--n-points", type=int, default=9, help="exposure points per robot body, a square (default 9)")
+    p.add_argument("--gif", metavar="FILE", default=None, help="save an animation of the replay")
+    p.add_argument("--world", metavar="FILE", default=None, help="also save the generated IR-SIM world file (YAML)")
+    p.add_argument("--json", action="store_true", help="print one JSON object")
+    p.set_defaults(func=run)
+
+
+def run(args) -> int:
+    tmap = load_map(args.map)
+    result = plan(tmap, args.formation, robots=args.robots, **plan_kwargs(args))
+    rep = replay(result, tmap, kinematics=args.kinematics, speed=args.speed, step_time=args.step_time,
+                 gif=args.gif, n_time=args.n_time, n_points=args.n_points)
+    if args.world:
+        atomic_write(args.world, lambda p: p.write_text(rep.world, encoding="utf-8"))
+    planned = sampled_exposure(result, tmap, n_time=args.n_time, n_points=args.n_points)
+    exact = exact_exposure(result, tmap)
+    if args.json:
+        out = {
+            "objective": result.objective, "team_survival": result.team_survival,
+            "robot_survival": list(result.robot_survival), "steps": result.steps,
+            "poses": [list(p) for p in result.poses], "cells": [[list(c) for c in s] for s in result.cells],
+            "settings": dict(result.settings),
+            "planned_metric": _num(planned.metric), "exact_metric": _num(exact.metric),
+            "simulated_metric": _num(rep.exposure.metric), "arrived": rep.arrived, "sim_steps": rep.sim_steps,
+            "sim_time": rep.sim_time, "kinematics": rep.kinematics, "gif": rep.gif,
+        }
+        json.dump(out, sys.stdout, allow_nan=False)
+        sys.stdout.write("\n")
+    else:
+        s = result.settings
+        sys.stdout.write(
+            f"map         {s['map']} ({s['map_shape'][0]}x{s['map_shape'][1]})\n"
+            f"plan        {result.formation.name}, {result.formation.robots} robots, {s['team']}/{s['path']}/"
+            f"{s['model']}, {result.steps} steps, team survival {result.team_survival:.6g}\n"
+            f"exposure    planned {planned.metric:.6g} (exact limit {exact.metric:.6g}), "
+            f"driven in IR-SIM {rep.exposure.metric:.6g}  (mean -ln s per sample; lower is better)\n"
+            f"IR-SIM      {rep.kinematics} robots, {rep.sim_steps} steps ({rep.sim_time:.1f} s simulated), "
+            f"{'every waypoint reached' if rep.arrived else 'SOME WAYPOINTS MISSED (time limit)'}\n"
+        )
+        if rep.gif:
+            sys.stdout.write(f"animation   {rep.gif}\n")
+    return 0
+
+
+def _num(x: float):
+    return x if x != float("inf") else "inf"
