@@ -1,12 +1,39 @@
-"""Reading and writing threat maps.  Every loader returns a validated ThreatMap.
+"""Reading and writing threat maps; world coordinates of cells.
 
-Errors are :class:`sraf.MapError` naming the file and what is wrong.
+Every loader returns a validated :class:`sraf.ThreatMap`; every problem is a
+:class:`sraf.MapError` whose one-line message names the file and what is wrong.
+Every writer is atomic (a temporary file renamed into place), so a failed save
+never leaves a partial file.
+
+Formats (chosen by the file's extension; see ``docs/maps.md``):
+
+``.csv``
+    Harm probabilities, comma-separated, first line = row 0 (the top).
+``.npy``
+    A 2-D array of real numbers (``allow_pickle=False``).
+``.png``, ``.pgm``
+    A grayscale image, brighter = more harm: ``harm = pixel / max`` where max
+    is 255 (8-bit PNG), 65535 (16-bit PNG) or the PGM's maxval; 1-bit PNGs give
+    0 or 1.  Colour images whose channels are all equal are read as gray;
+    other colour images and images with transparency are refused.
+``.yaml``, ``.yml``
+    A ROS ``map_server`` map (``image``, ``resolution``, ``origin``,
+    ``negate``, ``occupied_thresh``, ``free_thresh``, ``mode``), read by the
+    rules of nav2's ``map_io``.  ``raw`` mode: pixel values 0-100 are harm in
+    percent, other values are obstacles.  ``trinary``/``scale`` mode: the image
+    is an obstacle map (occupied and unknown cells are obstacles) and the harm
+    comes from the optional sraf key ``harm: FILE`` (a ``.csv``/``.npy``/
+    ``.png``/``.pgm`` next to the YAML), else it is 0 everywhere (add threats
+    in a scenario file).
 """
 
 from __future__ import annotations
 
+import math
 import os
+import re
 import tempfile
+import warnings
 from pathlib import Path
 
 import numpy as np
@@ -14,25 +41,48 @@ import numpy as np
 from .errors import MapError
 from .maps import ThreatMap
 
-__all__ = ["load_map", "save_map", "atomic_write"]
+__all__ = [
+    "load_map",
+    "save_map",
+    "atomic_write",
+    "cell_to_world",
+    "world_to_cell",
+    "MAP_SUFFIXES",
+    "ROS_MODES",
+]
+
+#: extensions :func:`load_map` and :func:`save_map` understand
+MAP_SUFFIXES = (".csv", ".npy", ".png", ".pgm", ".yaml", ".yml")
+#: ROS map_server image modes (nav2 ``map_io``)
+ROS_MODES = ("trinary", "scale", "raw")
+_HARM_LAYER_SUFFIXES = (".csv", ".npy", ".png", ".pgm")
+#: image formats Pillow may decode for a ROS map (PGM has its own exact reader)
+_ROS_IMAGE_FORMATS = ("PNG", "BMP", "TIFF", "GIF", "PPM")
+#: thresholds nav2's map_saver writes; raw mode ignores them but nav2 requires the keys
+_SAVE_OCCUPIED, _SAVE_FREE = 0.65, 0.25
+
+
+# ----------------------------------------------------------------------------- CSV / NPY
 
 
 def _read_csv(path: Path) -> np.ndarray:
     try:
-        text = path.read_text(encoding="utf-8")
+        text = path.read_bytes().decode("utf-8-sig")
     except UnicodeDecodeError:
-        raise MapError(f"{path}: not a text CSV file") from None
+        raise MapError(f"{path}: not a text CSV file (not UTF-8)") from None
     rows = []
     for i, line in enumerate(text.splitlines(), start=1):
         if not line.strip():
             continue
+        fields = line.split(",")
         try:
-            rows.append([float(v) for v in line.split(",")])
+            rows.append([float(v) for v in fields])
         except ValueError:
-            bad = next(v for v in line.split(",") if not _is_float(v))
-            raise MapError(f"{path}: line {i}: {bad.strip()!r} is not a number") from None
+            j, bad = next((j, v) for j, v in enumerate(fields, start=1) if not _is_float(v))
+            what = "an empty value" if not bad.strip() else f"{bad.strip()[:40]!r} is not a number"
+            raise MapError(f"{path}: line {i}, column {j}: {what}") from None
         if len(rows[-1]) != len(rows[0]):
-            raise MapError(f"{path}: line {i} has {len(rows[-1])} values, line 1 has {len(rows[0])} (ragged rows)")
+            raise MapError(f"{path}: line {i} has {len(rows[-1])} values, the first row has {len(rows[0])} (ragged rows)")
     if not rows:
         raise MapError(f"{path}: the file is empty")
     return np.array(rows, dtype=np.float64)
@@ -46,8 +96,304 @@ def _is_float(v: str) -> bool:
     return True
 
 
+def _read_npy(path: Path) -> np.ndarray:
+    fmt = np.lib.format
+    try:
+        with open(path, "rb") as f:
+            version = fmt.read_magic(f)
+            if version == (1, 0):
+                shape, _, dtype = fmt.read_array_header_1_0(f)
+            elif version == (2, 0):
+                shape, _, dtype = fmt.read_array_header_2_0(f)
+            else:
+                raise ValueError(f"unsupported .npy version {version}")
+            data_bytes = os.fstat(f.fileno()).st_size - f.tell()
+    except (ValueError, EOFError, SyntaxError, TypeError, OverflowError) as exc:
+        raise MapError(f"{path}: not a readable .npy array ({_first_line(exc)})") from None
+    if dtype.hasobject or not np.issubdtype(dtype, np.number) or np.issubdtype(dtype, np.complexfloating):
+        raise MapError(f"{path}: array dtype {dtype} is not real numbers")
+    # Check the declared size against the file before numpy allocates it: a
+    # corrupt header must not cost gigabytes.
+    if math.prod(shape) * dtype.itemsize > data_bytes:
+        raise MapError(f"{path}: header declares a {shape} array but the file is too short (truncated?)")
+    try:
+        return np.load(path, allow_pickle=False)
+    except (ValueError, EOFError) as exc:
+        raise MapError(f"{path}: not a readable .npy array ({_first_line(exc)})") from None
+
+
+# ----------------------------------------------------------------------------- images
+
+
+_PNM_TOKEN = re.compile(rb"(?:\s|#[^\n\r]*[\n\r])*([^\s#]+)")
+
+
+def _read_pgm(path: Path) -> tuple[np.ndarray, int]:
+    """(integer pixel grid, maxval) of a binary (P5) or plain (P2) PGM."""
+    data = path.read_bytes()
+    pos, tokens = 0, []
+    for _ in range(4):
+        m = _PNM_TOKEN.match(data, pos)
+        if not m:
+            raise MapError(f"{path}: not a PGM image (incomplete header)")
+        tokens.append(m.group(1))
+        pos = m.end()
+    magic = tokens[0]
+    if magic in (b"P3", b"P6"):
+        raise MapError(f"{path}: a colour PPM image; sraf reads grayscale PGM (P2/P5) only")
+    if magic not in (b"P2", b"P5"):
+        raise MapError(f"{path}: not a PGM image (magic number {magic[:8]!r}, expected P5 or P2)")
+    try:
+        w, h, maxval = (int(t) for t in tokens[1:])
+    except ValueError:
+        raise MapError(f"{path}: PGM header has a non-integer width, height or maxval") from None
+    if w < 1 or h < 1:
+        raise MapError(f"{path}: PGM image is {w}x{h}; it must have at least one pixel")
+    if not 1 <= maxval <= 65535:
+        raise MapError(f"{path}: PGM maxval {maxval} is outside 1..65535")
+    n = w * h
+    if magic == b"P5":
+        pos += 1  # exactly one whitespace byte ends the header
+        itemsize = 1 if maxval < 256 else 2
+        if len(data) - pos < n * itemsize:
+            raise MapError(f"{path}: PGM image data is truncated ({w}x{h} pixels declared)")
+        dtype = np.uint8 if itemsize == 1 else np.dtype(">u2")
+        pix = np.frombuffer(data, dtype=dtype, count=n, offset=pos).astype(np.int64)
+    else:
+        words = data[pos:].split()
+        if len(words) < n:
+            raise MapError(f"{path}: PGM image data is truncated ({w}x{h} pixels declared)")
+        try:
+            pix = np.array([int(v) for v in words[:n]], dtype=np.int64)
+        except ValueError:
+            raise MapError(f"{path}: PGM pixel values must be integers") from None
+    if (pix > maxval).any() or (pix < 0).any():
+        raise MapError(f"{path}: PGM has pixel values above its maxval {maxval}")
+    return pix.reshape(h, w), maxval
+
+
+def _pillow_channels(path: Path, formats) -> tuple[np.ndarray, np.ndarray | None]:
+    """(HxWx3 colour in [0, 1], HxW alpha in [0, 1] or None) of an image read with Pillow."""
+    from PIL import Image
+
+    try:
+        with warnings.catch_warnings():
+            warnings.simplefilter("error", Image.DecompressionBombWarning)
+            with Image.open(path, formats=list(formats)) as img:
+                img.load()
+                mode = img.mode
+                if mode == "P":
+                    img = img.convert("RGBA" if "transparency" in img.info else "RGB")
+                elif mode == "PA":
+                    img = img.convert("RGBA")
+                mode = img.mode
+                arr = np.array(img)
+    except (Image.DecompressionBombError, Image.DecompressionBombWarning):
+        raise MapError(f"{path}: image is too large to be a map") from None
+    # Pillow's decoders raise a zoo of exception types on corrupt data (OSError,
+    # SyntaxError, struct.error, zlib.error, IndexError, ...): any of them means
+    # "not a readable image", which the user must hear as one clean line.
+    except Exception as exc:  # noqa: BLE001
+        raise MapError(f"{path}: not a readable {'/'.join(formats)} image ({_first_line(exc)})") from None
+    if arr.ndim < 2 or arr.size == 0:
+        raise MapError(f"{path}: image has no pixels")
+    if mode == "1":
+        gray = arr.astype(np.float64)
+        return np.repeat(gray[..., None], 3, axis=2), None
+    if mode == "L":
+        gray = arr.astype(np.float64) / 255.0
+        return np.repeat(gray[..., None], 3, axis=2), None
+    if mode in ("I;16", "I;16L", "I;16B", "I;16N", "I"):
+        if arr.min() < 0 or arr.max() > 65535:
+            raise MapError(f"{path}: {mode} image has values outside 0..65535")
+        gray = arr.astype(np.float64) / 65535.0
+        return np.repeat(gray[..., None], 3, axis=2), None
+    if mode == "LA":
+        gray = arr[..., 0].astype(np.float64) / 255.0
+        return np.repeat(gray[..., None], 3, axis=2), arr[..., 1].astype(np.float64) / 255.0
+    if mode == "RGB":
+        return arr.astype(np.float64) / 255.0, None
+    if mode == "RGBA":
+        return arr[..., :3].astype(np.float64) / 255.0, arr[..., 3].astype(np.float64) / 255.0
+    raise MapError(f"{path}: image mode {mode} is not supported; save it as 8- or 16-bit grayscale")
+
+
+def _image_channels(path: Path, formats) -> tuple[np.ndarray, np.ndarray | None]:
+    if path.suffix.lower() == ".pgm":
+        pix, maxval = _read_pgm(path)
+        gray = pix.astype(np.float64) / maxval
+        return np.repeat(gray[..., None], 3, axis=2), None
+    return _pillow_channels(path, formats)
+
+
+def _read_gray_harm(path: Path) -> np.ndarray:
+    rgb, alpha = _image_channels(path, ("PNG",))
+    if alpha is not None and (alpha < 1.0).any():
+        raise MapError(f"{path}: image has transparent pixels; a harm map must be opaque grayscale")
+    if not ((rgb[..., 0] == rgb[..., 1]).all() and (rgb[..., 1] == rgb[..., 2]).all()):
+        raise MapError(f"{path}: a colour image; a harm map must be grayscale (harm = pixel / max, brighter = more harm)")
+    return rgb[..., 0].copy()
+
+
+# ----------------------------------------------------------------------------- ROS map_server YAML
+
+
+def _yaml_number(path: Path, doc: dict, key: str) -> float:
+    v = doc[key]
+    if isinstance(v, bool) or not isinstance(v, (int, float)):
+        raise MapError(f"{path}: '{key}' must be a number, got {v!r}")
+    if not math.isfinite(v):
+        raise MapError(f"{path}: '{key}' must be finite, got {v!r}")
+    return float(v)
+
+
+def _read_ros_yaml(path: Path) -> ThreatMap:
+    import yaml
+
+    try:
+        text = path.read_bytes().decode("utf-8-sig")
+        doc = yaml.safe_load(text)
+    except UnicodeDecodeError:
+        raise MapError(f"{path}: not a text YAML file (not UTF-8)") from None
+    except (yaml.YAMLError, RecursionError, ValueError) as exc:
+        raise MapError(f"{path}: invalid YAML ({_first_line(exc)})") from None
+    if not isinstance(doc, dict):
+        raise MapError(f"{path}: a ROS map YAML must be a mapping of keys (image, resolution, origin, ...)")
+    # nav2's loadMapYaml requires all of these; 'mode' defaults to trinary.
+    required = ("image", "resolution", "origin", "negate", "occupied_thresh", "free_thresh")
+    missing = [k for k in required if k not in doc]
+    if missing:
+        raise MapError(f"{path}: missing key{'s' if len(missing) > 1 else ''} {', '.join(repr(k) for k in missing)} "
+                       "(a ROS map needs image, resolution, origin, negate, occupied_thresh, free_thresh)")
+    image = doc["image"]
+    if not isinstance(image, str) or not image.strip():
+        raise MapError(f"{path}: 'image' must be a file name, got {image!r}")
+    resolution = _yaml_number(path, doc, "resolution")
+    if resolution <= 0:
+        raise MapError(f"{path}: 'resolution' must be positive (metres per cell), got {doc['resolution']!r}")
+    origin = doc["origin"]
+    if not isinstance(origin, list) or len(origin) != 3:
+        raise MapError(f"{path}: 'origin' must be [x, y, yaw], got {origin!r}")
+    if not all(isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v) for v in origin):
+        raise MapError(f"{path}: 'origin' values must be finite numbers, got {origin!r}")
+    negate = doc["negate"]
+    if not isinstance(negate, (bool, int)):
+        raise MapError(f"{path}: 'negate' must be 0, 1, true or false, got {negate!r}")
+    occ_th = _yaml_number(path, doc, "occupied_thresh")
+    free_th = _yaml_number(path, doc, "free_thresh")
+    mode = doc.get("mode", "trinary")
+    if not isinstance(mode, str) or mode.strip().lower() not in ROS_MODES:
+        raise MapError(f"{path}: 'mode' {mode!r} is unknown; choose one of {', '.join(ROS_MODES)}")
+    mode = mode.strip().lower()
+    if mode != "raw":
+        if not (0.0 <= free_th <= 1.0 and 0.0 <= occ_th <= 1.0):
+            raise MapError(f"{path}: 'free_thresh' and 'occupied_thresh' must be in [0, 1]")
+        if free_th > occ_th or (mode == "scale" and free_th == occ_th):
+            raise MapError(f"{path}: 'free_thresh' ({free_th:g}) must be below 'occupied_thresh' ({occ_th:g})")
+
+    img_path = Path(image) if os.path.isabs(image) else path.parent / image
+    if not img_path.is_file():
+        raise MapError(f"{path}: image file {str(img_path)!r} not found (it is relative to the YAML)")
+    rgb, alpha = _image_channels(img_path, _ROS_IMAGE_FORMATS)
+
+    # nav2 map_io: shade = mean of R, G, B (and, in trinary mode only, the alpha
+    # channel); occ = shade if negate else 1 - shade.
+    if mode == "trinary" and alpha is not None:
+        shade = (rgb.sum(axis=2) + alpha) / 4.0
+    else:
+        shade = rgb.mean(axis=2)
+    occ = shade if negate else 1.0 - shade
+    harm = np.zeros(shade.shape)
+    if mode == "raw":
+        # nav2 ignores negate and thresholds here: value = round(shade * 255).
+        value = np.floor(shade * 255.0 + 0.5)
+        obstacles = (value < 0) | (value > 100)
+        harm = np.where(obstacles, 0.0, value / 100.0)
+    else:
+        occupied = occ > occ_th
+        free = occ < free_th
+        if mode == "trinary":
+            obstacles = ~free
+        else:
+            # scale: transparent -> unknown; in-between values are occupancy
+            # probabilities of cells one may enter, so they stay free here.
+            unknown = np.zeros(shade.shape, bool) if alpha is None else alpha < 1.0
+            obstacles = unknown | occupied
+    layer = doc.get("harm")
+    if layer is not None:
+        harm = _read_harm_layer(path, layer, shade.shape)
+    meta = {"format": "ros-yaml", "image": str(img_path), "mode": mode, "negate": bool(negate),
+            "occupied_thresh": occ_th, "free_thresh": free_th, "origin_yaw": float(origin[2]),
+            "harm_layer": None if layer is None else str(path.parent / layer)}
+    return ThreatMap(harm, obstacles if obstacles.any() else None, resolution=resolution,
+                     origin=(float(origin[0]), float(origin[1])), name=str(path), meta=meta)
+
+
+def _read_harm_layer(path: Path, layer, shape) -> np.ndarray:
+    if not isinstance(layer, str) or not layer.strip():
+        raise MapError(f"{path}: 'harm' must be a file name (.csv, .npy, .png or .pgm), got {layer!r}")
+    lp = Path(layer) if os.path.isabs(layer) else path.parent / layer
+    if lp.suffix.lower() not in _HARM_LAYER_SUFFIXES:
+        raise MapError(f"{path}: 'harm' layer {layer!r} must be a .csv, .npy, .png or .pgm file")
+    harm = _load_harm_array(lp)
+    if harm.shape != tuple(shape):
+        raise MapError(f"{path}: 'harm' layer {layer!r} is {_shape(harm.shape)}, the image is {_shape(shape)}")
+    # validate here so the error names the layer file, not the YAML
+    ThreatMap(harm, name=str(lp))
+    return harm
+
+
+def _shape(s) -> str:
+    return "x".join(str(v) for v in s) if len(s) else "a scalar"
+
+
+# ----------------------------------------------------------------------------- public API
+
+
+def _load_harm_array(path: Path) -> np.ndarray:
+    if not path.exists():
+        raise MapError(f"{path}: no such map file")
+    if path.is_dir():
+        raise MapError(f"{path}: is a directory, not a map file")
+    if not path.is_file():
+        raise MapError(f"{path}: not a regular file")
+    suffix = path.suffix.lower()
+    try:
+        if suffix == ".csv":
+            return _read_csv(path)
+        if suffix == ".npy":
+            return _read_npy(path)
+        if suffix == ".png":
+            return _read_gray_harm(path)
+        if suffix == ".pgm":
+            pix, maxval = _read_pgm(path)
+            return pix.astype(np.float64) / maxval
+    except OSError as exc:
+        raise MapError(f"{path}: cannot read ({exc.strerror or exc})") from None
+    except MemoryError:
+        raise MapError(f"{path}: too large to load") from None
+    raise MapError(f"{path}: unknown map format {suffix or '(no extension)'!r}; use one of {', '.join(MAP_SUFFIXES)}")
+
+
 def load_map(path) -> ThreatMap:
-    """Load a harm map from ``.csv`` (comma-separated, first line = row 0) or ``.npy``.
+    """Load a threat map from ``.csv``, ``.npy``, ``.png``, ``.pgm`` or a ROS ``.yaml``.
+
+    Parameters
+    ----------
+    path : str or Path
+        The map file; its extension picks the format (see the module docstring
+        and ``docs/maps.md``).
+
+    Returns
+    -------
+    ThreatMap
+        Named after the file; ROS maps keep their ``resolution``, ``origin``
+        and obstacles (``meta`` holds the mode, thresholds and origin yaw).
+
+    Raises
+    ------
+    MapError
+        One line naming the file and what is wrong.
 
     Examples
     --------
@@ -58,30 +404,28 @@ def load_map(path) -> ThreatMap:
     [[0.0, 0.5], [0.25, 1.0]]
     """
     path = Path(path)
-    if not path.is_file():
-        raise MapError(f"{path}: no such map file")
     suffix = path.suffix.lower()
-    try:
-        if suffix == ".csv":
-            harm = _read_csv(path)
-        elif suffix == ".npy":
-            try:
-                harm = np.load(path, allow_pickle=False)
-            except ValueError as exc:
-                raise MapError(f"{path}: not a readable .npy array ({exc})") from None
-            if not np.issubdtype(harm.dtype, np.number) or np.issubdtype(harm.dtype, np.complexfloating):
-                raise MapError(f"{path}: array dtype {harm.dtype} is not real numbers")
-        else:
-            raise MapError(f"{path}: unknown map format {suffix or '(no extension)'!r}; use .csv or .npy")
-    except OSError as exc:
-        raise MapError(f"{path}: cannot read ({exc.strerror or exc})") from None
-    return ThreatMap(harm, name=str(path))
+    if suffix in (".yaml", ".yml"):
+        if not path.is_file():
+            _load_harm_array(path)  # raises the right "missing / directory" message
+        try:
+            return _read_ros_yaml(path)
+        except OSError as exc:
+            raise MapError(f"{path}: cannot read ({exc.strerror or exc})") from None
+    return ThreatMap(_load_harm_array(path), name=str(path))
 
 
 def atomic_write(path, write) -> None:
-    """Call ``write(tmp_path)`` then rename onto ``path``: no partial file is ever left."""
+    """Call ``write(tmp_path)`` then rename onto ``path``: no partial file is ever left.
+
+    The temporary file sits in the same directory (so the rename is atomic)
+    and has the same extension (so writers that look at it pick the format).
+    """
     path = Path(path)
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=path.suffix, dir=path.parent or ".")
+    parent = path.parent if str(path.parent) else Path(".")
+    if not parent.is_dir():
+        raise MapError(f"{path}: directory {str(parent)!r} does not exist")
+    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=path.suffix, dir=parent)
     os.close(fd)
     try:
         write(Path(tmp))
@@ -91,13 +435,157 @@ def atomic_write(path, write) -> None:
         raise
 
 
+def _refuse_obstacles(tmap: ThreatMap, path: Path) -> None:
+    if tmap.obstacles is not None and tmap.obstacles.any():
+        raise MapError(f"{path}: {path.suffix} holds harm only and this map has obstacles; save it as .yaml")
+
+
+def _write_pgm16(values: np.ndarray, p: Path) -> None:
+    h, w = values.shape
+    p.write_bytes(f"P5\n{w} {h}\n65535\n".encode() + values.astype(">u2").tobytes())
+
+
+def _write_png(array: np.ndarray, p: Path) -> None:
+    from PIL import Image
+
+    Image.fromarray(array).save(p, format="PNG")
+
+
 def save_map(tmap: ThreatMap, path) -> None:
-    """Save the harm grid as ``.csv`` or ``.npy`` (atomically)."""
+    """Save a map as ``.csv``, ``.npy``, ``.png``, ``.pgm`` or ROS ``.yaml`` (atomically).
+
+    - ``.csv`` keeps every digit (``%.17g``); ``.npy`` is the float64 array.
+    - ``.png`` and ``.pgm`` are 16-bit grayscale, ``pixel = round(harm * 65535)``.
+    - ``.yaml`` writes the YAML and ``<stem>.png`` beside it in ``raw`` mode:
+      ``pixel = round(harm * 100)``, obstacles 255.  If that would lose
+      information (harm not a whole percent, or harm under obstacles) the
+      exact harm also goes to ``<stem>_harm.npy``, named by the YAML's ``harm``
+      key, so the map loads back exactly.
+
+    The first four hold harm only: a map with obstacles must be saved as ``.yaml``.
+
+    Examples
+    --------
+    >>> import tempfile, pathlib
+    >>> d = pathlib.Path(tempfile.mkdtemp())
+    >>> m = ThreatMap([[0.0, 0.25], [0.5, 1.0]], resolution=0.5, origin=(2.0, -1.0))
+    >>> save_map(m, d / "m.yaml")
+    >>> back = load_map(d / "m.yaml")
+    >>> back.harm.tolist(), back.resolution, back.origin
+    ([[0.0, 0.25], [0.5, 1.0]], 0.5, (2.0, -1.0))
+    """
     path = Path(path)
     suffix = path.suffix.lower()
+    harm = np.asarray(tmap.harm, dtype=np.float64)
     if suffix == ".csv":
-        atomic_write(path, lambda p: np.savetxt(p, tmap.harm, delimiter=",", fmt="%.17g"))
+        _refuse_obstacles(tmap, path)
+        atomic_write(path, lambda p: np.savetxt(p, harm, delimiter=",", fmt="%.17g"))
     elif suffix == ".npy":
-        atomic_write(path, lambda p: np.save(p, tmap.harm, allow_pickle=False))
+        _refuse_obstacles(tmap, path)
+        atomic_write(path, lambda p: np.save(p, harm, allow_pickle=False))
+    elif suffix in (".png", ".pgm"):
+        _refuse_obstacles(tmap, path)
+        pix = np.rint(harm * 65535.0).astype(np.uint16)
+        atomic_write(path, (lambda p: _write_png(pix, p)) if suffix == ".png" else (lambda p: _write_pgm16(pix, p)))
+    elif suffix in (".yaml", ".yml"):
+        _save_ros_yaml(tmap, path, harm)
     else:
-        raise MapError(f"{path}: unknown map format {suffix!r}; use .csv or .npy")
+        raise MapError(f"{path}: unknown map format {suffix or '(no extension)'!r}; use one of {', '.join(MAP_SUFFIXES)}")
+
+
+def _save_ros_yaml(tmap: ThreatMap, path: Path, harm: np.ndarray) -> None:
+    import yaml
+
+    obstacles = np.zeros(harm.shape, bool) if tmap.obstacles is None else np.asarray(tmap.obstacles, bool)
+    percent = np.rint(harm * 100.0)
+    pix = np.where(obstacles, 255, percent).astype(np.uint8)
+    exact = bool(np.all(np.where(obstacles, harm == 0.0, percent / 100.0 == harm)))
+    image_name = path.stem + ".png"
+    doc = {
+        "image": image_name,
+        "mode": "raw",
+        "resolution": float(tmap.resolution),
+        "origin": [float(tmap.origin[0]), float(tmap.origin[1]), float(tmap.meta.get("origin_yaw", 0.0))],
+        "negate": 0,
+        "occupied_thresh": _SAVE_OCCUPIED,
+        "free_thresh": _SAVE_FREE,
+    }
+    if not exact:
+        layer = path.stem + "_harm.npy"
+        doc["harm"] = layer
+        atomic_write(path.parent / layer, lambda p: np.save(p, harm, allow_pickle=False))
+    atomic_write(path.parent / image_name, lambda p: _write_png(pix, p))
+    text = "# ROS map_server map written by sraf (raw mode: pixel 0-100 = harm in percent, 255 = obstacle)\n"
+    text += yaml.safe_dump(doc, sort_keys=False, default_flow_style=None)
+    atomic_write(path, lambda p: p.write_text(text, encoding="utf-8"))
+
+
+# ----------------------------------------------------------------------------- world coordinates
+
+
+def cell_to_world(tmap: ThreatMap, r, c):
+    """World ``(x, y)`` of the centre of cell ``(r, c)`` (scalars or arrays).
+
+    Row 0 is the top of the image; the map's ``origin`` is the world position
+    of its lower-left corner (as in ROS map_server), x to the right, y up, and
+    a cell is ``resolution`` metres wide.  The origin's yaw is ignored, as by
+    most of ROS.
+
+    Examples
+    --------
+    >>> m = ThreatMap([[0.0] * 4] * 3, resolution=0.5, origin=(10.0, 20.0))
+    >>> cell_to_world(m, 2, 0)   # bottom-left cell
+    (10.25, 20.25)
+    >>> cell_to_world(m, 0, 3)   # top-right cell
+    (11.75, 21.25)
+    """
+    h = tmap.shape[0]
+    res = tmap.resolution
+    x = tmap.origin[0] + (np.asarray(c, dtype=np.float64) + 0.5) * res
+    y = tmap.origin[1] + (h - np.asarray(r, dtype=np.float64) - 0.5) * res
+    if x.ndim == 0 and y.ndim == 0:
+        return float(x), float(y)
+    return x, y
+
+
+def world_to_cell(tmap: ThreatMap, x, y):
+    """Cell ``(r, c)`` that contains world point ``(x, y)`` (scalars or arrays).
+
+    The inverse of :func:`cell_to_world`.  A point on the boundary between two
+    cells belongs to the cell to its right / below it in the world (the upper
+    row index).
+
+    Raises
+    ------
+    MapError
+        If a point is off the map.
+
+    Examples
+    --------
+    >>> m = ThreatMap([[0.0] * 4] * 3, resolution=0.5, origin=(10.0, 20.0))
+    >>> world_to_cell(m, 10.3, 20.1)
+    (2, 0)
+    >>> world_to_cell(m, *cell_to_world(m, 1, 2))
+    (1, 2)
+    """
+    h, w = tmap.shape
+    res = tmap.resolution
+    xa, ya = np.broadcast_arrays(np.asarray(x, dtype=np.float64), np.asarray(y, dtype=np.float64))
+    col = np.floor((xa - tmap.origin[0]) / res)
+    row_up = np.floor((ya - tmap.origin[1]) / res)
+    outside = ~((col >= 0) & (col < w) & (row_up >= 0) & (row_up < h))
+    if outside.any():
+        i = tuple(np.argwhere(outside)[0])
+        raise MapError(f"{tmap.name}: world point ({xa[i]:g}, {ya[i]:g}) is off the map "
+                       f"(x in [{tmap.origin[0]:g}, {tmap.origin[0] + w * res:g}), "
+                       f"y in [{tmap.origin[1]:g}, {tmap.origin[1] + h * res:g}))")
+    r = (h - 1 - row_up).astype(np.int64)
+    c = col.astype(np.int64)
+    if r.ndim == 0 and c.ndim == 0:
+        return int(r), int(c)
+    return r, c
+
+
+def _first_line(exc: BaseException) -> str:
+    text = str(exc).strip() or type(exc).__name__
+    return text.splitlines()[0][:160]

@@ -1,36 +1,71 @@
-"""``sraf plan``: plan one formation (or choose among several) across a map file."""
+"""``sraf plan``: plan one formation (or choose among several) across a map file or a scenario.
+
+``sraf plan scenario.toml`` runs a scenario file; ``--map FILE`` and the
+planning flags override what the file says (``--map`` replaces its whole
+``[map]`` table; its threats still apply).
+"""
 
 from __future__ import annotations
 
+import argparse
 import json
 import math
 import sys
+import warnings
 
 from ..formation import BUILTINS
-from ..io import load_map
-from ..planner import Choice, PlanResult, choose, plan
+from ..io import MAP_SUFFIXES
+from ..planner import Choice, PlanResult
+from ..progress import progress
+from ..scenario import Scenario, load_scenario, save_scenario
+from . import UsageError
 from .outputs import add_output_arguments, write_outputs
 
-__all__ = ["register", "add_plan_arguments", "plan_kwargs", "format_plan", "candidates"]
+__all__ = ["register", "add_plan_arguments", "plan_kwargs", "format_plan", "candidates", "given_flags",
+           "scenario_from_args", "PROGRESS_POSES"]
+
+#: ``sraf plan`` shows a spinner on a terminal when the lattice has more poses than this
+PROGRESS_POSES = 1_000_000
+
+
+class _Given(argparse.Action):
+    """``store``, and remember that the flag was on the command line (so it overrides a scenario)."""
+
+    def __call__(self, parser, namespace, values, option_string=None):
+        setattr(namespace, self.dest, values)
+        given = set(getattr(namespace, "given_flags", ()) or ())
+        given.add(self.dest)
+        namespace.given_flags = given
+
+
+def given_flags(args) -> set[str]:
+    """Names (argparse ``dest``) of the planning flags given on the command line."""
+    return set(getattr(args, "given_flags", ()) or ())
 
 
 def add_plan_arguments(p) -> None:
-    """The planning flags of DESIGN.md section 3 (shared by the commands that plan)."""
-    p.add_argument("--formation", default="column",
+    """The planning flags of DESIGN.md section 3 (shared by the commands that plan).
+
+    Defaults are the library's; :func:`given_flags` tells which were typed.
+    """
+    p.add_argument("--formation", default="column", action=_Given,
                    help="column | line | wedge | diamond | 'r,c;r,c;...' offsets | a comma list of names | all")
-    p.add_argument("--robots", type=int, default=None, help="team size for a built-in formation (default 3)")
-    p.add_argument("--spacing", type=int, default=1, help="multiplies every offset (default 1)")
-    p.add_argument("--rotation-step", type=int, default=0, metavar="DEG",
+    p.add_argument("--robots", type=int, default=None, action=_Given,
+                   help="team size for a built-in formation (default 3)")
+    p.add_argument("--spacing", type=int, default=1, action=_Given, help="multiplies every offset (default 1)")
+    p.add_argument("--rotation-step", type=int, default=0, metavar="DEG", action=_Given,
                    help="0 = rigid; 90, 45 or another divisor of 360 (default 0)")
-    p.add_argument("--connectivity", type=int, choices=(4, 8), default=8)
-    p.add_argument("--team", default="tspr", help="tspr | tsvi (default tspr)")
-    p.add_argument("--path", default="pts", help="pts | pmm (default pts)")
-    p.add_argument("--model", default="discrete", help="discrete | continuous (default discrete)")
-    p.add_argument("--start", default="bottom", help="R,C or a side: bottom | top | left | right (default bottom)")
-    p.add_argument("--goal", default="top", help="R,C or a side (default top)")
+    p.add_argument("--connectivity", type=int, choices=(4, 8), default=8, action=_Given)
+    p.add_argument("--team", default="tspr", action=_Given, help="tspr | tsvi (default tspr)")
+    p.add_argument("--path", default="pts", action=_Given, help="pts | pmm (default pts)")
+    p.add_argument("--model", default="discrete", action=_Given, help="discrete | continuous (default discrete)")
+    p.add_argument("--start", default="bottom", action=_Given,
+                   help="R,C or a side: bottom | top | left | right (default bottom)")
+    p.add_argument("--goal", default="top", action=_Given, help="R,C or a side (default top)")
 
 
 def plan_kwargs(args) -> dict:
+    """Keyword arguments of :func:`sraf.plan` from the planning flags (not the formation or robots)."""
     return dict(start=args.start, goal=args.goal, team=args.team, path=args.path, model=args.model,
                 rotation_step=args.rotation_step, connectivity=args.connectivity, spacing=args.spacing)
 
@@ -47,24 +82,94 @@ def candidates(spec: str, robots: int | None):
 
 
 def register(sub) -> None:
-    p = sub.add_parser("plan", help="plan a formation's path across a map", description=__doc__)
-    p.add_argument("--map", required=True, metavar="FILE", help="harm map (.csv: comma-separated, first line = row 0; .npy)")
+    p = sub.add_parser("plan", help="plan a formation's path across a map or a scenario file", description=__doc__,
+                       formatter_class=argparse.RawDescriptionHelpFormatter)
+    p.add_argument("scenario", nargs="?", metavar="SCENARIO.toml",
+                   help="scenario file (map, threats, formation, criteria, start/goal); flags override it")
+    p.add_argument("--map", default=None, metavar="FILE",
+                   help="map file: .csv (harm, first line = row 0), .npy, .png/.pgm (harm = pixel/max), "
+                        ".yaml (ROS map_server)")
     add_plan_arguments(p)
     p.add_argument("--json", action="store_true", help="print one JSON object instead of a summary")
+    p.add_argument("--quiet", "-q", action="store_true", help="no progress display on the terminal")
+    p.add_argument("--save-scenario", metavar="FILE.toml", default=None, type=_toml_path,
+                   help="after a successful plan, write the settings used as a scenario file")
     add_output_arguments(p)
     p.set_defaults(func=run)
 
 
-def run(args) -> int:
-    tmap = load_map(args.map)
-    cands = candidates(args.formation, args.robots)
-    if cands is None:
-        result = plan(tmap, args.formation, robots=args.robots, **plan_kwargs(args))
-        choice = None
+def _toml_path(value: str) -> str:
+    from pathlib import Path
+
+    path = Path(value)
+    if path.suffix.lower() != ".toml":
+        raise argparse.ArgumentTypeError(f"{value!r} must end in .toml")
+    if not (path.parent if str(path.parent) else Path(".")).is_dir():
+        raise argparse.ArgumentTypeError(f"directory of {value!r} does not exist")
+    return value
+
+
+#: planning flag (argparse dest) -> Scenario field; the label in errors is the flag
+_FLAG_FIELDS = {"robots": "robots", "spacing": "spacing", "rotation_step": "rotation_step",
+                "connectivity": "connectivity", "team": "team", "path": "path", "model": "model",
+                "start": "start", "goal": "goal"}
+
+
+def scenario_from_args(args) -> Scenario:
+    """The scenario a planning command runs: the positional ``SCENARIO.toml`` (if any) overridden by the flags.
+
+    Commands that share :func:`add_plan_arguments` (and ``--map``, and
+    optionally a positional ``scenario``) can call this too.
+    """
+    path = getattr(args, "scenario", None)
+    if path is not None:
+        if path.lower().endswith(MAP_SUFFIXES):
+            raise UsageError(f"sraf plan: {path} looks like a map file; use --map {path} "
+                             "(the positional argument is a scenario .toml)")
+        sc = load_scenario(path)
     else:
-        choice = choose(tmap, cands, robots=3 if args.robots is None else args.robots, **plan_kwargs(args))
-        result = choice.best
+        sc = Scenario(source="sraf plan")
+    given = given_flags(args)
+    changes: dict = {}
+    labels: dict = {}
+    for dest, fname in _FLAG_FIELDS.items():
+        if dest in given:
+            changes[fname] = getattr(args, dest)
+            labels[fname] = "--" + dest.replace("_", "-")
+    if "formation" in given:
+        spec = args.formation
+        labels["formation"] = labels["candidates"] = "--formation"
+        names = candidates(spec, None)
+        if spec.strip().lower() == "all":
+            changes.update(formation=None, candidates="all")
+        elif names is not None:
+            changes.update(formation=None, candidates=tuple(names))
+        else:
+            changes.update(formation=spec, candidates=None)
+    if getattr(args, "map", None) is not None:
+        changes.update(map_file=args.map, generator=None, seed=None, size=None, shape=None, obstacles=())
+        labels["map_file"] = "--map"
+    sc = sc.updated(labels, **changes)
+    if not sc.has_map:
+        raise UsageError("sraf plan: no map; give a scenario file (sraf plan SCENARIO.toml) or --map FILE")
+    return sc
+
+
+def run(args) -> int:
+    sc = scenario_from_args(args)
+    tmap = sc.threat_map()
+    n_poses = sc.poses_estimate(tmap.shape)
+    show = not args.quiet and n_poses > PROGRESS_POSES
+    # The kernel has no progress hook: a spinner tells the user it is alive.
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        with progress(None, f"planning ({n_poses / 1e6:.1f}M poses: lattice, weights, search)", show):
+            result, choice = sc.solve(tmap)
+    for w in _unique(caught):
+        print(f"sraf: warning: {w}", file=sys.stderr)
     write_outputs(args, result, tmap, choice)
+    if args.save_scenario is not None:
+        save_scenario(sc, args.save_scenario)
     if args.json:
         out = result.to_dict()
         if choice is not None:
@@ -74,6 +179,15 @@ def run(args) -> int:
     else:
         sys.stdout.write(format_plan(result, choice))
     return 0
+
+
+def _unique(caught) -> list[str]:
+    out: list[str] = []
+    for w in caught:
+        msg = str(w.message).splitlines()[0] if str(w.message) else w.category.__name__
+        if msg not in out:
+            out.append(msg)
+    return out
 
 
 def _json_default(x):
