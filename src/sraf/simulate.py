@@ -13,7 +13,8 @@ trajectories.
 
 **Coordinates.** Cell ``(r, c)`` of an ``H x W`` map with ``resolution`` metres
 per cell and lower-left corner ``origin = (ox, oy)`` (as in ROS map_server) has
-its centre at ``x = ox + (c + 1/2) res``, ``y = oy + (H - r - 1/2) res``.
+its centre at ``x = ox + (c + 1/2) res``, ``y = oy + (H - r - 1/2) res``
+(:func:`sraf.io.cell_to_world`).
 Recorded trajectories are returned both in world coordinates (seconds, metres,
 heading) and in cell coordinates ``(t, x = column, y = row)`` with time in
 *nominal steps* (``resolution / speed`` seconds, the time an orthogonal move
@@ -45,9 +46,10 @@ import yaml
 
 from .errors import SettingsError
 from .evaluate import DEFAULT_N_POINTS, DEFAULT_N_TIME, SampledExposure, plan_cells, sampled_exposure
+from .io import cell_to_world
 from .maps import ThreatMap, as_threat_map
 
-__all__ = ["Replay", "replay", "cell_to_world", "world_to_cell", "world_yaml", "KINEMATICS"]
+__all__ = ["Replay", "replay", "world_yaml", "KINEMATICS"]
 
 KINEMATICS = ("omni", "diff")
 
@@ -98,22 +100,8 @@ class Replay:
         }
 
 
-def cell_to_world(tmap: ThreatMap, rows, cols) -> tuple[np.ndarray, np.ndarray]:
-    """World ``(x, y)`` of cell coordinates ``(row, col)`` (see the module docs).
-
-    Examples
-    --------
-    >>> m = ThreatMap([[0.0, 0.0], [0.0, 0.0], [0.0, 0.0]], resolution=2.0, origin=(10.0, 0.0))
-    >>> [float(v) for v in cell_to_world(m, 0, 1)]
-    [13.0, 5.0]
-    """
-    h, _ = tmap.shape
-    res, (ox, oy) = tmap.resolution, tmap.origin
-    return ox + (np.asarray(cols, dtype=float) + 0.5) * res, oy + (h - np.asarray(rows, dtype=float) - 0.5) * res
-
-
-def world_to_cell(tmap: ThreatMap, x, y) -> tuple[np.ndarray, np.ndarray]:
-    """Cell coordinates ``(row, col)`` (floats) of world points, the inverse of :func:`cell_to_world`."""
+def _world_to_cell_coords(tmap: ThreatMap, x, y) -> tuple[np.ndarray, np.ndarray]:
+    """Continuous cell coordinates ``(row, col)`` of world points (the inverse of :func:`sraf.io.cell_to_world`)."""
     h, _ = tmap.shape
     res, (ox, oy) = tmap.resolution, tmap.origin
     return h - 0.5 - (np.asarray(y, dtype=float) - oy) / res, (np.asarray(x, dtype=float) - ox) / res - 0.5
@@ -294,7 +282,7 @@ def replay(result_or_cells, tmap, *, kinematics: str = "omni", speed: float = 1.
     world_trajs = tuple(np.array(r, dtype=np.float64) for r in rec)
     cell_trajs = []
     for tr in world_trajs:
-        rows, cols = world_to_cell(tmap, tr[:, 1], tr[:, 2])
+        rows, cols = _world_to_cell_coords(tmap, tr[:, 1], tr[:, 2])
         cell_trajs.append(np.column_stack([tr[:, 0] / nominal, cols, rows]))
     exposure = sampled_exposure(cell_trajs, tmap, n_time=n_time, n_points=n_points)
     return Replay(
