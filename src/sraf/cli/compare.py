@@ -93,8 +93,8 @@ def compare_plans(tmap, formations, *, robots=None, rotation_steps=(0, 90), team
     >>> import numpy as np
     >>> harm = np.full((6, 5), 0.2); harm[:, 2] = 0.0
     >>> cmp = compare_plans(harm, ["column", "line"], robots=2, rotation_steps=[0])
-    >>> [(r["formation"], r["objective"]) for r in cmp.rows]
-    [('column', 1.0), ('line', 0.4096)]
+    >>> [(r["formation"], round(r["objective"], 6)) for r in cmp.rows]  # line: one robot on 0.2 for 6 poses
+    [('column', 1.0), ('line', 0.262144)]
     """
     if sort is None:
         sort = "objective" if len(set(teams)) == 1 and len(set(paths)) == 1 else "team_survival"

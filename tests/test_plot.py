@@ -1,0 +1,271 @@
+"""Pictures and animations of plans: colours at known cells, frame counts, survival so far, atomic files."""
+
+from __future__ import annotations
+
+import io
+import math
+
+import numpy as np
+import pytest
+from PIL import Image
+
+import sraf
+from sraf.cli import main
+from sraf.plot import (
+    HARM_CMAP,
+    PlotError,
+    animate_plan,
+    plot_plans,
+    save_plan_figure,
+    step_log_survival,
+    survival_so_far,
+)
+
+LIGHT_BLUE = (173, 216, 230)  # matplotlib's "lightblue", the paper's harm-0 colour
+
+
+def corridor_map():
+    """7x5: a harm-free corridor in column 2, harm 0.5 elsewhere, a black cell, a light-blue cell, an obstacle."""
+    harm = np.full((7, 5), 0.5)
+    harm[:, 2] = 0.0
+    harm[1, 4] = 1.0
+    harm[5, 0] = 0.0
+    obstacles = np.zeros((7, 5), dtype=bool)
+    obstacles[3, 4] = True
+    return sraf.ThreatMap(harm, obstacles, name="corridor")
+
+
+@pytest.fixture(scope="module")
+def corridor():
+    tmap = corridor_map()
+    return tmap, sraf.plan(tmap, "column", robots=2, start="bottom", goal="top")
+
+
+def load(path) -> Image.Image:
+    """An image read fully into memory (no file handle left open)."""
+    with open(path, "rb") as fh:
+        return Image.open(io.BytesIO(fh.read()))
+
+
+def rgb_at(img: Image.Image, fig, ax, r: float, c: float) -> tuple[int, int, int]:
+    """The pixel of the saved image at data point (x = c, y = r)."""
+    scale = img.width / fig.bbox.width
+    x, y = ax.transData.transform((c, r))
+    return img.convert("RGB").getpixel((int(round(x * scale)), int(round(img.height - y * scale))))
+
+
+def close(rgb, ref, tol=12):
+    return all(abs(a - b) <= tol for a, b in zip(rgb, ref))
+
+
+def test_colormap_runs_from_light_blue_to_black():
+    lo = tuple(round(255 * v) for v in HARM_CMAP(0.0)[:3])
+    hi = tuple(round(255 * v) for v in HARM_CMAP(1.0)[:3])
+    assert close(lo, LIGHT_BLUE, 1) and hi == (0, 0, 0)
+    mid = HARM_CMAP(0.5)[:3]
+    assert 0.2 < mid[2] < 0.6  # darker with harm
+
+
+def test_png_colours_at_known_cells(tmp_path, corridor):
+    tmap, res = corridor
+    assert [c for _, _, c in res.poses] == [2] * len(res.poses)  # the plan runs up the corridor
+    out = tmp_path / "plan.png"
+    fig = save_plan_figure(res, tmap, out)
+    img = load(out)
+    assert img.format == "PNG"
+    ax = fig.axes[0]
+    assert close(rgb_at(img, fig, ax, 5, 0), LIGHT_BLUE)  # harm 0, off the path
+    assert max(rgb_at(img, fig, ax, 1, 4)) < 20  # harm 1: black
+    half = rgb_at(img, fig, ax, 2, 0)  # harm 0.5: between, and bluish (not grey)
+    assert 60 < half[2] < 150 and half[2] > half[0] + 15
+    r, g, b = rgb_at(img, fig, ax, 3, 2)  # on the robots' path: red
+    assert r > 180 and g < 80 and b < 80
+    # the obstacle is grey (neutral), sampled over its interior to average the hatching
+    px = [rgb_at(img, fig, ax, 3 + dr, 4 + dc) for dr in (-0.3, 0, 0.3) for dc in (-0.3, 0, 0.3)]
+    mean = np.mean(px, axis=0)
+    assert mean.max() - mean.min() < 15 and 50 < mean.mean() < 170
+    title = ax.get_title()
+    assert "column" in title and "tspr" in title and "pts" in title and "discrete" in title
+    assert f"{res.objective:.4g}" in title
+    assert len(fig.axes) == 2  # the map and its colorbar
+
+
+def test_footprints_at_start_goal_and_between(corridor):
+    from sraf.plot import plot_plan
+    tmap, res = corridor
+    ax = plot_plan(res, tmap, footprints=2)
+    # squares: 2 robots x (start + goal + 2 en route)
+    assert sum(type(p).__name__ == "Rectangle" for p in ax.patches) == 2 * 4
+    starts = {(round(p.get_x() + 0.5), round(p.get_y() + 0.5)) for p in ax.patches
+              if p.get_edgecolor()[1] > 0.7 and p.get_edgecolor()[0] < 0.1}  # green
+    assert starts == {(c, r) for r, c in res.cells[0]}
+
+
+@pytest.mark.parametrize("ext, magic", [(".svg", b"<?xml"), (".pdf", b"%PDF"), (".png", b"\x89PNG")])
+def test_formats_by_extension_and_same_bytes(tmp_path, corridor, ext, magic):
+    tmap, res = corridor
+    a, b = tmp_path / f"a{ext}", tmp_path / f"b{ext}"
+    save_plan_figure(res, tmap, a)
+    save_plan_figure(res, tmap, b)
+    assert a.read_bytes().startswith(magic)
+    assert a.read_bytes() == b.read_bytes()
+
+
+def test_unknown_extension_and_missing_directory_write_nothing(tmp_path, corridor):
+    tmap, res = corridor
+    with pytest.raises(PlotError, match=r"\.jpg"):
+        save_plan_figure(res, tmap, tmp_path / "x.jpg")
+    with pytest.raises(PlotError, match="does not exist"):
+        save_plan_figure(res, tmap, tmp_path / "no" / "x.png")
+    with pytest.raises(PlotError, match=r"\.gif"):
+        animate_plan(res, tmap, tmp_path / "x.mp4")
+    assert list(tmp_path.iterdir()) == []
+
+
+def test_failed_write_leaves_no_file(tmp_path, corridor, monkeypatch):
+    from matplotlib.figure import Figure
+    tmap, res = corridor
+
+    def broken(self, fname, **kw):
+        with open(fname, "wb") as fh:
+            fh.write(b"partial")
+        raise OSError("disk full")
+
+    monkeypatch.setattr(Figure, "savefig", broken)
+    with pytest.raises(OSError):
+        save_plan_figure(res, tmap, tmp_path / "x.png")
+    assert list(tmp_path.iterdir()) == []
+
+
+def test_survival_so_far_discrete_by_hand():
+    harm = np.array([[0.1], [0.2], [0.3], [0.4]])
+    res = sraf.plan(harm, "column", robots=2, start="bottom", goal="top")
+    # poses: robots at rows (2,3), (1,2), (0,1); each pose multiplies both robots' survivabilities
+    expected = [0.7 * 0.6, 0.7 * 0.6 * 0.8 * 0.7, 0.7 * 0.6 * 0.8 * 0.7 * 0.9 * 0.8]
+    got = survival_so_far(res, harm)
+    assert got == pytest.approx(expected, rel=1e-12)
+    assert got[-1] == pytest.approx(res.team_survival, rel=1e-12)
+
+
+def test_survival_so_far_continuous_by_hand():
+    harm = np.array([[0.1], [0.2], [0.3], [0.4]])
+    res = sraf.plan(harm, "column", robots=1, start="bottom", goal="top", model="continuous")
+    # an orthogonal unit step is worth s1^0.5 * s2^0.5 (DESIGN.md section 1)
+    s = [0.9, 0.8, 0.7, 0.6]
+    steps = [math.sqrt(s[3] * s[2]), math.sqrt(s[2] * s[1]), math.sqrt(s[1] * s[0])]
+    expected = [1.0, steps[0], steps[0] * steps[1], steps[0] * steps[1] * steps[2]]
+    assert survival_so_far(res, harm) == pytest.approx(expected, rel=1e-12)
+    assert step_log_survival(res, harm).shape == (3, 1)
+
+
+def test_survival_so_far_matches_core_on_rotating_diagonal_plans():
+    tmap = sraf.paper_environment(3, size=9)
+    for model in ("discrete", "continuous"):
+        res = sraf.plan(tmap, "wedge", robots=3, rotation_step=90, model=model)
+        surv = survival_so_far(res, tmap)
+        assert len(surv) == len(res.poses)
+        assert surv[-1] == pytest.approx(res.team_survival, rel=1e-9)
+        assert np.all(np.diff(surv) <= 1e-15)  # probabilities so far never grow
+        per_robot = np.exp(step_log_survival(res, tmap).sum(axis=0))
+        assert per_robot == pytest.approx(res.robot_survival, rel=1e-9)
+
+
+def test_survival_so_far_zero_is_zero_not_nan():
+    harm = np.array([[0.0], [1.0], [0.0]])
+    res = sraf.plan(harm, "column", robots=1, start="bottom", goal="top")
+    surv = survival_so_far(res, harm)
+    assert surv.tolist() == [1.0, 0.0, 0.0]
+
+
+def test_gif_frames_subsampled_and_deterministic(tmp_path):
+    harm = np.full((12, 3), 0.2)
+    res = sraf.plan(harm, "column", robots=2, start="bottom", goal="top")
+    assert len(res.poses) == 11
+    a, b = tmp_path / "a.gif", tmp_path / "b.gif"
+    calls = []
+    assert animate_plan(res, harm, a, max_frames=5, fps=4, progress=lambda i, n: calls.append((i, n))) == 5
+    assert calls == [(i, 5) for i in range(1, 6)]
+    animate_plan(res, harm, b, max_frames=5, fps=4)
+    assert a.read_bytes() == b.read_bytes()
+    gif = load(a)
+    assert gif.format == "GIF" and gif.n_frames == 5
+    assert gif.info["duration"] == 250  # 4 frames per second
+    frames = []
+    for i in range(gif.n_frames):
+        gif.seek(i)
+        frames.append(np.asarray(gif.convert("RGB"), dtype=np.int16))
+    assert all(np.abs(f - g).sum() > 0 for f, g in zip(frames[:-1], frames[1:]))  # the team moves
+    # short paths get a frame per pose
+    assert animate_plan(res, harm, tmp_path / "c.gif", max_frames=40) == 11
+
+
+def test_gif_shows_the_robots_moving_up(tmp_path):
+    """The robots' red markers are low in the first frame and high in the last one."""
+    harm = np.zeros((10, 3))
+    res = sraf.plan(harm, "column", robots=1, start=(9, 1), goal=(0, 1), connectivity=4)
+    out = tmp_path / "a.gif"
+    animate_plan(res, harm, out, max_frames=2)
+    gif = load(out)
+
+    def red_rows(i):
+        gif.seek(i)
+        px = np.asarray(gif.convert("RGB"), dtype=np.int16)
+        red = (px[..., 0] > 180) & (px[..., 1] < 80) & (px[..., 2] < 80)
+        return np.flatnonzero(red.any(axis=1))
+
+    first, last = red_rows(0), red_rows(1)
+    # frame 0: only the faint full path (not saturated red) and the robot marker at the bottom
+    assert first.size and last.size
+    assert first.mean() > last.mean() + gif.height * 0.2
+
+
+def test_plot_plans_side_by_side(tmp_path):
+    tmap = sraf.paper_environment(2, size=8)
+    plans = [sraf.plan(tmap, "column", robots=2, model=m) for m in ("discrete", "continuous")]
+    out = tmp_path / "both.png"
+    fig = plot_plans(plans, tmap, out, titles=["discrete", "continuous"])
+    maps = [ax for ax in fig.axes if ax.get_title()]
+    assert [ax.get_title() for ax in maps] == ["discrete", "continuous"]
+    assert len(fig.axes) == 3  # two maps and one shared colorbar
+    img = load(out)
+    assert img.width > 1.5 * img.height
+    with pytest.raises(PlotError, match="titles"):
+        plot_plans(plans, tmap, titles=["one"])
+    with pytest.raises(PlotError):
+        plot_plans([], tmap)
+
+
+def test_cli_plot_and_animate(tmp_path, capsys):
+    harm = np.full((6, 4), 0.3)
+    harm[:, 1] = 0.05
+    m = tmp_path / "m.csv"
+    np.savetxt(m, harm, delimiter=",")
+    png, gif = tmp_path / "p.png", tmp_path / "a.gif"
+    assert main(["plan", "--map", str(m), "--robots", "2", "--plot", str(png), "--animate", str(gif),
+                 "--animate-frames", "3", "--json"]) == 0
+    assert capsys.readouterr().out.startswith("{")  # outputs do not pollute stdout
+    assert load(png).format == "PNG"
+    assert load(gif).n_frames == 3
+
+
+@pytest.mark.parametrize("flags, needle", [
+    (["--plot", "x.jpg"], ".jpg"),
+    (["--plot", "nodir/x.png"], "does not exist"),
+    (["--animate", "x.png"], ".gif"),
+    (["--animate", "x.gif", "--animate-frames", "1"], "at least 2"),
+])
+def test_cli_bad_output_flags_fail_before_the_map_is_read(tmp_path, capsys, flags, needle):
+    # the map does not exist: the flag's error must come first, before any work
+    assert main(["plan", "--map", str(tmp_path / "missing.csv"), *flags]) == 2
+    err = capsys.readouterr().err
+    assert needle in err and "missing.csv" not in err and len(err.strip().splitlines()) == 1
+    assert not any(tmp_path.iterdir())
+
+
+def test_png_has_the_figure_size(corridor, tmp_path):
+    """A figure saved as PNG has the size the figure says (no bbox cropping)."""
+    tmap, res = corridor
+    fig = save_plan_figure(res, tmap, tmp_path / "p.png", dpi=50)
+    img = load(tmp_path / "p.png")
+    w, h = fig.get_size_inches()
+    assert abs(img.width - w * 50) <= 1 and abs(img.height - h * 50) <= 1
