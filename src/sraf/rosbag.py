@@ -24,7 +24,7 @@ from pathlib import Path
 import numpy as np
 
 from .errors import SrafError
-from .maps import ThreatMap
+from .maps import ThreatMap, as_threat_map
 from .planner import PlanResult
 
 try:  # one place for the convention when the I/O layer provides it
@@ -201,6 +201,7 @@ def write_bag(result: PlanResult, tmap: ThreatMap, path, *, stamp_ns: int = 0, s
     from rosbags.typesys import Stores, get_typestore
 
     path = check_bag_path(path)
+    tmap = as_threat_map(tmap)
     if not (math.isfinite(step_seconds) and step_seconds >= 0):
         raise BagError(f"step_seconds must be a non-negative number, got {step_seconds!r}")
     step_ns = int(round(step_seconds * 1e9))
