@@ -1,0 +1,191 @@
+"""Sampled exposure (paper IV-E) and its exact limit, checked against independent computations."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+import sraf
+from sraf.errors import SettingsError
+from sraf.evaluate import (
+    body_offsets,
+    exact_exposure,
+    sampled_exposure,
+    trajectories_from_cells,
+)
+
+
+def brute_sampled(cells, harm, n_time, m):
+    """The metric written out loop by loop from its definition (docs/evaluation.md)."""
+    cells = np.asarray(cells, dtype=float)
+    nls = -np.log1p(-np.asarray(harm, dtype=float))
+    steps = max(len(cells) - 1, 1)
+    total, count = 0.0, 0
+    g = [(i + 0.5) / m - 0.5 for i in range(m)]
+    for i in range(cells.shape[1]):
+        for s in range(steps):
+            a = cells[min(s, len(cells) - 1), i]
+            b = cells[min(s + 1, len(cells) - 1), i]
+            for j in range(n_time):
+                t = (j + 0.5) / n_time
+                p = a + t * (b - a)
+                for dr in g:
+                    for dc in g:
+                        total += nls[math.floor(p[0] + dr + 0.5), math.floor(p[1] + dc + 0.5)]
+                        count += 1
+    return total / count, count
+
+
+def overlap_time_integral(a, b, nls, n=4000):
+    """int_0^1 sum_cells overlap(t) (-ln s) dt by a fine midpoint rule on the exact overlap areas."""
+    a, b = np.asarray(a, float), np.asarray(b, float)
+    acc = 0.0
+    for j in range(n):
+        p = a + (j + 0.5) / n * (b - a)
+        for r in (math.floor(p[0]), math.floor(p[0]) + 1):
+            for c in (math.floor(p[1]), math.floor(p[1]) + 1):
+                ov = max(0.0, 1 - abs(p[0] - r)) * max(0.0, 1 - abs(p[1] - c))
+                if ov > 0:
+                    acc += ov * nls[r, c]
+    return acc / n
+
+
+@pytest.fixture(scope="module")
+def env1():
+    return sraf.paper_environment(1)
+
+
+@pytest.fixture(scope="module")
+def plans(env1):
+    return {
+        "discrete": sraf.plan(env1, "column", robots=3, model="discrete", start=(17, 3), goal=(0, 16)),
+        "continuous": sraf.plan(env1, "column", robots=3, model="continuous", start=(17, 3), goal=(0, 16)),
+        "rotating": sraf.plan(env1, "wedge", robots=3, model="continuous", rotation_step=90),
+    }
+
+
+def test_one_robot_by_hand():
+    # one robot from row 1 up to row 0; samples at t = 1/4, 3/4 -> rows 0.75 (cell 1), 0.25 (cell 0)
+    harm = [[0.5], [0.0]]
+    e = sampled_exposure([[(1, 0)], [(0, 0)]], harm, n_time=2, n_points=1)
+    assert e.samples == 2
+    assert e.total == pytest.approx(math.log(2))
+    assert e.metric == pytest.approx(math.log(2) / 2)
+    # 4 body points (row offsets -1/4, +1/4): at t=1/4 they sit on rows 0.5 and 1.0 (both cell 1: a point on
+    # a boundary belongs to the higher row), at t=3/4 on rows 0.0 (cell 0) and 0.5 (cell 1): 2 of 8 read ln 2
+    e4 = sampled_exposure([[(1, 0)], [(0, 0)]], harm, n_time=2, n_points=4)
+    assert e4.samples == 8
+    assert e4.total == pytest.approx(2 * math.log(2))
+
+
+@pytest.mark.parametrize("name", ["discrete", "continuous", "rotating"])
+@pytest.mark.parametrize("n_time,m", [(1, 1), (3, 2), (5, 3)])
+def test_matches_definition_loop(env1, plans, name, n_time, m):
+    res = plans[name]
+    want, count = brute_sampled(res.cells, env1.harm, n_time, m)
+    got = sampled_exposure(res, env1, n_time=n_time, n_points=m * m)
+    assert got.samples == count == res.steps * n_time * res.formation.robots * m * m
+    assert got.metric == pytest.approx(want, rel=1e-12)
+    assert got.metric == pytest.approx(float(np.mean(got.robot_metric)), rel=1e-12)
+
+
+@pytest.mark.parametrize("name", ["discrete", "continuous", "rotating"])
+def test_converges_to_exact(env1, plans, name):
+    res = plans[name]
+    exact = exact_exposure(res, env1)
+    errs = [abs(sampled_exposure(res, env1, n_time=n, n_points=n * n).metric - exact.metric) for n in (1, 2, 4, 8, 16, 32)]
+    # shrinking: each error at most a little above the previous one, and overall by a factor >= 8
+    for prev, cur in zip(errs, errs[1:]):
+        assert cur <= prev * 1.1 + 1e-12
+    assert errs[-1] <= errs[0] / 8 + 1e-12
+    assert errs[-1] <= 0.01 * exact.metric
+
+
+def test_exact_against_numerical_integral(env1, plans):
+    nls = -env1.log_survivability()
+    res = plans["rotating"]
+    cells = np.asarray(res.cells)
+    ex = exact_exposure(res, env1)
+    for i in range(cells.shape[1]):
+        want = 0.0
+        for s in range(res.steps):
+            a, b = cells[s, i], cells[s + 1, i]
+            want += nls[tuple(a)] if (a == b).all() else overlap_time_integral(a, b, nls)
+        assert ex.robot_time_integral[i] == pytest.approx(want, rel=1e-5)
+
+
+def test_path_integral_is_continuous_team_survival(env1, plans):
+    for name in ("continuous", "rotating"):
+        res = plans[name]
+        assert exact_exposure(res, env1).path_integral == pytest.approx(-res.log_team_survival, rel=1e-10)
+        ex = exact_exposure(res, env1)
+        for got, surv in zip(ex.robot_path_integral, res.robot_survival):
+            assert math.exp(-got) == pytest.approx(surv, rel=1e-9)
+
+
+def test_orthogonal_moves_time_equals_path():
+    harm = np.linspace(0.0, 0.6, 12).reshape(4, 3)
+    cells = [[(3, 1)], [(2, 1)], [(2, 2)], [(1, 2)], [(0, 2)]]
+    ex = exact_exposure(cells, harm)
+    assert ex.time_integral == pytest.approx(ex.path_integral)
+    # diagonal: time integral = path integral / sqrt(2)
+    exd = exact_exposure([[(1, 0)], [(0, 1)]], harm)
+    assert exd.time_integral == pytest.approx(exd.path_integral / math.sqrt(2))
+
+
+def test_infinite_exposure_is_inf_not_nan():
+    harm = [[0.2, 1.0], [0.1, 0.3]]
+    cells = [[(1, 0)], [(0, 1)]]  # diagonal, sweeps the harm-1 cell (0, 1)
+    s = sampled_exposure(cells, harm, n_time=4, n_points=4)
+    e = exact_exposure(cells, harm)
+    assert s.metric == math.inf and e.metric == math.inf and e.path_integral == math.inf
+    # harm 1 on a cell the body never touches leaves everything finite
+    harm2 = [[0.2, 0.5], [0.1, 1.0]]
+    e2 = exact_exposure([[(1, 0)], [(0, 0)]], harm2)
+    s2 = sampled_exposure([[(1, 0)], [(0, 0)]], harm2, n_time=3, n_points=9)
+    assert math.isfinite(e2.metric) and math.isfinite(s2.metric)
+
+
+def test_zero_step_plan_reads_start_cells():
+    harm = [[0.5, 0.75]]
+    e = sampled_exposure([[(0, 0), (0, 1)]], harm, n_time=5, n_points=4)
+    want = (math.log(2) + math.log(4)) / 2
+    assert e.samples == 2 * 4 and e.metric == pytest.approx(want)
+    assert exact_exposure([[(0, 0), (0, 1)]], harm).metric == pytest.approx(want)
+
+
+def test_trajectories_give_the_plan_metric(env1, plans):
+    res = plans["rotating"]
+    a = sampled_exposure(res, env1, n_time=4, n_points=9)
+    b = sampled_exposure(trajectories_from_cells(res), env1, n_time=4, n_points=9)
+    assert b.metric == pytest.approx(a.metric, rel=1e-12) and b.samples == a.samples
+
+
+def test_arbitrary_trajectory_and_outside():
+    harm = [[0.0, 0.5], [0.0, 0.0]]
+    # robot parked at x=1.2, y=0.1 (cell (0, 1)) for 2 time units; uneven time stamps
+    tr = np.array([[0.0, 1.2, 0.1], [0.5, 1.2, 0.1], [2.0, 1.2, 0.1]])
+    e = sampled_exposure([tr], harm, n_time=3, n_points=1)
+    assert e.samples == 6 and e.metric == pytest.approx(math.log(2))
+    # a robot that drives off the top edge reads the edge cell and is counted as outside
+    off = np.array([[0.0, 1.0, 0.0], [1.0, 1.0, -1.0]])
+    e2 = sampled_exposure([off], harm, n_time=4, n_points=1)
+    assert e2.outside == 2 and e2.metric == pytest.approx(math.log(2))
+
+
+def test_body_offsets_and_errors():
+    o = body_offsets(9)
+    assert o.shape == (9, 2)
+    assert sorted(set(np.round(o[:, 0], 12).tolist())) == pytest.approx([-1 / 3, 0.0, 1 / 3])
+    with pytest.raises(SettingsError, match="perfect square"):
+        sampled_exposure([[(0, 0)], [(0, 0)]], [[0.1]], n_points=5)
+    with pytest.raises(SettingsError, match="n_time"):
+        sampled_exposure([[(0, 0)], [(0, 0)]], [[0.1]], n_time=0)
+    with pytest.raises(SettingsError, match="off the"):
+        sampled_exposure([[(0, 0)], [(0, 3)]], [[0.1, 0.2]])
+    with pytest.raises(SettingsError, match="times must be non-decreasing"):
+        sampled_exposure([np.array([[1.0, 0, 0], [0.0, 0, 0]])], [[0.1]])
+    with pytest.raises(SettingsError, match="grid plan"):
+        exact_exposure([np.array([[0.0, 0, 0], [1.0, 0, 0]])], [[0.1]])
