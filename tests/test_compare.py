@@ -167,3 +167,25 @@ def test_no_candidate_has_a_path(capsys, tmp_path):
     np.savetxt(p, harm, delimiter=",")
     assert main(["compare", "--map", str(p), "--formation", "line", "--robots", "3", "--rotation-steps", "0"]) == 2
     assert "no candidate has a path" in capsys.readouterr().err
+
+
+def test_scenario_file_supplies_map_and_defaults(capsys, tmp_path):
+    sc = tmp_path / "s.toml"
+    sc.write_text('[map]\nshape = [6, 5]\nobstacles = [[3, 0, 3, 1]]\n'
+                  '[[threats]]\nposition = [2, 3]\nrange = 2.0\np_harm = 0.7\n'
+                  '[formation]\nname = "wedge"\nrobots = 2\nrotation_step = 90\n'
+                  '[criteria]\nmodel = "continuous"\n')
+    out = run_json(capsys, ["compare", str(sc), "--json"])
+    rows = out["table"]
+    # the file's formation is not a restriction: compare tries every built-in, with the file's rotation and model
+    assert {(r["formation"], r["rotation_step"], r["model"]) for r in rows} == {
+        (f, 90, "continuous") for f in ("column", "line", "wedge")}
+    assert out["best"]["settings"]["map_shape"] == [6, 5]
+    # flags override the file
+    out = run_json(capsys, ["compare", str(sc), "--formation", "column", "--models", "discrete,continuous", "--json"])
+    assert {(r["formation"], r["model"]) for r in out["table"]} == {("column", "discrete"), ("column", "continuous")}
+
+
+def test_no_map_is_a_usage_error(capsys):
+    assert main(["compare"]) == 2
+    assert "no map" in capsys.readouterr().err

@@ -1,10 +1,13 @@
 """``sraf compare``: plan one scenario for every formation x rotation x criteria named, and rank them.
 
-Every combination of the candidate formations (default: all built-ins for the
-team size), rotation steps (``--rotation-steps``, default ``0,90``), team
-criteria (``--teams``), path criteria (``--paths``) and models (``--models``)
-is planned on the same map, start and goal; the table lists them best first.
-A singular flag (``--rotation-step 45``, ``--team tsvi``, ...) picks one value.
+``sraf compare --map FILE`` or ``sraf compare SCENARIO.toml`` (its map, threats,
+start, goal and options; flags override it).  Every combination of the
+candidate formations (``--formation``: default every built-in for the team
+size), rotation steps (``--rotation-steps``), team criteria (``--teams``), path
+criteria (``--paths``) and models (``--models``) is planned on the same map,
+start and goal, and the table lists them best first.  A list flag's default is
+its singular flag (``--rotation-step 45``, ``--team tsvi``, ...) when given,
+else the scenario file's value, else ``0,90`` / ``tspr`` / ``pts`` / ``discrete``.
 """
 
 from __future__ import annotations
@@ -14,16 +17,16 @@ import itertools
 import json
 import math
 import sys
+import warnings
 from dataclasses import dataclass
 
 from ..errors import NoPathError, SrafError
-from ..formation import make_formation
-from ..io import load_map
+from ..formation import BUILTINS, make_formation
 from ..planner import PATH_CRITERIA, PlanResult, plan
 from ..weights import MODELS, TEAM_CRITERIA
 from . import UsageError
 from .outputs import figure_path, progress_bar
-from .plan import add_plan_arguments, candidates
+from .plan import add_plan_arguments, given_flags, scenario_from_args
 
 __all__ = ["register", "run", "Comparison", "compare_plans", "format_table", "SORT_KEYS"]
 
@@ -170,21 +173,24 @@ def _list(flag: str, text: str, options=None, cast=str) -> list:
     return out
 
 
-def _pick(args, single: str, plural: str, flag: str, options, cast, default: str) -> list:
-    one, many = getattr(args, single), getattr(args, plural)
-    if one is not None and many is not None:
+def _pick(args, single: str, plural: str, flag: str, options, cast, fallback) -> list:
+    """The values to try: ``--<flag>s`` list, else ``fallback`` (the singular flag, the scenario or the default)."""
+    many = getattr(args, plural)
+    if single in given_flags(args) and many is not None:
         raise UsageError(f"sraf compare: give --{flag} or --{flag}s, not both")
-    if one is not None:
-        return _list(f"--{flag}", str(one), options, cast)
-    return _list(f"--{flag}s", default if many is None else many, options, cast)
+    if many is not None:
+        return _list(f"--{flag}s", many, options, cast)
+    return _list(f"--{flag}", ",".join(str(v) for v in fallback), options, cast)
 
 
 def register(sub) -> None:
     p = sub.add_parser("compare", help="plan every formation x rotation x criteria named and rank them",
-                       description=__doc__.splitlines()[0])
-    p.add_argument("--map", required=True, metavar="FILE", help="harm map file")
+                       description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    p.add_argument("scenario", nargs="?", metavar="SCENARIO.toml",
+                   help="scenario file (map, threats, start/goal, criteria); flags override it")
+    p.add_argument("--map", default=None, metavar="FILE", help="map file (replaces the scenario's map)")
     add_plan_arguments(p)
-    # None = "not given", so the list flags below decide; compare's own defaults differ from plan's
+    # compare's defaults differ from plan's; which flags were typed is known from given_flags()
     p.set_defaults(formation="all", rotation_step=None, team=None, path=None, model=None)
     g = p.add_argument_group("candidates (comma-separated lists)")
     g.add_argument("--rotation-steps", metavar="DEG,...", help="rotation steps to try (default 0,90)")
@@ -198,7 +204,7 @@ def register(sub) -> None:
                    help="figure of the best plans side by side (.png, .svg, .pdf)")
     p.add_argument("--plot-top", type=int, default=4, metavar="N", help="plans in the --plot figure (default 4)")
     try:
-        p.add_argument("--quiet", action="store_true", help="no progress bar")
+        p.add_argument("--quiet", "-q", action="store_true", help="no progress bar on the terminal")
     except argparse.ArgumentError:  # the shared planning flags may already provide it
         pass
     p.set_defaults(func=run)
@@ -207,20 +213,58 @@ def register(sub) -> None:
 def run(args) -> int:
     if args.plot_top < 1:
         raise UsageError(f"sraf compare: --plot-top must be at least 1, got {args.plot_top}")
-    steps = _pick(args, "rotation_step", "rotation_steps", "rotation-step", None, int, "0,90")
-    teams = _pick(args, "team", "teams", "team", TEAM_CRITERIA, str, "tspr")
-    paths = _pick(args, "path", "paths", "path", PATH_CRITERIA, str, "pts")
-    models = _pick(args, "model", "models", "model", MODELS, str, "discrete")
-    names = candidates(args.formation, args.robots)
-    formations = [args.formation] if names is None else names
+    if args.scenario is None and args.map is None:
+        raise UsageError("sraf compare: no map; give a scenario file (sraf compare SCENARIO.toml) or --map FILE")
+    given = given_flags(args)
+    # the scenario file (if any), with the singular flags applied, supplies the defaults of the lists
+    for dest, plural in (("rotation_step", "rotation_steps"), ("team", "teams"), ("path", "paths"),
+                         ("model", "models")):
+        if dest in given and getattr(args, plural) is not None:
+            raise UsageError(f"sraf compare: give --{dest.replace('_', '-')} or --{plural.replace('_', '-')}, "
+                             "not both")
+    for plural, options, cast in (("rotation_steps", None, int), ("teams", TEAM_CRITERIA, str),
+                                  ("paths", PATH_CRITERIA, str), ("models", MODELS, str)):
+        if getattr(args, plural) is not None:  # check the lists before any file is read
+            _list("--" + plural.replace("_", "-"), getattr(args, plural), options, cast)
+    sc = scenario_from_args(args)
+    from_file = args.scenario is not None
+    rot = sc.rotation_step if isinstance(sc.rotation_step, tuple) else (sc.rotation_step,)
+    steps = _pick(args, "rotation_step", "rotation_steps", "rotation-step", None, int,
+                  rot if from_file or "rotation_step" in given else (0, 90))
+    teams = _pick(args, "team", "teams", "team", TEAM_CRITERIA, str, (sc.team,))
+    paths = _pick(args, "path", "paths", "path", PATH_CRITERIA, str, (sc.path,))
+    models = _pick(args, "model", "models", "model", MODELS, str, (sc.model,))
+    robots = sc.robots
+    if "formation" in given or sc.candidates is not None:
+        spec = sc.candidates if sc.candidates is not None else sc.formation
+        if spec == "all":
+            k = 3 if robots is None else robots
+            formations = [b for b in BUILTINS if b != "diamond" or k == 4]
+        elif isinstance(spec, tuple) and spec and isinstance(spec[0], str):
+            formations = list(spec)
+        else:
+            formations = [spec if isinstance(spec, str) else [tuple(o) for o in spec]]
+    else:  # compare's default: every built-in for the team size
+        k = 3 if robots is None else robots
+        formations = [b for b in BUILTINS if b != "diamond" or k == 4]
     for f in formations:  # a misspelt formation is a usage error, not a table of failures
-        make_formation(f, robots=args.robots, spacing=args.spacing)
-    tmap = load_map(args.map)
-    kwargs = dict(start=args.start, goal=args.goal, connectivity=args.connectivity, spacing=args.spacing)
+        make_formation(f, robots=robots if isinstance(f, str) else None, spacing=sc.spacing)
+    tmap = sc.threat_map()
+    kwargs = sc.plan_kwargs()
+    for key in ("robots", "team", "path", "model"):
+        kwargs.pop(key)
     total = len(formations) * len(steps) * len(teams) * len(paths) * len(models)
-    with progress_bar(total, "compare", not getattr(args, "quiet", False)) as bar:
-        cmp = compare_plans(tmap, formations, robots=args.robots, rotation_steps=steps, teams=teams, paths=paths,
-                            models=models, sort=args.sort, progress=lambda: bar.update(1), **kwargs)
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        with progress_bar(total, "compare", not getattr(args, "quiet", False)) as bar:
+            cmp = compare_plans(tmap, formations, robots=robots, rotation_steps=steps, teams=teams, paths=paths,
+                                models=models, sort=args.sort, progress=lambda: bar.update(1), **kwargs)
+    shown: list[str] = []
+    for w in caught:  # one line per distinct warning (e.g. rotation layers dropped), not a traceback-like dump
+        msg = str(w.message).splitlines()[0] if str(w.message) else w.category.__name__
+        if msg not in shown:
+            shown.append(msg)
+            print(f"sraf: warning: {msg}", file=sys.stderr)
     if cmp.results[0] is None:
         raise NoPathError("no candidate has a path: " + "; ".join(
             f"{r['formation']} rot {r['rotation_step']}: {r['error']}" for r in cmp.rows[:3]))
