@@ -1,13 +1,16 @@
 """The compiled label-setting search over the implicit pose lattice.
 
-One kernel, two semirings: ``bottleneck=False`` is Dijkstra on ``-ln``
+One algorithm, two semirings: ``bottleneck=False`` is Dijkstra on ``-ln``
 survivability (path criterion ``pts``), ``bottleneck=True`` minimises the
 largest weight on the path (``pmm``, a widest-path search).  Moves whose
 weight exceeds ``threshold`` are skipped, which is how the ``pmm`` tie-break
 runs a ``pts`` search restricted to bottleneck-optimal paths.
 
 Nodes are ``(l * H + r) * W + c``; neighbours come from the move table, so no
-edge list is ever built.  Compiled code is cached on disk (``cache=True``).
+edge list is ever built.  Two loops share the heap: :func:`search_edges` for
+weights per move (the continuous model) and :func:`search_nodes` for weights
+per pose entered (the discrete model), which needs a third of the memory
+traffic.  Compiled code is cached on disk (``cache=True``).
 """
 
 from __future__ import annotations
@@ -15,14 +18,16 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
-__all__ = ["search"]
+__all__ = ["search_edges", "search_nodes"]
 
 
-@njit(cache=True, nogil=True, inline="always")
+# A 4-ary min-heap of (key, node) in two arrays: half the depth of a binary heap, and a
+# node's four children share a cache line.  Stale entries are skipped when popped.
+@njit(cache=True, nogil=True, inline="always", error_model="numpy")
 def _push(keys, vals, n, key, val):
     i = n
     while i > 0:
-        p = (i - 1) >> 1
+        p = (i - 1) >> 2
         if keys[p] <= key:
             break
         keys[i] = keys[p]
@@ -32,7 +37,7 @@ def _push(keys, vals, n, key, val):
     vals[i] = val
 
 
-@njit(cache=True, nogil=True, inline="always")
+@njit(cache=True, nogil=True, inline="always", error_model="numpy")
 def _pop(keys, vals, n):
     """Remove the root of a heap of size ``n`` (the caller reads it first)."""
     n -= 1
@@ -40,34 +45,59 @@ def _pop(keys, vals, n):
     val = vals[n]
     i = 0
     while True:
-        ch = 2 * i + 1
+        ch = 4 * i + 1
         if ch >= n:
             break
-        if ch + 1 < n and keys[ch + 1] < keys[ch]:
-            ch += 1
-        if keys[ch] >= key:
+        best = ch
+        bk = keys[ch]
+        last = ch + 4 if ch + 4 <= n else n
+        for j in range(ch + 1, last):
+            if keys[j] < bk:
+                bk = keys[j]
+                best = j
+        if bk >= key:
             break
-        keys[i] = keys[ch]
-        vals[i] = vals[ch]
-        i = ch
+        keys[i] = bk
+        vals[i] = vals[best]
+        i = best
     keys[i] = key
     vals[i] = val
 
 
-@njit(cache=True, nogil=True)
-def search(cost, mv_dst, mv_dr, mv_dc, layer_start, src_nodes, src_cost, goal, bottleneck, threshold, pred):
-    """Label-setting search from ``src_nodes`` until the first goal node is settled.
+@njit(cache=True, nogil=True, error_model="numpy")
+def _grow(keys, vals):
+    keys2 = np.empty(2 * keys.shape[0], keys.dtype)
+    vals2 = np.empty(2 * vals.shape[0], vals.dtype)
+    keys2[: keys.shape[0]] = keys
+    vals2[: vals.shape[0]] = vals
+    return keys2, vals2
+
+
+@njit(cache=True, nogil=True, error_model="numpy")
+def _deltas(mv_dst, mv_dr, mv_dc, layer_start, H, W):
+    """Node index shift of each move: (dst - src) layers, dr rows, dc columns."""
+    delta = np.empty(mv_dst.shape[0], np.int64)
+    for l in range(layer_start.shape[0] - 1):
+        for k in range(layer_start[l], layer_start[l + 1]):
+            delta[k] = (mv_dst[k] - l) * H * W + mv_dr[k] * W + mv_dc[k]
+    return delta
+
+
+@njit(cache=True, nogil=True, error_model="numpy")
+def search_edges(cost, mv_dst, mv_dr, mv_dc, layer_start, src_nodes, src_cost, goal, bottleneck, threshold, pred):
+    """Label-setting search with a weight per move and anchor, until the first goal settles.
 
     Parameters
     ----------
-    cost : (M, H, W) float array, weights ``>= 0`` (``inf`` allowed), ``< 0`` = illegal.
+    cost : (M, H, W) float array; ``cost[k, r, c]`` is the weight of move ``k`` from anchor
+        ``(r, c)``, ``>= 0`` (``inf`` allowed), ``< 0`` where the move is illegal.
     mv_dst, mv_dr, mv_dc : (M,) int arrays, each move's target layer and anchor shift.
     layer_start : (L + 1,) int array, the moves of layer ``l`` are ``layer_start[l]:layer_start[l + 1]``.
-    src_nodes, src_cost : sources and their initial labels.
+    src_nodes, src_cost : sources (node ``v = (l * H + r) * W + c``) and their initial labels.
     goal : (L * H * W,) bool array.
     bottleneck : max instead of + along the path.
     threshold : moves (and sources) whose weight exceeds it are skipped.
-    pred : (L * H * W,) int array, filled with each settled node's predecessor (-1 at sources).
+    pred : (L * H * W,) int array, filled with each labelled node's predecessor (-1 at sources).
 
     Returns
     -------
@@ -76,28 +106,22 @@ def search(cost, mv_dst, mv_dr, mv_dc, layer_start, src_nodes, src_cost, goal, b
     M, H, W = cost.shape
     HW = H * W
     N = goal.shape[0]
+    flat = cost.ravel()
+    delta = _deltas(mv_dst, mv_dr, mv_dc, layer_start, H, W)
     dist = np.full(N, np.inf)
-    state = np.zeros(N, np.uint8)  # 0 unseen, 1 labelled, 2 settled
-    cap = 1 << 12
-    keys = np.empty(cap, np.float64)
-    vals = np.empty(cap, np.int64)
+    state = np.zeros(N, np.uint8)  # 0 unseen, 1 labelled, 2 settled; "labelled at inf" is still reached
+    keys = np.empty(1 << 12, np.float64)
+    vals = np.empty(1 << 12, np.int64)
     n = 0
     for i in range(src_nodes.shape[0]):
         v = src_nodes[i]
         d = src_cost[i]
-        if d > threshold:
-            continue
-        if state[v] == 0 or d < dist[v]:
+        if d <= threshold and (state[v] == 0 or d < dist[v]):
             dist[v] = d
             state[v] = 1
             pred[v] = -1
-            if n == cap:
-                cap *= 2
-                keys2 = np.empty(cap, np.float64)
-                vals2 = np.empty(cap, np.int64)
-                keys2[:n] = keys[:n]
-                vals2[:n] = vals[:n]
-                keys, vals = keys2, vals2
+            if n == keys.shape[0]:
+                keys, vals = _grow(keys, vals)
             _push(keys, vals, n, d, v)
             n += 1
     settled = 0
@@ -107,37 +131,98 @@ def search(cost, mv_dst, mv_dr, mv_dc, layer_start, src_nodes, src_cost, goal, b
         _pop(keys, vals, n)
         n -= 1
         if state[u] == 2 or d > dist[u]:
-            continue
+            continue  # stale entry
         state[u] = 2
         settled += 1
         if goal[u]:
             return u, d, settled
         l = u // HW
         rem = u - l * HW
-        r = rem // W
-        c = rem - r * W
         for k in range(layer_start[l], layer_start[l + 1]):
-            w = cost[k, r, c]
+            w = flat[k * HW + rem]
             if w < 0.0 or w > threshold:
                 continue
-            v = (mv_dst[k] * H + r + mv_dr[k]) * W + c + mv_dc[k]
+            v = u + delta[k]
             if state[v] == 2:
                 continue
-            if bottleneck:
-                nd = d if d >= w else w
-            else:
-                nd = d + w
+            nd = (d if d >= w else w) if bottleneck else d + w
             if state[v] == 0 or nd < dist[v]:
                 dist[v] = nd
                 state[v] = 1
                 pred[v] = u
-                if n == cap:
-                    cap *= 2
-                    keys2 = np.empty(cap, np.float64)
-                    vals2 = np.empty(cap, np.int64)
-                    keys2[:n] = keys[:n]
-                    vals2[:n] = vals[:n]
-                    keys, vals = keys2, vals2
+                if n == keys.shape[0]:
+                    keys, vals = _grow(keys, vals)
                 _push(keys, vals, n, nd, v)
                 n += 1
+    return -1, np.inf, settled
+
+
+@njit(cache=True, nogil=True, error_model="numpy")
+def search_nodes(node_cost, flags, mv_dst, mv_dr, mv_dc, layer_start, H, W, src_nodes, src_cost, bottleneck,
+                 threshold, pred):
+    """Label-setting search when every move into a node has the same weight (the discrete model).
+
+    A move is worth the pose it enters, ``node_cost[v]``.  Nodes settle in label order and a
+    label is monotone in its predecessor's, so the first relaxation of a node is final: each
+    node enters the heap once, no label is ever updated and no distance array is needed.
+
+    Parameters
+    ----------
+    node_cost : (N,) float array, ``-ln TSC`` of each pose.
+    flags : (N,) unsigned int array, modified in place.  Bit ``q < P`` is set when the ``q``-th
+        move of the node's layer is legal from it, bit ``P`` marks goal nodes, bit ``P + 1`` is
+        set by the search on labelled nodes; ``P = flag_bits``.
+    src_nodes, src_cost, bottleneck, threshold, pred : as in :func:`search_edges`.
+
+    Returns
+    -------
+    (goal_node, label, n_settled); ``goal_node`` is -1 when no goal is reachable.
+    """
+    P = 0
+    for l in range(layer_start.shape[0] - 1):
+        P = max(P, layer_start[l + 1] - layer_start[l])
+    goal_bit = flags.dtype.type(1) << flags.dtype.type(P)
+    seen_bit = flags.dtype.type(1) << flags.dtype.type(P + 1)
+    HW = H * W
+    delta = _deltas(mv_dst, mv_dr, mv_dc, layer_start, H, W)
+    keys = np.empty(1 << 12, np.float64)
+    vals = np.empty(1 << 12, np.int64)
+    n = 0
+    for i in range(src_nodes.shape[0]):
+        v = src_nodes[i]
+        d = src_cost[i]
+        if d <= threshold and not flags[v] & seen_bit:
+            flags[v] |= seen_bit
+            pred[v] = -1
+            if n == keys.shape[0]:
+                keys, vals = _grow(keys, vals)
+            _push(keys, vals, n, d, v)
+            n += 1
+    settled = 0
+    while n > 0:
+        d = keys[0]
+        u = vals[0]
+        _pop(keys, vals, n)
+        n -= 1
+        settled += 1
+        f = flags[u]
+        if f & goal_bit:
+            return u, d, settled
+        l = u // HW
+        k0 = layer_start[l]
+        for k in range(k0, layer_start[l + 1]):
+            if not (f >> (k - k0)) & 1:
+                continue
+            v = u + delta[k]
+            if flags[v] & seen_bit:
+                continue
+            w = node_cost[v]
+            if w > threshold:
+                continue
+            flags[v] |= seen_bit
+            pred[v] = u
+            if n == keys.shape[0]:
+                keys, vals = _grow(keys, vals)
+            _push(keys, vals, n, (d if d >= w else w) if bottleneck else d + w, v)
+            n += 1
     return -1, np.inf, settled

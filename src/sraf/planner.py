@@ -8,12 +8,12 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from ._kernel import search
+from ._kernel import search_edges, search_nodes
 from .errors import NoPathError, SettingsError, SrafError
 from .formation import BUILTINS, Formation, make_formation
 from .lattice import Lattice, build_lattice
 from .maps import ThreatMap, as_threat_map
-from .weights import MODELS, TEAM_CRITERIA, move_costs, path_log_survival
+from .weights import MODELS, TEAM_CRITERIA, continuous_weights, discrete_weights, path_log_survival
 
 __all__ = ["PlanResult", "Choice", "plan", "choose", "evaluate_poses", "SIDES", "PATH_CRITERIA"]
 
@@ -305,20 +305,39 @@ def plan(
     src = _start_nodes(lat, tmap, start_spec)
     goal_mask = _goal_mask(lat, tmap, goal_spec)
 
-    n_entries = len(lat.moves) * lat.shape[0] * lat.shape[1]
-    dtype = np.float32 if n_entries > FLOAT32_ABOVE else np.float64
-    cost, start_cost = move_costs(lat, tmap, team, model, dtype=dtype)
-    src_cost = start_cost.ravel()[src].astype(np.float64)
     mv = [np.array(v, dtype=np.int64) for v in zip(*[(m.dst, m.dr, m.dc) for m in lat.moves])]
     pred = np.empty(lat.n_poses, dtype=np.int64 if lat.n_poses >= 2**31 else np.int32)
-    t_weights = time.perf_counter()
-    args = (cost, mv[0], mv[1], mv[2], lat.layer_start, src, src_cost, goal_mask)
-    if path == "pts":
-        node, _, settled = search(*args, False, np.inf, pred)
+    h, w = lat.shape
+    if model == "discrete":
+        dtype = np.float64
+        node_cost, legal = discrete_weights(lat, tmap, team)
+        goal_bit = legal.dtype.type(1) << legal.dtype.type(int(np.diff(lat.layer_start).max()))
+        legal[goal_mask] |= goal_bit
+        t_weights = time.perf_counter()
+
+        def run(bottleneck, threshold):
+            flags = legal.copy() if path == "pmm" else legal  # the search marks nodes in place
+            return search_nodes(node_cost, flags, *mv, lat.layer_start, h, w, src, node_cost[src], bottleneck,
+                                threshold, pred)
     else:
-        node, bottleneck, settled = search(*args, True, np.inf, pred)
+        dtype = np.float32 if len(lat.moves) * h * w > FLOAT32_ABOVE else np.float64
+        cost = continuous_weights(lat, tmap, team, dtype=dtype)
+        t_weights = time.perf_counter()
+
+        def run(bottleneck, threshold):
+            return search_edges(cost, *mv, lat.layer_start, src, np.zeros(len(src)), goal_mask, bottleneck,
+                                threshold, pred)
+
+    if path == "pts":
+        node, _, settled = run(False, np.inf)
+    else:  # pmm: the best bottleneck, then the best pts among paths that keep to it
+        node, bottleneck, settled = run(True, np.inf)
         if node >= 0:
-            node, _, settled2 = search(*args, False, bottleneck, pred)
+            # Equal weights can differ in the last bits when the same cells are summed in
+            # another robot order (a column turned 180 degrees covers the same cells), so
+            # "keeps to the bottleneck" allows a few ulps of the weights' dtype.
+            slack = 64 * np.finfo(dtype).eps * max(1.0, bottleneck) if np.isfinite(bottleneck) else 0.0
+            node, _, settled2 = run(False, bottleneck + slack)
             settled += settled2
     if node < 0:
         raise NoPathError(_no_path_reason(start_spec, goal_spec))

@@ -20,9 +20,18 @@ import numpy as np
 
 from .geometry import segment_stencil
 from .lattice import Lattice, _pad, shifted
+from .errors import SettingsError
 from .maps import ThreatMap
 
-__all__ = ["ILLEGAL", "TEAM_CRITERIA", "MODELS", "pose_log_tsc", "move_costs", "path_log_survival"]
+__all__ = [
+    "ILLEGAL",
+    "TEAM_CRITERIA",
+    "MODELS",
+    "pose_log_tsc",
+    "discrete_weights",
+    "continuous_weights",
+    "path_log_survival",
+]
 
 #: Weight of a move that may not be taken (weights of legal moves are >= 0).
 ILLEGAL = -1.0
@@ -63,34 +72,44 @@ def padded_log_survival(lat: Lattice, tmap: ThreatMap) -> np.ndarray:
     return _pad(tmap.log_survivability(), lat.pad, 0.0)
 
 
-def move_costs(lat: Lattice, tmap: ThreatMap, team: str, model: str, dtype=np.float64):
-    """Weights ``cost[k, r, c] = -ln TSC`` of move ``k`` from anchor ``(r, c)``.
+def discrete_weights(lat: Lattice, tmap: ThreatMap, team: str):
+    """Node weights of the discrete model: ``(node_cost, legal_bits)``, both flat over poses.
 
-    Returns ``(cost, start_cost)``: ``cost`` has shape ``(M, H, W)`` with
-    :data:`ILLEGAL` where the move may not be taken; ``start_cost`` (shape
-    ``(L, H, W)``) is what a path pays for its start pose (``-ln TSC`` of the pose
-    in the discrete model, 0 in the continuous one).
+    ``node_cost[v] = -ln TSC`` of pose ``v`` (what any move into it, or starting there, is
+    worth); bit ``q`` of ``legal_bits[v]`` is set when the ``q``-th move of ``v``'s layer is
+    legal from ``v``.  The integer type leaves two bits free above the moves' bits, for the
+    search's goal and labelled marks (:func:`sraf._kernel.search_nodes`).
+    """
+    lns = padded_log_survival(lat, tmap)
+    free = _pad(tmap.free, lat.pad, False)
+    node_cost = np.negative(pose_log_tsc(lat, lns, team))
+    per_layer = int(np.diff(lat.layer_start).max())
+    if per_layer + 2 > 64:
+        raise SettingsError(
+            f"the formation has {per_layer} moves per layer; the discrete model supports at most 62 (27 robots)"
+        )
+    # the smallest unsigned type that holds a bit per move: less memory traffic in the search
+    dtype = next(np.dtype(t) for t in (np.uint8, np.uint16, np.uint32, np.uint64) if np.dtype(t).itemsize * 8 >= per_layer + 2)
+    bits = np.zeros((lat.n_layers,) + lat.shape, dtype=dtype)
+    for k, m in enumerate(lat.moves):
+        q = dtype.type(k - int(lat.layer_start[m.src]))
+        bits[m.src] |= lat.legal(k, free).astype(dtype) << q
+    return node_cost.ravel(), bits.ravel()
+
+
+def continuous_weights(lat: Lattice, tmap: ThreatMap, team: str, dtype=np.float64) -> np.ndarray:
+    """Move weights of the continuous model: ``cost[k, r, c] = -ln TSC`` of move ``k`` from ``(r, c)``.
+
+    ``cost`` has shape ``(M, H, W)`` with :data:`ILLEGAL` where the move may not be taken.
     """
     lns = padded_log_survival(lat, tmap)
     free = _pad(tmap.free, lat.pad, False)
     cost = np.empty((len(lat.moves),) + lat.shape, dtype=dtype)
-    if model == "discrete":
-        pose = pose_log_tsc(lat, lns, team)
-        pose_padded = _pad(pose, lat.pad, 0.0)
-        start = -pose
-    else:
-        start = np.zeros((lat.n_layers,) + lat.shape)
-    with np.errstate(invalid="ignore"):
-        for k, m in enumerate(lat.moves):
-            if model == "discrete":
-                value = shifted(pose_padded[m.dst], lat.pad, m.dr, m.dc, lat.shape)
-            else:
-                value = _combine(
-                    (_robot_log_survival(lns, lat.pad, lat.shape, a, b) for a, b in m.segments), team, lat.shape
-                )
-            np.negative(value, out=cost[k], casting="unsafe")
-            cost[k][~lat.legal(k, free)] = ILLEGAL
-    return cost, start
+    for k, m in enumerate(lat.moves):
+        value = _combine((_robot_log_survival(lns, lat.pad, lat.shape, a, b) for a, b in m.segments), team, lat.shape)
+        np.negative(value, out=cost[k], casting="unsafe")
+        cost[k][~lat.legal(k, free)] = ILLEGAL
+    return cost
 
 
 def path_log_survival(lat: Lattice, tmap: ThreatMap, model: str, poses) -> np.ndarray:
