@@ -109,9 +109,9 @@ def _num(label, v) -> float:
     return float(v)
 
 
-def _choice(label, v, options) -> str:
+def _choice(label, v, options, what: str) -> str:
     if not isinstance(v, str) or v.strip().lower() not in options:
-        raise _fail(label, f"{v!r} is unknown; choose one of {', '.join(options)}")
+        raise ScenarioError(f"{label}: {what} {v!r} is unknown; choose one of {', '.join(options)}")
     return v.strip().lower()
 
 
@@ -167,7 +167,7 @@ def _candidates(label, v) -> str | tuple[str, ...]:
         v = [x for x in s.split(",") if x.strip()]
     if not isinstance(v, (list, tuple)) or not v or not all(isinstance(x, str) for x in v):
         raise _fail(label, f"must be \"all\" or a non-empty list of built-in names, got {v!r}")
-    return tuple(_choice(label, x, BUILTINS) for x in v)
+    return tuple(_choice(label, x, BUILTINS, "formation") for x in v)
 
 
 def _shape(label, v) -> tuple[int, int]:
@@ -204,7 +204,7 @@ def _threat(label, t) -> Threat:
         raise _fail(f"{label}.position", f"must be [row, col] numbers, got {pos!r}")
     kw = {"position": (float(pos[0]), float(pos[1])), "range": _num(f"{label}.range", t["range"])}
     if "profile" in t:
-        kw["profile"] = _choice(f"{label}.profile", t["profile"], PROFILES)
+        kw["profile"] = _choice(f"{label}.profile", t["profile"], PROFILES, "threat profile")
     for k in ("p_exist", "p_harm"):
         if k in t:
             kw[k] = _num(f"{label}.{k}", t[k])
@@ -238,7 +238,7 @@ _CHECKS = {
     "name": ("name", _str),
     "description": ("description", _str),
     "map_file": ("map.file", lambda lab, v: _path(lab, v)),
-    "generator": ("map.generator", lambda lab, v: _choice(lab, v, GENERATORS)),
+    "generator": ("map.generator", lambda lab, v: _choice(lab, v, GENERATORS, "map generator")),
     "seed": ("map.seed", lambda lab, v: _int(lab, v, lo=0)),
     "size": ("map.size", lambda lab, v: _int(lab, v, lo=1)),
     "shape": ("map.shape", _shape),
@@ -250,9 +250,9 @@ _CHECKS = {
     "spacing": ("formation.spacing", lambda lab, v: _int(lab, v, lo=1)),
     "sensing_range": ("formation.sensing_range", lambda lab, v: _positive(lab, v)),
     "rotation_step": ("formation.rotation_step", _rotation),
-    "team": ("criteria.team", lambda lab, v: _choice(lab, v, TEAM_CRITERIA)),
-    "path": ("criteria.path", lambda lab, v: _choice(lab, v, PATH_CRITERIA)),
-    "model": ("criteria.model", lambda lab, v: _choice(lab, v, MODELS)),
+    "team": ("criteria.team", lambda lab, v: _choice(lab, v, TEAM_CRITERIA, "team criterion")),
+    "path": ("criteria.path", lambda lab, v: _choice(lab, v, PATH_CRITERIA, "path criterion")),
+    "model": ("criteria.model", lambda lab, v: _choice(lab, v, MODELS, "model")),
     "start": ("plan.start", _end),
     "goal": ("plan.goal", _end),
     "connectivity": ("plan.connectivity", lambda lab, v: _connectivity(lab, v)),
@@ -281,7 +281,10 @@ def _connectivity(label, v) -> int:
 
 def _formation_field(label, v) -> str | tuple[tuple[int, int], ...]:
     if isinstance(v, str) and not any(ch.isdigit() for ch in v):
-        return _choice(label, v, BUILTINS)
+        if v.strip().lower() not in BUILTINS:
+            raise ScenarioError(f"{label}: formation {v!r} is unknown; choose one of {', '.join(BUILTINS)} "
+                                "or give offsets 'r,c;r,c;...'")
+        return v.strip().lower()
     return _offsets(label, v)
 
 

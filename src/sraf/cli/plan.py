@@ -151,6 +151,8 @@ def scenario_from_args(args) -> Scenario:
         labels["map_file"] = "--map"
     sc = sc.updated(labels, **changes)
     if not sc.has_map:
+        if path is not None:
+            raise UsageError(f"{path}: no map; give a [map] table (file, generator or shape) or --map FILE")
         raise UsageError("sraf plan: no map; give a scenario file (sraf plan SCENARIO.toml) or --map FILE")
     return sc
 

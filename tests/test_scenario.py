@@ -1,0 +1,212 @@
+"""Scenario files: validation, round trips, building the map, and the examples run through the CLI."""
+
+import json
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+import sraf
+from sraf.cli import main
+from sraf.io import load_map
+from sraf.scenario import Scenario, ScenarioError, load_scenario, save_scenario
+
+EXAMPLES = Path(__file__).resolve().parent.parent / "examples"
+EXAMPLE_FILES = sorted(EXAMPLES.glob("*.toml"))
+
+
+def test_there_are_examples():
+    assert len(EXAMPLE_FILES) >= 3
+
+
+@pytest.mark.parametrize("path", EXAMPLE_FILES, ids=lambda p: p.name)
+def test_examples_round_trip_through_dict_and_file(path, tmp_path):
+    sc = load_scenario(path)
+    again = Scenario.from_dict(sc.to_dict(), base_dir=sc.base_dir, source="again")
+    assert again == sc
+    # saved elsewhere, a relative map file is rewritten relative to the new file
+    (tmp_path / "sub").mkdir()
+    out = tmp_path / "sub" / "copy.toml"
+    save_scenario(sc, out)
+    back = load_scenario(out)
+    assert back.to_dict(relative_to=".") == sc.to_dict(relative_to=".")
+    a, b = sc.threat_map(), back.threat_map()
+    assert np.array_equal(a.harm, b.harm)
+
+
+def test_paper_example_matches_the_library_called_by_hand(capsys):
+    assert main(["plan", str(EXAMPLES / "paper.toml"), "--json"]) == 0
+    out = json.loads(capsys.readouterr().out)
+    res = sraf.plan(sraf.paper_environment(3), "column", robots=3, rotation_step=90, model="continuous",
+                    team="tspr", path="pts", start="bottom", goal="top")
+    assert out["objective"] == pytest.approx(res.objective, rel=1e-12)
+    assert [tuple(p) for p in out["poses"]] == list(res.poses)
+
+
+def test_gap_example_is_a_choice_over_a_hand_built_map(capsys):
+    assert main(["plan", str(EXAMPLES / "gap.toml"), "--json"]) == 0
+    out = json.loads(capsys.readouterr().out)
+    threats = [sraf.Threat((4, 5), 4.0, "gaussian", 0.9, 0.8), sraf.Threat((8, 13), 3.0, "linear", 1.0, 0.6)]
+    obstacles = np.zeros((12, 16), bool)
+    obstacles[6, 0:4] = obstacles[6, 6:12] = obstacles[6, 14:16] = True
+    harm = sraf.threat_field((12, 16), threats).harm
+    ch = sraf.choose(harm, robots=3, rotation_steps=[0, 90], obstacles=obstacles)
+    assert out["objective"] == pytest.approx(ch.best.objective, rel=1e-12)
+    assert len(out["table"]) == len(ch.table) == 6
+    assert {(r["formation"], r["rotation_step"]) for r in out["table"]} == {
+        (f, s) for f in ("column", "line", "wedge") for s in (0, 90)}
+
+
+def test_ros_example_keeps_obstacles_resolution_and_adds_threats(capsys):
+    sc = load_scenario(EXAMPLES / "warehouse.toml")
+    tmap = sc.threat_map()
+    base = load_map(EXAMPLES / "warehouse.yaml")
+    assert tmap.resolution == 0.5 and tmap.origin == (-5.0, -4.0)
+    assert np.array_equal(tmap.obstacles, base.obstacles) and base.obstacles.any()
+    expect = sraf.threat_field(tmap.shape, sc.threats).harm  # base harm is 0 (trinary map)
+    assert np.allclose(tmap.harm, expect)
+    assert main(["plan", str(EXAMPLES / "warehouse.toml"), "--json"]) == 0
+    out = json.loads(capsys.readouterr().out)
+    free = ~tmap.obstacles
+    assert all(free[r, c] for step in out["cells"] for r, c in step)
+
+
+def test_field_example_with_custom_offsets_runs(capsys):
+    assert main(["plan", str(EXAMPLES / "field.toml"), "--json"]) == 0
+    out = json.loads(capsys.readouterr().out)
+    assert out["formation"]["offsets"] == [[0, 0], [1, 0], [1, 1]]
+    assert out["cells"][-1][0] == [0, 6]
+
+
+def test_flags_override_the_file_and_only_what_was_given(capsys):
+    assert main(["plan", str(EXAMPLES / "paper.toml"), "--model", "discrete", "--robots", "2", "--json"]) == 0
+    s = json.loads(capsys.readouterr().out)["settings"]
+    assert (s["model"], s["robots"], s["rotation_step"], s["map"]) == ("discrete", 2, 90, "paper-env-3")
+    # giving the default value explicitly still overrides the file
+    assert main(["plan", str(EXAMPLES / "paper.toml"), "--rotation-step", "0", "--json"]) == 0
+    assert json.loads(capsys.readouterr().out)["settings"]["rotation_step"] == 0
+
+
+def test_map_flag_replaces_the_map_table_and_keeps_threats(tmp_path, capsys):
+    np.savetxt(tmp_path / "flat.csv", np.full((16, 20), 0.1), delimiter=",")
+    sc_path = EXAMPLES / "warehouse.toml"
+    assert main(["plan", str(sc_path), "--map", str(tmp_path / "flat.csv"), "--save-scenario",
+                 str(tmp_path / "used.toml"), "--json"]) == 0
+    out = json.loads(capsys.readouterr().out)
+    used = load_scenario(tmp_path / "used.toml")
+    assert Path(used.map_file).resolve() == (tmp_path / "flat.csv").resolve()
+    assert used.threats == load_scenario(sc_path).threats
+    expect = 1 - 0.9 * (1 - sraf.threat_field((16, 20), used.threats).harm)
+    res = sraf.plan(expect, "line", robots=2, rotation_step=90)
+    assert out["objective"] == pytest.approx(res.objective, rel=1e-9)
+    # the saved scenario reproduces the run
+    assert main(["plan", str(tmp_path / "used.toml"), "--json"]) == 0
+    assert json.loads(capsys.readouterr().out)["objective"] == out["objective"]
+
+
+def test_formation_flag_switches_between_one_formation_and_a_choice(capsys):
+    gap = str(EXAMPLES / "gap.toml")
+    assert main(["plan", gap, "--formation", "column", "--rotation-step", "90", "--json"]) == 0
+    out = json.loads(capsys.readouterr().out)
+    assert "table" not in out and out["formation"]["name"] == "column"
+    assert main(["plan", str(EXAMPLES / "paper.toml"), "--formation", "line,wedge", "--json"]) == 0
+    out = json.loads(capsys.readouterr().out)
+    assert sorted(r["formation"] for r in out["table"]) == ["line", "wedge"]
+
+
+# ----------------------------------------------------------------------------- validation
+
+
+def test_defaults_and_equivalent_spellings():
+    sc = Scenario.from_dict({"map": {"shape": [5, 5]}})
+    assert (sc.formation, sc.team, sc.path, sc.model, sc.start, sc.goal, sc.connectivity) == (
+        "column", "tspr", "pts", "discrete", "bottom", "top", 8)
+    a = Scenario.from_dict({"map": {"shape": [5, 5]}, "plan": {"start": "4,2"}, "formation": {"name": "Line"}})
+    b = Scenario.from_dict({"map": {"shape": [5, 5]}, "plan": {"start": [4, 2]}, "formation": {"name": "line"}})
+    assert a == b and a.start == (4, 2)
+
+
+def test_obstacles_and_threats_build_the_map():
+    sc = Scenario.from_dict({"map": {"shape": [4, 6], "obstacles": [[0, 0], [2, 1, 3, 3]]},
+                             "threats": [{"position": [0, 5], "range": 1.5, "profile": "step", "p_harm": 0.4}]})
+    m = sc.threat_map()
+    expect_obs = np.zeros((4, 6), bool)
+    expect_obs[0, 0] = True
+    expect_obs[2:4, 1:4] = True
+    assert np.array_equal(m.obstacles, expect_obs)
+    rr, cc = np.mgrid[0:4, 0:6]
+    within = np.hypot(rr - 0, cc - 5) <= 1.5
+    assert np.allclose(m.harm, np.where(within, 0.4, 0.0))
+
+
+def test_file_threats_combine_with_the_file_harm(tmp_path):
+    np.savetxt(tmp_path / "m.csv", np.full((3, 3), 0.5), delimiter=",")
+    (tmp_path / "s.toml").write_text('[map]\nfile = "m.csv"\n[[threats]]\nposition = [1, 1]\nrange = 0.5\n'
+                                     'profile = "step"\np_harm = 0.5\n')
+    m = load_scenario(tmp_path / "s.toml").threat_map()
+    assert m.harm[1, 1] == pytest.approx(0.75) and m.harm[0, 0] == pytest.approx(0.5)
+
+
+@pytest.mark.parametrize("data, fragment", [
+    ({"map": {"shape": [5, 5]}, "colour": 1}, "unknown key 'colour'"),
+    ({"map": {"shape": [5, 5], "fil": "x.csv"}}, "[map]: unknown key 'fil'"),
+    ({"map": {"shape": [5, 5]}, "criteria": {"teem": "tspr"}}, "[criteria]: unknown key 'teem'"),
+    ({"map": {"shape": [5, 5]}, "threats": [{"position": [1, 1], "range": 1, "power": 2}]},
+     "threats[0]: unknown key 'power'"),
+    ({"map": {"shape": [5, 5]}, "formation": {"robots": "three"}}, "formation.robots must be an integer"),
+    ({"map": {"shape": [5, 5]}, "formation": {"robots": True}}, "formation.robots must be an integer"),
+    ({"map": {"shape": [5, 5]}, "criteria": {"team": "best"}}, "criteria.team: team criterion 'best' is unknown"),
+    ({"map": {"shape": [5, 5]}, "criteria": {"model": 3}}, "criteria.model: model 3 is unknown"),
+    ({"map": {"shape": [5, 5]}, "plan": {"start": "middle"}}, "plan.start 'middle' is neither"),
+    ({"map": {"shape": [5, 5]}, "plan": {"goal": [1, 2, 3]}}, "plan.goal"),
+    ({"map": {"shape": [5, 5]}, "plan": {"connectivity": 6}}, "plan.connectivity must be 4 or 8"),
+    ({"map": {"shape": [5, 5]}, "formation": {"rotation_step": 7}}, "formation.rotation_step 7 does not divide 360"),
+    ({"map": {"shape": [5, 5]}, "formation": {"name": "diamond", "robots": 3}}, "exactly 4 robots"),
+    ({"map": {"shape": [5, 5]}, "formation": {"offsets": [[0, 0], [0, 0]]}}, "formation '0,0;0,0'"),
+    ({"map": {"shape": [5, 5]}, "formation": {"name": "column", "offsets": [[0, 0]]}}, "not both"),
+    ({"map": {"shape": [5, 5]}, "formation": {"candidates": ["column", "blob"]}}, "formation 'blob' is unknown"),
+    ({"map": {"shape": [5, 5], "generator": "paper"}}, "exactly one of file, generator, shape"),
+    ({"map": {"generator": "maze"}}, "map generator 'maze' is unknown"),
+    ({"map": {"shape": [5, 5], "seed": 3}}, "'seed' and 'size' go with generator"),
+    ({"map": {"shape": [0, 5]}}, "map.shape must be [rows, cols]"),
+    ({"map": {"shape": [5, 5], "obstacles": [[1, 2, 3]]}}, "map.obstacles[0] must be a cell"),
+    ({"map": {"shape": [5, 5]}, "threats": [{"position": [1, 1]}]}, "threats[0] is missing 'range'"),
+    ({"map": {"shape": [5, 5]}, "threats": [{"position": [1, 1], "range": 2, "p_harm": 1.5}]},
+     "threats[0]: threat p_harm = 1.5 is outside [0, 1]"),
+    ({"map": {"shape": [5, 5]}, "threats": [{"position": [1, 1], "range": 2, "profile": "cone"}]},
+     "threats[0].profile: threat profile 'cone' is unknown"),
+    ({"map": {"shape": [5, 5]}, "threats": {"position": [1, 1]}}, "threats must be a list"),
+    ({"map": "m.csv"}, "[map] must be a table"),
+])
+def test_bad_scenario_fields_name_the_file_and_field(data, fragment):
+    with pytest.raises(ScenarioError) as exc:
+        Scenario.from_dict(data, source="my.toml")
+    msg = str(exc.value)
+    assert msg.startswith("my.toml") and fragment in msg and "\n" not in msg
+
+
+def test_obstacles_off_the_map_are_found_when_the_map_is_built():
+    sc = Scenario.from_dict({"map": {"shape": [3, 3], "obstacles": [[5, 5]]}}, source="s.toml")
+    with pytest.raises(ScenarioError, match=r"s.toml: map.obstacles\[0\] \[5, 5\] is off the 3x3 map"):
+        sc.threat_map()
+
+
+def test_bad_files(tmp_path):
+    with pytest.raises(ScenarioError, match="no such scenario file"):
+        load_scenario(tmp_path / "none.toml")
+    (tmp_path / "bad.toml").write_text("[map\nshape = [1, 2]\n")
+    with pytest.raises(ScenarioError, match=r"bad.toml: invalid TOML \(.*line 1"):
+        load_scenario(tmp_path / "bad.toml")
+    (tmp_path / "bin.toml").write_bytes(b"\xff\xfe\x00")
+    with pytest.raises(ScenarioError, match="not UTF-8"):
+        load_scenario(tmp_path / "bin.toml")
+    (tmp_path / "s.json").write_text("{}")
+    with pytest.raises(ScenarioError, match="must end in .toml"):
+        load_scenario(tmp_path / "s.json")
+
+
+def test_updated_validates_with_the_given_labels():
+    sc = Scenario.from_dict({"map": {"shape": [5, 5]}})
+    with pytest.raises(ScenarioError, match="^--robots must be at least 1, got 0$"):
+        sc.updated({"robots": "--robots"}, robots=0)
+    assert sc.updated(model="continuous").model == "continuous" and sc.model == "discrete"
