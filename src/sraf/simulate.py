@@ -38,6 +38,7 @@ import io
 import math
 import shutil
 import tempfile
+import warnings
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -270,7 +271,11 @@ def replay(result_or_cells, tmap, *, kinematics: str = "omni", speed: float = 1.
                     arrived = arrived and all(r.check_arrive(g, thr) for r, g in zip(robots, goals))
             if gif_path is not None:
                 env.render(figure_kwargs={"dpi": 60})
-                env.end(0, ani_name="replay", suffix=".gif")
+                with warnings.catch_warnings():
+                    # IR-SIM 2.12 reads its frames with the deprecated imageio.imread
+                    warnings.filterwarnings("ignore", category=DeprecationWarning, module="imageio")
+                    warnings.filterwarnings("ignore", message=".*ImageIO v3.*", category=DeprecationWarning)
+                    env.end(0, ani_name="replay", suffix=".gif")
                 produced = Path(tmp) / "animation" / "replay.gif"
                 if not produced.is_file():  # pragma: no cover - IR-SIM saved no frames
                     raise RuntimeError("IR-SIM saved no animation")
