@@ -20,7 +20,7 @@ import sys
 import warnings
 from dataclasses import dataclass
 
-from ..errors import NoPathError, SrafError
+from ..errors import NoPathError, SettingsError, SrafError
 from ..formation import BUILTINS, make_formation
 from ..planner import PATH_CRITERIA, PlanResult, plan
 from ..weights import MODELS, TEAM_CRITERIA
@@ -102,7 +102,7 @@ def compare_plans(tmap, formations, *, robots=None, rotation_steps=(0, 90), team
     if sort is None:
         sort = "objective" if len(set(teams)) == 1 and len(set(paths)) == 1 else "team_survival"
     if sort not in SORT_KEYS:
-        raise UsageError(f"sort key {sort!r} is unknown; choose one of {', '.join(SORT_KEYS)}")
+        raise SettingsError(f"sort key {sort!r} is unknown; choose one of {', '.join(SORT_KEYS)}")
     entries = []
     combos = list(itertools.product(formations, rotation_steps, teams, paths, models))
     for n, (f, step, team, path, model) in enumerate(combos):
@@ -116,7 +116,8 @@ def compare_plans(tmap, formations, *, robots=None, rotation_steps=(0, 90), team
                        expected_survivors=0.0, steps=None, layers=None, error=str(exc))
             entries.append(((False, -math.inf, -math.inf, 0, -n), row, None))
         else:
-            row.update(formation=res.formation.name, robots=res.formation.robots, objective=res.objective, log_objective=_num(res.log_objective),
+            row.update(formation=res.formation.name, robots=res.formation.robots, objective=res.objective,
+                       log_objective=_num(res.log_objective),
                        team_survival=res.team_survival, log_team_survival=_num(res.log_team_survival),
                        expected_survivors=res.expected_survivors, steps=res.steps,
                        layers=len(res.formation.layers), error=None)
