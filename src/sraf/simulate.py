@@ -33,9 +33,9 @@ the robots in the GIF.
 from __future__ import annotations
 
 import contextlib
-import os
 import io
 import math
+import os
 import shutil
 import tempfile
 import warnings
