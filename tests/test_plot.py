@@ -269,3 +269,11 @@ def test_png_has_the_figure_size(corridor, tmp_path):
     img = load(tmp_path / "p.png")
     w, h = fig.get_size_inches()
     assert abs(img.width - w * 50) <= 1 and abs(img.height - h * 50) <= 1
+
+
+def test_cli_two_outputs_naming_one_file_is_refused(tmp_path, capsys):
+    target = tmp_path / "same.gif"
+    assert main(["plan", "--map", str(tmp_path / "missing.csv"), "--animate", str(target),
+                 "--bag", str(tmp_path / "." / "same.gif")]) == 2
+    err = capsys.readouterr().err
+    assert "--animate and --bag both name" in err and not target.exists()

@@ -59,16 +59,30 @@ animation_path = _as_type(_animation, "animation file")
 bag_path = _as_type(_bag, "bag directory")
 
 
+class _OutputFile(argparse.Action):
+    """Store an output path, refusing one that another output flag already names."""
+
+    def __call__(self, parser, namespace, values, option_string=None):
+        for other, flag in _OUTPUT_FLAGS.items():
+            prev = getattr(namespace, other, None)
+            if other != self.dest and prev is not None and Path(prev).resolve() == Path(values).resolve():
+                parser.error(f"{flag} and {option_string} both name {values}; give each output its own file")
+        setattr(namespace, self.dest, values)
+
+
+_OUTPUT_FLAGS = {"plot": "--plot", "animate": "--animate", "bag": "--bag"}
+
+
 def add_output_arguments(p) -> None:
     """Add the output-file flags to a planning subcommand."""
     g = p.add_argument_group("output files")
-    g.add_argument("--plot", type=figure_path, metavar="FILE",
+    g.add_argument("--plot", type=figure_path, action=_OutputFile, metavar="FILE",
                    help="picture of the plan: .png, .svg or .pdf (by extension)")
-    g.add_argument("--animate", type=animation_path, metavar="FILE.gif",
+    g.add_argument("--animate", type=animation_path, action=_OutputFile, metavar="FILE.gif",
                    help="GIF of the team moving along the plan, with its survival probability so far")
     g.add_argument("--animate-frames", type=_frames, default=40, metavar="N",
                    help="at most N frames in the animation; long paths are subsampled (default 40)")
-    g.add_argument("--bag", type=bag_path, metavar="DIR",
+    g.add_argument("--bag", type=bag_path, action=_OutputFile, metavar="DIR",
                    help="write a ROS 2 bag (MCAP) to the new directory DIR: /robot_<i>/plan paths and /threat_map")
 
 
@@ -86,23 +100,8 @@ class _Silent:
         pass
 
 
-def _check_distinct(args) -> None:
-    named = [(flag, getattr(args, attr, None)) for flag, attr in (("--plot", "plot"), ("--animate", "animate"),
-                                                                   ("--bag", "bag"))]
-    seen: dict = {}
-    for flag, path in named:
-        if path is None:
-            continue
-        key = Path(path).resolve()
-        if key in seen:
-            from . import UsageError
-            raise UsageError(f"{seen[key]} and {flag} both name {path}; give each output its own file")
-        seen[key] = flag
-
-
 def write_outputs(args, result, tmap, choice=None) -> None:
     """Write the files the output flags ask for (the best plan when several formations were compared)."""
-    _check_distinct(args)
     if getattr(args, "plot", None) is not None:
         from ..plot import save_plan_figure
         save_plan_figure(result, tmap, args.plot)
