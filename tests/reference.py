@@ -232,11 +232,7 @@ def segment_weights_exact(dr: int, dc: int) -> dict:
             for C in cols:
                 a2, b2 = _linear_factor(dc, C, tm)
                 # integral of (a1 + b1 t)(a2 + b2 t) over [t0, t1]
-                val = (
-                    a1 * a2 * (t1 - t0)
-                    + (a1 * b2 + b1 * a2) * (t1**2 - t0**2) / 2
-                    + b1 * b2 * (t1**3 - t0**3) / 3
-                )
+                val = a1 * a2 * (t1 - t0) + (a1 * b2 + b1 * a2) * (t1**2 - t0**2) / 2 + b1 * b2 * (t1**3 - t0**3) / 3
                 assert val > 0
                 out[(R, C)] = out.get((R, C), Fraction(0)) + val
     _STENCIL_CACHE[key] = out
