@@ -5,6 +5,8 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 import sraf
 from sraf.cli import main
@@ -210,3 +212,31 @@ def test_updated_validates_with_the_given_labels():
     with pytest.raises(ScenarioError, match="^--robots must be at least 1, got 0$"):
         sc.updated({"robots": "--robots"}, robots=0)
     assert sc.updated(model="continuous").model == "continuous" and sc.model == "discrete"
+
+
+# ----------------------------------------------------------------------------- fuzzing
+
+_LEAF = st.one_of(st.none(), st.booleans(), st.integers(-3, 400), st.floats(allow_nan=True), st.text(max_size=6),
+                  st.sampled_from(["column", "all", "paper", "bottom", "3,4", "tspr", "pmm", "continuous", "gaussian"]))
+_VALUE = st.recursive(_LEAF, lambda inner: st.lists(inner, max_size=4), max_leaves=8)
+_TABLE_KEYS = {s: st.sampled_from(list(keys) + ["bogus"]) for s, keys in [
+    ("map", ("file", "generator", "seed", "size", "shape", "obstacles")),
+    ("formation", ("name", "offsets", "candidates", "robots", "spacing", "sensing_range", "rotation_step")),
+    ("criteria", ("team", "path", "model")),
+    ("plan", ("start", "goal", "connectivity"))]}
+_THREAT = st.dictionaries(st.sampled_from(["position", "range", "profile", "p_exist", "p_harm"]), _VALUE, max_size=5)
+_DOC = st.fixed_dictionaries({}, optional={
+    **{s: st.one_of(st.dictionaries(k, _VALUE, max_size=4), _VALUE) for s, k in _TABLE_KEYS.items()},
+    "threats": st.one_of(st.lists(_THREAT, max_size=2), _VALUE),
+    "name": _VALUE})
+
+
+@settings(max_examples=300, deadline=2000)
+@given(doc=_DOC)
+def test_fuzz_scenario_dicts_give_a_scenario_or_a_scenario_error(doc):
+    try:
+        sc = Scenario.from_dict(doc, source="f.toml")
+    except ScenarioError as exc:
+        assert str(exc).startswith("f.toml") and "\n" not in str(exc)
+        return
+    assert Scenario.from_dict(sc.to_dict(), source="again") == sc

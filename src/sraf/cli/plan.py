@@ -82,8 +82,11 @@ def candidates(spec: str, robots: int | None):
 
 
 def register(sub) -> None:
-    p = sub.add_parser("plan", help="plan a formation's path across a map or a scenario file", description=__doc__,
-                       formatter_class=argparse.RawDescriptionHelpFormatter)
+    p = sub.add_parser("plan", help="plan a formation's path across a map or a scenario file",
+                       description="Plan one formation (or choose among several) across a map file or a scenario. "
+                                   "'sraf plan SCENARIO.toml' runs a scenario file; --map and the planning flags "
+                                   "override what it says (--map replaces its whole [map] table; its threats still "
+                                   "apply).")
     p.add_argument("scenario", nargs="?", metavar="SCENARIO.toml",
                    help="scenario file (map, threats, formation, criteria, start/goal); flags override it")
     p.add_argument("--map", default=None, metavar="FILE",
