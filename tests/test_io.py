@@ -324,6 +324,15 @@ def test_atomic_write_leaves_nothing_when_the_writer_fails(tmp_path):
     assert target.read_text() == "old\n" and os.listdir(tmp_path) == ["out.csv"]
 
 
+def test_atomic_write_gives_normal_permissions_and_names_a_missing_directory(tmp_path):
+    save_map(sraf.ThreatMap([[0.5]]), tmp_path / "m.csv")
+    mask = os.umask(0)
+    os.umask(mask)
+    assert (tmp_path / "m.csv").stat().st_mode & 0o777 == 0o666 & ~mask
+    with pytest.raises(sraf.SrafError, match="does not exist"):
+        save_map(sraf.ThreatMap([[0.5]]), tmp_path / "no" / "m.csv")
+
+
 # ----------------------------------------------------------------------------- world coordinates
 
 
