@@ -277,3 +277,23 @@ def test_cli_two_outputs_naming_one_file_is_refused(tmp_path, capsys):
                  "--bag", str(tmp_path / "." / "same.gif")]) == 2
     err = capsys.readouterr().err
     assert "--animate and --bag both name" in err and not target.exists()
+
+
+def test_obstacle_hatching_covers_exactly_the_obstacle_cells():
+    from sraf.plot import _obstacle_path
+    rng = np.random.default_rng(3)
+    mask = rng.random((9, 11)) < 0.35
+    mask[:, 0] = mask[:, -1] = True  # runs touching both edges
+    path = _obstacle_path(mask)
+    rr, cc = np.mgrid[0:9, 0:11]
+    centres = np.stack([cc.ravel(), rr.ravel()], axis=1).astype(float)  # (x, y) = (column, row)
+    inside = np.zeros(len(centres), dtype=bool)
+    for poly in path.to_polygons():  # each run is its own rectangle: test them one by one
+        inside |= sraf_path_contains(poly, centres)
+    assert (inside.reshape(mask.shape) == mask).all()
+    assert _obstacle_path(np.zeros((3, 3), dtype=bool)) is None
+
+
+def sraf_path_contains(poly, points):
+    from matplotlib.path import Path as MplPath
+    return MplPath(poly).contains_points(points)

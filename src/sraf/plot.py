@@ -15,13 +15,15 @@ from pathlib import Path
 
 import matplotlib
 import numpy as np
+from matplotlib.animation import AbstractMovieWriter
 from matplotlib.backends.backend_agg import FigureCanvasAgg
-from matplotlib.collections import PatchCollection
 from matplotlib.colors import LinearSegmentedColormap, ListedColormap, Normalize
 from matplotlib.figure import Figure
 from matplotlib.lines import Line2D
-from matplotlib.patches import Patch, Rectangle
+from matplotlib.patches import Patch, PathPatch, Rectangle
+from matplotlib.path import Path as MplPath
 from matplotlib.ticker import MaxNLocator
+from PIL import Image
 
 from .errors import SrafError
 from .geometry import segment_stencil
@@ -57,8 +59,9 @@ START_COLOR = "#00c040"
 GOAL_COLOR = "#ffd000"
 FOOTPRINT_COLOR = "#ff8c00"
 OBSTACLE_COLOR = "#8c8c8c"
-#: Hatching every obstacle cell costs one patch each; beyond this many the grey fill alone marks them.
-MAX_HATCHED = 4000
+#: Obstacles are hatched as one path with a rectangle per horizontal run of obstacle cells;
+#: beyond this many runs the grey fill alone marks them (hatching would dominate drawing time).
+MAX_HATCHED = 20000
 
 
 class PlotError(SrafError):
@@ -147,6 +150,23 @@ def _footprint_steps(n_poses: int, footprints: int) -> list[int]:
     return sorted({0, n_poses - 1, *map(int, inner)})
 
 
+def _obstacle_path(obstacles: np.ndarray) -> MplPath | None:
+    """One compound path of the obstacle cells, a rectangle per horizontal run (hatched in one go, fast)."""
+    padded = np.zeros((obstacles.shape[0], obstacles.shape[1] + 2), dtype=np.int8)
+    padded[:, 1:-1] = obstacles
+    edges = np.diff(padded, axis=1)
+    rows, starts = np.nonzero(edges == 1)
+    _, ends = np.nonzero(edges == -1)  # same row-major order as the starts: runs pair up
+    if len(rows) == 0 or len(rows) > MAX_HATCHED:
+        return None
+    x0, x1 = starts - 0.5, ends - 0.5
+    y0, y1 = rows - 0.5, rows + 0.5
+    verts = np.stack([np.stack([x0, y0], 1), np.stack([x1, y0], 1), np.stack([x1, y1], 1),
+                      np.stack([x0, y1], 1), np.stack([x0, y0], 1)], axis=1).reshape(-1, 2)
+    codes = np.tile([MplPath.MOVETO, MplPath.LINETO, MplPath.LINETO, MplPath.LINETO, MplPath.CLOSEPOLY], len(rows))
+    return MplPath(verts, codes)
+
+
 def _draw_map(ax, tmap: ThreatMap):
     h, w = tmap.shape
     extent = (-0.5, w - 0.5, h - 0.5, -0.5)  # cell (r, c) centred on x = c, y = r; row 0 at the top
@@ -155,10 +175,9 @@ def _draw_map(ax, tmap: ThreatMap):
     if tmap.obstacles is not None and tmap.obstacles.any():
         ax.imshow(np.ma.masked_where(~tmap.obstacles, np.ones(tmap.shape)), cmap=ListedColormap([OBSTACLE_COLOR]),
                   origin="upper", extent=extent, interpolation="nearest", vmin=0, vmax=1)
-        rc = np.argwhere(tmap.obstacles)
-        if len(rc) <= MAX_HATCHED:
-            ax.add_collection(PatchCollection([Rectangle((c - 0.5, r - 0.5), 1, 1) for r, c in rc],
-                                              facecolor="none", edgecolor="#3c3c3c", hatch="///", linewidth=0))
+        hatch = _obstacle_path(tmap.obstacles)
+        if hatch is not None:
+            ax.add_patch(PathPatch(hatch, facecolor="none", edgecolor="#3c3c3c", hatch="///", linewidth=0))
     ax.set_xlim(-0.5, w - 0.5)
     ax.set_ylim(h - 0.5, -0.5)
     ax.xaxis.set_major_locator(MaxNLocator(integer=True))
@@ -216,7 +235,7 @@ def plot_plan(result: PlanResult, tmap, ax=None, *, footprints: int = 3, title: 
         ax.add_patch(p)
     for p in _footprint_patches(cells[-1], GOAL_COLOR, lw=lw):
         ax.add_patch(p)
-    ms = float(np.clip(160.0 / max(tmap.shape), 4, 10))
+    ms = float(np.clip(160.0 / max(tmap.shape), 6, 10))
     ax.plot(cells[0, 0, 1], cells[0, 0, 0], "o", color=START_COLOR, markeredgecolor="white", markersize=ms, zorder=4)
     ax.plot(cells[-1, 0, 1], cells[-1, 0, 0], "*", color=GOAL_COLOR, markeredgecolor="black",
             markersize=ms * 1.5, zorder=4)
@@ -315,6 +334,25 @@ def plot_plans(results, tmap, path=None, *, titles=None, ncols: int | None = Non
     return fig
 
 
+class _CanvasGifWriter(AbstractMovieWriter):
+    """matplotlib's PillowWriter, but each frame is the canvas as blitted instead of a full redraw of the figure."""
+
+    def setup(self, fig, outfile, dpi=None):
+        super().setup(fig, outfile, dpi=dpi)
+        self._images: list = []
+
+    def grab_frame(self, **savefig_kwargs):
+        canvas = self.fig.canvas
+        w, h = canvas.get_width_height()
+        rgba = Image.frombuffer("RGBA", (w, h), bytes(canvas.buffer_rgba()), "raw", "RGBA", 0, 1)
+        self._images.append(rgba.convert("RGB"))  # opaque frames: RGB quantises better to GIF's palette
+
+    def finish(self):
+        # exactly what PillowWriter.finish writes
+        self._images[0].save(self.outfile, save_all=True, append_images=self._images[1:],
+                             duration=int(1000 / self.fps), loop=0)
+
+
 def animate_plan(result: PlanResult, tmap, path, *, max_frames: int = 40, fps: float = 4.0, dpi: int = 80,
                  progress=None) -> int:
     """Write a GIF of the team moving along its plan, with the team's survival probability so far.
@@ -328,8 +366,6 @@ def animate_plan(result: PlanResult, tmap, path, *, max_frames: int = 40, fps: f
     int
         The number of frames written.
     """
-    from matplotlib.animation import PillowWriter
-
     path = check_animation_path(path)
     if max_frames < 2:
         raise PlotError(f"max_frames must be at least 2, got {max_frames}")
@@ -358,6 +394,10 @@ def animate_plan(result: PlanResult, tmap, path, *, max_frames: int = 40, fps: f
     head = ax.set_title("", fontsize="medium")
     name = f"{result.formation.name}, {result.formation.robots} robots, {result.settings.get('model')} model"
 
+    moving = [*done, *now, robots, head]
+    for a in moving:  # drawn per frame on top of a cached background (blitting), not by a full redraw
+        a.set_animated(True)
+
     def draw(t: int):
         for i, line in enumerate(done):
             line.set_data(cells[: t + 1, i, 1], cells[: t + 1, i, 0])
@@ -365,17 +405,23 @@ def animate_plan(result: PlanResult, tmap, path, *, max_frames: int = 40, fps: f
             p.set_xy((c - 0.5, r - 0.5))
         robots.set_data(cells[t, :, 1], cells[t, :, 0])
         head.set_text(f"{name}\nstep {t}/{n - 1}: team survival so far {surv[t]:.4g}")
-        return [*done, *now, robots, head]
 
-    # freeze the layout after one draw: re-solving it for every frame is most of the cost
+    # lay out once, with a title of the final size, then freeze the layout and cache the static picture
+    fig.set_dpi(dpi)
+    draw(frames[-1])
     fig.canvas.draw()
     fig.set_layout_engine("none")
+    fig.canvas.draw()
+    background = fig.canvas.copy_from_bbox(fig.bbox)
 
     def write(tmp: Path) -> None:
-        writer = PillowWriter(fps=fps)
+        writer = _CanvasGifWriter(fps=fps)
         with writer.saving(fig, str(tmp), dpi):
             for i, t in enumerate(frames):
+                fig.canvas.restore_region(background)
                 draw(t)
+                for a in moving:
+                    fig.draw_artist(a)
                 writer.grab_frame()
                 if progress is not None:
                     progress(i + 1, len(frames))
