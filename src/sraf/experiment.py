@@ -645,11 +645,32 @@ def _mp_context():
     return multiprocessing.get_context("forkserver" if "forkserver" in methods else "spawn")
 
 
+def _watch_parent(pid: int) -> None:
+    """Worker initializer: exit when the sweep's process is gone (e.g. killed with ``kill -9``).
+
+    Without it the pool's workers wait for work forever once their parent is killed.
+    """
+    import threading
+
+    def watch() -> None:
+        while True:
+            time.sleep(0.5)
+            try:
+                os.kill(pid, 0)
+            except ProcessLookupError:
+                os._exit(1)
+            except PermissionError:  # pragma: no cover - pid reused by another user's process
+                os._exit(1)
+
+    threading.Thread(target=watch, name="sraf-parent-watch", daemon=True).start()
+
+
 def _processes(pending: list[RunSpec], workers: int) -> Iterator[tuple[RunSpec, dict | BaseException]]:
     # A bounded window of runs in flight: a kill loses at most these, and memory stays flat for huge sweeps.
     window = 2 * workers
     todo = iter(pending)
-    with ProcessPoolExecutor(max_workers=workers, mp_context=_mp_context()) as pool:
+    with ProcessPoolExecutor(max_workers=workers, mp_context=_mp_context(),
+                             initializer=_watch_parent, initargs=(os.getpid(),)) as pool:
         running = {}
         for spec in todo:
             running[pool.submit(execute_run, spec)] = spec

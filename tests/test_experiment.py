@@ -1,0 +1,337 @@
+"""Sweeps (``sraf experiment``): config validation, SQLite rows, resume after kill -9, parallel == serial, report."""
+
+from __future__ import annotations
+
+import csv
+import math
+import signal
+import sqlite3
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+import sraf
+from sraf.cli import main
+from sraf.evaluate import sampled_exposure
+from sraf.experiment import (
+    COLUMN_NAMES,
+    TIMING_COLUMNS,
+    ConfigError,
+    SweepError,
+    load_config,
+    parse_config,
+    read_runs,
+    report,
+    run_key,
+    run_sweep,
+)
+from sraf.io import save_map
+
+# 2 maps x 3 formations x 2 models x 2 seeds... trimmed to 12 runs on 8x8 maps
+TINY = {
+    "name": "tiny",
+    "maps": [{"generator": "paper", "size": 8, "n_threats": 2, "seeds": [1, 2]}],
+    "formations": ["column", {"name": "L", "offsets": [[0, 0], [1, 0], [1, 1]]}, "line"],
+    "robots": 2,
+    "rotation_steps": [0, 90],
+    "models": ["discrete"],
+    "seeds": [0],
+}
+
+
+def _strip(rows):
+    return [{k: v for k, v in r.items() if k not in TIMING_COLUMNS} for r in rows]
+
+
+# --------------------------------------------------------------------------- configuration
+
+
+def _base(**over):
+    cfg = {"maps": [{"generator": "paper", "size": 6}], "formations": ["column"]}
+    cfg.update(over)
+    return cfg
+
+
+@pytest.mark.parametrize(
+    "cfg, key",
+    [
+        (_base(colour="red"), "colour"),
+        ({"formations": ["column"]}, "maps"),
+        (_base(maps=[{"generator": "perlin"}]), "maps[0].generator"),
+        (_base(maps=[{"generator": "paper", "size": 0}]), "maps[0].size"),
+        (_base(maps=[{"generator": "paper", "seeds": ["a"]}]), "maps[0].seeds"),
+        (_base(maps=[{"generator": "paper", "sise": 8}]), "maps[0].sise"),
+        (_base(maps=[{"file": "nowhere.csv"}]), "maps[0].file"),
+        (_base(maps=[{}]), "maps[0]"),
+        (_base(formations=["hexagon"]), "formations[0].name"),
+        (_base(formations=[{"name": "x", "offsets": [[0, 0], [1]]}]), "formations[0].offsets"),
+        (_base(formations=[{"name": "x", "offsets": [[0, 0], [5, 5]]}]), "formations[0]"),
+        (_base(formations=[{"name": "diamond", "robots": 3}]), "formations[0]"),
+        (_base(formations=[{"name": "column", "robots": 0}]), "formations[0].robots"),
+        (_base(rotation_steps=[0, 7]), "rotation_steps"),
+        (_base(teams=["tspr", "best"]), "teams"),
+        (_base(paths="ptz"), "paths"),
+        (_base(models=["quantum"]), "models"),
+        (_base(seeds=[0, 1.5]), "seeds"),
+        (_base(connectivity=6), "connectivity"),
+        (_base(start="middle"), "start"),
+        (_base(goal=[1, 2, 3]), "goal"),
+        (_base(metric={"n_points": 5}), "metric.n_points"),
+        (_base(metric={"n_time": 0}), "metric.n_time"),
+        (_base(metric={"samples": 3}), "metric.samples"),
+    ],
+)
+def test_config_errors_name_the_key(cfg, key, tmp_path):
+    with pytest.raises(ConfigError) as err:
+        parse_config(cfg, base=tmp_path)
+    msg = str(err.value)
+    assert msg.startswith(key + ":") or msg.startswith(key + " "), msg
+    assert "\n" not in msg
+
+
+def test_config_file_errors(tmp_path):
+    bad = tmp_path / "bad.toml"
+    bad.write_text("maps = [\n")
+    with pytest.raises(ConfigError, match="bad.toml: not valid TOML"):
+        load_config(bad)
+    with pytest.raises(ConfigError, match="no such config file"):
+        load_config(tmp_path / "missing.toml")
+    (tmp_path / "m.csv").write_text("0,0.5\n0.2\n")
+    cfg = tmp_path / "c.toml"
+    cfg.write_text('[[maps]]\nfile = "m.csv"\n')
+    with pytest.raises(ConfigError, match=r"c.toml: maps\[0\].file: .*ragged"):
+        load_config(cfg)
+    assert main(["experiment", str(cfg), "--db", str(tmp_path / "x.sqlite")]) == 2
+    assert not (tmp_path / "x.sqlite").exists()
+
+
+def test_expansion_and_keys(tmp_path):
+    sweep = parse_config(TINY)
+    assert len(sweep.runs) == 2 * 3 * 2 == 12
+    assert len({r.key for r in sweep.runs}) == 12
+    assert [r.index for r in sweep.runs] == list(range(12))
+    # the key is a function of the settings only: same settings in another sweep -> same key
+    one = parse_config({**TINY, "name": "other", "maps": [{"generator": "paper", "size": 8, "n_threats": 2,
+                                                           "seeds": [2]}], "formations": ["line"]})
+    match = [r for r in sweep.runs if r.settings == one.runs[0].settings]
+    assert len(match) == 1 and match[0].key == one.runs[0].key == run_key(one.runs[0].settings)
+    # any setting changes the key
+    assert parse_config({**TINY, "connectivity": 4}).runs[0].key != sweep.runs[0].key
+    assert parse_config({**TINY, "metric": {"n_time": 3}}).runs[0].key != sweep.runs[0].key
+
+
+def test_seed_makes_the_map_when_no_map_seeds(tmp_path):
+    sweep = parse_config(_base(seeds=[3, 4]))
+    assert [r.settings["map"]["seed"] for r in sweep.runs] == [3, 4]
+    fixed = parse_config(_base(maps=[{"generator": "paper", "size": 6, "seeds": [9]}], seeds=[3, 4]))
+    assert [r.settings["map"]["seed"] for r in fixed.runs] == [9, 9]
+
+
+def test_map_files_relative_to_config_and_hashed(tmp_path):
+    (tmp_path / "maps").mkdir()
+    harm = np.full((6, 5), 0.1)
+    harm[:, 2] = 0.01
+    save_map(sraf.ThreatMap(harm), tmp_path / "maps" / "a.csv")
+    cfg = tmp_path / "sweep.toml"
+    cfg.write_text('[[maps]]\nfile = "maps/a.csv"\n[[maps]]\nfiles = ["maps/a.csv"]\n')
+    sweep = load_config(cfg)
+    assert len(sweep.runs) == 1  # the same file twice is one run
+    assert sweep.name == "sweep"
+    key = sweep.runs[0].key
+    db = tmp_path / "s.sqlite"
+    assert run_sweep(sweep, db, workers=1, progress=False).computed == 1
+    row = read_runs(db)[0]
+    assert row["map"] == "maps/a.csv" and row["error"] is None
+    ref = sraf.plan(harm, "column", robots=3)
+    assert row["objective"] == ref.objective and row["steps"] == ref.steps
+    harm[0, 0] = 0.2
+    save_map(sraf.ThreatMap(harm), tmp_path / "maps" / "a.csv")
+    assert load_config(cfg).runs[0].key != key  # a changed file is a new run
+
+
+# --------------------------------------------------------------------------- runs and the database
+
+
+def test_rows_match_the_library(tmp_path):
+    cfg = {**TINY, "models": ["discrete", "continuous"], "rotation_steps": [90], "formations": ["column"],
+           "teams": ["tspr", "tsvi"], "paths": ["pmm"], "start": "random", "goal": "random", "seeds": [5],
+           "metric": {"n_time": 4, "n_points": 4}}
+    db = tmp_path / "r.sqlite"
+    out = run_sweep(parse_config(cfg), db, workers=1, progress=False)
+    rows = read_runs(db)
+    assert out.computed == len(rows) == 2 * 2 * 2
+    con = sqlite3.connect(db)
+    assert con.execute("PRAGMA journal_mode").fetchone()[0] == "wal"
+    assert [r[1] for r in con.execute("PRAGMA table_info(runs)")] == list(COLUMN_NAMES)
+    con.close()
+    for row in rows:
+        assert row["error"] is None
+        tmap = sraf.paper_environment(row["map_seed"], size=8, n_threats=2)
+        sr, sc = map(int, row["start_cell"].split(","))
+        gr, gc = map(int, row["goal_cell"].split(","))
+        # random endpoints put the formation's back on the bottom edge and its front on the top edge
+        assert sr + 2 - 1 == 7 and gr == 0
+        ref = sraf.plan(tmap, "column", robots=2, start=(sr, sc), goal=(gr, gc), team=row["team"], path="pmm",
+                        model=row["model"], rotation_step=90)
+        assert row["objective"] == ref.objective
+        assert row["log_team_survival"] == ref.log_team_survival
+        assert row["expected_survivors"] == pytest.approx(sum(ref.robot_survival))
+        assert row["metric"] == sampled_exposure(ref, tmap, n_time=4, n_points=4).metric
+        assert row["sraf_version"] == sraf.__version__
+    # both models and maps share the seed's start column: the start only depends on the seed
+    assert len({r["start_cell"] for r in rows}) == 1
+
+
+def test_errors_are_recorded_once(tmp_path):
+    harm = np.zeros((3, 3))
+    save_map(sraf.ThreatMap(harm), tmp_path / "small.csv")
+    cfg = tmp_path / "e.toml"
+    cfg.write_text('formations = ["column", {name = "column", robots = 5}]\n[[maps]]\nfile = "small.csv"\n')
+    db = tmp_path / "e.sqlite"
+    first = run_sweep(load_config(cfg), db, workers=1, progress=False)
+    assert (first.computed, first.errors) == (2, 1)
+    bad = [r for r in read_runs(db) if r["robots"] == 5][0]
+    assert bad["error"].startswith("SettingsError: start side") and bad["objective"] is None
+    again = run_sweep(load_config(cfg), db, workers=1, progress=False)
+    assert (again.skipped, again.computed) == (2, 0)  # not retried forever
+
+
+def test_unexpected_failures_are_not_recorded_and_retried(tmp_path, monkeypatch):
+    import sraf.experiment as ex
+
+    real_plan = ex.plan
+
+    def flaky(tmap, formation, **kw):
+        if formation == "line":
+            raise RuntimeError("worker lost its disk")
+        return real_plan(tmap, formation, **kw)
+
+    sweep = parse_config(TINY)
+    db = tmp_path / "u.sqlite"
+    monkeypatch.setattr(ex, "plan", flaky)
+    with pytest.raises(SweepError, match="4 run.*not recorded.*worker lost its disk"):
+        run_sweep(sweep, db, workers=1, progress=False)
+    assert len(read_runs(db)) == 8
+    monkeypatch.setattr(ex, "plan", real_plan)
+    out = run_sweep(sweep, db, workers=1, progress=False)
+    assert (out.skipped, out.computed) == (8, 4)
+    assert sorted(r["run_key"] for r in read_runs(db)) == sorted(r.key for r in sweep.runs)
+
+
+def test_serial_processes_and_dask_agree(tmp_path):
+    sweep = parse_config(TINY)
+    serial, procs, dask = (tmp_path / f"{n}.sqlite" for n in ("serial", "procs", "dask"))
+    run_sweep(sweep, serial, workers=1, progress=False)
+    run_sweep(sweep, procs, workers=2, progress=False)
+    run_sweep(sweep, dask, workers=1, scheduler="local", progress=False)
+    a = _strip(read_runs(serial))
+    assert len(a) == 12 and all(r["error"] is None for r in a)
+    assert len({r["objective"] for r in a}) > 3  # the settings really differ
+    assert _strip(read_runs(procs)) == a
+    assert _strip(read_runs(dask)) == a
+
+
+def test_kill_9_and_resume(tmp_path):
+    """A real ``sraf experiment`` process is killed mid-sweep; the restart finishes it, each run once."""
+    cfg = {**TINY, "maps": [{"generator": "paper", "size": 12, "n_threats": 3}], "seeds": list(range(6)),
+           "models": ["discrete", "continuous"], "paths": ["pts", "pmm"], "rotation_steps": [0, 45]}
+    path = tmp_path / "k.toml"
+    import tomli_w
+
+    path.write_bytes(tomli_w.dumps(cfg).encode())
+    sweep = load_config(path)
+    total = len(sweep.runs)
+    assert total == 6 * 3 * 2 * 2 * 2
+    db = tmp_path / "k.sqlite"
+    cmd = [sys.executable, "-m", "sraf.cli", "experiment", str(path), "--db", str(db), "--workers", "2", "--quiet"]
+    proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
+    deadline = time.monotonic() + 60
+    n = 0
+    try:
+        while n < 1:
+            assert proc.poll() is None, proc.stderr.read().decode()
+            assert time.monotonic() < deadline, "no run committed within 60 s"
+            time.sleep(0.005)
+            if db.exists():
+                try:
+                    with sqlite3.connect(db, timeout=5) as con:
+                        n = con.execute("SELECT count(*) FROM runs").fetchone()[0]
+                except sqlite3.OperationalError:  # table not created yet
+                    n = 0
+        proc.send_signal(signal.SIGKILL)
+    finally:
+        proc.kill()
+        proc.wait()
+        proc.stderr.close()
+    assert proc.returncode == -signal.SIGKILL
+    with sqlite3.connect(db) as con:
+        assert con.execute("PRAGMA integrity_check").fetchone()[0] == "ok"
+        killed_at = con.execute("SELECT count(*) FROM runs").fetchone()[0]
+    assert 1 <= killed_at < total, killed_at
+
+    done = subprocess.run(cmd, capture_output=True, text=True, timeout=120)
+    assert done.returncode == 0, done.stderr
+    rows = read_runs(db)
+    keys = [r["run_key"] for r in rows]
+    assert len(keys) == len(set(keys)) == total
+    assert set(keys) == {r.key for r in sweep.runs}
+    clean = tmp_path / "clean.sqlite"
+    run_sweep(sweep, clean, workers=1, progress=False)
+    assert _strip(rows) == _strip(read_runs(clean))
+    # and once more: nothing left to do
+    again = subprocess.run(cmd[:-1], capture_output=True, text=True, timeout=120)
+    assert again.returncode == 0 and f"{total} already done, 0 computed" in again.stderr
+
+
+# --------------------------------------------------------------------------- report
+
+
+def test_report_tables_csv_and_png(tmp_path, capsys):
+    cfg = {**TINY, "models": ["discrete", "continuous"], "rotation_steps": [0], "seeds": [0, 1],
+           "maps": [{"generator": "paper", "size": 8, "n_threats": 2}]}
+    db = tmp_path / "rep.sqlite"
+    run_sweep(parse_config(cfg), db, workers=1, progress=False)
+    runs = read_runs(db)
+    out = tmp_path / "out"
+    rep = report(db, out)
+    assert len(rep.rows) == 3 * 2  # formations x models
+    for g in rep.rows:
+        mine = [r for r in runs if (r["formation"], r["model"]) == (g["formation"], g["model"])]
+        assert g["runs"] == len(mine) == 2
+        assert g["mean_objective"] == pytest.approx(sum(r["objective"] for r in mine) / 2)
+        assert g["mean_metric"] == pytest.approx(sum(r["metric"] for r in mine) / 2)
+    with open(out / "summary.csv", newline="") as fh:
+        table = list(csv.DictReader(fh))
+    assert len(table) == 6
+    assert {(t["formation"], t["model"]) for t in table} == {(g["formation"], g["model"]) for g in rep.rows}
+    for t, g in zip(table, rep.rows):
+        assert math.isclose(float(t["mean_team_survival"]), g["mean_team_survival"])
+    from PIL import Image
+
+    with Image.open(out / "summary.png") as im:
+        assert im.format == "PNG" and im.size[0] > 300
+    assert not [p for p in out.iterdir() if p.name.startswith(".")]  # atomic writes leave no temp files
+
+    assert main(["experiment", "--report", str(db), "--out", str(tmp_path / "cli")]) == 0
+    printed = capsys.readouterr().out
+    assert "6 run(s)" not in printed and f"{len(runs)} run(s)" in printed
+    assert "continuous" in printed and "summary.png" in printed
+    assert (tmp_path / "cli" / "summary.csv").read_text() == (out / "summary.csv").read_text()
+
+
+def test_cli_usage_errors(tmp_path, capsys):
+    assert main(["experiment"]) == 2
+    assert "CONFIG.toml" in capsys.readouterr().err
+    assert main(["experiment", "--report", str(tmp_path / "none.sqlite")]) == 2
+    assert "no such database" in capsys.readouterr().err
+    (tmp_path / "c.toml").write_text('[[maps]]\ngenerator = "paper"\nsize = 6\n')
+    assert main(["experiment", str(tmp_path / "c.toml"), "--workers", "0"]) == 2
+    assert "--workers" in capsys.readouterr().err
+    junk = tmp_path / "junk.sqlite"
+    junk.write_bytes(b"not a database at all" * 100)
+    assert main(["experiment", str(tmp_path / "c.toml"), "--db", str(junk), "--quiet"]) == 2
+    assert "junk.sqlite" in capsys.readouterr().err
