@@ -89,8 +89,8 @@ def search_edges(cost, mv_dst, mv_dr, mv_dc, layer_start, src_nodes, src_cost, g
 
     Parameters
     ----------
-    cost : (M, H, W) float array; ``cost[k, r, c]`` is the weight of move ``k`` from anchor
-        ``(r, c)``, ``>= 0`` (``inf`` allowed), ``< 0`` where the move is illegal.
+    cost : (L, H, W, P) float array; ``cost[l, r, c, q]`` is the weight of the ``q``-th move of
+        layer ``l`` from anchor ``(r, c)``, ``>= 0`` (``inf`` allowed), ``< 0`` where illegal.
     mv_dst, mv_dr, mv_dc : (M,) int arrays, each move's target layer and anchor shift.
     layer_start : (L + 1,) int array, the moves of layer ``l`` are ``layer_start[l]:layer_start[l + 1]``.
     src_nodes, src_cost : sources (node ``v = (l * H + r) * W + c``) and their initial labels.
@@ -103,7 +103,7 @@ def search_edges(cost, mv_dst, mv_dr, mv_dc, layer_start, src_nodes, src_cost, g
     -------
     (goal_node, label, n_settled); ``goal_node`` is -1 when no goal is reachable.
     """
-    M, H, W = cost.shape
+    L, H, W, P = cost.shape
     HW = H * W
     N = goal.shape[0]
     flat = cost.ravel()
@@ -111,7 +111,7 @@ def search_edges(cost, mv_dst, mv_dr, mv_dc, layer_start, src_nodes, src_cost, g
     dist = np.full(N, np.inf)
     state = np.zeros(N, np.uint8)  # 0 unseen, 1 labelled, 2 settled; "labelled at inf" is still reached
     keys = np.empty(1 << 12, np.float64)
-    vals = np.empty(1 << 12, np.int64)
+    vals = np.empty(1 << 12, pred.dtype)
     n = 0
     for i in range(src_nodes.shape[0]):
         v = src_nodes[i]
@@ -137,9 +137,9 @@ def search_edges(cost, mv_dst, mv_dr, mv_dc, layer_start, src_nodes, src_cost, g
         if goal[u]:
             return u, d, settled
         l = u // HW
-        rem = u - l * HW
-        for k in range(layer_start[l], layer_start[l + 1]):
-            w = flat[k * HW + rem]
+        k0 = layer_start[l]
+        for k in range(k0, layer_start[l + 1]):
+            w = flat[u * P + k - k0]
             if w < 0.0 or w > threshold:
                 continue
             v = u + delta[k]
@@ -186,7 +186,7 @@ def search_nodes(node_cost, flags, mv_dst, mv_dr, mv_dc, layer_start, H, W, src_
     HW = H * W
     delta = _deltas(mv_dst, mv_dr, mv_dc, layer_start, H, W)
     keys = np.empty(1 << 12, np.float64)
-    vals = np.empty(1 << 12, np.int64)
+    vals = np.empty(1 << 12, pred.dtype)  # int32 below 2**31 poses: a smaller heap
     n = 0
     for i in range(src_nodes.shape[0]):
         v = src_nodes[i]

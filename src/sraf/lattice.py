@@ -53,7 +53,9 @@ class Lattice:
     shape: tuple[int, int]
     rotation: tuple[int, ...]
     offsets: np.ndarray  # (L, k, 2) int
-    valid: np.ndarray  # (L, H, W) bool
+    valid_padded: np.ndarray  # (L, H + 2 pad, W + 2 pad) bool, False outside the map
+    free_padded: np.ndarray  # (H + 2 pad, W + 2 pad) bool, False outside the map
+    has_obstacles: bool
     moves: tuple[Move, ...]  # sorted by src
     layer_start: np.ndarray  # (L + 1,) index of each layer's first move
     pad: int  # how far any stencil reaches from the anchor
@@ -67,23 +69,31 @@ class Lattice:
         """Number of anchor positions times layers (valid or not)."""
         return self.n_layers * self.shape[0] * self.shape[1]
 
-    def layer_index(self, rotation_index: int) -> int:
-        return self.rotation.index(rotation_index)
+    @property
+    def moves_per_layer(self) -> int:
+        """The largest number of move types of any layer."""
+        return int(np.diff(self.layer_start).max())
 
-    def legal(self, k: int, free_padded: np.ndarray) -> np.ndarray:
+    @property
+    def valid(self) -> np.ndarray:
+        """``(L, H, W)`` mask of valid poses (every robot on a free cell of the map)."""
+        p = self.pad
+        return self.valid_padded[:, p:-p, p:-p]
+
+    def legal(self, k: int) -> np.ndarray:
         """Mask over source anchors where move ``k`` is legal.
 
         Legal: the source and target poses are valid and no robot's body sweeps
-        across an obstacle (``free_padded`` is the free-cell mask padded with
-        ``False`` by :attr:`pad`).
+        across an obstacle.  Both ends of every segment are on the map, so the
+        sweep (inside their bounding box) is too; without obstacles it is free.
         """
         m = self.moves[k]
-        ok = self.valid[m.src].copy()
-        ok &= shifted(_pad(self.valid[m.dst], self.pad, False), self.pad, m.dr, m.dc, self.shape)
-        cells = {cell for a, b in m.segments if a != b and abs(a[0] - b[0]) + abs(a[1] - b[1]) > 1
-                 for cell in sweep_cells(a, b)}
-        for r, c in cells:
-            ok &= shifted(free_padded, self.pad, r, c, self.shape)
+        ok = self.valid[m.src] & shifted(self.valid_padded[m.dst], self.pad, m.dr, m.dc, self.shape)
+        if self.has_obstacles:
+            ends = {a for a, _ in m.segments} | {b for _, b in m.segments}
+            cells = {cell for a, b in m.segments if a != b for cell in sweep_cells(a, b)} - ends
+            for r, c in sorted(cells):
+                ok &= shifted(self.free_padded, self.pad, r, c, self.shape)
         return ok
 
 
@@ -134,6 +144,6 @@ def build_lattice(tmap: ThreatMap, formation: Formation, connectivity: int = 8) 
         for a, b in m.segments:
             pad = max(pad, abs(a[0]), abs(a[1]), abs(b[0]), abs(b[1]))
     free = tmap.free
-    valid = np.stack([_valid_mask(free, offs[l], pad) for l in range(n)])
+    valid = np.stack([_pad(_valid_mask(free, offs[l], pad), pad, False) for l in range(n)])
     starts = np.searchsorted([m.src for m in moves], np.arange(n + 1)).astype(np.int64)
-    return Lattice(tmap.shape, rot, offs, valid, tuple(moves), starts, pad)
+    return Lattice(tmap.shape, rot, offs, valid, _pad(free, pad, False), not free.all(), tuple(moves), starts, pad)

@@ -18,9 +18,9 @@ from __future__ import annotations
 
 import numpy as np
 
+from .errors import SettingsError
 from .geometry import segment_stencil
 from .lattice import Lattice, _pad, shifted
-from .errors import SettingsError
 from .maps import ThreatMap
 
 __all__ = [
@@ -61,13 +61,6 @@ def pose_log_tsc(lat: Lattice, lns_padded: np.ndarray, team: str) -> np.ndarray:
     )
 
 
-def _robot_log_survival(lns_padded: np.ndarray, pad: int, shape, a, b) -> np.ndarray | float:
-    out = np.zeros(shape)
-    for r, c, w in segment_stencil(a, b):
-        out += w * shifted(lns_padded, pad, r, c, shape)
-    return out
-
-
 def padded_log_survival(lat: Lattice, tmap: ThreatMap) -> np.ndarray:
     return _pad(tmap.log_survivability(), lat.pad, 0.0)
 
@@ -81,7 +74,6 @@ def discrete_weights(lat: Lattice, tmap: ThreatMap, team: str):
     search's goal and labelled marks (:func:`sraf._kernel.search_nodes`).
     """
     lns = padded_log_survival(lat, tmap)
-    free = _pad(tmap.free, lat.pad, False)
     node_cost = np.negative(pose_log_tsc(lat, lns, team))
     per_layer = int(np.diff(lat.layer_start).max())
     if per_layer + 2 > 64:
@@ -93,22 +85,42 @@ def discrete_weights(lat: Lattice, tmap: ThreatMap, team: str):
     bits = np.zeros((lat.n_layers,) + lat.shape, dtype=dtype)
     for k, m in enumerate(lat.moves):
         q = dtype.type(k - int(lat.layer_start[m.src]))
-        bits[m.src] |= lat.legal(k, free).astype(dtype) << q
+        bits[m.src] |= lat.legal(k).astype(dtype) << q
     return node_cost.ravel(), bits.ravel()
 
 
 def continuous_weights(lat: Lattice, tmap: ThreatMap, team: str, dtype=np.float64) -> np.ndarray:
-    """Move weights of the continuous model: ``cost[k, r, c] = -ln TSC`` of move ``k`` from ``(r, c)``.
+    """Move weights of the continuous model, pose-major: ``cost[l, r, c, q] = -ln TSC``.
 
-    ``cost`` has shape ``(M, H, W)`` with :data:`ILLEGAL` where the move may not be taken.
+    ``q`` is the move's index within layer ``l`` (``lat.moves[lat.layer_start[l] + q]``);
+    :data:`ILLEGAL` where the move may not be taken or the layer has fewer moves.  A pose's
+    moves are contiguous in memory, which is what the search reads together.
+
+    A robot's ``ln S`` for a segment ``a -> b`` is the stencil of the displacement
+    ``b - a`` shifted by ``a``; each displacement's stencil is applied to ``ln s`` once
+    (over the padded map) and every robot of every move reads it shifted.
     """
-    lns = padded_log_survival(lat, tmap)
-    free = _pad(tmap.free, lat.pad, False)
-    cost = np.empty((len(lat.moves),) + lat.shape, dtype=dtype)
-    for k, m in enumerate(lat.moves):
-        value = _combine((_robot_log_survival(lns, lat.pad, lat.shape, a, b) for a, b in m.segments), team, lat.shape)
-        np.negative(value, out=cost[k], casting="unsafe")
-        cost[k][~lat.legal(k, free)] = ILLEGAL
+    h, w = lat.shape
+    p = lat.pad
+    lns = _pad(tmap.log_survivability(), 2 * p, 0.0)
+    base: dict[tuple[int, int], np.ndarray] = {}
+
+    def robot(a, b) -> np.ndarray:
+        v = (b[0] - a[0], b[1] - a[1])
+        if v not in base:  # ln S of the displacement v from every (padded) anchor
+            acc = np.zeros((h + 2 * p, w + 2 * p))
+            for r, c, coef in segment_stencil((0, 0), v):
+                acc += coef * shifted(lns, p, r, c, acc.shape)
+            base[v] = acc
+        return shifted(base[v], p, a[0], a[1], lat.shape)
+
+    cost = np.full((lat.n_layers, h, w, lat.moves_per_layer), ILLEGAL, dtype=dtype)
+    with np.errstate(invalid="ignore"):
+        for k, m in enumerate(lat.moves):
+            value = _combine((robot(a, b) for a, b in m.segments), team, lat.shape)
+            out = cost[m.src, :, :, k - int(lat.layer_start[m.src])]
+            np.negative(value, out=value)
+            out[...] = np.where(lat.legal(k), value, ILLEGAL)
     return cost
 
 
