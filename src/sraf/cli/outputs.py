@@ -9,7 +9,6 @@ ask for after a successful plan, each file atomically.
 from __future__ import annotations
 
 import argparse
-import contextlib
 from pathlib import Path
 
 from ..errors import SrafError
@@ -87,17 +86,9 @@ def add_output_arguments(p) -> None:
 
 
 def progress_bar(total: int, desc: str, enabled: bool):
-    """``sraf.progress.progress`` when available, else a bar that shows nothing."""
-    try:
-        from ..progress import progress  # type: ignore[import-not-found]
-    except ImportError:
-        return contextlib.nullcontext(_Silent())
+    """A progress bar on stderr when it is a terminal and ``enabled`` (see :mod:`sraf.progress`)."""
+    from ..progress import progress
     return progress(total, desc, enabled)
-
-
-class _Silent:
-    def update(self, n: int = 1) -> None:
-        pass
 
 
 def write_outputs(args, result, tmap, choice=None) -> None:
