@@ -335,3 +335,30 @@ def test_cli_usage_errors(tmp_path, capsys):
     junk.write_bytes(b"not a database at all" * 100)
     assert main(["experiment", str(tmp_path / "c.toml"), "--db", str(junk), "--quiet"]) == 2
     assert "junk.sqlite" in capsys.readouterr().err
+
+
+def test_progress_bar_on_a_terminal(tmp_path, monkeypatch):
+    import io
+
+    class Tty(io.StringIO):
+        def isatty(self):
+            return True
+
+    tty = Tty()
+    monkeypatch.setattr(sys, "stderr", tty)
+    cfg = {**TINY, "formations": ["column"], "rotation_steps": [0]}
+    run_sweep(parse_config(cfg), tmp_path / "p.sqlite", workers=1, progress=True)
+    assert "sweep tiny" in tty.getvalue() and "2/2" in tty.getvalue()
+    quiet = Tty()
+    monkeypatch.setattr(sys, "stderr", quiet)
+    run_sweep(parse_config(cfg), tmp_path / "q.sqlite", workers=1, progress=False)
+    assert quiet.getvalue() == ""
+
+
+def test_docs_list_every_column_and_the_example_loads():
+    root = Path(__file__).resolve().parents[1]
+    doc = (root / "docs" / "experiments.md").read_text()
+    for name in COLUMN_NAMES:
+        assert f"| `{name}` |" in doc, name
+    sweep = load_config(root / "examples" / "sweep.toml")
+    assert len(sweep.runs) == 256  # the count its comment promises

@@ -48,6 +48,7 @@ from .formation import BUILTINS, make_formation
 from .io import atomic_write, load_map
 from .maps import ThreatMap, paper_environment
 from .planner import PATH_CRITERIA, SIDES, plan
+from .progress import progress as progress_bar
 from .weights import MODELS, TEAM_CRITERIA
 
 __all__ = [
@@ -75,7 +76,7 @@ SCHEMA_VERSION = 1
 
 #: Columns of the ``runs`` table: (name, SQL type, meaning).  Documented in docs/experiments.md.
 COLUMNS: tuple[tuple[str, str, str], ...] = (
-    ("run_key", "TEXT PRIMARY KEY", "SHA-256 (hex, 32 chars) of the canonical settings JSON"),
+    ("run_key", "TEXT PRIMARY KEY", "first 32 hex digits of the SHA-256 of the canonical settings JSON"),
     ("run_index", "INTEGER", "position of the run in the sweep's expansion order"),
     ("sweep", "TEXT", "the sweep's name (config key `name`, default the config file's stem)"),
     ("settings", "TEXT", "the canonical settings JSON the key is the hash of"),
@@ -612,25 +613,6 @@ class SweepOutcome:
     seconds: float
 
 
-def _progress(total: int, desc: str, enabled: bool):
-    try:
-        from .progress import progress
-    except ImportError:
-        return _NoProgress()
-    return progress(total, desc, enabled)
-
-
-class _NoProgress:
-    def __enter__(self):
-        return self
-
-    def __exit__(self, *exc):
-        return False
-
-    def update(self, n: int = 1) -> None:
-        pass
-
-
 def _serial(pending: list[RunSpec]) -> Iterator[tuple[RunSpec, dict | BaseException]]:
     for spec in pending:
         try:
@@ -775,7 +757,8 @@ def run_sweep(sweep: Sweep, db, *, workers: int | None = None, scheduler: str | 
             n = _cpu_count() if workers is None else workers
             n = min(n, len(pending))
             results = _serial(pending) if n <= 1 else _processes(pending, n)
-        with _progress(len(pending), f"sweep {sweep.name}", progress) as bar:
+        desc = f"sweep {sweep.name}" + (f" ({skipped} already done)" if skipped else "")
+        with progress_bar(len(pending), desc, progress) as bar:
             for spec, row in results:
                 if isinstance(row, BaseException):
                     failures.append((spec, row))
