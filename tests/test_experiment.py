@@ -235,6 +235,20 @@ def test_serial_processes_and_dask_agree(tmp_path):
     assert _strip(read_runs(dask)) == a
 
 
+def test_dask_scheduler_address(tmp_path):
+    import logging
+
+    from dask.distributed import LocalCluster
+
+    sweep = parse_config({**TINY, "formations": ["line"]})
+    run_sweep(sweep, tmp_path / "serial.sqlite", workers=1, progress=False)
+    with LocalCluster(n_workers=1, threads_per_worker=1, processes=True, dashboard_address=None,
+                      silence_logs=logging.ERROR) as cluster:
+        out = run_sweep(sweep, tmp_path / "remote.sqlite", scheduler=cluster.scheduler_address, progress=False)
+    assert out.computed == 4
+    assert _strip(read_runs(tmp_path / "remote.sqlite")) == _strip(read_runs(tmp_path / "serial.sqlite"))
+
+
 def test_kill_9_and_resume(tmp_path):
     """A real ``sraf experiment`` process is killed mid-sweep; the restart finishes it, each run once."""
     cfg = {**TINY, "maps": [{"generator": "paper", "size": 12, "n_threats": 3}], "seeds": list(range(6)),
@@ -273,8 +287,10 @@ def test_kill_9_and_resume(tmp_path):
         killed_at = con.execute("SELECT count(*) FROM runs").fetchone()[0]
     assert 1 <= killed_at < total, killed_at
 
-    done = subprocess.run(cmd, capture_output=True, text=True, timeout=120)
+    done = subprocess.run(cmd[:-1], capture_output=True, text=True, timeout=120)  # not --quiet: the summary
     assert done.returncode == 0, done.stderr
+    # every run committed before the kill is skipped, every other one computed: nothing redone, nothing lost
+    assert f"{total} run(s), {killed_at} already done, {total - killed_at} computed" in done.stderr
     rows = read_runs(db)
     keys = [r["run_key"] for r in rows]
     assert len(keys) == len(set(keys)) == total

@@ -651,8 +651,9 @@ def _processes(pending: list[RunSpec], workers: int) -> Iterator[tuple[RunSpec, 
     # A bounded window of runs in flight: a kill loses at most these, and memory stays flat for huge sweeps.
     window = 2 * workers
     todo = iter(pending)
-    with ProcessPoolExecutor(max_workers=workers, mp_context=_mp_context(),
-                             initializer=_watch_parent, initargs=(os.getpid(),)) as pool:
+    pool = ProcessPoolExecutor(max_workers=workers, mp_context=_mp_context(),
+                               initializer=_watch_parent, initargs=(os.getpid(),))
+    try:
         running = {}
         for spec in todo:
             running[pool.submit(execute_run, spec)] = spec
@@ -667,6 +668,9 @@ def _processes(pending: list[RunSpec], workers: int) -> Iterator[tuple[RunSpec, 
                 nxt = next(todo, None)
                 if nxt is not None:
                     running[pool.submit(execute_run, nxt)] = nxt
+    finally:
+        # Interrupted (Ctrl-C, an error in the parent): drop the queued runs, wait only for those running.
+        pool.shutdown(wait=True, cancel_futures=True)
 
 
 def _dask(pending: list[RunSpec], workers: int | None, scheduler: str) -> Iterator[tuple[RunSpec, dict | BaseException]]:
@@ -684,7 +688,7 @@ def _dask(pending: list[RunSpec], workers: int | None, scheduler: str) -> Iterat
             client = Client(cluster)
         else:
             client = Client(scheduler, timeout=30)
-    except (OSError, TimeoutError) as exc:
+    except (OSError, TimeoutError, ValueError) as exc:
         if cluster is not None:
             cluster.close()
         raise SrafError(f"--scheduler {scheduler}: cannot connect ({exc})") from None
