@@ -19,7 +19,10 @@ __all__ = ["register", "run"]
 
 def register(sub) -> None:
     p = sub.add_parser("experiment", help="run a parameter sweep into SQLite, or report on one",
-                       description=__doc__.splitlines()[0])
+                       description="Run a parameter sweep into SQLite (resumable, parallel), or report on one.",
+                       epilog="examples: sraf experiment sweep.toml --workers 4 | "
+                              "sraf experiment sweep.toml --scheduler local | "
+                              "sraf experiment --report sweep.sqlite --out report/  (docs/experiments.md)")
     p.add_argument("config", nargs="?", metavar="CONFIG.toml", help="the sweep configuration")
     p.add_argument("--db", metavar="FILE", help="SQLite database (default: CONFIG with the suffix .sqlite)")
     p.add_argument("--workers", type=int, default=None, metavar="N",
