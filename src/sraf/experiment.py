@@ -589,7 +589,7 @@ def read_runs(db) -> list[dict]:
     path = Path(db)
     if not path.is_file():
         raise SrafError(f"{path}: no such database")
-    con = sqlite3.connect(f"file:{path}?mode=ro", uri=True, timeout=60)
+    con = sqlite3.connect(path.resolve().as_uri() + "?mode=ro", uri=True, timeout=60)
     try:
         con.row_factory = sqlite3.Row
         return [dict(r) for r in con.execute("SELECT * FROM runs ORDER BY sweep, run_index, run_key")]
