@@ -241,3 +241,16 @@ def test_team_survival_is_the_product_recomputed_from_cells(sc):
         assert got == pytest.approx(math.exp(want), rel=1e-9, abs=1e-300)
     if sc["team"] == "tspr" and sc["path"] == "pts":
         assert res.log_objective == pytest.approx(team, rel=1e-9, abs=1e-12)
+
+
+@pytest.mark.parametrize("model", ["discrete", "continuous"])
+@pytest.mark.parametrize("path", ["pts", "pmm"])
+def test_equally_safe_paths_prefer_fewer_moves(model, path):
+    # Every path across a harm-free region is equally safe; without the tie-break the search
+    # returns whichever it settles first (417 moves here instead of 59).
+    res = sraf.plan(np.zeros((60, 60)), [(0, 0)], start=(59, 0), goal=(0, 59), model=model, path=path)
+    assert res.objective == 1.0 and res.steps == 59
+    harm = np.zeros((60, 60))
+    harm[55:, :] = 0.2  # a harmful band first: the tie-break must survive a nonzero cost
+    res = sraf.plan(harm, "wedge", robots=3, rotation_step=90, start="bottom", goal="top", model=model, path=path)
+    assert res.steps == 58  # the wedge is 2 rows deep: anchor row 58 (robots on the bottom edge) to row 0

@@ -23,14 +23,24 @@ __all__ = ["search_edges", "search_nodes"]
 
 # A 4-ary min-heap of (key, node) in two arrays: half the depth of a binary heap, and a
 # node's four children share a cache line.  Stale entries are skipped when popped.
+#
+# Among equally safe paths the one with fewer moves should win, or a zero-harm region lets
+# the plan wander.  Given ``nhop`` (each node's move count), equal keys are ordered by it.
+# Ties only happen where moves cost exactly 0, and the tie test costs a third of the
+# search's speed, so the planner passes ``nhop=None`` when no move is free; numba then
+# compiles the tie test away (it prunes ``is None`` branches on arguments).
 @njit(cache=True, nogil=True, inline="always", error_model="numpy")
-def _push(keys, vals, n, key, val):
+def _push(keys, vals, n, key, val, nhop):
     i = n
     while i > 0:
         p = (i - 1) >> 2
-        if keys[p] <= key:
+        kp = keys[p]
+        if nhop is None:
+            if kp <= key:
+                break
+        elif kp < key or (kp == key and nhop[vals[p]] <= nhop[val]):
             break
-        keys[i] = keys[p]
+        keys[i] = kp
         vals[i] = vals[p]
         i = p
     keys[i] = key
@@ -38,7 +48,7 @@ def _push(keys, vals, n, key, val):
 
 
 @njit(cache=True, nogil=True, inline="always", error_model="numpy")
-def _pop(keys, vals, n):
+def _pop(keys, vals, n, nhop):
     """Remove the root of a heap of size ``n`` (the caller reads it first)."""
     n -= 1
     key = keys[n]
@@ -51,12 +61,21 @@ def _pop(keys, vals, n):
         best = ch
         bk = keys[ch]
         last = ch + 4 if ch + 4 <= n else n
-        for j in range(ch + 1, last):
-            if keys[j] < bk:
-                bk = keys[j]
-                best = j
-        if bk >= key:
-            break
+        if nhop is None:
+            for j in range(ch + 1, last):
+                if keys[j] < bk:
+                    bk = keys[j]
+                    best = j
+            if bk >= key:
+                break
+        else:
+            for j in range(ch + 1, last):
+                kj = keys[j]
+                if kj < bk or (kj == bk and nhop[vals[j]] < nhop[vals[best]]):
+                    bk = kj
+                    best = j
+            if key < bk or (key == bk and nhop[val] <= nhop[vals[best]]):
+                break
         keys[i] = bk
         vals[i] = vals[best]
         i = best
@@ -65,12 +84,10 @@ def _pop(keys, vals, n):
 
 
 @njit(cache=True, nogil=True, error_model="numpy")
-def _grow(keys, vals):
-    keys2 = np.empty(2 * keys.shape[0], keys.dtype)
-    vals2 = np.empty(2 * vals.shape[0], vals.dtype)
-    keys2[: keys.shape[0]] = keys
-    vals2[: vals.shape[0]] = vals
-    return keys2, vals2
+def _grow(a):
+    b = np.empty(2 * a.shape[0], a.dtype)
+    b[: a.shape[0]] = a
+    return b
 
 
 @njit(cache=True, nogil=True, error_model="numpy")
@@ -84,7 +101,8 @@ def _deltas(mv_dst, mv_dr, mv_dc, layer_start, H, W):
 
 
 @njit(cache=True, nogil=True, error_model="numpy")
-def search_edges(cost, mv_dst, mv_dr, mv_dc, layer_start, src_nodes, src_cost, goal, bottleneck, threshold, pred):
+def search_edges(cost, mv_dst, mv_dr, mv_dc, layer_start, src_nodes, src_cost, goal, bottleneck, threshold, pred,
+                 nhop):
     """Label-setting search with a weight per move and anchor, until the first goal settles.
 
     Parameters
@@ -98,6 +116,8 @@ def search_edges(cost, mv_dst, mv_dr, mv_dc, layer_start, src_nodes, src_cost, g
     bottleneck : max instead of + along the path.
     threshold : moves (and sources) whose weight exceeds it are skipped.
     pred : (L * H * W,) int array, filled with each labelled node's predecessor (-1 at sources).
+    nhop : (L * H * W,) int32 array of zeros, or None.  Given, it is filled with each
+        labelled node's move count, and equally safe paths are ranked by fewer moves.
 
     Returns
     -------
@@ -121,17 +141,17 @@ def search_edges(cost, mv_dst, mv_dr, mv_dc, layer_start, src_nodes, src_cost, g
             state[v] = 1
             pred[v] = -1
             if n == keys.shape[0]:
-                keys, vals = _grow(keys, vals)
-            _push(keys, vals, n, d, v)
+                keys, vals = _grow(keys), _grow(vals)
+            _push(keys, vals, n, d, v, nhop)
             n += 1
     settled = 0
     while n > 0:
         d = keys[0]
         u = vals[0]
-        _pop(keys, vals, n)
+        _pop(keys, vals, n, nhop)
         n -= 1
         if state[u] == 2 or d > dist[u]:
-            continue  # stale entry
+            continue  # stale entry (an entry with the current key carries the current label)
         state[u] = 2
         settled += 1
         if goal[u]:
@@ -146,25 +166,28 @@ def search_edges(cost, mv_dst, mv_dr, mv_dc, layer_start, src_nodes, src_cost, g
             if state[v] == 2:
                 continue
             nd = (d if d >= w else w) if bottleneck else d + w
-            if state[v] == 0 or nd < dist[v]:
+            if state[v] == 0 or nd < dist[v] or (nhop is not None and nd == dist[v] and nhop[u] + 1 < nhop[v]):
                 dist[v] = nd
+                if nhop is not None:
+                    nhop[v] = nhop[u] + 1  # before the push, which orders ties by it
                 state[v] = 1
                 pred[v] = u
                 if n == keys.shape[0]:
-                    keys, vals = _grow(keys, vals)
-                _push(keys, vals, n, nd, v)
+                    keys, vals = _grow(keys), _grow(vals)
+                _push(keys, vals, n, nd, v, nhop)
                 n += 1
     return -1, np.inf, settled
 
 
 @njit(cache=True, nogil=True, error_model="numpy")
 def search_nodes(node_cost, flags, mv_dst, mv_dr, mv_dc, layer_start, H, W, src_nodes, src_cost, bottleneck,
-                 threshold, pred):
+                 threshold, pred, nhop):
     """Label-setting search when every move into a node has the same weight (the discrete model).
 
     A move is worth the pose it enters, ``node_cost[v]``.  Nodes settle in label order and a
-    label is monotone in its predecessor's, so the first relaxation of a node is final: each
-    node enters the heap once, no label is ever updated and no distance array is needed.
+    label (cost, moves) is monotone in its predecessor's, so the first relaxation of a node is
+    final: each node enters the heap once, no label is ever updated and no distance array is
+    needed.
 
     Parameters
     ----------
@@ -172,7 +195,7 @@ def search_nodes(node_cost, flags, mv_dst, mv_dr, mv_dc, layer_start, H, W, src_
     flags : (N,) unsigned int array, modified in place.  Bit ``q < P`` is set when the ``q``-th
         move of the node's layer is legal from it, bit ``P`` marks goal nodes, bit ``P + 1`` is
         set by the search on labelled nodes; ``P = flag_bits``.
-    src_nodes, src_cost, bottleneck, threshold, pred : as in :func:`search_edges`.
+    src_nodes, src_cost, bottleneck, threshold, pred, nhop : as in :func:`search_edges`.
 
     Returns
     -------
@@ -195,14 +218,14 @@ def search_nodes(node_cost, flags, mv_dst, mv_dr, mv_dc, layer_start, H, W, src_
             flags[v] |= seen_bit
             pred[v] = -1
             if n == keys.shape[0]:
-                keys, vals = _grow(keys, vals)
-            _push(keys, vals, n, d, v)
+                keys, vals = _grow(keys), _grow(vals)
+            _push(keys, vals, n, d, v, nhop)
             n += 1
     settled = 0
     while n > 0:
         d = keys[0]
         u = vals[0]
-        _pop(keys, vals, n)
+        _pop(keys, vals, n, nhop)
         n -= 1
         settled += 1
         f = flags[u]
@@ -221,8 +244,10 @@ def search_nodes(node_cost, flags, mv_dst, mv_dr, mv_dc, layer_start, H, W, src_
                 continue
             flags[v] |= seen_bit
             pred[v] = u
+            if nhop is not None:
+                nhop[v] = nhop[u] + 1
             if n == keys.shape[0]:
-                keys, vals = _grow(keys, vals)
-            _push(keys, vals, n, (d if d >= w else w) if bottleneck else d + w, v)
+                keys, vals = _grow(keys), _grow(vals)
+            _push(keys, vals, n, (d if d >= w else w) if bottleneck else d + w, v, nhop)
             n += 1
     return -1, np.inf, settled

@@ -315,18 +315,22 @@ def plan(
         legal[goal_mask] |= goal_bit
         t_weights = time.perf_counter()
 
+        free_moves = bool((node_cost[lat.valid.ravel()] == 0).any())
+
         def run(bottleneck, threshold):
             flags = legal.copy() if path == "pmm" else legal  # the search marks nodes in place
             return search_nodes(node_cost, flags, *mv, lat.layer_start, h, w, src, node_cost[src], bottleneck,
-                                threshold, pred)
+                                threshold, pred, _hops(free_moves, lat))
     else:
         dtype = np.float32 if len(lat.moves) * h * w > FLOAT32_ABOVE else np.float64
         cost = continuous_weights(lat, tmap, team, dtype=dtype)
         t_weights = time.perf_counter()
 
+        free_moves = bool((cost == 0).any())
+
         def run(bottleneck, threshold):
             return search_edges(cost, *mv, lat.layer_start, src, np.zeros(len(src)), goal_mask, bottleneck,
-                                threshold, pred)
+                                threshold, pred, _hops(free_moves, lat))
 
     if path == "pts":
         node, _, settled = run(False, np.inf)
@@ -377,6 +381,11 @@ def plan(
         settings=settings,
         stats=stats,
     )
+
+
+def _hops(free_moves: bool, lat: Lattice):
+    """Move counts for the fewest-moves tie-break, needed only where some move costs nothing."""
+    return np.zeros(lat.n_poses, dtype=np.int32) if free_moves else None
 
 
 def _trace(pred: np.ndarray, node: int, lat: Lattice) -> list[tuple[int, int, int]]:

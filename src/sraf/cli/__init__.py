@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import argparse
 import importlib
+import os
 import sys
 
 from ..errors import SrafError
@@ -26,7 +27,8 @@ class ArgumentParser(argparse.ArgumentParser):
     """argparse that reports a bad argument in one line (exit 2) instead of usage + error."""
 
     def error(self, message):  # noqa: D401 - argparse hook
-        raise UsageError(f"{self.prog}: {message}")
+        sub = self.prog.removeprefix("sraf").strip()
+        raise UsageError(f"{sub}: {message}" if sub else message)
 
 
 def build_parser() -> ArgumentParser:
@@ -48,6 +50,9 @@ def main(argv=None) -> int:
     except SrafError as exc:
         print(f"sraf: error: {exc}", file=sys.stderr)
         return 2
+    except BrokenPipeError:  # `sraf ... | head`: the reader left; not an error of ours
+        os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())  # no second error at exit
+        return 0
     except OSError as exc:
         where = f"{exc.filename}: " if getattr(exc, "filename", None) else ""
         print(f"sraf: error: {where}{exc.strerror or exc}", file=sys.stderr)

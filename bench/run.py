@@ -1,0 +1,271 @@
+"""sraf benchmarks B1-B7, side by side in one run; prints a table and writes bench/RESULTS.md.
+
+    python bench/run.py                 # every case, full sizes (about 10 minutes on 2 cores)
+    python bench/run.py B1 B4           # some cases
+    python bench/run.py --quick         # small sizes: checks the cases run and agree (seconds)
+
+Each timed case is the median of ``--repeats`` (default 3) runs, the competitors interleaved in
+the same process on the same data.  Memory cases (B5, B7) and start-up cases (B6) run in fresh
+processes.  Timing lives here, not in the test suite; tests/test_bench.py runs the quick sizes
+and checks that every case agrees with its competitor.
+"""
+
+from __future__ import annotations
+
+import argparse
+import datetime
+import json
+import os
+import platform
+import statistics
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+import numpy as np
+
+import sraf
+
+HERE = Path(__file__).resolve().parent
+ROOT = HERE.parent
+sys.path.insert(0, str(ROOT / "tests"))  # the networkx model the tests use
+
+FULL = {"B1": 2000, "B2": 28, "B3": (250, 1000), "B4": 1000, "B5": 1000, "B7": (4000, 2000)}
+QUICK = {"B1": 200, "B2": 8, "B3": (20, 40), "B4": 60, "B5": 60, "B7": (200, 60)}
+B2_SETTINGS = dict(formation="wedge", robots=5, rotation_step=45, model="continuous", team="tspr", path="pts",
+                   start="bottom", goal="top")
+
+
+def random_harm(n: int, seed: int = 0) -> np.ndarray:
+    """The benchmark maps: harm uniform in [0, 0.5), seeded."""
+    return np.random.default_rng(seed).uniform(0.0, 0.5, (n, n))
+
+
+def timed(fn):
+    t = time.perf_counter()
+    out = fn()
+    return time.perf_counter() - t, out
+
+
+def interleaved(fns: dict, repeats: int) -> tuple[dict, dict]:
+    """Median wall time of each function, run alternately; returns (medians, last outputs)."""
+    times = {k: [] for k in fns}
+    outs = {}
+    for _ in range(repeats):
+        for k, fn in fns.items():
+            t, outs[k] = timed(fn)
+            times[k].append(t)
+    return {k: statistics.median(v) for k, v in times.items()}, outs
+
+
+def b1(n: int, repeats: int) -> dict:
+    """One robot, one layer, discrete, tspr + pts, 8-connected: sraf.plan vs scikit-image MCP."""
+    from skimage.graph import MCP
+
+    harm = random_harm(n)
+    cost = -np.log1p(-harm)
+    start, goal = (n - 1, 0), (0, n - 1)
+
+    def run_sraf():
+        return sraf.plan(harm, [(0, 0)], start=start, goal=goal, connectivity=8)
+
+    def run_mcp():
+        m = MCP(cost, fully_connected=True)
+        costs, _ = m.find_costs([start], [goal])
+        return costs[goal], m.traceback(goal)
+
+    sraf.plan(harm[:8, :8], [(0, 0)])  # load the compiled kernel outside the timing
+    med, outs = interleaved({"sraf": run_sraf, "skimage MCP": run_mcp}, repeats)
+    res, (mcp_cost, _) = outs["sraf"], outs["skimage MCP"]
+    agree = bool(np.isclose(-res.log_objective, mcp_cost, rtol=1e-9))  # both count the start cell
+    return dict(case="B1", what=f"{n}x{n} 1 robot discrete vs skimage MCP", sraf_s=med["sraf"],
+                other_s=med["skimage MCP"], ratio=med["skimage MCP"] / med["sraf"], target="sraf >= 2x faster",
+                ok=agree and med["skimage MCP"] / med["sraf"] >= 2, agree=agree,
+                detail=f"-ln objective {-res.log_objective:.6f} vs MCP {mcp_cost:.6f}")
+
+
+def b2(n: int, repeats: int) -> dict:
+    """Wedge of 5, 45-degree rotations, continuous: sraf.plan vs the tests' networkx model."""
+    import networkx as nx
+
+    import reference as R
+
+    harm = random_harm(n, seed=2)
+    s = B2_SETTINGS
+    offsets = R.builtin_offsets("wedge", 5)
+
+    def run_nx():
+        t0 = time.perf_counter()
+        G = R.networkx_model(harm, None, offsets, start=s["start"], goal=s["goal"], team=s["team"], model=s["model"],
+                             rotation_step=s["rotation_step"], connectivity=8)
+        t1 = time.perf_counter()
+        d = nx.dijkstra_path_length(G, R.SRC, R.SNK, weight="weight")
+        return -d, t1 - t0, time.perf_counter() - t1
+
+    sraf.plan(harm, **s)
+    med, outs = interleaved({"sraf": lambda: sraf.plan(harm, **s), "networkx": run_nx}, repeats)
+    res = outs["sraf"]
+    nx_value, build, solve = outs["networkx"]
+    agree = bool(np.isclose(res.log_objective, nx_value, rtol=1e-9))
+    ratio = med["networkx"] / med["sraf"]
+    return dict(case="B2", what=f"{n}x{n} wedge-5 45deg continuous vs networkx", sraf_s=med["sraf"],
+                other_s=med["networkx"], ratio=ratio, target=">= 100x faster", ok=agree and ratio >= 100, agree=agree,
+                detail=f"networkx build {build:.2f} s + solve {solve:.2f} s (solve alone {solve / med['sraf']:.0f}x)")
+
+
+def b3(sizes: tuple[int, int], repeats: int) -> dict:
+    """Scaling: the B2 settings at 4x the side (16x the poses)."""
+    small, large = sizes
+    hs, hl = random_harm(small, 3), random_harm(large, 3)
+    sraf.plan(hs[:10, :10], **B2_SETTINGS)
+    med, outs = interleaved({"small": lambda: sraf.plan(hs, **B2_SETTINGS),
+                             "large": lambda: sraf.plan(hl, **B2_SETTINGS)}, repeats)
+    ratio = med["large"] / med["small"]
+    st = outs["large"].stats
+    return dict(case="B3", what=f"B2 settings {large}x{large} vs {small}x{small}", sraf_s=med["large"],
+                other_s=med["small"], ratio=ratio, target="time ratio <= 20", ok=ratio <= 20, agree=True,
+                detail=f"{st['poses']:,} poses, weights {st['seconds_weights']:.1f} s + search {st['seconds_search']:.1f} s")
+
+
+def b4(n: int, repeats: int) -> dict:
+    """pmm with its pts tie-break vs pts on the same lattice."""
+    harm = random_harm(n, 4)
+    pts = dict(B2_SETTINGS)
+    pmm = dict(B2_SETTINGS, path="pmm")
+    sraf.plan(harm[:10, :10], **pmm)
+    med, outs = interleaved({"pts": lambda: sraf.plan(harm, **pts), "pmm": lambda: sraf.plan(harm, **pmm)}, repeats)
+    ratio = med["pmm"] / med["pts"]
+    # the pmm plan's bottleneck can never be worse than the pts plan's
+    agree = outs["pmm"].log_objective >= min(_step_values(outs["pts"])) - 1e-9
+    return dict(case="B4", what=f"{n}x{n} pmm+tie-break vs pts", sraf_s=med["pmm"], other_s=med["pts"], ratio=ratio,
+                target="<= 1.5x the time", ok=agree and ratio <= 1.5, agree=agree,
+                detail=f"settled {outs['pmm'].stats['settled']:,} (pmm, both phases) vs {outs['pts'].stats['settled']:,}")
+
+
+def _step_values(res) -> list[float]:
+    """ln TSC (tspr) of every move of a continuous plan, recomputed from its cells."""
+    from sraf.geometry import segment_stencil
+
+    lns = np.log1p(-random_harm(res.settings["map_shape"][0], 4))
+    out = []
+    for before, after in zip(res.cells[:-1], res.cells[1:]):
+        out.append(sum(w * lns[r, c] for a, b in zip(before, after) for r, c, w in segment_stencil(a, b)))
+    return out or [0.0]
+
+
+CHILD = """
+import json, resource, sys, time
+import numpy as np, sraf
+n, kw = int(sys.argv[1]), json.loads(sys.argv[2])
+harm = np.random.default_rng(7).uniform(0.0, 0.5, (n, n))
+t = time.perf_counter(); res = sraf.plan(harm, **kw); t = time.perf_counter() - t
+print(json.dumps({"seconds": t, "rss_mb": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024,
+                  "poses": res.stats["poses"], "objective_log": res.log_objective, "stats": res.stats}))
+"""
+
+
+def _child(n: int, kw: dict) -> dict:
+    proc = subprocess.run([sys.executable, "-c", CHILD, str(n), json.dumps(kw)], capture_output=True, text=True,
+                          check=True)
+    return json.loads(proc.stdout.strip().splitlines()[-1])
+
+
+def b5(n: int, repeats: int) -> dict:
+    """Peak RSS of the n x n x 8-layer continuous plan in a fresh process."""
+    out = _child(n, B2_SETTINGS)
+    return dict(case="B5", what=f"peak RSS {n}x{n} x 8 layers continuous", sraf_s=out["seconds"], other_s=None,
+                ratio=None, target="<= 1.5 GB", ok=out["rss_mb"] <= 1536, agree=np.isfinite(out["objective_log"]),
+                detail=f"peak RSS {out['rss_mb']:.0f} MB, {out['poses']:,} poses, "
+                       f"weights {out['stats']['weights_dtype']}")
+
+
+def b6(_n, repeats: int) -> dict:
+    """Wall time of a `sraf plan` process on a 20x20 map: first-ever compile, then cached."""
+    with tempfile.TemporaryDirectory() as tmp:
+        path = Path(tmp) / "map.csv"
+        np.savetxt(path, sraf.paper_environment(1).harm, delimiter=",")
+        env = dict(os.environ, NUMBA_CACHE_DIR=str(Path(tmp) / "numba-cache"))
+        cmd = [sys.executable, "-m", "sraf.cli", "plan", "--map", str(path), "--json"]
+        times = []
+        for _ in range(repeats + 1):
+            t, proc = timed(lambda: subprocess.run(cmd, capture_output=True, text=True, env=env))
+            if proc.returncode != 0:
+                raise RuntimeError(proc.stderr)
+            times.append(t)
+    first, cached = times[0], statistics.median(times[1:])
+    objective = json.loads(proc.stdout)["objective"]
+    return dict(case="B6", what="`sraf plan` process, 20x20 map", sraf_s=cached, other_s=first, ratio=None,
+                target="cached <= 2 s wall", ok=cached <= 2.0, agree=0 < objective <= 1,
+                detail=f"cached {cached:.2f} s; first-ever (compiling) {first:.2f} s")
+
+
+def b7(sizes: tuple[int, int], repeats: int) -> dict:
+    """Scale: a one-layer map and an 8-layer continuous lattice, fresh processes."""
+    one, eight = sizes
+    a = _child(one, dict(formation=[(0, 0)], start="bottom", goal="top"))
+    b = _child(eight, B2_SETTINGS)
+    return dict(case="B7", what=f"{one}x{one} 1 layer; {eight}x{eight} x 8 layers continuous", sraf_s=a["seconds"],
+                other_s=b["seconds"], ratio=None, target="completes on 24 GB", ok=True,
+                agree=np.isfinite(a["objective_log"]) and np.isfinite(b["objective_log"]),
+                detail=f"{a['poses']:,} poses: {a['seconds']:.1f} s, {a['rss_mb']:.0f} MB; "
+                       f"{b['poses']:,} poses: {b['seconds']:.1f} s, {b['rss_mb']:.0f} MB")
+
+
+CASES = {"B1": b1, "B2": b2, "B3": b3, "B4": b4, "B5": b5, "B6": b6, "B7": b7}
+
+
+def machine() -> dict:
+    import numba
+
+    cpu = next((line.split(":", 1)[1].strip() for line in Path("/proc/cpuinfo").read_text().splitlines()
+                if line.startswith("model name")), platform.processor()) if Path("/proc/cpuinfo").exists() else ""
+    versions = {"python": platform.python_version(), "sraf": sraf.__version__, "numpy": np.__version__,
+                "numba": numba.__version__}
+    for mod in ("skimage", "networkx"):
+        try:
+            versions[mod] = __import__(mod).__version__
+        except ImportError:
+            pass
+    return {"date": datetime.date.today().isoformat(), "cpu": cpu, "cores": os.cpu_count(),
+            "memory_gb": round(os.sysconf("SC_PAGE_SIZE") * os.sysconf("SC_PHYS_PAGES") / 2**30, 1), **versions}
+
+
+def fmt(x) -> str:
+    return "" if x is None else f"{x:.3g}"
+
+
+def table(rows: list[dict]) -> str:
+    head = "| case | what | sraf (s) | other (s) | ratio | target | met | detail |\n|---|---|---|---|---|---|---|---|\n"
+    return head + "".join(
+        f"| {r['case']} | {r['what']} | {fmt(r['sraf_s'])} | {fmt(r['other_s'])} | {fmt(r['ratio'])} | {r['target']} | "
+        f"{'yes' if r['ok'] else 'NO'} | {r['detail']} |\n" for r in rows)
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("cases", nargs="*", default=list(CASES), help="B1 ... B7 (default all)")
+    ap.add_argument("--quick", action="store_true", help="small sizes, no RESULTS.md")
+    ap.add_argument("--repeats", type=int, default=3)
+    ap.add_argument("--out", type=Path, default=HERE / "RESULTS.md")
+    args = ap.parse_args(argv)
+    sizes = QUICK if args.quick else FULL
+    rows = []
+    for name in args.cases:
+        row = CASES[name](sizes.get(name), args.repeats)
+        rows.append(row)
+        print(f"{row['case']}: {row['detail']} -> {'met' if row['ok'] else 'MISSED'} ({row['target']})", flush=True)
+    text = table(rows)
+    print(text)
+    if not args.quick:
+        info = machine()
+        head = ("# Benchmark results\n\nMeasured by `python bench/run.py` (median of "
+                f"{args.repeats}, competitors interleaved in one process).\n\n"
+                + "\n".join(f"- {k}: {v}" for k, v in info.items()) + "\n\n")
+        args.out.write_text(head + text)
+    return 0 if all(r["agree"] for r in rows) else 1
+
+
+if __name__ == "__main__":
+    sys.exit(main())
