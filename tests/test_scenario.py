@@ -14,7 +14,7 @@ from sraf.io import load_map
 from sraf.scenario import Scenario, ScenarioError, load_scenario, save_scenario
 
 EXAMPLES = Path(__file__).resolve().parent.parent / "examples"
-EXAMPLE_FILES = sorted(EXAMPLES.glob("*.toml"))
+EXAMPLE_FILES = sorted(p for p in EXAMPLES.glob("*.toml") if not p.name.startswith("sweep"))  # sweeps: test_experiment
 
 
 def test_there_are_examples():
