@@ -11,14 +11,15 @@ order of their rotation indices; ``Lattice.rotation[l]`` maps back.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from functools import lru_cache
 
 import numpy as np
 
-from .formation import Formation
+from .formation import Formation, Offsets
 from .geometry import sweep_cells
 from .maps import ThreatMap
 
-__all__ = ["Move", "Lattice", "build_lattice", "shifted"]
+__all__ = ["Move", "Lattice", "build_lattice", "move_table", "shifted", "pad_grid"]
 
 _STEPS8 = ((-1, 0), (0, 1), (1, 0), (0, -1), (-1, 1), (1, 1), (1, -1), (-1, -1))
 
@@ -97,31 +98,26 @@ class Lattice:
         return ok
 
 
-def _pad(a: np.ndarray, pad: int, value) -> np.ndarray:
-    return np.pad(a, [(0, 0)] * (a.ndim - 2) + [(pad, pad), (pad, pad)], constant_values=value)
+def pad_grid(a: np.ndarray, pad: int, value) -> np.ndarray:
+    """``a`` with ``pad`` cells of ``value`` around its last two axes (what :func:`shifted` reads)."""
+    out = np.full(a.shape[:-2] + (a.shape[-2] + 2 * pad, a.shape[-1] + 2 * pad), value, dtype=a.dtype)
+    out[..., pad : pad + a.shape[-2], pad : pad + a.shape[-1]] = a
+    return out
 
 
-def _valid_mask(free: np.ndarray, offsets: np.ndarray, pad: int) -> np.ndarray:
-    fp = _pad(free, pad, False)
-    ok = np.ones(free.shape, dtype=bool)
-    for dr, dc in offsets:
-        ok &= shifted(fp, pad, int(dr), int(dc), free.shape)
-    return ok
+@lru_cache(maxsize=64)
+def move_table(layers: tuple[Offsets, ...], connectivity: int) -> tuple[tuple[Move, ...], np.ndarray, int]:
+    """Move types of a formation's kept layers (in cyclic order): ``(moves, layer_start, pad)``.
 
-
-def build_lattice(tmap: ThreatMap, formation: Formation, connectivity: int = 8) -> Lattice:
-    """Valid poses and move types for ``formation`` on ``tmap``.
-
-    Translations: the 8 (or 4) unit steps inside a layer.  Rotations: to the
-    next kept layer either way round, through each pivot robot in turn.
+    Translations: the 8 (or 4) unit steps inside a layer.  Rotations: to the next kept
+    layer either way round, through each pivot robot in turn (duplicates dropped).
+    ``pad`` is how far any move's cells reach from the anchor.  Cached: it depends on
+    the formation only, not on the map.
     """
     steps = _STEPS8[:4] if connectivity == 4 else _STEPS8
-    rot = formation.order
-    offs = np.array([formation.layers[j] for j in rot], dtype=np.int64)
-    n = len(rot)
+    n = len(layers)
     moves: list[Move] = []
-    for l in range(n):
-        here = [tuple(map(int, o)) for o in offs[l]]
+    for l, here in enumerate(layers):
         for dr, dc in steps:
             segs = tuple(((r, c), (r + dr, c + dc)) for r, c in here)
             moves.append(Move(l, l, dr, dc, None, segs))
@@ -129,21 +125,34 @@ def build_lattice(tmap: ThreatMap, formation: Formation, connectivity: int = 8) 
         for nb in dict.fromkeys(((l + 1) % n, (l - 1) % n)):
             if nb == l:
                 continue
-            there = [tuple(map(int, o)) for o in offs[nb]]
+            there = layers[nb]
             for i in range(len(here)):
                 dr, dc = here[i][0] - there[i][0], here[i][1] - there[i][1]
                 segs = tuple((a, (dr + b[0], dc + b[1])) for a, b in zip(here, there))
-                key = (nb, segs)
-                if key in seen:
+                if (nb, segs) in seen:
                     continue
-                seen.add(key)
+                seen.add((nb, segs))
                 moves.append(Move(l, nb, dr, dc, i, segs))
     pad = 1
     for m in moves:
-        pad = max(pad, abs(m.dr), abs(m.dc))
-        for a, b in m.segments:
-            pad = max(pad, abs(a[0]), abs(a[1]), abs(b[0]), abs(b[1]))
-    free = tmap.free
-    valid = np.stack([_pad(_valid_mask(free, offs[l], pad), pad, False) for l in range(n)])
+        pad = max(pad, abs(m.dr), abs(m.dc), *(abs(v) for a, b in m.segments for v in (*a, *b)))
     starts = np.searchsorted([m.src for m in moves], np.arange(n + 1)).astype(np.int64)
-    return Lattice(tmap.shape, rot, offs, valid, _pad(free, pad, False), not free.all(), tuple(moves), starts, pad)
+    starts.setflags(write=False)
+    return tuple(moves), starts, pad
+
+
+def build_lattice(tmap: ThreatMap, formation: Formation, connectivity: int = 8) -> Lattice:
+    """Valid poses and move types for ``formation`` on ``tmap`` (see :func:`move_table`)."""
+    rot = formation.order
+    layers = tuple(formation.layers[j] for j in rot)
+    moves, starts, pad = move_table(layers, connectivity)
+    offs = np.array(layers, dtype=np.int64)
+    free = tmap.free
+    fp = pad_grid(free, pad, False)
+    valid = np.zeros((len(rot),) + fp.shape, dtype=bool)
+    for l in range(len(rot)):
+        inner = valid[l, pad:-pad, pad:-pad]
+        inner[...] = True
+        for dr, dc in layers[l]:
+            inner &= shifted(fp, pad, dr, dc, free.shape)
+    return Lattice(tmap.shape, rot, offs, valid, fp, not free.all(), moves, starts, pad)

@@ -140,18 +140,16 @@ def _parse_cell(name: str, spec, shape) -> tuple[int, int] | str:
 def _edge_mask(lat: Lattice, l: int, side: str) -> np.ndarray:
     """Anchors of layer ``l`` with at least one robot on the map edge ``side``."""
     h, w = lat.shape
-    rows = np.arange(h)[:, None]
-    cols = np.arange(w)[None, :]
+    dr, dc = lat.offsets[l, :, 0], lat.offsets[l, :, 1]
+    # robot i is on the edge when the anchor's row (or column) is the edge's minus its offset
+    lines = {"bottom": h - 1 - dr, "top": -dr, "left": -dc, "right": w - 1 - dc}[side]
+    size = h if side in ("bottom", "top") else w
+    lines = lines[(lines >= 0) & (lines < size)]
     out = np.zeros(lat.shape, dtype=bool)
-    for dr, dc in lat.offsets[l]:
-        if side == "bottom":
-            out |= np.broadcast_to(rows + dr == h - 1, lat.shape)
-        elif side == "top":
-            out |= np.broadcast_to(rows + dr == 0, lat.shape)
-        elif side == "left":
-            out |= np.broadcast_to(cols + dc == 0, lat.shape)
-        else:
-            out |= np.broadcast_to(cols + dc == w - 1, lat.shape)
+    if side in ("bottom", "top"):
+        out[lines, :] = True
+    else:
+        out[:, lines] = True
     return out & lat.valid[l]
 
 

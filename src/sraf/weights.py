@@ -16,11 +16,14 @@ padded ``ln s`` array; nothing loops over cells in Python.
 
 from __future__ import annotations
 
+from functools import lru_cache
+
 import numpy as np
+from numba import njit
 
 from .errors import SettingsError
 from .geometry import segment_stencil
-from .lattice import Lattice, _pad, shifted
+from .lattice import Lattice, pad_grid, shifted
 from .maps import ThreatMap
 
 __all__ = [
@@ -61,10 +64,6 @@ def pose_log_tsc(lat: Lattice, lns_padded: np.ndarray, team: str) -> np.ndarray:
     )
 
 
-def padded_log_survival(lat: Lattice, tmap: ThreatMap) -> np.ndarray:
-    return _pad(tmap.log_survivability(), lat.pad, 0.0)
-
-
 def discrete_weights(lat: Lattice, tmap: ThreatMap, team: str):
     """Node weights of the discrete model: ``(node_cost, legal_bits)``, both flat over poses.
 
@@ -73,7 +72,7 @@ def discrete_weights(lat: Lattice, tmap: ThreatMap, team: str):
     legal from ``v``.  The integer type leaves two bits free above the moves' bits, for the
     search's goal and labelled marks (:func:`sraf._kernel.search_nodes`).
     """
-    lns = padded_log_survival(lat, tmap)
+    lns = pad_grid(tmap.log_survivability(), lat.pad, 0.0)
     node_cost = np.negative(pose_log_tsc(lat, lns, team))
     per_layer = int(np.diff(lat.layer_start).max())
     if per_layer + 2 > 64:
@@ -97,31 +96,61 @@ def continuous_weights(lat: Lattice, tmap: ThreatMap, team: str, dtype=np.float6
     moves are contiguous in memory, which is what the search reads together.
 
     A robot's ``ln S`` for a segment ``a -> b`` is the stencil of the displacement
-    ``b - a`` shifted by ``a``; each displacement's stencil is applied to ``ln s`` once
-    (over the padded map) and every robot of every move reads it shifted.
+    ``b - a`` shifted by ``a``.  Each displacement's stencil is applied to ``ln s`` once, as
+    numpy array operations over the padded map; a compiled loop then gathers, for every
+    move, its robots' shifted values into the team criterion (a few hundred moves times
+    robots would otherwise be as many small numpy calls, which dominate on small maps).
     """
     h, w = lat.shape
     p = lat.pad
-    lns = _pad(tmap.log_survivability(), 2 * p, 0.0)
-    base: dict[tuple[int, int], np.ndarray] = {}
-
-    def robot(a, b) -> np.ndarray:
-        v = (b[0] - a[0], b[1] - a[1])
-        if v not in base:  # ln S of the displacement v from every (padded) anchor
-            acc = np.zeros((h + 2 * p, w + 2 * p))
-            for r, c, coef in segment_stencil((0, 0), v):
-                acc += coef * shifted(lns, p, r, c, acc.shape)
-            base[v] = acc
-        return shifted(base[v], p, a[0], a[1], lat.shape)
-
+    lns = pad_grid(tmap.log_survivability(), 2 * p, 0.0)
+    disp, terms, src, local = _gather_table(lat.moves)
+    base = np.zeros((len(disp), h + 2 * p, w + 2 * p))  # ln S of each displacement from every padded anchor
+    for v, acc in zip(disp, base):
+        for r, c, coef in segment_stencil((0, 0), v):
+            acc += coef * shifted(lns, p, r, c, acc.shape)
     cost = np.full((lat.n_layers, h, w, lat.moves_per_layer), ILLEGAL, dtype=dtype)
-    with np.errstate(invalid="ignore"):
-        for k, m in enumerate(lat.moves):
-            value = _combine((robot(a, b) for a, b in m.segments), team, lat.shape)
-            out = cost[m.src, :, :, k - int(lat.layer_start[m.src])]
-            np.negative(value, out=value)
-            out[...] = np.where(lat.legal(k), value, ILLEGAL)
+    _gather(base, terms, src, local, p, team == "tsvi", cost)
+    for q, m in enumerate(lat.moves):
+        cost[m.src, :, :, local[q]][~lat.legal(q)] = ILLEGAL
     return cost
+
+
+@lru_cache(maxsize=64)
+def _gather_table(moves):
+    """For each move, each robot's (displacement index, start offset), and the move's layer slot."""
+    disp = sorted({(b[0] - a[0], b[1] - a[1]) for m in moves for a, b in m.segments})
+    index = {v: i for i, v in enumerate(disp)}
+    terms = np.array([[(index[(b[0] - a[0], b[1] - a[1])], a[0], a[1]) for a, b in m.segments] for m in moves],
+                     dtype=np.int64).reshape(len(moves), len(moves[0].segments), 3)
+    src = np.array([m.src for m in moves], dtype=np.int64)
+    first = {}
+    for k, m in enumerate(moves):
+        first.setdefault(m.src, k)
+    local = np.array([k - first[m.src] for k, m in enumerate(moves)], dtype=np.int64)
+    for a in (terms, src, local):
+        a.setflags(write=False)
+    return disp, terms, src, local
+
+
+@njit(cache=True, nogil=True, error_model="numpy")
+def _gather(base, terms, src, local, pad, use_min, cost):
+    """``cost[src[k], r, c, local[k]] = -(sum or min over robots i of base[v_i, r + pad + a_i])``."""
+    _, h, w, _ = cost.shape
+    acc = np.empty((h, w))
+    for k in range(terms.shape[0]):
+        acc[:] = 0.0
+        for i in range(terms.shape[1]):
+            v, ar, ac = terms[k, i, 0], pad + terms[k, i, 1], pad + terms[k, i, 2]
+            for r in range(h):
+                row = base[v, r + ar]
+                for c in range(w):  # contiguous: vectorised
+                    x = row[c + ac]
+                    acc[r, c] = min(acc[r, c], x) if use_min else acc[r, c] + x
+        l, q = src[k], local[k]
+        for r in range(h):
+            for c in range(w):
+                cost[l, r, c, q] = -acc[r, c]
 
 
 def path_log_survival(lat: Lattice, tmap: ThreatMap, model: str, poses) -> np.ndarray:
@@ -142,12 +171,10 @@ def path_log_survival(lat: Lattice, tmap: ThreatMap, model: str, poses) -> np.nd
     if model == "discrete":
         for l, r, c in poses:
             rows.append([lns[r + dr, c + dc] for dr, dc in lat.offsets[l]])
-    steps = []
     for (l0, r0, c0), (l1, r1, c1) in zip(poses[:-1], poses[1:]):
         m = by_key.get((l0, l1, r1 - r0, c1 - c0))
         if m is None:
             raise ValueError(f"no move joins pose {(lat.rotation[l0], r0, c0)} to {(lat.rotation[l1], r1, c1)}")
-        steps.append((m, r0, c0))
         for a, b in m.segments:
             for rr, cc, _ in segment_stencil(a, b):
                 if not free[r0 + rr, c0 + cc]:
