@@ -90,6 +90,15 @@ def _grow(a):
     return b
 
 
+@njit(cache=True, nogil=True, inline="always", error_model="numpy")
+def _push_grow(keys, vals, n, key, val, nhop):
+    """Push, doubling the heap's arrays when full; returns the (possibly new) arrays and size."""
+    if n == keys.shape[0]:
+        keys, vals = _grow(keys), _grow(vals)
+    _push(keys, vals, n, key, val, nhop)
+    return keys, vals, n + 1
+
+
 @njit(cache=True, nogil=True, error_model="numpy")
 def _deltas(mv_dst, mv_dr, mv_dc, layer_start, H, W):
     """Node index shift of each move: (dst - src) layers, dr rows, dc columns."""
@@ -140,10 +149,7 @@ def search_edges(cost, mv_dst, mv_dr, mv_dc, layer_start, src_nodes, src_cost, g
             dist[v] = d
             state[v] = 1
             pred[v] = -1
-            if n == keys.shape[0]:
-                keys, vals = _grow(keys), _grow(vals)
-            _push(keys, vals, n, d, v, nhop)
-            n += 1
+            keys, vals, n = _push_grow(keys, vals, n, d, v, nhop)
     settled = 0
     while n > 0:
         d = keys[0]
@@ -172,10 +178,7 @@ def search_edges(cost, mv_dst, mv_dr, mv_dc, layer_start, src_nodes, src_cost, g
                     nhop[v] = nhop[u] + 1  # before the push, which orders ties by it
                 state[v] = 1
                 pred[v] = u
-                if n == keys.shape[0]:
-                    keys, vals = _grow(keys), _grow(vals)
-                _push(keys, vals, n, nd, v, nhop)
-                n += 1
+                keys, vals, n = _push_grow(keys, vals, n, nd, v, nhop)
     return -1, np.inf, settled
 
 
@@ -217,10 +220,7 @@ def search_nodes(node_cost, flags, mv_dst, mv_dr, mv_dc, layer_start, H, W, src_
         if d <= threshold and not flags[v] & seen_bit:
             flags[v] |= seen_bit
             pred[v] = -1
-            if n == keys.shape[0]:
-                keys, vals = _grow(keys), _grow(vals)
-            _push(keys, vals, n, d, v, nhop)
-            n += 1
+            keys, vals, n = _push_grow(keys, vals, n, d, v, nhop)
     settled = 0
     while n > 0:
         d = keys[0]
@@ -246,8 +246,5 @@ def search_nodes(node_cost, flags, mv_dst, mv_dr, mv_dc, layer_start, H, W, src_
             pred[v] = u
             if nhop is not None:
                 nhop[v] = nhop[u] + 1
-            if n == keys.shape[0]:
-                keys, vals = _grow(keys), _grow(vals)
-            _push(keys, vals, n, (d if d >= w else w) if bottleneck else d + w, v, nhop)
-            n += 1
+            keys, vals, n = _push_grow(keys, vals, n, (d if d >= w else w) if bottleneck else d + w, v, nhop)
     return -1, np.inf, settled
