@@ -245,7 +245,7 @@ def test_team_survival_is_the_product_recomputed_from_cells(sc):
 
 @pytest.mark.parametrize("model", ["discrete", "continuous"])
 @pytest.mark.parametrize("path", ["pts", "pmm"])
-def test_equally_safe_paths_prefer_fewer_moves(model, path):
+def test_equally_safe_paths_prefer_the_least_travel(model, path):
     # Every path across a harm-free region is equally safe; without the tie-break the search
     # returns whichever it settles first (417 moves here instead of 59).
     res = sraf.plan(np.zeros((60, 60)), [(0, 0)], start=(59, 0), goal=(0, 59), model=model, path=path)
@@ -254,3 +254,6 @@ def test_equally_safe_paths_prefer_fewer_moves(model, path):
     harm[55:, :] = 0.2  # a harmful band first: the tie-break must survive a nonzero cost
     res = sraf.plan(harm, "wedge", robots=3, rotation_step=90, start="bottom", goal="top", model=model, path=path)
     assert res.steps == 58  # the wedge is 2 rows deep: anchor row 58 (robots on the bottom edge) to row 0
+    # a zigzag of diagonal moves takes as many moves as going straight, but is longer
+    res = sraf.plan(np.zeros((12, 7)), "column", robots=3, start=(9, 3), goal=(0, 3), model=model, path=path)
+    assert [(b[1] - a[1], b[2] - a[2]) for a, b in zip(res.poses, res.poses[1:])] == [(-1, 0)] * 9

@@ -24,21 +24,22 @@ __all__ = ["search_edges", "search_nodes"]
 # A 4-ary min-heap of (key, node) in two arrays: half the depth of a binary heap, and a
 # node's four children share a cache line.  Stale entries are skipped when popped.
 #
-# Among equally safe paths the one with fewer moves should win, or a zero-harm region lets
-# the plan wander.  Given ``nhop`` (each node's move count), equal keys are ordered by it.
-# Ties only happen where moves cost exactly 0, and the tie test costs a third of the
-# search's speed, so the planner passes ``nhop=None`` when no move is free; numba then
-# compiles the tie test away (it prunes ``is None`` branches on arguments).
+# Among equally safe paths the one in which the robots travel least should win, or a
+# zero-harm region lets the plan wander and zigzag.  Given ``walked`` (the distance the
+# robots travelled to reach each node), equal keys are ordered by it.  Ties only happen
+# where moves cost exactly 0, and the tie test costs a third of the search's speed, so the
+# planner passes ``walked=None`` when no move is free; numba then compiles the tie test away
+# (it prunes ``is None`` branches on arguments).
 @njit(cache=True, nogil=True, inline="always", error_model="numpy")
-def _push(keys, vals, n, key, val, nhop):
+def _push(keys, vals, n, key, val, walked):
     i = n
     while i > 0:
         p = (i - 1) >> 2
         kp = keys[p]
-        if nhop is None:
+        if walked is None:
             if kp <= key:
                 break
-        elif kp < key or (kp == key and nhop[vals[p]] <= nhop[val]):
+        elif kp < key or (kp == key and walked[vals[p]] <= walked[val]):
             break
         keys[i] = kp
         vals[i] = vals[p]
@@ -48,7 +49,7 @@ def _push(keys, vals, n, key, val, nhop):
 
 
 @njit(cache=True, nogil=True, inline="always", error_model="numpy")
-def _pop(keys, vals, n, nhop):
+def _pop(keys, vals, n, walked):
     """Remove the root of a heap of size ``n`` (the caller reads it first)."""
     n -= 1
     key = keys[n]
@@ -61,7 +62,7 @@ def _pop(keys, vals, n, nhop):
         best = ch
         bk = keys[ch]
         last = ch + 4 if ch + 4 <= n else n
-        if nhop is None:
+        if walked is None:
             for j in range(ch + 1, last):
                 if keys[j] < bk:
                     bk = keys[j]
@@ -71,10 +72,10 @@ def _pop(keys, vals, n, nhop):
         else:
             for j in range(ch + 1, last):
                 kj = keys[j]
-                if kj < bk or (kj == bk and nhop[vals[j]] < nhop[vals[best]]):
+                if kj < bk or (kj == bk and walked[vals[j]] < walked[vals[best]]):
                     bk = kj
                     best = j
-            if key < bk or (key == bk and nhop[val] <= nhop[vals[best]]):
+            if key < bk or (key == bk and walked[val] <= walked[vals[best]]):
                 break
         keys[i] = bk
         vals[i] = vals[best]
@@ -91,11 +92,11 @@ def _grow(a):
 
 
 @njit(cache=True, nogil=True, inline="always", error_model="numpy")
-def _push_grow(keys, vals, n, key, val, nhop):
+def _push_grow(keys, vals, n, key, val, walked):
     """Push, doubling the heap's arrays when full; returns the (possibly new) arrays and size."""
     if n == keys.shape[0]:
         keys, vals = _grow(keys), _grow(vals)
-    _push(keys, vals, n, key, val, nhop)
+    _push(keys, vals, n, key, val, walked)
     return keys, vals, n + 1
 
 
@@ -111,7 +112,7 @@ def _deltas(mv_dst, mv_dr, mv_dc, layer_start, H, W):
 
 @njit(cache=True, nogil=True, error_model="numpy")
 def search_edges(cost, mv_dst, mv_dr, mv_dc, layer_start, src_nodes, src_cost, goal, bottleneck, threshold, pred,
-                 nhop):
+                 travel, walked):
     """Label-setting search with a weight per move and anchor, until the first goal settles.
 
     Parameters
@@ -125,8 +126,9 @@ def search_edges(cost, mv_dst, mv_dr, mv_dc, layer_start, src_nodes, src_cost, g
     bottleneck : max instead of + along the path.
     threshold : moves (and sources) whose weight exceeds it are skipped.
     pred : (L * H * W,) int array, filled with each labelled node's predecessor (-1 at sources).
-    nhop : (L * H * W,) int32 array of zeros, or None.  Given, it is filled with each
-        labelled node's move count, and equally safe paths are ranked by fewer moves.
+    travel : (M,) float array, the distance the robots travel in each move (summed over robots).
+    walked : (L * H * W,) float array of zeros, or None.  Given, it is filled with the robots'
+        travel to each labelled node, and equally safe paths are ranked by less travel.
 
     Returns
     -------
@@ -149,12 +151,12 @@ def search_edges(cost, mv_dst, mv_dr, mv_dc, layer_start, src_nodes, src_cost, g
             dist[v] = d
             state[v] = 1
             pred[v] = -1
-            keys, vals, n = _push_grow(keys, vals, n, d, v, nhop)
+            keys, vals, n = _push_grow(keys, vals, n, d, v, walked)
     settled = 0
     while n > 0:
         d = keys[0]
         u = vals[0]
-        _pop(keys, vals, n, nhop)
+        _pop(keys, vals, n, walked)
         n -= 1
         if state[u] == 2 or d > dist[u]:
             continue  # stale entry (an entry with the current key carries the current label)
@@ -172,23 +174,23 @@ def search_edges(cost, mv_dst, mv_dr, mv_dc, layer_start, src_nodes, src_cost, g
             if state[v] == 2:
                 continue
             nd = (d if d >= w else w) if bottleneck else d + w
-            if state[v] == 0 or nd < dist[v] or (nhop is not None and nd == dist[v] and nhop[u] + 1 < nhop[v]):
+            if state[v] == 0 or nd < dist[v] or (walked is not None and nd == dist[v] and walked[u] + travel[k] < walked[v]):
                 dist[v] = nd
-                if nhop is not None:
-                    nhop[v] = nhop[u] + 1  # before the push, which orders ties by it
+                if walked is not None:
+                    walked[v] = walked[u] + travel[k]  # before the push, which orders ties by it
                 state[v] = 1
                 pred[v] = u
-                keys, vals, n = _push_grow(keys, vals, n, nd, v, nhop)
+                keys, vals, n = _push_grow(keys, vals, n, nd, v, walked)
     return -1, np.inf, settled
 
 
 @njit(cache=True, nogil=True, error_model="numpy")
 def search_nodes(node_cost, flags, mv_dst, mv_dr, mv_dc, layer_start, H, W, src_nodes, src_cost, bottleneck,
-                 threshold, pred, nhop):
+                 threshold, pred, travel, walked):
     """Label-setting search when every move into a node has the same weight (the discrete model).
 
     A move is worth the pose it enters, ``node_cost[v]``.  Nodes settle in label order and a
-    label (cost, moves) is monotone in its predecessor's, so the first relaxation of a node is
+    label (cost, travel) is monotone in its predecessor's, so the first relaxation of a node is
     final: each node enters the heap once, no label is ever updated and no distance array is
     needed.
 
@@ -198,7 +200,7 @@ def search_nodes(node_cost, flags, mv_dst, mv_dr, mv_dc, layer_start, H, W, src_
     flags : (N,) unsigned int array, modified in place.  Bit ``q < P`` is set when the ``q``-th
         move of the node's layer is legal from it, bit ``P`` marks goal nodes, bit ``P + 1`` is
         set by the search on labelled nodes; ``P = flag_bits``.
-    src_nodes, src_cost, bottleneck, threshold, pred, nhop : as in :func:`search_edges`.
+    src_nodes, src_cost, bottleneck, threshold, pred, travel, walked : as in :func:`search_edges`.
 
     Returns
     -------
@@ -220,12 +222,12 @@ def search_nodes(node_cost, flags, mv_dst, mv_dr, mv_dc, layer_start, H, W, src_
         if d <= threshold and not flags[v] & seen_bit:
             flags[v] |= seen_bit
             pred[v] = -1
-            keys, vals, n = _push_grow(keys, vals, n, d, v, nhop)
+            keys, vals, n = _push_grow(keys, vals, n, d, v, walked)
     settled = 0
     while n > 0:
         d = keys[0]
         u = vals[0]
-        _pop(keys, vals, n, nhop)
+        _pop(keys, vals, n, walked)
         n -= 1
         settled += 1
         f = flags[u]
@@ -244,7 +246,7 @@ def search_nodes(node_cost, flags, mv_dst, mv_dr, mv_dc, layer_start, H, W, src_
                 continue
             flags[v] |= seen_bit
             pred[v] = u
-            if nhop is not None:
-                nhop[v] = nhop[u] + 1
-            keys, vals, n = _push_grow(keys, vals, n, (d if d >= w else w) if bottleneck else d + w, v, nhop)
+            if walked is not None:
+                walked[v] = walked[u] + travel[k]
+            keys, vals, n = _push_grow(keys, vals, n, (d if d >= w else w) if bottleneck else d + w, v, walked)
     return -1, np.inf, settled

@@ -304,6 +304,7 @@ def plan(
     goal_mask = _goal_mask(lat, tmap, goal_spec)
 
     mv = [np.array(v, dtype=np.int64) for v in zip(*[(m.dst, m.dr, m.dc) for m in lat.moves])]
+    travel = np.array([sum(math.dist(a, b) for a, b in m.segments) for m in lat.moves])
     pred = np.empty(lat.n_poses, dtype=np.int64 if lat.n_poses >= 2**31 else np.int32)
     h, w = lat.shape
     if model == "discrete":
@@ -318,7 +319,7 @@ def plan(
         def run(bottleneck, threshold):
             flags = legal.copy() if path == "pmm" else legal  # the search marks nodes in place
             return search_nodes(node_cost, flags, *mv, lat.layer_start, h, w, src, node_cost[src], bottleneck,
-                                threshold, pred, _hops(free_moves, lat))
+                                threshold, pred, travel, _travelled(free_moves, lat))
     else:
         dtype = np.float32 if len(lat.moves) * h * w > FLOAT32_ABOVE else np.float64
         cost = continuous_weights(lat, tmap, team, dtype=dtype)
@@ -328,7 +329,7 @@ def plan(
 
         def run(bottleneck, threshold):
             return search_edges(cost, *mv, lat.layer_start, src, np.zeros(len(src)), goal_mask, bottleneck,
-                                threshold, pred, _hops(free_moves, lat))
+                                threshold, pred, travel, _travelled(free_moves, lat))
 
     if path == "pts":
         node, _, settled = run(False, np.inf)
@@ -381,9 +382,9 @@ def plan(
     )
 
 
-def _hops(free_moves: bool, lat: Lattice):
-    """Move counts for the fewest-moves tie-break, needed only where some move costs nothing."""
-    return np.zeros(lat.n_poses, dtype=np.int32) if free_moves else None
+def _travelled(free_moves: bool, lat: Lattice):
+    """Distances for the least-travel tie-break, needed only where some move costs nothing."""
+    return np.zeros(lat.n_poses) if free_moves else None
 
 
 def _trace(pred: np.ndarray, node: int, lat: Lattice) -> list[tuple[int, int, int]]:
