@@ -97,6 +97,9 @@ def b2(n: int, repeats: int) -> dict:
     offsets = R.builtin_offsets("wedge", 5)
 
     def run_nx():
+        # the reference memoises lattices by map; a user's model computes its lattice every time,
+        # as sraf.plan does, so every repeat starts cold on both sides
+        R._LATTICE_CACHE.clear()
         t0 = time.perf_counter()
         G = R.networkx_model(harm, None, offsets, start=s["start"], goal=s["goal"], team=s["team"], model=s["model"],
                              rotation_step=s["rotation_step"], connectivity=8)
@@ -112,7 +115,8 @@ def b2(n: int, repeats: int) -> dict:
     ratio = med["networkx"] / med["sraf"]
     return dict(case="B2", what=f"{n}x{n} wedge-5 45deg continuous vs networkx", sraf_s=med["sraf"],
                 other_s=med["networkx"], ratio=ratio, target=">= 100x faster", ok=agree and ratio >= 100, agree=agree,
-                detail=f"networkx build {build:.2f} s + solve {solve:.2f} s (solve alone {solve / med['sraf']:.0f}x)")
+                detail=f"networkx: lattice + graph {build:.2f} s, Dijkstra {solve:.3f} s "
+                       f"(its Dijkstra alone is {solve / med['sraf']:.0f}x sraf's whole plan)")
 
 
 def b3(sizes: tuple[int, int], repeats: int) -> dict:
