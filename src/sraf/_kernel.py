@@ -84,20 +84,13 @@ def _pop(keys, vals, n, walked):
     vals[i] = val
 
 
+# Growing is written out at each push: a helper returning the arrays would cost reference
+# counting on every push (measured: the discrete search 40% slower).
 @njit(cache=True, nogil=True, error_model="numpy")
 def _grow(a):
     b = np.empty(2 * a.shape[0], a.dtype)
     b[: a.shape[0]] = a
     return b
-
-
-@njit(cache=True, nogil=True, inline="always", error_model="numpy")
-def _push_grow(keys, vals, n, key, val, walked):
-    """Push, doubling the heap's arrays when full; returns the (possibly new) arrays and size."""
-    if n == keys.shape[0]:
-        keys, vals = _grow(keys), _grow(vals)
-    _push(keys, vals, n, key, val, walked)
-    return keys, vals, n + 1
 
 
 @njit(cache=True, nogil=True, error_model="numpy")
@@ -151,7 +144,10 @@ def search_edges(cost, mv_dst, mv_dr, mv_dc, layer_start, src_nodes, src_cost, g
             dist[v] = d
             state[v] = 1
             pred[v] = -1
-            keys, vals, n = _push_grow(keys, vals, n, d, v, walked)
+            if n == keys.shape[0]:
+                keys, vals = _grow(keys), _grow(vals)
+            _push(keys, vals, n, d, v, walked)
+            n += 1
     settled = 0
     while n > 0:
         d = keys[0]
@@ -180,7 +176,10 @@ def search_edges(cost, mv_dst, mv_dr, mv_dc, layer_start, src_nodes, src_cost, g
                     walked[v] = walked[u] + travel[k]  # before the push, which orders ties by it
                 state[v] = 1
                 pred[v] = u
-                keys, vals, n = _push_grow(keys, vals, n, nd, v, walked)
+                if n == keys.shape[0]:
+                    keys, vals = _grow(keys), _grow(vals)
+                _push(keys, vals, n, nd, v, walked)
+                n += 1
     return -1, np.inf, settled
 
 
@@ -222,7 +221,10 @@ def search_nodes(node_cost, flags, mv_dst, mv_dr, mv_dc, layer_start, H, W, src_
         if d <= threshold and not flags[v] & seen_bit:
             flags[v] |= seen_bit
             pred[v] = -1
-            keys, vals, n = _push_grow(keys, vals, n, d, v, walked)
+            if n == keys.shape[0]:
+                keys, vals = _grow(keys), _grow(vals)
+            _push(keys, vals, n, d, v, walked)
+            n += 1
     settled = 0
     while n > 0:
         d = keys[0]
@@ -248,5 +250,8 @@ def search_nodes(node_cost, flags, mv_dst, mv_dr, mv_dc, layer_start, H, W, src_
             pred[v] = u
             if walked is not None:
                 walked[v] = walked[u] + travel[k]
-            keys, vals, n = _push_grow(keys, vals, n, (d if d >= w else w) if bottleneck else d + w, v, walked)
+            if n == keys.shape[0]:
+                keys, vals = _grow(keys), _grow(vals)
+            _push(keys, vals, n, (d if d >= w else w) if bottleneck else d + w, v, walked)
+            n += 1
     return -1, np.inf, settled
