@@ -14,12 +14,13 @@ from dataclasses import dataclass
 from functools import lru_cache
 
 import numpy as np
+from numba import njit
 
 from .formation import Formation, Offsets
 from .geometry import sweep_cells
 from .maps import ThreatMap
 
-__all__ = ["Move", "Lattice", "build_lattice", "move_table", "shifted", "pad_grid"]
+__all__ = ["Move", "Lattice", "build_lattice", "move_table", "legal_into", "shifted", "pad_grid"]
 
 _STEPS8 = ((-1, 0), (0, 1), (1, 0), (0, -1), (-1, 1), (1, 1), (1, -1), (-1, -1))
 
@@ -60,6 +61,7 @@ class Lattice:
     moves: tuple[Move, ...]  # sorted by src
     layer_start: np.ndarray  # (L + 1,) index of each layer's first move
     pad: int  # how far any stencil reaches from the anchor
+    tables: tuple  # the moves as arrays, for compiled code (see move_table)
 
     @property
     def n_layers(self) -> int:
@@ -82,20 +84,34 @@ class Lattice:
         return self.valid_padded[:, p:-p, p:-p]
 
     def legal(self, k: int) -> np.ndarray:
-        """Mask over source anchors where move ``k`` is legal.
+        """Mask over source anchors where move ``k`` is legal (see :func:`legal_into`)."""
+        out = np.empty(self.shape, dtype=np.bool_)
+        legal_into(out, self.valid_padded, self.free_padded, self.pad, self.has_obstacles, self.tables, k)
+        return out
 
-        Legal: the source and target poses are valid and no robot's body sweeps
-        across an obstacle.  Both ends of every segment are on the map, so the
-        sweep (inside their bounding box) is too; without obstacles it is free.
-        """
-        m = self.moves[k]
-        ok = self.valid[m.src] & shifted(self.valid_padded[m.dst], self.pad, m.dr, m.dc, self.shape)
-        if self.has_obstacles:
-            ends = {a for a, _ in m.segments} | {b for _, b in m.segments}
-            cells = {cell for a, b in m.segments if a != b for cell in sweep_cells(a, b)} - ends
-            for r, c in sorted(cells):
-                ok &= shifted(self.free_padded, self.pad, r, c, self.shape)
-        return ok
+
+@njit(cache=True, nogil=True, error_model="numpy")
+def legal_into(out, valid_padded, free_padded, pad, sweeps, tables, k):
+    """Fill ``out[r, c]``: move ``k`` from anchor ``(r, c)`` is legal.
+
+    Legal: the source and target poses are valid and, with obstacles (``sweeps``), no
+    robot's body sweeps across one.  Both ends of every segment are on the map, so the
+    sweep (inside their bounding box) is too.  The one implementation of the rule, for
+    every caller (compiled loops call it once per move, not per cell: a call per cell with
+    array arguments would cost reference counting per cell).
+    """
+    src, dst, dr, dc, sweep_start, swept = tables
+    s, d, a, b = src[k], dst[k], dr[k], dc[k]
+    h, w = out.shape
+    for r in range(h):
+        for c in range(w):
+            ok = valid_padded[s, r + pad, c + pad] and valid_padded[d, r + pad + a, c + pad + b]
+            if ok and sweeps:
+                for i in range(sweep_start[k], sweep_start[k + 1]):
+                    if not free_padded[r + pad + swept[i, 0], c + pad + swept[i, 1]]:
+                        ok = False
+                        break
+            out[r, c] = ok
 
 
 def pad_grid(a: np.ndarray, pad: int, value) -> np.ndarray:
@@ -106,13 +122,16 @@ def pad_grid(a: np.ndarray, pad: int, value) -> np.ndarray:
 
 
 @lru_cache(maxsize=64)
-def move_table(layers: tuple[Offsets, ...], connectivity: int) -> tuple[tuple[Move, ...], np.ndarray, int]:
-    """Move types of a formation's kept layers (in cyclic order): ``(moves, layer_start, pad)``.
+def move_table(layers: tuple[Offsets, ...], connectivity: int):
+    """Move types of a formation's kept layers (in cyclic order): ``(moves, layer_start, pad, tables)``.
 
     Translations: the 8 (or 4) unit steps inside a layer.  Rotations: to the next kept
     layer either way round, through each pivot robot in turn (duplicates dropped).
-    ``pad`` is how far any move's cells reach from the anchor.  Cached: it depends on
-    the formation only, not on the map.
+    ``pad`` is how far any move's cells reach from the anchor.  ``tables`` holds the moves
+    as arrays for compiled code: ``(src, dst, dr, dc, sweep_start, sweep_cells)``, where
+    ``sweep_cells[sweep_start[k]:sweep_start[k + 1]]`` are the cells (relative to the source
+    anchor) that move ``k``'s robots sweep besides those of the two poses.  Cached: it
+    depends on the formation only, not on the map.
     """
     steps = _STEPS8[:4] if connectivity == 4 else _STEPS8
     n = len(layers)
@@ -137,15 +156,24 @@ def move_table(layers: tuple[Offsets, ...], connectivity: int) -> tuple[tuple[Mo
     for m in moves:
         pad = max(pad, abs(m.dr), abs(m.dc), *(abs(v) for a, b in m.segments for v in (*a, *b)))
     starts = np.searchsorted([m.src for m in moves], np.arange(n + 1)).astype(np.int64)
-    starts.setflags(write=False)
-    return tuple(moves), starts, pad
+    sweeps = []
+    for m in moves:
+        ends = {a for a, _ in m.segments} | {b for _, b in m.segments}
+        sweeps.append(sorted({cell for a, b in m.segments if a != b for cell in sweep_cells(a, b)} - ends))
+    sweep_start = np.cumsum([0] + [len(x) for x in sweeps]).astype(np.int64)
+    cells = np.array([cell for x in sweeps for cell in x], dtype=np.int64).reshape(-1, 2)
+    tables = tuple(np.array(v, dtype=np.int64) for v in zip(*[(m.src, m.dst, m.dr, m.dc) for m in moves]))
+    tables += (sweep_start, cells)
+    for a in (starts, *tables):
+        a.setflags(write=False)
+    return tuple(moves), starts, pad, tables
 
 
 def build_lattice(tmap: ThreatMap, formation: Formation, connectivity: int = 8) -> Lattice:
     """Valid poses and move types for ``formation`` on ``tmap`` (see :func:`move_table`)."""
     rot = formation.order
     layers = tuple(formation.layers[j] for j in rot)
-    moves, starts, pad = move_table(layers, connectivity)
+    moves, starts, pad, tables = move_table(layers, connectivity)
     offs = np.array(layers, dtype=np.int64)
     free = tmap.free
     fp = pad_grid(free, pad, False)
@@ -155,4 +183,4 @@ def build_lattice(tmap: ThreatMap, formation: Formation, connectivity: int = 8) 
         inner[...] = True
         for dr, dc in layers[l]:
             inner &= shifted(fp, pad, dr, dc, free.shape)
-    return Lattice(tmap.shape, rot, offs, valid, fp, not free.all(), moves, starts, pad)
+    return Lattice(tmap.shape, rot, offs, valid, fp, not free.all(), moves, starts, pad, tables)

@@ -23,7 +23,7 @@ from numba import njit
 
 from .errors import SettingsError
 from .geometry import segment_stencil
-from .lattice import Lattice, pad_grid, shifted
+from .lattice import Lattice, legal_into, pad_grid, shifted
 from .maps import ThreatMap
 
 __all__ = [
@@ -104,53 +104,60 @@ def continuous_weights(lat: Lattice, tmap: ThreatMap, team: str, dtype=np.float6
     h, w = lat.shape
     p = lat.pad
     lns = pad_grid(tmap.log_survivability(), 2 * p, 0.0)
-    disp, terms, src, local = _gather_table(lat.moves)
+    disp, terms = _gather_table(lat.moves)
     base = np.zeros((len(disp), h + 2 * p, w + 2 * p))  # ln S of each displacement from every padded anchor
     for v, acc in zip(disp, base):
         for r, c, coef in segment_stencil((0, 0), v):
             acc += coef * shifted(lns, p, r, c, acc.shape)
     cost = np.full((lat.n_layers, h, w, lat.moves_per_layer), ILLEGAL, dtype=dtype)
-    _gather(base, terms, src, local, p, team == "tsvi", cost)
-    for q, m in enumerate(lat.moves):
-        cost[m.src, :, :, local[q]][~lat.legal(q)] = ILLEGAL
+    _gather(base, terms, lat.layer_start, p, team == "tsvi", lat.valid_padded, lat.free_padded, lat.has_obstacles,
+            lat.tables, cost)
     return cost
 
 
 @lru_cache(maxsize=64)
 def _gather_table(moves):
-    """For each move, each robot's (displacement index, start offset), and the move's layer slot."""
+    """Displacements of the robots' segments, and for each move each robot's (displacement index, start)."""
     disp = sorted({(b[0] - a[0], b[1] - a[1]) for m in moves for a, b in m.segments})
     index = {v: i for i, v in enumerate(disp)}
     terms = np.array([[(index[(b[0] - a[0], b[1] - a[1])], a[0], a[1]) for a, b in m.segments] for m in moves],
                      dtype=np.int64).reshape(len(moves), len(moves[0].segments), 3)
-    src = np.array([m.src for m in moves], dtype=np.int64)
-    first = {}
-    for k, m in enumerate(moves):
-        first.setdefault(m.src, k)
-    local = np.array([k - first[m.src] for k, m in enumerate(moves)], dtype=np.int64)
-    for a in (terms, src, local):
-        a.setflags(write=False)
-    return disp, terms, src, local
+    terms.setflags(write=False)
+    return disp, terms
 
 
 @njit(cache=True, nogil=True, error_model="numpy")
-def _gather(base, terms, src, local, pad, use_min, cost):
-    """``cost[src[k], r, c, local[k]] = -(sum or min over robots i of base[v_i, r + pad + a_i])``."""
+def _gather(base, terms, layer_start, pad, use_min, valid_padded, free_padded, sweeps, tables, cost):
+    """``cost[l, r, c, q] = -(sum or min over robots i of base[v_i, r + pad + a_i])`` for the
+    ``q``-th move of layer ``l`` where it is legal from ``(r, c)``, :data:`ILLEGAL` elsewhere.
+
+    Row by row: a layer's moves are summed into a small buffer of one map row each, then
+    written pose-major, so every array involved stays in cache (whole-map planes made this
+    memory-bound: 2.2 s instead of about 1.3 s at 1000x1000 x 8 layers).
+    """
     _, h, w, _ = cost.shape
-    acc = np.empty((h, w))
-    for k in range(terms.shape[0]):
-        acc[:] = 0.0
-        for i in range(terms.shape[1]):
-            v, ar, ac = terms[k, i, 0], pad + terms[k, i, 1], pad + terms[k, i, 2]
-            for r in range(h):
-                row = base[v, r + ar]
-                for c in range(w):  # contiguous: vectorised
-                    x = row[c + ac]
-                    acc[r, c] = min(acc[r, c], x) if use_min else acc[r, c] + x
-        l, q = src[k], local[k]
+    for l in range(layer_start.shape[0] - 1):
+        k0, k1 = layer_start[l], layer_start[l + 1]
+        ok = np.empty((k1 - k0, h, w), dtype=np.bool_)
+        for k in range(k0, k1):
+            legal_into(ok[k - k0], valid_padded, free_padded, pad, sweeps, tables, k)
+        acc = np.empty((k1 - k0, w))
         for r in range(h):
+            acc[:] = 0.0
+            for k in range(k0, k1):
+                for i in range(terms.shape[1]):
+                    row = base[terms[k, i, 0], r + pad + terms[k, i, 1]]
+                    ac = pad + terms[k, i, 2]
+                    out = acc[k - k0]
+                    if use_min:
+                        for c in range(w):  # contiguous: vectorised
+                            out[c] = min(out[c], row[c + ac])
+                    else:
+                        for c in range(w):
+                            out[c] += row[c + ac]
             for c in range(w):
-                cost[l, r, c, q] = -acc[r, c]
+                for q in range(k1 - k0):
+                    cost[l, r, c, q] = -acc[q, c] if ok[q, r, c] else ILLEGAL
 
 
 def path_log_survival(lat: Lattice, tmap: ThreatMap, model: str, poses) -> np.ndarray:
