@@ -23,25 +23,14 @@ __all__ = ["search_edges", "search_nodes"]
 
 # A 4-ary min-heap of (key, node) in two arrays: half the depth of a binary heap, and a
 # node's four children share a cache line.  Stale entries are skipped when popped.
-#
-# Among equally safe paths the one in which the robots travel least should win, or a
-# zero-harm region lets the plan wander and zigzag.  Given ``walked`` (the distance the
-# robots travelled to reach each node), equal keys are ordered by it.  Ties only happen
-# where moves cost exactly 0, and the tie test costs a third of the search's speed, so the
-# planner passes ``walked=None`` when no move is free; numba then compiles the tie test away
-# (it prunes ``is None`` branches on arguments).
 @njit(cache=True, nogil=True, inline="always", error_model="numpy")
-def _push(keys, vals, n, key, val, walked):
+def _push(keys, vals, n, key, val):
     i = n
     while i > 0:
         p = (i - 1) >> 2
-        kp = keys[p]
-        if walked is None:
-            if kp <= key:
-                break
-        elif kp < key or (kp == key and walked[vals[p]] <= walked[val]):
+        if keys[p] <= key:
             break
-        keys[i] = kp
+        keys[i] = keys[p]
         vals[i] = vals[p]
         i = p
     keys[i] = key
@@ -49,7 +38,7 @@ def _push(keys, vals, n, key, val, walked):
 
 
 @njit(cache=True, nogil=True, inline="always", error_model="numpy")
-def _pop(keys, vals, n, walked):
+def _pop(keys, vals, n):
     """Remove the root of a heap of size ``n`` (the caller reads it first)."""
     n -= 1
     key = keys[n]
@@ -62,21 +51,61 @@ def _pop(keys, vals, n, walked):
         best = ch
         bk = keys[ch]
         last = ch + 4 if ch + 4 <= n else n
-        if walked is None:
-            for j in range(ch + 1, last):
-                if keys[j] < bk:
-                    bk = keys[j]
-                    best = j
-            if bk >= key:
-                break
-        else:
-            for j in range(ch + 1, last):
-                kj = keys[j]
-                if kj < bk or (kj == bk and walked[vals[j]] < walked[vals[best]]):
-                    bk = kj
-                    best = j
-            if key < bk or (key == bk and walked[val] <= walked[vals[best]]):
-                break
+        for j in range(ch + 1, last):
+            if keys[j] < bk:
+                bk = keys[j]
+                best = j
+        if bk >= key:
+            break
+        keys[i] = bk
+        vals[i] = vals[best]
+        i = best
+    keys[i] = key
+    vals[i] = val
+
+
+# The same heap with ties between equal keys broken by ``walked`` (the distance the robots
+# travelled to reach each node): among equally safe paths the one in which the robots
+# travel least wins, or a zero-harm region lets the plan wander and zigzag.  Ties only
+# happen where moves cost exactly 0 and the tie test costs 10-40% of the search's speed,
+# so the planner passes ``walked=None`` when no move is free and the kernels, branching on
+# that argument (numba prunes ``is None`` branches on a function's own arguments), then
+# use the plain heap above.
+@njit(cache=True, nogil=True, inline="always", error_model="numpy")
+def _push_tie(keys, vals, n, key, val, walked):
+    i = n
+    while i > 0:
+        p = (i - 1) >> 2
+        kp = keys[p]
+        if kp < key or (kp == key and walked[vals[p]] <= walked[val]):
+            break
+        keys[i] = kp
+        vals[i] = vals[p]
+        i = p
+    keys[i] = key
+    vals[i] = val
+
+
+@njit(cache=True, nogil=True, inline="always", error_model="numpy")
+def _pop_tie(keys, vals, n, walked):
+    n -= 1
+    key = keys[n]
+    val = vals[n]
+    i = 0
+    while True:
+        ch = 4 * i + 1
+        if ch >= n:
+            break
+        best = ch
+        bk = keys[ch]
+        last = ch + 4 if ch + 4 <= n else n
+        for j in range(ch + 1, last):
+            kj = keys[j]
+            if kj < bk or (kj == bk and walked[vals[j]] < walked[vals[best]]):
+                bk = kj
+                best = j
+        if key < bk or (key == bk and walked[val] <= walked[vals[best]]):
+            break
         keys[i] = bk
         vals[i] = vals[best]
         i = best
@@ -146,13 +175,19 @@ def search_edges(cost, mv_dst, mv_dr, mv_dc, layer_start, src_nodes, src_cost, g
             pred[v] = -1
             if n == keys.shape[0]:
                 keys, vals = _grow(keys), _grow(vals)
-            _push(keys, vals, n, d, v, walked)
+            if walked is None:
+                _push(keys, vals, n, d, v)
+            else:
+                _push_tie(keys, vals, n, d, v, walked)
             n += 1
     settled = 0
     while n > 0:
         d = keys[0]
         u = vals[0]
-        _pop(keys, vals, n, walked)
+        if walked is None:
+            _pop(keys, vals, n)
+        else:
+            _pop_tie(keys, vals, n, walked)
         n -= 1
         if state[u] == 2 or d > dist[u]:
             continue  # stale entry (an entry with the current key carries the current label)
@@ -178,7 +213,10 @@ def search_edges(cost, mv_dst, mv_dr, mv_dc, layer_start, src_nodes, src_cost, g
                 pred[v] = u
                 if n == keys.shape[0]:
                     keys, vals = _grow(keys), _grow(vals)
-                _push(keys, vals, n, nd, v, walked)
+                if walked is None:
+                    _push(keys, vals, n, nd, v)
+                else:
+                    _push_tie(keys, vals, n, nd, v, walked)
                 n += 1
     return -1, np.inf, settled
 
@@ -223,13 +261,19 @@ def search_nodes(node_cost, flags, mv_dst, mv_dr, mv_dc, layer_start, H, W, src_
             pred[v] = -1
             if n == keys.shape[0]:
                 keys, vals = _grow(keys), _grow(vals)
-            _push(keys, vals, n, d, v, walked)
+            if walked is None:
+                _push(keys, vals, n, d, v)
+            else:
+                _push_tie(keys, vals, n, d, v, walked)
             n += 1
     settled = 0
     while n > 0:
         d = keys[0]
         u = vals[0]
-        _pop(keys, vals, n, walked)
+        if walked is None:
+            _pop(keys, vals, n)
+        else:
+            _pop_tie(keys, vals, n, walked)
         n -= 1
         settled += 1
         f = flags[u]
@@ -252,6 +296,9 @@ def search_nodes(node_cost, flags, mv_dst, mv_dr, mv_dc, layer_start, H, W, src_
                 walked[v] = walked[u] + travel[k]
             if n == keys.shape[0]:
                 keys, vals = _grow(keys), _grow(vals)
-            _push(keys, vals, n, (d if d >= w else w) if bottleneck else d + w, v, walked)
+            if walked is None:
+                _push(keys, vals, n, (d if d >= w else w) if bottleneck else d + w, v)
+            else:
+                _push_tie(keys, vals, n, (d if d >= w else w) if bottleneck else d + w, v, walked)
             n += 1
     return -1, np.inf, settled

@@ -16,6 +16,7 @@ padded ``ln s`` array; nothing loops over cells in Python.
 
 from __future__ import annotations
 
+import math
 from functools import lru_cache
 
 import numpy as np
@@ -167,9 +168,12 @@ def path_log_survival(lat: Lattice, tmap: ThreatMap, model: str, poses) -> np.nd
     robot's cell.  Continuous model: one row per move, each robot's ``ln S_i``.
     Raises ``ValueError`` if two consecutive poses are not joined by a legal move.
     """
-    lns = tmap.log_survivability()
-    free = tmap.free
+    harm, free = tmap.harm, tmap.free
     k = lat.offsets.shape[1]
+
+    def ln_s(r, c):  # only the cells the path touches, not the whole map
+        return math.log1p(-harm[r, c]) if harm[r, c] < 1.0 else -math.inf
+
     by_key = {(m.src, m.dst, m.dr, m.dc): m for m in lat.moves}
     for l, r, c in poses:
         if not lat.valid[l, r, c]:
@@ -177,7 +181,7 @@ def path_log_survival(lat: Lattice, tmap: ThreatMap, model: str, poses) -> np.nd
     rows = []
     if model == "discrete":
         for l, r, c in poses:
-            rows.append([lns[r + dr, c + dc] for dr, dc in lat.offsets[l]])
+            rows.append([ln_s(r + dr, c + dc) for dr, dc in lat.offsets[l]])
     for (l0, r0, c0), (l1, r1, c1) in zip(poses[:-1], poses[1:]):
         m = by_key.get((l0, l1, r1 - r0, c1 - c0))
         if m is None:
@@ -188,6 +192,6 @@ def path_log_survival(lat: Lattice, tmap: ThreatMap, model: str, poses) -> np.nd
                     raise ValueError(f"move from {(lat.rotation[l0], r0, c0)} sweeps across obstacle {(r0 + rr, c0 + cc)}")
         if model == "continuous":
             rows.append(
-                [sum(w * lns[r0 + rr, c0 + cc] for rr, cc, w in segment_stencil(a, b)) for a, b in m.segments]
+                [sum(w * ln_s(r0 + rr, c0 + cc) for rr, cc, w in segment_stencil(a, b)) for a, b in m.segments]
             )
     return np.array(rows, dtype=np.float64).reshape(len(rows), k)
