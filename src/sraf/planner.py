@@ -306,6 +306,13 @@ def plan(
     mv = [np.array(v, dtype=np.int64) for v in zip(*[(m.dst, m.dr, m.dc) for m in lat.moves])]
     travel = np.array([sum(math.dist(a, b) for a, b in m.segments) for m in lat.moves])
     pred = np.empty(lat.n_poses, dtype=np.int64 if lat.n_poses >= 2**31 else np.int32)
+    # a move (or pose) is free only if every cell it touches is harmless: without a harmless
+    # cell there are no ties to break and the search runs the plain heap
+    ties = bool((tmap.harm == 0).any())
+
+    def walked():  # each search fills its own distances travelled
+        return np.zeros(lat.n_poses) if ties else None
+
     h, w = lat.shape
     if model == "discrete":
         dtype = np.float64
@@ -314,22 +321,18 @@ def plan(
         legal[goal_mask] |= goal_bit
         t_weights = time.perf_counter()
 
-        free_moves = bool((node_cost[lat.valid.ravel()] == 0).any())
-
         def run(bottleneck, threshold):
             flags = legal.copy() if path == "pmm" else legal  # the search marks nodes in place
             return search_nodes(node_cost, flags, *mv, lat.layer_start, h, w, src, node_cost[src], bottleneck,
-                                threshold, pred, travel, _travelled(free_moves, lat))
+                                threshold, pred, travel, walked())
     else:
         dtype = np.float32 if len(lat.moves) * h * w > FLOAT32_ABOVE else np.float64
         cost = continuous_weights(lat, tmap, team, dtype=dtype)
         t_weights = time.perf_counter()
 
-        free_moves = bool((cost == 0).any())
-
         def run(bottleneck, threshold):
             return search_edges(cost, *mv, lat.layer_start, src, np.zeros(len(src)), goal_mask, bottleneck,
-                                threshold, pred, travel, _travelled(free_moves, lat))
+                                threshold, pred, travel, walked())
 
     if path == "pts":
         node, _, settled = run(False, np.inf)
@@ -380,11 +383,6 @@ def plan(
         settings=settings,
         stats=stats,
     )
-
-
-def _travelled(free_moves: bool, lat: Lattice):
-    """Distances for the least-travel tie-break, needed only where some move costs nothing."""
-    return np.zeros(lat.n_poses) if free_moves else None
 
 
 def _trace(pred: np.ndarray, node: int, lat: Lattice) -> list[tuple[int, int, int]]:
