@@ -10,8 +10,9 @@ front of one search engine (like scikit-image's ``MCP`` / ``MCP_Geometric``):
   (:func:`sraf.geometry.segment_stencil`); a move is worth the team criterion
   over the robots' ``S_i``.
 
-Each weight is computed for every anchor position at once by shifting the
-padded ``ln s`` array; nothing loops over cells in Python.
+Each stencil is applied to every anchor position at once by shifting the
+padded ``ln s`` array; the per-move assembly of the robots' values (and of
+legality) is a compiled loop.  Nothing loops over cells in Python.
 """
 
 from __future__ import annotations
