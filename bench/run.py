@@ -159,13 +159,16 @@ def _step_values(res) -> list[float]:
     return out or [0.0]
 
 
+# Peak memory is the child's VmHWM: getrusage's ru_maxrss survives fork + exec on Linux, so a
+# child of a large parent would report the parent's size.
 CHILD = """
-import json, resource, sys, time
+import json, sys, time
 import numpy as np, sraf
 n, kw = int(sys.argv[1]), json.loads(sys.argv[2])
 harm = np.random.default_rng(7).uniform(0.0, 0.5, (n, n))
 t = time.perf_counter(); res = sraf.plan(harm, **kw); t = time.perf_counter() - t
-print(json.dumps({"seconds": t, "rss_mb": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024,
+hwm = next(int(line.split()[1]) for line in open("/proc/self/status") if line.startswith("VmHWM"))
+print(json.dumps({"seconds": t, "rss_mb": hwm / 1024,
                   "poses": res.stats["poses"], "objective_log": res.log_objective, "stats": res.stats}))
 """
 
