@@ -16,7 +16,7 @@ from ..errors import SrafError
 __all__ = ["main", "UsageError", "ArgumentParser"]
 
 #: subcommand modules, in the order ``sraf --help`` lists them
-COMMANDS = ("plan", "demo", "experiment", "compare", "simulate", "reproduce")
+COMMANDS = ("plan", "compare", "demo", "simulate", "reproduce", "experiment")
 
 
 class UsageError(SrafError):
@@ -32,7 +32,12 @@ class ArgumentParser(argparse.ArgumentParser):
 
 
 def build_parser() -> ArgumentParser:
-    parser = ArgumentParser(prog="sraf", description=__doc__.splitlines()[0])
+    parser = ArgumentParser(
+        prog="sraf",
+        description="Survivability-optimal paths and formations for robot teams crossing threat maps "
+        "(Shapira & Agmon 2015, and beyond).",
+        epilog="`sraf COMMAND --help` for each command's flags.",
+    )
     from .. import __version__
 
     parser.add_argument("--version", action="version", version=f"sraf {__version__}")
