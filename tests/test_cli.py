@@ -72,3 +72,10 @@ def test_bad_flag_is_one_line_exit_2(map_csv):
     assert proc.returncode == 2
     assert proc.stderr.count("\n") == 1 and "team criterion 'best' is unknown" in proc.stderr
     assert proc.stdout == ""
+
+
+def test_demo_writes_a_picture_of_its_plan(tmp_path, capsys):
+    out = tmp_path / "demo.png"
+    assert main(["demo", "--plot", str(out)]) == 0
+    assert "formation choice" in capsys.readouterr().out
+    assert out.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n" and out.stat().st_size > 10_000

@@ -6,6 +6,7 @@ import sys
 
 from ..maps import paper_environment
 from ..planner import choose
+from .outputs import add_output_arguments, write_outputs
 from .plan import format_plan
 
 __all__ = ["register", "ascii_map"]
@@ -17,6 +18,7 @@ def register(sub) -> None:
     p.add_argument("--seed", type=int, default=1, help="seed of the built-in map (default 1)")
     p.add_argument("--robots", type=int, default=3)
     p.add_argument("--model", default="continuous", help="discrete | continuous (default continuous)")
+    add_output_arguments(p)  # --plot demo.png to look at the plan, --animate, --bag
     p.set_defaults(func=run)
 
 
@@ -34,6 +36,7 @@ def run(args) -> int:
     tmap = paper_environment(args.seed)
     choice = choose(tmap, robots=args.robots, rotation_steps=[0, 90], team="tspr", path="pts",
                     model=args.model, start="bottom", goal="top")
+    write_outputs(args, choice.best, tmap, choice)
     sys.stdout.write(f"sraf demo: {args.robots} robots cross {tmap.name}, a paper-like 20x20 threat map,\n"
                      "from the bottom edge to the top edge; every built-in formation, rigid and 90-degree rotating.\n\n")
     sys.stdout.write(format_plan(choice.best, choice))
