@@ -113,8 +113,11 @@ def _pop_tie(keys, vals, n, walked):
     vals[i] = val
 
 
-# Growing is written out at each push: a helper returning the arrays would cost reference
-# counting on every push (measured: the discrete search 40% slower).
+# The two kernels below repeat their source set-up and heap calls on purpose.  Growing is
+# written out at each push: a helper returning the arrays costs reference counting on every
+# push (measured: the discrete search 40% slower); and the plain/tie heap choice must be a
+# branch on the kernel's own ``walked`` argument for numba to prune it (inside a shared
+# helper it cost 10%).
 @njit(cache=True, nogil=True, error_model="numpy")
 def _grow(a):
     b = np.empty(2 * a.shape[0], a.dtype)

@@ -317,7 +317,7 @@ def plan(
     if model == "discrete":
         dtype = np.float64
         node_cost, legal = discrete_weights(lat, tmap, team)
-        goal_bit = legal.dtype.type(1) << legal.dtype.type(int(np.diff(lat.layer_start).max()))
+        goal_bit = legal.dtype.type(1) << legal.dtype.type(lat.moves_per_layer)
         legal[goal_mask] |= goal_bit
         t_weights = time.perf_counter()
 

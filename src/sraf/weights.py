@@ -76,7 +76,7 @@ def discrete_weights(lat: Lattice, tmap: ThreatMap, team: str):
     """
     lns = pad_grid(tmap.log_survivability(), lat.pad, 0.0)
     node_cost = np.negative(pose_log_tsc(lat, lns, team))
-    per_layer = int(np.diff(lat.layer_start).max())
+    per_layer = lat.moves_per_layer
     if per_layer + 2 > 64:
         raise SettingsError(
             f"the formation has {per_layer} moves per layer; the discrete model supports at most 62 (27 robots)"
