@@ -150,7 +150,7 @@ def b4(n: int, repeats: int) -> dict:
 
 def _step_values(res) -> list[float]:
     """ln TSC (tspr) of every move of a continuous plan, recomputed from its cells."""
-    from sraf.geometry import segment_stencil
+    from sraf.model.geometry import segment_stencil
 
     lns = np.log1p(-random_harm(res.settings["map_shape"][0], 4))
     out = []

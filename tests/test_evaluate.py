@@ -9,7 +9,7 @@ import pytest
 
 import sraf
 from sraf.errors import SettingsError
-from sraf.evaluate import (
+from sraf.evaluate.exposure import (
     body_offsets,
     exact_exposure,
     sampled_exposure,

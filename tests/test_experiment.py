@@ -16,8 +16,8 @@ import pytest
 
 import sraf
 from sraf.cli import main
-from sraf.evaluate import sampled_exposure
-from sraf.experiment import (
+from sraf.evaluate.exposure import sampled_exposure
+from sraf.experiments.sweep import (
     COLUMN_NAMES,
     TIMING_COLUMNS,
     ConfigError,
@@ -29,7 +29,7 @@ from sraf.experiment import (
     run_key,
     run_sweep,
 )
-from sraf.io import save_map
+from sraf.formats.mapfiles import save_map
 
 # 2 maps x 3 formations x 2 models x 2 seeds... trimmed to 12 runs on 8x8 maps
 TINY = {
@@ -201,7 +201,7 @@ def test_errors_are_recorded_once(tmp_path):
 
 
 def test_unexpected_failures_are_not_recorded_and_retried(tmp_path, monkeypatch):
-    import sraf.experiment as ex
+    import sraf.experiments.sweep as ex
 
     real_plan = ex.plan
 

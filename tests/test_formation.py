@@ -1,7 +1,7 @@
 import pytest
 
 from sraf import FormationError, make_formation
-from sraf.formation import builtin_offsets, rotation_layers
+from sraf.model.formation import builtin_offsets, rotation_layers
 
 
 def test_builtins_match_design():

@@ -3,7 +3,7 @@ import math
 import numpy as np
 import pytest
 
-from sraf.geometry import segment_stencil, sweep_cells
+from sraf.model.geometry import segment_stencil, sweep_cells
 
 
 def _numeric(a, b, n=20001):

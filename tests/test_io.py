@@ -11,7 +11,7 @@ from PIL import Image
 
 import sraf
 from sraf.errors import MapError
-from sraf.io import atomic_write, cell_to_world, load_map, save_map, world_to_cell
+from sraf.formats.mapfiles import atomic_write, cell_to_world, load_map, save_map, world_to_cell
 
 
 def write_png(path, array, mode=None):

@@ -9,7 +9,7 @@ import pytest
 
 import sraf
 from sraf.errors import SettingsError
-from sraf.montecarlo import event_probabilities, simulate_survival, wilson_interval
+from sraf.evaluate.montecarlo import event_probabilities, simulate_survival, wilson_interval
 
 TRIALS = 20_000
 
@@ -102,7 +102,7 @@ def test_seeded_and_deterministic(cases):
 
 
 def test_chunking_does_not_change_results(cases, monkeypatch):
-    import sraf.montecarlo as mc
+    import sraf.evaluate.montecarlo as mc
 
     harm, res = cases[2]
     whole = simulate_survival(res, harm, trials=2000, seed=3)

@@ -13,7 +13,7 @@ from hypothesis import strategies as st
 
 import sraf
 from sraf import NoPathError, SettingsError
-from sraf.geometry import segment_stencil
+from sraf.model.geometry import segment_stencil
 
 
 def recompute_from_cells(harm, cells, model):

@@ -11,7 +11,7 @@ from PIL import Image
 
 import sraf
 from sraf.cli import main
-from sraf.plot import (
+from sraf.plot.plans import (
     HARM_CMAP,
     PlotError,
     animate_plan,
@@ -91,7 +91,7 @@ def test_png_colours_at_known_cells(tmp_path, corridor):
 
 
 def test_footprints_at_start_goal_and_between(corridor):
-    from sraf.plot import plot_plan
+    from sraf.plot.plans import plot_plan
     tmap, res = corridor
     ax = plot_plan(res, tmap, footprints=2)
     # squares: 2 robots x (start + goal + 2 en route)
@@ -280,7 +280,7 @@ def test_cli_two_outputs_naming_one_file_is_refused(tmp_path, capsys):
 
 
 def test_obstacle_hatching_covers_exactly_the_obstacle_cells():
-    from sraf.plot import _obstacle_path
+    from sraf.plot.plans import _obstacle_path
     rng = np.random.default_rng(3)
     mask = rng.random((9, 11)) < 0.35
     mask[:, 0] = mask[:, -1] = True  # runs touching both edges

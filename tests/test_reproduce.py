@@ -12,8 +12,8 @@ from scipy.stats import ttest_rel
 
 import sraf
 from sraf.cli import main
-from sraf.evaluate import sampled_exposure
-from sraf.reproduce import environment_seed, paired_test, reproduce
+from sraf.evaluate.exposure import sampled_exposure
+from sraf.experiments.reproduce import environment_seed, paired_test, reproduce
 
 
 @pytest.fixture(scope="module")
@@ -95,7 +95,7 @@ def test_paired_test_undefined_cases():
 
 def test_zero_variance_environment_reports_null(tmp_path, monkeypatch):
     """A map where both models find equally safe paths: every difference is 0, p-value null with a reason."""
-    import sraf.reproduce as rp
+    import sraf.experiments.reproduce as rp
 
     monkeypatch.setattr(rp, "paper_environment", lambda seed, size=20: sraf.ThreatMap(np.zeros((size, size))))
     res = rp.reproduce(tmp_path, seed=0, runs=2, simulate=False, environments=1, size=6)

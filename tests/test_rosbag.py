@@ -12,7 +12,7 @@ from rosbags.typesys import Stores, get_typestore
 
 import sraf
 from sraf.cli import main
-from sraf.rosbag import BagError, robot_yaws, write_bag
+from sraf.formats.rosbag import BagError, robot_yaws, write_bag
 
 STORE = get_typestore(Stores.ROS2_HUMBLE)
 

@@ -10,8 +10,8 @@ from hypothesis import strategies as st
 
 import sraf
 from sraf.cli import main
-from sraf.io import load_map
-from sraf.scenario import Scenario, ScenarioError, load_scenario, save_scenario
+from sraf.formats.mapfiles import load_map
+from sraf.formats.scenario import Scenario, ScenarioError, load_scenario, save_scenario
 
 EXAMPLES = Path(__file__).resolve().parent.parent / "examples"
 EXAMPLE_FILES = sorted(p for p in EXAMPLES.glob("*.toml") if not p.name.startswith("sweep"))  # sweeps: test_experiment

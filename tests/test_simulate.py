@@ -11,9 +11,9 @@ import yaml
 import sraf
 from sraf.cli import main
 from sraf.errors import SettingsError
-from sraf.evaluate import sampled_exposure
-from sraf.io import cell_to_world, save_map
-from sraf.simulate import replay, world_yaml
+from sraf.evaluate.exposure import sampled_exposure
+from sraf.evaluate.replay import replay, world_yaml
+from sraf.formats.mapfiles import cell_to_world, save_map
 
 
 @pytest.fixture(scope="module")

@@ -10,9 +10,9 @@ True
 """
 
 from .errors import FormationError, MapError, NoPathError, SettingsError, SrafError
-from .formation import BUILTINS, Formation, make_formation
-from .maps import Threat, ThreatMap, paper_environment, threat_field
-from .planner import Choice, PlanResult, choose, plan
+from .model.formation import BUILTINS, Formation, make_formation
+from .model.maps import Threat, ThreatMap, paper_environment, threat_field
+from .search.planner import Choice, PlanResult, choose, plan
 
 __all__ = [
     "plan",

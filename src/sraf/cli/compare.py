@@ -21,9 +21,9 @@ import warnings
 from dataclasses import dataclass
 
 from ..errors import NoPathError, SettingsError, SrafError
-from ..formation import BUILTINS, make_formation
-from ..planner import PATH_CRITERIA, PlanResult, plan
-from ..weights import MODELS, TEAM_CRITERIA
+from ..model.formation import BUILTINS, make_formation
+from ..model.moves import MODELS, TEAM_CRITERIA
+from ..search.planner import PATH_CRITERIA, PlanResult, plan
 from . import UsageError
 from .outputs import figure_path, progress_bar
 from .plan import add_plan_arguments, given_flags, scenario_from_args
@@ -270,7 +270,7 @@ def run(args) -> int:
         raise NoPathError("no candidate has a path: " + "; ".join(
             f"{r['formation']} rot {r['rotation_step']}: {r['error']}" for r in cmp.rows[:3]))
     if args.plot is not None:
-        from ..plot import plot_plans
+        from ..plot.plans import plot_plans
         top = [(row, res) for row, res in zip(cmp.rows, cmp.results) if res is not None][: args.plot_top]
         titles = [f"#{i} {row['formation']}, rot {row['rotation_step']}, {row['team']}/{row['path']}/{row['model']}\n"
                   f"objective {_fmt_prob(row['objective'], row['log_objective'])}, "

@@ -4,8 +4,8 @@ from __future__ import annotations
 
 import sys
 
-from ..maps import paper_environment
-from ..planner import choose
+from ..model.maps import paper_environment
+from ..search.planner import choose
 from .outputs import add_output_arguments, write_outputs
 from .plan import format_plan
 

@@ -28,17 +28,17 @@ def _as_type(check, what: str):
 
 
 def _figure(value: str) -> Path:
-    from ..plot import check_figure_path
+    from ..plot.plans import check_figure_path
     return check_figure_path(value)
 
 
 def _animation(value: str) -> Path:
-    from ..plot import check_animation_path
+    from ..plot.plans import check_animation_path
     return check_animation_path(value)
 
 
 def _bag(value: str) -> Path:
-    from ..rosbag import check_bag_path
+    from ..formats.rosbag import check_bag_path
     return check_bag_path(value)
 
 
@@ -94,10 +94,10 @@ def progress_bar(total: int, desc: str, enabled: bool):
 def write_outputs(args, result, tmap, choice=None) -> None:
     """Write the files the output flags ask for (the best plan when several formations were compared)."""
     if getattr(args, "plot", None) is not None:
-        from ..plot import save_plan_figure
+        from ..plot.plans import save_plan_figure
         save_plan_figure(result, tmap, args.plot)
     if getattr(args, "animate", None) is not None:
-        from ..plot import animate_plan
+        from ..plot.plans import animate_plan
         n = getattr(args, "animate_frames", 40)
         frames = min(n, len(result.poses))
         enabled = not getattr(args, "quiet", False)
@@ -110,5 +110,5 @@ def write_outputs(args, result, tmap, choice=None) -> None:
 
             animate_plan(result, tmap, args.animate, max_frames=n, progress=tick)
     if getattr(args, "bag", None) is not None:
-        from ..rosbag import write_bag
+        from ..formats.rosbag import write_bag
         write_bag(result, tmap, args.bag)

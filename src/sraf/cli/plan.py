@@ -13,11 +13,11 @@ import math
 import sys
 import warnings
 
-from ..formation import BUILTINS
-from ..io import MAP_SUFFIXES
-from ..planner import Choice, PlanResult
+from ..formats.mapfiles import MAP_SUFFIXES
+from ..formats.scenario import Scenario, load_scenario, save_scenario
+from ..model.formation import BUILTINS
 from ..progress import progress
-from ..scenario import Scenario, load_scenario, save_scenario
+from ..search.planner import Choice, PlanResult
 from . import UsageError
 from .outputs import add_output_arguments, write_outputs
 

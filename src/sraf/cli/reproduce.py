@@ -10,8 +10,8 @@ from __future__ import annotations
 
 import sys
 
-from ..reproduce import reproduce
-from ..simulate import KINEMATICS
+from ..evaluate.replay import KINEMATICS
+from ..experiments.reproduce import reproduce
 
 __all__ = ["register", "run"]
 

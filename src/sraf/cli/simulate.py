@@ -5,10 +5,10 @@ from __future__ import annotations
 import json
 import sys
 
-from ..evaluate import exact_exposure, sampled_exposure
-from ..io import atomic_write, load_map
-from ..planner import plan
-from ..simulate import KINEMATICS, replay
+from ..evaluate.exposure import exact_exposure, sampled_exposure
+from ..evaluate.replay import KINEMATICS, replay
+from ..formats.mapfiles import atomic_write, load_map
+from ..search.planner import plan
 from .plan import add_plan_arguments, plan_kwargs
 
 __all__ = ["register", "run"]

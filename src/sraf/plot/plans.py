@@ -25,11 +25,11 @@ from matplotlib.path import Path as MplPath
 from matplotlib.ticker import MaxNLocator
 from PIL import Image
 
-from .errors import SrafError
-from .geometry import segment_stencil
-from .io import atomic_write
-from .maps import ThreatMap, as_threat_map
-from .planner import PlanResult
+from ..errors import SrafError
+from ..formats.mapfiles import atomic_write
+from ..model.geometry import segment_stencil
+from ..model.maps import ThreatMap, as_threat_map
+from ..search.planner import PlanResult
 
 __all__ = [
     "PlotError",
@@ -98,7 +98,7 @@ def step_log_survival(result: PlanResult, tmap) -> np.ndarray:
     Returns an array of shape ``(T, k)``: in the discrete model one row per pose
     visited (``T = steps + 1``, ``ln s`` of each robot's cell); in the continuous
     model one row per move (``T = steps``, ``ln S`` of each robot's swept square,
-    :func:`sraf.geometry.segment_stencil`).  Rows sum to the plan's
+    :func:`sraf.model.geometry.segment_stencil`).  Rows sum to the plan's
     ``log_team_survival``.
     """
     tmap = as_threat_map(tmap)

@@ -38,8 +38,8 @@ from pathlib import Path
 
 import numpy as np
 
-from .errors import MapError, SrafError
-from .maps import ThreatMap
+from ..errors import MapError, SrafError
+from ..model.maps import ThreatMap
 
 __all__ = [
     "load_map",

@@ -46,9 +46,9 @@ from dataclasses import asdict, dataclass
 
 import numpy as np
 
-from .errors import SettingsError
-from .geometry import segment_stencil
-from .maps import ThreatMap, as_threat_map
+from ..errors import SettingsError
+from ..model.geometry import segment_stencil
+from ..model.maps import ThreatMap, as_threat_map
 
 __all__ = [
     "SampledExposure",
@@ -262,7 +262,7 @@ def sampled_exposure(result_or_cells, tmap, *, n_time: int = DEFAULT_N_TIME,
         A plan (its ``cells``), cells of shape ``(T + 1, k, 2)``, or one array of
         rows ``(t, x, y)`` per robot in cell coordinates (``x`` = column, ``y`` =
         row, cell ``(r, c)`` centred at ``(x, y) = (c, r)``), e.g. recorded by
-        :func:`sraf.simulate.replay`.
+        :func:`sraf.evaluate.replay.replay`.
     tmap : ThreatMap or array_like
         The harm map read at every sample point.
     n_time : int
@@ -330,7 +330,7 @@ def exact_exposure(result_or_cells, tmap) -> ExactExposure:
     """The exact exposure of a grid plan: the sampled metric's limit and the continuous model's integral.
 
     Each move's swept-square integral comes from
-    :func:`sraf.geometry.segment_stencil` (exact): a robot moving a distance
+    :func:`sraf.model.geometry.segment_stencil` (exact): a robot moving a distance
     ``L`` in one time unit has time integral ``(1 / L) sum(coef * -ln s)`` and path
     integral ``sum(coef * -ln s)``; a robot standing still has time integral
     ``-ln s`` of its cell and path integral 0.

@@ -8,12 +8,12 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from ..errors import NoPathError, SettingsError, SrafError
+from ..model.formation import BUILTINS, Formation, make_formation
+from ..model.lattice import Lattice, build_lattice
+from ..model.maps import ThreatMap, as_threat_map
+from ..model.moves import MODELS, TEAM_CRITERIA, continuous_weights, discrete_weights, path_log_survival
 from ._kernel import search_edges, search_nodes
-from .errors import NoPathError, SettingsError, SrafError
-from .formation import BUILTINS, Formation, make_formation
-from .lattice import Lattice, build_lattice
-from .maps import ThreatMap, as_threat_map
-from .weights import MODELS, TEAM_CRITERIA, continuous_weights, discrete_weights, path_log_survival
 
 __all__ = ["PlanResult", "Choice", "plan", "choose", "evaluate_poses", "SIDES", "PATH_CRITERIA"]
 

@@ -42,14 +42,14 @@ from pathlib import Path
 
 import numpy as np
 
-from .errors import SrafError
-from .evaluate import DEFAULT_N_POINTS, DEFAULT_N_TIME, body_offsets, sampled_exposure
-from .formation import BUILTINS, make_formation
-from .io import atomic_write, load_map
-from .maps import ThreatMap, paper_environment
-from .planner import PATH_CRITERIA, SIDES, plan
-from .progress import progress as progress_bar
-from .weights import MODELS, TEAM_CRITERIA
+from ..errors import SrafError
+from ..evaluate.exposure import DEFAULT_N_POINTS, DEFAULT_N_TIME, body_offsets, sampled_exposure
+from ..formats.mapfiles import atomic_write, load_map
+from ..model.formation import BUILTINS, make_formation
+from ..model.maps import ThreatMap, paper_environment
+from ..model.moves import MODELS, TEAM_CRITERIA
+from ..progress import progress as progress_bar
+from ..search.planner import PATH_CRITERIA, SIDES, plan
 
 __all__ = [
     "ConfigError",
@@ -104,7 +104,7 @@ COLUMNS: tuple[tuple[str, str, str], ...] = (
     ("robot_survival", "TEXT", "JSON list: each robot's survival probability"),
     ("steps", "INTEGER", "moves in the plan"),
     ("poses", "TEXT", "JSON list of [j, r, c] poses (rotation index, robot 0's cell)"),
-    ("metric", "REAL", "sampled exposure of the plan (paper IV-E, sraf.evaluate.sampled_exposure; lower is better)"),
+    ("metric", "REAL", "sampled exposure of the plan (paper IV-E, sraf.evaluate.exposure.sampled_exposure; lower is better)"),
     ("seconds_plan", "REAL", "wall time of sraf.plan (timing)"),
     ("seconds_metric", "REAL", "wall time of the metric (timing)"),
     ("seconds_total", "REAL", "wall time of the whole run in the worker (timing)"),
@@ -473,7 +473,7 @@ def _random_endpoint(tmap: ThreatMap, offsets, target_col: int, edge: str) -> st
             if best is None or d < best[0]:
                 best = (d, c)
     if best is None:
-        from .errors import NoPathError
+        from ..errors import NoPathError
 
         raise NoPathError(f"random {'start' if edge == 'bottom' else 'goal'}: the formation fits nowhere on the "
                           f"{edge} edge")
@@ -486,7 +486,7 @@ def execute_run(spec: RunSpec) -> dict:
     Everything derives from ``spec.settings``: the same spec gives the same row in any process
     (the timing columns aside).  Other exceptions propagate: such runs are not recorded.
     """
-    from . import __version__
+    from .. import __version__
 
     t0 = time.perf_counter()
     s = spec.settings

@@ -16,9 +16,9 @@ Protocol (what :func:`reproduce` runs):
   planner would just pick the safest column of the map every time).
 - **Models.** Each run is planned under the ``discrete`` and under the
   ``continuous`` model and both plans are judged by the same yardstick, the
-  sampled-exposure metric of :mod:`sraf.evaluate` (lower is better), on the
+  sampled-exposure metric of :mod:`sraf.evaluate.exposure` (lower is better), on the
   plan itself and, unless ``simulate=False``, on the trajectories IR-SIM's
-  robots drive (:mod:`sraf.simulate`).
+  robots drive (:mod:`sraf.evaluate.replay`).
 - **Test.** A paired two-sided t-test (``scipy.stats.ttest_rel``) per
   environment on the per-run metrics, discrete vs continuous; also the
   one-sided p-value for "continuous is lower".  When every paired difference
@@ -44,11 +44,11 @@ from pathlib import Path
 
 import numpy as np
 
-from .errors import SettingsError
-from .evaluate import DEFAULT_N_POINTS, DEFAULT_N_TIME, exact_exposure, sampled_exposure
-from .io import atomic_write
-from .maps import paper_environment
-from .planner import plan
+from ..errors import SettingsError
+from ..evaluate.exposure import DEFAULT_N_POINTS, DEFAULT_N_TIME, exact_exposure, sampled_exposure
+from ..formats.mapfiles import atomic_write
+from ..model.maps import paper_environment
+from ..search.planner import plan
 
 __all__ = ["RunRecord", "EnvironmentSummary", "Reproduction", "reproduce", "paired_test", "environment_seed"]
 
@@ -217,7 +217,7 @@ def reproduce(out, *, seed: int = 0, runs: int = 10, simulate: bool = True, envi
         raise SettingsError(f"{out}: exists and is not a directory")
     out.mkdir(parents=True, exist_ok=True)
     if simulate:
-        from .simulate import replay
+        from ..evaluate.replay import replay
     records: list[RunRecord] = []
     summaries: list[EnvironmentSummary] = []
     first_plans = []
@@ -327,8 +327,8 @@ def _paths_figure(path: Path, tmap, plans: dict, e: int, result: Reproduction) -
     titles = [f"Environment {e}, run 1: {m}\nmetric {recs[m].metric:.4g}, team survival {recs[m].team_survival:.3g}"
               for m in MODELS]
     try:
-        from .plot import plot_plans
-    except ImportError:  # pragma: no cover - sraf.plot is part of sraf; kept for a trimmed install
+        from ..plot.plans import plot_plans
+    except ImportError:  # pragma: no cover - sraf.plot.plans is part of sraf; kept for a trimmed install
         plot_plans = None
     if plot_plans is not None:
         plot_plans([plans[m] for m in MODELS], tmap, path, titles=titles, ncols=2)
@@ -350,7 +350,7 @@ def _save_png(fig, path: Path) -> None:
     atomic_write(path, lambda p: fig.savefig(p, format="png", dpi=100, metadata={"Software": None}))
 
 
-def _own_paths_figure(path: Path, tmap, plans, titles) -> None:  # pragma: no cover - used without sraf.plot
+def _own_paths_figure(path: Path, tmap, plans, titles) -> None:  # pragma: no cover - used without sraf.plot.plans
     from matplotlib.colors import LinearSegmentedColormap
 
     cmap = LinearSegmentedColormap.from_list("harm", ["#add8e6", "#000000"])

@@ -7,7 +7,7 @@ front of one search engine (like scikit-image's ``MCP`` / ``MCP_Geometric``):
   (the path also counts its start pose);
 - *continuous*: robot ``i`` sliding along its segment gets
   ``ln S_i = sum(coef * ln s)`` over the segment's stencil
-  (:func:`sraf.geometry.segment_stencil`); a move is worth the team criterion
+  (:func:`sraf.model.geometry.segment_stencil`); a move is worth the team criterion
   over the robots' ``S_i``.
 
 Each stencil is applied to every anchor position at once by shifting the
@@ -23,7 +23,7 @@ from functools import lru_cache
 import numpy as np
 from numba import njit
 
-from .errors import SettingsError
+from ..errors import SettingsError
 from .geometry import segment_stencil
 from .lattice import Lattice, legal_into, pad_grid, shifted
 from .maps import ThreatMap
@@ -72,7 +72,7 @@ def discrete_weights(lat: Lattice, tmap: ThreatMap, team: str):
     ``node_cost[v] = -ln TSC`` of pose ``v`` (what any move into it, or starting there, is
     worth); bit ``q`` of ``legal_bits[v]`` is set when the ``q``-th move of ``v``'s layer is
     legal from ``v``.  The integer type leaves two bits free above the moves' bits, for the
-    search's goal and labelled marks (:func:`sraf._kernel.search_nodes`).
+    search's goal and labelled marks (:func:`sraf.search._kernel.search_nodes`).
     """
     lns = pad_grid(tmap.log_survivability(), lat.pad, 0.0)
     node_cost = np.negative(pose_log_tsc(lat, lns, team))

@@ -8,7 +8,7 @@ Two event models, matching the planner's two survivability models:
   a move (a rotation's pivot) meets that cell again at the next pose.
 - ``continuous``: every move is one event per robot, harming it with probability
   ``1 - S_i`` where ``ln S_i = sum(coef * ln s)`` over the move's swept-square
-  stencil (:func:`sraf.geometry.segment_stencil`); a robot that does not move
+  stencil (:func:`sraf.model.geometry.segment_stencil`); a robot that does not move
   has ``S_i = 1``.  A plan with no move has no event.
 
 A robot survives a trial when no event harms it; the team survives when every
@@ -25,10 +25,10 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.stats import norm
 
-from .errors import SettingsError
-from .evaluate import plan_cells
-from .geometry import segment_stencil
-from .maps import as_threat_map
+from ..errors import SettingsError
+from ..model.geometry import segment_stencil
+from ..model.maps import as_threat_map
+from .exposure import plan_cells
 
 __all__ = ["Proportion", "SurvivalEstimate", "simulate_survival", "event_probabilities", "wilson_interval"]
 

@@ -8,13 +8,13 @@ robot gets waypoint ``t + 1`` once every robot is within the goal threshold of
 waypoint ``t`` (a formation keeps together; a robot that arrives early waits,
 and a rotation's pivot simply stays).  Each robot's pose is recorded after
 every simulator step, and the paper's sampled-exposure metric
-(:func:`sraf.evaluate.sampled_exposure`) is evaluated on those recorded
+(:func:`sraf.evaluate.exposure.sampled_exposure`) is evaluated on those recorded
 trajectories.
 
 **Coordinates.** Cell ``(r, c)`` of an ``H x W`` map with ``resolution`` metres
 per cell and lower-left corner ``origin = (ox, oy)`` (as in ROS map_server) has
 its centre at ``x = ox + (c + 1/2) res``, ``y = oy + (H - r - 1/2) res``
-(:func:`sraf.io.cell_to_world`).
+(:func:`sraf.formats.mapfiles.cell_to_world`).
 Recorded trajectories are returned both in world coordinates (seconds, metres,
 heading) and in cell coordinates ``(t, x = column, y = row)`` with time in
 *nominal steps* (``resolution / speed`` seconds, the time an orthogonal move
@@ -45,10 +45,10 @@ from pathlib import Path
 import numpy as np
 import yaml
 
-from .errors import SettingsError
-from .evaluate import DEFAULT_N_POINTS, DEFAULT_N_TIME, SampledExposure, plan_cells, sampled_exposure
-from .io import cell_to_world
-from .maps import ThreatMap, as_threat_map
+from ..errors import SettingsError
+from ..formats.mapfiles import cell_to_world
+from ..model.maps import ThreatMap, as_threat_map
+from .exposure import DEFAULT_N_POINTS, DEFAULT_N_TIME, SampledExposure, plan_cells, sampled_exposure
 
 __all__ = ["Replay", "replay", "world_yaml", "KINEMATICS"]
 
@@ -63,7 +63,7 @@ class Replay:
     ----------
     trajectories : tuple of ndarray
         Per robot, rows ``(t, x, y)`` in cell coordinates (``x`` = column, ``y`` =
-        row; ``t`` in nominal steps), the input :func:`sraf.evaluate.sampled_exposure` takes.
+        row; ``t`` in nominal steps), the input :func:`sraf.evaluate.exposure.sampled_exposure` takes.
     world_trajectories : tuple of ndarray
         Per robot, rows ``(seconds, x, y, heading)`` in world coordinates.
     exposure : SampledExposure
@@ -102,7 +102,7 @@ class Replay:
 
 
 def _world_to_cell_coords(tmap: ThreatMap, x, y) -> tuple[np.ndarray, np.ndarray]:
-    """Continuous cell coordinates ``(row, col)`` of world points (the inverse of :func:`sraf.io.cell_to_world`)."""
+    """Continuous cell coordinates ``(row, col)`` of world points (the inverse of :func:`sraf.formats.mapfiles.cell_to_world`)."""
     h, _ = tmap.shape
     res, (ox, oy) = tmap.resolution, tmap.origin
     return h - 0.5 - (np.asarray(y, dtype=float) - oy) / res, (np.asarray(x, dtype=float) - ox) / res - 0.5

@@ -12,7 +12,7 @@ from typing import Literal
 
 import numpy as np
 
-from .errors import MapError
+from ..errors import MapError
 
 __all__ = [
     "ThreatMap",

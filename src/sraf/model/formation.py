@@ -13,7 +13,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .errors import FormationError
+from ..errors import FormationError
 
 __all__ = ["Formation", "BUILTINS", "builtin_offsets", "make_formation", "rotation_layers"]
 

@@ -23,13 +23,13 @@ from pathlib import Path
 
 import numpy as np
 
-from .errors import SrafError
-from .maps import ThreatMap, as_threat_map
-from .planner import PlanResult
+from ..errors import SrafError
+from ..model.maps import ThreatMap, as_threat_map
+from ..search.planner import PlanResult
 
 try:  # one place for the convention when the I/O layer provides it
-    from .io import cell_to_world as _io_cell_to_world
-except ImportError:  # pragma: no cover - older sraf.io
+    from .mapfiles import cell_to_world as _io_cell_to_world
+except ImportError:  # pragma: no cover - older sraf.formats.mapfiles
     _io_cell_to_world = None
 
 __all__ = [

@@ -47,12 +47,12 @@ from pathlib import Path
 
 import numpy as np
 
-from .errors import SettingsError, SrafError
-from .formation import BUILTINS, make_formation
-from .io import atomic_write, load_map
-from .maps import PROFILES, Threat, ThreatMap, paper_environment, threat_field
-from .planner import PATH_CRITERIA, SIDES, Choice, PlanResult, choose, plan
-from .weights import MODELS, TEAM_CRITERIA
+from ..errors import SettingsError, SrafError
+from ..model.formation import BUILTINS, make_formation
+from ..model.maps import PROFILES, Threat, ThreatMap, paper_environment, threat_field
+from ..model.moves import MODELS, TEAM_CRITERIA
+from ..search.planner import PATH_CRITERIA, SIDES, Choice, PlanResult, choose, plan
+from .mapfiles import atomic_write, load_map
 
 __all__ = ["Scenario", "ScenarioError", "load_scenario", "save_scenario", "GENERATORS"]
 

@@ -1,0 +1,6 @@
+"""Evaluation of a plan: the paper's sampled exposure, Monte Carlo survival, and the IR-SIM replay."""
+
+from .exposure import ExactExposure, SampledExposure, exact_exposure, sampled_exposure
+from .montecarlo import simulate_survival
+
+__all__ = ["sampled_exposure", "exact_exposure", "SampledExposure", "ExactExposure", "simulate_survival"]

@@ -1,0 +1,1 @@
+"""Experiments: the paper's reproduction and parameter sweeps on SQLite (serial, processes or Dask)."""

@@ -1,0 +1,1 @@
+"""File formats in and out: map files, scenario files, ROS 2 bags, JSON, atomic writes."""
