@@ -13,7 +13,7 @@ from PIL import Image
 
 import sraf
 from sraf.cli import main
-from sraf.cli.compare import compare_plans
+from sraf.search.ranking import candidates, compare
 
 
 @pytest.fixture(scope="module")
@@ -122,12 +122,12 @@ def test_plot_of_the_best_plans(tmp_path, capsys, mapfile):
 
 def test_compare_plans_api_ties_keep_the_order_named():
     harm = np.zeros((5, 5))
-    cmp = compare_plans(harm, ["line", "column", "wedge"], robots=2, rotation_steps=[0])
+    cmp = compare(harm, candidates(sraf.PlanSettings(), ["line", "column", "wedge"], robots=2, rotation_steps=[0]))
     # every plan survives with certainty; ties go to the shorter path, then the order named
-    assert all(r["objective"] == 1.0 for r in cmp.rows)
-    steps = [r["steps"] for r in cmp.rows]
+    assert all(r.objective == 1.0 for r in cmp.rows)
+    steps = [r.steps for r in cmp.rows]
     assert steps == sorted(steps)
-    same = [r["formation"] for r in cmp.rows if r["steps"] == steps[0]]
+    same = [r.formation for r in cmp.rows if r.steps == steps[0]]
     assert same == [f for f in ["line", "column", "wedge"] if f in same]
     assert cmp.best is cmp.results[0]
 

@@ -146,13 +146,13 @@ def test_start_on_obstacle_and_unreachable_goal_are_named():
 def test_formation_choice_returns_best_and_full_table():
     harm = sraf.paper_environment(4)
     ch = sraf.choose(harm, robots=4, rotation_steps=[0, 90], model="continuous")
-    objectives = [row["objective"] for row in ch.table]
+    objectives = [row.objective for row in ch.table]
     assert len(ch.table) == 8
     assert objectives == sorted(objectives, reverse=True)
     assert ch.best.objective == max(objectives)
     for row in ch.table:
-        direct = sraf.plan(harm, row["formation"], robots=4, rotation_step=row["rotation_step"], model="continuous")
-        assert direct.objective == pytest.approx(row["objective"], rel=1e-12)
+        direct = sraf.plan(harm, row.formation, robots=4, rotation_step=row.rotation_step, model="continuous")
+        assert direct.objective == pytest.approx(row.objective, rel=1e-12)
 
 
 # -- properties -----------------------------------------------------------------------------------

@@ -12,13 +12,20 @@ True
 from .errors import FormationError, MapError, NoPathError, SettingsError, SrafError
 from .model.formation import BUILTINS, Formation, make_formation
 from .model.maps import Threat, ThreatMap, paper_environment, threat_field
-from .search.planner import Choice, PlanResult, choose, plan
+from .search.planner import PlanResult, plan, run_plan
+from .search.ranking import Choice, Comparison, Row, choose, compare
+from .settings import PlanSettings
 
 __all__ = [
     "plan",
+    "run_plan",
     "choose",
+    "compare",
+    "PlanSettings",
     "PlanResult",
     "Choice",
+    "Comparison",
+    "Row",
     "ThreatMap",
     "Threat",
     "threat_field",

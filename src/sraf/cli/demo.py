@@ -5,7 +5,7 @@ from __future__ import annotations
 import sys
 
 from ..model.maps import paper_environment
-from ..search.planner import choose
+from ..search.ranking import choose
 from .outputs import add_output_arguments, write_outputs
 from .plan import format_plan
 

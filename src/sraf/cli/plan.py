@@ -9,15 +9,16 @@ from __future__ import annotations
 
 import argparse
 import json
-import math
 import sys
 import warnings
 
 from ..formats.mapfiles import MAP_SUFFIXES
 from ..formats.scenario import Scenario, load_scenario, save_scenario
 from ..model.formation import BUILTINS
+from ..numbers import fmt_prob
 from ..progress import progress
-from ..search.planner import Choice, PlanResult
+from ..search.planner import PlanResult
+from ..search.ranking import Choice
 from . import UsageError
 from .outputs import add_output_arguments, write_outputs
 
@@ -178,7 +179,7 @@ def run(args) -> int:
     if args.json:
         out = result.to_dict()
         if choice is not None:
-            out["table"] = [dict(row) for row in choice.table]
+            out["table"] = [row.to_dict() for row in choice.table]
         json.dump(out, sys.stdout, allow_nan=False, default=_json_default)
         sys.stdout.write("\n")
     else:
@@ -199,12 +200,6 @@ def _json_default(x):
     raise TypeError(f"not JSON serialisable: {type(x).__name__}")
 
 
-def _fmt_prob(p: float, log_p: float) -> str:
-    if p == 0.0 and math.isfinite(log_p):
-        return f"exp({log_p:.4g})"
-    return f"{p:.6g}"
-
-
 def format_plan(res: PlanResult, choice: Choice | None = None) -> str:
     """A readable summary of a plan (and the formation-choice table)."""
     s = res.settings
@@ -213,11 +208,11 @@ def format_plan(res: PlanResult, choice: Choice | None = None) -> str:
         lines.append("formation choice (best first):")
         lines.append(f"  {'formation':<10} {'rot':>4} {'objective':>12} {'team surv':>12} {'survivors':>9} {'steps':>5}")
         for row in choice.table:
-            if row["error"]:
-                lines.append(f"  {row['formation']:<10} {row['rotation_step']:>4}  -- {row['error']}")
+            if row.error:
+                lines.append(f"  {row.formation:<10} {row.rotation_step:>4}  -- {row.error}")
             else:
-                lines.append(f"  {row['formation']:<10} {row['rotation_step']:>4} {row['objective']:>12.6g} "
-                             f"{row['team_survival']:>12.6g} {row['expected_survivors']:>9.3f} {row['steps']:>5}")
+                lines.append(f"  {row.formation:<10} {row.rotation_step:>4} {row.objective:>12.6g} "
+                             f"{row.team_survival:>12.6g} {row.expected_survivors:>9.3f} {row.steps:>5}")
         lines.append("")
     f = res.formation
     lines.append(f"map         {s['map']} ({s['map_shape'][0]}x{s['map_shape'][1]})")
@@ -226,10 +221,10 @@ def format_plan(res: PlanResult, choice: Choice | None = None) -> str:
     lines.append(f"criteria    team {s['team']}, path {s['path']}, model {s['model']}, "
                  f"{s['connectivity']}-connected")
     lines.append(f"start/goal  {s['start']} -> {s['goal']}")
-    lines.append(f"objective   {_fmt_prob(res.objective, res.log_objective)}  (ln {res.log_objective:.6g})")
+    lines.append(f"objective   {fmt_prob(res.objective, res.log_objective)}  (ln {res.log_objective:.6g})")
     if s["path"] == "pmm":
-        lines.append(f"pts value   {_fmt_prob(res.pts_value, res.log_pts_value)}  (tie-break)")
-    lines.append(f"team survival {_fmt_prob(res.team_survival, res.log_team_survival)}, "
+        lines.append(f"pts value   {fmt_prob(res.pts_value, res.log_pts_value)}  (tie-break)")
+    lines.append(f"team survival {fmt_prob(res.team_survival, res.log_team_survival)}, "
                  f"expected survivors {res.expected_survivors:.3f} of {f.robots}")
     lines.append("robot survival " + ", ".join(f"r{i}={p:.4g}" for i, p in enumerate(res.robot_survival)))
     lines.append(f"steps       {res.steps}  ({res.stats['valid_poses']} valid poses, "

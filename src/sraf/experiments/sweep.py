@@ -49,7 +49,8 @@ from ..model.formation import BUILTINS, make_formation
 from ..model.maps import ThreatMap, paper_environment
 from ..model.moves import MODELS, TEAM_CRITERIA
 from ..progress import progress as progress_bar
-from ..search.planner import PATH_CRITERIA, SIDES, plan
+from ..search.planner import plan
+from ..settings import PATH_CRITERIA, SIDES
 
 __all__ = [
     "ConfigError",

@@ -51,7 +51,9 @@ from ..errors import SettingsError, SrafError
 from ..model.formation import BUILTINS, make_formation
 from ..model.maps import PROFILES, Threat, ThreatMap, paper_environment, threat_field
 from ..model.moves import MODELS, TEAM_CRITERIA
-from ..search.planner import PATH_CRITERIA, SIDES, Choice, PlanResult, choose, plan
+from ..search.planner import PlanResult, run_plan
+from ..search.ranking import Choice, candidates, compare
+from ..settings import PATH_CRITERIA, SIDES, PlanSettings, candidate_formations
 from .mapfiles import atomic_write, load_map
 
 __all__ = ["Scenario", "ScenarioError", "load_scenario", "save_scenario", "GENERATORS"]
@@ -519,36 +521,39 @@ class Scenario:
         return ThreatMap(harm, obstacles if obstacles.any() else None, resolution=base.resolution,
                          origin=base.origin, name=name, meta=dict(base.meta))
 
-    def plan_kwargs(self) -> dict:
-        """Keyword arguments of :func:`sraf.plan` (all but the map and the formation)."""
-        return dict(robots=self.robots, start=_cell_or_side(self.start), goal=_cell_or_side(self.goal),
-                    team=self.team, path=self.path, model=self.model, connectivity=self.connectivity,
-                    spacing=self.spacing, sensing_range=self.sensing_range)
+    def plan_settings(self) -> PlanSettings:
+        """The settings of one plan (the first rotation step and, for a choice, the first candidate)."""
+        steps = self.rotation_steps
+        spec = self.formation if self.candidates is None else candidate_formations(self.candidates, self.robots)[0]
+        return PlanSettings.build(spec, robots=self.robots if isinstance(spec, str) else None, spacing=self.spacing,
+                                  sensing_range=self.sensing_range, rotation_step=steps[0], team=self.team,
+                                  path=self.path, model=self.model, start=self.start, goal=self.goal,
+                                  connectivity=self.connectivity)
+
+    @property
+    def rotation_steps(self) -> tuple[int, ...]:
+        """The rotation steps to plan (one unless the scenario chooses among several)."""
+        return self.rotation_step if isinstance(self.rotation_step, tuple) else (self.rotation_step,)
+
+    def candidate_settings(self) -> list[PlanSettings]:
+        """Every candidate's settings: the formations x rotation steps the scenario names."""
+        forms = (self.formation,) if self.candidates is None else candidate_formations(self.candidates, self.robots)
+        return candidates(self.plan_settings(), forms, robots=self.robots, spacing=self.spacing,
+                          rotation_steps=self.rotation_steps)
 
     def poses_estimate(self, shape) -> int:
         """Roughly how many poses the lattice (or all the candidates' lattices) hold on a map of ``shape``."""
-        steps = self.rotation_step if isinstance(self.rotation_step, tuple) else (self.rotation_step,)
-        forms = [self.formation] if self.candidates is None else self._candidate_list()
-        layers = sum((1 if s == 0 else 360 // s) for s in steps) * len(forms)
+        forms = 1 if self.candidates is None else len(candidate_formations(self.candidates, self.robots))
+        layers = sum((1 if s == 0 else 360 // s) for s in self.rotation_steps) * forms
         return int(layers * shape[0] * shape[1])
-
-    def _candidate_list(self) -> list:
-        if self.candidates == "all":
-            k = 3 if self.robots is None else self.robots
-            return [b for b in BUILTINS if b != "diamond" or k == 4]
-        return list(self.candidates)
 
     def solve(self, tmap: ThreatMap | None = None) -> tuple[PlanResult, Choice | None]:
         """Plan the scenario: ``(best plan, Choice or None)``; ``tmap`` defaults to :meth:`threat_map`."""
         tmap = self.threat_map() if tmap is None else tmap
-        kw = self.plan_kwargs()
         if not self.is_choice:
-            return plan(tmap, self.formation, rotation_step=self.rotation_step, **kw), None
-        robots = kw.pop("robots")
-        steps = list(self.rotation_step) if isinstance(self.rotation_step, tuple) else [self.rotation_step]
-        forms = self._candidate_list() if self.candidates is not None else [self.formation]
-        choice = choose(tmap, forms, robots=3 if robots is None else robots, rotation_steps=steps, **kw)
-        return choice.best, choice
+            return run_plan(tmap, self.plan_settings()), None
+        cmp = compare(tmap, self.candidate_settings())
+        return cmp.best, Choice(cmp.best, cmp.rows)
 
 
 def _cell_or_side(v):

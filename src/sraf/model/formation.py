@@ -15,9 +15,13 @@ import numpy as np
 
 from ..errors import FormationError
 
-__all__ = ["Formation", "BUILTINS", "builtin_offsets", "make_formation", "rotation_layers"]
+__all__ = ["Formation", "BUILTINS", "DEFAULT_FORMATION", "builtin_offsets", "make_formation", "parse_offsets",
+           "rotation_layers"]
 
 BUILTINS = ("column", "line", "wedge", "diamond")
+DEFAULT_FORMATION = "column"
+#: team size of a built-in formation when none is given (the diamond always has 4)
+DEFAULT_ROBOTS = 3
 
 Offsets = tuple[tuple[int, int], ...]
 
@@ -191,8 +195,31 @@ class Formation:
         """Kept rotation indices, in increasing (cyclic) order."""
         return tuple(sorted(self.layers))
 
+    def with_rotation_step(self, rotation_step) -> Formation:
+        """The same team with the rotation layers of another rotation step."""
+        step = _check_step(rotation_step)
+        if step == self.rotation_step:
+            return self
+        return Formation(self.name, self.offsets, self.spacing, self.sensing_range, step,
+                         rotation_layers(self.offsets, step, self.sensing_range))
+
+    @classmethod
+    def from_dict(cls, data: dict) -> Formation:
+        """Inverse of :meth:`to_dict`: the offsets are taken as they are (already spaced)."""
+        try:
+            offsets = parse_offsets(data["offsets"])
+            sp = int(data.get("spacing", 1))
+            rng = float(data.get("sensing_range", sp))
+            step = _check_step(data.get("rotation_step", 0))
+            name = str(data.get("name", "custom"))
+        except (KeyError, TypeError, ValueError) as exc:
+            raise FormationError(f"formation description is incomplete or malformed ({exc})") from None
+        if offsets[0] != (0, 0):
+            raise FormationError(f"formation offsets must start with the anchor (0, 0), got {offsets[0]}")
+        return cls(name, offsets, sp, rng, step, rotation_layers(offsets, step, rng))
+
     def to_dict(self) -> dict:
-        """Plain-data description (round-trips through :func:`make_formation`)."""
+        """Plain-data description (round-trips through :meth:`from_dict`)."""
         return {
             "name": self.name,
             "offsets": [list(o) for o in self.offsets],
@@ -202,7 +229,8 @@ class Formation:
         }
 
 
-def _parse_offsets(spec) -> Offsets:
+def parse_offsets(spec) -> Offsets:
+    """Offsets from ``"r,c;r,c;..."`` or a list of integer pairs (not yet shifted to the anchor)."""
     if isinstance(spec, str):
         try:
             pairs = [p.split(",") for p in spec.strip().strip(";").split(";")]
@@ -223,38 +251,45 @@ def _parse_offsets(spec) -> Offsets:
 
 
 def make_formation(
-    formation="column",
+    formation=DEFAULT_FORMATION,
     *,
     robots: int | None = None,
-    spacing: int = 1,
+    spacing: int | None = None,
     sensing_range: float | None = None,
-    rotation_step: int = 0,
+    rotation_step: int | None = None,
 ) -> Formation:
     """Build and validate a formation with its rotation layers.
 
     Parameters
     ----------
-    formation : str or sequence of (int, int)
+    formation : str, sequence of (int, int) or Formation
         A built-in name (``column``, ``line``, ``wedge``, ``diamond``), offsets
-        as ``"r,c;r,c;..."``, or a list of ``(dr, dc)``.  Custom offsets are
-        shifted so that the first robot is the anchor at ``(0, 0)``.
+        as ``"r,c;r,c;..."``, a list of ``(dr, dc)``, or a :class:`Formation`
+        (returned as it is, re-layered if ``rotation_step`` is given).  Custom
+        offsets are shifted so that the first robot is the anchor at ``(0, 0)``.
     robots : int
         Team size for built-ins (default 3; 4 for ``diamond``).
     spacing : int
-        Multiplies every offset.
+        Multiplies every offset (default 1).
     sensing_range : float
         Chebyshev distance at which robots see each other (default: ``spacing``).
     rotation_step : int
-        0 (rigid), 90, 45, or another divisor of 360.
+        0 (rigid, the default), 90, 45, or another divisor of 360.
 
     Examples
     --------
     >>> f = make_formation("column", robots=3, rotation_step=90)
     >>> f.order, f.layers[1]
     ((0, 1, 2, 3), ((0, 0), (0, -1), (0, -2)))
+    >>> g = make_formation("column", robots=5, spacing=2)
+    >>> make_formation(g) is g, make_formation(g, rotation_step=90).robots
+    (True, 5)
     """
     if isinstance(formation, Formation):
-        formation = formation.offsets if formation.name == "custom" else formation.name
+        return _given(formation, robots=robots, spacing=spacing, sensing_range=sensing_range,
+                      rotation_step=rotation_step)
+    spacing = 1 if spacing is None else spacing
+    rotation_step = 0 if rotation_step is None else rotation_step
     try:
         sp = int(spacing)
     except (TypeError, ValueError):
@@ -263,13 +298,13 @@ def make_formation(
         raise FormationError(f"spacing must be a positive integer, got {spacing!r}")
     if isinstance(formation, str) and formation.strip().lower() in BUILTINS:
         name = formation.strip().lower()
-        k = (4 if name == "diamond" else 3) if robots is None else robots
+        k = (4 if name == "diamond" else DEFAULT_ROBOTS) if robots is None else robots
         base = builtin_offsets(name, k)
     elif isinstance(formation, str) and not any(ch.isdigit() for ch in formation):
         raise _unknown_name(formation)
     else:
         name = "custom"
-        base = _parse_offsets(formation)
+        base = parse_offsets(formation)
         if robots is not None and int(robots) != len(base):
             raise FormationError(f"robots={robots} but the offsets give {len(base)} robots")
         r0, c0 = base[0]
@@ -281,3 +316,13 @@ def make_formation(
     step = _check_step(rotation_step)
     layers = rotation_layers(offsets, step, rng)
     return Formation(name, offsets, sp, rng, step, layers)
+
+
+def _given(f: Formation, *, robots, spacing, sensing_range, rotation_step) -> Formation:
+    """A Formation passed in keeps its team: only its rotation step may be changed."""
+    for what, asked, has in (("robots", robots, f.robots), ("spacing", spacing, f.spacing),
+                             ("sensing_range", sensing_range, f.sensing_range)):
+        if asked is not None and asked != has:
+            raise FormationError(f"{what}={asked} contradicts the Formation given ({what} {has}); "
+                                 "pass a formation name to build another team")
+    return f if rotation_step is None else f.with_rotation_step(rotation_step)

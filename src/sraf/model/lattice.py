@@ -10,8 +10,10 @@ order of their rotation indices; ``Lattice.rotation[l]`` maps back.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 from functools import lru_cache
+from typing import NamedTuple
 
 import numpy as np
 from numba import njit
@@ -20,7 +22,7 @@ from .formation import Formation, Offsets
 from .geometry import sweep_cells
 from .maps import ThreatMap
 
-__all__ = ["Move", "Lattice", "build_lattice", "move_table", "legal_into", "shifted", "pad_grid"]
+__all__ = ["Move", "MoveTable", "Lattice", "build_lattice", "move_table", "legal_into", "shifted", "pad_grid"]
 
 _STEPS8 = ((-1, 0), (0, 1), (1, 0), (0, -1), (-1, 1), (1, 1), (1, -1), (-1, -1))
 
@@ -40,6 +42,16 @@ class Move:
     dc: int
     pivot: int | None
     segments: tuple[tuple[tuple[int, int], tuple[int, int]], ...]
+
+
+class MoveTable(NamedTuple):
+    """The move types of a formation's kept layers (what :func:`move_table` returns)."""
+
+    moves: tuple[Move, ...]  # sorted by source layer
+    layer_start: np.ndarray  # (L + 1,) index of each layer's first move
+    pad: int  # how far any move's cells reach from the anchor
+    tables: tuple  # (src, dst, dr, dc, sweep_start, sweep_cells) arrays, for compiled code
+    travel: np.ndarray  # (M,) the distance the robots travel in each move, summed over robots
 
 
 def shifted(padded: np.ndarray, pad: int, dr: int, dc: int, shape: tuple[int, int]) -> np.ndarray:
@@ -62,6 +74,40 @@ class Lattice:
     layer_start: np.ndarray  # (L + 1,) index of each layer's first move
     pad: int  # how far any stencil reaches from the anchor
     tables: tuple  # the moves as arrays, for compiled code (see move_table)
+    travel: np.ndarray  # (M,) robots' total travel in each move
+
+    def move_arrays(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """``(dst, dr, dc)`` of every move, as the search kernel reads them."""
+        return self.tables[1], self.tables[2], self.tables[3]
+
+    def path_moves(self, poses) -> list[Move]:
+        """The move making each step of a path of internal poses ``(l, r, c)``.
+
+        Raises ``ValueError`` if a pose is invalid, no move joins two poses, or a
+        robot sweeps across an obstacle.
+        """
+        by_key = {(m.src, m.dst, m.dr, m.dc): m for m in self.moves}
+        p = self.pad
+        for l, r, c in poses:
+            if not self.valid[l, r, c]:
+                raise ValueError(f"pose {(self.rotation[l], r, c)} is not valid")
+        out = []
+        for (l0, r0, c0), (l1, r1, c1) in zip(poses[:-1], poses[1:]):
+            m = by_key.get((l0, l1, r1 - r0, c1 - c0))
+            if m is None:
+                raise ValueError(f"no move joins pose {(self.rotation[l0], r0, c0)} to {(self.rotation[l1], r1, c1)}")
+            for a, b in m.segments:
+                for rr, cc in sweep_cells(a, b):
+                    if not self.free_padded[p + r0 + rr, p + c0 + cc]:
+                        raise ValueError(f"move from {(self.rotation[l0], r0, c0)} sweeps across obstacle "
+                                         f"{(r0 + rr, c0 + cc)}")
+            out.append(m)
+        return out
+
+    def cells(self, poses) -> np.ndarray:
+        """Each robot's cell at each pose, ``(poses, robots, 2)``, for internal poses ``(l, r, c)``."""
+        p = np.asarray(poses, dtype=np.int64).reshape(-1, 3)
+        return p[:, None, 1:] + self.offsets[p[:, 0]]
 
     @property
     def n_layers(self) -> int:
@@ -122,8 +168,8 @@ def pad_grid(a: np.ndarray, pad: int, value) -> np.ndarray:
 
 
 @lru_cache(maxsize=64)
-def move_table(layers: tuple[Offsets, ...], connectivity: int):
-    """Move types of a formation's kept layers (in cyclic order): ``(moves, layer_start, pad, tables)``.
+def move_table(layers: tuple[Offsets, ...], connectivity: int) -> MoveTable:
+    """Move types of a formation's kept layers (in cyclic order), as a :class:`MoveTable`.
 
     Translations: the 8 (or 4) unit steps inside a layer.  Rotations: to the next kept
     layer either way round, through each pivot robot in turn (duplicates dropped).
@@ -164,16 +210,17 @@ def move_table(layers: tuple[Offsets, ...], connectivity: int):
     cells = np.array([cell for x in sweeps for cell in x], dtype=np.int64).reshape(-1, 2)
     tables = tuple(np.array(v, dtype=np.int64) for v in zip(*[(m.src, m.dst, m.dr, m.dc) for m in moves]))
     tables += (sweep_start, cells)
-    for a in (starts, *tables):
+    travel = np.array([sum(math.dist(a, b) for a, b in m.segments) for m in moves])
+    for a in (starts, travel, *tables):
         a.setflags(write=False)
-    return tuple(moves), starts, pad, tables
+    return MoveTable(tuple(moves), starts, pad, tables, travel)
 
 
 def build_lattice(tmap: ThreatMap, formation: Formation, connectivity: int = 8) -> Lattice:
     """Valid poses and move types for ``formation`` on ``tmap`` (see :func:`move_table`)."""
     rot = formation.order
     layers = tuple(formation.layers[j] for j in rot)
-    moves, starts, pad, tables = move_table(layers, connectivity)
+    moves, starts, pad, tables, travel = move_table(layers, connectivity)
     offs = np.array(layers, dtype=np.int64)
     free = tmap.free
     fp = pad_grid(free, pad, False)
@@ -183,4 +230,4 @@ def build_lattice(tmap: ThreatMap, formation: Formation, connectivity: int = 8) 
         inner[...] = True
         for dr, dc in layers[l]:
             inner &= shifted(fp, pad, dr, dc, free.shape)
-    return Lattice(tmap.shape, rot, offs, valid, fp, not free.all(), moves, starts, pad, tables)
+    return Lattice(tmap.shape, rot, offs, valid, fp, not free.all(), moves, starts, pad, tables, travel)

@@ -1,24 +1,33 @@
-"""Move weights: ``-ln`` of each move's team survivability, as numpy stencils.
+"""Move models: how a move's survivability comes from ``ln s``, for the search and for a path.
 
-The two move models are two ways of turning ``ln s`` into move weights in
-front of one search engine (like scikit-image's ``MCP`` / ``MCP_Geometric``):
+A *move model* turns the map's ``ln s`` into what the search needs (the
+weights of the lattice's moves) and re-evaluates a path: each robot's
+``ln`` survivability at each step.  The two models of DESIGN.md are two such
+turnings in front of one search engine (like scikit-image's ``MCP`` /
+``MCP_Geometric``), registered in :data:`MOVE_MODELS`:
 
-- *discrete*: a move is worth the team survivability of the pose it enters
-  (the path also counts its start pose);
-- *continuous*: robot ``i`` sliding along its segment gets
+- ``discrete``: a move is worth the team survivability of the pose it enters
+  (the path also counts its start pose): node weights, :class:`NodeWeights`;
+- ``continuous``: robot ``i`` sliding along its segment gets
   ``ln S_i = sum(coef * ln s)`` over the segment's stencil
-  (:func:`sraf.model.geometry.segment_stencil`); a move is worth the team criterion
-  over the robots' ``S_i``.
+  (:func:`sraf.model.geometry.segment_stencil`); a move is worth the team
+  criterion over the robots' ``S_i``: edge weights, :class:`EdgeWeights`.
 
 Each stencil is applied to every anchor position at once by shifting the
 padded ``ln s`` array; the per-move assembly of the robots' values (and of
 legality) is a compiled loop.  Nothing loops over cells in Python.
+
+A new move model is a subclass of :class:`MoveModel` added to
+:data:`MOVE_MODELS`; nothing else dispatches on the model's name.
 """
 
 from __future__ import annotations
 
 import math
+from abc import ABC, abstractmethod
+from dataclasses import dataclass
 from functools import lru_cache
+from typing import ClassVar
 
 import numpy as np
 from numba import njit
@@ -32,17 +41,91 @@ __all__ = [
     "ILLEGAL",
     "TEAM_CRITERIA",
     "MODELS",
+    "MOVE_MODELS",
+    "MoveModel",
+    "NodeWeights",
+    "EdgeWeights",
+    "move_model",
+    "team_log_value",
+    "cell_log_survival",
     "pose_log_tsc",
-    "discrete_weights",
-    "continuous_weights",
-    "path_log_survival",
 ]
 
 #: Weight of a move that may not be taken (weights of legal moves are >= 0).
 ILLEGAL = -1.0
 TEAM_CRITERIA = ("tspr", "tsvi")
-MODELS = ("discrete", "continuous")
+#: Above this many weight entries, edge weights are stored as float32 (sums stay float64
+#: and the reported objective is always re-evaluated in float64 from the poses).
+FLOAT32_ABOVE = 32_000_000
 
+
+@dataclass(frozen=True, eq=False)
+class NodeWeights:
+    """Weights of a node-weighted model: a move is worth the pose it enters.
+
+    ``node_cost[v] = -ln TSC`` of pose ``v`` (flat over poses); bit ``q`` of
+    ``legal[v]`` is set when the ``q``-th move of ``v``'s layer is legal from
+    ``v``.  The integer type leaves two bits free above the moves' bits, for the
+    search's goal and labelled marks (:func:`sraf.search._kernel.search_nodes`).
+    """
+
+    node_cost: np.ndarray
+    legal: np.ndarray
+
+    @property
+    def dtype(self) -> np.dtype:
+        return self.node_cost.dtype
+
+
+@dataclass(frozen=True, eq=False)
+class EdgeWeights:
+    """Weights of an edge-weighted model, pose-major: ``cost[l, r, c, q] = -ln TSC`` of the move.
+
+    ``q`` is the move's index within layer ``l`` (``lat.moves[lat.layer_start[l] + q]``);
+    :data:`ILLEGAL` where the move may not be taken or the layer has fewer moves.
+    """
+
+    cost: np.ndarray
+
+    @property
+    def dtype(self) -> np.dtype:
+        return self.cost.dtype
+
+
+def team_log_value(rows: np.ndarray, team: str) -> np.ndarray:
+    """Team criterion over per-robot logs, per row: sum (tspr) or min (tsvi)."""
+    if rows.shape[0] == 0:
+        return np.zeros(0)
+    return rows.sum(axis=1) if team == "tspr" else rows.min(axis=1)
+
+
+def cell_log_survival(tmap: ThreatMap, rows, cols) -> np.ndarray:
+    """``ln s`` of the given cells only (a path reads a few cells, not the whole map); ``-inf`` where harm is 1."""
+    h = tmap.harm[np.asarray(rows), np.asarray(cols)]
+    # math.log1p, not np.log1p: the two can differ in the last bit, and a path's value must not
+    # depend on how many cells were read at once
+    return np.array([math.log1p(-x) if x < 1.0 else -math.inf for x in h.ravel().tolist()]).reshape(h.shape)
+
+
+class MoveModel(ABC):
+    """How a move's survivability comes from ``ln s``: weights for the search, and a path's per-step values."""
+
+    #: the name users give (``model="..."``)
+    name: ClassVar[str]
+    #: the path's value counts its start pose (discrete) or only its moves (continuous)
+    counts_start: ClassVar[bool]
+
+    @abstractmethod
+    def weights(self, lat: Lattice, tmap: ThreatMap, team: str) -> NodeWeights | EdgeWeights:
+        """The weights of every move of the lattice, for the search."""
+
+    @abstractmethod
+    def step_log_survival(self, tmap: ThreatMap, cells: np.ndarray) -> np.ndarray:
+        """Each robot's ``ln`` survivability at each step of a path.
+
+        ``cells`` is ``(poses, robots, 2)``: each robot's cell at each pose.  Rows
+        are the poses visited (``counts_start``) or the moves made.
+        """
 
 def _combine(parts, team: str, shape) -> np.ndarray:
     """Team criterion over per-robot log survivabilities: sum (tspr) or min (tsvi)."""
@@ -66,14 +149,8 @@ def pose_log_tsc(lat: Lattice, lns_padded: np.ndarray, team: str) -> np.ndarray:
     )
 
 
-def discrete_weights(lat: Lattice, tmap: ThreatMap, team: str):
-    """Node weights of the discrete model: ``(node_cost, legal_bits)``, both flat over poses.
-
-    ``node_cost[v] = -ln TSC`` of pose ``v`` (what any move into it, or starting there, is
-    worth); bit ``q`` of ``legal_bits[v]`` is set when the ``q``-th move of ``v``'s layer is
-    legal from ``v``.  The integer type leaves two bits free above the moves' bits, for the
-    search's goal and labelled marks (:func:`sraf.search._kernel.search_nodes`).
-    """
+def _discrete_weights(lat: Lattice, tmap: ThreatMap, team: str) -> NodeWeights:
+    """Node weights of the discrete model (see :class:`NodeWeights`)."""
     lns = pad_grid(tmap.log_survivability(), lat.pad, 0.0)
     node_cost = np.negative(pose_log_tsc(lat, lns, team))
     per_layer = lat.moves_per_layer
@@ -87,15 +164,13 @@ def discrete_weights(lat: Lattice, tmap: ThreatMap, team: str):
     for k, m in enumerate(lat.moves):
         q = dtype.type(k - int(lat.layer_start[m.src]))
         bits[m.src] |= lat.legal(k).astype(dtype) << q
-    return node_cost.ravel(), bits.ravel()
+    return NodeWeights(node_cost.ravel(), bits.ravel())
 
 
-def continuous_weights(lat: Lattice, tmap: ThreatMap, team: str, dtype=np.float64) -> np.ndarray:
-    """Move weights of the continuous model, pose-major: ``cost[l, r, c, q] = -ln TSC``.
+def _continuous_weights(lat: Lattice, tmap: ThreatMap, team: str) -> EdgeWeights:
+    """Edge weights of the continuous model (see :class:`EdgeWeights`).
 
-    ``q`` is the move's index within layer ``l`` (``lat.moves[lat.layer_start[l] + q]``);
-    :data:`ILLEGAL` where the move may not be taken or the layer has fewer moves.  A pose's
-    moves are contiguous in memory, which is what the search reads together.
+    A pose's moves are contiguous in memory, which is what the search reads together.
 
     A robot's ``ln S`` for a segment ``a -> b`` is the stencil of the displacement
     ``b - a`` shifted by ``a``.  Each displacement's stencil is applied to ``ln s`` once, as
@@ -111,10 +186,11 @@ def continuous_weights(lat: Lattice, tmap: ThreatMap, team: str, dtype=np.float6
     for v, acc in zip(disp, base):
         for r, c, coef in segment_stencil((0, 0), v):
             acc += coef * shifted(lns, p, r, c, acc.shape)
+    dtype = np.float32 if len(lat.moves) * h * w > FLOAT32_ABOVE else np.float64
     cost = np.full((lat.n_layers, h, w, lat.moves_per_layer), ILLEGAL, dtype=dtype)
     _gather(base, terms, lat.layer_start, p, team == "tsvi", lat.valid_padded, lat.free_padded, lat.has_obstacles,
             lat.tables, cost)
-    return cost
+    return EdgeWeights(cost)
 
 
 @lru_cache(maxsize=64)
@@ -162,37 +238,57 @@ def _gather(base, terms, layer_start, pad, use_min, valid_padded, free_padded, s
                     cost[l, r, c, q] = -acc[q, c] if ok[q, r, c] else ILLEGAL
 
 
-def path_log_survival(lat: Lattice, tmap: ThreatMap, model: str, poses) -> np.ndarray:
-    """Each robot's ``ln`` survivability at each step of a path of internal poses ``(l, r, c)``.
 
-    Discrete model: one row per pose visited (start included), ``ln s`` of each
-    robot's cell.  Continuous model: one row per move, each robot's ``ln S_i``.
-    Raises ``ValueError`` if two consecutive poses are not joined by a legal move.
-    """
-    harm, free = tmap.harm, tmap.free
-    k = lat.offsets.shape[1]
 
-    def ln_s(r, c):  # only the cells the path touches, not the whole map
-        return math.log1p(-harm[r, c]) if harm[r, c] < 1.0 else -math.inf
 
-    by_key = {(m.src, m.dst, m.dr, m.dc): m for m in lat.moves}
-    for l, r, c in poses:
-        if not lat.valid[l, r, c]:
-            raise ValueError(f"pose {(lat.rotation[l], r, c)} is not valid")
-    rows = []
-    if model == "discrete":
-        for l, r, c in poses:
-            rows.append([ln_s(r + dr, c + dc) for dr, dc in lat.offsets[l]])
-    for (l0, r0, c0), (l1, r1, c1) in zip(poses[:-1], poses[1:]):
-        m = by_key.get((l0, l1, r1 - r0, c1 - c0))
-        if m is None:
-            raise ValueError(f"no move joins pose {(lat.rotation[l0], r0, c0)} to {(lat.rotation[l1], r1, c1)}")
-        for a, b in m.segments:
-            for rr, cc, _ in segment_stencil(a, b):
-                if not free[r0 + rr, c0 + cc]:
-                    raise ValueError(f"move from {(lat.rotation[l0], r0, c0)} sweeps across obstacle {(r0 + rr, c0 + cc)}")
-        if model == "continuous":
-            rows.append(
-                [sum(w * ln_s(r0 + rr, c0 + cc) for rr, cc, w in segment_stencil(a, b)) for a, b in m.segments]
-            )
-    return np.array(rows, dtype=np.float64).reshape(len(rows), k)
+class Discrete(MoveModel):
+    """The paper's discrete model: a robot entering a cell survives it with ``s`` of that cell."""
+
+    name = "discrete"
+    counts_start = True
+
+    def weights(self, lat, tmap, team):
+        return _discrete_weights(lat, tmap, team)
+
+    def step_log_survival(self, tmap, cells):
+        cells = np.asarray(cells, dtype=np.int64)
+        return cell_log_survival(tmap, cells[..., 0], cells[..., 1])
+
+
+class Continuous(MoveModel):
+    """The paper's continuous model (section IV-D): each robot's unit square swept along its segment."""
+
+    name = "continuous"
+    counts_start = False
+
+    def weights(self, lat, tmap, team):
+        return _continuous_weights(lat, tmap, team)
+
+    def step_log_survival(self, tmap, cells):
+        cells = np.asarray(cells, dtype=np.int64)
+        n, k = cells.shape[:2]
+        out = np.zeros((max(n - 1, 0), k))
+        a, d = cells[:-1], cells[1:] - cells[:-1]
+        # one stencil per displacement, read where the robots making it stand
+        for v in {tuple(x) for x in d.reshape(-1, 2).tolist()}:
+            t, i = np.nonzero((d[..., 0] == v[0]) & (d[..., 1] == v[1]))
+            acc = np.zeros(len(t))
+            for rr, cc, coef in segment_stencil((0, 0), v):
+                ln = cell_log_survival(tmap, a[t, i, 0] + rr, a[t, i, 1] + cc)
+                # coefficients are positive, so -inf * coef stays -inf (no 0 * inf NaN)
+                acc += coef * ln
+            out[t, i] = acc
+        return out
+
+
+#: The move models, by name: the only place a model's name is looked up.
+MOVE_MODELS: dict[str, MoveModel] = {m.name: m for m in (Discrete(), Continuous())}
+MODELS = tuple(MOVE_MODELS)
+
+
+def move_model(name: str) -> MoveModel:
+    """The registered move model called ``name``."""
+    try:
+        return MOVE_MODELS[name]
+    except KeyError:
+        raise SettingsError(f"model {name!r} is unknown; choose one of {', '.join(MOVE_MODELS)}") from None

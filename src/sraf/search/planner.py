@@ -8,20 +8,16 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from ..errors import NoPathError, SettingsError, SrafError
-from ..model.formation import BUILTINS, Formation, make_formation
+from ..errors import NoPathError, SettingsError
+from ..model.formation import DEFAULT_FORMATION, Formation
 from ..model.lattice import Lattice, build_lattice
 from ..model.maps import ThreatMap, as_threat_map
-from ..model.moves import MODELS, TEAM_CRITERIA, continuous_weights, discrete_weights, path_log_survival
+from ..model.moves import EdgeWeights, NodeWeights, move_model, team_log_value
+from ..numbers import json_float
+from ..settings import PlanSettings, parse_end
 from ._kernel import search_edges, search_nodes
 
-__all__ = ["PlanResult", "Choice", "plan", "choose", "evaluate_poses", "SIDES", "PATH_CRITERIA"]
-
-SIDES = ("bottom", "top", "left", "right")
-PATH_CRITERIA = ("pts", "pmm")
-#: Above this many weight entries, weights are stored as float32 (sums stay float64
-#: and the reported objective is always re-evaluated in float64 from the poses).
-FLOAT32_ABOVE = 32_000_000
+__all__ = ["PlanResult", "plan", "run_plan", "evaluate_poses"]
 
 
 @dataclass(frozen=True)
@@ -49,9 +45,13 @@ class PlanResult:
     formation : Formation
         The formation planned for, with its kept layers.
     settings : dict
-        The settings used (criteria, model, start, goal, ...).
+        The settings used (criteria, model, start, goal, ...): :meth:`PlanSettings.to_dict`
+        plus the map's name and shape.
     stats : dict
         Search statistics: poses in the lattice, poses settled, seconds.
+    step_log_survival : ndarray (steps, robots)
+        Each robot's ``ln`` survivability at each step under the plan's move model: the
+        poses visited (discrete, start included) or the moves made (continuous).  Read-only.
     """
 
     objective: float
@@ -66,6 +66,7 @@ class PlanResult:
     formation: Formation
     settings: dict = field(compare=False)
     stats: dict = field(compare=False, default_factory=dict)
+    step_log_survival: np.ndarray = field(compare=False, repr=False, default_factory=lambda: np.zeros((0, 0)))
 
     @property
     def steps(self) -> int:
@@ -84,16 +85,13 @@ class PlanResult:
 
     def to_dict(self) -> dict:
         """JSON-ready dict with the keys of the CLI's ``--json`` output."""
-        def num(x: float):
-            return x if math.isfinite(x) else None if math.isnan(x) else ("-inf" if x < 0 else "inf")
-
         return {
             "objective": self.objective,
-            "log_objective": num(self.log_objective),
+            "log_objective": json_float(self.log_objective),
             "pts_value": self.pts_value,
-            "log_pts_value": num(self.log_pts_value),
+            "log_pts_value": json_float(self.log_pts_value),
             "team_survival": self.team_survival,
-            "log_team_survival": num(self.log_team_survival),
+            "log_team_survival": json_float(self.log_team_survival),
             "robot_survival": list(self.robot_survival),
             "expected_survivors": self.expected_survivors,
             "steps": self.steps,
@@ -104,37 +102,6 @@ class PlanResult:
             "settings": dict(self.settings),
             "stats": dict(self.stats),
         }
-
-
-def _check_choice(name: str, value, options) -> str:
-    if not isinstance(value, str) or value.lower() not in options:
-        raise SettingsError(f"{name} {value!r} is unknown; choose one of {', '.join(options)}")
-    return value.lower()
-
-
-def _parse_cell(name: str, spec, shape) -> tuple[int, int] | str:
-    if isinstance(spec, str):
-        s = spec.strip().lower()
-        if s in SIDES:
-            return s
-        try:
-            r, c = (int(v) for v in s.split(","))
-        except ValueError:
-            raise SettingsError(
-                f"{name} {spec!r} is neither a cell 'R,C' nor a side ({', '.join(SIDES)})"
-            ) from None
-    else:
-        try:
-            r, c = spec
-            if int(r) != r or int(c) != c:
-                raise ValueError
-            r, c = int(r), int(c)
-        except (TypeError, ValueError):
-            raise SettingsError(f"{name} {spec!r} is neither a cell (row, col) nor a side ({', '.join(SIDES)})") from None
-    h, w = shape
-    if not (0 <= r < h and 0 <= c < w):
-        raise SettingsError(f"{name} cell ({r}, {c}) is off the {h}x{w} map")
-    return (r, c)
 
 
 def _edge_mask(lat: Lattice, l: int, side: str) -> np.ndarray:
@@ -192,45 +159,39 @@ def _goal_mask(lat: Lattice, tmap: ThreatMap, spec) -> np.ndarray:
     return goal.ravel()
 
 
-def _values(rows: np.ndarray, team: str, path: str) -> tuple[float, float, np.ndarray]:
-    """(log objective, log pts value, per-step log TSC) from per-step per-robot logs."""
-    if rows.shape[0] == 0:
-        return 0.0, 0.0, np.zeros(0)
-    step = rows.sum(axis=1) if team == "tspr" else rows.min(axis=1)
-    log_pts = float(step.sum())
-    log_obj = log_pts if path == "pts" else float(step.min())
-    return log_obj, log_pts, step
-
-
 def evaluate_poses(lat: Lattice, tmap: ThreatMap, poses, *, team: str, path: str, model: str) -> dict:
     """Re-evaluate a path of internal poses ``(l, r, c)`` from the map alone.
 
-    Returns the log objective, log pts value, log team survival and log robot
-    survivals.  Raises ``ValueError`` if the path makes an illegal move.
+    Returns the log objective, log pts value, log team survival, log robot
+    survivals and the per-step, per-robot logs.  Raises ``ValueError`` if the
+    path makes an illegal move.
     """
-    rows = path_log_survival(lat, tmap, model, list(poses))
-    log_obj, log_pts, _ = _values(rows, team, path)
+    lat.path_moves(list(poses))
+    rows = move_model(model).step_log_survival(tmap, lat.cells(poses))
+    step = team_log_value(rows, team)
+    log_pts = float(step.sum())
     return {
-        "log_objective": log_obj,
+        "log_objective": log_pts if path == "pts" or not len(step) else float(step.min()),
         "log_pts_value": log_pts,
-        "log_team_survival": float(rows.sum()) if rows.size else 0.0,
-        "log_robot_survival": rows.sum(axis=0) if rows.size else np.zeros(lat.offsets.shape[1]),
+        "log_team_survival": float(rows.sum()),
+        "log_robot_survival": rows.sum(axis=0),
+        "step_log_survival": rows,
     }
 
 
 def plan(
     harm,
-    formation="column",
+    formation=DEFAULT_FORMATION,
     *,
     robots: int | None = None,
-    start="bottom",
-    goal="top",
-    team: str = "tspr",
-    path: str = "pts",
-    model: str = "discrete",
-    rotation_step: int = 0,
-    connectivity: int = 8,
-    spacing: int = 1,
+    start=PlanSettings.start,
+    goal=PlanSettings.goal,
+    team: str = PlanSettings.team,
+    path: str = PlanSettings.path,
+    model: str = PlanSettings.model,
+    rotation_step: int | None = None,
+    connectivity: int = PlanSettings.connectivity,
+    spacing: int | None = None,
     sensing_range: float | None = None,
     obstacles=None,
 ) -> PlanResult:
@@ -240,10 +201,12 @@ def plan(
     ----------
     harm : array_like (H, W) or ThreatMap
         Harm probabilities in ``[0, 1]``; row 0 is the top ("forward").
-    formation : str or list of (int, int)
-        ``column``, ``line``, ``wedge``, ``diamond``, ``"r,c;r,c;..."`` or offsets.
+    formation : str, list of (int, int) or Formation
+        ``column``, ``line``, ``wedge``, ``diamond``, ``"r,c;r,c;..."``, offsets, or a
+        :class:`~sraf.model.formation.Formation` (planned with its own robots, spacing,
+        sensing range and rotation step).
     robots : int
-        Team size for a built-in formation.
+        Team size for a built-in formation (default 3).
     start : (r, c) or side
         Robot 0's cell in layer 0, or ``bottom``/``top``/``left``/``right``: any
         valid layer-0 pose with a robot on that edge.
@@ -258,11 +221,11 @@ def plan(
         Discrete: each pose visited counts (start included).  Continuous: each
         robot's square body swept along its move (paper section IV-D).
     rotation_step : int
-        0 for a rigid formation, or a divisor of 360 (90, 45, ...).
+        0 for a rigid formation (the default for a name), or a divisor of 360 (90, 45, ...).
     connectivity : {4, 8}
         Translation moves.
     spacing, sensing_range : int, float
-        Formation spacing and the control graph's sensing range (default: spacing).
+        Formation spacing (default 1) and the control graph's sensing range (default: spacing).
     obstacles : array_like of bool, optional
         Cells no robot may occupy or sweep across.
 
@@ -288,84 +251,40 @@ def plan(
     >>> round(res.objective, 6) == round(0.9 ** 6, 6)
     True
     """
-    t0 = time.perf_counter()
     tmap = as_threat_map(harm, obstacles)
-    team = _check_choice("team criterion", team, TEAM_CRITERIA)
-    path = _check_choice("path criterion", path, PATH_CRITERIA)
-    model = _check_choice("model", model, MODELS)
-    if connectivity not in (4, 8):
-        raise SettingsError(f"connectivity must be 4 or 8, got {connectivity!r}")
-    form = make_formation(formation, robots=robots, spacing=spacing, sensing_range=sensing_range,
-                          rotation_step=rotation_step)
-    start_spec = _parse_cell("start", start, tmap.shape)
-    goal_spec = _parse_cell("goal", goal, tmap.shape)
-    lat = build_lattice(tmap, form, connectivity)
-    src = _start_nodes(lat, tmap, start_spec)
-    goal_mask = _goal_mask(lat, tmap, goal_spec)
+    start, goal = parse_end("start", start, tmap.shape), parse_end("goal", goal, tmap.shape)
+    settings = PlanSettings.build(formation, robots=robots, spacing=spacing, sensing_range=sensing_range,
+                                  rotation_step=rotation_step, start=start, goal=goal, team=team, path=path,
+                                  model=model, connectivity=connectivity)
+    return run_plan(tmap, settings)
 
-    mv = [np.array(v, dtype=np.int64) for v in zip(*[(m.dst, m.dr, m.dc) for m in lat.moves])]
-    travel = np.array([sum(math.dist(a, b) for a, b in m.segments) for m in lat.moves])
-    pred = np.empty(lat.n_poses, dtype=np.int64 if lat.n_poses >= 2**31 else np.int32)
+
+def run_plan(tmap: ThreatMap, settings: PlanSettings) -> PlanResult:
+    """The optimal plan on ``tmap`` under ``settings`` (what :func:`plan` does once its arguments are parsed)."""
+    t0 = time.perf_counter()
+    start = parse_end("start", settings.start, tmap.shape)
+    goal = parse_end("goal", settings.goal, tmap.shape)
+    lat = build_lattice(tmap, settings.formation, settings.connectivity)
+    src = _start_nodes(lat, tmap, start)
+    goal_mask = _goal_mask(lat, tmap, goal)
+    weights = move_model(settings.model).weights(lat, tmap, settings.team)
+    t_weights = time.perf_counter()
     # a move (or pose) is free only if every cell it touches is harmless: without a harmless
     # cell there are no ties to break and the search runs the plain heap
     ties = bool((tmap.harm == 0).any())
-
-    def walked():  # each search fills its own distances travelled
-        return np.zeros(lat.n_poses) if ties else None
-
-    h, w = lat.shape
-    if model == "discrete":
-        dtype = np.float64
-        node_cost, legal = discrete_weights(lat, tmap, team)
-        goal_bit = legal.dtype.type(1) << legal.dtype.type(lat.moves_per_layer)
-        legal[goal_mask] |= goal_bit
-        t_weights = time.perf_counter()
-
-        def run(bottleneck, threshold):
-            flags = legal.copy() if path == "pmm" else legal  # the search marks nodes in place
-            return search_nodes(node_cost, flags, *mv, lat.layer_start, h, w, src, node_cost[src], bottleneck,
-                                threshold, pred, travel, walked())
-    else:
-        dtype = np.float32 if len(lat.moves) * h * w > FLOAT32_ABOVE else np.float64
-        cost = continuous_weights(lat, tmap, team, dtype=dtype)
-        t_weights = time.perf_counter()
-
-        def run(bottleneck, threshold):
-            return search_edges(cost, *mv, lat.layer_start, src, np.zeros(len(src)), goal_mask, bottleneck,
-                                threshold, pred, travel, walked())
-
-    if path == "pts":
-        node, _, settled = run(False, np.inf)
-    else:  # pmm: the best bottleneck, then the best pts among paths that keep to it
-        node, bottleneck, settled = run(True, np.inf)
-        if node >= 0:
-            # Equal weights can differ in the last bits when the same cells are summed in
-            # another robot order (a column turned 180 degrees covers the same cells), so
-            # "keeps to the bottleneck" allows a few ulps of the weights' dtype.
-            slack = 64 * np.finfo(dtype).eps * max(1.0, bottleneck) if np.isfinite(bottleneck) else 0.0
-            node, _, settled2 = run(False, bottleneck + slack)
-            settled += settled2
+    node, pred, settled = _search(lat, weights, src, goal_mask, settings.path, ties)
     if node < 0:
-        raise NoPathError(_no_path_reason(start_spec, goal_spec))
+        raise NoPathError(_no_path_reason(start, goal))
     poses_internal = _trace(pred, node, lat)
     t_search = time.perf_counter()
 
-    ev = evaluate_poses(lat, tmap, poses_internal, team=team, path=path, model=model)
-    poses = tuple((lat.rotation[l], r, c) for l, r, c in poses_internal)
-    cells = tuple(
-        tuple((r + int(dr), c + int(dc)) for dr, dc in lat.offsets[l]) for l, r, c in poses_internal
-    )
-    log_robot = tuple(float(x) for x in ev["log_robot_survival"])
-    settings = {
-        "team": team, "path": path, "model": model, "rotation_step": form.rotation_step,
-        "connectivity": connectivity, "start": start_spec if isinstance(start_spec, str) else list(start_spec),
-        "goal": goal_spec if isinstance(goal_spec, str) else list(goal_spec), "formation": form.name,
-        "robots": form.robots, "spacing": form.spacing, "sensing_range": form.sensing_range,
-        "map": tmap.name, "map_shape": list(tmap.shape),
-    }
+    ev = evaluate_poses(lat, tmap, poses_internal, team=settings.team, path=settings.path, model=settings.model)
+    cells = lat.cells(poses_internal)
+    rows = ev["step_log_survival"]
+    rows.setflags(write=False)
     stats = {
         "poses": int(lat.n_poses), "valid_poses": int(lat.valid.sum()), "moves_per_pose": len(lat.moves) // lat.n_layers,
-        "settled": int(settled), "weights_dtype": np.dtype(dtype).name,
+        "settled": int(settled), "weights_dtype": np.dtype(weights.dtype).name,
         "seconds_weights": round(t_weights - t0, 6), "seconds_search": round(t_search - t_weights, 6),
         "seconds_total": round(time.perf_counter() - t0, 6),
     }
@@ -374,15 +293,62 @@ def plan(
         log_objective=ev["log_objective"],
         pts_value=math.exp(ev["log_pts_value"]),
         log_pts_value=ev["log_pts_value"],
-        poses=poses,
-        cells=cells,
+        poses=tuple((lat.rotation[l], r, c) for l, r, c in poses_internal),
+        cells=tuple(tuple((int(r), int(c)) for r, c in step) for step in cells),
         team_survival=math.exp(ev["log_team_survival"]),
         log_team_survival=ev["log_team_survival"],
-        robot_survival=tuple(math.exp(x) for x in log_robot),
-        formation=form,
-        settings=settings,
+        robot_survival=tuple(math.exp(float(x)) for x in ev["log_robot_survival"]),
+        formation=settings.formation,
+        settings=settings.to_dict() | {"map": tmap.name, "map_shape": list(tmap.shape)},
         stats=stats,
+        step_log_survival=rows,
     )
+
+
+def _search(lat: Lattice, weights, src: np.ndarray, goal_mask: np.ndarray, path: str, ties: bool):
+    """Run the kernel that fits the weights: ``(goal node or -1, predecessors, poses settled)``.
+
+    ``pts`` is one search; ``pmm`` is a bottleneck search, then a ``pts`` search restricted
+    to moves that keep to the bottleneck (the tie-break).  With ``ties`` (some move is free),
+    equally safe paths are ranked by the robots' travel.
+    """
+    h, w = lat.shape
+    dst, dr, dc = lat.move_arrays()
+    pred = np.empty(lat.n_poses, dtype=np.int64 if lat.n_poses >= 2**31 else np.int32)
+
+    if isinstance(weights, NodeWeights):
+        node_cost, legal = weights.node_cost, weights.legal
+        goal_bit = legal.dtype.type(1) << legal.dtype.type(lat.moves_per_layer)
+        legal[goal_mask] |= goal_bit
+
+        def run(bottleneck, threshold):
+            flags = legal.copy() if path == "pmm" else legal  # the search marks nodes in place
+            return search_nodes(node_cost, flags, dst, dr, dc, lat.layer_start, h, w, src, node_cost[src],
+                                bottleneck, threshold, pred, lat.travel, _walked(lat, ties))
+    elif isinstance(weights, EdgeWeights):
+        def run(bottleneck, threshold):
+            return search_edges(weights.cost, dst, dr, dc, lat.layer_start, src, np.zeros(len(src)), goal_mask,
+                                bottleneck, threshold, pred, lat.travel, _walked(lat, ties))
+    else:
+        raise TypeError(f"no search kernel for weights of type {type(weights).__name__}")
+
+    if path == "pts":
+        node, _, settled = run(False, np.inf)
+        return node, pred, settled
+    node, bottleneck, settled = run(True, np.inf)
+    if node >= 0:
+        # Equal weights can differ in the last bits when the same cells are summed in
+        # another robot order (a column turned 180 degrees covers the same cells), so
+        # "keeps to the bottleneck" allows a few ulps of the weights' dtype.
+        slack = 64 * np.finfo(weights.dtype).eps * max(1.0, bottleneck) if np.isfinite(bottleneck) else 0.0
+        node, _, more = run(False, bottleneck + slack)
+        settled += more
+    return node, pred, settled
+
+
+def _walked(lat: Lattice, ties: bool):
+    """Each search's own travelled distances (only when there are ties to break)."""
+    return np.zeros(lat.n_poses) if ties else None
 
 
 def _trace(pred: np.ndarray, node: int, lat: Lattice) -> list[tuple[int, int, int]]:
@@ -399,60 +365,3 @@ def _no_path_reason(start, goal) -> str:
     s = f"side {start!r}" if isinstance(start, str) else f"cell {tuple(start)}"
     g = f"side {goal!r}" if isinstance(goal, str) else f"cell {tuple(goal)}"
     return f"no path: the goal ({g}) is unreachable from the start ({s}); obstacles or the map's edges cut it off"
-
-
-@dataclass(frozen=True)
-class Choice:
-    """Formation choice: the best plan and the table of every candidate, best first."""
-
-    best: PlanResult
-    table: tuple[dict, ...]
-
-
-def choose(harm, formations=None, *, robots: int = 3, rotation_steps=None, **kwargs) -> Choice:
-    """Solve the SRAF problem: plan for each candidate formation and return the best.
-
-    Parameters
-    ----------
-    formations : list, optional
-        Candidates (names or offset lists); default all built-ins for ``robots``
-        robots (``diamond`` only when ``robots == 4``).
-    rotation_steps : list of int, optional
-        Rotation steps to try for each candidate (default: ``kwargs``'
-        ``rotation_step`` or 0).
-    **kwargs
-        Passed to :func:`plan`.
-
-    Examples
-    --------
-    >>> import numpy as np
-    >>> ch = choose(np.full((6, 6), 0.1), robots=3)
-    >>> [row["formation"] for row in ch.table][:1], ch.best.formation.name
-    (['column'], 'column')
-    """
-    if formations is None:
-        formations = [b for b in BUILTINS if b != "diamond" or robots == 4]
-    if rotation_steps is None:
-        rotation_steps = [kwargs.pop("rotation_step", 0)]
-    else:
-        kwargs.pop("rotation_step", None)
-    entries = []  # (sort key, table row, result or None)
-    for f in formations:
-        for step in rotation_steps:
-            row = {"formation": f if isinstance(f, str) else "custom", "rotation_step": step}
-            try:
-                res = plan(harm, f, robots=robots if isinstance(f, str) else None, rotation_step=step, **kwargs)
-            except SrafError as exc:
-                row.update(objective=0.0, log_objective=None, team_survival=0.0, expected_survivors=0.0,
-                           steps=None, error=str(exc))
-                entries.append(((False, -math.inf, -math.inf), row, None))
-            else:
-                row.update(objective=res.objective, log_objective=res.log_objective,
-                           team_survival=res.team_survival, expected_survivors=res.expected_survivors,
-                           steps=res.steps, error=None)
-                # best first: higher objective, then higher pts value (the pmm tie-break)
-                entries.append(((True, res.log_objective, res.log_pts_value), row, res))
-    entries.sort(key=lambda e: e[0], reverse=True)
-    if entries[0][2] is None:
-        raise NoPathError("no candidate formation has a path: " + "; ".join(e[1]["error"] for e in entries))
-    return Choice(entries[0][2], tuple(e[1] for e in entries))

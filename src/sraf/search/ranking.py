@@ -1,0 +1,190 @@
+"""Ranking candidates: plan each formation x rotation x criteria x model and order them, best first.
+
+One ranker for the library and the CLI: :func:`compare` plans every candidate
+(:class:`~sraf.settings.PlanSettings`) on one map and returns a
+:class:`Comparison` of :class:`Row` values; :func:`choose` is the SRAF problem
+(formation and path) on top of it.  The CLI only formats the rows.
+"""
+
+from __future__ import annotations
+
+import itertools
+import math
+import warnings
+from collections.abc import Callable, Iterable
+from dataclasses import asdict, dataclass
+
+from ..errors import NoPathError, SettingsError, SrafError
+from ..model.maps import as_threat_map
+from ..numbers import json_float
+from ..settings import PlanSettings, candidate_formations
+from .planner import PlanResult, run_plan
+
+__all__ = ["Row", "Comparison", "Choice", "SORT_KEYS", "compare", "candidates", "choose"]
+
+#: what a comparison can be ranked by
+SORT_KEYS = ("objective", "team_survival", "expected_survivors")
+
+
+@dataclass(frozen=True)
+class Row:
+    """One candidate of a comparison: its settings and how it did (``error`` when it has no plan)."""
+
+    formation: str
+    robots: int
+    rotation_step: int
+    team: str
+    path: str
+    model: str
+    objective: float
+    log_objective: float
+    team_survival: float
+    log_team_survival: float
+    expected_survivors: float
+    steps: int | None
+    layers: int | None
+    error: str | None
+
+    def to_dict(self) -> dict:
+        """Plain data, JSON-ready (``-inf`` logs as the string ``"-inf"``, ``None`` where there is no plan)."""
+        d = asdict(self)
+        for k in ("log_objective", "log_team_survival"):
+            d[k] = None if self.error else json_float(d[k])
+        return d
+
+
+@dataclass(frozen=True)
+class Comparison:
+    """Every candidate, best first: ``rows[i]`` and ``results[i]`` (``None`` where it has no plan)."""
+
+    sort: str
+    rows: tuple[Row, ...]
+    results: tuple[PlanResult | None, ...]
+
+    @property
+    def best(self) -> PlanResult:
+        """The best plan (raises :class:`NoPathError` when no candidate has one)."""
+        if self.results[0] is None:
+            raise NoPathError("no candidate has a path: " + "; ".join(
+                f"{r.formation} rot {r.rotation_step}: {r.error}" for r in self.rows[:3]))
+        return self.results[0]
+
+
+@dataclass(frozen=True)
+class Choice:
+    """Formation choice: the best plan and the table of every candidate, best first."""
+
+    best: PlanResult
+    table: tuple[Row, ...]
+
+
+def _log_key(res: PlanResult, sort: str) -> float:
+    if sort == "objective":
+        return res.log_objective
+    if sort == "team_survival":
+        return res.log_team_survival
+    return res.expected_survivors
+
+
+def compare(tmap, candidates: Iterable[PlanSettings], *, sort: str | None = None,
+            on_progress: Callable[[], None] | None = None) -> Comparison:
+    """Plan every candidate on ``tmap`` and rank them, best first.
+
+    Ranked by ``sort`` (higher first; default ``objective`` when every candidate
+    has the same team and path criteria, so that objectives mean the same thing,
+    else ``team_survival``), then by the ``pts`` value (the ``pmm`` tie-break),
+    then by fewer steps; ties keep the candidates' order.  A
+    candidate that cannot be planned (no path, a formation that does not fit)
+    is a row with its ``error``, ranked last.  ``on_progress`` is called after
+    each candidate.
+    """
+    candidates = list(candidates)
+    if sort is None:
+        sort = "objective" if len({(s.team, s.path) for s in candidates}) <= 1 else "team_survival"
+    if sort not in SORT_KEYS:
+        raise SettingsError(f"sort key {sort!r} is unknown; choose one of {', '.join(SORT_KEYS)}")
+    tmap = as_threat_map(tmap)
+    entries = []
+    for n, s in enumerate(candidates):
+        f = s.formation
+        head = dict(formation=f.name, robots=f.robots, rotation_step=f.rotation_step, team=s.team, path=s.path,
+                    model=s.model)
+        try:
+            res = run_plan(tmap, s)
+        except SrafError as exc:
+            row = Row(**head, objective=0.0, log_objective=-math.inf, team_survival=0.0,
+                      log_team_survival=-math.inf, expected_survivors=0.0, steps=None, layers=None, error=str(exc))
+            entries.append(((False, -math.inf, -math.inf, 0, -n), row, None))
+        else:
+            row = Row(**head, objective=res.objective, log_objective=res.log_objective,
+                      team_survival=res.team_survival, log_team_survival=res.log_team_survival,
+                      expected_survivors=res.expected_survivors, steps=res.steps, layers=len(f.layers), error=None)
+            entries.append(((True, _log_key(res, sort), res.log_pts_value, -res.steps, -n), row, res))
+        if on_progress is not None:
+            on_progress()
+    if not entries:
+        raise SrafError("no candidates to compare")
+    entries.sort(key=lambda e: e[0], reverse=True)
+    return Comparison(sort, tuple(e[1] for e in entries), tuple(e[2] for e in entries))
+
+
+def candidates(base: PlanSettings, formations=None, *, robots: int | None = None, spacing: int | None = None,
+               rotation_steps=None, teams=None, paths=None, models=None) -> list[PlanSettings]:
+    """Every combination of the lists given, on top of ``base`` (a list left out keeps ``base``'s value).
+
+    ``formations`` are names (``"all"``: every built-in for ``robots``), offsets or
+    :class:`~sraf.model.formation.Formation` values; names are built with ``robots``
+    and ``spacing``.  Rotation layers dropped while building are warned about once.
+    """
+    from ..model.formation import make_formation
+
+    forms = [base.formation] if formations is None else candidate_formations(formations, robots)
+    steps = [None] if rotation_steps is None else list(rotation_steps)
+    out = []
+    for f, step, team, path, model in itertools.product(
+            forms, steps, teams or [base.team], paths or [base.path], models or [base.model]):
+        if isinstance(f, str) or not hasattr(f, "layers"):
+            with warnings.catch_warnings():
+                warnings.simplefilter("ignore")  # built again just below, with the rotation step
+                form = make_formation(f, robots=robots if isinstance(f, str) else None, spacing=spacing)
+        else:
+            form = f
+        form = make_formation(form, rotation_step=step)
+        out.append(PlanSettings(formation=form, team=team, path=path, model=model, start=base.start,
+                                goal=base.goal, connectivity=base.connectivity))
+    return out
+
+
+def choose(harm, formations=None, *, robots: int | None = None, rotation_steps=None, spacing: int | None = None,
+           obstacles=None, **settings) -> Choice:
+    """Solve the SRAF problem: plan for each candidate formation and return the best.
+
+    Parameters
+    ----------
+    formations : list, optional
+        Candidates: names, offset lists or :class:`~sraf.model.formation.Formation`
+        values; default all built-ins for ``robots`` robots (``diamond`` only when
+        ``robots == 4``).
+    rotation_steps : list of int, optional
+        Rotation steps to try for each candidate (default: ``settings``'
+        ``rotation_step``, else each Formation's own, else 0).
+    **settings
+        The other settings of :func:`sraf.plan` (``team``, ``path``, ``model``,
+        ``start``, ``goal``, ``connectivity``, ``rotation_step``).
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> ch = choose(np.full((6, 6), 0.1), robots=3)
+    >>> [row.formation for row in ch.table][:1], ch.best.formation.name
+    (['column'], 'column')
+    """
+    if rotation_steps is None and settings.get("rotation_step") is not None:
+        rotation_steps = [settings["rotation_step"]]
+    settings.pop("rotation_step", None)
+    base = PlanSettings.build(**{k: v for k, v in settings.items()})
+    cands = candidates(base, "all" if formations is None else formations, robots=robots, spacing=spacing,
+                       rotation_steps=rotation_steps)
+    tmap = as_threat_map(harm, obstacles)
+    cmp = compare(tmap, cands)
+    return Choice(cmp.best, cmp.rows)

@@ -1,0 +1,298 @@
+"""Planner settings: the one place where every setting is parsed, checked and given its default.
+
+Every entry point — :func:`sraf.plan`, :func:`sraf.choose`, the CLI, scenario
+files, sweeps — turns what it was given into a :class:`PlanSettings` with the
+parsers below, so a setting is spelt, defaulted and checked in exactly one
+place.  A new setting is a new field here (with its parser), then whatever
+stage of the flow reads it.
+
+Parsers take a ``label`` (the name of the field as the user wrote it:
+``"start"``, ``"--start"``, ``"sweep.toml: plan.start"``) and raise
+:class:`~sraf.errors.SettingsError` with a message that starts with it.
+
+>>> s = PlanSettings.build("wedge", robots=5, rotation_step=45, path="PMM", start="3,4")
+>>> s.path, s.start, s.formation.robots, s.formation.rotation_step
+('pmm', (3, 4), 5, 45)
+>>> PlanSettings.from_dict(s.to_dict()) == s
+True
+"""
+
+from __future__ import annotations
+
+import math
+import os
+import warnings
+from dataclasses import dataclass, field, fields, replace
+
+from .errors import SettingsError, SrafError
+from .model.formation import BUILTINS, DEFAULT_FORMATION, Formation, make_formation, parse_offsets
+from .model.moves import MODELS, TEAM_CRITERIA
+
+__all__ = [
+    "PlanSettings",
+    "SIDES",
+    "TEAM_CRITERIA",
+    "PATH_CRITERIA",
+    "MODELS",
+    "CONNECTIVITIES",
+    "parse_int",
+    "parse_number",
+    "parse_positive",
+    "parse_choice",
+    "parse_end",
+    "parse_rotation_step",
+    "parse_rotation_steps",
+    "parse_offsets",
+    "parse_formation",
+    "parse_candidates",
+    "parse_connectivity",
+    "parse_path",
+    "candidate_formations",
+    "end_to_json",
+]
+
+SIDES = ("bottom", "top", "left", "right")
+PATH_CRITERIA = ("pts", "pmm")
+CONNECTIVITIES = (4, 8)
+
+Cell = tuple[int, int]
+End = str | Cell
+
+
+def _fail(label: str, what: str) -> SettingsError:
+    return SettingsError(f"{label} {what}" if label else what)
+
+
+def _is_int(v) -> bool:
+    return isinstance(v, int) and not isinstance(v, bool)
+
+
+# ----------------------------------------------------------------------------- scalar parsers
+
+
+def parse_int(label: str, v, *, lo: int | None = None) -> int:
+    """An integer (also from a string of digits), at least ``lo``."""
+    if isinstance(v, str):
+        try:
+            v = int(v.strip())
+        except ValueError:
+            raise _fail(label, f"must be an integer, got {v!r}") from None
+    if isinstance(v, float) and v.is_integer():
+        v = int(v)
+    if not _is_int(v):
+        raise _fail(label, f"must be an integer, got {v!r}")
+    if lo is not None and v < lo:
+        raise _fail(label, f"must be at least {lo}, got {v}")
+    return int(v)
+
+
+def parse_number(label: str, v) -> float:
+    """A finite number."""
+    if not (isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v)):
+        raise _fail(label, f"must be a finite number, got {v!r}")
+    return float(v)
+
+
+def parse_positive(label: str, v) -> float:
+    """A finite number above 0."""
+    x = parse_number(label, v)
+    if x <= 0:
+        raise _fail(label, f"must be positive, got {v!r}")
+    return x
+
+
+def parse_choice(label: str, v, options, what: str) -> str:
+    """One of ``options`` (case-insensitive); ``what`` names the kind of thing in the message."""
+    if not isinstance(v, str) or v.strip().lower() not in options:
+        lead = f"{label}: " if label and label != what else ""
+        raise SettingsError(f"{lead}{what} {v!r} is unknown; choose one of {', '.join(options)}")
+    return v.strip().lower()
+
+
+def parse_path(label: str, v) -> str:
+    """A file name."""
+    if not isinstance(v, (str, os.PathLike)) or not str(v).strip():
+        raise _fail(label, f"must be a file name, got {v!r}")
+    return str(v)
+
+
+def parse_connectivity(label: str, v) -> int:
+    """4 or 8 translations per layer."""
+    x = parse_int(label, v)
+    if x not in CONNECTIVITIES:
+        raise _fail(label, f"must be {' or '.join(map(str, CONNECTIVITIES))}, got {x}")
+    return x
+
+
+def parse_end(label: str, v, shape: tuple[int, int] | None = None) -> End:
+    """A start or goal: a side name, ``"R,C"`` or ``(r, c)``; with ``shape``, the cell must be on the map."""
+    if isinstance(v, str):
+        s = v.strip().lower()
+        if s in SIDES:
+            return s
+        parts = s.split(",")
+        if len(parts) == 2 and all(p.strip().lstrip("-").isdigit() for p in parts):
+            v = [int(p) for p in parts]
+        else:
+            raise _fail(label, f"{v!r} is neither a cell 'R,C' nor a side ({', '.join(SIDES)})")
+    try:
+        r, c = v
+    except (TypeError, ValueError):
+        raise _fail(label, f"{v!r} is neither a cell (row, col) nor a side ({', '.join(SIDES)})") from None
+    if not all(_is_int(x) or (isinstance(x, float) and x.is_integer()) for x in (r, c)):
+        raise _fail(label, f"{v!r} is neither a cell (row, col) nor a side ({', '.join(SIDES)})")
+    r, c = int(r), int(c)
+    if shape is None:
+        if r < 0 or c < 0:
+            raise _fail(label, f"cell {[r, c]} has a negative row or column")
+    else:
+        h, w = shape
+        if not (0 <= r < h and 0 <= c < w):
+            raise _fail(label, f"cell ({r}, {c}) is off the {h}x{w} map")
+    return (r, c)
+
+
+def end_to_json(v: End):
+    """A start/goal as plain data: the side name, or ``[r, c]``."""
+    return v if isinstance(v, str) else [int(v[0]), int(v[1])]
+
+
+def parse_rotation_step(label: str, v) -> int:
+    """0 (rigid) or a divisor of 360, in degrees."""
+    x = parse_int(label, v)
+    if not (0 <= x <= 360 and (x == 0 or 360 % x == 0)):
+        raise _fail(label, f"{x} does not divide 360; use 0 (rigid), 90, 45 or another divisor of 360")
+    return 0 if x == 360 else x
+
+
+def parse_rotation_steps(label: str, v) -> tuple[int, ...]:
+    """One rotation step or a list of them (``"0,90"`` too), without repeats."""
+    if isinstance(v, str):
+        v = [x for x in v.split(",") if x.strip()]
+    if not isinstance(v, (list, tuple)):
+        v = [v]
+    if not v:
+        raise _fail(label, "is an empty list")
+    return tuple(dict.fromkeys(parse_rotation_step(label, x) for x in v))
+
+
+# ----------------------------------------------------------------------------- formations
+
+
+def parse_formation(label: str, v) -> str | Formation | tuple[Cell, ...]:
+    """A formation: a :class:`Formation`, a built-in name, or offsets (``"r,c;r,c"`` or pairs)."""
+    if isinstance(v, Formation):
+        return v
+    if isinstance(v, str) and not any(ch.isdigit() for ch in v):
+        name = v.strip().lower()
+        if name not in BUILTINS:
+            lead = f"{label}: " if label else ""
+            raise SettingsError(f"{lead}formation {v!r} is unknown; choose one of {', '.join(BUILTINS)} "
+                                "or give offsets 'r,c;r,c;...'")
+        return name
+    try:
+        return parse_offsets(v)
+    except SrafError as exc:
+        raise _fail(label, str(exc)) from None
+
+
+def parse_candidates(label: str, v) -> str | tuple:
+    """Candidate formations: ``"all"``, ``"a,b"``, or a list of names, offsets or :class:`Formation` values."""
+    if isinstance(v, str):
+        s = v.strip().lower()
+        if s == "all":
+            return "all"
+        if any(ch.isdigit() for ch in s):
+            return (parse_formation(label, v),)
+        v = [x for x in s.split(",") if x.strip()]
+    if isinstance(v, Formation):
+        v = [v]
+    if not isinstance(v, (list, tuple)) or not v:
+        raise _fail(label, f"must be \"all\" or a non-empty list of formations, got {v!r}")
+    return tuple(parse_formation(label, x) for x in v)
+
+
+def candidate_formations(spec, robots: int | None = None) -> tuple:
+    """The candidates ``spec`` names (``"all"``: every built-in for ``robots``; diamond only for 4)."""
+    if spec is None or spec == "all":
+        k = 3 if robots is None else robots
+        return tuple(b for b in BUILTINS if b != "diamond" or k == 4)
+    return tuple(spec)
+
+
+# ----------------------------------------------------------------------------- the settings
+
+
+@dataclass(frozen=True, kw_only=True)
+class PlanSettings:
+    """Everything one plan needs besides the map, validated and normalised.
+
+    Build one with :meth:`build` (names and flags as :func:`sraf.plan` takes them)
+    or :meth:`from_dict` (the ``settings`` of a result's JSON).  The formation
+    is a :class:`~sraf.model.formation.Formation`: it carries its robots,
+    spacing, sensing range and rotation layers.
+    """
+
+    formation: Formation = field(default_factory=lambda: _quiet_formation(DEFAULT_FORMATION))
+    team: str = "tspr"
+    path: str = "pts"
+    model: str = "discrete"
+    start: End = "bottom"
+    goal: End = "top"
+    connectivity: int = 8
+
+    def __post_init__(self) -> None:
+        clean = {
+            "team": parse_choice("team criterion", self.team, TEAM_CRITERIA, "team criterion"),
+            "path": parse_choice("path criterion", self.path, PATH_CRITERIA, "path criterion"),
+            "model": parse_choice("model", self.model, MODELS, "model"),
+            "start": parse_end("start", self.start),
+            "goal": parse_end("goal", self.goal),
+            "connectivity": parse_connectivity("connectivity", self.connectivity),
+        }
+        if not isinstance(self.formation, Formation):
+            raise SettingsError(f"formation must be a Formation (see make_formation), got {self.formation!r}")
+        for k, v in clean.items():
+            object.__setattr__(self, k, v)
+
+    @classmethod
+    def build(cls, formation=DEFAULT_FORMATION, *, robots=None, spacing=None, sensing_range=None,
+              rotation_step=None, **settings) -> PlanSettings:
+        """Settings from :func:`sraf.plan`'s arguments; ``None`` means the default (or the Formation's own)."""
+        form = make_formation(parse_formation("formation", formation), robots=robots, spacing=spacing,
+                              sensing_range=sensing_range, rotation_step=rotation_step)
+        unknown = set(settings) - {f.name for f in fields(cls)}
+        if unknown:
+            raise TypeError(f"unknown planner setting(s): {', '.join(sorted(unknown))}")
+        return cls(formation=form, **{k: v for k, v in settings.items() if v is not None})
+
+    def replace(self, **changes) -> PlanSettings:
+        """A copy with ``changes`` (validated); ``rotation_step=`` re-layers the formation."""
+        if "rotation_step" in changes:
+            step = changes.pop("rotation_step")
+            changes["formation"] = make_formation(changes.get("formation", self.formation), rotation_step=step)
+        return replace(self, **changes)
+
+    def to_dict(self) -> dict:
+        """Plain data (the ``settings`` of ``--json`` output and sweep rows, without the map)."""
+        f = self.formation
+        return {
+            "team": self.team, "path": self.path, "model": self.model, "rotation_step": f.rotation_step,
+            "connectivity": self.connectivity, "start": end_to_json(self.start), "goal": end_to_json(self.goal),
+            "formation": f.name, "robots": f.robots, "spacing": f.spacing, "sensing_range": f.sensing_range,
+            "offsets": [list(o) for o in f.offsets],
+        }
+
+    @classmethod
+    def from_dict(cls, data: dict) -> PlanSettings:
+        """Inverse of :meth:`to_dict` (other keys, such as ``map``, are ignored)."""
+        form = Formation.from_dict({k: data[k] for k in ("offsets", "spacing", "sensing_range", "rotation_step")}
+                                   | {"name": data.get("formation", "custom")})
+        return cls(formation=form, **{k: data[k] for k in ("team", "path", "model", "start", "goal", "connectivity")
+                                      if k in data})
+
+
+def _quiet_formation(spec) -> Formation:
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        return make_formation(spec)
