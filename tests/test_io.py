@@ -11,7 +11,8 @@ from PIL import Image
 
 import sraf
 from sraf.errors import MapError
-from sraf.formats.mapfiles import atomic_write, cell_to_world, load_map, save_map, world_to_cell
+from sraf.formats.files import atomic_write
+from sraf.formats.mapfiles import cell_to_world, load_map, save_map, world_to_cell
 
 
 def write_png(path, array, mode=None):

@@ -7,7 +7,8 @@ import sys
 
 from ..evaluate.exposure import exact_exposure, sampled_exposure
 from ..evaluate.replay import KINEMATICS, replay
-from ..formats.mapfiles import atomic_write, load_map
+from ..formats.files import atomic_write
+from ..formats.mapfiles import load_map
 from ..search.planner import plan
 from .plan import add_plan_arguments, plan_kwargs
 

@@ -46,7 +46,7 @@ import numpy as np
 
 from ..errors import SettingsError
 from ..evaluate.exposure import DEFAULT_N_POINTS, DEFAULT_N_TIME, exact_exposure, sampled_exposure
-from ..formats.mapfiles import atomic_write
+from ..formats.files import atomic_write
 from ..model.maps import paper_environment
 from ..search.planner import plan
 

@@ -44,7 +44,8 @@ import numpy as np
 
 from ..errors import SrafError
 from ..evaluate.exposure import DEFAULT_N_POINTS, DEFAULT_N_TIME, body_offsets, sampled_exposure
-from ..formats.mapfiles import atomic_write, load_map
+from ..formats.files import atomic_write
+from ..formats.mapfiles import load_map
 from ..model.formation import BUILTINS, make_formation
 from ..model.maps import ThreatMap, paper_environment
 from ..model.moves import MODELS, TEAM_CRITERIA

@@ -32,14 +32,14 @@ from __future__ import annotations
 import math
 import os
 import re
-import tempfile
 import warnings
 from pathlib import Path
 
 import numpy as np
 
-from ..errors import MapError, SrafError
+from ..errors import MapError
 from ..model.maps import ThreatMap
+from .files import atomic_write
 
 __all__ = [
     "load_map",
@@ -413,35 +413,6 @@ def load_map(path) -> ThreatMap:
         except OSError as exc:
             raise MapError(f"{path}: cannot read ({exc.strerror or exc})") from None
     return ThreatMap(_load_harm_array(path), name=str(path))
-
-
-def atomic_write(path, write) -> None:
-    """Call ``write(tmp_path)`` then rename onto ``path``: no partial file is ever left.
-
-    The temporary file sits in the same directory (so the rename is atomic)
-    and has the same extension (so writers that look at it pick the format).
-    A missing directory is a :class:`sraf.SrafError` naming it.
-    """
-    path = Path(path)
-    parent = path.parent if str(path.parent) else Path(".")
-    if not parent.is_dir():
-        raise SrafError(f"{path}: directory {str(parent)!r} does not exist")
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=path.suffix, dir=parent)
-    os.close(fd)
-    try:
-        write(Path(tmp))
-        # mkstemp makes the file private (0600); give it the mode a plain open() would
-        os.chmod(tmp, 0o666 & ~_umask())
-        os.replace(tmp, path)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
-
-
-def _umask() -> int:
-    mask = os.umask(0o022)
-    os.umask(mask)
-    return mask
 
 
 def _refuse_obstacles(tmap: ThreatMap, path: Path) -> None:

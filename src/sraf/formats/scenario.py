@@ -54,7 +54,8 @@ from ..model.moves import MODELS, TEAM_CRITERIA
 from ..search.planner import PlanResult, run_plan
 from ..search.ranking import Choice, candidates, compare
 from ..settings import PATH_CRITERIA, SIDES, PlanSettings, candidate_formations
-from .mapfiles import atomic_write, load_map
+from .files import atomic_write
+from .mapfiles import load_map
 
 __all__ = ["Scenario", "ScenarioError", "load_scenario", "save_scenario", "GENERATORS"]
 

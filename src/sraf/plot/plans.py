@@ -26,7 +26,7 @@ from matplotlib.ticker import MaxNLocator
 from PIL import Image
 
 from ..errors import SrafError
-from ..formats.mapfiles import atomic_write
+from ..formats.files import atomic_write
 from ..model.geometry import segment_stencil
 from ..model.maps import ThreatMap, as_threat_map
 from ..search.planner import PlanResult
