@@ -104,7 +104,12 @@ def cell_log_survival(tmap: ThreatMap, rows, cols) -> np.ndarray:
     h = tmap.harm[np.asarray(rows), np.asarray(cols)]
     # math.log1p, not np.log1p: the two can differ in the last bit, and a path's value must not
     # depend on how many cells were read at once
-    return np.array([math.log1p(-x) if x < 1.0 else -math.inf for x in h.ravel().tolist()]).reshape(h.shape)
+    return np.array([_ln_s(x) for x in h.ravel().tolist()]).reshape(h.shape)
+
+
+def _ln_s(harm: float) -> float:
+    # 0.0 (not -0.0) where harm is 0, -inf (not an error) where it is 1
+    return 0.0 if harm == 0.0 else math.log1p(-harm) if harm < 1.0 else -math.inf
 
 
 class MoveModel(ABC):

@@ -100,6 +100,7 @@ class PlanResult:
             "formation": self.formation.to_dict(),
             "layers": {str(j): [list(o) for o in offs] for j, offs in self.formation.layers.items()},
             "settings": dict(self.settings),
+            "step_log_survival": [[json_float(float(v)) for v in row] for row in self.step_log_survival],
             "stats": dict(self.stats),
         }
 
