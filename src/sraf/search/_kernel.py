@@ -18,7 +18,11 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
-__all__ = ["search_edges", "search_nodes"]
+__all__ = ["search_edges", "search_nodes", "CHECK_EVERY"]
+
+#: The searches look at their stop flag when ``settled & CHECK_EVERY == 0``: every 16384 settled
+#: nodes, a few milliseconds (a settled node costs well under a microsecond).
+CHECK_EVERY = (1 << 14) - 1
 
 
 # A 4-ary min-heap of (key, node) in two arrays: half the depth of a binary heap, and a
@@ -137,7 +141,7 @@ def _deltas(mv_dst, mv_dr, mv_dc, layer_start, H, W):
 
 @njit(cache=True, nogil=True, error_model="numpy")
 def search_edges(cost, mv_dst, mv_dr, mv_dc, layer_start, src_nodes, src_cost, goal, bottleneck, threshold, pred,
-                 travel, walked):
+                 travel, walked, stop):
     """Label-setting search with a weight per move and anchor, until the first goal settles.
 
     Parameters
@@ -154,10 +158,12 @@ def search_edges(cost, mv_dst, mv_dr, mv_dc, layer_start, src_nodes, src_cost, g
     travel : (M,) float array, the distance the robots travel in each move (summed over robots).
     walked : (L * H * W,) float array of zeros, or None.  Given, it is filled with the robots'
         travel to each labelled node, and equally safe paths are ranked by less travel.
+    stop : (1,) uint8 array, read every :data:`CHECK_EVERY` settled nodes; non-zero stops the
+        search (another thread sets it on Ctrl-C: compiled code cannot see signals).
 
     Returns
     -------
-    (goal_node, label, n_settled); ``goal_node`` is -1 when no goal is reachable.
+    (goal_node, label, n_settled); ``goal_node`` is -1 when no goal is reachable, -2 when stopped.
     """
     L, H, W, P = cost.shape
     HW = H * W
@@ -196,6 +202,8 @@ def search_edges(cost, mv_dst, mv_dr, mv_dc, layer_start, src_nodes, src_cost, g
             continue  # stale entry (an entry with the current key carries the current label)
         state[u] = 2
         settled += 1
+        if settled & CHECK_EVERY == 0 and stop[0]:
+            return -2, np.inf, settled
         if goal[u]:
             return u, d, settled
         l = u // HW
@@ -226,7 +234,7 @@ def search_edges(cost, mv_dst, mv_dr, mv_dc, layer_start, src_nodes, src_cost, g
 
 @njit(cache=True, nogil=True, error_model="numpy")
 def search_nodes(node_cost, flags, mv_dst, mv_dr, mv_dc, layer_start, H, W, src_nodes, src_cost, bottleneck,
-                 threshold, pred, travel, walked):
+                 threshold, pred, travel, walked, stop):
     """Label-setting search when every move into a node has the same weight (the discrete model).
 
     A move is worth the pose it enters, ``node_cost[v]``.  Nodes settle in label order and a
@@ -240,7 +248,7 @@ def search_nodes(node_cost, flags, mv_dst, mv_dr, mv_dc, layer_start, H, W, src_
     flags : (N,) unsigned int array, modified in place.  Bit ``q < P`` is set when the ``q``-th
         move of the node's layer is legal from it, bit ``P`` marks goal nodes, bit ``P + 1`` is
         set by the search on labelled nodes; ``P = flag_bits``.
-    src_nodes, src_cost, bottleneck, threshold, pred, travel, walked : as in :func:`search_edges`.
+    src_nodes, src_cost, bottleneck, threshold, pred, travel, walked, stop : as in :func:`search_edges`.
 
     Returns
     -------
@@ -279,6 +287,8 @@ def search_nodes(node_cost, flags, mv_dst, mv_dr, mv_dc, layer_start, H, W, src_
             _pop_tie(keys, vals, n, walked)
         n -= 1
         settled += 1
+        if settled & CHECK_EVERY == 0 and stop[0]:
+            return -2, np.inf, settled
         f = flags[u]
         if f & goal_bit:
             return u, d, settled

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+import threading
 import time
 from dataclasses import dataclass, field
 
@@ -324,12 +325,12 @@ def _search(lat: Lattice, weights, src: np.ndarray, goal_mask: np.ndarray, path:
 
         def run(bottleneck, threshold):
             flags = legal.copy() if path == "pmm" else legal  # the search marks nodes in place
-            return search_nodes(node_cost, flags, dst, dr, dc, lat.layer_start, h, w, src, node_cost[src],
-                                bottleneck, threshold, pred, lat.travel, _walked(lat, ties))
+            return _interruptible(search_nodes, lat.n_poses, node_cost, flags, dst, dr, dc, lat.layer_start, h, w, src,
+                                  node_cost[src], bottleneck, threshold, pred, lat.travel, _walked(lat, ties))
     elif isinstance(weights, EdgeWeights):
         def run(bottleneck, threshold):
-            return search_edges(weights.cost, dst, dr, dc, lat.layer_start, src, np.zeros(len(src)), goal_mask,
-                                bottleneck, threshold, pred, lat.travel, _walked(lat, ties))
+            return _interruptible(search_edges, lat.n_poses, weights.cost, dst, dr, dc, lat.layer_start, src, np.zeros(len(src)),
+                                  goal_mask, bottleneck, threshold, pred, lat.travel, _walked(lat, ties))
     else:
         raise TypeError(f"no search kernel for weights of type {type(weights).__name__}")
 
@@ -345,6 +346,44 @@ def _search(lat: Lattice, weights, src: np.ndarray, goal_mask: np.ndarray, path:
         node, _, more = run(False, bottleneck + slack)
         settled += more
     return node, pred, settled
+
+
+#: searches on fewer nodes than this run in the caller's thread (they end within milliseconds)
+THREAD_ABOVE = 1 << 20
+
+
+def _interruptible(kernel, n_nodes: int, *args):
+    """Run a search kernel so that Ctrl-C stops it within a fraction of a second.
+
+    Compiled code never sees signals, so a large search runs in a worker thread (the kernels
+    release the GIL) while this thread waits; on KeyboardInterrupt it raises the kernel's stop
+    flag, waits for it to return (it checks every few milliseconds) and re-raises.
+    """
+    stop = np.zeros(1, dtype=np.uint8)
+    if n_nodes < THREAD_ABOVE:
+        return kernel(*args, stop)
+    box: dict = {}
+    done = threading.Event()  # not Thread.join: a join interrupted by Ctrl-C may not wait again
+
+    def work():
+        try:
+            box["out"] = kernel(*args, stop)
+        except BaseException as exc:  # handed to the caller's thread below
+            box["exc"] = exc
+        finally:
+            done.set()
+
+    threading.Thread(target=work, name="sraf-search", daemon=True).start()
+    try:
+        while not done.wait(0.05):
+            pass
+    except KeyboardInterrupt:
+        stop[0] = 1
+        done.wait()
+        raise
+    if "exc" in box:
+        raise box["exc"]
+    return box["out"]
 
 
 def _walked(lat: Lattice, ties: bool):

@@ -1,0 +1,92 @@
+"""Ctrl-C stops a long search within a fraction of a second (compiled code cannot see signals)."""
+
+import os
+import signal
+import threading
+import time
+
+import numpy as np
+import pytest
+
+import sraf
+from sraf.model.lattice import build_lattice
+from sraf.model.moves import move_model
+from sraf.search import planner
+from sraf.search._kernel import CHECK_EVERY, search_edges, search_nodes
+
+
+@pytest.fixture(scope="module")
+def big():
+    tmap = sraf.ThreatMap(np.random.default_rng(0).uniform(0.01, 0.5, (200, 200)))
+    lat = build_lattice(tmap, sraf.make_formation("column", robots=1))
+    return tmap, lat
+
+
+def _args(lat, weights, stop_value):
+    h, w = lat.shape
+    dst, dr, dc = lat.move_arrays()
+    pred = np.empty(lat.n_poses, dtype=np.int32)
+    src = np.array([(h - 1) * w + w // 2])
+    goal = np.zeros(lat.n_poses, dtype=bool)
+    goal[w // 2] = True
+    stop = np.array([stop_value], dtype=np.uint8)
+    return h, w, dst, dr, dc, pred, src, goal, stop
+
+
+@pytest.mark.parametrize("stop_value", [0, 1])
+def test_kernels_stop_at_their_first_check_when_the_flag_is_up(big, stop_value):
+    tmap, lat = big
+    nw = move_model("discrete").weights(lat, tmap, "tspr")
+    h, w, dst, dr, dc, pred, src, goal, stop = _args(lat, nw, stop_value)
+    goal_bit = nw.legal.dtype.type(1) << nw.legal.dtype.type(lat.moves_per_layer)
+    flags = nw.legal.copy()
+    flags[goal] |= goal_bit
+    node, _, settled = search_nodes(nw.node_cost, flags, dst, dr, dc, lat.layer_start, h, w, src,
+                                    nw.node_cost[src], False, np.inf, pred, lat.travel, None, stop)
+    ew = move_model("continuous").weights(lat, tmap, "tspr")
+    node_e, _, settled_e = search_edges(ew.cost, dst, dr, dc, lat.layer_start, src, np.zeros(1), goal, False,
+                                        np.inf, pred, lat.travel, None, stop)
+    if stop_value:
+        assert (node, settled) == (-2, CHECK_EVERY + 1)
+        assert (node_e, settled_e) == (-2, CHECK_EVERY + 1)
+    else:  # the goal is 199 rows away: far more than one check's worth of nodes settle first
+        assert node == node_e == w // 2 and settled > CHECK_EVERY + 1 and settled_e > CHECK_EVERY + 1
+
+
+def test_ctrl_c_reaches_the_caller_while_a_kernel_runs_in_its_worker(monkeypatch):
+    seen = {}
+
+    def kernel(a, b, stop):  # stands in for compiled code: it only sees the stop flag
+        t0 = time.monotonic()
+        while not stop[0]:
+            if time.monotonic() - t0 > 10:
+                return "ran to the end"
+            time.sleep(0.001)
+        seen["stopped_after"] = time.monotonic() - t0
+        return -2, np.inf, 0
+
+    monkeypatch.setattr(planner, "THREAD_ABOVE", 0)
+    timer = threading.Timer(0.3, lambda: os.kill(os.getpid(), signal.SIGINT))
+    timer.start()
+    t0 = time.monotonic()
+    with pytest.raises(KeyboardInterrupt):
+        planner._interruptible(kernel, 10, None, None)
+    assert time.monotonic() - t0 < 1.3
+    assert 0.2 < seen["stopped_after"] < 1.3
+
+
+def test_a_kernel_error_in_the_worker_is_raised_in_the_caller(monkeypatch):
+    def kernel(stop):
+        raise ZeroDivisionError("from the worker")
+
+    monkeypatch.setattr(planner, "THREAD_ABOVE", 0)
+    with pytest.raises(ZeroDivisionError, match="from the worker"):
+        planner._interruptible(kernel, 10)
+
+
+def test_threaded_and_inline_searches_give_the_same_plan(monkeypatch):
+    harm = sraf.paper_environment(2)
+    inline = sraf.plan(harm, "wedge", rotation_step=90, model="continuous", path="pmm")
+    monkeypatch.setattr(planner, "THREAD_ABOVE", 0)
+    threaded = sraf.plan(harm, "wedge", rotation_step=90, model="continuous", path="pmm")
+    assert threaded == inline
