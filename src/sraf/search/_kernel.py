@@ -68,32 +68,36 @@ def _pop(keys, vals, n):
     vals[i] = val
 
 
-# The same heap with ties between equal keys broken by ``walked`` (the distance the robots
-# travelled to reach each node): among equally safe paths the one in which the robots
-# travel least wins, or a zero-harm region lets the plan wander and zigzag.  Ties only
+# The same heap with ties between equal keys broken by the robots' travel to the node when it
+# was pushed (``wks``, carried by the entry so that a later improvement of the node's travel
+# never breaks the heap order): among equally safe paths the one in which the robots travel
+# least wins, or a zero-harm region lets the plan wander and zigzag.  Ties only
 # happen where moves cost exactly 0 and the tie test costs 10-40% of the search's speed,
 # so the planner passes ``walked=None`` when no move is free and the kernels, branching on
 # that argument (numba prunes ``is None`` branches on a function's own arguments), then
 # use the plain heap above.
 @njit(cache=True, nogil=True, inline="always", error_model="numpy")
-def _push_tie(keys, vals, n, key, val, walked):
+def _push_tie(keys, wks, vals, n, key, wk, val):
     i = n
     while i > 0:
         p = (i - 1) >> 2
         kp = keys[p]
-        if kp < key or (kp == key and walked[vals[p]] <= walked[val]):
+        if kp < key or (kp == key and wks[p] <= wk):
             break
         keys[i] = kp
+        wks[i] = wks[p]
         vals[i] = vals[p]
         i = p
     keys[i] = key
+    wks[i] = wk
     vals[i] = val
 
 
 @njit(cache=True, nogil=True, inline="always", error_model="numpy")
-def _pop_tie(keys, vals, n, walked):
+def _pop_tie(keys, wks, vals, n):
     n -= 1
     key = keys[n]
+    wk = wks[n]
     val = vals[n]
     i = 0
     while True:
@@ -102,18 +106,22 @@ def _pop_tie(keys, vals, n, walked):
             break
         best = ch
         bk = keys[ch]
+        bw = wks[ch]
         last = ch + 4 if ch + 4 <= n else n
         for j in range(ch + 1, last):
             kj = keys[j]
-            if kj < bk or (kj == bk and walked[vals[j]] < walked[vals[best]]):
+            if kj < bk or (kj == bk and wks[j] < bw):
                 bk = kj
+                bw = wks[j]
                 best = j
-        if key < bk or (key == bk and walked[val] <= walked[vals[best]]):
+        if key < bk or (key == bk and wk <= bw):
             break
         keys[i] = bk
+        wks[i] = bw
         vals[i] = vals[best]
         i = best
     keys[i] = key
+    wks[i] = wk
     vals[i] = val
 
 
@@ -174,6 +182,7 @@ def search_edges(cost, mv_dst, mv_dr, mv_dc, layer_start, src_nodes, src_cost, g
     state = np.zeros(N, np.uint8)  # 0 unseen, 1 labelled, 2 settled; "labelled at inf" is still reached
     keys = np.empty(1 << 12, np.float64)
     vals = np.empty(1 << 12, pred.dtype)
+    wks = np.empty(1 << 12 if walked is not None else 1, np.float64)
     n = 0
     for i in range(src_nodes.shape[0]):
         v = src_nodes[i]
@@ -184,10 +193,12 @@ def search_edges(cost, mv_dst, mv_dr, mv_dc, layer_start, src_nodes, src_cost, g
             pred[v] = -1
             if n == keys.shape[0]:
                 keys, vals = _grow(keys), _grow(vals)
+                if walked is not None:
+                    wks = _grow(wks)
             if walked is None:
                 _push(keys, vals, n, d, v)
             else:
-                _push_tie(keys, vals, n, d, v, walked)
+                _push_tie(keys, wks, vals, n, d, 0.0, v)
             n += 1
     settled = 0
     while n > 0:
@@ -195,11 +206,15 @@ def search_edges(cost, mv_dst, mv_dr, mv_dc, layer_start, src_nodes, src_cost, g
         u = vals[0]
         if walked is None:
             _pop(keys, vals, n)
+            n -= 1
+            if state[u] == 2 or d > dist[u]:
+                continue  # stale entry (an entry with the current key carries the current label)
         else:
-            _pop_tie(keys, vals, n, walked)
-        n -= 1
-        if state[u] == 2 or d > dist[u]:
-            continue  # stale entry (an entry with the current key carries the current label)
+            wk = wks[0]
+            _pop_tie(keys, wks, vals, n)
+            n -= 1
+            if state[u] == 2 or d > dist[u] or wk > walked[u]:
+                continue  # stale: the node was pushed again with a better (cost, travel) label
         state[u] = 2
         settled += 1
         if settled & CHECK_EVERY == 0 and stop[0]:
@@ -218,16 +233,17 @@ def search_edges(cost, mv_dst, mv_dr, mv_dc, layer_start, src_nodes, src_cost, g
             nd = (d if d >= w else w) if bottleneck else d + w
             if state[v] == 0 or nd < dist[v] or (walked is not None and nd == dist[v] and walked[u] + travel[k] < walked[v]):
                 dist[v] = nd
-                if walked is not None:
-                    walked[v] = walked[u] + travel[k]  # before the push, which orders ties by it
                 state[v] = 1
                 pred[v] = u
                 if n == keys.shape[0]:
                     keys, vals = _grow(keys), _grow(vals)
+                    if walked is not None:
+                        wks = _grow(wks)
                 if walked is None:
                     _push(keys, vals, n, nd, v)
                 else:
-                    _push_tie(keys, vals, n, nd, v, walked)
+                    walked[v] = walked[u] + travel[k]
+                    _push_tie(keys, wks, vals, n, nd, walked[v], v)
                 n += 1
     return -1, np.inf, settled
 
@@ -237,10 +253,11 @@ def search_nodes(node_cost, flags, mv_dst, mv_dr, mv_dc, layer_start, H, W, src_
                  threshold, pred, travel, walked, stop):
     """Label-setting search when every move into a node has the same weight (the discrete model).
 
-    A move is worth the pose it enters, ``node_cost[v]``.  Nodes settle in label order and a
-    label (cost, travel) is monotone in its predecessor's, so the first relaxation of a node is
-    final: each node enters the heap once, no label is ever updated and no distance array is
-    needed.
+    A move is worth the pose it enters, ``node_cost[v]``, so the first relaxation of a node
+    already has its best cost: without ties to break (``walked`` None) each node enters the heap
+    once and no distance array is kept.  With ``walked``, an equally costly later predecessor
+    that brings less travel relabels the node (pushed again, the stale entry skipped), so the
+    path is the best in (cost, travel) order.
 
     Parameters
     ----------
@@ -263,6 +280,15 @@ def search_nodes(node_cost, flags, mv_dst, mv_dr, mv_dc, layer_start, H, W, src_
     delta = _deltas(mv_dst, mv_dr, mv_dc, layer_start, H, W)
     keys = np.empty(1 << 12, np.float64)
     vals = np.empty(1 << 12, pred.dtype)  # int32 below 2**31 poses: a smaller heap
+    # Breaking ties by travel needs labels: a node's first relaxation has its best cost, but a
+    # later predecessor of equal cost may bring it with less travel (a straight step instead of
+    # a diagonal one), so equal-cost improvements are pushed again and stale entries skipped.
+    # A settled node's travel is set to -inf: no equal-cost relabel can pass it (a node settled
+    # before its neighbour carries no more travel), and its stale entries are skipped.
+    tie = walked is not None
+    wks = np.empty(1 << 12 if tie else 1, np.float64)
+    dist = np.empty(flags.shape[0] if tie else 1, np.float64)
+    wu = 0.0
     n = 0
     for i in range(src_nodes.shape[0]):
         v = src_nodes[i]
@@ -272,10 +298,13 @@ def search_nodes(node_cost, flags, mv_dst, mv_dr, mv_dc, layer_start, H, W, src_
             pred[v] = -1
             if n == keys.shape[0]:
                 keys, vals = _grow(keys), _grow(vals)
+                if walked is not None:
+                    wks = _grow(wks)
             if walked is None:
                 _push(keys, vals, n, d, v)
             else:
-                _push_tie(keys, vals, n, d, v, walked)
+                dist[v] = d
+                _push_tie(keys, wks, vals, n, d, 0.0, v)
             n += 1
     settled = 0
     while n > 0:
@@ -283,9 +312,15 @@ def search_nodes(node_cost, flags, mv_dst, mv_dr, mv_dc, layer_start, H, W, src_
         u = vals[0]
         if walked is None:
             _pop(keys, vals, n)
+            n -= 1
         else:
-            _pop_tie(keys, vals, n, walked)
-        n -= 1
+            wk = wks[0]
+            _pop_tie(keys, wks, vals, n)
+            n -= 1
+            if wk > walked[u]:
+                continue  # stale: pushed again with less travel, or settled already
+            wu = wk
+            walked[u] = -np.inf
         settled += 1
         if settled & CHECK_EVERY == 0 and stop[0]:
             return -2, np.inf, settled
@@ -299,19 +334,29 @@ def search_nodes(node_cost, flags, mv_dst, mv_dr, mv_dc, layer_start, H, W, src_
                 continue
             v = u + delta[k]
             if flags[v] & seen_bit:
-                continue
-            w = node_cost[v]
-            if w > threshold:
-                continue
-            flags[v] |= seen_bit
+                if walked is None or not wu + travel[k] < walked[v]:
+                    continue
+                w = node_cost[v]
+                nd = (d if d >= w else w) if bottleneck else d + w
+                if nd != dist[v]:
+                    continue  # an equally costly label with less travel: relabel it below
+            else:
+                w = node_cost[v]
+                if w > threshold:
+                    continue
+                nd = (d if d >= w else w) if bottleneck else d + w
+                flags[v] |= seen_bit
+                if walked is not None:
+                    dist[v] = nd
             pred[v] = u
-            if walked is not None:
-                walked[v] = walked[u] + travel[k]
             if n == keys.shape[0]:
                 keys, vals = _grow(keys), _grow(vals)
+                if walked is not None:
+                    wks = _grow(wks)
             if walked is None:
-                _push(keys, vals, n, (d if d >= w else w) if bottleneck else d + w, v)
+                _push(keys, vals, n, nd, v)
             else:
-                _push_tie(keys, vals, n, (d if d >= w else w) if bottleneck else d + w, v, walked)
+                walked[v] = wu + travel[k]
+                _push_tie(keys, wks, vals, n, nd, walked[v], v)
             n += 1
     return -1, np.inf, settled

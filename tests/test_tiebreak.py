@@ -1,0 +1,85 @@
+"""Among equally safe paths the robots travel the least (DESIGN.md section 1), in the discrete model.
+
+The reference is written from the design alone: a lexicographic Dijkstra over (harm count,
+travel) on an explicit lattice of a rigid formation.  With harm 0 or 0.5 only, a path's value
+is exactly ``(1/2) ** count`` where ``count`` counts (robot, pose) pairs on harmful cells, so
+"equally safe" is an integer comparison and ties are plentiful.
+"""
+
+import heapq
+import math
+
+import numpy as np
+import pytest
+
+import sraf
+
+STEPS8 = [(-1, 0), (0, 1), (1, 0), (0, -1), (-1, 1), (1, 1), (1, -1), (-1, -1)]
+FORMATIONS = {"single": [(0, 0)], "column2": [(0, 0), (1, 0)], "line2": [(0, 0), (0, 1)]}
+
+
+def reference(harm, obstacles, offsets, connectivity):
+    """Best (count, travel) from the bottom edge to the top edge; the error class when there is none."""
+    h, w = harm.shape
+    free = ~obstacles
+
+    def valid(r, c):
+        return all(0 <= r + dr < h and 0 <= c + dc < w and free[r + dr, c + dc] for dr, dc in offsets)
+
+    def count(r, c):
+        return sum(int(harm[r + dr, c + dc] > 0) for dr, dc in offsets)
+
+    def sweeps_ok(r, c, sr, sc):  # a diagonal step overlaps the two side cells with positive area
+        return sr == 0 or sc == 0 or all(free[r + dr + sr, c + dc] and free[r + dr, c + dc + sc] for dr, dc in offsets)
+
+    steps = STEPS8[:4] if connectivity == 4 else STEPS8
+    per_move = {s: len(offsets) * math.hypot(*s) for s in steps}
+    best = {}
+    heap = []
+    poses = [(r, c) for r in range(h) for c in range(w) if valid(r, c)]
+    if not any(r + dr == 0 for r, _ in poses for dr, _ in offsets):
+        return sraf.SettingsError  # the formation fits nowhere along the goal edge
+    for r, c in poses:
+        if any(r + dr == h - 1 for dr, _ in offsets):
+            heapq.heappush(heap, (count(r, c), 0.0, r, c))
+    if not heap:
+        return sraf.SettingsError  # nor along the start edge
+    while heap:
+        n, t, r, c = heapq.heappop(heap)
+        if (r, c) in best:
+            continue
+        best[(r, c)] = (n, t)
+        if any(r + dr == 0 for dr, _ in offsets):
+            return n, t
+        for sr, sc in steps:
+            rr, cc = r + sr, c + sc
+            if valid(rr, cc) and (rr, cc) not in best and sweeps_ok(r, c, sr, sc):
+                heapq.heappush(heap, (n + count(rr, cc), t + per_move[(sr, sc)], rr, cc))
+    return sraf.NoPathError
+
+
+def _case(seed):
+    rng = np.random.default_rng(seed)
+    h, w = int(rng.integers(4, 8)), int(rng.integers(4, 9))
+    harm = np.where(rng.random((h, w)) < 0.6, 0.0, 0.5)  # mostly harm-free: many equally safe paths
+    obstacles = rng.random((h, w)) < 0.12
+    return harm, obstacles
+
+
+@pytest.mark.parametrize("connectivity", [4, 8])
+@pytest.mark.parametrize("form", sorted(FORMATIONS))
+@pytest.mark.parametrize("seed", range(50))
+def test_discrete_plans_travel_least_among_equally_safe_paths(seed, form, connectivity):
+    harm, obstacles = _case(seed)
+    offsets = FORMATIONS[form]
+    ref = reference(harm, obstacles, offsets, connectivity)
+    if not isinstance(ref, tuple):
+        with pytest.raises(ref):
+            sraf.plan(harm, offsets, obstacles=obstacles, connectivity=connectivity)
+        return
+    res = sraf.plan(harm, offsets, obstacles=obstacles, connectivity=connectivity)
+    # re-evaluated from the returned cells, not from the planner's numbers
+    count = sum(int(harm[r, c] > 0) for step in res.cells for r, c in step)
+    travel = sum(math.dist(a, b) for s0, s1 in zip(res.cells[:-1], res.cells[1:]) for a, b in zip(s0, s1))
+    assert count == ref[0]
+    assert travel == pytest.approx(ref[1], abs=1e-9)
