@@ -7,11 +7,13 @@ import math
 import numpy as np
 import pytest
 
+import reference as R
 import sraf
 from sraf.errors import SettingsError
 from sraf.evaluate.exposure import (
     body_offsets,
     exact_exposure,
+    plan_cells,
     sampled_exposure,
     trajectories_from_cells,
 )
@@ -109,30 +111,60 @@ def test_exact_against_numerical_integral(env1, plans):
     cells = np.asarray(res.cells)
     ex = exact_exposure(res, env1)
     for i in range(cells.shape[1]):
-        want = 0.0
+        want_time = want_path = 0.0
         for s in range(res.steps):
             a, b = cells[s, i], cells[s + 1, i]
-            want += nls[tuple(a)] if (a == b).all() else overlap_time_integral(a, b, nls)
-        assert ex.robot_time_integral[i] == pytest.approx(want, rel=1e-5)
+            if (a == b).all():
+                want_time += nls[tuple(a)]
+            else:
+                # a move lasts one time unit, so its distance integral is its length times its time integral
+                v = overlap_time_integral(a, b, nls)
+                want_time += v
+                want_path += math.hypot(*(b - a)) * v
+        assert ex.robot_time_integral[i] == pytest.approx(want_time, rel=1e-5)
+        assert ex.robot_path_integral[i] == pytest.approx(want_path, rel=1e-5)
 
 
 def test_path_integral_is_continuous_team_survival(env1, plans):
+    logs = env1.log_survivability().tolist()
     for name in ("continuous", "rotating"):
         res = plans[name]
-        assert exact_exposure(res, env1).path_integral == pytest.approx(-res.log_team_survival, rel=1e-10)
         ex = exact_exposure(res, env1)
-        for got, surv in zip(ex.robot_path_integral, res.robot_survival):
+        assert ex.path_integral == pytest.approx(-res.log_team_survival, rel=1e-10)
+        for i, (got, surv) in enumerate(zip(ex.robot_path_integral, res.robot_survival)):
             assert math.exp(-got) == pytest.approx(surv, rel=1e-9)
+            # the reference model's exact rational stencils
+            want = -sum(R.segment_log_survival(logs, a[i], b[i]) for a, b in zip(res.cells, res.cells[1:]))
+            assert got == pytest.approx(want, rel=1e-12)
 
 
 def test_orthogonal_moves_time_equals_path():
     harm = np.linspace(0.0, 0.6, 12).reshape(4, 3)
+    nls = -np.log1p(-harm)
     cells = [[(3, 1)], [(2, 1)], [(2, 2)], [(1, 2)], [(0, 2)]]
     ex = exact_exposure(cells, harm)
-    assert ex.time_integral == pytest.approx(ex.path_integral)
+    # an orthogonal unit move sweeps half of each of its two cells
+    want = sum(0.5 * (nls[a] + nls[b]) for (a,), (b,) in zip(cells, cells[1:]))
+    assert ex.path_integral == pytest.approx(want, rel=1e-12)
+    assert ex.time_integral == pytest.approx(want, rel=1e-12)
+    assert ex.metric == pytest.approx(want / 4, rel=1e-12) and ex.duration == 4.0
     # diagonal: time integral = path integral / sqrt(2)
     exd = exact_exposure([[(1, 0)], [(0, 1)]], harm)
     assert exd.time_integral == pytest.approx(exd.path_integral / math.sqrt(2))
+
+
+def test_pivot_stands_in_its_cell_for_the_step():
+    """A rotation's pivot keeps its cell: exposed to it for the whole step in time, not at all over distance."""
+    harm = np.array([[0.1, 0.2], [0.3, 0.4]])
+    nls = -np.log1p(-harm)
+    ex = exact_exposure([[(1, 1), (1, 0)], [(1, 1), (0, 1)]], harm)
+    assert ex.robot_time_integral[0] == pytest.approx(nls[1, 1], rel=1e-12)
+    assert ex.robot_path_integral[0] == 0.0
+    # the paper's diagonal constants: sqrt(2)/3 on the two cells left and entered, sqrt(2)/6 on the other two
+    diag = math.sqrt(2) / 3 * (nls[1, 0] + nls[0, 1]) + math.sqrt(2) / 6 * (nls[0, 0] + nls[1, 1])
+    assert ex.robot_path_integral[1] == pytest.approx(diag, rel=1e-12)
+    assert ex.robot_time_integral[1] == pytest.approx(diag / math.sqrt(2), rel=1e-12)
+    assert ex.metric == pytest.approx((nls[1, 1] + diag / math.sqrt(2)) / 2, rel=1e-12)
 
 
 def test_infinite_exposure_is_inf_not_nan():
@@ -176,16 +208,32 @@ def test_arbitrary_trajectory_and_outside():
 
 
 def test_body_offsets_and_errors():
-    o = body_offsets(9)
-    assert o.shape == (9, 2)
-    assert sorted(set(np.round(o[:, 0], 12).tolist())) == pytest.approx([-1 / 3, 0.0, 1 / 3])
+    third = 1 / 3
+    want = [[-third, -third], [-third, 0], [-third, third], [0, -third], [0, 0], [0, third],
+            [third, -third], [third, 0], [third, third]]
+    assert np.allclose(body_offsets(9), want, rtol=0, atol=1e-15)
+    assert body_offsets(1).tolist() == [[0.0, 0.0]]
     with pytest.raises(SettingsError, match="perfect square"):
         sampled_exposure([[(0, 0)], [(0, 0)]], [[0.1]], n_points=5)
     with pytest.raises(SettingsError, match="n_time"):
         sampled_exposure([[(0, 0)], [(0, 0)]], [[0.1]], n_time=0)
-    with pytest.raises(SettingsError, match="off the"):
+    off = r"the plan leaves the 1x2 map: robot 0 at step 1 is on cell \(0, 3\), off the map"
+    with pytest.raises(SettingsError, match=off):
         sampled_exposure([[(0, 0)], [(0, 3)]], [[0.1, 0.2]])
+    with pytest.raises(SettingsError, match=off):
+        exact_exposure([[(0, 0)], [(0, 3)]], [[0.1, 0.2]])
     with pytest.raises(SettingsError, match="times must be non-decreasing"):
         sampled_exposure([np.array([[1.0, 0, 0], [0.0, 0, 0]])], [[0.1]])
     with pytest.raises(SettingsError, match="grid plan"):
         exact_exposure([np.array([[0.0, 0, 0], [1.0, 0, 0]])], [[0.1]])
+
+
+def test_plan_cells():
+    assert plan_cells([[(1, 0), (2, 0)], [(0, 0), (1, 0)]]).tolist() == [[[1, 0], [2, 0]], [[0, 0], [1, 0]]]
+    assert plan_cells([[(1, 0)]]).dtype == np.int64
+    with pytest.raises(SettingsError, match=r"shape \(steps \+ 1, robots, 2\), got \(2, 3\)"):
+        plan_cells([[1, 0, 2], [0, 0, 1]])
+    with pytest.raises(SettingsError, match="integer"):
+        plan_cells([[(0.5, 0)]])
+    with pytest.raises(SettingsError, match=r"robot 1 at step 0 is on cell \(-1, 0\)"):
+        plan_cells([[(0, 0), (-1, 0)]], sraf.ThreatMap([[0.1]]))

@@ -7,9 +7,10 @@ import math
 import numpy as np
 import pytest
 
+import reference as R
 import sraf
 from sraf.errors import SettingsError
-from sraf.evaluate.montecarlo import event_probabilities, simulate_survival, wilson_interval
+from sraf.evaluate.montecarlo import event_probabilities, montecarlo_survival, wilson_interval
 
 TRIALS = 20_000
 
@@ -29,12 +30,38 @@ def cases():
     ]
 
 
-def test_predictions_match_planner(cases):
+def reference_log_survival(harm, cells, model):
+    """Each robot's ln survival along ``cells``, from DESIGN.md by the independent reference model."""
+    logs = [[R._log(1.0 - h) for h in row] for row in np.asarray(harm).tolist()]
+    k = len(cells[0])
+    if model == "discrete":  # every pose visited, the start included
+        return [sum(logs[step[i][0]][step[i][1]] for step in cells) for i in range(k)]
+    return [sum(R.segment_log_survival(logs, a[i], b[i]) for a, b in zip(cells, cells[1:])) for i in range(k)]
+
+
+def test_predictions_match_planner_and_reference(cases):
     for harm, res in cases:
-        est = simulate_survival(res, harm, trials=10, seed=0)
+        est = montecarlo_survival(res, harm, trials=10, seed=0)
         assert est.model == res.settings["model"]
-        assert est.predicted_team == pytest.approx(res.team_survival, rel=1e-9)
-        assert est.predicted_robots == pytest.approx(res.robot_survival, rel=1e-9)
+        assert est.predicted_team == pytest.approx(res.team_survival, rel=1e-12)
+        assert est.predicted_robots == pytest.approx(res.robot_survival, rel=1e-12)
+        for model in ("discrete", "continuous"):
+            want = reference_log_survival(harm, res.cells, model)
+            other = montecarlo_survival(res, harm, model=model, trials=10, seed=0)
+            assert other.predicted_robots == pytest.approx([math.exp(x) for x in want], rel=1e-10)
+            assert other.predicted_team == pytest.approx(math.exp(sum(want)), rel=1e-10)
+
+
+def test_events_read_the_map_given_not_the_plans(cases):
+    """Evaluating a plan on another map (e.g. the true threats) uses that map."""
+    harm, res = cases[0]
+    truth = np.clip(harm * 3.0, 0.0, 1.0)
+    cells = np.asarray(res.cells)
+    want = truth[cells[..., 0], cells[..., 1]]
+    assert event_probabilities(res, truth, "discrete") == pytest.approx(want, rel=1e-12)
+    est = montecarlo_survival(res, truth, trials=10, seed=0)
+    assert est.predicted_team == pytest.approx(float(np.prod(1.0 - want)), rel=1e-12)
+    assert est.predicted_team < res.team_survival
 
 
 def test_calibration(cases):
@@ -46,8 +73,8 @@ def test_calibration(cases):
     """
     inside95, checks = 0, 0
     for n, (harm, res) in enumerate(cases):
-        e95 = simulate_survival(res, harm, trials=TRIALS, seed=100 + n)
-        e999 = simulate_survival(res, harm, trials=TRIALS, seed=100 + n, confidence=0.999)
+        e95 = montecarlo_survival(res, harm, trials=TRIALS, seed=100 + n)
+        e999 = montecarlo_survival(res, harm, trials=TRIALS, seed=100 + n, confidence=0.999)
         assert 0.01 < res.team_survival < 0.99, "a calibration case must not be trivial"
         pairs = [(e95.team, e999.team, res.team_survival)] + list(zip(e95.robots, e999.robots, res.robot_survival))
         for p95, p999, pred in pairs:
@@ -62,10 +89,10 @@ def test_calibration(cases):
 def test_wrong_predictions_are_rejected(cases):
     """Power: a 10 % relative error, or the other model's events, fall outside the interval."""
     harm, res = cases[1]  # continuous, rotating wedge
-    est = simulate_survival(res, harm, trials=TRIALS, seed=5)
+    est = montecarlo_survival(res, harm, trials=TRIALS, seed=5)
     assert not est.team.contains(res.team_survival * 0.9)
     assert not est.team.contains(min(1.0, res.team_survival * 1.1))
-    other = simulate_survival(res, harm, model="discrete", trials=TRIALS, seed=5)
+    other = montecarlo_survival(res, harm, model="discrete", trials=TRIALS, seed=5)
     assert abs(other.predicted_team - res.team_survival) > 0.05
     assert not other.team.contains(res.team_survival)
 
@@ -86,28 +113,37 @@ def test_event_models_by_hand():
 
 def test_certain_harm_and_no_move():
     harm = [[1.0], [0.0]]
-    est = simulate_survival([[(1, 0)], [(0, 0)]], harm, model="continuous", trials=500, seed=1)
+    est = montecarlo_survival([[(1, 0)], [(0, 0)]], harm, model="continuous", trials=500, seed=1)
     assert est.team.successes == 0 and est.predicted_team == 0.0 and est.team.low == 0.0
-    still = simulate_survival([[(1, 0)]], harm, model="continuous", trials=50, seed=1)
+    still = montecarlo_survival([[(1, 0)]], harm, model="continuous", trials=50, seed=1)
     assert still.team.estimate == 1.0 and still.team.high == 1.0
 
 
 def test_seeded_and_deterministic(cases):
     harm, res = cases[0]
-    a = simulate_survival(res, harm, trials=3000, seed=11)
-    b = simulate_survival(res, harm, trials=3000, seed=11)
-    c = simulate_survival(res, harm, trials=3000, seed=12)
+    a = montecarlo_survival(res, harm, trials=3000, seed=11)
+    b = montecarlo_survival(res, harm, trials=3000, seed=11)
+    c = montecarlo_survival(res, harm, trials=3000, seed=12)
     assert a == b
     assert a.team.successes != c.team.successes or a.robots != c.robots
+
+
+@pytest.mark.parametrize("case,team,robots", [(0, 1819, [2504, 2615, 2488]), (1, 1641, [2588, 2306, 2451])])
+def test_same_seed_same_counts_as_before(cases, case, team, robots):
+    """Counts recorded with the first release's event code: a refactor must not change what a seed draws."""
+    harm, res = cases[case]
+    est = montecarlo_survival(res, harm, trials=3000, seed=11)
+    assert (est.team.successes, [p.successes for p in est.robots]) == (team, robots)
+    assert est.expected_survivors == sum(robots) / 3000
 
 
 def test_chunking_does_not_change_results(cases, monkeypatch):
     import sraf.evaluate.montecarlo as mc
 
     harm, res = cases[2]
-    whole = simulate_survival(res, harm, trials=2000, seed=3)
+    whole = montecarlo_survival(res, harm, trials=2000, seed=3)
     monkeypatch.setattr(mc, "_CHUNK_DRAWS", 1000)  # many small chunks
-    assert simulate_survival(res, harm, trials=2000, seed=3) == whole
+    assert montecarlo_survival(res, harm, trials=2000, seed=3) == whole
 
 
 def test_wilson_interval():
@@ -116,9 +152,16 @@ def test_wilson_interval():
     z = 1.959963984540054
     assert wilson_interval(0, 40)[1] == pytest.approx(z * z / (40 + z * z))
     assert wilson_interval(40, 40) == (pytest.approx(40 / (40 + z * z)), 1.0)
-    with pytest.raises(SettingsError):
+    with pytest.raises(SettingsError, match="trials must be positive, got 0"):
         wilson_interval(1, 0)
-    with pytest.raises(SettingsError):
-        simulate_survival([[(0, 0)]], [[0.1]], trials=0)
-    with pytest.raises(SettingsError, match="model"):
-        simulate_survival([[(0, 0)]], [[0.1]], model="fuzzy")
+    with pytest.raises(SettingsError, match=r"confidence must be in \(0, 1\)"):
+        wilson_interval(1, 2, confidence=1.0)
+
+
+def test_bad_arguments():
+    with pytest.raises(SettingsError, match="trials must be a positive integer, got 0"):
+        montecarlo_survival([[(0, 0)]], [[0.1]], trials=0)
+    with pytest.raises(SettingsError, match="model 'fuzzy' is unknown; choose one of discrete, continuous"):
+        montecarlo_survival([[(0, 0)]], [[0.1]], model="fuzzy")
+    with pytest.raises(SettingsError, match=r"the plan leaves the 1x2 map: robot 1 at step 1 is on cell \(1, 0\)"):
+        event_probabilities([[(0, 0), (0, 1)], [(0, 1), (1, 0)]], [[0.1, 0.2]], "continuous")

@@ -5,12 +5,14 @@ from __future__ import annotations
 import json
 import sys
 
-from ..evaluate.exposure import exact_exposure, sampled_exposure
+from ..evaluate.exposure import DEFAULT_N_POINTS, DEFAULT_N_TIME, exact_exposure, sampled_exposure
 from ..evaluate.replay import KINEMATICS, replay
 from ..formats.files import atomic_write
-from ..formats.mapfiles import load_map
-from ..search.planner import plan
-from .plan import add_plan_arguments, plan_kwargs
+from ..formats.mapfiles import MAP_SUFFIXES
+from ..numbers import json_float
+from ..search.planner import run_plan
+from . import UsageError
+from .plan import add_plan_arguments, scenario_from_args
 
 __all__ = ["register", "run"]
 
@@ -18,13 +20,16 @@ __all__ = ["register", "run"]
 def register(sub) -> None:
     p = sub.add_parser("simulate", help="replay a plan in the IR-SIM robot simulator and measure its exposure",
                        description=__doc__)
-    p.add_argument("--map", required=True, metavar="FILE", help="harm map (.csv or .npy)")
+    p.add_argument("--map", required=True, metavar="FILE",
+                   help=f"harm map in any map format ({', '.join(MAP_SUFFIXES)}; see docs/maps.md)")
     add_plan_arguments(p)
     p.add_argument("--kinematics", default="omni", choices=KINEMATICS, help="omnidirectional or differential drive")
     p.add_argument("--speed", type=float, default=1.0, help="top speed, metres per second (default 1)")
     p.add_argument("--step-time", type=float, default=0.1, help="simulator time step, seconds (default 0.1)")
-    p.add_argument("--n-time", type=int, default=10, help="exposure time samples per plan step (default 10)")
-    p.add_argument("--n-points", type=int, default=9, help="exposure points per robot body, a square (default 9)")
+    p.add_argument("--n-time", type=int, default=DEFAULT_N_TIME,
+                   help=f"exposure time samples per plan step (default {DEFAULT_N_TIME})")
+    p.add_argument("--n-points", type=int, default=DEFAULT_N_POINTS,
+                   help=f"exposure points per robot body, a square (default {DEFAULT_N_POINTS})")
     p.add_argument("--gif", metavar="FILE", default=None, help="save an animation of the replay")
     p.add_argument("--world", metavar="FILE", default=None, help="also save the generated IR-SIM world file (YAML)")
     p.add_argument("--json", action="store_true", help="print one JSON object")
@@ -32,8 +37,13 @@ def register(sub) -> None:
 
 
 def run(args) -> int:
-    tmap = load_map(args.map)
-    result = plan(tmap, args.formation, robots=args.robots, **plan_kwargs(args))
+    sc = scenario_from_args(args)
+    if sc.candidates is not None:
+        # a replay drives one plan; choosing among formations is sraf compare's job
+        raise UsageError(f"--formation {args.formation!r}: sraf simulate replays one formation; "
+                         "choose one with sraf compare first")
+    tmap = sc.threat_map()
+    result = run_plan(tmap, sc.plan_settings())
     rep = replay(result, tmap, kinematics=args.kinematics, speed=args.speed, step_time=args.step_time,
                  gif=args.gif, n_time=args.n_time, n_points=args.n_points)
     if args.world:
@@ -46,8 +56,8 @@ def run(args) -> int:
             "robot_survival": list(result.robot_survival), "steps": result.steps,
             "poses": [list(p) for p in result.poses], "cells": [[list(c) for c in s] for s in result.cells],
             "settings": dict(result.settings),
-            "planned_metric": _num(planned.metric), "exact_metric": _num(exact.metric),
-            "simulated_metric": _num(rep.exposure.metric), "arrived": rep.arrived, "sim_steps": rep.sim_steps,
+            "planned_metric": json_float(planned.metric), "exact_metric": json_float(exact.metric),
+            "simulated_metric": json_float(rep.exposure.metric), "arrived": rep.arrived, "sim_steps": rep.sim_steps,
             "sim_time": rep.sim_time, "kinematics": rep.kinematics, "gif": rep.gif,
         }
         json.dump(out, sys.stdout, allow_nan=False)
@@ -66,7 +76,3 @@ def run(args) -> int:
         if rep.gif:
             sys.stdout.write(f"animation   {rep.gif}\n")
     return 0
-
-
-def _num(x: float):
-    return x if x != float("inf") else "inf"

@@ -47,8 +47,8 @@ from dataclasses import asdict, dataclass
 import numpy as np
 
 from ..errors import SettingsError
-from ..model.geometry import segment_stencil
 from ..model.maps import ThreatMap, as_threat_map
+from ..model.moves import cell_log_survival, move_model
 
 __all__ = [
     "SampledExposure",
@@ -151,10 +151,21 @@ class ExactExposure:
 # ---------------------------------------------------------------------------
 
 
-def plan_cells(result_or_cells) -> np.ndarray:
-    """Cells per step per robot as an int array of shape ``(T + 1, k, 2)``.
+def plan_cells(result_or_cells, tmap: ThreatMap | None = None) -> np.ndarray:
+    """Cells per step per robot as an int array of shape ``(T + 1, k, 2)``, checked to lie on ``tmap``.
 
     Accepts a :class:`sraf.PlanResult` (its ``cells``) or the cells themselves.
+    With a map, a cell off it is a :class:`sraf.SettingsError` naming the robot,
+    the step and the cell (every evaluator reads the map at the plan's cells).
+
+    Examples
+    --------
+    >>> plan_cells([[(1, 0)], [(0, 0)]]).shape
+    (2, 1, 2)
+    >>> plan_cells([[(0, 0)], [(0, 3)]], as_threat_map([[0.1, 0.2]]))
+    Traceback (most recent call last):
+    ...
+    sraf.errors.SettingsError: the plan leaves the 1x2 map: robot 0 at step 1 is on cell (0, 3), off the map
     """
     cells = getattr(result_or_cells, "cells", result_or_cells)
     try:
@@ -167,15 +178,15 @@ def plan_cells(result_or_cells) -> np.ndarray:
         )
     if not np.all(np.isfinite(arr)) or not np.all(arr == np.round(arr)):
         raise SettingsError("cells must be integer (row, col) pairs")
-    return arr.astype(np.int64)
-
-
-def _check_cells_on_map(cells: np.ndarray, tmap: ThreatMap) -> None:
-    h, w = tmap.shape
-    bad = (cells[..., 0] < 0) | (cells[..., 0] >= h) | (cells[..., 1] < 0) | (cells[..., 1] >= w)
-    if bad.any():
-        t, i = np.argwhere(bad)[0]
-        raise SettingsError(f"robot {i} at step {t} is on cell {tuple(int(v) for v in cells[t, i])}, off the {h}x{w} map")
+    arr = arr.astype(np.int64)
+    if tmap is not None:
+        h, w = tmap.shape
+        bad = (arr[..., 0] < 0) | (arr[..., 0] >= h) | (arr[..., 1] < 0) | (arr[..., 1] >= w)
+        if bad.any():
+            t, i = np.argwhere(bad)[0]
+            cell = tuple(int(v) for v in arr[t, i])
+            raise SettingsError(f"the plan leaves the {h}x{w} map: robot {i} at step {t} is on cell {cell}, off the map")
+    return arr
 
 
 def trajectories_from_cells(result_or_cells) -> list[np.ndarray]:
@@ -242,11 +253,6 @@ def _check_n_time(n_time) -> int:
     return int(n_time)
 
 
-def _neg_log_s(tmap: ThreatMap) -> np.ndarray:
-    # -ln s >= 0 everywhere; +inf (not NaN) where s = 0; 0.0 - x avoids -0.0
-    return 0.0 - tmap.log_survivability()
-
-
 # ---------------------------------------------------------------------------
 # metrics
 # ---------------------------------------------------------------------------
@@ -287,8 +293,8 @@ def sampled_exposure(result_or_cells, tmap, *, n_time: int = DEFAULT_N_TIME,
     offs = body_offsets(n_points)
     trajs, grid = _as_trajectories(result_or_cells)
     if grid:
-        _check_cells_on_map(plan_cells(result_or_cells), tmap)
-    nls = _neg_log_s(tmap)
+        plan_cells(result_or_cells, tmap)
+    nls = _neg(tmap.log_survivability())
     h, w = tmap.shape
     totals, counts, outside = [], [], 0
     duration = 0.0
@@ -329,8 +335,8 @@ def sampled_exposure(result_or_cells, tmap, *, n_time: int = DEFAULT_N_TIME,
 def exact_exposure(result_or_cells, tmap) -> ExactExposure:
     """The exact exposure of a grid plan: the sampled metric's limit and the continuous model's integral.
 
-    Each move's swept-square integral comes from
-    :func:`sraf.model.geometry.segment_stencil` (exact): a robot moving a distance
+    Each move's swept-square integral is the continuous move model's
+    (:mod:`sraf.model.moves`, exact stencils): a robot moving a distance
     ``L`` in one time unit has time integral ``(1 / L) sum(coef * -ln s)`` and path
     integral ``sum(coef * -ln s)``; a robot standing still has time integral
     ``-ln s`` of its cell and path integral 0.
@@ -361,29 +367,24 @@ def exact_exposure(result_or_cells, tmap) -> ExactExposure:
         if arr is None or arr.ndim != 3 or arr.shape[-1] != 2:
             raise SettingsError("exact_exposure needs a grid plan (a PlanResult or cells); "
                                 "for driven trajectories use sampled_exposure")
-    cells = plan_cells(result_or_cells)
     tmap = as_threat_map(tmap)
-    _check_cells_on_map(cells, tmap)
-    nls = _neg_log_s(tmap)
+    cells = plan_cells(result_or_cells, tmap)
     steps, k = cells.shape[0] - 1, cells.shape[1]
-    time_i, path_i = [], []
-    for i in range(k):
-        tt = pp = 0.0
-        if steps == 0:
-            tt = float(nls[cells[0, i, 0], cells[0, i, 1]])
-        for s in range(steps):
-            a = (int(cells[s, i, 0]), int(cells[s, i, 1]))
-            b = (int(cells[s + 1, i, 0]), int(cells[s + 1, i, 1]))
-            if a == b:
-                tt += float(nls[a])
-                continue
-            length = math.hypot(b[0] - a[0], b[1] - a[1])
-            # coefficients are positive, so inf * coef stays inf (no 0 * inf NaN)
-            v = sum(w * float(nls[r, c]) for r, c, w in segment_stencil(a, b))
-            pp += v
-            tt += v / length
-        time_i.append(tt)
-        path_i.append(pp)
+    if steps == 0:
+        time_steps = _neg(cell_log_survival(tmap, cells[..., 0], cells[..., 1]))
+        path_steps = np.zeros((1, k))
+    else:
+        # the continuous model's rows are exactly each robot's swept-square ln S per move
+        path_steps = _neg(move_model("continuous").step_log_survival(tmap, cells))
+        d = cells[1:] - cells[:-1]
+        length = np.hypot(d[..., 0], d[..., 1])
+        still = length == 0.0
+        # a robot standing still for a step is exposed to its own cell for the whole time unit
+        here = _neg(cell_log_survival(tmap, cells[:-1, :, 0], cells[:-1, :, 1]))
+        time_steps = np.where(still, here, path_steps / np.where(still, 1.0, length))
+    # steps are added in order, robot by robot: the totals do not depend on numpy's pairwise summation
+    time_i = [float(x) for x in np.cumsum(time_steps, axis=0)[-1]]
+    path_i = [float(x) for x in np.cumsum(path_steps, axis=0)[-1]]
     duration = float(max(steps, 1))
     return ExactExposure(
         metric=float(sum(time_i)) / (k * duration),
@@ -395,3 +396,8 @@ def exact_exposure(result_or_cells, tmap) -> ExactExposure:
         robots=k,
         duration=duration,
     )
+
+
+def _neg(log_s: np.ndarray) -> np.ndarray:
+    # -ln s >= 0 everywhere; +inf (not NaN) where s = 0; 0.0 - x avoids -0.0
+    return 0.0 - log_s

@@ -1,15 +1,16 @@
 """Monte Carlo survival: draw harm events along a plan and count who comes through.
 
-Two event models, matching the planner's two survivability models:
+The events are the planner's own steps: each row of the move model's
+``step_log_survival`` (:mod:`sraf.model.moves`) is one independent event per
+robot, harming it with probability ``1 - S``:
 
-- ``discrete``: every pose the plan visits — the start pose included, as in the
-  planner's discrete model — is one independent Bernoulli(``harm``) event per
-  robot, on the cell that robot stands on.  A robot that keeps its cell through
-  a move (a rotation's pivot) meets that cell again at the next pose.
-- ``continuous``: every move is one event per robot, harming it with probability
-  ``1 - S_i`` where ``ln S_i = sum(coef * ln s)`` over the move's swept-square
-  stencil (:func:`sraf.model.geometry.segment_stencil`); a robot that does not move
-  has ``S_i = 1``.  A plan with no move has no event.
+- ``discrete``: every pose the plan visits — the start pose included
+  (``counts_start``) — harms each robot with the ``harm`` of the cell it stands
+  on.  A robot that keeps its cell through a move (a rotation's pivot) meets
+  that cell again at the next pose.
+- ``continuous``: every move harms each robot with ``1 - S_i``, ``ln S_i =
+  sum(coef * ln s)`` over the move's swept-square stencil; a robot that does not
+  move has ``S_i = 1``.  A plan with no move has no event.
 
 A robot survives a trial when no event harms it; the team survives when every
 robot does.  Proportions come with Wilson score intervals (default 95 %).
@@ -26,13 +27,13 @@ import numpy as np
 from scipy.stats import norm
 
 from ..errors import SettingsError
-from ..model.geometry import segment_stencil
 from ..model.maps import as_threat_map
+from ..model.moves import move_model
+from ..settings import PlanSettings
 from .exposure import plan_cells
 
-__all__ = ["Proportion", "SurvivalEstimate", "simulate_survival", "event_probabilities", "wilson_interval"]
+__all__ = ["Proportion", "SurvivalEstimate", "montecarlo_survival", "event_probabilities", "wilson_interval"]
 
-MODELS = ("discrete", "continuous")
 #: random numbers drawn per chunk (bounds memory; results do not depend on it)
 _CHUNK_DRAWS = 4_000_000
 
@@ -123,7 +124,7 @@ def wilson_interval(successes: int, trials: int, confidence: float = 0.95) -> tu
     return lo, hi
 
 
-def event_probabilities(result_or_cells, tmap, model: str = "discrete") -> np.ndarray:
+def event_probabilities(result_or_cells, tmap, model: str = PlanSettings.model) -> np.ndarray:
     """Harm probability of every event, shape ``(events, robots)`` (see the module docs).
 
     Examples
@@ -133,34 +134,30 @@ def event_probabilities(result_or_cells, tmap, model: str = "discrete") -> np.nd
     >>> [round(float(p), 6) for p in event_probabilities([[(1, 0)], [(0, 0)]], [[0.75], [0.0]], "continuous")[:, 0]]
     [0.5]
     """
-    if model not in MODELS:
-        raise SettingsError(f"model {model!r} is unknown; choose one of {', '.join(MODELS)}")
-    cells = plan_cells(result_or_cells)
+    return _harm(_step_log_survival(result_or_cells, tmap, model))
+
+
+def _step_log_survival(result_or_cells, tmap, model: str) -> np.ndarray:
+    """Each event's ``ln S`` per robot, read from ``tmap`` (which may not be the map the plan was made on)."""
+    mm = move_model(model)
     tmap = as_threat_map(tmap)
-    h, w = tmap.shape
-    if cells[..., 0].min() < 0 or cells[..., 0].max() >= h or cells[..., 1].min() < 0 or cells[..., 1].max() >= w:
-        raise SettingsError(f"the plan leaves the {h}x{w} map")
-    if model == "discrete":
-        return tmap.harm[cells[..., 0], cells[..., 1]].astype(np.float64)
-    lns = tmap.log_survivability()
-    steps, k = cells.shape[0] - 1, cells.shape[1]
-    out = np.zeros((steps, k))
-    for s in range(steps):
-        for i in range(k):
-            a, b = tuple(int(v) for v in cells[s, i]), tuple(int(v) for v in cells[s + 1, i])
-            log_s = sum(wt * lns[r, c] for r, c, wt in segment_stencil(a, b))
-            out[s, i] = -math.expm1(log_s)  # 1 - S, accurate for small harms; S = 0 gives 1
-    return out
+    return mm.step_log_survival(tmap, plan_cells(result_or_cells, tmap))
 
 
-def simulate_survival(result_or_cells, tmap, *, model: str | None = None, trials: int = 100_000, seed: int = 0,
-                      confidence: float = 0.95) -> SurvivalEstimate:
-    """Simulate harm events along a plan: team and per-robot survival with Wilson intervals.
+def _harm(log_s: np.ndarray) -> np.ndarray:
+    # 1 - S, accurate for small harms; S = 0 gives 1; 0.0 - x avoids -0.0 where S = 1
+    return 0.0 - np.expm1(log_s)
+
+
+def montecarlo_survival(result_or_cells, tmap, *, model: str | None = None, trials: int = 100_000, seed: int = 0,
+                        confidence: float = 0.95) -> SurvivalEstimate:
+    """Team and per-robot survival of a plan from simulated harm events, with Wilson intervals.
 
     Parameters
     ----------
     result_or_cells : PlanResult or cells ``(T + 1, k, 2)``
     tmap : ThreatMap or array_like
+        The harm the events are drawn from.
     model : {"discrete", "continuous"}, optional
         Event model; default the plan's own ``settings["model"]`` (``discrete``
         for bare cells).
@@ -177,16 +174,17 @@ def simulate_survival(result_or_cells, tmap, *, model: str | None = None, trials
 
     Examples
     --------
-    >>> est = simulate_survival([[(1, 0)], [(0, 0)]], [[0.5], [0.0]], trials=2000, seed=1)
+    >>> est = montecarlo_survival([[(1, 0)], [(0, 0)]], [[0.5], [0.0]], trials=2000, seed=1)
     >>> est.team.contains(0.5), est.predicted_team
     (True, 0.5)
     """
     if model is None:
-        model = getattr(result_or_cells, "settings", {}).get("model", "discrete")
+        model = getattr(result_or_cells, "settings", {}).get("model", PlanSettings.model)
     if int(trials) != trials or trials < 1:
         raise SettingsError(f"trials must be a positive integer, got {trials!r}")
     trials = int(trials)
-    probs = event_probabilities(result_or_cells, tmap, model)
+    log_s = _step_log_survival(result_or_cells, tmap, model)
+    probs = _harm(log_s)
     n_events, k = probs.shape
     rng = np.random.default_rng(seed)
     alive_count = np.zeros(k, dtype=np.int64)
@@ -196,17 +194,14 @@ def simulate_survival(result_or_cells, tmap, *, model: str | None = None, trials
     done = 0
     while done < trials:
         n = min(per_chunk, trials - done)
-        if n_events:
-            u = rng.random((n, n_events, k))
-            alive = ~(u < probs[None]).any(axis=1)  # (n, k): no event harmed the robot
-        else:
-            alive = np.ones((n, k), dtype=bool)
+        u = rng.random((n, n_events, k))
+        alive = ~(u < probs[None]).any(axis=1)  # (n, k): no event harmed the robot (all alive without events)
         alive_count += alive.sum(axis=0)
         team_count += int(alive.all(axis=1).sum())
         survivors_sum += int(alive.sum())
         done += n
-    with np.errstate(divide="ignore"):
-        log_surv = np.log1p(-probs).sum(axis=0) if n_events else np.zeros(k)
+    # summed as the planner sums them, so the predictions are the planner's own numbers
+    log_surv = log_s.sum(axis=0)
     pred_robots = tuple(float(math.exp(x)) for x in log_surv)
 
     def prop(s: int) -> Proportion:
@@ -221,6 +216,6 @@ def simulate_survival(result_or_cells, tmap, *, model: str | None = None, trials
         trials=trials,
         seed=int(seed),
         confidence=float(confidence),
-        predicted_team=float(math.exp(float(log_surv.sum()))),
+        predicted_team=float(math.exp(float(log_s.sum()))),
         predicted_robots=pred_robots,
     )

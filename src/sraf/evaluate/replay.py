@@ -35,7 +35,6 @@ from __future__ import annotations
 import contextlib
 import io
 import math
-import os
 import shutil
 import tempfile
 import warnings
@@ -46,8 +45,10 @@ import numpy as np
 import yaml
 
 from ..errors import SettingsError
+from ..formats.files import atomic_write
 from ..formats.mapfiles import cell_to_world
 from ..model.maps import ThreatMap, as_threat_map
+from ..optional import require
 from .exposure import DEFAULT_N_POINTS, DEFAULT_N_TIME, SampledExposure, plan_cells, sampled_exposure
 
 __all__ = ["Replay", "replay", "world_yaml", "KINEMATICS"]
@@ -102,7 +103,13 @@ class Replay:
 
 
 def _world_to_cell_coords(tmap: ThreatMap, x, y) -> tuple[np.ndarray, np.ndarray]:
-    """Continuous cell coordinates ``(row, col)`` of world points (the inverse of :func:`sraf.formats.mapfiles.cell_to_world`)."""
+    """Continuous cell coordinates ``(row, col)`` of world points (the inverse of :func:`sraf.formats.mapfiles.cell_to_world`).
+
+    Not :func:`sraf.formats.mapfiles.world_to_cell`: that one names the cell a
+    point lies in (integers, and an error off the map), while the metric needs
+    where on the grid a robot is (fractions, and a robot that overshoots the
+    edge is counted as ``outside``, not refused).
+    """
     h, _ = tmap.shape
     res, (ox, oy) = tmap.resolution, tmap.origin
     return h - 0.5 - (np.asarray(y, dtype=float) - oy) / res, (np.asarray(x, dtype=float) - ox) / res - 0.5
@@ -114,10 +121,9 @@ def _import_irsim():
 
     before = matplotlib.get_backend()
     with contextlib.redirect_stdout(io.StringIO()):
-        import irsim
+        irsim = require("irsim", "sim", "the IR-SIM replay (sraf simulate)")
     if matplotlib.get_backend() != before:
-        with contextlib.suppress(Exception):
-            matplotlib.use(before)
+        matplotlib.use(before)
     return irsim
 
 
@@ -131,7 +137,7 @@ def world_yaml(result_or_cells, tmap, *, kinematics: str = "omni", speed: float 
     if not (math.isfinite(step_time) and step_time > 0):
         raise SettingsError(f"step_time must be a positive number of seconds, got {step_time!r}")
     tmap = as_threat_map(tmap)
-    cells = plan_cells(result_or_cells)
+    cells = plan_cells(result_or_cells, tmap)
     h, w = tmap.shape
     res = tmap.resolution
     thr = _threshold(goal_threshold, speed, step_time)
@@ -219,10 +225,7 @@ def replay(result_or_cells, tmap, *, kinematics: str = "omni", speed: float = 1.
     Replay
     """
     tmap = as_threat_map(tmap)
-    cells = plan_cells(result_or_cells)
-    h, w = tmap.shape
-    if cells[..., 0].min() < 0 or cells[..., 0].max() >= h or cells[..., 1].min() < 0 or cells[..., 1].max() >= w:
-        raise SettingsError(f"the plan leaves the {h}x{w} map")
+    cells = plan_cells(result_or_cells, tmap)
     text = world_yaml(cells, tmap, kinematics=kinematics, speed=speed, step_time=step_time, goal_threshold=goal_threshold)
     thr = _threshold(goal_threshold, speed, step_time)
     nominal = tmap.resolution / speed  # seconds per orthogonal step at full speed
@@ -243,10 +246,12 @@ def replay(result_or_cells, tmap, *, kinematics: str = "omni", speed: float = 1.
             env = irsim.make(str(world_file), headless=True, log_level="ERROR", seed=0)
         else:
             env = irsim.make(str(world_file), display=False, save_ani=True, log_level="ERROR", seed=0)
-            env._path_manager.ani_buffer_path = str(Path(tmp) / "frames")
-            env._path_manager.ani_path = str(Path(tmp) / "animation")
-            _draw_background(env, tmap, xs, ys)
+        ended = False
         try:
+            if gif_path is not None:
+                env._path_manager.ani_buffer_path = str(Path(tmp) / "frames")
+                env._path_manager.ani_path = str(Path(tmp) / "animation")
+                _draw_background(env, tmap, xs, ys)
             robots = env.robot_list
             if len(robots) != k:  # pragma: no cover - IR-SIM built another scene
                 raise RuntimeError(f"IR-SIM created {len(robots)} robots for {k} formation members")
@@ -269,21 +274,27 @@ def replay(result_or_cells, tmap, *, kinematics: str = "omni", speed: float = 1.
                         env.render(figure_kwargs={"dpi": 60})
                 else:
                     arrived = arrived and all(r.check_arrive(g, thr) for r, g in zip(robots, goals))
-            if gif_path is not None:
+            if gif_path is None:
+                env.end(0)
+                ended = True
+            else:
                 env.render(figure_kwargs={"dpi": 60})
                 with warnings.catch_warnings():
                     # IR-SIM 2.12 reads its frames with the deprecated imageio.imread
                     warnings.filterwarnings("ignore", category=DeprecationWarning, module="imageio")
                     warnings.filterwarnings("ignore", message=".*ImageIO v3.*", category=DeprecationWarning)
                     env.end(0, ani_name="replay", suffix=".gif")
+                ended = True
                 produced = Path(tmp) / "animation" / "replay.gif"
                 if not produced.is_file():  # pragma: no cover - IR-SIM saved no frames
                     raise RuntimeError("IR-SIM saved no animation")
-                _move_into_place(produced, gif_path)
-            else:
-                env.end(0)
+                gif_path.parent.mkdir(parents=True, exist_ok=True)
+                atomic_write(gif_path, lambda p: shutil.copyfile(produced, p))
         finally:
-            env._env_param.objects = []
+            if not ended:
+                # a replay that failed partway closes its figure and logger too, and saves no animation
+                env.save_ani = False
+                env.end(0)
     world_trajs = tuple(np.array(r, dtype=np.float64) for r in rec)
     cell_trajs = []
     for tr in world_trajs:
@@ -308,28 +319,15 @@ def _state_row(t: float, robot) -> list[float]:
     return [t, float(st[0]), float(st[1]), float(st[2]) if st.size > 2 else 0.0]
 
 
-def _move_into_place(src: Path, dst: Path) -> None:
-    """Copy next to ``dst`` then rename: the GIF appears whole or not at all."""
-    dst.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(prefix=f".{dst.name}.", suffix=dst.suffix, dir=dst.parent)
-    os.close(fd)
-    try:
-        shutil.copyfile(src, tmp)
-        os.replace(tmp, dst)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
-
-
 def _draw_background(env, tmap: ThreatMap, xs: np.ndarray, ys: np.ndarray) -> None:
     """The harm map (light blue = 0 to black = 1, as in the paper) and the planned paths under the robots."""
-    from matplotlib.colors import LinearSegmentedColormap
+    # matplotlib only when a GIF is drawn: the evaluators import without it
+    from ..plot.plans import HARM_CMAP
 
     ax = env._env_plot.ax
     h, w = tmap.shape
     res, (ox, oy) = tmap.resolution, tmap.origin
-    cmap = LinearSegmentedColormap.from_list("harm", ["#cfe8ff", "#000000"])
-    ax.imshow(tmap.harm, cmap=cmap, vmin=0.0, vmax=1.0, extent=(ox, ox + w * res, oy, oy + h * res),
+    ax.imshow(tmap.harm, cmap=HARM_CMAP, vmin=0.0, vmax=1.0, extent=(ox, ox + w * res, oy, oy + h * res),
               origin="upper", zorder=0, interpolation="nearest")
     if tmap.obstacles is not None and tmap.obstacles.any():
         ax.imshow(np.ma.masked_where(~tmap.obstacles, np.ones(tmap.shape)), cmap="Greys", vmin=0, vmax=1.5,
