@@ -1,6 +1,5 @@
 """Map files in and out: CSV, NPY, PNG, PGM and ROS map_server YAML; world coordinates; fuzzed loaders."""
 
-import math
 import os
 
 import numpy as np
@@ -12,7 +11,7 @@ from PIL import Image
 import sraf
 from sraf.errors import MapError
 from sraf.formats.files import atomic_write
-from sraf.formats.mapfiles import cell_to_world, load_map, save_map, world_to_cell
+from sraf.formats.mapfiles import MAP_SUFFIXES, cell_to_world, load_map, save_map, world_to_cell
 
 
 def write_png(path, array, mode=None):
@@ -91,15 +90,18 @@ def test_npy_with_a_lying_header_is_refused_before_allocating(tmp_path):
         load_map(p)
 
 
-def test_missing_directory_and_unknown_extension(tmp_path):
+@pytest.mark.parametrize("ext", ["csv", "yaml"])
+def test_missing_directory_and_unknown_extension(tmp_path, ext):
     with pytest.raises(MapError, match="no such map file"):
-        load_map(tmp_path / "nope.csv")
-    (tmp_path / "d.csv").mkdir()
+        load_map(tmp_path / f"nope.{ext}")
+    (tmp_path / f"d.{ext}").mkdir()
     with pytest.raises(MapError, match="is a directory"):
-        load_map(tmp_path / "d.csv")
+        load_map(tmp_path / f"d.{ext}")
     (tmp_path / "m.txt").write_text("0\n")
     with pytest.raises(MapError, match="unknown map format '.txt'"):
         load_map(tmp_path / "m.txt")
+    with pytest.raises(MapError, match="no such map file"):  # missing is said before the extension is judged
+        load_map(tmp_path / "gone.txt")
 
 
 # ----------------------------------------------------------------------------- PNG / PGM
@@ -271,6 +273,67 @@ def random_map(rng, shape=(4, 5), obstacles=False, **kw):
     return sraf.ThreatMap(harm, obs, **kw)
 
 
+def test_map_suffixes_are_the_documented_formats_and_case_blind(tmp_path):
+    # sraf plan tells a map file from a scenario file by these extensions
+    assert MAP_SUFFIXES == (".csv", ".npy", ".png", ".pgm", ".yaml", ".yml")
+    (tmp_path / "UP.CSV").write_text("0.5,0\n")
+    assert load_map(tmp_path / "UP.CSV").harm.tolist() == [[0.5, 0.0]]
+    save_map(sraf.ThreatMap([[0.25]]), tmp_path / "o.NPY")
+    assert np.load(tmp_path / "o.NPY").tolist() == [[0.25]]
+    assert sorted(os.listdir(tmp_path)) == ["UP.CSV", "o.NPY"]  # no stray file beside it
+
+
+def test_saved_files_hold_what_docs_say(tmp_path):
+    """The bytes on disk, read without sraf: %.17g CSV, float64 NPY, 16-bit PNG and PGM, raw-mode ROS YAML."""
+    m = sraf.ThreatMap([[0.0, 0.1], [0.5, 1.0]], resolution=0.5, origin=(1.0, 2.0))
+    save_map(m, tmp_path / "m.csv")
+    assert (tmp_path / "m.csv").read_text() == "0,0.10000000000000001\n0.5,1\n"
+    save_map(m, tmp_path / "m.npy")
+    arr = np.load(tmp_path / "m.npy")
+    assert arr.dtype == np.float64 and arr.tolist() == [[0.0, 0.1], [0.5, 1.0]]
+    save_map(m, tmp_path / "m.png")
+    with Image.open(tmp_path / "m.png") as img:
+        assert np.array(img).tolist() == [[0, 6554], [32768, 65535]]  # round(harm * 65535)
+    save_map(m, tmp_path / "m.pgm")
+    assert (tmp_path / "m.pgm").read_bytes() == b"P5\n2 2\n65535\n" + bytes([0, 0, 0x19, 0x9A, 0x80, 0, 0xFF, 0xFF])
+    save_map(m, tmp_path / "w.yml")
+    import yaml
+    doc = yaml.safe_load((tmp_path / "w.yml").read_text())
+    assert doc == {"image": "w.png", "mode": "raw", "resolution": 0.5, "origin": [1.0, 2.0, 0.0], "negate": 0,
+                   "occupied_thresh": 0.65, "free_thresh": 0.25}
+    with Image.open(tmp_path / "w.png") as img:
+        assert np.array(img).tolist() == [[0, 10], [50, 100]]
+
+
+def test_missing_harm_layer_is_named(tmp_path):
+    write_pgm(tmp_path / "m.pgm", np.array([[254]], dtype=np.uint8))
+    with pytest.raises(MapError, match=r"h\.npy: no such map file"):
+        load_map(ros_yaml(tmp_path / "m.yaml", "m.pgm", extra="harm: h.npy\n"))
+    with pytest.raises(MapError, match=r"'harm' must be a file name \(\.csv, \.npy, \.png or \.pgm\)"):
+        load_map(ros_yaml(tmp_path / "n.yaml", "m.pgm", extra="harm: 3\n"))
+
+
+def test_extras_in_pyproject_match_sraf_optional():
+    """pip's extras and the ones sraf names in its errors are the same; the test extra installs them all."""
+    import pathlib
+    import re
+    import tomllib
+
+    from sraf.optional import EXTRAS
+    project = tomllib.loads((pathlib.Path(__file__).parents[1] / "pyproject.toml").read_text())["project"]
+    extras = project["optional-dependencies"]
+
+    def names(reqs):
+        return [re.split(r"[<>=!~ ]", r, maxsplit=1)[0] for r in reqs]
+
+    assert {e: tuple(names(extras[e])) for e in EXTRAS} == EXTRAS == {
+        "sim": ("ir-sim",), "ros": ("rosbags",), "dask": ("dask[distributed]",)}
+    assert extras["all"] == ["sraf[sim,ros,dask]"]
+    assert "sraf[all]" in extras["test"]
+    core = names(project["dependencies"])
+    assert not {n.split("[")[0] for reqs in EXTRAS.values() for n in reqs} & {n.split("[")[0] for n in core}
+
+
 @pytest.mark.parametrize("ext, tol", [("csv", 0.0), ("npy", 0.0), ("png", 0.5 / 65535), ("pgm", 0.5 / 65535)])
 def test_save_load_round_trip(tmp_path, ext, tol):
     m = random_map(np.random.default_rng(1))
@@ -358,9 +421,11 @@ def test_world_round_trip_every_cell(h, w, res, ox, oy):
     m = sraf.ThreatMap(np.zeros((h, w)), resolution=res, origin=(ox, oy))
     rr, cc = np.mgrid[0:h, 0:w]
     x, y = cell_to_world(m, rr, cc)
+    # written out here: the origin is the lower-left corner, row 0 the top row, y up
+    assert np.allclose(x, ox + (cc + 0.5) * res, rtol=0, atol=1e-9)
+    assert np.allclose(y, oy + (h - 1 - rr + 0.5) * res, rtol=0, atol=1e-9)
     r2, c2 = world_to_cell(m, x, y)
     assert np.array_equal(r2, rr) and np.array_equal(c2, cc)
-    assert math.isclose(float(x[-1, 0]), ox + res / 2, abs_tol=1e-9)
 
 
 # ----------------------------------------------------------------------------- fuzzing

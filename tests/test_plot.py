@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import io
 import math
+import sys
 
 import numpy as np
 import pytest
@@ -62,8 +63,8 @@ def test_colormap_runs_from_light_blue_to_black():
     lo = tuple(round(255 * v) for v in HARM_CMAP(0.0)[:3])
     hi = tuple(round(255 * v) for v in HARM_CMAP(1.0)[:3])
     assert close(lo, LIGHT_BLUE, 1) and hi == (0, 0, 0)
-    mid = HARM_CMAP(0.5)[:3]
-    assert 0.2 < mid[2] < 0.6  # darker with harm
+    # linear from light blue to black: half way is half the light blue (to the colormap's 256-entry resolution)
+    assert HARM_CMAP(0.5)[:3] == pytest.approx([v / 255 / 2 for v in LIGHT_BLUE], abs=0.005)
 
 
 def test_png_colours_at_known_cells(tmp_path, corridor):
@@ -86,8 +87,20 @@ def test_png_colours_at_known_cells(tmp_path, corridor):
     assert mean.max() - mean.min() < 15 and 50 < mean.mean() < 170
     title = ax.get_title()
     assert "column" in title and "tspr" in title and "pts" in title and "discrete" in title
-    assert f"{res.objective:.4g}" in title
+    assert res.objective == 1.0 and title.endswith("objective 1")  # the corridor is harm-free
     assert len(fig.axes) == 2  # the map and its colorbar
+
+
+def test_title_shows_the_objective_and_its_log_where_it_underflows():
+    from sraf.plot.plans import plot_plan
+    harm = np.array([[0.1], [0.2], [0.3], [0.4]])
+    res = sraf.plan(harm, "column", robots=2, start="bottom", goal="top")
+    # 0.7 * 0.6 * 0.8 * 0.7 * 0.9 * 0.8 = 0.169344, shown to 6 significant digits
+    assert plot_plan(res, harm).get_title().endswith("objective 0.169344")
+    # 400 cells of harm 0.9: 0.1 ** 400 underflows to 0.0, its log is 400 * ln 0.1 = -921.03...
+    long = sraf.plan(np.full((400, 1), 0.9), "column", robots=1, start="bottom", goal="top")
+    assert long.objective == 0.0
+    assert plot_plan(long, np.full((400, 1), 0.9)).get_title().endswith("objective exp(-921)")
 
 
 def test_footprints_at_start_goal_and_between(corridor):
@@ -145,6 +158,10 @@ def test_survival_so_far_discrete_by_hand():
     got = survival_so_far(res, harm)
     assert got == pytest.approx(expected, rel=1e-12)
     assert got[-1] == pytest.approx(res.team_survival, rel=1e-12)
+    assert survival_so_far(res) == pytest.approx(expected, rel=1e-12)  # the planner's own numbers, no map
+    # the same plan on another map: the robots' cells read there
+    other = np.array([[0.5], [0.5], [0.0], [0.0]])
+    assert survival_so_far(res, other) == pytest.approx([1.0, 0.5, 0.25 * 0.5], rel=1e-12)
 
 
 def test_survival_so_far_continuous_by_hand():
@@ -155,7 +172,21 @@ def test_survival_so_far_continuous_by_hand():
     steps = [math.sqrt(s[3] * s[2]), math.sqrt(s[2] * s[1]), math.sqrt(s[1] * s[0])]
     expected = [1.0, steps[0], steps[0] * steps[1], steps[0] * steps[1] * steps[2]]
     assert survival_so_far(res, harm) == pytest.approx(expected, rel=1e-12)
+    assert survival_so_far(res) == pytest.approx(expected, rel=1e-12)
     assert step_log_survival(res, harm).shape == (3, 1)
+
+
+def test_survival_so_far_continuous_diagonal_by_hand():
+    # a diagonal step sweeps its two side cells with weight sqrt(2)/6 each (DESIGN.md section 1)
+    harm = np.array([[0.5, 0.0], [0.0, 0.5]])
+    res = sraf.plan(harm, "column", robots=1, start=(1, 0), goal=(0, 1), model="continuous")
+    assert res.cells == (((1, 0),), ((0, 1),))
+    expected = [1.0, 0.5 ** (math.sqrt(2) / 3)]
+    assert survival_so_far(res) == pytest.approx(expected, rel=1e-12)
+    assert survival_so_far(res, harm) == pytest.approx(expected, rel=1e-12)
+    # on a map whose start and goal cells are the harmful ones: sqrt(2)/3 each
+    flipped = np.array([[0.0, 0.5], [0.5, 0.0]])
+    assert survival_so_far(res, flipped) == pytest.approx([1.0, 0.5 ** (2 * math.sqrt(2) / 3)], rel=1e-12)
 
 
 def test_survival_so_far_matches_core_on_rotating_diagonal_plans():
@@ -183,7 +214,7 @@ def test_gif_frames_subsampled_and_deterministic(tmp_path):
     assert len(res.poses) == 11
     a, b = tmp_path / "a.gif", tmp_path / "b.gif"
     calls = []
-    assert animate_plan(res, harm, a, max_frames=5, fps=4, progress=lambda i, n: calls.append((i, n))) == 5
+    assert animate_plan(res, harm, a, max_frames=5, fps=4, on_progress=lambda i, n: calls.append((i, n))) == 5
     assert calls == [(i, 5) for i in range(1, 6)]
     animate_plan(res, harm, b, max_frames=5, fps=4)
     assert a.read_bytes() == b.read_bytes()
@@ -271,12 +302,30 @@ def test_png_has_the_figure_size(corridor, tmp_path):
     assert abs(img.width - w * 50) <= 1 and abs(img.height - h * 50) <= 1
 
 
-def test_cli_two_outputs_naming_one_file_is_refused(tmp_path, capsys):
-    target = tmp_path / "same.gif"
-    assert main(["plan", "--map", str(tmp_path / "missing.csv"), "--animate", str(target),
-                 "--bag", str(tmp_path / "." / "same.gif")]) == 2
+@pytest.mark.parametrize("first, second, name", [("--animate", "--bag", "same.gif"), ("--plot", "--bag", "same.png")])
+def test_cli_two_outputs_naming_one_file_is_refused(tmp_path, capsys, first, second, name):
+    target = tmp_path / name
+    assert main(["plan", "--map", str(tmp_path / "missing.csv"), first, str(target),
+                 second, str(tmp_path / "." / name)]) == 2
     err = capsys.readouterr().err
-    assert "--animate and --bag both name" in err and not target.exists()
+    assert f"{first} and {second} both name" in err and not target.exists()
+
+
+def test_cli_animation_progress_on_a_terminal(tmp_path, monkeypatch):
+    class Terminal(io.StringIO):
+        def isatty(self):
+            return True
+
+    harm = np.full((6, 3), 0.2)
+    m = tmp_path / "m.csv"
+    np.savetxt(m, harm, delimiter=",")
+    term = Terminal()
+    monkeypatch.setattr(sys, "stderr", term)
+    assert main(["plan", "--map", str(m), "--robots", "1", "--animate", str(tmp_path / "a.gif"),
+                 "--animate-frames", "3"]) == 0
+    drawn = term.getvalue()
+    assert "animation: 100% [" in drawn and " 3/3 " in drawn  # every frame counted once
+    assert load(tmp_path / "a.gif").n_frames == 3
 
 
 def test_obstacle_hatching_covers_exactly_the_obstacle_cells():

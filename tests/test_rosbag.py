@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+import sys
 
 import numpy as np
 import pytest
@@ -13,6 +14,7 @@ from rosbags.typesys import Stores, get_typestore
 import sraf
 from sraf.cli import main
 from sraf.formats.rosbag import BagError, robot_yaws, write_bag
+from sraf.optional import MissingDependencyError
 
 STORE = get_typestore(Stores.ROS2_HUMBLE)
 
@@ -121,7 +123,8 @@ def test_occupancy_grid(bag, scene):
     assert data[0].tolist() == [1, 60, 60, 100]  # harm 0.01, 0.6, 0.6 and the obstacle
     assert data[2, 3] == 25  # harm 0.25 at map row 2 (the middle row)
     assert data[4].tolist() == [60, 60, 1, 1]  # the map's top row
-    assert data.min() >= 0 and data.max() <= 100
+    # every cell, written out: harm in percent, the obstacle 100, bottom map row first
+    assert data.tolist() == [[1, 60, 60, 100], [1, 60, 60, 60], [60, 1, 60, 25], [60, 60, 1, 1], [60, 60, 1, 1]]
 
 
 def test_default_map_has_one_metre_cells_at_origin(tmp_path):
@@ -188,3 +191,26 @@ def test_cli_bag(tmp_path, capsys):
     assert main(["plan", "--map", str(tmp_path / "missing.csv"), "--bag", str(tmp_path / "out")]) == 2
     err = capsys.readouterr().err
     assert "already exists" in err and "missing.csv" not in err
+
+
+def _without_rosbags(monkeypatch):
+    # None in sys.modules makes every import of the name fail, as in an install without the extra
+    for name in ("rosbags", "rosbags.rosbag2", "rosbags.typesys"):
+        monkeypatch.setitem(sys.modules, name, None)
+
+
+def test_without_rosbags_the_bag_is_a_one_line_error_naming_the_extra(scene, tmp_path, monkeypatch):
+    tmap, res = scene
+    _without_rosbags(monkeypatch)
+    with pytest.raises(MissingDependencyError, match=r"pip install 'sraf\[ros\]'"):
+        write_bag(res, tmap, tmp_path / "bag")
+    assert list(tmp_path.iterdir()) == []
+
+
+def test_cli_without_rosbags_fails_before_planning(tmp_path, capsys, monkeypatch):
+    _without_rosbags(monkeypatch)
+    # the map does not exist: the missing dependency must be reported first, before any work
+    assert main(["plan", "--map", str(tmp_path / "missing.csv"), "--bag", str(tmp_path / "b")]) == 2
+    err = capsys.readouterr().err.strip()
+    assert len(err.splitlines()) == 1 and "pip install 'sraf[ros]'" in err and "missing.csv" not in err
+    assert list(tmp_path.iterdir()) == []

@@ -1,19 +1,26 @@
-"""Output files of ``sraf plan`` (figures, animations, ROS 2 bags): flags and writers.
+"""Output files of ``sraf plan`` (figures, animations, ROS 2 bags): one table of flags, checks and writers.
 
-``add_output_arguments`` adds the flags and checks their file names while the
-command line is parsed, so a wrong extension or an existing bag directory is
-reported before any planning work is done; ``write_outputs`` writes what they
-ask for after a successful plan, each file atomically.
+Each output is a row of :data:`OUTPUTS`: its flag, the check of its file name
+(run while the command line is parsed, so a wrong extension, an existing bag
+directory or a missing optional dependency is reported before any planning
+work is done) and its writer (run by :func:`write_outputs` after a successful
+plan, each file atomically).  A new kind of output file is one more row.
 """
 
 from __future__ import annotations
 
 import argparse
+from collections.abc import Callable
+from dataclasses import dataclass, field
 from pathlib import Path
 
 from ..errors import SrafError
+from ..progress import progress
 
-__all__ = ["add_output_arguments", "write_outputs", "figure_path", "animation_path", "bag_path", "progress_bar"]
+__all__ = ["OUTPUTS", "OutputFlag", "add_output_arguments", "write_outputs", "figure_path", "progress_bar"]
+
+#: ``cli/compare.py`` still imports this name; it is :func:`sraf.progress.progress` itself
+progress_bar = progress
 
 
 def _as_type(check, what: str):
@@ -27,19 +34,39 @@ def _as_type(check, what: str):
     return convert
 
 
-def _figure(value: str) -> Path:
+# The plotting and bag modules are imported only when their flag is used: matplotlib and
+# rosbags cost a noticeable start-up time, and rosbags may not be installed at all.
+
+def _check_figure(value: str) -> Path:
     from ..plot.plans import check_figure_path
     return check_figure_path(value)
 
 
-def _animation(value: str) -> Path:
+def _check_animation(value: str) -> Path:
     from ..plot.plans import check_animation_path
     return check_animation_path(value)
 
 
-def _bag(value: str) -> Path:
+def _check_bag(value: str) -> Path:
     from ..formats.rosbag import check_bag_path
     return check_bag_path(value)
+
+
+def _write_figure(args, result, tmap) -> None:
+    from ..plot.plans import save_plan_figure
+    save_plan_figure(result, tmap, args.plot)
+
+
+def _write_animation(args, result, tmap) -> None:
+    from ..plot.plans import animate_plan
+    n = getattr(args, "animate_frames", 40)
+    with progress(min(n, len(result.poses)), "animation", not getattr(args, "quiet", False)) as bar:
+        animate_plan(result, tmap, args.animate, max_frames=n, on_progress=lambda i, _total: bar.update(i - bar.n))
+
+
+def _write_bag(args, result, tmap) -> None:
+    from ..formats.rosbag import write_bag
+    write_bag(result, tmap, args.bag)
 
 
 def _frames(value: str) -> int:
@@ -52,63 +79,71 @@ def _frames(value: str) -> int:
     return n
 
 
-#: argparse types for output paths, checked at parse time (shared with ``sraf compare``)
-figure_path = _as_type(_figure, "figure file")
-animation_path = _as_type(_animation, "animation file")
-bag_path = _as_type(_bag, "bag directory")
+@dataclass(frozen=True)
+class OutputFlag:
+    """One output file of a planning command: its flag, the check of its name, and its writer."""
+
+    flag: str
+    what: str
+    metavar: str
+    help: str
+    #: ``check(value) -> Path`` at parse time; raises :class:`sraf.SrafError`
+    check: Callable[[str], Path]
+    #: ``write(args, result, tmap)`` after the plan
+    write: Callable
+    #: further flags that tune this output: ``(flag, argparse keywords)``
+    options: tuple = field(default=())
+
+    @property
+    def dest(self) -> str:
+        return self.flag.removeprefix("--").replace("-", "_")
+
+    @property
+    def type(self):
+        return _as_type(self.check, self.what)
+
+
+#: Every output file, in the order ``--help`` lists them.
+OUTPUTS = (
+    OutputFlag("--plot", "figure file", "FILE", "picture of the plan: .png, .svg or .pdf (by extension)",
+               _check_figure, _write_figure),
+    OutputFlag("--animate", "animation file", "FILE.gif",
+               "GIF of the team moving along the plan, with its survival probability so far",
+               _check_animation, _write_animation,
+               options=(("--animate-frames", {"type": _frames, "default": 40, "metavar": "N",
+                                              "help": "at most N frames in the animation; long paths are "
+                                                      "subsampled (default 40)"}),)),
+    OutputFlag("--bag", "bag directory", "DIR",
+               "write a ROS 2 bag (MCAP) to the new directory DIR: /robot_<i>/plan paths and /threat_map",
+               _check_bag, _write_bag),
+)
+
+#: argparse type of a figure file (``sraf compare --plot``)
+figure_path = next(out for out in OUTPUTS if out.flag == "--plot").type
 
 
 class _OutputFile(argparse.Action):
     """Store an output path, refusing one that another output flag already names."""
 
     def __call__(self, parser, namespace, values, option_string=None):
-        for other, flag in _OUTPUT_FLAGS.items():
-            prev = getattr(namespace, other, None)
-            if other != self.dest and prev is not None and Path(prev).resolve() == Path(values).resolve():
-                parser.error(f"{flag} and {option_string} both name {values}; give each output its own file")
+        for out in OUTPUTS:
+            prev = getattr(namespace, out.dest, None)
+            if out.dest != self.dest and prev is not None and Path(prev).resolve() == Path(values).resolve():
+                parser.error(f"{out.flag} and {option_string} both name {values}; give each output its own file")
         setattr(namespace, self.dest, values)
 
 
-_OUTPUT_FLAGS = {"plot": "--plot", "animate": "--animate", "bag": "--bag"}
-
-
 def add_output_arguments(p) -> None:
-    """Add the output-file flags to a planning subcommand."""
+    """Add the output-file flags of :data:`OUTPUTS` to a planning subcommand."""
     g = p.add_argument_group("output files")
-    g.add_argument("--plot", type=figure_path, action=_OutputFile, metavar="FILE",
-                   help="picture of the plan: .png, .svg or .pdf (by extension)")
-    g.add_argument("--animate", type=animation_path, action=_OutputFile, metavar="FILE.gif",
-                   help="GIF of the team moving along the plan, with its survival probability so far")
-    g.add_argument("--animate-frames", type=_frames, default=40, metavar="N",
-                   help="at most N frames in the animation; long paths are subsampled (default 40)")
-    g.add_argument("--bag", type=bag_path, action=_OutputFile, metavar="DIR",
-                   help="write a ROS 2 bag (MCAP) to the new directory DIR: /robot_<i>/plan paths and /threat_map")
-
-
-def progress_bar(total: int, desc: str, enabled: bool):
-    """A progress bar on stderr when it is a terminal and ``enabled`` (see :mod:`sraf.progress`)."""
-    from ..progress import progress
-    return progress(total, desc, enabled)
+    for out in OUTPUTS:
+        g.add_argument(out.flag, type=out.type, action=_OutputFile, metavar=out.metavar, help=out.help)
+        for flag, kwargs in out.options:
+            g.add_argument(flag, **kwargs)
 
 
 def write_outputs(args, result, tmap, choice=None) -> None:
     """Write the files the output flags ask for (the best plan when several formations were compared)."""
-    if getattr(args, "plot", None) is not None:
-        from ..plot.plans import save_plan_figure
-        save_plan_figure(result, tmap, args.plot)
-    if getattr(args, "animate", None) is not None:
-        from ..plot.plans import animate_plan
-        n = getattr(args, "animate_frames", 40)
-        frames = min(n, len(result.poses))
-        enabled = not getattr(args, "quiet", False)
-        with progress_bar(frames, "animation", enabled) as bar:
-            done = [0]
-
-            def tick(i: int, total: int) -> None:
-                bar.update(i - done[0])
-                done[0] = i
-
-            animate_plan(result, tmap, args.animate, max_frames=n, progress=tick)
-    if getattr(args, "bag", None) is not None:
-        from ..formats.rosbag import write_bag
-        write_bag(result, tmap, args.bag)
+    for out in OUTPUTS:
+        if getattr(args, out.dest, None) is not None:
+            out.write(args, result, tmap)

@@ -5,7 +5,8 @@ Every loader returns a validated :class:`sraf.ThreatMap`; every problem is a
 Every writer is atomic (a temporary file renamed into place), so a failed save
 never leaves a partial file.
 
-Formats (chosen by the file's extension; see ``docs/maps.md``):
+Formats (chosen by the file's extension, one entry each in the table
+``_FORMATS`` of readers and writers; see ``docs/maps.md``):
 
 ``.csv``
     Harm probabilities, comma-separated, first line = row 0 (the top).
@@ -33,6 +34,8 @@ import math
 import os
 import re
 import warnings
+from collections.abc import Callable
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
@@ -44,18 +47,14 @@ from .files import atomic_write
 __all__ = [
     "load_map",
     "save_map",
-    "atomic_write",
     "cell_to_world",
     "world_to_cell",
     "MAP_SUFFIXES",
     "ROS_MODES",
 ]
 
-#: extensions :func:`load_map` and :func:`save_map` understand
-MAP_SUFFIXES = (".csv", ".npy", ".png", ".pgm", ".yaml", ".yml")
 #: ROS map_server image modes (nav2 ``map_io``)
 ROS_MODES = ("trinary", "scale", "raw")
-_HARM_LAYER_SUFFIXES = (".csv", ".npy", ".png", ".pgm")
 #: image formats Pillow may decode for a ROS map (PGM has its own exact reader)
 _ROS_IMAGE_FORMATS = ("PNG", "BMP", "TIFF", "GIF", "PPM")
 #: thresholds nav2's map_saver writes; raw mode ignores them but nav2 requires the keys
@@ -235,6 +234,11 @@ def _read_gray_harm(path: Path) -> np.ndarray:
     return rgb[..., 0].copy()
 
 
+def _read_pgm_harm(path: Path) -> np.ndarray:
+    pix, maxval = _read_pgm(path)
+    return pix.astype(np.float64) / maxval
+
+
 # ----------------------------------------------------------------------------- ROS map_server YAML
 
 
@@ -331,11 +335,12 @@ def _read_ros_yaml(path: Path) -> ThreatMap:
 
 def _read_harm_layer(path: Path, layer, shape) -> np.ndarray:
     if not isinstance(layer, str) or not layer.strip():
-        raise MapError(f"{path}: 'harm' must be a file name (.csv, .npy, .png or .pgm), got {layer!r}")
+        raise MapError(f"{path}: 'harm' must be a file name ({_or_list(_HARM_SUFFIXES)}), got {layer!r}")
     lp = Path(layer) if os.path.isabs(layer) else path.parent / layer
-    if lp.suffix.lower() not in _HARM_LAYER_SUFFIXES:
-        raise MapError(f"{path}: 'harm' layer {layer!r} must be a .csv, .npy, .png or .pgm file")
-    harm = _load_harm_array(lp)
+    if lp.suffix.lower() not in _HARM_SUFFIXES:
+        raise MapError(f"{path}: 'harm' layer {layer!r} must be a {_or_list(_HARM_SUFFIXES)} file")
+    _check_file(lp)
+    harm = _reading(lp, _FORMATS[lp.suffix.lower()].read_harm)
     if harm.shape != tuple(shape):
         raise MapError(f"{path}: 'harm' layer {layer!r} is {_shape(harm.shape)}, the image is {_shape(shape)}")
     # validate here so the error names the layer file, not the YAML
@@ -347,32 +352,137 @@ def _shape(s) -> str:
     return "x".join(str(v) for v in s) if len(s) else "a scalar"
 
 
-# ----------------------------------------------------------------------------- public API
+def _save_ros_yaml(tmap: ThreatMap, path: Path) -> None:
+    import yaml
+
+    harm = np.asarray(tmap.harm, dtype=np.float64)
+    obstacles = np.zeros(harm.shape, bool) if tmap.obstacles is None else np.asarray(tmap.obstacles, bool)
+    percent = np.rint(harm * 100.0)
+    pix = np.where(obstacles, 255, percent).astype(np.uint8)
+    exact = bool(np.all(np.where(obstacles, harm == 0.0, percent / 100.0 == harm)))
+    image_name = path.stem + ".png"
+    doc = {
+        "image": image_name,
+        "mode": "raw",
+        "resolution": float(tmap.resolution),
+        "origin": [float(tmap.origin[0]), float(tmap.origin[1]), float(tmap.meta.get("origin_yaw", 0.0))],
+        "negate": 0,
+        "occupied_thresh": _SAVE_OCCUPIED,
+        "free_thresh": _SAVE_FREE,
+    }
+    if not exact:
+        layer = path.stem + "_harm.npy"
+        doc["harm"] = layer
+        atomic_write(path.parent / layer, lambda p: _write_npy(harm, p))
+    atomic_write(path.parent / image_name, lambda p: _write_png(pix, p))
+    text = "# ROS map_server map written by sraf (raw mode: pixel 0-100 = harm in percent, 255 = obstacle)\n"
+    text += yaml.safe_dump(doc, sort_keys=False, default_flow_style=None)
+    atomic_write(path, lambda p: p.write_text(text, encoding="utf-8"))
 
 
-def _load_harm_array(path: Path) -> np.ndarray:
+# ----------------------------------------------------------------------------- writers of harm-only formats
+
+
+def _write_csv(harm: np.ndarray, p: Path) -> None:
+    np.savetxt(p, harm, delimiter=",", fmt="%.17g")
+
+
+def _write_npy(harm: np.ndarray, p: Path) -> None:
+    with open(p, "wb") as f:  # np.save given a name not ending in ".npy" (e.g. "M.NPY") writes another file
+        np.save(f, harm, allow_pickle=False)
+
+
+def _pixels16(harm: np.ndarray) -> np.ndarray:
+    return np.rint(harm * 65535.0).astype(np.uint16)
+
+
+def _write_png16(harm: np.ndarray, p: Path) -> None:
+    _write_png(_pixels16(harm), p)
+
+
+def _write_pgm16(harm: np.ndarray, p: Path) -> None:
+    values = _pixels16(harm)
+    h, w = values.shape
+    p.write_bytes(f"P5\n{w} {h}\n65535\n".encode() + values.astype(">u2").tobytes())
+
+
+def _write_png(array: np.ndarray, p: Path) -> None:
+    from PIL import Image
+
+    Image.fromarray(array).save(p, format="PNG")
+
+
+# ----------------------------------------------------------------------------- the formats
+
+
+@dataclass(frozen=True)
+class _MapFormat:
+    """How one file format is read (``read(path) -> ThreatMap``) and written (``write(tmap, path)``, atomically)."""
+
+    read: Callable[[Path], ThreatMap]
+    write: Callable[[ThreatMap, Path], None]
+    #: formats that hold harm only: the bare array (what a ROS YAML's ``harm`` layer reads)
+    read_harm: Callable[[Path], np.ndarray] | None = None
+
+
+def _harm_only(read_harm, write_harm) -> _MapFormat:
+    """A format that holds a harm array and nothing else (no obstacles, resolution or origin)."""
+    def write(tmap: ThreatMap, path: Path) -> None:
+        if tmap.obstacles is not None and tmap.obstacles.any():
+            raise MapError(f"{path}: {path.suffix} holds harm only and this map has obstacles; save it as .yaml")
+        harm = np.asarray(tmap.harm, dtype=np.float64)
+        atomic_write(path, lambda p: write_harm(harm, p))
+
+    return _MapFormat(read=lambda path: ThreatMap(read_harm(path), name=str(path)), write=write, read_harm=read_harm)
+
+
+_ROS_YAML = _MapFormat(read=_read_ros_yaml, write=_save_ros_yaml)
+
+#: every map format, by extension: a new format is one more entry here
+_FORMATS: dict[str, _MapFormat] = {
+    ".csv": _harm_only(_read_csv, _write_csv),
+    ".npy": _harm_only(_read_npy, _write_npy),
+    ".png": _harm_only(_read_gray_harm, _write_png16),
+    ".pgm": _harm_only(_read_pgm_harm, _write_pgm16),
+    ".yaml": _ROS_YAML,
+    ".yml": _ROS_YAML,
+}
+#: extensions :func:`load_map` and :func:`save_map` understand
+MAP_SUFFIXES = tuple(_FORMATS)
+_HARM_SUFFIXES = tuple(s for s, f in _FORMATS.items() if f.read_harm is not None)
+
+
+def _or_list(items) -> str:
+    return ", ".join(items[:-1]) + " or " + items[-1]
+
+
+def _format(path: Path) -> _MapFormat:
+    suffix = path.suffix.lower()
+    if suffix not in _FORMATS:
+        raise MapError(f"{path}: unknown map format {suffix or '(no extension)'!r}; use one of {', '.join(MAP_SUFFIXES)}")
+    return _FORMATS[suffix]
+
+
+def _check_file(path: Path) -> None:
     if not path.exists():
         raise MapError(f"{path}: no such map file")
     if path.is_dir():
         raise MapError(f"{path}: is a directory, not a map file")
     if not path.is_file():
         raise MapError(f"{path}: not a regular file")
-    suffix = path.suffix.lower()
+
+
+def _reading(path: Path, read):
+    """``read(path)``, with the operating system's failures as one-line MapErrors naming the file."""
     try:
-        if suffix == ".csv":
-            return _read_csv(path)
-        if suffix == ".npy":
-            return _read_npy(path)
-        if suffix == ".png":
-            return _read_gray_harm(path)
-        if suffix == ".pgm":
-            pix, maxval = _read_pgm(path)
-            return pix.astype(np.float64) / maxval
+        return read(path)
     except OSError as exc:
         raise MapError(f"{path}: cannot read ({exc.strerror or exc})") from None
     except MemoryError:
         raise MapError(f"{path}: too large to load") from None
-    raise MapError(f"{path}: unknown map format {suffix or '(no extension)'!r}; use one of {', '.join(MAP_SUFFIXES)}")
+
+
+# ----------------------------------------------------------------------------- public API
 
 
 def load_map(path) -> ThreatMap:
@@ -404,31 +514,8 @@ def load_map(path) -> ThreatMap:
     [[0.0, 0.5], [0.25, 1.0]]
     """
     path = Path(path)
-    suffix = path.suffix.lower()
-    if suffix in (".yaml", ".yml"):
-        if not path.is_file():
-            _load_harm_array(path)  # raises the right "missing / directory" message
-        try:
-            return _read_ros_yaml(path)
-        except OSError as exc:
-            raise MapError(f"{path}: cannot read ({exc.strerror or exc})") from None
-    return ThreatMap(_load_harm_array(path), name=str(path))
-
-
-def _refuse_obstacles(tmap: ThreatMap, path: Path) -> None:
-    if tmap.obstacles is not None and tmap.obstacles.any():
-        raise MapError(f"{path}: {path.suffix} holds harm only and this map has obstacles; save it as .yaml")
-
-
-def _write_pgm16(values: np.ndarray, p: Path) -> None:
-    h, w = values.shape
-    p.write_bytes(f"P5\n{w} {h}\n65535\n".encode() + values.astype(">u2").tobytes())
-
-
-def _write_png(array: np.ndarray, p: Path) -> None:
-    from PIL import Image
-
-    Image.fromarray(array).save(p, format="PNG")
+    _check_file(path)  # a missing file is named as missing before its extension is judged
+    return _reading(path, _format(path).read)
 
 
 def save_map(tmap: ThreatMap, path) -> None:
@@ -455,49 +542,7 @@ def save_map(tmap: ThreatMap, path) -> None:
     ([[0.0, 0.25], [0.5, 1.0]], 0.5, (2.0, -1.0))
     """
     path = Path(path)
-    suffix = path.suffix.lower()
-    harm = np.asarray(tmap.harm, dtype=np.float64)
-    if suffix == ".csv":
-        _refuse_obstacles(tmap, path)
-        atomic_write(path, lambda p: np.savetxt(p, harm, delimiter=",", fmt="%.17g"))
-    elif suffix == ".npy":
-        _refuse_obstacles(tmap, path)
-        atomic_write(path, lambda p: np.save(p, harm, allow_pickle=False))
-    elif suffix in (".png", ".pgm"):
-        _refuse_obstacles(tmap, path)
-        pix = np.rint(harm * 65535.0).astype(np.uint16)
-        atomic_write(path, (lambda p: _write_png(pix, p)) if suffix == ".png" else (lambda p: _write_pgm16(pix, p)))
-    elif suffix in (".yaml", ".yml"):
-        _save_ros_yaml(tmap, path, harm)
-    else:
-        raise MapError(f"{path}: unknown map format {suffix or '(no extension)'!r}; use one of {', '.join(MAP_SUFFIXES)}")
-
-
-def _save_ros_yaml(tmap: ThreatMap, path: Path, harm: np.ndarray) -> None:
-    import yaml
-
-    obstacles = np.zeros(harm.shape, bool) if tmap.obstacles is None else np.asarray(tmap.obstacles, bool)
-    percent = np.rint(harm * 100.0)
-    pix = np.where(obstacles, 255, percent).astype(np.uint8)
-    exact = bool(np.all(np.where(obstacles, harm == 0.0, percent / 100.0 == harm)))
-    image_name = path.stem + ".png"
-    doc = {
-        "image": image_name,
-        "mode": "raw",
-        "resolution": float(tmap.resolution),
-        "origin": [float(tmap.origin[0]), float(tmap.origin[1]), float(tmap.meta.get("origin_yaw", 0.0))],
-        "negate": 0,
-        "occupied_thresh": _SAVE_OCCUPIED,
-        "free_thresh": _SAVE_FREE,
-    }
-    if not exact:
-        layer = path.stem + "_harm.npy"
-        doc["harm"] = layer
-        atomic_write(path.parent / layer, lambda p: np.save(p, harm, allow_pickle=False))
-    atomic_write(path.parent / image_name, lambda p: _write_png(pix, p))
-    text = "# ROS map_server map written by sraf (raw mode: pixel 0-100 = harm in percent, 255 = obstacle)\n"
-    text += yaml.safe_dump(doc, sort_keys=False, default_flow_style=None)
-    atomic_write(path, lambda p: p.write_text(text, encoding="utf-8"))
+    _format(path).write(tmap, path)
 
 
 # ----------------------------------------------------------------------------- world coordinates

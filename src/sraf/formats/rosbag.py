@@ -9,8 +9,13 @@ ROS map_server), the centre of cell ``(r, c)`` of an ``H``-row map is at::
     x = ox + (c + 0.5) * res
     y = oy + (H - 1 - r + 0.5) * res
 
-because row 0 is the *top* of an sraf map while ROS grids start at the bottom.
+because row 0 is the *top* of an sraf map while ROS grids start at the bottom
+(:func:`sraf.formats.mapfiles.cell_to_world`, the one place of this rule).
 A map without resolution and origin has 1 m cells and origin ``(0, 0)``.
+
+``rosbags`` is an optional dependency (``pip install 'sraf[ros]'``); without
+it, :func:`check_bag_path` and :func:`write_bag` raise
+:class:`sraf.optional.MissingDependencyError`.
 """
 
 from __future__ import annotations
@@ -25,12 +30,9 @@ import numpy as np
 
 from ..errors import SrafError
 from ..model.maps import ThreatMap, as_threat_map
+from ..optional import require
 from ..search.planner import PlanResult
-
-try:  # one place for the convention when the I/O layer provides it
-    from .mapfiles import cell_to_world as _io_cell_to_world
-except ImportError:  # pragma: no cover - older sraf.formats.mapfiles
-    _io_cell_to_world = None
+from .mapfiles import cell_to_world
 
 __all__ = [
     "BagError",
@@ -38,7 +40,6 @@ __all__ = [
     "FRAME_ID",
     "check_bag_path",
     "robot_topic",
-    "cell_to_world",
     "robot_yaws",
     "occupancy_data",
     "write_bag",
@@ -59,26 +60,6 @@ class BagError(SrafError):
 def robot_topic(i: int) -> str:
     """The topic of robot ``i``'s plan: ``/robot_<i>/plan``."""
     return f"/robot_{i}/plan"
-
-
-def cell_to_world(tmap: ThreatMap, r: float, c: float) -> tuple[float, float]:
-    """World ``(x, y)`` in metres of the centre of cell ``(r, c)`` (row 0 is the top of the map).
-
-    Examples
-    --------
-    >>> from sraf import ThreatMap
-    >>> m = ThreatMap([[0.0, 0.0], [0.0, 0.0], [0.0, 0.0]], resolution=0.5, origin=(10.0, -1.0))
-    >>> cell_to_world(m, 2, 0)   # bottom-left cell
-    (10.25, -0.75)
-    >>> cell_to_world(m, 0, 1)   # top-right cell
-    (10.75, 0.25)
-    """
-    if _io_cell_to_world is not None:
-        x, y = _io_cell_to_world(tmap, r, c)
-        return (float(x), float(y))
-    h = tmap.shape[0]
-    ox, oy = tmap.origin
-    return (ox + (c + 0.5) * tmap.resolution, oy + (h - 1 - r + 0.5) * tmap.resolution)
 
 
 def robot_yaws(cells: list[tuple[int, int]]) -> list[float]:
@@ -168,8 +149,15 @@ def _grid_message(tmap: ThreatMap, types, stamp_ns: int):
     return types[_GRID_TYPE](header=header, info=info, data=occupancy_data(tmap))
 
 
+def _rosbags():
+    """The ``rosbags`` modules the writer needs, or a one-line error naming the extra that installs them."""
+    feature = "ROS 2 bags (--bag)"
+    return require("rosbags.rosbag2", "ros", feature), require("rosbags.typesys", "ros", feature)
+
+
 def check_bag_path(path) -> Path:
-    """``path`` as a Path if a new bag directory can be made there (it must not exist; its parent must)."""
+    """``path`` as a Path if a new bag can be written there: ``rosbags`` installed, ``path`` new, its parent existing."""
+    _rosbags()
     path = Path(path)
     if path.exists() or path.is_symlink():
         raise BagError(f"{path}: already exists; a bag is a new directory (remove it or choose another name)")
@@ -196,16 +184,16 @@ def write_bag(result: PlanResult, tmap: ThreatMap, path, *, stamp_ns: int = 0, s
     ------
     BagError
         ``path`` exists already or its parent directory does not.
+    MissingDependencyError
+        ``rosbags`` is not installed (``pip install 'sraf[ros]'``).
     """
-    from rosbags.rosbag2 import StoragePlugin, Writer
-    from rosbags.typesys import Stores, get_typestore
-
+    rosbag2, typesys = _rosbags()
     path = check_bag_path(path)
     tmap = as_threat_map(tmap)
     if not (math.isfinite(step_seconds) and step_seconds >= 0):
         raise BagError(f"step_seconds must be a non-negative number, got {step_seconds!r}")
     step_ns = int(round(step_seconds * 1e9))
-    store = get_typestore(Stores.ROS2_HUMBLE)
+    store = typesys.get_typestore(typesys.Stores.ROS2_HUMBLE)
     types = store.types
     paths = _path_messages(result, tmap, types, stamp_ns, step_ns)
     grid = _grid_message(tmap, types, stamp_ns)
@@ -213,7 +201,7 @@ def write_bag(result: PlanResult, tmap: ThreatMap, path, *, stamp_ns: int = 0, s
     tmp = Path(tempfile.mkdtemp(prefix=f".{path.name}.", dir=path.parent))
     try:
         staged = tmp / path.name  # same basename, so the .mcap inside and metadata.yaml match the final name
-        with Writer(staged, version=8, storage_plugin=StoragePlugin.MCAP) as writer:
+        with rosbag2.Writer(staged, version=8, storage_plugin=rosbag2.StoragePlugin.MCAP) as writer:
             conn = writer.add_connection(MAP_TOPIC, _GRID_TYPE, typestore=store)
             writer.write(conn, stamp_ns, store.serialize_cdr(grid, _GRID_TYPE))
             for i, msg in enumerate(paths):

@@ -27,8 +27,9 @@ from PIL import Image
 
 from ..errors import SrafError
 from ..formats.files import atomic_write
-from ..model.geometry import segment_stencil
 from ..model.maps import ThreatMap, as_threat_map
+from ..model.moves import move_model
+from ..numbers import fmt_prob
 from ..search.planner import PlanResult
 
 __all__ = [
@@ -92,54 +93,45 @@ def _check_path(path, formats: dict, what: str) -> Path:
 
 # --------------------------------------------------------------------------- survival along the path
 
-def step_log_survival(result: PlanResult, tmap) -> np.ndarray:
-    """Each robot's ``ln`` survivability at each step of the plan, recomputed from its cells and the map.
+def step_log_survival(result: PlanResult, tmap=None) -> np.ndarray:
+    """Each robot's ``ln`` survivability at each step of the plan: the plan's own values, or on another map.
 
-    Returns an array of shape ``(T, k)``: in the discrete model one row per pose
-    visited (``T = steps + 1``, ``ln s`` of each robot's cell); in the continuous
-    model one row per move (``T = steps``, ``ln S`` of each robot's swept square,
-    :func:`sraf.model.geometry.segment_stencil`).  Rows sum to the plan's
-    ``log_team_survival``.
+    Returns an array of shape ``(T, k)``, as the plan's move model counts steps:
+    in the discrete model one row per pose visited (``T = steps + 1``, ``ln s``
+    of each robot's cell); in the continuous model one row per move
+    (``T = steps``, ``ln S`` of each robot's swept square).  Without ``tmap``
+    these are the planner's own numbers (:attr:`PlanResult.step_log_survival`);
+    with ``tmap`` the plan's cells are re-evaluated on that map by the same
+    move model.  Rows sum to the plan's ``log_team_survival`` on its own map.
     """
-    tmap = as_threat_map(tmap)
-    lns = tmap.log_survivability()
-    k = result.formation.robots
-    if result.settings.get("model", "discrete") == "discrete":
-        rows = [[lns[r, c] for r, c in step] for step in result.cells]
-    else:
-        rows = [[sum(w * lns[rr, cc] for rr, cc, w in segment_stencil(a, b)) for a, b in zip(s0, s1)]
-                for s0, s1 in zip(result.cells[:-1], result.cells[1:])]
-    return np.array(rows, dtype=np.float64).reshape(len(rows), k)
+    if tmap is None:
+        return result.step_log_survival
+    return move_model(result.settings["model"]).step_log_survival(as_threat_map(tmap), np.asarray(result.cells))
 
 
-def survival_so_far(result: PlanResult, tmap) -> np.ndarray:
+def survival_so_far(result: PlanResult, tmap=None) -> np.ndarray:
     """Team survival probability of the path up to and including each pose (one value per pose).
 
     The team survives the prefix when every robot survives every step so far
     (robots' harms independent).  The last value is the plan's
-    ``team_survival``; in the continuous model the first is 1 (no move yet).
+    ``team_survival``; when the model counts only moves (continuous) the first
+    is 1 (no move yet).  ``tmap`` as for :func:`step_log_survival`.
     """
     rows = step_log_survival(result, tmap)
     cum = np.cumsum(rows.sum(axis=1))  # ln s <= 0, so sums of -inf stay -inf, never NaN
-    if result.settings.get("model", "discrete") != "discrete":
+    if not move_model(result.settings["model"]).counts_start:
         cum = np.concatenate([[0.0], cum])
     return np.exp(cum)
 
 
 # --------------------------------------------------------------------------- drawing
 
-def _fmt_prob(p: float, log_p: float) -> str:
-    if p == 0.0 and math.isfinite(log_p):
-        return f"exp({log_p:.4g})"
-    return f"{p:.4g}"
-
-
 def _title(result: PlanResult) -> str:
     s, f = result.settings, result.formation
     rot = "rigid" if f.rotation_step == 0 else f"rotating {f.rotation_step}\N{DEGREE SIGN}"
     return (f"{f.name}, {f.robots} robots, {rot}\n"
             f"team {s.get('team')}, path {s.get('path')}, {s.get('model')} model: "
-            f"objective {_fmt_prob(result.objective, result.log_objective)}")
+            f"objective {fmt_prob(result.objective, result.log_objective)}")
 
 
 def _footprint_steps(n_poses: int, footprints: int) -> list[int]:
@@ -354,12 +346,12 @@ class _CanvasGifWriter(AbstractMovieWriter):
 
 
 def animate_plan(result: PlanResult, tmap, path, *, max_frames: int = 40, fps: float = 4.0, dpi: int = 80,
-                 progress=None) -> int:
+                 on_progress=None) -> int:
     """Write a GIF of the team moving along its plan, with the team's survival probability so far.
 
     Long paths are subsampled to at most ``max_frames`` frames (the start and
     the goal always included), so a GIF stays small.  Deterministic: the same
-    plan gives the same bytes.  ``progress(i, n)`` is called after each frame.
+    plan gives the same bytes.  ``on_progress(i, n)`` is called after frame ``i`` of ``n``.
 
     Returns
     -------
@@ -375,7 +367,7 @@ def animate_plan(result: PlanResult, tmap, path, *, max_frames: int = 40, fps: f
     cells = np.array(result.cells)
     n = len(cells)
     frames = [int(t) for t in np.unique(np.linspace(0, n - 1, min(n, max_frames)).round().astype(int))]
-    surv = survival_so_far(result, tmap)
+    surv = survival_so_far(result)  # the planner's own numbers, not recomputed
 
     fig = Figure(figsize=_figsize(tmap.shape), layout="constrained")
     FigureCanvasAgg(fig)
@@ -423,8 +415,8 @@ def animate_plan(result: PlanResult, tmap, path, *, max_frames: int = 40, fps: f
                 for a in moving:
                     fig.draw_artist(a)
                 writer.grab_frame()
-                if progress is not None:
-                    progress(i + 1, len(frames))
+                if on_progress is not None:
+                    on_progress(i + 1, len(frames))
 
     atomic_write(path, write)
     return len(frames)
