@@ -10,10 +10,12 @@ import argparse
 import importlib
 import os
 import sys
+import warnings
+from contextlib import contextmanager
 
 from ..errors import SrafError
 
-__all__ = ["main", "UsageError", "ArgumentParser"]
+__all__ = ["main", "UsageError", "ArgumentParser", "reported_warnings"]
 
 #: subcommand modules, in the order ``sraf --help`` lists them
 COMMANDS = ("plan", "compare", "demo", "simulate", "reproduce", "experiment")
@@ -29,6 +31,24 @@ class ArgumentParser(argparse.ArgumentParser):
     def error(self, message):  # noqa: D401 - argparse hook
         sub = self.prog.removeprefix("sraf").strip()
         raise UsageError(f"{sub}: {message}" if sub else message)
+
+
+@contextmanager
+def reported_warnings():
+    """Collect the warnings of the block and print each distinct one once on stderr after it.
+
+    Rotation layers dropped for every candidate of a comparison would otherwise
+    repeat the same line many times, or be hidden by Python's once-per-place filter.
+    """
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        yield
+    shown: list[str] = []
+    for w in caught:
+        msg = str(w.message).splitlines()[0] if str(w.message) else w.category.__name__
+        if msg not in shown:
+            shown.append(msg)
+            print(f"sraf: warning: {msg}", file=sys.stderr)
 
 
 def build_parser() -> ArgumentParser:

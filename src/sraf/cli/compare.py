@@ -15,18 +15,20 @@ from __future__ import annotations
 import argparse
 import json
 import sys
-import warnings
 
-from ..model.formation import make_formation
-from ..model.moves import MODELS, TEAM_CRITERIA
+from ..errors import SettingsError
 from ..numbers import fmt_prob
-from ..search.ranking import SORT_KEYS, Comparison, candidates, compare
-from ..settings import PATH_CRITERIA, candidate_formations
-from . import UsageError
+from ..search.ranking import SORT_KEYS, Comparison, compare
+from ..settings import MODELS, PATH_CRITERIA, TEAM_CRITERIA, parse_choice, parse_rotation_step
+from . import UsageError, reported_warnings
 from .outputs import figure_path, progress_bar
 from .plan import add_plan_arguments, given_flags, scenario_from_args
 
-__all__ = ["register", "run", "format_table"]
+__all__ = ["register", "run", "format_table", "CHOICE_ROTATION_STEPS"]
+
+#: rotation steps compared when neither a flag nor a scenario file names any: rigid and quarter turns
+CHOICE_ROTATION_STEPS = (0, 90)
+
 
 def format_table(cmp: Comparison) -> str:
     """The comparison as a text table, best first."""
@@ -44,31 +46,42 @@ def format_table(cmp: Comparison) -> str:
     return "\n".join(lines) + "\n"
 
 
-def _list(flag: str, text: str, options=None, cast=str) -> list:
-    items = [x.strip() for x in text.split(",") if x.strip()]
-    if not items:
-        raise UsageError(f"sraf compare: {flag} is empty; give a comma-separated list")
-    out = []
-    for x in items:
+def _degrees(label: str, text: str) -> int:
+    try:
+        step = int(text)
+    except ValueError:
+        raise UsageError(f"{label}: {text!r} is not a whole number of degrees") from None
+    return parse_rotation_step(label, step)
+
+
+#: singular flag's dest, list flag's dest, parser of one item (label, text) -> value
+_LISTS = (
+    ("rotation_step", "rotation_steps", _degrees),
+    ("team", "teams", lambda label, x: parse_choice(label, x, TEAM_CRITERIA, "team criterion")),
+    ("path", "paths", lambda label, x: parse_choice(label, x, PATH_CRITERIA, "path criterion")),
+    ("model", "models", lambda label, x: parse_choice(label, x, MODELS, "model")),
+)
+
+
+def _lists(args) -> dict[str, list]:
+    """The list flags given (``--teams tspr,tsvi`` -> ``{"teams": ["tspr", "tsvi"]}``), parsed, without repeats."""
+    given = given_flags(args)
+    out = {}
+    for single, plural, parse in _LISTS:
+        text = getattr(args, plural)
+        if text is None:
+            continue
+        flag, other = "--" + plural.replace("_", "-"), "--" + single.replace("_", "-")
+        if single in given:
+            raise UsageError(f"sraf compare: give {other} or {flag}, not both")
+        items = [x.strip() for x in text.split(",") if x.strip()]
+        if not items:
+            raise UsageError(f"sraf compare: {flag} is empty; give a comma-separated list")
         try:
-            v = cast(x.lower())
-        except ValueError:
-            raise UsageError(f"sraf compare: {flag}: {x!r} is not a whole number of degrees") from None
-        if options is not None and v not in options:
-            raise UsageError(f"sraf compare: {flag}: {x!r} is unknown; choose from {', '.join(options)}")
-        if v not in out:
-            out.append(v)
+            out[plural] = list(dict.fromkeys(parse(f"sraf compare: {flag}", x) for x in items))
+        except SettingsError as exc:
+            raise UsageError(str(exc)) from None
     return out
-
-
-def _pick(args, single: str, plural: str, flag: str, options, cast, fallback) -> list:
-    """The values to try: ``--<flag>s`` list, else ``fallback`` (the singular flag, the scenario or the default)."""
-    many = getattr(args, plural)
-    if single in given_flags(args) and many is not None:
-        raise UsageError(f"sraf compare: give --{flag} or --{flag}s, not both")
-    if many is not None:
-        return _list(f"--{flag}s", many, options, cast)
-    return _list(f"--{flag}", ",".join(str(v) for v in fallback), options, cast)
 
 
 def register(sub) -> None:
@@ -77,9 +90,7 @@ def register(sub) -> None:
     p.add_argument("scenario", nargs="?", metavar="SCENARIO.toml",
                    help="scenario file (map, threats, start/goal, criteria); flags override it")
     p.add_argument("--map", default=None, metavar="FILE", help="map file (replaces the scenario's map)")
-    add_plan_arguments(p)
-    # compare's defaults differ from plan's; which flags were typed is known from given_flags()
-    p.set_defaults(formation="all", rotation_step=None, team=None, path=None, model=None)
+    add_plan_arguments(p)  # only the flags typed count (given_flags): compare's defaults are its own
     g = p.add_argument_group("candidates (comma-separated lists)")
     g.add_argument("--rotation-steps", metavar="DEG,...", help="rotation steps to try (default 0,90)")
     g.add_argument("--teams", metavar="LIST", help="team criteria: tspr,tsvi (default tspr)")
@@ -91,10 +102,7 @@ def register(sub) -> None:
     p.add_argument("--plot", type=figure_path, metavar="FILE",
                    help="figure of the best plans side by side (.png, .svg, .pdf)")
     p.add_argument("--plot-top", type=int, default=4, metavar="N", help="plans in the --plot figure (default 4)")
-    try:
-        p.add_argument("--quiet", "-q", action="store_true", help="no progress bar on the terminal")
-    except argparse.ArgumentError:  # the shared planning flags may already provide it
-        pass
+    p.add_argument("--quiet", "-q", action="store_true", help="no progress bar on the terminal")
     p.set_defaults(func=run)
 
 
@@ -103,46 +111,21 @@ def run(args) -> int:
         raise UsageError(f"sraf compare: --plot-top must be at least 1, got {args.plot_top}")
     if args.scenario is None and args.map is None:
         raise UsageError("sraf compare: no map; give a scenario file (sraf compare SCENARIO.toml) or --map FILE")
-    given = given_flags(args)
-    # the scenario file (if any), with the singular flags applied, supplies the defaults of the lists
-    for dest, plural in (("rotation_step", "rotation_steps"), ("team", "teams"), ("path", "paths"),
-                         ("model", "models")):
-        if dest in given and getattr(args, plural) is not None:
-            raise UsageError(f"sraf compare: give --{dest.replace('_', '-')} or --{plural.replace('_', '-')}, "
-                             "not both")
-    for plural, options, cast in (("rotation_steps", None, int), ("teams", TEAM_CRITERIA, str),
-                                  ("paths", PATH_CRITERIA, str), ("models", MODELS, str)):
-        if getattr(args, plural) is not None:  # check the lists before any file is read
-            _list("--" + plural.replace("_", "-"), getattr(args, plural), options, cast)
+    lists = _lists(args)  # before any file is read
     sc = scenario_from_args(args)
-    from_file = args.scenario is not None
-    rot = sc.rotation_step if isinstance(sc.rotation_step, tuple) else (sc.rotation_step,)
-    steps = _pick(args, "rotation_step", "rotation_steps", "rotation-step", None, int,
-                  rot if from_file or "rotation_step" in given else (0, 90))
-    teams = _pick(args, "team", "teams", "team", TEAM_CRITERIA, str, (sc.team,))
-    paths = _pick(args, "path", "paths", "path", PATH_CRITERIA, str, (sc.path,))
-    models = _pick(args, "model", "models", "model", MODELS, str, (sc.model,))
-    robots = sc.robots
-    if "formation" in given or sc.candidates is not None:
-        spec = sc.candidates if sc.candidates is not None else (sc.formation,)
-    else:  # compare's default: every built-in for the team size
-        spec = "all"
-    formations = candidate_formations(spec, robots)
-    for f in formations:  # a misspelt formation is a usage error, not a table of failures
-        make_formation(f, robots=robots if isinstance(f, str) else None, spacing=sc.spacing)
+    given = given_flags(args)
+    if "formation" not in given and sc.candidates is None:
+        # compare's default: every built-in for the team size (a file's one formation is not a restriction)
+        sc = sc.updated(formation=None, candidates="all")
+    steps = lists.get("rotation_steps")
+    if steps is None and args.scenario is None and "rotation_step" not in given:
+        steps = list(CHOICE_ROTATION_STEPS)
     tmap = sc.threat_map()
-    with warnings.catch_warnings(record=True) as caught:
-        warnings.simplefilter("always")
-        cands = candidates(sc.plan_settings(), formations, robots=robots, spacing=sc.spacing, rotation_steps=steps,
-                           teams=teams, paths=paths, models=models)
-        with progress_bar(len(cands), "compare", not getattr(args, "quiet", False)) as bar:
+    with reported_warnings():
+        cands = sc.candidate_settings(rotation_steps=steps, teams=lists.get("teams"), paths=lists.get("paths"),
+                                      models=lists.get("models"))
+        with progress_bar(len(cands), "compare", not args.quiet) as bar:
             cmp = compare(tmap, cands, sort=args.sort, on_progress=lambda: bar.update(1))
-    shown: list[str] = []
-    for w in caught:  # one line per distinct warning (e.g. rotation layers dropped), not a traceback-like dump
-        msg = str(w.message).splitlines()[0] if str(w.message) else w.category.__name__
-        if msg not in shown:
-            shown.append(msg)
-            print(f"sraf: warning: {msg}", file=sys.stderr)
     best = cmp.best  # raises NoPathError when no candidate has a path
     if args.plot is not None:
         from ..plot.plans import plot_plans

@@ -4,8 +4,11 @@ from __future__ import annotations
 
 import sys
 
+from ..model.formation import DEFAULT_ROBOTS
 from ..model.maps import paper_environment
 from ..search.ranking import choose
+from ..settings import MODELS
+from .compare import CHOICE_ROTATION_STEPS
 from .outputs import add_output_arguments, write_outputs
 from .plan import format_plan
 
@@ -13,11 +16,12 @@ __all__ = ["register", "ascii_map"]
 
 
 def register(sub) -> None:
-    p = sub.add_parser("demo", help="plan a 3-robot team across a built-in paper-like 20x20 map",
+    p = sub.add_parser("demo", help=f"plan a {DEFAULT_ROBOTS}-robot team across a built-in paper-like 20x20 map",
                        description=__doc__)
     p.add_argument("--seed", type=int, default=1, help="seed of the built-in map (default 1)")
-    p.add_argument("--robots", type=int, default=3)
-    p.add_argument("--model", default="continuous", help="discrete | continuous (default continuous)")
+    p.add_argument("--robots", type=int, default=DEFAULT_ROBOTS, help=f"team size (default {DEFAULT_ROBOTS})")
+    # the demo shows the paper's swept-square model, not the library's default
+    p.add_argument("--model", default="continuous", help=f"{' | '.join(MODELS)} (default continuous)")
     add_output_arguments(p)  # --plot demo.png to look at the plan, --animate, --bag
     p.set_defaults(func=run)
 
@@ -34,8 +38,7 @@ def ascii_map(harm, cells) -> str:
 
 def run(args) -> int:
     tmap = paper_environment(args.seed)
-    choice = choose(tmap, robots=args.robots, rotation_steps=[0, 90], team="tspr", path="pts",
-                    model=args.model, start="bottom", goal="top")
+    choice = choose(tmap, robots=args.robots, rotation_steps=CHOICE_ROTATION_STEPS, model=args.model)
     write_outputs(args, choice.best, tmap, choice)
     sys.stdout.write(f"sraf demo: {args.robots} robots cross {tmap.name}, a paper-like 20x20 threat map,\n"
                      "from the bottom edge to the top edge; every built-in formation, rigid and 90-degree rotating.\n\n")

@@ -10,20 +10,20 @@ from __future__ import annotations
 import argparse
 import json
 import sys
-import warnings
 
 from ..formats.mapfiles import MAP_SUFFIXES
 from ..formats.scenario import Scenario, load_scenario, save_scenario
-from ..model.formation import BUILTINS
+from ..model.formation import BUILTINS, DEFAULT_FORMATION, DEFAULT_ROBOTS
 from ..numbers import fmt_prob
 from ..progress import progress
 from ..search.planner import PlanResult
 from ..search.ranking import Choice
-from . import UsageError
+from ..settings import CONNECTIVITIES, MODELS, PATH_CRITERIA, SIDES, TEAM_CRITERIA, PlanSettings
+from . import UsageError, reported_warnings
 from .outputs import add_output_arguments, write_outputs
 
-__all__ = ["register", "add_plan_arguments", "plan_kwargs", "format_plan", "candidates", "given_flags",
-           "scenario_from_args", "PROGRESS_POSES"]
+__all__ = ["register", "add_plan_arguments", "plan_kwargs", "format_plan", "given_flags", "scenario_from_args",
+           "PROGRESS_POSES"]
 
 #: ``sraf plan`` shows a spinner on a terminal when the lattice has more poses than this
 PROGRESS_POSES = 1_000_000
@@ -44,42 +44,42 @@ def given_flags(args) -> set[str]:
     return set(getattr(args, "given_flags", ()) or ())
 
 
+def _choices(options) -> str:
+    return " | ".join(map(str, options))
+
+
 def add_plan_arguments(p) -> None:
     """The planning flags of DESIGN.md section 3 (shared by the commands that plan).
 
-    Defaults are the library's; :func:`given_flags` tells which were typed.
+    Defaults are the library's (:class:`~sraf.settings.PlanSettings`);
+    :func:`given_flags` tells which were typed.
     """
-    p.add_argument("--formation", default="column", action=_Given,
-                   help="column | line | wedge | diamond | 'r,c;r,c;...' offsets | a comma list of names | all")
+    d = PlanSettings()
+    f = d.formation
+    p.add_argument("--formation", default=DEFAULT_FORMATION, action=_Given,
+                   help=f"{_choices(BUILTINS)} | 'r,c;r,c;...' offsets | a comma list of names | all")
     p.add_argument("--robots", type=int, default=None, action=_Given,
-                   help="team size for a built-in formation (default 3)")
-    p.add_argument("--spacing", type=int, default=1, action=_Given, help="multiplies every offset (default 1)")
-    p.add_argument("--rotation-step", type=int, default=0, metavar="DEG", action=_Given,
-                   help="0 = rigid; 90, 45 or another divisor of 360 (default 0)")
-    p.add_argument("--connectivity", type=int, choices=(4, 8), default=8, action=_Given)
-    p.add_argument("--team", default="tspr", action=_Given, help="tspr | tsvi (default tspr)")
-    p.add_argument("--path", default="pts", action=_Given, help="pts | pmm (default pts)")
-    p.add_argument("--model", default="discrete", action=_Given, help="discrete | continuous (default discrete)")
-    p.add_argument("--start", default="bottom", action=_Given,
-                   help="R,C or a side: bottom | top | left | right (default bottom)")
-    p.add_argument("--goal", default="top", action=_Given, help="R,C or a side (default top)")
+                   help=f"team size for a built-in formation (default {DEFAULT_ROBOTS})")
+    p.add_argument("--spacing", type=int, default=f.spacing, action=_Given,
+                   help=f"multiplies every offset (default {f.spacing})")
+    p.add_argument("--rotation-step", type=int, default=f.rotation_step, metavar="DEG", action=_Given,
+                   help=f"0 = rigid; 90, 45 or another divisor of 360 (default {f.rotation_step})")
+    p.add_argument("--connectivity", type=int, choices=CONNECTIVITIES, default=d.connectivity, action=_Given)
+    p.add_argument("--team", default=d.team, action=_Given, help=f"{_choices(TEAM_CRITERIA)} (default {d.team})")
+    p.add_argument("--path", default=d.path, action=_Given, help=f"{_choices(PATH_CRITERIA)} (default {d.path})")
+    p.add_argument("--model", default=d.model, action=_Given, help=f"{_choices(MODELS)} (default {d.model})")
+    p.add_argument("--start", default=d.start, action=_Given,
+                   help=f"R,C or a side: {_choices(SIDES)} (default {d.start})")
+    p.add_argument("--goal", default=d.goal, action=_Given, help=f"R,C or a side (default {d.goal})")
 
 
 def plan_kwargs(args) -> dict:
-    """Keyword arguments of :func:`sraf.plan` from the planning flags (not the formation or robots)."""
+    """Keyword arguments of :func:`sraf.plan` from the planning flags (not the formation or robots).
+
+    Only ``sraf simulate`` still uses it; :func:`scenario_from_args` is the way.
+    """
     return dict(start=args.start, goal=args.goal, team=args.team, path=args.path, model=args.model,
                 rotation_step=args.rotation_step, connectivity=args.connectivity, spacing=args.spacing)
-
-
-def candidates(spec: str, robots: int | None):
-    """``None`` for a single formation, else the list of candidate names."""
-    s = spec.strip().lower()
-    if s == "all":
-        k = 3 if robots is None else robots
-        return [b for b in BUILTINS if b != "diamond" or k == 4]
-    if "," in s and not any(ch.isdigit() for ch in s):
-        return [x.strip() for x in s.split(",") if x.strip()]
-    return None
 
 
 def register(sub) -> None:
@@ -113,10 +113,14 @@ def _toml_path(value: str) -> str:
     return value
 
 
-#: planning flag (argparse dest) -> Scenario field; the label in errors is the flag
-_FLAG_FIELDS = {"robots": "robots", "spacing": "spacing", "rotation_step": "rotation_step",
-                "connectivity": "connectivity", "team": "team", "path": "path", "model": "model",
-                "start": "start", "goal": "goal"}
+#: planning flags (argparse dest) that set the Scenario field of the same name; errors name the flag
+_FLAG_FIELDS = ("robots", "spacing", "rotation_step", "connectivity", "team", "path", "model", "start", "goal")
+
+
+def _is_choice(spec: str) -> bool:
+    """True when ``--formation`` names several formations (``all`` or ``a,b``), not one."""
+    s = spec.strip().lower()
+    return s == "all" or ("," in s and not any(ch.isdigit() for ch in s))
 
 
 def scenario_from_args(args) -> Scenario:
@@ -134,22 +138,14 @@ def scenario_from_args(args) -> Scenario:
     else:
         sc = Scenario(source="sraf plan")
     given = given_flags(args)
-    changes: dict = {}
-    labels: dict = {}
-    for dest, fname in _FLAG_FIELDS.items():
-        if dest in given:
-            changes[fname] = getattr(args, dest)
-            labels[fname] = "--" + dest.replace("_", "-")
+    changes = {dest: getattr(args, dest) for dest in _FLAG_FIELDS if dest in given}
+    labels = {dest: "--" + dest.replace("_", "-") for dest in changes}
     if "formation" in given:
-        spec = args.formation
         labels["formation"] = labels["candidates"] = "--formation"
-        names = candidates(spec, None)
-        if spec.strip().lower() == "all":
-            changes.update(formation=None, candidates="all")
-        elif names is not None:
-            changes.update(formation=None, candidates=tuple(names))
+        if _is_choice(args.formation):
+            changes.update(formation=None, candidates=args.formation)
         else:
-            changes.update(formation=spec, candidates=None)
+            changes.update(formation=args.formation, candidates=None)
     if getattr(args, "map", None) is not None:
         changes.update(map_file=args.map, generator=None, seed=None, size=None, shape=None, obstacles=())
         labels["map_file"] = "--map"
@@ -167,12 +163,9 @@ def run(args) -> int:
     n_poses = sc.poses_estimate(tmap.shape)
     show = not args.quiet and n_poses > PROGRESS_POSES
     # The kernel has no progress hook: a spinner tells the user it is alive.
-    with warnings.catch_warnings(record=True) as caught:
-        warnings.simplefilter("always")
+    with reported_warnings():
         with progress(None, f"planning ({n_poses / 1e6:.1f}M poses: lattice, weights, search)", show):
             result, choice = sc.solve(tmap)
-    for w in _unique(caught):
-        print(f"sraf: warning: {w}", file=sys.stderr)
     write_outputs(args, result, tmap, choice)
     if args.save_scenario is not None:
         save_scenario(sc, args.save_scenario)
@@ -185,15 +178,6 @@ def run(args) -> int:
     else:
         sys.stdout.write(format_plan(result, choice))
     return 0
-
-
-def _unique(caught) -> list[str]:
-    out: list[str] = []
-    for w in caught:
-        msg = str(w.message).splitlines()[0] if str(w.message) else w.category.__name__
-        if msg not in out:
-            out.append(msg)
-    return out
 
 
 def _json_default(x):

@@ -1,0 +1,382 @@
+"""Scenario files: a map, threats, formation(s), criteria and start/goal in one TOML file.
+
+A scenario is everything ``sraf plan`` needs, so a run can be repeated,
+shared and versioned.  ``load_scenario(path)`` reads one (``tomllib``),
+``save_scenario(scenario, path)`` writes one (``tomli_w``), and
+``Scenario.to_dict`` / ``Scenario.from_dict`` round-trip.  Every key is
+checked (:mod:`.fields`, with the parsers of :mod:`sraf.settings`): an unknown
+key or a wrong value is a :class:`ScenarioError` naming the file and the
+field.  The map is built by :mod:`.maps`; planning goes through
+:class:`~sraf.settings.PlanSettings` and :mod:`sraf.search.ranking`.  The
+format is described in ``docs/scenarios.md``::
+
+    name = "gap-in-the-wall"
+
+    [map]
+    shape = [12, 16]                 # or: file = "map.csv"  or: generator = "paper", seed = 3
+    obstacles = [[6, 0, 6, 6], [6, 9, 6, 15]]   # cells [r, c] or rectangles [r0, c0, r1, c1]
+
+    [[threats]]
+    position = [3, 8]
+    range = 4.0
+    profile = "gaussian"
+    p_exist = 0.9
+    p_harm = 0.8
+
+    [formation]
+    name = "column"                  # or: offsets = [[0, 0], [1, 0]]  or: candidates = ["column", "line"]
+    robots = 3
+    rotation_step = 90               # or a list, [0, 90], to choose among them
+
+    [criteria]
+    team = "tspr"
+    path = "pts"
+    model = "continuous"
+
+    [plan]
+    start = "bottom"                 # or [r, c]
+    goal = "top"
+    connectivity = 8
+"""
+
+from __future__ import annotations
+
+import os
+import tomllib
+from dataclasses import dataclass, field, replace
+from pathlib import Path
+
+from ...errors import SrafError
+from ...model.formation import DEFAULT_FORMATION, Formation, make_formation
+from ...model.maps import Threat, ThreatMap
+from ...search.planner import PlanResult, run_plan
+from ...search.ranking import Choice, candidates, compare
+from ...settings import PlanSettings, candidate_formations, end_to_json
+from ..files import atomic_write
+from .fields import (
+    FIELDS,
+    GENERATORS,
+    NULLABLE,
+    SECTIONS,
+    ScenarioError,
+    check_offsets,
+    formation_table,
+    no_unknown,
+)
+from .maps import add_obstacles_and_threats, base_map
+
+__all__ = ["Scenario", "ScenarioError", "load_scenario", "save_scenario", "GENERATORS"]
+
+#: the library's defaults, which a scenario's unset fields take
+_DEFAULT = PlanSettings()
+
+#: (section, key) in the file -> Scenario field, where the names differ
+_RENAMED = {("map", "file"): "map_file", ("formation", "name"): "formation", ("formation", "offsets"): "offsets"}
+
+_MAP_FIELDS = ("map_file", "generator", "shape")
+
+
+def _shown(spec) -> str:
+    """A formation as the user would type it, for messages."""
+    if isinstance(spec, Formation):
+        return spec.name
+    return spec if isinstance(spec, str) else ";".join(f"{r},{c}" for r, c in spec)
+
+
+@dataclass(frozen=True)
+class Scenario:
+    """Everything one planning run needs, validated; build it with :func:`load_scenario` or :meth:`from_dict`.
+
+    The map is exactly one of ``map_file`` (a path usable from the current
+    directory; relative paths in a file are relative to that file),
+    ``generator`` (``"paper"`` with ``seed`` and ``size``) or ``shape`` (an
+    empty ``[rows, cols]`` map).  ``obstacles`` and ``threats`` are added on
+    top of it: ``harm = 1 - (1 - harm_map) * prod(1 - harm_threat)``.
+
+    ``formation`` is a built-in name, offsets or a
+    :class:`~sraf.model.formation.Formation` (whose robots, spacing, sensing
+    range and rotation step then fill those fields); ``candidates`` (``"all"``,
+    or names, offsets and Formations) or a list of ``rotation_step`` values
+    makes the run a formation choice (:func:`sraf.choose`) instead of one plan.
+    Unset fields take the library's defaults (:class:`~sraf.settings.PlanSettings`).
+
+    Examples
+    --------
+    >>> sc = Scenario.from_dict({"map": {"shape": [6, 5]}, "formation": {"name": "line", "robots": 2},
+    ...                          "criteria": {"model": "continuous"}})
+    >>> sc.formation, sc.robots, sc.model, sc.threat_map().shape
+    ('line', 2, 'continuous', (6, 5))
+    >>> Scenario.from_dict(sc.to_dict()) == sc
+    True
+    """
+
+    name: str | None = None
+    description: str | None = None
+    map_file: str | None = None
+    generator: str | None = None
+    seed: int | None = None
+    size: int | None = None
+    shape: tuple[int, int] | None = None
+    obstacles: tuple[tuple[int, ...], ...] = ()
+    threats: tuple[Threat, ...] = ()
+    formation: str | tuple[tuple[int, int], ...] | Formation | None = DEFAULT_FORMATION
+    candidates: str | tuple | None = None
+    robots: int | None = None
+    spacing: int = _DEFAULT.formation.spacing
+    sensing_range: float | None = None
+    rotation_step: int | tuple[int, ...] = _DEFAULT.formation.rotation_step
+    team: str = _DEFAULT.team
+    path: str = _DEFAULT.path
+    model: str = _DEFAULT.model
+    start: str | tuple[int, int] = _DEFAULT.start
+    goal: str | tuple[int, int] = _DEFAULT.goal
+    connectivity: int = _DEFAULT.connectivity
+    #: directory relative paths are written relative to (the scenario file's directory)
+    base_dir: str = field(default=".", compare=False)
+    #: where the scenario came from, for messages
+    source: str = field(default="scenario", compare=False)
+
+    # ------------------------------------------------------------------------- building and checking
+    @classmethod
+    def from_dict(cls, data: dict, *, base_dir=".", source: str = "scenario") -> Scenario:
+        """Validate a dict in the file's layout (``[map]``, ``[[threats]]``, ``[formation]``, ...).
+
+        Relative ``map.file`` paths are taken relative to ``base_dir``.
+        Unknown keys and wrong values raise :class:`ScenarioError` naming
+        ``source`` and the field.
+        """
+        if not isinstance(data, dict):
+            raise ScenarioError(f"{source}: a scenario must be a table of sections, got {type(data).__name__}")
+        no_unknown(source, data, tuple(SECTIONS))
+        kw = {key: data[key] for key in ("name", "description", "threats") if key in data}
+        for section in ("map", "formation", "criteria", "plan"):
+            if section not in data:
+                continue
+            table = data[section]
+            if not isinstance(table, dict):
+                raise ScenarioError(f"{source}: [{section}] must be a table, got {table!r}")
+            no_unknown(f"{source}: [{section}]", table, SECTIONS[section])
+            kw |= {_RENAMED.get((section, key), key): value for key, value in table.items()}
+        if "offsets" in kw:
+            if "formation" in kw:
+                raise ScenarioError(f"{source}: [formation] give either 'name' or 'offsets', not both")
+            kw["formation"] = check_offsets(f"{source}: formation.offsets", kw.pop("offsets"))
+        if "candidates" in kw:
+            if "formation" in kw:
+                raise ScenarioError(
+                    f"{source}: [formation] give 'candidates' or one formation ('name'/'offsets'), not both")
+            kw["formation"] = None
+        if isinstance(kw.get("map_file"), str) and not os.path.isabs(kw["map_file"]):
+            kw["map_file"] = os.path.normpath(os.path.join(str(base_dir), kw["map_file"]))
+        return cls(base_dir=str(base_dir), source=source).updated(**kw)
+
+    def updated(self, labels: dict | None = None, **changes) -> Scenario:
+        """A copy with ``changes`` applied and validated.
+
+        ``labels`` maps a field to the name to use in error messages (the CLI
+        passes its flag names, e.g. ``{"start": "--start"}``); by default a
+        field is named by the file it came from and its dotted key.  A
+        :class:`~sraf.model.formation.Formation` given as ``formation`` sets
+        ``robots``, ``spacing``, ``sensing_range`` and ``rotation_step`` to its
+        own, unless they are changed too (a contradiction is an error).
+        """
+        labels = labels or {}
+        clean = {}
+        for key, value in changes.items():
+            if key not in FIELDS:
+                raise TypeError(f"Scenario has no field {key!r}")
+            if value is None and key in NULLABLE:
+                clean[key] = None
+            else:
+                dotted, check = FIELDS[key]
+                clean[key] = check(labels.get(key, f"{self.source}: {dotted}"), value)
+        team = clean.get("formation")
+        if isinstance(team, Formation):
+            clean = {"robots": team.robots, "spacing": team.spacing, "sensing_range": team.sensing_range,
+                     "rotation_step": team.rotation_step} | clean
+        new = replace(self, **clean)
+        new._check_consistency(labels)
+        return new
+
+    def _check_consistency(self, labels: dict) -> None:
+        src = self.source
+        given = [k for k in _MAP_FIELDS if getattr(self, k) is not None]
+        if len(given) > 1:
+            names = [labels.get(k, FIELDS[k][0]) for k in given]
+            raise ScenarioError(f"{src}: [map] give exactly one of file, generator, shape; got {' and '.join(names)}")
+        if self.generator is None and (self.seed is not None or self.size is not None):
+            raise ScenarioError(f"{src}: [map] 'seed' and 'size' go with generator = \"paper\"")
+        if self.formation is None and self.candidates is None:
+            raise ScenarioError(f"{src}: [formation] needs 'name', 'offsets' or 'candidates'")
+        # every team is built now, so that a bad one is reported before any map is read
+        where = (labels.get("formation", f"{src}: formation") if self.candidates is None
+                 else labels.get("candidates", f"{src}: formation.candidates"))
+        for spec in self._formation_specs():
+            try:
+                self._team(spec)
+            except SrafError as exc:
+                raise ScenarioError(f"{where} {_shown(spec)!r}: {exc}") from None
+
+    @property
+    def has_map(self) -> bool:
+        """True when the scenario names a map (file, generator or shape)."""
+        return any(getattr(self, k) is not None for k in _MAP_FIELDS)
+
+    @property
+    def is_choice(self) -> bool:
+        """True when running it chooses among several formations or rotation steps."""
+        return self.candidates is not None or isinstance(self.rotation_step, tuple)
+
+    # ------------------------------------------------------------------------- the file's layout
+    def to_dict(self, *, relative_to=None) -> dict:
+        """The scenario in the file's layout (TOML-ready: no ``None`` values).
+
+        A relative ``map_file`` is written relative to ``relative_to``
+        (default: the scenario's own ``base_dir``), so
+        ``Scenario.from_dict(s.to_dict(), base_dir=s.base_dir) == s``
+        (a :class:`~sraf.model.formation.Formation` is written as the keys
+        that rebuild the same team, so it loads as a name or offsets).
+        """
+        out = {key: getattr(self, key) for key in ("name", "description") if getattr(self, key) is not None}
+        mp: dict = {}
+        if self.map_file is not None:
+            f = self.map_file
+            if not os.path.isabs(f):
+                f = os.path.relpath(f, str(self.base_dir if relative_to is None else relative_to))
+            mp["file"] = Path(f).as_posix()
+        mp |= {key: getattr(self, key) for key in ("generator", "seed", "size") if getattr(self, key) is not None}
+        if self.shape is not None:
+            mp["shape"] = list(self.shape)
+        if self.obstacles:
+            mp["obstacles"] = [list(o) for o in self.obstacles]
+        if mp:
+            out["map"] = mp
+        if self.threats:
+            out["threats"] = [{"position": list(t.position), "range": t.range, "profile": t.profile,
+                               "p_exist": t.p_exist, "p_harm": t.p_harm} for t in self.threats]
+        if isinstance(self.formation, Formation) and self.candidates is None:
+            form = formation_table(self.formation)
+        else:
+            form = {"candidates": _candidates_to_toml(self.candidates)} if self.candidates is not None else (
+                {"name": self.formation} if isinstance(self.formation, str)
+                else {"offsets": [list(o) for o in self.formation]})
+            if self.robots is not None:
+                form["robots"] = self.robots
+            form["spacing"] = self.spacing
+            if self.sensing_range is not None:
+                form["sensing_range"] = self.sensing_range
+        form["rotation_step"] = list(self.rotation_step) if isinstance(self.rotation_step, tuple) else self.rotation_step
+        out["formation"] = form
+        out["criteria"] = {"team": self.team, "path": self.path, "model": self.model}
+        out["plan"] = {"start": end_to_json(self.start), "goal": end_to_json(self.goal),
+                       "connectivity": self.connectivity}
+        return out
+
+    # ------------------------------------------------------------------------- the map
+    def threat_map(self) -> ThreatMap:
+        """The scenario's map: the file / generator / empty grid, plus obstacles and threats."""
+        base = base_map(self.source, map_file=self.map_file, generator=self.generator, seed=self.seed,
+                        size=self.size, shape=self.shape, name=self.name)
+        name = base.name if self.map_file is not None or not self.name else self.name
+        return add_obstacles_and_threats(base, self.source, self.obstacles, self.threats, name)
+
+    # ------------------------------------------------------------------------- planning
+    def _formation_specs(self) -> tuple:
+        return (self.formation,) if self.candidates is None else candidate_formations(self.candidates, self.robots)
+
+    def _team(self, spec) -> Formation:
+        """``spec`` built with the scenario's team fields, rigid (each rotation step re-layers it)."""
+        if self.candidates is not None and isinstance(spec, Formation):
+            return spec  # a candidate Formation is its own team
+        # the one formation gets every team field (a Formation's own were copied into them, so they agree);
+        # a candidate gets the team size only if it is a built-in name
+        robots = self.robots if self.candidates is None or isinstance(spec, str) else None
+        return make_formation(spec, robots=robots, spacing=self.spacing, sensing_range=self.sensing_range)
+
+    def formations(self) -> tuple[Formation, ...]:
+        """The team the scenario plans, or every candidate team it chooses among."""
+        return tuple(self._team(spec) for spec in self._formation_specs())
+
+    @property
+    def rotation_steps(self) -> tuple[int, ...]:
+        """The rotation steps to plan (one unless the scenario chooses among several)."""
+        return self.rotation_step if isinstance(self.rotation_step, tuple) else (self.rotation_step,)
+
+    def plan_settings(self) -> PlanSettings:
+        """The settings of one plan (the first rotation step and, for a choice, the first candidate)."""
+        return self._settings(self.formations()[0]).replace(rotation_step=self.rotation_steps[0])
+
+    def _settings(self, formation: Formation) -> PlanSettings:
+        return PlanSettings(formation=formation, team=self.team, path=self.path, model=self.model,
+                            start=self.start, goal=self.goal, connectivity=self.connectivity)
+
+    def candidate_settings(self, *, rotation_steps=None, teams=None, paths=None, models=None) -> list[PlanSettings]:
+        """Every candidate's settings: the formations x rotation steps the scenario names.
+
+        The lists given replace the scenario's own value (``rotation_steps``)
+        or add criteria to try (``teams``, ``paths``, ``models``, as
+        :func:`sraf.search.ranking.candidates` takes them).
+        """
+        forms = self.formations()
+        steps = self.rotation_steps if rotation_steps is None else rotation_steps
+        return candidates(self._settings(forms[0]), forms, rotation_steps=steps, teams=teams, paths=paths,
+                          models=models)
+
+    def poses_estimate(self, shape) -> int:
+        """Roughly how many poses the lattice (or all the candidates' lattices) hold on a map of ``shape``."""
+        layers = sum((1 if s == 0 else 360 // s) for s in self.rotation_steps) * len(self._formation_specs())
+        return int(layers * shape[0] * shape[1])
+
+    def solve(self, tmap: ThreatMap | None = None) -> tuple[PlanResult, Choice | None]:
+        """Plan the scenario: ``(best plan, Choice or None)``; ``tmap`` defaults to :meth:`threat_map`."""
+        tmap = self.threat_map() if tmap is None else tmap
+        if not self.is_choice:
+            return run_plan(tmap, self.plan_settings()), None
+        cmp = compare(tmap, self.candidate_settings())
+        return cmp.best, Choice(cmp.best, cmp.rows)
+
+
+def _candidates_to_toml(spec):
+    """``candidates`` as TOML: ``"all"``, or a list of names, offset lists and tables (for Formations)."""
+    if isinstance(spec, str):
+        return spec
+    return [c if isinstance(c, str) else formation_table(c) if isinstance(c, Formation) else [list(o) for o in c]
+            for c in spec]
+
+
+# ----------------------------------------------------------------------------- files
+
+
+def load_scenario(path) -> Scenario:
+    """Read and validate a scenario ``.toml`` file.
+
+    Raises
+    ------
+    ScenarioError
+        One line naming the file and the key or value that is wrong.
+    """
+    path = Path(path)
+    if path.suffix.lower() != ".toml":
+        raise ScenarioError(f"{path}: a scenario file must end in .toml")
+    try:
+        data = tomllib.loads(path.read_bytes().decode("utf-8"))
+    except FileNotFoundError:
+        raise ScenarioError(f"{path}: no such scenario file") from None
+    except IsADirectoryError:
+        raise ScenarioError(f"{path}: is a directory, not a scenario file") from None
+    except OSError as exc:
+        raise ScenarioError(f"{path}: cannot read ({exc.strerror or exc})") from None
+    except UnicodeDecodeError:
+        raise ScenarioError(f"{path}: not a text TOML file (not UTF-8)") from None
+    except tomllib.TOMLDecodeError as exc:
+        raise ScenarioError(f"{path}: invalid TOML ({str(exc).splitlines()[0]})") from None
+    return Scenario.from_dict(data, base_dir=path.parent, source=str(path))
+
+
+def save_scenario(scenario: Scenario, path) -> None:
+    """Write ``scenario`` as TOML (atomically); a relative map file is rewritten relative to ``path``."""
+    import tomli_w
+
+    path = Path(path)
+    text = tomli_w.dumps(scenario.to_dict(relative_to=path.parent))
+    atomic_write(path, lambda p: p.write_text(text, encoding="utf-8"))

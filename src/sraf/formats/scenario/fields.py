@@ -1,0 +1,232 @@
+"""Scenario fields: where each one lives in the file, and how it is checked.
+
+The planner's settings are checked by the parsers of :mod:`sraf.settings`, so
+a scenario accepts and rejects exactly what :func:`sraf.plan` and the CLI do;
+only what has no planner setting (the map, obstacles, threats, names) is
+checked here.  Every check takes the label of the field as the user wrote it
+(``"gap.toml: plan.start"``, ``"--start"``) and raises a
+:class:`ScenarioError` whose message starts with it.
+"""
+
+from __future__ import annotations
+
+from ...errors import FormationError, SettingsError, SrafError
+from ...model.formation import BUILTINS, Formation, make_formation
+from ...model.maps import PROFILES, Threat
+from ...settings import (
+    MODELS,
+    PATH_CRITERIA,
+    TEAM_CRITERIA,
+    parse_candidates,
+    parse_choice,
+    parse_connectivity,
+    parse_end,
+    parse_formation,
+    parse_int,
+    parse_number,
+    parse_offsets,
+    parse_path,
+    parse_positive,
+    parse_rotation_step,
+    parse_rotation_steps,
+)
+
+__all__ = ["ScenarioError", "GENERATORS", "SECTIONS", "FIELDS", "NULLABLE", "check_offsets", "formation_table",
+           "no_unknown"]
+
+#: map generators a scenario may name
+GENERATORS = ("paper",)
+
+#: the file's layout: top-level key -> the keys of its table (``None``: a plain value)
+SECTIONS = {
+    "name": None,
+    "description": None,
+    "map": ("file", "generator", "seed", "size", "shape", "obstacles"),
+    "threats": ("position", "range", "profile", "p_exist", "p_harm"),
+    "formation": ("name", "offsets", "candidates", "robots", "spacing", "sensing_range", "rotation_step"),
+    "criteria": ("team", "path", "model"),
+    "plan": ("start", "goal", "connectivity"),
+}
+
+#: keys of a candidate given as a table (its rotation steps are the scenario's)
+_CANDIDATE_KEYS = ("name", "offsets", "robots", "spacing", "sensing_range")
+
+
+class ScenarioError(SettingsError):
+    """A scenario file or field is invalid (the message names the file and field)."""
+
+
+def _fail(label: str, what: str) -> ScenarioError:
+    return ScenarioError(f"{label} {what}")
+
+
+def _setting(parse, *args, **kwargs):
+    """A field check from a :mod:`sraf.settings` parser: same message, as a ScenarioError."""
+    def check(label, v):
+        try:
+            return parse(label, v, *args, **kwargs)
+        except SettingsError as exc:
+            raise ScenarioError(str(exc)) from None
+    return check
+
+
+def no_unknown(label: str, table: dict, allowed) -> None:
+    """Refuse a key of ``table`` that is not ``allowed``."""
+    for k in table:
+        if k not in allowed:
+            where = f"{label}: " if label else ""
+            raise ScenarioError(f"{where}unknown key {k!r} (allowed: {', '.join(allowed)})")
+
+
+def check_offsets(label: str, v) -> tuple[tuple[int, int], ...]:
+    """Custom formation offsets, ``[[r, c], ...]`` or ``"r,c;r,c"``."""
+    try:
+        return parse_offsets(v)
+    except FormationError as exc:
+        raise _fail(label, str(exc)) from None
+
+
+# ----------------------------------------------------------------------------- fields without a planner setting
+
+
+def _text(label, v) -> str:
+    if not isinstance(v, str):
+        raise _fail(label, f"must be a string, got {v!r}")
+    return v
+
+
+def _is_cell_index(x) -> bool:
+    return isinstance(x, int) and not isinstance(x, bool)
+
+
+def _shape(label, v) -> tuple[int, int]:
+    if not (isinstance(v, (list, tuple)) and len(v) == 2 and all(_is_cell_index(x) and x > 0 for x in v)):
+        raise _fail(label, f"must be [rows, cols] with positive integers, got {v!r}")
+    return (int(v[0]), int(v[1]))
+
+
+def _obstacles(label, v) -> tuple[tuple[int, ...], ...]:
+    if not isinstance(v, (list, tuple)):
+        raise _fail(label, f"must be a list of cells [r, c] or rectangles [r0, c0, r1, c1], got {v!r}")
+    out = []
+    for i, o in enumerate(v):
+        if not (isinstance(o, (list, tuple)) and len(o) in (2, 4) and all(_is_cell_index(x) and x >= 0 for x in o)):
+            raise _fail(f"{label}[{i}]", f"must be a cell [r, c] or a rectangle [r0, c0, r1, c1] of "
+                                         f"non-negative integers, got {o!r}")
+        if len(o) == 4 and (o[2] < o[0] or o[3] < o[1]):
+            raise _fail(f"{label}[{i}]", f"rectangle {list(o)} has r1 < r0 or c1 < c0")
+        out.append(tuple(int(x) for x in o))
+    return tuple(out)
+
+
+_number = _setting(parse_number)
+
+
+def _threat(label, t) -> Threat:
+    if isinstance(t, Threat):
+        return t
+    if not isinstance(t, dict):
+        raise _fail(label, f"must be a table of {', '.join(SECTIONS['threats'])}, got {t!r}")
+    no_unknown(label, t, SECTIONS["threats"])
+    for k in ("position", "range"):
+        if k not in t:
+            raise _fail(label, f"is missing {k!r}")
+    pos = t["position"]
+    if not (isinstance(pos, (list, tuple)) and len(pos) == 2):
+        raise _fail(f"{label}.position", f"must be [row, col] numbers, got {pos!r}")
+    kw = {"position": tuple(_number(f"{label}.position", x) for x in pos), "range": _number(f"{label}.range", t["range"])}
+    if "profile" in t:
+        kw["profile"] = _setting(parse_choice, PROFILES, "threat profile")(f"{label}.profile", t["profile"])
+    for k in ("p_exist", "p_harm"):
+        if k in t:
+            kw[k] = _number(f"{label}.{k}", t[k])
+    try:
+        return Threat(**kw)
+    except SrafError as exc:
+        raise ScenarioError(f"{label}: {exc}") from None
+
+
+def _threats(label, v) -> tuple[Threat, ...]:
+    if not isinstance(v, (list, tuple)):
+        raise _fail(label, f"must be a list ([[threats]] tables), got {v!r}")
+    return tuple(_threat(f"{label}[{i}]", t) for i, t in enumerate(v))
+
+
+# ----------------------------------------------------------------------------- formations
+
+
+def _candidate_table(label, t: dict) -> Formation:
+    """A candidate written as a table (``{offsets = ..., spacing = 2}``): its own team."""
+    no_unknown(label, t, _CANDIDATE_KEYS)
+    if ("name" in t) == ("offsets" in t):
+        raise ScenarioError(f"{label}: give either 'name' or 'offsets'")
+    spec = (_setting(parse_choice, BUILTINS, "formation")(f"{label}.name", t["name"]) if "name" in t
+            else check_offsets(f"{label}.offsets", t["offsets"]))
+    team = {k: FIELDS[k][1](f"{label}.{k}", t[k]) for k in ("robots", "spacing", "sensing_range") if k in t}
+    try:
+        return make_formation(spec, **team)
+    except SrafError as exc:
+        raise ScenarioError(f"{label}: {exc}") from None
+
+
+def _candidates(label, v):
+    if isinstance(v, (list, tuple)):
+        v = [_candidate_table(f"{label}[{i}]", x) if isinstance(x, dict) else x for i, x in enumerate(v)]
+    return _setting(parse_candidates)(label, v)
+
+
+def _rotation(label, v) -> int | tuple[int, ...]:
+    """One rotation step, or a list of them to choose among (a list of one is still a choice)."""
+    if isinstance(v, (list, tuple)):
+        return _setting(parse_rotation_steps)(label, v)
+    return _setting(parse_rotation_step)(label, v)
+
+
+def formation_table(f: Formation) -> dict:
+    """The ``[formation]`` keys that rebuild the team ``f`` (its rotation step aside).
+
+    A built-in is written as its name and robots, anything else as its offsets
+    before spacing; spacing and sensing range follow, so loading the table
+    gives the same robots on the same cells seeing each other at the same range.
+    """
+    sp = f.spacing
+    if any(a % sp or b % sp for a, b in f.offsets):
+        raise ScenarioError(f"formation {f.name!r}: offsets {[list(o) for o in f.offsets]} are not multiples of "
+                            f"its spacing {sp}, which a scenario file cannot describe")
+    unspaced = tuple((a // sp, b // sp) for a, b in f.offsets)
+    try:
+        builtin = f.name in BUILTINS and make_formation(f.name, robots=f.robots).offsets == unspaced
+    except FormationError:  # a Formation named like a built-in but not one (e.g. a 3-robot "diamond")
+        builtin = False
+    out = {"name": f.name, "robots": f.robots} if builtin else {"offsets": [list(o) for o in unspaced]}
+    return out | {"spacing": sp, "sensing_range": f.sensing_range}
+
+
+#: Scenario field -> (its dotted key in the file, its check)
+FIELDS = {
+    "name": ("name", _text),
+    "description": ("description", _text),
+    "map_file": ("map.file", _setting(parse_path)),
+    "generator": ("map.generator", _setting(parse_choice, GENERATORS, "map generator")),
+    "seed": ("map.seed", _setting(parse_int, lo=0)),
+    "size": ("map.size", _setting(parse_int, lo=1)),
+    "shape": ("map.shape", _shape),
+    "obstacles": ("map.obstacles", _obstacles),
+    "threats": ("threats", _threats),
+    "formation": ("formation.name", _setting(parse_formation)),
+    "candidates": ("formation.candidates", _candidates),
+    "robots": ("formation.robots", _setting(parse_int, lo=1)),
+    "spacing": ("formation.spacing", _setting(parse_int, lo=1)),
+    "sensing_range": ("formation.sensing_range", _setting(parse_positive)),
+    "rotation_step": ("formation.rotation_step", _rotation),
+    "team": ("criteria.team", _setting(parse_choice, TEAM_CRITERIA, "team criterion")),
+    "path": ("criteria.path", _setting(parse_choice, PATH_CRITERIA, "path criterion")),
+    "model": ("criteria.model", _setting(parse_choice, MODELS, "model")),
+    "start": ("plan.start", _setting(parse_end)),
+    "goal": ("plan.goal", _setting(parse_end)),
+    "connectivity": ("plan.connectivity", _setting(parse_connectivity)),
+}
+
+#: fields that ``None`` clears (the others always have a value)
+NULLABLE = frozenset({"name", "description", "map_file", "generator", "seed", "size", "shape", "formation",
+                      "candidates", "robots", "sensing_range"})
