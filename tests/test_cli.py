@@ -6,9 +6,11 @@ import sys
 
 import numpy as np
 import pytest
+from PIL import Image
 
 import sraf
-from sraf.cli import main
+from sraf.cli import build_parser, main
+from sraf.model.formation import DEFAULT_FORMATION
 
 
 @pytest.fixture
@@ -32,14 +34,26 @@ def test_plan_json_matches_the_library(map_csv, capsys):
     assert [tuple(p) for p in out["poses"]] == list(res.poses)
     assert out["cells"][-1][0] == [0, 4]
     assert out["team_survival"] == pytest.approx(res.team_survival)
-    assert len(out["robot_survival"]) == 3
+    assert out["robot_survival"] == pytest.approx(list(res.robot_survival), rel=1e-12)
 
 
 def test_plan_custom_offsets_and_summary(map_csv, capsys):
-    path, _ = map_csv
+    path, harm = map_csv
     assert main(["plan", "--map", str(path), "--formation", "0,0;1,0;1,1"]) == 0
-    text = capsys.readouterr().out
-    assert "objective" in text and "custom, 3 robots" in text and "poses" in text
+    lines = capsys.readouterr().out.splitlines()
+    res = sraf.plan(harm, [(0, 0), (1, 0), (1, 1)])
+    assert "formation   custom, 3 robots, offsets [(0, 0), (1, 0), (1, 1)], rotation step 0 (1 layer(s))" in lines
+    assert f"objective   {res.objective:.6g}  (ln {res.log_objective:.6g})" in lines
+    assert lines[-1] == "poses (layer j, row, col): " + " ".join(f"({j},{r},{c})" for j, r, c in res.poses)
+
+
+def test_planning_flags_default_to_the_library():
+    args = build_parser().parse_args(["plan", "--map", "m.csv"])
+    d = sraf.PlanSettings()
+    assert (args.formation, args.robots, args.spacing, args.rotation_step) == (
+        DEFAULT_FORMATION, None, d.formation.spacing, d.formation.rotation_step)
+    assert (args.team, args.path, args.model, args.start, args.goal, args.connectivity) == (
+        d.team, d.path, d.model, d.start, d.goal, d.connectivity)
 
 
 def test_plan_formation_choice_prints_the_table(map_csv, capsys):
@@ -61,8 +75,14 @@ def test_zero_survivability_serialises_without_nan(tmp_path, capsys):
 def test_console_script_runs_demo():
     proc = subprocess.run([sys.executable, "-m", "sraf.cli", "demo"], capture_output=True, text=True, timeout=300)
     assert proc.returncode == 0, proc.stderr
-    assert "formation choice" in proc.stdout and "objective" in proc.stdout
     assert proc.stderr == ""
+    # the demo is the formation choice of the library on the paper-like map of seed 1
+    ch = sraf.choose(sraf.paper_environment(1), robots=3, rotation_steps=[0, 90], model="continuous")
+    lines = proc.stdout.splitlines()
+    assert "formation choice (best first):" in lines
+    assert f"objective   {ch.best.objective:.6g}  (ln {ch.best.log_objective:.6g})" in lines
+    assert f"formation   {ch.best.formation.name}, 3 robots, offsets {list(ch.best.formation.offsets)}, " \
+           f"rotation step {ch.best.formation.rotation_step} ({len(ch.best.formation.layers)} layer(s))" in lines
 
 
 def test_bad_flag_is_one_line_exit_2(map_csv):
@@ -78,4 +98,7 @@ def test_demo_writes_a_picture_of_its_plan(tmp_path, capsys):
     out = tmp_path / "demo.png"
     assert main(["demo", "--plot", str(out)]) == 0
     assert "formation choice" in capsys.readouterr().out
-    assert out.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n" and out.stat().st_size > 10_000
+    with Image.open(out) as img:
+        assert img.format == "PNG"
+        colours = np.unique(np.asarray(img.convert("RGB")).reshape(-1, 3), axis=0)
+    assert len(colours) > 16  # a map and a plan, not a blank canvas

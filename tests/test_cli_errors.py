@@ -79,9 +79,12 @@ CASES = [
     (GOOD + ["--formation", "diamond", "--robots", "3"], ["diamond", "exactly 4 robots"]),
     (GOOD + ["--formation", "blob"], ["--formation", "'blob' is unknown"]),
     (GOOD + ["--formation", "1,x;2,2"], ["--formation", "'1,x;2,2'"]),
+    (GOOD + ["--formation", "line,diamond", "--robots", "3"], ["--formation 'diamond'", "exactly 4 robots"]),
+    (GOOD + ["--formation", "line,blob"], ["--formation", "'blob' is unknown"]),
     (GOOD + ["--robots", "0"], ["--robots", "at least 1"]),
     (GOOD + ["--robots", "many"], ["--robots", "invalid int value: 'many'"]),
     (GOOD + ["--spacing", "0"], ["--spacing", "at least 1"]),
+    (GOOD + ["--start=-1,2"], ["--start cell [-1, 2] has a negative row or column"]),
     # criteria and options
     (GOOD + ["--team", "best"], ["--team", "team criterion 'best' is unknown"]),
     (GOOD + ["--path", "shortest"], ["--path", "path criterion 'shortest' is unknown"]),
@@ -128,10 +131,6 @@ def test_bad_input_is_one_line_exit_2(d, capsys, case, fragments):
     for f in fragments:
         assert f in err, (f, err)
     assert sorted(os.listdir(d)) == before  # no partial output, no temporary files
-
-
-def test_there_are_at_least_25_cases():
-    assert len(CASES) >= 25
 
 
 def test_failed_plan_leaves_no_output_files(d, capsys):

@@ -138,6 +138,8 @@ def test_compare_plans_api_ties_keep_the_order_named():
     (["--paths", ","], "is empty"),
     (["--models", "analog"], "'analog' is unknown"),
     (["--rotation-steps", "0,abc"], "'abc' is not a whole number"),
+    (["--rotation-steps", "0,7"], "--rotation-steps 7 does not divide 360"),
+    (["--paths", "pts,widest"], "--paths: path criterion 'widest' is unknown"),
     (["--team", "tspr", "--teams", "tsvi"], "not both"),
     (["--formation", "colum"], "colum"),
     (["--plot", "x.bmp"], ".bmp"),
@@ -155,10 +157,23 @@ def test_bad_input_is_one_line_exit_2(capsys, tmp_path, mapfile, flags, needle):
     assert needle in err and len(err.strip().splitlines()) == 1
 
 
-def test_bad_flags_are_reported_before_the_map_is_read(capsys, tmp_path):
-    assert main(["compare", "--map", str(tmp_path / "missing.csv"), "--teams", "nope"]) == 2
+@pytest.mark.parametrize("flags, needle", [(["--teams", "nope"], "nope"), (["--rotation-steps", "90,7"], "7"),
+                                           (["--formation", "line,diamond", "--robots", "3"], "diamond")])
+def test_bad_flags_are_reported_before_the_map_is_read(capsys, tmp_path, flags, needle):
+    assert main(["compare", "--map", str(tmp_path / "missing.csv"), *flags]) == 2
     err = capsys.readouterr().err
-    assert "nope" in err and "missing.csv" not in err
+    assert needle in err and "missing.csv" not in err
+
+
+def test_a_warning_shared_by_many_candidates_is_printed_once(capsys, mapfile):
+    # the diamond at 45 degrees drops its four diagonal layers, once per criteria combination
+    assert main(["compare", "--map", str(mapfile), "--formation", "diamond", "--robots", "4",
+                 "--rotation-steps", "45", "--teams", "tspr,tsvi", "--models", "discrete,continuous"]) == 0
+    err = capsys.readouterr().err.splitlines()
+    assert err == ["sraf: warning: rotation layers dropped: 45 deg (its control graph is disconnected at sensing "
+                   "range 1); 135 deg (its control graph is disconnected at sensing range 1); 225 deg (its control "
+                   "graph is disconnected at sensing range 1); 315 deg (its control graph is disconnected at sensing "
+                   "range 1)"]
 
 
 def test_no_candidate_has_a_path(capsys, tmp_path):

@@ -12,13 +12,11 @@ import sraf
 from sraf.cli import main
 from sraf.formats.mapfiles import load_map
 from sraf.formats.scenario import Scenario, ScenarioError, load_scenario, save_scenario
+from sraf.model.formation import DEFAULT_FORMATION
 
 EXAMPLES = Path(__file__).resolve().parent.parent / "examples"
-EXAMPLE_FILES = sorted(p for p in EXAMPLES.glob("*.toml") if not p.name.startswith("sweep"))  # sweeps: test_experiment
-
-
-def test_there_are_examples():
-    assert len(EXAMPLE_FILES) >= 3
+# named, not globbed: a missing example fails here instead of leaving nothing to test (sweeps: test_experiment)
+EXAMPLE_FILES = [EXAMPLES / n for n in ("field.toml", "gap.toml", "paper.toml", "warehouse.toml")]
 
 
 @pytest.mark.parametrize("path", EXAMPLE_FILES, ids=lambda p: p.name)
@@ -123,9 +121,18 @@ def test_defaults_and_equivalent_spellings():
     sc = Scenario.from_dict({"map": {"shape": [5, 5]}})
     assert (sc.formation, sc.team, sc.path, sc.model, sc.start, sc.goal, sc.connectivity) == (
         "column", "tspr", "pts", "discrete", "bottom", "top", 8)
+    # the unset fields are the library's defaults, formation included
+    assert sc.formation == DEFAULT_FORMATION and sc.plan_settings() == sraf.PlanSettings()
     a = Scenario.from_dict({"map": {"shape": [5, 5]}, "plan": {"start": "4,2"}, "formation": {"name": "Line"}})
     b = Scenario.from_dict({"map": {"shape": [5, 5]}, "plan": {"start": [4, 2]}, "formation": {"name": "line"}})
     assert a == b and a.start == (4, 2)
+
+
+def test_generator_without_seed_or_size_is_the_generators_default():
+    m = Scenario.from_dict({"map": {"generator": "paper"}}).threat_map()
+    assert np.array_equal(m.harm, sraf.paper_environment().harm)
+    m = Scenario.from_dict({"map": {"generator": "paper", "seed": 4, "size": 9}}).threat_map()
+    assert np.array_equal(m.harm, sraf.paper_environment(4, size=9).harm)
 
 
 def test_obstacles_and_threats_build_the_map():
@@ -179,6 +186,18 @@ def test_file_threats_combine_with_the_file_harm(tmp_path):
      "threats[0].profile: threat profile 'cone' is unknown"),
     ({"map": {"shape": [5, 5]}, "threats": {"position": [1, 1]}}, "threats must be a list"),
     ({"map": "m.csv"}, "[map] must be a table"),
+    ({"map": {"shape": [5, 5]}, "formation": {"rotation_step": []}}, "formation.rotation_step is an empty list"),
+    ({"map": {"shape": [5, 5]}, "formation": {"rotation_step": [0, 7]}}, "formation.rotation_step 7 does not divide"),
+    ({"map": {"shape": [5, 5]}, "formation": {"offsets": "1,x"}}, "formation.offsets formation offsets '1,x'"),
+    ({"map": {"shape": [5, 5]}, "formation": {"sensing_range": 0}}, "formation.sensing_range must be positive"),
+    ({"map": {"shape": [5, 5]}, "formation": {"candidates": [{"name": "line", "colour": 1}]}},
+     "formation.candidates[0]: unknown key 'colour'"),
+    ({"map": {"shape": [5, 5]}, "formation": {"candidates": [{"robots": 2}]}},
+     "formation.candidates[0]: give either 'name' or 'offsets'"),
+    ({"map": {"shape": [5, 5]}, "formation": {"candidates": [{"name": "diamond", "robots": 3}]}},
+     "formation.candidates[0]: the diamond formation has exactly 4 robots"),
+    ({"map": {"shape": [5, 5]}, "formation": {"candidates": ["line", "diamond"], "robots": 3}},
+     "formation.candidates 'diamond': the diamond formation has exactly 4 robots"),
 ])
 def test_bad_scenario_fields_name_the_file_and_field(data, fragment):
     with pytest.raises(ScenarioError) as exc:
@@ -212,6 +231,68 @@ def test_updated_validates_with_the_given_labels():
     with pytest.raises(ScenarioError, match="^--robots must be at least 1, got 0$"):
         sc.updated({"robots": "--robots"}, robots=0)
     assert sc.updated(model="continuous").model == "continuous" and sc.model == "discrete"
+
+
+# ----------------------------------------------------------------------------- Formation values
+
+
+def test_a_formation_value_is_saved_as_the_same_team(tmp_path):
+    team = sraf.make_formation("column", robots=5, spacing=2, rotation_step=90)
+    sc = Scenario.from_dict({"map": {"shape": [14, 6]}}).updated(formation=team)
+    assert (sc.robots, sc.spacing, sc.sensing_range, sc.rotation_step) == (5, 2, 2.0, 90)
+    save_scenario(sc, tmp_path / "team.toml")
+    back = load_scenario(tmp_path / "team.toml")
+    assert (back.formation, back.robots, back.spacing, back.rotation_step) == ("column", 5, 2, 90)
+    res, choice = back.solve()
+    assert choice is None
+    f = res.formation
+    assert (f.robots, f.spacing, f.rotation_step, len(f.layers)) == (5, 2, 90, 4)
+    assert f.offsets == ((0, 0), (2, 0), (4, 0), (6, 0), (8, 0))
+    # planned from the file, it is the plan of the Formation value itself
+    direct = sraf.plan(np.zeros((14, 6)), team)
+    assert res.poses == direct.poses and res.objective == direct.objective
+
+
+def test_a_custom_formation_value_is_saved_as_unspaced_offsets(tmp_path):
+    team = sraf.make_formation("0,0;1,1", spacing=3, sensing_range=4.5)
+    sc = Scenario.from_dict({"map": {"shape": [9, 9]}}).updated(formation=team)
+    assert sc.to_dict()["formation"] == {"offsets": [[0, 0], [1, 1]], "spacing": 3, "sensing_range": 4.5,
+                                         "rotation_step": 0}
+    save_scenario(sc, tmp_path / "l.toml")
+    assert load_scenario(tmp_path / "l.toml").plan_settings().formation == team
+
+
+def test_a_formation_value_refuses_contradicting_team_fields():
+    team = sraf.make_formation("line", robots=3)
+    with pytest.raises(ScenarioError, match="robots=4 contradicts the Formation given"):
+        Scenario.from_dict({"map": {"shape": [5, 5]}}).updated(formation=team, robots=4)
+    sc = Scenario.from_dict({"map": {"shape": [5, 5]}}).updated(formation=team, rotation_step=90)
+    assert sc.plan_settings().formation == team.with_rotation_step(90)
+
+
+def test_candidates_may_be_formation_values_offsets_and_tables(tmp_path):
+    wide = sraf.make_formation("0,0;1,1", spacing=2)
+    sc = Scenario.from_dict({"map": {"shape": [9, 9]}, "formation": {"rotation_step": [0, 90]}}).updated(
+        formation=None, candidates=[wide, "line", [[0, 0], [0, 1]]])
+    save_scenario(sc, tmp_path / "c.toml")
+    back = load_scenario(tmp_path / "c.toml")
+    assert back == sc
+    got = [(s.formation.offsets, s.formation.spacing, s.formation.rotation_step) for s in back.candidate_settings()]
+    assert got == [(((0, 0), (2, 2)), 2, 0), (((0, 0), (2, 2)), 2, 90),
+                   (((0, 0), (0, -1), (0, 1)), 1, 0), (((0, 0), (0, -1), (0, 1)), 1, 90),
+                   (((0, 0), (0, 1)), 1, 0), (((0, 0), (0, 1)), 1, 90)]
+    # a candidate table in a file is its own team
+    tab = Scenario.from_dict({"map": {"shape": [9, 9]},
+                              "formation": {"candidates": [{"name": "wedge", "robots": 5, "spacing": 2}, "column"]}})
+    assert [s.formation.offsets for s in tab.candidate_settings()] == [
+        sraf.make_formation("wedge", robots=5, spacing=2).offsets, sraf.make_formation("column").offsets]
+
+
+def test_team_fields_apply_to_every_named_candidate():
+    sc = Scenario.from_dict({"map": {"shape": [8, 8]}, "formation": {
+        "candidates": ["line", "column"], "robots": 2, "spacing": 2, "sensing_range": 3.0}})
+    assert [s.formation for s in sc.candidate_settings()] == [
+        sraf.make_formation(n, robots=2, spacing=2, sensing_range=3.0) for n in ("line", "column")]
 
 
 # ----------------------------------------------------------------------------- fuzzing

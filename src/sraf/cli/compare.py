@@ -19,7 +19,7 @@ import sys
 from ..errors import SettingsError
 from ..numbers import fmt_prob
 from ..search.ranking import SORT_KEYS, Comparison, compare
-from ..settings import MODELS, PATH_CRITERIA, TEAM_CRITERIA, parse_choice, parse_rotation_step
+from ..settings import MODELS, PATH_CRITERIA, TEAM_CRITERIA, PlanSettings, parse_choice, parse_rotation_step
 from . import UsageError, reported_warnings
 from .outputs import figure_path, progress_bar
 from .plan import add_plan_arguments, given_flags, scenario_from_args
@@ -91,11 +91,13 @@ def register(sub) -> None:
                    help="scenario file (map, threats, start/goal, criteria); flags override it")
     p.add_argument("--map", default=None, metavar="FILE", help="map file (replaces the scenario's map)")
     add_plan_arguments(p)  # only the flags typed count (given_flags): compare's defaults are its own
+    d = PlanSettings()
     g = p.add_argument_group("candidates (comma-separated lists)")
-    g.add_argument("--rotation-steps", metavar="DEG,...", help="rotation steps to try (default 0,90)")
-    g.add_argument("--teams", metavar="LIST", help="team criteria: tspr,tsvi (default tspr)")
-    g.add_argument("--paths", metavar="LIST", help="path criteria: pts,pmm (default pts)")
-    g.add_argument("--models", metavar="LIST", help="models: discrete,continuous (default discrete)")
+    g.add_argument("--rotation-steps", metavar="DEG,...",
+                   help=f"rotation steps to try (default {','.join(map(str, CHOICE_ROTATION_STEPS))})")
+    g.add_argument("--teams", metavar="LIST", help=f"team criteria: {','.join(TEAM_CRITERIA)} (default {d.team})")
+    g.add_argument("--paths", metavar="LIST", help=f"path criteria: {','.join(PATH_CRITERIA)} (default {d.path})")
+    g.add_argument("--models", metavar="LIST", help=f"models: {','.join(MODELS)} (default {d.model})")
     p.add_argument("--sort", choices=SORT_KEYS, default=None,
                    help="rank by this (default: objective for one team and path criterion, else team_survival)")
     p.add_argument("--json", action="store_true", help="print one JSON object: sort, table, best plan")
