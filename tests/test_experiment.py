@@ -3,6 +3,8 @@
 from __future__ import annotations
 
 import csv
+import hashlib
+import json
 import math
 import signal
 import sqlite3
@@ -14,10 +16,10 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+import reference as R
 import sraf
 from sraf.cli import main
-from sraf.evaluate.exposure import sampled_exposure
-from sraf.experiments.sweep import (
+from sraf.experiments import (
     COLUMN_NAMES,
     TIMING_COLUMNS,
     ConfigError,
@@ -30,6 +32,9 @@ from sraf.experiments.sweep import (
     run_sweep,
 )
 from sraf.formats.mapfiles import save_map
+from sraf.optional import MissingDependencyError
+from sraf.plot.experiments import MODEL_COLORS
+from test_evaluate import brute_sampled
 
 # 2 maps x 3 formations x 2 models x 2 seeds... trimmed to 12 runs on 8x8 maps
 TINY = {
@@ -45,6 +50,18 @@ TINY = {
 
 def _strip(rows):
     return [{k: v for k, v in r.items() if k not in TIMING_COLUMNS} for r in rows]
+
+
+def _recheck(row, harm, offsets, *, sensing_range=1, n_time=10, n_points=9):
+    """The row's values recomputed from its poses by the reference model and the metric's definition."""
+    lay = R.layers(offsets, row["rotation_step"], sensing_range)
+    poses = json.loads(row["poses"])
+    ev = R.evaluate(harm, None, lay, poses, team=row["team"], path=row["path"], model=row["model"],
+                    connectivity=row["connectivity"])
+    assert row["log_objective"] == pytest.approx(ev.log_objective, rel=1e-9)
+    assert row["log_team_survival"] == pytest.approx(ev.log_team, rel=1e-9)
+    cells = [[(r + dr, c + dc) for dr, dc in lay[j]] for j, r, c in poses]
+    assert row["metric"] == pytest.approx(brute_sampled(cells, harm, n_time, math.isqrt(n_points))[0], rel=1e-9)
 
 
 # --------------------------------------------------------------------------- configuration
@@ -68,17 +85,23 @@ def _base(**over):
         (_base(maps=[{"file": "nowhere.csv"}]), "maps[0].file"),
         (_base(maps=[{}]), "maps[0]"),
         (_base(formations=["hexagon"]), "formations[0].name"),
+        (_base(formations="hexagon"), "formations[0].name"),
+        (_base(formations=[]), "formations"),
         (_base(formations=[{"name": "x", "offsets": [[0, 0], [1]]}]), "formations[0].offsets"),
         (_base(formations=[{"name": "x", "offsets": [[0, 0], [5, 5]]}]), "formations[0]"),
         (_base(formations=[{"name": "diamond", "robots": 3}]), "formations[0]"),
         (_base(formations=[{"name": "column", "robots": 0}]), "formations[0].robots"),
         (_base(rotation_steps=[0, 7]), "rotation_steps"),
+        (_base(rotation_steps=[]), "rotation_steps"),
         (_base(teams=["tspr", "best"]), "teams"),
         (_base(paths="ptz"), "paths"),
         (_base(models=["quantum"]), "models"),
         (_base(seeds=[0, 1.5]), "seeds"),
+        (_base(seeds=[-1]), "seeds"),
+        (_base(maps=[{"generator": "paper", "seeds": [-3]}]), "maps[0].seeds"),
         (_base(connectivity=6), "connectivity"),
         (_base(start="middle"), "start"),
+        (_base(start=[-1, 2]), "start"),
         (_base(goal=[1, 2, 3]), "goal"),
         (_base(metric={"n_points": 5}), "metric.n_points"),
         (_base(metric={"n_time": 0}), "metric.n_time"),
@@ -122,6 +145,70 @@ def test_expansion_and_keys(tmp_path):
     # any setting changes the key
     assert parse_config({**TINY, "connectivity": 4}).runs[0].key != sweep.runs[0].key
     assert parse_config({**TINY, "metric": {"n_time": 3}}).runs[0].key != sweep.runs[0].key
+
+
+def test_run_keys_are_those_of_earlier_databases():
+    """The keys of a varied sweep, as sraf 0.1.0 computed them: an old database resumes without recomputing."""
+    cfg = {
+        "maps": [{"generator": "paper", "size": 8, "n_threats": 2, "seeds": [1, 2]}],
+        "formations": [{"name": "column", "robots": 2}, {"name": "L", "offsets": [[0, 0], [1, 0], [1, 1]]}, "line",
+                       "diamond", {"name": "wedge", "robots": 5, "spacing": 2},
+                       {"name": "U", "offsets": [[1, 1], [2, 1]]}],
+        "spacing": 1, "rotation_steps": [0, 90], "models": ["discrete", "continuous"], "teams": ["tsvi", "tspr"],
+        "paths": ["pmm"], "seeds": [0, 7], "start": [3, 1], "goal": "Top", "connectivity": 4,
+        "metric": {"n_time": 3, "n_points": 4},
+    }
+    keys = [r.key for r in parse_config(cfg).runs]
+    assert len(keys) == 2 * 6 * 2 * 2 * 2 * 2
+    assert hashlib.sha256("\n".join(keys).encode()).hexdigest() == \
+        "e4bfe842b960d5824415b1505cff243486c0e6249a9815a27737b6654716955c"
+    assert parse_config(_base()).runs[0].settings == {
+        "map": {"generator": "paper", "size": 6, "n_threats": None, "seed": 0},
+        "formation": {"name": "column", "robots": 3, "offsets": None, "spacing": 1}, "rotation_step": 0,
+        "team": "tspr", "path": "pts", "model": "discrete", "seed": 0, "start": "bottom", "goal": "top",
+        "connectivity": 8, "metric": {"n_time": 10, "n_points": 9},
+    }
+
+
+def test_all_builtins():
+    names = [(r.formation.name, r.formation.robots) for r in parse_config(_base(formations="all")).runs]
+    assert names == [("column", 3), ("line", 3), ("wedge", 3)]
+    names = [(r.formation.name, r.formation.robots) for r in parse_config(_base(formations="ALL", robots=4)).runs]
+    assert names == [("column", 4), ("line", 4), ("wedge", 4), ("diamond", 4)]
+    # a diamond alone keeps its own 4 robots; the top-level robots applies to every built-in
+    assert parse_config(_base(formations=["diamond"])).runs[0].settings["formation"]["robots"] == 4
+
+
+def test_formation_values(tmp_path):
+    """Formation values sweep like the tables that describe them, and are planned as they are."""
+    ell = [[0, 0], [1, 0], [1, 1]]
+    given = parse_config(_base(formations=[sraf.make_formation(ell), sraf.make_formation("column", robots=3)]))
+    tables = parse_config(_base(formations=[{"name": "custom", "offsets": ell}, "column"]))
+    assert [r.key for r in given.runs] == [r.key for r in tables.runs]
+    wide = sraf.make_formation("line", robots=3, spacing=2, sensing_range=3)
+    cfg = {"maps": [{"generator": "paper", "size": 10, "n_threats": 3, "seeds": [4]}], "rotation_steps": [0, 90],
+           "formations": [wide, {"name": "L", "offsets": ell, "spacing": 2}]}
+    sweep = parse_config(cfg)
+    assert sweep.runs[0].settings["formation"] == {"name": "line", "robots": 3, "offsets": None, "spacing": 2,
+                                                   "sensing_range": 3.0}
+    assert parse_config({**cfg, "formations": [{"name": "line", "spacing": 2}]}).runs[0].key != sweep.runs[0].key
+    with pytest.raises(ConfigError, match=r"^formations\[0\]: offsets .* not multiples of the spacing 2"):
+        parse_config(_base(formations=[sraf.Formation.from_dict({"offsets": [[0, 0], [1, 0]], "spacing": 2})]))
+    db = tmp_path / "f.sqlite"
+    assert run_sweep(sweep, db, workers=1, progress=False).computed == 4
+    tmap = sraf.paper_environment(4, size=10, n_threats=3)
+    rows = read_runs(db)
+    for row, spec in zip(rows, sweep.runs):
+        assert row["error"] is None and row["rotation_step"] == spec.settings["rotation_step"]
+        offsets = json.loads(row["offsets"])
+        if row["formation"] == "line":
+            assert (row["robots"], row["spacing"], offsets) == (3, 2, [[0, 0], [0, -2], [0, 2]])
+            _recheck(row, tmap.harm, offsets, sensing_range=3)
+            # robots 3 apart at 90 degrees see each other only with the sensing range of 3
+            assert row["objective"] == sraf.plan(tmap, wide, rotation_step=row["rotation_step"]).objective
+        else:
+            assert (row["robots"], row["spacing"], offsets) == (3, 2, [[0, 0], [2, 0], [2, 2]])
+            _recheck(row, tmap.harm, offsets, sensing_range=2)
 
 
 def test_seed_makes_the_map_when_no_map_seeds(tmp_path):
@@ -180,7 +267,7 @@ def test_rows_match_the_library(tmp_path):
         assert row["objective"] == ref.objective
         assert row["log_team_survival"] == ref.log_team_survival
         assert row["expected_survivors"] == pytest.approx(sum(ref.robot_survival))
-        assert row["metric"] == sampled_exposure(ref, tmap, n_time=4, n_points=4).metric
+        _recheck(row, tmap.harm, [[0, 0], [1, 0]], n_time=4, n_points=4)
         assert row["sraf_version"] == sraf.__version__
     # both models and maps share the seed's start column: the start only depends on the seed
     assert len({r["start_cell"] for r in rows}) == 1
@@ -201,49 +288,67 @@ def test_errors_are_recorded_once(tmp_path):
 
 
 def test_unexpected_failures_are_not_recorded_and_retried(tmp_path, monkeypatch):
-    import sraf.experiments.sweep as ex
+    from sraf.experiments import runs
 
-    real_plan = ex.plan
+    real_plan = runs.run_plan
 
-    def flaky(tmap, formation, **kw):
-        if formation == "line":
+    def flaky(tmap, settings):
+        if settings.formation.name == "line":
             raise RuntimeError("worker lost its disk")
-        return real_plan(tmap, formation, **kw)
+        return real_plan(tmap, settings)
 
     sweep = parse_config(TINY)
     db = tmp_path / "u.sqlite"
-    monkeypatch.setattr(ex, "plan", flaky)
+    monkeypatch.setattr(runs, "run_plan", flaky)
     with pytest.raises(SweepError, match="4 run.*not recorded.*worker lost its disk"):
         run_sweep(sweep, db, workers=1, progress=False)
     assert len(read_runs(db)) == 8
-    monkeypatch.setattr(ex, "plan", real_plan)
+    monkeypatch.setattr(runs, "run_plan", real_plan)
     out = run_sweep(sweep, db, workers=1, progress=False)
     assert (out.skipped, out.computed) == (8, 4)
     assert sorted(r["run_key"] for r in read_runs(db)) == sorted(r.key for r in sweep.runs)
 
 
-def test_serial_processes_and_dask_agree(tmp_path):
-    sweep = parse_config(TINY)
-    serial, procs, dask = (tmp_path / f"{n}.sqlite" for n in ("serial", "procs", "dask"))
-    run_sweep(sweep, serial, workers=1, progress=False)
-    run_sweep(sweep, procs, workers=2, progress=False)
-    run_sweep(sweep, dask, workers=1, scheduler="local", progress=False)
-    a = _strip(read_runs(serial))
-    assert len(a) == 12 and all(r["error"] is None for r in a)
-    assert len({r["objective"] for r in a}) > 3  # the settings really differ
-    assert _strip(read_runs(procs)) == a
-    assert _strip(read_runs(dask)) == a
+@pytest.fixture(scope="module")
+def tiny_serial(tmp_path_factory):
+    """TINY run serially: the rows every other executor must reproduce."""
+    db = tmp_path_factory.mktemp("serial") / "serial.sqlite"
+    run_sweep(parse_config(TINY), db, workers=1, progress=False)
+    rows = _strip(read_runs(db))
+    assert len(rows) == 12 and all(r["error"] is None for r in rows)
+    assert len({r["objective"] for r in rows}) > 3  # the settings really differ
+    return rows
+
+
+def test_serial_and_processes_agree(tmp_path, tiny_serial):
+    run_sweep(parse_config(TINY), tmp_path / "procs.sqlite", workers=2, progress=False)
+    assert _strip(read_runs(tmp_path / "procs.sqlite")) == tiny_serial
+
+
+def test_serial_and_local_dask_agree(tmp_path, tiny_serial):
+    pytest.importorskip("dask.distributed")
+    run_sweep(parse_config(TINY), tmp_path / "dask.sqlite", workers=1, scheduler="local", progress=False)
+    assert _strip(read_runs(tmp_path / "dask.sqlite")) == tiny_serial
+
+
+def test_dask_missing_names_the_extra(tmp_path, monkeypatch, capsys):
+    monkeypatch.setitem(sys.modules, "dask.distributed", None)  # what an install without the extra sees
+    with pytest.raises(MissingDependencyError, match=r"^--scheduler \(sweeps on Dask\) needs .*'sraf\[dask\]'"):
+        run_sweep(parse_config(_base()), tmp_path / "d.sqlite", scheduler="local", progress=False)
+    (tmp_path / "c.toml").write_text('[[maps]]\ngenerator = "paper"\nsize = 6\n')
+    assert main(["experiment", str(tmp_path / "c.toml"), "--scheduler", "local", "--quiet"]) == 2
+    assert "pip install 'sraf[dask]'" in capsys.readouterr().err
 
 
 def test_dask_scheduler_address(tmp_path):
     import logging
 
-    from dask.distributed import LocalCluster
+    LocalCluster = pytest.importorskip("dask.distributed").LocalCluster
 
     sweep = parse_config({**TINY, "formations": ["line"]})
     run_sweep(sweep, tmp_path / "serial.sqlite", workers=1, progress=False)
     with LocalCluster(n_workers=1, threads_per_worker=1, processes=True, dashboard_address=None,
-                      silence_logs=logging.ERROR) as cluster:
+                      silence_logs=logging.ERROR, scheduler_kwargs={"dashboard_address": ":0"}) as cluster:
         out = run_sweep(sweep, tmp_path / "remote.sqlite", scheduler=cluster.scheduler_address, progress=False)
     assert out.computed == 4
     assert _strip(read_runs(tmp_path / "remote.sqlite")) == _strip(read_runs(tmp_path / "serial.sqlite"))
@@ -329,7 +434,12 @@ def test_report_tables_csv_and_png(tmp_path, capsys):
     from PIL import Image
 
     with Image.open(out / "summary.png") as im:
-        assert im.format == "PNG" and im.size[0] > 300
+        colours = {c for _, c in im.convert("RGB").getcolors(1 << 20)}
+    for hexa in MODEL_COLORS.values():  # the bars are coloured by model
+        assert tuple(int(hexa[i:i + 2], 16) for i in (1, 3, 5)) in colours
+    png = (out / "summary.png").read_bytes()
+    report(db, out)
+    assert (out / "summary.png").read_bytes() == png  # the same database gives the same picture
     assert not [p for p in out.iterdir() if p.name.startswith(".")]  # atomic writes leave no temp files
 
     assert main(["experiment", "--report", str(db), "--out", str(tmp_path / "cli")]) == 0

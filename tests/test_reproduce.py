@@ -10,10 +10,11 @@ import numpy as np
 import pytest
 from scipy.stats import ttest_rel
 
+import reference as R
 import sraf
 from sraf.cli import main
-from sraf.evaluate.exposure import sampled_exposure
 from sraf.experiments.reproduce import environment_seed, paired_test, reproduce
+from test_evaluate import brute_sampled
 
 
 @pytest.fixture(scope="module")
@@ -37,15 +38,27 @@ def test_files_and_summary(two_runs):
     assert [e["name"] for e in envs] == ["Environment 1", "Environment 2", "Environment 3"]
     for e in envs:
         assert e["runs"] == 2
-        assert {"discrete_mean", "continuous_mean", "p_value"} <= set(e)
-    for f in ("fig7_metric.png", "paths_env1.png"):
-        assert (two_runs / f).read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+        assert set(e) == {"name", "map_seed", "runs", "discrete_mean", "continuous_mean", "discrete_sd",
+                          "continuous_sd", "t_statistic", "p_value", "p_value_one_sided", "p_value_note",
+                          "continuous_lower"}  # no sim_* keys without the simulation
+    assert summary["settings"] == {
+        "seed": 4, "runs": 2, "environments": 3, "size": 20, "formation": "column", "robots": 3, "team": "tspr",
+        "path": "pts", "rotation_step": 0, "connectivity": 8, "n_time": 10, "n_points": 9, "simulate": False,
+        "kinematics": None,
+        "metric": "sampled exposure: sum of -ln s over readings / readings (lower is better)",
+        "test": "paired t-test (scipy.stats.ttest_rel), two-sided; one-sided: continuous lower",
+    }
+    from PIL import Image
+
+    with Image.open(two_runs / "paths_env1.png") as im:
+        colours = {c for _, c in im.convert("RGB").getcolors(1 << 20)}
+    assert (0xAD, 0xD8, 0xE6) in colours  # harm 0 in sraf.plot.plans.HARM_CMAP's light blue
     report = (two_runs / "report.md").read_text()
     assert "![Fig. 7](fig7_metric.png)" in report and "paths_env2.png" in report
 
 
 def test_runs_csv_recomputes_summary(two_runs):
-    """Each row is re-planned and re-evaluated independently; means and p-values follow from the rows."""
+    """Each row's plan is re-evaluated by the reference model and the metric's definition; the summary follows."""
     rows = read_rows(two_runs / "runs.csv")
     assert len(rows) == 3 * 2 * 2
     summary = json.loads((two_runs / "summary.json").read_text())["environments"]
@@ -58,10 +71,14 @@ def test_runs_csv_recomputes_summary(two_runs):
             start, goal = (int(r["start_row"]), int(r["start_col"])), (int(r["goal_row"]), int(r["goal_col"]))
             assert start[0] == 17 and goal[0] == 0  # tail of the column on the bottom edge, head on the top edge
             res = sraf.plan(tmap, "column", robots=3, start=start, goal=goal, model=r["model"])
-            m = sampled_exposure(res, tmap).metric
-            assert float(r["metric"]) == pytest.approx(m, rel=1e-12)
-            assert int(r["steps"]) == res.steps
-            metrics[r["model"]].append(m)
+            assert int(r["steps"]) == res.steps and res.poses[0][1:] == start and res.poses[-1][1:] == goal
+            ev = R.evaluate(tmap.harm, None, R.layers([(0, 0), (1, 0), (2, 0)], 0), res.poses, team="tspr",
+                            path="pts", model=r["model"], connectivity=8)
+            assert float(r["log_objective"]) == pytest.approx(ev.log_objective, rel=1e-9)
+            assert float(r["team_survival"]) == pytest.approx(ev.team_survival, rel=1e-9)
+            m, _ = brute_sampled(res.cells, tmap.harm, 10, 3)
+            assert float(r["metric"]) == pytest.approx(m, rel=1e-9)
+            metrics[r["model"]].append(float(r["metric"]))
         assert env["discrete_mean"] == pytest.approx(np.mean(metrics["discrete"]))
         assert env["continuous_mean"] == pytest.approx(np.mean(metrics["continuous"]))
         if env["p_value"] is None:
@@ -76,7 +93,8 @@ def test_runs_csv_recomputes_summary(two_runs):
 def test_same_seed_same_bytes_other_seed_differs(two_runs, tmp_path):
     reproduce(tmp_path / "again", seed=4, runs=2, simulate=False)
     assert (tmp_path / "again" / "summary.json").read_bytes() == (two_runs / "summary.json").read_bytes()
-    assert (tmp_path / "again" / "runs.csv").read_bytes() == (two_runs / "runs.csv").read_bytes()
+    for f in ("runs.csv", "report.md", "fig7_metric.png", "paths_env1.png", "paths_env3.png"):
+        assert (tmp_path / "again" / f).read_bytes() == (two_runs / f).read_bytes(), f
     reproduce(tmp_path / "other", seed=5, runs=2, simulate=False, environments=1, size=10)
     assert (tmp_path / "other" / "summary.json").read_bytes() != (two_runs / "summary.json").read_bytes()
 
@@ -116,9 +134,21 @@ def test_with_simulation(tmp_path):
     assert (tmp_path / "fig7_sim.png").is_file() and "fig7_sim.png" in res.files
 
 
+def test_progress_messages(tmp_path, capsys):
+    said = []
+    reproduce(tmp_path / "lib", seed=2, runs=2, simulate=False, environments=2, size=8, on_progress=said.append)
+    assert said == ["Environment 1: run 1/2 done", "Environment 1: run 2/2 done",
+                    "Environment 2: run 1/2 done", "Environment 2: run 2/2 done"]
+    assert main(["reproduce", "--out", str(tmp_path / "cli"), "--seed", "2", "--runs", "2", "--environments", "1",
+                 "--size", "8", "--no-sim"]) == 0
+    err = capsys.readouterr().err
+    assert err == "sraf reproduce: Environment 1: run 1/2 done\nsraf reproduce: Environment 1: run 2/2 done\n"
+
+
 def test_cli_errors(tmp_path, capsys):
     f = tmp_path / "file"
     f.write_text("x")
     assert main(["reproduce", "--out", str(f), "--no-sim"]) == 2
     assert "not a directory" in capsys.readouterr().err
     assert main(["reproduce", "--out", str(tmp_path / "d"), "--runs", "0", "--no-sim"]) == 2
+    assert "runs must be a positive integer, got 0" in capsys.readouterr().err

@@ -11,7 +11,7 @@ from __future__ import annotations
 import sys
 from pathlib import Path
 
-from ..experiments.sweep import load_config, report, run_sweep
+from ..experiments import load_config, report, run_sweep
 from . import UsageError
 
 __all__ = ["register", "run"]

@@ -33,13 +33,13 @@ def register(sub) -> None:
 
 
 def run(args) -> int:
-    def progress(msg: str) -> None:
+    def on_progress(msg: str) -> None:
         if not args.quiet:
             print(f"sraf reproduce: {msg}", file=sys.stderr, flush=True)
 
     res = reproduce(args.out, seed=args.seed, runs=args.runs, simulate=not args.no_sim,
                     environments=args.environments, size=args.size, n_time=args.n_time, n_points=args.n_points,
-                    kinematics=args.kinematics, progress=progress)
+                    kinematics=args.kinematics, on_progress=on_progress)
     out = sys.stdout
     out.write(f"{'environment':<14} {'runs':>4} {'discrete':>10} {'continuous':>10} {'p':>8}"
               + (f" {'sim disc':>10} {'sim cont':>10} {'sim p':>8}" if not args.no_sim else "") + "\n")

@@ -38,7 +38,6 @@ from __future__ import annotations
 import csv
 import io
 import json
-import math
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -48,15 +47,19 @@ from ..errors import SettingsError
 from ..evaluate.exposure import DEFAULT_N_POINTS, DEFAULT_N_TIME, exact_exposure, sampled_exposure
 from ..formats.files import atomic_write
 from ..model.maps import paper_environment
-from ..search.planner import plan
+from ..numbers import json_float
+from ..plot.experiments import save_model_bars, save_paths_figure
+from ..search.planner import run_plan
+from ..settings import PlanSettings
 
 __all__ = ["RunRecord", "EnvironmentSummary", "Reproduction", "reproduce", "paired_test", "environment_seed"]
 
+#: The two models the paper compares, in the order of its tables.
 MODELS = ("discrete", "continuous")
 FORMATION = "column"
 ROBOTS = 3
-DISCRETE_COLOR = "#d62728"  # red, as in the paper's Fig. 7
-CONTINUOUS_COLOR = "#1f77b4"  # blue
+#: The paper's team and criteria; each run sets its start, goal and model.
+PROTOCOL = PlanSettings.build(FORMATION, robots=ROBOTS, team="tspr", path="pts", rotation_step=0, connectivity=8)
 
 
 @dataclass(frozen=True)
@@ -113,7 +116,7 @@ class EnvironmentSummary:
         if self.sim_discrete_mean is not None:
             d.update(sim_discrete_mean=self.sim_discrete_mean, sim_continuous_mean=self.sim_continuous_mean,
                      sim_p_value=self.sim_p_value, sim_p_value_note=self.sim_p_value_note)
-        return {k: _json_num(v) for k, v in d.items()}
+        return {k: json_float(v) for k, v in d.items()}
 
 
 @dataclass(frozen=True)
@@ -128,12 +131,6 @@ class Reproduction:
     def summary(self) -> dict:
         """The content of ``summary.json``."""
         return {"environments": [e.to_dict() for e in self.environments], "settings": dict(self.settings)}
-
-
-def _json_num(v):
-    if isinstance(v, float) and not math.isfinite(v):
-        return None if math.isnan(v) else ("inf" if v > 0 else "-inf")
-    return v
 
 
 def environment_seed(seed: int, e: int) -> int:
@@ -180,7 +177,7 @@ def _endpoints(seed: int, e: int, runs: int, size: int) -> list[tuple[tuple[int,
 
 def reproduce(out, *, seed: int = 0, runs: int = 10, simulate: bool = True, environments: int = 3, size: int = 20,
               n_time: int = DEFAULT_N_TIME, n_points: int = DEFAULT_N_POINTS, kinematics: str = "omni",
-              progress=None) -> Reproduction:
+              on_progress=None) -> Reproduction:
     """Run the paper's experiment and write its summary, table, figures and report into ``out``.
 
     Parameters
@@ -199,8 +196,8 @@ def reproduce(out, *, seed: int = 0, runs: int = 10, simulate: bool = True, envi
         Sampling of the exposure metric.
     kinematics : {"omni", "diff"}
         IR-SIM robots.
-    progress : callable, optional
-        Called with a one-line message after each run.
+    on_progress : callable, optional
+        Called with a one-line message after each run (``sraf reproduce`` prints it).
 
     Returns
     -------
@@ -229,8 +226,7 @@ def reproduce(out, *, seed: int = 0, runs: int = 10, simulate: bool = True, envi
         for n, (start, goal) in enumerate(_endpoints(seed, e, runs, size), start=1):
             run_plans = {}
             for model in MODELS:
-                res = plan(tmap, FORMATION, robots=ROBOTS, start=start, goal=goal, team="tspr", path="pts",
-                           model=model, rotation_step=0, connectivity=8)
+                res = run_plan(tmap, PROTOCOL.replace(start=start, goal=goal, model=model))
                 run_plans[model] = res
                 metric = sampled_exposure(res, tmap, n_time=n_time, n_points=n_points).metric
                 exact = exact_exposure(res, tmap).metric
@@ -244,8 +240,8 @@ def reproduce(out, *, seed: int = 0, runs: int = 10, simulate: bool = True, envi
                 env_records[model].append(rec)
             if n == 1:
                 first_plans.append((e, tmap, run_plans))
-            if progress is not None:
-                progress(f"{name}: run {n}/{runs} done")
+            if on_progress is not None:
+                on_progress(f"{name}: run {n}/{runs} done")
         dm = [r.metric for r in env_records["discrete"]]
         cm = [r.metric for r in env_records["continuous"]]
         t, p, p1, note = paired_test(dm, cm)
@@ -264,8 +260,9 @@ def reproduce(out, *, seed: int = 0, runs: int = 10, simulate: bool = True, envi
         ))
     settings = {
         "seed": int(seed), "runs": int(runs), "environments": int(environments), "size": int(size),
-        "formation": FORMATION, "robots": ROBOTS, "team": "tspr", "path": "pts", "rotation_step": 0,
-        "connectivity": 8, "n_time": int(n_time), "n_points": int(n_points), "simulate": bool(simulate),
+        "formation": PROTOCOL.formation.name, "robots": PROTOCOL.formation.robots, "team": PROTOCOL.team,
+        "path": PROTOCOL.path, "rotation_step": PROTOCOL.formation.rotation_step,
+        "connectivity": PROTOCOL.connectivity, "n_time": int(n_time), "n_points": int(n_points), "simulate": bool(simulate),
         "kinematics": kinematics if simulate else None,
         "metric": "sampled exposure: sum of -ln s over readings / readings (lower is better)",
         "test": "paired t-test (scipy.stats.ttest_rel), two-sided; one-sided: continuous lower",
@@ -308,93 +305,27 @@ def _write_outputs(out: Path, result: Reproduction, first_plans) -> list[str]:
 
     for e, tmap, plans in first_plans:
         name = f"paths_env{e}.png"
-        _paths_figure(out / name, tmap, plans, e, result)
+        recs = {r.model: r for r in result.runs if r.run == 1 and r.environment == f"Environment {e}"}
+        save_paths_figure(out / name, tmap, [plans[m] for m in MODELS],
+                          [f"Environment {e}, run 1: {m}\nmetric {recs[m].metric:.4g}, "
+                           f"team survival {recs[m].team_survival:.3g}" for m in MODELS])
         files.append(name)
-    _bar_figure(out / "fig7_metric.png", result.environments, sim=False)
-    files.append("fig7_metric.png")
+    envs = result.environments
+    charts = [("fig7_metric.png", "plans", "")]
     if result.settings["simulate"]:
-        _bar_figure(out / "fig7_sim.png", result.environments, sim=True)
-        files.append("fig7_sim.png")
+        charts.append(("fig7_sim.png", "IR-SIM trajectories", "sim_"))
+    for name, what, prefix in charts:
+        save_model_bars(out / name, [env.name for env in envs],
+                        {m: [getattr(env, f"{prefix}{m}_mean") for env in envs] for m in MODELS},
+                        [getattr(env, f"{prefix}p_value") for env in envs],
+                        ylabel="sampled exposure (mean -ln s per sample)",
+                        title=f"Mean exposure per environment and model\n({what}; paired t-test p-values; "
+                              "lower is better)")
+        files.append(name)
     report = _report(result, files)
     atomic_write(out / "report.md", lambda p: p.write_text(report, encoding="utf-8"))
     files.append("report.md")
     return files
-
-
-def _paths_figure(path: Path, tmap, plans: dict, e: int, result: Reproduction) -> None:
-    """Figs. 5-6: the map with the team's paths, discrete and continuous side by side (first run)."""
-    recs = {r.model: r for r in result.runs if r.run == 1 and r.environment == f"Environment {e}"}
-    titles = [f"Environment {e}, run 1: {m}\nmetric {recs[m].metric:.4g}, team survival {recs[m].team_survival:.3g}"
-              for m in MODELS]
-    try:
-        from ..plot.plans import plot_plans
-    except ImportError:  # pragma: no cover - sraf.plot.plans is part of sraf; kept for a trimmed install
-        plot_plans = None
-    if plot_plans is not None:
-        plot_plans([plans[m] for m in MODELS], tmap, path, titles=titles, ncols=2)
-        return
-    _own_paths_figure(path, tmap, [plans[m] for m in MODELS], titles)  # pragma: no cover
-
-
-def _new_figure(figsize):
-    from matplotlib.backends.backend_agg import FigureCanvasAgg
-    from matplotlib.figure import Figure
-
-    fig = Figure(figsize=figsize, layout="constrained")
-    FigureCanvasAgg(fig)
-    return fig
-
-
-def _save_png(fig, path: Path) -> None:
-    # no Software/date metadata: the same inputs give the same bytes
-    atomic_write(path, lambda p: fig.savefig(p, format="png", dpi=100, metadata={"Software": None}))
-
-
-def _own_paths_figure(path: Path, tmap, plans, titles) -> None:  # pragma: no cover - used without sraf.plot.plans
-    from matplotlib.colors import LinearSegmentedColormap
-
-    cmap = LinearSegmentedColormap.from_list("harm", ["#add8e6", "#000000"])
-    fig = _new_figure((10, 5))
-    for ax, res, title in zip(fig.subplots(1, len(plans)), plans, titles):
-        ax.imshow(tmap.harm, cmap=cmap, vmin=0, vmax=1, interpolation="nearest")
-        cells = np.array(res.cells)
-        for i in range(cells.shape[1]):
-            ax.plot(cells[:, i, 1], cells[:, i, 0], color="red", lw=1.5)
-        ax.set_title(title, fontsize="small")
-    _save_png(fig, path)
-
-
-def _bar_figure(path: Path, envs, *, sim: bool) -> None:
-    """Fig. 7: mean metric per environment and model (red = discrete, blue = continuous), paired p-values."""
-    fig = _new_figure((6.4, 4.2))
-    ax = fig.add_subplot()
-    x = np.arange(len(envs))
-    width = 0.38
-    if sim:
-        dm = [e.sim_discrete_mean for e in envs]
-        cm = [e.sim_continuous_mean for e in envs]
-        pv = [e.sim_p_value for e in envs]
-    else:
-        dm = [e.discrete_mean for e in envs]
-        cm = [e.continuous_mean for e in envs]
-        pv = [e.p_value for e in envs]
-    finite = [v for v in dm + cm if math.isfinite(v)]
-    top = max(finite + [0.0]) or 0.05
-    # an infinite mean (a robot on a cell of survivability 0) is drawn as a full-height bar
-    clip = [min(v, top * 1.15) for v in dm], [min(v, top * 1.15) for v in cm]
-    ax.bar(x - width / 2, clip[0], width, color=DISCRETE_COLOR, label="discrete model")
-    ax.bar(x + width / 2, clip[1], width, color=CONTINUOUS_COLOR, label="continuous model")
-    for xi, p, d, c in zip(x, pv, clip[0], clip[1]):
-        label = "p n/a" if p is None else f"p = {p:.2g}"
-        ax.text(xi, max(d, c) + 0.03 * top, label, ha="center", va="bottom", fontsize="small")
-    ax.set_ylim(0, top * 1.35)
-    ax.set_xticks(x, [e.name for e in envs])
-    ax.set_ylabel("sampled exposure (mean -ln s per sample)")
-    what = "IR-SIM trajectories" if sim else "plans"
-    ax.set_title(f"Mean exposure per environment and model\n({what}; paired t-test p-values; lower is better)",
-                 fontsize="medium")
-    ax.legend(loc="upper center", ncol=2, fontsize="small", frameon=False)
-    _save_png(fig, path)
 
 
 def _fmt(v, digits=4) -> str:

@@ -1,0 +1,360 @@
+"""Sweep configurations: every combination of maps, formations and settings, expanded into runs.
+
+A sweep is described by a TOML file (see ``docs/experiments.md``) or the same
+table from Python; :func:`parse_config` checks every key with the parsers of
+:mod:`sraf.settings` (so a sweep spells, defaults and checks a setting as
+``sraf plan`` does), builds each formation at each rotation step, and expands
+the product into :class:`RunSpec` values, each with a deterministic *run key*
+(:func:`~sraf.experiments.store.run_key` of its canonical settings).
+
+>>> sweep = parse_config({"maps": [{"generator": "paper", "size": 6}],
+...                       "formations": ["column", "line"], "models": ["discrete", "continuous"],
+...                       "seeds": [0, 1]})
+>>> len(sweep.runs), sweep.runs[0].settings["map"]["seed"]
+(8, 0)
+>>> sweep.runs[0].key == parse_config({"maps": [{"generator": "paper", "size": 6}],
+...     "formations": ["column"], "seeds": [0]}).runs[0].key
+True
+"""
+
+from __future__ import annotations
+
+import hashlib
+import inspect
+import tomllib
+import warnings
+from dataclasses import dataclass, field, replace
+from pathlib import Path
+
+from ..errors import SettingsError, SrafError
+from ..evaluate.exposure import DEFAULT_N_POINTS, DEFAULT_N_TIME, body_offsets
+from ..formats.mapfiles import load_map
+from ..model.formation import BUILTINS, DEFAULT_FORMATION, Formation, builtin_offsets, make_formation
+from ..model.maps import paper_environment
+from ..settings import (
+    MODELS,
+    PATH_CRITERIA,
+    TEAM_CRITERIA,
+    PlanSettings,
+    candidate_formations,
+    parse_choice,
+    parse_connectivity,
+    parse_end,
+    parse_int,
+    parse_offsets,
+    parse_path,
+    parse_rotation_steps,
+)
+from .store import run_key
+
+__all__ = ["ConfigError", "RunSpec", "Sweep", "RANDOM", "parse_config", "load_config", "sha256_file"]
+
+#: The sweep-only endpoint: a start or goal drawn from the run seed (see docs/experiments.md).
+RANDOM = "random"
+
+_TOP_KEYS = {"name", "maps", "formations", "robots", "spacing", "rotation_steps", "teams", "paths", "models",
+             "seeds", "start", "goal", "connectivity", "metric"}
+_METRIC_DEFAULTS = {"n_time": DEFAULT_N_TIME, "n_points": DEFAULT_N_POINTS}
+#: What a sweep leaves out is what a plan leaves out.
+_PLAN = PlanSettings()
+#: A generated map is as large as paper_environment makes it by default (the paper's 20 x 20).
+_MAP_SIZE = inspect.signature(paper_environment).parameters["size"].default
+
+
+class ConfigError(SrafError):
+    """The sweep configuration is invalid (the message names the key)."""
+
+
+@dataclass(frozen=True)
+class RunSpec:
+    """One run of a sweep: its key, its canonical settings, the formation it plans, and where its map file is."""
+
+    key: str
+    index: int
+    settings: dict = field(compare=False)
+    #: the formation of ``settings["formation"]`` at ``settings["rotation_step"]``, named by its label
+    formation: Formation = field(compare=False)
+    #: absolute path of a map file (not part of the key: the file's SHA-256 is)
+    map_path: str | None = None
+    sweep: str = "sweep"
+
+
+@dataclass(frozen=True)
+class Sweep:
+    """A validated sweep: its name and its runs in expansion order (keys unique)."""
+
+    name: str
+    runs: tuple[RunSpec, ...]
+    config: dict = field(compare=False, default_factory=dict)
+
+
+def _parse(parser, label: str, value, *args, **kwargs):
+    """``parser(label, value, ...)`` from :mod:`sraf.settings`, its error a ConfigError."""
+    try:
+        return parser(label, value, *args, **kwargs)
+    except SettingsError as exc:
+        raise ConfigError(str(exc)) from None
+
+
+def _values(cfg: dict, key: str, default, where: str = "") -> list:
+    """``cfg[key]`` as a non-empty list (a scalar is a one-element list)."""
+    value = cfg.get(key, default)
+    values = list(value) if isinstance(value, (list, tuple)) else [value]
+    if not values:
+        raise ConfigError(f"{where}{key}: must not be empty")
+    return values
+
+
+def _ints(cfg: dict, key: str, default, where: str = "") -> list[int]:
+    # seeds feed numpy's generators, which take no negative seed
+    return list(dict.fromkeys(_parse(parse_int, f"{where}{key}", v, lo=0) for v in _values(cfg, key, default, where)))
+
+
+def _choices(cfg: dict, key: str, default: str, options, what: str) -> list[str]:
+    return list(dict.fromkeys(_parse(parse_choice, key, v, options, what) for v in _values(cfg, key, default)))
+
+
+def _endpoint(cfg: dict, key: str, default) -> str:
+    """A start or goal as the key stores it: a side, ``"R,C"``, or ``"random"``."""
+    v = cfg.get(key, default)
+    if isinstance(v, str) and v.strip().lower() == RANDOM:
+        return RANDOM
+    try:
+        end = parse_end(key, v)
+    except SettingsError as exc:
+        raise ConfigError(f"{exc}; a sweep also takes {RANDOM!r}") from None
+    return end if isinstance(end, str) else f"{end[0]},{end[1]}"
+
+
+def sha256_file(path: Path) -> str:
+    """The SHA-256 of a file's bytes (hex): what a run's key holds of its map file."""
+    h = hashlib.sha256()
+    with open(path, "rb") as fh:
+        for chunk in iter(lambda: fh.read(1 << 20), b""):
+            h.update(chunk)
+    return h.hexdigest()
+
+
+def _parse_maps(cfg: dict, base: Path) -> list[tuple[dict, str | None]]:
+    """Map entries -> list of (key settings, absolute file path or None); seed None = the run seed."""
+    entries = cfg.get("maps")
+    if entries is None:
+        raise ConfigError("maps: missing; give [[maps]] tables with generator = \"paper\" or file = \"...\"")
+    if isinstance(entries, dict):
+        entries = [entries]
+    if not isinstance(entries, list) or not entries:
+        raise ConfigError("maps: expected a non-empty list of tables ([[maps]])")
+    out: list[tuple[dict, str | None]] = []
+    for i, entry in enumerate(entries):
+        where = f"maps[{i}]."
+        if not isinstance(entry, dict):
+            raise ConfigError(f"maps[{i}]: expected a table with generator = \"paper\" or file(s), got {entry!r}")
+        if "generator" in entry:
+            unknown = set(entry) - {"generator", "size", "seeds", "n_threats"}
+            if unknown:
+                raise ConfigError(f"{where}{sorted(unknown)[0]}: unknown key for a generated map "
+                                  "(allowed: generator, size, seeds, n_threats)")
+            if entry["generator"] != "paper":
+                raise ConfigError(f"{where}generator: unknown generator {entry['generator']!r}; the only one is 'paper'")
+            size = _parse(parse_int, f"{where}size", entry.get("size", _MAP_SIZE), lo=1)
+            n_threats = entry.get("n_threats")
+            if n_threats is not None:
+                n_threats = _parse(parse_int, f"{where}n_threats", n_threats, lo=0)
+            seeds = _ints(entry, "seeds", None, where) if "seeds" in entry else [None]
+            for s in seeds:
+                out.append(({"generator": "paper", "size": size, "n_threats": n_threats, "seed": s}, None))
+        elif "file" in entry or "files" in entry:
+            unknown = set(entry) - {"file", "files"}
+            if unknown:
+                raise ConfigError(f"{where}{sorted(unknown)[0]}: unknown key for a map file (allowed: file, files)")
+            files = [_parse(parse_path, f"{where}{key}", f) for key in ("file", "files") if key in entry
+                     for f in _values(entry, key, None, where)]
+            for f in files:
+                path = (base / f).resolve()
+                try:
+                    load_map(path)  # validate now: a bad file is a config error, not a thousand run errors
+                except SrafError as exc:
+                    raise ConfigError(f"{where}file: {exc}") from None
+                out.append(({"file": f, "sha256": sha256_file(path)}, str(path)))
+        else:
+            raise ConfigError(f"maps[{i}]: give generator = \"paper\" or file = \"PATH\"")
+    return out
+
+
+def _described(f: Formation, where: str) -> dict:
+    """The key settings of a Formation value: the table that describes it (a built-in's has no offsets)."""
+    sp = f.spacing
+    if any(x % sp for o in f.offsets for x in o):
+        raise ConfigError(f"{where}: offsets {[list(o) for o in f.offsets]} are not multiples of the spacing {sp}")
+    base = tuple((dr // sp, dc // sp) for dr, dc in f.offsets)
+    try:
+        builtin = builtin_offsets(f.name, f.robots) == base
+    except SrafError:  # not a built-in name, or not its team size
+        builtin = False
+    entry = {"name": f.name, "robots": f.robots, "offsets": None if builtin else [list(o) for o in base],
+             "spacing": sp}
+    if f.sensing_range != sp:
+        entry["sensing_range"] = f.sensing_range
+    return entry
+
+
+def _parse_formations(cfg: dict) -> list[tuple[dict, Formation]]:
+    """Formation entries -> list of (key settings, the rigid Formation they describe)."""
+    robots = _parse(parse_int, "robots", cfg["robots"], lo=1) if "robots" in cfg else None
+    spacing = _parse(parse_int, "spacing", cfg.get("spacing", _PLAN.formation.spacing), lo=1)
+    entries = cfg.get("formations", [DEFAULT_FORMATION])
+    if isinstance(entries, str) and entries.strip().lower() == "all":
+        entries = list(candidate_formations("all", robots))
+    if isinstance(entries, (str, dict, Formation)):
+        entries = [entries]
+    if not isinstance(entries, (list, tuple)) or not entries:
+        raise ConfigError("formations: expected \"all\" or a non-empty list of names, tables or Formations")
+    out = []
+    for i, entry in enumerate(entries):
+        where = f"formations[{i}]"
+        if isinstance(entry, Formation):
+            out.append((_described(entry, where), entry))
+            continue
+        if isinstance(entry, str):
+            entry = {"name": entry}
+        if not isinstance(entry, dict):
+            raise ConfigError(f"{where}: expected a built-in name, a table or a Formation, got {entry!r}")
+        unknown = set(entry) - {"name", "robots", "offsets", "spacing"}
+        if unknown:
+            raise ConfigError(f"{where}.{sorted(unknown)[0]}: unknown key (allowed: name, robots, offsets, spacing)")
+        name = entry.get("name")
+        if not isinstance(name, str) or not name.strip():
+            raise ConfigError(f"{where}.name: missing or not a string")
+        name = name.strip()
+        sp = _parse(parse_int, f"{where}.spacing", entry.get("spacing", spacing), lo=1)
+        if "offsets" in entry:
+            if "robots" in entry:
+                raise ConfigError(f"{where}.robots: not allowed with offsets (the offsets fix the team size)")
+            try:
+                offsets = parse_offsets(entry["offsets"])
+            except SrafError as exc:
+                raise ConfigError(f"{where}.offsets: {exc}") from None
+            described = {"name": name, "robots": len(offsets), "offsets": [list(o) for o in offsets], "spacing": sp}
+            spec, k = offsets, None
+        else:
+            try:
+                spec = parse_choice(f"{where}.name", name, BUILTINS, "formation")
+            except SettingsError as exc:
+                raise ConfigError(f"{exc}; give offsets for a custom formation") from None
+            k = entry.get("robots", robots)
+            if k is not None:
+                k = _parse(parse_int, f"{where}.robots", k, lo=1)
+            described = {"name": spec, "robots": k, "offsets": None, "spacing": sp}
+        try:
+            form = replace(make_formation(spec, robots=k, spacing=sp), name=described["name"])
+        except SrafError as exc:
+            raise ConfigError(f"{where} ({name}): {exc}") from None
+        # a built-in's team size, when not given, is the formation's own (the diamond's is 4)
+        out.append((described | {"robots": form.robots}, form))
+    return out
+
+
+def parse_config(cfg: dict, *, base: Path | str = ".", name: str = "sweep") -> Sweep:
+    """Validate a sweep configuration (the parsed TOML) and expand it into runs.
+
+    Parameters
+    ----------
+    cfg : dict
+        The configuration; keys are documented in ``docs/experiments.md``.  From Python,
+        ``formations`` may also hold :class:`~sraf.model.formation.Formation` values (planned
+        with their own robots, offsets, spacing and sensing range, at each of ``rotation_steps``).
+    base : path
+        Directory that map files are relative to (the config file's directory).
+    name : str
+        Sweep name used when ``cfg`` has no ``name``.
+
+    Returns
+    -------
+    Sweep
+
+    Raises
+    ------
+    ConfigError
+        One line naming the offending key.
+    """
+    if not isinstance(cfg, dict):
+        raise ConfigError("the configuration must be a table")
+    unknown = set(cfg) - _TOP_KEYS
+    if unknown:
+        raise ConfigError(f"{sorted(unknown)[0]}: unknown key (allowed: {', '.join(sorted(_TOP_KEYS))})")
+    sweep_name = cfg.get("name", name)
+    if not isinstance(sweep_name, str) or not sweep_name:
+        raise ConfigError(f"name: expected a non-empty string, got {sweep_name!r}")
+    maps = _parse_maps(cfg, Path(base))
+    formations = _parse_formations(cfg)
+    rotation_steps = _parse(parse_rotation_steps, "rotation_steps",
+                            cfg.get("rotation_steps", _PLAN.formation.rotation_step))
+    teams = _choices(cfg, "teams", _PLAN.team, TEAM_CRITERIA, "team criterion")
+    paths = _choices(cfg, "paths", _PLAN.path, PATH_CRITERIA, "path criterion")
+    models = _choices(cfg, "models", _PLAN.model, MODELS, "model")
+    seeds = _ints(cfg, "seeds", 0)
+    connectivity = _parse(parse_connectivity, "connectivity", cfg.get("connectivity", _PLAN.connectivity))
+    start = _endpoint(cfg, "start", _PLAN.start)
+    goal = _endpoint(cfg, "goal", _PLAN.goal)
+    metric = cfg.get("metric", {})
+    if not isinstance(metric, dict):
+        raise ConfigError("metric: expected a table with n_time and n_points")
+    if set(metric) - set(_METRIC_DEFAULTS):
+        raise ConfigError(f"metric.{sorted(set(metric) - set(_METRIC_DEFAULTS))[0]}: unknown key "
+                          "(allowed: n_time, n_points)")
+    metric = {k: _parse(parse_int, f"metric.{k}", metric.get(k, v), lo=1) for k, v in _METRIC_DEFAULTS.items()}
+    try:
+        body_offsets(metric["n_points"])
+    except SrafError as exc:
+        raise ConfigError(f"metric.n_points: {exc}") from None
+
+    # Every formation at every rotation step is built now, so that a bad one is a config error naming its entry.
+    layered: dict[tuple[int, int], Formation] = {}
+    for i, (f, form) in enumerate(formations):
+        for r in rotation_steps:
+            try:
+                with warnings.catch_warnings():
+                    warnings.simplefilter("ignore")  # dropped layers show in the runs' poses, not as noise here
+                    layered[i, r] = form.with_rotation_step(r)
+            except SrafError as exc:
+                raise ConfigError(f"formations[{i}] ({f['name']}) at rotation step {r}: {exc}") from None
+
+    runs: list[RunSpec] = []
+    seen: set[str] = set()
+    for m, map_path in maps:
+        for i, (f, _) in enumerate(formations):
+            for rot in rotation_steps:
+                for team in teams:
+                    for path in paths:
+                        for model in models:
+                            for seed in seeds:
+                                map_settings = dict(m)
+                                if "generator" in m and m["seed"] is None:
+                                    map_settings["seed"] = seed  # no map seeds given: the run seed makes the map
+                                settings = {
+                                    "map": map_settings, "formation": f, "rotation_step": rot, "team": team,
+                                    "path": path, "model": model, "seed": seed, "start": start, "goal": goal,
+                                    "connectivity": connectivity, "metric": metric,
+                                }
+                                key = run_key(settings)
+                                if key in seen:  # e.g. the same file listed twice
+                                    continue
+                                seen.add(key)
+                                runs.append(RunSpec(key, len(runs), settings, layered[i, rot], map_path, sweep_name))
+    return Sweep(sweep_name, tuple(runs), cfg)
+
+
+def load_config(path) -> Sweep:
+    """Read and validate a sweep TOML file; map files are relative to its directory."""
+    path = Path(path)
+    try:
+        with open(path, "rb") as fh:
+            cfg = tomllib.load(fh)
+    except FileNotFoundError:
+        raise ConfigError(f"{path}: no such config file") from None
+    except tomllib.TOMLDecodeError as exc:
+        raise ConfigError(f"{path}: not valid TOML ({exc})") from None
+    try:
+        return parse_config(cfg, base=path.resolve().parent, name=path.stem)
+    except ConfigError as exc:
+        raise ConfigError(f"{path}: {exc}") from None

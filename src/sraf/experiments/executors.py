@@ -1,0 +1,210 @@
+"""Running a sweep: serially, on local processes, or on a Dask cluster; the parent alone writes the database.
+
+:func:`run_sweep` plans the runs that are not yet in the database and commits
+each finished run in its own transaction, so a sweep killed at any moment
+(even ``kill -9``) and started again redoes no finished run and loses none.
+The executors only compute rows (:func:`~sraf.experiments.runs.execute_run`);
+whichever one runs them, the rows are the same.
+"""
+
+from __future__ import annotations
+
+import logging
+import multiprocessing
+import os
+import threading
+import time
+from collections.abc import Iterable, Iterator
+from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
+from dataclasses import dataclass
+
+from ..errors import SrafError
+from ..optional import require
+from ..progress import progress as progress_bar
+from ..settings import parse_int
+from .config import RunSpec, Sweep
+from .runs import execute_run
+from .store import insert_run, open_db
+
+__all__ = ["SweepError", "SweepOutcome", "run_sweep"]
+
+Results = Iterator[tuple[RunSpec, dict | BaseException]]
+
+
+class SweepError(SrafError):
+    """Some runs failed with an unexpected error; they were not recorded and are retried next time."""
+
+
+@dataclass(frozen=True)
+class SweepOutcome:
+    """What :func:`run_sweep` did: runs in the sweep, skipped as done, computed, failed with a recorded error."""
+
+    total: int
+    skipped: int
+    computed: int
+    errors: int
+    seconds: float
+
+
+def _serial(pending: list[RunSpec]) -> Results:
+    for spec in pending:
+        try:
+            yield spec, execute_run(spec)
+        except Exception as exc:  # noqa: BLE001 - reported after the sweep, run retried next time
+            yield spec, exc
+
+
+def _mp_context():
+    methods = multiprocessing.get_all_start_methods()
+    # fork would copy numba's and threads' state into the children; forkserver/spawn start clean.
+    return multiprocessing.get_context("forkserver" if "forkserver" in methods else "spawn")
+
+
+def _watch_parent(pid: int) -> None:
+    """Worker initializer: exit when the sweep's process is gone (e.g. killed with ``kill -9``).
+
+    Without it the pool's workers wait for work forever once their parent is killed.
+    """
+
+    def watch() -> None:
+        while True:
+            time.sleep(0.5)
+            try:
+                os.kill(pid, 0)
+            except ProcessLookupError:
+                os._exit(1)
+            except PermissionError:  # pragma: no cover - pid reused by another user's process
+                os._exit(1)
+
+    threading.Thread(target=watch, name="sraf-parent-watch", daemon=True).start()
+
+
+def _processes(pending: list[RunSpec], workers: int) -> Results:
+    # A bounded window of runs in flight: a kill loses at most these, and memory stays flat for huge sweeps.
+    window = 2 * workers
+    todo = iter(pending)
+    pool = ProcessPoolExecutor(max_workers=workers, mp_context=_mp_context(),
+                               initializer=_watch_parent, initargs=(os.getpid(),))
+    try:
+        running = {}
+        for spec in todo:
+            running[pool.submit(execute_run, spec)] = spec
+            if len(running) >= window:
+                break
+        while running:
+            done, _ = wait(running, return_when=FIRST_COMPLETED)
+            for fut in done:
+                spec = running.pop(fut)
+                exc = fut.exception()
+                yield spec, (exc if exc is not None else fut.result())
+                nxt = next(todo, None)
+                if nxt is not None:
+                    running[pool.submit(execute_run, nxt)] = nxt
+    finally:
+        # Interrupted (Ctrl-C, an error in the parent): drop the queued runs, wait only for those running.
+        pool.shutdown(wait=True, cancel_futures=True)
+
+
+def _dask(pending: list[RunSpec], workers: int | None, scheduler: str) -> Results:
+    distributed = require("dask.distributed", "dask", "--scheduler (sweeps on Dask)")
+    cluster = None
+    try:
+        if scheduler == "local":
+            # No dashboard, and the scheduler's HTTP server on a free port: a second cluster on the machine
+            # would otherwise clash over port 8787.
+            cluster = distributed.LocalCluster(n_workers=workers or _cpu_count(), threads_per_worker=1,
+                                               processes=True, dashboard_address=None, silence_logs=logging.ERROR,
+                                               scheduler_kwargs={"dashboard_address": ":0"})
+            client = distributed.Client(cluster)
+        else:
+            client = distributed.Client(scheduler, timeout=30)
+    except (OSError, TimeoutError, ValueError) as exc:
+        if cluster is not None:
+            cluster.close()
+        raise SrafError(f"--scheduler {scheduler}: cannot connect ({exc})") from None
+    try:
+        # Keys from the run keys: resubmitting a run after a restart names the same task.
+        futures = [client.submit(execute_run, spec, key=f"sraf-run-{spec.key}", pure=False) for spec in pending]
+        by_key = {fut.key: spec for fut, spec in zip(futures, pending)}
+        for fut in distributed.as_completed(futures):
+            spec = by_key[fut.key]
+            try:
+                yield spec, fut.result()
+            except Exception as exc:  # noqa: BLE001 - reported after the sweep, run retried next time
+                yield spec, exc
+            fut.release()
+    finally:
+        client.close()
+        if cluster is not None:
+            cluster.close()
+
+
+def _cpu_count() -> int:
+    try:
+        return max(1, len(os.sched_getaffinity(0)))
+    except AttributeError:  # pragma: no cover - not Linux
+        return os.cpu_count() or 1
+
+
+def run_sweep(sweep: Sweep, db, *, workers: int | None = None, scheduler: str | None = None,
+              progress: bool = True) -> SweepOutcome:
+    """Compute every run of ``sweep`` that is not yet in ``db`` and record it there.
+
+    Parameters
+    ----------
+    sweep : Sweep
+        From :func:`~sraf.experiments.config.load_config` or :func:`~sraf.experiments.config.parse_config`.
+    db : path
+        SQLite file (created if missing).  Runs whose key is already there are skipped.
+    workers : int, optional
+        Local processes (default: the usable CPUs); 1 runs serially in this process.  With a Dask
+        ``scheduler="local"`` it is the number of Dask workers.
+    scheduler : str, optional
+        ``None`` for local processes, ``"local"`` for a local Dask cluster, or a Dask scheduler
+        address (``tcp://host:8786``).  Map files must be readable at the same path on the workers.
+        Needs the ``dask`` extra (``pip install 'sraf[dask]'``).
+    progress : bool
+        Show a progress bar (:func:`sraf.progress.progress`, on a terminal only).
+
+    Returns
+    -------
+    SweepOutcome
+
+    Raises
+    ------
+    SweepError
+        When runs failed with an unexpected (non-SrafError) exception; every other run is recorded
+        and the failed ones are retried by the next invocation.
+    """
+    if workers is not None:
+        workers = parse_int("--workers", workers, lo=1)
+    t0 = time.perf_counter()
+    con = open_db(db)
+    try:
+        done = {k for (k,) in con.execute("SELECT run_key FROM runs")}
+        pending = [spec for spec in sweep.runs if spec.key not in done]
+        skipped = len(sweep.runs) - len(pending)
+        computed = errors = 0
+        failures: list[tuple[RunSpec, BaseException]] = []
+        if scheduler is not None:
+            results: Iterable = _dask(pending, workers, scheduler) if pending else ()
+        else:
+            n = min(_cpu_count() if workers is None else workers, len(pending))
+            results = _serial(pending) if n <= 1 else _processes(pending, n)
+        desc = f"sweep {sweep.name}" + (f" ({skipped} already done)" if skipped else "")
+        with progress_bar(len(pending), desc, progress) as bar:
+            for spec, row in results:
+                if isinstance(row, BaseException):
+                    failures.append((spec, row))
+                else:
+                    insert_run(con, row)
+                    computed += 1
+                    errors += row["error"] is not None
+                bar.update(1)
+    finally:
+        con.close()
+    if failures:
+        spec, exc = failures[0]
+        raise SweepError(f"{len(failures)} run(s) failed unexpectedly and were not recorded (first: run "
+                         f"{spec.index}: {type(exc).__name__}: {exc}); run the sweep again to retry them")
+    return SweepOutcome(len(sweep.runs), skipped, computed, errors, time.perf_counter() - t0)

@@ -1,0 +1,108 @@
+"""A sweep's report: its runs grouped by formation x rotation x model x criteria, as a table, CSV and figure."""
+
+from __future__ import annotations
+
+import csv
+import math
+from dataclasses import dataclass
+from pathlib import Path
+
+from ..formats.files import atomic_write
+from .store import read_runs
+
+__all__ = ["GROUP_BY", "SUMMARY_FIELDS", "Report", "summarise", "report"]
+
+GROUP_BY = ("formation", "rotation_step", "model", "team", "path")
+SUMMARY_FIELDS = GROUP_BY + ("runs", "errors", "mean_objective", "mean_team_survival", "mean_log_team_survival",
+                             "mean_expected_survivors", "mean_metric", "mean_seconds")
+
+
+@dataclass(frozen=True)
+class Report:
+    """Summary of a sweep database: one row per formation x rotation x model x criteria, and the text table."""
+
+    rows: tuple[dict, ...]
+    text: str
+    files: tuple[str, ...] = ()
+
+
+def _mean(values) -> float | None:
+    vals = [v for v in values if v is not None and not (isinstance(v, float) and math.isnan(v))]
+    return sum(vals) / len(vals) if vals else None
+
+
+def summarise(runs: list[dict]) -> list[dict]:
+    """Group rows by formation x rotation step x model x team x path; means over the runs without error."""
+    groups: dict[tuple, list[dict]] = {}
+    for r in runs:
+        groups.setdefault(tuple(r[g] for g in GROUP_BY), []).append(r)
+    out = []
+    for key in sorted(groups, key=lambda k: tuple(str(x) if not isinstance(x, int) else f"{x:06d}" for x in k)):
+        rows = groups[key]
+        ok = [r for r in rows if r["error"] is None]
+        out.append({
+            **dict(zip(GROUP_BY, key)), "runs": len(rows), "errors": len(rows) - len(ok),
+            "mean_objective": _mean(r["objective"] for r in ok),
+            "mean_team_survival": _mean(r["team_survival"] for r in ok),
+            "mean_log_team_survival": _mean(r["log_team_survival"] for r in ok),
+            "mean_expected_survivors": _mean(r["expected_survivors"] for r in ok),
+            "mean_metric": _mean(r["metric"] for r in ok),
+            "mean_seconds": _mean(r["seconds_total"] for r in rows),
+        })
+    return out
+
+
+def _fmt(v) -> str:
+    if v is None:
+        return "-"
+    if isinstance(v, float):
+        return f"{v:.4g}"
+    return str(v)
+
+
+def _table(rows: list[dict]) -> str:
+    heads = ("formation", "rot", "model", "team", "path", "runs", "err", "objective", "team surv", "ln surv",
+             "survivors", "metric", "s/run")
+    cells = [[_fmt(r[f]) for f in SUMMARY_FIELDS] for r in rows]
+    widths = [max(len(h), *(len(c[i]) for c in cells)) if cells else len(h) for i, h in enumerate(heads)]
+    lines = ["  ".join(h.ljust(w) if i < 5 else h.rjust(w) for i, (h, w) in enumerate(zip(heads, widths)))]
+    for c in cells:
+        lines.append("  ".join(x.ljust(w) if i < 5 else x.rjust(w) for i, (x, w) in enumerate(zip(c, widths))))
+    return "\n".join(lines) + "\n"
+
+
+def report(db, out=None) -> Report:
+    """Summarise a sweep database: a text table, and (with ``out``) ``summary.csv`` and ``summary.png``.
+
+    Parameters
+    ----------
+    db : path
+        A database written by :func:`~sraf.experiments.executors.run_sweep`.
+    out : path, optional
+        Directory for the files (created if needed); nothing is written without it.
+    """
+    runs = read_runs(db)
+    rows = summarise(runs)
+    n_err = sum(r["error"] is not None for r in runs)
+    text = (f"{db}: {len(runs)} run(s), {n_err} with an error, {len({r['sweep'] for r in runs})} sweep(s)\n"
+            + _table(rows))
+    files: list[str] = []
+    if out is not None:
+        out = Path(out)
+        out.mkdir(parents=True, exist_ok=True)
+
+        def write_csv(p: Path) -> None:
+            with open(p, "w", newline="", encoding="utf-8") as fh:
+                w = csv.DictWriter(fh, fieldnames=SUMMARY_FIELDS, lineterminator="\n")
+                w.writeheader()
+                w.writerows({k: ("" if v is None else v) for k, v in r.items()} for r in rows)
+
+        atomic_write(out / "summary.csv", write_csv)
+        files.append(str(out / "summary.csv"))
+        if rows:
+            # matplotlib loads only when a figure is written: sweeps and their workers never pay for it
+            from ..plot.experiments import save_sweep_figure
+
+            save_sweep_figure(out / "summary.png", rows, f"{Path(db).name}: {len(runs)} runs")
+            files.append(str(out / "summary.png"))
+    return Report(tuple(rows), text, tuple(files))
