@@ -7,8 +7,8 @@ is the top of the map and "forward" is towards row 0.
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass, field
-from typing import Literal
 
 import numpy as np
 
@@ -18,12 +18,25 @@ __all__ = [
     "ThreatMap",
     "Threat",
     "PROFILES",
+    "THREAT_PROFILES",
     "as_threat_map",
     "threat_field",
     "paper_environment",
 ]
 
-PROFILES = ("step", "linear", "gaussian", "exponential")
+#: Threat profiles, by name: ``f(x)`` of the relative distance ``x = d / range`` in ``[0, 1]``, with
+#: ``f(0) = 1``, non-increasing (a threat is 0 beyond its range whatever ``f`` says).  The one place a
+#: profile is defined: a new one is a new entry here.
+THREAT_PROFILES: dict[str, Callable[[np.ndarray], np.ndarray]] = {
+    "step": np.ones_like,  # full harm up to the range
+    "linear": lambda x: 1.0 - x,
+    "gaussian": lambda x: np.exp(-2.0 * x * x),  # sigma = range / 2
+    "exponential": lambda x: np.exp(-3.0 * x),  # e^-3 (5 %) left at the range
+}
+PROFILES = tuple(THREAT_PROFILES)
+# The profiles paper_environment draws from, by index: fixed, so that a seed keeps its map when a
+# profile is added to the table.
+_PAPER_PROFILES = ("step", "linear", "gaussian", "exponential")
 
 
 @dataclass(frozen=True, eq=False)
@@ -131,24 +144,19 @@ class Threat:
     """A threat at ``position`` (row, col) whose influence fades to 0 at ``range``.
 
     ``harm(d) = p_exist * p_harm * profile(d / range)`` for distance ``d`` (in cells,
-    Euclidean between cell centres).  Profiles, all non-increasing and 0 beyond
-    the range:
-
-    - ``step``: 1 within the range;
-    - ``linear``: ``1 - d / range``;
-    - ``gaussian``: ``exp(-2 (d / range)^2)`` (sigma = range / 2);
-    - ``exponential``: ``exp(-3 d / range)``.
+    Euclidean between cell centres) up to the range, 0 beyond it.  ``profile`` is a
+    name in :data:`THREAT_PROFILES` (``step``, ``linear``, ``gaussian``, ``exponential``).
     """
 
     position: tuple[float, float]
     range: float
-    profile: Literal["step", "linear", "gaussian", "exponential"] = "linear"
+    profile: str = "linear"
     p_exist: float = 1.0
     p_harm: float = 1.0
 
     def __post_init__(self) -> None:
-        if self.profile not in PROFILES:
-            raise MapError(f"threat profile {self.profile!r} is unknown; choose one of {', '.join(PROFILES)}")
+        if self.profile not in THREAT_PROFILES:
+            raise MapError(f"threat profile {self.profile!r} is unknown; choose one of {', '.join(THREAT_PROFILES)}")
         if not (np.isfinite(self.range) and self.range > 0):
             raise MapError(f"threat range must be a positive number, got {self.range}")
         for name in ("p_exist", "p_harm"):
@@ -159,16 +167,8 @@ class Threat:
     def harm_at(self, rows: np.ndarray, cols: np.ndarray) -> np.ndarray:
         """Harm this threat alone causes at the given cell centres."""
         d = np.hypot(rows - self.position[0], cols - self.position[1]) / self.range
-        inside = d <= 1.0
-        if self.profile == "step":
-            f = np.ones_like(d)
-        elif self.profile == "linear":
-            f = 1.0 - d
-        elif self.profile == "gaussian":
-            f = np.exp(-2.0 * d * d)
-        else:
-            f = np.exp(-3.0 * d)
-        return np.where(inside, self.p_exist * self.p_harm * f, 0.0)
+        f = THREAT_PROFILES[self.profile](d)
+        return np.where(d <= 1.0, self.p_exist * self.p_harm * f, 0.0)
 
 
 def threat_field(shape: tuple[int, int], threats, *, obstacles=None, name: str = "threats") -> ThreatMap:
@@ -212,7 +212,7 @@ def paper_environment(seed: int = 0, *, size: int = 20, n_threats: int | None = 
         Threat(
             position=(float(rng.uniform(0, size - 1)), float(rng.uniform(0, size - 1))),
             range=float(rng.uniform(2.0, 6.0)),
-            profile=PROFILES[int(rng.integers(0, len(PROFILES)))],
+            profile=_PAPER_PROFILES[int(rng.integers(0, len(_PAPER_PROFILES)))],
             p_exist=float(rng.uniform(0.5, 1.0)),
             p_harm=float(rng.uniform(0.3, 0.9)),
         )
