@@ -704,6 +704,7 @@ class Evaluation:
     log_pts: float
     log_team: float
     log_robot: list
+    step_logs: list  # per counted step (pose visited or move made), per robot: ln survival
 
     @property
     def objective(self):
@@ -749,6 +750,7 @@ def evaluate(harm, obstacles, layers_dict, poses, *, team, path, model, connecti
     for a, b in zip(poses, poses[1:]):
         assert lat.move_is_legal(a, b), f"illegal move {a} -> {b}"
         values.append(lat.move_robot_logs(a, b))
+    assert values == step_log_survival(harm, [lat.cells(p) for p in poses], model)
     step_tsc = [tsc(v, team) for v in values]
     log_pts = _lsum(step_tsc)
     if path == "pts":
@@ -759,4 +761,22 @@ def evaluate(harm, obstacles, layers_dict, poses, *, team, path, model, connecti
         raise ValueError(path)
     log_robot = [_lsum(v[i] for v in values) for i in range(k)]
     log_team = _lsum(log_robot)
-    return Evaluation(log_obj, log_pts, log_team, log_robot)
+    return Evaluation(log_obj, log_pts, log_team, log_robot, values)
+
+
+def step_log_survival(harm, cells, model) -> list:
+    """Each robot's ln survival at each step of a path, from its cells alone.
+
+    ``cells[n][i]`` is robot i's cell at pose n.  Discrete: one row per pose
+    visited, ``ln s`` of the cell each robot is on (the start included).
+    Continuous: one row per move, each robot's exact sweep from its cell to
+    the next (``ln S = 0`` for a robot that stays).  No legality check.
+    """
+    harm = np.asarray(harm, dtype=float)
+    logs = [[_log(1.0 - float(x)) for x in row] for row in harm]
+    cells = [[(int(r), int(c)) for r, c in step] for step in cells]
+    if model == "discrete":
+        return [tuple(logs[r][c] for r, c in step) for step in cells]
+    if model == "continuous":
+        return [tuple(segment_log_survival(logs, a, b) for a, b in zip(s0, s1)) for s0, s1 in zip(cells, cells[1:])]
+    raise ValueError(model)

@@ -5,13 +5,24 @@ from pathlib import Path
 
 import pytest
 
+import reference as R
+
 spec = importlib.util.spec_from_file_location("bench_run", Path(__file__).parent.parent / "bench" / "run.py")
 bench = importlib.util.module_from_spec(spec)
 spec.loader.exec_module(bench)
 
 
-@pytest.mark.parametrize("case", ["B1", "B2", "B3", "B4"])
+@pytest.mark.parametrize("case", ["B1", "B2", "B4"])
 def test_benchmark_case_agrees_with_its_competitor(case):
     row = bench.CASES[case](bench.QUICK[case], 1)
+    assert row["case"] == case
     assert row["agree"], row["detail"]
-    assert row["sraf_s"] > 0 and (row["other_s"] is None or row["other_s"] > 0)
+
+
+def test_scaling_case_plans_the_lattice_it_reports():
+    # B3 has no competitor (its "agree" is always true): check it planned the B2 settings on the large map,
+    # whose lattice is every kept 45-degree layer of the 5-robot wedge at every anchor
+    _, large = bench.QUICK["B3"]
+    row = bench.CASES["B3"](bench.QUICK["B3"], 1)
+    layers = R.layers(R.builtin_offsets("wedge", 5), 45)
+    assert row["detail"].startswith(f"{len(layers) * large * large:,} poses, ")

@@ -21,14 +21,10 @@ import numpy as np
 import pytest
 
 import reference as R
+import sraf
 
 SQ2 = math.sqrt(2.0)
 NEG_INF = float("-inf")
-
-
-@pytest.fixture(scope="module")
-def sraf():
-    return pytest.importorskip("sraf")
 
 
 # ---------------------------------------------------------------------------
@@ -45,6 +41,16 @@ def assert_log_close(got: float, want: float, what: str = "", tol: float = 1e-9)
         assert got == want, f"{what}: got {got}, want {want}"
         return
     assert abs(got - want) <= tol * max(1.0, abs(want)), f"{what}: got {got!r}, want {want!r}"
+
+
+def assert_rows_close(got, want, robots: int, tol: float = 1e-9):
+    """Per-step, per-robot logs equal: same shape, the same -inf entries, finite ones within ``tol``."""
+    got, want = np.asarray(got, float), np.array(want, float).reshape(len(want), robots)
+    assert got.shape == want.shape, (got.shape, want.shape)
+    assert not np.isnan(got).any()
+    assert np.array_equal(np.isneginf(got), np.isneginf(want)), (got, want)
+    fin = np.isfinite(want)
+    assert np.allclose(got[fin], want[fin], rtol=tol, atol=tol), (got, want)
 
 
 def seed_of(text: str) -> int:
@@ -105,7 +111,7 @@ def norm_layers(d) -> dict:
 
 
 def check_plan_against_reference(
-    sraf, harm, obst, offs, fkw, *, start, goal, team, path, model, rotation_step, connectivity, sensing_range=None
+    harm, obst, offs, fkw, *, start, goal, team, path, model, rotation_step, connectivity, sensing_range=None
 ):
     """Plan, compare with brute force, and re-evaluate the returned path."""
     settings = dict(team=team, path=path, model=model, rotation_step=rotation_step, connectivity=connectivity)
@@ -123,9 +129,11 @@ def check_plan_against_reference(
         sensing_range=sensing_range,
     )
     if ref is None:
-        if not lat.start_poses(start) or not lat.goal_poses(goal):
-            # invalid start, or a goal the formation cannot stand on at all
-            with pytest.raises(ValueError):
+        if not lat.start_poses(start):
+            with pytest.raises(sraf.SettingsError, match="^start "):
+                sraf.plan(harm, **kw)
+        elif not lat.goal_poses(goal):  # a goal the formation cannot stand on at all
+            with pytest.raises(sraf.SettingsError, match="^goal "):
                 sraf.plan(harm, **kw)
         else:
             with pytest.raises(sraf.NoPathError):
@@ -162,6 +170,8 @@ def check_plan_against_reference(
     assert len(res.robot_survival) == len(offs)
     for i, (a, b) in enumerate(zip(ev.robot_survival, res.robot_survival)):
         assert math.isclose(a, b, rel_tol=1e-9), (i, a, b)
+    # each robot's ln survival at each step: poses (discrete) or moves (continuous)
+    assert_rows_close(res.step_log_survival, ev.step_logs, len(offs))
     # cells per step, per robot
     assert len(res.cells) == len(poses)
     for p, cells in zip(poses, res.cells):
@@ -207,7 +217,7 @@ class TestReferenceLayers:
             assert tuple(R.rotate_euclid(o, 90 * j) for o in offs) == r90[j]
 
     def test_invalid_base_rejected(self):
-        with pytest.raises(ValueError):
+        with pytest.raises(ValueError, match="base formation invalid"):
             R.layers(((0, 0), (2, 0)), 0)
         assert R.layers(((0, 0), (2, 0)), 0, sensing_range=2) == {0: ((0, 0), (2, 0))}
 
@@ -478,7 +488,7 @@ GRID_IDS = [f"{f}-rot{r}-c{c}-{m}-{t}-{p}-{sg}-map{i}" for f, r, c, m, t, p, sg,
 
 
 @pytest.mark.parametrize("fname,rot,conn,model,team,path,sg,rep", GRID, ids=GRID_IDS)
-def test_grid_planner_matches_brute_force(sraf, fname, rot, conn, model, team, path, sg, rep):
+def test_grid_planner_matches_brute_force(fname, rot, conn, model, team, path, sg, rep):
     case_id = f"{fname}-{rot}-{conn}-{sg}" + (f"-{rep}" if rep else "")
     seed = seed_of(case_id)
     # the map depends on formation/rotation/connectivity/start-goal kind, so
@@ -489,7 +499,6 @@ def test_grid_planner_matches_brute_force(sraf, fname, rot, conn, model, team, p
     lat = R.lattice_for(harm, obst, offs, model=model, rotation_step=rot, connectivity=conn)
     start, goal = pick_start_goal(sg, lat, np.random.default_rng(seed))
     check_plan_against_reference(
-        sraf,
         harm,
         obst,
         offs,
@@ -508,7 +517,7 @@ QUANT_CASES = list(itertools.product(("single", "column2", "line3", "wedge3"), (
 
 
 @pytest.mark.parametrize("fname,rot,model", QUANT_CASES, ids=[f"{f}-rot{r}-{m}" for f, r, m in QUANT_CASES])
-def test_pmm_ties_on_quantized_maps(sraf, fname, rot, model):
+def test_pmm_ties_on_quantized_maps(fname, rot, model):
     # harm takes only three values, so many paths share the optimal pmm value
     # and the pts tie-break decides; both teams, sides and cells.
     rng = np.random.default_rng(seed_of(f"quant-{fname}-{rot}"))
@@ -517,7 +526,6 @@ def test_pmm_ties_on_quantized_maps(sraf, fname, rot, model):
     for team in R.TEAMS:
         for start, goal in [("bottom", "top"), ("right", (2, 0))]:
             check_plan_against_reference(
-                sraf,
                 harm,
                 None,
                 offs,
@@ -555,7 +563,7 @@ NX_FORMATIONS = dict(FORMATIONS, diamond4=(R.builtin_offsets("diamond", 4), {"fo
 
 @pytest.mark.parametrize("fname,rot,conn,model,team,path", NX_CASES, ids=["-".join(map(str, c)) for c in NX_CASES])
 @pytest.mark.parametrize("start,goal", [("bottom", "top"), ("left", "right")])
-def test_networkx_agreement(sraf, fname, rot, conn, model, team, path, start, goal):
+def test_networkx_agreement(fname, rot, conn, model, team, path, start, goal):
     rng = np.random.default_rng(seed_of(f"nx-{fname}-{rot}-{start}"))
     harm = rng.uniform(0, 0.9, size=(6, 7))
     obst = np.zeros((6, 7), bool)
@@ -579,7 +587,7 @@ def test_networkx_agreement(sraf, fname, rot, conn, model, team, path, start, go
 
 
 class TestPaperConstants:
-    def test_orthogonal_step_reference_and_planner(self, sraf):
+    def test_orthogonal_step_reference_and_planner(self):
         harm = np.array([[0.3, 0.6]])
         s1, s2 = 0.7, 0.4
         want = s1**0.5 * s2**0.5
@@ -594,7 +602,7 @@ class TestPaperConstants:
         res = sraf.plan(harm.T.copy(), formation=[(0, 0)], start=(1, 0), goal=(0, 0), model="continuous")
         assert res.objective == pytest.approx(want, rel=1e-12)
 
-    def test_diagonal_step_planner(self, sraf):
+    def test_diagonal_step_planner(self):
         # 2x2 map; robot goes from s1 = (1,0) to s3 = (0,1) across s2 = (0,0), s4 = (1,1).
         # Diagonal: ln = (sqrt2/3)(ln .8 + ln .7) + (sqrt2/6)(2 ln .6) = -0.5141
         # beats two orthogonal steps via (0,0): .5 ln .8 + ln .6 + .5 ln .7 = -0.8007.
@@ -606,7 +614,7 @@ class TestPaperConstants:
         assert [tuple(p) for p in res.poses] == [(0, 1, 0), (0, 0, 1)]
         assert res.objective == pytest.approx(s1**0.4714 * s2**0.2357 * s4**0.2357 * s3**0.4714, rel=1e-4)
 
-    def test_diagonal_blocked_by_corner_obstacle(self, sraf):
+    def test_diagonal_blocked_by_corner_obstacle(self):
         # obstacle at (0,0): the diagonal (1,0)->(0,1) sweeps it, so the robot must
         # go (1,0)->(1,1)->(0,1); discrete pts = .8 * .6 * .7 (start counted).
         harm = np.array([[0.4, 0.3], [0.2, 0.4]])
@@ -628,7 +636,7 @@ class TestPaperConstants:
 class TestHandWorked:
     SAFE_COLUMN = np.array([[0.9, 0.1, 0.9], [0.9, 0.1, 0.9], [0.9, 0.1, 0.9]])
 
-    def test_safe_column_discrete(self, sraf):
+    def test_safe_column_discrete(self):
         # Any bottom->top path visits >= 3 poses (one per row), each with s <= 0.9,
         # so pts <= 0.9^3 = 0.729, reached by the middle column.  pmm: 0.9.
         for path, want in [("pts", 0.729), ("pmm", 0.9)]:
@@ -651,7 +659,7 @@ class TestHandWorked:
         )
         assert b.objective == pytest.approx(0.729)
 
-    def test_safe_column_continuous(self, sraf):
+    def test_safe_column_continuous(self):
         # Total stencil weight of a path = its length >= 2 and every ln s <= ln 0.9,
         # so pts <= 0.9^2 = 0.81: two vertical steps up the middle column.
         res = sraf.plan(self.SAFE_COLUMN, formation=[(0, 0)], start="bottom", goal="top", model="continuous")
@@ -660,7 +668,7 @@ class TestHandWorked:
         assert res.objective == pytest.approx(0.9, rel=1e-12)
         assert res.pts_value == pytest.approx(0.81, rel=1e-12)
 
-    def test_column_two_safe_column(self, sraf):
+    def test_column_two_safe_column(self):
         # column of 2 on a 3x3 map with the middle column safe (s = .9) and the
         # rest s = .1: the team crosses in the middle column, robot 0 leading:
         # poses anchor (1,1) then (0,1); discrete tspr pts = (.9*.9) * (.9*.9).
@@ -671,7 +679,7 @@ class TestHandWorked:
         res = sraf.plan(self.SAFE_COLUMN, formation="column", robots=2, start="bottom", goal="top", team="tsvi")
         assert res.objective == pytest.approx(0.81, rel=1e-12)
 
-    def test_pmm_tiebreak(self, sraf):
+    def test_pmm_tiebreak(self):
         # s = [[.9 .6 .6] [.5 .5 .5] [.9 .6 .6]], single robot, 4-connected.
         # Every bottom->top path crosses row 1 (s = .5) and no other cell is
         # worse: pmm = .5 for many paths.  Among those, the best pts is the left
@@ -683,7 +691,7 @@ class TestHandWorked:
         assert res.pts_value == pytest.approx(0.405, rel=1e-12)
         assert [tuple(p) for p in res.poses] == [(0, 2, 0), (0, 1, 0), (0, 0, 0)]
 
-    def test_pmm_tiebreak_symmetric_goal_poses(self, sraf):
+    def test_pmm_tiebreak_symmetric_goal_poses(self):
         # s = [[.8 .6 .9] [.5 .3 .2] [.7 .9 .6]], line of 3 (abreast), quarter
         # turns, start 'right', goal (1,0) (robot 0 there, any layer).  Robot 0
         # on (1,0) needs the line vertical: layer 1 (offsets (0,0),(-1,0),(1,0))
@@ -720,7 +728,7 @@ class TestHandWorked:
     ROOM_HARM = np.full((3, 3), 0.1)
     ROOM_OBST = np.array([[False, False, True], [False, False, False], [True, True, True]])
 
-    def test_room_rotation_needed(self, sraf):
+    def test_room_rotation_needed(self):
         kw = dict(formation="column", robots=2, start="left", goal="right", obstacles=self.ROOM_OBST)
         res = sraf.plan(self.ROOM_HARM, rotation_step=90, **kw)
         assert res.objective == pytest.approx(0.9**6, rel=1e-12)
@@ -730,8 +738,8 @@ class TestHandWorked:
         res = sraf.plan(self.ROOM_HARM, rotation_step=90, model="continuous", **kw)
         assert res.objective == pytest.approx(0.9 ** (2 + SQ2), rel=1e-12)
         assert [tuple(p) for p in res.poses] == [(0, 0, 0), (1, 1, 1), (1, 1, 2)]
-        # (no layer-0 pose touches the right side at all: any ValueError will do)
-        with pytest.raises(ValueError):
+        # rigid, the column stands only at anchors (0,0) and (0,1): no pose touches the right side
+        with pytest.raises(sraf.SettingsError, match="goal side 'right': the formation fits nowhere"):
             sraf.plan(self.ROOM_HARM, rotation_step=0, **kw)
 
     def test_room_on_reference(self):
@@ -746,7 +754,7 @@ class TestHandWorked:
             is None
         )
 
-    def test_start_is_goal(self, sraf):
+    def test_start_is_goal(self):
         # the start pose already touches the goal side: no move needed.
         harm = np.array([[0.2, 0.3], [0.4, 0.5]])
         res = sraf.plan(harm, formation="column", robots=2, start="left", goal="top")
@@ -767,23 +775,23 @@ class TestLayersAgainstPlanner:
 
     @pytest.mark.parametrize("name,k", [("column", 3), ("line", 3), ("wedge", 3), ("diamond", 4), ("wedge", 5), ("line", 4)])
     @pytest.mark.parametrize("rot", [0, 90, 45])
-    def test_builtin_layers(self, sraf, name, k, rot):
+    def test_builtin_layers(self, name, k, rot):
         res = sraf.plan(self.MAP, formation=name, robots=k, start=(3, 3), goal="top", rotation_step=rot)
         assert norm_layers(res.layers) == R.layers(R.builtin_offsets(name, k), rot)
 
-    def test_column_45_and_diamond_45(self, sraf):
+    def test_column_45_and_diamond_45(self):
         res = sraf.plan(self.MAP, formation="column", robots=3, start=(2, 3), goal="top", rotation_step=45)
         assert tuple(map(tuple, res.layers[1])) == ((0, 0), (1, -1), (2, -2))
-        with pytest.warns(Warning):
+        with pytest.warns(UserWarning, match="rotation layers dropped: 45 deg"):
             res = sraf.plan(self.MAP, formation="diamond", robots=4, start=(2, 3), goal="top", rotation_step=45)
         assert sorted(int(j) for j in res.layers) == [0, 2, 4, 6]
 
-    def test_custom_layers(self, sraf):
+    def test_custom_layers(self):
         offs = [(0, 0), (1, 0), (1, 1), (2, 1)]
         res = sraf.plan(self.MAP, formation=offs, start=(2, 3), goal="top", rotation_step=45)
         assert norm_layers(res.layers) == R.layers(offs, 45)
 
-    def test_spacing_two(self, sraf):
+    def test_spacing_two(self):
         # column with spacing 2: offsets (0,0),(2,0), sensing range defaults to 2
         rng = np.random.default_rng(3)
         harm = rng.uniform(0, 0.9, size=(6, 6))
@@ -791,7 +799,6 @@ class TestLayersAgainstPlanner:
         assert offs == ((0, 0), (2, 0))
         for model, rot in [("discrete", 45), ("continuous", 90), ("continuous", 45)]:
             check_plan_against_reference(
-                sraf,
                 harm,
                 None,
                 offs,
@@ -806,14 +813,13 @@ class TestLayersAgainstPlanner:
                 sensing_range=2,
             )
 
-    def test_sensing_range_custom(self, sraf):
+    def test_sensing_range_custom(self):
         rng = np.random.default_rng(4)
         harm = rng.uniform(0, 0.9, size=(5, 6))
         offs = ((0, 0), (2, 1))
-        with pytest.raises(ValueError):
+        with pytest.raises(sraf.FormationError, match="disconnected at sensing range 1"):
             sraf.plan(harm, formation=list(offs), start="bottom", goal="top")
         check_plan_against_reference(
-            sraf,
             harm,
             None,
             offs,
@@ -835,14 +841,13 @@ EUCLID_CASES = [("wedge3", 60), ("column3", 180), ("wedge3", 30), ("L3", 72)]
 @pytest.mark.parametrize("fname,rot", EUCLID_CASES, ids=[f"{f}-rot{r}" for f, r in EUCLID_CASES])
 @pytest.mark.parametrize("model", R.MODELS)
 @pytest.mark.parametrize("path", R.PATHS)
-def test_other_rotation_steps(sraf, fname, rot, model, path):
+def test_other_rotation_steps(fname, rot, model, path):
     # rotation steps other than 0/90/45: Euclidean rotation, rounded (no
     # exact .5 ties occur for these formations and steps)
     rng = np.random.default_rng(seed_of(f"euclid-{fname}-{rot}"))
     harm = rng.uniform(0, 0.9, size=(5, 5))
     offs, fkw = FORMATIONS[fname]
     check_plan_against_reference(
-        sraf,
         harm,
         None,
         offs,
@@ -858,7 +863,7 @@ def test_other_rotation_steps(sraf, fname, rot, model, path):
 
 
 class TestErrors:
-    def test_unreachable_goal(self, sraf):
+    def test_unreachable_goal(self):
         harm = np.full((3, 3), 0.1)
         obst = np.zeros((3, 3), bool)
         obst[1, :] = True
@@ -881,12 +886,13 @@ class TestErrors:
             is None
         )
 
-    def test_invalid_start_cell(self, sraf):
+    def test_invalid_start_cell(self):
         harm = np.full((3, 3), 0.1)
-        with pytest.raises(ValueError):  # column of 3 cannot stand with robot 0 on row 1
+        # a column of 3 cannot stand with robot 0 on row 1 of a 3-row map
+        with pytest.raises(sraf.SettingsError, match=r"start \(1, 1\) is invalid: robot 2 would be at \(3, 1\), off the 3x3"):
             sraf.plan(harm, formation="column", robots=3, start=(1, 1), goal="top")
 
-    def test_zero_survivability_path(self, sraf):
+    def test_zero_survivability_path(self):
         harm = np.array([[0.1], [1.0], [0.1]])
         for model in R.MODELS:
             for path in R.PATHS:

@@ -11,26 +11,18 @@ import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
+import reference as R
 import sraf
-from sraf import NoPathError, SettingsError
-from sraf.model.geometry import segment_stencil
+from sraf import FormationError, NoPathError, SettingsError
 
 
 def recompute_from_cells(harm, cells, model):
-    """Team and robot log survival from the cells alone (independent of the planner's tables)."""
-    with np.errstate(divide="ignore"):
-        lns = np.log1p(-np.asarray(harm, float))
-    k = len(cells[0])
-    per_robot = np.zeros(k)
-    if model == "discrete":
-        for step in cells:
-            for i, (r, c) in enumerate(step):
-                per_robot[i] += lns[r, c]
-    else:
-        for before, after in zip(cells[:-1], cells[1:]):
-            for i in range(k):
-                per_robot[i] += sum(w * lns[r, c] for r, c, w in segment_stencil(before[i], after[i]))
-    return per_robot.sum(), per_robot
+    """Team and robot log survival from the cells alone, by the reference model (not sraf's stencils)."""
+    rows = R.step_log_survival(harm, cells, model)
+    per_robot = [math.fsum(r[i] for r in rows) if all(r[i] > -math.inf for r in rows) else -math.inf
+                 for i in range(len(cells[0]))]
+    team = -math.inf if -math.inf in per_robot else math.fsum(per_robot)
+    return team, per_robot
 
 
 def test_hand_worked_safe_column():
@@ -73,8 +65,9 @@ def test_obstacles_block_diagonal_sweeps():
         sraf.plan(harm, [(0, 0)], start=(1, 0), goal=(0, 1), obstacles=obstacles)
     # one obstacle corner is enough to block the diagonal in both models
     obstacles = np.array([[True, False], [False, False]])
-    res = sraf.plan(harm, [(0, 0)], start=(1, 0), goal=(0, 1), obstacles=obstacles)
-    assert res.steps == 2
+    for model in ("discrete", "continuous"):
+        res = sraf.plan(harm, [(0, 0)], start=(1, 0), goal=(0, 1), obstacles=obstacles, model=model)
+        assert res.poses == ((0, 1, 0), (0, 1, 1), (0, 0, 1))
 
 
 def test_certain_harm_is_a_path_of_value_zero_not_nan():
@@ -113,23 +106,24 @@ def test_result_is_frozen_and_deterministic():
 
 
 @pytest.mark.parametrize(
-    "kwargs, fragment",
+    "kwargs, error, message",
     [
-        ({"start": (9, 9)}, "off the 4x5 map"),
-        ({"goal": (-1, 0)}, "off the 4x5 map"),
-        ({"start": (0, 0)}, "robot 1 would be at (0, -1)"),
-        ({"start": "middle"}, "neither a cell"),
-        ({"team": "tsxx"}, "team criterion"),
-        ({"path": "ptx"}, "path criterion"),
-        ({"model": "fuzzy"}, "model"),
-        ({"connectivity": 6}, "connectivity"),
-        ({"rotation_step": 50}, "does not divide 360"),
+        ({"start": (9, 9)}, SettingsError, "start cell (9, 9) is off the 4x5 map"),
+        ({"goal": (-1, 0)}, SettingsError, "goal cell (-1, 0) is off the 4x5 map"),
+        ({"start": (0, 0)}, SettingsError, "start (0, 0) is invalid: robot 1 would be at (0, -1), off the 4x5 map"),
+        ({"start": "middle"}, SettingsError, "start 'middle' is neither a cell"),
+        ({"team": "tsxx"}, SettingsError, "team criterion 'tsxx' is unknown; choose one of tspr, tsvi"),
+        ({"path": "ptx"}, SettingsError, "path criterion 'ptx' is unknown; choose one of pts, pmm"),
+        ({"model": "fuzzy"}, SettingsError, "model 'fuzzy' is unknown; choose one of discrete, continuous"),
+        ({"connectivity": 6}, SettingsError, "connectivity must be 4 or 8, got 6"),
+        ({"rotation_step": 50}, FormationError, "rotation step 50 does not divide 360"),
     ],
 )
-def test_bad_settings_say_what_to_fix(kwargs, fragment):
-    with pytest.raises(sraf.SrafError) as info:
+def test_bad_settings_say_what_to_fix(kwargs, error, message):
+    with pytest.raises(error) as info:
         sraf.plan(np.zeros((4, 5)), "line", robots=3, **kwargs)
-    assert fragment in str(info.value)
+    assert str(info.value).startswith(message)
+    assert "\n" not in str(info.value)
 
 
 def test_start_on_obstacle_and_unreachable_goal_are_named():
@@ -237,6 +231,7 @@ def test_team_survival_is_the_product_recomputed_from_cells(sc):
         return
     team, per_robot = recompute_from_cells(sc["harm"], res.cells, sc["model"])
     assert res.log_team_survival == pytest.approx(team, rel=1e-9, abs=1e-12)
+    assert len(res.robot_survival) == len(per_robot)
     for got, want in zip(res.robot_survival, per_robot):
         assert got == pytest.approx(math.exp(want), rel=1e-9, abs=1e-300)
     if sc["team"] == "tspr" and sc["path"] == "pts":
