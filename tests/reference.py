@@ -780,3 +780,18 @@ def step_log_survival(harm, cells, model) -> list:
     if model == "continuous":
         return [tuple(segment_log_survival(logs, a, b) for a, b in zip(s0, s1)) for s0, s1 in zip(cells, cells[1:])]
     raise ValueError(model)
+
+
+def assert_same_step_logs(got, want, robots: int, tol: float = 1e-12) -> None:
+    """A planner's per-step, per-robot logs ``got`` equal the reference's ``want``.
+
+    Same shape (rows x robots), no NaN, ``-inf`` exactly where the reference
+    has it, finite entries within ``tol`` (relative and absolute).
+    """
+    got = np.asarray(got, dtype=float)
+    want = np.array(want, dtype=float).reshape(len(want), robots)
+    assert got.shape == want.shape, (got.shape, want.shape)
+    assert not np.isnan(got).any(), got
+    assert np.array_equal(np.isneginf(got), np.isneginf(want)), (got, want)
+    fin = np.isfinite(want)
+    assert np.allclose(got[fin], want[fin], rtol=tol, atol=tol), (got, want)

@@ -53,15 +53,6 @@ def random_harm(rng, shape):
     return harm
 
 
-def assert_same_rows(got, want, rows, robots):
-    want = np.array(want, dtype=float).reshape(rows, robots)
-    assert got.shape == (rows, robots)
-    assert not np.isnan(got).any()
-    assert np.array_equal(np.isneginf(got), np.isneginf(want))
-    fin = np.isfinite(want)
-    np.testing.assert_allclose(got[fin], want[fin], rtol=1e-12, atol=1e-14)
-
-
 @pytest.mark.parametrize("name", MODELS)
 @pytest.mark.parametrize("seed", range(12))
 def test_step_log_survival_equals_the_reference(name, seed):
@@ -71,8 +62,9 @@ def test_step_log_survival_equals_the_reference(name, seed):
     robots, poses = int(rng.integers(1, 4)), int(rng.integers(1, 7))
     cells = random_walk(rng, shape, robots, poses, reach=int(rng.integers(1, 3)))  # reach 2: knight and longer moves
     got = move_model(name).step_log_survival(ThreatMap(harm), cells)
-    rows = poses if move_model(name).counts_start else poses - 1
-    assert_same_rows(got, R.step_log_survival(harm, cells, name), rows, robots)
+    rows = poses if name == "discrete" else poses - 1  # DESIGN.md: poses visited, or moves made
+    assert got.shape == (rows, robots)
+    R.assert_same_step_logs(got, R.step_log_survival(harm, cells, name), robots)
 
 
 def test_continuous_rows_are_moves_and_discrete_rows_are_poses():
@@ -129,10 +121,10 @@ def test_a_plans_step_log_survival_is_its_models(name, formation, robots, rot, c
     res = sraf.plan(harm, formation, robots=robots, rotation_step=rot, connectivity=conn, team=team, path=path,
                     model=name)
     rows = res.step_log_survival
-    assert rows.shape == ((len(res.poses) if move_model(name).counts_start else res.steps), robots)
+    assert rows.shape == ((len(res.poses) if name == "discrete" else res.steps), robots)
     cells = np.array(res.cells)
     np.testing.assert_array_equal(rows, move_model(name).step_log_survival(ThreatMap(harm), cells))
-    assert_same_rows(rows, R.step_log_survival(harm, cells, name), rows.shape[0], robots)
+    R.assert_same_step_logs(rows, R.step_log_survival(harm, cells, name), robots)
     # the result's numbers are these rows, combined as DESIGN.md says
     step = rows.sum(axis=1) if team == "tspr" else rows.min(axis=1)
     assert res.log_pts_value == pytest.approx(step.sum(), rel=1e-12, abs=1e-14)

@@ -43,16 +43,6 @@ def assert_log_close(got: float, want: float, what: str = "", tol: float = 1e-9)
     assert abs(got - want) <= tol * max(1.0, abs(want)), f"{what}: got {got!r}, want {want!r}"
 
 
-def assert_rows_close(got, want, robots: int, tol: float = 1e-9):
-    """Per-step, per-robot logs equal: same shape, the same -inf entries, finite ones within ``tol``."""
-    got, want = np.asarray(got, float), np.array(want, float).reshape(len(want), robots)
-    assert got.shape == want.shape, (got.shape, want.shape)
-    assert not np.isnan(got).any()
-    assert np.array_equal(np.isneginf(got), np.isneginf(want)), (got, want)
-    fin = np.isfinite(want)
-    assert np.allclose(got[fin], want[fin], rtol=tol, atol=tol), (got, want)
-
-
 def seed_of(text: str) -> int:
     return zlib.crc32(text.encode())
 
@@ -171,7 +161,7 @@ def check_plan_against_reference(
     for i, (a, b) in enumerate(zip(ev.robot_survival, res.robot_survival)):
         assert math.isclose(a, b, rel_tol=1e-9), (i, a, b)
     # each robot's ln survival at each step: poses (discrete) or moves (continuous)
-    assert_rows_close(res.step_log_survival, ev.step_logs, len(offs))
+    R.assert_same_step_logs(res.step_log_survival, ev.step_logs, len(offs), tol=1e-9)
     # cells per step, per robot
     assert len(res.cells) == len(poses)
     for p, cells in zip(poses, res.cells):
