@@ -3,6 +3,7 @@ import json
 import numpy as np
 import pytest
 
+import reference as R
 import sraf
 from sraf import Formation, FormationError, make_formation
 from sraf.model.formation import builtin_offsets, rotation_layers
@@ -65,8 +66,10 @@ def test_diamond_at_45_keeps_only_quarter_turns_and_warns():
 def test_other_divisors_rotate_and_round():
     f = make_formation("line", robots=3, rotation_step=180)
     assert f.layers[1] == ((0, 0), (0, 1), (0, -1))
+    # (1, 0) turned 120 and 240 degrees clockwise on screen is (-0.5, -0.87) and (-0.5, 0.87): rounded away from 0
     f = make_formation("column", robots=2, rotation_step=120)
-    assert f.order[0] == 0 and all(len(set(lay)) == 2 for lay in f.layers.values())
+    assert f.layers == {0: ((0, 0), (1, 0)), 1: ((0, 0), (-1, -1)), 2: ((0, 0), (-1, 1))}
+    assert f.layers == R.layers(((0, 0), (1, 0)), 120)
 
 
 def test_custom_offsets_are_reanchored_and_round_trip():
