@@ -25,7 +25,7 @@ import warnings
 from dataclasses import dataclass, field, fields, replace
 
 from .errors import SettingsError, SrafError
-from .model.formation import BUILTINS, DEFAULT_FORMATION, Formation, make_formation, parse_offsets
+from .model.formation import BUILTINS, DEFAULT_FORMATION, DEFAULT_ROBOTS, Formation, make_formation, parse_offsets
 from .model.moves import MODELS, TEAM_CRITERIA
 
 __all__ = [
@@ -193,7 +193,7 @@ def parse_formation(label: str, v) -> str | Formation | tuple[Cell, ...]:
     try:
         return parse_offsets(v)
     except SrafError as exc:
-        raise _fail(label, str(exc)) from None
+        raise SettingsError(f"{label}: {exc}" if label else str(exc)) from None
 
 
 def parse_candidates(label: str, v) -> str | tuple:
@@ -215,7 +215,7 @@ def parse_candidates(label: str, v) -> str | tuple:
 def candidate_formations(spec, robots: int | None = None) -> tuple:
     """The candidates ``spec`` names (``"all"``: every built-in for ``robots``; diamond only for 4)."""
     if spec is None or spec == "all":
-        k = 3 if robots is None else robots
+        k = DEFAULT_ROBOTS if robots is None else robots
         return tuple(b for b in BUILTINS if b != "diamond" or k == 4)
     return tuple(spec)
 

@@ -18,10 +18,11 @@ import sys
 
 from ..errors import SettingsError
 from ..numbers import fmt_prob
+from ..progress import progress
 from ..search.ranking import SORT_KEYS, Comparison, compare
 from ..settings import MODELS, PATH_CRITERIA, TEAM_CRITERIA, PlanSettings, parse_choice, parse_rotation_step
 from . import UsageError, reported_warnings
-from .outputs import figure_path, progress_bar
+from .outputs import figure_path
 from .plan import add_plan_arguments, given_flags, scenario_from_args
 
 __all__ = ["register", "run", "format_table", "CHOICE_ROTATION_STEPS"]
@@ -126,7 +127,7 @@ def run(args) -> int:
     with reported_warnings():
         cands = sc.candidate_settings(rotation_steps=steps, teams=lists.get("teams"), paths=lists.get("paths"),
                                       models=lists.get("models"))
-        with progress_bar(len(cands), "compare", not args.quiet) as bar:
+        with progress(len(cands), "compare", not args.quiet) as bar:
             cmp = compare(tmap, cands, sort=args.sort, on_progress=lambda: bar.update(1))
     best = cmp.best  # raises NoPathError when no candidate has a path
     if args.plot is not None:

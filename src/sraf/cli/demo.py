@@ -39,7 +39,7 @@ def ascii_map(harm, cells) -> str:
 def run(args) -> int:
     tmap = paper_environment(args.seed)
     choice = choose(tmap, robots=args.robots, rotation_steps=CHOICE_ROTATION_STEPS, model=args.model)
-    write_outputs(args, choice.best, tmap, choice)
+    write_outputs(args, choice.best, tmap)
     sys.stdout.write(f"sraf demo: {args.robots} robots cross {tmap.name}, a paper-like 20x20 threat map,\n"
                      "from the bottom edge to the top edge; every built-in formation, rigid and 90-degree rotating.\n\n")
     sys.stdout.write(format_plan(choice.best, choice))

@@ -17,10 +17,8 @@ from pathlib import Path
 from ..errors import SrafError
 from ..progress import progress
 
-__all__ = ["OUTPUTS", "OutputFlag", "add_output_arguments", "write_outputs", "figure_path", "progress_bar"]
+__all__ = ["OUTPUTS", "OutputFlag", "add_output_arguments", "write_outputs", "figure_path"]
 
-#: ``cli/compare.py`` still imports this name; it is :func:`sraf.progress.progress` itself
-progress_bar = progress
 
 
 def _as_type(check, what: str):
@@ -142,7 +140,7 @@ def add_output_arguments(p) -> None:
             g.add_argument(flag, **kwargs)
 
 
-def write_outputs(args, result, tmap, choice=None) -> None:
+def write_outputs(args, result, tmap) -> None:
     """Write the files the output flags ask for (the best plan when several formations were compared)."""
     for out in OUTPUTS:
         if getattr(args, out.dest, None) is not None:

@@ -22,7 +22,7 @@ from ..settings import CONNECTIVITIES, MODELS, PATH_CRITERIA, SIDES, TEAM_CRITER
 from . import UsageError, reported_warnings
 from .outputs import add_output_arguments, write_outputs
 
-__all__ = ["register", "add_plan_arguments", "plan_kwargs", "format_plan", "given_flags", "scenario_from_args",
+__all__ = ["register", "add_plan_arguments", "format_plan", "given_flags", "scenario_from_args",
            "PROGRESS_POSES"]
 
 #: ``sraf plan`` shows a spinner on a terminal when the lattice has more poses than this
@@ -71,15 +71,6 @@ def add_plan_arguments(p) -> None:
     p.add_argument("--start", default=d.start, action=_Given,
                    help=f"R,C or a side: {_choices(SIDES)} (default {d.start})")
     p.add_argument("--goal", default=d.goal, action=_Given, help=f"R,C or a side (default {d.goal})")
-
-
-def plan_kwargs(args) -> dict:
-    """Keyword arguments of :func:`sraf.plan` from the planning flags (not the formation or robots).
-
-    Only ``sraf simulate`` still uses it; :func:`scenario_from_args` is the way.
-    """
-    return dict(start=args.start, goal=args.goal, team=args.team, path=args.path, model=args.model,
-                rotation_step=args.rotation_step, connectivity=args.connectivity, spacing=args.spacing)
 
 
 def register(sub) -> None:
@@ -166,7 +157,7 @@ def run(args) -> int:
     with reported_warnings():
         with progress(None, f"planning ({n_poses / 1e6:.1f}M poses: lattice, weights, search)", show):
             result, choice = sc.solve(tmap)
-    write_outputs(args, result, tmap, choice)
+    write_outputs(args, result, tmap)
     if args.save_scenario is not None:
         save_scenario(sc, args.save_scenario)
     if args.json:

@@ -15,7 +15,7 @@ import numpy as np
 
 from ..errors import FormationError
 
-__all__ = ["Formation", "BUILTINS", "DEFAULT_FORMATION", "builtin_offsets", "make_formation", "parse_offsets",
+__all__ = ["Formation", "BUILTINS", "DEFAULT_FORMATION", "DEFAULT_ROBOTS", "builtin_offsets", "make_formation", "parse_offsets",
            "rotation_layers"]
 
 BUILTINS = ("column", "line", "wedge", "diamond")

@@ -15,8 +15,7 @@ from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 from matplotlib.patches import Patch
 
-from ..formats.files import atomic_write
-from .plans import plot_plans
+from .plans import plot_plans, save_figure
 
 __all__ = ["MODEL_COLORS", "save_paths_figure", "save_model_bars", "save_sweep_figure"]
 
@@ -29,11 +28,6 @@ def _new_figure(figsize) -> Figure:
     fig = Figure(figsize=figsize, layout="constrained")
     FigureCanvasAgg(fig)
     return fig
-
-
-def _save_png(fig: Figure, path: Path, dpi: int) -> None:
-    # no Software metadata: the same inputs give the same bytes whatever matplotlib wrote them
-    atomic_write(path, lambda p: fig.savefig(p, format="png", dpi=dpi, metadata={"Software": None}))
 
 
 def save_paths_figure(path, tmap, plans, titles) -> Figure:
@@ -65,7 +59,7 @@ def save_model_bars(path, groups, means: dict, p_values, *, ylabel: str, title: 
     ax.set_ylabel(ylabel)
     ax.set_title(title, fontsize="medium")
     ax.legend(loc="upper center", ncol=len(means), fontsize="small", frameon=False)
-    _save_png(fig, Path(path), dpi=100)
+    save_figure(fig, Path(path), dpi=100)
     return fig
 
 
@@ -92,5 +86,5 @@ def save_sweep_figure(path, rows, title: str) -> Figure:
     models = list(dict.fromkeys(r["model"] for r in rows))
     axes[0].legend(handles=[Patch(color=MODEL_COLORS.get(m, OTHER_COLOR), label=m) for m in models], fontsize=7,
                    loc="best")
-    _save_png(fig, Path(path), dpi=110)
+    save_figure(fig, Path(path), dpi=110)
     return fig

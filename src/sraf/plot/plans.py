@@ -261,10 +261,11 @@ def plan_figure(result: PlanResult, tmap, **kwargs) -> Figure:
     return plot_plan(result, tmap, **kwargs).figure
 
 
-def _save(fig: Figure, path: Path, dpi: int) -> None:
+def save_figure(fig: Figure, path: Path, dpi: int) -> None:
+    """Write ``fig`` atomically in the format of ``path``'s extension; the same figure gives the same bytes."""
     fmt = FIGURE_FORMATS[path.suffix.lower()]
-    # dates and random SVG ids would make every file different: pin them
-    metadata = {"svg": {"Date": None}, "pdf": {"CreationDate": None, "ModDate": None}}.get(fmt)
+    # dates, random SVG ids and the writer's version would make every file different: pin them
+    metadata = {"png": {"Software": None}, "svg": {"Date": None}, "pdf": {"CreationDate": None, "ModDate": None}}[fmt]
     with matplotlib.rc_context({"svg.hashsalt": "sraf"}):
         atomic_write(path, lambda p: fig.savefig(p, format=fmt, dpi=dpi, metadata=metadata))
 
@@ -281,7 +282,7 @@ def save_plan_figure(result: PlanResult, tmap, path, *, dpi: int = 100, **kwargs
     """
     path = check_figure_path(path)
     fig = plan_figure(result, tmap, **kwargs)
-    _save(fig, path, dpi)
+    save_figure(fig, path, dpi)
     return fig
 
 
@@ -322,7 +323,7 @@ def plot_plans(results, tmap, path=None, *, titles=None, ncols: int | None = Non
     im = axes[0, 0].images[0]
     fig.colorbar(im, ax=axes.ravel().tolist(), label="harm probability", shrink=0.85)
     if path is not None:
-        _save(fig, path, dpi)
+        save_figure(fig, path, dpi)
     return fig
 
 

@@ -10,11 +10,11 @@ from __future__ import annotations
 
 import itertools
 import math
-import warnings
 from collections.abc import Callable, Iterable
 from dataclasses import asdict, dataclass
 
 from ..errors import NoPathError, SettingsError, SrafError
+from ..model.formation import Formation, make_formation
 from ..model.maps import as_threat_map
 from ..numbers import json_float
 from ..settings import PlanSettings, candidate_formations
@@ -129,34 +129,30 @@ def compare(tmap, candidates: Iterable[PlanSettings], *, sort: str | None = None
 
 
 def candidates(base: PlanSettings, formations=None, *, robots: int | None = None, spacing: int | None = None,
-               rotation_steps=None, teams=None, paths=None, models=None) -> list[PlanSettings]:
+               sensing_range: float | None = None, rotation_steps=None, teams=None, paths=None,
+               models=None) -> list[PlanSettings]:
     """Every combination of the lists given, on top of ``base`` (a list left out keeps ``base``'s value).
 
     ``formations`` are names (``"all"``: every built-in for ``robots``), offsets or
-    :class:`~sraf.model.formation.Formation` values; names are built with ``robots``
-    and ``spacing``.  Rotation layers dropped while building are warned about once.
+    :class:`~sraf.model.formation.Formation` values; names and offsets are built with
+    ``robots`` (names only), ``spacing`` and ``sensing_range``; each formation x rotation step is
+    built once (so dropped rotation layers are warned about once, not once per criterion).
     """
-    from ..model.formation import make_formation
-
     forms = [base.formation] if formations is None else candidate_formations(formations, robots)
-    steps = [None] if rotation_steps is None else list(rotation_steps)
+    teams, paths, models = teams or [base.team], paths or [base.path], models or [base.model]
+    built = [make_formation(f if isinstance(f, Formation) else
+                            make_formation(f, robots=robots if isinstance(f, str) else None, spacing=spacing,
+                                           sensing_range=sensing_range), rotation_step=step)
+             for f in forms for step in ([None] if rotation_steps is None else rotation_steps)]
     out = []
-    for f, step, team, path, model in itertools.product(
-            forms, steps, teams or [base.team], paths or [base.path], models or [base.model]):
-        if isinstance(f, str) or not hasattr(f, "layers"):
-            with warnings.catch_warnings():
-                warnings.simplefilter("ignore")  # built again just below, with the rotation step
-                form = make_formation(f, robots=robots if isinstance(f, str) else None, spacing=spacing)
-        else:
-            form = f
-        form = make_formation(form, rotation_step=step)
+    for form, team, path, model in itertools.product(built, teams, paths, models):
         out.append(PlanSettings(formation=form, team=team, path=path, model=model, start=base.start,
                                 goal=base.goal, connectivity=base.connectivity))
     return out
 
 
 def choose(harm, formations=None, *, robots: int | None = None, rotation_steps=None, spacing: int | None = None,
-           obstacles=None, **settings) -> Choice:
+           sensing_range: float | None = None, obstacles=None, **settings) -> Choice:
     """Solve the SRAF problem: plan for each candidate formation and return the best.
 
     Parameters
@@ -184,7 +180,7 @@ def choose(harm, formations=None, *, robots: int | None = None, rotation_steps=N
     settings.pop("rotation_step", None)
     base = PlanSettings.build(**{k: v for k, v in settings.items()})
     cands = candidates(base, "all" if formations is None else formations, robots=robots, spacing=spacing,
-                       rotation_steps=rotation_steps)
+                       sensing_range=sensing_range, rotation_steps=rotation_steps)
     tmap = as_threat_map(harm, obstacles)
     cmp = compare(tmap, cands)
     return Choice(cmp.best, cmp.rows)
