@@ -243,9 +243,6 @@ def _gather(base, terms, layer_start, pad, use_min, valid_padded, free_padded, s
                     cost[l, r, c, q] = -acc[q, c] if ok[q, r, c] else ILLEGAL
 
 
-
-
-
 class Discrete(MoveModel):
     """The paper's discrete model: a robot entering a cell survives it with ``s`` of that cell."""
 
