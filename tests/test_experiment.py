@@ -195,7 +195,7 @@ def test_formation_values(tmp_path):
     with pytest.raises(ConfigError, match=r"^formations\[0\]: offsets .* not multiples of the spacing 2"):
         parse_config(_base(formations=[sraf.Formation.from_dict({"offsets": [[0, 0], [1, 0]], "spacing": 2})]))
     db = tmp_path / "f.sqlite"
-    assert run_sweep(sweep, db, workers=1, progress=False).computed == 4
+    assert run_sweep(sweep, db, workers=1, show_progress=False).computed == 4
     tmap = sraf.paper_environment(4, size=10, n_threats=3)
     rows = read_runs(db)
     for row, spec in zip(rows, sweep.runs):
@@ -230,7 +230,7 @@ def test_map_files_relative_to_config_and_hashed(tmp_path):
     assert sweep.name == "sweep"
     key = sweep.runs[0].key
     db = tmp_path / "s.sqlite"
-    assert run_sweep(sweep, db, workers=1, progress=False).computed == 1
+    assert run_sweep(sweep, db, workers=1, show_progress=False).computed == 1
     row = read_runs(db)[0]
     assert row["map"] == "maps/a.csv" and row["error"] is None
     ref = sraf.plan(harm, "column", robots=3)
@@ -248,7 +248,7 @@ def test_rows_match_the_library(tmp_path):
            "teams": ["tspr", "tsvi"], "paths": ["pmm"], "start": "random", "goal": "random", "seeds": [5],
            "metric": {"n_time": 4, "n_points": 4}}
     db = tmp_path / "r.sqlite"
-    out = run_sweep(parse_config(cfg), db, workers=1, progress=False)
+    out = run_sweep(parse_config(cfg), db, workers=1, show_progress=False)
     rows = read_runs(db)
     assert out.computed == len(rows) == 2 * 2 * 2
     con = sqlite3.connect(db)
@@ -279,11 +279,11 @@ def test_errors_are_recorded_once(tmp_path):
     cfg = tmp_path / "e.toml"
     cfg.write_text('formations = ["column", {name = "column", robots = 5}]\n[[maps]]\nfile = "small.csv"\n')
     db = tmp_path / "e.sqlite"
-    first = run_sweep(load_config(cfg), db, workers=1, progress=False)
+    first = run_sweep(load_config(cfg), db, workers=1, show_progress=False)
     assert (first.computed, first.errors) == (2, 1)
     bad = [r for r in read_runs(db) if r["robots"] == 5][0]
     assert bad["error"].startswith("SettingsError: start side") and bad["objective"] is None
-    again = run_sweep(load_config(cfg), db, workers=1, progress=False)
+    again = run_sweep(load_config(cfg), db, workers=1, show_progress=False)
     assert (again.skipped, again.computed) == (2, 0)  # not retried forever
 
 
@@ -301,10 +301,10 @@ def test_unexpected_failures_are_not_recorded_and_retried(tmp_path, monkeypatch)
     db = tmp_path / "u.sqlite"
     monkeypatch.setattr(runs, "run_plan", flaky)
     with pytest.raises(SweepError, match="4 run.*not recorded.*worker lost its disk"):
-        run_sweep(sweep, db, workers=1, progress=False)
+        run_sweep(sweep, db, workers=1, show_progress=False)
     assert len(read_runs(db)) == 8
     monkeypatch.setattr(runs, "run_plan", real_plan)
-    out = run_sweep(sweep, db, workers=1, progress=False)
+    out = run_sweep(sweep, db, workers=1, show_progress=False)
     assert (out.skipped, out.computed) == (8, 4)
     assert sorted(r["run_key"] for r in read_runs(db)) == sorted(r.key for r in sweep.runs)
 
@@ -313,7 +313,7 @@ def test_unexpected_failures_are_not_recorded_and_retried(tmp_path, monkeypatch)
 def tiny_serial(tmp_path_factory):
     """TINY run serially: the rows every other executor must reproduce."""
     db = tmp_path_factory.mktemp("serial") / "serial.sqlite"
-    run_sweep(parse_config(TINY), db, workers=1, progress=False)
+    run_sweep(parse_config(TINY), db, workers=1, show_progress=False)
     rows = _strip(read_runs(db))
     assert len(rows) == 12 and all(r["error"] is None for r in rows)
     assert len({r["objective"] for r in rows}) > 3  # the settings really differ
@@ -321,20 +321,20 @@ def tiny_serial(tmp_path_factory):
 
 
 def test_serial_and_processes_agree(tmp_path, tiny_serial):
-    run_sweep(parse_config(TINY), tmp_path / "procs.sqlite", workers=2, progress=False)
+    run_sweep(parse_config(TINY), tmp_path / "procs.sqlite", workers=2, show_progress=False)
     assert _strip(read_runs(tmp_path / "procs.sqlite")) == tiny_serial
 
 
 def test_serial_and_local_dask_agree(tmp_path, tiny_serial):
     pytest.importorskip("dask.distributed")
-    run_sweep(parse_config(TINY), tmp_path / "dask.sqlite", workers=1, scheduler="local", progress=False)
+    run_sweep(parse_config(TINY), tmp_path / "dask.sqlite", workers=1, scheduler="local", show_progress=False)
     assert _strip(read_runs(tmp_path / "dask.sqlite")) == tiny_serial
 
 
 def test_dask_missing_names_the_extra(tmp_path, monkeypatch, capsys):
     monkeypatch.setitem(sys.modules, "dask.distributed", None)  # what an install without the extra sees
     with pytest.raises(MissingDependencyError, match=r"^--scheduler \(sweeps on Dask\) needs .*'sraf\[dask\]'"):
-        run_sweep(parse_config(_base()), tmp_path / "d.sqlite", scheduler="local", progress=False)
+        run_sweep(parse_config(_base()), tmp_path / "d.sqlite", scheduler="local", show_progress=False)
     (tmp_path / "c.toml").write_text('[[maps]]\ngenerator = "paper"\nsize = 6\n')
     assert main(["experiment", str(tmp_path / "c.toml"), "--scheduler", "local", "--quiet"]) == 2
     assert "pip install 'sraf[dask]'" in capsys.readouterr().err
@@ -346,10 +346,10 @@ def test_dask_scheduler_address(tmp_path):
     LocalCluster = pytest.importorskip("dask.distributed").LocalCluster
 
     sweep = parse_config({**TINY, "formations": ["line"]})
-    run_sweep(sweep, tmp_path / "serial.sqlite", workers=1, progress=False)
+    run_sweep(sweep, tmp_path / "serial.sqlite", workers=1, show_progress=False)
     with LocalCluster(n_workers=1, threads_per_worker=1, processes=True, dashboard_address=None,
                       silence_logs=logging.ERROR, scheduler_kwargs={"dashboard_address": ":0"}) as cluster:
-        out = run_sweep(sweep, tmp_path / "remote.sqlite", scheduler=cluster.scheduler_address, progress=False)
+        out = run_sweep(sweep, tmp_path / "remote.sqlite", scheduler=cluster.scheduler_address, show_progress=False)
     assert out.computed == 4
     assert _strip(read_runs(tmp_path / "remote.sqlite")) == _strip(read_runs(tmp_path / "serial.sqlite"))
 
@@ -401,7 +401,7 @@ def test_kill_9_and_resume(tmp_path):
     assert len(keys) == len(set(keys)) == total
     assert set(keys) == {r.key for r in sweep.runs}
     clean = tmp_path / "clean.sqlite"
-    run_sweep(sweep, clean, workers=1, progress=False)
+    run_sweep(sweep, clean, workers=1, show_progress=False)
     assert _strip(rows) == _strip(read_runs(clean))
     # and once more: nothing left to do
     again = subprocess.run(cmd[:-1], capture_output=True, text=True, timeout=120)
@@ -415,7 +415,7 @@ def test_report_tables_csv_and_png(tmp_path, capsys):
     cfg = {**TINY, "models": ["discrete", "continuous"], "rotation_steps": [0], "seeds": [0, 1],
            "maps": [{"generator": "paper", "size": 8, "n_threats": 2}]}
     db = tmp_path / "rep.sqlite"
-    run_sweep(parse_config(cfg), db, workers=1, progress=False)
+    run_sweep(parse_config(cfg), db, workers=1, show_progress=False)
     runs = read_runs(db)
     out = tmp_path / "out"
     rep = report(db, out)
@@ -473,11 +473,11 @@ def test_progress_bar_on_a_terminal(tmp_path, monkeypatch):
     tty = Tty()
     monkeypatch.setattr(sys, "stderr", tty)
     cfg = {**TINY, "formations": ["column"], "rotation_steps": [0]}
-    run_sweep(parse_config(cfg), tmp_path / "p.sqlite", workers=1, progress=True)
+    run_sweep(parse_config(cfg), tmp_path / "p.sqlite", workers=1, show_progress=True)
     assert "sweep tiny" in tty.getvalue() and "2/2" in tty.getvalue()
     quiet = Tty()
     monkeypatch.setattr(sys, "stderr", quiet)
-    run_sweep(parse_config(cfg), tmp_path / "q.sqlite", workers=1, progress=False)
+    run_sweep(parse_config(cfg), tmp_path / "q.sqlite", workers=1, show_progress=False)
     assert quiet.getvalue() == ""
 
 

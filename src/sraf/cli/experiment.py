@@ -55,7 +55,7 @@ def run(args) -> int:
         raise UsageError(f"sraf experiment: --workers must be at least 1, got {args.workers}")
     sweep = load_config(args.config)
     db = Path(args.db) if args.db else Path(args.config).with_suffix(".sqlite")
-    outcome = run_sweep(sweep, db, workers=args.workers, scheduler=args.scheduler, progress=not args.quiet)
+    outcome = run_sweep(sweep, db, workers=args.workers, scheduler=args.scheduler, show_progress=not args.quiet)
     if not args.quiet:
         print(f"sweep {sweep.name}: {outcome.total} run(s), {outcome.skipped} already done, "
               f"{outcome.computed} computed ({outcome.errors} with an error) in {outcome.seconds:.1f} s -> {db}",

@@ -20,7 +20,7 @@ from dataclasses import dataclass
 
 from ..errors import SrafError
 from ..optional import require
-from ..progress import progress as progress_bar
+from ..progress import progress
 from ..settings import parse_int
 from .config import RunSpec, Sweep
 from .runs import execute_run
@@ -147,7 +147,7 @@ def _cpu_count() -> int:
 
 
 def run_sweep(sweep: Sweep, db, *, workers: int | None = None, scheduler: str | None = None,
-              progress: bool = True) -> SweepOutcome:
+              show_progress: bool = True) -> SweepOutcome:
     """Compute every run of ``sweep`` that is not yet in ``db`` and record it there.
 
     Parameters
@@ -163,7 +163,7 @@ def run_sweep(sweep: Sweep, db, *, workers: int | None = None, scheduler: str | 
         ``None`` for local processes, ``"local"`` for a local Dask cluster, or a Dask scheduler
         address (``tcp://host:8786``).  Map files must be readable at the same path on the workers.
         Needs the ``dask`` extra (``pip install 'sraf[dask]'``).
-    progress : bool
+    show_progress : bool
         Show a progress bar (:func:`sraf.progress.progress`, on a terminal only).
 
     Returns
@@ -192,7 +192,7 @@ def run_sweep(sweep: Sweep, db, *, workers: int | None = None, scheduler: str | 
             n = min(_cpu_count() if workers is None else workers, len(pending))
             results = _serial(pending) if n <= 1 else _processes(pending, n)
         desc = f"sweep {sweep.name}" + (f" ({skipped} already done)" if skipped else "")
-        with progress_bar(len(pending), desc, progress) as bar:
+        with progress(len(pending), desc, show_progress) as bar:
             for spec, row in results:
                 if isinstance(row, BaseException):
                     failures.append((spec, row))
