@@ -142,21 +142,11 @@ def b4(n: int, repeats: int) -> dict:
     med, outs = interleaved({"pts": lambda: sraf.plan(harm, **pts), "pmm": lambda: sraf.plan(harm, **pmm)}, repeats)
     ratio = med["pmm"] / med["pts"]
     # the pmm plan's bottleneck can never be worse than the pts plan's
-    agree = outs["pmm"].log_objective >= min(_step_values(outs["pts"])) - 1e-9
+    pts_steps = outs["pts"].step_log_survival.sum(axis=1)  # ln TSC (tspr) of each move of the pts plan
+    agree = outs["pmm"].log_objective >= (pts_steps.min() if len(pts_steps) else 0.0) - 1e-9
     return dict(case="B4", what=f"{n}x{n} pmm+tie-break vs pts", sraf_s=med["pmm"], other_s=med["pts"], ratio=ratio,
                 target="<= 1.5x the time", ok=agree and ratio <= 1.5, agree=agree,
                 detail=f"settled {outs['pmm'].stats['settled']:,} (pmm, both phases) vs {outs['pts'].stats['settled']:,}")
-
-
-def _step_values(res) -> list[float]:
-    """ln TSC (tspr) of every move of a continuous plan, recomputed from its cells."""
-    from sraf.model.geometry import segment_stencil
-
-    lns = np.log1p(-random_harm(res.settings["map_shape"][0], 4))
-    out = []
-    for before, after in zip(res.cells[:-1], res.cells[1:]):
-        out.append(sum(w * lns[r, c] for a, b in zip(before, after) for r, c, w in segment_stencil(a, b)))
-    return out or [0.0]
 
 
 # Peak memory is the child's VmHWM: getrusage's ru_maxrss survives fork + exec on Linux, so a

@@ -22,9 +22,9 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from statistics import NormalDist
 
 import numpy as np
-from scipy.stats import norm
 
 from ..errors import SettingsError
 from ..model.maps import as_threat_map
@@ -98,6 +98,10 @@ class SurvivalEstimate:
         }
 
 
+# the standard normal from the standard library: scipy.stats costs 0.4 s of import for one quantile
+_NORMAL = NormalDist()
+
+
 def wilson_interval(successes: int, trials: int, confidence: float = 0.95) -> tuple[float, float]:
     """Wilson score interval for a binomial proportion.
 
@@ -113,7 +117,7 @@ def wilson_interval(successes: int, trials: int, confidence: float = 0.95) -> tu
         raise SettingsError(f"trials must be positive, got {trials}")
     if not 0.0 < confidence < 1.0:
         raise SettingsError(f"confidence must be in (0, 1), got {confidence}")
-    z = float(norm.ppf(0.5 + confidence / 2.0))
+    z = _NORMAL.inv_cdf(0.5 + confidence / 2.0)
     n, p = float(trials), successes / trials
     denom = 1.0 + z * z / n
     centre = (p + z * z / (2.0 * n)) / denom

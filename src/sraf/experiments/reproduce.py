@@ -48,7 +48,6 @@ from ..evaluate.exposure import DEFAULT_N_POINTS, DEFAULT_N_TIME, exact_exposure
 from ..formats.files import atomic_write
 from ..model.maps import paper_environment
 from ..numbers import json_float
-from ..plot.experiments import save_model_bars, save_paths_figure
 from ..search.planner import run_plan
 from ..settings import PlanSettings
 
@@ -302,6 +301,9 @@ def _write_outputs(out: Path, result: Reproduction, first_plans) -> list[str]:
     csv_text = buf.getvalue()
     atomic_write(out / "runs.csv", lambda p: p.write_text(csv_text, encoding="utf-8"))
     files.append("runs.csv")
+
+    # matplotlib loads only when the figures are written, not whenever the CLI starts
+    from ..plot.experiments import save_model_bars, save_paths_figure
 
     for e, tmap, plans in first_plans:
         name = f"paths_env{e}.png"
