@@ -119,7 +119,7 @@ def test_config_errors_name_the_key(cfg, key, tmp_path):
 def test_config_file_errors(tmp_path):
     bad = tmp_path / "bad.toml"
     bad.write_text("maps = [\n")
-    with pytest.raises(ConfigError, match="bad.toml: not valid TOML"):
+    with pytest.raises(ConfigError, match=r"bad.toml: invalid TOML \("):
         load_config(bad)
     with pytest.raises(ConfigError, match="no such config file"):
         load_config(tmp_path / "missing.toml")
@@ -488,3 +488,138 @@ def test_docs_list_every_column_and_the_example_loads():
         assert f"| `{name}` |" in doc, name
     sweep = load_config(root / "examples" / "sweep.toml")
     assert len(sweep.runs) == 256  # the count its comment promises
+
+
+# --------------------------------------------------------------------------- hostile configs and databases
+
+
+def test_hostile_config_files_are_one_line_errors(tmp_path, capsys):
+    from test_io import finishes, special_files
+
+    deep = tmp_path / "deep.toml"
+    deep.write_text("maps = " + "[" * 2000 + "\n")
+    with pytest.raises(ConfigError) as exc:
+        load_config(deep)
+    assert str(exc.value) == f"{deep}: invalid TOML (arrays or tables nested too deeply)"
+    files, sock = special_files(tmp_path, "c.toml")
+    try:
+        fifo = files["a named pipe (FIFO)"]
+        err = finishes(load_config, fifo)  # a FIFO must not block the reader
+        assert isinstance(err, ConfigError) and str(err) == (
+            f"{fifo}: is a named pipe (FIFO), not a regular file; a config file must be a regular file")
+        err = finishes(load_config, files["a socket"])
+        assert isinstance(err, ConfigError) and "is a socket" in str(err)
+    finally:
+        sock.close()
+
+
+def test_sizes_that_cannot_fit_are_refused_up_front(tmp_path, monkeypatch):
+    from sraf.formats import mapfiles
+
+    with pytest.raises(ConfigError, match=r"^maps\[0\].size: the harm grid of a 1000000x1000000 map alone needs "
+                                          r"7.3 TiB, but .* of memory is available; use a smaller map$"):
+        parse_config(_base(maps=[{"generator": "paper", "size": 1000000}]))
+    monkeypatch.setattr(mapfiles, "available_memory", lambda: 1 << 30)
+    with pytest.raises(ConfigError, match=r"^metric: the samples of one robot over one plan step \(n_time = "
+                                          r"100000000 x n_points = 9\) need 34.4 GiB, but 1.0 GiB of memory is "
+                                          r"available; lower n_time or n_points$"):
+        parse_config(_base(metric={"n_time": 100000000}))
+    with pytest.raises(ConfigError, match=r"^metric: .*\(n_time = 10 x n_points = 100000000\) need 38.2 GiB"):
+        parse_config(_base(metric={"n_points": 10000**2}))
+    assert len(parse_config(_base(metric={"n_time": 1000, "n_points": 100})).runs) == 1
+
+
+def test_seeds_are_checked_against_the_database_before_any_run(tmp_path, monkeypatch):
+    from sraf.experiments import runs
+
+    for seeds, where in (([10**20], "seeds"), ([2**63], "seeds")):
+        with pytest.raises(ConfigError, match=rf"^{where} must be at most 2\*\*63 - 1 = 9223372036854775807, got"):
+            parse_config(_base(seeds=seeds))
+    with pytest.raises(ConfigError, match=r"^maps\[0\].seeds must be at most 2\*\*63 - 1"):
+        parse_config(_base(maps=[{"generator": "paper", "size": 6, "seeds": [10**20]}]))
+    # the largest seed is computed and stored exactly
+    db = tmp_path / "s.sqlite"
+    out = run_sweep(parse_config(_base(seeds=[2**63 - 1])), db, workers=1, show_progress=False)
+    assert out.computed == 1 and read_runs(db)[0]["seed"] == 2**63 - 1 and read_runs(db)[0]["error"] is None
+    assert runs  # (the module is imported for the monkeypatch fixture's sake in other tests)
+
+
+def _fake_db(path, n=1440):
+    from sraf.experiments.store import insert_run, open_db
+
+    con = open_db(path)
+    for i in range(n):
+        row = dict.fromkeys(COLUMN_NAMES)
+        row.update(run_key=f"{i:032x}", run_index=i, sweep="s", settings="x" * 400, poses="[[0, 1, 2]]" * 20)
+        insert_run(con, row)
+    con.close()
+    return path
+
+
+def _digest(path):
+    return hashlib.sha256(Path(path).read_bytes()).hexdigest()
+
+
+def _siblings(path):
+    return sorted(p.name for p in Path(path).parent.iterdir())
+
+
+def test_a_corrupt_database_is_refused_and_left_as_it_was(tmp_path, capsys):
+    db = _fake_db(tmp_path / "c.sqlite")
+    data = bytearray(db.read_bytes())
+    mid = len(data) // 2
+    data[mid:mid + 8192] = np.random.default_rng(0).bytes(8192)  # 8 KiB overwritten mid-file
+    db.write_bytes(bytes(data))
+    before, files = _digest(db), _siblings(db)
+    for call in (lambda: run_sweep(parse_config(_base()), db, workers=1, show_progress=False),
+                 lambda: read_runs(db), lambda: report(db, tmp_path / "rep")):
+        with pytest.raises(sraf.SrafError, match=r"^.*c.sqlite: the sweep database is corrupt \(SQLite: .*\); "
+                                                 r"nothing was changed\. Move it aside") as exc:
+            call()
+        assert "\n" not in str(exc.value)
+    assert _digest(db) == before and _siblings(db) == files  # no -wal, no -shm, no report
+    cfg = tmp_path / "c.toml"
+    cfg.write_text('[[maps]]\ngenerator = "paper"\nsize = 6\n')
+    assert main(["experiment", str(cfg), "--db", str(db)]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "corrupt" in err and "already done" not in err
+    assert _digest(db) == before
+
+
+def test_a_foreign_sqlite_file_is_refused_before_its_journal_mode_changes(tmp_path):
+    db = tmp_path / "other.sqlite"
+    con = sqlite3.connect(db)
+    con.execute("CREATE TABLE customers (id INTEGER, name TEXT)")
+    con.execute("INSERT INTO customers VALUES (1, 'ada')")
+    con.commit()
+    con.close()
+    before, files = _digest(db), _siblings(db)
+    with pytest.raises(sraf.SrafError, match=r"other.sqlite: not an sraf sweep database \(it has table 'customers' "
+                                             r"and no 'runs'\); nothing was changed"):
+        run_sweep(parse_config(_base()), db, workers=1, show_progress=False)
+    assert _digest(db) == before and _siblings(db) == files
+    con = sqlite3.connect(db)
+    assert con.execute("PRAGMA journal_mode").fetchone()[0] == "delete"
+    con.close()
+    # a 'runs' table of another program: refused the same way
+    con = sqlite3.connect(tmp_path / "runs.sqlite")
+    con.execute("CREATE TABLE runs (id INTEGER)")
+    con.close()
+    before = _digest(tmp_path / "runs.sqlite")
+    with pytest.raises(sraf.SrafError, match=r"table 'runs' lacks column 'run_key'.*nothing was changed"):
+        run_sweep(parse_config(_base()), tmp_path / "runs.sqlite", workers=1, show_progress=False)
+    assert _digest(tmp_path / "runs.sqlite") == before
+    # a sound database is used as before, and one left with a WAL file is read with the runs in it
+    good = _fake_db(tmp_path / "good.sqlite", n=3)
+    assert len(read_runs(good)) == 3
+
+
+def test_an_unreachable_scheduler_leaves_no_database(tmp_path, monkeypatch):
+    pytest.importorskip("dask.distributed")
+    from sraf.experiments import executors
+
+    monkeypatch.setattr(executors, "_CONNECT_TIMEOUT", 1)
+    db = tmp_path / "d.sqlite"
+    with pytest.raises(sraf.SrafError, match=r"^--scheduler tcp://127.0.0.1:1: cannot connect"):
+        run_sweep(parse_config(_base()), db, scheduler="tcp://127.0.0.1:1", show_progress=False)
+    assert not db.exists() and _siblings(db) == []

@@ -74,6 +74,11 @@ def test_npy_loads_real_arrays_and_refuses_others(tmp_path):
         "obj.npy": (np.array([[None]], dtype=object), "dtype object"),
         "cplx.npy": (np.array([[1j]]), "complex128"),
         "one_d.npy": (np.array([0.1, 0.2]), "2-D"),
+        # numpy counts timedelta64 as a signed integer: it must still be refused, by its name
+        "td.npy": (np.array([[0, 1]], dtype="timedelta64[s]"), r"dtype timedelta64\[s\] \(time spans\)"),
+        "dt.npy": (np.array([[0, 1]], dtype="datetime64[s]"), r"dtype datetime64\[s\] \(dates\)"),
+        "bool.npy": (np.array([[True, False]]), r"dtype bool \(booleans\)"),
+        "text.npy": (np.array([["a"]]), "dtype <U1"),
     }
     for name, (arr, fragment) in cases.items():
         np.save(tmp_path / name, arr, allow_pickle=True)
@@ -102,6 +107,73 @@ def test_missing_directory_and_unknown_extension(tmp_path, ext):
         load_map(tmp_path / "m.txt")
     with pytest.raises(MapError, match="no such map file"):  # missing is said before the extension is judged
         load_map(tmp_path / "gone.txt")
+
+
+def finishes(fn, *args, seconds=10.0):
+    """``fn(*args)``'s exception (or None), failing the test if it has not returned within ``seconds`` (it blocked)."""
+    import threading
+
+    out = []
+
+    def call():
+        try:
+            fn(*args)
+            out.append(None)
+        except Exception as exc:  # noqa: BLE001 - handed to the test
+            out.append(exc)
+
+    t = threading.Thread(target=call, daemon=True)
+    t.start()
+    t.join(seconds)
+    assert out, f"still blocked after {seconds} s"
+    return out[0]
+
+
+def special_files(tmp_path, name):
+    """A named pipe and a Unix socket called ``name`` (in two directories), and a character device."""
+    import socket
+
+    (tmp_path / "fifo").mkdir()
+    (tmp_path / "sock").mkdir()
+    fifo = tmp_path / "fifo" / name
+    os.mkfifo(fifo)
+    sock = tmp_path / "sock" / name
+    s = socket.socket(socket.AF_UNIX)
+    s.bind(str(sock))
+    return {"a named pipe (FIFO)": fifo, "a socket": sock, "a character device": "/dev/null"}, s
+
+
+def test_special_files_are_refused_without_being_opened(tmp_path):
+    files, sock = special_files(tmp_path, "m.csv")
+    try:
+        for kind, path in files.items():
+            exc = finishes(load_map, path)
+            assert isinstance(exc, MapError) and str(exc) == (
+                f"{path}: is {kind}, not a regular file; a map file must be a regular file")
+        # a ROS map's image and harm layer too
+        write_pgm(tmp_path / "m.pgm", np.array([[254]], dtype=np.uint8))
+        os.mkfifo(tmp_path / "h.npy")
+        exc = finishes(load_map, ros_yaml(tmp_path / "m.yaml", "m.pgm", extra="harm: h.npy\n"))
+        assert isinstance(exc, MapError) and "h.npy: is a named pipe" in str(exc)
+        os.mkfifo(tmp_path / "i.pgm")
+        exc = finishes(load_map, ros_yaml(tmp_path / "i.yaml", "i.pgm"))
+        assert isinstance(exc, MapError) and "i.pgm: is a named pipe (FIFO), not a regular file; a map image" in str(exc)
+    finally:
+        sock.close()
+
+
+def test_available_memory_follows_the_address_space_limit():
+    import subprocess
+    import sys
+
+    from sraf.formats.mapfiles import available_memory
+
+    assert 0 < available_memory() < 2**60
+    code = ("import resource; resource.setrlimit(resource.RLIMIT_AS, (2 << 30, resource.RLIM_INFINITY)); "
+            "from sraf.formats.mapfiles import available_memory; print(available_memory())")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True,
+                         env=os.environ | {"OMP_NUM_THREADS": "1", "NUMBA_NUM_THREADS": "1"})
+    assert 0 <= int(out.stdout) < 2 << 30
 
 
 # ----------------------------------------------------------------------------- PNG / PGM
@@ -156,7 +228,8 @@ def test_pgm_uses_its_maxval_exactly_binary_and_plain(tmp_path):
     (b"P6\n1 1\n255\n\x00\x00\x00", "colour PPM"),
     (b"P5\n2 1\n0\n\x00\x00", "maxval 0"),
     (b"P5\n2 x\n255\n\x00\x00", "non-integer"),
-    (b"P2\n2 1\n10\n3 11\n", "above its maxval"),
+    (b"P2\n2 1\n10\n3 11\n", "above its maxval 10 \\(up to 11\\)"),
+    (b"P2\n2 1\n10\n-3 4\n", r"negative pixel value \(-3\); PGM pixels are unsigned, 0..maxval 10"),
     (b"GIF89a", "not a PGM"),
 ])
 def test_bad_pgm(tmp_path, data, fragment):

@@ -321,3 +321,55 @@ def test_fuzz_scenario_dicts_give_a_scenario_or_a_scenario_error(doc):
         assert str(exc).startswith("f.toml") and "\n" not in str(exc)
         return
     assert Scenario.from_dict(sc.to_dict(), source="again") == sc
+
+
+# ----------------------------------------------------------------------------- hostile files and sizes
+
+
+def test_hostile_scenario_files_are_one_line_errors(tmp_path):
+    from test_io import finishes, special_files
+
+    deep = tmp_path / "deep.toml"
+    deep.write_text("a = " + "[" * 2000 + "\n")
+    with pytest.raises(ScenarioError) as exc:
+        load_scenario(deep)
+    assert str(exc.value) == f"{deep}: invalid TOML (arrays or tables nested too deeply)"
+    files, sock = special_files(tmp_path, "s.toml")
+    try:
+        for kind, path in files.items():
+            if not str(path).endswith(".toml"):
+                continue
+            err = finishes(load_scenario, path)  # a FIFO must not block the reader
+            assert isinstance(err, ScenarioError) and str(err) == (
+                f"{path}: is {kind}, not a regular file; a scenario file must be a regular file")
+    finally:
+        sock.close()
+    (tmp_path / "d.toml").mkdir()
+    with pytest.raises(ScenarioError, match="is a directory, not a scenario file"):
+        load_scenario(tmp_path / "d.toml")
+
+
+@pytest.mark.parametrize("table, label", [
+    ({"shape": [100000000, 100000000]}, "map.shape"),
+    ({"generator": "paper", "size": 1000000}, "map.size"),
+])
+def test_a_map_that_cannot_fit_is_refused_before_it_is_built(table, label, monkeypatch):
+    from sraf.formats import mapfiles
+
+    with pytest.raises(ScenarioError, match=rf"^s.toml: {label}: the harm grid of a \d+x\d+ map alone needs .*, "
+                                            r"but .* of memory is available; use a smaller map$"):
+        Scenario.from_dict({"map": table}, source="s.toml")
+    # the limit is the machine's: 1000 x 1000 float64 (7.6 MiB) fits 16 MiB, not 4 MiB
+    monkeypatch.setattr(mapfiles, "available_memory", lambda: 16 << 20)
+    Scenario.from_dict({"map": {"shape": [1000, 1000]}})
+    monkeypatch.setattr(mapfiles, "available_memory", lambda: 4 << 20)
+    with pytest.raises(ScenarioError, match=r"a 1000x1000 map alone needs 7.6 MiB, but 4.0 MiB of memory"):
+        Scenario.from_dict({"map": {"shape": [1000, 1000]}})
+
+
+def test_map_seeds_are_64_bit():
+    top = 2**63 - 1
+    assert Scenario.from_dict({"map": {"generator": "paper", "seed": top, "size": 6}}).seed == top
+    for bad, fragment in ((2**63, "must be at most 2\\*\\*63 - 1"), (-1, "must be at least 0")):
+        with pytest.raises(ScenarioError, match=rf"^s.toml: map.seed {fragment}"):
+            Scenario.from_dict({"map": {"generator": "paper", "seed": bad}}, source="s.toml")

@@ -21,14 +21,15 @@ from __future__ import annotations
 
 import hashlib
 import inspect
-import tomllib
 import warnings
 from dataclasses import dataclass, field, replace
 from pathlib import Path
 
 from ..errors import SettingsError, SrafError
 from ..evaluate.exposure import DEFAULT_N_POINTS, DEFAULT_N_TIME, body_offsets
-from ..formats.mapfiles import load_map
+from ..formats.mapfiles import check_grid_fits, check_memory, load_map
+from ..formats.scenario.fields import check_seed
+from ..formats.scenario.tomlfile import read_toml
 from ..model.formation import BUILTINS, DEFAULT_FORMATION, Formation, builtin_offsets, make_formation
 from ..model.maps import paper_environment
 from ..settings import (
@@ -105,9 +106,9 @@ def _values(cfg: dict, key: str, default, where: str = "") -> list:
     return values
 
 
-def _ints(cfg: dict, key: str, default, where: str = "") -> list[int]:
-    # seeds feed numpy's generators, which take no negative seed
-    return list(dict.fromkeys(_parse(parse_int, f"{where}{key}", v, lo=0) for v in _values(cfg, key, default, where)))
+def _seeds(cfg: dict, key: str, default, where: str = "") -> list[int]:
+    # checked before any run: numpy takes no negative seed, the database's INTEGER column none above 2**63 - 1
+    return list(dict.fromkeys(check_seed(f"{where}{key}", v, ConfigError) for v in _values(cfg, key, default, where)))
 
 
 def _choices(cfg: dict, key: str, default: str, options, what: str) -> list[str]:
@@ -135,6 +136,17 @@ def sha256_file(path: Path) -> str:
     return h.hexdigest()
 
 
+#: bytes held per sample point while sraf.evaluate.exposure.sampled_exposure reads one robot's trajectory
+#: (row and column indices, their clipped copies, the off-map mask and the values read)
+_BYTES_PER_SAMPLE = 41
+
+
+def _check_metric_fits(n_time: int, n_points: int) -> None:
+    """Refuse a metric whose samples for one robot over one plan step already exceed the available memory."""
+    check_memory("metric", f"the samples of one robot over one plan step (n_time = {n_time} x n_points = "
+                 f"{n_points}) need", n_time * n_points * _BYTES_PER_SAMPLE, "lower n_time or n_points", ConfigError)
+
+
 def _parse_maps(cfg: dict, base: Path) -> list[tuple[dict, str | None]]:
     """Map entries -> list of (key settings, absolute file path or None); seed None = the run seed."""
     entries = cfg.get("maps")
@@ -157,10 +169,11 @@ def _parse_maps(cfg: dict, base: Path) -> list[tuple[dict, str | None]]:
             if entry["generator"] != "paper":
                 raise ConfigError(f"{where}generator: unknown generator {entry['generator']!r}; the only one is 'paper'")
             size = _parse(parse_int, f"{where}size", entry.get("size", _MAP_SIZE), lo=1)
+            check_grid_fits(f"{where}size", (size, size), ConfigError)
             n_threats = entry.get("n_threats")
             if n_threats is not None:
                 n_threats = _parse(parse_int, f"{where}n_threats", n_threats, lo=0)
-            seeds = _ints(entry, "seeds", None, where) if "seeds" in entry else [None]
+            seeds = _seeds(entry, "seeds", None, where) if "seeds" in entry else [None]
             for s in seeds:
                 out.append(({"generator": "paper", "size": size, "n_threats": n_threats, "seed": s}, None))
         elif "file" in entry or "files" in entry:
@@ -292,7 +305,7 @@ def parse_config(cfg: dict, *, base: Path | str = ".", name: str = "sweep") -> S
     teams = _choices(cfg, "teams", _PLAN.team, TEAM_CRITERIA, "team criterion")
     paths = _choices(cfg, "paths", _PLAN.path, PATH_CRITERIA, "path criterion")
     models = _choices(cfg, "models", _PLAN.model, MODELS, "model")
-    seeds = _ints(cfg, "seeds", 0)
+    seeds = _seeds(cfg, "seeds", 0)
     connectivity = _parse(parse_connectivity, "connectivity", cfg.get("connectivity", _PLAN.connectivity))
     start = _endpoint(cfg, "start", _PLAN.start)
     goal = _endpoint(cfg, "goal", _PLAN.goal)
@@ -307,6 +320,7 @@ def parse_config(cfg: dict, *, base: Path | str = ".", name: str = "sweep") -> S
         body_offsets(metric["n_points"])
     except SrafError as exc:
         raise ConfigError(f"metric.n_points: {exc}") from None
+    _check_metric_fits(metric["n_time"], metric["n_points"])
 
     # Every formation at every rotation step is built now, so that a bad one is a config error naming its entry.
     layered: dict[tuple[int, int], Formation] = {}
@@ -347,13 +361,7 @@ def parse_config(cfg: dict, *, base: Path | str = ".", name: str = "sweep") -> S
 def load_config(path) -> Sweep:
     """Read and validate a sweep TOML file; map files are relative to its directory."""
     path = Path(path)
-    try:
-        with open(path, "rb") as fh:
-            cfg = tomllib.load(fh)
-    except FileNotFoundError:
-        raise ConfigError(f"{path}: no such config file") from None
-    except tomllib.TOMLDecodeError as exc:
-        raise ConfigError(f"{path}: not valid TOML ({exc})") from None
+    cfg = read_toml(path, "config file", ConfigError)
     try:
         return parse_config(cfg, base=path.resolve().parent, name=path.stem)
     except ConfigError as exc:

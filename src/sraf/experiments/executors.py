@@ -24,7 +24,7 @@ from ..progress import progress
 from ..settings import parse_int
 from .config import RunSpec, Sweep
 from .runs import execute_run
-from .store import insert_run, open_db
+from .store import done_keys, insert_run, open_db
 
 __all__ = ["SweepError", "SweepOutcome", "run_sweep"]
 
@@ -105,7 +105,12 @@ def _processes(pending: list[RunSpec], workers: int) -> Results:
         pool.shutdown(wait=True, cancel_futures=True)
 
 
-def _dask(pending: list[RunSpec], workers: int | None, scheduler: str) -> Results:
+#: seconds to wait for a Dask scheduler to answer
+_CONNECT_TIMEOUT = 30
+
+
+def _dask_connect(workers: int | None, scheduler: str) -> tuple:
+    """``(client, local cluster or None)``: connected, or a SrafError naming the scheduler."""
     distributed = require("dask.distributed", "dask", "--scheduler (sweeps on Dask)")
     cluster = None
     try:
@@ -115,13 +120,26 @@ def _dask(pending: list[RunSpec], workers: int | None, scheduler: str) -> Result
             cluster = distributed.LocalCluster(n_workers=workers or _cpu_count(), threads_per_worker=1,
                                                processes=True, dashboard_address=None, silence_logs=logging.ERROR,
                                                scheduler_kwargs={"dashboard_address": ":0"})
-            client = distributed.Client(cluster)
-        else:
-            client = distributed.Client(scheduler, timeout=30)
+            return distributed.Client(cluster), cluster
+        return distributed.Client(scheduler, timeout=_CONNECT_TIMEOUT), None
     except (OSError, TimeoutError, ValueError) as exc:
         if cluster is not None:
             cluster.close()
         raise SrafError(f"--scheduler {scheduler}: cannot connect ({exc})") from None
+
+
+def _dask_close(connection: tuple) -> None:
+    client, cluster = connection
+    client.close()
+    if cluster is not None:
+        cluster.close()
+
+
+def _dask(pending: list[RunSpec], connection: tuple) -> Results:
+    """Run ``pending`` on a connected Dask client (:func:`_dask_connect`), closing it when done."""
+    import dask.distributed as distributed
+
+    client = connection[0]
     try:
         # Keys from the run keys: resubmitting a run after a restart names the same task.
         futures = [client.submit(execute_run, spec, key=f"sraf-run-{spec.key}", pure=False) for spec in pending]
@@ -134,9 +152,7 @@ def _dask(pending: list[RunSpec], workers: int | None, scheduler: str) -> Result
                 yield spec, exc
             fut.release()
     finally:
-        client.close()
-        if cluster is not None:
-            cluster.close()
+        _dask_close(connection)
 
 
 def _cpu_count() -> int:
@@ -179,15 +195,23 @@ def run_sweep(sweep: Sweep, db, *, workers: int | None = None, scheduler: str | 
     if workers is not None:
         workers = parse_int("--workers", workers, lo=1)
     t0 = time.perf_counter()
-    con = open_db(db)
+    # Read-only first: a corrupt or foreign database is refused before anything is touched ...
+    done = done_keys(db)
+    pending = [spec for spec in sweep.runs if spec.key not in done]
+    skipped = len(sweep.runs) - len(pending)
+    # ... and an unreachable scheduler before the database is created.
+    dask = _dask_connect(workers, scheduler) if scheduler is not None and pending else None
     try:
-        done = {k for (k,) in con.execute("SELECT run_key FROM runs")}
-        pending = [spec for spec in sweep.runs if spec.key not in done]
-        skipped = len(sweep.runs) - len(pending)
+        con = open_db(db, checked=True)
+    except BaseException:
+        if dask is not None:
+            _dask_close(dask)
+        raise
+    try:
         computed = errors = 0
         failures: list[tuple[RunSpec, BaseException]] = []
-        if scheduler is not None:
-            results: Iterable = _dask(pending, workers, scheduler) if pending else ()
+        if dask is not None:
+            results: Iterable = _dask(pending, dask)
         else:
             n = min(_cpu_count() if workers is None else workers, len(pending))
             results = _serial(pending) if n <= 1 else _processes(pending, n)

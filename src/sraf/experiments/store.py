@@ -18,9 +18,10 @@ import time
 from pathlib import Path
 
 from ..errors import SrafError
+from ..formats.mapfiles import check_input_file
 
 __all__ = ["COLUMNS", "COLUMN_NAMES", "TIMING_COLUMNS", "SCHEMA_VERSION", "canonical", "run_key", "open_db",
-           "insert_run", "read_runs"]
+           "done_keys", "insert_run", "read_runs"]
 
 SCHEMA_VERSION = 1
 
@@ -77,9 +78,85 @@ def run_key(settings: dict) -> str:
     return hashlib.sha256(canonical(settings).encode()).hexdigest()[:32]
 
 
-def open_db(path) -> sqlite3.Connection:
-    """Open (creating if needed) a sweep database in WAL mode; each statement is its own transaction."""
+def _check(con: sqlite3.Connection, path: Path) -> bool:
+    """Refuse a corrupt or foreign database; True when it already holds the ``runs`` table."""
+    report = [r[0] for r in con.execute("PRAGMA quick_check(3)")]
+    if report != ["ok"]:
+        problems = [line for r in report for line in r.splitlines() if line and not line.startswith("***")]
+        raise SrafError(f"{path}: the sweep database is corrupt (SQLite: {(problems or report)[0]}); nothing was "
+                        "changed. "
+                        f"Move it aside to recompute the sweep, or save what is readable with "
+                        f"`sqlite3 {path} .recover`")
+    tables = [r[0] for r in con.execute("SELECT name FROM sqlite_master WHERE type = 'table'")]
+    if tables and "runs" not in tables:
+        raise SrafError(f"{path}: not an sraf sweep database (it has table{'s' if len(tables) > 1 else ''} "
+                        f"{', '.join(repr(t) for t in tables[:3])} and no 'runs'); nothing was changed")
+    if not tables:
+        return False
+    have = [r[1] for r in con.execute("PRAGMA table_info(runs)")]
+    missing = [c for c in COLUMN_NAMES if c not in have]
+    if missing:
+        raise SrafError(f"{path}: table 'runs' lacks column {missing[0]!r}; not an sraf sweep database "
+                        f"(schema version {SCHEMA_VERSION}); nothing was changed")
+    return True
+
+
+def _read_only(path: Path) -> sqlite3.Connection:
+    """A connection that writes nothing, not even the ``-wal``/``-shm`` files a WAL database's reader creates.
+
+    Without a ``-wal`` file no connection has the database open in WAL mode and
+    there is no WAL content to read, so the file can be opened as immutable;
+    with one, a plain read-only open reads the committed runs it holds.
+    """
+    wal = path.with_name(path.name + "-wal")
+    return sqlite3.connect(path.resolve().as_uri() + ("?mode=ro" if wal.exists() else "?mode=ro&immutable=1"),
+                           uri=True, timeout=60)
+
+
+def _inspect(path: Path, query: str | None = None) -> list | None:
+    """Open an existing database read-only, check it (:func:`_check`) and run ``query``; None if it has no runs table.
+
+    Nothing is written: a foreign or damaged file is refused exactly as it was found.
+    """
+    check_input_file(path, "sweep database", SrafError)
+    con = _read_only(path)
+    try:
+        con.execute("PRAGMA busy_timeout = 60000")
+        if not _check(con, path):
+            return None
+        if query is None:
+            return []
+        con.row_factory = sqlite3.Row
+        return con.execute(query).fetchall()
+    except sqlite3.DatabaseError as exc:
+        raise SrafError(f"{path}: not a usable SQLite database ({exc}); nothing was changed") from None
+    finally:
+        con.close()
+
+
+def done_keys(path) -> set[str]:
+    """The run keys a sweep database already holds (none if it does not exist yet); read-only.
+
+    Raises :class:`~sraf.errors.SrafError` for a file that is corrupt or not a
+    sweep database, before anything is touched.
+    """
     path = Path(path)
+    if not path.exists() and not path.is_symlink():
+        return set()
+    rows = _inspect(path, "SELECT run_key FROM runs")
+    return {r["run_key"] for r in rows or ()}
+
+
+def open_db(path, *, checked: bool = False) -> sqlite3.Connection:
+    """Open (creating if needed) a sweep database in WAL mode; each statement is its own transaction.
+
+    An existing file is first checked read-only (:func:`done_keys` does the
+    same; ``checked=True`` says the caller just did): a corrupt or foreign
+    database is refused before its journal mode or anything else is changed.
+    """
+    path = Path(path)
+    if not checked and (path.exists() or path.is_symlink()):
+        _inspect(path)
     try:
         con = sqlite3.connect(path, isolation_level=None, timeout=60)
         con.execute("PRAGMA busy_timeout = 60000")
@@ -88,18 +165,13 @@ def open_db(path) -> sqlite3.Connection:
         con.execute("PRAGMA synchronous = NORMAL")
         cols = ",\n  ".join(f"{n} {t}" for n, t, _ in COLUMNS)
         con.execute(f"CREATE TABLE IF NOT EXISTS runs (\n  {cols}\n)")
-        have = [r[1] for r in con.execute("PRAGMA table_info(runs)")]
+        if con.execute("PRAGMA user_version").fetchone()[0] == 0:
+            con.execute(f"PRAGMA user_version = {SCHEMA_VERSION}")
     except sqlite3.DatabaseError as exc:
         raise SrafError(f"{path}: not a usable SQLite database ({exc})") from None
     if mode.lower() != "wal":
-        raise SrafError(f"{path}: cannot use WAL journal mode (got {mode}); put the database on a local disk")
-    missing = [c for c in COLUMN_NAMES if c not in have]
-    if missing:
         con.close()
-        raise SrafError(f"{path}: table 'runs' lacks column {missing[0]!r}; not an sraf sweep database "
-                        f"(schema version {SCHEMA_VERSION})")
-    if con.execute("PRAGMA user_version").fetchone()[0] == 0:
-        con.execute(f"PRAGMA user_version = {SCHEMA_VERSION}")
+        raise SrafError(f"{path}: cannot use WAL journal mode (got {mode}); put the database on a local disk")
     return con
 
 
@@ -113,15 +185,11 @@ def insert_run(con: sqlite3.Connection, row: dict) -> None:
 
 
 def read_runs(db) -> list[dict]:
-    """Every row of a sweep database, as dicts, ordered by sweep and run index."""
+    """Every row of a sweep database, as dicts, ordered by sweep and run index (read-only; checked first)."""
     path = Path(db)
-    if not path.is_file():
+    if not path.exists():
         raise SrafError(f"{path}: no such database")
-    con = sqlite3.connect(path.resolve().as_uri() + "?mode=ro", uri=True, timeout=60)
-    try:
-        con.row_factory = sqlite3.Row
-        return [dict(r) for r in con.execute("SELECT * FROM runs ORDER BY sweep, run_index, run_key")]
-    except sqlite3.DatabaseError as exc:
-        raise SrafError(f"{path}: not an sraf sweep database ({exc})") from None
-    finally:
-        con.close()
+    rows = _inspect(path, "SELECT * FROM runs ORDER BY sweep, run_index, run_key")
+    if rows is None:
+        raise SrafError(f"{path}: not an sraf sweep database (it has no 'runs' table)")
+    return [dict(r) for r in rows]

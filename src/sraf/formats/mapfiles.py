@@ -33,6 +33,7 @@ from __future__ import annotations
 import math
 import os
 import re
+import stat
 import warnings
 from collections.abc import Callable
 from dataclasses import dataclass
@@ -40,13 +41,18 @@ from pathlib import Path
 
 import numpy as np
 
-from ..errors import MapError
+from ..errors import MapError, SrafError
 from ..model.maps import ThreatMap
 from .files import atomic_write
 
 __all__ = [
     "load_map",
     "save_map",
+    "check_input_file",
+    "check_grid_fits",
+    "check_memory",
+    "available_memory",
+    "format_bytes",
     "cell_to_world",
     "world_to_cell",
     "MAP_SUFFIXES",
@@ -95,6 +101,12 @@ def _is_float(v: str) -> bool:
     return True
 
 
+#: numpy dtype kinds a harm array may have: signed and unsigned integers, floats
+_REAL_KINDS = "iuf"
+_KIND_NAMES = {"b": "booleans", "c": "complex numbers", "m": "time spans", "M": "dates", "O": "Python objects",
+               "S": "bytes", "U": "text", "V": "records"}
+
+
 def _read_npy(path: Path) -> np.ndarray:
     fmt = np.lib.format
     try:
@@ -109,8 +121,10 @@ def _read_npy(path: Path) -> np.ndarray:
             data_bytes = os.fstat(f.fileno()).st_size - f.tell()
     except (ValueError, EOFError, SyntaxError, TypeError, OverflowError) as exc:
         raise MapError(f"{path}: not a readable .npy array ({_first_line(exc)})") from None
-    if dtype.hasobject or not np.issubdtype(dtype, np.number) or np.issubdtype(dtype, np.complexfloating):
-        raise MapError(f"{path}: array dtype {dtype} is not real numbers")
+    # by kind, not np.issubdtype(dtype, np.number): numpy counts timedelta64 as an integer
+    if dtype.kind not in _REAL_KINDS:
+        raise MapError(f"{path}: array dtype {dtype} ({_KIND_NAMES.get(dtype.kind, 'not numbers')}) is not real "
+                       "numbers; save the harm as a float or integer array")
     # Check the declared size against the file before numpy allocates it: a
     # corrupt header must not cost gigabytes.
     if math.prod(shape) * dtype.itemsize > data_bytes:
@@ -166,8 +180,11 @@ def _read_pgm(path: Path) -> tuple[np.ndarray, int]:
             pix = np.array([int(v) for v in words[:n]], dtype=np.int64)
         except ValueError:
             raise MapError(f"{path}: PGM pixel values must be integers") from None
-    if (pix > maxval).any() or (pix < 0).any():
-        raise MapError(f"{path}: PGM has pixel values above its maxval {maxval}")
+    if (pix < 0).any():
+        raise MapError(f"{path}: PGM has a negative pixel value ({int(pix.min())}); PGM pixels are unsigned, "
+                       f"0..maxval {maxval}")
+    if (pix > maxval).any():
+        raise MapError(f"{path}: PGM has pixel values above its maxval {maxval} (up to {int(pix.max())})")
     return pix.reshape(h, w), maxval
 
 
@@ -296,8 +313,9 @@ def _read_ros_yaml(path: Path) -> ThreatMap:
             raise MapError(f"{path}: 'free_thresh' ({free_th:g}) must be below 'occupied_thresh' ({occ_th:g})")
 
     img_path = Path(image) if os.path.isabs(image) else path.parent / image
-    if not img_path.is_file():
+    if not img_path.exists():
         raise MapError(f"{path}: image file {str(img_path)!r} not found (it is relative to the YAML)")
+    check_input_file(img_path, "map image")
     rgb, alpha = _image_channels(img_path, _ROS_IMAGE_FORMATS)
 
     # nav2 map_io: shade = mean of R, G, B (and, in trinary mode only, the alpha
@@ -339,7 +357,7 @@ def _read_harm_layer(path: Path, layer, shape) -> np.ndarray:
     lp = Path(layer) if os.path.isabs(layer) else path.parent / layer
     if lp.suffix.lower() not in _HARM_SUFFIXES:
         raise MapError(f"{path}: 'harm' layer {layer!r} must be a {_or_list(_HARM_SUFFIXES)} file")
-    _check_file(lp)
+    check_input_file(lp)
     harm = _reading(lp, _FORMATS[lp.suffix.lower()].read_harm)
     if harm.shape != tuple(shape):
         raise MapError(f"{path}: 'harm' layer {layer!r} is {_shape(harm.shape)}, the image is {_shape(shape)}")
@@ -463,13 +481,90 @@ def _format(path: Path) -> _MapFormat:
     return _FORMATS[suffix]
 
 
-def _check_file(path: Path) -> None:
-    if not path.exists():
-        raise MapError(f"{path}: no such map file")
-    if path.is_dir():
-        raise MapError(f"{path}: is a directory, not a map file")
-    if not path.is_file():
-        raise MapError(f"{path}: not a regular file")
+#: file types that are not regular files, by what ``stat`` says (a FIFO would block a reader forever)
+_SPECIAL_FILES = ((stat.S_ISFIFO, "a named pipe (FIFO)"), (stat.S_ISSOCK, "a socket"),
+                  (stat.S_ISCHR, "a character device"), (stat.S_ISBLK, "a block device"))
+
+
+def check_input_file(path, what: str = "map file", error: type[SrafError] = MapError) -> Path:
+    """``path`` as a Path if it is a regular file; else ``error`` naming it and what it is.
+
+    Only ``stat`` is called: nothing is opened, so a named pipe, socket or
+    device given as an input is refused instead of blocking the reader.  Every
+    input file (maps and their layers, scenarios, sweep configurations) goes
+    through here before it is read.
+    """
+    path = Path(path)
+    try:
+        mode = os.stat(path).st_mode
+    except FileNotFoundError:
+        raise error(f"{path}: no such {what}") from None
+    except OSError as exc:
+        raise error(f"{path}: cannot read ({exc.strerror or exc})") from None
+    if stat.S_ISDIR(mode):
+        raise error(f"{path}: is a directory, not a {what}")
+    if not stat.S_ISREG(mode):
+        kind = next((name for test, name in _SPECIAL_FILES if test(mode)), "a special file")
+        raise error(f"{path}: is {kind}, not a regular file; a {what} must be a regular file")
+    return path
+
+
+def available_memory() -> int:
+    """Bytes this process can still allocate: the least of free RAM, its address-space limit and its cgroup's."""
+    page = os.sysconf("SC_PAGE_SIZE")
+    limits = []
+    try:
+        with open("/proc/meminfo", "rb") as f:  # MemAvailable counts reclaimable cache, which AVPHYS_PAGES does not
+            limits += [int(line.split()[1]) * 1024 for line in f if line.startswith(b"MemAvailable:")]
+    except (OSError, ValueError, IndexError):
+        pass
+    if not limits:
+        limits.append(os.sysconf("SC_AVPHYS_PAGES") * page)
+    try:
+        import resource
+
+        soft = resource.getrlimit(resource.RLIMIT_AS)[0]
+        if soft != resource.RLIM_INFINITY:
+            with open("/proc/self/statm", "rb") as f:
+                used = int(f.read().split()[0]) * page
+            limits.append(soft - used)
+    except (ImportError, OSError, ValueError, IndexError):
+        pass
+    try:
+        cg = Path("/sys/fs/cgroup")
+        cap = (cg / "memory.max").read_text().strip()
+        if cap != "max":
+            limits.append(int(cap) - int((cg / "memory.current").read_text()))
+    except (OSError, ValueError):
+        pass
+    return max(0, min(limits))
+
+
+def format_bytes(n: float) -> str:
+    """``n`` bytes as a short human size (``'19.4 GiB'``)."""
+    for unit in ("B", "KiB", "MiB", "GiB", "TiB", "PiB"):
+        if abs(n) < 1024 or unit == "PiB":
+            return f"{n:.0f} {unit}" if unit == "B" else f"{n:.1f} {unit}"
+        n /= 1024
+    raise AssertionError("unreachable")
+
+
+def check_memory(label: str, what: str, need: int, advice: str, error: type[SrafError] = MapError) -> None:
+    """Refuse ``need`` bytes that exceed :func:`available_memory`, before they are spent.
+
+    The message is ``"{label}: {what} {need}, but {have} of memory is available; {advice}"``
+    (``what`` ends in its verb: ``"the samples need"``).
+    """
+    have = available_memory()
+    if need > have:
+        raise error(f"{label}: {what} {format_bytes(need)}, but {format_bytes(have)} of memory is available; {advice}")
+
+
+def check_grid_fits(label: str, shape, error: type[SrafError] = MapError) -> None:
+    """Refuse a map ``shape`` whose float64 harm grid alone exceeds :func:`available_memory` (nothing allocated)."""
+    rows, cols = (int(v) for v in shape)
+    check_memory(label, f"the harm grid of a {rows}x{cols} map alone needs",
+                 rows * cols * np.dtype(np.float64).itemsize, "use a smaller map", error)
 
 
 def _reading(path: Path, read):
@@ -514,7 +609,7 @@ def load_map(path) -> ThreatMap:
     [[0.0, 0.5], [0.25, 1.0]]
     """
     path = Path(path)
-    _check_file(path)  # a missing file is named as missing before its extension is judged
+    check_input_file(path)  # a missing file is named as missing before its extension is judged
     return _reading(path, _format(path).read)
 
 

@@ -42,7 +42,6 @@ format is described in ``docs/scenarios.md``::
 from __future__ import annotations
 
 import os
-import tomllib
 from dataclasses import dataclass, field, replace
 from pathlib import Path
 
@@ -64,6 +63,7 @@ from .fields import (
     no_unknown,
 )
 from .maps import add_obstacles_and_threats, base_map
+from .tomlfile import read_toml
 
 __all__ = ["Scenario", "ScenarioError", "load_scenario", "save_scenario", "GENERATORS"]
 
@@ -358,18 +358,7 @@ def load_scenario(path) -> Scenario:
     path = Path(path)
     if path.suffix.lower() != ".toml":
         raise ScenarioError(f"{path}: a scenario file must end in .toml")
-    try:
-        data = tomllib.loads(path.read_bytes().decode("utf-8"))
-    except FileNotFoundError:
-        raise ScenarioError(f"{path}: no such scenario file") from None
-    except IsADirectoryError:
-        raise ScenarioError(f"{path}: is a directory, not a scenario file") from None
-    except OSError as exc:
-        raise ScenarioError(f"{path}: cannot read ({exc.strerror or exc})") from None
-    except UnicodeDecodeError:
-        raise ScenarioError(f"{path}: not a text TOML file (not UTF-8)") from None
-    except tomllib.TOMLDecodeError as exc:
-        raise ScenarioError(f"{path}: invalid TOML ({str(exc).splitlines()[0]})") from None
+    data = read_toml(path, "scenario file", ScenarioError)
     return Scenario.from_dict(data, base_dir=path.parent, source=str(path))
 
 

@@ -30,9 +30,14 @@ from ...settings import (
     parse_rotation_step,
     parse_rotation_steps,
 )
+from ..mapfiles import check_grid_fits
 
-__all__ = ["ScenarioError", "GENERATORS", "SECTIONS", "FIELDS", "NULLABLE", "check_offsets", "formation_table",
-           "no_unknown"]
+__all__ = ["ScenarioError", "GENERATORS", "SECTIONS", "FIELDS", "NULLABLE", "MAX_SEED", "check_offsets",
+           "check_seed", "formation_table", "no_unknown"]
+
+#: the largest seed: seeds are stored as SQLite INTEGER (signed 64-bit) in sweep databases, so every seed
+#: (scenario, sweep) is checked against it before anything is computed
+MAX_SEED = 2**63 - 1
 
 #: map generators a scenario may name
 GENERATORS = ("paper",)
@@ -95,6 +100,27 @@ def _text(label, v) -> str:
     return v
 
 
+def check_seed(label: str, v, error: type[SrafError] = SettingsError) -> int:
+    """A random seed: an integer in ``0 .. MAX_SEED`` (numpy takes no negative seed, SQLite no larger one)."""
+    try:
+        seed = parse_int(label, v, lo=0)
+    except SettingsError as exc:
+        raise error(str(exc)) from None
+    if seed > MAX_SEED:
+        raise error(f"{label} must be at most 2**63 - 1 = {MAX_SEED}, got {seed}")
+    return seed
+
+
+def _seed(label, v) -> int:
+    return check_seed(label, v, ScenarioError)
+
+
+def _size(label, v) -> int:
+    size = _setting(parse_int, lo=1)(label, v)
+    check_grid_fits(label, (size, size), ScenarioError)
+    return size
+
+
 def _is_cell_index(x) -> bool:
     return isinstance(x, int) and not isinstance(x, bool)
 
@@ -102,6 +128,7 @@ def _is_cell_index(x) -> bool:
 def _shape(label, v) -> tuple[int, int]:
     if not (isinstance(v, (list, tuple)) and len(v) == 2 and all(_is_cell_index(x) and x > 0 for x in v)):
         raise _fail(label, f"must be [rows, cols] with positive integers, got {v!r}")
+    check_grid_fits(label, v, ScenarioError)
     return (int(v[0]), int(v[1]))
 
 
@@ -208,8 +235,8 @@ FIELDS = {
     "description": ("description", _text),
     "map_file": ("map.file", _setting(parse_path)),
     "generator": ("map.generator", _setting(parse_choice, GENERATORS, "map generator")),
-    "seed": ("map.seed", _setting(parse_int, lo=0)),
-    "size": ("map.size", _setting(parse_int, lo=1)),
+    "seed": ("map.seed", _seed),
+    "size": ("map.size", _size),
     "shape": ("map.shape", _shape),
     "obstacles": ("map.obstacles", _obstacles),
     "threats": ("threats", _threats),
