@@ -493,24 +493,11 @@ def test_docs_list_every_column_and_the_example_loads():
 # --------------------------------------------------------------------------- hostile configs and databases
 
 
-def test_hostile_config_files_are_one_line_errors(tmp_path, capsys):
-    from test_io import finishes, special_files
+def test_hostile_config_files_are_one_line_errors(tmp_path):
+    from test_io import assert_deep_toml_refused, assert_special_files_refused
 
-    deep = tmp_path / "deep.toml"
-    deep.write_text("maps = " + "[" * 2000 + "\n")
-    with pytest.raises(ConfigError) as exc:
-        load_config(deep)
-    assert str(exc.value) == f"{deep}: invalid TOML (arrays or tables nested too deeply)"
-    files, sock = special_files(tmp_path, "c.toml")
-    try:
-        fifo = files["a named pipe (FIFO)"]
-        err = finishes(load_config, fifo)  # a FIFO must not block the reader
-        assert isinstance(err, ConfigError) and str(err) == (
-            f"{fifo}: is a named pipe (FIFO), not a regular file; a config file must be a regular file")
-        err = finishes(load_config, files["a socket"])
-        assert isinstance(err, ConfigError) and "is a socket" in str(err)
-    finally:
-        sock.close()
+    assert_deep_toml_refused(tmp_path, load_config, ConfigError)
+    assert_special_files_refused(tmp_path, load_config, ConfigError, "c.toml", "config file")
 
 
 def test_sizes_that_cannot_fit_are_refused_up_front(tmp_path, monkeypatch):
@@ -609,16 +596,27 @@ def test_a_foreign_sqlite_file_is_refused_before_its_journal_mode_changes(tmp_pa
     with pytest.raises(sraf.SrafError, match=r"table 'runs' lacks column 'run_key'.*nothing was changed"):
         run_sweep(parse_config(_base()), tmp_path / "runs.sqlite", workers=1, show_progress=False)
     assert _digest(tmp_path / "runs.sqlite") == before
-    # a sound database is used as before, and one left with a WAL file is read with the runs in it
+    # a sound database is used as before, also while a writer holds runs in its WAL file
+    from sraf.experiments.store import done_keys, insert_run, open_db
+
     good = _fake_db(tmp_path / "good.sqlite", n=3)
     assert len(read_runs(good)) == 3
+    con = open_db(good)
+    try:
+        row = dict.fromkeys(COLUMN_NAMES)
+        row.update(run_key="f" * 32, run_index=3, sweep="s")
+        insert_run(con, row)
+        assert (tmp_path / "good.sqlite-wal").exists()
+        assert len(read_runs(good)) == 4 and "f" * 32 in done_keys(good)
+    finally:
+        con.close()
 
 
 def test_an_unreachable_scheduler_leaves_no_database(tmp_path, monkeypatch):
     pytest.importorskip("dask.distributed")
     from sraf.experiments import executors
 
-    monkeypatch.setattr(executors, "_CONNECT_TIMEOUT", 1)
+    monkeypatch.setattr(executors, "_CONNECT_TIMEOUT", 1, raising=False)
     db = tmp_path / "d.sqlite"
     with pytest.raises(sraf.SrafError, match=r"^--scheduler tcp://127.0.0.1:1: cannot connect"):
         run_sweep(parse_config(_base()), db, scheduler="tcp://127.0.0.1:1", show_progress=False)

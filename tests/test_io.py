@@ -129,37 +129,42 @@ def finishes(fn, *args, seconds=10.0):
     return out[0]
 
 
-def special_files(tmp_path, name):
-    """A named pipe and a Unix socket called ``name`` (in two directories), and a character device."""
+def assert_special_files_refused(tmp_path, load, error, name, what, device=True):
+    """``load`` refuses a named pipe, a socket (and ``/dev/null``) as ``what``, in one line, without blocking."""
     import socket
 
     (tmp_path / "fifo").mkdir()
     (tmp_path / "sock").mkdir()
-    fifo = tmp_path / "fifo" / name
+    fifo, sock = tmp_path / "fifo" / name, tmp_path / "sock" / name
     os.mkfifo(fifo)
-    sock = tmp_path / "sock" / name
-    s = socket.socket(socket.AF_UNIX)
-    s.bind(str(sock))
-    return {"a named pipe (FIFO)": fifo, "a socket": sock, "a character device": "/dev/null"}, s
+    with socket.socket(socket.AF_UNIX) as s:
+        s.bind(str(sock))
+        files = {"a named pipe (FIFO)": fifo, "a socket": sock} | ({"a character device": "/dev/null"} if device else {})
+        for kind, path in files.items():
+            exc = finishes(load, path)  # a FIFO must not block the reader
+            assert isinstance(exc, error) and str(exc) == (
+                f"{path}: is {kind}, not a regular file; a {what} must be a regular file")
+
+
+def assert_deep_toml_refused(tmp_path, load, error):
+    """``load`` reports TOML nested 2000 deep as one line, not a RecursionError."""
+    deep = tmp_path / "deep.toml"
+    deep.write_text("maps = " + "[" * 2000 + "\n")
+    with pytest.raises(error) as exc:
+        load(deep)
+    assert str(exc.value) == f"{deep}: invalid TOML (arrays or tables nested too deeply)"
 
 
 def test_special_files_are_refused_without_being_opened(tmp_path):
-    files, sock = special_files(tmp_path, "m.csv")
-    try:
-        for kind, path in files.items():
-            exc = finishes(load_map, path)
-            assert isinstance(exc, MapError) and str(exc) == (
-                f"{path}: is {kind}, not a regular file; a map file must be a regular file")
-        # a ROS map's image and harm layer too
-        write_pgm(tmp_path / "m.pgm", np.array([[254]], dtype=np.uint8))
-        os.mkfifo(tmp_path / "h.npy")
-        exc = finishes(load_map, ros_yaml(tmp_path / "m.yaml", "m.pgm", extra="harm: h.npy\n"))
-        assert isinstance(exc, MapError) and "h.npy: is a named pipe" in str(exc)
-        os.mkfifo(tmp_path / "i.pgm")
-        exc = finishes(load_map, ros_yaml(tmp_path / "i.yaml", "i.pgm"))
-        assert isinstance(exc, MapError) and "i.pgm: is a named pipe (FIFO), not a regular file; a map image" in str(exc)
-    finally:
-        sock.close()
+    assert_special_files_refused(tmp_path, load_map, MapError, "m.csv", "map file")
+    # a ROS map's image and harm layer too
+    write_pgm(tmp_path / "m.pgm", np.array([[254]], dtype=np.uint8))
+    os.mkfifo(tmp_path / "h.npy")
+    exc = finishes(load_map, ros_yaml(tmp_path / "m.yaml", "m.pgm", extra="harm: h.npy\n"))
+    assert isinstance(exc, MapError) and "h.npy: is a named pipe" in str(exc)
+    os.mkfifo(tmp_path / "i.pgm")
+    exc = finishes(load_map, ros_yaml(tmp_path / "i.yaml", "i.pgm"))
+    assert isinstance(exc, MapError) and "i.pgm: is a named pipe (FIFO), not a regular file; a map image" in str(exc)
 
 
 def test_available_memory_follows_the_address_space_limit():
@@ -561,3 +566,30 @@ def test_fuzz_ros_yaml_documents(tmp_path, doc):
     p = tmp_path / "d.yaml"
     p.write_text(yaml.safe_dump(doc))
     _load_or_maperror(p)
+
+
+def test_maps_that_cannot_fit_are_refused_before_decoding(tmp_path, monkeypatch):
+    from sraf.formats import mapfiles
+
+    np.save(tmp_path / "m.npy", np.zeros((10, 10), np.float32))
+    write_png(tmp_path / "m.png", np.zeros((10, 10), np.uint8))
+    write_pgm(tmp_path / "m.pgm", np.zeros((10, 10), np.uint8))
+    (tmp_path / "p.pgm").write_text("P2\n10 10\n255\n" + "0 " * 100)
+    for name in ("m.npy", "m.png", "m.pgm", "p.pgm"):
+        assert load_map(tmp_path / name).shape == (10, 10)
+    monkeypatch.setattr(mapfiles, "available_memory", lambda: 1000)
+    with pytest.raises(MapError, match=r"m.npy: loading its 10x10 float32 array needs 1.2 KiB, but 1000 B of memory "
+                                       r"is available; use a smaller map$"):
+        load_map(tmp_path / "m.npy")
+    for name in ("m.png", "m.pgm", "p.pgm"):
+        with pytest.raises(MapError, match=rf"{name}: decoding its 10x10 pixels needs 4.7 KiB, but 1000 B of memory "
+                                           r"is available; use a smaller map$"):
+            load_map(tmp_path / name)
+
+    def exhausted(path):
+        raise MemoryError
+
+    monkeypatch.setitem(mapfiles._FORMATS, ".csv", mapfiles._MapFormat(read=exhausted, write=None))
+    (tmp_path / "m.csv").write_text("0\n")
+    with pytest.raises(MapError, match=r"m.csv: too large to load: ran out of memory \(1000 B available\)"):
+        load_map(tmp_path / "m.csv")

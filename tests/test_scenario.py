@@ -327,23 +327,11 @@ def test_fuzz_scenario_dicts_give_a_scenario_or_a_scenario_error(doc):
 
 
 def test_hostile_scenario_files_are_one_line_errors(tmp_path):
-    from test_io import finishes, special_files
+    from test_io import assert_deep_toml_refused, assert_special_files_refused
 
-    deep = tmp_path / "deep.toml"
-    deep.write_text("a = " + "[" * 2000 + "\n")
-    with pytest.raises(ScenarioError) as exc:
-        load_scenario(deep)
-    assert str(exc.value) == f"{deep}: invalid TOML (arrays or tables nested too deeply)"
-    files, sock = special_files(tmp_path, "s.toml")
-    try:
-        for kind, path in files.items():
-            if not str(path).endswith(".toml"):
-                continue
-            err = finishes(load_scenario, path)  # a FIFO must not block the reader
-            assert isinstance(err, ScenarioError) and str(err) == (
-                f"{path}: is {kind}, not a regular file; a scenario file must be a regular file")
-    finally:
-        sock.close()
+    assert_deep_toml_refused(tmp_path, load_scenario, ScenarioError)
+    # (/dev/null is refused for its name: a scenario file must end in .toml)
+    assert_special_files_refused(tmp_path, load_scenario, ScenarioError, "s.toml", "scenario file", device=False)
     (tmp_path / "d.toml").mkdir()
     with pytest.raises(ScenarioError, match="is a directory, not a scenario file"):
         load_scenario(tmp_path / "d.toml")

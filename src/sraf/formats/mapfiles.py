@@ -129,6 +129,9 @@ def _read_npy(path: Path) -> np.ndarray:
     # corrupt header must not cost gigabytes.
     if math.prod(shape) * dtype.itemsize > data_bytes:
         raise MapError(f"{path}: header declares a {shape} array but the file is too short (truncated?)")
+    # the array as stored, and the float64 harm grid made of it
+    check_memory(str(path), f"loading its {_shape(shape)} {dtype} array needs",
+                 math.prod(shape) * (dtype.itemsize + np.dtype(np.float64).itemsize), "use a smaller map")
     try:
         return np.load(path, allow_pickle=False)
     except (ValueError, EOFError) as exc:
@@ -136,6 +139,16 @@ def _read_npy(path: Path) -> np.ndarray:
 
 
 # ----------------------------------------------------------------------------- images
+
+
+#: peak bytes a pixel costs while an image becomes a harm grid: its integer value, the float64 RGB
+#: copy that colour and alpha checks read, and the harm grid
+_BYTES_PER_PIXEL = 8 + 3 * 8 + 8 + 8
+
+
+def _check_pixels(path: Path, w: int, h: int) -> None:
+    """Refuse a ``w`` x ``h`` image whose decoding would not fit in memory (read from its header, before decoding)."""
+    check_memory(str(path), f"decoding its {w}x{h} pixels needs", w * h * _BYTES_PER_PIXEL, "use a smaller map")
 
 
 _PNM_TOKEN = re.compile(rb"(?:\s|#[^\n\r]*[\n\r])*([^\s#]+)")
@@ -164,6 +177,7 @@ def _read_pgm(path: Path) -> tuple[np.ndarray, int]:
         raise MapError(f"{path}: PGM image is {w}x{h}; it must have at least one pixel")
     if not 1 <= maxval <= 65535:
         raise MapError(f"{path}: PGM maxval {maxval} is outside 1..65535")
+    _check_pixels(path, w, h)
     n = w * h
     if magic == b"P5":
         pos += 1  # exactly one whitespace byte ends the header
@@ -196,6 +210,7 @@ def _pillow_channels(path: Path, formats) -> tuple[np.ndarray, np.ndarray | None
         with warnings.catch_warnings():
             warnings.simplefilter("error", Image.DecompressionBombWarning)
             with Image.open(path, formats=list(formats)) as img:
+                _check_pixels(path, *img.size)
                 img.load()
                 mode = img.mode
                 if mode == "P":
@@ -206,6 +221,8 @@ def _pillow_channels(path: Path, formats) -> tuple[np.ndarray, np.ndarray | None
                 arr = np.array(img)
     except (Image.DecompressionBombError, Image.DecompressionBombWarning):
         raise MapError(f"{path}: image is too large to be a map") from None
+    except MapError:
+        raise
     # Pillow's decoders raise a zoo of exception types on corrupt data (OSError,
     # SyntaxError, struct.error, zlib.error, IndexError, ...): any of them means
     # "not a readable image", which the user must hear as one clean line.
@@ -574,7 +591,8 @@ def _reading(path: Path, read):
     except OSError as exc:
         raise MapError(f"{path}: cannot read ({exc.strerror or exc})") from None
     except MemoryError:
-        raise MapError(f"{path}: too large to load") from None
+        raise MapError(f"{path}: too large to load: ran out of memory ({format_bytes(available_memory())} "
+                       "available); use a smaller map") from None
 
 
 # ----------------------------------------------------------------------------- public API
