@@ -34,6 +34,7 @@ import math
 import os
 import re
 import stat
+import sys
 import warnings
 from collections.abc import Callable
 from dataclasses import dataclass
@@ -528,7 +529,7 @@ def check_input_file(path, what: str = "map file", error: type[SrafError] = MapE
 
 def available_memory() -> int:
     """Bytes this process can still allocate: the least of free RAM, its address-space limit and its cgroup's."""
-    page = os.sysconf("SC_PAGE_SIZE")
+    page = os.sysconf("SC_PAGE_SIZE") if hasattr(os, "sysconf") else 4096
     limits = []
     try:
         with open("/proc/meminfo", "rb") as f:  # MemAvailable counts reclaimable cache, which AVPHYS_PAGES does not
@@ -536,7 +537,10 @@ def available_memory() -> int:
     except (OSError, ValueError, IndexError):
         pass
     if not limits:
-        limits.append(os.sysconf("SC_AVPHYS_PAGES") * page)
+        try:
+            limits.append(os.sysconf("SC_AVPHYS_PAGES") * page)
+        except (AttributeError, ValueError, OSError):  # pragma: no cover - not Linux: the limits below, if any
+            pass
     try:
         import resource
 
@@ -547,14 +551,18 @@ def available_memory() -> int:
             limits.append(soft - used)
     except (ImportError, OSError, ValueError, IndexError):
         pass
-    try:
-        cg = Path("/sys/fs/cgroup")
-        cap = (cg / "memory.max").read_text().strip()
-        if cap != "max":
-            limits.append(int(cap) - int((cg / "memory.current").read_text()))
-    except (OSError, ValueError):
-        pass
-    return max(0, min(limits))
+    # the cgroup's limit less its use: v2 (memory.max, "max" = none), else v1 (a huge number = none)
+    for cap_file, used_file in (("memory.max", "memory.current"),
+                                ("memory/memory.limit_in_bytes", "memory/memory.usage_in_bytes")):
+        try:
+            cg = Path("/sys/fs/cgroup")
+            cap = (cg / cap_file).read_text().strip()
+            if cap != "max" and int(cap) < 2**60:
+                limits.append(int(cap) - int((cg / used_file).read_text()))
+            break
+        except (OSError, ValueError):
+            continue
+    return max(0, min(limits)) if limits else sys.maxsize  # nothing known: refuse nothing up front
 
 
 def format_bytes(n: float) -> str:
