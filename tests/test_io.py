@@ -74,6 +74,11 @@ def test_npy_loads_real_arrays_and_refuses_others(tmp_path):
         "obj.npy": (np.array([[None]], dtype=object), "dtype object"),
         "cplx.npy": (np.array([[1j]]), "complex128"),
         "one_d.npy": (np.array([0.1, 0.2]), "2-D"),
+        # numpy counts timedelta64 as a signed integer: it must still be refused, by its name
+        "td.npy": (np.array([[0, 1]], dtype="timedelta64[s]"), r"dtype timedelta64\[s\] \(time spans\)"),
+        "dt.npy": (np.array([[0, 1]], dtype="datetime64[s]"), r"dtype datetime64\[s\] \(dates\)"),
+        "bool.npy": (np.array([[True, False]]), r"dtype bool \(booleans\)"),
+        "text.npy": (np.array([["a"]]), "dtype <U1"),
     }
     for name, (arr, fragment) in cases.items():
         np.save(tmp_path / name, arr, allow_pickle=True)
@@ -102,6 +107,78 @@ def test_missing_directory_and_unknown_extension(tmp_path, ext):
         load_map(tmp_path / "m.txt")
     with pytest.raises(MapError, match="no such map file"):  # missing is said before the extension is judged
         load_map(tmp_path / "gone.txt")
+
+
+def finishes(fn, *args, seconds=10.0):
+    """``fn(*args)``'s exception (or None), failing the test if it has not returned within ``seconds`` (it blocked)."""
+    import threading
+
+    out = []
+
+    def call():
+        try:
+            fn(*args)
+            out.append(None)
+        except Exception as exc:  # noqa: BLE001 - handed to the test
+            out.append(exc)
+
+    t = threading.Thread(target=call, daemon=True)
+    t.start()
+    t.join(seconds)
+    assert out, f"still blocked after {seconds} s"
+    return out[0]
+
+
+def assert_special_files_refused(tmp_path, load, error, name, what, device=True):
+    """``load`` refuses a named pipe, a socket (and ``/dev/null``) as ``what``, in one line, without blocking."""
+    import socket
+
+    (tmp_path / "fifo").mkdir()
+    (tmp_path / "sock").mkdir()
+    fifo, sock = tmp_path / "fifo" / name, tmp_path / "sock" / name
+    os.mkfifo(fifo)
+    with socket.socket(socket.AF_UNIX) as s:
+        s.bind(str(sock))
+        files = {"a named pipe (FIFO)": fifo, "a socket": sock} | ({"a character device": "/dev/null"} if device else {})
+        for kind, path in files.items():
+            exc = finishes(load, path)  # a FIFO must not block the reader
+            assert isinstance(exc, error) and str(exc) == (
+                f"{path}: is {kind}, not a regular file; a {what} must be a regular file")
+
+
+def assert_deep_toml_refused(tmp_path, load, error):
+    """``load`` reports TOML nested 2000 deep as one line, not a RecursionError."""
+    deep = tmp_path / "deep.toml"
+    deep.write_text("maps = " + "[" * 2000 + "\n")
+    with pytest.raises(error) as exc:
+        load(deep)
+    assert str(exc.value) == f"{deep}: invalid TOML (arrays or tables nested too deeply)"
+
+
+def test_special_files_are_refused_without_being_opened(tmp_path):
+    assert_special_files_refused(tmp_path, load_map, MapError, "m.csv", "map file")
+    # a ROS map's image and harm layer too
+    write_pgm(tmp_path / "m.pgm", np.array([[254]], dtype=np.uint8))
+    os.mkfifo(tmp_path / "h.npy")
+    exc = finishes(load_map, ros_yaml(tmp_path / "m.yaml", "m.pgm", extra="harm: h.npy\n"))
+    assert isinstance(exc, MapError) and "h.npy: is a named pipe" in str(exc)
+    os.mkfifo(tmp_path / "i.pgm")
+    exc = finishes(load_map, ros_yaml(tmp_path / "i.yaml", "i.pgm"))
+    assert isinstance(exc, MapError) and "i.pgm: is a named pipe (FIFO), not a regular file; a map image" in str(exc)
+
+
+def test_available_memory_follows_the_address_space_limit():
+    import subprocess
+    import sys
+
+    from sraf.formats.mapfiles import available_memory
+
+    assert 0 < available_memory() < 2**60
+    code = ("import resource; resource.setrlimit(resource.RLIMIT_AS, (2 << 30, resource.RLIM_INFINITY)); "
+            "from sraf.formats.mapfiles import available_memory; print(available_memory())")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True,
+                         env=os.environ | {"OMP_NUM_THREADS": "1", "NUMBA_NUM_THREADS": "1"})
+    assert 0 <= int(out.stdout) < 2 << 30
 
 
 # ----------------------------------------------------------------------------- PNG / PGM
@@ -156,7 +233,8 @@ def test_pgm_uses_its_maxval_exactly_binary_and_plain(tmp_path):
     (b"P6\n1 1\n255\n\x00\x00\x00", "colour PPM"),
     (b"P5\n2 1\n0\n\x00\x00", "maxval 0"),
     (b"P5\n2 x\n255\n\x00\x00", "non-integer"),
-    (b"P2\n2 1\n10\n3 11\n", "above its maxval"),
+    (b"P2\n2 1\n10\n3 11\n", "above its maxval 10 \\(up to 11\\)"),
+    (b"P2\n2 1\n10\n-3 4\n", r"negative pixel value \(-3\); PGM pixels are unsigned, 0..maxval 10"),
     (b"GIF89a", "not a PGM"),
 ])
 def test_bad_pgm(tmp_path, data, fragment):
@@ -488,3 +566,30 @@ def test_fuzz_ros_yaml_documents(tmp_path, doc):
     p = tmp_path / "d.yaml"
     p.write_text(yaml.safe_dump(doc))
     _load_or_maperror(p)
+
+
+def test_maps_that_cannot_fit_are_refused_before_decoding(tmp_path, monkeypatch):
+    from sraf.formats import mapfiles
+
+    np.save(tmp_path / "m.npy", np.zeros((10, 10), np.float32))
+    write_png(tmp_path / "m.png", np.zeros((10, 10), np.uint8))
+    write_pgm(tmp_path / "m.pgm", np.zeros((10, 10), np.uint8))
+    (tmp_path / "p.pgm").write_text("P2\n10 10\n255\n" + "0 " * 100)
+    for name in ("m.npy", "m.png", "m.pgm", "p.pgm"):
+        assert load_map(tmp_path / name).shape == (10, 10)
+    monkeypatch.setattr(mapfiles, "available_memory", lambda: 1000)
+    with pytest.raises(MapError, match=r"m.npy: loading its 10x10 float32 array needs 1.2 KiB, but 1000 B of memory "
+                                       r"is available; use a smaller map$"):
+        load_map(tmp_path / "m.npy")
+    for name in ("m.png", "m.pgm", "p.pgm"):
+        with pytest.raises(MapError, match=rf"{name}: decoding its 10x10 pixels needs 4.7 KiB, but 1000 B of memory "
+                                           r"is available; use a smaller map$"):
+            load_map(tmp_path / name)
+
+    def exhausted(path):
+        raise MemoryError
+
+    monkeypatch.setitem(mapfiles._FORMATS, ".csv", mapfiles._MapFormat(read=exhausted, write=None))
+    (tmp_path / "m.csv").write_text("0\n")
+    with pytest.raises(MapError, match=r"m.csv: too large to load: ran out of memory \(1000 B available\)"):
+        load_map(tmp_path / "m.csv")
