@@ -10,6 +10,7 @@ from PIL import Image
 
 import sraf
 from sraf.cli import build_parser, main
+from sraf.cli.plan import CHOICE_ROTATION_STEPS
 from sraf.model.formation import DEFAULT_FORMATION
 
 
@@ -60,7 +61,9 @@ def test_plan_formation_choice_prints_the_table(map_csv, capsys):
     path, _ = map_csv
     assert main(["plan", "--map", str(path), "--formation", "all", "--robots", "4", "--json"]) == 0
     out = json.loads(capsys.readouterr().out)
-    assert sorted(r["formation"] for r in out["table"]) == ["column", "diamond", "line", "wedge"]
+    # a choice tries rigid and quarter turns, as compare and demo do (CHOICE_ROTATION_STEPS)
+    assert sorted((r["formation"], r["rotation_step"]) for r in out["table"]) == [
+        (name, step) for name in ("column", "diamond", "line", "wedge") for step in CHOICE_ROTATION_STEPS]
     assert out["objective"] == max(r["objective"] for r in out["table"])
 
 

@@ -1,7 +1,9 @@
 """The ``sraf`` command line: a thin layer over the library.
 
 Each subcommand lives in its own module with ``register(subparsers)``; bad input
-becomes one line on stderr and exit code 2, never a traceback.
+becomes one line on stderr and exit code 2, never a traceback.  SIGTERM becomes
+:class:`Terminated` (so :func:`~sraf.formats.files.atomic_write` removes its
+temporary file) and exit code 143; running out of memory is one line and exit 2.
 """
 
 from __future__ import annotations
@@ -9,13 +11,15 @@ from __future__ import annotations
 import argparse
 import importlib
 import os
+import re
+import signal
 import sys
 import warnings
 from contextlib import contextmanager
 
 from ..errors import SrafError
 
-__all__ = ["main", "UsageError", "ArgumentParser", "reported_warnings"]
+__all__ = ["main", "UsageError", "ArgumentParser", "Terminated", "reported_warnings"]
 
 #: subcommand modules, in the order ``sraf --help`` lists them
 COMMANDS = ("plan", "compare", "demo", "simulate", "reproduce", "experiment")
@@ -25,12 +29,28 @@ class UsageError(SrafError):
     """A command-line argument is wrong."""
 
 
+class Terminated(BaseException):
+    """The process got SIGTERM: unwinds like Ctrl-C, so that no temporary or partial file is left."""
+
+
+def _rst_to_text(text: str) -> str:
+    """Help text without reStructuredText markup: ``sraf plan`` and :func:`x` read as sraf plan and x."""
+    text = re.sub(r":[a-z]+:`~?([^`]+)`", r"\1", text)
+    return re.sub(r"``([^`]+)``", r"\1", text)
+
+
 class ArgumentParser(argparse.ArgumentParser):
-    """argparse that reports a bad argument in one line (exit 2) instead of usage + error."""
+    """argparse that reports a bad argument in one line (exit 2) instead of usage + error.
+
+    Descriptions are often a module's docstring; ``--help`` shows them without RST markup.
+    """
 
     def error(self, message):  # noqa: D401 - argparse hook
         sub = self.prog.removeprefix("sraf").strip()
         raise UsageError(f"{sub}: {message}" if sub else message)
+
+    def format_help(self) -> str:
+        return _rst_to_text(super().format_help())
 
 
 @contextmanager
@@ -67,11 +87,30 @@ def build_parser() -> ArgumentParser:
     return parser
 
 
+def _terminate(signum, frame):
+    raise Terminated
+
+
+@contextmanager
+def _sigterm_raises():
+    """While the block runs, SIGTERM raises :class:`Terminated` (where a handler can be installed)."""
+    try:
+        previous = signal.signal(signal.SIGTERM, _terminate)
+    except ValueError:  # not the main thread: leave signals alone
+        yield
+        return
+    try:
+        yield
+    finally:
+        signal.signal(signal.SIGTERM, previous)
+
+
 def main(argv=None) -> int:
     """Entry point of the ``sraf`` console script."""
     try:
-        args = build_parser().parse_args(argv)
-        return int(args.func(args) or 0)
+        with _sigterm_raises():
+            args = build_parser().parse_args(argv)
+            return int(args.func(args) or 0)
     except SrafError as exc:
         print(f"sraf: error: {exc}", file=sys.stderr)
         return 2
@@ -82,9 +121,17 @@ def main(argv=None) -> int:
         where = f"{exc.filename}: " if getattr(exc, "filename", None) else ""
         print(f"sraf: error: {where}{exc.strerror or exc}", file=sys.stderr)
         return 2
+    except MemoryError as exc:
+        detail = f": {exc}" if str(exc) else ""
+        print(f"sraf: error: out of memory{detail}; try a smaller map, fewer robots or rotation layers, "
+              "or the discrete model", file=sys.stderr)
+        return 2
     except KeyboardInterrupt:
         print("sraf: interrupted", file=sys.stderr)
         return 130
+    except Terminated:
+        print("sraf: terminated", file=sys.stderr)
+        return 143
 
 
 if __name__ == "__main__":  # pragma: no cover

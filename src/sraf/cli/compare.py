@@ -3,11 +3,11 @@
 ``sraf compare --map FILE`` or ``sraf compare SCENARIO.toml`` (its map, threats,
 start, goal and options; flags override it).  Every combination of the
 candidate formations (``--formation``: default every built-in for the team
-size), rotation steps (``--rotation-steps``), team criteria (``--teams``), path
-criteria (``--paths``) and models (``--models``) is planned on the same map,
-start and goal, and the table lists them best first.  A list flag's default is
-its singular flag (``--rotation-step 45``, ``--team tsvi``, ...) when given,
-else the scenario file's value, else ``0,90`` / ``tspr`` / ``pts`` / ``discrete``.
+size), rotation steps (``--rotation-step``), team criteria (``--team``), path
+criteria (``--path``) and models (``--model``), each flag a comma list, is
+planned on the same map, start and goal, and the table lists them best first.
+A flag left out takes the scenario file's value, else ``0,90`` / ``tspr`` /
+``pts`` / ``discrete``.
 """
 
 from __future__ import annotations
@@ -20,15 +20,20 @@ from ..errors import SettingsError
 from ..numbers import fmt_prob
 from ..progress import progress
 from ..search.ranking import SORT_KEYS, Comparison, compare
-from ..settings import MODELS, PATH_CRITERIA, TEAM_CRITERIA, PlanSettings, parse_choice, parse_rotation_step
+from ..settings import MODELS, PATH_CRITERIA, TEAM_CRITERIA, parse_choice
 from . import UsageError, reported_warnings
-from .outputs import figure_path
-from .plan import add_plan_arguments, given_flags, scenario_from_args
+from .outputs import Target, check_targets, figure_path
+from .plan import (
+    add_plan_arguments,
+    add_scenario_arguments,
+    flag_name,
+    given_flags,
+    parse_rotation_steps,
+    scenario_from_args,
+    scenario_inputs,
+)
 
-__all__ = ["register", "run", "format_table", "CHOICE_ROTATION_STEPS"]
-
-#: rotation steps compared when neither a flag nor a scenario file names any: rigid and quarter turns
-CHOICE_ROTATION_STEPS = (0, 90)
+__all__ = ["register", "run", "format_table"]
 
 
 def format_table(cmp: Comparison) -> str:
@@ -47,65 +52,64 @@ def format_table(cmp: Comparison) -> str:
     return "\n".join(lines) + "\n"
 
 
-def _degrees(label: str, text: str) -> int:
-    try:
-        step = int(text)
-    except ValueError:
-        raise UsageError(f"{label}: {text!r} is not a whole number of degrees") from None
-    return parse_rotation_step(label, step)
-
-
-#: singular flag's dest, list flag's dest, parser of one item (label, text) -> value
+#: the criteria flags that take a comma list here (dest), their hidden plural aliases, the parser of one item
 _LISTS = (
-    ("rotation_step", "rotation_steps", _degrees),
     ("team", "teams", lambda label, x: parse_choice(label, x, TEAM_CRITERIA, "team criterion")),
     ("path", "paths", lambda label, x: parse_choice(label, x, PATH_CRITERIA, "path criterion")),
     ("model", "models", lambda label, x: parse_choice(label, x, MODELS, "model")),
 )
+#: every plural spelling of earlier versions (``--rotation-steps 0,90``), kept working but not shown in --help
+_ALIASES = (("rotation_step", "rotation_steps"),) + tuple((single, plural) for single, plural, _ in _LISTS)
 
 
-def _lists(args) -> dict[str, list]:
-    """The list flags given (``--teams tspr,tsvi`` -> ``{"teams": ["tspr", "tsvi"]}``), parsed, without repeats."""
-    given = given_flags(args)
-    out = {}
-    for single, plural, parse in _LISTS:
+def _take_aliases(args) -> None:
+    """Move a plural alias (``--teams``) onto its flag (``--team``), as if that had been typed."""
+    for single, plural in _ALIASES:
         text = getattr(args, plural)
         if text is None:
             continue
         flag, other = "--" + plural.replace("_", "-"), "--" + single.replace("_", "-")
-        if single in given:
+        if single in given_flags(args):
             raise UsageError(f"sraf compare: give {other} or {flag}, not both")
-        items = [x.strip() for x in text.split(",") if x.strip()]
+        setattr(args, single, text)
+        args.given_flags = given_flags(args) | {single}
+        args.flag_names = dict(getattr(args, "flag_names", None) or {}) | {single: flag}
+
+
+def _lists(args) -> dict[str, list]:
+    """The criteria lists given (``--team tspr,tsvi`` -> ``{"teams": ["tspr", "tsvi"]}``), parsed, without repeats.
+
+    They are taken out of the planning flags: the scenario keeps its own value, the lists say what to try.
+    """
+    out = {}
+    for single, plural, parse in _LISTS:
+        if single not in given_flags(args):
+            continue
+        flag = flag_name(args, single)
+        items = [x.strip() for x in getattr(args, single).split(",") if x.strip()]
         if not items:
             raise UsageError(f"sraf compare: {flag} is empty; give a comma-separated list")
         try:
             out[plural] = list(dict.fromkeys(parse(f"sraf compare: {flag}", x) for x in items))
         except SettingsError as exc:
             raise UsageError(str(exc)) from None
+        args.given_flags = given_flags(args) - {single}
     return out
 
 
 def register(sub) -> None:
     p = sub.add_parser("compare", help="plan every formation x rotation x criteria named and rank them",
                        description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    p.add_argument("scenario", nargs="?", metavar="SCENARIO.toml",
-                   help="scenario file (map, threats, start/goal, criteria); flags override it")
-    p.add_argument("--map", default=None, metavar="FILE", help="map file (replaces the scenario's map)")
-    add_plan_arguments(p)  # only the flags typed count (given_flags): compare's defaults are its own
-    d = PlanSettings()
-    g = p.add_argument_group("candidates (comma-separated lists)")
-    g.add_argument("--rotation-steps", metavar="DEG,...",
-                   help=f"rotation steps to try (default {','.join(map(str, CHOICE_ROTATION_STEPS))})")
-    g.add_argument("--teams", metavar="LIST", help=f"team criteria: {','.join(TEAM_CRITERIA)} (default {d.team})")
-    g.add_argument("--paths", metavar="LIST", help=f"path criteria: {','.join(PATH_CRITERIA)} (default {d.path})")
-    g.add_argument("--models", metavar="LIST", help=f"models: {','.join(MODELS)} (default {d.model})")
+    add_scenario_arguments(p, "compare")
+    add_plan_arguments(p, lists=True)  # only the flags typed count (given_flags): compare's defaults are its own
+    for _, plural in _ALIASES:
+        p.add_argument("--" + plural.replace("_", "-"), default=None, help=argparse.SUPPRESS)
     p.add_argument("--sort", choices=SORT_KEYS, default=None,
                    help="rank by this (default: objective for one team and path criterion, else team_survival)")
     p.add_argument("--json", action="store_true", help="print one JSON object: sort, table, best plan")
     p.add_argument("--plot", type=figure_path, metavar="FILE",
                    help="figure of the best plans side by side (.png, .svg, .pdf)")
     p.add_argument("--plot-top", type=int, default=4, metavar="N", help="plans in the --plot figure (default 4)")
-    p.add_argument("--quiet", "-q", action="store_true", help="no progress bar on the terminal")
     p.set_defaults(func=run)
 
 
@@ -114,18 +118,19 @@ def run(args) -> int:
         raise UsageError(f"sraf compare: --plot-top must be at least 1, got {args.plot_top}")
     if args.scenario is None and args.map is None:
         raise UsageError("sraf compare: no map; give a scenario file (sraf compare SCENARIO.toml) or --map FILE")
-    lists = _lists(args)  # before any file is read
-    sc = scenario_from_args(args)
-    given = given_flags(args)
-    if "formation" not in given and sc.candidates is None:
+    _take_aliases(args)
+    if "rotation_step" in given_flags(args):  # a bad step is refused before any file is read
+        parse_rotation_steps(f"sraf compare: {flag_name(args, 'rotation_step')}", args.rotation_step)
+    lists = _lists(args)
+    sc = scenario_from_args(args, choice=True)
+    if "formation" not in given_flags(args) and sc.candidates is None:
         # compare's default: every built-in for the team size (a file's one formation is not a restriction)
         sc = sc.updated(formation=None, candidates="all")
-    steps = lists.get("rotation_steps")
-    if steps is None and args.scenario is None and "rotation_step" not in given:
-        steps = list(CHOICE_ROTATION_STEPS)
     tmap = sc.threat_map()
+    targets = [Target("--plot", str(args.plot))] if args.plot is not None else []
+    check_targets(targets, scenario_inputs(args, sc, tmap))
     with reported_warnings():
-        cands = sc.candidate_settings(rotation_steps=steps, teams=lists.get("teams"), paths=lists.get("paths"),
+        cands = sc.candidate_settings(teams=lists.get("teams"), paths=lists.get("paths"),
                                       models=lists.get("models"))
         with progress(len(cands), "compare", not args.quiet) as bar:
             cmp = compare(tmap, cands, sort=args.sort, on_progress=lambda: bar.update(1))

@@ -1,6 +1,6 @@
 """``sraf experiment``: run a parameter sweep into SQLite (resumable, parallel), or report on one.
 
-``sraf experiment CONFIG.toml [--db FILE] [--workers N] [--scheduler ADDRESS|local] [--quiet]``
+``sraf experiment CONFIG.toml [--db FILE] [--workers N] [--scheduler ADDRESS|local] [-q]``
 computes the runs of the sweep that are not yet in the database;
 ``sraf experiment --report DB [--out DIR]`` prints summary tables and writes
 ``summary.csv`` and ``summary.png``.  See docs/experiments.md.
@@ -13,6 +13,10 @@ from pathlib import Path
 
 from ..experiments import load_config, report, run_sweep
 from . import UsageError
+from .outputs import Target, check_targets
+
+#: the files ``--report DB --out DIR`` writes into DIR
+REPORT_FILES = ("summary.csv", "summary.png")
 
 __all__ = ["register", "run"]
 
@@ -29,7 +33,7 @@ def register(sub) -> None:
                    help="local processes, or Dask workers with --scheduler local (default: CPUs; 1 = serial)")
     p.add_argument("--scheduler", metavar="ADDRESS|local",
                    help="run on a Dask cluster: a scheduler address, or 'local' for a local cluster")
-    p.add_argument("--quiet", action="store_true", help="no progress bar or summary line")
+    p.add_argument("--quiet", "-q", action="store_true", help="no progress bar or summary line")
     p.add_argument("--report", metavar="DB", help="summarise a database instead of running a sweep")
     p.add_argument("--out", metavar="DIR", help="with --report: directory for summary.csv and summary.png "
                                                 "(default: DB's name + '-report' beside it)")
@@ -42,6 +46,7 @@ def run(args) -> int:
             raise UsageError("sraf experiment: give either CONFIG.toml or --report DB, not both")
         db = Path(args.report)
         out = Path(args.out) if args.out else db.with_name(db.stem + "-report")
+        check_targets([Target("--out", str(out), "dir", REPORT_FILES)], [("the database", db)])
         rep = report(db, out)
         sys.stdout.write(rep.text)
         for f in rep.files:
@@ -55,6 +60,9 @@ def run(args) -> int:
         raise UsageError(f"sraf experiment: --workers must be at least 1, got {args.workers}")
     sweep = load_config(args.config)
     db = Path(args.db) if args.db else Path(args.config).with_suffix(".sqlite")
+    maps = sorted({run.map_path for run in sweep.runs if run.map_path is not None})
+    check_targets([Target("--db", str(db))], [("the sweep configuration", args.config)]
+                  + [("the sweep's map", m) for m in maps])
     outcome = run_sweep(sweep, db, workers=args.workers, scheduler=args.scheduler, show_progress=not args.quiet)
     if not args.quiet:
         print(f"sweep {sweep.name}: {outcome.total} run(s), {outcome.skipped} already done, "

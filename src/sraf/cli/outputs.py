@@ -5,20 +5,28 @@ Each output is a row of :data:`OUTPUTS`: its flag, the check of its file name
 directory or a missing optional dependency is reported before any planning
 work is done) and its writer (run by :func:`write_outputs` after a successful
 plan, each file atomically).  A new kind of output file is one more row.
+
+:func:`check_targets` is the one check, before any planning work, of every
+output a command will write (these and the others: ``--save-scenario``,
+``simulate --gif/--world``, ``experiment --db/--out``): none may name an input
+file or another output, and each must be writable.
 """
 
 from __future__ import annotations
 
 import argparse
-from collections.abc import Callable
+import os
+import shutil
+from collections.abc import Callable, Iterable
 from dataclasses import dataclass, field
 from pathlib import Path
 
 from ..errors import SrafError
 from ..progress import progress
+from . import UsageError
 
-__all__ = ["OUTPUTS", "OutputFlag", "add_output_arguments", "write_outputs", "figure_path"]
-
+__all__ = ["OUTPUTS", "OutputFlag", "Target", "add_output_arguments", "write_outputs", "figure_path",
+           "output_targets", "check_targets", "map_inputs"]
 
 
 def _as_type(check, what: str):
@@ -120,15 +128,116 @@ OUTPUTS = (
 figure_path = next(out for out in OUTPUTS if out.flag == "--plot").type
 
 
+def _same_file(a, b) -> bool:
+    """True when paths ``a`` and ``b`` name one file (through symlinks, ``..`` and hard links)."""
+    if os.path.realpath(a) == os.path.realpath(b):
+        return True
+    try:
+        return os.path.samefile(a, b)
+    except OSError:  # one of them does not exist (yet)
+        return False
+
+
+def _both_name(first: str, second: str, path) -> str:
+    return f"{first} and {second} both name {path}; give each output its own file"
+
+
 class _OutputFile(argparse.Action):
     """Store an output path, refusing one that another output flag already names."""
 
     def __call__(self, parser, namespace, values, option_string=None):
         for out in OUTPUTS:
             prev = getattr(namespace, out.dest, None)
-            if out.dest != self.dest and prev is not None and Path(prev).resolve() == Path(values).resolve():
-                parser.error(f"{out.flag} and {option_string} both name {values}; give each output its own file")
+            if out.dest != self.dest and prev is not None and _same_file(prev, values):
+                parser.error(_both_name(out.flag, option_string, values))
         setattr(namespace, self.dest, values)
+
+
+@dataclass(frozen=True)
+class Target:
+    """One output a command will write: the flag that names it, the user's path, and what it is.
+
+    ``kind`` is ``"file"`` (written atomically; its directory must exist),
+    ``"new-dir"`` (a directory that must not exist yet, e.g. a ROS bag) or
+    ``"dir"`` (created if missing; ``files`` are the names written into it).
+    """
+
+    flag: str
+    path: str
+    kind: str = "file"
+    files: tuple[str, ...] = ()
+
+    def written(self) -> tuple[str, ...]:
+        """The paths this output writes (a directory's files, or the path itself)."""
+        if self.kind == "dir":
+            return tuple(os.path.join(self.path, f) for f in self.files)
+        return (self.path,)
+
+
+def output_targets(args) -> list[Target]:
+    """The targets of the :data:`OUTPUTS` flags given (a bag is a new directory)."""
+    return [Target(out.flag, str(getattr(args, out.dest)), "new-dir" if out.flag == "--bag" else "file")
+            for out in OUTPUTS if getattr(args, out.dest, None) is not None]
+
+
+def map_inputs(tmap, map_file=None) -> list[tuple[str, str]]:
+    """The files a map was read from, as ``(what, path)``: the map file, a ROS map's image and harm layer."""
+    found = [("the map", map_file)] if map_file is not None else []
+    meta = getattr(tmap, "meta", None) or {}
+    found += [(what, meta[key]) for key, what in (("image", "the map's image"), ("harm_layer", "the map's harm layer"))
+              if meta.get(key)]
+    return found
+
+
+def _writable_dir(flag: str, path, directory: Path) -> None:
+    if not directory.is_dir():
+        raise UsageError(f"{flag} {path}: directory {str(directory)!r} does not exist")
+    if not os.access(directory, os.W_OK | os.X_OK):
+        raise UsageError(f"{flag} {path}: directory {str(directory)!r} is not writable")
+
+
+def _nearest_existing(path: Path) -> Path:
+    path = path.absolute()
+    while not path.exists() and path != path.parent:
+        path = path.parent
+    return path
+
+
+def check_targets(targets: Iterable[Target], inputs: Iterable[tuple[str, str | os.PathLike]] = ()) -> None:
+    """Refuse, before any work is done, outputs that would overwrite an input or each other, or cannot be written.
+
+    ``inputs`` are ``(what, path)`` pairs (``("the map", "m.png")``).  Each
+    message is one line naming the user's paths, never a temporary file.
+    """
+    targets = list(targets)
+    inputs = [(what, str(path)) for what, path in inputs if path is not None]
+    seen: list[tuple[str, str]] = []
+    for t in targets:
+        for written in t.written():
+            for what, path in inputs:
+                if _same_file(written, path):
+                    raise UsageError(f"{t.flag} {t.path} would overwrite {what} {path}; choose another output file")
+            for flag, prev in seen:
+                if _same_file(written, prev):
+                    raise UsageError(_both_name(flag, t.flag, t.path))
+            seen.append((t.flag, written))
+        path = Path(t.path)
+        parent = path.parent if str(path.parent) else Path(".")
+        if t.kind == "new-dir":
+            if path.exists() or path.is_symlink():
+                raise UsageError(f"{t.flag} {t.path}: already exists; give a new directory name")
+            _writable_dir(t.flag, t.path, parent)
+        elif t.kind == "dir":
+            if path.exists() and not path.is_dir():
+                raise UsageError(f"{t.flag} {t.path}: exists and is not a directory")
+            base = _nearest_existing(path)
+            if not base.is_dir():
+                raise UsageError(f"{t.flag} {t.path}: {str(base)!r} is not a directory")
+            _writable_dir(t.flag, t.path, base)
+        else:
+            if path.is_dir():
+                raise UsageError(f"{t.flag} {t.path}: is a directory; give a file name")
+            _writable_dir(t.flag, t.path, parent)
 
 
 def add_output_arguments(p) -> None:
@@ -141,7 +250,23 @@ def add_output_arguments(p) -> None:
 
 
 def write_outputs(args, result, tmap) -> None:
-    """Write the files the output flags ask for (the best plan when several formations were compared)."""
-    for out in OUTPUTS:
-        if getattr(args, out.dest, None) is not None:
-            out.write(args, result, tmap)
+    """Write the files the output flags ask for (the best plan when several formations were compared).
+
+    All or none: when one fails (or the run is interrupted), the new ones already written are removed.
+    """
+    written: list[Path] = []
+    try:
+        for out in OUTPUTS:
+            value = getattr(args, out.dest, None)
+            if value is not None:
+                existed = Path(value).exists()
+                out.write(args, result, tmap)
+                if not existed:
+                    written.append(Path(value))
+    except BaseException:
+        for path in written:
+            if path.is_dir() and not path.is_symlink():
+                shutil.rmtree(path, ignore_errors=True)
+            else:
+                path.unlink(missing_ok=True)
+        raise

@@ -18,15 +18,30 @@ from ..numbers import fmt_prob
 from ..progress import progress
 from ..search.planner import PlanResult
 from ..search.ranking import Choice
-from ..settings import CONNECTIVITIES, MODELS, PATH_CRITERIA, SIDES, TEAM_CRITERIA, PlanSettings
+from ..settings import (
+    CONNECTIVITIES,
+    MODELS,
+    PATH_CRITERIA,
+    SIDES,
+    TEAM_CRITERIA,
+    PlanSettings,
+    parse_rotation_step,
+)
 from . import UsageError, reported_warnings
-from .outputs import add_output_arguments, write_outputs
+from .outputs import Target, add_output_arguments, check_targets, map_inputs, output_targets, write_outputs
 
-__all__ = ["register", "add_plan_arguments", "format_plan", "given_flags", "scenario_from_args",
+__all__ = ["register", "add_plan_arguments", "add_scenario_arguments", "format_plan", "given_flags", "flag_name",
+           "scenario_from_args", "scenario_inputs", "parse_rotation_steps", "CHOICE_ROTATION_STEPS",
            "PROGRESS_POSES"]
 
 #: ``sraf plan`` shows a spinner on a terminal when the lattice has more poses than this
 PROGRESS_POSES = 1_000_000
+
+
+#: rotation steps tried when a command chooses among formations (``plan --formation all``,
+#: ``compare``, ``demo``) and neither ``--rotation-step`` nor a scenario file names any:
+#: rigid and quarter turns
+CHOICE_ROTATION_STEPS = (0, 90)
 
 
 class _Given(argparse.Action):
@@ -37,6 +52,9 @@ class _Given(argparse.Action):
         given = set(getattr(namespace, "given_flags", ()) or ())
         given.add(self.dest)
         namespace.given_flags = given
+        names = dict(getattr(namespace, "flag_names", None) or {})
+        names[self.dest] = option_string
+        namespace.flag_names = names
 
 
 def given_flags(args) -> set[str]:
@@ -44,33 +62,80 @@ def given_flags(args) -> set[str]:
     return set(getattr(args, "given_flags", ()) or ())
 
 
+def flag_name(args, dest: str) -> str:
+    """The flag the user typed for ``dest`` (``--rotation-steps`` for the alias), for messages."""
+    return (getattr(args, "flag_names", None) or {}).get(dest) or "--" + dest.replace("_", "-")
+
+
 def _choices(options) -> str:
     return " | ".join(map(str, options))
 
 
-def add_plan_arguments(p) -> None:
+def parse_rotation_steps(label: str, text) -> int | tuple[int, ...]:
+    """``--rotation-step``: one step (``90``), or a comma list (``0,90``) to choose among."""
+    if not isinstance(text, str):
+        return parse_rotation_step(label, text)
+    items = [x.strip() for x in text.split(",")]
+    if not any(items):
+        raise UsageError(f"{label} is empty; give degrees, e.g. 90 or 0,90")
+    steps = []
+    for item in items:
+        if not item:
+            continue
+        try:
+            step = int(item)
+        except ValueError:
+            raise UsageError(f"{label}: {item!r} is not a whole number of degrees") from None
+        steps.append(parse_rotation_step(label, step))
+    steps = list(dict.fromkeys(steps))
+    return steps[0] if len(items) == 1 else tuple(steps)
+
+
+def add_plan_arguments(p, *, lists: bool = False) -> None:
     """The planning flags of DESIGN.md section 3 (shared by the commands that plan).
 
     Defaults are the library's (:class:`~sraf.settings.PlanSettings`);
-    :func:`given_flags` tells which were typed.
+    :func:`given_flags` tells which were typed.  With ``lists`` (``sraf
+    compare``) ``--team``, ``--path`` and ``--model`` take comma lists too;
+    ``--rotation-step`` always does (a list is a choice among them).
     """
     d = PlanSettings()
     f = d.formation
+    many = " (a comma list: each is tried)" if lists else ""
     p.add_argument("--formation", default=DEFAULT_FORMATION, action=_Given,
                    help=f"{_choices(BUILTINS)} | 'r,c;r,c;...' offsets | a comma list of names | all")
     p.add_argument("--robots", type=int, default=None, action=_Given,
                    help=f"team size for a built-in formation (default {DEFAULT_ROBOTS})")
     p.add_argument("--spacing", type=int, default=f.spacing, action=_Given,
                    help=f"multiplies every offset (default {f.spacing})")
-    p.add_argument("--rotation-step", type=int, default=f.rotation_step, metavar="DEG", action=_Given,
-                   help=f"0 = rigid; 90, 45 or another divisor of 360 (default {f.rotation_step})")
-    p.add_argument("--connectivity", type=int, choices=CONNECTIVITIES, default=d.connectivity, action=_Given)
-    p.add_argument("--team", default=d.team, action=_Given, help=f"{_choices(TEAM_CRITERIA)} (default {d.team})")
-    p.add_argument("--path", default=d.path, action=_Given, help=f"{_choices(PATH_CRITERIA)} (default {d.path})")
-    p.add_argument("--model", default=d.model, action=_Given, help=f"{_choices(MODELS)} (default {d.model})")
+    p.add_argument("--sensing-range", type=float, default=None, metavar="CELLS", action=_Given,
+                   help="robots see each other within this Chebyshev distance; the formation must be "
+                        "connected at it (default: the spacing)")
+    p.add_argument("--rotation-step", default=f.rotation_step, metavar="DEG[,DEG...]", action=_Given,
+                   help="0 = rigid; 90, 45 or another divisor of 360; a comma list tries each (default "
+                        f"{f.rotation_step}; {','.join(map(str, CHOICE_ROTATION_STEPS))} when choosing among "
+                        "formations)")
+    p.add_argument("--connectivity", type=int, choices=CONNECTIVITIES, default=d.connectivity, action=_Given,
+                   help=f"moves per step: 4 (no diagonals) or 8 (default {d.connectivity})")
+    p.add_argument("--team", default=d.team, action=_Given,
+                   help=f"{_choices(TEAM_CRITERIA)}{many} (default {d.team})")
+    p.add_argument("--path", default=d.path, action=_Given,
+                   help=f"{_choices(PATH_CRITERIA)}{many} (default {d.path})")
+    p.add_argument("--model", default=d.model, action=_Given,
+                   help=f"{_choices(MODELS)}{many} (default {d.model})")
     p.add_argument("--start", default=d.start, action=_Given,
                    help=f"R,C or a side: {_choices(SIDES)} (default {d.start})")
     p.add_argument("--goal", default=d.goal, action=_Given, help=f"R,C or a side (default {d.goal})")
+    p.add_argument("--quiet", "-q", action="store_true", help="no progress display on the terminal")
+
+
+def add_scenario_arguments(p, command: str) -> None:
+    """The positional ``SCENARIO.toml`` and ``--map FILE`` of every command that plans a scenario."""
+    p.add_argument("scenario", nargs="?", metavar="SCENARIO.toml",
+                   help="scenario file (map, threats, formation, criteria, start/goal); flags override it")
+    p.add_argument("--map", default=None, metavar="FILE",
+                   help=f"map file ({', '.join(MAP_SUFFIXES)}; see docs/maps.md); replaces the scenario's map")
+    p.set_defaults(command_name=f"sraf {command}")
 
 
 def register(sub) -> None:
@@ -79,14 +144,9 @@ def register(sub) -> None:
                                    "'sraf plan SCENARIO.toml' runs a scenario file; --map and the planning flags "
                                    "override what it says (--map replaces its whole [map] table; its threats still "
                                    "apply).")
-    p.add_argument("scenario", nargs="?", metavar="SCENARIO.toml",
-                   help="scenario file (map, threats, formation, criteria, start/goal); flags override it")
-    p.add_argument("--map", default=None, metavar="FILE",
-                   help="map file: .csv (harm, first line = row 0), .npy, .png/.pgm (harm = pixel/max), "
-                        ".yaml (ROS map_server)")
+    add_scenario_arguments(p, "plan")
     add_plan_arguments(p)
     p.add_argument("--json", action="store_true", help="print one JSON object instead of a summary")
-    p.add_argument("--quiet", "-q", action="store_true", help="no progress display on the terminal")
     p.add_argument("--save-scenario", metavar="FILE.toml", default=None, type=_toml_path,
                    help="after a successful plan, write the settings used as a scenario file")
     add_output_arguments(p)
@@ -105,7 +165,8 @@ def _toml_path(value: str) -> str:
 
 
 #: planning flags (argparse dest) that set the Scenario field of the same name; errors name the flag
-_FLAG_FIELDS = ("robots", "spacing", "rotation_step", "connectivity", "team", "path", "model", "start", "goal")
+_FLAG_FIELDS = ("robots", "spacing", "sensing_range", "rotation_step", "connectivity", "team", "path", "model",
+                "start", "goal")
 
 
 def _is_choice(spec: str) -> bool:
@@ -114,23 +175,29 @@ def _is_choice(spec: str) -> bool:
     return s == "all" or ("," in s and not any(ch.isdigit() for ch in s))
 
 
-def scenario_from_args(args) -> Scenario:
+def scenario_from_args(args, *, choice: bool = False) -> Scenario:
     """The scenario a planning command runs: the positional ``SCENARIO.toml`` (if any) overridden by the flags.
 
     Commands that share :func:`add_plan_arguments` (and ``--map``, and
-    optionally a positional ``scenario``) can call this too.
+    optionally a positional ``scenario``) can call this too.  A run that
+    chooses among formations (``choice``, or a scenario naming several) tries
+    :data:`CHOICE_ROTATION_STEPS` unless ``--rotation-step`` or a scenario file
+    says otherwise.
     """
+    command = getattr(args, "command_name", "sraf plan")
     path = getattr(args, "scenario", None)
     if path is not None:
         if path.lower().endswith(MAP_SUFFIXES):
-            raise UsageError(f"sraf plan: {path} looks like a map file; use --map {path} "
+            raise UsageError(f"{command}: {path} looks like a map file; use --map {path} "
                              "(the positional argument is a scenario .toml)")
         sc = load_scenario(path)
     else:
-        sc = Scenario(source="sraf plan")
+        sc = Scenario(source=command)
     given = given_flags(args)
     changes = {dest: getattr(args, dest) for dest in _FLAG_FIELDS if dest in given}
-    labels = {dest: "--" + dest.replace("_", "-") for dest in changes}
+    labels = {dest: flag_name(args, dest) for dest in changes}
+    if "rotation_step" in changes:
+        changes["rotation_step"] = parse_rotation_steps(labels["rotation_step"], changes["rotation_step"])
     if "formation" in given:
         labels["formation"] = labels["candidates"] = "--formation"
         if _is_choice(args.formation):
@@ -141,16 +208,28 @@ def scenario_from_args(args) -> Scenario:
         changes.update(map_file=args.map, generator=None, seed=None, size=None, shape=None, obstacles=())
         labels["map_file"] = "--map"
     sc = sc.updated(labels, **changes)
+    if (choice or sc.candidates is not None) and path is None and "rotation_step" not in given:
+        sc = sc.updated(rotation_step=CHOICE_ROTATION_STEPS)
     if not sc.has_map:
         if path is not None:
             raise UsageError(f"{path}: no map; give a [map] table (file, generator or shape) or --map FILE")
-        raise UsageError("sraf plan: no map; give a scenario file (sraf plan SCENARIO.toml) or --map FILE")
+        raise UsageError(f"{command}: no map; give a scenario file ({command} SCENARIO.toml) or --map FILE")
     return sc
+
+
+def scenario_inputs(args, sc: Scenario, tmap) -> list[tuple[str, str]]:
+    """The files a scenario run reads (no output may name one): the scenario file, the map and its parts."""
+    found = [("the scenario file", args.scenario)] if getattr(args, "scenario", None) is not None else []
+    return found + map_inputs(tmap, sc.map_file)
 
 
 def run(args) -> int:
     sc = scenario_from_args(args)
     tmap = sc.threat_map()
+    targets = output_targets(args)
+    if args.save_scenario is not None:
+        targets.append(Target("--save-scenario", args.save_scenario))
+    check_targets(targets, scenario_inputs(args, sc, tmap))
     n_poses = sc.poses_estimate(tmap.shape)
     show = not args.quiet and n_poses > PROGRESS_POSES
     # The kernel has no progress hook: a spinner tells the user it is alive.

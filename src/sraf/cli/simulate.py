@@ -1,27 +1,31 @@
-"""``sraf simulate``: plan, then replay the plan in IR-SIM and measure the exposure the robots drove."""
+"""``sraf simulate``: plan, then replay the plan in IR-SIM and measure the exposure the robots drove.
+
+``sraf simulate SCENARIO.toml`` or ``sraf simulate --map FILE``, with the planning
+flags of ``sraf plan`` (one formation: a replay drives one plan).
+"""
 
 from __future__ import annotations
 
+import argparse
 import json
 import sys
 
 from ..evaluate.exposure import DEFAULT_N_POINTS, DEFAULT_N_TIME, exact_exposure, sampled_exposure
 from ..evaluate.replay import KINEMATICS, replay
 from ..formats.files import atomic_write
-from ..formats.mapfiles import MAP_SUFFIXES
 from ..numbers import json_float
 from ..search.planner import run_plan
 from . import UsageError
-from .plan import add_plan_arguments, scenario_from_args
+from .outputs import OUTPUTS, Target, check_targets
+from .plan import add_plan_arguments, add_scenario_arguments, scenario_from_args, scenario_inputs
 
 __all__ = ["register", "run"]
 
 
 def register(sub) -> None:
     p = sub.add_parser("simulate", help="replay a plan in the IR-SIM robot simulator and measure its exposure",
-                       description=__doc__)
-    p.add_argument("--map", required=True, metavar="FILE",
-                   help=f"harm map in any map format ({', '.join(MAP_SUFFIXES)}; see docs/maps.md)")
+                       description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    add_scenario_arguments(p, "simulate")
     add_plan_arguments(p)
     p.add_argument("--kinematics", default="omni", choices=KINEMATICS, help="omnidirectional or differential drive")
     p.add_argument("--speed", type=float, default=1.0, help="top speed, metres per second (default 1)")
@@ -30,19 +34,28 @@ def register(sub) -> None:
                    help=f"exposure time samples per plan step (default {DEFAULT_N_TIME})")
     p.add_argument("--n-points", type=int, default=DEFAULT_N_POINTS,
                    help=f"exposure points per robot body, a square (default {DEFAULT_N_POINTS})")
-    p.add_argument("--gif", metavar="FILE", default=None, help="save an animation of the replay")
+    p.add_argument("--gif", metavar="FILE.gif", default=None, type=_ANIMATION.type,
+                   help="save an animation of the replay (.gif)")
     p.add_argument("--world", metavar="FILE", default=None, help="also save the generated IR-SIM world file (YAML)")
     p.add_argument("--json", action="store_true", help="print one JSON object")
     p.set_defaults(func=run)
 
 
+#: the animation row of the output table: simulate's --gif is checked like plan's --animate
+_ANIMATION = next(out for out in OUTPUTS if out.flag == "--animate")
+
+
 def run(args) -> int:
     sc = scenario_from_args(args)
-    if sc.candidates is not None:
+    if sc.is_choice:
         # a replay drives one plan; choosing among formations is sraf compare's job
-        raise UsageError(f"--formation {args.formation!r}: sraf simulate replays one formation; "
+        what = f"--formation {args.formation!r}" if sc.candidates is not None else "several rotation steps"
+        raise UsageError(f"{what}: sraf simulate replays one formation at one rotation step; "
                          "choose one with sraf compare first")
     tmap = sc.threat_map()
+    targets = [Target(flag, str(value)) for flag, value in (("--gif", args.gif), ("--world", args.world))
+               if value is not None]
+    check_targets(targets, scenario_inputs(args, sc, tmap))
     result = run_plan(tmap, sc.plan_settings())
     rep = replay(result, tmap, kinematics=args.kinematics, speed=args.speed, step_time=args.step_time,
                  gif=args.gif, n_time=args.n_time, n_points=args.n_points)

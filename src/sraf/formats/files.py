@@ -16,22 +16,36 @@ def atomic_write(path, write) -> None:
 
     The temporary file sits in the same directory (so the rename is atomic)
     and has the same extension (so writers that look at it pick the format).
-    A missing directory is a :class:`sraf.SrafError` naming it.
+    It is removed whatever ends the write (an error, Ctrl-C, or the CLI's
+    SIGTERM exception).  A missing directory is a :class:`sraf.SrafError`
+    naming it; an ``OSError`` of the write names ``path``, never the temporary file.
     """
     path = Path(path)
     parent = path.parent if str(path.parent) else Path(".")
     if not parent.is_dir():
         raise SrafError(f"{path}: directory {str(parent)!r} does not exist")
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=path.suffix, dir=parent)
-    os.close(fd)
+    tmp = None
     try:
+        fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=path.suffix, dir=parent)
+        os.close(fd)
         write(Path(tmp))
         # mkstemp makes the file private (0600); give it the mode a plain open() would
         os.chmod(tmp, 0o666 & ~_umask())
         os.replace(tmp, path)
+    except OSError as exc:
+        _remove(tmp)
+        if exc.filename is not None and str(exc.filename) != str(tmp):
+            raise  # about another file (the user's path, or something the writer read)
+        # the user named ``path``; the temporary file is ours
+        raise type(exc)(exc.errno, exc.strerror or str(exc), str(path)) from None
     except BaseException:
-        Path(tmp).unlink(missing_ok=True)
+        _remove(tmp)
         raise
+
+
+def _remove(tmp) -> None:
+    if tmp is not None:
+        Path(tmp).unlink(missing_ok=True)
 
 
 def _umask() -> int:
