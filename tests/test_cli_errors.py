@@ -161,3 +161,183 @@ def test_bad_input_in_a_real_process(d, case, fragments):
     assert proc.stderr.count("\n") == 1 and "Traceback" not in proc.stderr
     assert all(f in proc.stderr for f in fragments), proc.stderr
     assert proc.stdout == ""
+
+
+# ----------------------------------------------------------------------------- outputs against inputs
+
+def _snapshot(d: Path) -> dict:
+    return {p.relative_to(d): p.read_bytes() for p in sorted(d.rglob("*")) if p.is_file()}
+
+
+@pytest.fixture
+def inputs(tmp_path):
+    """A PNG map, a scenario reading it, a ROS map with an image and a harm layer, a sweep with a map file."""
+    Image.fromarray(np.full((8, 6), 40, np.uint8)).save(tmp_path / "inmap.png")
+    (tmp_path / "s.toml").write_text('# a comment a rewrite would drop\n[map]\nfile = "inmap.png"\n')
+    Image.fromarray(np.full((8, 6), 254, np.uint8)).save(tmp_path / "occ.png")
+    np.save(tmp_path / "harm.npy", np.full((8, 6), 0.1))
+    (tmp_path / "ros.yaml").write_text("image: occ.png\nharm: harm.npy\n" + GOOD_YAML)
+    np.savetxt(tmp_path / "m.csv", np.full((8, 6), 0.1), delimiter=",")
+    (tmp_path / "sweep.toml").write_text('name = "t"\nseeds = [0]\nformations = ["column"]\nrobots = 2\n'
+                                         '[[maps]]\nfile = "m.csv"\n')
+    return tmp_path
+
+
+OVERWRITES = [
+    (["plan", "--map", "{d}/inmap.png", "--plot", "{d}/inmap.png"], "the map"),
+    (["plan", "--map", "{d}/inmap.png", "--plot", "{d}/sub/../inmap.png"], "the map"),
+    (["plan", "{d}/s.toml", "--plot", "{d}/inmap.png"], "the map"),
+    (["plan", "{d}/s.toml", "--save-scenario", "{d}/s.toml"], "the scenario file"),
+    (["plan", "--map", "{d}/ros.yaml", "--plot", "{d}/occ.png"], "the map's image"),
+    (["plan", "--map", "{d}/ros.yaml", "--formation", "line", "--robots", "2", "--save-scenario", "{d}/x.toml",
+      "--plot", "{d}/occ.png"], "the map's image"),
+    (["compare", "--map", "{d}/inmap.png", "--plot", "{d}/inmap.png"], "the map"),
+    (["simulate", "--map", "{d}/m.csv", "--world", "{d}/m.csv"], "the map"),
+    (["simulate", "{d}/s.toml", "--world", "{d}/s.toml"], "the scenario file"),
+    (["experiment", "{d}/sweep.toml", "--db", "{d}/m.csv"], "the sweep's map"),
+    (["experiment", "{d}/sweep.toml", "--db", "{d}/sweep.toml"], "the sweep configuration"),
+]
+
+
+@pytest.mark.parametrize("argv, what", OVERWRITES, ids=[" ".join(a).replace("{d}/", "") for a, _ in OVERWRITES])
+def test_no_output_may_name_an_input(inputs, capsys, argv, what):
+    (inputs / "sub").mkdir()
+    before = _snapshot(inputs)
+    code = main([a.replace("{d}", str(inputs)) for a in argv])
+    err = capsys.readouterr().err
+    assert code == 2, err
+    assert err.count("\n") == 1 and err.startswith("sraf: error: ") and "Traceback" not in err
+    assert f"would overwrite {what}" in err, err
+    assert _snapshot(inputs) == before  # every input byte-identical, nothing new
+
+
+def test_harm_layer_is_an_input(inputs, capsys):
+    Image.fromarray(np.full((8, 6), 20, np.uint8)).save(inputs / "harm.png")
+    (inputs / "ros.yaml").write_text("image: occ.png\nharm: harm.png\n" + GOOD_YAML)
+    before = _snapshot(inputs)
+    assert main(["plan", "--map", str(inputs / "ros.yaml"), "--plot", str(inputs / "harm.png")]) == 2
+    assert "would overwrite the map's harm layer" in capsys.readouterr().err
+    assert _snapshot(inputs) == before
+
+
+def test_report_out_may_not_overwrite_its_database(inputs, capsys):
+    db = inputs / "rep" / "summary.csv"
+    db.parent.mkdir()
+    db.write_bytes(b"not really a database")
+    before = _snapshot(inputs)
+    assert main(["experiment", "--report", str(db), "--out", str(db.parent)]) == 2
+    assert "would overwrite the database" in capsys.readouterr().err
+    assert _snapshot(inputs) == before
+
+
+def test_every_output_is_checked_before_planning(inputs, capsys, monkeypatch):
+    """An unwritable directory of one output is refused before the plan and before any other output."""
+    (inputs / "ro").mkdir()
+    real_access = os.access
+    monkeypatch.setattr(os, "access", lambda p, mode, **kw: Path(p).name != "ro" and real_access(p, mode, **kw))
+
+    def no_planning(*a, **k):
+        raise AssertionError("planned before checking the outputs")
+
+    monkeypatch.setattr("sraf.formats.scenario.Scenario.solve", no_planning)
+    before = _snapshot(inputs)
+    code = main(["plan", "--map", str(inputs / "m.csv"), "--animate", str(inputs / "ok.gif"),
+                 "--plot", str(inputs / "ro" / "plan.png")])
+    err = capsys.readouterr().err
+    assert code == 2 and err.count("\n") == 1
+    assert f"--plot {inputs / 'ro' / 'plan.png'}" in err and "is not writable" in err
+    assert _snapshot(inputs) == before and not (inputs / "ok.gif").exists()
+
+
+def test_two_outputs_of_simulate_naming_one_file(inputs, capsys):
+    out = inputs / "same.gif"
+    assert main(["simulate", "--map", str(inputs / "m.csv"), "--gif", str(out), "--world", str(out)]) == 2
+    assert "--gif and --world both name" in capsys.readouterr().err and not out.exists()
+
+
+def test_a_failed_write_names_the_users_path_not_a_temporary_file(inputs, capsys, monkeypatch):
+    import sraf.plot.plans
+
+    def full_disk(result, tmap, path, **kw):
+        from sraf.formats.files import atomic_write
+
+        def write(tmp):
+            raise OSError(28, "No space left on device", str(tmp))
+        atomic_write(path, write)
+
+    monkeypatch.setattr(sraf.plot.plans, "save_plan_figure", full_disk)
+    target = inputs / "plan.png"
+    assert main(["plan", "--map", str(inputs / "m.csv"), "--plot", str(target)]) == 2
+    err = capsys.readouterr().err
+    assert err == f"sraf: error: {target}: No space left on device\n"
+    assert not [n for n in os.listdir(inputs) if n.startswith(".")]
+
+
+def test_the_outputs_already_written_are_removed_when_a_later_one_fails(inputs, capsys, monkeypatch):
+    import sraf.formats.rosbag
+
+    def broken_bag(result, tmap, path, **kw):
+        raise OSError(28, "No space left on device", str(path))
+
+    monkeypatch.setattr(sraf.formats.rosbag, "write_bag", broken_bag)
+    pytest.importorskip("rosbags")
+    assert main(["plan", "--map", str(inputs / "m.csv"), "--plot", str(inputs / "p.png"),
+                 "--bag", str(inputs / "bag")]) == 2
+    assert "No space left" in capsys.readouterr().err
+    assert not (inputs / "p.png").exists() and not (inputs / "bag").exists()
+
+
+# ----------------------------------------------------------------------------- signals and memory
+
+def test_sigterm_during_a_write_leaves_no_temporary_file(inputs, capsys, monkeypatch):
+    import signal
+    import time
+
+    import sraf.plot.plans
+    from sraf.formats.files import atomic_write
+
+    def killed_midway(result, tmap, path, **kw):
+        def write(tmp):
+            tmp.write_bytes(b"GIF89a partial")
+            os.kill(os.getpid(), signal.SIGTERM)
+            time.sleep(30)  # the handler raises before this ends
+        atomic_write(path, write)
+
+    monkeypatch.setattr(sraf.plot.plans, "animate_plan", killed_midway)
+    before = signal.getsignal(signal.SIGTERM)
+    t0 = time.monotonic()
+    code = main(["plan", "--map", str(inputs / "m.csv"), "--animate", str(inputs / "team.gif"), "-q"])
+    assert code == 143 and capsys.readouterr().err == "sraf: terminated\n"
+    assert time.monotonic() - t0 < 20
+    assert not (inputs / "team.gif").exists() and not [n for n in os.listdir(inputs) if n.startswith(".")]
+    assert signal.getsignal(signal.SIGTERM) is before  # main() puts the previous handler back
+
+
+def test_sigterm_in_a_real_process_exits_143(inputs):
+    import signal
+    import time
+
+    code = ("import os, signal, time, sraf.search.planner as p\n"
+            "def slow(*a, **k):\n"
+            "    print('planning', flush=True); time.sleep(60)\n"
+            "p.run_plan = slow\n"
+            "import sraf.formats.scenario as s; s.run_plan = slow\n"
+            "from sraf.cli import main\n"
+            f"raise SystemExit(main(['plan', '--map', {str(inputs / 'm.csv')!r}, '-q']))\n")
+    proc = subprocess.Popen([sys.executable, "-c", code], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    assert proc.stdout.readline() == "planning\n"
+    t0 = time.monotonic()
+    proc.send_signal(signal.SIGTERM)
+    _, err = proc.communicate(timeout=60)
+    assert proc.returncode == 143 and err == "sraf: terminated\n" and time.monotonic() - t0 < 30
+
+
+def test_out_of_memory_is_one_line(inputs, capsys, monkeypatch):
+    def huge(*a, **k):
+        raise MemoryError("Unable to allocate 19.4 GiB for an array with shape (8, 5000, 5000, 26)")
+
+    monkeypatch.setattr("sraf.formats.scenario.Scenario.solve", huge)
+    assert main(["plan", "--map", str(inputs / "m.csv"), "--plot", str(inputs / "p.png")]) == 2
+    err = capsys.readouterr().err
+    assert err.startswith("sraf: error: out of memory: Unable to allocate 19.4 GiB") and err.count("\n") == 1
+    assert not (inputs / "p.png").exists()
