@@ -1,8 +1,10 @@
 """The `sraf plan` and `sraf demo` commands (bad input: test_cli_errors.py)."""
 
+import argparse
 import json
 import subprocess
 import sys
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -105,3 +107,70 @@ def test_demo_writes_a_picture_of_its_plan(tmp_path, capsys):
         assert img.format == "PNG"
         colours = np.unique(np.asarray(img.convert("RGB")).reshape(-1, 3), axis=0)
     assert len(colours) > 16  # a map and a plan, not a blank canvas
+
+
+# ----------------------------------------------------------------------------- one interface for every command
+
+COMMANDS = ("plan", "compare", "demo", "simulate", "reproduce", "experiment")
+
+
+def _subparsers():
+    parser = build_parser()
+    action = next(a for a in parser._actions if a.dest == "command")
+    return action.choices
+
+
+@pytest.mark.parametrize("command", COMMANDS)
+def test_help_shows_no_rst_markup_and_every_option_has_help(command, capsys):
+    with pytest.raises(SystemExit):
+        main([command, "--help"])
+    text = capsys.readouterr().out
+    assert "``" not in text and ":func:" not in text and ":class:" not in text
+    sub = _subparsers()[command]
+    for action in sub._actions:
+        if action.option_strings and action.help is not argparse.SUPPRESS:
+            assert action.help, (command, action.option_strings)
+
+
+@pytest.mark.parametrize("command", COMMANDS)
+def test_every_command_has_quiet_and_q(command):
+    flags = {s for a in _subparsers()[command]._actions for s in a.option_strings}
+    # sraf reproduce belongs to another part of the work; it is checked when it gains -q
+    if command != "reproduce":
+        assert {"-q", "--quiet"} <= flags, command
+
+
+def test_a_choice_tries_the_same_rotation_steps_in_plan_compare_and_demo(map_csv, capsys):
+    path, _ = map_csv
+    assert main(["plan", "--map", str(path), "--formation", "all", "--json"]) == 0
+    planned = {(r["formation"], r["rotation_step"]) for r in json.loads(capsys.readouterr().out)["table"]}
+    assert main(["compare", "--map", str(path), "--json"]) == 0
+    compared = {(r["formation"], r["rotation_step"]) for r in json.loads(capsys.readouterr().out)["table"]}
+    assert planned == compared
+    assert {step for _, step in planned} == set(CHOICE_ROTATION_STEPS) == {0, 90}
+    # and --rotation-step, one value or a list, overrides it in both
+    assert main(["plan", "--map", str(path), "--formation", "all", "--rotation-step", "0", "--json"]) == 0
+    assert {r["rotation_step"] for r in json.loads(capsys.readouterr().out)["table"]} == {0}
+    assert main(["plan", "--map", str(path), "--formation", "line", "--rotation-step", "0,45", "--json"]) == 0
+    assert {(r["formation"], r["rotation_step"]) for r in json.loads(capsys.readouterr().out)["table"]} == {
+        ("line", 0), ("line", 45)}
+
+
+def test_sensing_range_flag_lets_spread_offsets_plan(map_csv, capsys):
+    path, harm = map_csv
+    assert main(["plan", "--map", str(path), "--formation", "0,0;0,2"]) == 2
+    assert "disconnected at sensing range 1" in capsys.readouterr().err
+    assert main(["plan", "--map", str(path), "--formation", "0,0;0,2", "--sensing-range", "2", "--json"]) == 0
+    out = json.loads(capsys.readouterr().out)
+    res = sraf.plan(harm, sraf.make_formation([(0, 0), (0, 2)], sensing_range=2))
+    assert out["objective"] == pytest.approx(res.objective, rel=1e-12)
+    assert out["formation"]["sensing_range"] == 2
+    assert main(["plan", "--map", str(path), "--sensing-range", "0"]) == 2
+    assert "--sensing-range" in capsys.readouterr().err
+
+
+def test_the_warehouse_example_has_threats(capsys):
+    root = Path(__file__).resolve().parents[1]
+    assert main(["plan", str(root / "examples" / "warehouse.toml"), "--json"]) == 0
+    out = json.loads(capsys.readouterr().out)
+    assert 0.0 < out["objective"] < 0.99

@@ -204,3 +204,27 @@ def test_scenario_file_supplies_map_and_defaults(capsys, tmp_path):
 def test_no_map_is_a_usage_error(capsys):
     assert main(["compare"]) == 2
     assert "no map" in capsys.readouterr().err
+
+
+def test_one_flag_per_setting_takes_a_comma_list(capsys, mapfile):
+    """``--team tspr,tsvi`` is the flag (as in sraf plan); the plural spellings are hidden aliases of it."""
+    singular = run_json(capsys, ["compare", "--map", str(mapfile), "--formation", "column,wedge", "--robots", "2",
+                                 "--rotation-step", "0,90", "--team", "tspr,tsvi", "--path", "pts,pmm",
+                                 "--model", "discrete,continuous", "--json"])
+    plural = run_json(capsys, ["compare", "--map", str(mapfile), "--formation", "column,wedge", "--robots", "2",
+                               "--rotation-steps", "0,90", "--teams", "tspr,tsvi", "--paths", "pts,pmm",
+                               "--models", "discrete,continuous", "--json"])
+    assert singular["table"] == plural["table"] and len(singular["table"]) == 2 * 2 * 2 * 2 * 2
+    assert singular["best"]["poses"] == plural["best"]["poses"]
+    with pytest.raises(SystemExit):
+        main(["compare", "--help"])
+    text = capsys.readouterr().out
+    assert "--rotation-step " in text and "--team " in text
+    assert not any(f in text for f in ("--rotation-steps", "--teams", "--paths", "--models"))
+
+
+def test_a_bad_rotation_step_in_a_list_exits_2_as_in_plan(capsys, mapfile):
+    for command in ("compare", "plan"):
+        assert main([command, "--map", str(mapfile), "--rotation-step", "0,7"]) == 2
+        err = capsys.readouterr().err
+        assert "--rotation-step 7 does not divide 360" in err and err.count("\n") == 1

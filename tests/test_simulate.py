@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import json
 import math
+import os
 import subprocess
 import sys
 
@@ -212,3 +213,31 @@ def test_cli_json_is_the_only_output(irsim, tmp_path):
     proc = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
     assert proc.returncode == 0, proc.stderr
     assert proc.stdout.count("\n") == 1 and json.loads(proc.stdout)["arrived"] is True
+
+
+def test_cli_simulate_runs_a_scenario_file_like_plan(irsim, tiny, tmp_path, capsys):
+    save_map(tiny, tmp_path / "tiny.csv")
+    sc = tmp_path / "s.toml"
+    sc.write_text('[map]\nfile = "tiny.csv"\n[formation]\nname = "column"\nrobots = 2\n'
+                  '[criteria]\nmodel = "continuous"\n')
+    assert main(["simulate", str(sc), "--json"]) == 0
+    from_file = json.loads(capsys.readouterr().out)
+    assert main(["simulate", "--map", str(tmp_path / "tiny.csv"), "--robots", "2", "--model", "continuous",
+                 "--json"]) == 0
+    assert json.loads(capsys.readouterr().out)["poses"] == from_file["poses"]
+    assert main(["simulate", str(sc), "--rotation-step", "0,90"]) == 2
+    assert "replays one formation" in capsys.readouterr().err
+
+
+def test_cli_simulate_gif_must_be_a_gif_and_is_written_like_every_output(irsim, tiny, tmp_path, capsys):
+    save_map(tiny, tmp_path / "tiny.csv")
+    assert main(["simulate", "--map", str(tmp_path / "tiny.csv"), "--gif", str(tmp_path / "g.png")]) == 2
+    err = capsys.readouterr().err
+    assert "g.png" in err and "use .gif" in err and err.count("\n") == 1
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["tiny.csv"]
+    gif = tmp_path / "g.gif"
+    assert main(["simulate", "--map", str(tmp_path / "tiny.csv"), "--robots", "2", "--gif", str(gif), "-q"]) == 0
+    capsys.readouterr()
+    mask = os.umask(0)
+    os.umask(mask)
+    assert gif.stat().st_mode & 0o777 == 0o666 & ~mask
