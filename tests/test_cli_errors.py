@@ -341,3 +341,17 @@ def test_out_of_memory_is_one_line(inputs, capsys, monkeypatch):
     err = capsys.readouterr().err
     assert err.startswith("sraf: error: out of memory: Unable to allocate 19.4 GiB") and err.count("\n") == 1
     assert not (inputs / "p.png").exists()
+
+
+def test_a_bag_interrupted_midway_is_removed(inputs, capsys, monkeypatch):
+    pytest.importorskip("rosbags")
+    import sraf.formats.rosbag
+
+    def half_bag(result, tmap, path, **kw):
+        Path(path).mkdir()
+        (Path(path) / "metadata.yaml").write_text("partial")
+        raise KeyboardInterrupt
+
+    monkeypatch.setattr(sraf.formats.rosbag, "write_bag", half_bag)
+    assert main(["plan", "--map", str(inputs / "m.csv"), "--bag", str(inputs / "bag")]) == 130
+    assert not (inputs / "bag").exists()

@@ -122,9 +122,8 @@ def main(argv=None) -> int:
         print(f"sraf: error: {where}{exc.strerror or exc}", file=sys.stderr)
         return 2
     except MemoryError as exc:
-        detail = f": {exc}" if str(exc) else ""
-        print(f"sraf: error: out of memory{detail}; try a smaller map, fewer robots or rotation layers, "
-              "or the discrete model", file=sys.stderr)
+        detail = str(exc).splitlines()[0] if str(exc) else "the machine has too little memory for this run"
+        print(f"sraf: error: out of memory: {detail}", file=sys.stderr)
         return 2
     except KeyboardInterrupt:
         print("sraf: interrupted", file=sys.stderr)

@@ -252,17 +252,17 @@ def add_output_arguments(p) -> None:
 def write_outputs(args, result, tmap) -> None:
     """Write the files the output flags ask for (the best plan when several formations were compared).
 
-    All or none: when one fails (or the run is interrupted), the new ones already written are removed.
+    All or none: when one fails (or the run is interrupted), the new ones already written, and what the
+    failing one left (a bag directory is not written atomically), are removed.
     """
     written: list[Path] = []
     try:
         for out in OUTPUTS:
             value = getattr(args, out.dest, None)
             if value is not None:
-                existed = Path(value).exists()
-                out.write(args, result, tmap)
-                if not existed:
+                if not Path(value).exists():  # a new file or bag: removed again if this or a later one fails
                     written.append(Path(value))
+                out.write(args, result, tmap)
     except BaseException:
         for path in written:
             if path.is_dir() and not path.is_symlink():
