@@ -41,3 +41,18 @@ def test_watches_nest_and_end():
     assert outer.seconds == inner.seconds > 0.0
     assert later.seconds == 0.0
     assert compiling._watches == []
+
+
+def test_the_cli_says_once_when_it_compiles_and_not_when_cached(tmp_path):
+    import os
+    import subprocess
+    import sys
+
+    env = dict(os.environ, NUMBA_CACHE_DIR=str(tmp_path / "cache"))
+    cmd = [sys.executable, "-m", "sraf.cli", "plan", "--map", "examples/field.csv", "-q"]
+    first = subprocess.run(cmd, capture_output=True, text=True, env=env, timeout=300)
+    again = subprocess.run(cmd, capture_output=True, text=True, env=env, timeout=300)
+    assert first.returncode == again.returncode == 0
+    assert first.stderr.count("compiling the search kernel") == 1
+    assert "compiling" not in again.stderr
+    assert first.stdout.split("steps")[0] == again.stdout.split("steps")[0]  # the same plan (timings differ)

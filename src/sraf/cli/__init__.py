@@ -105,8 +105,24 @@ def _sigterm_raises():
         signal.signal(signal.SIGTERM, previous)
 
 
+def _compile_notice():
+    """Say once per process that numba is compiling (seconds, first run of a kind of plan only)."""
+    said = []
+
+    def notice() -> None:
+        if not said:
+            said.append(True)
+            print("sraf: compiling the search kernel (first run of this kind of plan only; cached afterwards)",
+                  file=sys.stderr, flush=True)
+
+    return notice
+
+
 def main(argv=None) -> int:
     """Entry point of the ``sraf`` console script."""
+    from ..search import compiling
+
+    compiling.set_notice(_compile_notice())
     try:
         with _sigterm_raises():
             args = build_parser().parse_args(argv)
@@ -131,6 +147,8 @@ def main(argv=None) -> int:
     except Terminated:
         print("sraf: terminated", file=sys.stderr)
         return 143
+    finally:
+        compiling.set_notice(None)
 
 
 if __name__ == "__main__":  # pragma: no cover
