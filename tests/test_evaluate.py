@@ -15,28 +15,39 @@ from sraf.evaluate.exposure import (
     exact_exposure,
     plan_cells,
     sampled_exposure,
+    step_durations,
     trajectories_from_cells,
 )
 
 
 def brute_sampled(cells, harm, n_time, m):
-    """The metric written out loop by loop from its definition (docs/evaluation.md)."""
+    """The metric written out loop by loop from its definition (docs/evaluation.md): constant speed, lockstep."""
     cells = np.asarray(cells, dtype=float)
     nls = -np.log1p(-np.asarray(harm, dtype=float))
-    steps = max(len(cells) - 1, 1)
+    k = cells.shape[1]
+    moves = list(zip(cells[:-1], cells[1:]))
+    # a step lasts its longest move at unit speed (1 if nobody moves); a plan with no move stands for 1 unit
+    durations = [max(max(math.dist(a[i], b[i]) for i in range(k)), 0.0) or 1.0 for a, b in moves]
+    if not moves:
+        moves, durations = [(cells[0], cells[0])], [1.0]
+    total_time = sum(durations)
+    n = max(1, math.ceil(n_time * total_time - 1e-9))
     total, count = 0.0, 0
     g = [(i + 0.5) / m - 0.5 for i in range(m)]
-    for i in range(cells.shape[1]):
-        for s in range(steps):
-            a = cells[min(s, len(cells) - 1), i]
-            b = cells[min(s + 1, len(cells) - 1), i]
-            for j in range(n_time):
-                t = (j + 0.5) / n_time
-                p = a + t * (b - a)
-                for dr in g:
-                    for dc in g:
-                        total += nls[math.floor(p[0] + dr + 0.5), math.floor(p[1] + dc + 0.5)]
-                        count += 1
+    for i in range(k):
+        for j in range(n):
+            t = (j + 0.5) * total_time / n
+            s = 0
+            while s < len(durations) - 1 and t >= sum(durations[:s + 1]):
+                s += 1
+            u = t - sum(durations[:s])  # time into step s
+            a, b = moves[s][0][i], moves[s][1][i]
+            length = math.dist(a, b)
+            p = a if length == 0 else a + min(u, length) / length * (b - a)  # drives at speed 1, then waits
+            for dr in g:
+                for dc in g:
+                    total += nls[math.floor(p[0] + dr + 0.5), math.floor(p[1] + dc + 0.5)]
+                    count += 1
     return total / count, count
 
 
@@ -88,7 +99,9 @@ def test_matches_definition_loop(env1, plans, name, n_time, m):
     res = plans[name]
     want, count = brute_sampled(res.cells, env1.harm, n_time, m)
     got = sampled_exposure(res, env1, n_time=n_time, n_points=m * m)
-    assert got.samples == count == res.steps * n_time * res.formation.robots * m * m
+    duration = float(np.sum(step_durations(res)))
+    assert got.duration == pytest.approx(duration, rel=1e-12)
+    assert got.samples == count == math.ceil(n_time * duration - 1e-9) * res.formation.robots * m * m
     assert got.metric == pytest.approx(want, rel=1e-12)
     assert got.metric == pytest.approx(float(np.mean(got.robot_metric)), rel=1e-12)
 
@@ -98,9 +111,11 @@ def test_converges_to_exact(env1, plans, name):
     res = plans[name]
     exact = exact_exposure(res, env1)
     errs = [abs(sampled_exposure(res, env1, n_time=n, n_points=n * n).metric - exact.metric) for n in (1, 2, 4, 8, 16, 32)]
-    # shrinking: each error at most a little above the previous one, and overall by a factor >= 8
+    # shrinking: each error at most a little above the previous one, and overall by a factor >= 8.  Steps that
+    # last sqrt(2) (diagonals at constant speed) put sample slices across step boundaries, so the error may
+    # wobble by a few 0.1 % of the metric on the way down.
     for prev, cur in zip(errs, errs[1:]):
-        assert cur <= prev * 1.1 + 1e-12
+        assert cur <= prev * 1.1 + 2e-3 * exact.metric
     assert errs[-1] <= errs[0] / 8 + 1e-12
     assert errs[-1] <= 0.01 * exact.metric
 
@@ -110,17 +125,20 @@ def test_exact_against_numerical_integral(env1, plans):
     res = plans["rotating"]
     cells = np.asarray(res.cells)
     ex = exact_exposure(res, env1)
+    lengths = np.hypot(*(cells[1:] - cells[:-1]).transpose(2, 0, 1))
+    durations = [max(row) for row in lengths]  # every step of this plan moves some robot
+    assert ex.duration == pytest.approx(sum(durations), rel=1e-12)
     for i in range(cells.shape[1]):
         want_time = want_path = 0.0
         for s in range(res.steps):
             a, b = cells[s, i], cells[s + 1, i]
-            if (a == b).all():
-                want_time += nls[tuple(a)]
-            else:
-                # a move lasts one time unit, so its distance integral is its length times its time integral
-                v = overlap_time_integral(a, b, nls)
-                want_time += v
-                want_path += math.hypot(*(b - a)) * v
+            length = math.hypot(*(b - a))
+            if length > 0:
+                # at unit speed, the distance integral of the move is also its time integral
+                want_path += length * overlap_time_integral(a, b, nls)
+            # then it waits on its next cell until the step's longest move is done (a pivot: the whole step)
+            want_time += (durations[s] - length) * nls[tuple(b)]
+        want_time += want_path
         assert ex.robot_time_integral[i] == pytest.approx(want_time, rel=1e-5)
         assert ex.robot_path_integral[i] == pytest.approx(want_path, rel=1e-5)
 
@@ -148,23 +166,70 @@ def test_orthogonal_moves_time_equals_path():
     assert ex.path_integral == pytest.approx(want, rel=1e-12)
     assert ex.time_integral == pytest.approx(want, rel=1e-12)
     assert ex.metric == pytest.approx(want / 4, rel=1e-12) and ex.duration == 4.0
-    # diagonal: time integral = path integral / sqrt(2)
+    # at constant speed a diagonal lasts sqrt(2): time integral = path integral, over a longer time
     exd = exact_exposure([[(1, 0)], [(0, 1)]], harm)
-    assert exd.time_integral == pytest.approx(exd.path_integral / math.sqrt(2))
+    assert exd.time_integral == pytest.approx(exd.path_integral, rel=1e-12)
+    assert exd.duration == pytest.approx(math.sqrt(2), rel=1e-15)
+
+
+def test_constant_speed_issue_example():
+    """Issue 9: harm 0.5 on the start cell only, (2,0) -> (1,1) -> (0,1).  One time unit per step gave
+    metric / ln 2 = 1/6 (the diagonal driven at sqrt(2) speed); at constant speed it is
+    (sqrt(2)/3) / (1 + sqrt(2)) = 0.1953."""
+    harm = np.array([[0.0, 0.0], [0.0, 0.0], [0.5, 0.0]])
+    cells = [[(2, 0)], [(1, 1)], [(0, 1)]]
+    want = math.sqrt(2) / 3 / (1 + math.sqrt(2))
+    ex = exact_exposure(cells, harm)
+    assert ex.metric / math.log(2) == pytest.approx(want, rel=1e-12)
+    assert ex.duration == pytest.approx(1 + math.sqrt(2), rel=1e-15)
+    fine = sampled_exposure(cells, harm, n_time=400, n_points=400)
+    assert fine.metric / math.log(2) == pytest.approx(want, rel=5e-3)
+    assert fine.time_integral == pytest.approx(ex.time_integral, rel=5e-3)
+    assert step_durations(cells).tolist() == [math.sqrt(2), 1.0]
+
+
+def test_total_exposure_does_not_reward_length():
+    """The paper's metric divides by the samples, so a detour over harm-free cells lowers it; the total does not."""
+    harm = np.zeros((3, 4))
+    harm[2, 0] = 0.5
+    short = [[(2, 0)], [(1, 0)], [(0, 0)]]
+    detour = [[(2, 0)], [(1, 0)], [(1, 1)], [(1, 2)], [(1, 3)], [(0, 3)]]
+    s, d = (sampled_exposure(c, harm, n_time=40, n_points=64) for c in (short, detour))
+    assert d.metric < s.metric
+    assert d.time_integral == pytest.approx(s.time_integral, rel=1e-12)
+    assert s.time_integral == pytest.approx(exact_exposure(short, harm).time_integral, rel=0.05)
 
 
 def test_pivot_stands_in_its_cell_for_the_step():
-    """A rotation's pivot keeps its cell: exposed to it for the whole step in time, not at all over distance."""
+    """A rotation's pivot keeps its cell: exposed to it for the whole step in time, not at all over distance.
+
+    The step lasts sqrt(2), the other robot's diagonal at unit speed (as IR-SIM drives it)."""
     harm = np.array([[0.1, 0.2], [0.3, 0.4]])
     nls = -np.log1p(-harm)
     ex = exact_exposure([[(1, 1), (1, 0)], [(1, 1), (0, 1)]], harm)
-    assert ex.robot_time_integral[0] == pytest.approx(nls[1, 1], rel=1e-12)
+    assert ex.duration == pytest.approx(math.sqrt(2), rel=1e-15)
+    assert ex.robot_time_integral[0] == pytest.approx(math.sqrt(2) * nls[1, 1], rel=1e-12)
     assert ex.robot_path_integral[0] == 0.0
     # the paper's diagonal constants: sqrt(2)/3 on the two cells left and entered, sqrt(2)/6 on the other two
     diag = math.sqrt(2) / 3 * (nls[1, 0] + nls[0, 1]) + math.sqrt(2) / 6 * (nls[0, 0] + nls[1, 1])
     assert ex.robot_path_integral[1] == pytest.approx(diag, rel=1e-12)
-    assert ex.robot_time_integral[1] == pytest.approx(diag / math.sqrt(2), rel=1e-12)
-    assert ex.metric == pytest.approx((nls[1, 1] + diag / math.sqrt(2)) / 2, rel=1e-12)
+    assert ex.robot_time_integral[1] == pytest.approx(diag, rel=1e-12)
+    assert ex.metric == pytest.approx((math.sqrt(2) * nls[1, 1] + diag) / (2 * math.sqrt(2)), rel=1e-12)
+
+
+def test_shorter_move_waits_on_its_next_cell():
+    """In a step whose longest move is a diagonal, a robot with an orthogonal move arrives first and waits."""
+    harm = np.array([[0.1, 0.2, 0.6], [0.3, 0.4, 0.5]])
+    nls = -np.log1p(-harm)
+    cells = [[(1, 0), (1, 2)], [(0, 1), (0, 2)]]  # robot 0 diagonal, robot 1 straight up
+    ex = exact_exposure(cells, harm)
+    wait = math.sqrt(2) - 1
+    assert ex.robot_time_integral[1] == pytest.approx(0.5 * (nls[1, 2] + nls[0, 2]) + wait * nls[0, 2], rel=1e-12)
+    assert ex.robot_path_integral[1] == pytest.approx(0.5 * (nls[1, 2] + nls[0, 2]), rel=1e-12)
+    tr = trajectories_from_cells(cells)[1]
+    assert tr.tolist() == [[0.0, 2.0, 1.0], [1.0, 2.0, 0.0], [math.sqrt(2), 2.0, 0.0]]
+    fine = sampled_exposure(cells, harm, n_time=300, n_points=100)
+    assert fine.robot_metric[1] * fine.duration == pytest.approx(ex.robot_time_integral[1], rel=5e-3)
 
 
 def test_infinite_exposure_is_inf_not_nan():

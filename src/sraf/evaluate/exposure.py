@@ -5,17 +5,22 @@ points on each robot's body are read, each contributing ``-ln s`` of the cell
 it lies in, and the sum is divided by the number of samples (lower is better).
 This module pins that metric down:
 
-**Motion.** A plan of ``T`` moves lasts ``T`` time units: during step ``t`` every
-robot moves at constant velocity from the centre of its cell at step ``t`` to
-the centre of its cell at step ``t + 1`` (a robot that keeps its cell, such as
-a rotation's pivot, stands still for the step).  A plan with no move is the
-team standing on its start cells for one time unit.
+**Motion (constant speed, DESIGN section 2).** Every robot drives at one cell
+per time unit from the centre of its cell at step ``t`` to the centre of its
+cell at step ``t + 1``.  The team keeps together: step ``t`` lasts as long as
+its longest move (``T_t = max_i |b_i - a_i|``: 1 for an orthogonal step, sqrt(2)
+for a diagonal one), and a robot whose move is shorter arrives early and waits
+on its next cell for the rest of the step (a rotation's pivot, which keeps its
+cell, stands on it for the whole step).  This is what IR-SIM's lockstep replay
+drives (:mod:`sraf.evaluate.replay`).  A step in which no robot moves lasts one
+time unit; a plan with no move is the team standing on its start cells for one
+time unit.
 
-**Time samples.** ``n_time`` samples per time unit, at the midpoints
-``t = (j + 1/2) / n_time``.  An arbitrary trajectory (rows ``(t, x, y)``,
-linearly interpolated) gets ``ceil(n_time * duration)`` samples at the
-midpoints of that many equal slices of its own ``[t_first, t_last]`` (one sample
-if its duration is 0).
+**Time samples.** ``n_time`` samples per time unit: a robot whose trajectory
+lasts ``D`` gets ``ceil(n_time * D)`` samples at the midpoints of that many
+equal slices of ``[t_first, t_last]`` (one sample if ``D = 0``).  A plan is first
+turned into such trajectories (:func:`trajectories_from_cells`), so a plan and
+its trajectories give the same metric.
 
 **Body points.** ``n_points = m * m`` points on the robot's unit-square body:
 the centres of a regular ``m x m`` grid of sub-squares, i.e. offsets
@@ -24,17 +29,21 @@ the centres of a regular ``m x m`` grid of sub-squares, i.e. offsets
 
 **Metric.** ``metric = total / samples`` where ``total`` is the sum of
 ``-ln s`` over every reading and ``samples`` counts the *readings*:
-``time samples x robots x n_points`` (``T * n_time * k * n_points`` for a plan).
-So the metric is the mean ``-ln s`` under a point of a robot's body at a
-uniformly random time of the traverse.  As ``n_time`` and ``n_points`` grow it
-converges to :attr:`ExactExposure.metric`, the time-average of the exact
-area-weighted exposure ``(1 / (k T)) sum_i int_0^T sum_cells overlap_i(t) (-ln s) dt``.
+``time samples x robots x n_points``.  So the metric is the mean ``-ln s``
+under a point of a robot's body at a uniformly random time of the traverse.
+As ``n_time`` and ``n_points`` grow it converges to :attr:`ExactExposure.metric`,
+the time-average ``time_integral / (k D)`` of the exact area-weighted exposure
+``time_integral = sum_i int_0^D sum_cells overlap_i(t) (-ln s) dt``.
 
-That time integral is not the continuous planning model's ``ln S``: the model
-integrates over *distance* (a diagonal move counts sqrt(2) times as much as
-its duration, a pivot counts nothing), while the samples are taken in *time*.
-:class:`ExactExposure` gives both; ``path_integral`` is ``-ln`` of the team's
-survival under the continuous model (``tspr``).
+Dividing by the number of samples is the paper's choice, and it rewards longer
+paths (the same exposure spread over more time scores lower).
+:attr:`SampledExposure.time_integral` is the undivided quantity, the total
+exposure, which converges to :attr:`ExactExposure.time_integral`.  At constant
+speed a moving robot's time integral *is* the continuous model's distance
+integral; the two differ only by waiting: ``time_integral = path_integral +``
+the exposure of robots waiting (pivots, shorter moves).  A rigid formation
+that only translates never waits, and then ``time_integral = path_integral =
+-ln`` (team survival under the continuous model).
 
 Survivability 0 gives ``-ln 0 = inf`` readings, so metrics can be ``inf``, never NaN.
 """
@@ -58,11 +67,12 @@ __all__ = [
     "trajectories_from_cells",
     "body_offsets",
     "plan_cells",
+    "step_durations",
     "DEFAULT_N_TIME",
     "DEFAULT_N_POINTS",
 ]
 
-#: default time samples per time unit (per plan step)
+#: default time samples per time unit (an orthogonal plan step)
 DEFAULT_N_TIME = 10
 #: default points per robot body (a 3 x 3 grid)
 DEFAULT_N_POINTS = 9
@@ -85,7 +95,11 @@ class SampledExposure:
     n_time, n_points : int
         Time samples per time unit and points per body.
     duration : float
-        Time covered (plan steps; at least 1 for a plan, see the module docs).
+        Time covered (at unit speed; at least 1 for a plan, see the module docs).
+    time_integral : float
+        The total exposure: each robot's mean reading times its duration, summed
+        over robots; the sampled estimate of :attr:`ExactExposure.time_integral`
+        (not divided by the number of samples, so it does not reward long paths).
     outside : int
         Readings that fell off the map (only possible for trajectories); they
         read the nearest edge cell.
@@ -99,6 +113,7 @@ class SampledExposure:
     n_points: int
     duration: float
     outside: int = 0
+    time_integral: float = 0.0
 
     def to_dict(self) -> dict:
         """Plain dict of the fields (floats may be ``inf``)."""
@@ -117,8 +132,8 @@ class ExactExposure:
         ``time_integral / (robots * duration)``: the limit of
         :attr:`SampledExposure.metric` as ``n_time, n_points -> inf``.
     time_integral : float
-        ``sum_i int_0^T sum_cells overlap_i(t) * (-ln s_cell) dt`` (a move lasts one
-        time unit; a robot standing still is exposed to its own cell).
+        ``sum_i int_0^D sum_cells overlap_i(t) * (-ln s_cell) dt`` at constant speed
+        (a robot that waits is exposed to the cell it waits on); the total exposure.
     path_integral : float
         ``sum_i sum_moves -ln S_i``, the continuous model's exposure over distance
         (``= -ln`` team survival of the continuous model; 0 for a plan with no move).
@@ -126,7 +141,8 @@ class ExactExposure:
         The same per robot.
     robots : int
     duration : float
-        ``T`` time units (1 for a plan with no move).
+        ``D``, the sum of the steps' durations (each its longest move; 1 for a
+        plan with no move).
     """
 
     metric: float
@@ -189,21 +205,58 @@ def plan_cells(result_or_cells, tmap: ThreatMap | None = None) -> np.ndarray:
     return arr
 
 
-def trajectories_from_cells(result_or_cells) -> list[np.ndarray]:
-    """Each robot's trajectory ``(t, x, y)`` in cell coordinates for a grid plan.
-
-    One row per step: ``t`` = step index, ``x`` = column, ``y`` = row (cell
-    ``(r, c)`` is centred at ``x = c, y = r``), so linear interpolation between
-    rows is the constant-velocity motion of the module docs.
+def step_durations(result_or_cells) -> np.ndarray:
+    """How long each step of a grid plan lasts at unit speed: its longest move (1 if no robot moves).
 
     Examples
     --------
-    >>> trajectories_from_cells([[(2, 0)], [(1, 1)]])[0].tolist()
-    [[0.0, 0.0, 2.0], [1.0, 1.0, 1.0]]
+    >>> step_durations([[(2, 0)], [(1, 1)], [(0, 1)]]).round(4).tolist()
+    [1.4142, 1.0]
     """
     cells = plan_cells(result_or_cells)
-    t = np.arange(cells.shape[0], dtype=np.float64)
-    return [np.column_stack([t, cells[:, i, 1], cells[:, i, 0]]).astype(np.float64) for i in range(cells.shape[1])]
+    return _durations(_move_lengths(cells))
+
+
+def _move_lengths(cells: np.ndarray) -> np.ndarray:
+    d = cells[1:] - cells[:-1]
+    return np.hypot(d[..., 0], d[..., 1])
+
+
+def _durations(length: np.ndarray) -> np.ndarray:
+    longest = length.max(axis=1) if length.size else np.zeros(0)
+    return np.where(longest > 0.0, longest, 1.0)
+
+
+def trajectories_from_cells(result_or_cells) -> list[np.ndarray]:
+    """Each robot's trajectory ``(t, x, y)`` in cell coordinates for a grid plan, driven at constant speed.
+
+    ``x`` = column, ``y`` = row (cell ``(r, c)`` is centred at ``x = c, y = r``);
+    ``t`` runs at one cell per time unit: step ``t`` lasts its longest move, and
+    a robot whose move is shorter reaches its next cell early and waits there
+    (an extra row), so linear interpolation between rows is the motion of the
+    module docs.
+
+    Examples
+    --------
+    >>> trajectories_from_cells([[(2, 0)], [(1, 1)]])[0].round(4).tolist()
+    [[0.0, 0.0, 2.0], [1.4142, 1.0, 1.0]]
+    >>> pivot, mover = trajectories_from_cells([[(0, 0), (0, 1)], [(0, 0), (0, 3)]])
+    >>> pivot.tolist(), mover.tolist()
+    ([[0.0, 0.0, 0.0], [2.0, 0.0, 0.0]], [[0.0, 1.0, 0.0], [2.0, 3.0, 0.0]])
+    """
+    cells = plan_cells(result_or_cells)
+    length = _move_lengths(cells)
+    ends = np.concatenate([[0.0], np.cumsum(_durations(length))])
+    trajs = []
+    for i in range(cells.shape[1]):
+        rows = [(0.0, cells[0, i, 1], cells[0, i, 0])]
+        for t in range(cells.shape[0] - 1):
+            r, c = cells[t + 1, i]
+            if 0.0 < length[t, i] < ends[t + 1] - ends[t]:
+                rows.append((ends[t] + length[t, i], c, r))  # arrived early: waits on its next cell
+            rows.append((ends[t + 1], c, r))
+        trajs.append(np.array(rows, dtype=np.float64))
+    return trajs
 
 
 def _as_trajectories(obj) -> tuple[list[np.ndarray], bool]:
@@ -272,7 +325,7 @@ def sampled_exposure(result_or_cells, tmap, *, n_time: int = DEFAULT_N_TIME,
     tmap : ThreatMap or array_like
         The harm map read at every sample point.
     n_time : int
-        Time samples per time unit (per plan step).
+        Time samples per time unit (the time an orthogonal step takes at unit speed).
     n_points : int
         Points per robot body, a perfect square (``m x m`` grid of sub-square centres).
 
@@ -287,6 +340,11 @@ def sampled_exposure(result_or_cells, tmap, *, n_time: int = DEFAULT_N_TIME,
     >>> e = sampled_exposure([[(1, 0)], [(0, 0)]], harm, n_time=2, n_points=1)
     >>> e.samples, round(e.metric / math.log(2), 6)      # samples at t = 1/4 (row 0.75) and 3/4 (row 0.25)
     (2, 0.5)
+    >>> # a diagonal step lasts sqrt(2): harm on the start cell only, then an orthogonal step
+    >>> harm = np.array([[0.0, 0.0], [0.0, 0.0], [0.5, 0.0]])
+    >>> e = sampled_exposure([[(2, 0)], [(1, 1)], [(0, 1)]], harm)   # its exact limit: 0.1953
+    >>> round(e.metric / math.log(2), 4), round(e.duration, 4), e.samples   # 25 time samples x 9 points
+    (0.1911, 2.4142, 225)
     """
     tmap = as_threat_map(tmap)
     n_time = _check_n_time(n_time)
@@ -296,13 +354,12 @@ def sampled_exposure(result_or_cells, tmap, *, n_time: int = DEFAULT_N_TIME,
         plan_cells(result_or_cells, tmap)
     nls = _neg(tmap.log_survivability())
     h, w = tmap.shape
-    totals, counts, outside = [], [], 0
-    duration = 0.0
+    totals, counts, durations, outside = [], [], [], 0
     for tr in trajs:
         t0, t1 = float(tr[0, 0]), float(tr[-1, 0])
         dur = t1 - t0
         if dur > 0:
-            # ceil with a tolerance so that a plan's integer duration gives exactly n_time per step
+            # ceil with a tolerance so that an integer duration gives exactly n_time per time unit
             n = max(1, math.ceil(n_time * dur - 1e-9))
             ts = t0 + (np.arange(n) + 0.5) * (dur / n)
             x = np.interp(ts, tr[:, 0], tr[:, 1])
@@ -310,7 +367,8 @@ def sampled_exposure(result_or_cells, tmap, *, n_time: int = DEFAULT_N_TIME,
         else:
             n = 1
             x, y = tr[-1:, 1], tr[-1:, 2]
-        duration = max(duration, dur)
+        # a plan with no move is the team standing on its start cells for one time unit
+        durations.append(max(dur, 1.0) if grid else dur)
         rows = np.floor(y[:, None] + offs[None, :, 0] + 0.5).astype(np.int64)
         cols = np.floor(x[:, None] + offs[None, :, 1] + 0.5).astype(np.int64)
         off = (rows < 0) | (rows >= h) | (cols < 0) | (cols >= w)
@@ -320,15 +378,17 @@ def sampled_exposure(result_or_cells, tmap, *, n_time: int = DEFAULT_N_TIME,
         counts.append(int(vals.size))
     total = float(sum(totals))
     samples = int(sum(counts))
+    robot_metric = tuple(tt / c for tt, c in zip(totals, counts))
     return SampledExposure(
         metric=total / samples,
         total=total,
         samples=samples,
-        robot_metric=tuple(tt / c for tt, c in zip(totals, counts)),
+        robot_metric=robot_metric,
         n_time=n_time,
         n_points=int(n_points),
-        duration=max(duration, 1.0) if grid else duration,
+        duration=max(durations),
         outside=outside,
+        time_integral=float(sum(m * d if d > 0 else 0.0 for m, d in zip(robot_metric, durations))),
     )
 
 
@@ -336,10 +396,11 @@ def exact_exposure(result_or_cells, tmap) -> ExactExposure:
     """The exact exposure of a grid plan: the sampled metric's limit and the continuous model's integral.
 
     Each move's swept-square integral is the continuous move model's
-    (:mod:`sraf.model.moves`, exact stencils): a robot moving a distance
-    ``L`` in one time unit has time integral ``(1 / L) sum(coef * -ln s)`` and path
-    integral ``sum(coef * -ln s)``; a robot standing still has time integral
-    ``-ln s`` of its cell and path integral 0.
+    (:mod:`sraf.model.moves`, exact stencils), ``sum(coef * -ln s)``: it is the
+    move's path integral and, at unit speed, its time integral too.  A robot
+    whose move ``L`` is shorter than the step's duration ``T`` then waits,
+    adding ``(T - L) * -ln s`` of its next cell to its time integral only (a
+    pivot: ``T * -ln s`` of its own cell).
 
     Parameters
     ----------
@@ -357,6 +418,10 @@ def exact_exposure(result_or_cells, tmap) -> ExactExposure:
     >>> e = exact_exposure([[(1, 0)], [(0, 0)]], harm)
     >>> round(e.metric / math.log(2), 6), round(e.path_integral / math.log(2), 6)
     (0.5, 0.5)
+    >>> # harm on the start cell only, a diagonal then an orthogonal step: sqrt(2)/3 ln 2 over 1 + sqrt(2)
+    >>> harm = np.array([[0.0, 0.0], [0.0, 0.0], [0.5, 0.0]])
+    >>> round(exact_exposure([[(2, 0)], [(1, 1)], [(0, 1)]], harm).metric / math.log(2), 4)
+    0.1953
     """
     if not hasattr(result_or_cells, "cells"):
         arr = None
@@ -373,19 +438,20 @@ def exact_exposure(result_or_cells, tmap) -> ExactExposure:
     if steps == 0:
         time_steps = _neg(cell_log_survival(tmap, cells[..., 0], cells[..., 1]))
         path_steps = np.zeros((1, k))
+        duration = 1.0
     else:
         # the continuous model's rows are exactly each robot's swept-square ln S per move
         path_steps = _neg(move_model("continuous").step_log_survival(tmap, cells))
-        d = cells[1:] - cells[:-1]
-        length = np.hypot(d[..., 0], d[..., 1])
-        still = length == 0.0
-        # a robot standing still for a step is exposed to its own cell for the whole time unit
-        here = _neg(cell_log_survival(tmap, cells[:-1, :, 0], cells[:-1, :, 1]))
-        time_steps = np.where(still, here, path_steps / np.where(still, 1.0, length))
+        length = _move_lengths(cells)
+        durations = _durations(length)
+        # at unit speed a move's time integral is its distance integral; then the robot waits on its next cell
+        wait = durations[:, None] - length
+        there = _neg(cell_log_survival(tmap, cells[1:, :, 0], cells[1:, :, 1]))
+        time_steps = path_steps + np.where(wait > 0.0, wait * np.where(wait > 0.0, there, 0.0), 0.0)
+        duration = float(np.cumsum(durations)[-1])
     # steps are added in order, robot by robot: the totals do not depend on numpy's pairwise summation
     time_i = [float(x) for x in np.cumsum(time_steps, axis=0)[-1]]
     path_i = [float(x) for x in np.cumsum(path_steps, axis=0)[-1]]
-    duration = float(max(steps, 1))
     return ExactExposure(
         metric=float(sum(time_i)) / (k * duration),
         time_integral=float(sum(time_i)),

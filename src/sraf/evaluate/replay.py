@@ -18,8 +18,11 @@ its centre at ``x = ox + (c + 1/2) res``, ``y = oy + (H - r - 1/2) res``
 Recorded trajectories are returned both in world coordinates (seconds, metres,
 heading) and in cell coordinates ``(t, x = column, y = row)`` with time in
 *nominal steps* (``resolution / speed`` seconds, the time an orthogonal move
-takes at full speed), so that ``n_time`` means samples per plan step as for a
-plan.
+takes at full speed).  That is the plan's own clock: the sampled exposure of a
+plan drives every robot at one cell per time unit in lockstep, a step lasting
+its longest move (:mod:`sraf.evaluate.exposure`), which is what IR-SIM's
+``dash`` robots do here, so ``n_time`` means the same for both and a plan's
+metric and its replay's differ only by how IR-SIM's controller drives.
 
 **What IR-SIM does not model here.** Robots are drawn as squares of 0.8 cell but
 collisions are ignored (``collision_mode: unobstructed``): neighbouring
