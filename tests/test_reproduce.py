@@ -5,6 +5,8 @@ from __future__ import annotations
 import csv
 import json
 import math
+import os
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -13,6 +15,7 @@ from scipy.stats import ttest_rel
 import reference as R
 import sraf
 from sraf.cli import main
+from sraf.evaluate.exposure import step_durations
 from sraf.experiments.reproduce import environment_seed, paired_test, reproduce
 from test_evaluate import brute_sampled
 
@@ -38,16 +41,27 @@ def test_files_and_summary(two_runs):
     assert [e["name"] for e in envs] == ["Environment 1", "Environment 2", "Environment 3"]
     for e in envs:
         assert e["runs"] == 2
+        # (issue 9: "t_statistic" became "statistic", as --test wilcoxon gives W; the other measures were added)
         assert set(e) == {"name", "map_seed", "runs", "discrete_mean", "continuous_mean", "discrete_sd",
-                          "continuous_sd", "t_statistic", "p_value", "p_value_one_sided", "p_value_note",
-                          "continuous_lower"}  # no sim_* keys without the simulation
-    assert summary["settings"] == {
+                          "continuous_sd", "statistic", "p_value", "p_value_one_sided", "p_value_note",
+                          "continuous_lower", "total_exposure", "neg_log_survival"}  # no sim_* keys without the simulation
+        for key in ("total_exposure", "neg_log_survival"):
+            assert set(e[key]) == {"discrete_mean", "continuous_mean", "discrete_sd", "continuous_sd", "statistic",
+                                   "p_value", "p_value_one_sided", "p_value_note", "continuous_lower"}
+    settings = dict(summary["settings"])
+    # issue 9 added the open choices and the measures to the settings
+    added = {k: settings.pop(k) for k in ("generator", "generator_description", "paired_test", "motion", "measures",
+                                          "shared_survival_model", "robustness_seeds")}
+    assert settings == {
         "seed": 4, "runs": 2, "environments": 3, "size": 20, "formation": "column", "robots": 3, "team": "tspr",
         "path": "pts", "rotation_step": 0, "connectivity": 8, "n_time": 10, "n_points": 9, "simulate": False,
         "kinematics": None,
         "metric": "sampled exposure: sum of -ln s over readings / readings (lower is better)",
         "test": "paired t-test (scipy.stats.ttest_rel), two-sided; one-sided: continuous lower",
     }
+    assert added["generator"] == "smooth" and added["paired_test"] == "ttest"
+    assert added["shared_survival_model"] == "continuous" and added["robustness_seeds"] == [4, 5, 6, 7, 8]
+    assert set(added["measures"]) == {"metric", "total_exposure", "neg_log_survival"}
     from PIL import Image
 
     with Image.open(two_runs / "paths_env1.png") as im:
@@ -79,6 +93,13 @@ def test_runs_csv_recomputes_summary(two_runs):
             m, _ = brute_sampled(res.cells, tmap.harm, 10, 3)
             assert float(r["metric"]) == pytest.approx(m, rel=1e-9)
             metrics[r["model"]].append(float(r["metric"]))
+            # the shared model: -ln team survival of this plan under the continuous model, whichever made it
+            cont = R.evaluate(tmap.harm, None, R.layers([(0, 0), (1, 0), (2, 0)], 0), res.poses, team="tspr",
+                              path="pts", model="continuous", connectivity=8)
+            assert float(r["neg_log_survival"]) == pytest.approx(-math.log(cont.team_survival), rel=1e-9)
+            # the total exposure: the metric's readings not divided by their number (mean reading x robot-time)
+            duration = float(np.sum(step_durations(res)))
+            assert float(r["total_exposure"]) == pytest.approx(m * 3 * duration, rel=1e-9)
         assert env["discrete_mean"] == pytest.approx(np.mean(metrics["discrete"]))
         assert env["continuous_mean"] == pytest.approx(np.mean(metrics["continuous"]))
         if env["p_value"] is None:
@@ -136,11 +157,13 @@ def test_with_simulation(tmp_path):
 
 def test_progress_messages(tmp_path, capsys):
     said = []
-    reproduce(tmp_path / "lib", seed=2, runs=2, simulate=False, environments=2, size=8, on_progress=said.append)
+    # (robustness_seeds=0 added in issue 9: the robustness table reports its own progress, tested below)
+    reproduce(tmp_path / "lib", seed=2, runs=2, simulate=False, environments=2, size=8, on_progress=said.append,
+              robustness_seeds=0)
     assert said == ["Environment 1: run 1/2 done", "Environment 1: run 2/2 done",
                     "Environment 2: run 1/2 done", "Environment 2: run 2/2 done"]
     assert main(["reproduce", "--out", str(tmp_path / "cli"), "--seed", "2", "--runs", "2", "--environments", "1",
-                 "--size", "8", "--no-sim"]) == 0
+                 "--size", "8", "--no-sim", "--robustness-seeds", "0"]) == 0
     err = capsys.readouterr().err
     assert err == "sraf reproduce: Environment 1: run 1/2 done\nsraf reproduce: Environment 1: run 2/2 done\n"
 
@@ -152,3 +175,165 @@ def test_cli_errors(tmp_path, capsys):
     assert "not a directory" in capsys.readouterr().err
     assert main(["reproduce", "--out", str(tmp_path / "d"), "--runs", "0", "--no-sim"]) == 2
     assert "runs must be a positive integer, got 0" in capsys.readouterr().err
+
+
+@pytest.mark.parametrize("argv,message", [
+    (["--seed", "-1"], "seed must be a non-negative integer, got -1"),
+    (["--runs", "-3"], "runs must be a positive integer, got -3"),
+    (["--n-points", "5"], "n_points must be a perfect square"),
+    (["--n-time", "0"], "n_time must be a positive integer"),
+    (["--size", "100000"], "size 100000 is too large: at most 500"),
+    (["--robustness-seeds", "-1"], "robustness_seeds must be a non-negative integer"),
+    (["--runs", "100000", "--environments", "1000"], "plans, more than 200000"),
+])
+def test_bad_argument_is_one_line_and_creates_nothing(tmp_path, capsys, argv, message):
+    """Issue 9: `reproduce --seed -1` tracebacked and left an empty directory; every argument is checked first."""
+    out = tmp_path / "new" / "dir"
+    assert main(["reproduce", "--out", str(out), "--no-sim", *argv]) == 2
+    err = capsys.readouterr().err
+    assert message in err and err.count("\n") == 1 and "Traceback" not in err
+    assert not (tmp_path / "new").exists()
+
+
+def test_unwritable_output_is_refused_before_computing(tmp_path, capsys, monkeypatch):
+    import sraf.experiments.reproduce as rp
+
+    ran = []
+    monkeypatch.setattr(rp, "_experiment", lambda *a, **k: ran.append(1))
+    locked = tmp_path / "locked"
+    locked.mkdir()
+    locked.chmod(0o500)
+    try:
+        if not __import__("os").access(locked, __import__("os").W_OK):  # root can write anywhere
+            assert main(["reproduce", "--out", str(locked / "r"), "--no-sim"]) == 2
+            assert "permission denied" in capsys.readouterr().err and not ran
+    finally:
+        locked.chmod(0o700)
+    f = tmp_path / "file"
+    f.write_text("x")
+    assert main(["reproduce", "--out", str(f / "sub"), "--no-sim"]) == 2
+    assert f"{f} is not a directory" in capsys.readouterr().err and not ran
+
+
+def test_quiet_short_flag(tmp_path, capsys):
+    assert main(["reproduce", "--out", str(tmp_path), "--runs", "2", "--environments", "1", "--size", "8",
+                 "--no-sim", "-q"]) == 0
+    assert capsys.readouterr().err == ""
+
+
+def test_generators():
+    sparse, dense = (rp_gen(name)(7, 20) for name in ("sparse", "dense"))
+    for m, density in ((sparse, 0.2), (dense, 0.8)):
+        harmful = (m.harm > 0).mean()
+        assert abs(harmful - density) < 0.08 and m.harm.max() < 0.5
+    assert (rp_gen("smooth")(7, 20).harm == sraf.paper_environment(7).harm).all()
+    assert (rp_gen("sparse")(7, 20).harm == sparse.harm).all()  # seeded
+
+
+def rp_gen(name):
+    from sraf.experiments.reproduce import GENERATORS
+
+    return GENERATORS[name][0]
+
+
+def test_wilcoxon_and_generator_choice(tmp_path):
+    """--generator and --test change the maps and the test, and report.md says which were chosen."""
+    from sraf.experiments.reproduce import uniform_environment
+
+    res = reproduce(tmp_path, seed=3, runs=6, simulate=False, environments=1, size=10, generator="dense",
+                    test="wilcoxon", robustness_seeds=0)
+    rows = read_rows(tmp_path / "runs.csv")
+    tmap = uniform_environment(environment_seed(3, 1), size=10, density=0.8)
+    r0 = rows[0]
+    plan = sraf.plan(tmap, "column", robots=3, start=(int(r0["start_row"]), int(r0["start_col"])),
+                     goal=(int(r0["goal_row"]), int(r0["goal_col"])), model=r0["model"])
+    assert float(r0["log_objective"]) == pytest.approx(plan.log_objective, rel=1e-12)
+    d = [float(r["metric"]) for r in rows if r["model"] == "discrete"]
+    c = [float(r["metric"]) for r in rows if r["model"] == "continuous"]
+    assert res.environments[0].p_value == paired_test(d, c, test="wilcoxon")[1]
+    report = (tmp_path / "report.md").read_text()
+    assert "`dense`: uniform random" in report and "Wilcoxon signed-rank test" in report
+    assert "Generator `dense`, seed 3, 6 runs per environment, paired Wilcoxon" in report
+    assert json.loads((tmp_path / "summary.json").read_text())["settings"]["paired_test"] == "wilcoxon"
+
+
+def test_paired_wilcoxon():
+    d, c = [1.0, 2.0, 3.5, 4.0, 5.0], [0.9, 1.5, 2.0, 4.2, 3.0]
+    from scipy.stats import wilcoxon
+
+    stat, p, p1, note = paired_test(d, c, test="wilcoxon")
+    assert note is None and p == pytest.approx(wilcoxon(d, c).pvalue)
+    assert p1 == pytest.approx(wilcoxon(d, c, alternative="greater").pvalue)
+    assert "are 0" in paired_test([1.0, 2.0], [1.0, 2.0], test="wilcoxon")[3]
+    # a constant non-zero difference is undefined for the t-test, not for the signed-rank test
+    assert paired_test([1.0, 2.0, 3.0], [0.5, 1.5, 2.5], test="wilcoxon")[1] is not None
+    with pytest.raises(sraf.SettingsError, match="test 'sign' is unknown"):
+        paired_test(d, c, test="sign")
+
+
+def test_robustness_table(two_runs):
+    """Every generator x seed x environment x measure has both tests; the main run is one of the cells."""
+    summary = json.loads((two_runs / "summary.json").read_text())
+    rows = summary["robustness"]
+    assert len(rows) == 3 * 5 * 3 * 2
+    assert {r["generator"] for r in rows} == {"smooth", "sparse", "dense"}
+    assert {r["seed"] for r in rows} == {4, 5, 6, 7, 8}
+    mine = {r["environment"]: r for r in rows if (r["generator"], r["seed"], r["measure"]) == ("smooth", 4, "metric")}
+    for env in summary["environments"]:
+        assert mine[env["name"]]["discrete_mean"] == env["discrete_mean"]
+        assert mine[env["name"]]["p_ttest"] == env["p_value"]
+    report = (two_runs / "report.md").read_text()
+    assert "How the conclusion depends on the choices the paper leaves open" in report
+    assert "| smooth | Wilcoxon |" in report and "| dense | t-test |" in report and "seed 8" in report
+
+
+def test_robustness_progress(tmp_path):
+    said = []
+    reproduce(tmp_path, seed=2, runs=2, simulate=False, environments=1, size=8, on_progress=said.append,
+              robustness_seeds=2)
+    assert said[2:] == [f"robustness: generator {g}, seed {s} done ({n}/6)"
+                        for n, (g, s) in enumerate([(g, s) for g in ("smooth", "sparse", "dense") for s in (2, 3)],
+                                                   start=1) if (g, s) != ("smooth", 2)]
+
+
+def test_figure_titles_share_one_survival_model(tmp_path, monkeypatch):
+    """Issue 9: the paths figures compared each plan's survival under its own model; now both the continuous one."""
+    import sraf.plot.experiments as pe
+
+    titles = []
+    real = pe.save_paths_figure
+    monkeypatch.setattr(pe, "save_paths_figure", lambda path, tmap, plans, t: titles.append(t) or real(path, tmap,
+                                                                                                         plans, t))
+    res = reproduce(tmp_path, seed=1, runs=2, simulate=False, environments=1, size=8, robustness_seeds=0)
+    (disc, cont), = titles
+    for title, model in ((disc, "discrete"), (cont, "continuous")):
+        rec = next(r for r in res.runs if r.run == 1 and r.model == model)
+        assert "team survival (continuous model)" in title and f"{math.exp(-rec.neg_log_survival):.3g}" in title
+    assert res.runs[0].team_survival != math.exp(-res.runs[0].neg_log_survival)  # the discrete plan's own differs
+
+
+DOCS = Path(__file__).resolve().parents[1] / "docs" / "reproduce.md"
+BEGIN = "<!-- results: begin"
+END = "<!-- results: end -->"
+
+
+def test_docs_results_are_what_the_code_gives(tmp_path):
+    """docs/reproduce.md's "Results for seed 0" is results_markdown of the seed-0 plans-only reproduction.
+
+    Regenerate it with SRAF_REGENERATE_DOCS=1 (this test then rewrites the block and passes).
+    """
+    from sraf.experiments.reproduce import results_markdown
+
+    res = reproduce(tmp_path, seed=0, simulate=False)
+    want = results_markdown(res)
+    assert want in (tmp_path / "report.md").read_text()  # the same text as the report's
+    text = DOCS.read_text(encoding="utf-8")
+    head, rest = text.split(BEGIN, 1)
+    marker, rest = rest.split("-->", 1)
+    old, tail = rest.split(END, 1)
+    new = f"{head}{BEGIN}{marker}-->\n\n{want}\n{END}{tail}"
+    if os.environ.get("SRAF_REGENERATE_DOCS") and new != text:
+        DOCS.write_text(new, encoding="utf-8")
+        text = new
+    assert new == text, ("docs/reproduce.md's 'Results for seed 0' differ from what the code gives; regenerate "
+                         "them with: SRAF_REGENERATE_DOCS=1 pytest tests/test_reproduce.py -k docs_results")

@@ -68,14 +68,18 @@ __all__ = [
     "body_offsets",
     "plan_cells",
     "step_durations",
+    "check_sampling",
     "DEFAULT_N_TIME",
     "DEFAULT_N_POINTS",
+    "MAX_READINGS",
 ]
 
 #: default time samples per time unit (an orthogonal plan step)
 DEFAULT_N_TIME = 10
 #: default points per robot body (a 3 x 3 grid)
 DEFAULT_N_POINTS = 9
+#: most readings of one robot held at once (three int64/float64 arrays of this many: 2.4 GB)
+MAX_READINGS = 100_000_000
 
 
 @dataclass(frozen=True)
@@ -306,6 +310,19 @@ def _check_n_time(n_time) -> int:
     return int(n_time)
 
 
+def check_sampling(n_time, n_points) -> tuple[int, int]:
+    """``(n_time, n_points)`` checked as the metric needs them (a :class:`sraf.SettingsError` if not).
+
+    Examples
+    --------
+    >>> check_sampling(10, 9)
+    (10, 9)
+    """
+    n_time = _check_n_time(n_time)
+    body_offsets(n_points)
+    return n_time, int(n_points)
+
+
 # ---------------------------------------------------------------------------
 # metrics
 # ---------------------------------------------------------------------------
@@ -361,6 +378,10 @@ def sampled_exposure(result_or_cells, tmap, *, n_time: int = DEFAULT_N_TIME,
         if dur > 0:
             # ceil with a tolerance so that an integer duration gives exactly n_time per time unit
             n = max(1, math.ceil(n_time * dur - 1e-9))
+            if n * len(offs) > MAX_READINGS:
+                raise SettingsError(
+                    f"n_time {n_time} x n_points {len(offs)} over a duration of {dur:.4g} is {n * len(offs):.3g} "
+                    f"readings per robot, more than {MAX_READINGS:.0e} (about 2.4 GB); lower n_time or n_points")
             ts = t0 + (np.arange(n) + 0.5) * (dur / n)
             x = np.interp(ts, tr[:, 0], tr[:, 1])
             y = np.interp(ts, tr[:, 0], tr[:, 2])

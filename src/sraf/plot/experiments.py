@@ -36,29 +36,33 @@ def save_paths_figure(path, tmap, plans, titles) -> Figure:
     return plot_plans(plans, tmap, path, titles=list(titles), ncols=len(plans))
 
 
-def save_model_bars(path, groups, means: dict, p_values, *, ylabel: str, title: str) -> Figure:
-    """Fig. 7: a bar per group and model (``means[model][group]``), the group's p-value above its bars.
+def save_model_bars(path, groups, panels, *, title: str) -> Figure:
+    """Fig. 7: one panel per measure, a bar per group and model, the group's p-value above its bars.
 
-    An infinite mean (a robot on a cell of survivability 0) is drawn as a full-height bar.
+    ``panels`` is a list of ``(means, p_values, ylabel)`` with ``means[model][group]``;
+    each panel has its own scale.  An infinite mean (a robot on a cell of
+    survivability 0) is drawn as a full-height bar.
     """
-    fig = _new_figure((6.4, 4.2))
-    ax = fig.add_subplot()
+    panels = list(panels)
+    fig = _new_figure((4.2 * len(panels) + 0.6, 4.2))
+    axes = fig.subplots(1, len(panels), squeeze=False)[0]
     x = np.arange(len(groups))
-    width = 0.76 / len(means)
-    finite = [v for vals in means.values() for v in vals if math.isfinite(v)]
-    top = max(finite + [0.0]) or 0.05
-    clipped = {m: [min(v, top * 1.15) for v in vals] for m, vals in means.items()}
-    for n, (m, vals) in enumerate(clipped.items()):
-        ax.bar(x + (n - (len(means) - 1) / 2) * width, vals, width, color=MODEL_COLORS.get(m, OTHER_COLOR),
-               label=f"{m} model")
-    for xi, p, *heights in zip(x, p_values, *clipped.values()):
-        label = "p n/a" if p is None else f"p = {p:.2g}"
-        ax.text(xi, max(heights) + 0.03 * top, label, ha="center", va="bottom", fontsize="small")
-    ax.set_ylim(0, top * 1.35)
-    ax.set_xticks(x, list(groups))
-    ax.set_ylabel(ylabel)
-    ax.set_title(title, fontsize="medium")
-    ax.legend(loc="upper center", ncol=len(means), fontsize="small", frameon=False)
+    for ax, (means, p_values, ylabel) in zip(axes, panels):
+        width = 0.76 / len(means)
+        finite = [v for vals in means.values() for v in vals if math.isfinite(v)]
+        top = max(finite + [0.0]) or 0.05
+        clipped = {m: [min(v, top * 1.15) for v in vals] for m, vals in means.items()}
+        for n, (m, vals) in enumerate(clipped.items()):
+            ax.bar(x + (n - (len(means) - 1) / 2) * width, vals, width, color=MODEL_COLORS.get(m, OTHER_COLOR),
+                   label=f"{m} model")
+        for xi, p, *heights in zip(x, p_values, *clipped.values()):
+            label = "p n/a" if p is None else f"p = {p:.2g}"
+            ax.text(xi, max(heights) + 0.03 * top, label, ha="center", va="bottom", fontsize="small")
+        ax.set_ylim(0, top * 1.35)
+        ax.set_xticks(x, [str(g).replace("Environment ", "Env. ") for g in groups])
+        ax.set_ylabel(ylabel)
+        ax.legend(loc="upper center", ncol=len(means), fontsize="small", frameon=False)
+    fig.suptitle(title, fontsize="medium")
     save_figure(fig, Path(path), dpi=100)
     return fig
 
