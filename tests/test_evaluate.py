@@ -302,3 +302,8 @@ def test_plan_cells():
         plan_cells([[(0.5, 0)]])
     with pytest.raises(SettingsError, match=r"robot 1 at step 0 is on cell \(-1, 0\)"):
         plan_cells([[(0, 0), (-1, 0)]], sraf.ThreatMap([[0.1]]))
+
+
+def test_sampling_that_cannot_fit_is_refused():
+    with pytest.raises(SettingsError, match="readings per robot, more than 1e\\+08"):
+        sampled_exposure([[(1, 0)], [(0, 0)]], [[0.1], [0.2]], n_time=10**9, n_points=9)

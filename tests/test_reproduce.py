@@ -185,6 +185,7 @@ def test_cli_errors(tmp_path, capsys):
     (["--size", "100000"], "size 100000 is too large: at most 500"),
     (["--robustness-seeds", "-1"], "robustness_seeds must be a non-negative integer"),
     (["--runs", "100000", "--environments", "1000"], "plans, more than 200000"),
+    (["--n-time", "1000000000"], "readings per robot"),
 ])
 def test_bad_argument_is_one_line_and_creates_nothing(tmp_path, capsys, argv, message):
     """Issue 9: `reproduce --seed -1` tracebacked and left an empty directory; every argument is checked first."""

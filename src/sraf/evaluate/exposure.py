@@ -250,13 +250,14 @@ def trajectories_from_cells(result_or_cells) -> list[np.ndarray]:
     """
     cells = plan_cells(result_or_cells)
     length = _move_lengths(cells)
-    ends = np.concatenate([[0.0], np.cumsum(_durations(length))])
+    durations = _durations(length)
+    ends = np.concatenate([[0.0], np.cumsum(durations)])
     trajs = []
     for i in range(cells.shape[1]):
         rows = [(0.0, cells[0, i, 1], cells[0, i, 0])]
         for t in range(cells.shape[0] - 1):
             r, c = cells[t + 1, i]
-            if 0.0 < length[t, i] < ends[t + 1] - ends[t]:
+            if 0.0 < length[t, i] < durations[t]:
                 rows.append((ends[t] + length[t, i], c, r))  # arrived early: waits on its next cell
             rows.append((ends[t + 1], c, r))
         trajs.append(np.array(rows, dtype=np.float64))

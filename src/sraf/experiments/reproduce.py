@@ -58,7 +58,7 @@ from pathlib import Path
 import numpy as np
 
 from ..errors import SettingsError
-from ..evaluate.exposure import DEFAULT_N_POINTS, DEFAULT_N_TIME, check_sampling, exact_exposure, sampled_exposure
+from ..evaluate.exposure import DEFAULT_N_POINTS, DEFAULT_N_TIME, MAX_READINGS, check_sampling, exact_exposure, sampled_exposure
 from ..formats.files import atomic_write
 from ..model.maps import ThreatMap, paper_environment
 from ..numbers import json_float
@@ -449,6 +449,11 @@ def reproduce(out, *, seed: int = 0, runs: int = 10, simulate: bool = True, envi
                                                          "the paper's are 20x20)")
     robustness_seeds = _check_count("robustness_seeds", robustness_seeds, 0, 1000)
     n_time, n_points = check_sampling(n_time, n_points)
+    if n_time * n_points * (size - ROBOTS + 1) > MAX_READINGS:
+        # every run crosses the map, so each robot's trajectory lasts at least size - 2 time units
+        raise SettingsError(f"n_time {n_time} x n_points {n_points} over paths of at least {size - ROBOTS + 1} steps "
+                            f"is more than {MAX_READINGS:.0e} readings per robot (about 2.4 GB); "
+                            "lower --n-time or --n-points")
     if generator not in GENERATORS:
         raise SettingsError(f"generator {generator!r} is unknown; choose one of {', '.join(GENERATORS)}")
     if test not in TESTS:
