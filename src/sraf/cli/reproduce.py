@@ -29,7 +29,7 @@ def register(sub) -> None:
     p.add_argument("--environments", type=int, default=3, help="number of random maps (default 3)")
     p.add_argument("--size", type=int, default=20, help="map side in cells (default 20)")
     p.add_argument("--generator", default="smooth", choices=list(GENERATORS),
-                   help="threat maps: " + "; ".join(f"{k} = {v[1]}" for k, v in GENERATORS.items())
+                   help="threat maps: " + "; ".join(f"{k} = {v[1]}" for k, v in GENERATORS.items()).replace("%", "%%")
                         + " (default smooth)")
     p.add_argument("--test", default="ttest", choices=list(TESTS),
                    help="paired test: " + "; ".join(f"{k} = {v}" for k, v in TESTS.items()) + " (default ttest)")
