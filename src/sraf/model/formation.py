@@ -15,13 +15,21 @@ import numpy as np
 
 from ..errors import FormationError
 
-__all__ = ["Formation", "BUILTINS", "DEFAULT_FORMATION", "DEFAULT_ROBOTS", "builtin_offsets", "make_formation", "parse_offsets",
-           "rotation_layers"]
+__all__ = ["Formation", "BUILTINS", "DEFAULT_FORMATION", "DEFAULT_ROBOTS", "MAX_OFFSET", "MAX_ROBOTS", "builtin_offsets",
+           "make_formation", "parse_offsets", "rotation_layers"]
 
 BUILTINS = ("column", "line", "wedge", "diamond")
 DEFAULT_FORMATION = "column"
 #: team size of a built-in formation when none is given (the diamond always has 4)
 DEFAULT_ROBOTS = 3
+#: The largest offset (in cells, either axis) a robot may have from the anchor: a formation wider
+#: than this fits on no map that could be planned on (a million cells a side, ten layers, is
+#: already terabytes of lattice).  Checked before any offset is built.
+MAX_OFFSET = 10**6
+#: The most robots a formation may have.  A rotating formation's move table grows as robots
+#: squared (every robot may pivot, and each move lists every robot's segment), and each pose
+#: costs work per robot: ten thousand robots is past any plan that fits in memory.
+MAX_ROBOTS = 10_000
 
 Offsets = tuple[tuple[int, int], ...]
 
@@ -44,9 +52,7 @@ def builtin_offsets(name: str, robots: int) -> Offsets:
     """
     if name not in BUILTINS:
         raise _unknown_name(name)
-    k = int(robots)
-    if k < 1:
-        raise FormationError(f"robots must be at least 1, got {robots}")
+    k = _check_robots(robots)
     if name == "column":
         return tuple((i, 0) for i in range(k))
     if name == "diamond":
@@ -61,19 +67,71 @@ def builtin_offsets(name: str, robots: int) -> Offsets:
     return tuple(out)
 
 
+def _check_robots(robots) -> int:
+    try:
+        k = int(robots)
+    except (TypeError, ValueError, OverflowError):
+        raise FormationError(f"robots must be a whole number, got {robots!r}") from None
+    if k != robots:
+        raise FormationError(f"robots must be a whole number, got {robots!r}")
+    if k < 1:
+        raise FormationError(f"robots must be at least 1, got {robots}")
+    if k > MAX_ROBOTS:
+        raise FormationError(f"robots={k} is more than the {MAX_ROBOTS} a formation may have")
+    return k
+
+
+def _check_extent(offsets: Offsets, what: str) -> None:
+    """Refuse offsets beyond :data:`MAX_OFFSET` (before any array or layer is built from them)."""
+    far = max(offsets, key=lambda o: max(abs(o[0]), abs(o[1])))
+    if max(abs(far[0]), abs(far[1])) > MAX_OFFSET:
+        raise FormationError(f"{what} puts a robot at offset {far}, more than {MAX_OFFSET} cells from the anchor: "
+                             "no map is that large")
+
+
 def _connected(offsets: Offsets, sensing_range: float) -> bool:
-    k = len(offsets)
-    seen = {0}
-    stack = [0]
+    """The control graph (robots within Chebyshev ``sensing_range`` of each other) is connected.
+
+    Robots are put in square buckets of side ``reach`` (the whole distances that count): two
+    robots of one bucket always see each other, so the search walks buckets, and a bucket
+    can only see the 8 around it.  Two buckets side by side see each other when their facing
+    extremes do (across the other axis they are always within reach); diagonal neighbours
+    compare their robots.  About linear in the robots where the naive check is quadratic.
+    """
+    if len(offsets) == 1:
+        return True
+    reach = math.floor(sensing_range)  # Chebyshev distances between cells are whole numbers
+    if reach < 1:
+        return False
+    buckets: dict[tuple[int, int], list[tuple[int, int]]] = {}
+    for r, c in offsets:
+        buckets.setdefault((r // reach, c // reach), []).append((r, c))
+    first = (offsets[0][0] // reach, offsets[0][1] // reach)
+    seen, stack = {first}, [first]
     while stack:
-        i = stack.pop()
-        for j in range(k):
-            if j not in seen:
-                d = max(abs(offsets[i][0] - offsets[j][0]), abs(offsets[i][1] - offsets[j][1]))
-                if d <= sensing_range:
-                    seen.add(j)
-                    stack.append(j)
-    return len(seen) == k
+        here = stack.pop()
+        for dr in (-1, 0, 1):
+            for dc in (-1, 0, 1):
+                nb = (here[0] + dr, here[1] + dc)
+                if nb not in seen and nb in buckets and _buckets_see(buckets[here], buckets[nb], dr, dc, reach):
+                    seen.add(nb)
+                    stack.append(nb)
+    return len(seen) == len(buckets)
+
+
+def _buckets_see(a: list, b: list, dr: int, dc: int, reach: int) -> bool:
+    """Some robot of bucket ``a`` sees some robot of ``b``, its neighbour in direction ``(dr, dc)``."""
+    if dr == 0 or dc == 0:  # one band of rows (or columns): compare the extremes that face each other
+        axis, ahead = (1, dc > 0) if dr == 0 else (0, dr > 0)
+        lo, hi = (b, a) if ahead else (a, b)
+        return min(p[axis] for p in lo) - max(p[axis] for p in hi) <= reach
+    pb = np.asarray(b, dtype=np.int64)
+    chunk = max(1, (1 << 20) // len(pb))
+    for i in range(0, len(a), chunk):
+        pa = np.asarray(a[i:i + chunk], dtype=np.int64)
+        if np.abs(pa[:, None, :] - pb[None, :, :]).max(axis=2).min() <= reach:
+            return True
+    return False
 
 
 def _problem(offsets: Offsets, sensing_range: float) -> str | None:
@@ -85,20 +143,28 @@ def _problem(offsets: Offsets, sensing_range: float) -> str | None:
 
 
 def _ring_step(dr: int, dc: int, steps: int) -> tuple[int, int]:
-    """Move ``(dr, dc)`` ``steps`` cells clockwise (on screen) along its Chebyshev ring."""
+    """Move ``(dr, dc)`` ``steps`` cells clockwise (on screen) along its Chebyshev ring.
+
+    The ring of radius ``d`` is ``8 d`` cells, numbered clockwise from its top-left corner
+    ``(-d, -d)``: the top edge rightwards, the right edge downwards, the bottom edge leftwards,
+    the left edge upwards.  Arithmetic on that number, whatever ``d`` and ``steps``.
+
+    >>> _ring_step(2, 0, 2), _ring_step(-1, -1, 1), _ring_step(0, 1, 8)
+    ((2, -2), (-1, 0), (0, 1))
+    """
     d = max(abs(dr), abs(dc))
     if d == 0:
         return (0, 0)
-    for _ in range(steps % (8 * d)):
-        if dr == -d and dc < d:
-            dc += 1
-        elif dc == d and dr < d:
-            dr += 1
-        elif dr == d and dc > -d:
-            dc -= 1
-        else:
-            dr -= 1
-    return (dr, dc)
+    if dr == -d and dc < d:
+        t = dc + d
+    elif dc == d and dr < d:
+        t = 3 * d + dr
+    elif dr == d and dc > -d:
+        t = 5 * d - dc
+    else:
+        t = 7 * d - dr
+    side, along = divmod((t + steps) % (8 * d), 2 * d)
+    return ((-d, along - d), (along - d, d), (d, d - along), (d - along, -d))[side]
 
 
 def _rotate(offsets: Offsets, step: int, j: int) -> Offsets:
@@ -158,6 +224,18 @@ def rotation_layers(offsets: Offsets, rotation_step: int, sensing_range: float) 
     return layers
 
 
+def _check_spacing(spacing) -> int:
+    try:
+        sp = int(spacing)
+    except (TypeError, ValueError, OverflowError):
+        raise FormationError(f"spacing must be a positive integer, got {spacing!r}") from None
+    if sp != spacing or sp < 1:
+        raise FormationError(f"spacing must be a positive integer, got {spacing!r}")
+    if sp > MAX_OFFSET:
+        raise FormationError(f"spacing {sp} is more than {MAX_OFFSET} cells: no map is that large")
+    return sp
+
+
 def _check_step(rotation_step) -> int:
     try:
         step = int(rotation_step)
@@ -208,7 +286,7 @@ class Formation:
         """Inverse of :meth:`to_dict`: the offsets are taken as they are (already spaced)."""
         try:
             offsets = parse_offsets(data["offsets"])
-            sp = int(data.get("spacing", 1))
+            sp = _check_spacing(data.get("spacing", 1))
             rng = float(data.get("sensing_range", sp))
             step = _check_step(data.get("rotation_step", 0))
             name = str(data.get("name", "custom"))
@@ -216,6 +294,7 @@ class Formation:
             raise FormationError(f"formation description is incomplete or malformed ({exc})") from None
         if offsets[0] != (0, 0):
             raise FormationError(f"formation offsets must start with the anchor (0, 0), got {offsets[0]}")
+        _check_extent(offsets, "the formation")
         return cls(name, offsets, sp, rng, step, rotation_layers(offsets, step, rng))
 
     def to_dict(self) -> dict:
@@ -245,8 +324,15 @@ def parse_offsets(spec) -> Offsets:
         raise FormationError("formation offsets must be a list of (row, col) integer pairs") from None
     if arr.ndim != 2 or arr.shape[1] != 2 or arr.shape[0] == 0:
         raise FormationError("formation offsets must be a non-empty list of (row, col) pairs")
+    if arr.dtype == object and all(isinstance(v, int) and not isinstance(v, bool) for v in arr.ravel()):
+        # integers beyond int64: numpy keeps them as Python objects
+        raise FormationError(f"formation offset {max(arr.ravel(), key=abs)} is more than {MAX_OFFSET} cells from the "
+                             "anchor: no map is that large")
     if not np.issubdtype(arr.dtype, np.number) or not np.all(np.mod(arr, 1) == 0):
         raise FormationError("formation offsets must be integers")
+    if arr.shape[0] > MAX_ROBOTS:
+        raise FormationError(f"formation offsets give {arr.shape[0]} robots, more than the {MAX_ROBOTS} a formation "
+                             "may have")
     return tuple((int(a), int(b)) for a, b in arr)
 
 
@@ -288,14 +374,8 @@ def make_formation(
     if isinstance(formation, Formation):
         return _given(formation, robots=robots, spacing=spacing, sensing_range=sensing_range,
                       rotation_step=rotation_step)
-    spacing = 1 if spacing is None else spacing
+    sp = _check_spacing(1 if spacing is None else spacing)
     rotation_step = 0 if rotation_step is None else rotation_step
-    try:
-        sp = int(spacing)
-    except (TypeError, ValueError):
-        raise FormationError(f"spacing must be a positive integer, got {spacing!r}") from None
-    if sp != spacing or sp < 1:
-        raise FormationError(f"spacing must be a positive integer, got {spacing!r}")
     if isinstance(formation, str) and formation.strip().lower() in BUILTINS:
         name = formation.strip().lower()
         k = (4 if name == "diamond" else DEFAULT_ROBOTS) if robots is None else robots
@@ -310,6 +390,7 @@ def make_formation(
         r0, c0 = base[0]
         base = tuple((r - r0, c - c0) for r, c in base)
     offsets = tuple((dr * sp, dc * sp) for dr, dc in base)
+    _check_extent(offsets, f"spacing {sp}" if sp > 1 else "the formation")
     rng = float(sp if sensing_range is None else sensing_range)
     if not (rng > 0):
         raise FormationError(f"sensing range must be positive, got {sensing_range}")
