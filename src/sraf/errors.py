@@ -8,6 +8,7 @@ __all__ = [
     "FormationError",
     "SettingsError",
     "NoPathError",
+    "ResourceError",
 ]
 
 
@@ -29,3 +30,7 @@ class SettingsError(SrafError):
 
 class NoPathError(SrafError):
     """No legal path joins the start and the goal."""
+
+
+class ResourceError(SrafError):
+    """The plan needs more memory (or work) than this machine can give it: refused before it starts."""

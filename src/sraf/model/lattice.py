@@ -22,7 +22,8 @@ from .formation import Formation, Offsets
 from .geometry import sweep_cells
 from .maps import ThreatMap
 
-__all__ = ["Move", "MoveTable", "Lattice", "build_lattice", "move_table", "legal_into", "shifted", "pad_grid"]
+__all__ = ["Move", "MoveTable", "LatticeSize", "Lattice", "build_lattice", "lattice_size", "move_table", "legal_into",
+           "shifted", "pad_grid"]
 
 _STEPS8 = ((-1, 0), (0, 1), (1, 0), (0, -1), (-1, 1), (1, 1), (1, -1), (-1, -1))
 
@@ -167,6 +168,73 @@ def pad_grid(a: np.ndarray, pad: int, value) -> np.ndarray:
     return out
 
 
+def _steps(connectivity: int) -> tuple[tuple[int, int], ...]:
+    return _STEPS8[:4] if connectivity == 4 else _STEPS8
+
+
+def _rotations(layers: tuple[Offsets, ...], l: int):
+    """``(neighbour layer, pivot, dr, dc)`` of each distinct rotation move out of layer ``l``.
+
+    To the next kept layer either way round, through each pivot robot in turn; two pivots
+    giving the same anchor shift give the same move (every robot's segment follows from the
+    shift), so only the first is kept.
+    """
+    n = len(layers)
+    here = layers[l]
+    for nb in dict.fromkeys(((l + 1) % n, (l - 1) % n)):
+        if nb == l:
+            continue
+        shifts: dict[tuple[int, int], int] = {}
+        for i, (a, b) in enumerate(zip(here, layers[nb])):
+            shifts.setdefault((a[0] - b[0], a[1] - b[1]), i)
+        for (dr, dc), i in shifts.items():
+            yield nb, i, dr, dc
+
+
+class LatticeSize(NamedTuple):
+    """What a formation's lattice will hold, known before it is built (see :func:`lattice_size`)."""
+
+    layers: int
+    robots: int
+    moves_per_layer: int  # the most move types of any layer
+    moves: int  # move types over all layers
+    pad: int  # how far any move's cells reach from the anchor (as MoveTable.pad)
+    displacements: int  # distinct robot displacements of the moves (an upper bound for huge teams)
+
+
+def lattice_size(layers: tuple[Offsets, ...], connectivity: int) -> LatticeSize:
+    """The counts of :func:`move_table` without building it: linear in layers x robots.
+
+    A rotating team of ``k`` robots has about ``2 k`` rotations per layer, each listing ``k``
+    segments, so the table itself grows as ``k`` squared: this is what says so first.
+
+    >>> lattice_size(((((0, 0), (1, 0), (2, 0))),), 8)
+    LatticeSize(layers=1, robots=3, moves_per_layer=8, moves=8, pad=3, displacements=8)
+    """
+    steps = _steps(connectivity)
+    counts, pad, disp, exact = [], 1, set(steps), True
+    arrays = [np.asarray(o, dtype=np.int64).reshape(-1, 2) for o in layers]
+    for l, here in enumerate(layers):
+        rot = list(_rotations(layers, l))
+        counts.append(len(steps) + len(rot))
+        pad = max(pad, int(np.abs(arrays[l]).max()) + 1)  # a translated robot reaches one cell further
+        for nb in {nb for nb, *_ in rot}:  # rotated robots end at shift + their offset in the other layer
+            shift = np.array([(dr, dc) for n, _, dr, dc in rot if n == nb], dtype=np.int64)
+            there = arrays[nb]
+            reach = np.maximum(np.abs(shift.max(axis=0) + there.max(axis=0)), np.abs(shift.min(axis=0) + there.min(axis=0)))
+            pad = max(pad, int(np.abs(shift).max()), int(reach.max()))
+        if exact and len(rot) * len(here) <= 1_000_000:
+            for nb, _, dr, dc in rot:
+                disp.update((dr + b[0] - a[0], dc + b[1] - a[1]) for a, b in zip(here, layers[nb]))
+        else:
+            exact = False
+    n_moves = sum(counts)
+    k = len(layers[0])
+    if not exact:  # bounded by the segments listed and by the square the moves reach
+        disp = range(min(n_moves * k, (4 * pad + 1) ** 2))
+    return LatticeSize(len(layers), k, max(counts), n_moves, pad, len(disp))
+
+
 @lru_cache(maxsize=64)
 def move_table(layers: tuple[Offsets, ...], connectivity: int) -> MoveTable:
     """Move types of a formation's kept layers (in cyclic order), as a :class:`MoveTable`.
@@ -179,25 +247,15 @@ def move_table(layers: tuple[Offsets, ...], connectivity: int) -> MoveTable:
     anchor) that move ``k``'s robots sweep besides those of the two poses.  Cached: it
     depends on the formation only, not on the map.
     """
-    steps = _STEPS8[:4] if connectivity == 4 else _STEPS8
     n = len(layers)
     moves: list[Move] = []
     for l, here in enumerate(layers):
-        for dr, dc in steps:
+        for dr, dc in _steps(connectivity):
             segs = tuple(((r, c), (r + dr, c + dc)) for r, c in here)
             moves.append(Move(l, l, dr, dc, None, segs))
-        seen = set()
-        for nb in dict.fromkeys(((l + 1) % n, (l - 1) % n)):
-            if nb == l:
-                continue
-            there = layers[nb]
-            for i in range(len(here)):
-                dr, dc = here[i][0] - there[i][0], here[i][1] - there[i][1]
-                segs = tuple((a, (dr + b[0], dc + b[1])) for a, b in zip(here, there))
-                if (nb, segs) in seen:
-                    continue
-                seen.add((nb, segs))
-                moves.append(Move(l, nb, dr, dc, i, segs))
+        for nb, i, dr, dc in _rotations(layers, l):
+            segs = tuple((a, (dr + b[0], dc + b[1])) for a, b in zip(here, layers[nb]))
+            moves.append(Move(l, nb, dr, dc, i, segs))
     pad = 1
     for m in moves:
         pad = max(pad, abs(m.dr), abs(m.dc), *(abs(v) for a, b in m.segments for v in (*a, *b)))

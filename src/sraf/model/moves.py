@@ -27,14 +27,14 @@ import math
 from abc import ABC, abstractmethod
 from dataclasses import dataclass
 from functools import lru_cache
-from typing import ClassVar
+from typing import ClassVar, NamedTuple
 
 import numpy as np
 from numba import njit
 
 from ..errors import SettingsError
 from .geometry import segment_stencil
-from .lattice import Lattice, legal_into, pad_grid, shifted
+from .lattice import Lattice, LatticeSize, legal_into, pad_grid, shifted
 from .maps import ThreatMap
 
 __all__ = [
@@ -45,6 +45,7 @@ __all__ = [
     "MoveModel",
     "NodeWeights",
     "EdgeWeights",
+    "WeightsSize",
     "move_model",
     "team_log_value",
     "cell_log_survival",
@@ -92,6 +93,37 @@ class EdgeWeights:
         return self.cost.dtype
 
 
+class WeightsSize(NamedTuple):
+    """What a move model's weights will take, known before they are computed (:meth:`MoveModel.weights_size`)."""
+
+    kind: type  # NodeWeights or EdgeWeights: which search runs on them
+    dtype: np.dtype  # of the weights
+    peak: int  # bytes while they are computed
+    held: int  # bytes of the weights themselves, held during the search
+    flags: np.dtype | None  # the integer type of NodeWeights.legal (None for edge weights)
+
+    def describe(self) -> str:
+        """E.g. ``"edge weights float32"``."""
+        return f"{'node' if self.kind is NodeWeights else 'edge'} weights {np.dtype(self.dtype).name}"
+
+
+def _flags_dtype(moves_per_layer: int) -> np.dtype:
+    """The smallest unsigned type that holds a bit per move of a layer and the search's two marks."""
+    if moves_per_layer + 2 > 64:
+        raise SettingsError(
+            f"the formation has {moves_per_layer} moves per layer (8 translations and a rotation through every "
+            "robot to each neighbouring layer); the discrete model supports at most 62: use fewer robots "
+            "(at most 27 when rotating), rotation step 0, or the continuous model"
+        )
+    # less memory traffic in the search than always 64 bits
+    return next(np.dtype(t) for t in (np.uint8, np.uint16, np.uint32, np.uint64)
+                if np.dtype(t).itemsize * 8 >= moves_per_layer + 2)
+
+
+def _edge_dtype(n_moves: int, h: int, w: int) -> type:
+    return np.float32 if n_moves * h * w > FLOAT32_ABOVE else np.float64
+
+
 def team_log_value(rows: np.ndarray, team: str) -> np.ndarray:
     """Team criterion over per-robot logs, per row: sum (tspr) or min (tsvi)."""
     if rows.shape[0] == 0:
@@ -123,6 +155,13 @@ class MoveModel(ABC):
     @abstractmethod
     def weights(self, lat: Lattice, tmap: ThreatMap, team: str) -> NodeWeights | EdgeWeights:
         """The weights of every move of the lattice, for the search."""
+
+    @abstractmethod
+    def weights_size(self, size: LatticeSize, shape: tuple[int, int]) -> WeightsSize:
+        """What :meth:`weights` will take for a lattice of ``size`` on a map of ``shape``, before any work.
+
+        Raises :class:`~sraf.errors.SettingsError` when the model cannot take the lattice.
+        """
 
     @abstractmethod
     def step_log_survival(self, tmap: ThreatMap, cells: np.ndarray) -> np.ndarray:
@@ -158,13 +197,7 @@ def _discrete_weights(lat: Lattice, tmap: ThreatMap, team: str) -> NodeWeights:
     """Node weights of the discrete model (see :class:`NodeWeights`)."""
     lns = pad_grid(tmap.log_survivability(), lat.pad, 0.0)
     node_cost = np.negative(pose_log_tsc(lat, lns, team))
-    per_layer = lat.moves_per_layer
-    if per_layer + 2 > 64:
-        raise SettingsError(
-            f"the formation has {per_layer} moves per layer; the discrete model supports at most 62 (27 robots)"
-        )
-    # the smallest unsigned type that holds a bit per move: less memory traffic in the search
-    dtype = next(np.dtype(t) for t in (np.uint8, np.uint16, np.uint32, np.uint64) if np.dtype(t).itemsize * 8 >= per_layer + 2)
+    dtype = _flags_dtype(lat.moves_per_layer)
     bits = np.zeros((lat.n_layers,) + lat.shape, dtype=dtype)
     for k, m in enumerate(lat.moves):
         q = dtype.type(k - int(lat.layer_start[m.src]))
@@ -191,7 +224,7 @@ def _continuous_weights(lat: Lattice, tmap: ThreatMap, team: str) -> EdgeWeights
     for v, acc in zip(disp, base):
         for r, c, coef in segment_stencil((0, 0), v):
             acc += coef * shifted(lns, p, r, c, acc.shape)
-    dtype = np.float32 if len(lat.moves) * h * w > FLOAT32_ABOVE else np.float64
+    dtype = _edge_dtype(len(lat.moves), h, w)
     cost = np.full((lat.n_layers, h, w, lat.moves_per_layer), ILLEGAL, dtype=dtype)
     _gather(base, terms, lat.layer_start, p, team == "tsvi", lat.valid_padded, lat.free_padded, lat.has_obstacles,
             lat.tables, cost)
@@ -252,6 +285,16 @@ class Discrete(MoveModel):
     def weights(self, lat, tmap, team):
         return _discrete_weights(lat, tmap, team)
 
+    def weights_size(self, size, shape):
+        flags = _flags_dtype(size.moves_per_layer)  # checked first: it is the one limit of this model
+        h, w = shape
+        poses = size.layers * h * w
+        padded = (h + 2 * size.pad) * (w + 2 * size.pad) * 8 + 2 * h * w * 8  # ln s, padded and not
+        # every pose's ln TSC is stacked, then negated into node_cost; the legal bits come after
+        held = poses * (8 + flags.itemsize)
+        peak = padded + max(2 * poses * 8, held + 3 * h * w * flags.itemsize)
+        return WeightsSize(NodeWeights, np.dtype(np.float64), peak, held, flags)
+
     def step_log_survival(self, tmap, cells):
         cells = np.asarray(cells, dtype=np.int64)
         return cell_log_survival(tmap, cells[..., 0], cells[..., 1])
@@ -265,6 +308,16 @@ class Continuous(MoveModel):
 
     def weights(self, lat, tmap, team):
         return _continuous_weights(lat, tmap, team)
+
+    def weights_size(self, size, shape):
+        h, w = shape
+        p = size.pad
+        dtype = np.dtype(_edge_dtype(size.moves, h, w))
+        lns = (h + 4 * p) * (w + 4 * p) * 8 + 2 * h * w * 8  # ln s, padded and not
+        base = size.displacements * (h + 2 * p) * (w + 2 * p) * 8
+        cost = size.layers * h * w * size.moves_per_layer * dtype.itemsize
+        gather = size.moves_per_layer * h * w + size.moves * size.robots * 3 * 8  # one layer's legality, the terms
+        return WeightsSize(EdgeWeights, dtype, lns + base + cost + gather, cost, None)
 
     def step_log_survival(self, tmap, cells):
         cells = np.asarray(cells, dtype=np.int64)

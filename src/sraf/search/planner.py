@@ -9,6 +9,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from .. import budget
 from ..errors import NoPathError, SettingsError
 from ..model.formation import DEFAULT_FORMATION, Formation
 from ..model.lattice import Lattice, build_lattice
@@ -266,15 +267,21 @@ def run_plan(tmap: ThreatMap, settings: PlanSettings) -> PlanResult:
     t0 = time.perf_counter()
     start = parse_end("start", settings.start, tmap.shape)
     goal = parse_end("goal", settings.goal, tmap.shape)
-    lat = build_lattice(tmap, settings.formation, settings.connectivity)
-    src = _start_nodes(lat, tmap, start)
-    goal_mask = _goal_mask(lat, tmap, goal)
-    weights = move_model(settings.model).weights(lat, tmap, settings.team)
-    t_weights = time.perf_counter()
     # a move (or pose) is free only if every cell it touches is harmless: without a harmless
     # cell there are no ties to break and the search runs the plain heap
     ties = bool((tmap.harm == 0).any())
-    node, pred, settled = _search(lat, weights, src, goal_mask, settings.path, ties)
+    # what cannot fit is refused before any of it is allocated
+    budget.check(tmap.shape, settings, ties=ties)
+    try:
+        lat = build_lattice(tmap, settings.formation, settings.connectivity)
+        src = _start_nodes(lat, tmap, start)
+        goal_mask = _goal_mask(lat, tmap, goal)
+        weights = move_model(settings.model).weights(lat, tmap, settings.team)
+        t_weights = time.perf_counter()
+        node, pred, settled = _search(lat, weights, src, goal_mask, settings.path, ties)
+    except MemoryError:
+        # the estimate was short, or other processes took the memory meanwhile
+        raise budget.out_of_memory(tmap.shape, settings) from None
     if node < 0:
         raise NoPathError(_no_path_reason(start, goal))
     poses_internal = _trace(pred, node, lat)
@@ -316,7 +323,7 @@ def _search(lat: Lattice, weights, src: np.ndarray, goal_mask: np.ndarray, path:
     """
     h, w = lat.shape
     dst, dr, dc = lat.move_arrays()
-    pred = np.empty(lat.n_poses, dtype=np.int64 if lat.n_poses >= 2**31 else np.int32)
+    pred = np.empty(lat.n_poses, dtype=budget.index_dtype(lat.n_poses))
 
     if isinstance(weights, NodeWeights):
         node_cost, legal = weights.node_cost, weights.legal

@@ -1,0 +1,202 @@
+"""What a plan will cost, from its settings and the map's shape, before anything is allocated.
+
+:func:`estimate` counts the poses (layers x H x W), the moves per layer, and the bytes of
+every array a plan holds at its peak: the lattice's validity masks, the move model's
+weights (the model itself says how it stores them: :meth:`sraf.model.moves.MoveModel.weights_size`),
+the search's predecessors, distances and heap, and the move table.  :func:`check` compares
+that with the memory this process may still use (:func:`available_memory`) and refuses,
+with a :class:`~sraf.errors.ResourceError` saying what it needs and what there is, what
+cannot fit.  :func:`sraf.run_plan` checks every plan; scenario and sweep code may call
+:func:`estimate` to refuse a whole sweep up front.
+
+>>> from sraf.settings import PlanSettings
+>>> est = estimate((5000, 5000), PlanSettings.build("column", robots=9, rotation_step=45, model="continuous"))
+>>> est.poses, est.moves_per_layer, est.describe()
+(200000000, 26, '8 layers x 5000 x 5000 poses, continuous, edge weights float32')
+>>> format_bytes(est.bytes), format_bytes(est.parts["search"])
+('27.7 GiB', '24.2 GiB')
+"""
+
+from __future__ import annotations
+
+import os
+import sys
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from .errors import ResourceError
+from .model.formation import Formation
+from .model.lattice import LatticeSize, lattice_size
+from .model.moves import NodeWeights, move_model
+
+__all__ = ["Estimate", "estimate", "available_memory", "check", "out_of_memory", "index_dtype", "format_bytes"]
+
+#: a move type in the move table: the Move, its tuple of segments and their cells, per robot
+#: (measured with sys.getsizeof over a built table: 180-230 bytes a robot)
+_TABLE_BYTES_PER_SEGMENT = 240
+
+
+def index_dtype(n_poses: int) -> np.dtype:
+    """The integer type of pose numbers in the search (predecessors, heap): 32 bits while they fit."""
+    return np.dtype(np.int64 if n_poses >= 2**31 else np.int32)
+
+
+def format_bytes(n: float) -> str:
+    """``n`` bytes as a short human size (``'19.4 GiB'``)."""
+    for unit in ("B", "KiB", "MiB", "GiB", "TiB", "PiB"):
+        if abs(n) < 1024 or unit == "PiB":
+            return f"{n:.0f} {unit}" if unit == "B" else f"{n:.1f} {unit}"
+        n /= 1024
+    raise AssertionError("unreachable")
+
+
+@dataclass(frozen=True)
+class Estimate:
+    """What one plan will take: sizes, and bytes per part at the plan's peak.
+
+    ``parts`` maps a part to its bytes: the ``lattice`` and ``move table`` (held throughout),
+    the ``weights`` while they are computed, and the ``search`` (its arrays and the weights
+    it reads); the peak is the first two and the larger of the others.  ``work`` counts the
+    robot-pose visits of building the lattice and the weights plus the moves the search may
+    relax (a unit of work is a few nanoseconds of compiled code).
+    """
+
+    shape: tuple[int, int]
+    layers: int
+    robots: int
+    poses: int
+    moves_per_layer: int
+    moves: int
+    model: str
+    weights: str
+    parts: dict
+    work: int
+
+    @property
+    def bytes(self) -> int:
+        """Peak bytes of the whole plan."""
+        p = self.parts
+        return int(p["lattice"] + p["move table"] + max(p["weights"], p["search"]))
+
+    def describe(self) -> str:
+        """The sizes that decide the cost, e.g. ``8 layers x 5000 x 5000 poses, continuous, edge weights float32``."""
+        h, w = self.shape
+        return f"{self.layers} layer{'s' if self.layers != 1 else ''} x {h} x {w} poses, {self.model}, {self.weights}"
+
+
+def estimate(shape, settings, *, ties: bool = True) -> Estimate:
+    """The memory and work of planning with ``settings`` (a :class:`~sraf.settings.PlanSettings`) on a map of ``shape``.
+
+    Nothing of the size of the map is allocated.  ``ties``: the map has harm-free cells, so
+    the search also ranks equally safe paths by travel (unknown from the shape alone: counted
+    unless told).  Raises :class:`~sraf.errors.SettingsError` when the move model cannot take
+    the formation at all (the discrete model's bit per move).
+    """
+    h, w = (int(x) for x in shape)
+    f: Formation = settings.formation
+    size: LatticeSize = lattice_size(tuple(f.layers[j] for j in f.order), settings.connectivity)
+    ws = move_model(settings.model).weights_size(size, (h, w))
+    poses = size.layers * h * w
+    p = size.pad
+    idx = index_dtype(poses).itemsize
+    # what the kernels of sraf.search._kernel allocate besides the predecessors
+    tie = 8 if ties else 0  # each pose's travel ("walked"), and the heap entries' own
+    if ws.kind is NodeWeights:  # flags copy (pmm marks them twice), distances when ranking ties
+        kernel = (poses * ws.flags.itemsize if settings.path == "pmm" else 0) + poses * tie
+    else:  # distances, state
+        kernel = poses * (8 + 1)
+    # The heap holds the search's frontier, grown by doubling: a quarter of the poses is above what
+    # large random and harm-free maps reach (it is at most one live entry per pose).
+    heap = poses // 4 * (8 + idx + tie)
+    parts = {
+        "lattice": (size.layers + 1) * (h + 2 * p) * (w + 2 * p) + h * w,
+        "move table": size.moves * size.robots * _TABLE_BYTES_PER_SEGMENT,
+        "weights": ws.peak,
+        "search": ws.held + poses * (idx + tie) + kernel + heap,
+    }
+    work = poses * size.robots * 2 + poses * size.moves_per_layer
+    return Estimate((h, w), size.layers, size.robots, poses, size.moves_per_layer, size.moves, settings.model,
+                    ws.describe(), parts, int(work))
+
+
+def available_memory() -> int:
+    """Bytes this process can still allocate: the least of free RAM, its address-space limit and its cgroup's."""
+    page = os.sysconf("SC_PAGE_SIZE") if hasattr(os, "sysconf") else 4096
+    limits = []
+    try:
+        with open("/proc/meminfo", "rb") as f:  # MemAvailable counts reclaimable cache, which AVPHYS_PAGES does not
+            limits += [int(line.split()[1]) * 1024 for line in f if line.startswith(b"MemAvailable:")]
+    except (OSError, ValueError, IndexError):
+        pass
+    if not limits:
+        try:
+            limits.append(os.sysconf("SC_AVPHYS_PAGES") * page)
+        except (AttributeError, ValueError, OSError):  # pragma: no cover - not Linux: the limits below, if any
+            pass
+    try:
+        import resource
+
+        soft = resource.getrlimit(resource.RLIMIT_AS)[0]
+        if soft != resource.RLIM_INFINITY:
+            with open("/proc/self/statm", "rb") as f:
+                used = int(f.read().split()[0]) * page
+            limits.append(soft - used)
+    except (ImportError, OSError, ValueError, IndexError):
+        pass
+    # the cgroup's limit less its use: v2 (memory.max, "max" = none), else v1 (a huge number = none)
+    for cap_file, used_file in (("memory.max", "memory.current"),
+                                ("memory/memory.limit_in_bytes", "memory/memory.usage_in_bytes")):
+        try:
+            cg = Path("/sys/fs/cgroup")
+            cap = (cg / cap_file).read_text().strip()
+            if cap != "max" and int(cap) < 2**60:
+                limits.append(int(cap) - int((cg / used_file).read_text()))
+            break
+        except (OSError, ValueError):
+            continue
+    return max(0, min(limits)) if limits else sys.maxsize  # nothing known: refuse nothing up front
+
+
+def _advice(est: Estimate, formation: Formation) -> str:
+    h, w = est.shape
+    spans = [(max(r for r, _ in o) - min(r for r, _ in o) + 1, max(c for _, c in o) - min(c for _, c in o) + 1)
+             for o in formation.layers.values()]
+    if all(sr > h or sc > w for sr, sc in spans):
+        sr, sc = min(spans)
+        return (f"the formation spans {sr} x {sc} cells and fits on the {h} x {w} map in no layer: "
+                "use a smaller spacing or fewer robots")
+    tips = ["a smaller map"]
+    if est.layers > 1:
+        tips.append("fewer rotation layers")
+    if est.model != "discrete":
+        tips.append("the discrete model")
+    return f"use {', '.join(tips[:-1])} or {tips[-1]}" if len(tips) > 1 else f"use {tips[0]}"
+
+
+def _refusal(est: Estimate, formation: Formation, have: int) -> ResourceError:
+    biggest = max(("weights", "search", "lattice", "move table"), key=est.parts.get)
+    return ResourceError(
+        f"the plan needs {format_bytes(est.bytes)} ({est.describe()}; the {biggest} alone "
+        f"{format_bytes(est.parts[biggest])}) but {format_bytes(have)} of memory is available; {_advice(est, formation)}"
+    )
+
+
+def check(shape, settings, *, ties: bool = True, available: int | None = None) -> Estimate:
+    """:func:`estimate`, refused with a :class:`~sraf.errors.ResourceError` when it does not fit in memory.
+
+    ``available`` (bytes) replaces :func:`available_memory`.
+    """
+    est = estimate(shape, settings, ties=ties)
+    have = available_memory() if available is None else available
+    if est.bytes > have:
+        raise _refusal(est, settings.formation, have)
+    return est
+
+
+def out_of_memory(shape, settings) -> ResourceError:
+    """The error for a MemoryError raised while planning anyway (the estimate was short, or memory went)."""
+    est = estimate(shape, settings)
+    return ResourceError(f"the plan ran out of memory: it needs about {format_bytes(est.bytes)} ({est.describe()}) "
+                         f"and {format_bytes(available_memory())} of memory is available; {_advice(est, settings.formation)}")
