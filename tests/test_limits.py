@@ -112,10 +112,14 @@ def test_connectivity_agrees_with_the_reference(cells, sensing_range):
 
 @pytest.mark.parametrize("name", ["column", "line", "wedge"])
 def test_thousands_of_robots_are_checked_in_well_under_a_second(name):
+    offsets = quiet_formation(name, robots=3000, rotation_step=45).layers[1]
     t = time.perf_counter()
-    f = quiet_formation(name, robots=3000, rotation_step=45)
-    assert time.perf_counter() - t < 0.8  # eight layers of 3000 robots; the pairwise check took minutes
-    assert f.robots == 3000 and 0 in f.layers
+    assert _connected(offsets, 1)
+    assert time.perf_counter() - t < 0.3  # about 0.02 s; the pairwise check took 3 s
+    t = time.perf_counter()
+    f = quiet_formation(name, robots=MAX_ROBOTS, rotation_step=45)
+    assert time.perf_counter() - t < 5  # eight layers of the most robots: about 0.6 s, it was minutes
+    assert f.robots == MAX_ROBOTS and 0 in f.layers
 
 
 def test_a_dense_team_is_one_bucket_and_two_far_halves_are_not_connected():

@@ -202,6 +202,7 @@ class LatticeSize(NamedTuple):
     displacements: int  # distinct robot displacements of the moves (an upper bound for huge teams)
 
 
+@lru_cache(maxsize=64)
 def lattice_size(layers: tuple[Offsets, ...], connectivity: int) -> LatticeSize:
     """The counts of :func:`move_table` without building it: linear in layers x robots.
 
