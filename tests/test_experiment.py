@@ -18,6 +18,7 @@ import pytest
 
 import reference as R
 import sraf
+from sraf import budget
 from sraf.cli import main
 from sraf.experiments import (
     COLUMN_NAMES,
@@ -501,12 +502,11 @@ def test_hostile_config_files_are_one_line_errors(tmp_path):
 
 
 def test_sizes_that_cannot_fit_are_refused_up_front(tmp_path, monkeypatch):
-    from sraf.formats import mapfiles
 
     with pytest.raises(ConfigError, match=r"^maps\[0\].size: the harm grid of a 1000000x1000000 map alone needs "
                                           r"7.3 TiB, but .* of memory is available; use a smaller map$"):
         parse_config(_base(maps=[{"generator": "paper", "size": 1000000}]))
-    monkeypatch.setattr(mapfiles, "available_memory", lambda: 1 << 30)
+    monkeypatch.setattr(budget, "available_memory", lambda: 1 << 30)
     with pytest.raises(ConfigError, match=r"^metric: the samples of one robot over one plan step \(n_time = "
                                           r"100000000 x n_points = 9\) need 34.4 GiB, but 1.0 GiB of memory is "
                                           r"available; lower n_time or n_points$"):

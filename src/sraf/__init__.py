@@ -9,7 +9,7 @@ Survivability of Multi-Robot Formation in Adversarial Environments* (IROS 2015).
 True
 """
 
-from .errors import FormationError, MapError, NoPathError, SettingsError, SrafError
+from .errors import FormationError, MapError, NoPathError, ResourceError, SettingsError, SrafError
 from .model.formation import BUILTINS, Formation, make_formation
 from .model.maps import Threat, ThreatMap, paper_environment, threat_field
 from .search.planner import PlanResult, plan, run_plan
@@ -38,6 +38,7 @@ __all__ = [
     "FormationError",
     "SettingsError",
     "NoPathError",
+    "ResourceError",
 ]
 
 __version__ = "0.1.0"

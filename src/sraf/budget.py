@@ -26,12 +26,13 @@ from pathlib import Path
 
 import numpy as np
 
-from .errors import ResourceError
+from .errors import MapError, ResourceError, SrafError
 from .model.formation import Formation
 from .model.lattice import LatticeSize, lattice_size
 from .model.moves import NodeWeights, move_model
 
-__all__ = ["Estimate", "estimate", "available_memory", "check", "out_of_memory", "index_dtype", "format_bytes"]
+__all__ = ["Estimate", "estimate", "available_memory", "check", "check_memory", "check_grid_fits", "out_of_memory",
+           "index_dtype", "format_bytes"]
 
 #: a move type in the move table: the Move, its tuple of segments and their cells, per robot
 #: (measured with sys.getsizeof over a built table: 180-230 bytes a robot)
@@ -157,6 +158,24 @@ def available_memory() -> int:
         except (OSError, ValueError):
             continue
     return max(0, min(limits)) if limits else sys.maxsize  # nothing known: refuse nothing up front
+
+
+def check_memory(label: str, what: str, need: int, advice: str, error: type[SrafError] = ResourceError) -> None:
+    """Refuse ``need`` bytes that exceed :func:`available_memory`, before they are spent.
+
+    The message is ``"{label}: {what} {need}, but {have} of memory is available; {advice}"``
+    (``what`` ends in its verb: ``"the samples need"``).
+    """
+    have = available_memory()
+    if need > have:
+        raise error(f"{label}: {what} {format_bytes(need)}, but {format_bytes(have)} of memory is available; {advice}")
+
+
+def check_grid_fits(label: str, shape, error: type[SrafError] = MapError) -> None:
+    """Refuse a map ``shape`` whose float64 harm grid alone exceeds :func:`available_memory` (nothing allocated)."""
+    rows, cols = (int(v) for v in shape)
+    check_memory(label, f"the harm grid of a {rows}x{cols} map alone needs",
+                 rows * cols * np.dtype(np.float64).itemsize, "use a smaller map", error)
 
 
 def _advice(est: Estimate, formation: Formation) -> str:

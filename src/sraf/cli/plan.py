@@ -282,6 +282,7 @@ def format_plan(res: PlanResult, choice: Choice | None = None) -> str:
                  f"expected survivors {res.expected_survivors:.3f} of {f.robots}")
     lines.append("robot survival " + ", ".join(f"r{i}={p:.4g}" for i, p in enumerate(res.robot_survival)))
     lines.append(f"steps       {res.steps}  ({res.stats['valid_poses']} valid poses, "
-                 f"{res.stats['seconds_total']:.3f} s)")
+                 f"{res.stats['seconds_total']:.3f} s" + (f"; {res.stats['seconds_compile']:.1f} s compiling, first run only"
+                                                 if res.stats.get("seconds_compile") else "") + ")")
     lines.append("poses (layer j, row, col): " + " ".join(f"({j},{r},{c})" for j, r, c in res.poses))
     return "\n".join(lines) + "\n"

@@ -25,9 +25,10 @@ import warnings
 from dataclasses import dataclass, field, replace
 from pathlib import Path
 
+from ..budget import check_grid_fits, check_memory
 from ..errors import SettingsError, SrafError
 from ..evaluate.exposure import DEFAULT_N_POINTS, DEFAULT_N_TIME, body_offsets
-from ..formats.mapfiles import check_grid_fits, check_memory, load_map
+from ..formats.mapfiles import load_map
 from ..formats.scenario.fields import check_seed
 from ..formats.scenario.tomlfile import read_toml
 from ..model.formation import BUILTINS, DEFAULT_FORMATION, Formation, builtin_offsets, make_formation

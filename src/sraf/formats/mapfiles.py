@@ -34,7 +34,6 @@ import math
 import os
 import re
 import stat
-import sys
 import warnings
 from collections.abc import Callable
 from dataclasses import dataclass
@@ -42,6 +41,8 @@ from pathlib import Path
 
 import numpy as np
 
+from .. import budget
+from ..budget import check_memory, format_bytes
 from ..errors import MapError, SrafError
 from ..model.maps import ThreatMap
 from .files import atomic_write
@@ -50,10 +51,6 @@ __all__ = [
     "load_map",
     "save_map",
     "check_input_file",
-    "check_grid_fits",
-    "check_memory",
-    "available_memory",
-    "format_bytes",
     "cell_to_world",
     "world_to_cell",
     "MAP_SUFFIXES",
@@ -132,7 +129,7 @@ def _read_npy(path: Path) -> np.ndarray:
         raise MapError(f"{path}: header declares a {shape} array but the file is too short (truncated?)")
     # the array as stored, and the float64 harm grid made of it
     check_memory(str(path), f"loading its {_shape(shape)} {dtype} array needs",
-                 math.prod(shape) * (dtype.itemsize + np.dtype(np.float64).itemsize), "use a smaller map")
+                 math.prod(shape) * (dtype.itemsize + np.dtype(np.float64).itemsize), "use a smaller map", MapError)
     try:
         return np.load(path, allow_pickle=False)
     except (ValueError, EOFError) as exc:
@@ -149,7 +146,7 @@ _BYTES_PER_PIXEL = 8 + 3 * 8 + 8 + 8
 
 def _check_pixels(path: Path, w: int, h: int) -> None:
     """Refuse a ``w`` x ``h`` image whose decoding would not fit in memory (read from its header, before decoding)."""
-    check_memory(str(path), f"decoding its {w}x{h} pixels needs", w * h * _BYTES_PER_PIXEL, "use a smaller map")
+    check_memory(str(path), f"decoding its {w}x{h} pixels needs", w * h * _BYTES_PER_PIXEL, "use a smaller map", MapError)
 
 
 _PNM_TOKEN = re.compile(rb"(?:\s|#[^\n\r]*[\n\r])*([^\s#]+)")
@@ -527,71 +524,6 @@ def check_input_file(path, what: str = "map file", error: type[SrafError] = MapE
     return path
 
 
-def available_memory() -> int:
-    """Bytes this process can still allocate: the least of free RAM, its address-space limit and its cgroup's."""
-    page = os.sysconf("SC_PAGE_SIZE") if hasattr(os, "sysconf") else 4096
-    limits = []
-    try:
-        with open("/proc/meminfo", "rb") as f:  # MemAvailable counts reclaimable cache, which AVPHYS_PAGES does not
-            limits += [int(line.split()[1]) * 1024 for line in f if line.startswith(b"MemAvailable:")]
-    except (OSError, ValueError, IndexError):
-        pass
-    if not limits:
-        try:
-            limits.append(os.sysconf("SC_AVPHYS_PAGES") * page)
-        except (AttributeError, ValueError, OSError):  # pragma: no cover - not Linux: the limits below, if any
-            pass
-    try:
-        import resource
-
-        soft = resource.getrlimit(resource.RLIMIT_AS)[0]
-        if soft != resource.RLIM_INFINITY:
-            with open("/proc/self/statm", "rb") as f:
-                used = int(f.read().split()[0]) * page
-            limits.append(soft - used)
-    except (ImportError, OSError, ValueError, IndexError):
-        pass
-    # the cgroup's limit less its use: v2 (memory.max, "max" = none), else v1 (a huge number = none)
-    for cap_file, used_file in (("memory.max", "memory.current"),
-                                ("memory/memory.limit_in_bytes", "memory/memory.usage_in_bytes")):
-        try:
-            cg = Path("/sys/fs/cgroup")
-            cap = (cg / cap_file).read_text().strip()
-            if cap != "max" and int(cap) < 2**60:
-                limits.append(int(cap) - int((cg / used_file).read_text()))
-            break
-        except (OSError, ValueError):
-            continue
-    return max(0, min(limits)) if limits else sys.maxsize  # nothing known: refuse nothing up front
-
-
-def format_bytes(n: float) -> str:
-    """``n`` bytes as a short human size (``'19.4 GiB'``)."""
-    for unit in ("B", "KiB", "MiB", "GiB", "TiB", "PiB"):
-        if abs(n) < 1024 or unit == "PiB":
-            return f"{n:.0f} {unit}" if unit == "B" else f"{n:.1f} {unit}"
-        n /= 1024
-    raise AssertionError("unreachable")
-
-
-def check_memory(label: str, what: str, need: int, advice: str, error: type[SrafError] = MapError) -> None:
-    """Refuse ``need`` bytes that exceed :func:`available_memory`, before they are spent.
-
-    The message is ``"{label}: {what} {need}, but {have} of memory is available; {advice}"``
-    (``what`` ends in its verb: ``"the samples need"``).
-    """
-    have = available_memory()
-    if need > have:
-        raise error(f"{label}: {what} {format_bytes(need)}, but {format_bytes(have)} of memory is available; {advice}")
-
-
-def check_grid_fits(label: str, shape, error: type[SrafError] = MapError) -> None:
-    """Refuse a map ``shape`` whose float64 harm grid alone exceeds :func:`available_memory` (nothing allocated)."""
-    rows, cols = (int(v) for v in shape)
-    check_memory(label, f"the harm grid of a {rows}x{cols} map alone needs",
-                 rows * cols * np.dtype(np.float64).itemsize, "use a smaller map", error)
-
-
 def _reading(path: Path, read):
     """``read(path)``, with the operating system's failures as one-line MapErrors naming the file."""
     try:
@@ -599,7 +531,7 @@ def _reading(path: Path, read):
     except OSError as exc:
         raise MapError(f"{path}: cannot read ({exc.strerror or exc})") from None
     except MemoryError:
-        raise MapError(f"{path}: too large to load: ran out of memory ({format_bytes(available_memory())} "
+        raise MapError(f"{path}: too large to load: ran out of memory ({format_bytes(budget.available_memory())} "
                        "available); use a smaller map") from None
 
 

@@ -17,6 +17,7 @@ from ..model.maps import ThreatMap, as_threat_map
 from ..model.moves import EdgeWeights, NodeWeights, move_model, team_log_value
 from ..numbers import json_float
 from ..settings import PlanSettings, parse_end
+from . import compiling
 from ._kernel import search_edges, search_nodes
 
 __all__ = ["PlanResult", "plan", "run_plan", "evaluate_poses"]
@@ -273,12 +274,15 @@ def run_plan(tmap: ThreatMap, settings: PlanSettings) -> PlanResult:
     # what cannot fit is refused before any of it is allocated
     budget.check(tmap.shape, settings, ties=ties)
     try:
-        lat = build_lattice(tmap, settings.formation, settings.connectivity)
-        src = _start_nodes(lat, tmap, start)
-        goal_mask = _goal_mask(lat, tmap, goal)
-        weights = move_model(settings.model).weights(lat, tmap, settings.team)
+        # the first plan of a kind compiles its kernels: seconds that are not planning time
+        with compiling.watch() as compile_weights:
+            lat = build_lattice(tmap, settings.formation, settings.connectivity)
+            src = _start_nodes(lat, tmap, start)
+            goal_mask = _goal_mask(lat, tmap, goal)
+            weights = move_model(settings.model).weights(lat, tmap, settings.team)
         t_weights = time.perf_counter()
-        node, pred, settled = _search(lat, weights, src, goal_mask, settings.path, ties)
+        with compiling.watch() as compile_search:
+            node, pred, settled = _search(lat, weights, src, goal_mask, settings.path, ties)
     except MemoryError:
         # the estimate was short, or other processes took the memory meanwhile
         raise budget.out_of_memory(tmap.shape, settings) from None
@@ -294,8 +298,10 @@ def run_plan(tmap: ThreatMap, settings: PlanSettings) -> PlanResult:
     stats = {
         "poses": int(lat.n_poses), "valid_poses": int(lat.valid.sum()), "moves_per_pose": len(lat.moves) // lat.n_layers,
         "settled": int(settled), "weights_dtype": np.dtype(weights.dtype).name,
-        "seconds_weights": round(t_weights - t0, 6), "seconds_search": round(t_search - t_weights, 6),
-        "seconds_total": round(time.perf_counter() - t0, 6),
+        "seconds_weights": round(t_weights - t0 - compile_weights.seconds, 6),
+        "seconds_search": round(t_search - t_weights - compile_search.seconds, 6),
+        "seconds_total": round(time.perf_counter() - t0 - compile_weights.seconds - compile_search.seconds, 6),
+        "seconds_compile": round(compile_weights.seconds + compile_search.seconds, 6),
     }
     return PlanResult(
         objective=math.exp(ev["log_objective"]),

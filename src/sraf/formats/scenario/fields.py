@@ -10,6 +10,7 @@ checked here.  Every check takes the label of the field as the user wrote it
 
 from __future__ import annotations
 
+from ...budget import check_grid_fits
 from ...errors import FormationError, SettingsError, SrafError
 from ...model.formation import BUILTINS, Formation, make_formation
 from ...model.maps import PROFILES, Threat
@@ -30,7 +31,6 @@ from ...settings import (
     parse_rotation_step,
     parse_rotation_steps,
 )
-from ..mapfiles import check_grid_fits
 
 __all__ = ["ScenarioError", "GENERATORS", "SECTIONS", "FIELDS", "NULLABLE", "MAX_SEED", "check_offsets",
            "check_seed", "formation_table", "no_unknown"]
