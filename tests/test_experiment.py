@@ -32,6 +32,7 @@ from sraf.experiments import (
     run_key,
     run_sweep,
 )
+from sraf.experiments.store import RESULTS_VERSION, canonical
 from sraf.formats.mapfiles import save_map
 from sraf.optional import MissingDependencyError
 from sraf.plot.experiments import MODEL_COLORS
@@ -148,8 +149,8 @@ def test_expansion_and_keys(tmp_path):
     assert parse_config({**TINY, "metric": {"n_time": 3}}).runs[0].key != sweep.runs[0].key
 
 
-def test_run_keys_are_those_of_earlier_databases():
-    """The keys of a varied sweep, as sraf 0.1.0 computed them: an old database resumes without recomputing."""
+def test_run_keys_are_the_settings_and_the_results_version():
+    """The keys of a varied sweep: sraf 0.1.0's settings, plus the version of the results they give."""
     cfg = {
         "maps": [{"generator": "paper", "size": 8, "n_threats": 2, "seeds": [1, 2]}],
         "formations": [{"name": "column", "robots": 2}, {"name": "L", "offsets": [[0, 0], [1, 0], [1, 1]]}, "line",
@@ -159,10 +160,17 @@ def test_run_keys_are_those_of_earlier_databases():
         "paths": ["pmm"], "seeds": [0, 7], "start": [3, 1], "goal": "Top", "connectivity": 4,
         "metric": {"n_time": 3, "n_points": 4},
     }
-    keys = [r.key for r in parse_config(cfg).runs]
-    assert len(keys) == 2 * 6 * 2 * 2 * 2 * 2
-    assert hashlib.sha256("\n".join(keys).encode()).hexdigest() == \
+    runs = parse_config(cfg).runs
+    assert len(runs) == 2 * 6 * 2 * 2 * 2 * 2
+    # the settings hashed are byte for byte those of sraf 0.1.0 (results version 1) ...
+    v1 = [hashlib.sha256(canonical(r.settings).encode()).hexdigest()[:32] for r in runs]
+    assert hashlib.sha256("\n".join(v1).encode()).hexdigest() == \
         "e4bfe842b960d5824415b1505cff243486c0e6249a9815a27737b6654716955c"
+    # ... and the keys add the results version, so rows computed before the metric or the plans changed
+    # are recomputed, not served
+    assert RESULTS_VERSION == 2 and not set(v1) & {r.key for r in runs}
+    assert hashlib.sha256("\n".join(r.key for r in runs).encode()).hexdigest() == \
+        "5c4791ff2d0586bae0f4852b49871371d67f6d63a8cce1f38dc54b1d15b5a1cc"
     assert parse_config(_base()).runs[0].settings == {
         "map": {"generator": "paper", "size": 6, "n_threats": None, "seed": 0},
         "formation": {"name": "column", "robots": 3, "offsets": None, "spacing": 1}, "rotation_step": 0,

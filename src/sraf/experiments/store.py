@@ -20,7 +20,7 @@ from pathlib import Path
 from ..errors import SrafError
 from ..formats.mapfiles import check_input_file
 
-__all__ = ["COLUMNS", "COLUMN_NAMES", "TIMING_COLUMNS", "SCHEMA_VERSION", "canonical", "run_key", "open_db",
+__all__ = ["COLUMNS", "COLUMN_NAMES", "TIMING_COLUMNS", "SCHEMA_VERSION", "RESULTS_VERSION", "canonical", "run_key", "open_db",
            "done_keys", "insert_run", "read_runs"]
 
 SCHEMA_VERSION = 1
@@ -73,9 +73,18 @@ def canonical(settings: dict) -> str:
     return json.dumps(settings, sort_keys=True, separators=(",", ":"), allow_nan=False)
 
 
+#: Raised when the same settings give other results: 2 = the sampled exposure at constant speed and
+#: the discrete model's least-travel tie-break that holds (sraf 0.2).  Rows of an earlier version are
+#: not reused: their keys differ, so a resumed sweep recomputes them.
+RESULTS_VERSION = 2
+
+
 def run_key(settings: dict) -> str:
-    """The deterministic key of a run: SHA-256 (first 32 hex digits) of its canonical settings JSON."""
-    return hashlib.sha256(canonical(settings).encode()).hexdigest()[:32]
+    """The deterministic key of a run: SHA-256 (first 32 hex digits) of its canonical settings JSON.
+
+    Version 1's keys hashed the settings alone; later versions hash them with :data:`RESULTS_VERSION`.
+    """
+    return hashlib.sha256(canonical({"results_version": RESULTS_VERSION, **settings}).encode()).hexdigest()[:32]
 
 
 def _check(con: sqlite3.Connection, path: Path) -> bool:
