@@ -8,6 +8,7 @@ is exactly ``(1/2) ** count`` where ``count`` counts (robot, pose) pairs on harm
 
 import heapq
 import math
+from fractions import Fraction
 
 import numpy as np
 import pytest
@@ -82,4 +83,93 @@ def test_discrete_plans_travel_least_among_equally_safe_paths(seed, form, connec
     count = sum(int(harm[r, c] > 0) for step in res.cells for r, c in step)
     travel = sum(math.dist(a, b) for s0, s1 in zip(res.cells[:-1], res.cells[1:]) for a, b in zip(s0, s1))
     assert count == ref[0]
+    assert travel == pytest.approx(ref[1], abs=1e-9)
+
+
+# DESIGN.md section 1: a unit square sliding one step collects 1/2 of each end cell's ln s; a
+# diagonal step sqrt(2)/3 of each end cell's and sqrt(2)/6 of each of the two side cells'.  With
+# harm 0 or 1/2 only, a path's -ln value is ln 2 * (a + b sqrt 2) and its travel c + d sqrt 2 with
+# rational a, b, c, d: the reference compares them exactly.
+
+
+class Surd:
+    """``a + b * sqrt(2)`` with rational ``a``, ``b``, ordered exactly."""
+
+    def __init__(self, a=0, b=0):
+        self.a, self.b = Fraction(a), Fraction(b)
+
+    def __add__(self, o):
+        return Surd(self.a + o.a, self.b + o.b)
+
+    def _sign(self):  # the sign of a + b sqrt 2
+        a, b = self.a, self.b
+        if a >= 0 and b >= 0:
+            return int(a > 0 or b > 0)
+        if a <= 0 and b <= 0:
+            return -1
+        return (1 if a > 0 else -1) * (1 if a * a > 2 * b * b else -1 if a * a < 2 * b * b else 0)
+
+    def __lt__(self, o):
+        return Surd(self.a - o.a, self.b - o.b)._sign() < 0
+
+    def __eq__(self, o):
+        return self.a == o.a and self.b == o.b
+
+    def __float__(self):
+        return float(self.a) + float(self.b) * math.sqrt(2)
+
+
+HALF, DIAGONAL_END, DIAGONAL_SIDE = Surd(Fraction(1, 2)), Surd(0, Fraction(1, 3)), Surd(0, Fraction(1, 6))
+STEP_TRAVEL = {True: Surd(0, 1), False: Surd(1, 0)}  # diagonal or not
+
+
+def continuous_reference(harm, obstacles, connectivity):
+    """Best (cost / ln 2, travel) of one robot from the bottom edge to the top edge, continuous model."""
+    h, w = harm.shape
+    bad = harm > 0  # harm 1/2: ln s = -ln 2
+    steps = STEPS8[:4] if connectivity == 4 else STEPS8
+
+    def times(coef, n):
+        return Surd(coef.a * n, coef.b * n)
+
+    def move(r, c, sr, sc):
+        rr, cc = r + sr, c + sc
+        if not (0 <= rr < h and 0 <= cc < w) or obstacles[rr, cc]:
+            return None
+        if sr and sc:
+            if obstacles[r + sr, c] or obstacles[r, c + sc]:
+                return None
+            return times(DIAGONAL_END, int(bad[r, c]) + int(bad[rr, cc])) + times(
+                DIAGONAL_SIDE, int(bad[r + sr, c]) + int(bad[r, c + sc]))
+        return times(HALF, int(bad[r, c]) + int(bad[rr, cc]))
+
+    heap = [(Surd(), Surd(), h - 1, c) for c in range(w) if not obstacles[h - 1, c]]
+    heapq.heapify(heap)
+    done = set()
+    while heap:
+        cost, t, r, c = heapq.heappop(heap)
+        if (r, c) in done:
+            continue
+        done.add((r, c))
+        if r == 0:
+            return float(cost), float(t)
+        for sr, sc in steps:
+            m = move(r, c, sr, sc)
+            if m is not None and (r + sr, c + sc) not in done:
+                heapq.heappush(heap, (cost + m, t + STEP_TRAVEL[bool(sr and sc)], r + sr, c + sc))
+    return None
+
+
+@pytest.mark.parametrize("connectivity", [4, 8])
+@pytest.mark.parametrize("seed", range(60))
+def test_continuous_plans_travel_least_among_equally_safe_paths(seed, connectivity):
+    harm, obstacles = _case(1000 + seed)
+    ref = continuous_reference(harm, obstacles, connectivity)
+    if ref is None:
+        with pytest.raises((sraf.NoPathError, sraf.SettingsError)):
+            sraf.plan(harm, [(0, 0)], obstacles=obstacles, connectivity=connectivity, model="continuous")
+        return
+    res = sraf.plan(harm, [(0, 0)], obstacles=obstacles, connectivity=connectivity, model="continuous")
+    travel = sum(math.dist(a[0], b[0]) for a, b in zip(res.cells[:-1], res.cells[1:]))
+    assert -res.log_objective == pytest.approx(ref[0] * math.log(2), abs=1e-12)
     assert travel == pytest.approx(ref[1], abs=1e-9)
