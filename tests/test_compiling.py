@@ -43,6 +43,28 @@ def test_watches_nest_and_end():
     assert compiling._watches == []
 
 
+def _run_on_a_terminal(cmd, env):
+    """Run ``cmd`` with stderr on a pseudo-terminal; (exit code, stdout, stderr)."""
+    import os
+    import pty
+    import subprocess
+
+    master, slave = pty.openpty()
+    proc = subprocess.run(cmd, stdout=subprocess.PIPE, stderr=slave, env=env, timeout=300)
+    os.close(slave)
+    err = b""
+    while True:
+        try:
+            chunk = os.read(master, 4096)
+        except OSError:  # the terminal closed
+            break
+        if not chunk:
+            break
+        err += chunk
+    os.close(master)
+    return proc.returncode, proc.stdout.decode(), err.decode()
+
+
 def test_the_cli_says_once_when_it_compiles_and_not_when_cached(tmp_path):
     import os
     import subprocess
@@ -50,9 +72,13 @@ def test_the_cli_says_once_when_it_compiles_and_not_when_cached(tmp_path):
 
     env = dict(os.environ, NUMBA_CACHE_DIR=str(tmp_path / "cache"))
     cmd = [sys.executable, "-m", "sraf.cli", "plan", "--map", "examples/field.csv", "-q"]
-    first = subprocess.run(cmd, capture_output=True, text=True, env=env, timeout=300)
-    again = subprocess.run(cmd, capture_output=True, text=True, env=env, timeout=300)
-    assert first.returncode == again.returncode == 0
-    assert first.stderr.count("compiling the search kernel") == 1
-    assert "compiling" not in again.stderr
-    assert first.stdout.split("steps")[0] == again.stdout.split("steps")[0]  # the same plan (timings differ)
+    rc, out, err = _run_on_a_terminal(cmd, env)
+    rc2, out2, err2 = _run_on_a_terminal(cmd, env)
+    assert rc == rc2 == 0
+    assert err.count("compiling the search kernel") == 1
+    assert "compiling" not in err2
+    assert out.split("steps")[0] == out2.split("steps")[0]  # the same plan (timings differ)
+    # not on a terminal (a pipe, a log): the plan's output only
+    env["NUMBA_CACHE_DIR"] = str(tmp_path / "cold")
+    piped = subprocess.run(cmd, capture_output=True, text=True, env=env, timeout=300)
+    assert piped.returncode == 0 and piped.stderr == ""

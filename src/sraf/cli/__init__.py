@@ -18,6 +18,7 @@ import warnings
 from contextlib import contextmanager
 
 from ..errors import SrafError
+from ..progress import should_draw
 
 __all__ = ["main", "UsageError", "ArgumentParser", "Terminated", "reported_warnings"]
 
@@ -106,11 +107,14 @@ def _sigterm_raises():
 
 
 def _compile_notice():
-    """Say once per process that numba is compiling (seconds, first run of a kind of plan only)."""
+    """Say once per process that numba is compiling (seconds, first run of a kind of plan only).
+
+    On a terminal only, like the progress bar: pipes and logs get exactly the plan's output.
+    """
     said = []
 
     def notice() -> None:
-        if not said:
+        if not said and should_draw(True, sys.stderr):
             said.append(True)
             print("sraf: compiling the search kernel (first run of this kind of plan only; cached afterwards)",
                   file=sys.stderr, flush=True)
