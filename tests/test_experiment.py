@@ -629,3 +629,17 @@ def test_an_unreachable_scheduler_leaves_no_database(tmp_path, monkeypatch):
     with pytest.raises(sraf.SrafError, match=r"^--scheduler tcp://127.0.0.1:1: cannot connect"):
         run_sweep(parse_config(_base()), db, scheduler="tcp://127.0.0.1:1", show_progress=False)
     assert not db.exists() and _siblings(db) == []
+
+
+def test_a_sweep_whose_plan_cannot_fit_is_refused_before_any_run(tmp_path, monkeypatch):
+    cfg = {"maps": [{"generator": "paper", "size": 6}, {"generator": "paper", "size": 300}],
+           "formations": [{"name": "wedge", "robots": 5}], "rotation_steps": [0, 45], "models": ["continuous"]}
+    fits = parse_config(cfg)  # plenty of memory: every run is kept
+    assert len(fits.runs) == 4
+    # a 300x300 map x 8 layers of a 5-robot wedge needs far more than 50 MB; the 6x6 map and the rigid wedge do not
+    monkeypatch.setattr(budget, "available_memory", lambda: 50 << 20)
+    with pytest.raises(ConfigError, match=r"formation wedge at rotation step 45, continuous model, on the 300x300 map: "
+                                          r"the plan needs .* but 50.0 MiB of memory is available"):
+        parse_config(cfg)
+    cfg["maps"] = cfg["maps"][:1]
+    assert len(parse_config(cfg).runs) == 2

@@ -25,6 +25,7 @@ import warnings
 from dataclasses import dataclass, field, replace
 from pathlib import Path
 
+from .. import budget
 from ..budget import check_grid_fits, check_memory
 from ..errors import SettingsError, SrafError
 from ..evaluate.exposure import DEFAULT_N_POINTS, DEFAULT_N_TIME, body_offsets
@@ -148,8 +149,9 @@ def _check_metric_fits(n_time: int, n_points: int) -> None:
                  f"{n_points}) need", n_time * n_points * _BYTES_PER_SAMPLE, "lower n_time or n_points", ConfigError)
 
 
-def _parse_maps(cfg: dict, base: Path) -> list[tuple[dict, str | None]]:
-    """Map entries -> list of (key settings, absolute file path or None); seed None = the run seed."""
+def _parse_maps(cfg: dict, base: Path) -> tuple[list[tuple[dict, str | None]], dict[str, tuple[int, int]]]:
+    """Map entries -> (list of (key settings, absolute file path or None), each file's map shape); seed None = the
+    run seed."""
     entries = cfg.get("maps")
     if entries is None:
         raise ConfigError("maps: missing; give [[maps]] tables with generator = \"paper\" or file = \"...\"")
@@ -158,6 +160,7 @@ def _parse_maps(cfg: dict, base: Path) -> list[tuple[dict, str | None]]:
     if not isinstance(entries, list) or not entries:
         raise ConfigError("maps: expected a non-empty list of tables ([[maps]])")
     out: list[tuple[dict, str | None]] = []
+    shapes: dict[str, tuple[int, int]] = {}
     for i, entry in enumerate(entries):
         where = f"maps[{i}]."
         if not isinstance(entry, dict):
@@ -186,13 +189,14 @@ def _parse_maps(cfg: dict, base: Path) -> list[tuple[dict, str | None]]:
             for f in files:
                 path = (base / f).resolve()
                 try:
-                    load_map(path)  # validate now: a bad file is a config error, not a thousand run errors
+                    # validate now: a bad file is a config error, not a thousand run errors
+                    shapes[str(path)] = load_map(path).shape
                 except SrafError as exc:
                     raise ConfigError(f"{where}file: {exc}") from None
                 out.append(({"file": f, "sha256": sha256_file(path)}, str(path)))
         else:
             raise ConfigError(f"maps[{i}]: give generator = \"paper\" or file = \"PATH\"")
-    return out
+    return out, shapes
 
 
 def _described(f: Formation, where: str) -> dict:
@@ -299,7 +303,7 @@ def parse_config(cfg: dict, *, base: Path | str = ".", name: str = "sweep") -> S
     sweep_name = cfg.get("name", name)
     if not isinstance(sweep_name, str) or not sweep_name:
         raise ConfigError(f"name: expected a non-empty string, got {sweep_name!r}")
-    maps = _parse_maps(cfg, Path(base))
+    maps, map_shapes = _parse_maps(cfg, Path(base))
     formations = _parse_formations(cfg)
     rotation_steps = _parse(parse_rotation_steps, "rotation_steps",
                             cfg.get("rotation_steps", _PLAN.formation.rotation_step))
@@ -356,7 +360,27 @@ def parse_config(cfg: dict, *, base: Path | str = ".", name: str = "sweep") -> S
                                     continue
                                 seen.add(key)
                                 runs.append(RunSpec(key, len(runs), settings, layered[i, rot], map_path, sweep_name))
+    _check_runs_fit(runs, map_shapes)
     return Sweep(sweep_name, tuple(runs), cfg)
+
+
+def _check_runs_fit(runs: list[RunSpec], map_shapes: dict[str, tuple[int, int]]) -> None:
+    """Refuse a sweep one of whose plans cannot fit in memory, before its first run starts (not hours into it)."""
+    checked: set = set()
+    for spec in runs:
+        s = spec.settings
+        shape = (s["map"]["size"],) * 2 if spec.map_path is None else map_shapes[spec.map_path]
+        what = (shape, id(spec.formation), s["model"], s["path"], s["connectivity"])
+        if what in checked:
+            continue
+        checked.add(what)
+        plan = PlanSettings(formation=spec.formation, team=s["team"], path=s["path"], model=s["model"],
+                            connectivity=s["connectivity"])
+        try:
+            budget.check(shape, plan)
+        except SrafError as exc:
+            raise ConfigError(f"formation {s['formation']['name']} at rotation step {s['rotation_step']}, "
+                              f"{s['model']} model, on the {shape[0]}x{shape[1]} map: {exc}") from None
 
 
 def load_config(path) -> Sweep:
