@@ -82,3 +82,19 @@ def test_the_cli_says_once_when_it_compiles_and_not_when_cached(tmp_path):
     env["NUMBA_CACHE_DIR"] = str(tmp_path / "cold")
     piped = subprocess.run(cmd, capture_output=True, text=True, env=env, timeout=300)
     assert piped.returncode == 0 and piped.stderr == ""
+
+
+def test_a_new_kind_of_plan_reuses_the_compiled_search(tmp_path):
+    """A rotating wedge has more moves a layer than a rigid column: it must not compile the search again."""
+    import os
+    import subprocess
+    import sys
+
+    code = ("import sraf; m = sraf.paper_environment(1)\n"
+            "first = sraf.plan(m, 'column')\n"
+            "print(first.stats['seconds_compile'] > 0, [sraf.plan(m, 'wedge', robots=5, rotation_step=45, path=p)"
+            ".stats['seconds_compile'] for p in ('pts', 'pmm')])")
+    env = dict(os.environ, NUMBA_CACHE_DIR=str(tmp_path / "cache"))
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, env=env, timeout=300)
+    assert out.returncode == 0, out.stderr
+    assert out.stdout.strip() == "True [0.0, 0.0]"

@@ -115,9 +115,10 @@ def _flags_dtype(moves_per_layer: int) -> np.dtype:
             "robot to each neighbouring layer); the discrete model supports at most 62: use fewer robots "
             "(at most 27 when rotating), rotation step 0, or the continuous model"
         )
-    # less memory traffic in the search than always 64 bits
-    return next(np.dtype(t) for t in (np.uint8, np.uint16, np.uint32, np.uint64)
-                if np.dtype(t).itemsize * 8 >= moves_per_layer + 2)
+    # 32 bits for every formation of up to 30 moves a layer, so that one compiled search serves them
+    # all: each width compiles the search anew (seconds, first run only), while 8 or 16 bits bought
+    # nothing measurable (2000x2000 single robot: 0.662 s with 16-bit flags, 0.672 s with 32-bit)
+    return np.dtype(np.uint32 if moves_per_layer + 2 <= 32 else np.uint64)
 
 
 def _edge_dtype(n_moves: int, h: int, w: int) -> type:
