@@ -108,7 +108,7 @@ class WeightsSize(NamedTuple):
 
 
 def _flags_dtype(moves_per_layer: int) -> np.dtype:
-    """The smallest unsigned type that holds a bit per move of a layer and the search's two marks."""
+    """The unsigned type of the discrete search's flags: a bit per move of a layer and the search's two marks."""
     if moves_per_layer + 2 > 64:
         raise SettingsError(
             f"the formation has {moves_per_layer} moves per layer (8 translations and a rotation through every "

@@ -167,11 +167,12 @@ def evaluate_poses(lat: Lattice, tmap: ThreatMap, poses, *, team: str, path: str
     """Re-evaluate a path of internal poses ``(l, r, c)`` from the map alone.
 
     Returns the log objective, log pts value, log team survival, log robot
-    survivals and the per-step, per-robot logs.  Raises ``ValueError`` if the
-    path makes an illegal move.
+    survivals, the per-step, per-robot logs and each robot's cell per pose.
+    Raises ``ValueError`` if the path makes an illegal move.
     """
     lat.path_moves(list(poses))
-    rows = move_model(model).step_log_survival(tmap, lat.cells(poses))
+    cells = lat.cells(poses)
+    rows = move_model(model).step_log_survival(tmap, cells)
     step = team_log_value(rows, team)
     log_pts = float(step.sum())
     return {
@@ -180,6 +181,7 @@ def evaluate_poses(lat: Lattice, tmap: ThreatMap, poses, *, team: str, path: str
         "log_team_survival": float(rows.sum()),
         "log_robot_survival": rows.sum(axis=0),
         "step_log_survival": rows,
+        "cells": cells,
     }
 
 
@@ -292,7 +294,7 @@ def run_plan(tmap: ThreatMap, settings: PlanSettings) -> PlanResult:
     t_search = time.perf_counter()
 
     ev = evaluate_poses(lat, tmap, poses_internal, team=settings.team, path=settings.path, model=settings.model)
-    cells = lat.cells(poses_internal)
+    cells = ev["cells"]
     rows = ev["step_log_survival"]
     rows.setflags(write=False)
     stats = {
