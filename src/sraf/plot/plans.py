@@ -4,23 +4,28 @@ Headless and free of pyplot state: every figure is a
 :class:`matplotlib.figure.Figure` drawn with the Agg renderer, so this module
 works on servers and in threads.  The map is drawn as in the paper's Figs. 5-6,
 from light blue (harm 0) to black (harm 1); axes are ``x = column`` and
-``y = row`` with row 0 at the top (the direction of travel); robots' paths
-are red lines through the cells' centres.
+``y = row`` with row 0 at the top (the direction of travel).  Each robot has
+its own colour from a colour-blind-safe palette (:data:`sraf.plot.style.ROBOT_COLORS`)
+and its index at its start and goal; step numbers run along robot 0's path;
+rotation (about its pivot robot), reshape and wait steps are marked; threats
+show their centre, range and (``line_of_sight``) lines of sight.
 """
 
 from __future__ import annotations
 
+import io
 import math
 from pathlib import Path
 
 import matplotlib
 import numpy as np
+from matplotlib import patheffects
 from matplotlib.animation import AbstractMovieWriter
 from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.colors import LinearSegmentedColormap, ListedColormap, Normalize
 from matplotlib.figure import Figure
 from matplotlib.lines import Line2D
-from matplotlib.patches import Patch, PathPatch, Rectangle
+from matplotlib.patches import Circle, Patch, PathPatch, Rectangle
 from matplotlib.path import Path as MplPath
 from matplotlib.ticker import MaxNLocator
 from PIL import Image
@@ -31,6 +36,16 @@ from ..model.maps import ThreatMap, as_threat_map
 from ..model.moves import move_model
 from ..numbers import fmt_prob
 from ..search.planner import PlanResult
+from .style import (
+    harm_stack,
+    label_steps,
+    map_index,
+    read_threats,
+    robot_color,
+    robot_dashes,
+    sight_blocked,
+    step_marks,
+)
 
 __all__ = [
     "PlotError",
@@ -45,6 +60,8 @@ __all__ = [
     "plan_figure",
     "save_plan_figure",
     "plot_plans",
+    "plan_png",
+    "robot_survival_so_far",
     "animate_plan",
 ]
 
@@ -55,11 +72,16 @@ FIGURE_FORMATS = {".png": "png", ".svg": "svg", ".pdf": "pdf"}
 #: Animation formats by file extension.
 ANIMATION_FORMATS = {".gif": "gif"}
 
-PATH_COLOR = "#e8000b"
-START_COLOR = "#00c040"
-GOAL_COLOR = "#ffd000"
-FOOTPRINT_COLOR = "#ff8c00"
+#: footprints and threat ranges: white with a dark edge, visible on light and dark cells alike
+FOOTPRINT_COLOR = "#ffffff"
+OUTLINE_COLOR = "#303030"
 OBSTACLE_COLOR = "#8c8c8c"
+THREAT_COLOR = "#ffffff"
+#: lines of sight (DESIGN.md 5.1): Okabe-Ito yellow when clear, grey and dotted when an obstacle blocks them
+SIGHT_COLOR = "#F0E442"
+BLOCKED_COLOR = "#bdbdbd"
+#: the smallest figure side (inches) that keeps a legend and a two-line title readable
+MIN_FIGURE_WIDTH = 5.0
 #: Obstacles are hatched as one path with a rectangle per horizontal run of obstacle cells;
 #: beyond this many runs the grey fill alone marks them (hatching would dominate drawing time).
 MAX_HATCHED = 20000
@@ -126,12 +148,13 @@ def survival_so_far(result: PlanResult, tmap=None) -> np.ndarray:
 
 # --------------------------------------------------------------------------- drawing
 
-def _title(result: PlanResult) -> str:
+def _title(result: PlanResult, map_note: str = "") -> str:
     s, f = result.settings, result.formation
     rot = "rigid" if f.rotation_step == 0 else f"rotating {f.rotation_step}\N{DEGREE SIGN}"
-    return (f"{f.name}, {f.robots} robots, {rot}\n"
-            f"team {s.get('team')}, path {s.get('path')}, {s.get('model')} model: "
-            f"objective {fmt_prob(result.objective, result.log_objective)}")
+    # both numbers come from the plan's own model, named once, so they are never read as two models' values
+    return (f"{f.name}, {f.robots} robots, {rot}; team {s.get('team')}, path {s.get('path')}{map_note}\n"
+            f"{s.get('model')} model: objective {fmt_prob(result.objective, result.log_objective)}, "
+            f"team survival {fmt_prob(result.team_survival, result.log_team_survival)}")
 
 
 def _footprint_steps(n_poses: int, footprints: int) -> list[int]:
@@ -159,6 +182,11 @@ def _obstacle_path(obstacles: np.ndarray) -> MplPath | None:
     return MplPath(verts, codes)
 
 
+def _pad(shape) -> float:
+    """Cells of margin around the map, so that a path along an edge and its markers are not cut off."""
+    return max(0.6, 0.03 * max(shape))
+
+
 def _draw_map(ax, tmap: ThreatMap):
     h, w = tmap.shape
     extent = (-0.5, w - 0.5, h - 0.5, -0.5)  # cell (r, c) centred on x = c, y = r; row 0 at the top
@@ -170,8 +198,11 @@ def _draw_map(ax, tmap: ThreatMap):
         hatch = _obstacle_path(tmap.obstacles)
         if hatch is not None:
             ax.add_patch(PathPatch(hatch, facecolor="none", edgecolor="#3c3c3c", hatch="///", linewidth=0))
-    ax.set_xlim(-0.5, w - 0.5)
-    ax.set_ylim(h - 0.5, -0.5)
+    pad = _pad(tmap.shape)
+    ax.set_xlim(-0.5 - pad, w - 0.5 + pad)
+    ax.set_ylim(h - 0.5 + pad, -0.5 - pad)
+    ax.add_patch(Rectangle((-0.5, -0.5), w, h, fill=False, edgecolor=OUTLINE_COLOR, linewidth=0.8, zorder=2))
+    ax.set_facecolor("#f4f4f4")
     ax.xaxis.set_major_locator(MaxNLocator(integer=True))
     ax.yaxis.set_major_locator(MaxNLocator(integer=True))
     ax.set_xlabel("column")
@@ -180,80 +211,244 @@ def _draw_map(ax, tmap: ThreatMap):
     return im
 
 
-def _footprint_patches(cells, color, *, linestyle="-", lw=1.6):
-    return [Rectangle((c - 0.5, r - 0.5), 1, 1, fill=False, edgecolor=color, linewidth=lw, linestyle=linestyle)
-            for r, c in cells]
+def _halo(width: float, color: str = "white"):
+    return [patheffects.withStroke(linewidth=width, foreground=color)]
 
 
-def _line_width(tmap: ThreatMap) -> float:
-    return float(np.clip(40.0 / max(tmap.shape), 0.8, 2.5))
+def _footprint_patches(cells, color=FOOTPRINT_COLOR, *, linestyle="-", lw=1.6):
+    patches = []
+    for r, c in cells:
+        p = Rectangle((c - 0.5, r - 0.5), 1, 1, fill=False, edgecolor=color, linewidth=lw, linestyle=linestyle,
+                      zorder=3)
+        p.set_path_effects(_halo(lw + 1.2, OUTLINE_COLOR))
+        patches.append(p)
+    return patches
+
+
+def _line_width(shape) -> float:
+    return float(np.clip(40.0 / max(shape), 1.2, 2.5))
+
+
+def _marker_size(shape) -> float:
+    return float(np.clip(200.0 / max(shape), 7, 13))
+
+
+def _ink(color: str) -> str:
+    """Black or white, whichever reads on ``color`` (its relative luminance)."""
+    r, g, b = (int(color[i:i + 2], 16) / 255 for i in (1, 3, 5))
+    return "black" if 0.2126 * r + 0.7152 * g + 0.0722 * b > 0.4 else "white"
+
+
+def _robot_handles(k: int) -> list:
+    shown = min(k, 8)
+    handles = [Line2D([], [], color=robot_color(i), linewidth=2.5, linestyle=robot_dashes(i), label=f"robot {i}")
+               for i in range(shown)]
+    if k > shown:
+        handles.append(Line2D([], [], color="black", linewidth=2.5, linestyle="--",
+                              label=f"robots 8-{k - 1}: colours repeat, dashed"))
+    return handles
+
+
+def _sight_step(result: PlanResult, n: int) -> int:
+    """The pose whose lines of sight are drawn: the one entered by the plan's riskiest step."""
+    rows = np.asarray(result.step_log_survival, dtype=float)
+    if rows.ndim != 2 or not len(rows):
+        return n - 1
+    worst = int(np.argmin(rows.sum(axis=1)))  # sums of -inf stay -inf: argmin is defined
+    counts_start = len(rows) == n  # discrete: a row per pose; continuous: a row per move, entering pose m + 1
+    return min(n - 1, worst if counts_start else worst + 1)
+
+
+def _draw_threats(ax, threats, cells_at, obstacles, shape, *, sight_step: int | None):
+    """Threat centres and ranges; for threats with ``line_of_sight``, the lines to each robot at ``sight_step``."""
+    handles = []
+    if not threats:
+        return handles
+    ms = _marker_size(shape)
+    for th in threats:
+        ring = Circle((th.col, th.row), th.range, fill=False, edgecolor=THREAT_COLOR, linewidth=1.2,
+                      linestyle=(0, (4, 3)), zorder=2.5)
+        ring.set_path_effects(_halo(2.6, OUTLINE_COLOR))
+        ax.add_patch(ring)
+        ax.plot(th.col, th.row, marker="X", color="black", markeredgecolor="white", markersize=ms, linestyle="none",
+                zorder=8, clip_on=False)
+    handles.append(Line2D([], [], marker="X", color="black", markeredgecolor="white", markersize=9, linestyle="none",
+                          label="threat centre"))
+    handles.append(Patch(fill=False, edgecolor=THREAT_COLOR, linestyle=(0, (4, 3)), linewidth=1.2,
+                         path_effects=_halo(2.6, OUTLINE_COLOR), label="threat range"))
+    sighted = [th for th in threats if th.line_of_sight]
+    if sighted and sight_step is not None:
+        targets = np.asarray(cells_at, dtype=float)
+        for th in sighted:
+            blocked = sight_blocked(obstacles, (th.row, th.col), targets)
+            for (r, c), b in zip(targets, blocked):
+                ax.plot([th.col, c], [th.row, r], color=BLOCKED_COLOR if b else SIGHT_COLOR,
+                        linestyle=":" if b else "-", linewidth=1.3, zorder=4.5, path_effects=_halo(2.4, OUTLINE_COLOR))
+        handles.append(Line2D([], [], color=SIGHT_COLOR, linewidth=1.3, path_effects=_halo(2.4, OUTLINE_COLOR),
+                              label=f"line of sight, step {sight_step}"))
+        handles.append(Line2D([], [], color=BLOCKED_COLOR, linestyle=":", linewidth=1.3,
+                              path_effects=_halo(2.4, OUTLINE_COLOR), label="sight blocked by an obstacle"))
+    return handles
+
+
+#: how a marked step is drawn: marker, face colour, label in the legend
+MARK_STYLES = {
+    "rotation": dict(marker="o", markerfacecolor="none", markeredgecolor="black", label="rotation (ring: pivot robot)"),
+    "wait": dict(marker="D", markerfacecolor="white", markeredgecolor="black", label="wait (robot 0)"),
+    "reshape": dict(marker="P", markerfacecolor="white", markeredgecolor="black", label="reshape (robot 0)"),
+}
+
+
+def _draw_marks(ax, result, shape) -> list:
+    marks = step_marks(result)
+    ms = _marker_size(shape) * 1.6
+    handles = []
+    for kind, style in MARK_STYLES.items():
+        pts = [m for m in marks if m.kind == kind]
+        if not pts:
+            continue
+        opts = {k: v for k, v in style.items() if k != "label"}
+        # above the start and goal markers: a hollow ring around a robot's index stays readable
+        ax.plot([m.cell[1] for m in pts], [m.cell[0] for m in pts], linestyle="none", markersize=ms,
+                markeredgewidth=2.0, zorder=9.5 if kind == "rotation" else 7, clip_on=False, path_effects=_halo(3.5), **opts)
+        handles.append(Line2D([], [], linestyle="none", markersize=10, markeredgewidth=2.0, label=style["label"],
+                              **opts))
+    return handles
+
+
+def _endpoint_markers(ax, cells, shape, *, marker: str, zorder: float = 9):
+    """Each robot's marker (circle at the start, square at the goal) in its colour, with its index inside."""
+    ms = _marker_size(shape) * 1.5
+    fs = ms * 0.55
+    for i, (r, c) in enumerate(cells):
+        col = robot_color(i)
+        ax.plot(c, r, marker=marker, color=col, markeredgecolor=OUTLINE_COLOR, markersize=ms, linestyle="none",
+                zorder=zorder, clip_on=False)
+        ax.text(c, r, str(i), color=_ink(col), fontsize=fs, ha="center", va="center", zorder=zorder + 0.1,
+                fontweight="bold", clip_on=False)
+
+
+def _draw_step_labels(ax, cells, shape):
+    """Step numbers next to robot 0's cell at a round interval (:func:`sraf.plot.style.label_steps`)."""
+    for t in label_steps(cells):
+        r, c = cells[t, 0]
+        ax.annotate(str(t), (c, r), xytext=(7, 7), textcoords="offset points", fontsize=8.5, zorder=10,
+                    color="black", bbox=dict(boxstyle="round,pad=0.15", facecolor="white", edgecolor="none",
+                                             alpha=0.85),
+                    gid=f"step-label-{t}", annotation_clip=False)
+
+
+def _as_drawn_map(tmap, settings, step: int) -> tuple[ThreatMap, str, int]:
+    """The 2-D map to draw for step ``step`` of a plan, a note for the title, and the number of maps."""
+    harm, obstacles = harm_stack(tmap)
+    name = getattr(tmap, "name", "map")
+    if len(harm) == 1:
+        return (tmap if isinstance(tmap, ThreatMap) else as_threat_map(harm[0], obstacles)), "", 1
+    idx = map_index(step, len(harm), (settings or {}).get("after", "hold"))
+    return ThreatMap(harm[idx], obstacles, name=str(name)), f"; map {idx} of {len(harm)} (step {step})", len(harm)
 
 
 def plot_plan(result: PlanResult, tmap, ax=None, *, footprints: int = 3, title: str | None = None,
-              colorbar: bool = True, legend: bool = True):
+              colorbar: bool = True, legend: bool = True, threats=None, step: int = 0,
+              sight_step: int | None = None, labels: bool = True):
     """Draw a plan on its map and return the matplotlib Axes.
+
+    Each robot's path is drawn in its own colour with its index at the start
+    (circle) and the goal (square); step numbers run along robot 0's path;
+    rotations (a ring on the pivot robot), reshapes and waits are marked;
+    threats show centre and range, and lines of sight where they need one.
 
     Parameters
     ----------
     result : PlanResult
         The plan (from :func:`sraf.plan`).
     tmap : ThreatMap or array_like
-        The map it was planned on.
+        The map it was planned on: ``(H, W)``, or a stack ``(T, H, W)`` of maps
+        over time (DESIGN.md 5.2; the map of ``step`` is drawn).
     ax : matplotlib Axes, optional
         Where to draw; default a new Agg :class:`~matplotlib.figure.Figure`.
     footprints : int
         Footprints (the formation's cells) drawn between the start and the goal
         footprints, evenly spaced along the path.
     title : str, optional
-        Default: formation, criteria and objective.
+        Default: formation, criteria, and the objective and team survival under the plan's model.
     colorbar, legend : bool
         Draw the harm colorbar and the legend.
+    threats : list, optional
+        Threat sources (``Threat`` values or dicts with ``position``, ``range``,
+        ``line_of_sight``); default the map's or the plan's ``threats`` when they have any.
+    step : int
+        Which map of a stack is drawn (ignored for one map).
+    sight_step : int, optional
+        The pose whose lines of sight are drawn (default: the one the riskiest step enters).
+    labels : bool
+        Step numbers along robot 0's path.
     """
-    tmap = as_threat_map(tmap)
+    drawn, map_note, _ = _as_drawn_map(tmap, result.settings, step)
+    shape = drawn.shape
     if ax is None:
-        fig = Figure(figsize=_figsize(tmap.shape), layout="constrained")
+        fig = Figure(figsize=_figsize(shape), layout="constrained")
         FigureCanvasAgg(fig)
         ax = fig.add_subplot()
-    im = _draw_map(ax, tmap)
-    lw = _line_width(tmap)
+    im = _draw_map(ax, drawn)
+    lw = _line_width(shape)
     cells = np.array(result.cells)  # (T, k, 2)
+    k = cells.shape[1]
     steps = _footprint_steps(len(cells), footprints)
-    for t in steps[1:-1]:
-        for p in _footprint_patches(cells[t], FOOTPRINT_COLOR, linestyle="--", lw=lw * 0.7):
+    for t in steps:
+        for p in _footprint_patches(cells[t], linestyle="-" if t in (0, len(cells) - 1) else "--", lw=lw * 0.7):
             ax.add_patch(p)
-    for i in range(cells.shape[1]):
-        ax.plot(cells[:, i, 1], cells[:, i, 0], color=PATH_COLOR, linewidth=lw, solid_capstyle="round", zorder=3)
-    for p in _footprint_patches(cells[0], START_COLOR, lw=lw):
-        ax.add_patch(p)
-    for p in _footprint_patches(cells[-1], GOAL_COLOR, lw=lw):
-        ax.add_patch(p)
-    ms = float(np.clip(160.0 / max(tmap.shape), 6, 10))
-    ax.plot(cells[0, 0, 1], cells[0, 0, 0], "o", color=START_COLOR, markeredgecolor="white", markersize=ms, zorder=4)
-    ax.plot(cells[-1, 0, 1], cells[-1, 0, 0], "*", color=GOAL_COLOR, markeredgecolor="black",
-            markersize=ms * 1.5, zorder=4)
-    ax.set_title(_title(result) if title is None else title, fontsize="medium")
+    for i in range(k):
+        ax.plot(cells[:, i, 1], cells[:, i, 0], color=robot_color(i), linestyle=robot_dashes(i), linewidth=lw,
+                solid_capstyle="round", zorder=5, clip_on=False, path_effects=_halo(lw + 2.0), gid=f"robot-{i}")
+    mark_handles = _draw_marks(ax, result, shape)
+    threat_list = read_threats(threats, tmap, result)
+    n = len(cells)
+    s_step = None if not threat_list else (_sight_step(result, n) if sight_step is None else int(sight_step))
+    threat_handles = _draw_threats(ax, threat_list, cells[s_step] if s_step is not None else [],
+                                   drawn.obstacles, shape, sight_step=s_step)
+    _endpoint_markers(ax, cells[0], shape, marker="o")
+    _endpoint_markers(ax, cells[-1], shape, marker="s")
+    if labels:
+        _draw_step_labels(ax, cells, shape)
+    ax.set_title(_title(result, map_note) if title is None else title, fontsize="medium")
     if colorbar:
-        ax.figure.colorbar(im, ax=ax, label="harm probability", shrink=0.85)
+        # a colorbar as tall as the map itself, not as the map plus its legend
+        cax = ax.inset_axes([1.04, 0.0, 0.045, 1.0])
+        ax.figure.colorbar(im, cax=cax, label="harm probability" + (f" ({map_note.lstrip('; ')})" if map_note else ""))
     if legend:
-        handles = [
-            Line2D([], [], color=PATH_COLOR, linewidth=2, label="robot paths"),
-            Line2D([], [], marker="o", linestyle="none", color=START_COLOR, markeredgecolor="white",
-                   markersize=8, label="start (robot 0)"),
-            Line2D([], [], marker="*", linestyle="none", color=GOAL_COLOR, markeredgecolor="black",
-                   markersize=10, label="goal (robot 0)"),
-            Patch(fill=False, edgecolor=FOOTPRINT_COLOR, linestyle="--", label="formation en route"),
+        handles = _robot_handles(k) + [
+            Line2D([], [], marker="o", linestyle="none", color="white", markeredgecolor=OUTLINE_COLOR, markersize=9,
+                   label="start (robot index)"),
+            Line2D([], [], marker="s", linestyle="none", color="white", markeredgecolor=OUTLINE_COLOR, markersize=9,
+                   label="goal (robot index)"),
+            Patch(fill=False, edgecolor=FOOTPRINT_COLOR, linestyle="--", path_effects=_halo(2.2, OUTLINE_COLOR),
+                  label="formation en route"),
         ]
-        if tmap.obstacles is not None and tmap.obstacles.any():
+        if labels and n > 1:
+            handles.append(Line2D([], [], marker="$7$", linestyle="none", color="black", markersize=8,
+                                  label="step number (robot 0)"))
+        handles += mark_handles + threat_handles
+        if drawn.obstacles is not None and drawn.obstacles.any():
             handles.append(Patch(facecolor=OBSTACLE_COLOR, edgecolor="#3c3c3c", hatch="///", label="obstacle"))
-        ax.legend(handles=handles, loc="upper center", bbox_to_anchor=(0.5, -0.1), ncol=min(3, len(handles)),
-                  fontsize="small", frameon=False)
+        ax.legend(handles=handles, loc="upper center", bbox_to_anchor=(0.5, -0.09), ncol=_legend_columns(ax, len(handles)),
+                  fontsize="small", frameon=False, handlelength=2.2, columnspacing=1.2)
     return ax
+
+
+def _legend_columns(ax, n: int) -> int:
+    """As many legend columns as fit under the map's panel (about 2 inches each), at most 3."""
+    spec = ax.get_subplotspec()
+    panels = spec.get_gridspec().ncols if spec is not None else 1
+    width = ax.figure.get_figwidth() / panels - 1.0
+    return max(1, min(3, n, int(width // 2.0)))
 
 
 def _figsize(shape, ncols: int = 1, nrows: int = 1) -> tuple[float, float]:
     h, w = shape
     side = 5.0 / max(h, w)
-    return (ncols * (w * side + 1.6), nrows * (h * side + 2.0))
+    # the legend (three columns) and the two-line title need some width even for a narrow map
+    return (ncols * max(MIN_FIGURE_WIDTH, w * side + 1.8), nrows * (h * side + 2.6))
 
 
 def plan_figure(result: PlanResult, tmap, **kwargs) -> Figure:
@@ -286,6 +481,14 @@ def save_plan_figure(result: PlanResult, tmap, path, *, dpi: int = 100, **kwargs
     return fig
 
 
+def plan_png(result: PlanResult, tmap, *, dpi: int = 80, **kwargs) -> bytes:
+    """The picture of a plan as PNG bytes (what Jupyter shows for a :class:`PlanResult`)."""
+    fig = plan_figure(result, tmap, **kwargs)
+    buf = io.BytesIO()
+    fig.savefig(buf, format="png", dpi=dpi, metadata={"Software": None})
+    return buf.getvalue()
+
+
 def plot_plans(results, tmap, path=None, *, titles=None, ncols: int | None = None, dpi: int = 100,
                footprints: int = 3) -> Figure:
     """Several plans on the same map side by side (e.g. discrete vs continuous), with one colorbar.
@@ -308,17 +511,18 @@ def plot_plans(results, tmap, path=None, *, titles=None, ncols: int | None = Non
         raise PlotError(f"plot_plans: {len(titles)} titles for {len(results)} plans")
     if path is not None:
         path = check_figure_path(path)
-    tmap = as_threat_map(tmap)
+    shape = harm_stack(tmap)[0].shape[1:]
     ncols = min(3, len(results)) if ncols is None else max(1, int(ncols))
     nrows = math.ceil(len(results) / ncols)
-    fig = Figure(figsize=_figsize(tmap.shape, ncols, nrows), layout="constrained")
+    fig = Figure(figsize=_figsize(shape, ncols, nrows), layout="constrained")
     FigureCanvasAgg(fig)
     axes = fig.subplots(nrows, ncols, squeeze=False)
     for n, ax in enumerate(axes.ravel()):
         if n >= len(results):
             ax.set_axis_off()
             continue
-        plot_plan(results[n], tmap, ax, footprints=footprints, colorbar=False, legend=n == 0,
+        # each panel has its own legend: panels may differ in team size, marks and threats
+        plot_plan(results[n], tmap, ax, footprints=footprints, colorbar=False, legend=True,
                   title=None if titles is None else titles[n])
     im = axes[0, 0].images[0]
     fig.colorbar(im, ax=axes.ravel().tolist(), label="harm probability", shrink=0.85)
@@ -346,13 +550,47 @@ class _CanvasGifWriter(AbstractMovieWriter):
                              duration=int(1000 / self.fps), loop=0)
 
 
-def animate_plan(result: PlanResult, tmap, path, *, max_frames: int = 40, fps: float = 4.0, dpi: int = 80,
-                 on_progress=None) -> int:
-    """Write a GIF of the team moving along its plan, with the team's survival probability so far.
+def robot_survival_so_far(result: PlanResult) -> np.ndarray:
+    """Each robot's survival probability up to and including each pose: shape ``(poses, robots)``.
 
-    Long paths are subsampled to at most ``max_frames`` frames (the start and
-    the goal always included), so a GIF stays small.  Deterministic: the same
-    plan gives the same bytes.  ``on_progress(i, n)`` is called after frame ``i`` of ``n``.
+    The planner's own per-step values; the last row is the plan's ``robot_survival``.
+    """
+    rows = np.asarray(result.step_log_survival, dtype=float)
+    cum = np.cumsum(rows, axis=0) if len(rows) else np.zeros((0, len(result.cells[0])))
+    if len(cum) < len(result.poses):  # continuous: a row per move, none for the start
+        cum = np.concatenate([np.zeros((1, cum.shape[1])), cum])
+    return np.exp(cum)
+
+
+def _survival_panel(ax, k: int, names):
+    """Horizontal bars, one for the team and one per robot (0 to 1), whose widths the frames update."""
+    ys = np.arange(k + 1)
+    colors = ["#303030"] + [robot_color(i) for i in range(k)]
+    ax.barh(ys, np.ones(k + 1), color="#e6e6e6", height=0.7, zorder=1)
+    bars = ax.barh(ys, np.zeros(k + 1), color=colors, height=0.7, edgecolor=OUTLINE_COLOR, linewidth=0.5, zorder=2)
+    texts = [ax.text(0.02, y, "", va="center", ha="left", fontsize=7.5, zorder=3,
+                     bbox=dict(boxstyle="round,pad=0.1", facecolor="white", edgecolor="none", alpha=0.8)) for y in ys]
+    ax.set_yticks(ys, names)
+    ax.set_ylim(k + 0.6, -0.6)
+    ax.set_xlim(0, 1)
+    ax.set_xticks([0, 0.5, 1])
+    ax.set_xlabel("survival so far")
+    ax.tick_params(labelsize=7.5)
+    ax.set_box_aspect(0.3 * (k + 1))  # compact bars at the top, not stretched over the map's height
+    ax.set_anchor("N")
+    return list(bars), texts
+
+
+def animate_plan(result: PlanResult, tmap, path, *, max_frames: int = 40, fps: float = 4.0, dpi: int = 80,
+                 on_progress=None, threats=None) -> int:
+    """Write a GIF of the team moving along its plan, with the team's and each robot's survival so far.
+
+    Each robot in its own colour (as in :func:`plot_plan`), the map of the
+    current step (a stack ``(T, H, W)`` shows the map each step is read on),
+    bars of the team's and each robot's survival so far, and a legend.  Long
+    paths are subsampled to at most ``max_frames`` frames (the start and the
+    goal always included), so a GIF stays small.  Deterministic: the same plan
+    gives the same bytes.  ``on_progress(i, n)`` is called after frame ``i`` of ``n``.
 
     Returns
     -------
@@ -364,40 +602,66 @@ def animate_plan(result: PlanResult, tmap, path, *, max_frames: int = 40, fps: f
         raise PlotError(f"max_frames must be at least 2, got {max_frames}")
     if not (fps > 0 and math.isfinite(fps)):
         raise PlotError(f"fps must be a positive number, got {fps}")
-    tmap = as_threat_map(tmap)
+    stack, obstacles = harm_stack(tmap)
+    after = result.settings.get("after", "hold")
     cells = np.array(result.cells)
-    n = len(cells)
+    n, k = cells.shape[:2]
     frames = [int(t) for t in np.unique(np.linspace(0, n - 1, min(n, max_frames)).round().astype(int))]
     surv = survival_so_far(result)  # the planner's own numbers, not recomputed
+    per_robot = robot_survival_so_far(result)
+    marks = {m.step: m for m in step_marks(result)}
+    shape = stack.shape[1:]
 
-    fig = Figure(figsize=_figsize(tmap.shape), layout="constrained")
+    w, h = _figsize(shape)
+    fig = Figure(figsize=(w + 2.2, max(h, 1.2 + 0.35 * k)), layout="constrained")
     FigureCanvasAgg(fig)
-    ax = fig.add_subplot()
-    plot_plan(result, tmap, ax, footprints=0, legend=False, title="")
-    for line in ax.lines[: cells.shape[1]]:  # the full plan stays faint; the travelled part is drawn on top
-        line.set_alpha(0.3)
-    lw = _line_width(tmap)
-    done = [ax.plot([], [], color=PATH_COLOR, linewidth=lw * 1.3, zorder=5)[0] for _ in range(cells.shape[1])]
-    now = _footprint_patches(cells[0], FOOTPRINT_COLOR, lw=lw * 1.2)
+    ax, side = fig.subplots(1, 2, gridspec_kw={"width_ratios": [w, 2.0]})
+    plot_plan(result, tmap, ax, footprints=0, legend=False, title="", labels=False, threats=threats)
+    for line in ax.lines:
+        if (line.get_gid() or "").startswith("robot-"):
+            line.set_alpha(0.35)  # the full plan stays faint; the travelled part is drawn on top
+    image = ax.images[0]
+    lw = _line_width(shape)
+    done = [ax.plot([], [], color=robot_color(i), linestyle=robot_dashes(i), linewidth=lw * 1.3, zorder=6,
+                    path_effects=_halo(lw * 1.3 + 2.0))[0] for i in range(k)]
+    now = _footprint_patches(cells[0], lw=lw)
     for p in now:
         p.set_zorder(6)
         ax.add_patch(p)
-    ms = float(np.clip(140.0 / max(tmap.shape), 3, 8))
-    robots = ax.plot([], [], "o", color=PATH_COLOR, markeredgecolor="white", markersize=ms, zorder=7)[0]
+    ms = _marker_size(shape)
+    robots = ax.scatter(cells[0, :, 1], cells[0, :, 0], s=(ms * 1.2) ** 2, c=[robot_color(i) for i in range(k)],
+                        edgecolors=OUTLINE_COLOR, linewidths=0.8, zorder=11)
+    bars, texts = _survival_panel(side, k, ["team"] + [f"robot {i}" for i in range(k)])
     head = ax.set_title("", fontsize="medium")
-    name = f"{result.formation.name}, {result.formation.robots} robots, {result.settings.get('model')} model"
+    s = result.settings
+    name = f"{result.formation.name}, {result.formation.robots} robots; {s.get('team')}/{s.get('path')}, {s.get('model')} model"
+    ax.legend(handles=_robot_handles(k), loc="upper center", bbox_to_anchor=(0.5, -0.09), ncol=min(4, k),
+              fontsize="small", frameon=False)
 
-    moving = [*done, *now, robots, head]
+    moving = [*done, *now, robots, head, *bars, *texts]
+    if len(stack) > 1:
+        moving.insert(0, image)  # the map changes with the step: drawn per frame too
     for a in moving:  # drawn per frame on top of a cached background (blitting), not by a full redraw
         a.set_animated(True)
 
     def draw(t: int):
+        if len(stack) > 1:
+            image.set_data(stack[map_index(t, len(stack), after)])
         for i, line in enumerate(done):
             line.set_data(cells[: t + 1, i, 1], cells[: t + 1, i, 0])
         for p, (r, c) in zip(now, cells[t]):
             p.set_xy((c - 0.5, r - 0.5))
-        robots.set_data(cells[t, :, 1], cells[t, :, 0])
-        head.set_text(f"{name}\nstep {t}/{n - 1}: team survival so far {surv[t]:.4g}")
+        robots.set_offsets(np.column_stack([cells[t, :, 1], cells[t, :, 0]]))
+        for bar, text, p in zip(bars, texts, [surv[t], *per_robot[t]]):
+            bar.set_width(p)
+            text.set_text(f"{p:.4g}")
+        note = ""
+        if t in marks:
+            m = marks[t]
+            note = f" ({m.kind} about robot {m.robot})" if m.kind == "rotation" else f" ({m.kind})"
+        if len(stack) > 1:
+            note += f"; map {map_index(t, len(stack), after)}"
+        head.set_text(f"{name}\nstep {t}/{n - 1}{note}: team survival so far {surv[t]:.4g}")
 
     # lay out once, with a title of the final size, then freeze the layout and cache the static picture
     fig.set_dpi(dpi)

@@ -1,0 +1,189 @@
+"""What every picture of a plan shares: robot colours, step marks, threats, the map at a step.
+
+Free of matplotlib, so the browser viewer (:mod:`sraf.plot.viewer`) and the
+figures (:mod:`sraf.plot.plans`) read a plan the same way.  Inputs are read
+defensively (duck-typed): a :class:`~sraf.search.planner.PlanResult`, or the
+dict of its ``--json`` output, and whatever later models add to them
+(``shapes`` per step, ``threats``, a stack of maps) is used when present and
+ignored when not.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+__all__ = ["ROBOT_COLORS", "robot_color", "robot_dashes", "Mark", "step_marks", "label_interval", "label_steps",
+           "ThreatMark", "read_threats", "sight_blocked", "harm_stack", "map_index"]
+
+#: Okabe & Ito's colour-blind-safe palette (2008), ordered for contrast on the light-blue-to-black harm map
+#: first: vermillion, bluish green, reddish purple, orange, yellow, blue, sky blue, grey.
+ROBOT_COLORS = ("#D55E00", "#009E73", "#CC79A7", "#E69F00", "#F0E442", "#0072B2", "#56B4E9", "#999999")
+
+
+def robot_color(i: int) -> str:
+    """Robot ``i``'s colour (the palette repeats beyond eight robots, with another dash pattern)."""
+    return ROBOT_COLORS[i % len(ROBOT_COLORS)]
+
+
+def robot_dashes(i: int) -> str:
+    """Robot ``i``'s line style: solid for the first eight, then dashed, then dotted (colours repeat)."""
+    return ("-", "--", ":")[min(2, i // len(ROBOT_COLORS))]
+
+
+@dataclass(frozen=True)
+class Mark:
+    """A step worth marking: ``kind`` is ``rotation``, ``wait`` or ``reshape``; ``robot`` is where it is drawn.
+
+    For a rotation ``robot`` is the pivot (the robot that keeps its cell); for a
+    wait or a reshape it is robot 0.  ``step`` is the pose the move arrives at.
+    """
+
+    step: int
+    kind: str
+    robot: int
+    cell: tuple[int, int]
+
+
+def _get(obj, name, default=None):
+    if isinstance(obj, dict):
+        return obj.get(name, default)
+    return getattr(obj, name, default)
+
+
+def step_marks(result) -> list[Mark]:
+    """The rotation, reshape and wait steps of a plan (a PlanResult or its ``--json`` dict), in step order.
+
+    A wait is a pose repeated (DESIGN.md 5.2); a reshape is a change of
+    ``shapes`` (5.4; read when the plan has it); a rotation is a change of layer
+    within one shape, pivoting about the robot that keeps its cell.
+    """
+    poses = [tuple(p) for p in _get(result, "poses", ())]
+    cells = np.asarray(_get(result, "cells", ()), dtype=np.int64)
+    shapes = _get(result, "shapes", None)
+    shapes = list(shapes) if shapes is not None and len(shapes) == len(poses) else [0] * len(poses)
+    out = []
+    for t in range(1, len(poses)):
+        if shapes[t] != shapes[t - 1]:
+            out.append(Mark(t, "reshape", 0, tuple(int(x) for x in cells[t, 0])))
+        elif poses[t] == poses[t - 1]:
+            out.append(Mark(t, "wait", 0, tuple(int(x) for x in cells[t, 0])))
+        elif poses[t][0] != poses[t - 1][0]:
+            kept = np.flatnonzero((cells[t] == cells[t - 1]).all(axis=1))
+            pivot = int(kept[0]) if len(kept) else 0
+            out.append(Mark(t, "rotation", pivot, tuple(int(x) for x in cells[t, pivot])))
+    return out
+
+
+def label_interval(steps: int, most: int = 10) -> int:
+    """A round interval (1, 2, 5, 10, 20, 50, ...) giving at most ``most`` step labels along a path of ``steps`` moves."""
+    if steps <= most:
+        return 1
+    raw = steps / most
+    base = 10 ** math.floor(math.log10(raw))
+    for m in (1, 2, 5, 10):
+        if m * base >= raw:
+            return int(m * base)
+    return int(10 * base)  # pragma: no cover - the loop always returns
+
+
+def label_steps(cells, most: int = 10) -> list[int]:
+    """Steps labelled along robot 0's path: every :func:`label_interval` steps, one label per cell."""
+    cells = np.asarray(cells)
+    n = len(cells)
+    if n == 0:
+        return []
+    every = label_interval(n - 1, most)
+    seen, out = set(), []
+    for t in range(0, n, every):
+        cell = (int(cells[t, 0, 0]), int(cells[t, 0, 1]))
+        if cell not in seen:  # a robot waiting on a cell would stack labels on top of each other
+            seen.add(cell)
+            out.append(t)
+    return out
+
+
+@dataclass(frozen=True)
+class ThreatMark:
+    """A threat as drawn: centre ``(row, col)``, range in cells, and whether it needs a line of sight."""
+
+    row: float
+    col: float
+    range: float
+    line_of_sight: bool = False
+    label: str = ""
+
+
+def read_threats(*sources) -> list[ThreatMark]:
+    """Threats from the first source that has any: a list of Threat values or dicts, or an object with ``threats``.
+
+    A threat has ``position`` ``(row, col)`` (or ``row``/``col``), ``range`` and
+    optionally ``line_of_sight`` (DESIGN.md 5.1); ones that cannot be read are
+    skipped (a picture never fails on a decoration).
+    """
+    for src in sources:
+        if src is None:
+            continue
+        items = src if isinstance(src, list | tuple) else _get(src, "threats", None)
+        if not items:
+            continue
+        out = []
+        for t in items:
+            pos = _get(t, "position", None)
+            try:
+                r, c = (float(pos[0]), float(pos[1])) if pos is not None else (float(_get(t, "row")), float(_get(t, "col")))
+                rng = float(_get(t, "range", 0.0))
+            except (TypeError, ValueError, IndexError):
+                continue
+            if math.isfinite(r) and math.isfinite(c) and math.isfinite(rng):
+                out.append(ThreatMark(r, c, max(rng, 0.0), bool(_get(t, "line_of_sight", False)),
+                                      str(_get(t, "profile", "") or "")))
+        if out:
+            return out
+    return []
+
+
+def sight_blocked(obstacles, source, targets, samples_per_cell: int = 8) -> np.ndarray:
+    """For each target cell centre, whether the segment from ``source`` crosses the interior of an obstacle cell.
+
+    DESIGN.md 5.1's rule, drawn approximately: points strictly inside the
+    segment are sampled (``samples_per_cell`` per unit of length) and a point
+    inside an obstacle's open square blocks; the cells whose closed square holds
+    the source never block.  For pictures only (the planner has its own exact test).
+    """
+    targets = np.asarray(targets, dtype=float).reshape(-1, 2)
+    if obstacles is None or not np.asarray(obstacles).any() or not len(targets):
+        return np.zeros(len(targets), dtype=bool)
+    obstacles = np.asarray(obstacles, dtype=bool)
+    h, w = obstacles.shape
+    src = np.asarray(source, dtype=float)
+    length = np.hypot(*(targets - src).T)
+    n = max(2, int(np.ceil(length.max() * samples_per_cell)) + 1)
+    t = (np.arange(1, n) / n)[None, :, None]
+    pts = src + t * (targets[:, None, :] - src)  # (targets, samples, 2) in (row, col)
+    # cell (r, c) spans (r - 1/2, r + 1/2); a point on a boundary is in no open square
+    shifted = pts + 0.5
+    on_edge = np.isclose(shifted, np.round(shifted), atol=1e-9).any(axis=2)
+    rc = np.floor(shifted).astype(np.int64)
+    inside = (rc[..., 0] >= 0) & (rc[..., 0] < h) & (rc[..., 1] >= 0) & (rc[..., 1] < w) & ~on_edge
+    rr, cc = np.clip(rc[..., 0], 0, h - 1), np.clip(rc[..., 1], 0, w - 1)
+    holds_src = (np.abs(rr - src[0]) <= 0.5) & (np.abs(cc - src[1]) <= 0.5)
+    return (inside & obstacles[rr, cc] & ~holds_src).any(axis=1)
+
+
+def harm_stack(tmap) -> tuple[np.ndarray, np.ndarray | None]:
+    """The harm as a stack ``(T, H, W)`` (one map: ``T = 1``) and the obstacle mask, from a map or an array."""
+    harm = np.asarray(_get(tmap, "harm", tmap), dtype=np.float64)
+    if harm.ndim == 2:
+        harm = harm[None]
+    obstacles = _get(tmap, "obstacles", None)
+    return harm, (None if obstacles is None else np.asarray(obstacles, dtype=bool))
+
+
+def map_index(step: int, n_maps: int, after: str = "hold") -> int:
+    """The map of a stack that step ``step`` is read on (DESIGN.md 5.2: hold the last map, or cycle)."""
+    if n_maps <= 1:
+        return 0
+    return step % n_maps if after == "cycle" else min(step, n_maps - 1)
