@@ -1,0 +1,265 @@
+"""A plan viewer in the browser: one self-contained HTML file (no network, everything inline).
+
+The file shows the threat map (rendered once to a PNG image: one pixel per
+cell, not one element per cell, so a 1000x1000 map stays responsive), each
+robot's path in its own colour (:data:`sraf.plot.style.ROBOT_COLORS`), a step
+slider with play/pause, the team's and each robot's survival so far at the
+current step, the harm of the cell under the mouse, the rotation / reshape /
+wait steps, threats with their ranges and lines of sight, the map of the
+current step for a stack of maps, and for a front (``sraf front --json``) a
+chart whose points open their plan.
+
+The page's data is one JSON object inline; the harm values for the hover are
+float32, deflated and base64-encoded (the browser inflates them with its own
+``DecompressionStream``).  A Content-Security-Policy forbids every network
+request.  Inputs are read defensively, as in :mod:`sraf.plot.style`: a
+:class:`~sraf.search.planner.PlanResult`, the dict of its ``--json``, or a
+front's ``{"points": [...]}``.
+"""
+
+from __future__ import annotations
+
+import base64
+import html
+import io
+import json
+import math
+import zlib
+from importlib import resources
+from pathlib import Path
+
+import numpy as np
+from PIL import Image
+
+from ..errors import SrafError
+from ..formats.files import atomic_write
+from ..model.maps import ThreatMap
+from ..model.moves import move_model
+from ..numbers import fmt_prob
+from .style import ROBOT_COLORS, harm_stack, map_index, read_threats, sight_blocked, step_marks
+
+__all__ = ["ViewerError", "plan_html", "front_html", "comparison_html", "viewer_html", "save_html", "check_html_path",
+           "plan_payload"]
+
+OBSTACLE_RGB = (140, 140, 140)
+
+
+class ViewerError(SrafError):
+    """The viewer cannot be made from what it was given (no plan in the JSON, a map of another shape, ...)."""
+
+
+def check_html_path(path) -> Path:
+    """``path`` as a Path if it ends in .html (or .htm) in an existing directory."""
+    path = Path(path)
+    if path.suffix.lower() not in (".html", ".htm"):
+        raise ViewerError(f"{path}: a viewer is an .html file, not {path.suffix or '(no extension)'!r}")
+    if not (path.parent if str(path.parent) else Path(".")).is_dir():
+        raise ViewerError(f"{path}: directory {path.parent} does not exist")
+    if path.is_dir():
+        raise ViewerError(f"{path}: is a directory")
+    return path
+
+
+# --------------------------------------------------------------------------- the map
+
+def _palette() -> list[int]:
+    from .plans import HARM_CMAP
+
+    # 255 harm levels (index = round(254 * harm)) and the obstacle grey at 255
+    rgb = (np.asarray(HARM_CMAP(np.linspace(0.0, 1.0, 255)))[:, :3] * 255).round().astype(np.uint8)
+    return rgb.ravel().tolist() + list(OBSTACLE_RGB)
+
+
+def _map_png(harm: np.ndarray, obstacles: np.ndarray | None, palette: list[int]) -> str:
+    index = np.rint(np.clip(harm, 0.0, 1.0) * 254).astype(np.uint8)
+    if obstacles is not None:
+        index[obstacles] = 255
+    img = Image.fromarray(index, mode="P")
+    img.putpalette(palette)
+    buf = io.BytesIO()
+    img.save(buf, format="PNG", optimize=False, compress_level=6)
+    return "data:image/png;base64," + base64.b64encode(buf.getvalue()).decode("ascii")
+
+
+def _blob(arr: np.ndarray) -> dict:
+    raw = np.ascontiguousarray(arr).tobytes()
+    packed = zlib.compress(raw, 6)
+    if len(packed) < len(raw):
+        return {"codec": "deflate", "data": base64.b64encode(packed).decode("ascii")}
+    return {"codec": "raw", "data": base64.b64encode(raw).decode("ascii")}
+
+
+def _maps_payload(tmap) -> tuple[dict, np.ndarray, np.ndarray | None]:
+    stack, obstacles = harm_stack(tmap)
+    if stack.ndim != 3 or stack.size == 0 or not np.isfinite(stack).all():
+        raise ViewerError(f"the map must be a finite grid (H, W) or a stack (T, H, W), got shape {stack.shape}")
+    palette = _palette()
+    maps = [{"png": _map_png(m, obstacles, palette), "harm": _blob(m.astype("<f4"))} for m in stack]
+    data = {"shape": list(stack.shape[1:]), "maps": maps,
+            "obstacles": _blob(obstacles.astype(np.uint8)) if obstacles is not None and obstacles.any() else None}
+    return data, stack, obstacles
+
+
+# --------------------------------------------------------------------------- a plan
+
+def _as_dict(plan) -> dict:
+    if isinstance(plan, dict):
+        return plan
+    d = plan.to_dict()
+    for extra in ("shapes", "threats"):  # later models' fields, when the result has them
+        v = getattr(plan, extra, None)
+        if v is not None and extra not in d:
+            d[extra] = list(v)
+    return d
+
+
+def _log(x) -> float:
+    return float(x) if not isinstance(x, str) else float(x)  # "-inf" in strict JSON
+
+
+def _so_far(plan: dict, cells: np.ndarray, stack: np.ndarray) -> tuple[np.ndarray | None, str]:
+    """Each robot's cumulative ``ln`` survival per pose, and where the values come from."""
+    rows = plan.get("step_log_survival")
+    model = (plan.get("settings") or {}).get("model") or plan.get("model")
+    note = ""
+    if rows:
+        rows = np.array([[_log(v) for v in row] for row in rows], dtype=float).reshape(len(rows), -1)
+        note = "the planner's own per-step values"
+    elif model is not None and len(stack) == 1:
+        try:
+            rows = move_model(model).step_log_survival(ThreatMap(stack[0]), cells)
+        except SrafError:
+            return None, ""
+        note = "re-evaluated on this map"
+    else:
+        return None, ""
+    if rows.shape[1] != cells.shape[1]:
+        raise ViewerError(f"step_log_survival has {rows.shape[1]} robots per step, the cells {cells.shape[1]}")
+    cum = np.cumsum(rows, axis=0)  # ln s <= 0: sums of -inf stay -inf, never NaN
+    if len(cum) == len(cells) - 1:  # a row per move (continuous): nothing before the first move
+        cum = np.concatenate([np.zeros((1, cum.shape[1])), cum])
+    if len(cum) != len(cells):
+        raise ViewerError(f"step_log_survival has {len(rows)} rows for {len(cells)} poses")
+    return cum, f"{model} model, {note}" if model else note
+
+
+def _jlog(v: float):
+    return None if v == -math.inf else float(v)  # JSON has no -inf: null is survival 0
+
+
+def plan_payload(plan, stack: np.ndarray, obstacles: np.ndarray | None, *, threats=None, title: str | None = None) -> dict:
+    """What the page needs of one plan (cells, survival so far, marks, threats, sight lines, map per step)."""
+    plan = _as_dict(plan)
+    try:
+        cells = np.asarray(plan["cells"], dtype=np.int64)
+        poses = [tuple(int(x) for x in p) for p in plan["poses"]]
+    except (KeyError, TypeError, ValueError) as exc:
+        raise ViewerError(f"not a plan: needs 'poses' and 'cells' ({exc})") from None
+    if cells.ndim != 3 or cells.shape[2] != 2 or len(cells) != len(poses) or len(cells) == 0:
+        raise ViewerError(f"not a plan: 'cells' must be steps x robots x 2 with one step per pose, got shape {cells.shape}")
+    h, w = stack.shape[1:]
+    if (cells < 0).any() or (cells[..., 0] >= h).any() or (cells[..., 1] >= w).any():
+        raise ViewerError(f"the plan's cells leave the {h}x{w} map: is it the map the plan was made on?")
+    settings = plan.get("settings") or {}
+    cum, model_note = _so_far(plan, cells, stack)
+    after = settings.get("after", "hold")
+    ths = read_threats(threats, plan)
+    sight = []
+    los = [t for t in ths if t.line_of_sight]
+    if los:
+        flat = cells.reshape(-1, 2)
+        bits = np.stack([sight_blocked(obstacles, (t.row, t.col), flat).reshape(len(cells), -1) for t in los], axis=1)
+        sight = ["".join("1" if b else "0" for b in row.ravel()) for row in bits]
+    form = plan.get("formation") or {}
+    name = form.get("name", "plan") if isinstance(form, dict) else str(form)
+    k = cells.shape[1]
+    obj, log_obj = plan.get("objective"), plan.get("log_objective")
+    head = [f"objective {fmt_prob(float(obj), _log(log_obj) if log_obj is not None else None)}"] if obj is not None else []
+    if plan.get("team_survival") is not None:
+        head.append(f"team survival {fmt_prob(float(plan['team_survival']), _log(plan.get('log_team_survival', 0.0)))}")
+    crit = ", ".join(f"{key} {settings[key]}" for key in ("team", "path", "model") if settings.get(key))
+    return {
+        "title": title or f"{name}, {k} robots, {len(cells) - 1} steps" + (f" on {settings['map']}" if settings.get("map") else ""),
+        "subtitle": "; ".join(x for x in (crit, ", ".join(head)) if x),
+        "model_note": f"survival so far: {model_note}" if model_note else "",
+        "cells": cells.tolist(),
+        "team_log": None if cum is None else [_jlog(v) for v in cum.sum(axis=1)],
+        "robot_log": None if cum is None else [[_jlog(v) for v in row] for row in cum],
+        "marks": [{"step": m.step, "kind": m.kind, "robot": m.robot} for m in step_marks({**plan, "poses": poses})],
+        "threats": [{"row": t.row, "col": t.col, "range": t.range, "line_of_sight": t.line_of_sight} for t in ths],
+        "sight": sight,
+        "map_index": [map_index(t, len(stack), after) for t in range(len(cells))],
+    }
+
+
+def viewer_html(plans, tmap, *, front=None, initial: int = 0, title: str = "sraf plan", threats=None) -> str:
+    """The page for one or more plans on one map (``front``: the points of a front, one per plan)."""
+    maps, stack, obstacles = _maps_payload(tmap)
+    plans = [plan_payload(p, stack, obstacles, threats=threats) for p in plans]
+    if not plans:
+        raise ViewerError("nothing to show: no plan")
+    data = {**maps, "colors": list(ROBOT_COLORS), "plans": plans, "front": front, "initial": int(initial)}
+    text = json.dumps(data, separators=(",", ":"), allow_nan=False)
+    text = text.replace("</", "<\\/")  # inside <script>: no string may close the element
+    page = resources.files("sraf.plot").joinpath("viewer.html").read_text(encoding="utf-8")
+    return page.replace("__TITLE__", html.escape(title)).replace("__DATA__", text)
+
+
+def plan_html(result, tmap, *, threats=None, title: str | None = None) -> str:
+    """One plan's viewer page (a PlanResult or its ``--json`` dict) on its map."""
+    d = _as_dict(result)
+    name = (d.get("settings") or {}).get("map")
+    return viewer_html([d], tmap, title=title or f"sraf plan{f': {name}' if name else ''}", threats=threats)
+
+
+def front_html(front, tmap, *, threats=None) -> str:
+    """A front's page: the chart of (steps, objective), each point opening its plan (the last one first).
+
+    ``front`` is ``sraf front --json``'s ``{"points": [...]}``, a list of points, or
+    an object with ``points`` whose items have ``.steps``, ``.objective``,
+    ``.log_objective`` and ``.plan``.
+    """
+    points = front.get("points") if isinstance(front, dict) else getattr(front, "points", front)
+    points = list(points or [])
+    if not points:
+        raise ViewerError("the front has no points")
+    plans, chart = [], []
+    for n, p in enumerate(points):
+        d = p if isinstance(p, dict) else None
+        plan = d if d is not None else _as_dict(getattr(p, "plan"))
+        if d is not None and "plan" in d and isinstance(d["plan"], dict):
+            plan = d["plan"]
+        get = (lambda key, p=p: p.get(key)) if isinstance(p, dict) else (lambda key, p=p: getattr(p, key, None))
+        try:
+            steps = int(get("steps"))
+        except (TypeError, ValueError):
+            raise ViewerError(f"front point {n} has no whole number of 'steps'") from None
+        log_obj = get("log_objective")
+        log_obj = math.log(float(get("objective"))) if log_obj is None and get("objective") else log_obj
+        log_obj = None if log_obj is None else _log(log_obj)
+        plans.append(plan)
+        chart.append({"steps": steps, "log_objective": None if log_obj is None or log_obj == -math.inf else log_obj})
+    return viewer_html(plans, tmap, front=chart, initial=len(plans) - 1, title="sraf front", threats=threats)
+
+
+def comparison_html(comparison, tmap, *, threats=None) -> str:
+    """A comparison's (or a formation choice's) page: its table, then the best plan's viewer."""
+    rows = getattr(comparison, "rows", None) or getattr(comparison, "table", ())
+    best = comparison.best
+    table = "".join(
+        f"<tr><td>{i}</td><td>{html.escape(str(r.formation))}</td><td>{r.rotation_step}</td>"
+        f"<td>{html.escape(f'{r.team}/{r.path}/{r.model}')}</td>"
+        f"<td>{html.escape(r.error) if r.error else fmt_prob(r.objective, r.log_objective)}</td>"
+        f"<td>{'' if r.error else fmt_prob(r.team_survival, r.log_team_survival)}</td></tr>"
+        for i, r in enumerate(rows, start=1))
+    head = ("<table><tr><th>#</th><th>formation</th><th>rot</th><th>criteria</th><th>objective</th>"
+            f"<th>team survival</th></tr>{table}</table>")
+    page = plan_html(best, tmap, threats=threats, title="sraf compare: the best plan")
+    return page.replace('<h1 id="title">', head + '<h1 id="title">', 1)
+
+
+def save_html(path, page: str) -> Path:
+    """Write a viewer page atomically to ``path`` (.html)."""
+    path = check_html_path(path)
+    atomic_write(path, lambda p: Path(p).write_text(page, encoding="utf-8"))
+    return path
