@@ -53,6 +53,11 @@ def _check_animation(value: str) -> Path:
     return check_animation_path(value)
 
 
+def _check_html(value: str) -> Path:
+    from ..plot.viewer import check_html_path
+    return check_html_path(value)
+
+
 def _check_bag(value: str) -> Path:
     from ..formats.rosbag import check_bag_path
     return check_bag_path(value)
@@ -68,6 +73,11 @@ def _write_animation(args, result, tmap) -> None:
     n = getattr(args, "animate_frames", 40)
     with progress(min(n, len(result.poses)), "animation", not getattr(args, "quiet", False)) as bar:
         animate_plan(result, tmap, args.animate, max_frames=n, on_progress=lambda i, _total: bar.update(i - bar.n))
+
+
+def _write_html(args, result, tmap) -> None:
+    from ..plot.viewer import plan_html, save_html
+    save_html(args.html, plan_html(result, tmap))
 
 
 def _write_bag(args, result, tmap) -> None:
@@ -119,6 +129,9 @@ OUTPUTS = (
                options=(("--animate-frames", {"type": _frames, "default": 40, "metavar": "N",
                                               "help": "at most N frames in the animation; long paths are "
                                                       "subsampled (default 40)"}),)),
+    OutputFlag("--html", "viewer file", "FILE.html",
+               "a plan viewer for the browser: one self-contained HTML file (map, paths, step slider, survival so far)",
+               _check_html, _write_html),
     OutputFlag("--bag", "bag directory", "DIR",
                "write a ROS 2 bag (MCAP) to the new directory DIR: /robot_<i>/plan paths and /threat_map",
                _check_bag, _write_bag),

@@ -39,7 +39,7 @@ from ..numbers import fmt_prob
 from .style import ROBOT_COLORS, harm_stack, map_index, read_threats, sight_blocked, step_marks
 
 __all__ = ["ViewerError", "plan_html", "front_html", "comparison_html", "viewer_html", "save_html", "check_html_path",
-           "plan_payload"]
+           "plan_payload", "inline_html"]
 
 OBSTACLE_RGB = (140, 140, 140)
 
@@ -179,7 +179,8 @@ def plan_payload(plan, stack: np.ndarray, obstacles: np.ndarray | None, *, threa
         head.append(f"team survival {fmt_prob(float(plan['team_survival']), _log(plan.get('log_team_survival', 0.0)))}")
     crit = ", ".join(f"{key} {settings[key]}" for key in ("team", "path", "model") if settings.get(key))
     return {
-        "title": title or f"{name}, {k} robots, {len(cells) - 1} steps" + (f" on {settings['map']}" if settings.get("map") else ""),
+        "title": title or (f"{name}, {k} robots, {len(cells) - 1} steps"
+                           + (f" on {settings['map']}" if settings.get("map") else "")),
         "subtitle": "; ".join(x for x in (crit, ", ".join(head)) if x),
         "model_note": f"survival so far: {model_note}" if model_note else "",
         "cells": cells.tolist(),
@@ -226,7 +227,7 @@ def front_html(front, tmap, *, threats=None) -> str:
     plans, chart = [], []
     for n, p in enumerate(points):
         d = p if isinstance(p, dict) else None
-        plan = d if d is not None else _as_dict(getattr(p, "plan"))
+        plan = d if d is not None else _as_dict(p.plan)
         if d is not None and "plan" in d and isinstance(d["plan"], dict):
             plan = d["plan"]
         get = (lambda key, p=p: p.get(key)) if isinstance(p, dict) else (lambda key, p=p: getattr(p, key, None))
@@ -256,6 +257,12 @@ def comparison_html(comparison, tmap, *, threats=None) -> str:
             f"<th>team survival</th></tr>{table}</table>")
     page = plan_html(best, tmap, threats=threats, title="sraf compare: the best plan")
     return page.replace('<h1 id="title">', head + '<h1 id="title">', 1)
+
+
+def inline_html(page: str, height: int = 860) -> str:
+    """A viewer page as an ``<iframe srcdoc>``: how a notebook shows it (its ids and styles stay its own)."""
+    return (f'<iframe srcdoc="{html.escape(page, quote=True)}" style="width:100%;height:{height}px;border:0" '
+            'sandbox="allow-scripts"></iframe>')
 
 
 def save_html(path, page: str) -> Path:

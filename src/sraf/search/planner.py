@@ -55,6 +55,8 @@ class PlanResult:
     step_log_survival : ndarray (steps, robots)
         Each robot's ``ln`` survivability at each step under the plan's move model: the
         poses visited (discrete, start included) or the moves made (continuous).  Read-only.
+    threat_map : ThreatMap or None
+        The map planned on (what Jupyter draws the plan on); not part of :meth:`to_dict`.
     """
 
     objective: float
@@ -70,6 +72,7 @@ class PlanResult:
     settings: dict = field(compare=False)
     stats: dict = field(compare=False, default_factory=dict)
     step_log_survival: np.ndarray = field(compare=False, repr=False, default_factory=lambda: np.zeros((0, 0)))
+    threat_map: ThreatMap | None = field(compare=False, repr=False, default=None)
 
     @property
     def steps(self) -> int:
@@ -85,6 +88,20 @@ class PlanResult:
     def expected_survivors(self) -> float:
         """Expected number of robots that come through."""
         return float(sum(self.robot_survival))
+
+    def _repr_png_(self) -> bytes | None:
+        """The plan's picture: what Jupyter shows for a PlanResult (plotting is imported only here)."""
+        if self.threat_map is None:
+            return None
+        from ..plot.plans import plan_png
+        return plan_png(self, self.threat_map)
+
+    def _repr_html_(self) -> str | None:
+        """The plan's browser viewer, inline (in an iframe, so that its page keeps its own ids and styles)."""
+        if self.threat_map is None:
+            return None
+        from ..plot.viewer import inline_html, plan_html
+        return inline_html(plan_html(self, self.threat_map))
 
     def to_dict(self) -> dict:
         """JSON-ready dict with the keys of the CLI's ``--json`` output."""
@@ -319,6 +336,7 @@ def run_plan(tmap: ThreatMap, settings: PlanSettings) -> PlanResult:
         settings=settings.to_dict() | {"map": tmap.name, "map_shape": list(tmap.shape)},
         stats=stats,
         step_log_survival=rows,
+        threat_map=tmap,
     )
 
 

@@ -69,6 +69,14 @@ class Comparison:
                 f"{r.formation} rot {r.rotation_step}: {r.error}" for r in self.rows[:3]))
         return self.results[0]
 
+    def _repr_png_(self):
+        """The best plan's picture (Jupyter)."""
+        return _best_png(self)
+
+    def _repr_html_(self):
+        """The table and the best plan's viewer (Jupyter)."""
+        return _best_html(self)
+
 
 @dataclass(frozen=True)
 class Choice:
@@ -76,6 +84,32 @@ class Choice:
 
     best: PlanResult
     table: tuple[Row, ...]
+
+    def _repr_png_(self):
+        """The best plan's picture (Jupyter)."""
+        return _best_png(self)
+
+    def _repr_html_(self):
+        """The table and the best plan's viewer (Jupyter)."""
+        return _best_html(self)
+
+
+def _best_png(ranked):
+    try:
+        return ranked.best._repr_png_()
+    except NoPathError:
+        return None
+
+
+def _best_html(ranked):
+    try:
+        best = ranked.best
+    except NoPathError:
+        return None
+    if best.threat_map is None:
+        return None
+    from ..plot.viewer import comparison_html, inline_html  # plotting only when a notebook asks
+    return inline_html(comparison_html(ranked, best.threat_map))
 
 
 def _log_key(res: PlanResult, sort: str) -> float:
