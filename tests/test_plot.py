@@ -21,6 +21,7 @@ from sraf.plot.plans import (
     step_log_survival,
     survival_so_far,
 )
+from sraf.plot.style import robot_color
 
 LIGHT_BLUE = (173, 216, 230)  # matplotlib's "lightblue", the paper's harm-0 colour
 
@@ -79,39 +80,45 @@ def test_png_colours_at_known_cells(tmp_path, corridor):
     assert max(rgb_at(img, fig, ax, 1, 4)) < 20  # harm 1: black
     half = rgb_at(img, fig, ax, 2, 0)  # harm 0.5: between, and bluish (not grey)
     assert 60 < half[2] < 150 and half[2] > half[0] + 15
-    r, g, b = rgb_at(img, fig, ax, 3, 2)  # on the robots' path: red
-    assert r > 180 and g < 80 and b < 80
+    # row 3 is on both robots' paths; robot 1 is drawn after robot 0, so its colour is on top
+    assert close(rgb_at(img, fig, ax, 3, 2), hex_rgb(robot_color(1)), 20)
+    assert close(rgb_at(img, fig, ax, 0.5, 2), hex_rgb(robot_color(0)), 20)  # only robot 0 goes above row 1
     # the obstacle is grey (neutral), sampled over its interior to average the hatching
     px = [rgb_at(img, fig, ax, 3 + dr, 4 + dc) for dr in (-0.3, 0, 0.3) for dc in (-0.3, 0, 0.3)]
     mean = np.mean(px, axis=0)
     assert mean.max() - mean.min() < 15 and 50 < mean.mean() < 170
     title = ax.get_title()
-    assert "column" in title and "tspr" in title and "pts" in title and "discrete" in title
-    assert res.objective == 1.0 and title.endswith("objective 1")  # the corridor is harm-free
-    assert len(fig.axes) == 2  # the map and its colorbar
+    assert "column" in title and "tspr" in title and "pts" in title and "discrete model" in title
+    assert res.objective == 1.0 and "objective 1, team survival 1" in title  # the corridor is harm-free
+    assert len(fig.axes) == 1 and len(ax.child_axes) == 1  # the map, its colorbar inset beside it
 
 
-def test_title_shows_the_objective_and_its_log_where_it_underflows():
+def hex_rgb(color: str) -> tuple[int, int, int]:
+    return tuple(int(color[i:i + 2], 16) for i in (1, 3, 5))
+
+
+def test_title_shows_the_objective_and_team_survival_and_its_log_where_it_underflows():
     from sraf.plot.plans import plot_plan
     harm = np.array([[0.1], [0.2], [0.3], [0.4]])
-    res = sraf.plan(harm, "column", robots=2, start="bottom", goal="top")
-    # 0.7 * 0.6 * 0.8 * 0.7 * 0.9 * 0.8 = 0.169344, shown to 6 significant digits
-    assert plot_plan(res, harm).get_title().endswith("objective 0.169344")
+    res = sraf.plan(harm, "column", robots=2, start="bottom", goal="top", path="pmm")
+    # poses' survivabilities: 0.7 * 0.6, 0.8 * 0.7, 0.9 * 0.8; pmm = the weakest 0.42, team = their product
+    title = plot_plan(res, harm).get_title()
+    assert title.splitlines()[1] == "discrete model: objective 0.42, team survival 0.169344"
     # 400 cells of harm 0.9: 0.1 ** 400 underflows to 0.0, its log is 400 * ln 0.1 = -921.03...
     long = sraf.plan(np.full((400, 1), 0.9), "column", robots=1, start="bottom", goal="top")
     assert long.objective == 0.0
-    assert plot_plan(long, np.full((400, 1), 0.9)).get_title().endswith("objective exp(-921)")
+    assert plot_plan(long, np.full((400, 1), 0.9)).get_title().endswith("objective exp(-921), team survival exp(-921)")
 
 
 def test_footprints_at_start_goal_and_between(corridor):
     from sraf.plot.plans import plot_plan
     tmap, res = corridor
     ax = plot_plan(res, tmap, footprints=2)
-    # squares: 2 robots x (start + goal + 2 en route)
-    assert sum(type(p).__name__ == "Rectangle" for p in ax.patches) == 2 * 4
-    starts = {(round(p.get_x() + 0.5), round(p.get_y() + 0.5)) for p in ax.patches
-              if p.get_edgecolor()[1] > 0.7 and p.get_edgecolor()[0] < 0.1}  # green
-    assert starts == {(c, r) for r, c in res.cells[0]}
+    squares = [p for p in ax.patches if type(p).__name__ == "Rectangle" and p.get_width() == 1]
+    # squares: 2 robots x (start + goal + 2 en route); steps 0, 2, 3, 5 of the 6 poses (evenly spaced, rounded)
+    assert len(squares) == 2 * 4
+    drawn = {(round(p.get_y() + 0.5), round(p.get_x() + 0.5)) for p in squares}
+    assert drawn == {tuple(res.cells[t][i]) for t in (0, 2, 3, 5) for i in range(2)}
 
 
 @pytest.mark.parametrize("ext, magic", [(".svg", b"<?xml"), (".pdf", b"%PDF"), (".png", b"\x89PNG")])
@@ -231,23 +238,24 @@ def test_gif_frames_subsampled_and_deterministic(tmp_path):
 
 
 def test_gif_shows_the_robots_moving_up(tmp_path):
-    """The robots' red markers are low in the first frame and high in the last one."""
+    """Robot 0's marker (its colour) is low in the first frame and high in the last one."""
     harm = np.zeros((10, 3))
     res = sraf.plan(harm, "column", robots=1, start=(9, 1), goal=(0, 1), connectivity=4)
     out = tmp_path / "a.gif"
     animate_plan(res, harm, out, max_frames=2)
     gif = load(out)
+    ref = np.array(hex_rgb(robot_color(0)), dtype=np.int16)
 
-    def red_rows(i):
+    def coloured(i):
         gif.seek(i)
         px = np.asarray(gif.convert("RGB"), dtype=np.int16)
-        red = (px[..., 0] > 180) & (px[..., 1] < 80) & (px[..., 2] < 80)
-        return np.flatnonzero(red.any(axis=1))
+        return (np.abs(px - ref).max(axis=2) < 30)[:, : int(gif.width * 0.55)]  # the map, not the survival bars
 
-    first, last = red_rows(0), red_rows(1)
-    # frame 0: only the faint full path (not saturated red) and the robot marker at the bottom
-    assert first.size and last.size
-    assert first.mean() > last.mean() + gif.height * 0.2
+    first, last = coloured(0), coloured(1)
+    # the start and goal markers are in both frames; the travelled path, at full strength, only in the last
+    middle = slice(int(gif.height * 0.3), int(gif.height * 0.6))
+    assert not first[middle].any() and last[middle].any()
+    assert first[int(gif.height * 0.6):].any()  # frame 0: robot 0 at the bottom
 
 
 def test_plot_plans_side_by_side(tmp_path):
