@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import html
 import io
 import math
 import sys
@@ -354,3 +355,197 @@ def test_obstacle_hatching_covers_exactly_the_obstacle_cells():
 def sraf_path_contains(poly, points):
     from matplotlib.path import Path as MplPath
     return MplPath(poly).contains_points(points)
+
+
+# ----------------------------------------------------------------------------- robots, steps, marks, threats, stacks
+
+def test_step_marks_by_hand():
+    from sraf.plot.style import Mark, step_marks
+    # a column of 2 (offsets (0,0), (1,0)); its quarter turn is (0,0), (0,-1).  Pivoting about robot 1
+    # (on (6,1)) moves the anchor by off_1^0 - off_1^1 = (1,0) - (0,-1) = (1,1): pose (1, 6, 2).
+    plan = {"poses": [[0, 5, 1], [1, 6, 2], [1, 6, 2], [0, 6, 2], [0, 5, 2]],
+            "cells": [[[5, 1], [6, 1]], [[6, 2], [6, 1]], [[6, 2], [6, 1]], [[6, 2], [7, 2]], [[5, 2], [6, 2]]],
+            "shapes": [0, 0, 0, 1, 1]}
+    assert step_marks(plan) == [Mark(1, "rotation", 1, (6, 1)), Mark(2, "wait", 0, (6, 2)),
+                                Mark(3, "reshape", 0, (6, 2))]
+    # without shapes, the change of layer at step 3 is a rotation; its pivot (robot 0) keeps (6, 2)
+    assert step_marks({k: v for k, v in plan.items() if k != "shapes"})[2] == Mark(3, "rotation", 0, (6, 2))
+
+
+def test_rotation_marks_of_a_real_plan_pivot_on_an_unmoved_robot():
+    from sraf.plot.style import step_marks
+    tmap = sraf.paper_environment(1)
+    res = sraf.plan(tmap, "wedge", robots=3, rotation_step=90)
+    marks = step_marks(res)
+    turns = [t for t in range(1, len(res.poses)) if res.poses[t][0] != res.poses[t - 1][0]]
+    assert turns and [m.step for m in marks] == turns and {m.kind for m in marks} == {"rotation"}
+    for m in marks:
+        assert res.cells[m.step][m.robot] == res.cells[m.step - 1][m.robot] == m.cell
+
+
+@pytest.mark.parametrize("steps, every", [(0, 1), (5, 1), (10, 1), (11, 2), (18, 2), (25, 5), (100, 10), (101, 20),
+                                          (2000, 200)])
+def test_label_interval_is_round_and_gives_at_most_ten_labels(steps, every):
+    from sraf.plot.style import label_interval
+    assert label_interval(steps) == every
+    assert len(range(0, steps + 1, every)) <= 11
+
+
+def test_step_labels_sit_at_robot_0s_cells(corridor):
+    from matplotlib.text import Annotation
+
+    from sraf.plot.plans import plot_plan
+    from sraf.plot.style import label_steps
+    tmap, res = corridor
+    ax = plot_plan(res, tmap)
+    labels = {a.get_gid(): a for a in ax.texts if isinstance(a, Annotation)}
+    assert len(labels) == len(label_steps(res.cells)) >= 2
+    for t in label_steps(res.cells):
+        a = labels[f"step-label-{t}"]
+        r, c = res.cells[t][0]
+        assert a.get_text() == str(t) and a.xy == (c, r)
+    # a wait repeats robot 0's cell: it is labelled once, at its first step
+    waits = {"poses": [[0, 2, 0], [0, 2, 0], [0, 1, 0]], "cells": [[[2, 0]], [[2, 0]], [[1, 0]]]}
+    assert label_steps(waits["cells"]) == [0, 2]
+
+
+def test_each_robot_has_its_own_colour_matching_the_legend():
+    from sraf.plot.plans import plot_plan
+    from sraf.plot.style import ROBOT_COLORS
+    tmap = sraf.paper_environment(2, size=12)
+    res = sraf.plan(tmap, "line", robots=5)
+    ax = plot_plan(res, tmap)
+    lines = {ln.get_gid(): ln.get_color() for ln in ax.lines if (ln.get_gid() or "").startswith("robot-")}
+    assert [lines[f"robot-{i}"] for i in range(5)] == list(ROBOT_COLORS[:5])
+    assert len(set(lines.values())) == 5
+    legend = {t.get_text(): h.get_color() for t, h in zip(ax.get_legend().get_texts(), ax.get_legend().legend_handles)
+              if t.get_text().startswith("robot ")}
+    assert legend == {f"robot {i}": ROBOT_COLORS[i] for i in range(5)}
+    # the index of each robot is written at its start and its goal
+    idx = [t for t in ax.texts if t.get_text().isdigit() and type(t).__name__ == "Text"]
+    assert sorted(t.get_text() for t in idx) == sorted([str(i) for i in range(5)] * 2)
+
+
+def test_palette_stays_distinct_for_colour_blind_viewers():
+    """Every pair of the first six robot colours differs under simulated deuteranopia and protanopia."""
+    from sraf.plot.style import ROBOT_COLORS
+    # Machado, Oliveira & Fernandes (2009), severity 1.0, on linear RGB
+    sims = {"deuteranopia": np.array([[0.367322, 0.860646, -0.227968], [0.280085, 0.672501, 0.047413],
+                                      [-0.011820, 0.042940, 0.968881]]),
+            "protanopia": np.array([[0.152286, 1.052583, -0.204868], [0.114503, 0.786281, 0.099216],
+                                    [-0.003882, -0.048116, 1.051998]])}
+    rgb = np.array([hex_rgb(c) for c in ROBOT_COLORS[:6]]) / 255
+    lin = np.where(rgb <= 0.04045, rgb / 12.92, ((rgb + 0.055) / 1.055) ** 2.4)
+    for name, m in sims.items():
+        seen = np.clip(lin @ m.T, 0, 1)
+        d = np.linalg.norm(seen[:, None] - seen[None], axis=2)
+        assert d[np.triu_indices(6, 1)].min() > 0.05, name
+
+
+def test_threats_ranges_and_lines_of_sight():
+    from matplotlib.patches import Circle
+
+    from sraf.plot.plans import plot_plan
+    harm = np.zeros((8, 8))
+    obstacles = np.zeros((8, 8), dtype=bool)
+    obstacles[4, 2] = True
+    tmap = sraf.ThreatMap(harm, obstacles)
+    res = sraf.plan(tmap, "column", robots=2, start=(6, 5), goal=(0, 5), connectivity=4)
+    threats = [{"position": [4, 0], "range": 3.0, "line_of_sight": True}, {"position": [1, 7], "range": 2.5}]
+    ax = plot_plan(res, tmap, threats=threats, sight_step=0)
+    rings = [p for p in ax.patches if isinstance(p, Circle)]
+    assert sorted((p.center, p.radius) for p in rings) == [((0.0, 4.0), 3.0), ((7.0, 1.0), 2.5)]
+    # one threat needs a line of sight: a line from (4, 0) to each robot at step 0, at (6, 5) and (7, 5)
+    sight = [ln for ln in ax.lines if len(ln.get_xdata()) == 2 and ln.get_xdata()[0] == 0 and ln.get_ydata()[0] == 4]
+    assert sorted((ln.get_xdata()[1], ln.get_ydata()[1]) for ln in sight) == [(5, 6), (5, 7)]
+    labels = [t.get_text() for t in ax.get_legend().get_texts()]
+    assert "threat centre" in labels and "line of sight, step 0" in labels
+
+
+def test_sight_blocked_by_hand():
+    from sraf.plot.style import sight_blocked
+    obst = np.zeros((5, 5), dtype=bool)
+    obst[2, 2] = True
+    # along row 2 through the obstacle's centre: blocked; to (0, 4): crosses only (1, 2) and its neighbours
+    assert sight_blocked(obst, (2, 0), [(2, 4), (0, 4), (4, 0)]).tolist() == [True, False, False]
+    diag = np.zeros((3, 3), dtype=bool)
+    diag[0, 1] = diag[1, 0] = True
+    # (0,0) -> (2,2) only touches the corners of (0,1) and (1,0): not blocked; through (1,1): blocked
+    assert sight_blocked(diag, (0, 0), [(2, 2)]).tolist() == [False]
+    diag[1, 1] = True
+    assert sight_blocked(diag, (0, 0), [(2, 2)]).tolist() == [True]
+    # a threat standing on an obstacle cell is not blocked by it
+    assert sight_blocked(obst, (2, 2), [(2, 4)]).tolist() == [False]
+
+
+def test_a_stack_of_maps_draws_the_map_of_the_step():
+    import dataclasses
+
+    from sraf.plot.plans import plot_plan
+    harm = np.zeros((6, 3))
+    res = sraf.plan(harm, "column", robots=1, start="bottom", goal="top")
+    stack = np.stack([np.full((6, 3), v) for v in (0.0, 0.25, 0.5)])  # a fake 3-map stack (DESIGN.md 5.2)
+    ax = plot_plan(res, stack, step=1)
+    assert np.array_equal(ax.images[0].get_array(), stack[1]) and "map 1 of 3 (step 1)" in ax.get_title()
+    assert np.array_equal(plot_plan(res, stack, step=5).images[0].get_array(), stack[2])  # hold the last map
+    cyc = dataclasses.replace(res, settings={**res.settings, "after": "cycle"})
+    assert np.array_equal(plot_plan(cyc, stack, step=4).images[0].get_array(), stack[1])  # 4 mod 3
+
+
+def test_animation_of_a_stack_shows_each_steps_map(tmp_path):
+    harm = np.zeros((6, 3))
+    res = sraf.plan(harm, "column", robots=1, start="bottom", goal="top")
+    stack = np.stack([np.zeros((6, 3)), np.ones((6, 3))])  # light blue at step 0, black from step 1 on
+    out = tmp_path / "s.gif"
+    animate_plan(res, stack, out, max_frames=3)
+    gif = load(out)
+    means = []
+    for i in range(gif.n_frames):
+        gif.seek(i)
+        means.append(np.asarray(gif.convert("L"), dtype=float).mean())
+    assert means[0] > means[1] + 20 and abs(means[1] - means[2]) < 5
+
+
+def test_robot_survival_so_far_ends_at_each_robots_survival_and_zero_is_zero():
+    from sraf.plot.plans import robot_survival_so_far
+    harm = np.array([[0.0, 0.5], [1.0, 0.5], [0.0, 0.5]])
+    # a line of 2 is robot 0 on column 1 and robot 1 on its left: the only way up the 3x2 map
+    res = sraf.plan(harm, "line", robots=2, start=(2, 1), goal=(0, 1), connectivity=4)
+    per = robot_survival_so_far(res)
+    assert per.shape == (len(res.poses), 2) and not np.isnan(per).any()
+    assert per[-1] == pytest.approx(res.robot_survival, rel=1e-12)
+    # robot 1 crosses the harm-1 cell at step 1; robot 0 meets 0.5 at every pose
+    assert per[:, 1].tolist() == [1.0, 0.0, 0.0]
+    assert per[:, 0] == pytest.approx([0.5, 0.25, 0.125])
+    cont = sraf.plan(harm, "line", robots=2, start=(2, 1), goal=(0, 1), connectivity=4, model="continuous")
+    assert robot_survival_so_far(cont)[0].tolist() == [1.0, 1.0]  # no move yet
+
+
+def test_figure_reads_at_100_percent_on_a_laptop(tmp_path):
+    from matplotlib.text import Text
+    tmap = sraf.paper_environment(1)
+    res = sraf.plan(tmap, "wedge", robots=3, rotation_step=90)
+    fig = save_plan_figure(res, tmap, tmp_path / "p.png")
+    img = load(tmp_path / "p.png")
+    assert img.width <= 1366 and img.height <= 800  # fits a 1366x768 laptop screen at 100 % (with scrolling room)
+    sizes = [t.get_fontsize() for t in fig.findobj(Text) if t.get_text() and t.get_visible()]
+    assert min(sizes) >= 7  # no text smaller than 7 pt
+    ax = fig.axes[0]
+    x0, x1 = ax.get_xlim()
+    assert x0 < -0.5 and x1 > tmap.shape[1] - 0.5  # room around the map: an edge path is not cut off
+
+
+def test_jupyter_shows_a_plan_and_the_core_does_not_import_matplotlib(tmp_path):
+    import subprocess
+    code = ("import sys, sraf.search.planner, sraf.search.ranking, sraf; "
+            "print('matplotlib' in sys.modules)")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
+    assert out.stdout.strip() == "False"
+    harm = np.full((5, 4), 0.1)
+    res = sraf.plan(harm, "column", robots=2)
+    png = res._repr_png_()
+    assert png.startswith(b"\x89PNG") and Image.open(io.BytesIO(png)).width > 200
+    page = res._repr_html_()
+    assert page.startswith("<iframe srcdoc=") and "sraf-data" in page
+    ch = sraf.choose(harm, robots=2)
+    assert ch._repr_png_().startswith(b"\x89PNG") and "<th>formation</th>" in html.unescape(ch._repr_html_())
