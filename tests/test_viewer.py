@@ -1,0 +1,295 @@
+"""The browser viewer: built from a plan or its JSON, then checked in a real headless Chromium.
+
+The browser tests load the file (file:// URL), move the slider and check the
+displayed step and survival so far against the plan's own numbers, hover a
+cell and check its harm, play, take a screenshot that must not be blank, and
+check that the page made no network request.  Without Chromium (Debian's
+``chromium``) or Playwright they skip, unless ``CI`` is set: then they fail.
+"""
+
+from __future__ import annotations
+
+import io
+import json
+import os
+import re
+import shutil
+
+import numpy as np
+import pytest
+from PIL import Image
+
+import sraf
+from sraf.cli import main
+from sraf.plot.plans import robot_survival_so_far, survival_so_far
+from sraf.plot.style import ROBOT_COLORS, map_index
+from sraf.plot.viewer import ViewerError, front_html, plan_html, save_html
+
+CHROMIUM = shutil.which("chromium") or shutil.which("chromium-browser")
+ARGS = ["--headless", "--no-sandbox", "--disable-gpu", "--disable-background-networking", "--disable-component-update",
+        "--disable-sync", "--no-first-run"]
+
+
+def _need_browser(why: str):
+    if os.environ.get("CI"):
+        pytest.fail(f"CI is set and {why}: the browser tests must run (.ci/run installs chromium)")
+    pytest.skip(why)
+
+
+@pytest.fixture(scope="module")
+def browser():
+    try:
+        from playwright.sync_api import sync_playwright
+    except ImportError:
+        _need_browser("playwright is not installed (pip install -e '.[test]')")
+    if CHROMIUM is None:
+        _need_browser("chromium is not installed (apt-get install chromium)")
+    with sync_playwright() as p:
+        b = p.chromium.launch(executable_path=CHROMIUM, args=ARGS)
+        yield b
+        b.close()
+
+
+class Page:
+    """A loaded viewer page, with the requests it made and the errors it raised."""
+
+    def __init__(self, browser, path):
+        self.page = browser.new_page(viewport={"width": 1280, "height": 900})
+        self.requests: list[str] = []
+        self.errors: list[str] = []
+        self.page.on("request", lambda r: self.requests.append(r.url))
+        self.page.on("pageerror", lambda e: self.errors.append(str(e)))
+        self.page.on("console", lambda m: self.errors.append(m.text) if m.type == "error" else None)
+        self.url = path.resolve().as_uri()
+        self.page.goto(self.url)
+        self.page.wait_for_selector("body[data-ready='1']", timeout=60000)
+
+    def text(self, sel: str) -> str:
+        return self.page.inner_text(sel)
+
+    def slide(self, t: int) -> None:
+        self.page.fill("#slider", str(t))
+        self.page.dispatch_event("#slider", "input")
+
+    def hover_cell(self, r: int, c: int) -> str:
+        box = self.page.locator("#overlay").bounding_box()
+        pad, scale = self.page.evaluate("[PAD, scale]")
+        self.page.mouse.move(box["x"] + pad + (c + 0.5) * scale, box["y"] + pad + (r + 0.5) * scale)
+        return self.text("#hover")
+
+    def close(self) -> None:
+        assert not self.errors, self.errors
+        # nothing but the file itself (data: images are decoded in the page, never fetched from a network)
+        assert all(u == self.url or u.startswith("data:") for u in self.requests), self.requests
+        self.page.close()
+
+
+def number(text: str) -> float:
+    m = re.fullmatch(r"exp\((-?[\d.e+-]+)\)", text.strip())
+    return 0.0 if m else float(text)
+
+
+@pytest.fixture(scope="module")
+def rotating():
+    tmap = sraf.paper_environment(1)
+    return tmap, sraf.plan(tmap, "wedge", robots=3, rotation_step=90)
+
+
+def test_slider_survival_hover_play_and_screenshot(browser, rotating, tmp_path):
+    tmap, res = rotating
+    out = save_html(tmp_path / "plan.html", plan_html(res, tmap))
+    page = Page(browser, out)
+    team, per = survival_so_far(res), robot_survival_so_far(res)
+    assert page.text("#step-count") == str(res.steps)
+    for t in (0, 1, res.steps // 2, res.steps):
+        page.slide(t)
+        assert page.text("#step-value") == str(t)
+        assert number(page.text("#team-value")) == pytest.approx(team[t], rel=1e-5)
+        for i in range(3):
+            assert number(page.text(f"#robot-value-{i}")) == pytest.approx(per[t, i], rel=1e-5)
+    # the last step's values are the plan's own
+    assert number(page.text("#team-value")) == pytest.approx(res.team_survival, rel=1e-5)
+    for r, c in [(0, 0), (5, 7), (19, 19), (12, 3)]:
+        text = page.hover_cell(r, c)
+        m = re.fullmatch(r"cell \((\d+), (\d+)\): harm (\S+)", text)
+        assert m and (int(m[1]), int(m[2])) == (r, c), text
+        assert float(m[3]) == pytest.approx(tmap.harm[r, c], rel=1e-5, abs=1e-7)
+    # a rotation step names its pivot robot
+    turn = next(t for t in range(1, len(res.poses)) if res.poses[t][0] != res.poses[t - 1][0])
+    pivot = next(i for i in range(3) if res.cells[turn][i] == res.cells[turn - 1][i])
+    page.slide(turn)
+    assert page.text("#marks") == f"this step: rotation about robot {pivot}"
+    # play runs the slider forward by itself
+    page.slide(0)
+    page.page.click("#play")
+    for _ in range(100):  # polled from here: the page's CSP forbids the eval a wait_for_function needs
+        if int(page.text("#step-value")) >= 3:
+            break
+        page.page.wait_for_timeout(100)
+    assert int(page.text("#step-value")) >= 3
+    page.page.click("#play")
+    assert page.text("#play") == "play"
+    png = page.page.screenshot()
+    page.close()
+    img = np.asarray(Image.open(io.BytesIO(png)).convert("RGB"), dtype=np.int16)
+    assert img.std() > 20  # not blank
+    for color in ROBOT_COLORS[:3]:  # each robot's colour is on the screen
+        ref = np.array([int(color[i:i + 2], 16) for i in (1, 3, 5)])
+        assert (np.abs(img - ref).max(axis=2) < 12).sum() > 30, color
+
+
+def test_cli_plan_html_and_view_from_json(browser, tmp_path, capsys):
+    harm = np.random.default_rng(4).uniform(0, 0.4, (9, 7))
+    m = tmp_path / "m.csv"
+    np.savetxt(m, harm, delimiter=",")
+    direct = tmp_path / "direct.html"
+    assert main(["plan", "--map", str(m), "--robots", "2", "--model", "continuous", "--html", str(direct),
+                 "--json"]) == 0
+    data = json.loads(capsys.readouterr().out)
+    res_json = tmp_path / "res.json"
+    res_json.write_text(json.dumps(data))
+    viewed = tmp_path / "viewed.html"
+    # the JSON names its map file (settings.map): no --map needed from the same directory
+    assert main(["view", str(res_json), "-o", str(viewed), "-q"]) == 0
+    for path in (direct, viewed):
+        page = Page(browser, path)
+        page.slide(data["steps"])
+        assert number(page.text("#team-value")) == pytest.approx(data["team_survival"], rel=1e-5)
+        page.slide(0)  # continuous: no move yet
+        assert number(page.text("#team-value")) == 1.0
+        assert "continuous model" in page.text("#model-note")
+        page.close()
+
+
+def test_front_chart_points_open_their_plans(browser, tmp_path, capsys):
+    harm = np.random.default_rng(5).uniform(0, 0.5, (8, 8))
+    m = tmp_path / "m.csv"
+    np.savetxt(m, harm, delimiter=",")
+    plans = [sraf.plan(harm, "column", robots=1, start=(7, 3), goal=(0, 3), connectivity=c) for c in (4, 8)]
+    plans.sort(key=lambda p: p.steps)
+    # a hand-made front in sraf front --json's layout (no per-step values: the viewer re-evaluates on the map)
+    front = {"points": [{"steps": p.steps, "objective": p.objective, "log_objective": p.log_objective,
+                         "poses": [list(x) for x in p.poses], "cells": [[list(c) for c in s] for s in p.cells],
+                         "settings": dict(p.settings)} for p in plans]}
+    src = tmp_path / "front.json"
+    src.write_text(json.dumps(front))
+    out = tmp_path / "front.html"
+    assert main(["view", str(src), "--map", str(m), "-o", str(out), "-q"]) == 0
+    page = Page(browser, out)
+    points = page.page.locator("#front circle.front-point")
+    assert points.count() == len(plans)
+    for i, p in enumerate(plans):
+        points.nth(i).click()
+        assert page.text("#step-count") == str(p.steps)
+        page.slide(p.steps)
+        assert number(page.text("#team-value")) == pytest.approx(p.team_survival, rel=1e-5)
+    page.close()
+
+
+def test_stack_threats_and_reshape_from_hand_made_json(browser, tmp_path):
+    # a fake stack of 3 maps (DESIGN.md 5.2), a plan with a wait, a reshape (5.4) and a line-of-sight threat (5.1)
+    stack = np.stack([np.full((6, 5), v) for v in (0.1, 0.2, 0.3)])
+    stack[2, 0, 0] = 0.75
+    plan = {"poses": [[0, 5, 2], [0, 5, 2], [0, 4, 2], [0, 3, 2]],
+            "cells": [[[5, 2], [5, 1]], [[5, 2], [5, 1]], [[4, 2], [4, 1]], [[3, 2], [4, 2]]],
+            "shapes": [0, 0, 0, 1], "settings": {"model": "discrete", "after": "hold"},
+            "threats": [{"position": [0, 4], "range": 3.0, "line_of_sight": True}],
+            "step_log_survival": [[-0.1, -0.2], [-0.1, "-inf"], [-0.3, -0.1], [-0.2, -0.2]]}
+    out = save_html(tmp_path / "stack.html", plan_html(plan, stack))
+    page = Page(browser, out)
+    assert page.page.evaluate("[maps.length, plan.threats.length, plan.sight.length]") == [3, 1, 4]
+    for t in range(4):
+        page.slide(t)
+        assert page.text("#hover") and page.hover_cell(0, 0).endswith(f"harm {stack[map_index(t, 3), 0, 0]:g}")
+        assert f"map {map_index(t, 3)} of 3" in page.text("#map-note")
+    page.slide(1)
+    assert page.text("#marks") == "this step: wait" and page.text("#robot-value-1") == "0"  # -inf: survival 0
+    assert number(page.text("#robot-value-0")) == pytest.approx(np.exp(-0.2), rel=1e-6)
+    page.slide(3)
+    assert page.text("#marks") == "this step: reshape"
+    assert number(page.text("#team-value")) == 0.0
+    page.close()
+
+
+def test_large_map_and_long_path_stay_one_image(browser, tmp_path):
+    """1000 x 1000 map, 2,000 steps: the map is one PNG, the page loads and the slider reaches the end."""
+    n, steps = 1000, 2000
+    harm = np.random.default_rng(0).uniform(0.0, 0.5, (n, n))
+    # up column 0 (999 moves), right along row 0 (999 moves), down 2: 2,000 moves
+    rows = np.concatenate([np.arange(n - 1, -1, -1), np.zeros(n - 1, dtype=int), [1, 2]])
+    cols = np.concatenate([np.zeros(n, dtype=int), np.arange(1, n), [n - 1, n - 1]])
+    assert len(rows) == steps + 1
+    cells = np.stack([rows, cols], axis=1)[:, None, :]
+    logs = np.log1p(-harm[rows, cols])[:, None]
+    plan = {"poses": [[0, int(r), int(c)] for r, c in zip(rows, cols)], "cells": cells.tolist(),
+            "settings": {"model": "discrete"}, "step_log_survival": logs.tolist()}
+    page_text = plan_html(plan, harm)
+    assert page_text.count("data:image/png;base64,") == 1 and "<img" not in page_text.split("<script")[0]
+    out = save_html(tmp_path / "big.html", page_text)
+    page = Page(browser, out)
+    assert page.page.evaluate("document.querySelectorAll('*').length") < 200  # no element per cell or step
+    page.slide(steps)
+    assert page.text("#step-value") == str(steps)
+    assert number(page.text("#team-value")) == pytest.approx(np.exp(logs.sum()), rel=1e-5)
+    # a cell is under one pixel here: the hover names the cell under the mouse, within a cell of the aim
+    m = re.fullmatch(r"cell \((\d+), (\d+)\): harm (\S+)", page.hover_cell(500, 3))
+    r, c = int(m[1]), int(m[2])
+    assert abs(r - 500) <= 1 and abs(c - 3) <= 1 and float(m[3]) == pytest.approx(harm[r, c], rel=1e-5)
+    page.close()
+
+
+# ----------------------------------------------------------------------------- without a browser
+
+def test_page_is_self_contained_and_strict(rotating):
+    tmap, res = rotating
+    page = plan_html(res, tmap)
+    assert "http://" not in page.replace("http://www.w3.org/2000/svg", "") and "https://" not in page
+    assert "default-src 'none'" in page  # the browser itself refuses any request the page might try
+    data = json.loads(re.search(r'<script id="sraf-data" type="application/json">(.*?)</script>', page, re.S)[1])
+    plan = data["plans"][0]
+    assert plan["cells"] == [[list(c) for c in s] for s in res.cells]
+    assert np.exp(plan["team_log"]) == pytest.approx(survival_so_far(res), rel=1e-12)
+
+
+@pytest.mark.parametrize("bad, needle", [
+    ({"poses": [[0, 0, 0]]}, "needs 'poses' and 'cells'"),
+    ({"poses": [[0, 0, 0]], "cells": [[[0, 9]]]}, "leave the 3x3 map"),
+    ({"poses": [[0, 0, 0], [0, 1, 0]], "cells": [[[0, 0]]]}, "one step per pose"),
+])
+def test_bad_plans_are_one_line_errors(bad, needle):
+    with pytest.raises(ViewerError, match=re.escape(needle)):
+        plan_html(bad, np.zeros((3, 3)))
+    with pytest.raises(ViewerError, match="no points"):
+        front_html({"points": []}, np.zeros((3, 3)))
+
+
+def test_cli_view_errors_are_one_line_and_write_nothing(tmp_path, capsys):
+    harm = np.full((4, 3), 0.1)
+    m = tmp_path / "m.csv"
+    np.savetxt(m, harm, delimiter=",")
+    res = sraf.plan(harm, "column", robots=1)
+    good = tmp_path / "r.json"
+    good.write_text(json.dumps(res.to_dict()))  # its settings.map is "map": not a file
+    (tmp_path / "junk.json").write_text("{not json")
+    (tmp_path / "other.json").write_text(json.dumps({"sort": "objective"}))
+    other_map = tmp_path / "big.csv"
+    np.savetxt(other_map, np.zeros((6, 6)), delimiter=",")
+    link = tmp_path / "link.html"
+    link.symlink_to(m)
+    cases = [
+        (["view", str(good), "-o", str(tmp_path / "v.html")], "give --map FILE or --scenario"),
+        (["view", str(good), "--map", str(m), "-o", str(tmp_path / "v.png")], ".html"),
+        (["view", str(tmp_path / "junk.json"), "--map", str(m), "-o", str(tmp_path / "v.html")], "not JSON"),
+        (["view", str(tmp_path / "other.json"), "--map", str(m), "-o", str(tmp_path / "v.html")], "no plan in it"),
+        (["view", str(good), "--map", str(other_map), "-o", str(tmp_path / "v.html")], "4x3 map"),
+        (["view", str(good), "--map", str(m), "-o", str(link)], "would overwrite the map"),
+        (["view", str(tmp_path / "missing.json"), "--map", str(m), "-o", str(tmp_path / "v.html")], "no such file"),
+        (["plan", "--map", str(m), "--html", str(tmp_path / "x.htm.png")], ".html"),
+    ]
+    for argv, needle in cases:
+        assert main(argv) == 2, argv
+        err = capsys.readouterr().err
+        assert needle in err and len(err.strip().splitlines()) == 1, (argv, err)
+    assert not (tmp_path / "v.html").exists() and not (tmp_path / "v.png").exists()
+    assert main(["view", str(good), "--map", str(m), "-o", str(tmp_path / "v.html"), "-q"]) == 0
+    assert (tmp_path / "v.html").read_text(encoding="utf-8").startswith("<!DOCTYPE html>")
