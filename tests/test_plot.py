@@ -549,3 +549,44 @@ def test_jupyter_shows_a_plan_and_the_core_does_not_import_matplotlib(tmp_path):
     assert page.startswith("<iframe srcdoc=") and "sraf-data" in page
     ch = sraf.choose(harm, robots=2)
     assert ch._repr_png_().startswith(b"\x89PNG") and "<th>formation</th>" in html.unescape(ch._repr_html_())
+
+
+# ----------------------------------------------------------------------------- experiment figures
+
+def test_sweep_figure_is_faceted_points_with_intervals(tmp_path):
+    from sraf.plot.experiments import save_sweep_figure
+    rows, runs = [], []
+    for f in ("column", "line"):
+        for model in ("discrete", "continuous"):
+            for team, path in (("tspr", "pts"), ("tspr", "pmm")):
+                vals = [-1.0, -2.0, -3.0] if model == "discrete" else [-2.0, -2.0, -2.0]
+                runs += [dict(formation=f, rotation_step=0, model=model, team=team, path=path, error=None,
+                              log_team_survival=v, metric=0.1) for v in vals]
+                rows.append(dict(formation=f, rotation_step=0, model=model, team=team, path=path,
+                                 mean_log_team_survival=float(np.mean(vals)), mean_metric=0.1))
+    fig = save_sweep_figure(tmp_path / "s.png", rows, "sweep", runs=runs)
+    img = load(tmp_path / "s.png")
+    assert img.width <= 1366 and img.height <= 800
+    panels = [ax for ax in fig.axes if ax.get_title() or ax.get_ylabel()]
+    assert len(fig.axes) == 4 and {ax.get_title() for ax in fig.axes} >= {"team tspr, path pts", "team tspr, path pmm"}
+    ax = fig.axes[0]
+    assert not ax.patches  # no bars
+    # discrete values -1, -2, -3: mean -2, sd 1, 95 % half-width 1.96 / sqrt(3); continuous: all -2, no spread
+    caps = [c for c in ax.containers if type(c).__name__ == "ErrorbarContainer"]
+    spans = sorted({round(float(seg[1, 1] - seg[0, 1]), 6) for c in caps for seg in c.lines[2][0].get_segments()})
+    assert spans == [0.0, round(2 * 1.96 / math.sqrt(3), 6)]
+    assert panels
+
+
+def test_model_figure_points_with_sd_and_inf_on_the_edge(tmp_path):
+    from sraf.plot.experiments import save_model_bars
+    means = {"discrete": [1.0, math.inf], "continuous": [2.0, 3.0]}
+    sds = {"discrete": [0.5, 0.0], "continuous": [0.25, 0.0]}
+    fig = save_model_bars(tmp_path / "m.png", ["Environment 1", "Environment 2"], [(means, [0.01, None], "metric", sds)],
+                          title="t")
+    ax = fig.axes[0]
+    assert not ax.patches
+    assert [t.get_text() for t in ax.texts if t.get_text().startswith("p")] == ["p = 0.01", "p n/a"]
+    assert any(t.get_text() == "inf" for t in ax.texts)  # the infinite mean is marked, not drawn as a bar
+    lo, hi = ax.get_ylim()
+    assert lo < 0.5 and hi > 3.0

@@ -103,6 +103,6 @@ def report(db, out=None) -> Report:
             # matplotlib loads only when a figure is written: sweeps and their workers never pay for it
             from ..plot.experiments import save_sweep_figure
 
-            save_sweep_figure(out / "summary.png", rows, f"{Path(db).name}: {len(runs)} runs")
+            save_sweep_figure(out / "summary.png", rows, f"{Path(db).name}: {len(runs)} runs", runs=runs)
             files.append(str(out / "summary.png"))
     return Report(tuple(rows), text, tuple(files))

@@ -562,7 +562,8 @@ def _write_outputs(out: Path, result: Reproduction, first_plans) -> list[str]:
         for key in keys:
             label = MEASURES[SIM_MEASURES.get(key, key)][0]
             panels.append(({m: [getattr(env.measures[key], f"{m}_mean") for env in envs] for m in MODELS},
-                           [env.measures[key].p_value for env in envs], label))
+                           [env.measures[key].p_value for env in envs], label,
+                           {m: [getattr(env.measures[key], f"{m}_sd") for env in envs] for m in MODELS}))
         save_model_bars(out / name, [env.name for env in envs], panels,
                         title=f"Mean per environment and model ({what}, {s['generator']} maps, seed {s['seed']})\n"
                               f"paired {_TEST_SHORT[s['paired_test']]} p-values; lower is better")
