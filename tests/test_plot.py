@@ -590,3 +590,23 @@ def test_model_figure_points_with_sd_and_inf_on_the_edge(tmp_path):
     assert any(t.get_text() == "inf" for t in ax.texts)  # the infinite mean is marked, not drawn as a bar
     lo, hi = ax.get_ylim()
     assert lo < 0.5 and hi > 3.0
+
+
+def test_replay_gif_in_the_plan_pictures_style(tmp_path):
+    pytest.importorskip("irsim")
+    import yaml
+
+    from sraf.evaluate.replay import replay, world_yaml
+    tmap = sraf.paper_environment(1, size=8)
+    res = sraf.plan(tmap, "line", robots=3)
+    world = yaml.safe_load(world_yaml(res, tmap))
+    assert [r["color"] for r in world["robot"]] == [robot_color(i) for i in range(3)]
+    out = tmp_path / "r.gif"
+    replay(res, tmap, gif=out, frames_per_step=1)
+    gif = load(out)
+    gif.seek(gif.n_frames - 1)
+    px = np.asarray(gif.convert("RGB"), dtype=np.int16)
+    for i in range(3):  # each robot's body and paths in its own colour
+        assert (np.abs(px - np.array(hex_rgb(robot_color(i)))).max(axis=2) < 25).sum() > 50, i
+    # the harm colorbar's light blue (harm 0) and black (harm 1) ends are there
+    assert (np.abs(px - np.array(LIGHT_BLUE)).max(axis=2) < 10).any() and (px.max(axis=2) < 10).any()

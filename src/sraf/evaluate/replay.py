@@ -52,6 +52,7 @@ from ..formats.files import atomic_write
 from ..formats.mapfiles import cell_to_world
 from ..model.maps import ThreatMap, as_threat_map
 from ..optional import require
+from ..plot.style import robot_color
 from .exposure import DEFAULT_N_POINTS, DEFAULT_N_TIME, SampledExposure, plan_cells, sampled_exposure
 
 __all__ = ["Replay", "replay", "world_yaml", "KINEMATICS"]
@@ -156,7 +157,9 @@ def world_yaml(result_or_cells, tmap, *, kinematics: str = "omni", speed: float 
             "goal": [float(xs[0, i]), float(ys[0, i]), heading],
             "goal_threshold": thr,
             "behavior": {"name": "dash"},
-            "plot": {"show_trajectory": True, "show_goal": False},
+            # sraf's colour of robot i (as in its plan pictures) for the body and the driven trajectory
+            "color": robot_color(i),
+            "plot": {"show_trajectory": True, "show_goal": False, "traj_color": robot_color(i), "traj_width": 0.9},
         }
         if kinematics == "omni":
             robot["vel_max"] = [speed, speed]
@@ -254,13 +257,14 @@ def replay(result_or_cells, tmap, *, kinematics: str = "omni", speed: float = 1.
             if gif_path is not None:
                 env._path_manager.ani_buffer_path = str(Path(tmp) / "frames")
                 env._path_manager.ani_path = str(Path(tmp) / "animation")
-                _draw_background(env, tmap, xs, ys)
+                caption = _draw_background(env, tmap, xs, ys, result_or_cells)
             robots = env.robot_list
             if len(robots) != k:  # pragma: no cover - IR-SIM built another scene
                 raise RuntimeError(f"IR-SIM created {len(robots)} robots for {k} formation members")
             rec = [[_state_row(0.0, r)] for r in robots]
             arrived, n_steps = True, 0
             if gif_path is not None:
+                caption(0, rec)
                 env.render(figure_kwargs={"dpi": 60})
             for s in range(1, cells.shape[0]):
                 goals = [[float(xs[s, i]), float(ys[s, i]), 0.0] for i in range(k)]
@@ -274,6 +278,7 @@ def replay(result_or_cells, tmap, *, kinematics: str = "omni", speed: float = 1.
                     for row, r in zip(rec, robots):
                         row.append(_state_row(n_steps * step_time, r))
                     if gif_path is not None and n_steps % frame_every == 0:
+                        caption(s, rec)
                         env.render(figure_kwargs={"dpi": 60})
                 else:
                     arrived = arrived and all(r.check_arrive(g, thr) for r, g in zip(robots, goals))
@@ -281,6 +286,7 @@ def replay(result_or_cells, tmap, *, kinematics: str = "omni", speed: float = 1.
                 env.end(0)
                 ended = True
             else:
+                caption(cells.shape[0] - 1, rec)
                 env.render(figure_kwargs={"dpi": 60})
                 with warnings.catch_warnings():
                     # IR-SIM 2.12 reads its frames with the deprecated imageio.imread
@@ -322,18 +328,49 @@ def _state_row(t: float, robot) -> list[float]:
     return [t, float(st[0]), float(st[1]), float(st[2]) if st.size > 2 else 0.0]
 
 
-def _draw_background(env, tmap: ThreatMap, xs: np.ndarray, ys: np.ndarray) -> None:
-    """The harm map (light blue = 0 to black = 1, as in the paper) and the planned paths under the robots."""
+def _draw_background(env, tmap: ThreatMap, xs: np.ndarray, ys: np.ndarray, result=None):
+    """The GIF in the style of sraf's plan pictures: harm map with colourbar, each robot's plan in its colour.
+
+    The planned paths are drawn faint, under the trajectories IR-SIM's robots
+    drive (in the same colours).  Returns ``caption(step)``, which sets the
+    title: the waypoint the team is heading for and, for a PlanResult, the
+    team's survival so far under the plan's model, and draws the recorded
+    trajectories ``rec`` (per robot, rows ``(t, x, y, heading)``) so far.
+    """
     # matplotlib only when a GIF is drawn: the evaluators import without it
-    from ..plot.plans import HARM_CMAP
+    from matplotlib import patheffects
+    from matplotlib.colors import ListedColormap
+
+    from ..plot.plans import HARM_CMAP, OBSTACLE_COLOR, survival_so_far
 
     ax = env._env_plot.ax
     h, w = tmap.shape
     res, (ox, oy) = tmap.resolution, tmap.origin
-    ax.imshow(tmap.harm, cmap=HARM_CMAP, vmin=0.0, vmax=1.0, extent=(ox, ox + w * res, oy, oy + h * res),
-              origin="upper", zorder=0, interpolation="nearest")
+    extent = (ox, ox + w * res, oy, oy + h * res)
+    im = ax.imshow(tmap.harm, cmap=HARM_CMAP, vmin=0.0, vmax=1.0, extent=extent, origin="upper", zorder=0,
+                   interpolation="nearest")
     if tmap.obstacles is not None and tmap.obstacles.any():
-        ax.imshow(np.ma.masked_where(~tmap.obstacles, np.ones(tmap.shape)), cmap="Greys", vmin=0, vmax=1.5,
-                  extent=(ox, ox + w * res, oy, oy + h * res), origin="upper", zorder=0.5, interpolation="nearest")
+        ax.imshow(np.ma.masked_where(~tmap.obstacles, np.ones(tmap.shape)), cmap=ListedColormap([OBSTACLE_COLOR]),
+                  vmin=0, vmax=1, extent=extent, origin="upper", zorder=0.5, interpolation="nearest")
+    halo = [patheffects.withStroke(linewidth=4.0, foreground="white")]
     for i in range(xs.shape[1]):
-        ax.plot(xs[:, i], ys[:, i], "-", color="red", lw=1.0, alpha=0.7, zorder=1)
+        ax.plot(xs[:, i], ys[:, i], "--", color=robot_color(i), lw=1.6, zorder=1, label=f"robot {i}")
+    # what the robots drove, drawn by sraf (solid, over the dashed plan), updated with each frame
+    driven = [ax.plot([], [], "-", color=robot_color(i), lw=2.2, zorder=2, path_effects=halo)[0]
+              for i in range(xs.shape[1])]
+    ax.figure.colorbar(im, ax=ax, label="harm probability", shrink=0.8)
+    ax.legend(loc="upper center", bbox_to_anchor=(0.5, -0.09), ncol=min(4, xs.shape[1]), fontsize=10, frameon=False,
+              title="dashed: plan, solid: driven in IR-SIM", title_fontsize=10)
+    surv = survival_so_far(result) if hasattr(result, "step_log_survival") else None
+    model = getattr(result, "settings", {}).get("model") if surv is not None else None
+    n = xs.shape[0] - 1
+
+    def caption(step: int, rec) -> None:
+        for line, rows in zip(driven, rec):
+            line.set_data([r[1] for r in rows], [r[2] for r in rows])
+        text = f"IR-SIM replay: heading for step {step}/{n}"
+        if surv is not None:
+            text += f"\nplanned team survival so far {surv[step]:.4g} ({model} model)"
+        ax.set_title(text, fontsize=11)
+
+    return caption
