@@ -279,15 +279,18 @@ def _draw_threats(ax, threats, cells_at, obstacles, shape, *, sight_step: int | 
     sighted = [th for th in threats if th.line_of_sight]
     if sighted and sight_step is not None:
         targets = np.asarray(cells_at, dtype=float)
+        any_blocked = False
         for th in sighted:
             blocked = sight_blocked(obstacles, (th.row, th.col), targets)
+            any_blocked = any_blocked or bool(blocked.any())
             for (r, c), b in zip(targets, blocked):
                 ax.plot([th.col, c], [th.row, r], color=BLOCKED_COLOR if b else SIGHT_COLOR,
                         linestyle=":" if b else "-", linewidth=1.3, zorder=4.5, path_effects=_halo(2.4, OUTLINE_COLOR))
         handles.append(Line2D([], [], color=SIGHT_COLOR, linewidth=1.3, path_effects=_halo(2.4, OUTLINE_COLOR),
                               label=f"line of sight, step {sight_step}"))
-        handles.append(Line2D([], [], color=BLOCKED_COLOR, linestyle=":", linewidth=1.3,
-                              path_effects=_halo(2.4, OUTLINE_COLOR), label="sight blocked by an obstacle"))
+        if any_blocked:
+            handles.append(Line2D([], [], color=BLOCKED_COLOR, linestyle=":", linewidth=1.3,
+                                  path_effects=_halo(2.4, OUTLINE_COLOR), label="sight blocked by an obstacle"))
     return handles
 
 
