@@ -235,6 +235,26 @@ def test_large_map_and_long_path_stay_one_image(browser, tmp_path):
     m = re.fullmatch(r"cell \((\d+), (\d+)\): harm (\S+)", page.hover_cell(500, 3))
     r, c = int(m[1]), int(m[2])
     assert abs(r - 500) <= 1 and abs(c - 3) <= 1 and float(m[3]) == pytest.approx(harm[r, c], rel=1e-5)
+    # the wheel zooms about the cell under the mouse: it stays under the mouse, and cells grow to several pixels
+    aim = page.text("#hover")
+    for _ in range(12):
+        page.page.mouse.wheel(0, -100)
+    page.page.wait_for_timeout(200)
+    zoom = page.page.evaluate("zoom")
+    assert zoom > 10 and page.text("#zoom-note").startswith("zoom")
+    box = page.page.locator("#overlay").bounding_box()
+    pad, scale = page.page.evaluate("[PAD, scale]")
+    x, y = box["x"] + pad + 3.5 * scale, box["y"] + pad + 500.5 * scale
+    page.page.mouse.move(x + 0.01, y)
+    here = re.fullmatch(r"cell \((\d+), (\d+)\): harm (\S+)", page.text("#hover"))
+    r0, c0 = int(here[1]), int(here[2])
+    assert abs(r0 - r) <= 1 and abs(c0 - c) <= 1, (aim, page.text("#hover"))
+    page.page.mouse.move(x + 0.01 + scale * zoom, y)  # one cell to the right
+    right = re.fullmatch(r"cell \((\d+), (\d+)\): harm (\S+)", page.text("#hover"))
+    assert (int(right[1]), int(right[2])) == (r0, c0 + 1)
+    assert float(right[3]) == pytest.approx(harm[r0, c0 + 1], rel=1e-5)
+    page.page.dblclick("#overlay")
+    assert page.page.evaluate("zoom") == 1
     page.close()
 
 
