@@ -275,6 +275,9 @@ def test_page_is_self_contained_and_strict(rotating):
     ({"poses": [[0, 0, 0]]}, "needs 'poses' and 'cells'"),
     ({"poses": [[0, 0, 0]], "cells": [[[0, 9]]]}, "leave the 3x3 map"),
     ({"poses": [[0, 0, 0], [0, 1, 0]], "cells": [[[0, 0]]]}, "one step per pose"),
+    ({"poses": [[0, 0, 0]], "cells": [[[0, 0]]], "step_log_survival": [["x"]]}, "not a table of numbers"),
+    ({"poses": [[0, 0, 0]], "cells": [[[0, 0]]], "step_log_survival": [[0.5]]}, "positive log"),
+    ({"poses": [[0, 0, 0]], "cells": [[[0, 0]]], "step_log_survival": [[-0.1], [-0.1], [-0.1]]}, "3 rows for 1 poses"),
 ])
 def test_bad_plans_are_one_line_errors(bad, needle):
     with pytest.raises(ViewerError, match=re.escape(needle)):

@@ -60,20 +60,24 @@ def step_marks(result) -> list[Mark]:
     ``shapes`` (5.4; read when the plan has it); a rotation is a change of layer
     within one shape, pivoting about the robot that keeps its cell.
     """
-    poses = [tuple(p) for p in _get(result, "poses", ())]
+    poses = np.asarray(_get(result, "poses", ()), dtype=np.int64).reshape(-1, 3)
     cells = np.asarray(_get(result, "cells", ()), dtype=np.int64)
     shapes = _get(result, "shapes", None)
-    shapes = list(shapes) if shapes is not None and len(shapes) == len(poses) else [0] * len(poses)
+    shapes = (np.asarray(shapes) if shapes is not None and len(shapes) == len(poses)
+              else np.zeros(len(poses), dtype=np.int64))
+    if len(poses) < 2:
+        return []
+    # one comparison per step, as arrays: a reshape first, then a wait, then a change of layer
+    reshape = shapes[1:] != shapes[:-1]
+    wait = ~reshape & (poses[1:] == poses[:-1]).all(axis=1)
+    turn = ~reshape & ~wait & (poses[1:, 0] != poses[:-1, 0])
+    kept = (cells[1:] == cells[:-1]).all(axis=2)  # (steps, robots): who keeps its cell
+    pivot = np.where(kept.any(axis=1), kept.argmax(axis=1), 0)
     out = []
-    for t in range(1, len(poses)):
-        if shapes[t] != shapes[t - 1]:
-            out.append(Mark(t, "reshape", 0, tuple(int(x) for x in cells[t, 0])))
-        elif poses[t] == poses[t - 1]:
-            out.append(Mark(t, "wait", 0, tuple(int(x) for x in cells[t, 0])))
-        elif poses[t][0] != poses[t - 1][0]:
-            kept = np.flatnonzero((cells[t] == cells[t - 1]).all(axis=1))
-            pivot = int(kept[0]) if len(kept) else 0
-            out.append(Mark(t, "rotation", pivot, tuple(int(x) for x in cells[t, pivot])))
+    for t in np.flatnonzero(reshape | wait | turn) + 1:
+        kind = "reshape" if reshape[t - 1] else "wait" if wait[t - 1] else "rotation"
+        robot = int(pivot[t - 1]) if kind == "rotation" else 0
+        out.append(Mark(int(t), kind, robot, (int(cells[t, robot, 0]), int(cells[t, robot, 1]))))
     return out
 
 

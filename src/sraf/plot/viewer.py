@@ -123,7 +123,12 @@ def _so_far(plan: dict, cells: np.ndarray, stack: np.ndarray) -> tuple[np.ndarra
     model = (plan.get("settings") or {}).get("model") or plan.get("model")
     note = ""
     if rows:
-        rows = np.array([[_log(v) for v in row] for row in rows], dtype=float).reshape(len(rows), -1)
+        try:
+            rows = np.array(rows, dtype=object).astype(float).reshape(len(rows), -1)  # "-inf" strings too
+        except (TypeError, ValueError):
+            raise ViewerError("step_log_survival is not a table of numbers, one row per step") from None
+        if np.isnan(rows).any() or (rows > 0).any():
+            raise ViewerError("step_log_survival holds a NaN or a positive log (a survivability above 1)")
         note = "the planner's own per-step values"
     elif model is not None and len(stack) == 1:
         try:
