@@ -308,6 +308,8 @@ def test_cli_view_errors_are_one_line_and_write_nothing(tmp_path, capsys):
         (["view", str(good), "--map", str(m), "-o", str(link)], "would overwrite the map"),
         (["view", str(tmp_path / "missing.json"), "--map", str(m), "-o", str(tmp_path / "v.html")], "no such file"),
         (["plan", "--map", str(m), "--html", str(tmp_path / "x.htm.png")], ".html"),
+        (["plan", "--map", str(m), "--html", str(link)], "--html " + str(link) + " would overwrite the map"),
+        (["plan", "--map", str(m), "--html", str(tmp_path / "no" / "x.html")], "does not exist"),
     ]
     for argv, needle in cases:
         assert main(argv) == 2, argv
@@ -316,3 +318,24 @@ def test_cli_view_errors_are_one_line_and_write_nothing(tmp_path, capsys):
     assert not (tmp_path / "v.html").exists() and not (tmp_path / "v.png").exists()
     assert main(["view", str(good), "--map", str(m), "-o", str(tmp_path / "v.html"), "-q"]) == 0
     assert (tmp_path / "v.html").read_text(encoding="utf-8").startswith("<!DOCTYPE html>")
+
+
+def test_threats_come_from_the_argument_the_plan_or_the_map():
+    harm = np.zeros((5, 5))
+    res = sraf.plan(harm, "column", robots=1, start="bottom", goal="top")
+
+    class MapWithThreats:  # what a map with threat sources (DESIGN.md 5.1) looks like to the viewer
+        def __init__(self):
+            self.harm, self.obstacles = harm, None
+            self.threats = [sraf.Threat((2, 2), 1.5, "linear", 1.0, 0.5)]
+
+    def threats_of(page):
+        data = json.loads(re.search(r'<script id="sraf-data" type="application/json">(.*?)</script>', page, re.S)[1])
+        return [(t["row"], t["col"], t["range"], t["line_of_sight"]) for t in data["plans"][0]["threats"]]
+
+    assert threats_of(plan_html(res, harm)) == []
+    assert threats_of(plan_html(res, MapWithThreats())) == [(2.0, 2.0, 1.5, False)]
+    given = [{"position": [1, 3], "range": 2.0, "line_of_sight": True}]
+    assert threats_of(plan_html(res, MapWithThreats(), threats=given)) == [(1.0, 3.0, 2.0, True)]
+    in_json = {**res.to_dict(), "threats": [{"position": [4, 0], "range": 1.0}]}
+    assert threats_of(plan_html(in_json, harm)) == [(4.0, 0.0, 1.0, False)]
