@@ -87,18 +87,34 @@ class Estimate:
         return f"{self.layers} layer{'s' if self.layers != 1 else ''} x {h} x {w} poses, {self.model}, {self.weights}"
 
 
-def estimate(shape, settings, *, ties: bool = True) -> Estimate:
+def _threat_bytes(shape, threats, shielded: bool) -> int:
+    """The threat sources' fields: each one's harm over its box, and with shielding the per-cell table of them."""
+    from .model.sight import threat_box
+
+    total = 0
+    for t in threats:
+        r0, r1, c0, c1 = threat_box(t, shape)
+        total += (r1 - r0) * (c1 - c0) * (8 + 1 + (8 + 8 + 8 if shielded else 0))  # harm, sight, table entry
+    return total + (int(shape[0]) * int(shape[1]) * 8 if shielded else 0)  # the table's index per cell
+
+
+def estimate(shape, settings, *, ties: bool = True, threats=()) -> Estimate:
     """The memory and work of planning with ``settings`` (a :class:`~sraf.settings.PlanSettings`) on a map of ``shape``.
 
     Nothing of the size of the map is allocated.  ``ties``: the map has harm-free cells, so
     the search also ranks equally safe paths by travel (unknown from the shape alone: counted
-    unless told).  Raises :class:`~sraf.errors.SettingsError` when the move model cannot take
-    the formation at all (the discrete model's bit per move).
+    unless told).  ``threats``: the map's threat sources (their fields are held while the
+    weights are computed).  Raises :class:`~sraf.errors.SettingsError` when the move model
+    cannot take the formation at all (the discrete model's bit per move).
     """
     h, w = (int(x) for x in shape)
     f: Formation = settings.formation
     size: LatticeSize = lattice_size(tuple(f.layers[j] for j in f.order), settings.connectivity)
-    ws = move_model(settings.model).weights_size(size, (h, w))
+    # one ln s field per distinct vulnerability (the robots that share one read the same field)
+    fields = 1 if settings.vulnerability is None else len(set(settings.vulnerability))
+    ws = move_model(settings.model).weights_size(size, (h, w), fields) if fields > 1 else \
+        move_model(settings.model).weights_size(size, (h, w))
+    shielded = settings.shielding > 0 and any(t.line_of_sight for t in threats)
     poses = size.layers * h * w
     p = size.pad
     idx = index_dtype(poses).itemsize
@@ -114,7 +130,7 @@ def estimate(shape, settings, *, ties: bool = True) -> Estimate:
     parts = {
         "lattice": (size.layers + 1) * (h + 2 * p) * (w + 2 * p) + h * w,
         "move table": size.moves * size.robots * _TABLE_BYTES_PER_SEGMENT,
-        "weights": ws.peak,
+        "weights": ws.peak + _threat_bytes((h, w), threats, shielded),
         "search": ws.held + poses * (idx + tie) + kernel + heap,
     }
     work = poses * size.robots * 2 + poses * size.moves_per_layer
@@ -202,12 +218,12 @@ def _refusal(est: Estimate, formation: Formation, have: int) -> ResourceError:
     )
 
 
-def check(shape, settings, *, ties: bool = True, available: int | None = None) -> Estimate:
+def check(shape, settings, *, ties: bool = True, available: int | None = None, threats=()) -> Estimate:
     """:func:`estimate`, refused with a :class:`~sraf.errors.ResourceError` when it does not fit in memory.
 
     ``available`` (bytes) replaces :func:`available_memory`.
     """
-    est = estimate(shape, settings, ties=ties)
+    est = estimate(shape, settings, ties=ties, threats=threats)
     have = available_memory() if available is None else available
     if est.bytes > have:
         raise _refusal(est, settings.formation, have)

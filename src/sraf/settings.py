@@ -26,7 +26,7 @@ from dataclasses import dataclass, field, fields, replace
 
 from .errors import SettingsError, SrafError
 from .model.formation import BUILTINS, DEFAULT_FORMATION, DEFAULT_ROBOTS, Formation, make_formation, parse_offsets
-from .model.moves import MODELS, TEAM_CRITERIA
+from .model.moves import MODELS, MOVE_MODELS, TEAM_CRITERIA, shielding_refused
 
 __all__ = [
     "PlanSettings",
@@ -47,6 +47,8 @@ __all__ = [
     "parse_candidates",
     "parse_connectivity",
     "parse_path",
+    "parse_shielding",
+    "parse_vulnerability",
     "candidate_formations",
     "end_to_json",
 ]
@@ -99,6 +101,45 @@ def parse_positive(label: str, v) -> float:
     if x <= 0:
         raise _fail(label, f"must be positive, got {v!r}")
     return x
+
+
+def parse_shielding(label: str, v) -> float:
+    """Shielding ``sigma``: a number in ``[0, 1]`` (each teammate in between multiplies a threat's harm by ``1 - sigma``)."""
+    if isinstance(v, str):
+        try:
+            v = float(v.strip())
+        except ValueError:
+            raise _fail(label, f"must be a number in [0, 1], got {v!r}") from None
+    x = parse_number(label, v)
+    if not 0.0 <= x <= 1.0:
+        raise _fail(label, f"must be in [0, 1], got {v!r}")
+    return x
+
+
+def parse_vulnerability(label: str, v, robots: int | None = None) -> tuple[float, ...] | None:
+    """Each robot's vulnerability: numbers >= 0 (``"1,2,1"`` too), one per robot when ``robots`` is given.
+
+    ``None`` is every robot 1.
+    """
+    if v is None:
+        return None
+    if isinstance(v, str):
+        v = [x for x in v.split(",")]
+    if not isinstance(v, (list, tuple)) or not v:
+        raise _fail(label, f"must be a list of numbers >= 0, one per robot, got {v!r}")
+    out = []
+    for x in v:
+        if isinstance(x, str):
+            try:
+                x = float(x.strip())
+            except ValueError:
+                raise _fail(label, f"must be numbers >= 0, got {x!r}") from None
+        if not (isinstance(x, (int, float)) and not isinstance(x, bool) and math.isfinite(x) and x >= 0):
+            raise _fail(label, f"must be finite numbers >= 0, got {x!r}")
+        out.append(float(x))
+    if robots is not None and len(out) != robots:
+        raise _fail(label, f"has {len(out)} value{'s' if len(out) != 1 else ''} for {robots} robots; give one per robot")
+    return tuple(out)
 
 
 def parse_choice(label: str, v, options, what: str) -> str:
@@ -240,6 +281,10 @@ class PlanSettings:
     start: End = "bottom"
     goal: End = "top"
     connectivity: int = 8
+    #: sigma in [0, 1]: each teammate between a line-of-sight threat and a robot multiplies its harm by 1 - sigma
+    shielding: float = 0.0
+    #: each robot's vulnerability (multiplies every harm it meets, capped at 1); None = every robot 1
+    vulnerability: tuple[float, ...] | None = None
 
     def __post_init__(self) -> None:
         clean = {
@@ -252,6 +297,10 @@ class PlanSettings:
         }
         if not isinstance(self.formation, Formation):
             raise SettingsError(f"formation must be a Formation (see make_formation), got {self.formation!r}")
+        clean["shielding"] = parse_shielding("shielding", self.shielding)
+        clean["vulnerability"] = parse_vulnerability("vulnerability", self.vulnerability, self.formation.robots)
+        if clean["shielding"] > 0 and not MOVE_MODELS[clean["model"]].shields:
+            raise SettingsError(shielding_refused(clean["shielding"], clean["model"]))
         for k, v in clean.items():
             object.__setattr__(self, k, v)
 
@@ -281,14 +330,24 @@ class PlanSettings:
             "connectivity": self.connectivity, "start": end_to_json(self.start), "goal": end_to_json(self.goal),
             "formation": f.name, "robots": f.robots, "spacing": f.spacing, "sensing_range": f.sensing_range,
             "offsets": [list(o) for o in f.offsets],
-        }
+        } | self._harm_dict()
+
+    def _harm_dict(self) -> dict:
+        # only when set, so that the paper's model keeps its JSON to the byte
+        out: dict = {}
+        if self.shielding:
+            out["shielding"] = self.shielding
+        if self.vulnerability is not None:
+            out["vulnerability"] = list(self.vulnerability)
+        return out
 
     @classmethod
     def from_dict(cls, data: dict) -> PlanSettings:
         """Inverse of :meth:`to_dict` (other keys, such as ``map``, are ignored)."""
         form = Formation.from_dict({k: data[k] for k in ("offsets", "spacing", "sensing_range", "rotation_step")}
                                    | {"name": data.get("formation", "custom")})
-        return cls(formation=form, **{k: data[k] for k in ("team", "path", "model", "start", "goal", "connectivity")
+        return cls(formation=form, **{k: data[k] for k in ("team", "path", "model", "start", "goal", "connectivity",
+                                                            "shielding", "vulnerability")
                                       if k in data})
 
 

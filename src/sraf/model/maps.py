@@ -71,6 +71,9 @@ class ThreatMap:
     origin: tuple[float, float] = (0.0, 0.0)
     name: str = "map"
     meta: dict = field(default_factory=dict, compare=False)
+    #: threat sources kept apart from ``harm`` (the background): those with line of sight, or any
+    #: threat when robots differ in vulnerability (see :mod:`sraf.model.harm`)
+    threats: tuple = ()
 
     def __post_init__(self) -> None:
         try:
@@ -106,6 +109,16 @@ class ThreatMap:
         if not (np.isfinite(self.resolution) and self.resolution > 0):
             raise MapError(f"{self.name}: resolution must be a positive number, got {self.resolution}")
         object.__setattr__(self, "origin", (float(self.origin[0]), float(self.origin[1])))
+        threats = tuple(self.threats)
+        for t in threats:
+            if not isinstance(t, Threat):
+                raise MapError(f"{self.name}: threats must be Threat values, got {t!r}")
+        object.__setattr__(self, "threats", threats)
+
+    def with_threats(self, threats) -> ThreatMap:
+        """This map with ``threats`` added to its threat sources (the harm grid stays the background)."""
+        return ThreatMap(self.harm, self.obstacles, self.resolution, self.origin, self.name, dict(self.meta),
+                         self.threats + tuple(threats))
 
     @property
     def shape(self) -> tuple[int, int]:
@@ -135,7 +148,7 @@ def as_threat_map(harm, obstacles=None) -> ThreatMap:
     if isinstance(harm, ThreatMap):
         if obstacles is None:
             return harm
-        return ThreatMap(harm.harm, obstacles, harm.resolution, harm.origin, harm.name)
+        return ThreatMap(harm.harm, obstacles, harm.resolution, harm.origin, harm.name, threats=harm.threats)
     return ThreatMap(harm, obstacles)
 
 
@@ -146,6 +159,9 @@ class Threat:
     ``harm(d) = p_exist * p_harm * profile(d / range)`` for distance ``d`` (in cells,
     Euclidean between cell centres) up to the range, 0 beyond it.  ``profile`` is a
     name in :data:`THREAT_PROFILES` (``step``, ``linear``, ``gaussian``, ``exponential``).
+    With ``line_of_sight`` the threat harms only cells it sees past the map's obstacles,
+    and teammates in between shield (DESIGN.md section 5.1, :mod:`sraf.model.sight`).
+    The position may be off the map (the threat reaches in) or on an obstacle.
     """
 
     position: tuple[float, float]
@@ -153,8 +169,19 @@ class Threat:
     profile: str = "linear"
     p_exist: float = 1.0
     p_harm: float = 1.0
+    line_of_sight: bool = False
 
     def __post_init__(self) -> None:
+        try:
+            r, c = (float(x) for x in self.position)
+        except (TypeError, ValueError):
+            raise MapError(f"threat position must be (row, col) numbers, got {self.position!r}") from None
+        if not (np.isfinite(r) and np.isfinite(c)):
+            raise MapError(f"threat position must be finite, got {self.position!r}")
+        object.__setattr__(self, "position", (r, c))
+        if not isinstance(self.line_of_sight, (bool, np.bool_)):
+            raise MapError(f"threat line_of_sight must be true or false, got {self.line_of_sight!r}")
+        object.__setattr__(self, "line_of_sight", bool(self.line_of_sight))
         if self.profile not in THREAT_PROFILES:
             raise MapError(f"threat profile {self.profile!r} is unknown; choose one of {', '.join(THREAT_PROFILES)}")
         if not (np.isfinite(self.range) and self.range > 0):
@@ -169,6 +196,11 @@ class Threat:
         d = np.hypot(rows - self.position[0], cols - self.position[1]) / self.range
         f = THREAT_PROFILES[self.profile](d)
         return np.where(d <= 1.0, self.p_exist * self.p_harm * f, 0.0)
+
+    def to_dict(self) -> dict:
+        """Plain data: ``position, range, profile, p_exist, p_harm, line_of_sight`` (the scenario's keys)."""
+        return {"position": list(self.position), "range": self.range, "profile": self.profile,
+                "p_exist": self.p_exist, "p_harm": self.p_harm, "line_of_sight": self.line_of_sight}
 
 
 def threat_field(shape: tuple[int, int], threats, *, obstacles=None, name: str = "threats") -> ThreatMap:

@@ -23,7 +23,6 @@ A new move model is a subclass of :class:`MoveModel` added to
 
 from __future__ import annotations
 
-import math
 from abc import ABC, abstractmethod
 from dataclasses import dataclass
 from functools import lru_cache
@@ -34,6 +33,7 @@ from numba import njit
 
 from ..errors import SettingsError
 from .geometry import segment_stencil
+from .harm import Harm, ln_s
 from .lattice import Lattice, LatticeSize, legal_into, pad_grid, shifted
 from .maps import ThreatMap
 
@@ -135,14 +135,14 @@ def team_log_value(rows: np.ndarray, team: str) -> np.ndarray:
 def cell_log_survival(tmap: ThreatMap, rows, cols) -> np.ndarray:
     """``ln s`` of the given cells only (a path reads a few cells, not the whole map); ``-inf`` where harm is 1."""
     h = tmap.harm[np.asarray(rows), np.asarray(cols)]
-    # math.log1p, not np.log1p: the two can differ in the last bit, and a path's value must not
-    # depend on how many cells were read at once
-    return np.array([_ln_s(x) for x in h.ravel().tolist()]).reshape(h.shape)
+    return np.array([ln_s(x) for x in h.ravel().tolist()]).reshape(h.shape)
 
 
-def _ln_s(harm: float) -> float:
-    # 0.0 (not -0.0) where harm is 0, -inf (not an error) where it is 1
-    return 0.0 if harm == 0.0 else math.log1p(-harm) if harm < 1.0 else -math.inf
+def _robot_cell_logs(harm: Harm, robots, rows, cols) -> np.ndarray:
+    """Each robot's own ``ln s`` of cells (``robots`` broadcast with ``rows, cols``); the paper's map read as today."""
+    if harm.uniform:
+        return cell_log_survival(harm.tmap, rows, cols)
+    return harm.cell_log_survival(robots, rows, cols)
 
 
 class MoveModel(ABC):
@@ -152,25 +152,44 @@ class MoveModel(ABC):
     name: ClassVar[str]
     #: the path's value counts its start pose (discrete) or only its moves (continuous)
     counts_start: ClassVar[bool]
+    #: the model can plan with shielding (harm that depends on the whole pose)
+    shields: ClassVar[bool] = False
 
     @abstractmethod
-    def weights(self, lat: Lattice, tmap: ThreatMap, team: str) -> NodeWeights | EdgeWeights:
-        """The weights of every move of the lattice, for the search."""
+    def weights(self, lat: Lattice, harm: Harm | ThreatMap, team: str) -> NodeWeights | EdgeWeights:
+        """The weights of every move of the lattice, for the search.
 
-    @abstractmethod
-    def weights_size(self, size: LatticeSize, shape: tuple[int, int]) -> WeightsSize:
-        """What :meth:`weights` will take for a lattice of ``size`` on a map of ``shape``, before any work.
-
-        Raises :class:`~sraf.errors.SettingsError` when the model cannot take the lattice.
+        ``harm`` is what the robots meet (:class:`~sraf.model.harm.Harm`: the map with its
+        threat sources, shielding and vulnerabilities); a bare ThreatMap is the paper's model.
         """
 
     @abstractmethod
-    def step_log_survival(self, tmap: ThreatMap, cells: np.ndarray) -> np.ndarray:
+    def weights_size(self, size: LatticeSize, shape: tuple[int, int], fields: int = 1) -> WeightsSize:
+        """What :meth:`weights` will take for a lattice of ``size`` on a map of ``shape``, before any work.
+
+        ``fields`` is how many distinct per-robot fields the harm has (one per distinct
+        vulnerability).  Raises :class:`~sraf.errors.SettingsError` when the model cannot take
+        the lattice.
+        """
+
+    @abstractmethod
+    def step_log_survival(self, harm: Harm | ThreatMap, cells: np.ndarray) -> np.ndarray:
         """Each robot's ``ln`` survivability at each step of a path.
 
         ``cells`` is ``(poses, robots, 2)``: each robot's cell at each pose.  Rows
         are the poses visited (``counts_start``) or the moves made.
         """
+
+    def check(self, harm: Harm) -> None:
+        """Refuse a harm model this move model cannot plan with (:class:`~sraf.errors.SettingsError`)."""
+        if harm.shielding > 0.0 and not self.shields:
+            raise SettingsError(shielding_refused(harm.shielding, self.name))
+
+def shielding_refused(shielding: float, model: str) -> str:
+    """The message refusing ``shielding`` with a move model that cannot plan with it."""
+    return (f"shielding {shielding:g} with the {model} model: a swept shielding model is not designed yet; "
+            "use the discrete model or shielding 0")
+
 
 def _combine(parts, team: str, shape) -> np.ndarray:
     """Team criterion over per-robot log survivabilities: sum (tspr) or min (tsvi)."""
@@ -183,21 +202,36 @@ def _combine(parts, team: str, shape) -> np.ndarray:
     return out
 
 
-def pose_log_tsc(lat: Lattice, lns_padded: np.ndarray, team: str) -> np.ndarray:
-    """``ln TSC`` of every pose, shape ``(L, H, W)`` (meaningless where invalid)."""
+def pose_log_tsc(lat: Lattice, lns_padded: np.ndarray, team: str, robot_fields=None) -> np.ndarray:
+    """``ln TSC`` of every pose, shape ``(L, H, W)`` (meaningless where invalid).
+
+    ``lns_padded`` is one padded ``ln s`` grid, or with ``robot_fields`` a stack of them
+    of which robot ``i`` reads ``lns_padded[robot_fields[i]]``.
+    """
+    def field(i):
+        return lns_padded if robot_fields is None else lns_padded[robot_fields[i]]
+
     return np.stack(
         [
-            _combine((shifted(lns_padded, lat.pad, int(dr), int(dc), lat.shape) for dr, dc in lat.offsets[l]),
+            _combine((shifted(field(i), lat.pad, int(dr), int(dc), lat.shape) for i, (dr, dc) in enumerate(lat.offsets[l])),
                      team, lat.shape)
             for l in range(lat.n_layers)
         ]
     )
 
 
-def _discrete_weights(lat: Lattice, tmap: ThreatMap, team: str) -> NodeWeights:
+def _discrete_weights(lat: Lattice, harm: Harm, team: str) -> NodeWeights:
     """Node weights of the discrete model (see :class:`NodeWeights`)."""
-    lns = pad_grid(tmap.log_survivability(), lat.pad, 0.0)
-    node_cost = np.negative(pose_log_tsc(lat, lns, team))
+    k = lat.offsets.shape[1]
+    if harm.shielded:  # a robot's harm depends on where its teammates stand: a compiled loop over poses
+        node_cost = np.negative(np.stack([harm.layer_log_tsc(lat.offsets[l], lat.valid[l], team)
+                                          for l in range(lat.n_layers)]))
+    elif harm.uniform:
+        lns = pad_grid(harm.tmap.log_survivability(), lat.pad, 0.0)
+        node_cost = np.negative(pose_log_tsc(lat, lns, team))
+    else:
+        lns = pad_grid(harm.fields(k), lat.pad, 0.0)
+        node_cost = np.negative(pose_log_tsc(lat, lns, team, harm.robot_fields(k)))
     dtype = _flags_dtype(lat.moves_per_layer)
     bits = np.zeros((lat.n_layers,) + lat.shape, dtype=dtype)
     for k, m in enumerate(lat.moves):
@@ -206,7 +240,7 @@ def _discrete_weights(lat: Lattice, tmap: ThreatMap, team: str) -> NodeWeights:
     return NodeWeights(node_cost.ravel(), bits.ravel())
 
 
-def _continuous_weights(lat: Lattice, tmap: ThreatMap, team: str) -> EdgeWeights:
+def _continuous_weights(lat: Lattice, harm: Harm, team: str) -> EdgeWeights:
     """Edge weights of the continuous model (see :class:`EdgeWeights`).
 
     A pose's moves are contiguous in memory, which is what the search reads together.
@@ -219,12 +253,21 @@ def _continuous_weights(lat: Lattice, tmap: ThreatMap, team: str) -> EdgeWeights
     """
     h, w = lat.shape
     p = lat.pad
-    lns = pad_grid(tmap.log_survivability(), 2 * p, 0.0)
+    k = lat.offsets.shape[1]
+    # one ln s field per distinct robot field (one, the map's, in the paper's model)
+    lns = pad_grid(harm.fields(k), 2 * p, 0.0)
     disp, terms = _gather_table(lat.moves)
-    base = np.zeros((len(disp), h + 2 * p, w + 2 * p))  # ln S of each displacement from every padded anchor
-    for v, acc in zip(disp, base):
-        for r, c, coef in segment_stencil((0, 0), v):
-            acc += coef * shifted(lns, p, r, c, acc.shape)
+    n_fields = len(lns)
+    if n_fields > 1:  # base is displacement-major, field-minor: robot i reads base[d * F + field_i]
+        terms = terms.copy()
+        terms[:, :, 0] = terms[:, :, 0] * n_fields + np.array(harm.robot_fields(k), dtype=np.int64)[None, :]
+    # ln S of each displacement (x field) from every padded anchor
+    base = np.zeros((len(disp) * n_fields, h + 2 * p, w + 2 * p))
+    for d, v in enumerate(disp):
+        for f in range(n_fields):
+            acc = base[d * n_fields + f]
+            for r, c, coef in segment_stencil((0, 0), v):
+                acc += coef * shifted(lns[f], p, r, c, acc.shape)
     dtype = _edge_dtype(len(lat.moves), h, w)
     cost = np.full((lat.n_layers, h, w, lat.moves_per_layer), ILLEGAL, dtype=dtype)
     _gather(base, terms, lat.layer_start, p, team == "tsvi", lat.valid_padded, lat.free_padded, lat.has_obstacles,
@@ -282,23 +325,29 @@ class Discrete(MoveModel):
 
     name = "discrete"
     counts_start = True
+    shields = True
 
-    def weights(self, lat, tmap, team):
-        return _discrete_weights(lat, tmap, team)
+    def weights(self, lat, harm, team):
+        return _discrete_weights(lat, Harm.of(harm), team)
 
-    def weights_size(self, size, shape):
+    def weights_size(self, size, shape, fields=1):
         flags = _flags_dtype(size.moves_per_layer)  # checked first: it is the one limit of this model
         h, w = shape
         poses = size.layers * h * w
-        padded = (h + 2 * size.pad) * (w + 2 * size.pad) * 8 + 2 * h * w * 8  # ln s, padded and not
+        # ln s, padded and not (one of each per robot field)
+        padded = fields * ((h + 2 * size.pad) * (w + 2 * size.pad) * 8 + 2 * h * w * 8)
         # every pose's ln TSC is stacked, then negated into node_cost; the legal bits come after
         held = poses * (8 + flags.itemsize)
         peak = padded + max(2 * poses * 8, held + 3 * h * w * flags.itemsize)
         return WeightsSize(NodeWeights, np.dtype(np.float64), peak, held, flags)
 
-    def step_log_survival(self, tmap, cells):
+    def step_log_survival(self, harm, cells):
+        harm = Harm.of(harm)
         cells = np.asarray(cells, dtype=np.int64)
-        return cell_log_survival(tmap, cells[..., 0], cells[..., 1])
+        if harm.shielded:
+            return harm.pose_log_survival(cells.reshape(-1, cells.shape[-2], 2)).reshape(cells.shape[:-1])
+        robots = np.arange(cells.shape[-2]) if cells.ndim >= 2 else 0
+        return _robot_cell_logs(harm, robots, cells[..., 0], cells[..., 1])
 
 
 class Continuous(MoveModel):
@@ -307,20 +356,24 @@ class Continuous(MoveModel):
     name = "continuous"
     counts_start = False
 
-    def weights(self, lat, tmap, team):
-        return _continuous_weights(lat, tmap, team)
+    def weights(self, lat, harm, team):
+        harm = Harm.of(harm)
+        self.check(harm)
+        return _continuous_weights(lat, harm, team)
 
-    def weights_size(self, size, shape):
+    def weights_size(self, size, shape, fields=1):
         h, w = shape
         p = size.pad
         dtype = np.dtype(_edge_dtype(size.moves, h, w))
-        lns = (h + 4 * p) * (w + 4 * p) * 8 + 2 * h * w * 8  # ln s, padded and not
-        base = size.displacements * (h + 2 * p) * (w + 2 * p) * 8
+        lns = fields * ((h + 4 * p) * (w + 4 * p) * 8 + 2 * h * w * 8)  # ln s, padded and not, per robot field
+        base = fields * size.displacements * (h + 2 * p) * (w + 2 * p) * 8
         cost = size.layers * h * w * size.moves_per_layer * dtype.itemsize
         gather = size.moves_per_layer * h * w + size.moves * size.robots * 3 * 8  # one layer's legality, the terms
         return WeightsSize(EdgeWeights, dtype, lns + base + cost + gather, cost, None)
 
-    def step_log_survival(self, tmap, cells):
+    def step_log_survival(self, harm, cells):
+        harm = Harm.of(harm)
+        self.check(harm)
         cells = np.asarray(cells, dtype=np.int64)
         n, k = cells.shape[:2]
         out = np.zeros((max(n - 1, 0), k))
@@ -330,7 +383,7 @@ class Continuous(MoveModel):
             t, i = np.nonzero((d[..., 0] == v[0]) & (d[..., 1] == v[1]))
             acc = np.zeros(len(t))
             for rr, cc, coef in segment_stencil((0, 0), v):
-                ln = cell_log_survival(tmap, a[t, i, 0] + rr, a[t, i, 1] + cc)
+                ln = _robot_cell_logs(harm, i, a[t, i, 0] + rr, a[t, i, 1] + cc)
                 # coefficients are positive, so -inf * coef stays -inf (no 0 * inf NaN)
                 acc += coef * ln
             out[t, i] = acc

@@ -12,8 +12,9 @@ import numpy as np
 from .. import budget
 from ..errors import NoPathError, SettingsError
 from ..model.formation import DEFAULT_FORMATION, Formation
+from ..model.harm import Harm
 from ..model.lattice import Lattice, build_lattice
-from ..model.maps import ThreatMap, as_threat_map
+from ..model.maps import Threat, ThreatMap, as_threat_map
 from ..model.moves import EdgeWeights, NodeWeights, move_model, team_log_value
 from ..numbers import json_float
 from ..settings import PlanSettings, parse_end
@@ -55,6 +56,9 @@ class PlanResult:
     step_log_survival : ndarray (steps, robots)
         Each robot's ``ln`` survivability at each step under the plan's move model: the
         poses visited (discrete, start included) or the moves made (continuous).  Read-only.
+    threats : tuple of Threat
+        The map's threat sources (positions, ranges, line of sight), kept apart from its
+        harm grid; empty when there are none.
     """
 
     objective: float
@@ -70,6 +74,7 @@ class PlanResult:
     settings: dict = field(compare=False)
     stats: dict = field(compare=False, default_factory=dict)
     step_log_survival: np.ndarray = field(compare=False, repr=False, default_factory=lambda: np.zeros((0, 0)))
+    threats: tuple = field(compare=False, default=())
 
     @property
     def steps(self) -> int:
@@ -104,6 +109,7 @@ class PlanResult:
             "layers": {str(j): [list(o) for o in offs] for j, offs in self.formation.layers.items()},
             "settings": dict(self.settings),
             "step_log_survival": [[json_float(float(v)) for v in row] for row in self.step_log_survival],
+            "threats": [t.to_dict() for t in self.threats],
             "stats": dict(self.stats),
         }
 
@@ -163,8 +169,8 @@ def _goal_mask(lat: Lattice, tmap: ThreatMap, spec) -> np.ndarray:
     return goal.ravel()
 
 
-def evaluate_poses(lat: Lattice, tmap: ThreatMap, poses, *, team: str, path: str, model: str) -> dict:
-    """Re-evaluate a path of internal poses ``(l, r, c)`` from the map alone.
+def evaluate_poses(lat: Lattice, tmap: ThreatMap | Harm, poses, *, team: str, path: str, model: str) -> dict:
+    """Re-evaluate a path of internal poses ``(l, r, c)`` from the map (or the :class:`Harm`) alone.
 
     Returns the log objective, log pts value, log team survival, log robot
     survivals, the per-step, per-robot logs and each robot's cell per pose.
@@ -200,6 +206,9 @@ def plan(
     spacing: int | None = None,
     sensing_range: float | None = None,
     obstacles=None,
+    threats=None,
+    shielding: float = PlanSettings.shielding,
+    vulnerability=None,
 ) -> PlanResult:
     """Plan the path of maximal survivability for a formation across a threat map.
 
@@ -234,6 +243,16 @@ def plan(
         Formation spacing (default 1) and the control graph's sensing range (default: spacing).
     obstacles : array_like of bool, optional
         Cells no robot may occupy or sweep across.
+    threats : list of Threat, optional
+        Threat sources on top of ``harm`` (then the background): each harms by its
+        distance, and one with ``line_of_sight`` only where it sees past the obstacles
+        (DESIGN.md section 5.1).
+    shielding : float
+        ``sigma`` in ``[0, 1]``: each teammate on the line from a line-of-sight threat to a
+        robot multiplies that threat's harm by ``1 - sigma`` (discrete model only).
+    vulnerability : list of float, optional
+        One value ``>= 0`` per robot, multiplying every harm it meets (capped at 1);
+        default 1 for every robot.
 
     Returns
     -------
@@ -257,12 +276,24 @@ def plan(
     >>> round(res.objective, 6) == round(0.9 ** 6, 6)
     True
     """
-    tmap = as_threat_map(harm, obstacles)
+    tmap = with_threats(as_threat_map(harm, obstacles), threats)
     start, goal = parse_end("start", start, tmap.shape), parse_end("goal", goal, tmap.shape)
     settings = PlanSettings.build(formation, robots=robots, spacing=spacing, sensing_range=sensing_range,
                                   rotation_step=rotation_step, start=start, goal=goal, team=team, path=path,
-                                  model=model, connectivity=connectivity)
+                                  model=model, connectivity=connectivity, shielding=shielding,
+                                  vulnerability=vulnerability)
     return run_plan(tmap, settings)
+
+
+def with_threats(tmap: ThreatMap, threats) -> ThreatMap:
+    """``tmap`` with the threat sources ``threats`` (a list of :class:`~sraf.model.maps.Threat`) added."""
+    if not threats:
+        return tmap
+    threats = tuple(threats)
+    for t in threats:
+        if not isinstance(t, Threat):
+            raise SettingsError(f"threats must be Threat values, got {t!r}")
+    return tmap.with_threats(threats)
 
 
 def run_plan(tmap: ThreatMap, settings: PlanSettings) -> PlanResult:
@@ -272,16 +303,17 @@ def run_plan(tmap: ThreatMap, settings: PlanSettings) -> PlanResult:
     goal = parse_end("goal", settings.goal, tmap.shape)
     # a move (or pose) is free only if every cell it touches is harmless: without a harmless
     # cell there are no ties to break and the search runs the plain heap
-    ties = bool((tmap.harm == 0).any())
+    ties = bool((tmap.harm == 0).any()) or bool(settings.vulnerability and min(settings.vulnerability) == 0.0)
     # what cannot fit is refused before any of it is allocated
-    budget.check(tmap.shape, settings, ties=ties)
+    budget.check(tmap.shape, settings, ties=ties, threats=tmap.threats)
+    harm = Harm.of(tmap, settings)
     try:
         # the first plan of a kind compiles its kernels: seconds that are not planning time
         with compiling.watch() as compile_weights:
             lat = build_lattice(tmap, settings.formation, settings.connectivity)
             src = _start_nodes(lat, tmap, start)
             goal_mask = _goal_mask(lat, tmap, goal)
-            weights = move_model(settings.model).weights(lat, tmap, settings.team)
+            weights = move_model(settings.model).weights(lat, harm, settings.team)
         t_weights = time.perf_counter()
         with compiling.watch() as compile_search:
             node, pred, settled = _search(lat, weights, src, goal_mask, settings.path, ties)
@@ -293,7 +325,7 @@ def run_plan(tmap: ThreatMap, settings: PlanSettings) -> PlanResult:
     poses_internal = _trace(pred, node, lat)
     t_search = time.perf_counter()
 
-    ev = evaluate_poses(lat, tmap, poses_internal, team=settings.team, path=settings.path, model=settings.model)
+    ev = evaluate_poses(lat, harm, poses_internal, team=settings.team, path=settings.path, model=settings.model)
     cells = ev["cells"]
     rows = ev["step_log_survival"]
     rows.setflags(write=False)
@@ -319,6 +351,7 @@ def run_plan(tmap: ThreatMap, settings: PlanSettings) -> PlanResult:
         settings=settings.to_dict() | {"map": tmap.name, "map_shape": list(tmap.shape)},
         stats=stats,
         step_log_survival=rows,
+        threats=tmap.threats,
     )
 
 

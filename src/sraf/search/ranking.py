@@ -18,7 +18,7 @@ from ..model.formation import Formation, make_formation
 from ..model.maps import as_threat_map
 from ..numbers import json_float
 from ..settings import PlanSettings, candidate_formations
-from .planner import PlanResult, run_plan
+from .planner import PlanResult, run_plan, with_threats
 
 __all__ = ["Row", "Comparison", "Choice", "SORT_KEYS", "compare", "candidates", "choose"]
 
@@ -147,12 +147,13 @@ def candidates(base: PlanSettings, formations=None, *, robots: int | None = None
     out = []
     for form, team, path, model in itertools.product(built, teams, paths, models):
         out.append(PlanSettings(formation=form, team=team, path=path, model=model, start=base.start,
-                                goal=base.goal, connectivity=base.connectivity))
+                                goal=base.goal, connectivity=base.connectivity, shielding=base.shielding,
+                                vulnerability=base.vulnerability))
     return out
 
 
 def choose(harm, formations=None, *, robots: int | None = None, rotation_steps=None, spacing: int | None = None,
-           sensing_range: float | None = None, obstacles=None, **settings) -> Choice:
+           sensing_range: float | None = None, obstacles=None, threats=None, **settings) -> Choice:
     """Solve the SRAF problem: plan for each candidate formation and return the best.
 
     Parameters
@@ -164,9 +165,12 @@ def choose(harm, formations=None, *, robots: int | None = None, rotation_steps=N
     rotation_steps : list of int, optional
         Rotation steps to try for each candidate (default: ``settings``'
         ``rotation_step``, else each Formation's own, else 0).
+    threats : list of Threat, optional
+        Threat sources on top of ``harm`` (as :func:`sraf.plan`).
     **settings
         The other settings of :func:`sraf.plan` (``team``, ``path``, ``model``,
-        ``start``, ``goal``, ``connectivity``, ``rotation_step``).
+        ``start``, ``goal``, ``connectivity``, ``rotation_step``, ``shielding``,
+        ``vulnerability``: one value per robot, so every candidate must have as many).
 
     Examples
     --------
@@ -178,9 +182,9 @@ def choose(harm, formations=None, *, robots: int | None = None, rotation_steps=N
     if rotation_steps is None and settings.get("rotation_step") is not None:
         rotation_steps = [settings["rotation_step"]]
     settings.pop("rotation_step", None)
-    base = PlanSettings.build(**{k: v for k, v in settings.items()})
+    base = PlanSettings.build(robots=robots, **{k: v for k, v in settings.items()})
     cands = candidates(base, "all" if formations is None else formations, robots=robots, spacing=spacing,
                        sensing_range=sensing_range, rotation_steps=rotation_steps)
-    tmap = as_threat_map(harm, obstacles)
+    tmap = with_threats(as_threat_map(harm, obstacles), threats)
     cmp = compare(tmap, cands)
     return Choice(cmp.best, cmp.rows)
