@@ -13,6 +13,7 @@ import sys
 
 from ..formats.mapfiles import MAP_SUFFIXES
 from ..formats.scenario import Scenario, load_scenario, save_scenario
+from ..formats.scenario.fields import parse_threat_flag
 from ..model.formation import BUILTINS, DEFAULT_FORMATION, DEFAULT_ROBOTS
 from ..numbers import fmt_prob
 from ..progress import progress
@@ -126,6 +127,16 @@ def add_plan_arguments(p, *, lists: bool = False) -> None:
     p.add_argument("--start", default=d.start, action=_Given,
                    help=f"R,C or a side: {_choices(SIDES)} (default {d.start})")
     p.add_argument("--goal", default=d.goal, action=_Given, help=f"R,C or a side (default {d.goal})")
+    p.add_argument("--threat", action="append", default=None, metavar="ROW,COL,RANGE[,PROFILE][,p_exist=X][,p_harm=X][,los]",
+                   help="a threat source, added to the scenario's [[threats]] (repeat for more): position (may be "
+                        "off the map), range in cells, profile (default linear), probabilities (default 1), 'los' = "
+                        "harms only where it sees past the obstacles, and teammates in between shield; "
+                        "a negative row needs '=': --threat=-2,5,20,los")
+    p.add_argument("--shielding", default=d.shielding, metavar="SIGMA", action=_Given,
+                   help="0..1: each teammate between a line-of-sight threat and a robot multiplies that threat's "
+                        f"harm by 1 - SIGMA (discrete model only; default {d.shielding:g})")
+    p.add_argument("--vulnerability", default=None, metavar="V,V,...", action=_Given,
+                   help="one number >= 0 per robot, multiplying every harm it meets, capped at 1 (default all 1)")
     p.add_argument("--quiet", "-q", action="store_true", help="no progress display on the terminal")
 
 
@@ -166,7 +177,7 @@ def _toml_path(value: str) -> str:
 
 #: planning flags (argparse dest) that set the Scenario field of the same name; errors name the flag
 _FLAG_FIELDS = ("robots", "spacing", "sensing_range", "rotation_step", "connectivity", "team", "path", "model",
-                "start", "goal")
+                "start", "goal", "shielding", "vulnerability")
 
 
 def _is_choice(spec: str) -> bool:
@@ -204,6 +215,9 @@ def scenario_from_args(args, *, choice: bool = False) -> Scenario:
             changes.update(formation=None, candidates=args.formation)
         else:
             changes.update(formation=args.formation, candidates=None)
+    if getattr(args, "threat", None):
+        changes["threats"] = sc.threats + tuple(parse_threat_flag("--threat", t) for t in args.threat)
+        labels["threats"] = "--threat"
     if getattr(args, "map", None) is not None:
         changes.update(map_file=args.map, generator=None, seed=None, size=None, shape=None, obstacles=())
         labels["map_file"] = "--map"

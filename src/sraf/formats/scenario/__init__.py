@@ -11,6 +11,8 @@ field.  The map is built by :mod:`.maps`; planning goes through
 format is described in ``docs/scenarios.md``::
 
     name = "gap-in-the-wall"
+    shielding = 0.5                  # teammates in between cover from line-of-sight threats (discrete model)
+    vulnerability = [1.0, 2.0, 1.0]  # one per robot: multiplies every harm it meets (default all 1)
 
     [map]
     shape = [12, 16]                 # or: file = "map.csv"  or: generator = "paper", seed = 3
@@ -22,6 +24,7 @@ format is described in ``docs/scenarios.md``::
     profile = "gaussian"
     p_exist = 0.9
     p_harm = 0.8
+    line_of_sight = true             # harms only where it sees past the obstacles (default false)
 
     [formation]
     name = "column"                  # or: offsets = [[0, 0], [1, 0]]  or: candidates = ["column", "line"]
@@ -48,6 +51,7 @@ from pathlib import Path
 from ...errors import SrafError
 from ...model.formation import DEFAULT_FORMATION, Formation, make_formation
 from ...model.maps import Threat, ThreatMap
+from ...model.moves import shielding_refused
 from ...search.planner import PlanResult, run_plan
 from ...search.ranking import Choice, candidates, compare
 from ...settings import PlanSettings, candidate_formations, end_to_json
@@ -131,6 +135,8 @@ class Scenario:
     start: str | tuple[int, int] = _DEFAULT.start
     goal: str | tuple[int, int] = _DEFAULT.goal
     connectivity: int = _DEFAULT.connectivity
+    shielding: float = _DEFAULT.shielding
+    vulnerability: tuple[float, ...] | None = None
     #: directory relative paths are written relative to (the scenario file's directory)
     base_dir: str = field(default=".", compare=False)
     #: where the scenario came from, for messages
@@ -148,7 +154,8 @@ class Scenario:
         if not isinstance(data, dict):
             raise ScenarioError(f"{source}: a scenario must be a table of sections, got {type(data).__name__}")
         no_unknown(source, data, tuple(SECTIONS))
-        kw = {key: data[key] for key in ("name", "description", "threats") if key in data}
+        kw = {key: data[key] for key in ("name", "description", "threats", "shielding", "vulnerability")
+              if key in data}
         for section in ("map", "formation", "criteria", "plan"):
             if section not in data:
                 continue
@@ -216,6 +223,13 @@ class Scenario:
                 self._team(spec)
             except SrafError as exc:
                 raise ScenarioError(f"{where} {_shown(spec)!r}: {exc}") from None
+            if self.vulnerability is not None and len(self.vulnerability) != self._team(spec).robots:
+                label = labels.get("vulnerability", f"{src}: vulnerability")
+                raise ScenarioError(f"{label} has {len(self.vulnerability)} values for the {self._team(spec).robots} "
+                                    f"robots of {_shown(spec)!r}; give one per robot")
+        if self.shielding > 0 and self.model != "discrete":
+            label = labels.get("shielding", f"{src}: shielding")
+            raise ScenarioError(f"{label}: {shielding_refused(self.shielding, self.model)}")
 
     @property
     def has_map(self) -> bool:
@@ -238,6 +252,10 @@ class Scenario:
         that rebuild the same team, so it loads as a name or offsets).
         """
         out = {key: getattr(self, key) for key in ("name", "description") if getattr(self, key) is not None}
+        if self.shielding:
+            out["shielding"] = self.shielding
+        if self.vulnerability is not None:
+            out["vulnerability"] = list(self.vulnerability)
         mp: dict = {}
         if self.map_file is not None:
             f = self.map_file
@@ -252,8 +270,9 @@ class Scenario:
         if mp:
             out["map"] = mp
         if self.threats:
-            out["threats"] = [{"position": list(t.position), "range": t.range, "profile": t.profile,
-                               "p_exist": t.p_exist, "p_harm": t.p_harm} for t in self.threats]
+            # line_of_sight only when set, so that older scenarios save as they did
+            out["threats"] = [{k: v for k, v in t.to_dict().items() if k != "line_of_sight" or v}
+                              for t in self.threats]
         if isinstance(self.formation, Formation) and self.candidates is None:
             form = formation_table(self.formation)
         else:
@@ -274,11 +293,22 @@ class Scenario:
 
     # ------------------------------------------------------------------------- the map
     def threat_map(self) -> ThreatMap:
-        """The scenario's map: the file / generator / empty grid, plus obstacles and threats."""
+        """The scenario's map: the file / generator / empty grid, plus obstacles and threats.
+
+        Threats are combined into the harm grid (as before threat sources existed) where that is
+        exact: without line of sight and with every robot's vulnerability 1; the others stay
+        threat sources of the map (:attr:`ThreatMap.threats`).
+        """
         base = base_map(self.source, map_file=self.map_file, generator=self.generator, seed=self.seed,
                         size=self.size, shape=self.shape, name=self.name)
         name = base.name if self.map_file is not None or not self.name else self.name
-        return add_obstacles_and_threats(base, self.source, self.obstacles, self.threats, name)
+        bake = tuple(t for t in self.threats if not t.line_of_sight) if self.vulnerability is None else ()
+        sources = tuple(t for t in self.threats if t.line_of_sight or self.vulnerability is not None)
+        tmap = add_obstacles_and_threats(base, self.source, self.obstacles, bake, name)
+        if sources:
+            tmap = ThreatMap(tmap.harm, tmap.obstacles, tmap.resolution, tmap.origin, name, dict(tmap.meta),
+                             tmap.threats + sources)
+        return tmap
 
     # ------------------------------------------------------------------------- planning
     def _formation_specs(self) -> tuple:
@@ -308,7 +338,8 @@ class Scenario:
 
     def _settings(self, formation: Formation) -> PlanSettings:
         return PlanSettings(formation=formation, team=self.team, path=self.path, model=self.model,
-                            start=self.start, goal=self.goal, connectivity=self.connectivity)
+                            start=self.start, goal=self.goal, connectivity=self.connectivity,
+                            shielding=self.shielding, vulnerability=self.vulnerability)
 
     def candidate_settings(self, *, rotation_steps=None, teams=None, paths=None, models=None) -> list[PlanSettings]:
         """Every candidate's settings: the formations x rotation steps the scenario names.

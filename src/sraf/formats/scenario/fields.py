@@ -30,10 +30,12 @@ from ...settings import (
     parse_positive,
     parse_rotation_step,
     parse_rotation_steps,
+    parse_shielding,
+    parse_vulnerability,
 )
 
 __all__ = ["ScenarioError", "GENERATORS", "SECTIONS", "FIELDS", "NULLABLE", "MAX_SEED", "check_offsets",
-           "check_seed", "formation_table", "no_unknown"]
+           "check_seed", "formation_table", "no_unknown", "parse_threat_flag"]
 
 #: the largest seed: seeds are stored as SQLite INTEGER (signed 64-bit) in sweep databases, so every seed
 #: (scenario, sweep) is checked against it before anything is computed
@@ -46,8 +48,10 @@ GENERATORS = ("paper",)
 SECTIONS = {
     "name": None,
     "description": None,
+    "shielding": None,
+    "vulnerability": None,
     "map": ("file", "generator", "seed", "size", "shape", "obstacles"),
-    "threats": ("position", "range", "profile", "p_exist", "p_harm"),
+    "threats": ("position", "range", "profile", "p_exist", "p_harm", "line_of_sight"),
     "formation": ("name", "offsets", "candidates", "robots", "spacing", "sensing_range", "rotation_step"),
     "criteria": ("team", "path", "model"),
     "plan": ("start", "goal", "connectivity"),
@@ -167,10 +171,48 @@ def _threat(label, t) -> Threat:
     for k in ("p_exist", "p_harm"):
         if k in t:
             kw[k] = _number(f"{label}.{k}", t[k])
+    if "line_of_sight" in t:
+        if not isinstance(t["line_of_sight"], bool):
+            raise _fail(f"{label}.line_of_sight", f"must be true or false, got {t['line_of_sight']!r}")
+        kw["line_of_sight"] = t["line_of_sight"]
     try:
         return Threat(**kw)
     except SrafError as exc:
         raise ScenarioError(f"{label}: {exc}") from None
+
+
+def parse_threat_flag(label: str, text: str) -> Threat:
+    """A threat from ``ROW,COL,RANGE[,PROFILE][,p_exist=X][,p_harm=X][,los]`` (the CLI's ``--threat``).
+
+    >>> parse_threat_flag("--threat", "3,8,4,gaussian,p_harm=0.8,los")
+    Threat(position=(3.0, 8.0), range=4.0, profile='gaussian', p_exist=1.0, p_harm=0.8, line_of_sight=True)
+    """
+    form = "ROW,COL,RANGE[,PROFILE][,p_exist=X][,p_harm=X][,los]"
+    items = [x.strip() for x in str(text).split(",")]
+    if len(items) < 3:
+        raise _fail(label, f"{text!r} must be {form}")
+    table: dict = {}
+    try:
+        table["position"] = [float(items[0]), float(items[1])]
+        table["range"] = float(items[2])
+    except ValueError:
+        raise _fail(label, f"{text!r}: row, column and range must be numbers ({form})") from None
+    for item in items[3:]:
+        key, _, value = item.partition("=")
+        key = key.strip().lower()
+        if key == "los" and not value:
+            table["line_of_sight"] = True
+        elif key in ("p_exist", "p_harm") and value:
+            try:
+                table[key] = float(value)
+            except ValueError:
+                raise _fail(label, f"{text!r}: {key} must be a number, got {value!r}") from None
+        elif key in PROFILES and not value:
+            table["profile"] = key
+        else:
+            raise _fail(label, f"{text!r}: {item!r} is neither a profile ({', '.join(PROFILES)}), p_exist=X, "
+                               f"p_harm=X nor los ({form})")
+    return _threat(label, table)
 
 
 def _threats(label, v) -> tuple[Threat, ...]:
@@ -252,8 +294,10 @@ FIELDS = {
     "start": ("plan.start", _setting(parse_end)),
     "goal": ("plan.goal", _setting(parse_end)),
     "connectivity": ("plan.connectivity", _setting(parse_connectivity)),
+    "shielding": ("shielding", _setting(parse_shielding)),
+    "vulnerability": ("vulnerability", _setting(parse_vulnerability)),
 }
 
 #: fields that ``None`` clears (the others always have a value)
 NULLABLE = frozenset({"name", "description", "map_file", "generator", "seed", "size", "shape", "formation",
-                      "candidates", "robots", "sensing_range"})
+                      "candidates", "robots", "sensing_range", "vulnerability"})
