@@ -46,6 +46,14 @@ that only translates never waits, and then ``time_integral = path_integral =
 -ln`` (team survival under the continuous model).
 
 Survivability 0 gives ``-ln 0 = inf`` readings, so metrics can be ``inf``, never NaN.
+
+**Threat sources, vulnerability, shielding** (DESIGN.md section 5.1,
+:mod:`sraf.model.harm`).  Each robot reads its own field: the background and
+the threat sources it meets, with its vulnerability.  With shielding, a reading
+of robot ``i`` counts the shields of its teammates where they are at that
+instant (the cell under each one's centre): the pose's harm, as the planner
+counts it at the poses themselves.  The exact exposure is the continuous model's
+sweep, which has no shielding.
 """
 
 from __future__ import annotations
@@ -56,8 +64,9 @@ from dataclasses import asdict, dataclass
 import numpy as np
 
 from ..errors import SettingsError
-from ..model.maps import ThreatMap, as_threat_map
-from ..model.moves import cell_log_survival, move_model
+from ..model.harm import harm_of_plan
+from ..model.maps import ThreatMap
+from ..model.moves import move_model
 
 __all__ = [
     "SampledExposure",
@@ -330,7 +339,8 @@ def check_sampling(n_time, n_points) -> tuple[int, int]:
 
 
 def sampled_exposure(result_or_cells, tmap, *, n_time: int = DEFAULT_N_TIME,
-                     n_points: int = DEFAULT_N_POINTS) -> SampledExposure:
+                     n_points: int = DEFAULT_N_POINTS, shielding: float | None = None,
+                     vulnerability=None) -> SampledExposure:
     """The paper's sampled-exposure metric of a plan or of driven trajectories (lower is better).
 
     Parameters
@@ -346,6 +356,9 @@ def sampled_exposure(result_or_cells, tmap, *, n_time: int = DEFAULT_N_TIME,
         Time samples per time unit (the time an orthogonal step takes at unit speed).
     n_points : int
         Points per robot body, a perfect square (``m x m`` grid of sub-square centres).
+    shielding, vulnerability : optional
+        As :func:`sraf.plan`; default the plan's own (none for cells and trajectories).
+        A plan's threat sources are read when ``tmap`` has none.
 
     Returns
     -------
@@ -364,16 +377,21 @@ def sampled_exposure(result_or_cells, tmap, *, n_time: int = DEFAULT_N_TIME,
     >>> round(e.metric / math.log(2), 4), round(e.duration, 4), e.samples   # 25 time samples x 9 points
     (0.1911, 2.4142, 225)
     """
-    tmap = as_threat_map(tmap)
+    hm = harm_of_plan(result_or_cells, tmap, shielding=shielding, vulnerability=vulnerability)
+    tmap = hm.tmap
     n_time = _check_n_time(n_time)
     offs = body_offsets(n_points)
     trajs, grid = _as_trajectories(result_or_cells)
     if grid:
         plan_cells(result_or_cells, tmap)
-    nls = _neg(tmap.log_survivability())
+    k = len(trajs)
+    # each robot's own -ln s (the map's own in the paper's model)
+    fields = _neg(hm.fields(k)) if not hm.uniform else _neg(tmap.log_survivability())[None]
+    robot_field = hm.robot_fields(k) if not hm.uniform else (0,) * k
     h, w = tmap.shape
     totals, counts, durations, outside = [], [], [], 0
-    for tr in trajs:
+    for i, tr in enumerate(trajs):
+        nls = fields[robot_field[i]]
         t0, t1 = float(tr[0, 0]), float(tr[-1, 0])
         dur = t1 - t0
         if dur > 0:
@@ -396,6 +414,9 @@ def sampled_exposure(result_or_cells, tmap, *, n_time: int = DEFAULT_N_TIME,
         off = (rows < 0) | (rows >= h) | (cols < 0) | (cols >= w)
         outside += int(off.sum())
         vals = nls[np.clip(rows, 0, h - 1), np.clip(cols, 0, w - 1)]
+        if hm.shielded:
+            times = ts if dur > 0 else tr[-1:, 0]
+            vals = _shielded_readings(hm, trajs, i, times, np.clip(rows, 0, h - 1), np.clip(cols, 0, w - 1))
         totals.append(float(vals.sum()))
         counts.append(int(vals.size))
     total = float(sum(totals))
@@ -454,21 +475,24 @@ def exact_exposure(result_or_cells, tmap) -> ExactExposure:
         if arr is None or arr.ndim != 3 or arr.shape[-1] != 2:
             raise SettingsError("exact_exposure needs a grid plan (a PlanResult or cells); "
                                 "for driven trajectories use sampled_exposure")
-    tmap = as_threat_map(tmap)
-    cells = plan_cells(result_or_cells, tmap)
+    hm = harm_of_plan(result_or_cells, tmap)
+    if hm.shielding > 0:
+        raise SettingsError("exact_exposure is the continuous model's sweep, which has no shielding; "
+                            "use sampled_exposure")
+    cells = plan_cells(result_or_cells, hm.tmap)
     steps, k = cells.shape[0] - 1, cells.shape[1]
     if steps == 0:
-        time_steps = _neg(cell_log_survival(tmap, cells[..., 0], cells[..., 1]))
+        time_steps = _neg(move_model("discrete").step_log_survival(hm, cells))
         path_steps = np.zeros((1, k))
         duration = 1.0
     else:
         # the continuous model's rows are exactly each robot's swept-square ln S per move
-        path_steps = _neg(move_model("continuous").step_log_survival(tmap, cells))
+        path_steps = _neg(move_model("continuous").step_log_survival(hm, cells))
         length = _move_lengths(cells)
         durations = _durations(length)
         # at unit speed a move's time integral is its distance integral; then the robot waits on its next cell
         wait = durations[:, None] - length
-        there = _neg(cell_log_survival(tmap, cells[1:, :, 0], cells[1:, :, 1]))
+        there = _neg(move_model("discrete").step_log_survival(hm, cells[1:]))
         time_steps = path_steps + np.where(wait > 0.0, wait * np.where(wait > 0.0, there, 0.0), 0.0)
         duration = float(np.cumsum(durations)[-1])
     # steps are added in order, robot by robot: the totals do not depend on numpy's pairwise summation
@@ -484,6 +508,20 @@ def exact_exposure(result_or_cells, tmap) -> ExactExposure:
         robots=k,
         duration=duration,
     )
+
+
+def _shielded_readings(hm, trajs, i, times, rows, cols) -> np.ndarray:
+    """Robot ``i``'s ``-ln s`` at each reading (time x body point), its teammates where they are at that time."""
+    h, w = hm.tmap.shape
+    n, m = rows.shape
+    poses = np.empty((n, m, len(trajs), 2), dtype=np.int64)
+    for j, tr in enumerate(trajs):  # each teammate's centre cell at the reading's time (its end after arrival)
+        y = np.interp(times, tr[:, 0], tr[:, 2])
+        x = np.interp(times, tr[:, 0], tr[:, 1])
+        poses[:, :, j, 0] = np.clip(np.floor(y + 0.5), 0, h - 1).astype(np.int64)[:, None]
+        poses[:, :, j, 1] = np.clip(np.floor(x + 0.5), 0, w - 1).astype(np.int64)[:, None]
+    poses[:, :, i, 0], poses[:, :, i, 1] = rows, cols
+    return _neg(hm.pose_log_survival(poses.reshape(n * m, len(trajs), 2))[:, i]).reshape(n, m)
 
 
 def _neg(log_s: np.ndarray) -> np.ndarray:

@@ -12,6 +12,11 @@ robot, harming it with probability ``1 - S``:
   sum(coef * ln s)`` over the move's swept-square stencil; a robot that does not
   move has ``S_i = 1``.  A plan with no move has no event.
 
+With threat sources (:mod:`sraf.model.harm`) every step is one event per robot
+and per part of the harm: the background, and each threat (line of sight,
+shields and vulnerability counted), drawn independently, as the model says
+they harm.
+
 A robot survives a trial when no event harms it; the team survives when every
 robot does.  Proportions come with Wilson score intervals (default 95 %).
 Trials are drawn in chunks with ``numpy.random.default_rng(seed)``, so the same
@@ -27,7 +32,7 @@ from statistics import NormalDist
 import numpy as np
 
 from ..errors import SettingsError
-from ..model.maps import as_threat_map
+from ..model.harm import harm_of_plan
 from ..model.moves import move_model
 from ..settings import PlanSettings
 from .exposure import plan_cells
@@ -128,7 +133,7 @@ def wilson_interval(successes: int, trials: int, confidence: float = 0.95) -> tu
     return lo, hi
 
 
-def event_probabilities(result_or_cells, tmap, model: str = PlanSettings.model) -> np.ndarray:
+def event_probabilities(result_or_cells, tmap, model: str = PlanSettings.model, **harm) -> np.ndarray:
     """Harm probability of every event, shape ``(events, robots)`` (see the module docs).
 
     Examples
@@ -138,14 +143,18 @@ def event_probabilities(result_or_cells, tmap, model: str = PlanSettings.model) 
     >>> [round(float(p), 6) for p in event_probabilities([[(1, 0)], [(0, 0)]], [[0.75], [0.0]], "continuous")[:, 0]]
     [0.5]
     """
-    return _harm(_step_log_survival(result_or_cells, tmap, model))
+    return _harm(_step_log_survival(result_or_cells, tmap, model, **harm))
 
 
-def _step_log_survival(result_or_cells, tmap, model: str) -> np.ndarray:
-    """Each event's ``ln S`` per robot, read from ``tmap`` (which may not be the map the plan was made on)."""
+def _step_log_survival(result_or_cells, tmap, model: str, *, shielding=None, vulnerability=None) -> np.ndarray:
+    """Each event's ``ln S`` per robot, read from ``tmap`` (which may not be the map the plan was made on).
+
+    One block of rows per part of the harm (the background, then each threat source).
+    """
     mm = move_model(model)
-    tmap = as_threat_map(tmap)
-    return mm.step_log_survival(tmap, plan_cells(result_or_cells, tmap))
+    hm = harm_of_plan(result_or_cells, tmap, shielding=shielding, vulnerability=vulnerability)
+    cells = plan_cells(result_or_cells, hm.tmap)
+    return np.concatenate([mm.step_log_survival(part, cells) for part in hm.components()])
 
 
 def _harm(log_s: np.ndarray) -> np.ndarray:
@@ -154,7 +163,8 @@ def _harm(log_s: np.ndarray) -> np.ndarray:
 
 
 def montecarlo_survival(result_or_cells, tmap, *, model: str | None = None, trials: int = 100_000, seed: int = 0,
-                        confidence: float = 0.95) -> SurvivalEstimate:
+                        confidence: float = 0.95, shielding: float | None = None,
+                        vulnerability=None) -> SurvivalEstimate:
     """Team and per-robot survival of a plan from simulated harm events, with Wilson intervals.
 
     Parameters
@@ -171,6 +181,9 @@ def montecarlo_survival(result_or_cells, tmap, *, model: str | None = None, tria
         Seed of ``numpy.random.default_rng``.
     confidence : float
         Level of the intervals.
+    shielding, vulnerability : optional
+        As :func:`sraf.plan`; default the plan's own (``0`` and every robot 1 for bare cells).
+        A plan's threat sources are used when ``tmap`` has none.
 
     Returns
     -------
@@ -187,7 +200,7 @@ def montecarlo_survival(result_or_cells, tmap, *, model: str | None = None, tria
     if int(trials) != trials or trials < 1:
         raise SettingsError(f"trials must be a positive integer, got {trials!r}")
     trials = int(trials)
-    log_s = _step_log_survival(result_or_cells, tmap, model)
+    log_s = _step_log_survival(result_or_cells, tmap, model, shielding=shielding, vulnerability=vulnerability)
     probs = _harm(log_s)
     n_events, k = probs.shape
     rng = np.random.default_rng(seed)

@@ -50,6 +50,7 @@ import yaml
 from ..errors import SettingsError
 from ..formats.files import atomic_write
 from ..formats.mapfiles import cell_to_world
+from ..model.harm import harm_of_plan
 from ..model.maps import ThreatMap, as_threat_map
 from ..optional import require
 from .exposure import DEFAULT_N_POINTS, DEFAULT_N_TIME, SampledExposure, plan_cells, sampled_exposure
@@ -195,7 +196,8 @@ def _heading(xs: np.ndarray, ys: np.ndarray) -> float:
 
 def replay(result_or_cells, tmap, *, kinematics: str = "omni", speed: float = 1.0, step_time: float = 0.1,
            goal_threshold: float | None = None, gif=None, frames_per_step: int = 3, max_seconds_per_step: float | None = None,
-           n_time: int = DEFAULT_N_TIME, n_points: int = DEFAULT_N_POINTS) -> Replay:
+           n_time: int = DEFAULT_N_TIME, n_points: int = DEFAULT_N_POINTS, shielding: float | None = None,
+           vulnerability=None) -> Replay:
     """Drive a plan in IR-SIM (headless, deterministic) and evaluate the trajectories the robots drove.
 
     Parameters
@@ -222,11 +224,15 @@ def replay(result_or_cells, tmap, *, kinematics: str = "omni", speed: float = 1.
         it moves on and the result has ``arrived=False``.
     n_time, n_points : int
         Sampling of the exposure metric (per nominal step, per body).
+    shielding, vulnerability : optional
+        The harm the metric reads, as :func:`sraf.plan` takes them (default: the plan's own);
+        each robot reads its own field, with shielding its teammates where they drove.
 
     Returns
     -------
     Replay
     """
+    harm = harm_of_plan(result_or_cells, tmap, shielding=shielding, vulnerability=vulnerability)
     tmap = as_threat_map(tmap)
     cells = plan_cells(result_or_cells, tmap)
     text = world_yaml(cells, tmap, kinematics=kinematics, speed=speed, step_time=step_time, goal_threshold=goal_threshold)
@@ -303,7 +309,7 @@ def replay(result_or_cells, tmap, *, kinematics: str = "omni", speed: float = 1.
     for tr in world_trajs:
         rows, cols = _world_to_cell_coords(tmap, tr[:, 1], tr[:, 2])
         cell_trajs.append(np.column_stack([tr[:, 0] / nominal, cols, rows]))
-    exposure = sampled_exposure(cell_trajs, tmap, n_time=n_time, n_points=n_points)
+    exposure = sampled_exposure(cell_trajs, harm, n_time=n_time, n_points=n_points)
     return Replay(
         trajectories=tuple(cell_trajs),
         world_trajectories=world_trajs,

@@ -33,7 +33,7 @@ from numba import njit
 from .maps import ThreatMap, as_threat_map
 from .sight import blocks, threat_box, visibility
 
-__all__ = ["Harm", "PoseExposure", "pose_exposure", "ln_s"]
+__all__ = ["Harm", "PoseExposure", "pose_exposure", "harm_of_plan", "ln_s"]
 
 
 def ln_s(harm: float) -> float:
@@ -77,6 +77,22 @@ class Harm:
             vulnerability = settings.vulnerability if vulnerability is None else vulnerability
         v = None if vulnerability is None else tuple(float(x) for x in vulnerability)
         return cls(as_threat_map(tmap), float(shielding or 0.0), v)
+
+    def components(self) -> tuple[Harm, ...]:
+        """The independent parts of the harm: the background alone, then each threat source alone.
+
+        Each robot's ``ln s`` (at a pose, or swept along a move) is the sum of its parts' (the
+        background and every threat harm independently), so Monte Carlo can draw one event per
+        part.  Without sources this is ``(self,)``.
+        """
+        if not self.threats:
+            return (self,)
+        m = self.tmap
+        background = ThreatMap(m.harm, m.obstacles, m.resolution, m.origin, m.name)
+        zero = np.zeros(m.shape)
+        return (Harm(background, self.shielding, self.vulnerability),) + tuple(
+            Harm(ThreatMap(zero, m.obstacles, m.resolution, m.origin, m.name, threats=(t,)), self.shielding,
+                 self.vulnerability) for t in self.threats)
 
     # ------------------------------------------------------------------------- what differs from the paper's map
     @property
@@ -200,6 +216,29 @@ class Harm:
         out = np.zeros((n, k))
         _cells_logs(cells, fixed, rf, ptr, tid, val, pos, v, self.shielding, out)
         return out
+
+
+def harm_of_plan(result_or_cells, tmap, *, shielding=None, vulnerability=None) -> Harm:
+    """The :class:`Harm` an evaluator reads for a plan: ``tmap`` with the plan's own settings unless given.
+
+    A :class:`~sraf.search.planner.PlanResult` brings its shielding, vulnerability and (when
+    ``tmap`` has none) its threat sources; bare cells get the keywords or the paper's model.
+    """
+    settings = getattr(result_or_cells, "settings", None) or {}
+    if isinstance(tmap, Harm):
+        hm = tmap
+        tmap = hm.tmap
+        shielding = hm.shielding if shielding is None else shielding
+        vulnerability = hm.vulnerability if vulnerability is None else vulnerability
+    tmap = as_threat_map(tmap)
+    threats = getattr(result_or_cells, "threats", ())
+    if threats and not tmap.threats:
+        tmap = tmap.with_threats(threats)
+    if shielding is None:
+        shielding = settings.get("shielding", 0.0)
+    if vulnerability is None:
+        vulnerability = settings.get("vulnerability")
+    return Harm.of(tmap, shielding=shielding, vulnerability=vulnerability)
 
 
 @njit(cache=True, nogil=True, error_model="numpy")
