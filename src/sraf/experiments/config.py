@@ -21,6 +21,7 @@ from __future__ import annotations
 
 import hashlib
 import inspect
+import itertools
 import warnings
 from dataclasses import dataclass, field, replace
 from pathlib import Path
@@ -30,6 +31,7 @@ from ..budget import check_grid_fits, check_memory
 from ..errors import SettingsError, SrafError
 from ..evaluate.exposure import DEFAULT_N_POINTS, DEFAULT_N_TIME, body_offsets
 from ..formats.mapfiles import load_map
+from ..formats.scenario.fields import FIELDS as SCENARIO_FIELDS
 from ..formats.scenario.fields import check_seed
 from ..formats.scenario.tomlfile import read_toml
 from ..model.formation import BUILTINS, DEFAULT_FORMATION, Formation, builtin_offsets, make_formation
@@ -47,6 +49,8 @@ from ..settings import (
     parse_offsets,
     parse_path,
     parse_rotation_steps,
+    parse_shielding,
+    parse_vulnerability,
 )
 from .store import run_key
 
@@ -56,7 +60,7 @@ __all__ = ["ConfigError", "RunSpec", "Sweep", "RANDOM", "parse_config", "load_co
 RANDOM = "random"
 
 _TOP_KEYS = {"name", "maps", "formations", "robots", "spacing", "rotation_steps", "teams", "paths", "models",
-             "seeds", "start", "goal", "connectivity", "metric"}
+             "seeds", "start", "goal", "connectivity", "metric", "shieldings", "vulnerabilities", "threat_sets"}
 _METRIC_DEFAULTS = {"n_time": DEFAULT_N_TIME, "n_points": DEFAULT_N_POINTS}
 #: What a sweep leaves out is what a plan leaves out.
 _PLAN = PlanSettings()
@@ -216,6 +220,36 @@ def _described(f: Formation, where: str) -> dict:
     return entry
 
 
+def _parse_harm_axes(cfg: dict) -> tuple[list, list, list]:
+    """The sweep axes of DESIGN.md section 5.1: shieldings, vulnerabilities, named threat sets.
+
+    Each value is ``(key settings, value)``; the key settings are empty for the paper's model
+    (shielding 0, every vulnerability 1, no threat set), so that sweeps without these axes keep
+    their run keys.
+    """
+    shieldings = [_parse(parse_shielding, "shieldings", v) for v in _values(cfg, "shieldings", 0.0)]
+    shieldings = [({"shielding": x} if x else {}, x) for x in dict.fromkeys(shieldings)]
+    vuls = cfg.get("vulnerabilities", [None])
+    if not isinstance(vuls, (list, tuple)) or not vuls:
+        raise ConfigError("vulnerabilities: expected a non-empty list of lists (one number per robot each)")
+    vuls = [None if v is None else _parse(parse_vulnerability, f"vulnerabilities[{i}]", v) for i, v in enumerate(vuls)]
+    vuls = [({"vulnerability": list(v)} if v is not None else {}, v) for v in dict.fromkeys(vuls)]
+    sets = cfg.get("threat_sets")
+    if sets is None:
+        return shieldings, vuls, [({}, ())]
+    if not isinstance(sets, dict) or not sets:
+        raise ConfigError("threat_sets: expected a table of named lists of threats ([[threat_sets.NAME]] tables)")
+    check = SCENARIO_FIELDS["threats"][1]
+    out = []
+    for name, threats in sets.items():
+        try:
+            ts = check(f"threat_sets.{name}", threats)
+        except SrafError as exc:
+            raise ConfigError(str(exc)) from None
+        out.append(({"threat_set": name, "threats": [t.to_dict() for t in ts]}, ts))
+    return shieldings, vuls, out
+
+
 def _parse_formations(cfg: dict) -> list[tuple[dict, Formation]]:
     """Formation entries -> list of (key settings, the rigid Formation they describe)."""
     robots = _parse(parse_int, "robots", cfg["robots"], lo=1) if "robots" in cfg else None
@@ -326,6 +360,7 @@ def parse_config(cfg: dict, *, base: Path | str = ".", name: str = "sweep") -> S
     except SrafError as exc:
         raise ConfigError(f"metric.n_points: {exc}") from None
     _check_metric_fits(metric["n_time"], metric["n_points"])
+    shieldings, vulnerabilities, threat_sets = _parse_harm_axes(cfg)
 
     # Every formation at every rotation step is built now, so that a bad one is a config error naming its entry.
     layered: dict[tuple[int, int], Formation] = {}
@@ -346,7 +381,11 @@ def parse_config(cfg: dict, *, base: Path | str = ".", name: str = "sweep") -> S
                 for team in teams:
                     for path in paths:
                         for model in models:
-                            for seed in seeds:
+                            for seed, (sh, _), (vu, v), (ts, _) in itertools.product(
+                                    seeds, shieldings, vulnerabilities, threat_sets):
+                                if v is not None and len(v) != f["robots"]:
+                                    raise ConfigError(f"vulnerabilities: {list(v)} has {len(v)} values for the "
+                                                      f"{f['robots']} robots of formations[{i}] ({f['name']})")
                                 map_settings = dict(m)
                                 if "generator" in m and m["seed"] is None:
                                     map_settings["seed"] = seed  # no map seeds given: the run seed makes the map
@@ -354,7 +393,7 @@ def parse_config(cfg: dict, *, base: Path | str = ".", name: str = "sweep") -> S
                                     "map": map_settings, "formation": f, "rotation_step": rot, "team": team,
                                     "path": path, "model": model, "seed": seed, "start": start, "goal": goal,
                                     "connectivity": connectivity, "metric": metric,
-                                }
+                                } | sh | vu | ts
                                 key = run_key(settings)
                                 if key in seen:  # e.g. the same file listed twice
                                     continue
@@ -370,14 +409,21 @@ def _check_runs_fit(runs: list[RunSpec], map_shapes: dict[str, tuple[int, int]])
     for spec in runs:
         s = spec.settings
         shape = (s["map"]["size"],) * 2 if spec.map_path is None else map_shapes[spec.map_path]
-        what = (shape, id(spec.formation), s["model"], s["path"], s["connectivity"])
+        what = (shape, id(spec.formation), s["model"], s["path"], s["connectivity"], str(s.get("vulnerability")),
+                s.get("threat_set"), bool(s.get("shielding")))
         if what in checked:
             continue
         checked.add(what)
+        # shielding only where the model takes it: the others are runs with an error, not a refused sweep
         plan = PlanSettings(formation=spec.formation, team=s["team"], path=s["path"], model=s["model"],
-                            connectivity=s["connectivity"])
+                            connectivity=s["connectivity"], vulnerability=s.get("vulnerability"))
+        threats = SCENARIO_FIELDS["threats"][1]("threats", s.get("threats", []))
+        if s.get("shielding"):
+            plan = PlanSettings(formation=spec.formation, team=s["team"], path=s["path"], model="discrete",
+                                connectivity=s["connectivity"], vulnerability=s.get("vulnerability"),
+                                shielding=s["shielding"])
         try:
-            budget.check(shape, plan)
+            budget.check(shape, plan, threats=threats)
         except SrafError as exc:
             raise ConfigError(f"formation {s['formation']['name']} at rotation step {s['rotation_step']}, "
                               f"{s['model']} model, on the {shape[0]}x{shape[1]} map: {exc}") from None

@@ -18,7 +18,7 @@ from .. import __version__
 from ..errors import NoPathError, SrafError
 from ..evaluate.exposure import sampled_exposure
 from ..formats.mapfiles import load_map
-from ..model.maps import ThreatMap, paper_environment
+from ..model.maps import Threat, ThreatMap, paper_environment
 from ..search.planner import run_plan
 from ..settings import PlanSettings
 from .config import RANDOM, RunSpec, sha256_file
@@ -105,7 +105,10 @@ def execute_run(spec: RunSpec) -> dict:
                 goal = _random_endpoint(tmap, form.layers[0], int(cols[1]), "top")
         row["start_cell"], row["goal_cell"] = start, goal
         settings = PlanSettings(formation=form, team=s["team"], path=s["path"], model=s["model"], start=start,
-                                goal=goal, connectivity=s["connectivity"])
+                                goal=goal, connectivity=s["connectivity"], shielding=s.get("shielding", 0.0),
+                                vulnerability=s.get("vulnerability"))
+        if s.get("threats"):
+            tmap = tmap.with_threats(Threat(**(t | {"position": tuple(t["position"])})) for t in s["threats"])
         t_plan = time.perf_counter()
         res = run_plan(tmap, settings)
         row["seconds_plan"] = time.perf_counter() - t_plan
