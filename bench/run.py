@@ -1,4 +1,4 @@
-"""sraf benchmarks B1-B7, side by side in one run; prints a table and writes bench/RESULTS.md.
+"""sraf benchmarks B1-B8, side by side in one run; prints a table and writes bench/RESULTS.md.
 
     python bench/run.py                 # every case, full sizes (about 10 minutes on 2 cores)
     python bench/run.py B1 B4           # some cases
@@ -32,8 +32,8 @@ HERE = Path(__file__).resolve().parent
 ROOT = HERE.parent
 sys.path.insert(0, str(ROOT / "tests"))  # the networkx model the tests use
 
-FULL = {"B1": 2000, "B2": 28, "B3": (250, 1000), "B4": 1000, "B5": 1000, "B7": (4000, 2000)}
-QUICK = {"B1": 200, "B2": 8, "B3": (20, 40), "B4": 60, "B5": 60, "B7": (200, 60)}
+FULL = {"B1": 2000, "B2": 28, "B3": (250, 1000), "B4": 1000, "B5": 1000, "B7": (4000, 2000), "B8": 500}
+QUICK = {"B1": 200, "B2": 8, "B3": (20, 40), "B4": 60, "B5": 60, "B7": (200, 60), "B8": 40}
 B2_SETTINGS = dict(formation="wedge", robots=5, rotation_step=45, model="continuous", team="tspr", path="pts",
                    start="bottom", goal="top")
 
@@ -210,7 +210,92 @@ def b7(sizes: tuple[int, int], repeats: int) -> dict:
                        f"{b['poses']:,} poses: {b['seconds']:.1f} s, {b['rss_mb']:.0f} MB")
 
 
-CASES = {"B1": b1, "B2": b2, "B3": b3, "B4": b4, "B5": b5, "B6": b6, "B7": b7}
+def b8_map(n: int, n_threats: int = 20, seed: int = 8):
+    """The B8 map: background harm in [0, 0.1), n / 10 short walls, line-of-sight threats of range 5-15 % of n."""
+    rng = np.random.default_rng(seed)
+    harm = rng.uniform(0.0, 0.1, (n, n))
+    obs = np.zeros((n, n), bool)
+    for _ in range(max(1, n // 10)):
+        r, c = rng.integers(0, n, 2)
+        length = int(rng.integers(3, max(4, n // 20)))
+        if rng.random() < 0.5:
+            obs[r, c:c + length] = True
+        else:
+            obs[r:r + length, c] = True
+    threats = [sraf.Threat((float(rng.uniform(0, n)), float(rng.uniform(0, n))), float(rng.uniform(0.05, 0.15) * n),
+                           "linear", 1.0, float(rng.uniform(0.3, 0.9)), line_of_sight=True) for _ in range(n_threats)]
+    return harm, obs, threats
+
+
+B8_SETTINGS = dict(formation="wedge", robots=5, rotation_step=45, shielding=1.0, team="tspr", path="pts")
+
+
+def _numpy_pose_cost(hm, offsets, r, c, fixed, sources, pos, sigma) -> float:
+    """-ln TSC of one pose with numpy: the per-pose shield counting a user would write (the fields shared)."""
+    cells = np.array([(r + a, c + b) for a, b in offsets], dtype=np.float64)
+    total = 0.0
+    for i, (ri, ci) in enumerate(cells.astype(np.int64)):
+        s = fixed[ri, ci]
+        for t, (box, h) in sources:
+            (r0, r1, c0, c1) = box
+            if not (r0 <= ri < r1 and c0 <= ci < c1) or h[ri - r0, ci - c0] <= 0:
+                continue
+            p = pos[t]
+            others = np.delete(cells, i, axis=0)
+            lo, hi = others - 0.5, others + 0.5
+            inside_p = np.all((lo <= p) & (p <= hi), axis=1)
+            q = cells[i]
+            box_sep = np.any((np.maximum(p, q) <= lo) | (np.minimum(p, q) >= hi), axis=1)
+            d = q - p
+            corners = np.stack([np.stack([lo[:, 0], lo[:, 1]], 1), np.stack([lo[:, 0], hi[:, 1]], 1),
+                                np.stack([hi[:, 0], lo[:, 1]], 1), np.stack([hi[:, 0], hi[:, 1]], 1)], 1)
+            side = d[0] * (corners[..., 1] - p[1]) - d[1] * (corners[..., 0] - p[0])
+            line_sep = np.all(side >= 0, axis=1) | np.all(side <= 0, axis=1)
+            m = int(np.sum(~inside_p & ~box_sep & ~line_sep))
+            x = min(1.0, h[ri - r0, ci - c0] * (1.0 - sigma) ** m)
+            s += np.log1p(-x) if x < 1 else -np.inf
+        total += s
+    return -total
+
+
+def b8(n: int, repeats: int) -> dict:
+    """Line-of-sight threats with full shielding, discrete: sraf's compiled per-pose weights vs numpy per pose."""
+    from sraf.model.harm import Harm
+    from sraf.model.lattice import build_lattice
+    from sraf.model.moves import move_model
+
+    harm, obs, threats = b8_map(n)
+    kw = dict(B8_SETTINGS, obstacles=obs, threats=threats)
+    sraf.plan(harm[:20, :20], **dict(kw, obstacles=obs[:20, :20]))  # compile outside the timing
+    med, outs = interleaved({"sraf": lambda: sraf.plan(harm, **kw)}, repeats)
+    res = outs["sraf"]
+    # the competitor: the same node costs, one pose at a time with numpy, timed on a sample and scaled to every pose
+    settings = sraf.PlanSettings.build("wedge", robots=5, rotation_step=45, shielding=1.0)
+    tmap = sraf.ThreatMap(harm, obs, threats=tuple(threats))
+    hm = Harm.of(tmap, settings)
+    lat = build_lattice(tmap, settings.formation)
+    cost = move_model("discrete").weights(lat, hm, "tspr").node_cost.reshape((lat.n_layers,) + lat.shape)
+    fixed = hm.fields(5, shieldable=False)[0]
+    sources = [(t, hm._threat_harm(t)) for t in range(len(threats))]
+    pos = np.array([t.position for t in threats])
+    rng = np.random.default_rng(0)
+    valid = np.argwhere(lat.valid)
+    sample = valid[rng.choice(len(valid), size=min(len(valid), 2000), replace=False)]
+    t0 = time.perf_counter()
+    got = [_numpy_pose_cost(hm, lat.offsets[l], r, c, fixed, sources, pos, 1.0) for l, r, c in sample]
+    per_pose = (time.perf_counter() - t0) / len(sample)
+    agree = bool(np.allclose(got, [cost[l, r, c] for l, r, c in sample], rtol=1e-9, atol=1e-12))
+    numpy_s = per_pose * len(valid)
+    ratio = numpy_s / res.stats["seconds_weights"]
+    return dict(case="B8", what=f"{n}x{n} {len(threats)} line-of-sight threats, wedge-5 45deg, shielding 1, discrete",
+                sraf_s=med["sraf"], other_s=numpy_s, ratio=ratio, target="plans in seconds; weights >= 50x numpy",
+                ok=agree and ratio >= 50 and med["sraf"] <= 10, agree=agree,
+                detail=f"{res.stats['poses']:,} poses; weights {res.stats['seconds_weights']:.2f} s + search "
+                       f"{res.stats['seconds_search']:.2f} s; numpy per pose {per_pose * 1e6:.0f} us x "
+                       f"{len(valid):,} valid poses (timed on {len(sample)})")
+
+
+CASES = {"B1": b1, "B2": b2, "B3": b3, "B4": b4, "B5": b5, "B6": b6, "B7": b7, "B8": b8}
 
 
 def machine() -> dict:
@@ -242,7 +327,7 @@ def table(rows: list[dict]) -> str:
 
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("cases", nargs="*", default=list(CASES), help="B1 ... B7 (default all)")
+    ap.add_argument("cases", nargs="*", default=list(CASES), help="B1 ... B8 (default all)")
     ap.add_argument("--quick", action="store_true", help="small sizes, no RESULTS.md")
     ap.add_argument("--repeats", type=int, default=3)
     ap.add_argument("--out", type=Path, default=HERE / "RESULTS.md")
