@@ -282,3 +282,30 @@ def test_fraction_reference_is_exact_at_corners():
     # the reference itself: a corner touch is not a pass through, whatever the rounding of floats would say
     assert not RS.through_interior((Fraction(0), Fraction(0)), (2, 2), (1, 0))
     assert RS.through_interior((0, 0), (2, 2), (1, 1))
+
+
+# ----------------------------------------------------------------------------- memory, before any work
+
+
+def test_budget_counts_robot_fields_and_threat_tables():
+    from sraf import budget
+
+    base = sraf.PlanSettings.build("wedge", robots=3, model="continuous")
+    uneven = base.replace(vulnerability=(1.0, 2.0, 0.5))
+    plain, fields = budget.estimate((300, 300), base), budget.estimate((300, 300), uneven)
+    # three distinct vulnerabilities: two more padded ln s fields and two more sweeps of each displacement
+    from sraf.model.lattice import lattice_size
+
+    f = base.formation
+    size = lattice_size(tuple(f.layers[j] for j in f.order), 8)
+    p = size.pad
+    one = (300 + 4 * p) * (300 + 4 * p) * 8 + 2 * 300 * 300 * 8 + size.displacements * (300 + 2 * p) ** 2 * 8
+    assert fields.parts["weights"] - plain.parts["weights"] == 2 * one
+    threats = [Threat((150.0, 150.0), 100.0, line_of_sight=True)] * 3
+    shielded = sraf.PlanSettings.build("wedge", robots=3, shielding=1.0)
+    a = budget.estimate((300, 300), shielded)
+    b = budget.estimate((300, 300), shielded, threats=threats)
+    # three threat boxes of 201 x 201 cells (harm, sight and the per-cell table entries) and the table's index
+    assert b.parts["weights"] - a.parts["weights"] == 3 * 201 * 201 * (8 + 1 + 24) + 300 * 300 * 8
+    with pytest.raises(sraf.ResourceError, match="the plan needs"):
+        budget.check((300, 300), shielded, threats=threats, available=a.bytes)

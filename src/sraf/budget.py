@@ -30,6 +30,7 @@ from .errors import MapError, ResourceError, SrafError
 from .model.formation import Formation
 from .model.lattice import LatticeSize, lattice_size
 from .model.moves import NodeWeights, move_model
+from .model.sight import threat_box
 
 __all__ = ["Estimate", "estimate", "available_memory", "check", "check_memory", "check_grid_fits", "out_of_memory",
            "index_dtype", "format_bytes"]
@@ -89,8 +90,6 @@ class Estimate:
 
 def _threat_bytes(shape, threats, shielded: bool) -> int:
     """The threat sources' fields: each one's harm over its box, and with shielding the per-cell table of them."""
-    from .model.sight import threat_box
-
     total = 0
     for t in threats:
         r0, r1, c0, c1 = threat_box(t, shape)
