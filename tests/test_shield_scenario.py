@@ -111,3 +111,16 @@ def test_cli_bad_values_exit_2_with_one_line(tmp_path, flags, msg):
     out = _cli("plan", "--map", str(tmp_path / "m.csv"), "--robots", "3", *flags)
     assert out.returncode == 2 and out.stdout == ""
     assert msg in out.stderr and len(out.stderr.strip().splitlines()) == 1, out.stderr
+
+
+def test_simulate_replays_a_shielded_plan():
+    pytest.importorskip("irsim")
+    out = _cli("simulate", str(EXAMPLES / "shield.toml"), "--formation", "line", "--json")
+    assert out.returncode == 0, out.stderr
+    d = json.loads(out.stdout)
+    # the replay drives the plan exactly (omni robots, no lag here): the driven exposure is the planned one,
+    # both read with the teammates' shields; the continuous sweep has no shielding, so no exact limit
+    assert d["exact_metric"] is None and d["simulated_metric"] == pytest.approx(d["planned_metric"], rel=0.05)
+    plain = json.loads(_cli("simulate", str(EXAMPLES / "shield.toml"), "--formation", "line", "--shielding", "0",
+                            "--json").stdout)
+    assert plain["planned_metric"] > d["planned_metric"]
