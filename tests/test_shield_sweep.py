@@ -55,3 +55,16 @@ def test_bad_axes(extra, msg):
     with pytest.raises(ConfigError) as err:
         parse_config(BASE | extra)
     assert msg in str(err.value)
+
+
+def test_report_tells_the_harm_axes_apart(tmp_path):
+    from sraf.experiments import report, run_sweep
+
+    sweep = parse_config(BASE | {"shieldings": [0.0, 1.0], "threat_sets": {"sniper": SNIPER}})
+    db = tmp_path / "s.sqlite"
+    run_sweep(sweep, db, workers=1, show_progress=False)
+    rows = report(db).rows
+    assert sorted(r["formation"] for r in rows) == ["column [threats sniper; shielding 1]",
+                                                    "column [threats sniper]"]
+    by = {r["formation"]: r["mean_objective"] for r in rows}
+    assert by["column [threats sniper; shielding 1]"] > by["column [threats sniper]"]

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import csv
+import json
 import math
 from dataclasses import dataclass
 from pathlib import Path
@@ -31,10 +32,32 @@ def _mean(values) -> float | None:
     return sum(vals) / len(vals) if vals else None
 
 
+def _harm_label(run: dict) -> str:
+    """The harm axes of a run (DESIGN.md 5.1: shielding, vulnerabilities, threat set), ``""`` for the paper's model."""
+    try:
+        s = json.loads(run.get("settings") or "{}")
+    except (TypeError, ValueError):
+        return ""
+    parts = []
+    if s.get("threat_set") is not None:
+        parts.append(f"threats {s['threat_set']}")
+    if s.get("shielding"):
+        parts.append(f"shielding {s['shielding']:g}")
+    if s.get("vulnerability") is not None:
+        parts.append("vulnerability " + ",".join(f"{x:g}" for x in s["vulnerability"]))
+    return "; ".join(parts)
+
+
 def summarise(runs: list[dict]) -> list[dict]:
-    """Group rows by formation x rotation step x model x team x path; means over the runs without error."""
+    """Group rows by formation x rotation step x model x team x path; means over the runs without error.
+
+    Runs of a sweep over shielding, vulnerabilities or threat sets are told apart in the
+    formation's label (``"column [shielding 1]"``).
+    """
     groups: dict[tuple, list[dict]] = {}
     for r in runs:
+        label = _harm_label(r)
+        r = r | {"formation": f"{r['formation']} [{label}]"} if label else r
         groups.setdefault(tuple(r[g] for g in GROUP_BY), []).append(r)
     out = []
     for key in sorted(groups, key=lambda k: tuple(str(x) if not isinstance(x, int) else f"{x:06d}" for x in k)):
