@@ -65,7 +65,7 @@ import numpy as np
 
 from ..errors import SettingsError
 from ..model.harm import harm_of_plan
-from ..model.maps import ThreatMap
+from ..model.maps import ThreatMap, as_threat_map  # noqa: F401 (as_threat_map: the doctests use it)
 from ..model.moves import move_model
 
 __all__ = [

@@ -275,6 +275,14 @@ def plan(
     [(2, 1), (1, 1), (0, 1)]
     >>> round(res.objective, 6) == round(0.9 ** 6, 6)
     True
+
+    A sniper with line of sight ahead of a column: with full shielding only the front robot is in its sight.
+
+    >>> from sraf.model.maps import Threat
+    >>> sniper = Threat((-2, 1), 20.0, "step", p_harm=0.5, line_of_sight=True)
+    >>> res = plan(np.zeros((6, 3)), "column", robots=3, start=(3, 1), goal=(0, 1), threats=[sniper], shielding=1.0)
+    >>> res.robot_survival
+    (0.0625, 1.0, 1.0)
     """
     tmap = with_threats(as_threat_map(harm, obstacles), threats)
     start, goal = parse_end("start", start, tmap.shape), parse_end("goal", goal, tmap.shape)
