@@ -68,3 +68,14 @@ def test_report_tells_the_harm_axes_apart(tmp_path):
                                                     "column [threats sniper]"]
     by = {r["formation"]: r["mean_objective"] for r in rows}
     assert by["column [threats sniper; shielding 1]"] > by["column [threats sniper]"]
+
+
+def test_example_sweep_expands():
+    from pathlib import Path
+
+    from sraf.experiments import load_config
+
+    sweep = load_config(Path(__file__).resolve().parent.parent / "examples" / "shield-sweep.toml")
+    assert len(sweep.runs) == 3 * 3 * 3 * 2 * 2
+    assert {r.settings["threat_set"] for r in sweep.runs} == {"sniper", "crossfire"}
+    assert all(len(r.settings["threats"]) == (1 if r.settings["threat_set"] == "sniper" else 2) for r in sweep.runs)
