@@ -309,3 +309,15 @@ def test_budget_counts_robot_fields_and_threat_tables():
     assert b.parts["weights"] - a.parts["weights"] == 3 * 201 * 201 * (8 + 1 + 24) + 300 * 300 * 8
     with pytest.raises(sraf.ResourceError, match="the plan needs"):
         budget.check((300, 300), shielded, threats=threats, available=a.bytes)
+
+
+def test_continuous_step_logs_sweep_each_robots_own_field():
+    rng = np.random.default_rng(8)
+    bg, obs, threats = _random_case(rng, 7, 7)
+    v = [1.0, 2.0, 0.5]
+    res = sraf.plan(bg, "wedge", robots=3, rotation_step=45, obstacles=obs, threats=threats, vulnerability=v,
+                    model="continuous")
+    want = [RS.move_logs(bg, obs, threats, list(a), list(b), model="continuous", sigma=0.0, v=v)
+            for a, b in zip(res.cells, res.cells[1:])]
+    R.assert_same_step_logs(res.step_log_survival, want, 3, tol=1e-9)
+    assert len(set(map(tuple, np.round(res.step_log_survival, 9).T.tolist()))) > 1  # the robots' fields differ
