@@ -97,3 +97,49 @@ def test_sampled_exposure_with_shielding_counts_the_teammates_where_they_are():
     assert unshielded.robot_metric[1] == pytest.approx(-math.log(0.8))
     with pytest.raises(SettingsError, match="no shielding"):
         exact_exposure(res, np.zeros((4, 1)))
+
+
+def brute_sampled_harm(cells, bg, obs, threats, sigma, v, n_time, m):
+    """Each robot's sampled metric written out loop by loop (docs/evaluation.md, lockstep at unit speed) with
+    DESIGN 5.1's harm: robot i's reading at a point counts the shields of its teammates where their centres are."""
+    cells = np.asarray(cells, dtype=float)
+    k = cells.shape[1]
+    moves = list(zip(cells[:-1], cells[1:]))
+    durations = [max(math.dist(a[i], b[i]) for i in range(k)) or 1.0 for a, b in moves]
+    total_time = sum(durations)
+    n = max(1, math.ceil(n_time * total_time - 1e-9))
+    g = [(i + 0.5) / m - 0.5 for i in range(m)]
+
+    def where(i, t):
+        s = 0
+        while s < len(durations) - 1 and t >= sum(durations[:s + 1]):
+            s += 1
+        u = t - sum(durations[:s])
+        a, b = moves[s][0][i], moves[s][1][i]
+        length = math.dist(a, b)
+        return a if length == 0 else a + min(u, length) / length * (b - a)
+
+    out = []
+    for i in range(k):
+        total, count = 0.0, 0
+        for j in range(n):
+            t = (j + 0.5) * total_time / n
+            centres = [tuple(int(math.floor(x + 0.5)) for x in where(q, t)) for q in range(k)]
+            p = where(i, t)
+            for dr in g:
+                for dc in g:
+                    pose = list(centres)
+                    pose[i] = (math.floor(p[0] + dr + 0.5), math.floor(p[1] + dc + 0.5))
+                    total += -RS.robot_log(bg, obs, threats, pose, i, sigma, v)
+                    count += 1
+        out.append(total / count)
+    return out
+
+
+@pytest.mark.parametrize("sigma, v", [(0.0, [1.0, 2.0, 0.5]), (1.0, None), (0.5, [0.5, 1.0, 1.5])])
+def test_sampled_exposure_matches_the_definition_loop(shielded_cases, sigma, v):
+    bg, obs, threats = shielded_cases[0][:3]
+    res = sraf.plan(bg, "column", robots=3, obstacles=obs, threats=threats, shielding=sigma, vulnerability=v)
+    got = sampled_exposure(res, sraf.ThreatMap(bg, obs), n_time=3, n_points=4)
+    want = brute_sampled_harm(res.cells, bg, obs, threats, sigma, v, 3, 2)
+    assert got.robot_metric == pytest.approx(want, rel=1e-9)
