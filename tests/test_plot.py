@@ -611,3 +611,19 @@ def test_replay_gif_in_the_plan_pictures_style(tmp_path):
         assert (np.abs(px - np.array(hex_rgb(robot_color(i)))).max(axis=2) < 25).sum() > 50, i
     # the harm colorbar's light blue (harm 0) and black (harm 1) ends are there
     assert (np.abs(px - np.array(LIGHT_BLUE)).max(axis=2) < 10).any() and (px.max(axis=2) <= 20).any()
+
+
+def test_shielded_lines_of_sight_drawn_in_the_shielding_robots_colour():
+    """A column heading at a line-of-sight threat with full shielding: robot 0 covers 1 and 2 (DESIGN 5.1)."""
+    from sraf.model.maps import Threat
+    from sraf.plot.plans import plan_figure
+    from sraf.plot.style import robot_color
+
+    sniper = Threat((-2.0, 1.0), 20.0, "step", 1.0, 0.5, line_of_sight=True)
+    res = sraf.plan(np.zeros((5, 3)), "column", robots=3, start=(2, 1), goal=(0, 1), threats=[sniper], shielding=1.0)
+    fig = plan_figure(res, np.zeros((5, 3)))
+    lines = {ln.get_gid(): ln for ln in fig.axes[0].lines if (ln.get_gid() or "").startswith("sight-")}
+    # the front robot is seen; each robot behind it is shielded, first by robot 0 (the nearest the threat)
+    assert set(lines) == {"sight-0", "sight-1-shielded-by-0", "sight-2-shielded-by-0"}
+    assert lines["sight-1-shielded-by-0"].get_color() == robot_color(0)
+    assert lines["sight-0"].get_linestyle() == "-"

@@ -32,6 +32,7 @@ from PIL import Image
 
 from ..errors import SrafError
 from ..formats.files import atomic_write
+from ..model.harm import harm_of_plan, pose_exposure
 from ..model.maps import ThreatMap, as_threat_map
 from ..model.moves import move_model
 from ..numbers import fmt_prob
@@ -128,7 +129,8 @@ def step_log_survival(result: PlanResult, tmap=None) -> np.ndarray:
     """
     if tmap is None:
         return result.step_log_survival
-    return move_model(result.settings["model"]).step_log_survival(as_threat_map(tmap), np.asarray(result.cells))
+    # the plan's own harm model on that map: its threats, shielding and vulnerability
+    return move_model(result.settings["model"]).step_log_survival(harm_of_plan(result, tmap), np.asarray(result.cells))
 
 
 def survival_so_far(result: PlanResult, tmap=None) -> np.ndarray:
@@ -259,12 +261,39 @@ def _sight_step(result: PlanResult, n: int) -> int:
     return min(n - 1, worst if counts_start else worst + 1)
 
 
-def _draw_threats(ax, threats, cells_at, obstacles, shape, *, sight_step: int | None):
-    """Threat centres and ranges; for threats with ``line_of_sight``, the lines to each robot at ``sight_step``."""
+def _shields_at(result: PlanResult, tmap, cells) -> dict:
+    """``{(threat row, threat col, robot): [shielding robots]}`` at one pose of the plan (empty without shielding)."""
+    if not result.settings.get("shielding"):
+        return {}
+    try:
+        harm = harm_of_plan(result, tmap)
+        exposure = pose_exposure(harm, cells)
+    except (TypeError, ValueError):  # a picture never fails on a decoration
+        return {}
+    threats = harm.threats
+    out: dict = {}
+    for t, i, j in exposure.shields:
+        pr, pc = threats[t].position
+        out.setdefault((float(pr), float(pc), int(i)), []).append(int(j))
+    return out
+
+
+def _draw_threats(ax, threats, cells_at, obstacles, shape, *, sight_step: int | None, shields=None):
+    """Threat centres and ranges; for threats with ``line_of_sight``, the lines to each robot at ``sight_step``.
+
+    A line a teammate shields (DESIGN.md 5.1) is drawn dashed in the shielding robot's colour.
+    """
+    shields = shields or {}
     handles = []
     if not threats:
         return handles
     ms = _marker_size(shape)
+    # a threat may stand off the map (it reaches in): widen the view to show its centre
+    x0, x1 = ax.get_xlim()
+    y1, y0 = ax.get_ylim()  # row 0 at the top: the y axis is inverted
+    m = _pad(shape) + 0.5
+    ax.set_xlim(min(x0, *(th.col - m for th in threats)), max(x1, *(th.col + m for th in threats)))
+    ax.set_ylim(max(y1, *(th.row + m for th in threats)), min(y0, *(th.row - m for th in threats)))
     for th in threats:
         ring = Circle((th.col, th.row), th.range, fill=False, edgecolor=THREAT_COLOR, linewidth=1.2,
                       linestyle=(0, (4, 3)), zorder=2.5)
@@ -279,18 +308,25 @@ def _draw_threats(ax, threats, cells_at, obstacles, shape, *, sight_step: int | 
     sighted = [th for th in threats if th.line_of_sight]
     if sighted and sight_step is not None:
         targets = np.asarray(cells_at, dtype=float)
-        any_blocked = False
+        any_blocked = any_shielded = False
         for th in sighted:
             blocked = sight_blocked(obstacles, (th.row, th.col), targets)
             any_blocked = any_blocked or bool(blocked.any())
-            for (r, c), b in zip(targets, blocked):
-                ax.plot([th.col, c], [th.row, r], color=BLOCKED_COLOR if b else SIGHT_COLOR,
-                        linestyle=":" if b else "-", linewidth=1.3, zorder=4.5, path_effects=_halo(2.4, OUTLINE_COLOR))
+            for i, ((r, c), b) in enumerate(zip(targets, blocked)):
+                by = shields.get((th.row, th.col, i), []) if not b else []
+                any_shielded = any_shielded or bool(by)
+                color = BLOCKED_COLOR if b else robot_color(by[0]) if by else SIGHT_COLOR
+                style = ":" if b else "--" if by else "-"
+                ax.plot([th.col, c], [th.row, r], color=color, linestyle=style, linewidth=1.3, zorder=4.5,
+                        path_effects=_halo(2.4, OUTLINE_COLOR), gid=f"sight-{i}" + (f"-shielded-by-{by[0]}" if by else ""))
         handles.append(Line2D([], [], color=SIGHT_COLOR, linewidth=1.3, path_effects=_halo(2.4, OUTLINE_COLOR),
                               label=f"line of sight, step {sight_step}"))
         if any_blocked:
             handles.append(Line2D([], [], color=BLOCKED_COLOR, linestyle=":", linewidth=1.3,
                                   path_effects=_halo(2.4, OUTLINE_COLOR), label="sight blocked by an obstacle"))
+        if any_shielded:
+            handles.append(Line2D([], [], color="black", linestyle="--", linewidth=1.3,
+                                  path_effects=_halo(2.4, OUTLINE_COLOR), label="shielded (colour: the shielding robot)"))
     return handles
 
 
@@ -409,7 +445,8 @@ def plot_plan(result: PlanResult, tmap, ax=None, *, footprints: int = 3, title: 
     n = len(cells)
     s_step = None if not threat_list else (_sight_step(result, n) if sight_step is None else int(sight_step))
     threat_handles = _draw_threats(ax, threat_list, cells[s_step] if s_step is not None else [],
-                                   drawn.obstacles, shape, sight_step=s_step)
+                                   drawn.obstacles, shape, sight_step=s_step,
+                                   shields=_shields_at(result, tmap, cells[s_step]) if s_step is not None else None)
     _endpoint_markers(ax, cells[0], shape, marker="o")
     _endpoint_markers(ax, cells[-1], shape, marker="s")
     if labels:

@@ -15,6 +15,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from ..model.sight import visible
+
 __all__ = ["ROBOT_COLORS", "robot_color", "robot_dashes", "Mark", "step_marks", "label_interval", "label_steps",
            "ThreatMark", "read_threats", "sight_blocked", "harm_stack", "map_index"]
 
@@ -149,32 +151,19 @@ def read_threats(*sources) -> list[ThreatMark]:
     return []
 
 
-def sight_blocked(obstacles, source, targets, samples_per_cell: int = 8) -> np.ndarray:
-    """For each target cell centre, whether the segment from ``source`` crosses the interior of an obstacle cell.
+def sight_blocked(obstacles, source, targets) -> np.ndarray:
+    """For each target cell centre, whether an obstacle blocks the line of sight from ``source`` to it.
 
-    DESIGN.md 5.1's rule, drawn approximately: points strictly inside the
-    segment are sampled (``samples_per_cell`` per unit of length) and a point
-    inside an obstacle's open square blocks; the cells whose closed square holds
-    the source never block.  For pictures only (the planner has its own exact test).
+    The planner's own exact test (:func:`sraf.model.sight.visible`, DESIGN.md 5.1): a
+    segment is blocked by an obstacle cell whose open interior it crosses; touching an
+    edge or a corner does not block, and cells whose closed square holds the source never do.
     """
     targets = np.asarray(targets, dtype=float).reshape(-1, 2)
     if obstacles is None or not np.asarray(obstacles).any() or not len(targets):
         return np.zeros(len(targets), dtype=bool)
-    obstacles = np.asarray(obstacles, dtype=bool)
-    h, w = obstacles.shape
-    src = np.asarray(source, dtype=float)
-    length = np.hypot(*(targets - src).T)
-    n = max(2, int(np.ceil(length.max() * samples_per_cell)) + 1)
-    t = (np.arange(1, n) / n)[None, :, None]
-    pts = src + t * (targets[:, None, :] - src)  # (targets, samples, 2) in (row, col)
-    # cell (r, c) spans (r - 1/2, r + 1/2); a point on a boundary is in no open square
-    shifted = pts + 0.5
-    on_edge = np.isclose(shifted, np.round(shifted), atol=1e-9).any(axis=2)
-    rc = np.floor(shifted).astype(np.int64)
-    inside = (rc[..., 0] >= 0) & (rc[..., 0] < h) & (rc[..., 1] >= 0) & (rc[..., 1] < w) & ~on_edge
-    rr, cc = np.clip(rc[..., 0], 0, h - 1), np.clip(rc[..., 1], 0, w - 1)
-    holds_src = (np.abs(rr - src[0]) <= 0.5) & (np.abs(cc - src[1]) <= 0.5)
-    return (inside & obstacles[rr, cc] & ~holds_src).any(axis=1)
+    obstacles = np.ascontiguousarray(obstacles, dtype=np.bool_)
+    pr, pc = float(source[0]), float(source[1])
+    return np.array([not visible(pr, pc, float(r), float(c), obstacles) for r, c in targets], dtype=bool)
 
 
 def harm_stack(tmap) -> tuple[np.ndarray, np.ndarray | None]:
