@@ -28,7 +28,7 @@ import numpy as np
 
 from .errors import MapError, ResourceError, SrafError
 from .model.formation import Formation
-from .model.lattice import LatticeSize, lattice_size
+from .model.lattice import LatticeSize, lattice_size, library_layers
 from .model.moves import NodeWeights, move_model
 
 __all__ = ["Estimate", "estimate", "available_memory", "check", "check_memory", "check_grid_fits", "out_of_memory",
@@ -97,7 +97,12 @@ def estimate(shape, settings, *, ties: bool = True) -> Estimate:
     """
     h, w = (int(x) for x in shape)
     f: Formation = settings.formation
-    size: LatticeSize = lattice_size(tuple(f.layers[j] for j in f.order), settings.connectivity)
+    if settings.reshape:  # the union lattice of every shape's layers
+        layers, shapes, _ = library_layers(f, settings.reshape)
+        size: LatticeSize = lattice_size(layers, settings.connectivity, shapes, settings.reshape_reach,
+                                         settings.reshape_cost)
+    else:
+        size = lattice_size(tuple(f.layers[j] for j in f.order), settings.connectivity)
     ws = move_model(settings.model).weights_size(size, (h, w))
     poses = size.layers * h * w
     p = size.pad

@@ -47,13 +47,17 @@ __all__ = [
     "parse_candidates",
     "parse_connectivity",
     "parse_path",
+    "parse_reshape",
+    "parse_reshape_reach",
+    "parse_reshape_cost",
     "candidate_formations",
     "end_to_json",
 ]
 
 SIDES = ("bottom", "top", "left", "right")
 PATH_CRITERIA = ("pts", "pmm")
-CONNECTIVITIES = (4, 8)
+#: translations per layer: the 4 orthogonal steps, the 8 unit steps, or those and the 8 knight moves
+CONNECTIVITIES = (4, 8, 16)
 
 Cell = tuple[int, int]
 End = str | Cell
@@ -117,11 +121,29 @@ def parse_path(label: str, v) -> str:
 
 
 def parse_connectivity(label: str, v) -> int:
-    """4 or 8 translations per layer."""
+    """4, 8 or 16 translations per layer (16: the unit steps and the knight moves)."""
     x = parse_int(label, v)
     if x not in CONNECTIVITIES:
-        raise _fail(label, f"must be {' or '.join(map(str, CONNECTIVITIES))}, got {x}")
+        raise _fail(label, f"must be {', '.join(map(str, CONNECTIVITIES[:-1]))} or {CONNECTIVITIES[-1]}, got {x}")
     return x
+
+
+def parse_reshape_reach(label: str, v) -> int:
+    """How far (Chebyshev cells) each robot may move in a reshape move: an integer, at least 1."""
+    return parse_int(label, v, lo=1)
+
+
+def parse_reshape_cost(label: str, v) -> float:
+    """The reshape cost ``c >= 0`` (a reshape move's team value is multiplied by ``e^-c``)."""
+    if isinstance(v, str):
+        try:
+            v = float(v.strip())
+        except ValueError:
+            raise _fail(label, f"must be a number, got {v!r}") from None
+    x = parse_number(label, v)
+    if x < 0:
+        raise _fail(label, f"must be at least 0, got {v!r}")
+    return x + 0.0  # -0.0 is 0
 
 
 def parse_end(label: str, v, shape: tuple[int, int] | None = None) -> End:
@@ -212,6 +234,49 @@ def parse_candidates(label: str, v) -> str | tuple:
     return tuple(parse_formation(label, x) for x in v)
 
 
+def parse_reshape(label: str, v, formation: Formation) -> tuple[Formation, ...]:
+    """The library of shapes besides ``formation``: names, offsets or :class:`Formation` values.
+
+    ``"line,wedge"``, ``["line", [[0, 0], [1, 0], [1, 1]]]``, ``"0,0;1,0;1,1"`` (one shape of
+    offsets), or ``[]``.  Names are built for ``formation``'s robots; names and offsets get its
+    spacing, sensing range and rotation step.  Every shape must have as many robots and a
+    connected control graph.
+    """
+    if v is None:
+        return ()
+    if isinstance(v, str):
+        s = v.strip()
+        if not s:
+            return ()
+        items = [s] if any(ch.isdigit() for ch in s) else [x for x in s.split(",") if x.strip()]
+    elif isinstance(v, Formation):
+        items = [v]
+    elif isinstance(v, (list, tuple)):
+        items = list(v)
+    else:
+        raise _fail(label, f"must be a list of shapes (names or offsets), got {v!r}")
+    out = []
+    for n, item in enumerate(items):
+        where = f"{label}[{n}]" if label else f"shape {n}"
+        spec = parse_formation(where, item)
+        shown = spec.name if isinstance(spec, Formation) else spec if isinstance(spec, str) else \
+            ";".join(f"{r},{c}" for r, c in spec)
+        try:
+            if isinstance(spec, Formation):
+                shape = spec.with_rotation_step(formation.rotation_step)
+            else:
+                shape = make_formation(spec, robots=formation.robots if isinstance(spec, str) else None,
+                                       spacing=formation.spacing, sensing_range=formation.sensing_range,
+                                       rotation_step=formation.rotation_step)
+        except SrafError as exc:
+            raise SettingsError(f"{where} {shown!r}: {exc}") from None
+        if shape.robots != formation.robots:
+            raise SettingsError(f"{where} {shown!r} has {shape.robots} robots, the formation {formation.robots}; "
+                                "every shape of the library needs as many robots")
+        out.append(shape)
+    return tuple(out)
+
+
 def candidate_formations(spec, robots: int | None = None) -> tuple:
     """The candidates ``spec`` names (``"all"``: every built-in for ``robots``; diamond only for 4)."""
     if spec is None or spec == "all":
@@ -240,6 +305,9 @@ class PlanSettings:
     start: End = "bottom"
     goal: End = "top"
     connectivity: int = 8
+    reshape: tuple[Formation, ...] = ()
+    reshape_reach: int = 1
+    reshape_cost: float = 0.0
 
     def __post_init__(self) -> None:
         clean = {
@@ -249,9 +317,16 @@ class PlanSettings:
             "start": parse_end("start", self.start),
             "goal": parse_end("goal", self.goal),
             "connectivity": parse_connectivity("connectivity", self.connectivity),
+            "reshape_reach": parse_reshape_reach("reshape_reach", self.reshape_reach),
+            "reshape_cost": parse_reshape_cost("reshape_cost", self.reshape_cost),
         }
         if not isinstance(self.formation, Formation):
             raise SettingsError(f"formation must be a Formation (see make_formation), got {self.formation!r}")
+        if self.reshape:
+            # every shape plans with the formation's rotation step (re-layered if it has another)
+            clean["reshape"] = parse_reshape("reshape", self.reshape, self.formation)
+        elif self.reshape != ():
+            clean["reshape"] = ()
         for k, v in clean.items():
             object.__setattr__(self, k, v)
 
@@ -264,6 +339,8 @@ class PlanSettings:
         unknown = set(settings) - {f.name for f in fields(cls)}
         if unknown:
             raise TypeError(f"unknown planner setting(s): {', '.join(sorted(unknown))}")
+        if settings.get("reshape") is not None:
+            settings["reshape"] = parse_reshape("reshape", settings["reshape"], form)
         return cls(formation=form, **{k: v for k, v in settings.items() if v is not None})
 
     def replace(self, **changes) -> PlanSettings:
@@ -271,6 +348,9 @@ class PlanSettings:
         if "rotation_step" in changes:
             step = changes.pop("rotation_step")
             changes["formation"] = make_formation(changes.get("formation", self.formation), rotation_step=step)
+        if "formation" in changes and "reshape" not in changes and self.reshape:
+            # the library follows the formation's rotation step (and must keep its team size)
+            changes["reshape"] = parse_reshape("reshape", self.reshape, changes["formation"])
         return replace(self, **changes)
 
     def to_dict(self) -> dict:
@@ -281,15 +361,29 @@ class PlanSettings:
             "connectivity": self.connectivity, "start": end_to_json(self.start), "goal": end_to_json(self.goal),
             "formation": f.name, "robots": f.robots, "spacing": f.spacing, "sensing_range": f.sensing_range,
             "offsets": [list(o) for o in f.offsets],
-        }
+        } | self._reshape_dict()
+
+    def _reshape_dict(self) -> dict:
+        # only with a library (or its settings changed), so a fixed formation's dict keeps its keys
+        if not self.reshape and self.reshape_reach == 1 and self.reshape_cost == 0.0:
+            return {}
+        return {"reshape": [{"formation": g.name, "offsets": [list(o) for o in g.offsets]} for g in self.reshape],
+                "reshape_reach": self.reshape_reach, "reshape_cost": self.reshape_cost}
 
     @classmethod
     def from_dict(cls, data: dict) -> PlanSettings:
         """Inverse of :meth:`to_dict` (other keys, such as ``map``, are ignored)."""
         form = Formation.from_dict({k: data[k] for k in ("offsets", "spacing", "sensing_range", "rotation_step")}
                                    | {"name": data.get("formation", "custom")})
-        return cls(formation=form, **{k: data[k] for k in ("team", "path", "model", "start", "goal", "connectivity")
-                                      if k in data})
+        lib = data.get("reshape") or ()
+        if not isinstance(lib, (list, tuple)) or not all(isinstance(g, dict) and "offsets" in g for g in lib):
+            raise SettingsError(f"settings: reshape must be a list of {{formation, offsets}} tables, got {lib!r}")
+        shapes = tuple(Formation.from_dict({"offsets": g["offsets"], "spacing": form.spacing,
+                                            "sensing_range": form.sensing_range, "rotation_step": form.rotation_step,
+                                            "name": g.get("formation", "custom")}) for g in lib)
+        return cls(formation=form, reshape=shapes,
+                   **{k: data[k] for k in ("team", "path", "model", "start", "goal", "connectivity", "reshape_reach",
+                                           "reshape_cost") if k in data})
 
 
 def _quiet_formation(spec) -> Formation:

@@ -6,6 +6,11 @@ lattice is ``L`` layers of ``H x W`` anchor positions with a validity mask, and
 a short table of *move types* (translation or pivot rotation), each the same
 at every anchor position.  Internally layers are numbered ``0..L-1`` in the
 order of their rotation indices; ``Lattice.rotation[l]`` maps back.
+
+With a library of shapes (DESIGN.md section 5.4) the lattice is the union of every
+shape's kept layers, shape 0 (the formation) first: ``Lattice.shape_of[l]`` is the
+shape of layer ``l`` and ``Lattice.rotation[l]`` its rotation index within that
+shape; *reshape moves* join layers of different shapes, move types like rotations.
 """
 
 from __future__ import annotations
@@ -23,9 +28,11 @@ from .geometry import sweep_cells
 from .maps import ThreatMap
 
 __all__ = ["Move", "MoveTable", "LatticeSize", "Lattice", "build_lattice", "lattice_size", "move_table", "legal_into",
-           "shifted", "pad_grid"]
+           "shifted", "pad_grid", "library_layers"]
 
 _STEPS8 = ((-1, 0), (0, 1), (1, 0), (0, -1), (-1, 1), (1, 1), (1, -1), (-1, -1))
+#: the eight knight moves of connectivity 16 (DESIGN.md section 5.5), after the eight unit steps
+_KNIGHTS = ((-2, 1), (-1, 2), (1, 2), (2, 1), (2, -1), (1, -2), (-1, -2), (-2, -1))
 
 
 @dataclass(frozen=True)
@@ -34,7 +41,8 @@ class Move:
 
     ``segments[i] = (a, b)`` are robot ``i``'s start and end cells relative to the
     *source* anchor.  ``pivot`` is the robot that keeps its cell in a rotation
-    (``None`` for translations).
+    (``None`` for translations and reshape moves).  ``reshape``: the move changes
+    the shape (its layers belong to different shapes of a library).
     """
 
     src: int
@@ -43,6 +51,7 @@ class Move:
     dc: int
     pivot: int | None
     segments: tuple[tuple[tuple[int, int], tuple[int, int]], ...]
+    reshape: bool = False
 
 
 class MoveTable(NamedTuple):
@@ -76,6 +85,20 @@ class Lattice:
     pad: int  # how far any stencil reaches from the anchor
     tables: tuple  # the moves as arrays, for compiled code (see move_table)
     travel: np.ndarray  # (M,) robots' total travel in each move
+    #: the shape of each layer (0 = the formation, i = the library's i-th shape); all 0 without a library
+    shape_of: tuple[int, ...] = ()
+    #: (M,) what each move adds to its -ln team value (the reshape cost on reshape moves); None without a library
+    move_cost: np.ndarray | None = None
+
+    @property
+    def has_reshape(self) -> bool:
+        """The lattice holds several shapes (a library; it may still have no reshape move)."""
+        return self.move_cost is not None
+
+    @property
+    def costed_moves(self) -> int:
+        """How many move types add a cost of their own to the ``-ln`` team value (reshape moves, ``c > 0``)."""
+        return 0 if self.move_cost is None else int(np.count_nonzero(self.move_cost))
 
     def move_arrays(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """``(dst, dr, dc)`` of every move, as the search kernel reads them."""
@@ -169,7 +192,7 @@ def pad_grid(a: np.ndarray, pad: int, value) -> np.ndarray:
 
 
 def _steps(connectivity: int) -> tuple[tuple[int, int], ...]:
-    return _STEPS8[:4] if connectivity == 4 else _STEPS8
+    return _STEPS8[:4] if connectivity == 4 else _STEPS8 if connectivity == 8 else _STEPS8 + _KNIGHTS
 
 
 def _rotations(layers: tuple[Offsets, ...], l: int):
@@ -191,6 +214,56 @@ def _rotations(layers: tuple[Offsets, ...], l: int):
             yield nb, i, dr, dc
 
 
+def _reshape_shifts(here: Offsets, there: Offsets, reach: int):
+    """Anchor shifts ``(dr, dc)`` of every reshape move from layer ``here`` to layer ``there``.
+
+    Robot ``i`` goes from ``off_i`` to ``shift + off'_i``: every robot moves at most ``reach``
+    cells (Chebyshev) when ``off_i - off'_i - reach <= shift <= off_i - off'_i + reach`` on
+    both axes for all ``i``, a rectangle of shifts (empty when the shapes differ too much).
+    """
+    d = np.asarray(here, dtype=np.int64).reshape(-1, 2) - np.asarray(there, dtype=np.int64).reshape(-1, 2)
+    lo, hi = d.max(axis=0) - reach, d.min(axis=0) + reach
+    for dr in range(int(lo[0]), int(hi[0]) + 1):
+        for dc in range(int(lo[1]), int(hi[1]) + 1):
+            yield dr, dc
+
+
+def _layer_moves(layers: tuple[Offsets, ...], l: int, shapes: tuple[int, ...] | None, reach: int):
+    """``(target layer, pivot, dr, dc, reshape)`` of each move out of layer ``l`` besides translations.
+
+    Rotations go to the next kept layer of the same shape either way round; with ``shapes``
+    (the shape of each layer), reshape moves go to every layer of every other shape.
+    """
+    if shapes is None:
+        for nb, i, dr, dc in _rotations(layers, l):
+            yield nb, i, dr, dc, False
+        return
+    members = [m for m in range(len(layers)) if shapes[m] == shapes[l]]
+    for nb, i, dr, dc in _rotations(tuple(layers[m] for m in members), members.index(l)):
+        yield members[nb], i, dr, dc, False
+    for m in range(len(layers)):
+        if shapes[m] != shapes[l]:
+            for dr, dc in _reshape_shifts(layers[l], layers[m], reach):
+                yield m, None, dr, dc, True
+
+
+def library_layers(formation: Formation, reshape=()) -> tuple[tuple[Offsets, ...], tuple[int, ...], tuple[int, ...]]:
+    """The union lattice's layers: ``(offsets, shape, rotation index)`` of each, shape 0 (``formation``) first.
+
+    >>> from sraf.model.formation import make_formation
+    >>> offs, shapes, rot = library_layers(make_formation("column"), (make_formation("line"),))
+    >>> shapes, rot, offs[1]
+    ((0, 1), (0, 0), ((0, 0), (0, -1), (0, 1)))
+    """
+    offs, shapes, rot = [], [], []
+    for s, f in enumerate((formation, *reshape)):
+        for j in f.order:
+            offs.append(f.layers[j])
+            shapes.append(s)
+            rot.append(j)
+    return tuple(offs), tuple(shapes), tuple(rot)
+
+
 class LatticeSize(NamedTuple):
     """What a formation's lattice will hold, known before it is built (see :func:`lattice_size`)."""
 
@@ -200,30 +273,36 @@ class LatticeSize(NamedTuple):
     moves: int  # move types over all layers
     pad: int  # how far any move's cells reach from the anchor (as MoveTable.pad)
     displacements: int  # distinct robot displacements of the moves (an upper bound for huge teams)
+    reshape_moves: int = 0  # reshape moves over all layers (0 without a library of shapes)
+    costed_moves: int = 0  # moves with a cost of their own (the reshape moves when reshape_cost > 0)
 
 
 @lru_cache(maxsize=64)
-def lattice_size(layers: tuple[Offsets, ...], connectivity: int) -> LatticeSize:
+def lattice_size(layers: tuple[Offsets, ...], connectivity: int, shapes: tuple[int, ...] | None = None,
+                 reach: int = 1, reshape_cost: float = 0.0) -> LatticeSize:
     """The counts of :func:`move_table` without building it: linear in layers x robots.
 
     A rotating team of ``k`` robots has about ``2 k`` rotations per layer, each listing ``k``
     segments, so the table itself grows as ``k`` squared: this is what says so first.
+    ``shapes`` and ``reach`` as in :func:`move_table`; ``reshape_cost`` as in :func:`build_lattice`.
 
     >>> lattice_size(((((0, 0), (1, 0), (2, 0))),), 8)
-    LatticeSize(layers=1, robots=3, moves_per_layer=8, moves=8, pad=3, displacements=8)
+    LatticeSize(layers=1, robots=3, moves_per_layer=8, moves=8, pad=3, displacements=8, reshape_moves=0, costed_moves=0)
     """
     steps = _steps(connectivity)
-    counts, pad, disp, exact = [], 1, set(steps), True
+    step_reach = max(max(abs(a), abs(b)) for a, b in steps)
+    counts, pad, disp, exact, n_reshape = [], 1, set(steps), True, 0
     arrays = [np.asarray(o, dtype=np.int64).reshape(-1, 2) for o in layers]
     for l, here in enumerate(layers):
-        rot = list(_rotations(layers, l))
+        rot = [(nb, i, dr, dc) for nb, i, dr, dc, _ in _layer_moves(layers, l, shapes, reach)]
+        n_reshape += sum(1 for nb, *_ in rot if shapes is not None and shapes[nb] != shapes[l])
         counts.append(len(steps) + len(rot))
-        pad = max(pad, int(np.abs(arrays[l]).max()) + 1)  # a translated robot reaches one cell further
-        for nb in {nb for nb, *_ in rot}:  # rotated robots end at shift + their offset in the other layer
+        pad = max(pad, int(np.abs(arrays[l]).max()) + step_reach)  # a translated robot reaches a step further
+        for nb in {nb for nb, *_ in rot}:  # moved robots end at shift + their offset in the other layer
             shift = np.array([(dr, dc) for n, _, dr, dc in rot if n == nb], dtype=np.int64)
             there = arrays[nb]
-            reach = np.maximum(np.abs(shift.max(axis=0) + there.max(axis=0)), np.abs(shift.min(axis=0) + there.min(axis=0)))
-            pad = max(pad, int(np.abs(shift).max()), int(reach.max()))
+            far = np.maximum(np.abs(shift.max(axis=0) + there.max(axis=0)), np.abs(shift.min(axis=0) + there.min(axis=0)))
+            pad = max(pad, int(np.abs(shift).max()), int(far.max()))
         if exact and len(rot) * len(here) <= 1_000_000:
             for nb, _, dr, dc in rot:
                 disp.update((dr + b[0] - a[0], dc + b[1] - a[1]) for a, b in zip(here, layers[nb]))
@@ -233,15 +312,22 @@ def lattice_size(layers: tuple[Offsets, ...], connectivity: int) -> LatticeSize:
     k = len(layers[0])
     if not exact:  # bounded by the segments listed and by the square the moves reach
         disp = range(min(n_moves * k, (4 * pad + 1) ** 2))
-    return LatticeSize(len(layers), k, max(counts), n_moves, pad, len(disp))
+    return LatticeSize(len(layers), k, max(counts), n_moves, pad, len(disp), n_reshape,
+                       n_reshape if reshape_cost > 0 else 0)
 
 
 @lru_cache(maxsize=64)
-def move_table(layers: tuple[Offsets, ...], connectivity: int) -> MoveTable:
+def move_table(layers: tuple[Offsets, ...], connectivity: int, shapes: tuple[int, ...] | None = None,
+               reach: int = 1) -> MoveTable:
     """Move types of a formation's kept layers (in cyclic order), as a :class:`MoveTable`.
 
-    Translations: the 8 (or 4) unit steps inside a layer.  Rotations: to the next kept
-    layer either way round, through each pivot robot in turn (duplicates dropped).
+    Translations: the 8 (or 4) unit steps inside a layer, and with connectivity 16 the eight
+    knight moves.  Rotations: to the next kept layer either way round, through each pivot
+    robot in turn (duplicates dropped).  With ``shapes`` (the shape of each layer, for a
+    library of shapes), rotations stay within a shape, and reshape moves go from each layer
+    to every layer of every other shape, for every anchor shift where each robot (keeping
+    its index) moves at most ``reach`` cells (Chebyshev) to its slot: moves listed after
+    the layer's translations and rotations.
     ``pad`` is how far any move's cells reach from the anchor.  ``tables`` holds the moves
     as arrays for compiled code: ``(src, dst, dr, dc, sweep_start, sweep_cells)``, where
     ``sweep_cells[sweep_start[k]:sweep_start[k + 1]]`` are the cells (relative to the source
@@ -254,9 +340,9 @@ def move_table(layers: tuple[Offsets, ...], connectivity: int) -> MoveTable:
         for dr, dc in _steps(connectivity):
             segs = tuple(((r, c), (r + dr, c + dc)) for r, c in here)
             moves.append(Move(l, l, dr, dc, None, segs))
-        for nb, i, dr, dc in _rotations(layers, l):
+        for nb, i, dr, dc, reshape in _layer_moves(layers, l, shapes, reach):
             segs = tuple((a, (dr + b[0], dc + b[1])) for a, b in zip(here, layers[nb]))
-            moves.append(Move(l, nb, dr, dc, i, segs))
+            moves.append(Move(l, nb, dr, dc, i, segs, reshape))
     pad = 1
     for m in moves:
         pad = max(pad, abs(m.dr), abs(m.dc), *(abs(v) for a, b in m.segments for v in (*a, *b)))
@@ -275,11 +361,20 @@ def move_table(layers: tuple[Offsets, ...], connectivity: int) -> MoveTable:
     return MoveTable(tuple(moves), starts, pad, tables, travel)
 
 
-def build_lattice(tmap: ThreatMap, formation: Formation, connectivity: int = 8) -> Lattice:
-    """Valid poses and move types for ``formation`` on ``tmap`` (see :func:`move_table`)."""
-    rot = formation.order
-    layers = tuple(formation.layers[j] for j in rot)
-    moves, starts, pad, tables, travel = move_table(layers, connectivity)
+def build_lattice(tmap: ThreatMap, formation: Formation, connectivity: int = 8, reshape=(), reshape_reach: int = 1,
+                  reshape_cost: float = 0.0) -> Lattice:
+    """Valid poses and move types for ``formation`` on ``tmap`` (see :func:`move_table`).
+
+    ``reshape``: the library's other shapes (:class:`Formation` values of as many robots),
+    whose layers follow the formation's; each reshape move's ``-ln`` value gains
+    ``reshape_cost`` (``Lattice.move_cost``).
+    """
+    if reshape:
+        layers, shapes, rot = library_layers(formation, reshape)
+    else:
+        rot, shapes = formation.order, None
+        layers = tuple(formation.layers[j] for j in rot)
+    moves, starts, pad, tables, travel = move_table(layers, connectivity, shapes, reshape_reach)
     offs = np.array(layers, dtype=np.int64)
     free = tmap.free
     fp = pad_grid(free, pad, False)
@@ -289,4 +384,9 @@ def build_lattice(tmap: ThreatMap, formation: Formation, connectivity: int = 8) 
         inner[...] = True
         for dr, dc in layers[l]:
             inner &= shifted(fp, pad, dr, dc, free.shape)
-    return Lattice(tmap.shape, rot, offs, valid, fp, not free.all(), moves, starts, pad, tables, travel)
+    move_cost = None
+    if shapes is not None:
+        move_cost = np.array([float(reshape_cost) if m.reshape else 0.0 for m in moves])
+        move_cost.setflags(write=False)
+    return Lattice(tmap.shape, rot, offs, valid, fp, not free.all(), moves, starts, pad, tables, travel,
+                   shapes or (0,) * len(rot), move_cost)

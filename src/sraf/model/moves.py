@@ -84,9 +84,12 @@ class EdgeWeights:
 
     ``q`` is the move's index within layer ``l`` (``lat.moves[lat.layer_start[l] + q]``);
     :data:`ILLEGAL` where the move may not be taken or the layer has fewer moves.
+    ``start_cost`` (flat over poses), when given, is what a path starting at a pose counts
+    for it (the discrete model's start pose); ``None``: a start counts nothing.
     """
 
     cost: np.ndarray
+    start_cost: np.ndarray | None = None
 
     @property
     def dtype(self) -> np.dtype:
@@ -194,6 +197,13 @@ def pose_log_tsc(lat: Lattice, lns_padded: np.ndarray, team: str) -> np.ndarray:
     )
 
 
+def lat_size(lat: Lattice) -> LatticeSize:
+    """The counts of a built lattice that decide how a model stores its weights (as :func:`lattice_size` gives them)."""
+    n_reshape = sum(1 for m in lat.moves if m.reshape)
+    return LatticeSize(lat.n_layers, lat.offsets.shape[1], lat.moves_per_layer, len(lat.moves), lat.pad, 0,
+                       n_reshape, lat.costed_moves)
+
+
 def _discrete_weights(lat: Lattice, tmap: ThreatMap, team: str) -> NodeWeights:
     """Node weights of the discrete model (see :class:`NodeWeights`)."""
     lns = pad_grid(tmap.log_survivability(), lat.pad, 0.0)
@@ -204,6 +214,53 @@ def _discrete_weights(lat: Lattice, tmap: ThreatMap, team: str) -> NodeWeights:
         q = dtype.type(k - int(lat.layer_start[m.src]))
         bits[m.src] |= lat.legal(k).astype(dtype) << q
     return NodeWeights(node_cost.ravel(), bits.ravel())
+
+
+def _node_edges(size) -> bool:
+    """The discrete model needs a weight per move, not per pose entered, on a lattice of ``size``.
+
+    A library's reshape moves with a cost are worth more than the pose they enter; a library
+    with more moves a layer than the flags have bits is searched move by move too.  Neither
+    happens without a library: the node search is unchanged.
+    """
+    return size.costed_moves > 0 or (size.reshape_moves > 0 and size.moves_per_layer + 2 > 64)
+
+
+def _discrete_edge_weights(lat: Lattice, tmap: ThreatMap, team: str) -> EdgeWeights:
+    """The discrete model as edge weights: each move is worth the pose it enters plus its own cost."""
+    lns = pad_grid(tmap.log_survivability(), lat.pad, 0.0)
+    node_cost = np.negative(pose_log_tsc(lat, lns, team))
+    h, w = lat.shape
+    cost = np.full((lat.n_layers, h, w, lat.moves_per_layer), ILLEGAL, dtype=_edge_dtype(len(lat.moves), h, w))
+    _gather_nodes(node_cost, lat.move_cost, lat.layer_start, lat.pad, lat.valid_padded, lat.free_padded,
+                  lat.has_obstacles, lat.tables, cost)
+    return EdgeWeights(cost, node_cost.ravel())
+
+
+@njit(cache=True, nogil=True, error_model="numpy")
+def _gather_nodes(node_cost, move_cost, layer_start, pad, valid_padded, free_padded, sweeps, tables, cost):
+    """``cost[l, r, c, q] = node_cost[pose entered] + move_cost[k]`` for the ``q``-th move ``k`` of layer ``l``
+    where it is legal from ``(r, c)``, :data:`ILLEGAL` elsewhere."""
+    _, h, w, _ = cost.shape
+    dst, dr, dc = tables[1], tables[2], tables[3]
+    for l in range(layer_start.shape[0] - 1):
+        k0, k1 = layer_start[l], layer_start[l + 1]
+        ok = np.empty((h, w), dtype=np.bool_)
+        for k in range(k0, k1):
+            legal_into(ok, valid_padded, free_padded, pad, sweeps, tables, k)
+            d, a, b, extra = dst[k], dr[k], dc[k], move_cost[k]
+            for r in range(h):
+                for c in range(w):
+                    if ok[r, c]:
+                        cost[l, r, c, k - k0] = node_cost[d, r + a, c + b] + extra
+
+
+def _add_move_costs(lat: Lattice, cost: np.ndarray) -> None:
+    """Add each costed move's own cost to its legal weights (a plane per move type, not a loop over poses)."""
+    for k in np.flatnonzero(lat.move_cost):
+        l = lat.moves[k].src
+        plane = cost[l, :, :, k - int(lat.layer_start[l])]
+        plane[plane >= 0] += lat.move_cost[k]
 
 
 def _continuous_weights(lat: Lattice, tmap: ThreatMap, team: str) -> EdgeWeights:
@@ -229,6 +286,8 @@ def _continuous_weights(lat: Lattice, tmap: ThreatMap, team: str) -> EdgeWeights
     cost = np.full((lat.n_layers, h, w, lat.moves_per_layer), ILLEGAL, dtype=dtype)
     _gather(base, terms, lat.layer_start, p, team == "tsvi", lat.valid_padded, lat.free_padded, lat.has_obstacles,
             lat.tables, cost)
+    if lat.costed_moves:
+        _add_move_costs(lat, cost)
     return EdgeWeights(cost)
 
 
@@ -284,9 +343,18 @@ class Discrete(MoveModel):
     counts_start = True
 
     def weights(self, lat, tmap, team):
+        if lat.has_reshape and _node_edges(lat_size(lat)):
+            return _discrete_edge_weights(lat, tmap, team)
         return _discrete_weights(lat, tmap, team)
 
     def weights_size(self, size, shape):
+        if _node_edges(size):  # as the continuous model's, with the node costs besides
+            h, w = shape
+            dtype = np.dtype(_edge_dtype(size.moves, h, w))
+            poses = size.layers * h * w
+            cost = poses * size.moves_per_layer * dtype.itemsize
+            padded = (h + 2 * size.pad) * (w + 2 * size.pad) * 8 + 2 * h * w * 8
+            return WeightsSize(EdgeWeights, dtype, padded + 2 * poses * 8 + cost + h * w, cost + poses * 8, None)
         flags = _flags_dtype(size.moves_per_layer)  # checked first: it is the one limit of this model
         h, w = shape
         poses = size.layers * h * w

@@ -55,6 +55,12 @@ class PlanResult:
     step_log_survival : ndarray (steps, robots)
         Each robot's ``ln`` survivability at each step under the plan's move model: the
         poses visited (discrete, start included) or the moves made (continuous).  Read-only.
+        (A reshape cost is no harm: it lowers ``objective`` and ``pts_value``, not these.)
+    shapes : tuple of int
+        The shape of each pose: 0 = ``formation``, ``i`` = ``library[i - 1]``; all 0
+        without a library.  ``poses[n][0]`` is a rotation index of that shape.
+    library : tuple of Formation
+        The other shapes the team could change into (``reshape``), empty for a fixed formation.
     """
 
     objective: float
@@ -70,6 +76,18 @@ class PlanResult:
     settings: dict = field(compare=False)
     stats: dict = field(compare=False, default_factory=dict)
     step_log_survival: np.ndarray = field(compare=False, repr=False, default_factory=lambda: np.zeros((0, 0)))
+    shapes: tuple[int, ...] = ()
+    library: tuple[Formation, ...] = ()
+
+    @property
+    def reshape_steps(self) -> tuple[int, ...]:
+        """The steps ``n`` whose move (from pose ``n - 1`` to pose ``n``) changed the shape."""
+        return tuple(n for n in range(1, len(self.shapes)) if self.shapes[n] != self.shapes[n - 1])
+
+    def shape_layers(self, n: int) -> tuple[tuple[int, int], ...]:
+        """The offsets of the team at pose ``n`` (its shape's layer ``poses[n][0]``)."""
+        shape = self.shapes[n] if self.shapes else 0
+        return (self.formation, *self.library)[shape].layers[self.poses[n][0]]
 
     @property
     def steps(self) -> int:
@@ -105,7 +123,15 @@ class PlanResult:
             "settings": dict(self.settings),
             "step_log_survival": [[json_float(float(v)) for v in row] for row in self.step_log_survival],
             "stats": dict(self.stats),
-        }
+        } | self._library_dict()
+
+    def _library_dict(self) -> dict:
+        # only with a library of shapes: a fixed formation's --json keeps its bytes
+        if not self.library:
+            return {}
+        return {"shapes": list(self.shapes),
+                "reshape": [f.to_dict() | {"layers": {str(j): [list(o) for o in offs] for j, offs in f.layers.items()}}
+                            for f in self.library]}
 
 
 def _edge_mask(lat: Lattice, l: int, side: str) -> np.ndarray:
@@ -170,10 +196,15 @@ def evaluate_poses(lat: Lattice, tmap: ThreatMap, poses, *, team: str, path: str
     survivals, the per-step, per-robot logs and each robot's cell per pose.
     Raises ``ValueError`` if the path makes an illegal move.
     """
-    lat.path_moves(list(poses))
+    moves = lat.path_moves(list(poses))
     cells = lat.cells(poses)
-    rows = move_model(model).step_log_survival(tmap, cells)
+    mm = move_model(model)
+    rows = mm.step_log_survival(tmap, cells)
     step = team_log_value(rows, team)
+    if lat.costed_moves and moves:
+        # a reshape move's team value is multiplied by e^-c (its row: the pose it enters, or the move)
+        index = {id(m): k for k, m in enumerate(lat.moves)}
+        step[int(mm.counts_start):] -= lat.move_cost[[index[id(m)] for m in moves]]
     log_pts = float(step.sum())
     return {
         "log_objective": log_pts if path == "pts" or not len(step) else float(step.min()),
@@ -200,6 +231,9 @@ def plan(
     spacing: int | None = None,
     sensing_range: float | None = None,
     obstacles=None,
+    reshape=(),
+    reshape_reach: int = PlanSettings.reshape_reach,
+    reshape_cost: float = PlanSettings.reshape_cost,
 ) -> PlanResult:
     """Plan the path of maximal survivability for a formation across a threat map.
 
@@ -234,6 +268,15 @@ def plan(
         Formation spacing (default 1) and the control graph's sensing range (default: spacing).
     obstacles : array_like of bool, optional
         Cells no robot may occupy or sweep across.
+    reshape : list of str or offsets, optional
+        A library of other shapes for as many robots (``["line", "wedge"]``, offset lists,
+        Formations): the team starts in ``formation`` and may change into any kept layer of
+        any of them (and back), rotating with ``rotation_step`` in each.  The optimum over
+        the library is exact; ``res.shapes`` tells each pose's shape.
+    reshape_reach : int
+        How far (Chebyshev cells) each robot may move to its slot in a reshape move (>= 1).
+    reshape_cost : float
+        ``c >= 0``: each reshape move's team value is multiplied by ``e^-c``.
 
     Returns
     -------
@@ -261,7 +304,8 @@ def plan(
     start, goal = parse_end("start", start, tmap.shape), parse_end("goal", goal, tmap.shape)
     settings = PlanSettings.build(formation, robots=robots, spacing=spacing, sensing_range=sensing_range,
                                   rotation_step=rotation_step, start=start, goal=goal, team=team, path=path,
-                                  model=model, connectivity=connectivity)
+                                  model=model, connectivity=connectivity, reshape=reshape, reshape_reach=reshape_reach,
+                                  reshape_cost=reshape_cost)
     return run_plan(tmap, settings)
 
 
@@ -278,7 +322,8 @@ def run_plan(tmap: ThreatMap, settings: PlanSettings) -> PlanResult:
     try:
         # the first plan of a kind compiles its kernels: seconds that are not planning time
         with compiling.watch() as compile_weights:
-            lat = build_lattice(tmap, settings.formation, settings.connectivity)
+            lat = build_lattice(tmap, settings.formation, settings.connectivity, settings.reshape,
+                                settings.reshape_reach, settings.reshape_cost)
             src = _start_nodes(lat, tmap, start)
             goal_mask = _goal_mask(lat, tmap, goal)
             weights = move_model(settings.model).weights(lat, tmap, settings.team)
@@ -319,6 +364,8 @@ def run_plan(tmap: ThreatMap, settings: PlanSettings) -> PlanResult:
         settings=settings.to_dict() | {"map": tmap.name, "map_shape": list(tmap.shape)},
         stats=stats,
         step_log_survival=rows,
+        shapes=tuple(lat.shape_of[l] for l, _, _ in poses_internal),
+        library=settings.reshape,
     )
 
 
@@ -344,8 +391,9 @@ def _search(lat: Lattice, weights, src: np.ndarray, goal_mask: np.ndarray, path:
                                   node_cost[src], bottleneck, threshold, pred, lat.travel, _walked(lat, ties))
     elif isinstance(weights, EdgeWeights):
         def run(bottleneck, threshold):
-            return _interruptible(search_edges, lat.n_poses, weights.cost, dst, dr, dc, lat.layer_start, src, np.zeros(len(src)),
+            return _interruptible(search_edges, lat.n_poses, weights.cost, dst, dr, dc, lat.layer_start, src, src_cost,
                                   goal_mask, bottleneck, threshold, pred, lat.travel, _walked(lat, ties))
+        src_cost = np.zeros(len(src)) if weights.start_cost is None else weights.start_cost[src].astype(np.float64)
     else:
         raise TypeError(f"no search kernel for weights of type {type(weights).__name__}")
 
