@@ -277,6 +277,7 @@ def _log(s: float) -> float:
 class Move:
     target: tuple
     robot_logs: tuple  # per robot: discrete ln s(entered cell), continuous ln S_i
+    extra: float = 0.0  # added to the move's ln team value (a reshape move: -reshape_cost)
 
 
 @dataclass
@@ -318,8 +319,10 @@ class Lattice:
         j, r, c = pose
         out = set()
         steps = [(-1, 0), (1, 0), (0, -1), (0, 1)]
-        if self.connectivity == 8:
+        if self.connectivity in (8, 16):
             steps += [(-1, -1), (-1, 1), (1, -1), (1, 1)]
+        if self.connectivity == 16:  # knight moves (DESIGN.md 5.5)
+            steps += [(a, b) for a in (-2, -1, 1, 2) for b in (-2, -1, 1, 2) if abs(a) != abs(b)]
         for a, b in steps:
             out.add((j, r + a, c + b))
         for j2 in self.neighbour_layers(j):
@@ -486,7 +489,7 @@ def brute_force_lattice(lat: Lattice, start, goal, team, path):
     goals = lat.goal_poses(goal)
     if not starts or not goals:
         return None
-    wts = {p: [(m.target, tsc(m.robot_logs, team)) for m in lat.moves[p]] for p in lat.poses}
+    wts = {p: [(m.target, tsc(m.robot_logs, team) + m.extra) for m in lat.moves[p]] for p in lat.poses}
     if path == "pts":
         best = {p: None for p in lat.poses}
         for s in starts:
@@ -608,7 +611,7 @@ def networkx_model(
     G.add_nodes_from(lat.poses)
     for p in lat.poses:
         for m in lat.moves[p]:
-            lv = tsc(m.robot_logs, team)
+            lv = tsc(m.robot_logs, team) + m.extra
             G.add_edge(p, m.target, logv=lv, weight=-lv)
     for s in lat.start_poses(start):
         lv = _start_label(lat, s, team)
@@ -795,3 +798,157 @@ def assert_same_step_logs(got, want, robots: int, tol: float = 1e-12) -> None:
     assert np.array_equal(np.isneginf(got), np.isneginf(want)), (got, want)
     fin = np.isfinite(want)
     assert np.allclose(got[fin], want[fin], rtol=tol, atol=tol), (got, want)
+
+
+# ---------------------------------------------------------------------------
+# A library of shapes (DESIGN.md 5.4): poses (shape, j, r, c)
+# ---------------------------------------------------------------------------
+
+
+@dataclass
+class LibraryLattice(Lattice):
+    """The lattice of a team that may change shape, written from DESIGN.md 5.4 alone.
+
+    ``library[s]`` is shape ``s``'s kept layers ``{j: offsets}`` (shape 0 = the
+    formation).  A pose is ``(s, j, r, c)``.  Moves: translations and rotations
+    inside a shape as in section 1; a *reshape move* goes to any kept layer of
+    any other shape and any anchor such that every robot (same index) moves at
+    most ``reach`` cells (Chebyshev) -- found by trying every anchor near the
+    pose, not from a formula.  A reshape move's ln team value gains ``-cost``.
+    """
+
+    library: list = field(default_factory=list)
+    reach: int = 1
+    cost: float = 0.0
+
+    def cells(self, pose) -> list:
+        s, j, r, c = pose
+        return [(r + dr, c + dc) for dr, dc in self.library[s][j]]
+
+    def pose_is_valid(self, pose) -> bool:
+        s, j = pose[0], pose[1]
+        if not (0 <= s < len(self.library)) or j not in self.library[s]:
+            return False
+        return all(0 <= r < self.H and 0 <= c < self.W and self.free[r][c] for r, c in self.cells(pose))
+
+    def candidate_targets(self, pose) -> set:
+        s, j, r, c = pose
+        one = Lattice(self.H, self.W, self.logs, self.free, self.library[s], self.connectivity, self.model)
+        out = {(s, *t) for t in one.candidate_targets((j, r, c))}
+        here = self.cells(pose)
+        span = self.reach + 2 * max(max(abs(a), abs(b)) for lays in self.library for lay in lays.values()
+                                    for a, b in lay)
+        for s2, lays in enumerate(self.library):
+            if s2 == s:
+                continue
+            for j2 in lays:
+                for r2 in range(r - span, r + span + 1):
+                    for c2 in range(c - span, c + span + 1):
+                        there = self.cells((s2, j2, r2, c2))
+                        if all(max(abs(a[0] - b[0]), abs(a[1] - b[1])) <= self.reach for a, b in zip(here, there)):
+                            out.add((s2, j2, r2, c2))
+        out.discard(pose)
+        return out
+
+    def build(self) -> LibraryLattice:
+        reach = max(max(abs(a), abs(b)) for lays in self.library for lay in lays.values() for a, b in lay)
+        for s, lays in enumerate(self.library):
+            for j in sorted(lays):
+                for r in range(-reach, self.H + reach):
+                    for c in range(-reach, self.W + reach):
+                        if self.pose_is_valid((s, j, r, c)):
+                            self.poses.append((s, j, r, c))
+        self.valid = set(self.poses)
+        for p in self.poses:
+            ms = []
+            for t in sorted(self.candidate_targets(p)):
+                if self.move_is_legal(p, t):
+                    ms.append(Move(t, self.move_robot_logs(p, t), -self.cost if t[0] != p[0] else 0.0))
+            self.moves[p] = ms
+        return self
+
+    def start_poses(self, start) -> list:
+        if isinstance(start, str):
+            return [p for p in self.poses if p[:2] == (0, 0) and self.on_side(p, start)]
+        p = (0, 0, int(start[0]), int(start[1]))
+        return [p] if p in self.valid else []
+
+    def goal_poses(self, goal) -> list:
+        if isinstance(goal, str):
+            return [p for p in self.poses if self.on_side(p, goal)]
+        return [p for p in self.poses if (p[2], p[3]) == (int(goal[0]), int(goal[1]))]
+
+
+_LIBRARY_CACHE: dict = {}
+
+
+def library_lattice(harm, obstacles, shapes, *, model, rotation_step, connectivity, reach=1, cost=0.0,
+                    sensing_range=None) -> LibraryLattice:
+    """The reference lattice of a library: ``shapes`` = offsets of each shape, the formation first."""
+    harm, obst = _prep_map(harm, obstacles)
+    library = [layers(o, rotation_step, sensing_range) for o in shapes]
+    key = (harm.shape, harm.tobytes(), obst.tobytes(), repr(library), connectivity, model, reach, cost)
+    lat = _LIBRARY_CACHE.get(key)
+    if lat is None:
+        H, W = harm.shape
+        logs = [[_log(1.0 - float(harm[r, c])) for c in range(W)] for r in range(H)]
+        free = [[not bool(obst[r, c]) for c in range(W)] for r in range(H)]
+        lat = LibraryLattice(H, W, logs, free, library[0], connectivity, model, library=library, reach=reach,
+                             cost=cost).build()
+        _LIBRARY_CACHE[key] = lat
+    return lat
+
+
+def evaluate_library(lat: LibraryLattice, poses, *, team, path) -> Evaluation:
+    """Recompute a library path's values from its poses ``(s, j, r, c)``, asserting every move is legal.
+
+    The objective and pts value count each reshape move's ``-cost``; the robots'
+    survivals (and the team's, their product) do not: a cost is not a harm.
+    """
+    poses = [tuple(int(x) for x in p) for p in poses]
+    for p in poses:
+        assert lat.pose_is_valid(p), f"invalid pose {p}"
+    values, extra = [], []
+    if lat.model == "discrete":
+        values.append(lat.pose_robot_logs(poses[0]))
+        extra.append(0.0)
+    for a, b in zip(poses, poses[1:]):
+        assert lat.move_is_legal(a, b), f"illegal move {a} -> {b}"
+        values.append(lat.move_robot_logs(a, b))
+        extra.append(-lat.cost if a[0] != b[0] else 0.0)
+    step_tsc = [tsc(v, team) + e for v, e in zip(values, extra)]
+    log_pts = _lsum(step_tsc)
+    log_obj = log_pts if path == "pts" else (min(step_tsc) if step_tsc else 0.0)
+    k = len(lat.cells(poses[0]))
+    log_robot = [_lsum(v[i] for v in values) for i in range(k)]
+    return Evaluation(log_obj, log_pts, _lsum(log_robot), log_robot, values)
+
+
+def exhaustive_best(lat: Lattice, start, goal, team, path):
+    """Best objective over every simple path from a start pose to a goal pose (tiny lattices only); None if none.
+
+    With every move's ln value <= 0 a cycle never helps (``pts`` adds, ``pmm``
+    takes a minimum), so the best walk is a simple path.
+    """
+    G = nx.DiGraph()
+    for p in lat.poses:
+        for m in lat.moves[p]:
+            G.add_edge(p, m.target, logv=tsc(m.robot_logs, team) + m.extra)
+    goals = set(lat.goal_poses(goal))
+    best = None
+    for s in lat.start_poses(start):
+        first = _start_label(lat, s, team)
+        if s in goals:
+            best = first if best is None or first > best else best
+        if s not in G:
+            continue
+        for g in goals:
+            if g == s or g not in G:
+                continue
+            for route in nx.all_simple_paths(G, s, g):
+                vals = [G.edges[a, b]["logv"] for a, b in zip(route, route[1:])]
+                if lat.model == "discrete":
+                    vals = [first] + vals
+                v = _lsum(vals) if path == "pts" else min(vals)
+                best = v if best is None or v > best else best
+    return best
