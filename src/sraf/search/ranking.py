@@ -17,7 +17,7 @@ from ..errors import NoPathError, SettingsError, SrafError
 from ..model.formation import Formation, make_formation
 from ..model.maps import as_threat_map
 from ..numbers import json_float
-from ..settings import PlanSettings, candidate_formations
+from ..settings import PlanSettings, candidate_formations, parse_reshape
 from .planner import PlanResult, run_plan
 
 __all__ = ["Row", "Comparison", "Choice", "SORT_KEYS", "compare", "candidates", "choose"]
@@ -107,7 +107,8 @@ def compare(tmap, candidates: Iterable[PlanSettings], *, sort: str | None = None
     entries = []
     for n, s in enumerate(candidates):
         f = s.formation
-        head = dict(formation=f.name, robots=f.robots, rotation_step=f.rotation_step, team=s.team, path=s.path,
+        # a library of shapes is one candidate, named by its shapes (its first is where it starts)
+        head = dict(formation="+".join([f.name] + [g.name for g in s.reshape]), robots=f.robots, rotation_step=f.rotation_step, team=s.team, path=s.path,
                     model=s.model)
         try:
             res = run_plan(tmap, s)
@@ -118,7 +119,8 @@ def compare(tmap, candidates: Iterable[PlanSettings], *, sort: str | None = None
         else:
             row = Row(**head, objective=res.objective, log_objective=res.log_objective,
                       team_survival=res.team_survival, log_team_survival=res.log_team_survival,
-                      expected_survivors=res.expected_survivors, steps=res.steps, layers=len(f.layers), error=None)
+                      expected_survivors=res.expected_survivors, steps=res.steps,
+                      layers=len(f.layers) + sum(len(g.layers) for g in s.reshape), error=None)
             entries.append(((True, _log_key(res, sort), res.log_pts_value, -res.steps, -n), row, res))
         if on_progress is not None:
             on_progress()
@@ -130,13 +132,17 @@ def compare(tmap, candidates: Iterable[PlanSettings], *, sort: str | None = None
 
 def candidates(base: PlanSettings, formations=None, *, robots: int | None = None, spacing: int | None = None,
                sensing_range: float | None = None, rotation_steps=None, teams=None, paths=None,
-               models=None) -> list[PlanSettings]:
+               models=None, reshape=None) -> list[PlanSettings]:
     """Every combination of the lists given, on top of ``base`` (a list left out keeps ``base``'s value).
 
     ``formations`` are names (``"all"``: every built-in for ``robots``), offsets or
     :class:`~sraf.model.formation.Formation` values; names and offsets are built with
     ``robots`` (names only), ``spacing`` and ``sensing_range``; each formation x rotation step is
     built once (so dropped rotation layers are warned about once, not once per criterion).
+
+    ``reshape`` (default ``base.reshape``): a library of shapes is one more candidate per
+    rotation step and criteria, starting in the first formation and changing into the
+    library's shapes (with ``base``'s reach and cost); every formation is also a fixed candidate.
     """
     forms = [base.formation] if formations is None else candidate_formations(formations, robots)
     teams, paths, models = teams or [base.team], paths or [base.path], models or [base.model]
@@ -148,6 +154,14 @@ def candidates(base: PlanSettings, formations=None, *, robots: int | None = None
     for form, team, path, model in itertools.product(built, teams, paths, models):
         out.append(PlanSettings(formation=form, team=team, path=path, model=model, start=base.start,
                                 goal=base.goal, connectivity=base.connectivity))
+    library = base.reshape if reshape is None else reshape
+    if library:
+        n_steps = len(built) // len(forms)
+        for first, team, path, model in itertools.product(built[:n_steps], teams, paths, models):
+            out.append(PlanSettings(formation=first, team=team, path=path, model=model, start=base.start,
+                                    goal=base.goal, connectivity=base.connectivity,
+                                    reshape=parse_reshape("reshape", library, first),
+                                    reshape_reach=base.reshape_reach, reshape_cost=base.reshape_cost))
     return out
 
 
@@ -166,7 +180,9 @@ def choose(harm, formations=None, *, robots: int | None = None, rotation_steps=N
         ``rotation_step``, else each Formation's own, else 0).
     **settings
         The other settings of :func:`sraf.plan` (``team``, ``path``, ``model``,
-        ``start``, ``goal``, ``connectivity``, ``rotation_step``).
+        ``start``, ``goal``, ``connectivity``, ``rotation_step``).  With ``reshape``
+        (and ``reshape_reach``, ``reshape_cost``), the library is one more candidate
+        starting in the first formation, compared with every fixed formation.
 
     Examples
     --------
@@ -178,9 +194,10 @@ def choose(harm, formations=None, *, robots: int | None = None, rotation_steps=N
     if rotation_steps is None and settings.get("rotation_step") is not None:
         rotation_steps = [settings["rotation_step"]]
     settings.pop("rotation_step", None)
+    library = settings.pop("reshape", None) or ()  # built for each candidate's team, not the default one
     base = PlanSettings.build(**{k: v for k, v in settings.items()})
     cands = candidates(base, "all" if formations is None else formations, robots=robots, spacing=spacing,
-                       sensing_range=sensing_range, rotation_steps=rotation_steps)
+                       sensing_range=sensing_range, rotation_steps=rotation_steps, reshape=library)
     tmap = as_threat_map(harm, obstacles)
     cmp = compare(tmap, cands)
     return Choice(cmp.best, cmp.rows)
