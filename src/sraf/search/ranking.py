@@ -108,7 +108,8 @@ def compare(tmap, candidates: Iterable[PlanSettings], *, sort: str | None = None
     for n, s in enumerate(candidates):
         f = s.formation
         # a library of shapes is one candidate, named by its shapes (its first is where it starts)
-        head = dict(formation="+".join([f.name] + [g.name for g in s.reshape]), robots=f.robots, rotation_step=f.rotation_step, team=s.team, path=s.path,
+        head = dict(formation="+".join([f.name] + [g.name for g in s.reshape]), robots=f.robots,
+                    rotation_step=f.rotation_step, team=s.team, path=s.path,
                     model=s.model)
         try:
             res = run_plan(tmap, s)
