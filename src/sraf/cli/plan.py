@@ -116,7 +116,14 @@ def add_plan_arguments(p, *, lists: bool = False) -> None:
                         f"{f.rotation_step}; {','.join(map(str, CHOICE_ROTATION_STEPS))} when choosing among "
                         "formations)")
     p.add_argument("--connectivity", type=int, choices=CONNECTIVITIES, default=d.connectivity, action=_Given,
-                   help=f"moves per step: 4 (no diagonals) or 8 (default {d.connectivity})")
+                   help=f"moves per step: 4 (no diagonals), 8, or 16 (and the knight moves) (default {d.connectivity})")
+    p.add_argument("--reshape", default=None, metavar="SHAPE[,SHAPE...]", action=_Given,
+                   help="a library of shapes the team may change into on the way: names (line,wedge) for as many "
+                        "robots, or one shape's offsets 'r,c;r,c;...' (default: none, a fixed formation)")
+    p.add_argument("--reshape-reach", default=d.reshape_reach, metavar="CELLS", action=_Given,
+                   help=f"how far each robot may move in a reshape move (default {d.reshape_reach})")
+    p.add_argument("--reshape-cost", default=d.reshape_cost, metavar="C", action=_Given,
+                   help=f"a reshape move's team value is multiplied by e^-C (default {d.reshape_cost:g})")
     p.add_argument("--team", default=d.team, action=_Given,
                    help=f"{_choices(TEAM_CRITERIA)}{many} (default {d.team})")
     p.add_argument("--path", default=d.path, action=_Given,
@@ -166,7 +173,7 @@ def _toml_path(value: str) -> str:
 
 #: planning flags (argparse dest) that set the Scenario field of the same name; errors name the flag
 _FLAG_FIELDS = ("robots", "spacing", "sensing_range", "rotation_step", "connectivity", "team", "path", "model",
-                "start", "goal")
+                "start", "goal", "reshape", "reshape_reach", "reshape_cost")
 
 
 def _is_choice(spec: str) -> bool:
@@ -272,6 +279,10 @@ def format_plan(res: PlanResult, choice: Choice | None = None) -> str:
     lines.append(f"map         {s['map']} ({s['map_shape'][0]}x{s['map_shape'][1]})")
     lines.append(f"formation   {f.name}, {f.robots} robots, offsets {list(f.offsets)}, "
                  f"rotation step {f.rotation_step} ({len(f.layers)} layer(s))")
+    if res.library:
+        lines.append("reshape     " + ", ".join(f"{g.name} {list(g.offsets)}" for g in res.library)
+                     + f" (reach {s['reshape_reach']}, cost {s['reshape_cost']:g}); "
+                     f"{len(res.reshape_steps)} reshape move(s) at step(s) {list(res.reshape_steps)}")
     lines.append(f"criteria    team {s['team']}, path {s['path']}, model {s['model']}, "
                  f"{s['connectivity']}-connected")
     lines.append(f"start/goal  {s['start']} -> {s['goal']}")
@@ -284,5 +295,9 @@ def format_plan(res: PlanResult, choice: Choice | None = None) -> str:
     lines.append(f"steps       {res.steps}  ({res.stats['valid_poses']} valid poses, "
                  f"{res.stats['seconds_total']:.3f} s" + (f"; {res.stats['seconds_compile']:.1f} s compiling, first run only"
                                                  if res.stats.get("seconds_compile") else "") + ")")
-    lines.append("poses (layer j, row, col): " + " ".join(f"({j},{r},{c})" for j, r, c in res.poses))
+    if res.library:
+        lines.append("poses (shape, layer j, row, col): " + " ".join(f"({k},{j},{r},{c})" for k, (j, r, c)
+                                                                     in zip(res.shapes, res.poses)))
+    else:
+        lines.append("poses (layer j, row, col): " + " ".join(f"({j},{r},{c})" for j, r, c in res.poses))
     return "\n".join(lines) + "\n"

@@ -27,6 +27,9 @@ format is described in ``docs/scenarios.md``::
     name = "column"                  # or: offsets = [[0, 0], [1, 0]]  or: candidates = ["column", "line"]
     robots = 3
     rotation_step = 90               # or a list, [0, 90], to choose among them
+    reshape = ["line", "wedge"]      # optional: shapes the team may change into (DESIGN.md 5.4)
+    reshape_reach = 1
+    reshape_cost = 0.0
 
     [criteria]
     team = "tspr"
@@ -50,7 +53,7 @@ from ...model.formation import DEFAULT_FORMATION, Formation, make_formation
 from ...model.maps import Threat, ThreatMap
 from ...search.planner import PlanResult, run_plan
 from ...search.ranking import Choice, candidates, compare
-from ...settings import PlanSettings, candidate_formations, end_to_json
+from ...settings import PlanSettings, candidate_formations, end_to_json, parse_reshape
 from ..files import atomic_write
 from .fields import (
     FIELDS,
@@ -125,6 +128,10 @@ class Scenario:
     spacing: int = _DEFAULT.formation.spacing
     sensing_range: float | None = None
     rotation_step: int | tuple[int, ...] = _DEFAULT.formation.rotation_step
+    #: a library of other shapes (names, offsets or Formations), built with the team's robots and spacing
+    reshape: tuple = ()
+    reshape_reach: int = _DEFAULT.reshape_reach
+    reshape_cost: float = _DEFAULT.reshape_cost
     team: str = _DEFAULT.team
     path: str = _DEFAULT.path
     model: str = _DEFAULT.model
@@ -213,9 +220,14 @@ class Scenario:
                  else labels.get("candidates", f"{src}: formation.candidates"))
         for spec in self._formation_specs():
             try:
-                self._team(spec)
+                team = self._team(spec)
             except SrafError as exc:
                 raise ScenarioError(f"{where} {_shown(spec)!r}: {exc}") from None
+            if self.reshape:  # every shape of the library must fit the team (its robots, connected)
+                try:
+                    parse_reshape(labels.get("reshape", f"{src}: formation.reshape"), self.reshape, team)
+                except SrafError as exc:
+                    raise ScenarioError(str(exc)) from None
 
     @property
     def has_map(self) -> bool:
@@ -266,6 +278,11 @@ class Scenario:
             if self.sensing_range is not None:
                 form["sensing_range"] = self.sensing_range
         form["rotation_step"] = list(self.rotation_step) if isinstance(self.rotation_step, tuple) else self.rotation_step
+        if self.reshape:
+            form["reshape"] = [_shape_to_toml(x) for x in self.reshape]
+        if self.reshape or self.reshape_reach != _DEFAULT.reshape_reach or self.reshape_cost != _DEFAULT.reshape_cost:
+            form["reshape_reach"] = self.reshape_reach
+            form["reshape_cost"] = self.reshape_cost
         out["formation"] = form
         out["criteria"] = {"team": self.team, "path": self.path, "model": self.model}
         out["plan"] = {"start": end_to_json(self.start), "goal": end_to_json(self.goal),
@@ -308,7 +325,9 @@ class Scenario:
 
     def _settings(self, formation: Formation) -> PlanSettings:
         return PlanSettings(formation=formation, team=self.team, path=self.path, model=self.model,
-                            start=self.start, goal=self.goal, connectivity=self.connectivity)
+                            start=self.start, goal=self.goal, connectivity=self.connectivity,
+                            reshape=parse_reshape("reshape", self.reshape, formation), reshape_reach=self.reshape_reach,
+                            reshape_cost=self.reshape_cost)
 
     def candidate_settings(self, *, rotation_steps=None, teams=None, paths=None, models=None) -> list[PlanSettings]:
         """Every candidate's settings: the formations x rotation steps the scenario names.
@@ -325,6 +344,7 @@ class Scenario:
     def poses_estimate(self, shape) -> int:
         """Roughly how many poses the lattice (or all the candidates' lattices) hold on a map of ``shape``."""
         layers = sum((1 if s == 0 else 360 // s) for s in self.rotation_steps) * len(self._formation_specs())
+        layers *= 1 + len(self.reshape)  # a library's union lattice holds every shape's layers
         return int(layers * shape[0] * shape[1])
 
     def solve(self, tmap: ThreatMap | None = None) -> tuple[PlanResult, Choice | None]:
@@ -334,6 +354,14 @@ class Scenario:
             return run_plan(tmap, self.plan_settings()), None
         cmp = compare(tmap, self.candidate_settings())
         return cmp.best, Choice(cmp.best, cmp.rows)
+
+
+def _shape_to_toml(spec):
+    """One shape of a library as TOML: a name, offsets, or the name / offsets that rebuild a Formation."""
+    if isinstance(spec, Formation):
+        table = formation_table(spec)
+        return table.get("name", table.get("offsets"))
+    return spec if isinstance(spec, str) else [list(o) for o in spec]
 
 
 def _candidates_to_toml(spec):

@@ -28,6 +28,8 @@ from ...settings import (
     parse_offsets,
     parse_path,
     parse_positive,
+    parse_reshape_cost,
+    parse_reshape_reach,
     parse_rotation_step,
     parse_rotation_steps,
 )
@@ -48,7 +50,8 @@ SECTIONS = {
     "description": None,
     "map": ("file", "generator", "seed", "size", "shape", "obstacles"),
     "threats": ("position", "range", "profile", "p_exist", "p_harm"),
-    "formation": ("name", "offsets", "candidates", "robots", "spacing", "sensing_range", "rotation_step"),
+    "formation": ("name", "offsets", "candidates", "robots", "spacing", "sensing_range", "rotation_step", "reshape",
+                  "reshape_reach", "reshape_cost"),
     "criteria": ("team", "path", "model"),
     "plan": ("start", "goal", "connectivity"),
 }
@@ -202,6 +205,17 @@ def _candidates(label, v):
     return _setting(parse_candidates)(label, v)
 
 
+def _shapes(label, v) -> tuple:
+    """A library of shapes: ``["line", [[0, 0], [1, 0], [1, 1]]]`` or ``"line,wedge"`` (built with the team later)."""
+    if isinstance(v, str):
+        v = [v] if any(ch.isdigit() for ch in v) else [x.strip() for x in v.split(",") if x.strip()]
+    if isinstance(v, Formation):
+        v = [v]
+    if not isinstance(v, (list, tuple)):
+        raise _fail(label, f"must be a list of shapes (names or offsets), got {v!r}")
+    return tuple(_setting(parse_formation)(f"{label}[{i}]", x) for i, x in enumerate(v))
+
+
 def _rotation(label, v) -> int | tuple[int, ...]:
     """One rotation step, or a list of them to choose among (a list of one is still a choice)."""
     if isinstance(v, (list, tuple)):
@@ -246,6 +260,9 @@ FIELDS = {
     "spacing": ("formation.spacing", _setting(parse_int, lo=1)),
     "sensing_range": ("formation.sensing_range", _setting(parse_positive)),
     "rotation_step": ("formation.rotation_step", _rotation),
+    "reshape": ("formation.reshape", _shapes),
+    "reshape_reach": ("formation.reshape_reach", _setting(parse_reshape_reach)),
+    "reshape_cost": ("formation.reshape_cost", _setting(parse_reshape_cost)),
     "team": ("criteria.team", _setting(parse_choice, TEAM_CRITERIA, "team criterion")),
     "path": ("criteria.path", _setting(parse_choice, PATH_CRITERIA, "path criterion")),
     "model": ("criteria.model", _setting(parse_choice, MODELS, "model")),
