@@ -21,6 +21,7 @@ from __future__ import annotations
 
 import hashlib
 import inspect
+import itertools
 import warnings
 from dataclasses import dataclass, field, replace
 from pathlib import Path
@@ -46,6 +47,9 @@ from ..settings import (
     parse_int,
     parse_offsets,
     parse_path,
+    parse_reshape,
+    parse_reshape_cost,
+    parse_reshape_reach,
     parse_rotation_steps,
 )
 from .store import run_key
@@ -56,7 +60,7 @@ __all__ = ["ConfigError", "RunSpec", "Sweep", "RANDOM", "parse_config", "load_co
 RANDOM = "random"
 
 _TOP_KEYS = {"name", "maps", "formations", "robots", "spacing", "rotation_steps", "teams", "paths", "models",
-             "seeds", "start", "goal", "connectivity", "metric"}
+             "seeds", "start", "goal", "connectivity", "metric", "reshapes", "reshape_reach", "reshape_cost"}
 _METRIC_DEFAULTS = {"n_time": DEFAULT_N_TIME, "n_points": DEFAULT_N_POINTS}
 #: What a sweep leaves out is what a plan leaves out.
 _PLAN = PlanSettings()
@@ -80,6 +84,8 @@ class RunSpec:
     #: absolute path of a map file (not part of the key: the file's SHA-256 is)
     map_path: str | None = None
     sweep: str = "sweep"
+    #: the library of shapes of ``settings["reshape"]`` built for ``formation`` (empty: a fixed formation)
+    reshape: tuple[Formation, ...] = field(compare=False, default=())
 
 
 @dataclass(frozen=True)
@@ -272,6 +278,30 @@ def _parse_formations(cfg: dict) -> list[tuple[dict, Formation]]:
     return out
 
 
+def _parse_reshapes(cfg: dict) -> list[list]:
+    """The ``reshapes`` axis: libraries of shapes (each a list of names / offsets, or ``"line,wedge"``); ``[]`` = fixed."""
+    entries = cfg.get("reshapes", [[]])
+    if not isinstance(entries, (list, tuple)) or not entries:
+        raise ConfigError("reshapes: expected a non-empty list of libraries, e.g. [[], [\"line\"], [\"line\", \"wedge\"]]")
+    out = []
+    for i, lib in enumerate(entries):
+        if isinstance(lib, str):
+            lib = [x.strip() for x in lib.split(",") if x.strip()]
+        if not isinstance(lib, (list, tuple)):
+            raise ConfigError(f"reshapes[{i}]: expected a list of shapes (names or offsets), got {lib!r}")
+        shapes = []
+        for j, x in enumerate(lib):
+            if isinstance(x, str):
+                shapes.append(x.strip().lower())
+            else:
+                try:
+                    shapes.append([list(o) for o in parse_offsets(x)])
+                except SrafError as exc:
+                    raise ConfigError(f"reshapes[{i}][{j}]: {exc}") from None
+        out.append(shapes)
+    return out
+
+
 def parse_config(cfg: dict, *, base: Path | str = ".", name: str = "sweep") -> Sweep:
     """Validate a sweep configuration (the parsed TOML) and expand it into runs.
 
@@ -312,6 +342,11 @@ def parse_config(cfg: dict, *, base: Path | str = ".", name: str = "sweep") -> S
     models = _choices(cfg, "models", _PLAN.model, MODELS, "model")
     seeds = _seeds(cfg, "seeds", 0)
     connectivity = _parse(parse_connectivity, "connectivity", cfg.get("connectivity", _PLAN.connectivity))
+    reshapes = _parse_reshapes(cfg)
+    reaches = list(dict.fromkeys(_parse(parse_reshape_reach, "reshape_reach", v)
+                                 for v in _values(cfg, "reshape_reach", _PLAN.reshape_reach)))
+    costs = list(dict.fromkeys(_parse(parse_reshape_cost, "reshape_cost", v)
+                               for v in _values(cfg, "reshape_cost", _PLAN.reshape_cost)))
     start = _endpoint(cfg, "start", _PLAN.start)
     goal = _endpoint(cfg, "goal", _PLAN.goal)
     metric = cfg.get("metric", {})
@@ -329,6 +364,7 @@ def parse_config(cfg: dict, *, base: Path | str = ".", name: str = "sweep") -> S
 
     # Every formation at every rotation step is built now, so that a bad one is a config error naming its entry.
     layered: dict[tuple[int, int], Formation] = {}
+    libraries: dict[tuple[int, int, int], tuple[Formation, ...]] = {}
     for i, (f, form) in enumerate(formations):
         for r in rotation_steps:
             try:
@@ -337,6 +373,17 @@ def parse_config(cfg: dict, *, base: Path | str = ".", name: str = "sweep") -> S
                     layered[i, r] = form.with_rotation_step(r)
             except SrafError as exc:
                 raise ConfigError(f"formations[{i}] ({f['name']}) at rotation step {r}: {exc}") from None
+            for n, lib in enumerate(reshapes):  # each library built for each team, a bad shape named by its entry
+                try:
+                    with warnings.catch_warnings():
+                        warnings.simplefilter("ignore")
+                        libraries[i, r, n] = parse_reshape(f"reshapes[{n}]", [
+                            x if isinstance(x, str) else tuple(map(tuple, x)) for x in lib], layered[i, r])
+                except SettingsError as exc:
+                    raise ConfigError(f"formations[{i}] ({f['name']}): {exc}") from None
+    # a fixed formation's settings (and run key) are what they were before libraries: no reshape keys
+    options = [(n, reach, cost) for n, lib in enumerate(reshapes) for reach, cost in
+               ([(reaches[0], costs[0])] if not lib else [(a, b) for a in reaches for b in costs])]
 
     runs: list[RunSpec] = []
     seen: set[str] = set()
@@ -346,7 +393,7 @@ def parse_config(cfg: dict, *, base: Path | str = ".", name: str = "sweep") -> S
                 for team in teams:
                     for path in paths:
                         for model in models:
-                            for seed in seeds:
+                            for seed, (n, reach, cost) in itertools.product(seeds, options):
                                 map_settings = dict(m)
                                 if "generator" in m and m["seed"] is None:
                                     map_settings["seed"] = seed  # no map seeds given: the run seed makes the map
@@ -355,11 +402,15 @@ def parse_config(cfg: dict, *, base: Path | str = ".", name: str = "sweep") -> S
                                     "path": path, "model": model, "seed": seed, "start": start, "goal": goal,
                                     "connectivity": connectivity, "metric": metric,
                                 }
+                                if reshapes[n]:
+                                    settings |= {"reshape": reshapes[n], "reshape_reach": reach,
+                                                 "reshape_cost": cost}
                                 key = run_key(settings)
                                 if key in seen:  # e.g. the same file listed twice
                                     continue
                                 seen.add(key)
-                                runs.append(RunSpec(key, len(runs), settings, layered[i, rot], map_path, sweep_name))
+                                runs.append(RunSpec(key, len(runs), settings, layered[i, rot], map_path, sweep_name,
+                                                    libraries[i, rot, n]))
     _check_runs_fit(runs, map_shapes)
     return Sweep(sweep_name, tuple(runs), cfg)
 
@@ -370,12 +421,14 @@ def _check_runs_fit(runs: list[RunSpec], map_shapes: dict[str, tuple[int, int]])
     for spec in runs:
         s = spec.settings
         shape = (s["map"]["size"],) * 2 if spec.map_path is None else map_shapes[spec.map_path]
-        what = (shape, id(spec.formation), s["model"], s["path"], s["connectivity"])
+        what = (shape, id(spec.formation), s["model"], s["path"], s["connectivity"], id(spec.reshape),
+                s.get("reshape_reach"), s.get("reshape_cost"))
         if what in checked:
             continue
         checked.add(what)
         plan = PlanSettings(formation=spec.formation, team=s["team"], path=s["path"], model=s["model"],
-                            connectivity=s["connectivity"])
+                            connectivity=s["connectivity"], reshape=spec.reshape,
+                            reshape_reach=s.get("reshape_reach", 1), reshape_cost=s.get("reshape_cost", 0.0))
         try:
             budget.check(shape, plan)
         except SrafError as exc:

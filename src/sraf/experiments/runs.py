@@ -85,7 +85,7 @@ def execute_run(spec: RunSpec) -> dict:
     row.update(
         run_key=spec.key, run_index=spec.index, sweep=spec.sweep, settings=canonical(s),
         map=f"paper:{m['size']}:{m['seed']}" if "generator" in m else m["file"],
-        map_seed=m.get("seed"), formation=form.name, robots=form.robots,
+        map_seed=m.get("seed"), formation="+".join([form.name] + [g.name for g in spec.reshape]), robots=form.robots,
         offsets=json.dumps([list(o) for o in form.offsets]), spacing=form.spacing,
         rotation_step=form.rotation_step, team=s["team"], path=s["path"], model=s["model"],
         connectivity=s["connectivity"], seed=s["seed"], start=s["start"], goal=s["goal"],
@@ -105,7 +105,8 @@ def execute_run(spec: RunSpec) -> dict:
                 goal = _random_endpoint(tmap, form.layers[0], int(cols[1]), "top")
         row["start_cell"], row["goal_cell"] = start, goal
         settings = PlanSettings(formation=form, team=s["team"], path=s["path"], model=s["model"], start=start,
-                                goal=goal, connectivity=s["connectivity"])
+                                goal=goal, connectivity=s["connectivity"], reshape=spec.reshape,
+                                reshape_reach=s.get("reshape_reach", 1), reshape_cost=s.get("reshape_cost", 0.0))
         t_plan = time.perf_counter()
         res = run_plan(tmap, settings)
         row["seconds_plan"] = time.perf_counter() - t_plan
