@@ -115,7 +115,7 @@ def test_result_is_frozen_and_deterministic():
         ({"team": "tsxx"}, SettingsError, "team criterion 'tsxx' is unknown; choose one of tspr, tsvi"),
         ({"path": "ptx"}, SettingsError, "path criterion 'ptx' is unknown; choose one of pts, pmm"),
         ({"model": "fuzzy"}, SettingsError, "model 'fuzzy' is unknown; choose one of discrete, continuous"),
-        ({"connectivity": 6}, SettingsError, "connectivity must be 4 or 8, got 6"),
+        ({"connectivity": 6}, SettingsError, "connectivity must be 4, 8 or 16, got 6"),
         ({"rotation_step": 50}, FormationError, "rotation step 50 does not divide 360"),
     ],
 )

@@ -169,7 +169,7 @@ def test_file_threats_combine_with_the_file_harm(tmp_path):
     ({"map": {"shape": [5, 5]}, "criteria": {"model": 3}}, "criteria.model: model 3 is unknown"),
     ({"map": {"shape": [5, 5]}, "plan": {"start": "middle"}}, "plan.start 'middle' is neither"),
     ({"map": {"shape": [5, 5]}, "plan": {"goal": [1, 2, 3]}}, "plan.goal"),
-    ({"map": {"shape": [5, 5]}, "plan": {"connectivity": 6}}, "plan.connectivity must be 4 or 8"),
+    ({"map": {"shape": [5, 5]}, "plan": {"connectivity": 6}}, "plan.connectivity must be 4, 8 or 16"),
     ({"map": {"shape": [5, 5]}, "formation": {"rotation_step": 7}}, "formation.rotation_step 7 does not divide 360"),
     ({"map": {"shape": [5, 5]}, "formation": {"name": "diamond", "robots": 3}}, "exactly 4 robots"),
     ({"map": {"shape": [5, 5]}, "formation": {"offsets": [[0, 0], [0, 0]]}}, "formation '0,0;0,0'"),

@@ -96,7 +96,7 @@ def test_parse_path():
 
 def test_parse_connectivity():
     assert parse_connectivity(LABEL, 4) == 4 and parse_connectivity(LABEL, "8") == 8
-    fails(parse_connectivity, 6, says="must be 4 or 8, got 6")
+    fails(parse_connectivity, 6, says="must be 4, 8 or 16, got 6")
     fails(parse_connectivity, "x", says="must be an integer")
 
 
@@ -227,7 +227,7 @@ def test_fields_are_normalised():
      ("model", "fuzzy", "model 'fuzzy' is unknown; choose one of discrete, continuous"),
      ("start", "middle", "start 'middle' is neither a cell"),
      ("goal", (1, -1), "goal cell [1, -1] has a negative row or column"),
-     ("connectivity", 6, "connectivity must be 4 or 8, got 6"),
+     ("connectivity", 6, "connectivity must be 4, 8 or 16, got 6"),
      ("formation", "column", "formation must be a Formation (see make_formation), got 'column'")],
 )
 def test_bad_fields_are_named(field, value, message):
