@@ -32,8 +32,8 @@ HERE = Path(__file__).resolve().parent
 ROOT = HERE.parent
 sys.path.insert(0, str(ROOT / "tests"))  # the networkx model the tests use
 
-FULL = {"B1": 2000, "B2": 28, "B3": (250, 1000), "B4": 1000, "B5": 1000, "B7": (4000, 2000)}
-QUICK = {"B1": 200, "B2": 8, "B3": (20, 40), "B4": 60, "B5": 60, "B7": (200, 60)}
+FULL = {"B1": 2000, "B2": 28, "B3": (250, 1000), "B4": 1000, "B5": 1000, "B7": (4000, 2000), "B10": 500}
+QUICK = {"B1": 200, "B2": 8, "B3": (20, 40), "B4": 60, "B5": 60, "B7": (200, 60), "B10": 40}
 B2_SETTINGS = dict(formation="wedge", robots=5, rotation_step=45, model="continuous", team="tspr", path="pts",
                    start="bottom", goal="top")
 
@@ -210,7 +210,30 @@ def b7(sizes: tuple[int, int], repeats: int) -> dict:
                        f"{b['poses']:,} poses: {b['seconds']:.1f} s, {b['rss_mb']:.0f} MB")
 
 
-CASES = {"B1": b1, "B2": b2, "B3": b3, "B4": b4, "B5": b5, "B6": b6, "B7": b7}
+def b10(n: int, repeats: int) -> dict:
+    """A library of 3 shapes x 8 rotations for 5 robots vs one shape with 8 rotations, same map and settings."""
+    import warnings
+
+    harm = random_harm(n, 10)
+    one = dict(formation="wedge", robots=5, rotation_step=45, start="bottom", goal="top")
+    lib = dict(one, reshape=["line", "column"])
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")  # layers dropped at 45 degrees
+        sraf.plan(harm[:12, :12], **lib)
+        sraf.plan(harm[:12, :12], **one)
+        med, outs = interleaved({"library": lambda: sraf.plan(harm, **lib), "one": lambda: sraf.plan(harm, **one)},
+                                repeats)
+    ratio = med["library"] / med["one"]
+    a, b = outs["library"], outs["one"]
+    agree = a.log_objective >= b.log_objective - 1e-9 * abs(b.log_objective)  # a library is never worse
+    return dict(case="B10", what=f"{n}x{n} 5 robots, library of 3 shapes x 8 rotations vs 1 shape, discrete",
+                sraf_s=med["library"], other_s=med["one"], ratio=ratio, target="<= 4x one shape", ok=agree and ratio <= 4,
+                agree=agree, detail=f"{a.stats['poses']:,} vs {b.stats['poses']:,} poses, {a.stats['moves_per_pose']} vs "
+                                    f"{b.stats['moves_per_pose']} moves a pose, {len(a.reshape_steps)} reshape moves; "
+                                    f"ln objective {a.log_objective:.4f} vs {b.log_objective:.4f}")
+
+
+CASES = {"B1": b1, "B2": b2, "B3": b3, "B4": b4, "B5": b5, "B6": b6, "B7": b7, "B10": b10}
 
 
 def machine() -> dict:
