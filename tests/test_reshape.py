@@ -347,3 +347,28 @@ def test_choose_counts_the_library_as_one_more_candidate():
 
 def seed_of(text):
     return zlib.crc32(text.encode())
+
+
+def test_corridor_example_reshaping_wins():
+    """examples/corridor.toml: the library beats every fixed formation of 3 robots at every rotation step."""
+    from pathlib import Path
+
+    from sraf.formats.scenario import load_scenario
+
+    sc = load_scenario(Path(__file__).resolve().parent.parent / "examples" / "corridor.toml")
+    tmap = sc.threat_map()
+    res, choice = sc.solve(tmap)
+    assert choice is None and res.library and len(res.reshape_steps) >= 1
+    assert set(res.shapes) >= {0, 1}  # it leaves the corridor as a column and crosses the field as a wedge
+    best_fixed = -math.inf
+    for name in ("column", "line", "wedge"):
+        for step in (0, 90, 45):
+            with warnings.catch_warnings():
+                warnings.simplefilter("ignore")
+                try:
+                    fixed = sraf.run_plan(tmap, sc.plan_settings().replace(
+                        formation=sraf.make_formation(name, robots=3, rotation_step=step), reshape=()))
+                except (sraf.NoPathError, SettingsError):
+                    continue
+            best_fixed = max(best_fixed, fixed.log_objective)
+    assert math.isfinite(best_fixed) and res.log_objective > best_fixed + 0.1
