@@ -372,3 +372,36 @@ def test_corridor_example_reshaping_wins():
                     continue
             best_fixed = max(best_fixed, fixed.log_objective)
     assert math.isfinite(best_fixed) and res.log_objective > best_fixed + 0.1
+
+
+def test_budget_counts_the_union_lattice():
+    from sraf import budget
+
+    one = sraf.PlanSettings.build("wedge", robots=5, rotation_step=45)
+    lib = sraf.PlanSettings.build("wedge", robots=5, rotation_step=45, reshape=["line", "column"])
+    layers = sum(len(f.layers) for f in (lib.formation, *lib.reshape))
+    a, b = budget.estimate((500, 500), one), budget.estimate((500, 500), lib)
+    assert b.layers == layers and b.poses == layers * 500 * 500 and b.bytes > a.bytes
+    # a plan that cannot fit is refused before anything is built, naming the union's size
+    with pytest.raises(sraf.ResourceError, match=f"^the plan needs .*{layers} layers x 5000 x 5000"):
+        budget.check((5000, 5000), lib, available=10**9)
+
+
+def test_more_moves_than_flag_bits_plans_move_by_move():
+    """Eight one-robot shapes: 8 translations and 7 x 9 reshape moves a layer (beyond the 62 bits of the flags).
+
+    Every reshape move of a single robot is a step of at most one cell (or none): worth the cell it enters, like a
+    translation, so the optimum is the fixed robot's.
+    """
+    from sraf.model.lattice import lattice_size, library_layers
+
+    one = sraf.make_formation([(0, 0)])
+    lib = tuple(sraf.make_formation([(0, 0)]) for _ in range(7))
+    offs, shapes, _ = library_layers(one, lib)
+    assert lattice_size(offs, 8, shapes, 1).moves_per_layer == 8 + 7 * 9 > 62
+    harm, obst = wall_map(5)
+    for path in ("pts", "pmm"):
+        fixed = sraf.plan(harm, [(0, 0)], obstacles=obst, start="bottom", goal="top", path=path)
+        many = sraf.plan(harm, [(0, 0)], obstacles=obst, start="bottom", goal="top", path=path, reshape=list(lib))
+        assert_log_close(many.log_objective, fixed.log_objective, "objective")
+        assert_log_close(many.log_pts_value, fixed.log_pts_value, "pts")
