@@ -405,3 +405,67 @@ def test_more_moves_than_flag_bits_plans_move_by_move():
         many = sraf.plan(harm, [(0, 0)], obstacles=obst, start="bottom", goal="top", path=path, reshape=list(lib))
         assert_log_close(many.log_objective, fixed.log_objective, "objective")
         assert_log_close(many.log_pts_value, fixed.log_pts_value, "pts")
+
+
+# ---------------------------------------------------------------------------
+# the CLI, scenario files and sweeps
+# ---------------------------------------------------------------------------
+
+
+def test_cli_reshape_flags_json_and_scenario_round_trip(tmp_path, capsys):
+    import json
+
+    from sraf.cli import main
+    from sraf.formats.scenario import load_scenario
+
+    harm, obst = gap_map()
+    np.savetxt(tmp_path / "gap.csv", harm, delimiter=",")
+    rects = ", ".join(f"[{r}, {c}]" for r, c in zip(*np.nonzero(obst)))
+    (tmp_path / "gap.toml").write_text(f'[map]\nfile = "gap.csv"\nobstacles = [{rects}]\n'
+                                       '[formation]\nname = "line"\nrobots = 3\n')
+    saved = tmp_path / "saved.toml"
+    assert main(["plan", str(tmp_path / "gap.toml"), "--reshape", "column", "--reshape-cost", "0.5",
+                 "--save-scenario", str(saved), "--json"]) == 0
+    out = json.loads(capsys.readouterr().out)
+    want = sraf.plan(harm, "line", robots=3, obstacles=obst, reshape=["column"], reshape_cost=0.5)
+    assert out["shapes"] == list(want.shapes) and out["poses"] == [list(p) for p in want.poses]
+    assert out["log_objective"] == pytest.approx(want.log_objective, rel=1e-12)
+    assert out["settings"]["reshape_cost"] == 0.5 and out["settings"]["reshape"][0]["formation"] == "column"
+    sc = load_scenario(saved)
+    assert sc.reshape == ("column",) and sc.reshape_cost == 0.5 and sc.reshape_reach == 1
+    assert sraf.run_plan(sc.threat_map(), sc.plan_settings()).poses == want.poses
+    for flags, msg in ((["--reshape", "diamond"], "--reshape[0] 'diamond'"),
+                       (["--reshape", "0,0;1,0"], "has 2 robots"),
+                       (["--reshape-reach", "0"], "--reshape-reach must be at least 1"),
+                       (["--reshape-cost", "-1"], "--reshape-cost must be at least 0"),
+                       (["--reshape-cost", "nan"], "--reshape-cost must be a finite number"),
+                       (["--connectivity", "12"], "16")):
+        try:
+            code = main(["plan", str(tmp_path / "gap.toml"), "--reshape", "column", *flags])
+        except SystemExit as exc:  # argparse's own refusals (a choice not listed)
+            code = exc.code
+        assert code == 2
+        captured = capsys.readouterr()
+        assert captured.out == "" and msg in captured.err and captured.err.count("\n") == 1, captured.err
+
+
+def test_sweep_reshape_axes_keep_fixed_run_keys():
+    from sraf.experiments.config import parse_config
+    from sraf.experiments.runs import execute_run
+
+    base = {"maps": [{"generator": "paper", "size": 8}], "formations": ["line"], "robots": 3}
+    plain = parse_config(base)
+    sweep = parse_config(base | {"reshapes": [[], ["column"], "column,wedge"], "reshape_cost": [0.0, 0.5]})
+    assert len(sweep.runs) == 1 + 2 * 2 and sweep.runs[0].key == plain.runs[0].key
+    rows = [execute_run(r) for r in sweep.runs]
+    assert [r["formation"] for r in rows] == ["line"] + ["line+column"] * 2 + ["line+column+wedge"] * 2
+    assert all(r["error"] is None for r in rows)
+    # a larger library is never worse, a cost never better
+    lib = {(tuple(s.settings["reshape"]), s.settings["reshape_cost"]): r["log_objective"]
+           for s, r in zip(sweep.runs[1:], rows[1:])}
+    assert lib[("column",), 0.0] >= rows[0]["log_objective"] - 1e-9
+    assert lib[("column", "wedge"), 0.0] >= lib[("column",), 0.0] - 1e-9 >= lib[("column",), 0.5] - 2e-9
+    with pytest.raises(sraf.SrafError, match=r"^formations\[0\] \(line\): reshapes\[0\]\[0\] 'diamond'"):
+        parse_config(base | {"reshapes": [["diamond"]]})
+    with pytest.raises(sraf.SrafError, match="^reshape_reach must be at least 1"):
+        parse_config(base | {"reshapes": [["column"]], "reshape_reach": 0})

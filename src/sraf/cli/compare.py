@@ -38,11 +38,13 @@ __all__ = ["register", "run", "format_table"]
 
 def format_table(cmp: Comparison) -> str:
     """The comparison as a text table, best first."""
-    head = (f"{'#':>3}  {'formation':<10} {'rot':>4} {'team':<5} {'path':<5} {'model':<11}"
+    # a library's name (column+line+wedge) widens the column; a table of fixed formations keeps its layout
+    wf = max([10] + [len(r.formation) for r in cmp.rows if "+" in r.formation])
+    head = (f"{'#':>3}  {'formation':<{wf}} {'rot':>4} {'team':<5} {'path':<5} {'model':<11}"
             f"{'objective':>13} {'team surv':>13} {'survivors':>9} {'steps':>6}")
     lines = [f"{len(cmp.rows)} candidate(s), best first by {cmp.sort.replace('_', ' ')}:", head]
     for i, row in enumerate(cmp.rows, start=1):
-        lead = f"{i:>3}  {row.formation:<10} {row.rotation_step:>4} {row.team:<5} {row.path:<5} {row.model:<11}"
+        lead = f"{i:>3}  {row.formation:<{wf}} {row.rotation_step:>4} {row.team:<5} {row.path:<5} {row.model:<11}"
         if row.error:
             lines.append(f"{lead}  -- {row.error}")
         else:

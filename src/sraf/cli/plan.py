@@ -267,12 +267,13 @@ def format_plan(res: PlanResult, choice: Choice | None = None) -> str:
     lines = []
     if choice is not None:
         lines.append("formation choice (best first):")
-        lines.append(f"  {'formation':<10} {'rot':>4} {'objective':>12} {'team surv':>12} {'survivors':>9} {'steps':>5}")
+        wf = max([10] + [len(r.formation) for r in choice.table if "+" in r.formation])  # a library's name
+        lines.append(f"  {'formation':<{wf}} {'rot':>4} {'objective':>12} {'team surv':>12} {'survivors':>9} {'steps':>5}")
         for row in choice.table:
             if row.error:
-                lines.append(f"  {row.formation:<10} {row.rotation_step:>4}  -- {row.error}")
+                lines.append(f"  {row.formation:<{wf}} {row.rotation_step:>4}  -- {row.error}")
             else:
-                lines.append(f"  {row.formation:<10} {row.rotation_step:>4} {row.objective:>12.6g} "
+                lines.append(f"  {row.formation:<{wf}} {row.rotation_step:>4} {row.objective:>12.6g} "
                              f"{row.team_survival:>12.6g} {row.expected_survivors:>9.3f} {row.steps:>5}")
         lines.append("")
     f = res.formation
