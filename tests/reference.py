@@ -836,8 +836,8 @@ class LibraryLattice(Lattice):
         one = Lattice(self.H, self.W, self.logs, self.free, self.library[s], self.connectivity, self.model)
         out = {(s, *t) for t in one.candidate_targets((j, r, c))}
         here = self.cells(pose)
-        span = self.reach + 2 * max(max(abs(a), abs(b)) for lays in self.library for lay in lays.values()
-                                    for a, b in lay)
+        # robot 0 sits on the anchor in every layer, so it moving at most reach bounds the anchor's shift
+        span = self.reach
         for s2, lays in enumerate(self.library):
             if s2 == s:
                 continue

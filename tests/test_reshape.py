@@ -469,3 +469,27 @@ def test_sweep_reshape_axes_keep_fixed_run_keys():
         parse_config(base | {"reshapes": [["diamond"]]})
     with pytest.raises(sraf.SrafError, match="^reshape_reach must be at least 1"):
         parse_config(base | {"reshapes": [["column"]], "reshape_reach": 0})
+
+
+def test_reshape_moves_by_hand():
+    """Line (0,0) (0,-1) (0,1) into column (0,0) (1,0) (2,0), robots keeping their index.
+
+    Robot i goes from off_i to shift + off'_i; off_i - off'_i = (0,0), (-1,-1), (-2,1).  Reach 1 needs every
+    |shift - (off_i - off'_i)| <= 1: rows -1 <= dr <= -1, columns 0 <= dc <= 0, one move, shift (-1, 0): robot 0
+    one up, robot 1 one right (onto robot 0's cell), robot 2 one diagonal step from (0,1) to (1,0).
+    Reach 2: dr in -2..0, dc in -1..1, nine moves.  Back from the column: the negated shifts.
+    """
+    from sraf.model.lattice import build_lattice
+    from sraf.model.maps import as_threat_map
+
+    tmap = as_threat_map(np.zeros((6, 6)))
+    line, col = sraf.make_formation("line"), sraf.make_formation("column")
+    lat = build_lattice(tmap, line, 8, (col,), 1)
+    shifts = sorted((m.dr, m.dc) for m in lat.moves if m.reshape and m.src == 0)
+    assert shifts == [(-1, 0)] and sorted((m.dr, m.dc) for m in lat.moves if m.reshape and m.src == 1) == [(1, 0)]
+    m = next(m for m in lat.moves if m.reshape and m.src == 0)
+    assert m.segments == (((0, 0), (-1, 0)), ((0, -1), (0, 0)), ((0, 1), (1, 0)))
+    assert m.pivot is None and lat.travel[lat.moves.index(m)] == pytest.approx(2 + math.sqrt(2))
+    wide = build_lattice(tmap, line, 8, (col,), 2)
+    assert sorted((m.dr, m.dc) for m in wide.moves if m.reshape and m.src == 0) == [
+        (dr, dc) for dr in (-2, -1, 0) for dc in (-1, 0, 1)]
