@@ -814,7 +814,8 @@ class LibraryLattice(Lattice):
     inside a shape as in section 1; a *reshape move* goes to any kept layer of
     any other shape and any anchor such that every robot (same index) moves at
     most ``reach`` cells (Chebyshev) -- found by trying every anchor near the
-    pose, not from a formula.  A reshape move's ln team value gains ``-cost``.
+    pose, not from a formula; a layer with the very offsets of the pose's own is
+    no other shape.  A reshape move's ln team value gains ``-cost``.
     """
 
     library: list = field(default_factory=list)
@@ -842,6 +843,8 @@ class LibraryLattice(Lattice):
             if s2 == s:
                 continue
             for j2 in lays:
+                if lays[j2] == self.library[s][j]:
+                    continue  # the same robots on the same offsets: no change of shape
                 for r2 in range(r - span, r + span + 1):
                     for c2 in range(c - span, c + span + 1):
                         there = self.cells((s2, j2, r2, c2))

@@ -388,23 +388,24 @@ def test_budget_counts_the_union_lattice():
 
 
 def test_more_moves_than_flag_bits_plans_move_by_move():
-    """Eight one-robot shapes: 8 translations and 7 x 9 reshape moves a layer (beyond the 62 bits of the flags).
+    """Twenty 3-robot shapes in a 3 x 3 box: 80 moves a layer, beyond the 62 bits of the discrete model's flags.
 
-    Every reshape move of a single robot is a step of at most one cell (or none): worth the cell it enters, like a
-    translation, so the optimum is the fixed robot's.
+    The plan is searched move by move instead, and still matches the reference.
     """
+    import itertools
+
     from sraf.model.lattice import lattice_size, library_layers
 
-    one = sraf.make_formation([(0, 0)])
-    lib = tuple(sraf.make_formation([(0, 0)]) for _ in range(7))
-    offs, shapes, _ = library_layers(one, lib)
-    assert lattice_size(offs, 8, shapes, 1).moves_per_layer == 8 + 7 * 9 > 62
+    ring = [(r, c) for r in (-1, 0, 1) for c in (-1, 0, 1) if (r, c) != (0, 0)]
+    shapes = [((0, 0), a, b) for a, b in itertools.combinations(ring, 2)
+              if R.formation_ok(((0, 0), a, b), 1)][:20]
+    forms = [sraf.make_formation(list(o)) for o in shapes]
+    offs, kinds, _ = library_layers(forms[0], tuple(forms[1:]))
+    assert lattice_size(offs, 8, kinds, 1).moves_per_layer == 80
     harm, obst = wall_map(5)
-    for path in ("pts", "pmm"):
-        fixed = sraf.plan(harm, [(0, 0)], obstacles=obst, start="bottom", goal="top", path=path)
-        many = sraf.plan(harm, [(0, 0)], obstacles=obst, start="bottom", goal="top", path=path, reshape=list(lib))
-        assert_log_close(many.log_objective, fixed.log_objective, "objective")
-        assert_log_close(many.log_pts_value, fixed.log_pts_value, "pts")
+    for team, path in (("tspr", "pts"), ("tsvi", "pmm")):
+        check_against_reference(harm, obst, shapes[0], tuple(shapes[1:]), start="bottom", goal="top", team=team,
+                                path=path, model="discrete", rotation_step=0, connectivity=8)
 
 
 # ---------------------------------------------------------------------------
@@ -493,3 +494,12 @@ def test_reshape_moves_by_hand():
     wide = build_lattice(tmap, line, 8, (col,), 2)
     assert sorted((m.dr, m.dc) for m in wide.moves if m.reshape and m.src == 0) == [
         (dr, dc) for dr in (-2, -1, 0) for dc in (-1, 0, 1)]
+
+
+def test_a_shape_listed_twice_never_stands_still_to_change_name():
+    # harm-free map: every move is free, so only the travel tie-break ranks paths; changing into the very same
+    # offsets is no change of shape (no move at all, or a translation under another name)
+    harm = np.zeros((6, 5))
+    res = sraf.plan(harm, "column", robots=3, reshape=["column", "column"], start="bottom", goal="top")
+    fixed = sraf.plan(harm, "column", robots=3, start="bottom", goal="top")
+    assert res.reshape_steps == () and res.poses == fixed.poses and res.log_objective == 0.0

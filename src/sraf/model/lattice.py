@@ -242,7 +242,9 @@ def _layer_moves(layers: tuple[Offsets, ...], l: int, shapes: tuple[int, ...] | 
     for nb, i, dr, dc in _rotations(tuple(layers[m] for m in members), members.index(l)):
         yield members[nb], i, dr, dc, False
     for m in range(len(layers)):
-        if shapes[m] != shapes[l]:
+        # a layer with the very offsets of this one is no other shape (a shape listed twice, or two shapes that
+        # coincide when rotated): changing into it would only be a translation under another name
+        if shapes[m] != shapes[l] and layers[m] != layers[l]:
             for dr, dc in _reshape_shifts(layers[l], layers[m], reach):
                 yield m, None, dr, dc, True
 
@@ -325,9 +327,10 @@ def move_table(layers: tuple[Offsets, ...], connectivity: int, shapes: tuple[int
     knight moves.  Rotations: to the next kept layer either way round, through each pivot
     robot in turn (duplicates dropped).  With ``shapes`` (the shape of each layer, for a
     library of shapes), rotations stay within a shape, and reshape moves go from each layer
-    to every layer of every other shape, for every anchor shift where each robot (keeping
-    its index) moves at most ``reach`` cells (Chebyshev) to its slot: moves listed after
-    the layer's translations and rotations.
+    to every layer of every other shape (unless its offsets are this layer's own: that is no
+    change of shape), for every anchor shift where each robot (keeping its index) moves at
+    most ``reach`` cells (Chebyshev) to its slot: moves listed after the layer's
+    translations and rotations.
     ``pad`` is how far any move's cells reach from the anchor.  ``tables`` holds the moves
     as arrays for compiled code: ``(src, dst, dr, dc, sweep_start, sweep_cells)``, where
     ``sweep_cells[sweep_start[k]:sweep_start[k + 1]]`` are the cells (relative to the source
