@@ -221,8 +221,10 @@ def b10(n: int, repeats: int) -> dict:
         warnings.simplefilter("ignore")  # layers dropped at 45 degrees
         sraf.plan(harm[:12, :12], **lib)
         sraf.plan(harm[:12, :12], **one)
-        med, outs = interleaved({"library": lambda: sraf.plan(harm, **lib), "one": lambda: sraf.plan(harm, **one)},
-                                repeats)
+        costed = dict(lib, reshape_cost=0.3)  # reshape moves with a cost of their own: the labelled node search
+        sraf.plan(harm[:12, :12], **costed)
+        med, outs = interleaved({"library": lambda: sraf.plan(harm, **lib), "one": lambda: sraf.plan(harm, **one),
+                                 "costed": lambda: sraf.plan(harm, **costed)}, repeats)
     ratio = med["library"] / med["one"]
     a, b = outs["library"], outs["one"]
     agree = a.log_objective >= b.log_objective - 1e-9 * abs(b.log_objective)  # a library is never worse
@@ -230,7 +232,8 @@ def b10(n: int, repeats: int) -> dict:
                 sraf_s=med["library"], other_s=med["one"], ratio=ratio, target="<= 4x one shape", ok=agree and ratio <= 4,
                 agree=agree, detail=f"{a.stats['poses']:,} vs {b.stats['poses']:,} poses, {a.stats['moves_per_pose']} vs "
                                     f"{b.stats['moves_per_pose']} moves a pose, {len(a.reshape_steps)} reshape moves; "
-                                    f"ln objective {a.log_objective:.4f} vs {b.log_objective:.4f}")
+                                    f"ln objective {a.log_objective:.4f} vs {b.log_objective:.4f}; with "
+                                    f"reshape_cost 0.3 {med['costed']:.2f} s ({med['costed'] / med['one']:.1f}x)")
 
 
 CASES = {"B1": b1, "B2": b2, "B3": b3, "B4": b4, "B5": b5, "B6": b6, "B7": b7, "B10": b10}

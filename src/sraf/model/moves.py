@@ -68,10 +68,14 @@ class NodeWeights:
     ``legal[v]`` is set when the ``q``-th move of ``v``'s layer is legal from
     ``v``.  The integer type leaves two bits free above the moves' bits, for the
     search's goal and labelled marks (:func:`sraf.search._kernel.search_nodes`).
+    ``move_cost`` (per move type), when given, is added to the pose entered by each
+    move (a library's reshape cost): the search then keeps labels
+    (:func:`sraf.search._kernel.search_nodes_costed`); ``None`` otherwise.
     """
 
     node_cost: np.ndarray
     legal: np.ndarray
+    move_cost: np.ndarray | None = None
 
     @property
     def dtype(self) -> np.dtype:
@@ -219,11 +223,11 @@ def _discrete_weights(lat: Lattice, tmap: ThreatMap, team: str) -> NodeWeights:
 def _node_edges(size) -> bool:
     """The discrete model needs a weight per move, not per pose entered, on a lattice of ``size``.
 
-    A library's reshape moves with a cost are worth more than the pose they enter; a library
-    with more moves a layer than the flags have bits is searched move by move too.  Neither
-    happens without a library: the node search is unchanged.
+    A library with more moves a layer than the flags have bits is searched move by move (a
+    library's costed reshape moves keep node weights, with their costs per move type).  Never
+    without a library: the node search is unchanged.
     """
-    return size.costed_moves > 0 or (size.reshape_moves > 0 and size.moves_per_layer + 2 > 64)
+    return size.reshape_moves > 0 and size.moves_per_layer + 2 > 64
 
 
 def _discrete_edge_weights(lat: Lattice, tmap: ThreatMap, team: str) -> EdgeWeights:
@@ -345,7 +349,10 @@ class Discrete(MoveModel):
     def weights(self, lat, tmap, team):
         if lat.has_reshape and _node_edges(lat_size(lat)):
             return _discrete_edge_weights(lat, tmap, team)
-        return _discrete_weights(lat, tmap, team)
+        weights = _discrete_weights(lat, tmap, team)
+        if lat.costed_moves:  # reshape moves cost more than the pose they enter
+            return NodeWeights(weights.node_cost, weights.legal, lat.move_cost)
+        return weights
 
     def weights_size(self, size, shape):
         if _node_edges(size):  # as the continuous model's, with the node costs besides
@@ -361,6 +368,8 @@ class Discrete(MoveModel):
         padded = (h + 2 * size.pad) * (w + 2 * size.pad) * 8 + 2 * h * w * 8  # ln s, padded and not
         # every pose's ln TSC is stacked, then negated into node_cost; the legal bits come after
         held = poses * (8 + flags.itemsize)
+        if size.costed_moves:  # the costed search keeps a label and a state per pose
+            held += poses * 9
         peak = padded + max(2 * poses * 8, held + 3 * h * w * flags.itemsize)
         return WeightsSize(NodeWeights, np.dtype(np.float64), peak, held, flags)
 

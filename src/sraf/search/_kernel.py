@@ -18,7 +18,7 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
-__all__ = ["search_edges", "search_nodes", "CHECK_EVERY"]
+__all__ = ["search_edges", "search_nodes", "search_nodes_costed", "CHECK_EVERY"]
 
 #: The searches look at their stop flag when ``settled & CHECK_EVERY == 0``: every 16384 settled
 #: nodes, a few milliseconds (a settled node costs well under a microsecond).
@@ -359,4 +359,95 @@ def search_nodes(node_cost, flags, mv_dst, mv_dr, mv_dc, layer_start, H, W, src_
                 walked[v] = wu + travel[k]
                 _push_tie(keys, wks, vals, n, nd, walked[v], v)
             n += 1
+    return -1, np.inf, settled
+
+
+@njit(cache=True, nogil=True, error_model="numpy")
+def search_nodes_costed(node_cost, flags, move_cost, mv_dst, mv_dr, mv_dc, layer_start, H, W, src_nodes, src_cost,
+                        bottleneck, threshold, pred, travel, walked, stop):
+    """:func:`search_nodes` when some moves add a cost of their own to the pose they enter (a library's reshape cost).
+
+    A move ``k`` into ``v`` weighs ``node_cost[v] + move_cost[k]``, so a node's first relaxation
+    is no longer its best: labels are kept as in :func:`search_edges` (the weights computed on the
+    fly from the node costs, not stored per move: a tenth of the memory).  ``flags`` is only read
+    (legal moves, the goal bit); other parameters as in :func:`search_nodes`.  Used only with a
+    costed library, so the plain node search is untouched.
+    """
+    P = 0
+    for l in range(layer_start.shape[0] - 1):
+        P = max(P, layer_start[l + 1] - layer_start[l])
+    goal_bit = flags.dtype.type(1) << flags.dtype.type(P)
+    HW = H * W
+    N = flags.shape[0]
+    delta = _deltas(mv_dst, mv_dr, mv_dc, layer_start, H, W)
+    dist = np.full(N, np.inf)
+    state = np.zeros(N, np.uint8)  # 0 unseen, 1 labelled, 2 settled
+    keys = np.empty(1 << 12, np.float64)
+    vals = np.empty(1 << 12, pred.dtype)
+    wks = np.empty(1 << 12 if walked is not None else 1, np.float64)
+    n = 0
+    for i in range(src_nodes.shape[0]):
+        v = src_nodes[i]
+        d = src_cost[i]
+        if d <= threshold and (state[v] == 0 or d < dist[v]):
+            dist[v] = d
+            state[v] = 1
+            pred[v] = -1
+            if n == keys.shape[0]:
+                keys, vals = _grow(keys), _grow(vals)
+                if walked is not None:
+                    wks = _grow(wks)
+            if walked is None:
+                _push(keys, vals, n, d, v)
+            else:
+                _push_tie(keys, wks, vals, n, d, 0.0, v)
+            n += 1
+    settled = 0
+    while n > 0:
+        d = keys[0]
+        u = vals[0]
+        if walked is None:
+            _pop(keys, vals, n)
+            n -= 1
+            if state[u] == 2 or d > dist[u]:
+                continue
+        else:
+            wk = wks[0]
+            _pop_tie(keys, wks, vals, n)
+            n -= 1
+            if state[u] == 2 or d > dist[u] or wk > walked[u]:
+                continue
+        state[u] = 2
+        settled += 1
+        if settled & CHECK_EVERY == 0 and stop[0]:
+            return -2, np.inf, settled
+        f = flags[u]
+        if f & goal_bit:
+            return u, d, settled
+        l = u // HW
+        k0 = layer_start[l]
+        for k in range(k0, layer_start[l + 1]):
+            if not (f >> (k - k0)) & 1:
+                continue
+            v = u + delta[k]
+            if state[v] == 2:
+                continue
+            w = node_cost[v] + move_cost[k]
+            if w > threshold:
+                continue
+            nd = (d if d >= w else w) if bottleneck else d + w
+            if state[v] == 0 or nd < dist[v] or (walked is not None and nd == dist[v] and walked[u] + travel[k] < walked[v]):
+                dist[v] = nd
+                state[v] = 1
+                pred[v] = u
+                if n == keys.shape[0]:
+                    keys, vals = _grow(keys), _grow(vals)
+                    if walked is not None:
+                        wks = _grow(wks)
+                if walked is None:
+                    _push(keys, vals, n, nd, v)
+                else:
+                    walked[v] = walked[u] + travel[k]
+                    _push_tie(keys, wks, vals, n, nd, walked[v], v)
+                n += 1
     return -1, np.inf, settled

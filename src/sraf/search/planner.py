@@ -18,7 +18,7 @@ from ..model.moves import EdgeWeights, NodeWeights, move_model, team_log_value
 from ..numbers import json_float
 from ..settings import PlanSettings, parse_end
 from . import compiling
-from ._kernel import search_edges, search_nodes
+from ._kernel import search_edges, search_nodes, search_nodes_costed
 
 __all__ = ["PlanResult", "plan", "run_plan", "evaluate_poses"]
 
@@ -386,6 +386,10 @@ def _search(lat: Lattice, weights, src: np.ndarray, goal_mask: np.ndarray, path:
         legal[goal_mask] |= goal_bit
 
         def run(bottleneck, threshold):
+            if weights.move_cost is not None:  # a library's costed reshape moves: labels kept, flags only read
+                return _interruptible(search_nodes_costed, lat.n_poses, node_cost, legal, weights.move_cost, dst, dr,
+                                      dc, lat.layer_start, h, w, src, node_cost[src], bottleneck, threshold, pred,
+                                      lat.travel, _walked(lat, ties))
             flags = legal.copy() if path == "pmm" else legal  # the search marks nodes in place
             return _interruptible(search_nodes, lat.n_poses, node_cost, flags, dst, dr, dc, lat.layer_start, h, w, src,
                                   node_cost[src], bottleneck, threshold, pred, lat.travel, _walked(lat, ties))
