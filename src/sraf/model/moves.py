@@ -68,10 +68,14 @@ class NodeWeights:
     ``legal[v]`` is set when the ``q``-th move of ``v``'s layer is legal from
     ``v``.  The integer type leaves two bits free above the moves' bits, for the
     search's goal and labelled marks (:func:`sraf.search._kernel.search_nodes`).
+    ``move_cost`` (per move type), when given, is added to the pose entered by each
+    move (a library's reshape cost): the search then keeps labels
+    (:func:`sraf.search._kernel.search_nodes_costed`); ``None`` otherwise.
     """
 
     node_cost: np.ndarray
     legal: np.ndarray
+    move_cost: np.ndarray | None = None
 
     @property
     def dtype(self) -> np.dtype:
@@ -84,9 +88,12 @@ class EdgeWeights:
 
     ``q`` is the move's index within layer ``l`` (``lat.moves[lat.layer_start[l] + q]``);
     :data:`ILLEGAL` where the move may not be taken or the layer has fewer moves.
+    ``start_cost`` (flat over poses), when given, is what a path starting at a pose counts
+    for it (the discrete model's start pose); ``None``: a start counts nothing.
     """
 
     cost: np.ndarray
+    start_cost: np.ndarray | None = None
 
     @property
     def dtype(self) -> np.dtype:
@@ -220,24 +227,81 @@ def pose_log_tsc(lat: Lattice, lns_padded: np.ndarray, team: str, robot_fields=N
     )
 
 
-def _discrete_weights(lat: Lattice, harm: Harm, team: str) -> NodeWeights:
-    """Node weights of the discrete model (see :class:`NodeWeights`)."""
+def lat_size(lat: Lattice) -> LatticeSize:
+    """The counts of a built lattice that decide how a model stores its weights (as :func:`lattice_size` gives them)."""
+    n_reshape = sum(1 for m in lat.moves if m.reshape)
+    return LatticeSize(lat.n_layers, lat.offsets.shape[1], lat.moves_per_layer, len(lat.moves), lat.pad, 0,
+                       n_reshape, lat.costed_moves)
+
+
+def _node_costs(lat: Lattice, harm: Harm, team: str) -> np.ndarray:
+    """``-ln TSC`` of every pose, ``(L, H, W)`` (meaningless where invalid)."""
     k = lat.offsets.shape[1]
     if harm.shielded:  # a robot's harm depends on where its teammates stand: a compiled loop over poses
-        node_cost = np.negative(np.stack([harm.layer_log_tsc(lat.offsets[l], lat.valid[l], team)
-                                          for l in range(lat.n_layers)]))
-    elif harm.uniform:
+        return np.negative(np.stack([harm.layer_log_tsc(lat.offsets[l], lat.valid[l], team)
+                                     for l in range(lat.n_layers)]))
+    if harm.uniform:
         lns = pad_grid(harm.tmap.log_survivability(), lat.pad, 0.0)
-        node_cost = np.negative(pose_log_tsc(lat, lns, team))
-    else:
-        lns = pad_grid(harm.fields(k), lat.pad, 0.0)
-        node_cost = np.negative(pose_log_tsc(lat, lns, team, harm.robot_fields(k)))
+        return np.negative(pose_log_tsc(lat, lns, team))
+    lns = pad_grid(harm.fields(k), lat.pad, 0.0)
+    return np.negative(pose_log_tsc(lat, lns, team, harm.robot_fields(k)))
+
+
+def _discrete_weights(lat: Lattice, harm: Harm, team: str) -> NodeWeights:
+    """Node weights of the discrete model (see :class:`NodeWeights`)."""
+    node_cost = _node_costs(lat, harm, team)
     dtype = _flags_dtype(lat.moves_per_layer)
     bits = np.zeros((lat.n_layers,) + lat.shape, dtype=dtype)
     for k, m in enumerate(lat.moves):
         q = dtype.type(k - int(lat.layer_start[m.src]))
         bits[m.src] |= lat.legal(k).astype(dtype) << q
     return NodeWeights(node_cost.ravel(), bits.ravel())
+
+
+def _node_edges(size) -> bool:
+    """The discrete model needs a weight per move, not per pose entered, on a lattice of ``size``.
+
+    A library with more moves a layer than the flags have bits is searched move by move (a
+    library's costed reshape moves keep node weights, with their costs per move type).  Never
+    without a library: the node search is unchanged.
+    """
+    return size.reshape_moves > 0 and size.moves_per_layer + 2 > 64
+
+
+def _discrete_edge_weights(lat: Lattice, harm: Harm, team: str) -> EdgeWeights:
+    """The discrete model as edge weights: each move is worth the pose it enters plus its own cost."""
+    node_cost = _node_costs(lat, harm, team)
+    h, w = lat.shape
+    cost = np.full((lat.n_layers, h, w, lat.moves_per_layer), ILLEGAL, dtype=_edge_dtype(len(lat.moves), h, w))
+    _gather_nodes(node_cost, lat.move_cost, lat.layer_start, lat.pad, lat.valid_padded, lat.free_padded,
+                  lat.has_obstacles, lat.tables, cost)
+    return EdgeWeights(cost, node_cost.ravel())
+
+
+@njit(cache=True, nogil=True, error_model="numpy")
+def _gather_nodes(node_cost, move_cost, layer_start, pad, valid_padded, free_padded, sweeps, tables, cost):
+    """``cost[l, r, c, q] = node_cost[pose entered] + move_cost[k]`` for the ``q``-th move ``k`` of layer ``l``
+    where it is legal from ``(r, c)``, :data:`ILLEGAL` elsewhere."""
+    _, h, w, _ = cost.shape
+    dst, dr, dc = tables[1], tables[2], tables[3]
+    for l in range(layer_start.shape[0] - 1):
+        k0, k1 = layer_start[l], layer_start[l + 1]
+        ok = np.empty((h, w), dtype=np.bool_)
+        for k in range(k0, k1):
+            legal_into(ok, valid_padded, free_padded, pad, sweeps, tables, k)
+            d, a, b, extra = dst[k], dr[k], dc[k], move_cost[k]
+            for r in range(h):
+                for c in range(w):
+                    if ok[r, c]:
+                        cost[l, r, c, k - k0] = node_cost[d, r + a, c + b] + extra
+
+
+def _add_move_costs(lat: Lattice, cost: np.ndarray) -> None:
+    """Add each costed move's own cost to its legal weights (a plane per move type, not a loop over poses)."""
+    for k in np.flatnonzero(lat.move_cost):
+        l = lat.moves[k].src
+        plane = cost[l, :, :, k - int(lat.layer_start[l])]
+        plane[plane >= 0] += lat.move_cost[k]
 
 
 def _continuous_weights(lat: Lattice, harm: Harm, team: str) -> EdgeWeights:
@@ -272,6 +336,8 @@ def _continuous_weights(lat: Lattice, harm: Harm, team: str) -> EdgeWeights:
     cost = np.full((lat.n_layers, h, w, lat.moves_per_layer), ILLEGAL, dtype=dtype)
     _gather(base, terms, lat.layer_start, p, team == "tsvi", lat.valid_padded, lat.free_padded, lat.has_obstacles,
             lat.tables, cost)
+    if lat.costed_moves:
+        _add_move_costs(lat, cost)
     return EdgeWeights(cost)
 
 
@@ -328,9 +394,22 @@ class Discrete(MoveModel):
     shields = True
 
     def weights(self, lat, harm, team):
-        return _discrete_weights(lat, Harm.of(harm), team)
+        harm = Harm.of(harm)
+        if lat.has_reshape and _node_edges(lat_size(lat)):
+            return _discrete_edge_weights(lat, harm, team)
+        weights = _discrete_weights(lat, harm, team)
+        if lat.costed_moves:  # reshape moves cost more than the pose they enter
+            return NodeWeights(weights.node_cost, weights.legal, lat.move_cost)
+        return weights
 
     def weights_size(self, size, shape, fields=1):
+        if _node_edges(size):  # as the continuous model's, with the node costs besides
+            h, w = shape
+            dtype = np.dtype(_edge_dtype(size.moves, h, w))
+            poses = size.layers * h * w
+            cost = poses * size.moves_per_layer * dtype.itemsize
+            padded = fields * ((h + 2 * size.pad) * (w + 2 * size.pad) * 8 + 2 * h * w * 8)
+            return WeightsSize(EdgeWeights, dtype, padded + 2 * poses * 8 + cost + h * w, cost + poses * 8, None)
         flags = _flags_dtype(size.moves_per_layer)  # checked first: it is the one limit of this model
         h, w = shape
         poses = size.layers * h * w
@@ -338,6 +417,8 @@ class Discrete(MoveModel):
         padded = fields * ((h + 2 * size.pad) * (w + 2 * size.pad) * 8 + 2 * h * w * 8)
         # every pose's ln TSC is stacked, then negated into node_cost; the legal bits come after
         held = poses * (8 + flags.itemsize)
+        if size.costed_moves:  # the costed search keeps a label and a state per pose
+            held += poses * 9
         peak = padded + max(2 * poses * 8, held + 3 * h * w * flags.itemsize)
         return WeightsSize(NodeWeights, np.dtype(np.float64), peak, held, flags)
 

@@ -19,7 +19,7 @@ from ..model.moves import EdgeWeights, NodeWeights, move_model, team_log_value
 from ..numbers import json_float
 from ..settings import PlanSettings, parse_end
 from . import compiling
-from ._kernel import search_edges, search_nodes
+from ._kernel import search_edges, search_nodes, search_nodes_costed
 
 __all__ = ["PlanResult", "plan", "run_plan", "evaluate_poses"]
 
@@ -61,6 +61,12 @@ class PlanResult:
     threats : tuple of Threat
         The map's threat sources (positions, ranges, line of sight), kept apart from its
         harm grid; empty when there are none.
+        (A reshape cost is no harm: it lowers ``objective`` and ``pts_value``, not these.)
+    shapes : tuple of int
+        The shape of each pose: 0 = ``formation``, ``i`` = ``library[i - 1]``; all 0
+        without a library.  ``poses[n][0]`` is a rotation index of that shape.
+    library : tuple of Formation
+        The other shapes the team could change into (``reshape``), empty for a fixed formation.
     """
 
     objective: float
@@ -78,6 +84,18 @@ class PlanResult:
     step_log_survival: np.ndarray = field(compare=False, repr=False, default_factory=lambda: np.zeros((0, 0)))
     threat_map: ThreatMap | None = field(compare=False, repr=False, default=None)
     threats: tuple = field(compare=False, default=())
+    shapes: tuple[int, ...] = ()
+    library: tuple[Formation, ...] = ()
+
+    @property
+    def reshape_steps(self) -> tuple[int, ...]:
+        """The steps ``n`` whose move (from pose ``n - 1`` to pose ``n``) changed the shape."""
+        return tuple(n for n in range(1, len(self.shapes)) if self.shapes[n] != self.shapes[n - 1])
+
+    def shape_layers(self, n: int) -> tuple[tuple[int, int], ...]:
+        """The offsets of the team at pose ``n`` (its shape's layer ``poses[n][0]``)."""
+        shape = self.shapes[n] if self.shapes else 0
+        return (self.formation, *self.library)[shape].layers[self.poses[n][0]]
 
     @property
     def steps(self) -> int:
@@ -128,7 +146,15 @@ class PlanResult:
             "step_log_survival": [[json_float(float(v)) for v in row] for row in self.step_log_survival],
             "threats": [t.to_dict() for t in self.threats],
             "stats": dict(self.stats),
-        }
+        } | self._library_dict()
+
+    def _library_dict(self) -> dict:
+        # only with a library of shapes: a fixed formation's --json keeps its bytes
+        if not self.library:
+            return {}
+        return {"shapes": list(self.shapes),
+                "reshape": [f.to_dict() | {"layers": {str(j): [list(o) for o in offs] for j, offs in f.layers.items()}}
+                            for f in self.library]}
 
 
 def _edge_mask(lat: Lattice, l: int, side: str) -> np.ndarray:
@@ -193,10 +219,15 @@ def evaluate_poses(lat: Lattice, tmap: ThreatMap | Harm, poses, *, team: str, pa
     survivals, the per-step, per-robot logs and each robot's cell per pose.
     Raises ``ValueError`` if the path makes an illegal move.
     """
-    lat.path_moves(list(poses))
+    moves = lat.path_moves(list(poses))
     cells = lat.cells(poses)
-    rows = move_model(model).step_log_survival(tmap, cells)
+    mm = move_model(model)
+    rows = mm.step_log_survival(tmap, cells)
     step = team_log_value(rows, team)
+    if lat.costed_moves and moves:
+        # a reshape move's team value is multiplied by e^-c (its row: the pose it enters, or the move)
+        index = {id(m): k for k, m in enumerate(lat.moves)}
+        step[int(mm.counts_start):] -= lat.move_cost[[index[id(m)] for m in moves]]
     log_pts = float(step.sum())
     return {
         "log_objective": log_pts if path == "pts" or not len(step) else float(step.min()),
@@ -226,6 +257,9 @@ def plan(
     threats=None,
     shielding: float = PlanSettings.shielding,
     vulnerability=None,
+    reshape=(),
+    reshape_reach: int = PlanSettings.reshape_reach,
+    reshape_cost: float = PlanSettings.reshape_cost,
 ) -> PlanResult:
     """Plan the path of maximal survivability for a formation across a threat map.
 
@@ -270,6 +304,15 @@ def plan(
     vulnerability : list of float, optional
         One value ``>= 0`` per robot, multiplying every harm it meets (capped at 1);
         default 1 for every robot.
+    reshape : list of str or offsets, optional
+        A library of other shapes for as many robots (``["line", "wedge"]``, offset lists,
+        Formations): the team starts in ``formation`` and may change into any kept layer of
+        any of them (and back), rotating with ``rotation_step`` in each.  The optimum over
+        the library is exact; ``res.shapes`` tells each pose's shape.
+    reshape_reach : int
+        How far (Chebyshev cells) each robot may move to its slot in a reshape move (>= 1).
+    reshape_cost : float
+        ``c >= 0``: each reshape move's team value is multiplied by ``e^-c``.
 
     Returns
     -------
@@ -306,7 +349,8 @@ def plan(
     settings = PlanSettings.build(formation, robots=robots, spacing=spacing, sensing_range=sensing_range,
                                   rotation_step=rotation_step, start=start, goal=goal, team=team, path=path,
                                   model=model, connectivity=connectivity, shielding=shielding,
-                                  vulnerability=vulnerability)
+                                  vulnerability=vulnerability, reshape=reshape, reshape_reach=reshape_reach,
+                                  reshape_cost=reshape_cost)
     return run_plan(tmap, settings)
 
 
@@ -335,7 +379,8 @@ def run_plan(tmap: ThreatMap, settings: PlanSettings) -> PlanResult:
     try:
         # the first plan of a kind compiles its kernels: seconds that are not planning time
         with compiling.watch() as compile_weights:
-            lat = build_lattice(tmap, settings.formation, settings.connectivity)
+            lat = build_lattice(tmap, settings.formation, settings.connectivity, settings.reshape,
+                                settings.reshape_reach, settings.reshape_cost)
             src = _start_nodes(lat, tmap, start)
             goal_mask = _goal_mask(lat, tmap, goal)
             weights = move_model(settings.model).weights(lat, harm, settings.team)
@@ -378,6 +423,8 @@ def run_plan(tmap: ThreatMap, settings: PlanSettings) -> PlanResult:
         step_log_survival=rows,
         threat_map=tmap,
         threats=tmap.threats,
+        shapes=tuple(lat.shape_of[l] for l, _, _ in poses_internal),
+        library=settings.reshape,
     )
 
 
@@ -398,13 +445,18 @@ def _search(lat: Lattice, weights, src: np.ndarray, goal_mask: np.ndarray, path:
         legal[goal_mask] |= goal_bit
 
         def run(bottleneck, threshold):
+            if weights.move_cost is not None:  # a library's costed reshape moves: labels kept, flags only read
+                return _interruptible(search_nodes_costed, lat.n_poses, node_cost, legal, weights.move_cost, dst, dr,
+                                      dc, lat.layer_start, h, w, src, node_cost[src], bottleneck, threshold, pred,
+                                      lat.travel, _walked(lat, ties))
             flags = legal.copy() if path == "pmm" else legal  # the search marks nodes in place
             return _interruptible(search_nodes, lat.n_poses, node_cost, flags, dst, dr, dc, lat.layer_start, h, w, src,
                                   node_cost[src], bottleneck, threshold, pred, lat.travel, _walked(lat, ties))
     elif isinstance(weights, EdgeWeights):
         def run(bottleneck, threshold):
-            return _interruptible(search_edges, lat.n_poses, weights.cost, dst, dr, dc, lat.layer_start, src, np.zeros(len(src)),
+            return _interruptible(search_edges, lat.n_poses, weights.cost, dst, dr, dc, lat.layer_start, src, src_cost,
                                   goal_mask, bottleneck, threshold, pred, lat.travel, _walked(lat, ties))
+        src_cost = np.zeros(len(src)) if weights.start_cost is None else weights.start_cost[src].astype(np.float64)
     else:
         raise TypeError(f"no search kernel for weights of type {type(weights).__name__}")
 
