@@ -73,9 +73,13 @@ def test_every_readme_command_runs_as_written_in_a_fresh_copy(tmp_path):
     repo = _tracked_copy(tmp_path / "repo")
     env = dict(os.environ, PYTHONPATH=str(Path(sraf.__file__).resolve().parents[1]))
     for argv in shell_commands(ROOT / "README.md"):
+        # "sraf ... > FILE" writes the command's output to FILE, as the shell would
+        argv, out = (argv[:-2], argv[-1]) if len(argv) > 2 and argv[-2] == ">" else (argv, None)
         proc = subprocess.run([sys.executable, "-m", "sraf.cli", *argv[1:]], cwd=repo, env=env,
                               capture_output=True, text=True, timeout=300)
         assert proc.returncode == 0, f"{shlex.join(argv)}\n{proc.stderr}"
+        if out is not None:
+            (repo / out).write_text(proc.stdout, encoding="utf-8")
         assert "Traceback" not in proc.stderr, shlex.join(argv)
         if argv[1:3] == ["experiment", "examples/sweep.toml"] and "--db" not in argv and "--workers" not in argv:
             # the README says the rerun resumes and computes nothing; it must show that

@@ -153,6 +153,9 @@ def survival_so_far(result: PlanResult, tmap=None) -> np.ndarray:
 def _title(result: PlanResult, map_note: str = "") -> str:
     s, f = result.settings, result.formation
     rot = "rigid" if f.rotation_step == 0 else f"rotating {f.rotation_step}\N{DEGREE SIGN}"
+    library = getattr(result, "library", ())
+    if library:  # DESIGN.md 5.4: the shapes it may change into
+        rot += f", reshaping into {'/'.join(g.name for g in library)} ({len(result.reshape_steps)}x)"
     # both numbers come from the plan's own model, named once, so they are never read as two models' values
     return (f"{f.name}, {f.robots} robots, {rot}; team {s.get('team')}, path {s.get('path')}{map_note}\n"
             f"{s.get('model')} model: objective {fmt_prob(result.objective, result.log_objective)}, "

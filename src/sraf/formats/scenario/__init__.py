@@ -234,14 +234,14 @@ class Scenario:
                 label = labels.get("vulnerability", f"{src}: vulnerability")
                 raise ScenarioError(f"{label} has {len(self.vulnerability)} values for the {self._team(spec).robots} "
                                     f"robots of {_shown(spec)!r}; give one per robot")
-        if self.shielding > 0 and self.model != "discrete":
-            label = labels.get("shielding", f"{src}: shielding")
-            raise ScenarioError(f"{label}: {shielding_refused(self.shielding, self.model)}")
             if self.reshape:  # every shape of the library must fit the team (its robots, connected)
                 try:
                     parse_reshape(labels.get("reshape", f"{src}: formation.reshape"), self.reshape, team)
                 except SrafError as exc:
                     raise ScenarioError(str(exc)) from None
+        if self.shielding > 0 and self.model != "discrete":
+            label = labels.get("shielding", f"{src}: shielding")
+            raise ScenarioError(f"{label}: {shielding_refused(self.shielding, self.model)}")
 
     @property
     def has_map(self) -> bool:
