@@ -12,13 +12,21 @@ True
 from .errors import FormationError, MapError, NoPathError, ResourceError, SettingsError, SrafError
 from .model.formation import BUILTINS, Formation, make_formation
 from .model.maps import Threat, ThreatMap, paper_environment, threat_field
+from .model.timeline import MapStack, Patrol, patrol_stack
 from .search.planner import PlanResult, plan, run_plan
 from .search.ranking import Choice, Comparison, Row, choose, compare
+from .search.timed import Front, FrontPoint, front
 from .settings import PlanSettings
 
 __all__ = [
     "plan",
     "run_plan",
+    "front",
+    "Front",
+    "FrontPoint",
+    "MapStack",
+    "Patrol",
+    "patrol_stack",
     "choose",
     "compare",
     "PlanSettings",

@@ -27,6 +27,7 @@ from dataclasses import dataclass, field, fields, replace
 from .errors import SettingsError, SrafError
 from .model.formation import BUILTINS, DEFAULT_FORMATION, DEFAULT_ROBOTS, Formation, make_formation, parse_offsets
 from .model.moves import MODELS, TEAM_CRITERIA
+from .model.timeline import AFTER
 
 __all__ = [
     "PlanSettings",
@@ -47,6 +48,10 @@ __all__ = [
     "parse_candidates",
     "parse_connectivity",
     "parse_path",
+    "parse_horizon",
+    "parse_after",
+    "parse_wait",
+    "AFTER",
     "candidate_formations",
     "end_to_json",
 ]
@@ -122,6 +127,27 @@ def parse_connectivity(label: str, v) -> int:
     if x not in CONNECTIVITIES:
         raise _fail(label, f"must be {' or '.join(map(str, CONNECTIVITIES))}, got {x}")
     return x
+
+
+def parse_horizon(label: str, v) -> int | None:
+    """The step by which the goal must be reached: an integer >= 0, or ``None`` (no horizon)."""
+    if v is None or (isinstance(v, str) and v.strip().lower() in ("", "none")):
+        return None
+    return parse_int(label, v, lo=0)
+
+
+def parse_after(label: str, v) -> str:
+    """What follows a map stack's last map: ``hold`` or ``cycle``."""
+    return parse_choice(label, v, AFTER, "after")
+
+
+def parse_wait(label: str, v) -> bool | None:
+    """Waiting allowed: ``True``/``False``, or ``None`` (the default: on for a map stack, off for a 2-D map)."""
+    if v is None or isinstance(v, bool):
+        return v
+    if isinstance(v, str) and v.strip().lower() in ("true", "yes", "on", "1", "false", "no", "off", "0"):
+        return v.strip().lower() in ("true", "yes", "on", "1")
+    raise _fail(label, f"must be true or false, got {v!r}")
 
 
 def parse_end(label: str, v, shape: tuple[int, int] | None = None) -> End:
@@ -240,6 +266,12 @@ class PlanSettings:
     start: End = "bottom"
     goal: End = "top"
     connectivity: int = 8
+    #: the goal must be reached by this step (None: no horizon; DESIGN section 5.2)
+    horizon: int | None = None
+    #: after a map stack's last map: "hold" it or "cycle" the stack
+    after: str = "hold"
+    #: waiting allowed (None: on for a map stack, off for a 2-D map)
+    wait: bool | None = None
 
     def __post_init__(self) -> None:
         clean = {
@@ -249,6 +281,9 @@ class PlanSettings:
             "start": parse_end("start", self.start),
             "goal": parse_end("goal", self.goal),
             "connectivity": parse_connectivity("connectivity", self.connectivity),
+            "horizon": parse_horizon("horizon", self.horizon),
+            "after": parse_after("after", self.after),
+            "wait": parse_wait("wait", self.wait),
         }
         if not isinstance(self.formation, Formation):
             raise SettingsError(f"formation must be a Formation (see make_formation), got {self.formation!r}")
@@ -281,14 +316,26 @@ class PlanSettings:
             "connectivity": self.connectivity, "start": end_to_json(self.start), "goal": end_to_json(self.goal),
             "formation": f.name, "robots": f.robots, "spacing": f.spacing, "sensing_range": f.sensing_range,
             "offsets": [list(o) for o in f.offsets],
-        }
+        } | self._time_dict()
+
+    def _time_dict(self) -> dict:
+        # only what differs from the default: a plan without time keeps the bytes of its --json
+        out = {"horizon": self.horizon} if self.horizon is not None else {}
+        out |= {"after": self.after} if self.after != "hold" else {}
+        return out | ({"wait": self.wait} if self.wait is not None else {})
+
+    @property
+    def timed(self) -> bool:
+        """The plan needs the time-expanded search on a 2-D map (a horizon, or waits asked for)."""
+        return self.horizon is not None or bool(self.wait)
 
     @classmethod
     def from_dict(cls, data: dict) -> PlanSettings:
         """Inverse of :meth:`to_dict` (other keys, such as ``map``, are ignored)."""
         form = Formation.from_dict({k: data[k] for k in ("offsets", "spacing", "sensing_range", "rotation_step")}
                                    | {"name": data.get("formation", "custom")})
-        return cls(formation=form, **{k: data[k] for k in ("team", "path", "model", "start", "goal", "connectivity")
+        return cls(formation=form, **{k: data[k] for k in ("team", "path", "model", "start", "goal", "connectivity",
+                                                                "horizon", "after", "wait")
                                       if k in data})
 
 

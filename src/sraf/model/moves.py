@@ -172,6 +172,21 @@ class MoveModel(ABC):
         are the poses visited (``counts_start``) or the moves made.
         """
 
+    def wait_weights(self, lat: Lattice, tmap: ThreatMap, team: str) -> np.ndarray:
+        """``-ln TSC`` of waiting one step at each pose (flat over poses): each robot ``1 ln s`` of its cell.
+
+        The same in every model (DESIGN section 5.2): the discrete model counts the pose
+        again, the continuous model's robots stay a whole step on their cells.
+        """
+        lns = pad_grid(tmap.log_survivability(), lat.pad, 0.0)
+        return np.negative(pose_log_tsc(lat, lns, team)).ravel()
+
+    def wait_log_survival(self, tmap: ThreatMap, cells: np.ndarray) -> np.ndarray:
+        """Each robot's ``ln`` survivability of a wait at ``cells`` (``(waits, robots, 2)``): ``1 ln s`` of its cell."""
+        cells = np.asarray(cells, dtype=np.int64)
+        return cell_log_survival(tmap, cells[..., 0], cells[..., 1])
+
+
 def _combine(parts, team: str, shape) -> np.ndarray:
     """Team criterion over per-robot log survivabilities: sum (tspr) or min (tsvi)."""
     out = np.zeros(shape)

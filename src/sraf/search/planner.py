@@ -15,12 +15,13 @@ from ..model.formation import DEFAULT_FORMATION, Formation
 from ..model.lattice import Lattice, build_lattice
 from ..model.maps import ThreatMap, as_threat_map
 from ..model.moves import EdgeWeights, NodeWeights, move_model, team_log_value
+from ..model.timeline import MapStack, as_map_stack, is_stack
 from ..numbers import json_float
 from ..settings import PlanSettings, parse_end
 from . import compiling
 from ._kernel import search_edges, search_nodes
 
-__all__ = ["PlanResult", "plan", "run_plan", "evaluate_poses"]
+__all__ = ["PlanResult", "plan", "plan_harm", "run_plan", "evaluate_poses"]
 
 
 @dataclass(frozen=True)
@@ -70,6 +71,9 @@ class PlanResult:
     settings: dict = field(compare=False)
     stats: dict = field(compare=False, default_factory=dict)
     step_log_survival: np.ndarray = field(compare=False, repr=False, default_factory=lambda: np.zeros((0, 0)))
+    #: over a map stack, the index of the map in force at each step (``()`` on a 2-D map): what
+    #: animations and evaluators read at step ``n`` (see :func:`sraf.model.timeline.map_steps`)
+    map_steps: tuple[int, ...] = field(compare=False, default=())
 
     @property
     def steps(self) -> int:
@@ -105,7 +109,7 @@ class PlanResult:
             "settings": dict(self.settings),
             "step_log_survival": [[json_float(float(v)) for v in row] for row in self.step_log_survival],
             "stats": dict(self.stats),
-        }
+        } | ({"map_steps": list(self.map_steps)} if self.map_steps else {})
 
 
 def _edge_mask(lat: Lattice, l: int, side: str) -> np.ndarray:
@@ -200,6 +204,9 @@ def plan(
     spacing: int | None = None,
     sensing_range: float | None = None,
     obstacles=None,
+    horizon: int | None = None,
+    after: str = PlanSettings.after,
+    wait: bool | None = None,
 ) -> PlanResult:
     """Plan the path of maximal survivability for a formation across a threat map.
 
@@ -234,6 +241,16 @@ def plan(
         Formation spacing (default 1) and the control graph's sensing range (default: spacing).
     obstacles : array_like of bool, optional
         Cells no robot may occupy or sweep across.
+    horizon : int, optional
+        Reach the goal by this step (DESIGN section 5.2); default: no horizon.
+    after : {"hold", "cycle"}
+        After a stack's last map: the last map holds, or the stack repeats.
+    wait : bool, optional
+        Waiting (staying at the pose for a step) allowed; default: on for a stack, off for a 2-D map.
+
+    ``harm`` may also be a stack of maps, one per step: a ``(T, H, W)`` array, a list of maps
+    or a :class:`~sraf.model.timeline.MapStack`; every move (and wait) takes one step and
+    ``res.poses[n]`` is the pose at step ``n``.
 
     Returns
     -------
@@ -257,16 +274,32 @@ def plan(
     >>> round(res.objective, 6) == round(0.9 ** 6, 6)
     True
     """
-    tmap = as_threat_map(harm, obstacles)
-    start, goal = parse_end("start", start, tmap.shape), parse_end("goal", goal, tmap.shape)
-    settings = PlanSettings.build(formation, robots=robots, spacing=spacing, sensing_range=sensing_range,
-                                  rotation_step=rotation_step, start=start, goal=goal, team=team, path=path,
-                                  model=model, connectivity=connectivity)
+    tmap, settings = plan_harm(harm, formation, obstacles=obstacles, robots=robots, start=start, goal=goal, team=team,
+                               path=path, model=model, rotation_step=rotation_step, connectivity=connectivity,
+                               spacing=spacing, sensing_range=sensing_range, horizon=horizon, after=after, wait=wait)
     return run_plan(tmap, settings)
 
 
+def plan_harm(harm, formation, *, obstacles=None, robots=None, spacing=None, sensing_range=None, rotation_step=None,
+              start=PlanSettings.start, goal=PlanSettings.goal, **settings):
+    """``(map or map stack, PlanSettings)`` from :func:`plan`'s arguments (shared with :func:`sraf.front`)."""
+    tmap = as_map_stack(harm, obstacles) if is_stack(harm) else as_threat_map(harm, obstacles)
+    start, goal = parse_end("start", start, tmap.shape), parse_end("goal", goal, tmap.shape)
+    return tmap, PlanSettings.build(formation, robots=robots, spacing=spacing, sensing_range=sensing_range,
+                                    rotation_step=rotation_step, start=start, goal=goal, **settings)
+
+
 def run_plan(tmap: ThreatMap, settings: PlanSettings) -> PlanResult:
-    """The optimal plan on ``tmap`` under ``settings`` (what :func:`plan` does once its arguments are parsed)."""
+    """The optimal plan on ``tmap`` under ``settings`` (what :func:`plan` does once its arguments are parsed).
+
+    ``tmap`` may be a :class:`~sraf.model.timeline.MapStack`: a stack, or settings with a horizon
+    or waits, plan over time (:func:`sraf.search.timed.run_timed`); a 2-D map without them is
+    planned here exactly as it always was.
+    """
+    if isinstance(tmap, MapStack) or settings.timed:
+        from .timed import run_timed  # it builds on this module
+
+        return run_timed(tmap, settings)
     t0 = time.perf_counter()
     start = parse_end("start", settings.start, tmap.shape)
     goal = parse_end("goal", settings.goal, tmap.shape)

@@ -1,0 +1,255 @@
+"""Time-varying threat maps: a stack of maps, one per step, and patrolling threats.
+
+A :class:`MapStack` holds ``T`` harm grids of one shape over one obstacle mask
+(obstacles do not move).  Step ``n`` of a plan is under map :func:`map_index`
+``(n)``: the stack in order, then the last map held (``after="hold"``) or the
+stack repeated (``after="cycle"``) — DESIGN section 5.2.  Stacks come from a
+``(T, H, W)`` array (an ``.npy`` file), a list of maps, or threats on patrol
+(:class:`Patrol`, :func:`patrol_stack`).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from ..errors import MapError, SettingsError
+from .maps import Threat, ThreatMap, as_threat_map, threat_field
+
+__all__ = ["AFTER", "MapStack", "Patrol", "as_map_stack", "is_stack", "map_index", "map_steps", "patrol_stack",
+           "step_threats"]
+
+#: what follows the last map of a stack: it holds, or the stack starts again
+AFTER = ("hold", "cycle")
+
+
+def map_index(n: int, t: int, after: str) -> int:
+    """The index of the map in force at step ``n`` of a stack of ``t`` maps.
+
+    >>> [map_index(n, 3, "hold") for n in range(5)], [map_index(n, 3, "cycle") for n in range(5)]
+    ([0, 1, 2, 2, 2], [0, 1, 2, 0, 1])
+    """
+    if after not in AFTER:
+        raise SettingsError(f"after {after!r} is unknown; choose one of {', '.join(AFTER)}")
+    return min(n, t - 1) if after == "hold" else n % t
+
+
+def map_steps(steps: int, t: int, after: str) -> np.ndarray:
+    """The map index of each step ``0..steps - 1`` (what an animation or an evaluator reads at step ``n``)."""
+    n = np.arange(int(steps), dtype=np.int64)
+    map_index(0, t, after)  # checks after
+    return np.minimum(n, t - 1) if after == "hold" else n % t
+
+
+@dataclass(frozen=True, eq=False)
+class MapStack:
+    """``T`` threat maps of one shape and one obstacle mask: the map of each step.
+
+    Parameters
+    ----------
+    maps : tuple of ThreatMap
+        The maps in step order (at least one); every one has the stack's shape and obstacles.
+    name : str
+        Where the stack came from, for messages and titles.
+    patrols : tuple of Patrol
+        The patrolling threats it was built from, if any (for pictures).
+
+    Examples
+    --------
+    >>> s = as_map_stack(np.zeros((3, 4, 5)))
+    >>> s.steps, s.shape, s.at(7, "cycle") is s.maps[1]
+    (3, (4, 5), True)
+    """
+
+    maps: tuple[ThreatMap, ...]
+    name: str = "stack"
+    patrols: tuple = ()
+
+    def __post_init__(self) -> None:
+        maps = tuple(self.maps)
+        if not maps:
+            raise MapError(f"{self.name}: a map stack needs at least one map")
+        first = maps[0]
+        for i, m in enumerate(maps[1:], 1):
+            if m.shape != first.shape:
+                raise MapError(f"{self.name}: map {i} of the stack has shape {m.shape}, map 0 has {first.shape}; "
+                               "every map of a stack has one shape")
+            if not np.array_equal(m.free, first.free):
+                raise MapError(f"{self.name}: map {i} of the stack has other obstacles than map 0; obstacles do not move")
+        object.__setattr__(self, "maps", maps)
+
+    @property
+    def steps(self) -> int:
+        """``T``, the number of maps."""
+        return len(self.maps)
+
+    @property
+    def shape(self) -> tuple[int, int]:
+        """``(H, W)`` of every map."""
+        return self.maps[0].shape
+
+    @property
+    def first(self) -> ThreatMap:
+        """Map 0 (its obstacles, resolution and origin are the stack's)."""
+        return self.maps[0]
+
+    @property
+    def harm(self) -> np.ndarray:
+        """The ``(T, H, W)`` harm stack."""
+        return np.stack([m.harm for m in self.maps])
+
+    def at(self, n: int, after: str = "hold") -> ThreatMap:
+        """The map in force at step ``n``."""
+        return self.maps[map_index(n, self.steps, after)]
+
+
+def is_stack(harm) -> bool:
+    """``harm`` is a stack: a MapStack, a 3-D array, or a list of 2-D maps."""
+    if isinstance(harm, MapStack):
+        return True
+    if isinstance(harm, ThreatMap):
+        return False
+    if isinstance(harm, (list, tuple)) and harm and all(isinstance(m, ThreatMap) for m in harm):
+        return True
+    try:
+        return np.ndim(harm) == 3
+    except ValueError:  # ragged nested lists: a stack of maps of different shapes
+        return isinstance(harm, (list, tuple)) and all(np.ndim(m) == 2 for m in harm)
+
+
+def as_map_stack(harm, obstacles=None, *, name: str = "stack") -> MapStack:
+    """``harm`` as a :class:`MapStack`: a stack, a ``(T, H, W)`` array, a list of maps, or one 2-D map (``T = 1``).
+
+    ``obstacles`` (2-D) apply to every map.
+    """
+    if isinstance(harm, MapStack):
+        if obstacles is None:
+            return harm
+        harm = list(harm.maps)
+    if isinstance(harm, ThreatMap) or (not isinstance(harm, (list, tuple)) and np.ndim(harm) == 2):
+        return MapStack((as_threat_map(harm, obstacles),), name=getattr(harm, "name", name))
+    if isinstance(harm, (list, tuple)):
+        items = list(harm)
+    else:
+        arr = np.asarray(harm, dtype=np.float64)
+        if arr.ndim != 3:
+            raise MapError(f"{name}: a map stack must be (T, H, W), got {arr.ndim} dimension(s)")
+        items = list(arr)
+    maps = []
+    for i, m in enumerate(items):
+        if isinstance(m, ThreatMap):
+            maps.append(as_threat_map(m, obstacles))
+            continue
+        if np.ndim(m) != 2:
+            raise MapError(f"{name}: map {i} of the stack must be a 2-D grid, got {np.ndim(m)} dimension(s)")
+        maps.append(ThreatMap(m, obstacles, name=f"{name}[{i}]"))
+    return MapStack(tuple(maps), name=name)
+
+
+@dataclass(frozen=True)
+class Patrol:
+    """A threat walking a closed loop of waypoints at ``speed`` cells per step.
+
+    The threat starts at ``waypoints[0]`` at step 0 and goes along straight segments through
+    the waypoints in order and back to the first (two waypoints: to and fro).
+
+    >>> p = Patrol(Threat((0, 0), 1.0), ((0, 0), (0, 4)), 2.0)
+    >>> [p.position(n) for n in range(5)]
+    [(0.0, 0.0), (0.0, 2.0), (0.0, 4.0), (0.0, 2.0), (0.0, 0.0)]
+    >>> p.period
+    4.0
+    """
+
+    threat: Threat
+    waypoints: tuple[tuple[float, float], ...]
+    speed: float
+
+    def __post_init__(self) -> None:
+        pts = tuple((float(r), float(c)) for r, c in self.waypoints)
+        if not pts:
+            raise MapError("a patrol needs at least one waypoint")
+        if not (math.isfinite(self.speed) and self.speed > 0):
+            raise MapError(f"patrol speed must be a positive number of cells per step, got {self.speed}")
+        object.__setattr__(self, "waypoints", pts)
+
+    @property
+    def length(self) -> float:
+        """Length of the closed loop, in cells."""
+        pts = self.waypoints
+        return sum(math.dist(a, b) for a, b in zip(pts, pts[1:] + pts[:1]))
+
+    @property
+    def period(self) -> float:
+        """Steps to walk the loop once."""
+        return self.length / self.speed
+
+    def position(self, n: int) -> tuple[float, float]:
+        """Where the threat is at step ``n``."""
+        pts = self.waypoints
+        total = self.length
+        if total == 0.0:
+            return pts[0]
+        s = math.fmod(n * self.speed, total)
+        for a, b in zip(pts, pts[1:] + pts[:1]):
+            seg = math.dist(a, b)
+            if s <= seg and seg > 0:
+                f = s / seg
+                return (a[0] + f * (b[0] - a[0]), a[1] + f * (b[1] - a[1]))
+            s -= seg
+        return pts[0]
+
+    def check_on(self, shape: tuple[int, int], label: str = "patrol") -> None:
+        """Refuse a waypoint off a map of ``shape``."""
+        h, w = shape
+        for r, c in self.waypoints:
+            if not (0 <= r <= h - 1 and 0 <= c <= w - 1):
+                raise MapError(f"{label}: waypoint ({r:g}, {c:g}) is off the {h}x{w} map")
+
+
+def step_threats(threats, patrols, n: int) -> list[Threat]:
+    """The threats at step ``n``: the static ones, and each patrol's threat where it stands then.
+
+    The one place a patrol's position becomes a threat (a threat's line of sight, when it has
+    one, is the threat's own: it moves with it).
+    """
+    moved = [Threat(p.position(n), p.threat.range, p.threat.profile, p.threat.p_exist, p.threat.p_harm)
+             for p in patrols]
+    return list(threats) + moved
+
+
+def patrol_stack(shape, patrols, *, threats=(), background=None, obstacles=None, steps: int | None = None,
+                 name: str = "patrol") -> MapStack:
+    """The stack of maps of threats on patrol: map ``n`` has each patrol's threat at its step-``n`` position.
+
+    Parameters
+    ----------
+    shape : (H, W)
+    patrols : list of Patrol
+    threats : list of Threat
+        Threats that do not move.
+    background : array_like (H, W), optional
+        Harm under every map (combined as ``1 - (1 - bg)(1 - threats)``).
+    obstacles : array_like of bool (H, W), optional
+    steps : int, optional
+        Number of maps; default: the longest patrol's period, rounded up (so that
+        ``after="cycle"`` repeats the patrols when their periods are whole steps).
+    """
+    h, w = int(shape[0]), int(shape[1])
+    for i, p in enumerate(patrols):
+        p.check_on((h, w), f"{name}: patrol {i}")
+    if steps is None:
+        steps = max([math.ceil(p.period - 1e-9) for p in patrols] + [1])
+    if steps < 1:
+        raise MapError(f"{name}: a patrol stack needs at least one step, got {steps}")
+    bg = None if background is None else as_threat_map(background).log_survivability()
+    maps = []
+    for n in range(steps):
+        field = threat_field((h, w), step_threats(threats, patrols, n), obstacles=obstacles, name=f"{name}[{n}]")
+        if bg is not None:
+            with np.errstate(divide="ignore"):
+                harm = 0.0 - np.expm1(bg + np.log1p(-field.harm))
+            field = ThreatMap(np.clip(harm, 0.0, 1.0), obstacles, name=field.name)
+        maps.append(field)
+    return MapStack(tuple(maps), name=name, patrols=tuple(patrols))

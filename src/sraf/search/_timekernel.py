@@ -1,0 +1,259 @@
+"""The compiled searches over the time-expanded pose lattice (DESIGN section 5.2).
+
+A *time state* ``tau`` stands for the steps the search tells apart: ``min(n, T - 1)`` (hold)
+or ``n mod T`` (cycle) without a horizon, ``n`` itself (``0..N``) with a horizon ``N``.
+``nxt[tau]`` is the time state one step later (``-1``: none, the horizon's end) and
+``mp[tau]`` the index of the map in force.  A node is ``tau * NP + v`` for a pose ``v`` of
+the lattice (numbered as in :mod:`sraf.search._kernel`); nodes are never listed: the moves
+come from the static move table and the legality bits, the weights from the per-map arrays.
+
+Every move takes one step; a *wait* stays at the pose.  Weights:
+
+- node weights (the discrete model): a move or a wait into pose ``v`` at time state ``tau'``
+  costs ``node_cost[mp[tau'], v]`` (the pose occupied at step ``n`` counts under map ``n``);
+- edge weights (the continuous model): a move leaving ``u`` at ``tau`` costs
+  ``edge_cost[mp[tau], u * P + q]``, a wait ``node_cost[mp[tau], u]`` (each robot ``1 ln s`` of
+  its own cell under the map at departure).
+
+Two algorithms, one per shape of the time states:
+
+- :func:`search_time`: label-setting (Dijkstra, or the bottleneck search for ``pmm``) over
+  the finite states without a horizon, until the first goal settles;
+- :func:`sweep_time`: a forward pass by step over ``n = 0..N`` (the time-expanded graph of a
+  horizon is acyclic, so one pass in step order is exact), which records the best arrival at
+  every step: the plan with a horizon and the survival / arrival-time front are the same pass.
+
+Both rank equally safe labels by the robots' travel (least first), as the 2-D kernels do, and
+both stop on the ``stop`` flag (Ctrl-C, see :func:`sraf.search.planner._interruptible`).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from numba import njit
+
+from ._kernel import CHECK_EVERY, _deltas, _grow, _pop_tie, _push_tie
+
+__all__ = ["search_time", "sweep_time", "WAIT", "SOURCE", "UNREACHED"]
+
+#: move codes in :func:`sweep_time`'s ``choice``: a wait, a source (the start), not reached
+WAIT = -2
+SOURCE = -1
+UNREACHED = -3
+
+
+@njit(cache=True, nogil=True, inline="always", error_model="numpy")
+def _move_weight(edges, node_cost, edge_cost, P, m_from, m_to, u, v, q):
+    """Weight of the ``q``-th move of ``u``'s layer into ``v`` (``q < 0``: a wait)."""
+    if edges:
+        if q < 0:
+            return node_cost[m_from, u]
+        return edge_cost[m_from, u * P + q]
+    return node_cost[m_to, v]
+
+
+@njit(cache=True, nogil=True, error_model="numpy")
+def search_time(node_cost, edge_cost, edges, flags, goal, mv_dst, mv_dr, mv_dc, layer_start, H, W, nxt, mp, wait,
+                src_nodes, src_cost, bottleneck, threshold, pred, travel, stop):
+    """Label-setting search over the time states ``nxt`` / ``mp``, until the first goal settles.
+
+    Parameters
+    ----------
+    node_cost : (maps, NP) float array (see the module's docstring).
+    edge_cost : (maps, NP * P) float array of the edge weights, or any (1, 1) array when ``edges`` is False.
+    edges : the weights are per move (continuous) rather than per pose entered (discrete).
+    flags : (NP,) unsigned ints, bit ``q`` set when the ``q``-th move of the pose's layer is legal.
+    goal : (NP,) bool, the goal poses (terminal).
+    mv_dst, mv_dr, mv_dc, layer_start, H, W : the move table, as :func:`sraf.search._kernel.search_nodes` reads it.
+    nxt, mp : (Tn,) int arrays, the next time state (-1: none) and the map index of each time state.
+    wait : waiting is allowed.
+    src_nodes, src_cost : start poses (at time state 0) and their labels.
+    bottleneck, threshold : as in :func:`sraf.search._kernel.search_edges`.
+    pred : (Tn * NP,) int array, filled with each labelled node's predecessor node (-1 at sources).
+    travel : (M,) float, the robots' travel in each move (a wait travels 0).
+    stop : (1,) uint8, non-zero stops the search.
+
+    Returns
+    -------
+    (goal_node, label, n_settled); ``goal_node`` is -1 when no goal is reachable, -2 when stopped.
+    """
+    NP = flags.shape[0]
+    P = 0
+    for l in range(layer_start.shape[0] - 1):
+        P = max(P, layer_start[l + 1] - layer_start[l])
+    HW = H * W
+    Tn = nxt.shape[0]
+    N = Tn * NP
+    delta = _deltas(mv_dst, mv_dr, mv_dc, layer_start, H, W)
+    dist = np.full(N, np.inf)
+    walked = np.zeros(N)
+    state = np.zeros(N, np.uint8)  # 0 unseen, 1 labelled, 2 settled
+    keys = np.empty(1 << 12, np.float64)
+    wks = np.empty(1 << 12, np.float64)
+    vals = np.empty(1 << 12, pred.dtype)
+    n = 0
+    for i in range(src_nodes.shape[0]):
+        v = src_nodes[i]
+        d = src_cost[i]
+        if d <= threshold and (state[v] == 0 or d < dist[v]):
+            dist[v] = d
+            state[v] = 1
+            pred[v] = -1
+            if n == keys.shape[0]:
+                keys, wks, vals = _grow(keys), _grow(wks), _grow(vals)
+            _push_tie(keys, wks, vals, n, d, 0.0, v)
+            n += 1
+    settled = 0
+    while n > 0:
+        d = keys[0]
+        wk = wks[0]
+        s = vals[0]
+        _pop_tie(keys, wks, vals, n)
+        n -= 1
+        if state[s] == 2 or d > dist[s] or wk > walked[s]:
+            continue  # stale: pushed again with a better (cost, travel) label
+        state[s] = 2
+        settled += 1
+        if settled & CHECK_EVERY == 0 and stop[0]:
+            return -2, np.inf, settled
+        tau = s // NP
+        u = s - tau * NP
+        if goal[u]:
+            return s, d, settled
+        t2 = nxt[tau]
+        if t2 < 0:
+            continue
+        m_from = mp[tau]
+        m_to = mp[t2]
+        base = t2 * NP
+        f = flags[u]
+        l = u // HW
+        k0 = layer_start[l]
+        nk = layer_start[l + 1] - k0
+        for q in range(-1, nk):
+            if q < 0:
+                if not wait or t2 == tau:
+                    continue  # a wait at the held last map comes back to the same node
+                v = u
+                tr = 0.0
+            else:
+                if not (f >> q) & 1:
+                    continue
+                v = u + delta[k0 + q]
+                tr = travel[k0 + q]
+            x = base + v
+            if state[x] == 2:
+                continue
+            w = _move_weight(edges, node_cost, edge_cost, P, m_from, m_to, u, v, q)
+            if w > threshold:
+                continue
+            nd = (d if d >= w else w) if bottleneck else d + w
+            nw = wk + tr
+            if state[x] == 0 or nd < dist[x] or (nd == dist[x] and nw < walked[x]):
+                dist[x] = nd
+                walked[x] = nw
+                state[x] = 1
+                pred[x] = s
+                if n == keys.shape[0]:
+                    keys, wks, vals = _grow(keys), _grow(wks), _grow(vals)
+                _push_tie(keys, wks, vals, n, nd, nw, x)
+                n += 1
+    return -1, np.inf, settled
+
+
+@njit(cache=True, nogil=True, error_model="numpy")
+def sweep_time(node_cost, edge_cost, edges, flags, goal, mv_dst, mv_dr, mv_dc, layer_start, H, W, mp, wait,
+               src_nodes, src_cost, bottleneck, threshold, choice, travel, best_cost, best_walk, best_node, stop):
+    """The best label of every pose at every step ``n = 0..N`` (``N + 1 = mp.shape[0]``), in one pass by step.
+
+    Arguments as in :func:`search_time`, except:
+
+    mp : (N + 1,) int array, the map index of each step.
+    choice : (N + 1, NP) int16 array, filled with the move that reached each pose at each step:
+        the move's index in the move table, :data:`WAIT`, :data:`SOURCE` or :data:`UNREACHED`.
+    best_cost, best_walk, best_node : (N + 1,) arrays, filled with the best (label, travel) of a
+        goal pose reached at exactly step ``n`` and that pose (-1: none).  Goal poses are terminal.
+
+    Returns
+    -------
+    (n_labelled, stopped): labels set over all steps; ``stopped`` when the stop flag ended the pass.
+    """
+    NP = flags.shape[0]
+    P = 0
+    for l in range(layer_start.shape[0] - 1):
+        P = max(P, layer_start[l + 1] - layer_start[l])
+    HW = H * W
+    steps = mp.shape[0]
+    delta = _deltas(mv_dst, mv_dr, mv_dc, layer_start, H, W)
+    dist = np.full(NP, np.inf)
+    walk = np.zeros(NP)
+    seen = np.zeros(NP, np.bool_)
+    dist2 = np.full(NP, np.inf)
+    walk2 = np.zeros(NP)
+    seen2 = np.zeros(NP, np.bool_)
+    choice[0, :] = UNREACHED
+    for i in range(src_nodes.shape[0]):
+        v = src_nodes[i]
+        d = src_cost[i]
+        if d <= threshold and (not seen[v] or d < dist[v]):
+            dist[v] = d
+            seen[v] = True
+            choice[0, v] = SOURCE
+    labelled = 0
+    for n in range(steps):
+        best_cost[n] = np.inf
+        best_walk[n] = np.inf
+        best_node[n] = -1
+        active = False
+        for u in range(NP):
+            if seen[u] and goal[u]:
+                if best_node[n] < 0 or dist[u] < best_cost[n] or (dist[u] == best_cost[n] and walk[u] < best_walk[n]):
+                    best_cost[n] = dist[u]
+                    best_walk[n] = walk[u]
+                    best_node[n] = u
+            elif seen[u]:
+                active = True
+        if n + 1 == steps or not active:
+            break
+        if stop[0]:
+            return labelled, True
+        m_from = mp[n]
+        m_to = mp[n + 1]
+        seen2[:] = False
+        choice[n + 1, :] = UNREACHED
+        for u in range(NP):
+            if not seen[u] or goal[u]:
+                continue
+            d = dist[u]
+            wk = walk[u]
+            f = flags[u]
+            l = u // HW
+            k0 = layer_start[l]
+            nk = layer_start[l + 1] - k0
+            for q in range(-1, nk):
+                if q < 0:
+                    if not wait:
+                        continue
+                    v = u
+                    tr = 0.0
+                else:
+                    if not (f >> q) & 1:
+                        continue
+                    v = u + delta[k0 + q]
+                    tr = travel[k0 + q]
+                w = _move_weight(edges, node_cost, edge_cost, P, m_from, m_to, u, v, q)
+                if w > threshold:
+                    continue
+                nd = (d if d >= w else w) if bottleneck else d + w
+                nw = wk + tr
+                if not seen2[v] or nd < dist2[v] or (nd == dist2[v] and nw < walk2[v]):
+                    if not seen2[v]:
+                        labelled += 1
+                    seen2[v] = True
+                    dist2[v] = nd
+                    walk2[v] = nw
+                    choice[n + 1, v] = WAIT if q < 0 else k0 + q
+        dist, dist2 = dist2, dist
+        walk, walk2 = walk2, walk
+        seen, seen2 = seen2, seen
+    return labelled, False

@@ -1,0 +1,525 @@
+"""Plans over time: map stacks, waiting, a horizon (DESIGN section 5.2), and the survival / arrival-time front (5.3).
+
+:func:`run_timed` is what :func:`sraf.run_plan` runs for a :class:`~sraf.model.timeline.MapStack`
+or for settings with a horizon or waits.  The search runs over the time-expanded lattice
+(nodes = time state x pose, never listed): :func:`~sraf.search._timekernel.search_time` without a
+horizon (the unbounded optimum over the finite states ``(min(n, T - 1), pose)`` or
+``(n mod T, pose)``), :func:`~sraf.search._timekernel.sweep_time` with one (a pass by step,
+which also yields every point of :func:`front`).  Every returned path is re-evaluated from its
+poses and the maps of its steps (:func:`evaluate_timed`).
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass
+
+import numpy as np
+
+from .. import budget
+from ..errors import NoPathError, SettingsError
+from ..model.formation import DEFAULT_FORMATION
+from ..model.lattice import Lattice, build_lattice
+from ..model.maps import ThreatMap
+from ..model.moves import EdgeWeights, MoveModel, NodeWeights, move_model, team_log_value
+from ..model.timeline import MapStack, as_map_stack, map_steps
+from ..numbers import json_float
+from ..settings import PlanSettings, parse_end
+from . import compiling
+from ._kernel import search_nodes
+from ._timekernel import SOURCE, WAIT, search_time, sweep_time
+from .planner import PlanResult, _goal_mask, _interruptible, _no_path_reason, _start_nodes
+
+__all__ = ["run_timed", "evaluate_timed", "step_weights", "stack_step_log_survival", "front", "run_front", "Front",
+           "FrontPoint", "TimeWeights"]
+
+#: a front point must beat the previous one by more than this many ulps of its -ln value: the same
+#: cells summed in another order differ in the last bits, which is no improvement
+FRONT_ULPS = 64
+
+
+def step_weights(mm: MoveModel, lat: Lattice, tmap: ThreatMap, team: str):
+    """The weights of one step's map: the move model's own (the one call to change when weights take more)."""
+    return mm.weights(lat, tmap, team)
+
+
+@dataclass(frozen=True, eq=False)
+class TimeWeights:
+    """A stack's weights for the time-expanded kernels (see :mod:`sraf.search._timekernel`).
+
+    ``node_cost[m, v]``: the discrete cost of occupying pose ``v`` under map ``m`` (a move's or a
+    wait's weight), or the continuous cost of waiting there; ``edge_cost[m, v * P + q]``: the
+    continuous weight of the ``q``-th move of ``v``'s layer leaving under map ``m`` (a (1, 1)
+    dummy for the discrete model); ``flags[v]``: bit ``q`` set when that move is legal (static:
+    obstacles do not move).
+    """
+
+    node_cost: np.ndarray
+    edge_cost: np.ndarray
+    edges: bool
+    flags: np.ndarray
+
+    @property
+    def dtype(self) -> np.dtype:
+        return self.edge_cost.dtype if self.edges else self.node_cost.dtype
+
+
+def _flag_dtype(moves_per_layer: int) -> np.dtype:
+    # two bits above the moves for search_nodes' marks (used by the fewest-steps search)
+    if moves_per_layer + 2 > 64:
+        raise SettingsError(f"the formation has {moves_per_layer} moves per layer; plans over time support at most 62")
+    return np.dtype(np.uint32 if moves_per_layer + 2 <= 32 else np.uint64)
+
+
+def time_weights(lat: Lattice, stack: MapStack, settings: PlanSettings) -> TimeWeights:
+    """The weights of every map of ``stack`` for the time-expanded search."""
+    mm = move_model(settings.model)
+    per = [step_weights(mm, lat, m, settings.team) for m in stack.maps]
+    if isinstance(per[0], NodeWeights):
+        node = np.stack([w.node_cost for w in per])
+        dtype = _flag_dtype(lat.moves_per_layer)
+        return TimeWeights(node, np.zeros((1, 1)), False, per[0].legal.astype(dtype))
+    if isinstance(per[0], EdgeWeights):
+        edge = np.stack([w.cost.reshape(-1) for w in per])
+        node = np.stack([mm.wait_weights(lat, m, settings.team) for m in stack.maps])
+        dtype = _flag_dtype(lat.moves_per_layer)
+        legal = per[0].cost >= 0  # the same under every map: legality is static
+        bits = np.zeros(legal.shape[:-1], dtype=dtype)
+        for q in range(legal.shape[-1]):
+            bits |= legal[..., q].astype(dtype) << dtype.type(q)
+        return TimeWeights(node, edge, True, bits.ravel())
+    raise TypeError(f"no time-expanded search for weights of type {type(per[0]).__name__}")
+
+
+def _check_budget(stack: MapStack, settings: PlanSettings, time_states: int, sweep: bool) -> None:
+    """Refuse, before anything is allocated, a plan whose time dimension cannot fit in memory."""
+    est = budget.estimate(stack.shape, settings)
+    t = stack.steps
+    poses = est.poses
+    weights = (est.parts["weights"] + (poses * 8 if settings.model != "discrete" else 0)) * t
+    if sweep:  # a move code per pose and step, and two steps of labels
+        search = time_states * poses * 2 + poses * 2 * (8 + 8 + 1)
+    else:  # labels, travel, state and predecessor per node, and the heap
+        idx = budget.index_dtype(time_states * poses).itemsize
+        search = time_states * poses * (8 + 8 + 1 + idx) + time_states * poses // 4 * (16 + idx)
+    need = est.parts["lattice"] + est.parts["move table"] + weights + search
+    h, w = stack.shape
+    budget.check_memory(
+        "the plan over time", f"({est.layers} layers x {h} x {w} poses x {time_states} time states, {t} maps) needs",
+        need, "use a shorter horizon, fewer maps, a smaller map or fewer rotation layers")
+
+
+def _fewest_steps(lat: Lattice, tw: TimeWeights, src: np.ndarray, goal_mask: np.ndarray) -> int:
+    """The fewest moves from the start to the goal, whatever the harm (-1: unreachable)."""
+    flags = tw.flags.copy()
+    flags[goal_mask] |= flags.dtype.type(1) << flags.dtype.type(lat.moves_per_layer)
+    dst, dr, dc = lat.move_arrays()
+    h, w = lat.shape
+    ones = np.ones(lat.n_poses)
+    pred = np.empty(lat.n_poses, dtype=budget.index_dtype(lat.n_poses))
+    node, label, _ = _interruptible(search_nodes, lat.n_poses, ones, flags, dst, dr, dc, lat.layer_start, h, w, src,
+                                    ones[src], False, np.inf, pred, lat.travel, None)
+    return int(round(label)) - 1 if node >= 0 else -1
+
+
+def _time_states(t: int, after: str) -> tuple[np.ndarray, np.ndarray]:
+    """``(nxt, mp)`` of the finite time states without a horizon: ``min(n, T - 1)`` (hold) or ``n mod T`` (cycle)."""
+    tau = np.arange(t, dtype=np.int64)
+    nxt = np.minimum(tau + 1, t - 1) if after == "hold" else (tau + 1) % t
+    return nxt, tau
+
+
+def _wait_on(stack_given: bool, settings: PlanSettings) -> bool:
+    return stack_given if settings.wait is None else settings.wait
+
+
+class _Problem:
+    """A time-expanded problem, set up once: lattice, ends, weights (what plans and fronts share)."""
+
+    def __init__(self, stack: MapStack, settings: PlanSettings, wait: bool, time_states: int, sweep: bool):
+        self.stack, self.settings, self.wait = stack, settings, wait
+        tmap = stack.first
+        self.start = parse_end("start", settings.start, tmap.shape)
+        self.goal = parse_end("goal", settings.goal, tmap.shape)
+        _check_budget(stack, settings, time_states, sweep)
+        self.lat = build_lattice(tmap, settings.formation, settings.connectivity)
+        self.src = _start_nodes(self.lat, tmap, self.start)
+        self.goal_mask = _goal_mask(self.lat, tmap, self.goal)
+        self.tw = time_weights(self.lat, stack, settings)
+        mm = move_model(settings.model)
+        self.src_cost = self.tw.node_cost[0, self.src].copy() if mm.counts_start else np.zeros(len(self.src))
+
+    def kernel_args(self):
+        lat, tw = self.lat, self.tw
+        dst, dr, dc = lat.move_arrays()
+        h, w = lat.shape
+        return (tw.node_cost, tw.edge_cost, tw.edges, tw.flags, self.goal_mask, dst, dr, dc, lat.layer_start, h, w)
+
+    def slack(self, bottleneck: float) -> float:
+        # as the 2-D planner: equal weights can differ in the last bits of the weights' dtype
+        return 64 * np.finfo(self.tw.dtype).eps * max(1.0, bottleneck) if np.isfinite(bottleneck) else 0.0
+
+    def no_path(self, horizon: int | None) -> NoPathError:
+        fewest = _fewest_steps(self.lat, self.tw, self.src, self.goal_mask)
+        if fewest < 0 or horizon is None:
+            return NoPathError(_no_path_reason(self.start, self.goal))
+        return NoPathError(f"no path within {horizon} steps: the shortest possible path from the start to the goal "
+                           f"takes {fewest} steps; give a horizon of at least {fewest}")
+
+
+def _search_unbounded(pb: _Problem):
+    """The optimum without a horizon: the first goal settled over the finite time states."""
+    s = pb.settings
+    nxt, mp = _time_states(pb.stack.steps, s.after)
+    n_nodes = len(nxt) * pb.lat.n_poses
+    pred = np.empty(n_nodes, dtype=budget.index_dtype(n_nodes))
+    args = pb.kernel_args()
+
+    def run(bottleneck, threshold):
+        return _interruptible(search_time, n_nodes, *args, nxt, mp, pb.wait, pb.src, pb.src_cost, bottleneck,
+                              threshold, pred, pb.lat.travel)
+
+    node, label, settled = run(s.path == "pmm", np.inf)
+    if node >= 0 and s.path == "pmm":
+        node, _, more = run(False, label + pb.slack(label))
+        settled += more
+    if node == -2:
+        raise KeyboardInterrupt
+    if node < 0:
+        return None, settled
+    npz = pb.lat.n_poses
+    out = []
+    while node >= 0:
+        out.append(int(node) % npz)
+        node = int(pred[node])
+    return out[::-1], settled
+
+
+class _Sweep:
+    """One pass by step up to ``horizon``: the best arrival at every step, and the moves to trace any of them."""
+
+    def __init__(self, pb: _Problem, horizon: int, bottleneck: bool, threshold: float):
+        npz = pb.lat.n_poses
+        self.mp = map_steps(horizon + 1, pb.stack.steps, pb.settings.after)
+        self.choice = np.empty((horizon + 1, npz), dtype=np.int16)
+        self.best_cost = np.full(horizon + 1, np.inf)
+        self.best_walk = np.full(horizon + 1, np.inf)
+        self.best_node = np.full(horizon + 1, -1, dtype=np.int64)
+        self.pb = pb
+        labelled, stopped = _interruptible(
+            sweep_time, (horizon + 1) * npz, *pb.kernel_args(), self.mp, pb.wait, pb.src, pb.src_cost, bottleneck,
+            threshold, self.choice, pb.lat.travel, self.best_cost, self.best_walk, self.best_node)
+        if stopped:
+            raise KeyboardInterrupt
+        self.labelled = int(labelled)
+
+    def best(self) -> int:
+        """The step of the best arrival (least label, then least travel, then earliest), -1 if none."""
+        ok = np.flatnonzero(self.best_node >= 0)
+        if not len(ok):
+            return -1
+        order = np.lexsort((ok, self.best_walk[ok], self.best_cost[ok]))
+        return int(ok[order[0]])
+
+    def trace(self, n: int) -> list[int]:
+        """The poses (flat) of the best path arriving at step ``n``."""
+        lat = self.pb.lat
+        h, w = lat.shape
+        dst, dr, dc = lat.move_arrays()
+        src_layer = np.searchsorted(lat.layer_start, np.arange(len(dst)), side="right") - 1
+        v = int(self.best_node[n])
+        out = [v]
+        while n > 0:
+            k = int(self.choice[n, v])
+            if k != WAIT:
+                if k < 0:
+                    raise AssertionError(f"broken trace at step {n}")
+                v -= (int(dst[k]) - int(src_layer[k])) * h * w + int(dr[k]) * w + int(dc[k])
+            out.append(v)
+            n -= 1
+        if int(self.choice[0, v]) != SOURCE:
+            raise AssertionError("the trace does not end at a start pose")
+        return out[::-1]
+
+
+def _unflat(lat: Lattice, v: int) -> tuple[int, int, int]:
+    h, w = lat.shape
+    l, rem = divmod(int(v), h * w)
+    return (l, *divmod(rem, w))
+
+
+def stack_step_log_survival(stack: MapStack, after: str, cells, model: str) -> np.ndarray:
+    """Each robot's ``ln`` survivability at each step of a path over a stack, from its cells.
+
+    ``cells`` is ``(poses, robots, 2)`` with ``poses[n]`` the pose at step ``n`` (waits repeat it).
+    Rows as :meth:`~sraf.model.moves.MoveModel.step_log_survival`: the poses visited, pose ``n``
+    under map ``n`` (discrete), or the moves made, move ``n`` (leaving at step ``n``) under map
+    ``n``, a wait costing each robot ``1 ln s`` of its cell (continuous).
+    """
+    mm = move_model(model)
+    cells = np.asarray(cells, dtype=np.int64)
+    n_rows = len(cells) if mm.counts_start else max(len(cells) - 1, 0)
+    mp = map_steps(n_rows, stack.steps, after)
+    out = np.zeros((n_rows, cells.shape[1]))
+    # runs of steps under one map: a handful of calls (after the stack, one for the rest)
+    bounds = np.flatnonzero(np.diff(mp)) + 1
+    for a, b in zip(np.r_[0, bounds], np.r_[bounds, n_rows]):
+        if a >= b:
+            continue
+        tmap = stack.maps[int(mp[a])]
+        out[a:b] = mm.step_log_survival(tmap, cells[a:b] if mm.counts_start else cells[a:b + 1])
+        if not mm.counts_start:
+            waits = np.flatnonzero((cells[a + 1:b + 1] == cells[a:b]).all(axis=(1, 2))) + a
+            if len(waits):
+                out[waits] = mm.wait_log_survival(tmap, cells[waits])
+    return out
+
+
+def evaluate_timed(lat: Lattice, stack: MapStack, poses, *, team: str, path: str, model: str, after: str,
+                   wait: bool) -> dict:
+    """Re-evaluate a path of internal poses over a stack (as :func:`sraf.search.planner.evaluate_poses`).
+
+    Raises ``ValueError`` if the path makes an illegal move, or waits when waits are off.
+    """
+    poses = [tuple(int(x) for x in p) for p in poses]
+    for a, b in zip(poses[:-1], poses[1:]):
+        if a == b:
+            if not wait:
+                raise ValueError(f"the path waits at pose {a} but waits are off")
+            lat.path_moves([a])
+        else:
+            lat.path_moves([a, b])
+    if len(poses) == 1:
+        lat.path_moves(poses)
+    cells = lat.cells(poses)
+    rows = stack_step_log_survival(stack, after, cells, model)
+    step = team_log_value(rows, team)
+    log_pts = float(step.sum())
+    return {
+        "log_objective": log_pts if path == "pts" or not len(step) else float(step.min()),
+        "log_pts_value": log_pts,
+        "log_team_survival": float(rows.sum()),
+        "log_robot_survival": rows.sum(axis=0),
+        "step_log_survival": rows,
+        "cells": cells,
+    }
+
+
+def _result(pb: _Problem, poses_internal, stats: dict, horizon: int | None) -> PlanResult:
+    s, lat, stack = pb.settings, pb.lat, pb.stack
+    ev = evaluate_timed(lat, stack, poses_internal, team=s.team, path=s.path, model=s.model, after=s.after,
+                        wait=pb.wait)
+    rows = ev["step_log_survival"]
+    rows.setflags(write=False)
+    return PlanResult(
+        objective=math.exp(ev["log_objective"]),
+        log_objective=ev["log_objective"],
+        pts_value=math.exp(ev["log_pts_value"]),
+        log_pts_value=ev["log_pts_value"],
+        poses=tuple((lat.rotation[l], r, c) for l, r, c in poses_internal),
+        cells=tuple(tuple((int(r), int(c)) for r, c in step) for step in ev["cells"]),
+        team_survival=math.exp(ev["log_team_survival"]),
+        log_team_survival=ev["log_team_survival"],
+        robot_survival=tuple(math.exp(float(x)) for x in ev["log_robot_survival"]),
+        formation=s.formation,
+        settings=s.to_dict() | {"map": stack.name, "map_shape": list(stack.shape), "maps": stack.steps,
+                                "wait": pb.wait},
+        stats=stats,
+        step_log_survival=rows,
+        map_steps=tuple(int(x) for x in map_steps(len(poses_internal), stack.steps, s.after)),
+    )
+
+
+def run_timed(harm, settings: PlanSettings) -> PlanResult:
+    """The optimal plan over a map stack (or a 2-D map with a horizon or waits), under ``settings``.
+
+    Waits default to on for a stack and off for a 2-D map; without a horizon this is the
+    unbounded optimum, with ``settings.horizon = N`` the best path reaching the goal by step ``N``.
+    Raises :class:`~sraf.errors.NoPathError` (for a horizon too short: naming the fewest steps possible).
+    """
+    t0 = time.perf_counter()
+    stack = as_map_stack(harm)
+    wait = _wait_on(isinstance(harm, MapStack), settings)
+    horizon = settings.horizon
+    sweep = horizon is not None
+    states = horizon + 1 if sweep else stack.steps
+    try:
+        with compiling.watch() as compile_weights:
+            pb = _Problem(stack, settings, wait, states, sweep)
+        t_weights = time.perf_counter()
+        with compiling.watch() as compile_search:
+            if sweep:
+                if settings.path == "pmm":
+                    first = _Sweep(pb, horizon, True, np.inf)
+                    n = first.best()
+                    threshold = first.best_cost[n] + pb.slack(first.best_cost[n]) if n >= 0 else np.inf
+                    del first
+                    sw = _Sweep(pb, horizon, False, threshold) if n >= 0 else None
+                else:
+                    sw = _Sweep(pb, horizon, False, np.inf)
+                n = sw.best() if sw is not None else -1
+                poses = sw.trace(n) if n >= 0 else None
+                settled = sw.labelled if sw is not None else 0
+            else:
+                poses, settled = _search_unbounded(pb)
+    except MemoryError:
+        raise budget.out_of_memory(stack.shape, settings) from None
+    if poses is None:
+        raise pb.no_path(horizon)
+    t_search = time.perf_counter()
+    internal = [_unflat(pb.lat, v) for v in poses]
+    stats = {
+        "poses": int(pb.lat.n_poses), "valid_poses": int(pb.lat.valid.sum()),
+        "moves_per_pose": len(pb.lat.moves) // pb.lat.n_layers, "time_states": int(states),
+        "settled": int(settled), "weights_dtype": np.dtype(pb.tw.dtype).name,
+        "seconds_weights": round(t_weights - t0 - compile_weights.seconds, 6),
+        "seconds_search": round(t_search - t_weights - compile_search.seconds, 6),
+    }
+    res = _result(pb, internal, stats, horizon)
+    stats["seconds_total"] = round(time.perf_counter() - t0 - compile_weights.seconds - compile_search.seconds, 6)
+    stats["seconds_compile"] = round(compile_weights.seconds + compile_search.seconds, 6)
+    return res
+
+
+# ----------------------------------------------------------------------------- the front
+
+
+@dataclass(frozen=True)
+class FrontPoint:
+    """One point of the front: the best plan arriving within ``steps`` steps."""
+
+    steps: int
+    objective: float
+    log_objective: float
+    plan: PlanResult
+
+    def to_dict(self) -> dict:
+        """``{"steps", "objective", "log_objective", "poses", "cells"}`` (the points of ``sraf front --json``)."""
+        return {"steps": self.steps, "objective": self.objective, "log_objective": json_float(self.log_objective),
+                "poses": [list(p) for p in self.plan.poses],
+                "cells": [[list(c) for c in step] for step in self.plan.cells]}
+
+
+@dataclass(frozen=True)
+class Front:
+    """The Pareto front of arrival step (fewer is better) against the ``pts`` objective (higher is better).
+
+    ``points`` are in increasing steps and strictly increasing objective; the last one is
+    the best plan within the horizon.
+    """
+
+    points: tuple[FrontPoint, ...]
+    horizon: int
+    settings: dict
+    stats: dict
+
+    def __len__(self) -> int:
+        return len(self.points)
+
+    def __iter__(self):
+        return iter(self.points)
+
+    def __getitem__(self, i) -> FrontPoint:
+        return self.points[i]
+
+    @property
+    def best(self) -> FrontPoint:
+        """The safest point (the last)."""
+        return self.points[-1]
+
+    def to_dict(self) -> dict:
+        """``{"points": [...], "horizon", "settings", "stats"}`` (``sraf front --json``)."""
+        return {"points": [p.to_dict() for p in self.points], "horizon": self.horizon,
+                "settings": dict(self.settings), "stats": dict(self.stats)}
+
+
+def _front_steps(best_cost: np.ndarray, best_node: np.ndarray) -> list[int]:
+    """The steps where the best arrival strictly improves on every earlier one (beyond :data:`FRONT_ULPS`)."""
+    out: list[int] = []
+    best = math.inf
+    for n in np.flatnonzero(best_node >= 0).tolist():
+        c = float(best_cost[n])
+        tol = FRONT_ULPS * np.finfo(np.float64).eps * max(1.0, abs(c)) if math.isfinite(c) else 0.0
+        if not out or c < best - tol:
+            out.append(n)
+            best = c
+    return out
+
+
+def run_front(harm, settings: PlanSettings) -> Front:
+    """The survival / arrival-time front under ``settings`` (what :func:`front` does once its arguments are parsed).
+
+    With ``settings.horizon`` None, the horizon is the step count of the unbounded optimum
+    (no path arriving later can be safer).
+    """
+    if settings.path != "pts":
+        raise SettingsError(f"path criterion {settings.path!r}: fronts are defined for pts only "
+                            "(a pmm front is not supported yet); use path='pts'")
+    t0 = time.perf_counter()
+    stack = as_map_stack(harm)
+    wait = _wait_on(isinstance(harm, MapStack), settings)
+    horizon = settings.horizon
+    if horizon is None:
+        from .planner import run_plan  # the unbounded optimum: today's planner on a 2-D map without waits
+
+        base = run_plan(harm, settings)
+        horizon = base.steps
+        settings = settings.replace(horizon=horizon)
+    with compiling.watch() as compile_all:
+        pb = _Problem(stack, settings, wait, horizon + 1, True)
+        sw = _Sweep(pb, horizon, False, np.inf)
+    steps = _front_steps(sw.best_cost, sw.best_node)
+    if not steps:
+        raise pb.no_path(horizon)
+    stats = {"poses": int(pb.lat.n_poses), "time_states": horizon + 1, "settled": sw.labelled}
+    points = []
+    for n in steps:
+        internal = [_unflat(pb.lat, v) for v in sw.trace(n)]
+        res = _result(pb, internal, dict(stats), n)
+        points.append(FrontPoint(n, res.objective, res.log_objective, res))
+    stats["seconds_total"] = round(time.perf_counter() - t0 - compile_all.seconds, 6)
+    stats["seconds_compile"] = round(compile_all.seconds, 6)
+    return Front(tuple(points), horizon, points[-1].plan.settings, stats)
+
+
+def front(harm, formation=DEFAULT_FORMATION, *, horizon: int | None = None, robots: int | None = None,
+          start=PlanSettings.start, goal=PlanSettings.goal, team: str = PlanSettings.team, path: str = "pts",
+          model: str = PlanSettings.model, rotation_step: int | None = None,
+          connectivity: int = PlanSettings.connectivity, spacing: int | None = None,
+          sensing_range: float | None = None, obstacles=None, after: str = PlanSettings.after,
+          wait: bool | None = None) -> Front:
+    """The Pareto front of arrival step against survivability: how safe the team can be if it must arrive within n steps.
+
+    For each ``n <= horizon``, the best ``pts`` objective of a path reaching the goal in at
+    most ``n`` steps, keeping the ``n`` where it strictly improves (DESIGN section 5.3).  On a
+    2-D map (waits off unless asked) each point is the safest path with at most ``n`` moves and
+    the last point is :func:`sraf.plan`'s optimum.  One pass over the time-expanded lattice
+    gives every point.
+
+    Parameters
+    ----------
+    harm : array_like (H, W) or (T, H, W), list of maps, ThreatMap or MapStack
+    horizon : int, optional
+        The largest arrival step; default: the steps of the unbounded optimum.
+    Other parameters are those of :func:`sraf.plan`.
+
+    Returns
+    -------
+    Front
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> harm = np.zeros((3, 3))
+    >>> harm[1, 1] = 0.5
+    >>> f = front(harm, "column", robots=1, start=(2, 1), goal=(0, 1), connectivity=4, horizon=6)
+    >>> [(p.steps, p.objective) for p in f]
+    [(2, 0.5), (4, 1.0)]
+    """
+    from .planner import plan_harm
+
+    tmap, settings = plan_harm(harm, formation, obstacles=obstacles, robots=robots, start=start, goal=goal, team=team,
+                               path=path, model=model, rotation_step=rotation_step, connectivity=connectivity,
+                               spacing=spacing, sensing_range=sensing_range, horizon=horizon, after=after, wait=wait)
+    return run_front(tmap, settings)
