@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import itertools
 import math
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -21,6 +22,7 @@ import sraf
 from sraf.model.timeline import MapStack, Patrol, as_map_stack, map_steps, patrol_stack
 
 NEG_INF = float("-inf")
+EXAMPLES = Path(__file__).resolve().parent.parent / "examples"
 
 
 def assert_log_close(got, want, what="", tol=1e-9):
@@ -205,11 +207,17 @@ def test_hand_built_patrol_waiting_strictly_beats_every_path_that_does_not_wait(
 def test_example_patrol_scenario_waits():
     from sraf.formats.scenario import load_scenario
 
-    sc = load_scenario("examples/patrol.toml")
-    res = sc.plan()
+    sc = load_scenario(EXAMPLES / "patrol.toml")
+    stack = sc.threat_map()
+    assert isinstance(stack, MapStack) and stack.steps == 26 and sc.after == "cycle"
+    res, _ = sc.solve(stack)
     assert any(a == b for a, b in zip(res.poses, res.poses[1:])), "the best plan waits"
-    no = sraf.run_plan(sc.tmap, sc.settings.replace(wait=False))
-    assert res.log_objective > no.log_objective + 1e-6
+    no = sraf.run_plan(stack, sc.plan_settings().replace(wait=False))
+    assert not any(a == b for a, b in zip(no.poses, no.poses[1:]))
+    assert res.log_objective > no.log_objective + 0.1
+    # among equally safe plans the earliest: waiting longer than needed is free here, and not chosen
+    f = sraf.search.timed.run_front(stack, sc.plan_settings().replace(horizon=res.steps + 10))
+    assert f.best.steps == res.steps and math.isclose(f.best.log_objective, res.log_objective, rel_tol=1e-12)
 
 
 @pytest.mark.parametrize("seed", range(4))

@@ -45,6 +45,7 @@ from .. import budget
 from ..budget import check_memory, format_bytes
 from ..errors import MapError, SrafError
 from ..model.maps import ThreatMap
+from ..model.timeline import as_map_stack
 from .files import atomic_write
 
 __all__ = [
@@ -466,7 +467,12 @@ def _harm_only(read_harm, write_harm) -> _MapFormat:
         harm = np.asarray(tmap.harm, dtype=np.float64)
         atomic_write(path, lambda p: write_harm(harm, p))
 
-    return _MapFormat(read=lambda path: ThreatMap(read_harm(path), name=str(path)), write=write, read_harm=read_harm)
+    return _MapFormat(read=lambda path: _harm_map(read_harm(path), str(path)), write=write, read_harm=read_harm)
+
+
+def _harm_map(harm: np.ndarray, name: str):
+    # a (T, H, W) array is a map stack, one map per step (DESIGN section 5.2)
+    return as_map_stack(harm, name=name) if np.ndim(harm) == 3 else ThreatMap(harm, name=name)
 
 
 _ROS_YAML = _MapFormat(read=_read_ros_yaml, write=_save_ros_yaml)

@@ -23,7 +23,8 @@ Two algorithms, one per shape of the time states:
   horizon is acyclic, so one pass in step order is exact), which records the best arrival at
   every step: the plan with a horizon and the survival / arrival-time front are the same pass.
 
-Both rank equally safe labels by the robots' travel (least first), as the 2-D kernels do, and
+Both rank equally safe labels by the robots' travel (least first), as the 2-D kernels do, then
+by arrival (earliest first: a harmless wait ties with going at once), and
 both stop on the ``stop`` flag (Ctrl-C, see :func:`sraf.search.planner._interruptible`).
 """
 
@@ -32,7 +33,7 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
-from ._kernel import CHECK_EVERY, _deltas, _grow, _pop_tie, _push_tie
+from ._kernel import CHECK_EVERY, _deltas, _grow
 
 __all__ = ["search_time", "sweep_time", "WAIT", "SOURCE", "UNREACHED"]
 
@@ -40,6 +41,62 @@ __all__ = ["search_time", "sweep_time", "WAIT", "SOURCE", "UNREACHED"]
 WAIT = -2
 SOURCE = -1
 UNREACHED = -3
+
+
+@njit(cache=True, nogil=True, inline="always", error_model="numpy")
+def _before(k1, w1, s1, k2, w2, s2):
+    """Label (k1, w1, s1) comes first: less cost, then less travel, then fewer steps."""
+    return k1 < k2 or (k1 == k2 and (w1 < w2 or (w1 == w2 and s1 < s2)))
+
+
+# The 4-ary heap of sraf.search._kernel with a third key, the label's steps: among equally safe
+# paths of equal travel the earliest arrival wins (a harmless wait would otherwise tie with going).
+@njit(cache=True, nogil=True, inline="always", error_model="numpy")
+def _push3(keys, wks, sts, vals, n, key, wk, st, val):
+    i = n
+    while i > 0:
+        p = (i - 1) >> 2
+        if not _before(key, wk, st, keys[p], wks[p], sts[p]):
+            break
+        keys[i] = keys[p]
+        wks[i] = wks[p]
+        sts[i] = sts[p]
+        vals[i] = vals[p]
+        i = p
+    keys[i] = key
+    wks[i] = wk
+    sts[i] = st
+    vals[i] = val
+
+
+@njit(cache=True, nogil=True, inline="always", error_model="numpy")
+def _pop3(keys, wks, sts, vals, n):
+    n -= 1
+    key = keys[n]
+    wk = wks[n]
+    st = sts[n]
+    val = vals[n]
+    i = 0
+    while True:
+        ch = 4 * i + 1
+        if ch >= n:
+            break
+        best = ch
+        last = ch + 4 if ch + 4 <= n else n
+        for j in range(ch + 1, last):
+            if _before(keys[j], wks[j], sts[j], keys[best], wks[best], sts[best]):
+                best = j
+        if not _before(keys[best], wks[best], sts[best], key, wk, st):
+            break
+        keys[i] = keys[best]
+        wks[i] = wks[best]
+        sts[i] = sts[best]
+        vals[i] = vals[best]
+        i = best
+    keys[i] = key
+    wks[i] = wk
+    sts[i] = st
+    vals[i] = val
 
 
 @njit(cache=True, nogil=True, inline="always", error_model="numpy")
@@ -87,9 +144,11 @@ def search_time(node_cost, edge_cost, edges, flags, goal, mv_dst, mv_dr, mv_dc, 
     delta = _deltas(mv_dst, mv_dr, mv_dc, layer_start, H, W)
     dist = np.full(N, np.inf)
     walked = np.zeros(N)
+    nsteps = np.zeros(N, np.int64)
     state = np.zeros(N, np.uint8)  # 0 unseen, 1 labelled, 2 settled
     keys = np.empty(1 << 12, np.float64)
     wks = np.empty(1 << 12, np.float64)
+    sts = np.empty(1 << 12, np.int64)
     vals = np.empty(1 << 12, pred.dtype)
     n = 0
     for i in range(src_nodes.shape[0]):
@@ -100,18 +159,19 @@ def search_time(node_cost, edge_cost, edges, flags, goal, mv_dst, mv_dr, mv_dc, 
             state[v] = 1
             pred[v] = -1
             if n == keys.shape[0]:
-                keys, wks, vals = _grow(keys), _grow(wks), _grow(vals)
-            _push_tie(keys, wks, vals, n, d, 0.0, v)
+                keys, wks, sts, vals = _grow(keys), _grow(wks), _grow(sts), _grow(vals)
+            _push3(keys, wks, sts, vals, n, d, 0.0, 0, v)
             n += 1
     settled = 0
     while n > 0:
         d = keys[0]
         wk = wks[0]
+        st = sts[0]
         s = vals[0]
-        _pop_tie(keys, wks, vals, n)
+        _pop3(keys, wks, sts, vals, n)
         n -= 1
-        if state[s] == 2 or d > dist[s] or wk > walked[s]:
-            continue  # stale: pushed again with a better (cost, travel) label
+        if state[s] == 2 or _before(dist[s], walked[s], nsteps[s], d, wk, st):
+            continue  # stale: pushed again with a better (cost, travel, steps) label
         state[s] = 2
         settled += 1
         if settled & CHECK_EVERY == 0 and stop[0]:
@@ -149,14 +209,15 @@ def search_time(node_cost, edge_cost, edges, flags, goal, mv_dst, mv_dr, mv_dc, 
                 continue
             nd = (d if d >= w else w) if bottleneck else d + w
             nw = wk + tr
-            if state[x] == 0 or nd < dist[x] or (nd == dist[x] and nw < walked[x]):
+            if state[x] == 0 or _before(nd, nw, st + 1, dist[x], walked[x], nsteps[x]):
                 dist[x] = nd
                 walked[x] = nw
+                nsteps[x] = st + 1
                 state[x] = 1
                 pred[x] = s
                 if n == keys.shape[0]:
-                    keys, wks, vals = _grow(keys), _grow(wks), _grow(vals)
-                _push_tie(keys, wks, vals, n, nd, nw, x)
+                    keys, wks, sts, vals = _grow(keys), _grow(wks), _grow(sts), _grow(vals)
+                _push3(keys, wks, sts, vals, n, nd, nw, st + 1, x)
                 n += 1
     return -1, np.inf, settled
 

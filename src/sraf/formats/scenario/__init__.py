@@ -48,6 +48,7 @@ from pathlib import Path
 from ...errors import SrafError
 from ...model.formation import DEFAULT_FORMATION, Formation, make_formation
 from ...model.maps import Threat, ThreatMap
+from ...model.timeline import MapStack, Patrol, patrol_stack
 from ...search.planner import PlanResult, run_plan
 from ...search.ranking import Choice, candidates, compare
 from ...settings import PlanSettings, candidate_formations, end_to_json
@@ -71,9 +72,9 @@ __all__ = ["Scenario", "ScenarioError", "load_scenario", "save_scenario", "GENER
 _DEFAULT = PlanSettings()
 
 #: (section, key) in the file -> Scenario field, where the names differ
-_RENAMED = {("map", "file"): "map_file", ("formation", "name"): "formation", ("formation", "offsets"): "offsets"}
+_RENAMED = {("map", "file"): "map_file", ("map", "files"): "map_files", ("formation", "name"): "formation", ("formation", "offsets"): "offsets"}
 
-_MAP_FIELDS = ("map_file", "generator", "shape")
+_MAP_FIELDS = ("map_file", "map_files", "generator", "shape")
 
 
 def _shown(spec) -> str:
@@ -131,6 +132,13 @@ class Scenario:
     start: str | tuple[int, int] = _DEFAULT.start
     goal: str | tuple[int, int] = _DEFAULT.goal
     connectivity: int = _DEFAULT.connectivity
+    #: a stack of maps, one file per step (DESIGN section 5.2)
+    map_files: tuple[str, ...] | None = None
+    #: how many maps a stack of patrolling threats has (default: the longest patrol's period)
+    steps: int | None = None
+    horizon: int | None = _DEFAULT.horizon
+    after: str = _DEFAULT.after
+    wait: bool | None = _DEFAULT.wait
     #: directory relative paths are written relative to (the scenario file's directory)
     base_dir: str = field(default=".", compare=False)
     #: where the scenario came from, for messages
@@ -168,6 +176,9 @@ class Scenario:
             kw["formation"] = None
         if isinstance(kw.get("map_file"), str) and not os.path.isabs(kw["map_file"]):
             kw["map_file"] = os.path.normpath(os.path.join(str(base_dir), kw["map_file"]))
+        if isinstance(kw.get("map_files"), list):
+            kw["map_files"] = [os.path.normpath(os.path.join(str(base_dir), f)) if isinstance(f, str)
+                               and not os.path.isabs(f) else f for f in kw["map_files"]]
         return cls(base_dir=str(base_dir), source=source).updated(**kw)
 
     def updated(self, labels: dict | None = None, **changes) -> Scenario:
@@ -203,7 +214,8 @@ class Scenario:
         given = [k for k in _MAP_FIELDS if getattr(self, k) is not None]
         if len(given) > 1:
             names = [labels.get(k, FIELDS[k][0]) for k in given]
-            raise ScenarioError(f"{src}: [map] give exactly one of file, generator, shape; got {' and '.join(names)}")
+            raise ScenarioError(f"{src}: [map] give exactly one of file, files, generator, shape; got "
+                                f"{' and '.join(names)}")
         if self.generator is None and (self.seed is not None or self.size is not None):
             raise ScenarioError(f"{src}: [map] 'seed' and 'size' go with generator = \"paper\"")
         if self.formation is None and self.candidates is None:
@@ -244,16 +256,20 @@ class Scenario:
             if not os.path.isabs(f):
                 f = os.path.relpath(f, str(self.base_dir if relative_to is None else relative_to))
             mp["file"] = Path(f).as_posix()
+        if self.map_files is not None:
+            base = str(self.base_dir if relative_to is None else relative_to)
+            mp["files"] = [Path(f if os.path.isabs(f) else os.path.relpath(f, base)).as_posix() for f in self.map_files]
         mp |= {key: getattr(self, key) for key in ("generator", "seed", "size") if getattr(self, key) is not None}
         if self.shape is not None:
             mp["shape"] = list(self.shape)
         if self.obstacles:
             mp["obstacles"] = [list(o) for o in self.obstacles]
+        if self.steps is not None:
+            mp["steps"] = self.steps
         if mp:
             out["map"] = mp
         if self.threats:
-            out["threats"] = [{"position": list(t.position), "range": t.range, "profile": t.profile,
-                               "p_exist": t.p_exist, "p_harm": t.p_harm} for t in self.threats]
+            out["threats"] = [_threat_to_toml(t) for t in self.threats]
         if isinstance(self.formation, Formation) and self.candidates is None:
             form = formation_table(self.formation)
         else:
@@ -270,15 +286,40 @@ class Scenario:
         out["criteria"] = {"team": self.team, "path": self.path, "model": self.model}
         out["plan"] = {"start": end_to_json(self.start), "goal": end_to_json(self.goal),
                        "connectivity": self.connectivity}
+        out["plan"] |= {k: getattr(self, k) for k in ("horizon", "wait") if getattr(self, k) is not None}
+        if self.after != _DEFAULT.after:
+            out["plan"]["after"] = self.after
         return out
 
     # ------------------------------------------------------------------------- the map
-    def threat_map(self) -> ThreatMap:
-        """The scenario's map: the file / generator / empty grid, plus obstacles and threats."""
-        base = base_map(self.source, map_file=self.map_file, generator=self.generator, seed=self.seed,
-                        size=self.size, shape=self.shape, name=self.name)
+    def threat_map(self) -> ThreatMap | MapStack:
+        """The scenario's map: the file / generator / empty grid, plus obstacles and threats.
+
+        A stack of maps (a ``(T, H, W)`` ``.npy`` file, ``[map] files``, or threats on patrol)
+        is a :class:`~sraf.model.timeline.MapStack`, obstacles and threats added to every map.
+        """
+        if self.map_files is not None:
+            base = MapStack(tuple(base_map(self.source, map_file=f) for f in self.map_files),
+                            name=self.name or "stack")
+        else:
+            base = base_map(self.source, map_file=self.map_file, generator=self.generator, seed=self.seed,
+                            size=self.size, shape=self.shape, name=self.name)
         name = base.name if self.map_file is not None or not self.name else self.name
-        return add_obstacles_and_threats(base, self.source, self.obstacles, self.threats, name)
+        fixed = tuple(t for t in self.threats if not isinstance(t, Patrol))
+        patrols = tuple(t for t in self.threats if isinstance(t, Patrol))
+        maps = base.maps if isinstance(base, MapStack) else (base,)
+        maps = tuple(add_obstacles_and_threats(m, self.source, self.obstacles, fixed, m.name if len(maps) > 1 else name)
+                     for m in maps)
+        if patrols:
+            if len(maps) > 1:
+                raise ScenarioError(f"{self.source}: threats with a patrol go on one map (a file, generator or "
+                                    "shape), not on a stack of map files")
+            try:
+                return patrol_stack(maps[0].shape, patrols, background=maps[0].harm, obstacles=maps[0].obstacles,
+                                    steps=self.steps, name=name)
+            except SrafError as exc:
+                raise ScenarioError(f"{self.source}: threats: {exc}") from None
+        return MapStack(maps, name=name) if isinstance(base, MapStack) else maps[0]
 
     # ------------------------------------------------------------------------- planning
     def _formation_specs(self) -> tuple:
@@ -308,7 +349,8 @@ class Scenario:
 
     def _settings(self, formation: Formation) -> PlanSettings:
         return PlanSettings(formation=formation, team=self.team, path=self.path, model=self.model,
-                            start=self.start, goal=self.goal, connectivity=self.connectivity)
+                            start=self.start, goal=self.goal, connectivity=self.connectivity, horizon=self.horizon,
+                            after=self.after, wait=self.wait)
 
     def candidate_settings(self, *, rotation_steps=None, teams=None, paths=None, models=None) -> list[PlanSettings]:
         """Every candidate's settings: the formations x rotation steps the scenario names.
@@ -334,6 +376,14 @@ class Scenario:
             return run_plan(tmap, self.plan_settings()), None
         cmp = compare(tmap, self.candidate_settings())
         return cmp.best, Choice(cmp.best, cmp.rows)
+
+
+def _threat_to_toml(t) -> dict:
+    """A ``[[threats]]`` table: the threat, and for one on patrol its waypoints and speed."""
+    if isinstance(t, Patrol):
+        return _threat_to_toml(t.threat) | {"patrol": [list(p) for p in t.waypoints], "speed": t.speed}
+    return {"position": list(t.position), "range": t.range, "profile": t.profile, "p_exist": t.p_exist,
+            "p_harm": t.p_harm}
 
 
 def _candidates_to_toml(spec):

@@ -14,15 +14,18 @@ from ...budget import check_grid_fits
 from ...errors import FormationError, SettingsError, SrafError
 from ...model.formation import BUILTINS, Formation, make_formation
 from ...model.maps import PROFILES, Threat
+from ...model.timeline import Patrol
 from ...settings import (
     MODELS,
     PATH_CRITERIA,
     TEAM_CRITERIA,
     parse_candidates,
     parse_choice,
+    parse_after,
     parse_connectivity,
     parse_end,
     parse_formation,
+    parse_horizon,
     parse_int,
     parse_number,
     parse_offsets,
@@ -30,6 +33,7 @@ from ...settings import (
     parse_positive,
     parse_rotation_step,
     parse_rotation_steps,
+    parse_wait,
 )
 
 __all__ = ["ScenarioError", "GENERATORS", "SECTIONS", "FIELDS", "NULLABLE", "MAX_SEED", "check_offsets",
@@ -46,11 +50,11 @@ GENERATORS = ("paper",)
 SECTIONS = {
     "name": None,
     "description": None,
-    "map": ("file", "generator", "seed", "size", "shape", "obstacles"),
-    "threats": ("position", "range", "profile", "p_exist", "p_harm"),
+    "map": ("file", "files", "generator", "seed", "size", "shape", "obstacles", "steps"),
+    "threats": ("position", "range", "profile", "p_exist", "p_harm", "patrol", "speed"),
     "formation": ("name", "offsets", "candidates", "robots", "spacing", "sensing_range", "rotation_step"),
     "criteria": ("team", "path", "model"),
-    "plan": ("start", "goal", "connectivity"),
+    "plan": ("start", "goal", "connectivity", "horizon", "after", "wait"),
 }
 
 #: keys of a candidate given as a table (its rotation steps are the scenario's)
@@ -149,12 +153,32 @@ def _obstacles(label, v) -> tuple[tuple[int, ...], ...]:
 _number = _setting(parse_number)
 
 
-def _threat(label, t) -> Threat:
-    if isinstance(t, Threat):
+def _waypoints(label, v) -> tuple[tuple[float, float], ...]:
+    if not (isinstance(v, (list, tuple)) and v and all(isinstance(p, (list, tuple)) and len(p) == 2 for p in v)):
+        raise _fail(label, f"must be a non-empty list of waypoints [[row, col], ...], got {v!r}")
+    return tuple((_number(label, p[0]), _number(label, p[1])) for p in v)
+
+
+def _patrol(label, t: dict) -> Patrol:
+    """A threat with ``patrol = [[r, c], ...]`` and ``speed`` (cells per step); it starts at the first waypoint."""
+    if "speed" not in t:
+        raise _fail(label, "has a patrol but no 'speed' (cells per step)")
+    waypoints = _waypoints(f"{label}.patrol", t["patrol"])
+    speed = _setting(parse_positive)(f"{label}.speed", t["speed"])
+    rest = {k: v for k, v in t.items() if k not in ("patrol", "speed")}
+    return Patrol(_threat(label, {"position": list(waypoints[0])} | rest), waypoints, speed)
+
+
+def _threat(label, t) -> Threat | Patrol:
+    if isinstance(t, (Threat, Patrol)):
         return t
     if not isinstance(t, dict):
         raise _fail(label, f"must be a table of {', '.join(SECTIONS['threats'])}, got {t!r}")
     no_unknown(label, t, SECTIONS["threats"])
+    if "patrol" in t:
+        return _patrol(label, t)
+    if "speed" in t:
+        raise _fail(label, "has a 'speed' but no 'patrol' waypoints")
     for k in ("position", "range"):
         if k not in t:
             raise _fail(label, f"is missing {k!r}")
@@ -173,7 +197,13 @@ def _threat(label, t) -> Threat:
         raise ScenarioError(f"{label}: {exc}") from None
 
 
-def _threats(label, v) -> tuple[Threat, ...]:
+def _files(label, v) -> tuple[str, ...]:
+    if not (isinstance(v, (list, tuple)) and v):
+        raise _fail(label, f"must be a non-empty list of map files (one per step), got {v!r}")
+    return tuple(_setting(parse_path)(f"{label}[{i}]", x) for i, x in enumerate(v))
+
+
+def _threats(label, v) -> tuple[Threat | Patrol, ...]:
     if not isinstance(v, (list, tuple)):
         raise _fail(label, f"must be a list ([[threats]] tables), got {v!r}")
     return tuple(_threat(f"{label}[{i}]", t) for i, t in enumerate(v))
@@ -252,8 +282,13 @@ FIELDS = {
     "start": ("plan.start", _setting(parse_end)),
     "goal": ("plan.goal", _setting(parse_end)),
     "connectivity": ("plan.connectivity", _setting(parse_connectivity)),
+    "map_files": ("map.files", _files),
+    "steps": ("map.steps", _setting(parse_int, lo=1)),
+    "horizon": ("plan.horizon", _setting(parse_horizon)),
+    "after": ("plan.after", _setting(parse_after)),
+    "wait": ("plan.wait", _setting(parse_wait)),
 }
 
 #: fields that ``None`` clears (the others always have a value)
 NULLABLE = frozenset({"name", "description", "map_file", "generator", "seed", "size", "shape", "formation",
-                      "candidates", "robots", "sensing_range"})
+                      "candidates", "robots", "sensing_range", "map_files", "steps", "horizon", "wait"})
