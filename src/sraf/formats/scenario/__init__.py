@@ -72,7 +72,8 @@ __all__ = ["Scenario", "ScenarioError", "load_scenario", "save_scenario", "GENER
 _DEFAULT = PlanSettings()
 
 #: (section, key) in the file -> Scenario field, where the names differ
-_RENAMED = {("map", "file"): "map_file", ("map", "files"): "map_files", ("formation", "name"): "formation", ("formation", "offsets"): "offsets"}
+_RENAMED = {("map", "file"): "map_file", ("map", "files"): "map_files", ("formation", "name"): "formation",
+            ("formation", "offsets"): "offsets"}
 
 _MAP_FIELDS = ("map_file", "map_files", "generator", "shape")
 
