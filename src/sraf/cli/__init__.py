@@ -23,7 +23,7 @@ from ..progress import should_draw
 __all__ = ["main", "UsageError", "ArgumentParser", "Terminated", "reported_warnings"]
 
 #: subcommand modules, in the order ``sraf --help`` lists them
-COMMANDS = ("plan", "compare", "demo", "simulate", "reproduce", "experiment")
+COMMANDS = ("plan", "front", "compare", "demo", "simulate", "reproduce", "experiment")
 
 
 class UsageError(SrafError):

@@ -14,6 +14,7 @@ import sys
 from ..formats.mapfiles import MAP_SUFFIXES
 from ..formats.scenario import Scenario, load_scenario, save_scenario
 from ..model.formation import BUILTINS, DEFAULT_FORMATION, DEFAULT_ROBOTS
+from ..model.timeline import MapStack
 from ..numbers import fmt_prob
 from ..progress import progress
 from ..search.planner import PlanResult
@@ -24,6 +25,7 @@ from ..settings import (
     PATH_CRITERIA,
     SIDES,
     TEAM_CRITERIA,
+    AFTER,
     PlanSettings,
     parse_rotation_step,
 )
@@ -55,6 +57,16 @@ class _Given(argparse.Action):
         names = dict(getattr(namespace, "flag_names", None) or {})
         names[self.dest] = option_string
         namespace.flag_names = names
+
+
+class _GivenConst(_Given):
+    """A flag without a value (``--wait``, ``--no-wait``) that sets its ``const``, remembered as given."""
+
+    def __init__(self, option_strings, dest, const=None, **kwargs):
+        super().__init__(option_strings, dest, nargs=0, const=const, **kwargs)
+
+    def __call__(self, parser, namespace, values, option_string=None):
+        super().__call__(parser, namespace, self.const, option_string)
 
 
 def given_flags(args) -> set[str]:
@@ -126,6 +138,14 @@ def add_plan_arguments(p, *, lists: bool = False) -> None:
     p.add_argument("--start", default=d.start, action=_Given,
                    help=f"R,C or a side: {_choices(SIDES)} (default {d.start})")
     p.add_argument("--goal", default=d.goal, action=_Given, help=f"R,C or a side (default {d.goal})")
+    p.add_argument("--horizon", default=d.horizon, metavar="STEPS", action=_Given,
+                   help="reach the goal by this step (default: no horizon); every move and wait takes one step")
+    p.add_argument("--after", default=d.after, action=_Given,
+                   help=f"after a map stack's last map: {_choices(AFTER)} (default {d.after})")
+    p.add_argument("--wait", dest="wait", const=True, default=d.wait, action=_GivenConst,
+                   help="allow waiting (staying at the pose for a step; the default on a map stack)")
+    p.add_argument("--no-wait", dest="wait", const=False, action=_GivenConst,
+                   help="no waiting (the default on a 2-D map)")
     p.add_argument("--quiet", "-q", action="store_true", help="no progress display on the terminal")
 
 
@@ -166,7 +186,7 @@ def _toml_path(value: str) -> str:
 
 #: planning flags (argparse dest) that set the Scenario field of the same name; errors name the flag
 _FLAG_FIELDS = ("robots", "spacing", "sensing_range", "rotation_step", "connectivity", "team", "path", "model",
-                "start", "goal")
+                "start", "goal", "horizon", "after", "wait")
 
 
 def _is_choice(spec: str) -> bool:
@@ -205,7 +225,8 @@ def scenario_from_args(args, *, choice: bool = False) -> Scenario:
         else:
             changes.update(formation=args.formation, candidates=None)
     if getattr(args, "map", None) is not None:
-        changes.update(map_file=args.map, generator=None, seed=None, size=None, shape=None, obstacles=())
+        changes.update(map_file=args.map, map_files=None, generator=None, seed=None, size=None, shape=None,
+                       obstacles=())
         labels["map_file"] = "--map"
     sc = sc.updated(labels, **changes)
     if (choice or sc.candidates is not None) and path is None and "rotation_step" not in given:
@@ -236,7 +257,8 @@ def run(args) -> int:
     with reported_warnings():
         with progress(None, f"planning ({n_poses / 1e6:.1f}M poses: lattice, weights, search)", show):
             result, choice = sc.solve(tmap)
-    write_outputs(args, result, tmap)
+    # pictures draw map 0 of a stack (the map of each step in animations is the plotting code's to add)
+    write_outputs(args, result, tmap.first if isinstance(tmap, MapStack) else tmap)
     if args.save_scenario is not None:
         save_scenario(sc, args.save_scenario)
     if args.json:
@@ -275,6 +297,10 @@ def format_plan(res: PlanResult, choice: Choice | None = None) -> str:
     lines.append(f"criteria    team {s['team']}, path {s['path']}, model {s['model']}, "
                  f"{s['connectivity']}-connected")
     lines.append(f"start/goal  {s['start']} -> {s['goal']}")
+    if res.map_steps:
+        lines.append(f"time        {s['maps']} map(s), after {s.get('after', 'hold')}, "
+                     f"waits {'on' if s.get('wait') else 'off'}, horizon {s.get('horizon', 'none')}; "
+                     f"{sum(a == b for a, b in zip(res.poses, res.poses[1:]))} wait(s)")
     lines.append(f"objective   {fmt_prob(res.objective, res.log_objective)}  (ln {res.log_objective:.6g})")
     if s["path"] == "pmm":
         lines.append(f"pts value   {fmt_prob(res.pts_value, res.log_pts_value)}  (tie-break)")
