@@ -20,12 +20,12 @@ from ..progress import progress
 from ..search.planner import PlanResult
 from ..search.ranking import Choice
 from ..settings import (
+    AFTER,
     CONNECTIVITIES,
     MODELS,
     PATH_CRITERIA,
     SIDES,
     TEAM_CRITERIA,
-    AFTER,
     PlanSettings,
     parse_rotation_step,
 )
