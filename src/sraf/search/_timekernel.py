@@ -223,6 +223,23 @@ def search_time(node_cost, edge_cost, edges, flags, goal, mv_dst, mv_dr, mv_dc, 
 
 
 @njit(cache=True, nogil=True, error_model="numpy")
+def _incoming(mv_dst, layer_start):
+    """The moves into each layer: ``moves[start[l]:start[l + 1]]`` are the move indices whose target layer is ``l``."""
+    L = layer_start.shape[0] - 1
+    M = mv_dst.shape[0]
+    count = np.zeros(L + 1, np.int64)
+    for k in range(M):
+        count[mv_dst[k] + 1] += 1
+    start = np.cumsum(count)
+    moves = np.empty(M, np.int64)
+    fill = start[:-1].copy()
+    for k in range(M):
+        moves[fill[mv_dst[k]]] = k
+        fill[mv_dst[k]] += 1
+    return start, moves
+
+
+@njit(cache=True, nogil=True, error_model="numpy")
 def sweep_time(node_cost, edge_cost, edges, flags, goal, mv_dst, mv_dr, mv_dc, layer_start, H, W, mp, wait,
                src_nodes, src_cost, bottleneck, threshold, choice, travel, best_cost, best_walk, best_node, stop):
     """The best label of every pose at every step ``n = 0..N`` (``N + 1 = mp.shape[0]``), in one pass by step.
@@ -235,17 +252,32 @@ def sweep_time(node_cost, edge_cost, edges, flags, goal, mv_dst, mv_dr, mv_dc, l
     best_cost, best_walk, best_node : (N + 1,) arrays, filled with the best (label, travel) of a
         goal pose reached at exactly step ``n`` and that pose (-1: none).  Goal poses are terminal.
 
+    Each step *pulls*: every pose takes the best of the labels that can reach it (its own, by a
+    wait, and its predecessors' through each move into its layer), so each label is written once
+    a step.  A label worse than the best arrival so far is not carried on: weights are >= 0, so it
+    can reach the goal no better than that arrival (which still leaves every strict improvement, the
+    front's points, and every tie, the tie-break's).
+
     Returns
     -------
     (n_labelled, stopped): labels set over all steps; ``stopped`` when the stop flag ended the pass.
     """
     NP = flags.shape[0]
-    P = 0
-    for l in range(layer_start.shape[0] - 1):
-        P = max(P, layer_start[l + 1] - layer_start[l])
     HW = H * W
+    L = layer_start.shape[0] - 1
     steps = mp.shape[0]
     delta = _deltas(mv_dst, mv_dr, mv_dc, layer_start, H, W)
+    src_layer = np.empty(mv_dst.shape[0], np.int64)
+    for l in range(L):
+        for k in range(layer_start[l], layer_start[l + 1]):
+            src_layer[k] = l
+    P = 0
+    for l in range(L):
+        P = max(P, layer_start[l + 1] - layer_start[l])
+    inc_start, inc = _incoming(mv_dst, layer_start)
+    reach = 0  # how many rows a move shifts the anchor at most
+    for k in range(mv_dr.shape[0]):
+        reach = max(reach, abs(mv_dr[k]))
     dist = np.full(NP, np.inf)
     walk = np.zeros(NP)
     seen = np.zeros(NP, np.bool_)
@@ -261,59 +293,88 @@ def sweep_time(node_cost, edge_cost, edges, flags, goal, mv_dst, mv_dr, mv_dc, l
             seen[v] = True
             choice[0, v] = SOURCE
     labelled = 0
+    bound = np.inf  # the best arrival so far
     for n in range(steps):
-        best_cost[n] = np.inf
-        best_walk[n] = np.inf
-        best_node[n] = -1
-        active = False
         for u in range(NP):
             if seen[u] and goal[u]:
                 if best_node[n] < 0 or dist[u] < best_cost[n] or (dist[u] == best_cost[n] and walk[u] < best_walk[n]):
                     best_cost[n] = dist[u]
                     best_walk[n] = walk[u]
                     best_node[n] = u
-            elif seen[u]:
-                active = True
-        if n + 1 == steps or not active:
+        if best_node[n] >= 0 and best_cost[n] < bound:
+            bound = best_cost[n]
+        # the rows holding labels still carried on: the next step's labels are within a move of them
+        lo, hi = H, -1
+        for u in range(NP):
+            if seen[u] and not goal[u] and dist[u] <= bound:
+                r = (u % HW) // W
+                lo = min(lo, r)
+                hi = max(hi, r)
+        if n + 1 == steps or hi < 0:
             break
         if stop[0]:
             return labelled, True
         m_from = mp[n]
         m_to = mp[n + 1]
-        seen2[:] = False
-        choice[n + 1, :] = UNREACHED
-        for u in range(NP):
-            if not seen[u] or goal[u]:
-                continue
-            d = dist[u]
-            wk = walk[u]
-            f = flags[u]
-            l = u // HW
-            k0 = layer_start[l]
-            nk = layer_start[l + 1] - k0
-            for q in range(-1, nk):
-                if q < 0:
-                    if not wait:
+        row = choice[n + 1]
+        r0 = max(0, lo - reach)
+        r1 = min(H, hi + reach + 1)
+        for l in range(L):
+            i0, i1 = inc_start[l], inc_start[l + 1]
+            # outside the rows in reach nothing is labelled at this step
+            seen2[l * HW:l * HW + r0 * W] = False
+            row[l * HW:l * HW + r0 * W] = UNREACHED
+            seen2[l * HW + r1 * W:(l + 1) * HW] = False
+            row[l * HW + r1 * W:(l + 1) * HW] = UNREACHED
+            for v in range(l * HW + r0 * W, l * HW + r1 * W):
+                bd = np.inf
+                bw = 0.0
+                bk = UNREACHED
+                if wait and seen[v] and not goal[v] and dist[v] <= bound:
+                    w = node_cost[m_from, v] if edges else 0.0
+                    if w <= threshold:
+                        bd = ((dist[v] if dist[v] >= w else w) if bottleneck else dist[v] + w) if edges else dist[v]
+                        bw = walk[v]
+                        bk = WAIT
+                for i in range(i0, i1):
+                    k = inc[i]
+                    u = v - delta[k]
+                    if u < 0 or u >= NP or not seen[u] or goal[u] or u // HW != src_layer[k]:
                         continue
-                    v = u
-                    tr = 0.0
-                else:
-                    if not (f >> q) & 1:
+                    q = k - layer_start[src_layer[k]]
+                    if not (flags[u] >> q) & 1:
                         continue
-                    v = u + delta[k0 + q]
-                    tr = travel[k0 + q]
-                w = _move_weight(edges, node_cost, edge_cost, P, m_from, m_to, u, v, q)
-                if w > threshold:
+                    d = dist[u]
+                    if d > bound:
+                        continue
+                    if edges:
+                        w = edge_cost[m_from, u * P + q]
+                        if w > threshold:
+                            continue
+                        nd = (d if d >= w else w) if bottleneck else d + w
+                    else:
+                        nd = d  # the weight of the pose entered is added below, the same for every way in
+                    nw = walk[u] + travel[k]
+                    if bk == UNREACHED or nd < bd or (nd == bd and nw < bw):
+                        bd = nd
+                        bw = nw
+                        bk = k
+                if bk == UNREACHED:
+                    seen2[v] = False
+                    row[v] = UNREACHED
                     continue
-                nd = (d if d >= w else w) if bottleneck else d + w
-                nw = wk + tr
-                if not seen2[v] or nd < dist2[v] or (nd == dist2[v] and nw < walk2[v]):
-                    if not seen2[v]:
-                        labelled += 1
-                    seen2[v] = True
-                    dist2[v] = nd
-                    walk2[v] = nw
-                    choice[n + 1, v] = WAIT if q < 0 else k0 + q
+                if not edges:
+                    w = node_cost[m_to, v]
+                    if w > threshold:
+                        seen2[v] = False
+                        row[v] = UNREACHED
+                        continue
+                    bd = (bd if bd >= w else w) if bottleneck else bd + w
+                seen2[v] = True
+                dist2[v] = bd
+                walk2[v] = bw
+                row[v] = bk
+                labelled += 1
         dist, dist2 = dist2, dist
         walk, walk2 = walk2, walk
         seen, seen2 = seen2, seen

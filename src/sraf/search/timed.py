@@ -98,11 +98,11 @@ def _check_budget(stack: MapStack, settings: PlanSettings, time_states: int, swe
     t = stack.steps
     poses = est.poses
     weights = (est.parts["weights"] + (poses * 8 if settings.model != "discrete" else 0)) * t
-    if sweep:  # a move code per pose and step, and two steps of labels
-        search = time_states * poses * 2 + poses * 2 * (8 + 8 + 1)
-    else:  # labels, travel, state and predecessor per node, and the heap
-        idx = budget.index_dtype(time_states * poses).itemsize
-        search = time_states * poses * (8 + 8 + 1 + idx) + time_states * poses // 4 * (16 + idx)
+    # the search over the stack's time states: labels, travel, steps, state and predecessor per node, the heap
+    idx = budget.index_dtype(t * poses).itemsize
+    search = t * poses * (8 + 8 + 8 + 1 + idx) + t * poses // 4 * (24 + idx)
+    if sweep:  # then, if the horizon binds, a move code per pose and step, and two steps of labels
+        search = max(search, time_states * poses * 2 + poses * 2 * (8 + 8 + 1))
     need = est.parts["lattice"] + est.parts["move table"] + weights + search
     h, w = stack.shape
     budget.check_memory(
@@ -349,6 +349,15 @@ def run_timed(harm, settings: PlanSettings) -> PlanResult:
             pb = _Problem(stack, settings, wait, states, sweep)
         t_weights = time.perf_counter()
         with compiling.watch() as compile_search:
+            poses, settled = None, 0
+            if sweep:
+                # the unbounded optimum over the few time states of the stack is cheap; arriving within
+                # the horizon, it is also the best path within it (the same order: label, travel, steps)
+                poses, settled = _search_unbounded(pb)
+                if poses is None or len(poses) - 1 <= horizon:
+                    sweep = False  # no path at all, or the best one arrives in time
+                else:
+                    poses = None
             if sweep:
                 if settings.path == "pmm":
                     first = _Sweep(pb, horizon, True, np.inf)
@@ -360,8 +369,8 @@ def run_timed(harm, settings: PlanSettings) -> PlanResult:
                     sw = _Sweep(pb, horizon, False, np.inf)
                 n = sw.best() if sw is not None else -1
                 poses = sw.trace(n) if n >= 0 else None
-                settled = sw.labelled if sw is not None else 0
-            else:
+                settled += sw.labelled if sw is not None else 0
+            elif horizon is None:
                 poses, settled = _search_unbounded(pb)
     except MemoryError:
         raise budget.out_of_memory(stack.shape, settings) from None

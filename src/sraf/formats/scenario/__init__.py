@@ -215,7 +215,7 @@ class Scenario:
         given = [k for k in _MAP_FIELDS if getattr(self, k) is not None]
         if len(given) > 1:
             names = [labels.get(k, FIELDS[k][0]) for k in given]
-            raise ScenarioError(f"{src}: [map] give exactly one of file, files, generator, shape; got "
+            raise ScenarioError(f"{src}: [map] give exactly one of file, generator, shape (or files); got "
                                 f"{' and '.join(names)}")
         if self.generator is None and (self.seed is not None or self.size is not None):
             raise ScenarioError(f"{src}: [map] 'seed' and 'size' go with generator = \"paper\"")
