@@ -58,6 +58,7 @@ import numpy as np
 from ..errors import SettingsError
 from ..model.maps import ThreatMap, as_threat_map
 from ..model.moves import cell_log_survival, move_model
+from ..model.timeline import MapStack, map_steps
 
 __all__ = [
     "SampledExposure",
@@ -364,13 +365,23 @@ def sampled_exposure(result_or_cells, tmap, *, n_time: int = DEFAULT_N_TIME,
     >>> round(e.metric / math.log(2), 4), round(e.duration, 4), e.samples   # 25 time samples x 9 points
     (0.1911, 2.4142, 225)
     """
-    tmap = as_threat_map(tmap)
+    stack = tmap if isinstance(tmap, MapStack) else None
+    tmap = as_threat_map(tmap) if stack is None else stack.first
     n_time = _check_n_time(n_time)
     offs = body_offsets(n_points)
     trajs, grid = _as_trajectories(result_or_cells)
     if grid:
         plan_cells(result_or_cells, tmap)
     nls = _neg(tmap.log_survivability())
+    if stack is not None:
+        if not grid:
+            raise SettingsError("sampled exposure over a map stack needs the plan (or its cells): each sample "
+                                "reads the map of its step")
+        # a sample at time t reads the map of the step it falls in (steps last as trajectories_from_cells drives them)
+        ends = np.cumsum(step_durations(result_or_cells))
+        after = getattr(result_or_cells, "settings", {}).get("after", "hold")
+        step_map = map_steps(len(ends) + 1, stack.steps, after)
+        nls_steps = np.stack([_neg(m.log_survivability()) for m in stack.maps])
     h, w = tmap.shape
     totals, counts, durations, outside = [], [], [], 0
     for tr in trajs:
@@ -395,7 +406,11 @@ def sampled_exposure(result_or_cells, tmap, *, n_time: int = DEFAULT_N_TIME,
         cols = np.floor(x[:, None] + offs[None, :, 1] + 0.5).astype(np.int64)
         off = (rows < 0) | (rows >= h) | (cols < 0) | (cols >= w)
         outside += int(off.sum())
-        vals = nls[np.clip(rows, 0, h - 1), np.clip(cols, 0, w - 1)]
+        if stack is None:
+            vals = nls[np.clip(rows, 0, h - 1), np.clip(cols, 0, w - 1)]
+        else:
+            at = step_map[np.searchsorted(ends, ts, side="right")] if dur > 0 else step_map[:1]
+            vals = nls_steps[at[:, None], np.clip(rows, 0, h - 1), np.clip(cols, 0, w - 1)]
         totals.append(float(vals.sum()))
         counts.append(int(vals.size))
     total = float(sum(totals))

@@ -29,6 +29,8 @@ import numpy as np
 from ..errors import SettingsError
 from ..model.maps import as_threat_map
 from ..model.moves import move_model
+from ..model.timeline import MapStack
+from ..search.timed import stack_step_log_survival
 from ..settings import PlanSettings
 from .exposure import plan_cells
 
@@ -143,6 +145,9 @@ def event_probabilities(result_or_cells, tmap, model: str = PlanSettings.model) 
 
 def _step_log_survival(result_or_cells, tmap, model: str) -> np.ndarray:
     """Each event's ``ln S`` per robot, read from ``tmap`` (which may not be the map the plan was made on)."""
+    if isinstance(tmap, MapStack):  # the map of each step (DESIGN section 5.2), waits included
+        after = getattr(result_or_cells, "settings", {}).get("after", "hold")
+        return stack_step_log_survival(tmap, after, plan_cells(result_or_cells, tmap.first), model)
     mm = move_model(model)
     tmap = as_threat_map(tmap)
     return mm.step_log_survival(tmap, plan_cells(result_or_cells, tmap))

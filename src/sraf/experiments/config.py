@@ -42,11 +42,14 @@ from ..settings import (
     candidate_formations,
     parse_choice,
     parse_connectivity,
+    parse_after,
     parse_end,
+    parse_horizon,
     parse_int,
     parse_offsets,
     parse_path,
     parse_rotation_steps,
+    parse_wait,
 )
 from .store import run_key
 
@@ -56,7 +59,7 @@ __all__ = ["ConfigError", "RunSpec", "Sweep", "RANDOM", "parse_config", "load_co
 RANDOM = "random"
 
 _TOP_KEYS = {"name", "maps", "formations", "robots", "spacing", "rotation_steps", "teams", "paths", "models",
-             "seeds", "start", "goal", "connectivity", "metric"}
+             "seeds", "start", "goal", "connectivity", "metric", "horizons", "afters", "waits"}
 _METRIC_DEFAULTS = {"n_time": DEFAULT_N_TIME, "n_points": DEFAULT_N_POINTS}
 #: What a sweep leaves out is what a plan leaves out.
 _PLAN = PlanSettings()
@@ -312,6 +315,12 @@ def parse_config(cfg: dict, *, base: Path | str = ".", name: str = "sweep") -> S
     models = _choices(cfg, "models", _PLAN.model, MODELS, "model")
     seeds = _seeds(cfg, "seeds", 0)
     connectivity = _parse(parse_connectivity, "connectivity", cfg.get("connectivity", _PLAN.connectivity))
+    # time axes (DESIGN section 5.2): a run's key holds them only when they differ from the default,
+    # so the keys of sweeps without them do not change
+    times = [{k: v for k, v in (("horizon", h), ("after", a), ("wait", wt)) if v != getattr(_PLAN, k)}
+             for h in dict.fromkeys(_parse(parse_horizon, "horizons", v) for v in _values(cfg, "horizons", None))
+             for a in dict.fromkeys(_parse(parse_after, "afters", v) for v in _values(cfg, "afters", _PLAN.after))
+             for wt in dict.fromkeys(_parse(parse_wait, "waits", v) for v in _values(cfg, "waits", None))]
     start = _endpoint(cfg, "start", _PLAN.start)
     goal = _endpoint(cfg, "goal", _PLAN.goal)
     metric = cfg.get("metric", {})
@@ -346,7 +355,7 @@ def parse_config(cfg: dict, *, base: Path | str = ".", name: str = "sweep") -> S
                 for team in teams:
                     for path in paths:
                         for model in models:
-                            for seed in seeds:
+                            for seed, time_axes in ((s, t) for s in seeds for t in times):
                                 map_settings = dict(m)
                                 if "generator" in m and m["seed"] is None:
                                     map_settings["seed"] = seed  # no map seeds given: the run seed makes the map
@@ -354,7 +363,7 @@ def parse_config(cfg: dict, *, base: Path | str = ".", name: str = "sweep") -> S
                                     "map": map_settings, "formation": f, "rotation_step": rot, "team": team,
                                     "path": path, "model": model, "seed": seed, "start": start, "goal": goal,
                                     "connectivity": connectivity, "metric": metric,
-                                }
+                                } | time_axes
                                 key = run_key(settings)
                                 if key in seen:  # e.g. the same file listed twice
                                     continue

@@ -105,7 +105,8 @@ def execute_run(spec: RunSpec) -> dict:
                 goal = _random_endpoint(tmap, form.layers[0], int(cols[1]), "top")
         row["start_cell"], row["goal_cell"] = start, goal
         settings = PlanSettings(formation=form, team=s["team"], path=s["path"], model=s["model"], start=start,
-                                goal=goal, connectivity=s["connectivity"])
+                                goal=goal, connectivity=s["connectivity"], horizon=s.get("horizon"),
+                                after=s.get("after", "hold"), wait=s.get("wait"))
         t_plan = time.perf_counter()
         res = run_plan(tmap, settings)
         row["seconds_plan"] = time.perf_counter() - t_plan

@@ -96,6 +96,11 @@ class MapStack:
         return self.maps[0]
 
     @property
+    def free(self) -> np.ndarray:
+        """Cells a robot may occupy (the same under every map)."""
+        return self.maps[0].free
+
+    @property
     def harm(self) -> np.ndarray:
         """The ``(T, H, W)`` harm stack."""
         return np.stack([m.harm for m in self.maps])
