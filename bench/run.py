@@ -1,4 +1,4 @@
-"""sraf benchmarks B1-B7, side by side in one run; prints a table and writes bench/RESULTS.md.
+"""sraf benchmarks B1-B11, side by side in one run; prints a table and writes bench/RESULTS.md.
 
     python bench/run.py                 # every case, full sizes (about 10 minutes on 2 cores)
     python bench/run.py B1 B4           # some cases
@@ -32,8 +32,12 @@ HERE = Path(__file__).resolve().parent
 ROOT = HERE.parent
 sys.path.insert(0, str(ROOT / "tests"))  # the networkx model the tests use
 
-FULL = {"B1": 2000, "B2": 28, "B3": (250, 1000), "B4": 1000, "B5": 1000, "B7": (4000, 2000)}
-QUICK = {"B1": 200, "B2": 8, "B3": (20, 40), "B4": 60, "B5": 60, "B7": (200, 60)}
+FULL = {"B1": 2000, "B2": 28, "B3": (250, 1000), "B4": 1000, "B5": 1000, "B7": (4000, 2000), "B9": (200, 50, 400),
+        "B10": (16, 8, 40), "B11": (200, 50, (100, 200, 400, 800))}
+QUICK = {"B1": 200, "B2": 8, "B3": (20, 40), "B4": 60, "B5": 60, "B7": (200, 60), "B9": (30, 6, 60),
+         "B10": (8, 3, 16), "B11": (30, 6, (30, 60))}
+#: the time cases' team (DESIGN section 5.2): a 3-robot wedge turning by quarter turns
+TIME_SETTINGS = dict(formation="wedge", robots=3, rotation_step=90, start="bottom", goal="top")
 B2_SETTINGS = dict(formation="wedge", robots=5, rotation_step=45, model="continuous", team="tspr", path="pts",
                    start="bottom", goal="top")
 
@@ -210,7 +214,101 @@ def b7(sizes: tuple[int, int], repeats: int) -> dict:
                        f"{b['poses']:,} poses: {b['seconds']:.1f} s, {b['rss_mb']:.0f} MB")
 
 
-CASES = {"B1": b1, "B2": b2, "B3": b3, "B4": b4, "B5": b5, "B6": b6, "B7": b7}
+def random_stack(n: int, t: int, seed: int = 9) -> np.ndarray:
+    """The time cases' stacks: ``t`` maps of harm uniform in [0, 0.5), seeded."""
+    return np.random.default_rng(seed).uniform(0.0, 0.5, (t, n, n))
+
+
+def b9(sizes: tuple[int, int, int], repeats: int) -> dict:
+    """A stack of maps with waits and a horizon: plan and front (DESIGN 5.2, 5.3)."""
+    n, t, horizon = sizes
+    stack = random_stack(n, t)
+    kw = dict(TIME_SETTINGS, horizon=horizon)
+    sraf.plan(stack[:, :8, :8], **kw)
+    sraf.front(stack[:, :8, :8], **kw)
+    med, outs = interleaved({"plan": lambda: sraf.plan(stack, **kw), "front": lambda: sraf.front(stack, **kw)},
+                            repeats)
+    res, front = outs["plan"], outs["front"]
+    agree = bool(np.isclose(front.best.log_objective, res.log_objective, rtol=1e-12)) and front.best.steps <= horizon
+    ratio = med["front"] / med["plan"]
+    return dict(case="B9", what=f"{n}x{n} stack of {t} maps, wedge-3 90deg, horizon {horizon}: plan, front",
+                sraf_s=med["plan"], other_s=med["front"], ratio=ratio, target="seconds; front <= 1.5x plan",
+                ok=agree and med["plan"] < 10 and ratio <= 1.5, agree=agree,
+                detail=f"plan {res.steps} steps ({sum(a == b for a, b in zip(res.poses, res.poses[1:]))} waits), "
+                       f"front {len(front)} points from {front[0].steps} to {front.best.steps} steps, "
+                       f"{front.stats['settled']:,} labels")
+
+
+def _nx_time_expanded(stack: np.ndarray, horizon: int, kw: dict):
+    """The time-expanded model of the tests' reference in networkx: nodes (step, pose), n <= horizon."""
+    import networkx as nx
+
+    import reference as R
+    import reference_time as RT
+
+    offs = R.builtin_offsets(kw["formation"], kw["robots"])
+    lats = RT.lattices(list(stack), None, offs, model="discrete", rotation_step=kw["rotation_step"], connectivity=8)
+    lat0 = lats[0]
+    t = len(stack)
+    goals = set(lat0.goal_poses(kw["goal"]))
+    g = nx.DiGraph()
+    for p in lat0.start_poses(kw["start"]):
+        g.add_edge("S", (0, p), weight=-RT.start_value(lats, "tspr")(p))
+    for n in range(horizon):
+        for p in lat0.poses:
+            if p in goals:
+                continue
+            for q in RT.successors(lat0, p, True):
+                g.add_edge((n, p), (n + 1, q), weight=-RT.step_value(lats, t, "hold", n, p, q, "tspr"))
+    for n in range(horizon + 1):
+        for p in goals:
+            if (n, p) in g:
+                g.add_edge((n, p), "G", weight=0.0)
+    return -nx.dijkstra_path_length(g, "S", "G", weight="weight")
+
+
+def b10(sizes: tuple[int, int, int], repeats: int) -> dict:
+    """The time-expanded plan against networkx on the explicit (step, pose) graph (built from the tests' reference)."""
+    import reference as R
+
+    n, t, horizon = sizes
+    stack = random_stack(n, t, seed=10)
+    kw = dict(TIME_SETTINGS, horizon=horizon)
+    sraf.plan(stack[:, :8, :8], **kw)
+
+    def run_nx():
+        R._LATTICE_CACHE.clear()  # every repeat starts cold on both sides
+        return _nx_time_expanded(stack, horizon, TIME_SETTINGS)
+
+    med, outs = interleaved({"sraf": lambda: sraf.plan(stack, **kw), "networkx": run_nx}, repeats)
+    agree = bool(np.isclose(outs["sraf"].log_objective, outs["networkx"], rtol=1e-9))
+    ratio = med["networkx"] / med["sraf"]
+    return dict(case="B10", what=f"{n}x{n} stack of {t} maps, horizon {horizon}, wedge-3 90deg vs networkx",
+                sraf_s=med["sraf"], other_s=med["networkx"], ratio=ratio, target=">= 100x faster",
+                ok=agree and ratio >= 100, agree=agree,
+                detail=f"{(horizon + 1) * 4 * n * n:,} (step, pose) nodes in networkx")
+
+
+def b11(sizes: tuple[int, int, tuple], repeats: int) -> dict:
+    """Growth with the horizon: the front over the B9 stack at each horizon (the plan does not depend on it)."""
+    n, t, horizons = sizes
+    stack = random_stack(n, t)
+    sraf.front(stack[:, :8, :8], **dict(TIME_SETTINGS, horizon=horizons[0]))
+    times = {h: interleaved({"front": lambda h=h: sraf.front(stack, **dict(TIME_SETTINGS, horizon=h))}, repeats)
+             for h in horizons}
+    secs = {h: med["front"] for h, (med, _) in times.items()}
+    best = {h: out["front"].best.log_objective for h, (_, out) in times.items()}
+    # a longer horizon can only keep or improve the best point
+    agree = all(best[b] >= best[a] - 1e-9 * abs(best[a]) for a, b in zip(horizons, horizons[1:]))
+    ratio = secs[horizons[-1]] / secs[horizons[0]]
+    return dict(case="B11", what=f"front over the B9 stack, horizon {horizons[0]} -> {horizons[-1]}",
+                sraf_s=secs[horizons[-1]], other_s=secs[horizons[0]], ratio=ratio,
+                target=f"time ratio <= {horizons[-1] / horizons[0]:g} (linear)", ok=agree and
+                ratio <= horizons[-1] / horizons[0], agree=agree,
+                detail=", ".join(f"N={h}: {secs[h]:.2f} s" for h in horizons))
+
+
+CASES = {"B1": b1, "B2": b2, "B3": b3, "B4": b4, "B5": b5, "B6": b6, "B7": b7, "B9": b9, "B10": b10, "B11": b11}
 
 
 def machine() -> dict:

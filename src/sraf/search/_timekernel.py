@@ -35,7 +35,7 @@ from numba import njit
 
 from ._kernel import CHECK_EVERY, _deltas, _grow
 
-__all__ = ["search_time", "sweep_time", "WAIT", "SOURCE", "UNREACHED"]
+__all__ = ["search_time", "sweep_time", "steps_to_goal", "WAIT", "SOURCE", "UNREACHED"]
 
 #: move codes in :func:`sweep_time`'s ``choice``: a wait, a source (the start), not reached
 WAIT = -2
@@ -240,8 +240,45 @@ def _incoming(mv_dst, layer_start):
 
 
 @njit(cache=True, nogil=True, error_model="numpy")
+def steps_to_goal(flags, goal, mv_dst, mv_dr, mv_dc, layer_start, H, W):
+    """The fewest moves from each pose to a goal pose (-1: none), by a breadth-first search backwards."""
+    NP = flags.shape[0]
+    HW = H * W
+    L = layer_start.shape[0] - 1
+    delta = _deltas(mv_dst, mv_dr, mv_dc, layer_start, H, W)
+    src_layer = np.empty(mv_dst.shape[0], np.int64)
+    for l in range(L):
+        for k in range(layer_start[l], layer_start[l + 1]):
+            src_layer[k] = l
+    inc_start, inc = _incoming(mv_dst, layer_start)
+    togo = np.full(NP, -1, np.int32)
+    queue = np.empty(NP, np.int64)
+    head = tail = 0
+    for v in range(NP):
+        if goal[v]:
+            togo[v] = 0
+            queue[tail] = v
+            tail += 1
+    while head < tail:
+        v = queue[head]
+        head += 1
+        l = v // HW
+        for i in range(inc_start[l], inc_start[l + 1]):
+            k = inc[i]
+            u = v - delta[k]
+            if u < 0 or u >= NP or togo[u] >= 0 or u // HW != src_layer[k]:
+                continue
+            if (flags[u] >> (k - layer_start[src_layer[k]])) & 1:
+                togo[u] = togo[v] + 1
+                queue[tail] = u
+                tail += 1
+    return togo
+
+
+@njit(cache=True, nogil=True, error_model="numpy")
 def sweep_time(node_cost, edge_cost, edges, flags, goal, mv_dst, mv_dr, mv_dc, layer_start, H, W, mp, wait,
-               src_nodes, src_cost, bottleneck, threshold, choice, travel, best_cost, best_walk, best_node, stop):
+               src_nodes, src_cost, bottleneck, threshold, choice, travel, best_cost, best_walk, best_node, togo,
+               stop):
     """The best label of every pose at every step ``n = 0..N`` (``N + 1 = mp.shape[0]``), in one pass by step.
 
     Arguments as in :func:`search_time`, except:
@@ -251,6 +288,8 @@ def sweep_time(node_cost, edge_cost, edges, flags, goal, mv_dst, mv_dr, mv_dc, l
         the move's index in the move table, :data:`WAIT`, :data:`SOURCE` or :data:`UNREACHED`.
     best_cost, best_walk, best_node : (N + 1,) arrays, filled with the best (label, travel) of a
         goal pose reached at exactly step ``n`` and that pose (-1: none).  Goal poses are terminal.
+    togo : (NP,) int array, the fewest moves from each pose to a goal (:func:`steps_to_goal`): a
+        pose at step ``n`` with ``n + togo > N`` cannot arrive in time, and is not labelled.
 
     Each step *pulls*: every pose takes the best of the labels that can reach it (its own, by a
     wait, and its predecessors' through each move into its layer), so each label is written once
@@ -285,10 +324,11 @@ def sweep_time(node_cost, edge_cost, edges, flags, goal, mv_dst, mv_dr, mv_dc, l
     walk2 = np.zeros(NP)
     seen2 = np.zeros(NP, np.bool_)
     choice[0, :] = UNREACHED
+    last = steps - 1
     for i in range(src_nodes.shape[0]):
         v = src_nodes[i]
         d = src_cost[i]
-        if d <= threshold and (not seen[v] or d < dist[v]):
+        if d <= threshold and (not seen[v] or d < dist[v]) and 0 <= togo[v] <= last:
             dist[v] = d
             seen[v] = True
             choice[0, v] = SOURCE
@@ -327,6 +367,10 @@ def sweep_time(node_cost, edge_cost, edges, flags, goal, mv_dst, mv_dr, mv_dc, l
             seen2[l * HW + r1 * W:(l + 1) * HW] = False
             row[l * HW + r1 * W:(l + 1) * HW] = UNREACHED
             for v in range(l * HW + r0 * W, l * HW + r1 * W):
+                if togo[v] < 0 or n + 1 + togo[v] > last:
+                    seen2[v] = False  # it cannot reach the goal by the last step
+                    row[v] = UNREACHED
+                    continue
                 bd = np.inf
                 bw = 0.0
                 bk = UNREACHED

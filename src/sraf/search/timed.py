@@ -27,8 +27,7 @@ from ..model.timeline import MapStack, as_map_stack, map_steps
 from ..numbers import json_float
 from ..settings import PlanSettings, parse_end
 from . import compiling
-from ._kernel import search_nodes
-from ._timekernel import SOURCE, WAIT, search_time, sweep_time
+from ._timekernel import SOURCE, WAIT, search_time, steps_to_goal, sweep_time
 from .planner import PlanResult, _goal_mask, _interruptible, _no_path_reason, _start_nodes
 
 __all__ = ["run_timed", "evaluate_timed", "step_weights", "stack_step_log_survival", "front", "run_front", "Front",
@@ -66,7 +65,7 @@ class TimeWeights:
 
 
 def _flag_dtype(moves_per_layer: int) -> np.dtype:
-    # two bits above the moves for search_nodes' marks (used by the fewest-steps search)
+    # as the discrete model's flags: a bit per move of a layer, two to spare
     if moves_per_layer + 2 > 64:
         raise SettingsError(f"the formation has {moves_per_layer} moves per layer; plans over time support at most 62")
     return np.dtype(np.uint32 if moves_per_layer + 2 <= 32 else np.uint64)
@@ -110,19 +109,6 @@ def _check_budget(stack: MapStack, settings: PlanSettings, time_states: int, swe
         need, "use a shorter horizon, fewer maps, a smaller map or fewer rotation layers")
 
 
-def _fewest_steps(lat: Lattice, tw: TimeWeights, src: np.ndarray, goal_mask: np.ndarray) -> int:
-    """The fewest moves from the start to the goal, whatever the harm (-1: unreachable)."""
-    flags = tw.flags.copy()
-    flags[goal_mask] |= flags.dtype.type(1) << flags.dtype.type(lat.moves_per_layer)
-    dst, dr, dc = lat.move_arrays()
-    h, w = lat.shape
-    ones = np.ones(lat.n_poses)
-    pred = np.empty(lat.n_poses, dtype=budget.index_dtype(lat.n_poses))
-    node, label, _ = _interruptible(search_nodes, lat.n_poses, ones, flags, dst, dr, dc, lat.layer_start, h, w, src,
-                                    ones[src], False, np.inf, pred, lat.travel, None)
-    return int(round(label)) - 1 if node >= 0 else -1
-
-
 def _time_states(t: int, after: str) -> tuple[np.ndarray, np.ndarray]:
     """``(nxt, mp)`` of the finite time states without a horizon: ``min(n, T - 1)`` (hold) or ``n mod T`` (cycle)."""
     tau = np.arange(t, dtype=np.int64)
@@ -150,6 +136,14 @@ class _Problem:
         mm = move_model(settings.model)
         self.src_cost = self.tw.node_cost[0, self.src].copy() if mm.counts_start else np.zeros(len(self.src))
 
+    def togo(self) -> np.ndarray:
+        """The fewest moves from each pose to the goal (-1: none), computed once."""
+        if not hasattr(self, "_togo"):
+            lat = self.lat
+            dst, dr, dc = lat.move_arrays()
+            self._togo = steps_to_goal(self.tw.flags, self.goal_mask, dst, dr, dc, lat.layer_start, *lat.shape)
+        return self._togo
+
     def kernel_args(self):
         lat, tw = self.lat, self.tw
         dst, dr, dc = lat.move_arrays()
@@ -161,7 +155,8 @@ class _Problem:
         return 64 * np.finfo(self.tw.dtype).eps * max(1.0, bottleneck) if np.isfinite(bottleneck) else 0.0
 
     def no_path(self, horizon: int | None) -> NoPathError:
-        fewest = _fewest_steps(self.lat, self.tw, self.src, self.goal_mask)
+        reach = self.togo()[self.src]
+        fewest = int(reach[reach >= 0].min()) if (reach >= 0).any() else -1
         if fewest < 0 or horizon is None:
             return NoPathError(_no_path_reason(self.start, self.goal))
         return NoPathError(f"no path within {horizon} steps: the shortest possible path from the start to the goal "
@@ -209,7 +204,7 @@ class _Sweep:
         self.pb = pb
         labelled, stopped = _interruptible(
             sweep_time, (horizon + 1) * npz, *pb.kernel_args(), self.mp, pb.wait, pb.src, pb.src_cost, bottleneck,
-            threshold, self.choice, pb.lat.travel, self.best_cost, self.best_walk, self.best_node)
+            threshold, self.choice, pb.lat.travel, self.best_cost, self.best_walk, self.best_node, pb.togo())
         if stopped:
             raise KeyboardInterrupt
         self.labelled = int(labelled)
@@ -477,7 +472,12 @@ def run_front(harm, settings: PlanSettings) -> Front:
         settings = settings.replace(horizon=horizon)
     with compiling.watch() as compile_all:
         pb = _Problem(stack, settings, wait, horizon + 1, True)
-        sw = _Sweep(pb, horizon, False, np.inf)
+        # the unbounded optimum is the front's last point when it arrives in time: no later arrival is
+        # safer, so the pass by step can stop at its step (and, knowing the end, labels fewer poses)
+        poses, _ = _search_unbounded(pb)
+        if poses is None:
+            raise pb.no_path(None)
+        sw = _Sweep(pb, min(horizon, len(poses) - 1), False, np.inf)
     steps = _front_steps(sw.best_cost, sw.best_node)
     if not steps:
         raise pb.no_path(horizon)
