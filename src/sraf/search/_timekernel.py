@@ -142,25 +142,27 @@ def search_time(node_cost, edge_cost, edges, flags, goal, mv_dst, mv_dr, mv_dc, 
     Tn = nxt.shape[0]
     N = Tn * NP
     delta = _deltas(mv_dst, mv_dr, mv_dc, layer_start, H, W)
-    dist = np.full(N, np.inf)
-    walked = np.zeros(N)
-    nsteps = np.zeros(N, np.int64)
+    # a node's label (cost, travel, steps) side by side: one cache line read per neighbour, not three
+    # (the search is memory-bound: a large stack's nodes are far apart); steps as floats are exact
+    lab = np.empty((N, 3))
     state = np.zeros(N, np.uint8)  # 0 unseen, 1 labelled, 2 settled
     keys = np.empty(1 << 12, np.float64)
     wks = np.empty(1 << 12, np.float64)
-    sts = np.empty(1 << 12, np.int64)
+    sts = np.empty(1 << 12, np.float64)
     vals = np.empty(1 << 12, pred.dtype)
     n = 0
     for i in range(src_nodes.shape[0]):
         v = src_nodes[i]
         d = src_cost[i]
-        if d <= threshold and (state[v] == 0 or d < dist[v]):
-            dist[v] = d
+        if d <= threshold and (state[v] == 0 or d < lab[v, 0]):
+            lab[v, 0] = d
+            lab[v, 1] = 0.0
+            lab[v, 2] = 0.0
             state[v] = 1
             pred[v] = -1
             if n == keys.shape[0]:
                 keys, wks, sts, vals = _grow(keys), _grow(wks), _grow(sts), _grow(vals)
-            _push3(keys, wks, sts, vals, n, d, 0.0, 0, v)
+            _push3(keys, wks, sts, vals, n, d, 0.0, 0.0, v)
             n += 1
     settled = 0
     while n > 0:
@@ -170,7 +172,7 @@ def search_time(node_cost, edge_cost, edges, flags, goal, mv_dst, mv_dr, mv_dc, 
         s = vals[0]
         _pop3(keys, wks, sts, vals, n)
         n -= 1
-        if state[s] == 2 or _before(dist[s], walked[s], nsteps[s], d, wk, st):
+        if state[s] == 2 or _before(lab[s, 0], lab[s, 1], lab[s, 2], d, wk, st):
             continue  # stale: pushed again with a better (cost, travel, steps) label
         state[s] = 2
         settled += 1
@@ -209,10 +211,10 @@ def search_time(node_cost, edge_cost, edges, flags, goal, mv_dst, mv_dr, mv_dc, 
                 continue
             nd = (d if d >= w else w) if bottleneck else d + w
             nw = wk + tr
-            if state[x] == 0 or _before(nd, nw, st + 1, dist[x], walked[x], nsteps[x]):
-                dist[x] = nd
-                walked[x] = nw
-                nsteps[x] = st + 1
+            if state[x] == 0 or _before(nd, nw, st + 1, lab[x, 0], lab[x, 1], lab[x, 2]):
+                lab[x, 0] = nd
+                lab[x, 1] = nw
+                lab[x, 2] = st + 1
                 state[x] = 1
                 pred[x] = s
                 if n == keys.shape[0]:
