@@ -168,3 +168,22 @@ def test_sweep_axes_horizons_afters_waits():
     assert row["error"] is None and row["objective"] == pytest.approx(want.objective, rel=1e-12)
     with pytest.raises(sraf.SrafError, match="afters: after 'cylce' is unknown"):
         parse_config(base | {"afters": ["cylce"]})
+
+
+def test_irsim_replay_over_a_stack_waits_and_reads_each_steps_map():
+    pytest.importorskip("irsim")
+    from sraf.evaluate.replay import replay
+
+    stack, _ = corridor_patrol()
+    res = sraf.plan(stack, [(0, 0)], start=(2, 1), goal=(0, 1), after="cycle")
+    assert res.poses[1] == res.poses[0]  # it waits first
+    rp = replay(res, stack)
+    assert rp.arrived
+    tr = rp.trajectories[0]
+    # during the wait (the first time unit) the robot stays on its start cell (x = col 1, y = row 2)
+    still = tr[tr[:, 0] <= 0.9]
+    assert len(still) > 1 and np.allclose(still[:, 1:3], [1.0, 2.0], atol=0.05)
+    # what it drove, read map by map, is close to the grid plan's own sampled exposure over the stack
+    grid = sampled_exposure(res, stack, n_time=rp.exposure.n_time, n_points=rp.exposure.n_points)
+    assert rp.exposure.time_integral == pytest.approx(grid.time_integral, rel=0.15)
+    assert grid.time_integral > 0  # the move after the wait crosses (1, 1) while the guard is on it

@@ -331,7 +331,7 @@ def check_sampling(n_time, n_points) -> tuple[int, int]:
 
 
 def sampled_exposure(result_or_cells, tmap, *, n_time: int = DEFAULT_N_TIME,
-                     n_points: int = DEFAULT_N_POINTS) -> SampledExposure:
+                     n_points: int = DEFAULT_N_POINTS, step_ends=None, after: str | None = None) -> SampledExposure:
     """The paper's sampled-exposure metric of a plan or of driven trajectories (lower is better).
 
     Parameters
@@ -347,6 +347,11 @@ def sampled_exposure(result_or_cells, tmap, *, n_time: int = DEFAULT_N_TIME,
         Time samples per time unit (the time an orthogonal step takes at unit speed).
     n_points : int
         Points per robot body, a perfect square (``m x m`` grid of sub-square centres).
+    step_ends, after
+        Over a :class:`~sraf.model.timeline.MapStack` (``tmap``), a sample reads the map of the
+        plan step it falls in: ``step_ends`` are the times each step ends (default: as a grid plan
+        is driven, see :func:`trajectories_from_cells`; needed for trajectories) and ``after`` what
+        follows the last map (default: the plan's own, else ``"hold"``).
 
     Returns
     -------
@@ -374,12 +379,13 @@ def sampled_exposure(result_or_cells, tmap, *, n_time: int = DEFAULT_N_TIME,
         plan_cells(result_or_cells, tmap)
     nls = _neg(tmap.log_survivability())
     if stack is not None:
-        if not grid:
-            raise SettingsError("sampled exposure over a map stack needs the plan (or its cells): each sample "
-                                "reads the map of its step")
+        if not grid and step_ends is None:
+            raise SettingsError("sampled exposure of trajectories over a map stack needs step_ends: each sample "
+                                "reads the map of its plan step")
         # a sample at time t reads the map of the step it falls in (steps last as trajectories_from_cells drives them)
-        ends = np.cumsum(step_durations(result_or_cells))
-        after = getattr(result_or_cells, "settings", {}).get("after", "hold")
+        ends = np.cumsum(step_durations(result_or_cells)) if step_ends is None else np.asarray(step_ends, float)
+        if after is None:
+            after = getattr(result_or_cells, "settings", {}).get("after", "hold")
         step_map = map_steps(len(ends) + 1, stack.steps, after)
         nls_steps = np.stack([_neg(m.log_survivability()) for m in stack.maps])
     h, w = tmap.shape

@@ -51,6 +51,7 @@ from ..errors import SettingsError
 from ..formats.files import atomic_write
 from ..formats.mapfiles import cell_to_world
 from ..model.maps import ThreatMap, as_threat_map
+from ..model.timeline import MapStack
 from ..optional import require
 from .exposure import DEFAULT_N_POINTS, DEFAULT_N_TIME, SampledExposure, plan_cells, sampled_exposure
 
@@ -227,7 +228,8 @@ def replay(result_or_cells, tmap, *, kinematics: str = "omni", speed: float = 1.
     -------
     Replay
     """
-    tmap = as_threat_map(tmap)
+    stack = tmap if isinstance(tmap, MapStack) else None  # each plan step's map, read by the exposure below
+    tmap = as_threat_map(tmap) if stack is None else stack.first
     cells = plan_cells(result_or_cells, tmap)
     text = world_yaml(cells, tmap, kinematics=kinematics, speed=speed, step_time=step_time, goal_threshold=goal_threshold)
     thr = _threshold(goal_threshold, speed, step_time)
@@ -260,15 +262,19 @@ def replay(result_or_cells, tmap, *, kinematics: str = "omni", speed: float = 1.
                 raise RuntimeError(f"IR-SIM created {len(robots)} robots for {k} formation members")
             rec = [[_state_row(0.0, r)] for r in robots]
             arrived, n_steps = True, 0
+            step_ends = []  # when each plan step ended, in orthogonal-step times (what the exposure reads)
             if gif_path is not None:
                 env.render(figure_kwargs={"dpi": 60})
             for s in range(1, cells.shape[0]):
                 goals = [[float(xs[s, i]), float(ys[s, i]), 0.0] for i in range(k)]
                 for r, g in zip(robots, goals):
                     r.set_goal(g)
+                # a wait (every robot stays) lasts one orthogonal step's time, as the plan counts it
+                hold = max(1, round(nominal / step_time)) if (cells[s] == cells[s - 1]).all() else 0
                 for _ in range(max_sim):
-                    if all(r.check_arrive(g, thr) for r, g in zip(robots, goals)):
+                    if hold == 0 and all(r.check_arrive(g, thr) for r, g in zip(robots, goals)):
                         break
+                    hold = max(0, hold - 1)
                     env.step()
                     n_steps += 1
                     for row, r in zip(rec, robots):
@@ -277,6 +283,7 @@ def replay(result_or_cells, tmap, *, kinematics: str = "omni", speed: float = 1.
                         env.render(figure_kwargs={"dpi": 60})
                 else:
                     arrived = arrived and all(r.check_arrive(g, thr) for r, g in zip(robots, goals))
+                step_ends.append(n_steps * step_time / nominal)
             if gif_path is None:
                 env.end(0)
                 ended = True
@@ -303,7 +310,9 @@ def replay(result_or_cells, tmap, *, kinematics: str = "omni", speed: float = 1.
     for tr in world_trajs:
         rows, cols = _world_to_cell_coords(tmap, tr[:, 1], tr[:, 2])
         cell_trajs.append(np.column_stack([tr[:, 0] / nominal, cols, rows]))
-    exposure = sampled_exposure(cell_trajs, tmap, n_time=n_time, n_points=n_points)
+    exposure = (sampled_exposure(cell_trajs, tmap, n_time=n_time, n_points=n_points) if stack is None else
+                sampled_exposure(cell_trajs, stack, n_time=n_time, n_points=n_points, step_ends=step_ends,
+                                 after=getattr(result_or_cells, "settings", {}).get("after", "hold")))
     return Replay(
         trajectories=tuple(cell_trajs),
         world_trajectories=world_trajs,
