@@ -33,7 +33,7 @@ ROOT = HERE.parent
 sys.path.insert(0, str(ROOT / "tests"))  # the networkx model the tests use
 
 FULL = {"B1": 2000, "B2": 28, "B3": (250, 1000), "B4": 1000, "B5": 1000, "B7": (4000, 2000), "B9": (200, 50, 400),
-        "B10": (16, 8, 40), "B11": (200, 50, (100, 200, 400, 800))}
+        "B10": (16, 8, 40), "B11": (200, 50, (200, 400, 800))}
 QUICK = {"B1": 200, "B2": 8, "B3": (20, 40), "B4": 60, "B5": 60, "B7": (200, 60), "B9": (30, 6, 60),
          "B10": (8, 3, 16), "B11": (30, 6, (30, 60))}
 #: the time cases' team (DESIGN section 5.2): a 3-robot wedge turning by quarter turns

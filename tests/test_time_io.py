@@ -187,3 +187,24 @@ def test_irsim_replay_over_a_stack_waits_and_reads_each_steps_map():
     grid = sampled_exposure(res, stack, n_time=rp.exposure.n_time, n_points=rp.exposure.n_points)
     assert rp.exposure.time_integral == pytest.approx(grid.time_integral, rel=0.15)
     assert grid.time_integral > 0  # the move after the wait crosses (1, 1) while the guard is on it
+
+
+def test_exact_exposure_over_a_stack_is_the_sampled_metrics_limit():
+    from sraf.evaluate.exposure import exact_exposure
+
+    stack, _ = corridor_patrol()
+    for wait in (True, False):
+        res = sraf.plan(stack, [(0, 0)], start=(2, 1), goal=(0, 1), after="cycle", wait=wait)
+        exact = exact_exposure(res, stack)
+        sampled = sampled_exposure(res, stack, n_time=400, n_points=400)
+        assert sampled.time_integral == pytest.approx(exact.time_integral, rel=2e-2, abs=1e-9)
+    # waiting at (2, 1) [harmless] then crossing (1, 1) while the guard stands on it (map 1): half of the move
+    # is on (1, 1) at harm 0.9, so the time integral is 0.5 * -ln 0.1; the move after it (map 2) is harmless
+    assert exact_exposure(sraf.plan(stack, [(0, 0)], start=(2, 1), goal=(0, 1), after="cycle"),
+                          stack).time_integral == pytest.approx(0.5 * -math.log(0.1), rel=1e-12)
+
+
+def test_compare_over_a_stack():
+    sc = load_scenario(EXAMPLES / "patrol.toml").updated(candidates=["column", "line"], formation=None)
+    best, choice = sc.solve()
+    assert choice is not None and best.map_steps and len(choice.table) == 2

@@ -475,10 +475,29 @@ def exact_exposure(result_or_cells, tmap) -> ExactExposure:
         if arr is None or arr.ndim != 3 or arr.shape[-1] != 2:
             raise SettingsError("exact_exposure needs a grid plan (a PlanResult or cells); "
                                 "for driven trajectories use sampled_exposure")
-    tmap = as_threat_map(tmap)
+    stack = tmap if isinstance(tmap, MapStack) else None
+    tmap = as_threat_map(tmap) if stack is None else stack.first
     cells = plan_cells(result_or_cells, tmap)
     steps, k = cells.shape[0] - 1, cells.shape[1]
-    if steps == 0:
+    if stack is not None and steps > 0:
+        # over a stack each step is read on its own map: a move's sweep on the map at its departure, a
+        # wait (a step of length 0 and duration 1) is a robot standing on its cell under that map
+        from ..search.timed import stack_step_log_survival  # the search imports no evaluator: no cycle
+
+        after = getattr(result_or_cells, "settings", {}).get("after", "hold")
+        mp = map_steps(steps, stack.steps, after)
+        path_steps = _neg(stack_step_log_survival(stack, after, cells, "continuous"))
+        path_steps[(cells[1:] == cells[:-1]).all(axis=(1, 2))] = 0.0
+        there = np.empty((steps, k))
+        for j in np.unique(mp).tolist():
+            at = np.flatnonzero(mp == j)
+            there[at] = _neg(cell_log_survival(stack.maps[j], cells[at + 1, :, 0], cells[at + 1, :, 1]))
+        length = _move_lengths(cells)
+        durations = _durations(length)
+        wait = durations[:, None] - length
+        time_steps = path_steps + np.where(wait > 0.0, wait * np.where(wait > 0.0, there, 0.0), 0.0)
+        duration = float(np.cumsum(durations)[-1])
+    elif steps == 0:
         time_steps = _neg(cell_log_survival(tmap, cells[..., 0], cells[..., 1]))
         path_steps = np.zeros((1, k))
         duration = 1.0

@@ -16,6 +16,7 @@ from dataclasses import asdict, dataclass
 from ..errors import NoPathError, SettingsError, SrafError
 from ..model.formation import Formation, make_formation
 from ..model.maps import as_threat_map
+from ..model.timeline import MapStack
 from ..numbers import json_float
 from ..settings import PlanSettings, candidate_formations
 from .planner import PlanResult, run_plan
@@ -103,7 +104,7 @@ def compare(tmap, candidates: Iterable[PlanSettings], *, sort: str | None = None
         sort = "objective" if len({(s.team, s.path) for s in candidates}) <= 1 else "team_survival"
     if sort not in SORT_KEYS:
         raise SettingsError(f"sort key {sort!r} is unknown; choose one of {', '.join(SORT_KEYS)}")
-    tmap = as_threat_map(tmap)
+    tmap = tmap if isinstance(tmap, MapStack) else as_threat_map(tmap)  # a stack plans over time
     entries = []
     for n, s in enumerate(candidates):
         f = s.formation
