@@ -299,3 +299,16 @@ def test_map_steps_and_stack_basics():
     assert list(map_steps(5, 2, "hold")) == [0, 1, 1, 1, 1]
     s = as_map_stack(np.zeros((2, 3, 3)))
     assert isinstance(s, MapStack) and s.steps == 2
+
+
+def test_a_plan_over_time_that_cannot_fit_is_refused_up_front(monkeypatch):
+    import sraf.budget
+
+    monkeypatch.setattr(sraf.budget, "available_memory", lambda: 10_000_000)
+    stack = np.zeros((20, 100, 100))
+    with pytest.raises(sraf.ResourceError, match=r"^the plan over time: \(1 layers x 100 x 100 poses x 401 time "
+                                                 r"states, 20 maps\) needs .* use a shorter horizon"):
+        sraf.plan(stack, [(0, 0)], horizon=400)
+    # the same stack without a horizon holds 20 time states, not 401
+    monkeypatch.setattr(sraf.budget, "available_memory", lambda: 400_000_000)
+    assert sraf.plan(stack, [(0, 0)]).steps == 99
