@@ -11,7 +11,7 @@ stack repeated (``after="cycle"``) — DESIGN section 5.2.  Stacks come from a
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 
@@ -219,8 +219,8 @@ def step_threats(threats, patrols, n: int) -> list[Threat]:
     The one place a patrol's position becomes a threat (a threat's line of sight, when it has
     one, is the threat's own: it moves with it).
     """
-    moved = [Threat(p.position(n), p.threat.range, p.threat.profile, p.threat.p_exist, p.threat.p_harm)
-             for p in patrols]
+    # replace(), not a new Threat: whatever else a threat carries (its line of sight, ...) moves with it
+    moved = [replace(p.threat, position=p.position(n)) for p in patrols]
     return list(threats) + moved
 
 
