@@ -312,3 +312,45 @@ def test_a_plan_over_time_that_cannot_fit_is_refused_up_front(monkeypatch):
     # the same stack without a horizon holds 20 time states, not 401
     monkeypatch.setattr(sraf.budget, "available_memory", lambda: 400_000_000)
     assert sraf.plan(stack, [(0, 0)]).steps == 99
+
+
+def test_hand_worked_wait_in_both_models():
+    # one robot, start (1, 0), goal (0, 0); map 0: harm 0.5 below, 0.9 above; map 1: 0.5 below, 0 above
+    stack = np.array([[[0.9], [0.5]], [[0.0], [0.5]]])
+    kw = dict(formation=[(0, 0)], start=(1, 0), goal=(0, 0))
+    # continuous: going at once sweeps half of each cell under map 0: 0.5 ln 0.5 + 0.5 ln 0.1 (= ln 0.2236);
+    # waiting costs 1 ln 0.5 under map 0, then the move under map 1 is 0.5 ln 0.5 + 0.5 ln 1: 1.5 ln 0.5 (= ln 0.3536)
+    c = sraf.plan(stack, model="continuous", **kw)
+    assert c.poses == ((0, 1, 0), (0, 1, 0), (0, 0, 0))
+    assert math.isclose(c.objective, 0.5 ** 1.5, rel_tol=1e-12)
+    assert np.allclose(c.step_log_survival, [[math.log(0.5)], [0.5 * math.log(0.5)]], rtol=1e-12, atol=0)
+    no = sraf.plan(stack, model="continuous", wait=False, **kw)
+    assert math.isclose(no.objective, math.sqrt(0.5 * 0.1), rel_tol=1e-12)
+    # discrete: the start counts under map 0 (0.5); entering (0, 0) at step 1 under map 1 is harmless: 0.5.
+    # waiting would count (1, 0) again under map 1: 0.25; so the discrete plan goes at once
+    d = sraf.plan(stack, model="discrete", **kw)
+    assert d.poses == ((0, 1, 0), (0, 0, 0)) and d.objective == 0.5
+
+
+@pytest.mark.parametrize("stop_value", [0, 1])
+def test_time_kernels_stop_on_the_flag(stop_value):
+    from sraf.search import timed
+    from sraf.search._timekernel import CHECK_EVERY, search_time, sweep_time
+    from sraf.settings import PlanSettings
+
+    stack = as_map_stack(np.random.default_rng(0).uniform(0.3, 0.5, (3, 200, 200)))  # even: a wide search
+    pb = timed._Problem(stack, PlanSettings.build([(0, 0)], start=(199, 100), goal=(0, 100), horizon=210), True, 211,
+                        True)
+    stop = np.array([stop_value], dtype=np.uint8)
+    nxt, mp = timed._time_states(3, "hold")
+    pred = np.empty(3 * pb.lat.n_poses, dtype=np.int64)
+    node, _, settled = search_time(*pb.kernel_args(), nxt, mp, True, pb.src, pb.src_cost, False, np.inf, pred,
+                                   pb.lat.travel, stop)
+    choice = np.empty((211, pb.lat.n_poses), dtype=np.int16)
+    best = [np.full(211, np.inf), np.full(211, np.inf), np.full(211, -1, dtype=np.int64)]
+    _, stopped = sweep_time(*pb.kernel_args(), map_steps(211, 3, "hold"), True, pb.src, pb.src_cost, False, np.inf,
+                            choice, pb.lat.travel, *best, pb.togo(), stop)
+    if stop_value:
+        assert (node, settled) == (-2, CHECK_EVERY + 1) and stopped
+    else:
+        assert node >= 0 and settled > CHECK_EVERY + 1 and not stopped and (best[2] >= 0).any()
