@@ -208,3 +208,20 @@ def test_compare_over_a_stack():
     sc = load_scenario(EXAMPLES / "patrol.toml").updated(candidates=["column", "line"], formation=None)
     best, choice = sc.solve()
     assert choice is not None and best.map_steps and len(choice.table) == 2
+
+
+def test_sweep_over_an_npy_stack(tmp_path):
+    stack = np.random.default_rng(1).uniform(0.0, 0.5, (4, 8, 8))
+    np.save(tmp_path / "st.npy", stack)
+    runs = parse_config({"maps": [{"file": "st.npy"}], "afters": ["hold", "cycle"], "horizons": [12]},
+                        base=tmp_path).runs
+    assert [r.settings.get("after") for r in runs] == [None, "cycle"]
+    for r, after in zip(runs, ("hold", "cycle")):
+        row = execute_run(r)
+        want = sraf.plan(stack, after=after, horizon=12)
+        assert row["error"] is None and row["objective"] == pytest.approx(want.objective, rel=1e-12)
+        assert row["metric"] == pytest.approx(sampled_exposure(want, as_stack(stack)).metric, rel=1e-12)
+
+
+def as_stack(a):
+    return sraf.MapStack(tuple(sraf.ThreatMap(m) for m in a))
