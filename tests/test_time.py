@@ -345,7 +345,7 @@ def test_time_kernels_stop_on_the_flag(stop_value):
     nxt, mp = timed._time_states(3, "hold")
     pred = np.empty(3 * pb.lat.n_poses, dtype=np.int64)
     node, _, settled = search_time(*pb.kernel_args(), nxt, mp, True, pb.src, pb.src_cost, False, np.inf, pred,
-                                   pb.lat.travel, stop)
+                                   pb.lat.travel, pb.ties, stop)
     choice = np.empty((211, pb.lat.n_poses), dtype=np.int16)
     best = [np.full(211, np.inf), np.full(211, np.inf), np.full(211, -1, dtype=np.int64)]
     _, stopped = sweep_time(*pb.kernel_args(), map_steps(211, 3, "hold"), True, pb.src, pb.src_cost, False, np.inf,

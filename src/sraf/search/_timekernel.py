@@ -111,7 +111,7 @@ def _move_weight(edges, node_cost, edge_cost, P, m_from, m_to, u, v, q):
 
 @njit(cache=True, nogil=True, error_model="numpy")
 def search_time(node_cost, edge_cost, edges, flags, goal, mv_dst, mv_dr, mv_dc, layer_start, H, W, nxt, mp, wait,
-                src_nodes, src_cost, bottleneck, threshold, pred, travel, stop):
+                src_nodes, src_cost, bottleneck, threshold, pred, travel, ties, stop):
     """Label-setting search over the time states ``nxt`` / ``mp``, until the first goal settles.
 
     Parameters
@@ -128,6 +128,9 @@ def search_time(node_cost, edge_cost, edges, flags, goal, mv_dst, mv_dr, mv_dc, 
     bottleneck, threshold : as in :func:`sraf.search._kernel.search_edges`.
     pred : (Tn * NP,) int array, filled with each labelled node's predecessor node (-1 at sources).
     travel : (M,) float, the robots' travel in each move (a wait travels 0).
+    ties : some weight may be 0, so equally safe labels happen and are ranked by (travel, steps).
+        Without ties, node weights (the weight of a node is that of every way into it) give a
+        node its best label at its first relaxation, and later ones are skipped unread.
     stop : (1,) uint8, non-zero stops the search.
 
     Returns
@@ -204,7 +207,7 @@ def search_time(node_cost, edge_cost, edges, flags, goal, mv_dst, mv_dr, mv_dc, 
                 v = u + delta[k0 + q]
                 tr = travel[k0 + q]
             x = base + v
-            if state[x] == 2:
+            if state[x] == 2 or (state[x] == 1 and not ties and not edges):
                 continue
             w = _move_weight(edges, node_cost, edge_cost, P, m_from, m_to, u, v, q)
             if w > threshold:

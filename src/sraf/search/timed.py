@@ -134,6 +134,8 @@ class _Problem:
         self.goal_mask = _goal_mask(self.lat, tmap, self.goal)
         self.tw = time_weights(self.lat, stack, settings)
         mm = move_model(settings.model)
+        # as the 2-D planner: only a harmless cell makes a weight 0, and equally safe paths to rank
+        self.ties = any(bool((m.harm == 0).any()) for m in stack.maps)
         self.src_cost = self.tw.node_cost[0, self.src].copy() if mm.counts_start else np.zeros(len(self.src))
 
     def togo(self) -> np.ndarray:
@@ -173,7 +175,7 @@ def _search_unbounded(pb: _Problem):
 
     def run(bottleneck, threshold):
         return _interruptible(search_time, n_nodes, *args, nxt, mp, pb.wait, pb.src, pb.src_cost, bottleneck,
-                              threshold, pred, pb.lat.travel)
+                              threshold, pred, pb.lat.travel, pb.ties)
 
     node, label, settled = run(s.path == "pmm", np.inf)
     if node >= 0 and s.path == "pmm":
