@@ -1,4 +1,4 @@
-"""sraf benchmarks B1-B11, side by side in one run; prints a table and writes bench/RESULTS.md.
+"""sraf benchmarks B1-B12, side by side in one run; prints a table and writes bench/RESULTS.md.
 
     python bench/run.py                 # every case, full sizes (about 10 minutes on 2 cores)
     python bench/run.py B1 B4           # some cases
@@ -33,9 +33,9 @@ ROOT = HERE.parent
 sys.path.insert(0, str(ROOT / "tests"))  # the networkx model the tests use
 
 FULL = {"B1": 2000, "B2": 28, "B3": (250, 1000), "B4": 1000, "B5": 1000, "B7": (4000, 2000), "B9": (200, 50, 400),
-        "B10": (16, 8, 40), "B11": (200, 50, (200, 400, 800))}
+        "B11": (16, 8, 40), "B12": (200, 50, (200, 400, 800))}
 QUICK = {"B1": 200, "B2": 8, "B3": (20, 40), "B4": 60, "B5": 60, "B7": (200, 60), "B9": (30, 6, 60),
-         "B10": (8, 3, 16), "B11": (30, 6, (30, 60))}
+         "B11": (8, 3, 16), "B12": (30, 6, (30, 60))}
 #: the time cases' team (DESIGN section 5.2): a 3-robot wedge turning by quarter turns
 TIME_SETTINGS = dict(formation="wedge", robots=3, rotation_step=90, start="bottom", goal="top")
 B2_SETTINGS = dict(formation="wedge", robots=5, rotation_step=45, model="continuous", team="tspr", path="pts",
@@ -267,7 +267,7 @@ def _nx_time_expanded(stack: np.ndarray, horizon: int, kw: dict):
     return -nx.dijkstra_path_length(g, "S", "G", weight="weight")
 
 
-def b10(sizes: tuple[int, int, int], repeats: int) -> dict:
+def b11(sizes: tuple[int, int, int], repeats: int) -> dict:
     """The time-expanded plan against networkx on the explicit (step, pose) graph (built from the tests' reference)."""
     import reference as R
 
@@ -283,13 +283,13 @@ def b10(sizes: tuple[int, int, int], repeats: int) -> dict:
     med, outs = interleaved({"sraf": lambda: sraf.plan(stack, **kw), "networkx": run_nx}, repeats)
     agree = bool(np.isclose(outs["sraf"].log_objective, outs["networkx"], rtol=1e-9))
     ratio = med["networkx"] / med["sraf"]
-    return dict(case="B10", what=f"{n}x{n} stack of {t} maps, horizon {horizon}, wedge-3 90deg vs networkx",
+    return dict(case="B11", what=f"{n}x{n} stack of {t} maps, horizon {horizon}, wedge-3 90deg vs networkx",
                 sraf_s=med["sraf"], other_s=med["networkx"], ratio=ratio, target=">= 100x faster",
                 ok=agree and ratio >= 100, agree=agree,
                 detail=f"{(horizon + 1) * 4 * n * n:,} (step, pose) nodes in networkx")
 
 
-def b11(sizes: tuple[int, int, tuple], repeats: int) -> dict:
+def b12(sizes: tuple[int, int, tuple], repeats: int) -> dict:
     """Growth with the horizon: the front over the B9 stack at each horizon (the plan does not depend on it)."""
     n, t, horizons = sizes
     stack = random_stack(n, t)
@@ -301,14 +301,14 @@ def b11(sizes: tuple[int, int, tuple], repeats: int) -> dict:
     # a longer horizon can only keep or improve the best point
     agree = all(best[b] >= best[a] - 1e-9 * abs(best[a]) for a, b in zip(horizons, horizons[1:]))
     ratio = secs[horizons[-1]] / secs[horizons[0]]
-    return dict(case="B11", what=f"front over the B9 stack, horizon {horizons[0]} -> {horizons[-1]}",
+    return dict(case="B12", what=f"front over the B9 stack, horizon {horizons[0]} -> {horizons[-1]}",
                 sraf_s=secs[horizons[-1]], other_s=secs[horizons[0]], ratio=ratio,
                 target=f"time ratio <= {horizons[-1] / horizons[0]:g} (linear)", ok=agree and
                 ratio <= horizons[-1] / horizons[0], agree=agree,
                 detail=", ".join(f"N={h}: {secs[h]:.2f} s" for h in horizons))
 
 
-CASES = {"B1": b1, "B2": b2, "B3": b3, "B4": b4, "B5": b5, "B6": b6, "B7": b7, "B9": b9, "B10": b10, "B11": b11}
+CASES = {"B1": b1, "B2": b2, "B3": b3, "B4": b4, "B5": b5, "B6": b6, "B7": b7, "B9": b9, "B11": b11, "B12": b12}
 
 
 def machine() -> dict:
