@@ -225,3 +225,9 @@ def test_sweep_over_an_npy_stack(tmp_path):
 
 def as_stack(a):
     return sraf.MapStack(tuple(sraf.ThreatMap(m) for m in a))
+
+
+def test_a_stack_reads_like_a_map_where_pictures_need_it():
+    stack, obst = corridor_patrol()
+    assert stack.harm.shape == (4, 4, 3) and np.array_equal(stack.obstacles, obst)
+    assert stack.resolution == 1.0 and stack.origin == (0.0, 0.0) and np.array_equal(stack.free, ~obst)

@@ -96,6 +96,21 @@ class MapStack:
         return self.maps[0]
 
     @property
+    def obstacles(self) -> np.ndarray | None:
+        """The obstacle mask of every map (``None``: no obstacles)."""
+        return self.maps[0].obstacles
+
+    @property
+    def resolution(self) -> float:
+        """Metres per cell (map 0's)."""
+        return self.maps[0].resolution
+
+    @property
+    def origin(self) -> tuple[float, float]:
+        """World ``(x, y)`` of the lower-left corner (map 0's)."""
+        return self.maps[0].origin
+
+    @property
     def free(self) -> np.ndarray:
         """Cells a robot may occupy (the same under every map)."""
         return self.maps[0].free
