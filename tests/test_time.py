@@ -345,12 +345,37 @@ def test_time_kernels_stop_on_the_flag(stop_value):
     nxt, mp = timed._time_states(3, "hold")
     pred = np.empty(3 * pb.lat.n_poses, dtype=np.int64)
     node, _, settled = search_time(*pb.kernel_args(), nxt, mp, True, pb.src, pb.src_cost, False, np.inf, pred,
-                                   pb.lat.travel, pb.ties, stop)
+                                   pb.lat.travel, pb.tw.move_cost, pb.ties, stop)
     choice = np.empty((211, pb.lat.n_poses), dtype=np.int16)
     best = [np.full(211, np.inf), np.full(211, np.inf), np.full(211, -1, dtype=np.int64)]
     _, stopped = sweep_time(*pb.kernel_args(), map_steps(211, 3, "hold"), True, pb.src, pb.src_cost, False, np.inf,
-                            choice, pb.lat.travel, *best, pb.togo(), stop)
+                            choice, pb.lat.travel, pb.tw.move_cost, *best, pb.togo(), stop)
     if stop_value:
         assert (node, settled) == (-2, CHECK_EVERY + 1) and stopped
     else:
         assert node >= 0 and settled > CHECK_EVERY + 1 and not stopped and (best[2] >= 0).any()
+
+
+@pytest.mark.parametrize("horizon", [None, 8])
+def test_move_costs_of_their_own_count_in_both_time_kernels(horizon, monkeypatch):
+    # a library's reshape cost is a cost per move type added to the pose entered (node weights): give every
+    # diagonal move a cost of 10 and the best walk from corner to corner takes 6 orthogonal steps, not 3 diagonals
+    from sraf.search import timed
+
+    real = timed.time_weights
+
+    def costed(lat, stack, settings):
+        tw = real(lat, stack, settings)
+        diagonal = np.array([abs(m.dr) + abs(m.dc) == 2 for m in lat.moves], dtype=float) * 10.0
+        return timed.TimeWeights(tw.node_cost, tw.edge_cost, tw.edges, tw.flags, diagonal)
+
+    monkeypatch.setattr(timed, "time_weights", costed)
+    stack = np.full((2, 4, 4), 0.1)
+    res = sraf.plan(stack, [(0, 0)], start=(3, 0), goal=(0, 3), wait=False, horizon=horizon)
+    assert res.steps == 6 and all(abs(a[1] - b[1]) + abs(a[2] - b[2]) == 1 for a, b in zip(res.poses, res.poses[1:]))
+    assert math.isclose(res.log_objective, 7 * math.log(0.9), rel_tol=1e-12)  # 7 poses at 0.9, no move costs
+    # within 5 steps (the pass by step: the unbounded optimum takes 6) one diagonal is needed, and one is best:
+    # d diagonals take 6 - d steps and cost 10 d, so d = 1 (without the costs: 3 diagonals in 3 steps)
+    res = sraf.plan(stack, [(0, 0)], start=(3, 0), goal=(0, 3), wait=False, horizon=5)
+    diagonals = sum(abs(a[1] - b[1]) + abs(a[2] - b[2]) == 2 for a, b in zip(res.poses, res.poses[1:]))
+    assert res.steps == 5 and diagonals == 1

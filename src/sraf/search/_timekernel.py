@@ -100,18 +100,20 @@ def _pop3(keys, wks, sts, vals, n):
 
 
 @njit(cache=True, nogil=True, inline="always", error_model="numpy")
-def _move_weight(edges, node_cost, edge_cost, P, m_from, m_to, u, v, q):
-    """Weight of the ``q``-th move of ``u``'s layer into ``v`` (``q < 0``: a wait)."""
+def _move_weight(edges, node_cost, edge_cost, move_cost, P, m_from, m_to, u, v, q, k):
+    """Weight of move ``k``, the ``q``-th of ``u``'s layer, into ``v`` (``q < 0``: a wait)."""
     if edges:
         if q < 0:
             return node_cost[m_from, u]
         return edge_cost[m_from, u * P + q]
-    return node_cost[m_to, v]
+    if q < 0:
+        return node_cost[m_to, v]
+    return node_cost[m_to, v] + move_cost[k]
 
 
 @njit(cache=True, nogil=True, error_model="numpy")
 def search_time(node_cost, edge_cost, edges, flags, goal, mv_dst, mv_dr, mv_dc, layer_start, H, W, nxt, mp, wait,
-                src_nodes, src_cost, bottleneck, threshold, pred, travel, ties, stop):
+                src_nodes, src_cost, bottleneck, threshold, pred, travel, move_cost, ties, stop):
     """Label-setting search over the time states ``nxt`` / ``mp``, until the first goal settles.
 
     Parameters
@@ -128,6 +130,8 @@ def search_time(node_cost, edge_cost, edges, flags, goal, mv_dst, mv_dr, mv_dc, 
     bottleneck, threshold : as in :func:`sraf.search._kernel.search_edges`.
     pred : (Tn * NP,) int array, filled with each labelled node's predecessor node (-1 at sources).
     travel : (M,) float, the robots' travel in each move (a wait travels 0).
+    move_cost : (M,) float, a cost of each move's own added to the pose it enters (node weights only:
+        a library's reshape cost; zeros otherwise).
     ties : some weight may be 0, so equally safe labels happen and are ranked by (travel, steps).
         Without ties, node weights (the weight of a node is that of every way into it) give a
         node its best label at its first relaxation, and later ones are skipped unread.
@@ -145,6 +149,11 @@ def search_time(node_cost, edge_cost, edges, flags, goal, mv_dst, mv_dr, mv_dc, 
     Tn = nxt.shape[0]
     N = Tn * NP
     delta = _deltas(mv_dst, mv_dr, mv_dc, layer_start, H, W)
+    # a node's weight is that of every way into it only without move costs of their own
+    first_is_best = not ties and not edges
+    for k in range(move_cost.shape[0]):
+        if move_cost[k] != 0.0:
+            first_is_best = False
     # a node's label (cost, travel, steps) side by side: one cache line read per neighbour, not three
     # (the search is memory-bound: a large stack's nodes are far apart); steps as floats are exact
     lab = np.empty((N, 3))
@@ -207,9 +216,9 @@ def search_time(node_cost, edge_cost, edges, flags, goal, mv_dst, mv_dr, mv_dc, 
                 v = u + delta[k0 + q]
                 tr = travel[k0 + q]
             x = base + v
-            if state[x] == 2 or (state[x] == 1 and not ties and not edges):
+            if state[x] == 2 or (state[x] == 1 and first_is_best):
                 continue
-            w = _move_weight(edges, node_cost, edge_cost, P, m_from, m_to, u, v, q)
+            w = _move_weight(edges, node_cost, edge_cost, move_cost, P, m_from, m_to, u, v, q, k0 + q)
             if w > threshold:
                 continue
             nd = (d if d >= w else w) if bottleneck else d + w
@@ -282,8 +291,8 @@ def steps_to_goal(flags, goal, mv_dst, mv_dr, mv_dc, layer_start, H, W):
 
 @njit(cache=True, nogil=True, error_model="numpy")
 def sweep_time(node_cost, edge_cost, edges, flags, goal, mv_dst, mv_dr, mv_dc, layer_start, H, W, mp, wait,
-               src_nodes, src_cost, bottleneck, threshold, choice, travel, best_cost, best_walk, best_node, togo,
-               stop):
+               src_nodes, src_cost, bottleneck, threshold, choice, travel, move_cost, best_cost, best_walk, best_node,
+               togo, stop):
     """The best label of every pose at every step ``n = 0..N`` (``N + 1 = mp.shape[0]``), in one pass by step.
 
     Arguments as in :func:`search_time`, except:
@@ -298,9 +307,9 @@ def sweep_time(node_cost, edge_cost, edges, flags, goal, mv_dst, mv_dr, mv_dc, l
 
     Each step *pulls*: every pose takes the best of the labels that can reach it (its own, by a
     wait, and its predecessors' through each move into its layer), so each label is written once
-    a step.  A label worse than the best arrival so far is not carried on: weights are >= 0, so it
-    can reach the goal no better than that arrival (which still leaves every strict improvement, the
-    front's points, and every tie, the tie-break's).
+    a step (``move_cost`` as in :func:`search_time`).  A label worse than the best arrival so far is
+    not carried on: weights are >= 0, so it can reach the goal no better than that arrival (which
+    still leaves every strict improvement, the front's points, and every tie, the tie-break's).
 
     Returns
     -------
@@ -379,10 +388,11 @@ def sweep_time(node_cost, edge_cost, edges, flags, goal, mv_dst, mv_dr, mv_dc, l
                 bd = np.inf
                 bw = 0.0
                 bk = UNREACHED
+                wv = 0.0 if edges else node_cost[m_to, v]  # the weight of entering v (node weights)
                 if wait and seen[v] and not goal[v] and dist[v] <= bound:
-                    w = node_cost[m_from, v] if edges else 0.0
+                    w = node_cost[m_from, v] if edges else wv
                     if w <= threshold:
-                        bd = ((dist[v] if dist[v] >= w else w) if bottleneck else dist[v] + w) if edges else dist[v]
+                        bd = (dist[v] if dist[v] >= w else w) if bottleneck else dist[v] + w
                         bw = walk[v]
                         bk = WAIT
                 for i in range(i0, i1):
@@ -396,13 +406,10 @@ def sweep_time(node_cost, edge_cost, edges, flags, goal, mv_dst, mv_dr, mv_dc, l
                     d = dist[u]
                     if d > bound:
                         continue
-                    if edges:
-                        w = edge_cost[m_from, u * P + q]
-                        if w > threshold:
-                            continue
-                        nd = (d if d >= w else w) if bottleneck else d + w
-                    else:
-                        nd = d  # the weight of the pose entered is added below, the same for every way in
+                    w = edge_cost[m_from, u * P + q] if edges else wv + move_cost[k]
+                    if w > threshold:
+                        continue
+                    nd = (d if d >= w else w) if bottleneck else d + w
                     nw = walk[u] + travel[k]
                     if bk == UNREACHED or nd < bd or (nd == bd and nw < bw):
                         bd = nd
@@ -412,13 +419,6 @@ def sweep_time(node_cost, edge_cost, edges, flags, goal, mv_dst, mv_dr, mv_dc, l
                     seen2[v] = False
                     row[v] = UNREACHED
                     continue
-                if not edges:
-                    w = node_cost[m_to, v]
-                    if w > threshold:
-                        seen2[v] = False
-                        row[v] = UNREACHED
-                        continue
-                    bd = (bd if bd >= w else w) if bottleneck else bd + w
                 seen2[v] = True
                 dist2[v] = bd
                 walk2[v] = bw

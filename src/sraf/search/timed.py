@@ -58,6 +58,9 @@ class TimeWeights:
     edge_cost: np.ndarray
     edges: bool
     flags: np.ndarray
+    #: each move type's own cost added to the pose it enters (node weights with a library's reshape
+    #: cost; edge weights carry theirs): zeros without
+    move_cost: np.ndarray
 
     @property
     def dtype(self) -> np.dtype:
@@ -75,10 +78,13 @@ def time_weights(lat: Lattice, stack: MapStack, settings: PlanSettings) -> TimeW
     """The weights of every map of ``stack`` for the time-expanded search."""
     mm = move_model(settings.model)
     per = [step_weights(mm, lat, m, settings.team) for m in stack.maps]
+    none = np.zeros(len(lat.moves))
     if isinstance(per[0], NodeWeights):
         node = np.stack([w.node_cost for w in per])
         dtype = _flag_dtype(lat.moves_per_layer)
-        return TimeWeights(node, np.zeros((1, 1)), False, per[0].legal.astype(dtype))
+        costs = getattr(per[0], "move_cost", None)
+        return TimeWeights(node, np.zeros((1, 1)), False, per[0].legal.astype(dtype),
+                           none if costs is None else np.asarray(costs, dtype=np.float64))
     if isinstance(per[0], EdgeWeights):
         edge = np.stack([w.cost.reshape(-1) for w in per])
         node = np.stack([mm.wait_weights(lat, m, settings.team) for m in stack.maps])
@@ -87,7 +93,7 @@ def time_weights(lat: Lattice, stack: MapStack, settings: PlanSettings) -> TimeW
         bits = np.zeros(legal.shape[:-1], dtype=dtype)
         for q in range(legal.shape[-1]):
             bits |= legal[..., q].astype(dtype) << dtype.type(q)
-        return TimeWeights(node, edge, True, bits.ravel())
+        return TimeWeights(node, edge, True, bits.ravel(), none)
     raise TypeError(f"no time-expanded search for weights of type {type(per[0]).__name__}")
 
 
@@ -175,7 +181,7 @@ def _search_unbounded(pb: _Problem):
 
     def run(bottleneck, threshold):
         return _interruptible(search_time, n_nodes, *args, nxt, mp, pb.wait, pb.src, pb.src_cost, bottleneck,
-                              threshold, pred, pb.lat.travel, pb.ties)
+                              threshold, pred, pb.lat.travel, pb.tw.move_cost, pb.ties)
 
     node, label, settled = run(s.path == "pmm", np.inf)
     if node >= 0 and s.path == "pmm":
@@ -206,7 +212,8 @@ class _Sweep:
         self.pb = pb
         labelled, stopped = _interruptible(
             sweep_time, (horizon + 1) * npz, *pb.kernel_args(), self.mp, pb.wait, pb.src, pb.src_cost, bottleneck,
-            threshold, self.choice, pb.lat.travel, self.best_cost, self.best_walk, self.best_node, pb.togo())
+            threshold, self.choice, pb.lat.travel, pb.tw.move_cost, self.best_cost, self.best_walk, self.best_node,
+            pb.togo())
         if stopped:
             raise KeyboardInterrupt
         self.labelled = int(labelled)
@@ -292,6 +299,15 @@ def evaluate_timed(lat: Lattice, stack: MapStack, poses, *, team: str, path: str
     cells = lat.cells(poses)
     rows = stack_step_log_survival(stack, after, cells, model)
     step = team_log_value(rows, team)
+    costs = getattr(lat, "move_cost", None)
+    if costs is not None and np.any(costs):
+        # a move's own cost (a library's reshape cost) multiplies its team value, as in evaluate_poses:
+        # the row of the pose it enters (discrete) or of the move (continuous); a wait has none
+        index = {(m.src, m.dst, m.dr, m.dc): k for k, m in enumerate(lat.moves)}
+        off = int(move_model(model).counts_start)
+        for n, (a, b) in enumerate(zip(poses[:-1], poses[1:])):
+            if a != b:
+                step[n + off] -= costs[index[(a[0], b[0], b[1] - a[1], b[2] - a[2])]]
     log_pts = float(step.sum())
     return {
         "log_objective": log_pts if path == "pts" or not len(step) else float(step.min()),
