@@ -64,9 +64,10 @@ from dataclasses import asdict, dataclass
 import numpy as np
 
 from ..errors import SettingsError
-from ..model.harm import harm_of_plan
+from ..model.harm import Harm, harm_of_plan
 from ..model.maps import ThreatMap, as_threat_map  # noqa: F401 (as_threat_map: the doctests use it)
 from ..model.moves import move_model
+from ..model.timeline import MapStack, map_steps
 
 __all__ = [
     "SampledExposure",
@@ -340,7 +341,7 @@ def check_sampling(n_time, n_points) -> tuple[int, int]:
 
 def sampled_exposure(result_or_cells, tmap, *, n_time: int = DEFAULT_N_TIME,
                      n_points: int = DEFAULT_N_POINTS, shielding: float | None = None,
-                     vulnerability=None) -> SampledExposure:
+                     vulnerability=None, step_ends=None, after: str | None = None) -> SampledExposure:
     """The paper's sampled-exposure metric of a plan or of driven trajectories (lower is better).
 
     Parameters
@@ -359,6 +360,11 @@ def sampled_exposure(result_or_cells, tmap, *, n_time: int = DEFAULT_N_TIME,
     shielding, vulnerability : optional
         As :func:`sraf.plan`; default the plan's own (none for cells and trajectories).
         A plan's threat sources are read when ``tmap`` has none.
+    step_ends, after
+        Over a :class:`~sraf.model.timeline.MapStack` (``tmap``), a sample reads the map of the
+        plan step it falls in: ``step_ends`` are the times each step ends (default: as a grid plan
+        is driven, see :func:`trajectories_from_cells`; needed for trajectories) and ``after`` what
+        follows the last map (default: the plan's own, else ``"hold"``).
 
     Returns
     -------
@@ -377,8 +383,12 @@ def sampled_exposure(result_or_cells, tmap, *, n_time: int = DEFAULT_N_TIME,
     >>> round(e.metric / math.log(2), 4), round(e.duration, 4), e.samples   # 25 time samples x 9 points
     (0.1911, 2.4142, 225)
     """
-    hm = harm_of_plan(result_or_cells, tmap, shielding=shielding, vulnerability=vulnerability)
+    stack = tmap if isinstance(tmap, MapStack) else None
+    hm = harm_of_plan(result_or_cells, tmap if stack is None else stack.first, shielding=shielding,
+                      vulnerability=vulnerability)
     tmap = hm.tmap
+    if stack is not None and hm.shielded:
+        raise SettingsError("sampled exposure with shielding over a map stack is not supported yet")
     n_time = _check_n_time(n_time)
     offs = body_offsets(n_points)
     trajs, grid = _as_trajectories(result_or_cells)
@@ -388,6 +398,18 @@ def sampled_exposure(result_or_cells, tmap, *, n_time: int = DEFAULT_N_TIME,
     # each robot's own -ln s (the map's own in the paper's model)
     fields = _neg(hm.fields(k)) if not hm.uniform else _neg(tmap.log_survivability())[None]
     robot_field = hm.robot_fields(k) if not hm.uniform else (0,) * k
+    if stack is not None:
+        if not grid and step_ends is None:
+            raise SettingsError("sampled exposure of trajectories over a map stack needs step_ends: each sample "
+                                "reads the map of its plan step")
+        # a sample at time t reads the map of the step it falls in (steps last as trajectories_from_cells drives them)
+        ends = np.cumsum(step_durations(result_or_cells)) if step_ends is None else np.asarray(step_ends, float)
+        if after is None:
+            after = getattr(result_or_cells, "settings", {}).get("after", "hold")
+        step_map = map_steps(len(ends) + 1, stack.steps, after)
+        # (maps, fields, H, W): each step's map, each robot's own field on it
+        nls_steps = np.stack([_neg(Harm.of(m, vulnerability=hm.vulnerability).fields(k)) if not hm.uniform
+                              else _neg(m.log_survivability())[None] for m in stack.maps])
     h, w = tmap.shape
     totals, counts, durations, outside = [], [], [], 0
     for i, tr in enumerate(trajs):
@@ -413,10 +435,14 @@ def sampled_exposure(result_or_cells, tmap, *, n_time: int = DEFAULT_N_TIME,
         cols = np.floor(x[:, None] + offs[None, :, 1] + 0.5).astype(np.int64)
         off = (rows < 0) | (rows >= h) | (cols < 0) | (cols >= w)
         outside += int(off.sum())
-        vals = nls[np.clip(rows, 0, h - 1), np.clip(cols, 0, w - 1)]
-        if hm.shielded:
-            times = ts if dur > 0 else tr[-1:, 0]
-            vals = _shielded_readings(hm, trajs, i, times, np.clip(rows, 0, h - 1), np.clip(cols, 0, w - 1))
+        if stack is None:
+            vals = nls[np.clip(rows, 0, h - 1), np.clip(cols, 0, w - 1)]
+            if hm.shielded:
+                times = ts if dur > 0 else tr[-1:, 0]
+                vals = _shielded_readings(hm, trajs, i, times, np.clip(rows, 0, h - 1), np.clip(cols, 0, w - 1))
+        else:
+            at = step_map[np.searchsorted(ends, ts, side="right")] if dur > 0 else step_map[:1]
+            vals = nls_steps[at[:, None], robot_field[i], np.clip(rows, 0, h - 1), np.clip(cols, 0, w - 1)]
         totals.append(float(vals.sum()))
         counts.append(int(vals.size))
     total = float(sum(totals))
@@ -475,13 +501,34 @@ def exact_exposure(result_or_cells, tmap) -> ExactExposure:
         if arr is None or arr.ndim != 3 or arr.shape[-1] != 2:
             raise SettingsError("exact_exposure needs a grid plan (a PlanResult or cells); "
                                 "for driven trajectories use sampled_exposure")
-    hm = harm_of_plan(result_or_cells, tmap)
+    stack = tmap if isinstance(tmap, MapStack) else None
+    hm = harm_of_plan(result_or_cells, tmap if stack is None else stack.first)
     if hm.shielding > 0:
         raise SettingsError("exact_exposure is the continuous model's sweep, which has no shielding; "
                             "use sampled_exposure")
-    cells = plan_cells(result_or_cells, hm.tmap)
+    tmap = hm.tmap
+    cells = plan_cells(result_or_cells, tmap)
     steps, k = cells.shape[0] - 1, cells.shape[1]
-    if steps == 0:
+    if stack is not None and steps > 0:
+        # over a stack each step is read on its own map: a move's sweep on the map at its departure, a
+        # wait (a step of length 0 and duration 1) is a robot standing on its cell under that map
+        from ..search.timed import stack_step_log_survival  # the search imports no evaluator: no cycle
+
+        after = getattr(result_or_cells, "settings", {}).get("after", "hold")
+        mp = map_steps(steps, stack.steps, after)
+        path_steps = _neg(stack_step_log_survival(stack, after, cells, "continuous", vulnerability=hm.vulnerability))
+        path_steps[(cells[1:] == cells[:-1]).all(axis=(1, 2))] = 0.0
+        there = np.empty((steps, k))
+        for j in np.unique(mp).tolist():
+            at = np.flatnonzero(mp == j)
+            there[at] = _neg(move_model("discrete").step_log_survival(
+                Harm.of(stack.maps[j], vulnerability=hm.vulnerability), cells[at + 1]))
+        length = _move_lengths(cells)
+        durations = _durations(length)
+        wait = durations[:, None] - length
+        time_steps = path_steps + np.where(wait > 0.0, wait * np.where(wait > 0.0, there, 0.0), 0.0)
+        duration = float(np.cumsum(durations)[-1])
+    elif steps == 0:
         time_steps = _neg(move_model("discrete").step_log_survival(hm, cells))
         path_steps = np.zeros((1, k))
         duration = 1.0

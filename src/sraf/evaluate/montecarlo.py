@@ -34,6 +34,8 @@ import numpy as np
 from ..errors import SettingsError
 from ..model.harm import harm_of_plan
 from ..model.moves import move_model
+from ..model.timeline import MapStack
+from ..search.timed import stack_step_log_survival
 from ..settings import PlanSettings
 from .exposure import plan_cells
 
@@ -149,8 +151,16 @@ def event_probabilities(result_or_cells, tmap, model: str = PlanSettings.model, 
 def _step_log_survival(result_or_cells, tmap, model: str, *, shielding=None, vulnerability=None) -> np.ndarray:
     """Each event's ``ln S`` per robot, read from ``tmap`` (which may not be the map the plan was made on).
 
-    One block of rows per part of the harm (the background, then each threat source).
+    One block of rows per part of the harm (the background, then each threat source); over a
+    map stack, one row per step under the map of that step (DESIGN section 5.2), waits included.
     """
+    if isinstance(tmap, MapStack):
+        settings = getattr(result_or_cells, "settings", None) or {}
+        after = settings.get("after", "hold")
+        shielding = settings.get("shielding", 0.0) if shielding is None else shielding
+        vulnerability = settings.get("vulnerability") if vulnerability is None else vulnerability
+        return stack_step_log_survival(tmap, after, plan_cells(result_or_cells, tmap.first), model,
+                                       shielding=shielding or 0.0, vulnerability=vulnerability)
     mm = move_model(model)
     hm = harm_of_plan(result_or_cells, tmap, shielding=shielding, vulnerability=vulnerability)
     cells = plan_cells(result_or_cells, hm.tmap)

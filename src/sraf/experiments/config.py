@@ -42,9 +42,11 @@ from ..settings import (
     TEAM_CRITERIA,
     PlanSettings,
     candidate_formations,
+    parse_after,
     parse_choice,
     parse_connectivity,
     parse_end,
+    parse_horizon,
     parse_int,
     parse_offsets,
     parse_path,
@@ -54,6 +56,7 @@ from ..settings import (
     parse_rotation_steps,
     parse_shielding,
     parse_vulnerability,
+    parse_wait,
 )
 from .store import run_key
 
@@ -64,7 +67,7 @@ RANDOM = "random"
 
 _TOP_KEYS = {"name", "maps", "formations", "robots", "spacing", "rotation_steps", "teams", "paths", "models",
              "seeds", "start", "goal", "connectivity", "metric", "shieldings", "vulnerabilities", "threat_sets",
-             "reshapes", "reshape_reach", "reshape_cost"}
+             "reshapes", "reshape_reach", "reshape_cost", "horizons", "afters", "waits"}
 _METRIC_DEFAULTS = {"n_time": DEFAULT_N_TIME, "n_points": DEFAULT_N_POINTS}
 #: What a sweep leaves out is what a plan leaves out.
 _PLAN = PlanSettings()
@@ -381,6 +384,12 @@ def parse_config(cfg: dict, *, base: Path | str = ".", name: str = "sweep") -> S
                                  for v in _values(cfg, "reshape_reach", _PLAN.reshape_reach)))
     costs = list(dict.fromkeys(_parse(parse_reshape_cost, "reshape_cost", v)
                                for v in _values(cfg, "reshape_cost", _PLAN.reshape_cost)))
+    # time axes (DESIGN section 5.2): a run's key holds them only when they differ from the default,
+    # so the keys of sweeps without them do not change
+    times = [{k: v for k, v in (("horizon", h), ("after", a), ("wait", wt)) if v != getattr(_PLAN, k)}
+             for h in dict.fromkeys(_parse(parse_horizon, "horizons", v) for v in _values(cfg, "horizons", None))
+             for a in dict.fromkeys(_parse(parse_after, "afters", v) for v in _values(cfg, "afters", _PLAN.after))
+             for wt in dict.fromkeys(_parse(parse_wait, "waits", v) for v in _values(cfg, "waits", None))]
     start = _endpoint(cfg, "start", _PLAN.start)
     goal = _endpoint(cfg, "goal", _PLAN.goal)
     metric = cfg.get("metric", {})
@@ -428,8 +437,8 @@ def parse_config(cfg: dict, *, base: Path | str = ".", name: str = "sweep") -> S
                 for team in teams:
                     for path in paths:
                         for model in models:
-                            for seed, (sh, _), (vu, v), (ts, _), (n, reach, cost) in itertools.product(
-                                    seeds, shieldings, vulnerabilities, threat_sets, options):
+                            for seed, (sh, _), (vu, v), (ts, _), (n, reach, cost), time_axes in itertools.product(
+                                    seeds, shieldings, vulnerabilities, threat_sets, options, times):
                                 if v is not None and len(v) != f["robots"]:
                                     raise ConfigError(f"vulnerabilities: {list(v)} has {len(v)} values for the "
                                                       f"{f['robots']} robots of formations[{i}] ({f['name']})")
@@ -440,7 +449,7 @@ def parse_config(cfg: dict, *, base: Path | str = ".", name: str = "sweep") -> S
                                     "map": map_settings, "formation": f, "rotation_step": rot, "team": team,
                                     "path": path, "model": model, "seed": seed, "start": start, "goal": goal,
                                     "connectivity": connectivity, "metric": metric,
-                                } | sh | vu | ts
+                                } | sh | vu | ts | time_axes
                                 if reshapes[n]:
                                     settings |= {"reshape": reshapes[n], "reshape_reach": reach,
                                                  "reshape_cost": cost}

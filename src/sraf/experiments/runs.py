@@ -107,7 +107,8 @@ def execute_run(spec: RunSpec) -> dict:
         settings = PlanSettings(formation=form, team=s["team"], path=s["path"], model=s["model"], start=start,
                                 goal=goal, connectivity=s["connectivity"], shielding=s.get("shielding", 0.0),
                                 vulnerability=s.get("vulnerability"), reshape=spec.reshape,
-                                reshape_reach=s.get("reshape_reach", 1), reshape_cost=s.get("reshape_cost", 0.0))
+                                reshape_reach=s.get("reshape_reach", 1), reshape_cost=s.get("reshape_cost", 0.0),
+                                horizon=s.get("horizon"), after=s.get("after", "hold"), wait=s.get("wait"))
         if s.get("threats"):
             tmap = tmap.with_threats(Threat(**(t | {"position": tuple(t["position"])})) for t in s["threats"])
         t_plan = time.perf_counter()

@@ -192,6 +192,20 @@ class MoveModel(ABC):
         if harm.shielding > 0.0 and not self.shields:
             raise SettingsError(shielding_refused(harm.shielding, self.name))
 
+    def wait_weights(self, lat: Lattice, harm: Harm | ThreatMap, team: str) -> np.ndarray:
+        """``-ln TSC`` of waiting one step at each pose (flat over poses): each robot ``1 ln s`` of its cell.
+
+        The same in every model (DESIGN section 5.2): the discrete model counts the pose
+        again, the continuous model's robots stay a whole step on their cells (each robot
+        its own field, its teammates' shields where they stand).
+        """
+        return _node_costs(lat, Harm.of(harm), team).ravel()
+
+    def wait_log_survival(self, harm: Harm | ThreatMap, cells: np.ndarray) -> np.ndarray:
+        """Each robot's ``ln`` survivability of a wait at ``cells`` (``(waits, robots, 2)``): ``1 ln s`` of its cell."""
+        return MOVE_MODELS["discrete"].step_log_survival(harm, cells)
+
+
 def shielding_refused(shielding: float, model: str) -> str:
     """The message refusing ``shielding`` with a move model that cannot plan with it."""
     return (f"shielding {shielding:g} with the {model} model: a swept shielding model is not designed yet; "

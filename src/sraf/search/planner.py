@@ -16,12 +16,13 @@ from ..model.harm import Harm
 from ..model.lattice import Lattice, build_lattice
 from ..model.maps import Threat, ThreatMap, as_threat_map
 from ..model.moves import EdgeWeights, NodeWeights, move_model, team_log_value
+from ..model.timeline import MapStack, as_map_stack, is_stack
 from ..numbers import json_float
 from ..settings import PlanSettings, parse_end
 from . import compiling
 from ._kernel import search_edges, search_nodes, search_nodes_costed
 
-__all__ = ["PlanResult", "plan", "run_plan", "evaluate_poses"]
+__all__ = ["PlanResult", "plan", "plan_harm", "run_plan", "evaluate_poses"]
 
 
 @dataclass(frozen=True)
@@ -86,6 +87,9 @@ class PlanResult:
     threats: tuple = field(compare=False, default=())
     shapes: tuple[int, ...] = ()
     library: tuple[Formation, ...] = ()
+    #: over a map stack, the index of the map in force at each step (``()`` on a 2-D map): what
+    #: animations and evaluators read at step ``n`` (see :func:`sraf.model.timeline.map_steps`)
+    map_steps: tuple[int, ...] = field(compare=False, default=())
 
     @property
     def reshape_steps(self) -> tuple[int, ...]:
@@ -146,7 +150,7 @@ class PlanResult:
             "step_log_survival": [[json_float(float(v)) for v in row] for row in self.step_log_survival],
             "threats": [t.to_dict() for t in self.threats],
             "stats": dict(self.stats),
-        } | self._library_dict()
+        } | self._library_dict() | ({"map_steps": list(self.map_steps)} if self.map_steps else {})
 
     def _library_dict(self) -> dict:
         # only with a library of shapes: a fixed formation's --json keeps its bytes
@@ -260,6 +264,9 @@ def plan(
     reshape=(),
     reshape_reach: int = PlanSettings.reshape_reach,
     reshape_cost: float = PlanSettings.reshape_cost,
+    horizon: int | None = None,
+    after: str = PlanSettings.after,
+    wait: bool | None = None,
 ) -> PlanResult:
     """Plan the path of maximal survivability for a formation across a threat map.
 
@@ -313,6 +320,16 @@ def plan(
         How far (Chebyshev cells) each robot may move to its slot in a reshape move (>= 1).
     reshape_cost : float
         ``c >= 0``: each reshape move's team value is multiplied by ``e^-c``.
+    horizon : int, optional
+        Reach the goal by this step (DESIGN section 5.2); default: no horizon.
+    after : {"hold", "cycle"}
+        After a stack's last map: the last map holds, or the stack repeats.
+    wait : bool, optional
+        Waiting (staying at the pose for a step) allowed; default: on for a stack, off for a 2-D map.
+
+    ``harm`` may also be a stack of maps, one per step: a ``(T, H, W)`` array, a list of maps
+    or a :class:`~sraf.model.timeline.MapStack`; every move (and wait) takes one step and
+    ``res.poses[n]`` is the pose at step ``n``.
 
     Returns
     -------
@@ -344,14 +361,27 @@ def plan(
     >>> res.robot_survival
     (0.0625, 1.0, 1.0)
     """
-    tmap = with_threats(as_threat_map(harm, obstacles), threats)
-    start, goal = parse_end("start", start, tmap.shape), parse_end("goal", goal, tmap.shape)
-    settings = PlanSettings.build(formation, robots=robots, spacing=spacing, sensing_range=sensing_range,
-                                  rotation_step=rotation_step, start=start, goal=goal, team=team, path=path,
-                                  model=model, connectivity=connectivity, shielding=shielding,
-                                  vulnerability=vulnerability, reshape=reshape, reshape_reach=reshape_reach,
-                                  reshape_cost=reshape_cost)
+    tmap, settings = plan_harm(harm, formation, obstacles=obstacles, threats=threats, robots=robots, start=start,
+                               goal=goal, team=team, path=path, model=model, rotation_step=rotation_step,
+                               connectivity=connectivity, spacing=spacing, sensing_range=sensing_range,
+                               shielding=shielding, vulnerability=vulnerability, reshape=reshape,
+                               reshape_reach=reshape_reach, reshape_cost=reshape_cost, horizon=horizon, after=after,
+                               wait=wait)
     return run_plan(tmap, settings)
+
+
+def plan_harm(harm, formation, *, obstacles=None, threats=None, robots=None, spacing=None, sensing_range=None,
+              rotation_step=None, start=PlanSettings.start, goal=PlanSettings.goal, **settings):
+    """``(map or map stack, PlanSettings)`` from :func:`plan`'s arguments (shared with :func:`sraf.front`)."""
+    if is_stack(harm):
+        tmap = as_map_stack(harm, obstacles)
+        if threats:
+            tmap = MapStack(tuple(with_threats(m, threats) for m in tmap.maps), name=tmap.name)
+    else:
+        tmap = with_threats(as_threat_map(harm, obstacles), threats)
+    start, goal = parse_end("start", start, tmap.shape), parse_end("goal", goal, tmap.shape)
+    return tmap, PlanSettings.build(formation, robots=robots, spacing=spacing, sensing_range=sensing_range,
+                                    rotation_step=rotation_step, start=start, goal=goal, **settings)
 
 
 def with_threats(tmap: ThreatMap, threats) -> ThreatMap:
@@ -366,7 +396,16 @@ def with_threats(tmap: ThreatMap, threats) -> ThreatMap:
 
 
 def run_plan(tmap: ThreatMap, settings: PlanSettings) -> PlanResult:
-    """The optimal plan on ``tmap`` under ``settings`` (what :func:`plan` does once its arguments are parsed)."""
+    """The optimal plan on ``tmap`` under ``settings`` (what :func:`plan` does once its arguments are parsed).
+
+    ``tmap`` may be a :class:`~sraf.model.timeline.MapStack`: a stack, or settings with a horizon
+    or waits, plan over time (:func:`sraf.search.timed.run_timed`); a 2-D map without them is
+    planned here exactly as it always was.
+    """
+    if isinstance(tmap, MapStack) or settings.timed:
+        from .timed import run_timed  # it builds on this module
+
+        return run_timed(tmap, settings)
     t0 = time.perf_counter()
     start = parse_end("start", settings.start, tmap.shape)
     goal = parse_end("goal", settings.goal, tmap.shape)

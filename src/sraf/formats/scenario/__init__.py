@@ -55,6 +55,7 @@ from ...errors import SrafError
 from ...model.formation import DEFAULT_FORMATION, Formation, make_formation
 from ...model.maps import Threat, ThreatMap
 from ...model.moves import shielding_refused
+from ...model.timeline import MapStack, Patrol, patrol_stack
 from ...search.planner import PlanResult, run_plan
 from ...search.ranking import Choice, candidates, compare
 from ...settings import PlanSettings, candidate_formations, end_to_json, parse_reshape
@@ -78,9 +79,10 @@ __all__ = ["Scenario", "ScenarioError", "load_scenario", "save_scenario", "GENER
 _DEFAULT = PlanSettings()
 
 #: (section, key) in the file -> Scenario field, where the names differ
-_RENAMED = {("map", "file"): "map_file", ("formation", "name"): "formation", ("formation", "offsets"): "offsets"}
+_RENAMED = {("map", "file"): "map_file", ("map", "files"): "map_files", ("formation", "name"): "formation",
+            ("formation", "offsets"): "offsets"}
 
-_MAP_FIELDS = ("map_file", "generator", "shape")
+_MAP_FIELDS = ("map_file", "map_files", "generator", "shape")
 
 
 def _shown(spec) -> str:
@@ -144,6 +146,13 @@ class Scenario:
     connectivity: int = _DEFAULT.connectivity
     shielding: float = _DEFAULT.shielding
     vulnerability: tuple[float, ...] | None = None
+    #: a stack of maps, one file per step (DESIGN section 5.2)
+    map_files: tuple[str, ...] | None = None
+    #: how many maps a stack of patrolling threats has (default: the longest patrol's period)
+    steps: int | None = None
+    horizon: int | None = _DEFAULT.horizon
+    after: str = _DEFAULT.after
+    wait: bool | None = _DEFAULT.wait
     #: directory relative paths are written relative to (the scenario file's directory)
     base_dir: str = field(default=".", compare=False)
     #: where the scenario came from, for messages
@@ -182,6 +191,9 @@ class Scenario:
             kw["formation"] = None
         if isinstance(kw.get("map_file"), str) and not os.path.isabs(kw["map_file"]):
             kw["map_file"] = os.path.normpath(os.path.join(str(base_dir), kw["map_file"]))
+        if isinstance(kw.get("map_files"), list):
+            kw["map_files"] = [os.path.normpath(os.path.join(str(base_dir), f)) if isinstance(f, str)
+                               and not os.path.isabs(f) else f for f in kw["map_files"]]
         return cls(base_dir=str(base_dir), source=source).updated(**kw)
 
     def updated(self, labels: dict | None = None, **changes) -> Scenario:
@@ -217,7 +229,8 @@ class Scenario:
         given = [k for k in _MAP_FIELDS if getattr(self, k) is not None]
         if len(given) > 1:
             names = [labels.get(k, FIELDS[k][0]) for k in given]
-            raise ScenarioError(f"{src}: [map] give exactly one of file, generator, shape; got {' and '.join(names)}")
+            raise ScenarioError(f"{src}: [map] give exactly one of file, generator, shape (or files); got "
+                                f"{' and '.join(names)}")
         if self.generator is None and (self.seed is not None or self.size is not None):
             raise ScenarioError(f"{src}: [map] 'seed' and 'size' go with generator = \"paper\"")
         if self.formation is None and self.candidates is None:
@@ -274,17 +287,20 @@ class Scenario:
             if not os.path.isabs(f):
                 f = os.path.relpath(f, str(self.base_dir if relative_to is None else relative_to))
             mp["file"] = Path(f).as_posix()
+        if self.map_files is not None:
+            base = str(self.base_dir if relative_to is None else relative_to)
+            mp["files"] = [Path(f if os.path.isabs(f) else os.path.relpath(f, base)).as_posix() for f in self.map_files]
         mp |= {key: getattr(self, key) for key in ("generator", "seed", "size") if getattr(self, key) is not None}
         if self.shape is not None:
             mp["shape"] = list(self.shape)
         if self.obstacles:
             mp["obstacles"] = [list(o) for o in self.obstacles]
+        if self.steps is not None:
+            mp["steps"] = self.steps
         if mp:
             out["map"] = mp
         if self.threats:
-            # line_of_sight only when set, so that older scenarios save as they did
-            out["threats"] = [{k: v for k, v in t.to_dict().items() if k != "line_of_sight" or v}
-                              for t in self.threats]
+            out["threats"] = [_threat_to_toml(t) for t in self.threats]
         if isinstance(self.formation, Formation) and self.candidates is None:
             form = formation_table(self.formation)
         else:
@@ -306,26 +322,50 @@ class Scenario:
         out["criteria"] = {"team": self.team, "path": self.path, "model": self.model}
         out["plan"] = {"start": end_to_json(self.start), "goal": end_to_json(self.goal),
                        "connectivity": self.connectivity}
+        out["plan"] |= {k: getattr(self, k) for k in ("horizon", "wait") if getattr(self, k) is not None}
+        if self.after != _DEFAULT.after:
+            out["plan"]["after"] = self.after
         return out
 
     # ------------------------------------------------------------------------- the map
-    def threat_map(self) -> ThreatMap:
+    def threat_map(self) -> ThreatMap | MapStack:
         """The scenario's map: the file / generator / empty grid, plus obstacles and threats.
 
         Threats are combined into the harm grid (as before threat sources existed) where that is
         exact: without line of sight and with every robot's vulnerability 1; the others stay
-        threat sources of the map (:attr:`ThreatMap.threats`).
+        threat sources of the map (:attr:`ThreatMap.threats`).  A stack of maps (a ``(T, H, W)``
+        ``.npy`` file, ``[map] files``, or threats on patrol) is a
+        :class:`~sraf.model.timeline.MapStack`, obstacles and threats added to every map.
         """
-        base = base_map(self.source, map_file=self.map_file, generator=self.generator, seed=self.seed,
-                        size=self.size, shape=self.shape, name=self.name)
+        if self.map_files is not None:
+            base = MapStack(tuple(base_map(self.source, map_file=f) for f in self.map_files),
+                            name=self.name or "stack")
+        else:
+            base = base_map(self.source, map_file=self.map_file, generator=self.generator, seed=self.seed,
+                            size=self.size, shape=self.shape, name=self.name)
         name = base.name if self.map_file is not None or not self.name else self.name
-        bake = tuple(t for t in self.threats if not t.line_of_sight) if self.vulnerability is None else ()
-        sources = tuple(t for t in self.threats if t.line_of_sight or self.vulnerability is not None)
-        tmap = add_obstacles_and_threats(base, self.source, self.obstacles, bake, name)
+        fixed = tuple(t for t in self.threats if not isinstance(t, Patrol))
+        patrols = tuple(t for t in self.threats if isinstance(t, Patrol))
+        bake = tuple(t for t in fixed if not t.line_of_sight) if self.vulnerability is None else ()
+        sources = tuple(t for t in fixed if t.line_of_sight or self.vulnerability is not None)
+        maps = base.maps if isinstance(base, MapStack) else (base,)
+        maps = tuple(add_obstacles_and_threats(m, self.source, self.obstacles, bake, m.name if len(maps) > 1 else name)
+                     for m in maps)
         if sources:
-            tmap = ThreatMap(tmap.harm, tmap.obstacles, tmap.resolution, tmap.origin, name, dict(tmap.meta),
-                             tmap.threats + sources)
-        return tmap
+            maps = tuple(m.with_threats(sources) for m in maps)
+        if patrols:
+            if len(maps) > 1:
+                raise ScenarioError(f"{self.source}: threats with a patrol go on one map (a file, generator or "
+                                    "shape), not on a stack of map files")
+            if sources or any(p.threat.line_of_sight for p in patrols):
+                raise ScenarioError(f"{self.source}: threats: patrols with line of sight, or with threat sources "
+                                    "or vulnerabilities, are not supported yet (DESIGN 5.1 with 5.2)")
+            try:
+                return patrol_stack(maps[0].shape, patrols, background=maps[0].harm, obstacles=maps[0].obstacles,
+                                    steps=self.steps, name=name)
+            except SrafError as exc:
+                raise ScenarioError(f"{self.source}: threats: {exc}") from None
+        return MapStack(maps, name=name) if isinstance(base, MapStack) else maps[0]
 
     # ------------------------------------------------------------------------- planning
     def _formation_specs(self) -> tuple:
@@ -358,7 +398,7 @@ class Scenario:
                             start=self.start, goal=self.goal, connectivity=self.connectivity,
                             shielding=self.shielding, vulnerability=self.vulnerability,
                             reshape=parse_reshape("reshape", self.reshape, formation), reshape_reach=self.reshape_reach,
-                            reshape_cost=self.reshape_cost)
+                            reshape_cost=self.reshape_cost, horizon=self.horizon, after=self.after, wait=self.wait)
 
     def candidate_settings(self, *, rotation_steps=None, teams=None, paths=None, models=None) -> list[PlanSettings]:
         """Every candidate's settings: the formations x rotation steps the scenario names.
@@ -393,6 +433,14 @@ def _shape_to_toml(spec):
         table = formation_table(spec)
         return table.get("name", table.get("offsets"))
     return spec if isinstance(spec, str) else [list(o) for o in spec]
+
+
+def _threat_to_toml(t) -> dict:
+    """A ``[[threats]]`` table: the threat, and for one on patrol its waypoints and speed."""
+    if isinstance(t, Patrol):
+        return _threat_to_toml(t.threat) | {"patrol": [list(p) for p in t.waypoints], "speed": t.speed}
+    # line_of_sight only when set, so that older scenarios save as they did
+    return {k: v for k, v in t.to_dict().items() if k != "line_of_sight" or v}
 
 
 def _candidates_to_toml(spec):

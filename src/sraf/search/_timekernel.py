@@ -1,0 +1,430 @@
+"""The compiled searches over the time-expanded pose lattice (DESIGN section 5.2).
+
+A *time state* ``tau`` stands for the steps the search tells apart: ``min(n, T - 1)`` (hold)
+or ``n mod T`` (cycle) without a horizon, ``n`` itself (``0..N``) with a horizon ``N``.
+``nxt[tau]`` is the time state one step later (``-1``: none, the horizon's end) and
+``mp[tau]`` the index of the map in force.  A node is ``tau * NP + v`` for a pose ``v`` of
+the lattice (numbered as in :mod:`sraf.search._kernel`); nodes are never listed: the moves
+come from the static move table and the legality bits, the weights from the per-map arrays.
+
+Every move takes one step; a *wait* stays at the pose.  Weights:
+
+- node weights (the discrete model): a move or a wait into pose ``v`` at time state ``tau'``
+  costs ``node_cost[mp[tau'], v]`` (the pose occupied at step ``n`` counts under map ``n``);
+- edge weights (the continuous model): a move leaving ``u`` at ``tau`` costs
+  ``edge_cost[mp[tau], u * P + q]``, a wait ``node_cost[mp[tau], u]`` (each robot ``1 ln s`` of
+  its own cell under the map at departure).
+
+Two algorithms, one per shape of the time states:
+
+- :func:`search_time`: label-setting (Dijkstra, or the bottleneck search for ``pmm``) over
+  the finite states without a horizon, until the first goal settles;
+- :func:`sweep_time`: a forward pass by step over ``n = 0..N`` (the time-expanded graph of a
+  horizon is acyclic, so one pass in step order is exact), which records the best arrival at
+  every step: the plan with a horizon and the survival / arrival-time front are the same pass.
+
+Both rank equally safe labels by the robots' travel (least first), as the 2-D kernels do, then
+by arrival (earliest first: a harmless wait ties with going at once), and
+both stop on the ``stop`` flag (Ctrl-C, see :func:`sraf.search.planner._interruptible`).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from numba import njit
+
+from ._kernel import CHECK_EVERY, _deltas, _grow
+
+__all__ = ["search_time", "sweep_time", "steps_to_goal", "WAIT", "SOURCE", "UNREACHED"]
+
+#: move codes in :func:`sweep_time`'s ``choice``: a wait, a source (the start), not reached
+WAIT = -2
+SOURCE = -1
+UNREACHED = -3
+
+
+@njit(cache=True, nogil=True, inline="always", error_model="numpy")
+def _before(k1, w1, s1, k2, w2, s2):
+    """Label (k1, w1, s1) comes first: less cost, then less travel, then fewer steps."""
+    return k1 < k2 or (k1 == k2 and (w1 < w2 or (w1 == w2 and s1 < s2)))
+
+
+# The 4-ary heap of sraf.search._kernel with a third key, the label's steps: among equally safe
+# paths of equal travel the earliest arrival wins (a harmless wait would otherwise tie with going).
+@njit(cache=True, nogil=True, inline="always", error_model="numpy")
+def _push3(keys, wks, sts, vals, n, key, wk, st, val):
+    i = n
+    while i > 0:
+        p = (i - 1) >> 2
+        if not _before(key, wk, st, keys[p], wks[p], sts[p]):
+            break
+        keys[i] = keys[p]
+        wks[i] = wks[p]
+        sts[i] = sts[p]
+        vals[i] = vals[p]
+        i = p
+    keys[i] = key
+    wks[i] = wk
+    sts[i] = st
+    vals[i] = val
+
+
+@njit(cache=True, nogil=True, inline="always", error_model="numpy")
+def _pop3(keys, wks, sts, vals, n):
+    n -= 1
+    key = keys[n]
+    wk = wks[n]
+    st = sts[n]
+    val = vals[n]
+    i = 0
+    while True:
+        ch = 4 * i + 1
+        if ch >= n:
+            break
+        best = ch
+        last = ch + 4 if ch + 4 <= n else n
+        for j in range(ch + 1, last):
+            if _before(keys[j], wks[j], sts[j], keys[best], wks[best], sts[best]):
+                best = j
+        if not _before(keys[best], wks[best], sts[best], key, wk, st):
+            break
+        keys[i] = keys[best]
+        wks[i] = wks[best]
+        sts[i] = sts[best]
+        vals[i] = vals[best]
+        i = best
+    keys[i] = key
+    wks[i] = wk
+    sts[i] = st
+    vals[i] = val
+
+
+@njit(cache=True, nogil=True, inline="always", error_model="numpy")
+def _move_weight(edges, node_cost, edge_cost, move_cost, P, m_from, m_to, u, v, q, k):
+    """Weight of move ``k``, the ``q``-th of ``u``'s layer, into ``v`` (``q < 0``: a wait)."""
+    if edges:
+        if q < 0:
+            return node_cost[m_from, u]
+        return edge_cost[m_from, u * P + q]
+    if q < 0:
+        return node_cost[m_to, v]
+    return node_cost[m_to, v] + move_cost[k]
+
+
+@njit(cache=True, nogil=True, error_model="numpy")
+def search_time(node_cost, edge_cost, edges, flags, goal, mv_dst, mv_dr, mv_dc, layer_start, H, W, nxt, mp, wait,
+                src_nodes, src_cost, bottleneck, threshold, pred, travel, move_cost, ties, stop):
+    """Label-setting search over the time states ``nxt`` / ``mp``, until the first goal settles.
+
+    Parameters
+    ----------
+    node_cost : (maps, NP) float array (see the module's docstring).
+    edge_cost : (maps, NP * P) float array of the edge weights, or any (1, 1) array when ``edges`` is False.
+    edges : the weights are per move (continuous) rather than per pose entered (discrete).
+    flags : (NP,) unsigned ints, bit ``q`` set when the ``q``-th move of the pose's layer is legal.
+    goal : (NP,) bool, the goal poses (terminal).
+    mv_dst, mv_dr, mv_dc, layer_start, H, W : the move table, as :func:`sraf.search._kernel.search_nodes` reads it.
+    nxt, mp : (Tn,) int arrays, the next time state (-1: none) and the map index of each time state.
+    wait : waiting is allowed.
+    src_nodes, src_cost : start poses (at time state 0) and their labels.
+    bottleneck, threshold : as in :func:`sraf.search._kernel.search_edges`.
+    pred : (Tn * NP,) int array, filled with each labelled node's predecessor node (-1 at sources).
+    travel : (M,) float, the robots' travel in each move (a wait travels 0).
+    move_cost : (M,) float, a cost of each move's own added to the pose it enters (node weights only:
+        a library's reshape cost; zeros otherwise).
+    ties : some weight may be 0, so equally safe labels happen and are ranked by (travel, steps).
+        Without ties, node weights (the weight of a node is that of every way into it) give a
+        node its best label at its first relaxation, and later ones are skipped unread.
+    stop : (1,) uint8, non-zero stops the search.
+
+    Returns
+    -------
+    (goal_node, label, n_settled); ``goal_node`` is -1 when no goal is reachable, -2 when stopped.
+    """
+    NP = flags.shape[0]
+    P = 0
+    for l in range(layer_start.shape[0] - 1):
+        P = max(P, layer_start[l + 1] - layer_start[l])
+    HW = H * W
+    Tn = nxt.shape[0]
+    N = Tn * NP
+    delta = _deltas(mv_dst, mv_dr, mv_dc, layer_start, H, W)
+    # a node's weight is that of every way into it only without move costs of their own
+    first_is_best = not ties and not edges
+    for k in range(move_cost.shape[0]):
+        if move_cost[k] != 0.0:
+            first_is_best = False
+    # a node's label (cost, travel, steps) side by side: one cache line read per neighbour, not three
+    # (the search is memory-bound: a large stack's nodes are far apart); steps as floats are exact
+    lab = np.empty((N, 3))
+    state = np.zeros(N, np.uint8)  # 0 unseen, 1 labelled, 2 settled
+    keys = np.empty(1 << 12, np.float64)
+    wks = np.empty(1 << 12, np.float64)
+    sts = np.empty(1 << 12, np.float64)
+    vals = np.empty(1 << 12, pred.dtype)
+    n = 0
+    for i in range(src_nodes.shape[0]):
+        v = src_nodes[i]
+        d = src_cost[i]
+        if d <= threshold and (state[v] == 0 or d < lab[v, 0]):
+            lab[v, 0] = d
+            lab[v, 1] = 0.0
+            lab[v, 2] = 0.0
+            state[v] = 1
+            pred[v] = -1
+            if n == keys.shape[0]:
+                keys, wks, sts, vals = _grow(keys), _grow(wks), _grow(sts), _grow(vals)
+            _push3(keys, wks, sts, vals, n, d, 0.0, 0.0, v)
+            n += 1
+    settled = 0
+    while n > 0:
+        d = keys[0]
+        wk = wks[0]
+        st = sts[0]
+        s = vals[0]
+        _pop3(keys, wks, sts, vals, n)
+        n -= 1
+        if state[s] == 2 or _before(lab[s, 0], lab[s, 1], lab[s, 2], d, wk, st):
+            continue  # stale: pushed again with a better (cost, travel, steps) label
+        state[s] = 2
+        settled += 1
+        if settled & CHECK_EVERY == 0 and stop[0]:
+            return -2, np.inf, settled
+        tau = s // NP
+        u = s - tau * NP
+        if goal[u]:
+            return s, d, settled
+        t2 = nxt[tau]
+        if t2 < 0:
+            continue
+        m_from = mp[tau]
+        m_to = mp[t2]
+        base = t2 * NP
+        f = flags[u]
+        l = u // HW
+        k0 = layer_start[l]
+        nk = layer_start[l + 1] - k0
+        for q in range(-1, nk):
+            if q < 0:
+                if not wait or t2 == tau:
+                    continue  # a wait at the held last map comes back to the same node
+                v = u
+                tr = 0.0
+            else:
+                if not (f >> q) & 1:
+                    continue
+                v = u + delta[k0 + q]
+                tr = travel[k0 + q]
+            x = base + v
+            if state[x] == 2 or (state[x] == 1 and first_is_best):
+                continue
+            w = _move_weight(edges, node_cost, edge_cost, move_cost, P, m_from, m_to, u, v, q, k0 + q)
+            if w > threshold:
+                continue
+            nd = (d if d >= w else w) if bottleneck else d + w
+            nw = wk + tr
+            if state[x] == 0 or _before(nd, nw, st + 1, lab[x, 0], lab[x, 1], lab[x, 2]):
+                lab[x, 0] = nd
+                lab[x, 1] = nw
+                lab[x, 2] = st + 1
+                state[x] = 1
+                pred[x] = s
+                if n == keys.shape[0]:
+                    keys, wks, sts, vals = _grow(keys), _grow(wks), _grow(sts), _grow(vals)
+                _push3(keys, wks, sts, vals, n, nd, nw, st + 1, x)
+                n += 1
+    return -1, np.inf, settled
+
+
+@njit(cache=True, nogil=True, error_model="numpy")
+def _incoming(mv_dst, layer_start):
+    """The moves into each layer: ``moves[start[l]:start[l + 1]]`` are the move indices whose target layer is ``l``."""
+    L = layer_start.shape[0] - 1
+    M = mv_dst.shape[0]
+    count = np.zeros(L + 1, np.int64)
+    for k in range(M):
+        count[mv_dst[k] + 1] += 1
+    start = np.cumsum(count)
+    moves = np.empty(M, np.int64)
+    fill = start[:-1].copy()
+    for k in range(M):
+        moves[fill[mv_dst[k]]] = k
+        fill[mv_dst[k]] += 1
+    return start, moves
+
+
+@njit(cache=True, nogil=True, error_model="numpy")
+def steps_to_goal(flags, goal, mv_dst, mv_dr, mv_dc, layer_start, H, W):
+    """The fewest moves from each pose to a goal pose (-1: none), by a breadth-first search backwards."""
+    NP = flags.shape[0]
+    HW = H * W
+    L = layer_start.shape[0] - 1
+    delta = _deltas(mv_dst, mv_dr, mv_dc, layer_start, H, W)
+    src_layer = np.empty(mv_dst.shape[0], np.int64)
+    for l in range(L):
+        for k in range(layer_start[l], layer_start[l + 1]):
+            src_layer[k] = l
+    inc_start, inc = _incoming(mv_dst, layer_start)
+    togo = np.full(NP, -1, np.int32)
+    queue = np.empty(NP, np.int64)
+    head = tail = 0
+    for v in range(NP):
+        if goal[v]:
+            togo[v] = 0
+            queue[tail] = v
+            tail += 1
+    while head < tail:
+        v = queue[head]
+        head += 1
+        l = v // HW
+        for i in range(inc_start[l], inc_start[l + 1]):
+            k = inc[i]
+            u = v - delta[k]
+            if u < 0 or u >= NP or togo[u] >= 0 or u // HW != src_layer[k]:
+                continue
+            if (flags[u] >> (k - layer_start[src_layer[k]])) & 1:
+                togo[u] = togo[v] + 1
+                queue[tail] = u
+                tail += 1
+    return togo
+
+
+@njit(cache=True, nogil=True, error_model="numpy")
+def sweep_time(node_cost, edge_cost, edges, flags, goal, mv_dst, mv_dr, mv_dc, layer_start, H, W, mp, wait,
+               src_nodes, src_cost, bottleneck, threshold, choice, travel, move_cost, best_cost, best_walk, best_node,
+               togo, stop):
+    """The best label of every pose at every step ``n = 0..N`` (``N + 1 = mp.shape[0]``), in one pass by step.
+
+    Arguments as in :func:`search_time`, except:
+
+    mp : (N + 1,) int array, the map index of each step.
+    choice : (N + 1, NP) int16 array, filled with the move that reached each pose at each step:
+        the move's index in the move table, :data:`WAIT`, :data:`SOURCE` or :data:`UNREACHED`.
+    best_cost, best_walk, best_node : (N + 1,) arrays, filled with the best (label, travel) of a
+        goal pose reached at exactly step ``n`` and that pose (-1: none).  Goal poses are terminal.
+    togo : (NP,) int array, the fewest moves from each pose to a goal (:func:`steps_to_goal`): a
+        pose at step ``n`` with ``n + togo > N`` cannot arrive in time, and is not labelled.
+
+    Each step *pulls*: every pose takes the best of the labels that can reach it (its own, by a
+    wait, and its predecessors' through each move into its layer), so each label is written once
+    a step (``move_cost`` as in :func:`search_time`).  A label worse than the best arrival so far is
+    not carried on: weights are >= 0, so it can reach the goal no better than that arrival (which
+    still leaves every strict improvement, the front's points, and every tie, the tie-break's).
+
+    Returns
+    -------
+    (n_labelled, stopped): labels set over all steps; ``stopped`` when the stop flag ended the pass.
+    """
+    NP = flags.shape[0]
+    HW = H * W
+    L = layer_start.shape[0] - 1
+    steps = mp.shape[0]
+    delta = _deltas(mv_dst, mv_dr, mv_dc, layer_start, H, W)
+    src_layer = np.empty(mv_dst.shape[0], np.int64)
+    for l in range(L):
+        for k in range(layer_start[l], layer_start[l + 1]):
+            src_layer[k] = l
+    P = 0
+    for l in range(L):
+        P = max(P, layer_start[l + 1] - layer_start[l])
+    inc_start, inc = _incoming(mv_dst, layer_start)
+    reach = 0  # how many rows a move shifts the anchor at most
+    for k in range(mv_dr.shape[0]):
+        reach = max(reach, abs(mv_dr[k]))
+    dist = np.full(NP, np.inf)
+    walk = np.zeros(NP)
+    seen = np.zeros(NP, np.bool_)
+    dist2 = np.full(NP, np.inf)
+    walk2 = np.zeros(NP)
+    seen2 = np.zeros(NP, np.bool_)
+    choice[0, :] = UNREACHED
+    last = steps - 1
+    for i in range(src_nodes.shape[0]):
+        v = src_nodes[i]
+        d = src_cost[i]
+        if d <= threshold and (not seen[v] or d < dist[v]) and 0 <= togo[v] <= last:
+            dist[v] = d
+            seen[v] = True
+            choice[0, v] = SOURCE
+    labelled = 0
+    bound = np.inf  # the best arrival so far
+    for n in range(steps):
+        for u in range(NP):
+            if seen[u] and goal[u]:
+                if best_node[n] < 0 or dist[u] < best_cost[n] or (dist[u] == best_cost[n] and walk[u] < best_walk[n]):
+                    best_cost[n] = dist[u]
+                    best_walk[n] = walk[u]
+                    best_node[n] = u
+        if best_node[n] >= 0 and best_cost[n] < bound:
+            bound = best_cost[n]
+        # the rows holding labels still carried on: the next step's labels are within a move of them
+        lo, hi = H, -1
+        for u in range(NP):
+            if seen[u] and not goal[u] and dist[u] <= bound:
+                r = (u % HW) // W
+                lo = min(lo, r)
+                hi = max(hi, r)
+        if n + 1 == steps or hi < 0:
+            break
+        if stop[0]:
+            return labelled, True
+        m_from = mp[n]
+        m_to = mp[n + 1]
+        row = choice[n + 1]
+        r0 = max(0, lo - reach)
+        r1 = min(H, hi + reach + 1)
+        for l in range(L):
+            i0, i1 = inc_start[l], inc_start[l + 1]
+            # outside the rows in reach nothing is labelled at this step
+            seen2[l * HW:l * HW + r0 * W] = False
+            row[l * HW:l * HW + r0 * W] = UNREACHED
+            seen2[l * HW + r1 * W:(l + 1) * HW] = False
+            row[l * HW + r1 * W:(l + 1) * HW] = UNREACHED
+            for v in range(l * HW + r0 * W, l * HW + r1 * W):
+                if togo[v] < 0 or n + 1 + togo[v] > last:
+                    seen2[v] = False  # it cannot reach the goal by the last step
+                    row[v] = UNREACHED
+                    continue
+                bd = np.inf
+                bw = 0.0
+                bk = UNREACHED
+                wv = 0.0 if edges else node_cost[m_to, v]  # the weight of entering v (node weights)
+                if wait and seen[v] and not goal[v] and dist[v] <= bound:
+                    w = node_cost[m_from, v] if edges else wv
+                    if w <= threshold:
+                        bd = (dist[v] if dist[v] >= w else w) if bottleneck else dist[v] + w
+                        bw = walk[v]
+                        bk = WAIT
+                for i in range(i0, i1):
+                    k = inc[i]
+                    u = v - delta[k]
+                    if u < 0 or u >= NP or not seen[u] or goal[u] or u // HW != src_layer[k]:
+                        continue
+                    q = k - layer_start[src_layer[k]]
+                    if not (flags[u] >> q) & 1:
+                        continue
+                    d = dist[u]
+                    if d > bound:
+                        continue
+                    w = edge_cost[m_from, u * P + q] if edges else wv + move_cost[k]
+                    if w > threshold:
+                        continue
+                    nd = (d if d >= w else w) if bottleneck else d + w
+                    nw = walk[u] + travel[k]
+                    if bk == UNREACHED or nd < bd or (nd == bd and nw < bw):
+                        bd = nd
+                        bw = nw
+                        bk = k
+                if bk == UNREACHED:
+                    seen2[v] = False
+                    row[v] = UNREACHED
+                    continue
+                seen2[v] = True
+                dist2[v] = bd
+                walk2[v] = bw
+                row[v] = bk
+                labelled += 1
+        dist, dist2 = dist2, dist
+        walk, walk2 = walk2, walk
+        seen, seen2 = seen2, seen
+    return labelled, False
