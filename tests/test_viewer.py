@@ -200,8 +200,8 @@ def test_stack_threats_and_reshape_from_hand_made_json(browser, tmp_path):
     assert page.page.evaluate("[maps.length, plan.threats.length, plan.sight.length]") == [3, 1, 4]
     for t in range(4):
         page.slide(t)
-        assert page.text("#hover") and page.hover_cell(0, 0).endswith(f"harm {stack[map_index(t, 3), 0, 0]:g}")
-        assert f"map {map_index(t, 3)} of 3" in page.text("#map-note")
+        assert page.text("#hover") and page.hover_cell(0, 0).endswith(f"harm {stack[map_index(t, 3, 'hold'), 0, 0]:g}")
+        assert f"map {map_index(t, 3, 'hold')} of 3" in page.text("#map-note")
     page.slide(1)
     assert page.text("#marks") == "this step: wait" and page.text("#robot-value-1") == "0"  # -inf: survival 0
     assert number(page.text("#robot-value-0")) == pytest.approx(np.exp(-0.2), rel=1e-6)

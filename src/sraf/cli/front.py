@@ -13,7 +13,6 @@ from __future__ import annotations
 import json
 import sys
 
-from ..model.timeline import MapStack
 from ..numbers import fmt_prob
 from ..search.timed import Front, run_front
 from . import UsageError, reported_warnings
@@ -68,7 +67,7 @@ def run(args) -> int:
         if not chosen:
             raise UsageError(f"--plot-point: no plan arrives within {point} steps; the front starts at "
                              f"{front[0].steps}")
-        save_plan_figure(chosen[-1].plan, tmap.first if isinstance(tmap, MapStack) else tmap, args.plot_point[1])
+        save_plan_figure(chosen[-1].plan, tmap, args.plot_point[1])
     if args.json:
         json.dump(front.to_dict(), sys.stdout, allow_nan=False)
         sys.stdout.write("\n")

@@ -82,7 +82,8 @@ def _write_html(args, result, tmap) -> None:
 
 def _write_bag(args, result, tmap) -> None:
     from ..formats.rosbag import write_bag
-    write_bag(result, tmap, args.bag)
+    # a bag's /threat_map is one grid: over a map stack, the map of step 0
+    write_bag(result, getattr(tmap, "first", tmap), args.bag)
 
 
 def _frames(value: str) -> int:

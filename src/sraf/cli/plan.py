@@ -15,7 +15,6 @@ from ..formats.mapfiles import MAP_SUFFIXES
 from ..formats.scenario import Scenario, load_scenario, save_scenario
 from ..formats.scenario.fields import parse_threat_flag
 from ..model.formation import BUILTINS, DEFAULT_FORMATION, DEFAULT_ROBOTS
-from ..model.timeline import MapStack
 from ..numbers import fmt_prob
 from ..progress import progress
 from ..search.planner import PlanResult
@@ -280,7 +279,7 @@ def run(args) -> int:
         with progress(None, f"planning ({n_poses / 1e6:.1f}M poses: lattice, weights, search)", show):
             result, choice = sc.solve(tmap)
     # pictures draw map 0 of a stack (the map of each step in animations is the plotting code's to add)
-    write_outputs(args, result, tmap.first if isinstance(tmap, MapStack) else tmap)
+    write_outputs(args, result, tmap)  # pictures and the viewer draw a stack's map of each step
     if args.save_scenario is not None:
         save_scenario(sc, args.save_scenario)
     if args.json:

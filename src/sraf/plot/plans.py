@@ -683,7 +683,14 @@ def animate_plan(result: PlanResult, tmap, path, *, max_frames: int = 40, fps: f
 
     moving = [*done, *now, robots, head, *bars, *texts]
     if len(stack) > 1:
-        moving.insert(0, image)  # the map changes with the step: drawn per frame too
+        for cax in ax.child_axes:  # the colourbar names the map of the step each frame shows (in its title)
+            cax.set_ylabel("harm probability (the map of the step)")
+        # the map changes with the step: drawn per frame too, and then whatever lies on it (obstacles,
+        # the faint plan, threats), in their own order, so that the new map does not hide them
+        drawn = set(map(id, moving))
+        over = sorted((a for a in (*ax.images[1:], *ax.patches, *ax.lines, *ax.collections) if id(a) not in drawn),
+                      key=lambda a: a.get_zorder())
+        moving[:0] = [image, *over]
     for a in moving:  # drawn per frame on top of a cached background (blitting), not by a full redraw
         a.set_animated(True)
 

@@ -16,6 +16,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..model.sight import visible
+from ..model.timeline import map_index  # noqa: F401 (the one rule of DESIGN 5.2, re-exported for pictures)
 
 __all__ = ["ROBOT_COLORS", "robot_color", "robot_dashes", "Mark", "step_marks", "label_interval", "label_steps",
            "ThreatMark", "read_threats", "sight_blocked", "harm_stack", "map_index"]
@@ -175,8 +176,3 @@ def harm_stack(tmap) -> tuple[np.ndarray, np.ndarray | None]:
     return harm, (None if obstacles is None else np.asarray(obstacles, dtype=bool))
 
 
-def map_index(step: int, n_maps: int, after: str = "hold") -> int:
-    """The map of a stack that step ``step`` is read on (DESIGN.md 5.2: hold the last map, or cycle)."""
-    if n_maps <= 1:
-        return 0
-    return step % n_maps if after == "cycle" else min(step, n_maps - 1)
