@@ -551,6 +551,24 @@ def test_jupyter_shows_a_plan_and_the_core_does_not_import_matplotlib(tmp_path):
     assert ch._repr_png_().startswith(b"\x89PNG") and "<th>formation</th>" in html.unescape(ch._repr_html_())
 
 
+def test_jupyter_shows_a_front_its_chart_and_its_points_plans():
+    import json
+    from pathlib import Path
+
+    from sraf.formats.scenario import load_scenario
+    from sraf.search.timed import run_front
+    sc = load_scenario(Path(__file__).resolve().parent.parent / "examples" / "patrol.toml")
+    fr = run_front(sc.threat_map(), sc.plan_settings().replace(horizon=24))
+    assert len(fr) >= 3
+    png = fr._repr_png_()
+    assert png.startswith(b"\x89PNG") and Image.open(io.BytesIO(png)).width > 300
+    page = html.unescape(fr._repr_html_())
+    data = json.loads(page.split('id="sraf-data" type="application/json">', 1)[1].split("</script>", 1)[0])
+    # the chart has every point of the front, and each point its own plan to open
+    assert data["front"] == [{"steps": p.steps, "log_objective": p.log_objective} for p in fr]
+    assert len(data["plans"]) == len(fr)
+
+
 # ----------------------------------------------------------------------------- experiment figures
 
 def test_sweep_figure_is_faceted_points_with_intervals(tmp_path):

@@ -241,3 +241,21 @@ def test_cli_simulate_gif_must_be_a_gif_and_is_written_like_every_output(irsim, 
     mask = os.umask(0)
     os.umask(mask)
     assert gif.stat().st_mode & 0o777 == 0o666 & ~mask
+
+
+def test_gif_over_a_map_stack_draws_the_map_of_each_step(irsim, tmp_path):
+    """A stack whose first map is harmless and the others dark: the first frame is light, the last dark."""
+    from PIL import Image, ImageStat
+
+    stack = np.zeros((3, 6, 4))
+    stack[1:] = 0.85
+    res = sraf.plan(stack, "column", robots=2, start=(4, 1), goal=(0, 1), wait=False)
+    out = tmp_path / "stack.gif"
+    rep = replay(res, sraf.model.timeline.as_map_stack(stack), gif=out, frames_per_step=2)
+    assert rep.arrived
+    with Image.open(out) as im:
+        im.seek(0)
+        first = ImageStat.Stat(im.convert("L")).mean[0]
+        im.seek(im.n_frames - 1)
+        last = ImageStat.Stat(im.convert("L")).mean[0]
+    assert first - last > 10, (first, last)  # the map area turned from light blue (harm 0) to dark

@@ -52,7 +52,7 @@ from ..formats.files import atomic_write
 from ..formats.mapfiles import cell_to_world
 from ..model.harm import harm_of_plan
 from ..model.maps import ThreatMap, as_threat_map
-from ..model.timeline import MapStack
+from ..model.timeline import MapStack, map_index
 from ..optional import require
 from ..plot.style import robot_color
 from .exposure import DEFAULT_N_POINTS, DEFAULT_N_TIME, SampledExposure, plan_cells, sampled_exposure
@@ -266,7 +266,7 @@ def replay(result_or_cells, tmap, *, kinematics: str = "omni", speed: float = 1.
             if gif_path is not None:
                 env._path_manager.ani_buffer_path = str(Path(tmp) / "frames")
                 env._path_manager.ani_path = str(Path(tmp) / "animation")
-                caption = _draw_background(env, tmap, xs, ys, result_or_cells)
+                caption = _draw_background(env, tmap, xs, ys, result_or_cells, stack=stack)
             robots = env.robot_list
             if len(robots) != k:  # pragma: no cover - IR-SIM built another scene
                 raise RuntimeError(f"IR-SIM created {len(robots)} robots for {k} formation members")
@@ -345,11 +345,12 @@ def _state_row(t: float, robot) -> list[float]:
     return [t, float(st[0]), float(st[1]), float(st[2]) if st.size > 2 else 0.0]
 
 
-def _draw_background(env, tmap: ThreatMap, xs: np.ndarray, ys: np.ndarray, result=None):
+def _draw_background(env, tmap: ThreatMap, xs: np.ndarray, ys: np.ndarray, result=None, stack=None):
     """The GIF in the style of sraf's plan pictures: harm map with colourbar, each robot's plan in its colour.
 
     The planned paths are drawn faint, under the trajectories IR-SIM's robots
-    drive (in the same colours).  Returns ``caption(step)``, which sets the
+    drive (in the same colours).  Over a map stack the map drawn is the one of the
+    step the team is making (the map its move leaves under).  Returns ``caption(step)``, which sets the
     title: the waypoint the team is heading for and, for a PlanResult, the
     team's survival so far under the plan's model, and draws the recorded
     trajectories ``rec`` (per robot, rows ``(t, x, y, heading)``) so far.
@@ -382,7 +383,11 @@ def _draw_background(env, tmap: ThreatMap, xs: np.ndarray, ys: np.ndarray, resul
     model = getattr(result, "settings", {}).get("model") if surv is not None else None
     n = xs.shape[0] - 1
 
+    after = getattr(result, "settings", {}).get("after", "hold")
+
     def caption(step: int, rec) -> None:
+        if stack is not None and stack.steps > 1:
+            im.set_data(stack.maps[map_index(max(step - 1, 0), stack.steps, after)].harm)
         for line, rows in zip(driven, rec):
             line.set_data([r[1] for r in rows], [r[2] for r in rows])
         text = f"IR-SIM replay: heading for step {step}/{n}"

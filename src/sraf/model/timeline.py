@@ -240,7 +240,7 @@ def step_threats(threats, patrols, n: int) -> list[Threat]:
 
 
 def patrol_stack(shape, patrols, *, threats=(), background=None, obstacles=None, steps: int | None = None,
-                 name: str = "patrol") -> MapStack:
+                 name: str = "patrol", separate: bool = False) -> MapStack:
     """The stack of maps of threats on patrol: map ``n`` has each patrol's threat at its step-``n`` position.
 
     Parameters
@@ -255,6 +255,11 @@ def patrol_stack(shape, patrols, *, threats=(), background=None, obstacles=None,
     steps : int, optional
         Number of maps; default: the longest patrol's period, rounded up (so that
         ``after="cycle"`` repeats the patrols when their periods are whole steps).
+    separate : bool
+        Keep every threat a threat source of its map (:attr:`ThreatMap.threats`, what
+        vulnerabilities need, DESIGN 5.1) instead of combining it into the harm grid.  Threats
+        with ``line_of_sight`` are always kept as sources: map ``n`` has them at their
+        step-``n`` positions.
     """
     h, w = int(shape[0]), int(shape[1])
     for i, p in enumerate(patrols):
@@ -266,10 +271,13 @@ def patrol_stack(shape, patrols, *, threats=(), background=None, obstacles=None,
     bg = None if background is None else as_threat_map(background).log_survivability()
     maps = []
     for n in range(steps):
-        field = threat_field((h, w), step_threats(threats, patrols, n), obstacles=obstacles, name=f"{name}[{n}]")
+        moved = step_threats(threats, patrols, n)
+        kept = tuple(t for t in moved if separate or t.line_of_sight)
+        field = threat_field((h, w), [t for t in moved if not (separate or t.line_of_sight)], obstacles=obstacles,
+                             name=f"{name}[{n}]")
         if bg is not None:
             with np.errstate(divide="ignore"):
                 harm = 0.0 - np.expm1(bg + np.log1p(-field.harm))
             field = ThreatMap(np.clip(harm, 0.0, 1.0), obstacles, name=field.name)
-        maps.append(field)
+        maps.append(field.with_threats(kept) if kept else field)
     return MapStack(tuple(maps), name=name, patrols=tuple(patrols))

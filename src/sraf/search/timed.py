@@ -458,6 +458,23 @@ class Front:
         """The safest point (the last)."""
         return self.points[-1]
 
+    def _repr_png_(self) -> bytes:
+        """The front's figure: what Jupyter shows for a Front (plotting is imported only here)."""
+        import io
+
+        from ..plot.front import front_figure
+        buf = io.BytesIO()
+        front_figure(self).savefig(buf, format="png", dpi=80, metadata={"Software": None})
+        return buf.getvalue()
+
+    def _repr_html_(self) -> str | None:
+        """The front in the browser viewer, inline: its chart, each point opening its plan."""
+        tmap = self.points[-1].plan.threat_map if self.points else None
+        if tmap is None:
+            return None
+        from ..plot.viewer import front_html, inline_html
+        return inline_html(front_html(self, tmap))
+
     def to_dict(self) -> dict:
         """``{"points": [...], "horizon", "settings", "stats"}`` (``sraf front --json``)."""
         return {"points": [p.to_dict() for p in self.points], "horizon": self.horizon,

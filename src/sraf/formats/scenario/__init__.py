@@ -357,12 +357,12 @@ class Scenario:
             if len(maps) > 1:
                 raise ScenarioError(f"{self.source}: threats with a patrol go on one map (a file, generator or "
                                     "shape), not on a stack of map files")
-            if sources or any(p.threat.line_of_sight for p in patrols):
-                raise ScenarioError(f"{self.source}: threats: patrols with line of sight, or with threat sources "
-                                    "or vulnerabilities, are not supported yet (DESIGN 5.1 with 5.2)")
             try:
-                return patrol_stack(maps[0].shape, patrols, background=maps[0].harm, obstacles=maps[0].obstacles,
-                                    steps=self.steps, name=name)
+                # threat sources (line of sight, or any threat when robots differ in vulnerability) stay
+                # sources of each step's map, the patrolling ones where they are at that step
+                return patrol_stack(maps[0].shape, patrols, threats=sources, background=maps[0].harm,
+                                    obstacles=maps[0].obstacles, steps=self.steps, name=name,
+                                    separate=self.vulnerability is not None)
             except SrafError as exc:
                 raise ScenarioError(f"{self.source}: threats: {exc}") from None
         return MapStack(maps, name=name) if isinstance(base, MapStack) else maps[0]
