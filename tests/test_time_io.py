@@ -231,3 +231,18 @@ def test_a_stack_reads_like_a_map_where_pictures_need_it():
     stack, obst = corridor_patrol()
     assert stack.harm.shape == (4, 4, 3) and np.array_equal(stack.obstacles, obst)
     assert stack.resolution == 1.0 and stack.origin == (0.0, 0.0) and np.array_equal(stack.free, ~obst)
+
+
+def test_sweep_whose_time_dimension_cannot_fit_is_refused_up_front(tmp_path, monkeypatch):
+    """The time states multiply the poses: a sweep is refused when read, not run by run hours later."""
+    from sraf import budget
+
+    base = {"maps": [{"generator": "paper", "size": 60}], "formations": ["column"], "robots": 2}
+    parse_config(base | {"horizons": [50]})  # fits
+    monkeypatch.setattr(budget, "available_memory", lambda: 64 * 2**20)  # a 64 MB machine
+    parse_config(base)  # a 2-D plan still fits
+    with pytest.raises(sraf.SrafError, match=r"horizons|time states"):
+        parse_config(base | {"horizons": [20_000]})
+    np.save(tmp_path / "st.npy", np.random.default_rng(1).uniform(0.0, 0.5, (600, 60, 60)))
+    with pytest.raises(sraf.SrafError, match="600 maps"):
+        parse_config({"maps": [{"file": "st.npy"}], "formations": ["column"], "robots": 2}, base=tmp_path)

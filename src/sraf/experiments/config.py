@@ -36,6 +36,7 @@ from ..formats.scenario.fields import check_seed
 from ..formats.scenario.tomlfile import read_toml
 from ..model.formation import BUILTINS, DEFAULT_FORMATION, Formation, builtin_offsets, make_formation
 from ..model.maps import paper_environment
+from ..search.timed import check_time_budget
 from ..settings import (
     MODELS,
     PATH_CRITERIA,
@@ -162,9 +163,9 @@ def _check_metric_fits(n_time: int, n_points: int) -> None:
                  f"{n_points}) need", n_time * n_points * _BYTES_PER_SAMPLE, "lower n_time or n_points", ConfigError)
 
 
-def _parse_maps(cfg: dict, base: Path) -> tuple[list[tuple[dict, str | None]], dict[str, tuple[int, int]]]:
-    """Map entries -> (list of (key settings, absolute file path or None), each file's map shape); seed None = the
-    run seed."""
+def _parse_maps(cfg: dict, base: Path) -> tuple[list[tuple[dict, str | None]], dict[str, tuple[tuple[int, int], int]]]:
+    """Map entries -> (list of (key settings, absolute file path or None), each file's map shape and number of
+    maps (a stack's steps, else 1)); seed None = the run seed."""
     entries = cfg.get("maps")
     if entries is None:
         raise ConfigError("maps: missing; give [[maps]] tables with generator = \"paper\" or file = \"...\"")
@@ -173,7 +174,7 @@ def _parse_maps(cfg: dict, base: Path) -> tuple[list[tuple[dict, str | None]], d
     if not isinstance(entries, list) or not entries:
         raise ConfigError("maps: expected a non-empty list of tables ([[maps]])")
     out: list[tuple[dict, str | None]] = []
-    shapes: dict[str, tuple[int, int]] = {}
+    shapes: dict[str, tuple[tuple[int, int], int]] = {}
     for i, entry in enumerate(entries):
         where = f"maps[{i}]."
         if not isinstance(entry, dict):
@@ -203,7 +204,8 @@ def _parse_maps(cfg: dict, base: Path) -> tuple[list[tuple[dict, str | None]], d
                 path = (base / f).resolve()
                 try:
                     # validate now: a bad file is a config error, not a thousand run errors
-                    shapes[str(path)] = load_map(path).shape
+                    loaded = load_map(path)
+                    shapes[str(path)] = (loaded.shape, getattr(loaded, "steps", 1))
                 except SrafError as exc:
                     raise ConfigError(f"{where}file: {exc}") from None
                 out.append(({"file": f, "sha256": sha256_file(path)}, str(path)))
@@ -463,15 +465,15 @@ def parse_config(cfg: dict, *, base: Path | str = ".", name: str = "sweep") -> S
     return Sweep(sweep_name, tuple(runs), cfg)
 
 
-def _check_runs_fit(runs: list[RunSpec], map_shapes: dict[str, tuple[int, int]]) -> None:
+def _check_runs_fit(runs: list[RunSpec], map_shapes: dict[str, tuple[tuple[int, int], int]]) -> None:
     """Refuse a sweep one of whose plans cannot fit in memory, before its first run starts (not hours into it)."""
     checked: set = set()
     for spec in runs:
         s = spec.settings
-        shape = (s["map"]["size"],) * 2 if spec.map_path is None else map_shapes[spec.map_path]
+        shape, n_maps = ((s["map"]["size"],) * 2, 1) if spec.map_path is None else map_shapes[spec.map_path]
         what = (shape, id(spec.formation), s["model"], s["path"], s["connectivity"], str(s.get("vulnerability")),
                 s.get("threat_set"), bool(s.get("shielding")), id(spec.reshape), s.get("reshape_reach"),
-                s.get("reshape_cost"))
+                s.get("reshape_cost"), n_maps, s.get("horizon"), s.get("wait"))
         if what in checked:
             continue
         checked.add(what)
@@ -484,6 +486,12 @@ def _check_runs_fit(runs: list[RunSpec], map_shapes: dict[str, tuple[int, int]])
             plan = plan.replace(model="discrete", shielding=s["shielding"])
         try:
             budget.check(shape, plan, threats=threats)
+            if n_maps > 1 or s.get("horizon") is not None or s.get("wait"):
+                # over time: the time states multiply the poses (DESIGN 5.2)
+                horizon = s.get("horizon")
+                check_time_budget(shape, n_maps, plan.replace(horizon=horizon, after=s.get("after", "hold"),
+                                                              wait=s.get("wait")),
+                                  horizon + 1 if horizon is not None else n_maps, horizon is not None)
         except SrafError as exc:
             raise ConfigError(f"formation {s['formation']['name']} at rotation step {s['rotation_step']}, "
                               f"{s['model']} model, on the {shape[0]}x{shape[1]} map: {exc}") from None

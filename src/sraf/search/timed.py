@@ -98,10 +98,15 @@ def time_weights(lat: Lattice, stack: MapStack, settings: PlanSettings) -> TimeW
     raise TypeError(f"no time-expanded search for weights of type {type(per[0]).__name__}")
 
 
-def _check_budget(stack: MapStack, settings: PlanSettings, time_states: int, sweep: bool) -> None:
-    """Refuse, before anything is allocated, a plan whose time dimension cannot fit in memory."""
-    est = budget.estimate(stack.shape, settings)
-    t = stack.steps
+def check_time_budget(shape: tuple[int, int], n_maps: int, settings: PlanSettings, time_states: int,
+                      sweep: bool) -> None:
+    """Refuse, before anything is allocated, a plan over ``n_maps`` maps whose time dimension cannot fit in memory.
+
+    ``time_states`` are the search's time states (the horizon + 1 with one, else the maps);
+    ``sweep``: with a horizon (the pass by step).  Sweeps call it for each of their runs up front.
+    """
+    est = budget.estimate(shape, settings)
+    t = int(n_maps)
     poses = est.poses
     weights = (est.parts["weights"] + (poses * 8 if settings.model != "discrete" else 0)) * t
     # the search over the stack's time states: labels, travel, steps, state and predecessor per node, the heap
@@ -110,7 +115,7 @@ def _check_budget(stack: MapStack, settings: PlanSettings, time_states: int, swe
     if sweep:  # then, if the horizon binds, a move code per pose and step, and two steps of labels
         search = max(search, time_states * poses * 2 + poses * 2 * (8 + 8 + 1))
     need = est.parts["lattice"] + est.parts["move table"] + weights + search
-    h, w = stack.shape
+    h, w = shape
     budget.check_memory(
         "the plan over time", f"({est.layers} layers x {h} x {w} poses x {time_states} time states, {t} maps) needs",
         need, "use a shorter horizon, fewer maps, a smaller map or fewer rotation layers")
@@ -135,7 +140,7 @@ class _Problem:
         tmap = stack.first
         self.start = parse_end("start", settings.start, tmap.shape)
         self.goal = parse_end("goal", settings.goal, tmap.shape)
-        _check_budget(stack, settings, time_states, sweep)
+        check_time_budget(stack.shape, stack.steps, settings, time_states, sweep)
         self.lat = build_lattice(tmap, settings.formation, settings.connectivity, settings.reshape,
                                  settings.reshape_reach, settings.reshape_cost)
         self.src = _start_nodes(self.lat, tmap, self.start)
@@ -540,7 +545,9 @@ def front(harm, formation=DEFAULT_FORMATION, *, horizon: int | None = None, robo
           model: str = PlanSettings.model, rotation_step: int | None = None,
           connectivity: int = PlanSettings.connectivity, spacing: int | None = None,
           sensing_range: float | None = None, obstacles=None, after: str = PlanSettings.after,
-          wait: bool | None = None) -> Front:
+          wait: bool | None = None, threats=None, shielding: float = PlanSettings.shielding, vulnerability=None,
+          reshape=(), reshape_reach: int = PlanSettings.reshape_reach,
+          reshape_cost: float = PlanSettings.reshape_cost) -> Front:
     """The Pareto front of arrival step against survivability: how safe the team can be if it must arrive within n steps.
 
     For each ``n <= horizon``, the best ``pts`` objective of a path reaching the goal in at
@@ -554,7 +561,8 @@ def front(harm, formation=DEFAULT_FORMATION, *, horizon: int | None = None, robo
     harm : array_like (H, W) or (T, H, W), list of maps, ThreatMap or MapStack
     horizon : int, optional
         The largest arrival step; default: the steps of the unbounded optimum.
-    Other parameters are those of :func:`sraf.plan`.
+    Other parameters are those of :func:`sraf.plan` (threat sources, shielding and
+    vulnerability, a library of shapes included).
 
     Returns
     -------
@@ -571,7 +579,10 @@ def front(harm, formation=DEFAULT_FORMATION, *, horizon: int | None = None, robo
     """
     from .planner import plan_harm
 
-    tmap, settings = plan_harm(harm, formation, obstacles=obstacles, robots=robots, start=start, goal=goal, team=team,
-                               path=path, model=model, rotation_step=rotation_step, connectivity=connectivity,
-                               spacing=spacing, sensing_range=sensing_range, horizon=horizon, after=after, wait=wait)
+    tmap, settings = plan_harm(harm, formation, obstacles=obstacles, threats=threats, robots=robots, start=start,
+                               goal=goal, team=team, path=path, model=model, rotation_step=rotation_step,
+                               connectivity=connectivity, spacing=spacing, sensing_range=sensing_range,
+                               horizon=horizon, after=after, wait=wait, shielding=shielding,
+                               vulnerability=vulnerability, reshape=reshape, reshape_reach=reshape_reach,
+                               reshape_cost=reshape_cost)
     return run_front(tmap, settings)
