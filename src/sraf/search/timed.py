@@ -351,7 +351,8 @@ def _result(pb: _Problem, poses_internal, stats: dict, horizon: int | None) -> P
         step_log_survival=rows,
         map_steps=tuple(int(x) for x in map_steps(len(poses_internal), stack.steps, s.after)),
         threat_map=stack,
-        threats=stack.first.threats,
+        # sources that stand still are drawn where they stand; patrolling ones move with the map of each step
+        threats=stack.first.threats if all(m.threats == stack.first.threats for m in stack.maps) else (),
         shapes=tuple(lat.shape_of[l] for l, _, _ in poses_internal),
         library=s.reshape,
     )
