@@ -251,7 +251,7 @@ def test_front_on_a_stack_with_a_horizon():
     # two steps (through the threat at step 1): 0.1; three (waiting once): 1.0
     assert [(p.steps, round(p.objective, 12)) for p in f] == [(2, 0.1), (3, 1.0)]
     d = f.to_dict()
-    assert list(d["points"][0]) == ["steps", "objective", "log_objective", "poses", "cells"]
+    assert list(d["points"][0]) == ["steps", "objective", "log_objective", "poses", "cells", "step_log_survival"]
 
 
 def test_horizon_changes_the_best_plan():

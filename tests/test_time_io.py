@@ -60,7 +60,7 @@ def test_front_cli_json_and_pictures(tmp_path, capsys):
     assert main(argv) == 0
     out = json.loads(capsys.readouterr().out)
     pts = out["points"]
-    assert all(list(p) == ["steps", "objective", "log_objective", "poses", "cells"] for p in pts)
+    assert all(list(p) == ["steps", "objective", "log_objective", "poses", "cells", "step_log_survival"] for p in pts)
     assert [p["steps"] for p in pts] == sorted({p["steps"] for p in pts})
     assert all(b["objective"] > a["objective"] for a, b in zip(pts, pts[1:]))
     assert all(len(p["poses"]) == p["steps"] + 1 for p in pts)

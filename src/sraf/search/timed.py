@@ -431,10 +431,15 @@ class FrontPoint:
     plan: PlanResult
 
     def to_dict(self) -> dict:
-        """``{"steps", "objective", "log_objective", "poses", "cells"}`` (the points of ``sraf front --json``)."""
+        """``{"steps", "objective", "log_objective", "poses", "cells", "step_log_survival"}`` (``sraf front --json``).
+
+        ``step_log_survival`` (each robot's ``ln`` survivability per step, as in a plan's JSON) is
+        what the viewer shows as survival so far.
+        """
         return {"steps": self.steps, "objective": self.objective, "log_objective": json_float(self.log_objective),
                 "poses": [list(p) for p in self.plan.poses],
-                "cells": [[list(c) for c in step] for step in self.plan.cells]}
+                "cells": [[list(c) for c in step] for step in self.plan.cells],
+                "step_log_survival": [[json_float(float(v)) for v in row] for row in self.plan.step_log_survival]}
 
 
 @dataclass(frozen=True)
