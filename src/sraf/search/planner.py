@@ -232,6 +232,15 @@ def evaluate_poses(lat: Lattice, tmap: ThreatMap | Harm, poses, *, team: str, pa
         # a reshape move's team value is multiplied by e^-c (its row: the pose it enters, or the move)
         index = {id(m): k for k, m in enumerate(lat.moves)}
         step[int(mm.counts_start):] -= lat.move_cost[[index[id(m)] for m in moves]]
+    return path_values(rows, step, path, cells)
+
+
+def path_values(rows: np.ndarray, step: np.ndarray, path: str, cells: np.ndarray) -> dict:
+    """A path's values from each robot's ``ln`` survival per step (``rows``) and the team's value per step (``step``).
+
+    What :func:`evaluate_poses` returns (and the plans over time): the log objective under ``path``,
+    the log ``pts`` value, the team's and each robot's log survival, the rows and the cells.
+    """
     log_pts = float(step.sum())
     return {
         "log_objective": log_pts if path == "pts" or not len(step) else float(step.min()),

@@ -29,7 +29,7 @@ from ..numbers import json_float
 from ..settings import PlanSettings, parse_end
 from . import compiling
 from ._timekernel import SOURCE, WAIT, search_time, steps_to_goal, sweep_time
-from .planner import PlanResult, _goal_mask, _interruptible, _no_path_reason, _start_nodes
+from .planner import PlanResult, _goal_mask, _interruptible, _no_path_reason, _start_nodes, path_values
 
 __all__ = ["run_timed", "evaluate_timed", "step_weights", "stack_step_log_survival", "front", "run_front", "Front",
            "FrontPoint", "TimeWeights"]
@@ -317,15 +317,7 @@ def evaluate_timed(lat: Lattice, stack: MapStack, poses, *, team: str, path: str
         for n, (a, b) in enumerate(zip(poses[:-1], poses[1:])):
             if a != b:
                 step[n + off] -= costs[index[(a[0], b[0], b[1] - a[1], b[2] - a[2])]]
-    log_pts = float(step.sum())
-    return {
-        "log_objective": log_pts if path == "pts" or not len(step) else float(step.min()),
-        "log_pts_value": log_pts,
-        "log_team_survival": float(rows.sum()),
-        "log_robot_survival": rows.sum(axis=0),
-        "step_log_survival": rows,
-        "cells": cells,
-    }
+    return path_values(rows, step, path, cells)
 
 
 def _result(pb: _Problem, poses_internal, stats: dict, horizon: int | None) -> PlanResult:
