@@ -112,14 +112,19 @@ def parse_positive(label: str, v) -> float:
     return x
 
 
-def parse_shielding(label: str, v) -> float:
-    """Shielding ``sigma``: a number in ``[0, 1]`` (each teammate in between multiplies a threat's harm by ``1 - sigma``)."""
+def _number_or_text(label: str, v, what: str = "a number") -> float:
+    """A finite number, also written as text (a CLI flag, a TOML string): what :func:`parse_number` takes."""
     if isinstance(v, str):
         try:
             v = float(v.strip())
         except ValueError:
-            raise _fail(label, f"must be a number in [0, 1], got {v!r}") from None
-    x = parse_number(label, v)
+            raise _fail(label, f"must be {what}, got {v!r}") from None
+    return parse_number(label, v)
+
+
+def parse_shielding(label: str, v) -> float:
+    """Shielding ``sigma``: a number in ``[0, 1]`` (each teammate in between multiplies a threat's harm by ``1 - sigma``)."""
+    x = _number_or_text(label, v, "a number in [0, 1]")
     if not 0.0 <= x <= 1.0:
         raise _fail(label, f"must be in [0, 1], got {v!r}")
     return x
@@ -181,12 +186,7 @@ def parse_reshape_reach(label: str, v) -> int:
 
 def parse_reshape_cost(label: str, v) -> float:
     """The reshape cost ``c >= 0`` (a reshape move's team value is multiplied by ``e^-c``)."""
-    if isinstance(v, str):
-        try:
-            v = float(v.strip())
-        except ValueError:
-            raise _fail(label, f"must be a number, got {v!r}") from None
-    x = parse_number(label, v)
+    x = _number_or_text(label, v)
     if x < 0:
         raise _fail(label, f"must be at least 0, got {v!r}")
     return x + 0.0  # -0.0 is 0
