@@ -111,7 +111,7 @@ def test_demo_writes_a_picture_of_its_plan(tmp_path, capsys):
 
 # ----------------------------------------------------------------------------- one interface for every command
 
-COMMANDS = ("plan", "compare", "demo", "simulate", "reproduce", "experiment", "view")
+COMMANDS = ("plan", "compare", "demo", "simulate", "reproduce", "experiment", "view", "front")
 
 
 def _subparsers():

@@ -56,7 +56,7 @@ def test_2d_plan_json_has_no_time_keys(tmp_path, capsys):
 
 def test_front_cli_json_and_pictures(tmp_path, capsys):
     argv = ["front", str(EXAMPLES / "patrol.toml"), "--horizon", "24", "--plot", str(tmp_path / "f.png"),
-            "--plot-point", "16", str(tmp_path / "p.png"), "--json"]
+            "--plot-point", "16", str(tmp_path / "p.png"), "--html", str(tmp_path / "f.html"), "--json"]
     assert main(argv) == 0
     out = json.loads(capsys.readouterr().out)
     pts = out["points"]
@@ -68,6 +68,11 @@ def test_front_cli_json_and_pictures(tmp_path, capsys):
     sc = load_scenario(EXAMPLES / "patrol.toml")
     f = sraf.search.timed.run_front(sc.threat_map(), sc.plan_settings().replace(horizon=24))
     assert [p.steps for p in f] == [p["steps"] for p in pts]
+    # the viewer holds the front's chart and every point's plan
+    page = (tmp_path / "f.html").read_text(encoding="utf-8")
+    data = json.loads(page.split('id="sraf-data" type="application/json">', 1)[1].split("</script>", 1)[0])
+    assert data["front"] == [{"steps": p["steps"], "log_objective": p["log_objective"]} for p in pts]
+    assert len(data["plans"]) == len(pts)
 
 
 @pytest.mark.parametrize("argv, fragment", [

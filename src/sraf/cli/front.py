@@ -3,9 +3,10 @@
 Prints the Pareto front of arrival step against the ``pts`` objective for a map
 or a scenario (a 2-D map: the safest path with at most n moves; a map stack:
 waits and moving threats); ``--json`` prints ``{"points": [{"steps",
-"objective", "log_objective", "poses", "cells"}, ...]}``.  ``--plot FILE``
-draws the front, ``--plot-point N FILE`` the plan of its point arriving
-within N steps.
+"objective", "log_objective", "poses", "cells", "step_log_survival"}, ...]}``.
+``--plot FILE`` draws the front, ``--plot-point N FILE`` the plan of its point
+arriving within N steps, ``--html FILE`` the browser viewer: the front's chart,
+each point opening its plan.
 """
 
 from __future__ import annotations
@@ -31,6 +32,8 @@ def register(sub) -> None:
     p.add_argument("--plot", metavar="FILE", default=None, help="draw the front (.png, .svg, .pdf)")
     p.add_argument("--plot-point", nargs=2, metavar=("N", "FILE"), default=None,
                    help="draw the plan of the point arriving within N steps")
+    p.add_argument("--html", metavar="FILE.html", default=None,
+                   help="a browser viewer of the front: its chart, each point opening its plan (one self-contained file)")
     p.set_defaults(func=run)
 
 
@@ -53,6 +56,10 @@ def run(args) -> int:
         except ValueError:
             raise UsageError(f"--plot-point: N must be a whole number of steps, got {args.plot_point[0]!r}") from None
         targets.append(Target("--plot-point", str(check_figure_path(args.plot_point[1]))))
+    if args.html is not None:
+        from ..plot.viewer import check_html_path
+
+        targets.append(Target("--html", str(check_html_path(args.html))))
     check_targets(targets, scenario_inputs(args, sc, tmap))
     with reported_warnings():
         front = run_front(tmap, sc.plan_settings())
@@ -68,6 +75,10 @@ def run(args) -> int:
             raise UsageError(f"--plot-point: no plan arrives within {point} steps; the front starts at "
                              f"{front[0].steps}")
         save_plan_figure(chosen[-1].plan, tmap, args.plot_point[1])
+    if args.html is not None:
+        from ..plot.viewer import front_html, save_html
+
+        save_html(args.html, front_html(front, tmap))
     if args.json:
         json.dump(front.to_dict(), sys.stdout, allow_nan=False)
         sys.stdout.write("\n")
