@@ -15,7 +15,6 @@ from .model.maps import Threat, ThreatMap, paper_environment, threat_field
 from .model.timeline import MapStack, Patrol, patrol_stack
 from .search.planner import PlanResult, plan, run_plan
 from .search.ranking import Choice, Comparison, Row, choose, compare
-from .search.timed import Front, FrontPoint, front
 from .settings import PlanSettings
 
 __all__ = [
@@ -50,3 +49,22 @@ __all__ = [
 ]
 
 __version__ = "0.2.0"
+
+#: names imported when first used: a plain plan never loads the plans over time and their
+#: compiled kernels (start-up time, bench B11)
+_LAZY = {"front": "search.timed", "Front": "search.timed", "FrontPoint": "search.timed"}
+
+
+def __getattr__(name: str):
+    """``sraf.front`` and its types, imported on first use."""
+    if name in _LAZY:
+        from importlib import import_module
+
+        value = getattr(import_module(f".{_LAZY[name]}", __name__), name)
+        globals()[name] = value  # later look-ups skip this hook
+        return value
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+
+
+def __dir__() -> list[str]:
+    return sorted(set(globals()) | set(_LAZY))

@@ -72,7 +72,13 @@ def reported_warnings():
             print(f"sraf: warning: {msg}", file=sys.stderr)
 
 
-def build_parser() -> ArgumentParser:
+def build_parser(command: str | None = None) -> ArgumentParser:
+    """The ``sraf`` parser: every subcommand, or only ``command`` (what :func:`main` runs).
+
+    Each subcommand's module is imported to register its flags; a run builds only the one it
+    runs, so that ``sraf plan`` does not import the sweeps, the simulator or the pictures
+    (start-up time, bench B11).
+    """
     parser = ArgumentParser(
         prog="sraf",
         description="Survivability-optimal paths and formations for robot teams crossing threat maps "
@@ -83,9 +89,15 @@ def build_parser() -> ArgumentParser:
 
     parser.add_argument("--version", action="version", version=f"sraf {__version__}")
     sub = parser.add_subparsers(dest="command", required=True, parser_class=ArgumentParser, metavar="COMMAND")
-    for name in COMMANDS:
+    for name in (command,) if command in COMMANDS else COMMANDS:
         importlib.import_module(f"{__name__}.{name}").register(sub)
     return parser
+
+
+def _command_of(argv) -> str | None:
+    """The subcommand ``argv`` runs, if it starts with one (``sraf --help``, a typo: None, all are built)."""
+    args = sys.argv[1:] if argv is None else list(argv)
+    return args[0] if args and args[0] in COMMANDS else None
 
 
 def _terminate(signum, frame):
@@ -129,7 +141,7 @@ def main(argv=None) -> int:
     compiling.set_notice(_compile_notice())
     try:
         with _sigterm_raises():
-            args = build_parser().parse_args(argv)
+            args = build_parser(_command_of(argv)).parse_args(argv)
             return int(args.func(args) or 0)
     except SrafError as exc:
         print(f"sraf: error: {exc}", file=sys.stderr)
