@@ -1,11 +1,11 @@
-"""sraf benchmarks B1-B12, side by side in one run; prints a table and writes bench/RESULTS.md.
+"""sraf benchmarks B1-B11 (with B9b, B9c), side by side in one run; prints a table and writes bench/RESULTS.md.
 
     python bench/run.py                 # every case, full sizes (about 10 minutes on 2 cores)
     python bench/run.py B1 B4           # some cases
     python bench/run.py --quick         # small sizes: checks the cases run and agree (seconds)
 
 Each timed case is the median of ``--repeats`` (default 3) runs, the competitors interleaved in
-the same process on the same data.  Memory cases (B5, B7) and start-up cases (B6) run in fresh
+the same process on the same data.  Memory cases (B5, B7) and start-up (B11) run in fresh
 processes.  Timing lives here, not in the test suite; tests/test_bench.py runs the quick sizes
 and checks that every case agrees with its competitor.
 """
@@ -33,9 +33,9 @@ ROOT = HERE.parent
 sys.path.insert(0, str(ROOT / "tests"))  # the networkx model the tests use
 
 FULL = {"B1": 2000, "B2": 28, "B3": (250, 1000), "B4": 1000, "B5": 1000, "B7": (4000, 2000), "B8": 500,
-        "B9": (200, 50, 400), "B10": 500, "B11": (16, 8, 40), "B12": (200, 50, (200, 400, 800))}
+        "B9": (200, 50, 400), "B10": 500, "B11": True, "B9b": (16, 8, 40), "B9c": (200, 50, (200, 400, 800))}
 QUICK = {"B1": 200, "B2": 8, "B3": (20, 40), "B4": 60, "B5": 60, "B7": (200, 60), "B8": 40, "B9": (30, 6, 60),
-         "B10": 40, "B11": (8, 3, 16), "B12": (30, 6, (30, 60))}
+         "B10": 40, "B11": False, "B9b": (8, 3, 16), "B9c": (30, 6, (30, 60))}
 #: the time cases' team (DESIGN section 5.2): a 3-robot wedge turning by quarter turns
 TIME_SETTINGS = dict(formation="wedge", robots=3, rotation_step=90, start="bottom", goal="top")
 B2_SETTINGS = dict(formation="wedge", robots=5, rotation_step=45, model="continuous", team="tspr", path="pts",
@@ -182,24 +182,61 @@ def b5(n: int, repeats: int) -> dict:
                        f"weights {out['stats']['weights_dtype']}")
 
 
-def b6(_n, repeats: int) -> dict:
-    """Wall time of a `sraf plan` process on a 20x20 map: first-ever compile, then cached."""
+def _wall(cmd: list, env: dict) -> tuple[float, subprocess.CompletedProcess]:
+    t, proc = timed(lambda: subprocess.run(cmd, capture_output=True, text=True, env=env))
+    if proc.returncode != 0:
+        raise RuntimeError(proc.stderr)
+    return t, proc
+
+
+def b11(full, repeats: int) -> dict:
+    """Start-up: the first `sraf demo` after install (empty numba cache), then warm `sraf plan` on a 20x20 map.
+
+    Warm is the min of ``repeats`` (at least 3) fresh processes with this plan's kernels cached:
+    start-up has no competitor, and the min is the run least disturbed by the rest of the machine.
+    "After install" means every module compiled to bytecode, as pip does: sraf's package is
+    compiled first (its ``__pycache__`` is ignored by git).  A checkout run with
+    PYTHONDONTWRITEBYTECODE=1 (as here) recompiles sraf's sources in every process instead; the
+    warm plan is also timed that way, before the bytecode exists.  ``full`` false (the quick
+    sizes) only checks the warm plan, in this environment and with its numba cache.
+    """
+    sraf_cli = [sys.executable, "-m", "sraf.cli"]
+    runs = max(3, repeats)
     with tempfile.TemporaryDirectory() as tmp:
-        path = Path(tmp) / "map.csv"
+        tmp = Path(tmp)
+        path = tmp / "map.csv"
         np.savetxt(path, sraf.paper_environment(1).harm, delimiter=",")
-        env = dict(os.environ, NUMBA_CACHE_DIR=str(Path(tmp) / "numba-cache"))
-        cmd = [sys.executable, "-m", "sraf.cli", "plan", "--map", str(path), "--json"]
-        times = []
-        for _ in range(repeats + 1):
-            t, proc = timed(lambda: subprocess.run(cmd, capture_output=True, text=True, env=env))
-            if proc.returncode != 0:
-                raise RuntimeError(proc.stderr)
-            times.append(t)
-    first, cached = times[0], statistics.median(times[1:])
-    objective = json.loads(proc.stdout)["objective"]
-    return dict(case="B6", what="`sraf plan` process, 20x20 map", sraf_s=cached, other_s=first, ratio=None,
-                target="cached <= 2 s wall", ok=cached <= 2.0, agree=0 < objective <= 1,
-                detail=f"cached {cached:.2f} s; first-ever (compiling) {first:.2f} s")
+        plan_cmd = sraf_cli + ["plan", "--map", str(path), "--json"]
+        # one numba cache for the warm plans, another (left empty) for the cold demo
+        env = dict(os.environ, MPLBACKEND="Agg", **({"NUMBA_CACHE_DIR": str(tmp / "plan-cache")} if full else {}))
+        _wall(plan_cmd, env)  # fills the cache with this plan's kernels
+        as_env = min(_wall(plan_cmd, env)[0] for _ in range(runs))
+        warm = cold = None
+        if full:
+            env.pop("PYTHONDONTWRITEBYTECODE", None)
+            subprocess.run([sys.executable, "-m", "compileall", "-q", str(Path(sraf.__file__).parent)], env=env,
+                           check=True, capture_output=True)
+            cold, demo = _wall(sraf_cli + ["demo", "--quiet"], dict(env, NUMBA_CACHE_DIR=str(tmp / "demo-cache")))
+            warm = min(_wall(plan_cmd, env)[0] for _ in range(runs))
+            # where the time goes: numpy and numba, then sraf's CLI on top of them (in-process clocks)
+            probe = "import time; t = time.perf_counter(); import {}; print(time.perf_counter() - t)"
+            imports = {mod: min(float(_wall([sys.executable, "-c", probe.format(mod)], env)[1].stdout)
+                                for _ in range(runs)) for mod in ("numpy, numba", "sraf.cli.plan")}
+        _, proc = _wall(plan_cmd, env)
+    result = json.loads(proc.stdout)
+    expected = sraf.plan(sraf.paper_environment(1).harm)
+    agree = (result["log_objective"] == expected.log_objective and (not full or "sraf demo:" in demo.stdout)
+             and [tuple(p) for p in result["poses"]] == [tuple(int(v) for v in p) for p in expected.poses])
+    detail = f"warm plan, this environment (bytecode {'not ' * bool(os.environ.get('PYTHONDONTWRITEBYTECODE'))}" \
+             f"written): min of {runs} {as_env:.2f} s"
+    if full:
+        detail = (f"cold demo {cold:.2f} s; warm plan after install min of {runs} {warm:.2f} s, of which import "
+                  f"numpy + numba {imports['numpy, numba']:.2f} s, import sraf.cli.plan (numpy, numba and sraf) "
+                  f"{imports['sraf.cli.plan']:.2f} s, plan {result['stats']['seconds_total']:.2f} s (numba's first "
+                  f"kernel load: its registries and scipy.linalg, included); {detail}")
+    return dict(case="B11", what="start-up: first `sraf demo` (empty numba cache); warm `sraf plan`, 20x20 map",
+                sraf_s=warm if full else as_env, other_s=cold, ratio=None, target="warm <= 1.0 s wall",
+                ok=agree and (warm if full else as_env) <= 1.0, agree=agree, detail=detail)
 
 
 def b7(sizes: tuple[int, int], repeats: int) -> dict:
@@ -380,7 +417,7 @@ def _nx_time_expanded(stack: np.ndarray, horizon: int, kw: dict):
     return -nx.dijkstra_path_length(g, "S", "G", weight="weight")
 
 
-def b11(sizes: tuple[int, int, int], repeats: int) -> dict:
+def b9b(sizes: tuple[int, int, int], repeats: int) -> dict:
     """The time-expanded plan against networkx on the explicit (step, pose) graph (built from the tests' reference)."""
     import reference as R
 
@@ -396,13 +433,13 @@ def b11(sizes: tuple[int, int, int], repeats: int) -> dict:
     med, outs = interleaved({"sraf": lambda: sraf.plan(stack, **kw), "networkx": run_nx}, repeats)
     agree = bool(np.isclose(outs["sraf"].log_objective, outs["networkx"], rtol=1e-9))
     ratio = med["networkx"] / med["sraf"]
-    return dict(case="B11", what=f"{n}x{n} stack of {t} maps, horizon {horizon}, wedge-3 90deg vs networkx",
+    return dict(case="B9b", what=f"{n}x{n} stack of {t} maps, horizon {horizon}, wedge-3 90deg vs networkx",
                 sraf_s=med["sraf"], other_s=med["networkx"], ratio=ratio, target=">= 100x faster",
                 ok=agree and ratio >= 100, agree=agree,
                 detail=f"{(horizon + 1) * 4 * n * n:,} (step, pose) nodes in networkx")
 
 
-def b12(sizes: tuple[int, int, tuple], repeats: int) -> dict:
+def b9c(sizes: tuple[int, int, tuple], repeats: int) -> dict:
     """Growth with the horizon: the front over the B9 stack at each horizon (the plan does not depend on it)."""
     n, t, horizons = sizes
     stack = random_stack(n, t)
@@ -414,15 +451,15 @@ def b12(sizes: tuple[int, int, tuple], repeats: int) -> dict:
     # a longer horizon can only keep or improve the best point
     agree = all(best[b] >= best[a] - 1e-9 * abs(best[a]) for a, b in zip(horizons, horizons[1:]))
     ratio = secs[horizons[-1]] / secs[horizons[0]]
-    return dict(case="B12", what=f"front over the B9 stack, horizon {horizons[0]} -> {horizons[-1]}",
+    return dict(case="B9c", what=f"front over the B9 stack, horizon {horizons[0]} -> {horizons[-1]}",
                 sraf_s=secs[horizons[-1]], other_s=secs[horizons[0]], ratio=ratio,
                 target=f"time ratio <= {horizons[-1] / horizons[0]:g} (linear)", ok=agree and
                 ratio <= horizons[-1] / horizons[0], agree=agree,
                 detail=", ".join(f"N={h}: {secs[h]:.2f} s" for h in horizons))
 
 
-CASES = {"B1": b1, "B2": b2, "B3": b3, "B4": b4, "B5": b5, "B6": b6, "B7": b7, "B8": b8, "B9": b9, "B10": b10,
-         "B11": b11, "B12": b12}
+CASES = {"B1": b1, "B2": b2, "B3": b3, "B4": b4, "B5": b5, "B7": b7, "B8": b8, "B9": b9, "B9b": b9b,
+         "B9c": b9c, "B10": b10, "B11": b11}
 
 
 def machine() -> dict:
@@ -454,7 +491,7 @@ def table(rows: list[dict]) -> str:
 
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("cases", nargs="*", default=list(CASES), help="B1 ... B8 (default all)")
+    ap.add_argument("cases", nargs="*", default=list(CASES), help="B1 ... B11 (default all)")
     ap.add_argument("--quick", action="store_true", help="small sizes, no RESULTS.md")
     ap.add_argument("--repeats", type=int, default=3)
     ap.add_argument("--out", type=Path, default=HERE / "RESULTS.md")
