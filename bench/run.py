@@ -64,16 +64,24 @@ def interleaved(fns: dict, repeats: int) -> tuple[dict, dict]:
     return {k: statistics.median(v) for k, v in times.items()}, outs
 
 
-def b1(n: int, repeats: int) -> dict:
-    """One robot, one layer, discrete, tspr + pts, 8-connected: sraf.plan vs scikit-image MCP."""
+def b1(n: int, repeats: int, zeros: int = 0) -> dict:
+    """One robot, one layer, discrete, tspr + pts, 8-connected: sraf.plan vs scikit-image MCP.
+
+    ``zeros`` harm-free cells (seeded) make moves free, so sraf ranks equally safe paths by
+    travel (the tie-breaking search); the plain map is then timed too, for the tie-break's cost.
+    """
     from skimage.graph import MCP
 
     harm = random_harm(n)
+    plain = harm
+    if zeros:
+        harm = harm.copy()
+        harm.flat[np.random.default_rng(1).choice(harm.size, zeros, replace=False)] = 0.0
     cost = -np.log1p(-harm)
     start, goal = (n - 1, 0), (0, n - 1)
 
-    def run_sraf():
-        return sraf.plan(harm, [(0, 0)], start=start, goal=goal, connectivity=8)
+    def run_sraf(h=harm):
+        return sraf.plan(h, [(0, 0)], start=start, goal=goal, connectivity=8)
 
     def run_mcp():
         m = MCP(cost, fully_connected=True)
@@ -81,13 +89,27 @@ def b1(n: int, repeats: int) -> dict:
         return costs[goal], m.traceback(goal)
 
     sraf.plan(harm[:8, :8], [(0, 0)])  # load the compiled kernel outside the timing
-    med, outs = interleaved({"sraf": run_sraf, "skimage MCP": run_mcp}, repeats)
+    sraf.plan(harm[:8, :8] * 0.0, [(0, 0)])  # and the tie-breaking one
+    fns = {"sraf": run_sraf, "skimage MCP": run_mcp}
+    if zeros:
+        fns["sraf plain"] = lambda: run_sraf(plain)
+    med, outs = interleaved(fns, repeats)
     res, (mcp_cost, _) = outs["sraf"], outs["skimage MCP"]
     agree = bool(np.isclose(-res.log_objective, mcp_cost, rtol=1e-9))  # both count the start cell
-    return dict(case="B1", what=f"{n}x{n} 1 robot discrete vs skimage MCP", sraf_s=med["sraf"],
-                other_s=med["skimage MCP"], ratio=med["skimage MCP"] / med["sraf"], target="sraf >= 2x faster",
-                ok=agree and med["skimage MCP"] / med["sraf"] >= 2, agree=agree,
-                detail=f"-ln objective {-res.log_objective:.6f} vs MCP {mcp_cost:.6f}")
+    ratio = med["skimage MCP"] / med["sraf"]
+    detail = f"-ln objective {-res.log_objective:.6f} vs MCP {mcp_cost:.6f}"
+    if zeros:
+        detail += (f"; {zeros} harm-free cells: tie-breaking search {med['sraf']:.3g} s vs {med['sraf plain']:.3g} s "
+                   f"on the map without them ({med['sraf'] / med['sraf plain']:.2f}x)")
+    return dict(case="B1z" if zeros else "B1",
+                what=f"{n}x{n} 1 robot discrete vs skimage MCP" + (f", {zeros} harm-free cells" if zeros else ""),
+                sraf_s=med["sraf"], other_s=med["skimage MCP"], ratio=ratio, target="sraf >= 2x faster",
+                ok=agree and ratio >= 2, agree=agree, detail=detail)
+
+
+def b1z(n: int, repeats: int) -> dict:
+    """B1 with 375 harm-free cells (0.01% of 2000x2000): the least-travel tie-break's cost."""
+    return b1(n, repeats, zeros=max(1, round(375 * n * n / 2000**2)))
 
 
 def b2(n: int, repeats: int) -> dict:
@@ -124,17 +146,32 @@ def b2(n: int, repeats: int) -> dict:
 
 
 def b3(sizes: tuple[int, int], repeats: int) -> dict:
-    """Scaling: the B2 settings at 4x the side (16x the poses)."""
+    """Scaling: the B2 settings at 4x the side (16x the poses), the minimum of ``repeats`` runs on each side.
+
+    Both sides are warmed first (compiling, page faults of a first large allocation), then run
+    alternately; the minimum is the machine's best (a median lets one slow run of a shared
+    machine decide).  Weights and search are reported apart, the search per settled pose.
+    """
     small, large = sizes
     hs, hl = random_harm(small, 3), random_harm(large, 3)
-    sraf.plan(hs[:10, :10], **B2_SETTINGS)
-    med, outs = interleaved({"small": lambda: sraf.plan(hs, **B2_SETTINGS),
-                             "large": lambda: sraf.plan(hl, **B2_SETTINGS)}, repeats)
-    ratio = med["large"] / med["small"]
-    st = outs["large"].stats
-    return dict(case="B3", what=f"B2 settings {large}x{large} vs {small}x{small}", sraf_s=med["large"],
-                other_s=med["small"], ratio=ratio, target="time ratio <= 20", ok=ratio <= 20, agree=True,
-                detail=f"{st['poses']:,} poses, weights {st['seconds_weights']:.1f} s + search {st['seconds_search']:.1f} s")
+    sraf.plan(hs, **B2_SETTINGS)
+    sraf.plan(hl, **B2_SETTINGS)
+    runs = {"small": [], "large": []}
+    for _ in range(repeats):
+        for side, h in (("small", hs), ("large", hl)):
+            runs[side].append(timed(lambda h=h: sraf.plan(h, **B2_SETTINGS)))
+    best = {k: min(v, key=lambda x: x[0]) for k, v in runs.items()}
+    ratio = best["large"][0] / best["small"][0]
+
+    def side(k):
+        st = best[k][1].stats
+        return (f"{st['poses']:,} poses, weights {st['seconds_weights']:.3g} s + search {st['seconds_search']:.3g} s, "
+                f"{st['seconds_search'] / max(st['settled'], 1) * 1e9:.0f} ns per settled pose ({st['settled']:,})")
+
+    agree = all(np.isclose(r[1].log_objective, v[0][1].log_objective, rtol=0, atol=0) for v in runs.values() for r in v)
+    return dict(case="B3", what=f"B2 settings {large}x{large} vs {small}x{small} (min of {repeats})",
+                sraf_s=best["large"][0], other_s=best["small"][0], ratio=ratio, target="time ratio <= 18", ok=ratio <= 18,
+                agree=bool(agree), detail=f"{side('large')}; {small}x{small}: {side('small')}")
 
 
 def b4(n: int, repeats: int) -> dict:
@@ -423,6 +460,9 @@ def b12(sizes: tuple[int, int, tuple], repeats: int) -> dict:
 
 CASES = {"B1": b1, "B2": b2, "B3": b3, "B4": b4, "B5": b5, "B6": b6, "B7": b7, "B8": b8, "B9": b9, "B10": b10,
          "B11": b11, "B12": b12}
+# B1 with a few harm-free cells (kept apart from the table above: its own sizes are B1's)
+CASES["B1z"] = b1z
+FULL["B1z"], QUICK["B1z"] = FULL["B1"], QUICK["B1"]
 
 
 def machine() -> dict:
