@@ -285,8 +285,17 @@ def search_nodes(node_cost, flags, mv_dst, mv_dr, mv_dc, layer_start, H, W, src_
     # a diagonal one), so equal-cost improvements are pushed again and stale entries skipped.
     # A settled node's travel is set to -inf: no equal-cost relabel can pass it (a node settled
     # before its neighbour carries no more travel), and its stale entries are skipped.
+    # Ties are rare (moves of cost exactly 0), so the main heap stays the plain one, ordered by
+    # cost alone, and only the nodes of the cost level being settled -- all entries whose key
+    # equals the popped one -- go through a second heap ordered by travel (`tks`, `tvs`, `m`
+    # entries, each carrying its travel when pushed).  A level of one node, nearly every level
+    # on a map with a few harm-free cells, skips that heap: one comparison with the main heap's
+    # root.  That pops in (cost, travel) order, as a heap of (cost, travel) keys would, at the
+    # plain heap's speed (measured on bench B1z: a heap of (cost, travel) entries cost 2x).
     tie = walked is not None
-    wks = np.empty(1 << 12 if tie else 1, np.float64)
+    tks = np.empty(1 << 8 if tie else 1, np.float64)
+    tvs = np.empty(1 << 8 if tie else 1, pred.dtype)
+    m = 0
     dist = np.empty(flags.shape[0] if tie else 1, np.float64)
     wu = 0.0
     n = 0
@@ -296,27 +305,48 @@ def search_nodes(node_cost, flags, mv_dst, mv_dr, mv_dc, layer_start, H, W, src_
         if d <= threshold and not flags[v] & seen_bit:
             flags[v] |= seen_bit
             pred[v] = -1
+            if walked is not None:
+                dist[v] = d  # travel 0: `walked` comes zeroed
             if n == keys.shape[0]:
                 keys, vals = _grow(keys), _grow(vals)
-                if walked is not None:
-                    wks = _grow(wks)
-            if walked is None:
-                _push(keys, vals, n, d, v)
-            else:
-                dist[v] = d
-                _push_tie(keys, wks, vals, n, d, 0.0, v)
+            _push(keys, vals, n, d, v)
             n += 1
     settled = 0
-    while n > 0:
-        d = keys[0]
-        u = vals[0]
+    d = 0.0
+    while n > 0 or m > 0:
         if walked is None:
+            d = keys[0]
+            u = vals[0]
             _pop(keys, vals, n)
             n -= 1
-        else:
-            wk = wks[0]
-            _pop_tie(keys, wks, vals, n)
+        elif m == 0:
+            # a new cost level: settle a lone node at once, or queue the level by travel
+            d = keys[0]
+            u = vals[0]
+            _pop(keys, vals, n)
             n -= 1
+            if n > 0 and keys[0] == d:
+                while True:
+                    if walked[u] != -np.inf:  # not settled (a duplicate entry of a relabelled node)
+                        if m == tks.shape[0]:
+                            tks, tvs = _grow(tks), _grow(tvs)
+                        _push(tks, tvs, m, walked[u], u)
+                        m += 1
+                    if n == 0 or keys[0] != d:
+                        break
+                    u = vals[0]
+                    _pop(keys, vals, n)
+                    n -= 1
+                continue
+            wu = walked[u]
+            if wu == -np.inf:
+                continue  # settled already
+            walked[u] = -np.inf
+        else:
+            wk = tks[0]
+            u = tvs[0]
+            _pop(tks, tvs, m)
+            m -= 1
             if wk > walked[u]:
                 continue  # stale: pushed again with less travel, or settled already
             wu = wk
@@ -349,15 +379,17 @@ def search_nodes(node_cost, flags, mv_dst, mv_dr, mv_dc, layer_start, H, W, src_
                 if walked is not None:
                     dist[v] = nd
             pred[v] = u
+            if walked is not None:
+                walked[v] = wu + travel[k]
+                if nd == d:  # the level being settled: ordered by travel
+                    if m == tks.shape[0]:
+                        tks, tvs = _grow(tks), _grow(tvs)
+                    _push(tks, tvs, m, walked[v], v)
+                    m += 1
+                    continue
             if n == keys.shape[0]:
                 keys, vals = _grow(keys), _grow(vals)
-                if walked is not None:
-                    wks = _grow(wks)
-            if walked is None:
-                _push(keys, vals, n, nd, v)
-            else:
-                walked[v] = wu + travel[k]
-                _push_tie(keys, wks, vals, n, nd, walked[v], v)
+            _push(keys, vals, n, nd, v)
             n += 1
     return -1, np.inf, settled
 
