@@ -173,3 +173,30 @@ def test_continuous_plans_travel_least_among_equally_safe_paths(seed, connectivi
     travel = sum(math.dist(a[0], b[0]) for a, b in zip(res.cells[:-1], res.cells[1:]))
     assert -res.log_objective == pytest.approx(ref[0] * math.log(2), abs=1e-12)
     assert travel == pytest.approx(ref[1], abs=1e-9)
+
+
+# A few harm-free cells among harmful ones: most cost levels hold one node and some hold many
+# (equal counts by other routes, runs of free cells), so the search's lone-node levels and its
+# levels ordered by travel both occur, with nodes relabelled by less travel within a level.
+# One robot and harm 1/2 only: every path's -ln value is ln 2 added ``count`` times, the same
+# float for the same count whatever the order (several robots' poses cost ln 2 or 2 ln 2, and
+# sums of both in different orders differ in the last bit: not equally safe to the planner).
+@pytest.mark.parametrize("connectivity", [4, 8])
+@pytest.mark.parametrize("seed", range(60))
+def test_discrete_travel_least_with_a_few_free_cells(seed, connectivity):
+    rng = np.random.default_rng(2000 + seed)
+    h, w = int(rng.integers(6, 17)), int(rng.integers(6, 17))
+    harm = np.where(rng.random((h, w)) < 0.1, 0.0, 0.5)
+    obstacles = rng.random((h, w)) < 0.08
+    ref = reference(harm, obstacles, [(0, 0)], connectivity)
+    if not isinstance(ref, tuple):
+        with pytest.raises(ref):
+            sraf.plan(harm, [(0, 0)], obstacles=obstacles, connectivity=connectivity)
+        return
+    res = sraf.plan(harm, [(0, 0)], obstacles=obstacles, connectivity=connectivity)
+    assert res.stats["settled"] > 0
+    count = sum(int(harm[r, c] > 0) for step in res.cells for r, c in step)
+    travel = sum(math.dist(s0[0], s1[0]) for s0, s1 in zip(res.cells[:-1], res.cells[1:]))
+    assert count == ref[0]
+    assert travel == pytest.approx(ref[1], abs=1e-9)
+    assert -res.log_objective == pytest.approx(count * math.log(2), abs=1e-9)
