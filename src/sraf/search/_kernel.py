@@ -75,7 +75,8 @@ def _pop(keys, vals, n):
 # happen where moves cost exactly 0 and the tie test costs 10-40% of the search's speed,
 # so the planner passes ``walked=None`` when no move is free and the kernels, branching on
 # that argument (numba prunes ``is None`` branches on a function's own arguments), then
-# use the plain heap above.
+# use the plain heap above.  (search_nodes keeps the plain heap and orders only the nodes of
+# one cost level by travel: see there.)
 @njit(cache=True, nogil=True, inline="always", error_model="numpy")
 def _push_tie(keys, wks, vals, n, key, wk, val):
     i = n
