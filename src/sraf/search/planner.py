@@ -444,9 +444,6 @@ def run_plan(tmap: ThreatMap, settings: PlanSettings) -> PlanResult:
     t_search = time.perf_counter()
 
     ev = evaluate_poses(lat, harm, poses_internal, team=settings.team, path=settings.path, model=settings.model)
-    cells = ev["cells"]
-    rows = ev["step_log_survival"]
-    rows.setflags(write=False)
     stats = {
         "poses": int(lat.n_poses), "valid_poses": int(lat.valid.sum()), "moves_per_pose": len(lat.moves) // lat.n_layers,
         "settled": int(settled), "weights_dtype": np.dtype(weights.dtype).name,
@@ -455,24 +452,35 @@ def run_plan(tmap: ThreatMap, settings: PlanSettings) -> PlanResult:
         "seconds_total": round(time.perf_counter() - t0 - compile_weights.seconds - compile_search.seconds, 6),
         "seconds_compile": round(compile_weights.seconds + compile_search.seconds, 6),
     }
+    return result_from(ev, lat, poses_internal, settings, stats,
+                       settings=settings.to_dict() | {"map": tmap.name, "map_shape": list(tmap.shape)},
+                       threat_map=tmap, threats=tmap.threats)
+
+
+def result_from(ev: dict, lat: Lattice, poses_internal, plan_settings: PlanSettings, stats: dict, **more) -> PlanResult:
+    """The :class:`PlanResult` of a path re-evaluated from its poses (``ev``: :func:`path_values`' dict).
+
+    ``more`` are the fields that depend on the map (its settings entry, the map itself, its threats,
+    over a stack the map of each step).
+    """
+    rows = ev["step_log_survival"]
+    rows.setflags(write=False)
     return PlanResult(
         objective=math.exp(ev["log_objective"]),
         log_objective=ev["log_objective"],
         pts_value=math.exp(ev["log_pts_value"]),
         log_pts_value=ev["log_pts_value"],
         poses=tuple((lat.rotation[l], r, c) for l, r, c in poses_internal),
-        cells=tuple(tuple((int(r), int(c)) for r, c in step) for step in cells),
+        cells=tuple(tuple((int(r), int(c)) for r, c in step) for step in ev["cells"]),
         team_survival=math.exp(ev["log_team_survival"]),
         log_team_survival=ev["log_team_survival"],
         robot_survival=tuple(math.exp(float(x)) for x in ev["log_robot_survival"]),
-        formation=settings.formation,
-        settings=settings.to_dict() | {"map": tmap.name, "map_shape": list(tmap.shape)},
+        formation=plan_settings.formation,
         stats=stats,
         step_log_survival=rows,
-        threat_map=tmap,
-        threats=tmap.threats,
         shapes=tuple(lat.shape_of[l] for l, _, _ in poses_internal),
-        library=settings.reshape,
+        library=plan_settings.reshape,
+        **more,
     )
 
 

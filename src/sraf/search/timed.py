@@ -29,7 +29,7 @@ from ..numbers import json_float
 from ..settings import PlanSettings, parse_end
 from . import compiling
 from ._timekernel import SOURCE, WAIT, search_time, steps_to_goal, sweep_time
-from .planner import PlanResult, _goal_mask, _interruptible, _no_path_reason, _start_nodes, path_values
+from .planner import PlanResult, _goal_mask, _interruptible, _no_path_reason, _start_nodes, path_values, result_from
 
 __all__ = ["run_timed", "evaluate_timed", "step_weights", "stack_step_log_survival", "front", "run_front", "Front",
            "FrontPoint", "TimeWeights"]
@@ -324,29 +324,14 @@ def _result(pb: _Problem, poses_internal, stats: dict, horizon: int | None) -> P
     s, lat, stack = pb.settings, pb.lat, pb.stack
     ev = evaluate_timed(lat, stack, poses_internal, team=s.team, path=s.path, model=s.model, after=s.after,
                         wait=pb.wait, shielding=s.shielding, vulnerability=s.vulnerability)
-    rows = ev["step_log_survival"]
-    rows.setflags(write=False)
-    return PlanResult(
-        objective=math.exp(ev["log_objective"]),
-        log_objective=ev["log_objective"],
-        pts_value=math.exp(ev["log_pts_value"]),
-        log_pts_value=ev["log_pts_value"],
-        poses=tuple((lat.rotation[l], r, c) for l, r, c in poses_internal),
-        cells=tuple(tuple((int(r), int(c)) for r, c in step) for step in ev["cells"]),
-        team_survival=math.exp(ev["log_team_survival"]),
-        log_team_survival=ev["log_team_survival"],
-        robot_survival=tuple(math.exp(float(x)) for x in ev["log_robot_survival"]),
-        formation=s.formation,
+    return result_from(
+        ev, lat, poses_internal, s, stats,
         settings=s.to_dict() | {"map": stack.name, "map_shape": list(stack.shape), "maps": stack.steps,
                                 "wait": pb.wait},
-        stats=stats,
-        step_log_survival=rows,
         map_steps=tuple(int(x) for x in map_steps(len(poses_internal), stack.steps, s.after)),
         threat_map=stack,
         # sources that stand still are drawn where they stand; patrolling ones move with the map of each step
         threats=stack.first.threats if all(m.threats == stack.first.threats for m in stack.maps) else (),
-        shapes=tuple(lat.shape_of[l] for l, _, _ in poses_internal),
-        library=s.reshape,
     )
 
 
