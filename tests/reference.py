@@ -37,6 +37,14 @@ MODELS = ("discrete", "continuous")
 # ---------------------------------------------------------------------------
 
 
+def assert_log_close(got: float, want: float, what: str = "", tol: float = 1e-9):
+    """A planner's log value against the reference's: equal infinities, else within ``tol`` relative (at least 1)."""
+    if want == NEG_INF or got == NEG_INF:
+        assert got == want, f"{what}: got {got}, want {want}"
+        return
+    assert abs(got - want) <= tol * max(1.0, abs(want)), f"{what}: got {got!r}, want {want!r}"
+
+
 def builtin_offsets(name: str, k: int, spacing: int = 1) -> tuple:
     """Offsets of a built-in formation (DESIGN.md table), spacing applied."""
     if name == "column":

@@ -22,6 +22,7 @@ import pytest
 
 import reference as R
 import sraf
+from reference import assert_log_close
 
 SQ2 = math.sqrt(2.0)
 NEG_INF = float("-inf")
@@ -35,12 +36,6 @@ NEG_INF = float("-inf")
 def ln(x: float) -> float:
     return math.log(x) if x > 0 else NEG_INF
 
-
-def assert_log_close(got: float, want: float, what: str = "", tol: float = 1e-9):
-    if want == NEG_INF or got == NEG_INF:
-        assert got == want, f"{what}: got {got}, want {want}"
-        return
-    assert abs(got - want) <= tol * max(1.0, abs(want)), f"{what}: got {got!r}, want {want!r}"
 
 
 def seed_of(text: str) -> int:

@@ -19,16 +19,11 @@ from hypothesis import strategies as st
 
 import reference as R
 import sraf
+from reference import assert_log_close
 from sraf.errors import SettingsError
 
 NEG_INF = float("-inf")
 
-
-def assert_log_close(got, want, what="", tol=1e-9):
-    if want == NEG_INF or got == NEG_INF:
-        assert got == want, f"{what}: got {got}, want {want}"
-        return
-    assert abs(got - want) <= tol * max(1.0, abs(want)), f"{what}: got {got!r}, want {want!r}"
 
 
 def ref_poses(res):

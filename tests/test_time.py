@@ -19,17 +19,12 @@ import pytest
 import reference as R
 import reference_time as RT
 import sraf
+from reference import assert_log_close
 from sraf.model.timeline import MapStack, Patrol, as_map_stack, map_steps, patrol_stack
 
 NEG_INF = float("-inf")
 EXAMPLES = Path(__file__).resolve().parent.parent / "examples"
 
-
-def assert_log_close(got, want, what="", tol=1e-9):
-    if want == NEG_INF or got == NEG_INF:
-        assert got == want, f"{what}: got {got}, want {want}"
-        return
-    assert abs(got - want) <= tol * max(1.0, abs(want)), f"{what}: got {got!r}, want {want!r}"
 
 
 def ln(x):
