@@ -1,4 +1,4 @@
-"""sraf benchmarks B1-B11 (with B9b, B9c), side by side in one run; prints a table and writes bench/RESULTS.md.
+"""sraf benchmarks B1-B11 (with B1b, B1z, B9b, B9c), side by side in one run; prints a table and writes bench/RESULTS.md.
 
     python bench/run.py                 # every case, full sizes (about 10 minutes on 2 cores)
     python bench/run.py B1 B4           # some cases
@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import argparse
 import datetime
+import importlib.metadata
 import json
 import os
 import platform
@@ -105,6 +106,42 @@ def b1(n: int, repeats: int, zeros: int = 0) -> dict:
                 what=f"{n}x{n} 1 robot discrete vs skimage MCP" + (f", {zeros} harm-free cells" if zeros else ""),
                 sraf_s=med["sraf"], other_s=med["skimage MCP"], ratio=ratio, target="sraf >= 2x faster",
                 ok=agree and ratio >= 2, agree=agree, detail=detail)
+
+
+def b1b(n: int, repeats: int) -> dict:
+    """B1's grid against pyastar2d (goal-directed C++ A*), which needs every cost >= 1: harm in [0.64, 0.99).
+
+    pyastar2d reads float32 weights and sums the cells it enters, the start excluded; sraf's
+    discrete model counts the start pose too, so its ``-ln`` objective is pyastar2d's path cost
+    plus the start cell's.  Both paths are re-evaluated here in float64 from their cells.
+    """
+    import pyastar2d
+
+    harm = np.random.default_rng(0).uniform(0.64, 0.99, (n, n))
+    cost = -np.log1p(-harm)
+    weights = cost.astype(np.float32)
+    start, goal = (n - 1, 0), (0, n - 1)
+
+    def run_sraf():
+        return sraf.plan(harm, [(0, 0)], start=start, goal=goal, connectivity=8)
+
+    def run_astar():
+        return pyastar2d.astar_path(weights, start, goal, allow_diagonal=True)
+
+    sraf.plan(harm[:8, :8], [(0, 0)])
+    run_astar()
+    med, outs = interleaved({"sraf": run_sraf, "pyastar2d": run_astar}, repeats)
+    res, path = outs["sraf"], outs["pyastar2d"]
+    theirs = float(cost[path[:, 0], path[:, 1]].sum())  # float64, start cell included as sraf counts it
+    # pyastar2d optimises float32 weights, so its path may differ from the float64 optimum by
+    # their rounding (a few 1e-7 relative): sraf's may not be worse
+    agree = bool(-res.log_objective <= theirs * (1 + 1e-9)) and bool(np.isclose(-res.log_objective, theirs, rtol=1e-5))
+    ratio = med["pyastar2d"] / med["sraf"]
+    return dict(case="B1b", what=f"{n}x{n} 1 robot discrete, costs -ln s in [1.02, 4.6], vs pyastar2d A*",
+                sraf_s=med["sraf"], other_s=med["pyastar2d"], ratio=ratio, target="sraf faster, same optimum",
+                ok=agree and ratio > 1, agree=agree,
+                detail=f"-ln objective {-res.log_objective:.6f} vs pyastar2d's path {theirs:.6f}; "
+                       f"sraf settled {res.stats['settled']:,} poses, search {res.stats['seconds_search']:.3g} s")
 
 
 def b1z(n: int, repeats: int) -> dict:
@@ -495,10 +532,11 @@ def b9c(sizes: tuple[int, int, tuple], repeats: int) -> dict:
                 detail=", ".join(f"N={h}: {secs[h]:.2f} s" for h in horizons))
 
 
-CASES = {"B1": b1, "B1z": b1z, "B2": b2, "B3": b3, "B4": b4, "B5": b5, "B7": b7, "B8": b8, "B9": b9, "B9b": b9b,
+CASES = {"B1": b1, "B1b": b1b, "B1z": b1z, "B2": b2, "B3": b3, "B4": b4, "B5": b5, "B7": b7, "B8": b8, "B9": b9, "B9b": b9b,
          "B9c": b9c, "B10": b10, "B11": b11}
 # B1 with a few harm-free cells: B1's sizes
 FULL["B1z"], QUICK["B1z"] = FULL["B1"], QUICK["B1"]
+FULL["B1b"], QUICK["B1b"] = FULL["B1"], QUICK["B1"]
 
 
 def machine() -> dict:
@@ -508,10 +546,10 @@ def machine() -> dict:
                 if line.startswith("model name")), platform.processor()) if Path("/proc/cpuinfo").exists() else ""
     versions = {"python": platform.python_version(), "sraf": sraf.__version__, "numpy": np.__version__,
                 "numba": numba.__version__}
-    for mod in ("skimage", "networkx"):
+    for mod, dist in (("skimage", "scikit-image"), ("networkx", "networkx"), ("pyastar2d", "pyastar2d")):
         try:
-            versions[mod] = __import__(mod).__version__
-        except ImportError:
+            versions[mod] = importlib.metadata.version(dist)
+        except importlib.metadata.PackageNotFoundError:
             pass
     return {"date": datetime.date.today().isoformat(), "cpu": cpu, "cores": os.cpu_count(),
             "memory_gb": round(os.sysconf("SC_PAGE_SIZE") * os.sysconf("SC_PHYS_PAGES") / 2**30, 1), **versions}

@@ -84,13 +84,13 @@ class ThreatMap:
             raise MapError(f"{self.name}: harm must be a 2-D grid, got {harm.ndim} dimension(s)")
         if harm.size == 0:
             raise MapError(f"{self.name}: harm grid is empty")
-        bad = ~np.isfinite(harm)
-        if bad.any():
-            r, c = np.argwhere(bad)[0]
-            raise MapError(f"{self.name}: harm[{r}, {c}] is {harm[r, c]}; every value must be finite")
-        out = (harm < 0) | (harm > 1)
-        if out.any():
-            r, c = np.argwhere(out)[0]
+        lo, hi = harm.min(), harm.max()
+        if not (lo >= 0.0 and hi <= 1.0):  # NaN fails both: the first bad cell is looked for only then
+            bad = ~np.isfinite(harm)
+            if bad.any():
+                r, c = np.argwhere(bad)[0]
+                raise MapError(f"{self.name}: harm[{r}, {c}] is {harm[r, c]}; every value must be finite")
+            r, c = np.argwhere((harm < 0) | (harm > 1))[0]
             raise MapError(
                 f"{self.name}: harm[{r}, {c}] = {harm[r, c]:g} is outside [0, 1]; "
                 "harm values are probabilities"

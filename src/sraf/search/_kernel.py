@@ -16,9 +16,11 @@ traffic.  Compiled code is cached on disk (``cache=True``).
 from __future__ import annotations
 
 import numpy as np
-from numba import njit
+from llvmlite import ir
+from numba import njit, types
+from numba.extending import intrinsic
 
-__all__ = ["search_edges", "search_nodes", "search_nodes_costed", "CHECK_EVERY"]
+__all__ = ["search_edges", "search_nodes", "search_nodes_costed", "trace_nodes", "CHECK_EVERY"]
 
 #: The searches look at their stop flag when ``settled & CHECK_EVERY == 0``: every 16384 settled
 #: nodes, a few milliseconds (a settled node costs well under a microsecond).
@@ -26,7 +28,8 @@ CHECK_EVERY = (1 << 14) - 1
 
 
 # A 4-ary min-heap of (key, node) in two arrays: half the depth of a binary heap, and a
-# node's four children share a cache line.  Stale entries are skipped when popped.
+# node's four children share a cache line.  The searches order one cost level by travel with
+# it (see the queue below); the time searches have their own, with three keys.
 @njit(cache=True, nogil=True, inline="always", error_model="numpy")
 def _push(keys, vals, n, key, val):
     i = n
@@ -68,69 +71,6 @@ def _pop(keys, vals, n):
     vals[i] = val
 
 
-# The same heap with ties between equal keys broken by the robots' travel to the node when it
-# was pushed (``wks``, carried by the entry so that a later improvement of the node's travel
-# never breaks the heap order): among equally safe paths the one in which the robots travel
-# least wins, or a zero-harm region lets the plan wander and zigzag.  Ties only
-# happen where moves cost exactly 0 and the tie test costs 10-40% of the search's speed,
-# so the planner passes ``walked=None`` when no move is free and the kernels, branching on
-# that argument (numba prunes ``is None`` branches on a function's own arguments), then
-# use the plain heap above.  (search_nodes keeps the plain heap and orders only the nodes of
-# one cost level by travel: see there.)
-@njit(cache=True, nogil=True, inline="always", error_model="numpy")
-def _push_tie(keys, wks, vals, n, key, wk, val):
-    i = n
-    while i > 0:
-        p = (i - 1) >> 2
-        kp = keys[p]
-        if kp < key or (kp == key and wks[p] <= wk):
-            break
-        keys[i] = kp
-        wks[i] = wks[p]
-        vals[i] = vals[p]
-        i = p
-    keys[i] = key
-    wks[i] = wk
-    vals[i] = val
-
-
-@njit(cache=True, nogil=True, inline="always", error_model="numpy")
-def _pop_tie(keys, wks, vals, n):
-    n -= 1
-    key = keys[n]
-    wk = wks[n]
-    val = vals[n]
-    i = 0
-    while True:
-        ch = 4 * i + 1
-        if ch >= n:
-            break
-        best = ch
-        bk = keys[ch]
-        bw = wks[ch]
-        last = ch + 4 if ch + 4 <= n else n
-        for j in range(ch + 1, last):
-            kj = keys[j]
-            if kj < bk or (kj == bk and wks[j] < bw):
-                bk = kj
-                bw = wks[j]
-                best = j
-        if key < bk or (key == bk and wk <= bw):
-            break
-        keys[i] = bk
-        wks[i] = bw
-        vals[i] = vals[best]
-        i = best
-    keys[i] = key
-    wks[i] = wk
-    vals[i] = val
-
-
-# The two kernels below repeat their source set-up and heap calls on purpose.  Growing is
-# written out at each push: a helper returning the arrays costs reference counting on every
-# push (measured: the discrete search 40% slower); and the plain/tie heap choice must be a
-# branch on the kernel's own ``walked`` argument for numba to prune it (inside a shared
-# helper it cost 10%).
 @njit(cache=True, nogil=True, error_model="numpy")
 def _grow(a):
     b = np.empty(2 * a.shape[0], a.dtype)
@@ -138,6 +78,143 @@ def _grow(a):
     return b
 
 
+# The searches' priority queue: a radix heap (Ahuja, Mehlhorn, Orlin & Tarjan 1990) on the
+# bits of the float64 keys, which order non-negative floats as integers do.  A label-setting
+# search pops keys in non-decreasing order, so every key in the queue is >= ``last``, the
+# key of the latest refill; bucket ``b > 0`` holds the keys whose highest bit differing from
+# ``last`` is bit ``b - 1``, bucket 0 the keys equal to ``last``.  Pops come from bucket 0;
+# when it is empty the lowest non-empty bucket is emptied into the lower ones around its
+# minimum (every entry moves to a lower bucket, so at most 64 times).  Pops are in exact key
+# order, ties in a fixed order, and bucket 0 after a refill is one whole cost level: what the
+# least-travel tie-break orders by travel.  Measured on bench B1 (2000x2000, 4 M nodes
+# settled, each moved 7 times on average): the search 2x faster than with a 4-ary heap, whose
+# sift-downs mispredict a branch at every level.
+#
+# Bucket ``b`` is row ``b`` of ``bk`` (keys) and ``bv`` (nodes), with ``cnt[b]`` entries;
+# bucket 0 is read from ``cnt[_NB]`` on, oldest first, so that equal keys pop in the order they
+# were pushed, as from the 4-ary heap this queue replaced (of equally safe paths, the plans
+# stay the ones they were: on a uniform map the straight step before the diagonal).  The
+# kernels count the entries queued in a local (in the array, the search took 2x as long), and
+# keep a bit per non-empty bucket ``b > 0`` (``full``), so that a refill finds the lowest one
+# in one instruction (scanning ``cnt`` read 32 counts a pop on bench B1).
+# Rows are allocated uninitialised, so memory is only touched where a bucket has been that
+# full (measured: buckets as chunks of a shared pool, linked, made the search 5x slower).
+# A push that would overflow its row first doubles the rows (:func:`_rq_grow`, by the caller:
+# growing inside a helper returns arrays, which costs reference counting on every push); a
+# refill cannot overflow, since the buckets below the one it empties are empty.
+_NB = 65
+
+
+@intrinsic
+def _clz(typingctx, x):
+    """Leading zero bits of a uint64 (LLVM's ctlz)."""
+    def codegen(context, builder, signature, args):
+        return builder.ctlz(args[0], ir.Constant(ir.IntType(1), 0))
+    return types.uint64(types.uint64), codegen
+
+
+@intrinsic
+def _ctz(typingctx, x):
+    """Trailing zero bits of a non-zero uint64 (LLVM's cttz)."""
+    def codegen(context, builder, signature, args):
+        return builder.cttz(args[0], ir.Constant(ir.IntType(1), 1))
+    return types.uint64(types.uint64), codegen
+
+
+@intrinsic
+def _bits(typingctx, x):
+    """The bits of a float64 as a uint64 (a bit cast: no instruction)."""
+    def codegen(context, builder, signature, args):
+        return builder.bitcast(args[0], ir.IntType(64))
+    return types.uint64(types.float64), codegen
+
+
+@njit(cache=True, nogil=True, error_model="numpy")
+def _rq_new(like):
+    """An empty queue of nodes of ``like``'s dtype: ``(bk, bv, cnt)``."""
+    return np.empty((_NB, 256), np.float64), np.empty((_NB, 256), like.dtype), np.zeros(_NB + 1, np.int64)
+
+
+@njit(cache=True, nogil=True, error_model="numpy")
+def _rq_grow(bk, bv, cnt):
+    """The rows doubled, the entries kept (only those are copied: the rest is never touched)."""
+    nk = np.empty((_NB, 2 * bk.shape[1]), bk.dtype)
+    nv = np.empty((_NB, 2 * bk.shape[1]), bv.dtype)
+    for b in range(_NB):
+        nk[b, : cnt[b]] = bk[b, : cnt[b]]
+        nv[b, : cnt[b]] = bv[b, : cnt[b]]
+    return nk, nv
+
+
+@njit(cache=True, nogil=True, inline="always", error_model="numpy")
+def _rq_bucket(x, last):
+    """The bucket of key ``x >= last`` (a +0.0 key, never -0.0: its sign bit would sort it last)."""
+    y = _bits(x) ^ last
+    return 0 if y == 0 else 64 - np.int64(_clz(y))
+
+
+@njit(cache=True, nogil=True, inline="always", error_model="numpy")
+def _rq_put(bk, bv, cnt, full, b, x, v):
+    """Queue node ``v`` at key ``x`` in bucket ``b`` (which has room); returns ``full`` with the bucket's bit."""
+    c = cnt[b]
+    bk[b, c] = x
+    bv[b, c] = v
+    cnt[b] = c + 1
+    return full | (np.uint64(1) << np.uint64(b - 1)) if b > 0 else full
+
+
+@njit(cache=True, nogil=True, inline="always", error_model="numpy")
+def _rq_pop(bk, bv, cnt):
+    """Remove the oldest entry of bucket 0 (there is one): ``(key, node)``."""
+    c = cnt[_NB]
+    x = bk[0, c]
+    v = bv[0, c]
+    if c + 1 == cnt[0]:
+        cnt[0] = 0
+        cnt[_NB] = 0
+    else:
+        cnt[_NB] = c + 1
+    return x, v
+
+
+@njit(cache=True, nogil=True, inline="always", error_model="numpy")
+def _rq_refill(bk, bv, cnt, full):
+    """Refill the empty bucket 0 from the lowest non-empty bucket (entries are queued): ``(last, full)``."""
+    i = np.int64(_ctz(full)) + 1
+    full ^= np.uint64(1) << np.uint64(i - 1)
+    c = cnt[i]
+    m = bk[i, 0]
+    for j in range(1, c):
+        if bk[i, j] < m:
+            m = bk[i, j]
+    last = _bits(m)
+    cnt[i] = 0
+    for j in range(c):
+        x = bk[i, j]
+        y = _bits(x) ^ last
+        b = 0 if y == 0 else 64 - np.int64(_clz(y))
+        e = cnt[b]
+        bk[b, e] = x
+        bv[b, e] = bv[i, j]
+        cnt[b] = e + 1
+        if b > 0:
+            full |= np.uint64(1) << np.uint64(b - 1)
+    return last, full
+
+
+# The kernels below repeat their set-up and the queue's calls on purpose: the least-travel
+# tie-break must be a branch on the kernel's own ``walked`` argument for numba to prune it
+# (numba prunes ``is None`` branches on a function's own arguments; inside a shared helper it
+# cost 10%), and the pool grows in the kernel (see the queue above).
+#
+# The tie-break: among equally safe paths the one in which the robots travel least wins, or a
+# zero-harm region lets the plan wander and zigzag.  Ties only happen where moves cost exactly
+# 0, so the planner passes ``walked=None`` when no move is free.  With ``walked``, the cost
+# level being settled (bucket 0 after a refill, when it holds more than one entry, and the
+# entries pushed at the level's key while it is settled) goes through a small heap ordered
+# by travel (``tks``, ``tvs``, ``m`` entries, each carrying its travel when pushed): pops in
+# (cost, travel) order at the queue's speed.  A level of one node, nearly every level on a map
+# with a few harm-free cells, skips that heap.
 @njit(cache=True, nogil=True, error_model="numpy")
 def _deltas(mv_dst, mv_dr, mv_dc, layer_start, H, W):
     """Node index shift of each move: (dst - src) layers, dr rows, dc columns."""
@@ -159,7 +236,7 @@ def search_edges(cost, mv_dst, mv_dr, mv_dc, layer_start, src_nodes, src_cost, g
         layer ``l`` from anchor ``(r, c)``, ``>= 0`` (``inf`` allowed), ``< 0`` where illegal.
     mv_dst, mv_dr, mv_dc : (M,) int arrays, each move's target layer and anchor shift.
     layer_start : (L + 1,) int array, the moves of layer ``l`` are ``layer_start[l]:layer_start[l + 1]``.
-    src_nodes, src_cost : sources (node ``v = (l * H + r) * W + c``) and their initial labels.
+    src_nodes, src_cost : sources (node ``v = (l * H + r) * W + c``) and their initial labels (``>= 0``).
     goal : (L * H * W,) bool array.
     bottleneck : max instead of + along the path.
     threshold : moves (and sources) whose weight exceeds it are skipped.
@@ -181,41 +258,56 @@ def search_edges(cost, mv_dst, mv_dr, mv_dc, layer_start, src_nodes, src_cost, g
     delta = _deltas(mv_dst, mv_dr, mv_dc, layer_start, H, W)
     dist = np.full(N, np.inf)
     state = np.zeros(N, np.uint8)  # 0 unseen, 1 labelled, 2 settled; "labelled at inf" is still reached
-    keys = np.empty(1 << 12, np.float64)
-    vals = np.empty(1 << 12, pred.dtype)
-    wks = np.empty(1 << 12 if walked is not None else 1, np.float64)
-    n = 0
+    bk, bv, cnt = _rq_new(pred)
+    queued = 0
+    last = np.uint64(0)
+    full = np.uint64(0)  # bit b - 1: bucket b > 0 has entries
+    tie = walked is not None
+    tks = np.empty(1 << 8 if tie else 1, np.float64)
+    tvs = np.empty(1 << 8 if tie else 1, pred.dtype)
+    m = 0
     for i in range(src_nodes.shape[0]):
         v = src_nodes[i]
-        d = src_cost[i]
+        d = src_cost[i] + 0.0  # never -0.0
         if d <= threshold and (state[v] == 0 or d < dist[v]):
             dist[v] = d
             state[v] = 1
             pred[v] = -1
-            if n == keys.shape[0]:
-                keys, vals = _grow(keys), _grow(vals)
-                if walked is not None:
-                    wks = _grow(wks)
-            if walked is None:
-                _push(keys, vals, n, d, v)
-            else:
-                _push_tie(keys, wks, vals, n, d, 0.0, v)
-            n += 1
+            b = _rq_bucket(d, last)
+            if cnt[b] == bk.shape[1]:
+                bk, bv = _rq_grow(bk, bv, cnt)
+            full = _rq_put(bk, bv, cnt, full, b, d, v)
+            queued += 1
     settled = 0
-    while n > 0:
-        d = keys[0]
-        u = vals[0]
-        if walked is None:
-            _pop(keys, vals, n)
-            n -= 1
+    d = 0.0
+    while True:
+        if walked is not None and m > 0:
+            wk = tks[0]
+            u = tvs[0]
+            _pop(tks, tvs, m)
+            m -= 1
+            if state[u] == 2 or wk > walked[u]:
+                continue  # stale: the node was pushed again with less travel, or settled
+        else:
+            if queued == 0:
+                break
+            if cnt[0] == 0:
+                last, full = _rq_refill(bk, bv, cnt, full)
+            if walked is not None and cnt[0] - cnt[_NB] > 1:
+                # a cost level of several entries: settled in order of travel
+                while cnt[0] > 0:
+                    d, u = _rq_pop(bk, bv, cnt)
+                    queued -= 1
+                    if state[u] != 2 and d == dist[u]:
+                        if m == tks.shape[0]:
+                            tks, tvs = _grow(tks), _grow(tvs)
+                        _push(tks, tvs, m, walked[u], u)
+                        m += 1
+                continue
+            d, u = _rq_pop(bk, bv, cnt)
+            queued -= 1
             if state[u] == 2 or d > dist[u]:
                 continue  # stale entry (an entry with the current key carries the current label)
-        else:
-            wk = wks[0]
-            _pop_tie(keys, wks, vals, n)
-            n -= 1
-            if state[u] == 2 or d > dist[u] or wk > walked[u]:
-                continue  # stale: the node was pushed again with a better (cost, travel) label
         state[u] = 2
         settled += 1
         if settled & CHECK_EVERY == 0 and stop[0]:
@@ -236,16 +328,19 @@ def search_edges(cost, mv_dst, mv_dr, mv_dc, layer_start, src_nodes, src_cost, g
                 dist[v] = nd
                 state[v] = 1
                 pred[v] = u
-                if n == keys.shape[0]:
-                    keys, vals = _grow(keys), _grow(vals)
-                    if walked is not None:
-                        wks = _grow(wks)
-                if walked is None:
-                    _push(keys, vals, n, nd, v)
-                else:
+                if walked is not None:
                     walked[v] = walked[u] + travel[k]
-                    _push_tie(keys, wks, vals, n, nd, walked[v], v)
-                n += 1
+                    if nd == d:  # the level being settled: ordered by travel
+                        if m == tks.shape[0]:
+                            tks, tvs = _grow(tks), _grow(tvs)
+                        _push(tks, tvs, m, walked[v], v)
+                        m += 1
+                        continue
+                b = _rq_bucket(nd, last)
+                if cnt[b] == bk.shape[1]:
+                    bk, bv = _rq_grow(bk, bv, cnt)
+                full = _rq_put(bk, bv, cnt, full, b, nd, v)
+                queued += 1
     return -1, np.inf, settled
 
 
@@ -255,7 +350,7 @@ def search_nodes(node_cost, flags, mv_dst, mv_dr, mv_dc, layer_start, H, W, src_
     """Label-setting search when every move into a node has the same weight (the discrete model).
 
     A move is worth the pose it enters, ``node_cost[v]``, so the first relaxation of a node
-    already has its best cost: without ties to break (``walked`` None) each node enters the heap
+    already has its best cost: without ties to break (``walked`` None) each node enters the queue
     once and no distance array is kept.  With ``walked``, an equally costly later predecessor
     that brings less travel relabels the node (pushed again, the stale entry skipped), so the
     path is the best in (cost, travel) order.
@@ -279,71 +374,43 @@ def search_nodes(node_cost, flags, mv_dst, mv_dr, mv_dc, layer_start, H, W, src_
     seen_bit = flags.dtype.type(1) << flags.dtype.type(P + 1)
     HW = H * W
     delta = _deltas(mv_dst, mv_dr, mv_dc, layer_start, H, W)
-    keys = np.empty(1 << 12, np.float64)
-    vals = np.empty(1 << 12, pred.dtype)  # int32 below 2**31 poses: a smaller heap
+    bk, bv, cnt = _rq_new(pred)
+    queued = 0
+    last = np.uint64(0)
+    full = np.uint64(0)  # bit b - 1: bucket b > 0 has entries
     # Breaking ties by travel needs labels: a node's first relaxation has its best cost, but a
     # later predecessor of equal cost may bring it with less travel (a straight step instead of
     # a diagonal one), so equal-cost improvements are pushed again and stale entries skipped.
     # A settled node's travel is set to -inf: no equal-cost relabel can pass it (a node settled
     # before its neighbour carries no more travel), and its stale entries are skipped.
-    # Ties are rare (moves of cost exactly 0), so the main heap stays the plain one, ordered by
-    # cost alone, and only the nodes of the cost level being settled -- all entries whose key
-    # equals the popped one -- go through a second heap ordered by travel (`tks`, `tvs`, `m`
-    # entries, each carrying its travel when pushed).  A level of one node, nearly every level
-    # on a map with a few harm-free cells, skips that heap: one comparison with the main heap's
-    # root.  That pops in (cost, travel) order, as a heap of (cost, travel) keys would, at the
-    # plain heap's speed (measured on bench B1z: a heap of (cost, travel) entries cost 2x).
     tie = walked is not None
     tks = np.empty(1 << 8 if tie else 1, np.float64)
     tvs = np.empty(1 << 8 if tie else 1, pred.dtype)
     m = 0
     dist = np.empty(flags.shape[0] if tie else 1, np.float64)
     wu = 0.0
-    n = 0
+    # A node settled alone at its cost level (``lone``) is the first of its level, so every other
+    # settled node has a smaller label and none of its labelled neighbours can tie with it: their
+    # travel is not read (a read per neighbour, most of the tie-break's cost on a map with a few
+    # harm-free cells).  Not in the bottleneck search, where max(d', w) == max(d, w) for d' < d <= w.
+    lone = False
     for i in range(src_nodes.shape[0]):
         v = src_nodes[i]
-        d = src_cost[i]
+        d = src_cost[i] + 0.0  # never -0.0
         if d <= threshold and not flags[v] & seen_bit:
             flags[v] |= seen_bit
             pred[v] = -1
             if walked is not None:
                 dist[v] = d  # travel 0: `walked` comes zeroed
-            if n == keys.shape[0]:
-                keys, vals = _grow(keys), _grow(vals)
-            _push(keys, vals, n, d, v)
-            n += 1
+            b = _rq_bucket(d, last)
+            if cnt[b] == bk.shape[1]:
+                bk, bv = _rq_grow(bk, bv, cnt)
+            full = _rq_put(bk, bv, cnt, full, b, d, v)
+            queued += 1
     settled = 0
     d = 0.0
-    while n > 0 or m > 0:
-        if walked is None:
-            d = keys[0]
-            u = vals[0]
-            _pop(keys, vals, n)
-            n -= 1
-        elif m == 0:
-            # a new cost level: settle a lone node at once, or queue the level by travel
-            d = keys[0]
-            u = vals[0]
-            _pop(keys, vals, n)
-            n -= 1
-            if n > 0 and keys[0] == d:
-                while True:
-                    if walked[u] != -np.inf:  # not settled (a duplicate entry of a relabelled node)
-                        if m == tks.shape[0]:
-                            tks, tvs = _grow(tks), _grow(tvs)
-                        _push(tks, tvs, m, walked[u], u)
-                        m += 1
-                    if n == 0 or keys[0] != d:
-                        break
-                    u = vals[0]
-                    _pop(keys, vals, n)
-                    n -= 1
-                continue
-            wu = walked[u]
-            if wu == -np.inf:
-                continue  # settled already
-            walked[u] = -np.inf
-        else:
+    while True:
+        if walked is not None and m > 0:
             wk = tks[0]
             u = tvs[0]
             _pop(tks, tvs, m)
@@ -352,6 +419,31 @@ def search_nodes(node_cost, flags, mv_dst, mv_dr, mv_dc, layer_start, H, W, src_
                 continue  # stale: pushed again with less travel, or settled already
             wu = wk
             walked[u] = -np.inf
+            lone = False
+        else:
+            if queued == 0:
+                break
+            if cnt[0] == 0:
+                last, full = _rq_refill(bk, bv, cnt, full)
+            if walked is not None and cnt[0] - cnt[_NB] > 1:
+                # a cost level of several entries: settled in order of travel
+                while cnt[0] > 0:
+                    d, u = _rq_pop(bk, bv, cnt)
+                    queued -= 1
+                    if walked[u] != -np.inf:  # not settled (a duplicate entry of a relabelled node)
+                        if m == tks.shape[0]:
+                            tks, tvs = _grow(tks), _grow(tvs)
+                        _push(tks, tvs, m, walked[u], u)
+                        m += 1
+                continue
+            d, u = _rq_pop(bk, bv, cnt)
+            queued -= 1
+            if walked is not None:
+                wu = walked[u]
+                if wu == -np.inf:
+                    continue  # settled already
+                walked[u] = -np.inf
+                lone = not bottleneck
         settled += 1
         if settled & CHECK_EVERY == 0 and stop[0]:
             return -2, np.inf, settled
@@ -365,7 +457,7 @@ def search_nodes(node_cost, flags, mv_dst, mv_dr, mv_dc, layer_start, H, W, src_
                 continue
             v = u + delta[k]
             if flags[v] & seen_bit:
-                if walked is None or not wu + travel[k] < walked[v]:
+                if walked is None or lone or not wu + travel[k] < walked[v]:
                     continue
                 w = node_cost[v]
                 nd = (d if d >= w else w) if bottleneck else d + w
@@ -388,10 +480,11 @@ def search_nodes(node_cost, flags, mv_dst, mv_dr, mv_dc, layer_start, H, W, src_
                     _push(tks, tvs, m, walked[v], v)
                     m += 1
                     continue
-            if n == keys.shape[0]:
-                keys, vals = _grow(keys), _grow(vals)
-            _push(keys, vals, n, nd, v)
-            n += 1
+            b = _rq_bucket(nd, last)
+            if cnt[b] == bk.shape[1]:
+                bk, bv = _rq_grow(bk, bv, cnt)
+            full = _rq_put(bk, bv, cnt, full, b, nd, v)
+            queued += 1
     return -1, np.inf, settled
 
 
@@ -415,40 +508,54 @@ def search_nodes_costed(node_cost, flags, move_cost, mv_dst, mv_dr, mv_dc, layer
     delta = _deltas(mv_dst, mv_dr, mv_dc, layer_start, H, W)
     dist = np.full(N, np.inf)
     state = np.zeros(N, np.uint8)  # 0 unseen, 1 labelled, 2 settled
-    keys = np.empty(1 << 12, np.float64)
-    vals = np.empty(1 << 12, pred.dtype)
-    wks = np.empty(1 << 12 if walked is not None else 1, np.float64)
-    n = 0
+    bk, bv, cnt = _rq_new(pred)
+    queued = 0
+    last = np.uint64(0)
+    full = np.uint64(0)  # bit b - 1: bucket b > 0 has entries
+    tie = walked is not None
+    tks = np.empty(1 << 8 if tie else 1, np.float64)
+    tvs = np.empty(1 << 8 if tie else 1, pred.dtype)
+    m = 0
     for i in range(src_nodes.shape[0]):
         v = src_nodes[i]
-        d = src_cost[i]
+        d = src_cost[i] + 0.0  # never -0.0
         if d <= threshold and (state[v] == 0 or d < dist[v]):
             dist[v] = d
             state[v] = 1
             pred[v] = -1
-            if n == keys.shape[0]:
-                keys, vals = _grow(keys), _grow(vals)
-                if walked is not None:
-                    wks = _grow(wks)
-            if walked is None:
-                _push(keys, vals, n, d, v)
-            else:
-                _push_tie(keys, wks, vals, n, d, 0.0, v)
-            n += 1
+            b = _rq_bucket(d, last)
+            if cnt[b] == bk.shape[1]:
+                bk, bv = _rq_grow(bk, bv, cnt)
+            full = _rq_put(bk, bv, cnt, full, b, d, v)
+            queued += 1
     settled = 0
-    while n > 0:
-        d = keys[0]
-        u = vals[0]
-        if walked is None:
-            _pop(keys, vals, n)
-            n -= 1
-            if state[u] == 2 or d > dist[u]:
+    d = 0.0
+    while True:
+        if walked is not None and m > 0:
+            wk = tks[0]
+            u = tvs[0]
+            _pop(tks, tvs, m)
+            m -= 1
+            if state[u] == 2 or wk > walked[u]:
                 continue
         else:
-            wk = wks[0]
-            _pop_tie(keys, wks, vals, n)
-            n -= 1
-            if state[u] == 2 or d > dist[u] or wk > walked[u]:
+            if queued == 0:
+                break
+            if cnt[0] == 0:
+                last, full = _rq_refill(bk, bv, cnt, full)
+            if walked is not None and cnt[0] - cnt[_NB] > 1:
+                while cnt[0] > 0:
+                    d, u = _rq_pop(bk, bv, cnt)
+                    queued -= 1
+                    if state[u] != 2 and d == dist[u]:
+                        if m == tks.shape[0]:
+                            tks, tvs = _grow(tks), _grow(tvs)
+                        _push(tks, tvs, m, walked[u], u)
+                        m += 1
+                continue
+            d, u = _rq_pop(bk, bv, cnt)
+            queued -= 1
+            if state[u] == 2 or d > dist[u]:
                 continue
         state[u] = 2
         settled += 1
@@ -473,14 +580,33 @@ def search_nodes_costed(node_cost, flags, move_cost, mv_dst, mv_dr, mv_dc, layer
                 dist[v] = nd
                 state[v] = 1
                 pred[v] = u
-                if n == keys.shape[0]:
-                    keys, vals = _grow(keys), _grow(vals)
-                    if walked is not None:
-                        wks = _grow(wks)
-                if walked is None:
-                    _push(keys, vals, n, nd, v)
-                else:
+                if walked is not None:
                     walked[v] = walked[u] + travel[k]
-                    _push_tie(keys, wks, vals, n, nd, walked[v], v)
-                n += 1
+                    if nd == d:
+                        if m == tks.shape[0]:
+                            tks, tvs = _grow(tks), _grow(tvs)
+                        _push(tks, tvs, m, walked[v], v)
+                        m += 1
+                        continue
+                b = _rq_bucket(nd, last)
+                if cnt[b] == bk.shape[1]:
+                    bk, bv = _rq_grow(bk, bv, cnt)
+                full = _rq_put(bk, bv, cnt, full, b, nd, v)
+                queued += 1
     return -1, np.inf, settled
+
+
+@njit(cache=True, nogil=True, error_model="numpy")
+def trace_nodes(pred, node):
+    """The nodes of the path ending at ``node``, from its source (``pred`` is -1 there)."""
+    n = 0
+    v = node
+    while v >= 0:
+        n += 1
+        v = pred[v]
+    out = np.empty(n, np.int64)
+    v = node
+    for i in range(n - 1, -1, -1):
+        out[i] = v
+        v = pred[v]
+    return out

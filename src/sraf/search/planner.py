@@ -20,7 +20,7 @@ from ..model.timeline import MapStack, as_map_stack, is_stack
 from ..numbers import json_float
 from ..settings import PlanSettings, parse_end
 from . import compiling
-from ._kernel import search_edges, search_nodes, search_nodes_costed
+from ._kernel import search_edges, search_nodes, search_nodes_costed, trace_nodes
 
 __all__ = ["PlanResult", "plan", "plan_harm", "run_plan", "evaluate_poses"]
 
@@ -574,13 +574,12 @@ def _walked(lat: Lattice, ties: bool):
 
 
 def _trace(pred: np.ndarray, node: int, lat: Lattice) -> list[tuple[int, int, int]]:
+    """The internal poses ``(l, r, c)`` of the path ending at ``node``, from its source."""
     h, w = lat.shape
-    out = []
-    while node >= 0:
-        l, rem = divmod(int(node), h * w)
-        out.append((l, *divmod(rem, w)))
-        node = int(pred[node])
-    return out[::-1]
+    nodes = trace_nodes(pred, node)
+    l, rem = np.divmod(nodes, h * w)
+    r, c = np.divmod(rem, w)
+    return list(zip(l.tolist(), r.tolist(), c.tolist()))
 
 
 def _no_path_reason(start, goal) -> str:
