@@ -258,8 +258,67 @@ def _discrete_weights(lat: Lattice, harm: Harm, team: str) -> NodeWeights:
     """Node weights of the discrete model (see :class:`NodeWeights`)."""
     node_cost = _node_costs(lat, harm, team)
     bits = np.empty((lat.n_layers,) + lat.shape, dtype=_flags_dtype(lat.moves_per_layer))
-    _legal_bits(bits, lat.layer_start, lat.pad, lat.valid_padded, lat.free_padded, lat.has_obstacles, lat.tables)
+    if lat.has_obstacles:
+        _legal_bits(bits, lat.layer_start, lat.pad, lat.valid_padded, lat.free_padded, lat.has_obstacles, lat.tables)
+    else:
+        _open_legal_bits(bits, lat.layer_start, lat.tables, _valid_boxes(lat))
     return NodeWeights(node_cost.ravel(), bits.ravel())
+
+
+def _valid_boxes(lat: Lattice) -> np.ndarray:
+    """On a map without obstacles, each layer's valid anchors: ``(L, 4)`` inclusive ``r0, r1, c0, c1``.
+
+    An anchor is valid when every robot is on the map, ``0 <= r + dr_i < H`` and ``0 <= c + dc_i < W``
+    for every offset: a box, empty when ``r0 > r1`` or ``c0 > c1``.
+    """
+    h, w = lat.shape
+    off = lat.offsets  # (L, robots, 2)
+    lo = np.maximum(0, -off.min(axis=1))
+    hi = np.minimum(np.array([h - 1, w - 1]), np.array([h - 1, w - 1]) - off.max(axis=1))
+    return np.stack([lo[:, 0], hi[:, 0], lo[:, 1], hi[:, 1]], axis=1).astype(np.int64)
+
+
+@njit(cache=True, nogil=True, error_model="numpy")
+def _open_legal_bits(bits, layer_start, tables, boxes):
+    """:func:`_legal_bits` on a map without obstacles, where a move is legal on a box of anchors.
+
+    A move ``k`` of layer ``l`` is legal where its source anchor is in ``l``'s box and its target
+    in ``dst[k]``'s box: a box too.  Inside every move's box (all but a few rows and columns at
+    the map's edges) a pose's bits are all set, written a row at a time; only the edges test
+    each move (2000x2000, one robot: 7 ms against 42 ms for a pass per move).
+    """
+    dst, dr, dc = tables[1], tables[2], tables[3]
+    one = bits.dtype.type(1)
+    for l in range(layer_start.shape[0] - 1):
+        plane = bits[l]
+        plane[:] = 0
+        r0, r1, c0, c1 = boxes[l, 0], boxes[l, 1], boxes[l, 2], boxes[l, 3]
+        k0, k1 = layer_start[l], layer_start[l + 1]
+        box = np.empty((k1 - k0, 4), np.int64)
+        i0, i1, j0, j1 = r0, r1, c0, c1  # inside every move's box
+        every = bits.dtype.type(0)
+        for k in range(k0, k1):
+            q = k - k0
+            d, a, b = dst[k], dr[k], dc[k]
+            box[q, 0] = max(r0, boxes[d, 0] - a)
+            box[q, 1] = min(r1, boxes[d, 1] - a)
+            box[q, 2] = max(c0, boxes[d, 2] - b)
+            box[q, 3] = min(c1, boxes[d, 3] - b)
+            i0, i1 = max(i0, box[q, 0]), min(i1, box[q, 1])
+            j0, j1 = max(j0, box[q, 2]), min(j1, box[q, 3])
+            every |= one << bits.dtype.type(q)
+        for r in range(r0, r1 + 1):
+            inner = i0 <= r <= i1 and j0 <= j1
+            for c in range(c0, c1 + 1):
+                if inner and c == j0:
+                    plane[r, j0:j1 + 1] = every
+                if inner and j0 <= c <= j1:
+                    continue
+                f = bits.dtype.type(0)
+                for q in range(k1 - k0):
+                    if box[q, 0] <= r <= box[q, 1] and box[q, 2] <= c <= box[q, 3]:
+                        f |= one << bits.dtype.type(q)
+                plane[r, c] = f
 
 
 @njit(cache=True, nogil=True, error_model="numpy")
@@ -267,7 +326,8 @@ def _legal_bits(bits, layer_start, pad, valid_padded, free_padded, sweeps, table
     """``bits[l, r, c]``: bit ``q`` set where the ``q``-th move of layer ``l`` is legal from ``(r, c)``.
 
     One compiled pass per move over a reused mask (numpy's per-move casts, shifts and ors
-    took three passes and temporaries each: 0.11 s against 0.04 s on a 2000x2000 map).
+    took three passes and temporaries each: 0.061 s against 0.042 s on a 2000x2000 map, one
+    robot); on a map without obstacles :func:`_open_legal_bits` is used instead.
     """
     _, h, w = bits.shape
     one = bits.dtype.type(1)
