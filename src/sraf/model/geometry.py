@@ -16,7 +16,9 @@ from __future__ import annotations
 import math
 from functools import lru_cache
 
-__all__ = ["segment_stencil", "sweep_cells"]
+import numpy as np
+
+__all__ = ["segment_stencil", "stencil_table", "sweep_cells"]
 
 
 def _crossings(a: float, b: float) -> list[float]:
@@ -68,6 +70,26 @@ def segment_stencil(a: tuple[int, int], b: tuple[int, int]) -> tuple[tuple[int, 
                     acc[(row, col)] = acc.get((row, col), 0.0) + val
     # exact values for the paper's constants, free of rounding noise
     return tuple((r, c, w) for (r, c), w in sorted(acc.items()) if w > 1e-15)
+
+
+@lru_cache(maxsize=64)
+def stencil_table(displacements: tuple[tuple[int, int], ...]) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The stencils of ``displacements`` (from the origin) as arrays, for compiled code.
+
+    Returns ``(start, cells, coef)``: displacement ``d``'s stencil is ``cells[start[d]:start[d + 1]]``
+    (``(row, col)`` each) with ``coef`` of the same entries, in :func:`segment_stencil`'s order.
+
+    >>> start, cells, coef = stencil_table(((0, 0), (0, 1)))
+    >>> start.tolist(), cells.tolist(), coef.tolist()
+    ([0, 0, 2], [[0, 0], [0, 1]], [0.5, 0.5])
+    """
+    entries = [segment_stencil((0, 0), v) for v in displacements]
+    start = np.cumsum([0] + [len(e) for e in entries]).astype(np.int64)
+    cells = np.array([(r, c) for e in entries for r, c, _ in e], dtype=np.int64).reshape(-1, 2)
+    coef = np.array([x for e in entries for _, _, x in e], dtype=np.float64)
+    for a in (start, cells, coef):
+        a.setflags(write=False)
+    return start, cells, coef
 
 
 def sweep_cells(a: tuple[int, int], b: tuple[int, int]) -> tuple[tuple[int, int], ...]:

@@ -28,7 +28,7 @@ from .geometry import sweep_cells
 from .maps import ThreatMap
 
 __all__ = ["Move", "MoveTable", "LatticeSize", "Lattice", "build_lattice", "lattice_size", "move_table", "legal_into",
-           "shifted", "pad_grid", "library_layers"]
+           "legal_span", "shifted", "pad_grid", "library_layers"]
 
 _STEPS8 = ((-1, 0), (0, 1), (1, 0), (0, -1), (-1, 1), (1, 1), (1, -1), (-1, -1))
 #: the eight knight moves of connectivity 16 (DESIGN.md section 5.5), after the eight unit steps
@@ -162,26 +162,37 @@ class Lattice:
 
 @njit(cache=True, nogil=True, error_model="numpy")
 def legal_into(out, valid_padded, free_padded, pad, sweeps, tables, k):
-    """Fill ``out[r, c]``: move ``k`` from anchor ``(r, c)`` is legal.
+    """Fill ``out[r, c]``: move ``k`` from anchor ``(r, c)`` is legal (row by row, :func:`legal_span`).
+
+    Compiled loops call it (or :func:`legal_span`) once per move or row, not per cell: a call
+    per cell with array arguments would cost reference counting per cell.
+    """
+    for r in range(out.shape[0]):
+        legal_span(out[r], valid_padded, free_padded, pad, sweeps, tables, k, r, 0)
+
+
+@njit(cache=True, nogil=True, error_model="numpy")
+def legal_span(out, valid_padded, free_padded, pad, sweeps, tables, k, r, c0):
+    """Fill ``out[j]``: move ``k`` from anchor ``(r, c0 + j)`` is legal.
 
     Legal: the source and target poses are valid and, with obstacles (``sweeps``), no
     robot's body sweeps across one.  Both ends of every segment are on the map, so the
     sweep (inside their bounding box) is too.  The one implementation of the rule, for
-    every caller (compiled loops call it once per move, not per cell: a call per cell with
-    array arguments would cost reference counting per cell).
+    every caller.
     """
     src, dst, dr, dc, sweep_start, swept = tables
     s, d, a, b = src[k], dst[k], dr[k], dc[k]
-    h, w = out.shape
-    for r in range(h):
-        for c in range(w):
-            ok = valid_padded[s, r + pad, c + pad] and valid_padded[d, r + pad + a, c + pad + b]
-            if ok and sweeps:
-                for i in range(sweep_start[k], sweep_start[k + 1]):
-                    if not free_padded[r + pad + swept[i, 0], c + pad + swept[i, 1]]:
-                        ok = False
-                        break
-            out[r, c] = ok
+    n = out.shape[0]
+    rp, cp = r + pad, c0 + pad
+    # slices from 0 rather than indices of unknown sign, so that the loops vectorise
+    here, there = valid_padded[s, rp, cp:cp + n], valid_padded[d, rp + a, cp + b:cp + b + n]
+    for j in range(n):
+        out[j] = here[j] & there[j]
+    if sweeps:
+        for i in range(sweep_start[k], sweep_start[k + 1]):
+            free = free_padded[rp + swept[i, 0], cp + swept[i, 1]:cp + swept[i, 1] + n]
+            for j in range(n):
+                out[j] &= free[j]
 
 
 def pad_grid(a: np.ndarray, pad: int, value) -> np.ndarray:

@@ -32,9 +32,9 @@ import numpy as np
 from numba import njit
 
 from ..errors import SettingsError
-from .geometry import segment_stencil
+from .geometry import segment_stencil, stencil_table
 from .harm import Harm, ln_s
-from .lattice import Lattice, LatticeSize, legal_into, pad_grid, shifted
+from .lattice import Lattice, LatticeSize, legal_into, legal_span, pad_grid, shifted
 from .maps import ThreatMap
 
 __all__ = [
@@ -324,10 +324,11 @@ def _continuous_weights(lat: Lattice, harm: Harm, team: str) -> EdgeWeights:
     A pose's moves are contiguous in memory, which is what the search reads together.
 
     A robot's ``ln S`` for a segment ``a -> b`` is the stencil of the displacement
-    ``b - a`` shifted by ``a``.  Each displacement's stencil is applied to ``ln s`` once, as
-    numpy array operations over the padded map; a compiled loop then gathers, for every
-    move, its robots' shifted values into the team criterion (a few hundred moves times
-    robots would otherwise be as many small numpy calls, which dominate on small maps).
+    ``b - a`` applied at ``a``.  One compiled loop (:func:`_gather`) applies each
+    displacement's stencil to ``ln s`` and gathers, for every move, its robots' values into
+    the team criterion, a band of map rows at a time: a whole-map field per displacement
+    (25 of them for a wedge of 5) would be written to memory and read back, the one part of
+    the weights that grew faster than the map (27x for 16x the cells).
     """
     h, w = lat.shape
     p = lat.pad
@@ -336,20 +337,14 @@ def _continuous_weights(lat: Lattice, harm: Harm, team: str) -> EdgeWeights:
     lns = pad_grid(harm.fields(k), 2 * p, 0.0)
     disp, terms = _gather_table(lat.moves)
     n_fields = len(lns)
-    if n_fields > 1:  # base is displacement-major, field-minor: robot i reads base[d * F + field_i]
+    if n_fields > 1:  # channels are displacement-major, field-minor: robot i reads channel d * F + field_i
         terms = terms.copy()
         terms[:, :, 0] = terms[:, :, 0] * n_fields + np.array(harm.robot_fields(k), dtype=np.int64)[None, :]
-    # ln S of each displacement (x field) from every padded anchor
-    base = np.zeros((len(disp) * n_fields, h + 2 * p, w + 2 * p))
-    for d, v in enumerate(disp):
-        for f in range(n_fields):
-            acc = base[d * n_fields + f]
-            for r, c, coef in segment_stencil((0, 0), v):
-                acc += coef * shifted(lns[f], p, r, c, acc.shape)
-    dtype = _edge_dtype(len(lat.moves), h, w)
-    cost = np.full((lat.n_layers, h, w, lat.moves_per_layer), ILLEGAL, dtype=dtype)
-    _gather(base, terms, lat.layer_start, p, team == "tsvi", lat.valid_padded, lat.free_padded, lat.has_obstacles,
-            lat.tables, cost)
+    start, cells, coef = stencil_table(tuple(disp))
+    # every entry is written by _gather (ILLEGAL included): no first pass over the array
+    cost = np.empty((lat.n_layers, h, w, lat.moves_per_layer), dtype=_edge_dtype(len(lat.moves), h, w))
+    _gather(lns, start, cells, coef, terms, lat.layer_start, p, team == "tsvi", lat.valid_padded, lat.free_padded,
+            lat.has_obstacles, lat.tables, cost)
     if lat.costed_moves:
         _add_move_costs(lat, cost)
     return EdgeWeights(cost)
@@ -366,38 +361,81 @@ def _gather_table(moves):
     return disp, terms
 
 
-@njit(cache=True, nogil=True, error_model="numpy")
-def _gather(base, terms, layer_start, pad, use_min, valid_padded, free_padded, sweeps, tables, cost):
-    """``cost[l, r, c, q] = -(sum or min over robots i of base[v_i, r + pad + a_i])`` for the
-    ``q``-th move of layer ``l`` where it is legal from ``(r, c)``, :data:`ILLEGAL` elsewhere.
+#: map columns per band of :func:`_gather`: its buffers stay in the core's own cache
+_GATHER_COLUMNS = 256
 
-    Row by row: a layer's moves are summed into a small buffer of one map row each, then
-    written pose-major, so every array involved stays in cache (whole-map planes made this
-    memory-bound: 2.2 s instead of about 1.3 s at 1000x1000 x 8 layers).
+
+@njit(cache=True, nogil=True, error_model="numpy")
+def _gather(lns, st_start, st_cells, st_coef, terms, layer_start, pad, use_min, valid_padded, free_padded, sweeps,
+            tables, cost):
+    """``cost[l, r, c, q] = -(sum or min over robots i of ln S_i)`` for the ``q``-th move of layer ``l``
+    where it is legal from ``(r, c)``, :data:`ILLEGAL` elsewhere (and past the layer's moves).
+
+    Robot ``i`` of move ``k`` reads channel ``ch = terms[k, i, 0]`` (displacement
+    ``ch // F`` of the stencil table, field ``ch % F`` of ``lns``, ``F = len(lns)``) at
+    ``(r + terms[k, i, 1], c + terms[k, i, 2])``; channel ``ch`` at padded ``(R, C)`` is the
+    stencil's sum over ``lns[f]`` (padded by ``2 pad``) at ``(R + pad + row, C + pad + col)``,
+    accumulated in the stencil's order from 0.0.
+
+    By bands of :data:`_GATHER_COLUMNS` columns, row by row: each channel row is computed
+    once into a ring of the rows the robots' starts span, a layer's moves are summed into a
+    buffer of one band row each, then written pose-major, so every array but ``lns`` and
+    ``cost`` stays in cache (whole-map fields per channel made it memory-bound).
     """
-    _, h, w, _ = cost.shape
-    for l in range(layer_start.shape[0] - 1):
-        k0, k1 = layer_start[l], layer_start[l + 1]
-        ok = np.empty((k1 - k0, h, w), dtype=np.bool_)
-        for k in range(k0, k1):
-            legal_into(ok[k - k0], valid_padded, free_padded, pad, sweeps, tables, k)
-        acc = np.empty((k1 - k0, w))
+    n_layers, h, w, n_q = cost.shape
+    n_fields = lns.shape[0]
+    n_ch = (st_start.shape[0] - 1) * n_fields
+    a_lo, a_hi, c_lo, c_hi = 0, 0, 0, 0
+    for k in range(terms.shape[0]):
+        for i in range(terms.shape[1]):
+            a_lo, a_hi = min(a_lo, terms[k, i, 1]), max(a_hi, terms[k, i, 1])
+            c_lo, c_hi = min(c_lo, terms[k, i, 2]), max(c_hi, terms[k, i, 2])
+    m = a_hi - a_lo + 1  # ring rows: channel row R lives in ring[:, R % m]
+    span = min(w, _GATHER_COLUMNS)
+    ring = np.empty((n_ch, m, span + c_hi - c_lo))
+    acc = np.empty((n_q, span))
+    ok = np.empty((n_q, span), dtype=np.bool_)
+    for c0 in range(0, w, span):
+        tw = min(span, w - c0)
+        bw = tw + c_hi - c_lo  # ring column j is padded column C = c0 + pad + c_lo + j
+        nxt = pad + a_lo  # the next channel row to compute
         for r in range(h):
-            acc[:] = 0.0
-            for k in range(k0, k1):
-                for i in range(terms.shape[1]):
-                    row = base[terms[k, i, 0], r + pad + terms[k, i, 1]]
-                    ac = pad + terms[k, i, 2]
+            while nxt <= r + pad + a_hi:
+                s = nxt % m
+                for ch in range(n_ch):
+                    d, f = ch // n_fields, ch % n_fields
+                    out = ring[ch, s]
+                    out[:bw] = 0.0
+                    for e in range(st_start[d], st_start[d + 1]):
+                        off = c0 + 2 * pad + c_lo + st_cells[e, 1]
+                        # a slice from 0, not row[off + j]: an index of unknown sign keeps numba's
+                        # negative-index check in the loop, which then does not vectorise
+                        row = lns[f, nxt + pad + st_cells[e, 0], off:off + bw]
+                        x = st_coef[e]
+                        for j in range(bw):
+                            out[j] += x * row[j]
+                nxt += 1
+            for l in range(n_layers):
+                k0, k1 = layer_start[l], layer_start[l + 1]
+                for k in range(k0, k1):
+                    legal_span(ok[k - k0, :tw], valid_padded, free_padded, pad, sweeps, tables, k, r, c0)
                     out = acc[k - k0]
-                    if use_min:
-                        for c in range(w):  # contiguous: vectorised
-                            out[c] = min(out[c], row[c + ac])
-                    else:
-                        for c in range(w):
-                            out[c] += row[c + ac]
-            for c in range(w):
-                for q in range(k1 - k0):
-                    cost[l, r, c, q] = -acc[q, c] if ok[q, r, c] else ILLEGAL
+                    out[:tw] = 0.0
+                    for i in range(terms.shape[1]):
+                        j0 = terms[k, i, 2] - c_lo
+                        row = ring[terms[k, i, 0], (r + pad + terms[k, i, 1]) % m, j0:j0 + tw]
+                        if use_min:
+                            for c in range(tw):
+                                out[c] = min(out[c], row[c])
+                        else:
+                            for c in range(tw):
+                                out[c] += row[c]
+                dst = cost[l, r, c0:c0 + tw]
+                for c in range(tw):
+                    for q in range(k1 - k0):
+                        dst[c, q] = -acc[q, c] if ok[q, c] else ILLEGAL
+                    for q in range(k1 - k0, n_q):
+                        dst[c, q] = ILLEGAL
 
 
 class Discrete(MoveModel):
