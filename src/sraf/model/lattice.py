@@ -17,7 +17,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from functools import lru_cache
+from functools import cached_property, lru_cache
 from typing import NamedTuple
 
 import numpy as np
@@ -110,23 +110,32 @@ class Lattice:
         Raises ``ValueError`` if a pose is invalid, no move joins two poses, or a
         robot sweeps across an obstacle.
         """
-        by_key = {(m.src, m.dst, m.dr, m.dc): m for m in self.moves}
+        by_key = self._move_index
         p = self.pad
+        valid = self.valid
         for l, r, c in poses:
-            if not self.valid[l, r, c]:
+            if not valid[l, r, c]:
                 raise ValueError(f"pose {(self.rotation[l], r, c)} is not valid")
+        sweep_start, swept = self.tables[4], self.tables[5]
         out = []
         for (l0, r0, c0), (l1, r1, c1) in zip(poses[:-1], poses[1:]):
-            m = by_key.get((l0, l1, r1 - r0, c1 - c0))
-            if m is None:
+            k = by_key.get((l0, l1, r1 - r0, c1 - c0))
+            if k is None:
                 raise ValueError(f"no move joins pose {(self.rotation[l0], r0, c0)} to {(self.rotation[l1], r1, c1)}")
-            for a, b in m.segments:
-                for rr, cc in sweep_cells(a, b):
+            # the robots' own cells are free (both poses are valid): only the cells swept between them are read,
+            # as legal_span reads them, and none can be an obstacle on a map without one
+            if self.has_obstacles:
+                for rr, cc in swept[sweep_start[k]:sweep_start[k + 1]].tolist():
                     if not self.free_padded[p + r0 + rr, p + c0 + cc]:
                         raise ValueError(f"move from {(self.rotation[l0], r0, c0)} sweeps across obstacle "
                                          f"{(r0 + rr, c0 + cc)}")
-            out.append(m)
+            out.append(self.moves[k])
         return out
+
+    @cached_property
+    def _move_index(self) -> dict[tuple[int, int, int, int], int]:
+        """Each move's index by ``(src, dst, dr, dc)`` (a frozen dataclass may still cache in its ``__dict__``)."""
+        return {(m.src, m.dst, m.dr, m.dc): k for k, m in enumerate(self.moves)}
 
     def cells(self, poses) -> np.ndarray:
         """Each robot's cell at each pose, ``(poses, robots, 2)``, for internal poses ``(l, r, c)``."""
