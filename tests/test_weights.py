@@ -68,7 +68,8 @@ CASES = {
     "tsvi": ((10, 40), 0.02, dict(formation="wedge", robots=4, rotation_step=90, team="tsvi")),
     "fields": ((12, 263), 0.02, dict(formation="line", robots=4, rotation_step=45, vulnerability=(1.0, 0.5, 2.0, 0.0))),
     "knights": ((12, 14), 0.05, dict(formation="column", robots=3, rotation_step=90, connectivity=16)),
-    "library": ((10, 13), 0.05, dict(formation="wedge", robots=3, rotation_step=90, reshape=("line",),
+    # layers of 24 to 30 moves: the entries past a layer's last move are written ILLEGAL too
+    "library": ((10, 13), 0.05, dict(formation="wedge", robots=3, rotation_step=45, reshape=("line",),
                                      reshape_cost=0.3)),
     "one robot": ((7, 520), 0.1, dict(formation="column", robots=1)),
 }
@@ -89,11 +90,22 @@ def test_continuous_weights_equal_the_plain_whole_map_sum_to_the_bit(name, float
     tmap = as_threat_map(harm, obstacles(rng, shape, fraction))
     lat = build_lattice(tmap, s.formation, s.connectivity, s.reshape, s.reshape_reach, s.reshape_cost)
     h = Harm.of(tmap, s)
-    got = MOVE_MODELS["continuous"].weights(lat, h, s.team).cost
     want = weights_plainly(lat, h, s.team, np.float32 if float32 else np.float64)
+    got = MOVE_MODELS["continuous"].weights(lat, h, s.team).cost  # compiles the kernels on a first run
     assert got.dtype == want.dtype and got.shape == want.shape
-    assert not np.isnan(got).any()
     np.testing.assert_array_equal(got, want)
+    empty = np.empty
+
+    def nan_empty(*args, **kwargs):  # uninitialised floats are NaN, so that an entry left unwritten shows
+        out = empty(*args, **kwargs)
+        if out.dtype.kind == "f":
+            out.fill(np.nan)
+        return out
+
+    with monkeypatch.context() as patch:
+        patch.setattr(np, "empty", nan_empty)  # after compiling: numba would read the patched global
+        again = MOVE_MODELS["continuous"].weights(lat, h, s.team).cost
+    np.testing.assert_array_equal(again, want)
 
 
 @pytest.mark.parametrize("seed", range(4))
