@@ -180,7 +180,7 @@ def legal_into(out, valid_padded, free_padded, pad, sweeps, tables, k):
         legal_span(out[r], valid_padded, free_padded, pad, sweeps, tables, k, r, 0)
 
 
-@njit(cache=True, nogil=True, error_model="numpy")
+@njit(cache=True, nogil=True, inline="always", error_model="numpy")
 def legal_span(out, valid_padded, free_padded, pad, sweeps, tables, k, r, c0):
     """Fill ``out[j]``: move ``k`` from anchor ``(r, c0 + j)`` is legal.
 
