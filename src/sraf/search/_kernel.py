@@ -253,6 +253,7 @@ def search_edges(cost, mv_dst, mv_dr, mv_dc, layer_start, src_nodes, src_cost, g
     """
     L, H, W, P = cost.shape
     HW = H * W
+    one_layer = layer_start.shape[0] == 2
     N = goal.shape[0]
     flat = cost.ravel()
     delta = _deltas(mv_dst, mv_dr, mv_dc, layer_start, H, W)
@@ -314,7 +315,7 @@ def search_edges(cost, mv_dst, mv_dr, mv_dc, layer_start, src_nodes, src_cost, g
             return -2, np.inf, settled
         if goal[u]:
             return u, d, settled
-        l = u // HW
+        l = 0 if one_layer else u // HW  # a division costs 10% of the single-layer search
         k0 = layer_start[l]
         for k in range(k0, layer_start[l + 1]):
             w = flat[u * P + k - k0]
@@ -373,6 +374,7 @@ def search_nodes(node_cost, flags, mv_dst, mv_dr, mv_dc, layer_start, H, W, src_
     goal_bit = flags.dtype.type(1) << flags.dtype.type(P)
     seen_bit = flags.dtype.type(1) << flags.dtype.type(P + 1)
     HW = H * W
+    one_layer = layer_start.shape[0] == 2
     delta = _deltas(mv_dst, mv_dr, mv_dc, layer_start, H, W)
     bk, bv, cnt = _rq_new(pred)
     queued = 0
@@ -450,7 +452,7 @@ def search_nodes(node_cost, flags, mv_dst, mv_dr, mv_dc, layer_start, H, W, src_
         f = flags[u]
         if f & goal_bit:
             return u, d, settled
-        l = u // HW
+        l = 0 if one_layer else u // HW  # a division costs 10% of the single-layer search
         k0 = layer_start[l]
         for k in range(k0, layer_start[l + 1]):
             if not (f >> (k - k0)) & 1:
@@ -504,6 +506,7 @@ def search_nodes_costed(node_cost, flags, move_cost, mv_dst, mv_dr, mv_dc, layer
         P = max(P, layer_start[l + 1] - layer_start[l])
     goal_bit = flags.dtype.type(1) << flags.dtype.type(P)
     HW = H * W
+    one_layer = layer_start.shape[0] == 2
     N = flags.shape[0]
     delta = _deltas(mv_dst, mv_dr, mv_dc, layer_start, H, W)
     dist = np.full(N, np.inf)
@@ -564,7 +567,7 @@ def search_nodes_costed(node_cost, flags, move_cost, mv_dst, mv_dr, mv_dc, layer
         f = flags[u]
         if f & goal_bit:
             return u, d, settled
-        l = u // HW
+        l = 0 if one_layer else u // HW  # a division costs 10% of the single-layer search
         k0 = layer_start[l]
         for k in range(k0, layer_start[l + 1]):
             if not (f >> (k - k0)) & 1:
