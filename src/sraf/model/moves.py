@@ -45,6 +45,7 @@ __all__ = [
     "MoveModel",
     "NodeWeights",
     "EdgeWeights",
+    "StencilWeights",
     "WeightsSize",
     "move_model",
     "team_log_value",
@@ -58,6 +59,11 @@ TEAM_CRITERIA = ("tspr", "tsvi")
 #: Above this many weight entries, edge weights are stored as float32 (sums stay float64
 #: and the reported objective is always re-evaluated in float64 from the poses).
 FLOAT32_ABOVE = 32_000_000
+#: Above this many bytes of stored edge weights, the continuous model's weights are computed by the
+#: search from the displacements' ``ln S`` fields when it relaxes each move (:class:`StencilWeights`):
+#: the stored weights of 8 rotation layers of a 5-robot wedge are 4x the fields, and the search
+#: reading them is no faster at such sizes (measured: bench B7b).
+STENCIL_ABOVE = 2 * 2**30
 
 
 @dataclass(frozen=True, eq=False)
@@ -100,18 +106,41 @@ class EdgeWeights:
         return self.cost.dtype
 
 
+@dataclass(frozen=True, eq=False)
+class StencilWeights:
+    """Edge weights of the continuous model that the search computes when it relaxes each move, not stored.
+
+    ``base[t, R, C]`` is ``ln S`` of the ``t``-th displacement (x robot field, field-minor) from the
+    padded anchor ``(R - pad, C - pad)``; robot ``i`` of move ``k`` from anchor ``(r, c)`` reads
+    ``base[terms[k, i, 0], r + pad + terms[k, i, 1], c + pad + terms[k, i, 2]]``, and the move is
+    worth ``-(sum or min, use_min, over robots)`` of them plus ``move_cost[k]``, rounded to
+    ``dtype``: the value :class:`EdgeWeights` would store (:func:`sraf.search._stencilkernel.search_stencil`).
+    """
+
+    base: np.ndarray
+    terms: np.ndarray
+    use_min: bool
+    weight_dtype: np.dtype
+    move_cost: np.ndarray | None = None
+
+    @property
+    def dtype(self) -> np.dtype:
+        return np.dtype(self.weight_dtype)
+
+
 class WeightsSize(NamedTuple):
     """What a move model's weights will take, known before they are computed (:meth:`MoveModel.weights_size`)."""
 
-    kind: type  # NodeWeights or EdgeWeights: which search runs on them
+    kind: type  # NodeWeights, EdgeWeights or StencilWeights: which search runs on them
     dtype: np.dtype  # of the weights
     peak: int  # bytes while they are computed
     held: int  # bytes of the weights themselves, held during the search
     flags: np.dtype | None  # the integer type of NodeWeights.legal (None for edge weights)
 
     def describe(self) -> str:
-        """E.g. ``"edge weights float32"``."""
-        return f"{'node' if self.kind is NodeWeights else 'edge'} weights {np.dtype(self.dtype).name}"
+        """E.g. ``"edge weights float32"`` (``stencil``: computed by the search, rounded to that dtype)."""
+        kind = {NodeWeights: "node", StencilWeights: "stencil"}.get(self.kind, "edge")
+        return f"{kind} weights {np.dtype(self.dtype).name}"
 
 
 def _flags_dtype(moves_per_layer: int) -> np.dtype:
@@ -400,6 +429,38 @@ def _gather(base, terms, layer_start, pad, use_min, valid_padded, free_padded, s
                     cost[l, r, c, q] = -acc[q, c] if ok[q, r, c] else ILLEGAL
 
 
+def _stencil_weights(lat: Lattice, harm: Harm, team: str) -> StencilWeights:
+    """The continuous model's weights as :class:`StencilWeights`: its ``ln S`` fields, not a weight per pose and move.
+
+    The fields are the ``base`` of :func:`_continuous_weights`, computed alike (the same floats).
+    """
+    h, w = lat.shape
+    p = lat.pad
+    k = lat.offsets.shape[1]
+    lns = pad_grid(harm.fields(k), 2 * p, 0.0)
+    disp, terms = _gather_table(lat.moves)
+    n_fields = len(lns)
+    if n_fields > 1:  # displacement-major, field-minor: robot i reads base[d * F + field_i]
+        terms = terms.copy()
+        terms[:, :, 0] = terms[:, :, 0] * n_fields + np.array(harm.robot_fields(k), dtype=np.int64)[None, :]
+    base = np.zeros((len(disp) * n_fields, h + 2 * p, w + 2 * p))
+    for d, v in enumerate(disp):
+        for f in range(n_fields):
+            acc = base[d * n_fields + f]
+            for r, c, coef in segment_stencil((0, 0), v):
+                acc += coef * shifted(lns[f], p, r, c, acc.shape)
+    del lns
+    move_cost = lat.move_cost if lat.costed_moves else None
+    return StencilWeights(base, terms, team == "tsvi", np.dtype(_edge_dtype(len(lat.moves), h, w)), move_cost)
+
+
+def _stencil(size: LatticeSize, shape: tuple[int, int]) -> bool:
+    """The continuous model computes its weights in the search (:class:`StencilWeights`) on a lattice of ``size``."""
+    h, w = shape
+    itemsize = np.dtype(_edge_dtype(size.moves, h, w)).itemsize
+    return size.layers * h * w * size.moves_per_layer * itemsize > STENCIL_ABOVE
+
+
 class Discrete(MoveModel):
     """The paper's discrete model: a robot entering a cell survives it with ``s`` of that cell."""
 
@@ -454,6 +515,8 @@ class Continuous(MoveModel):
     def weights(self, lat, harm, team):
         harm = Harm.of(harm)
         self.check(harm)
+        if _stencil(lat_size(lat), lat.shape):
+            return _stencil_weights(lat, harm, team)
         return _continuous_weights(lat, harm, team)
 
     def weights_size(self, size, shape, fields=1):
@@ -462,6 +525,9 @@ class Continuous(MoveModel):
         dtype = np.dtype(_edge_dtype(size.moves, h, w))
         lns = fields * ((h + 4 * p) * (w + 4 * p) * 8 + 2 * h * w * 8)  # ln s, padded and not, per robot field
         base = fields * size.displacements * (h + 2 * p) * (w + 2 * p) * 8
+        terms = size.moves * size.robots * 3 * 8
+        if _stencil(size, shape):  # the fields are the weights, held by the search
+            return WeightsSize(StencilWeights, dtype, lns + base + terms, base + terms, None)
         cost = size.layers * h * w * size.moves_per_layer * dtype.itemsize
         gather = size.moves_per_layer * h * w + size.moves * size.robots * 3 * 8  # one layer's legality, the terms
         return WeightsSize(EdgeWeights, dtype, lns + base + cost + gather, cost, None)

@@ -15,12 +15,13 @@ from ..model.formation import DEFAULT_FORMATION, Formation
 from ..model.harm import Harm
 from ..model.lattice import Lattice, build_lattice
 from ..model.maps import Threat, ThreatMap, as_threat_map
-from ..model.moves import EdgeWeights, NodeWeights, move_model, team_log_value
+from ..model.moves import EdgeWeights, NodeWeights, StencilWeights, move_model, team_log_value
 from ..model.timeline import MapStack, as_map_stack, is_stack
 from ..numbers import json_float
 from ..settings import PlanSettings, parse_end
 from . import compiling
 from ._kernel import search_edges, search_nodes, search_nodes_costed
+from ._stencilkernel import search_stencil
 
 __all__ = ["PlanResult", "plan", "plan_harm", "run_plan", "evaluate_poses"]
 
@@ -513,6 +514,13 @@ def _search(lat: Lattice, weights, src: np.ndarray, goal_mask: np.ndarray, path:
             return _interruptible(search_edges, lat.n_poses, weights.cost, dst, dr, dc, lat.layer_start, src, src_cost,
                                   goal_mask, bottleneck, threshold, pred, lat.travel, _walked(lat, ties))
         src_cost = np.zeros(len(src)) if weights.start_cost is None else weights.start_cost[src].astype(np.float64)
+    elif isinstance(weights, StencilWeights):
+        def run(bottleneck, threshold):
+            return _interruptible(search_stencil, lat.n_poses, weights.base, weights.terms, weights.use_min,
+                                  weights.dtype == np.float32, weights.move_cost, lat.pad, lat.valid_padded,
+                                  lat.free_padded, lat.has_obstacles, lat.tables, lat.layer_start, src,
+                                  np.zeros(len(src)), goal_mask, bottleneck, threshold, pred, lat.travel,
+                                  _walked(lat, ties))
     else:
         raise TypeError(f"no search kernel for weights of type {type(weights).__name__}")
 

@@ -1,0 +1,180 @@
+"""The compiled search of the continuous model when its move weights are not stored.
+
+:func:`search_stencil` is :func:`sraf.search._kernel.search_edges` (same labels, heap, ties
+and bottleneck semantics) with each move's weight computed when the move is relaxed, from
+the per-displacement ``ln S`` fields of :class:`sraf.model.moves.StencilWeights`: robot
+``i``'s ``ln S`` is one read of its displacement's field at its own start cell, and the
+move is worth ``-(sum or min over robots)`` of them, rounded to the dtype the stored
+weights would have -- the very float the stored weights would hold, so the search, its
+optimum and its settled count are those of the stored weights.  Legality is read from the
+lattice's validity and free masks as :func:`sraf.model.lattice.legal_into` does.
+
+Memory: the fields (displacements x padded map) instead of a weight per pose and move, a
+quarter at 8 rotation layers of a 5-robot wedge (25 displacements against 18 moves x 8
+layers); the price is a few scattered reads per relaxed move.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from numba import njit
+
+from ._kernel import CHECK_EVERY, _deltas, _grow, _pop, _pop_tie, _push, _push_tie
+
+__all__ = ["search_stencil"]
+
+
+@njit(cache=True, nogil=True, error_model="numpy")
+def _stencil_offsets(terms, base_shape, tables, pad, valid_shape):
+    """Flat offsets, from the anchor's padded index ``r * Wp + c``, of what move ``k`` reads.
+
+    ``reads[k, i]``: robot ``i``'s value in the flat ``base``; ``target[k]``: the target pose
+    in the flat ``valid_padded``; ``swept[j]``: the sweep cells in the flat ``free_padded``
+    (``tables``' ``sweep_start`` delimits each move's).
+    """
+    _, hp, wp = base_shape
+    _, vh, vw = valid_shape
+    M, K, _ = terms.shape
+    dst, dr, dc, sweep_start, cells = tables[1], tables[2], tables[3], tables[4], tables[5]
+    reads = np.empty((M, K), np.int64)
+    target = np.empty(M, np.int64)
+    for k in range(M):
+        for i in range(K):
+            reads[k, i] = terms[k, i, 0] * hp * wp + (pad + terms[k, i, 1]) * wp + pad + terms[k, i, 2]
+        target[k] = dst[k] * vh * vw + (pad + dr[k]) * vw + pad + dc[k]
+    swept = np.empty(cells.shape[0], np.int64)
+    for j in range(cells.shape[0]):
+        swept[j] = (pad + cells[j, 0]) * vw + pad + cells[j, 1]
+    return reads, target, swept, sweep_start
+
+
+@njit(cache=True, nogil=True, error_model="numpy")
+def search_stencil(base, terms, use_min, round32, move_cost, pad, valid_padded, free_padded, sweeps, tables,
+                   layer_start, src_nodes, src_cost, goal, bottleneck, threshold, pred, travel, walked, stop):
+    """Label-setting search of the continuous model, each move's weight computed when it is relaxed.
+
+    Parameters
+    ----------
+    base : (T, H + 2 pad, W + 2 pad) float64 array, ``ln S`` of each displacement (x field) from
+        every padded anchor (:class:`sraf.model.moves.StencilWeights`).
+    terms : (M, K, 3) int array, robot ``i`` of move ``k`` reads ``base[terms[k, i, 0]]`` at the
+        anchor shifted by ``terms[k, i, 1:]``.
+    use_min : the team criterion is the least robot's value (tsvi), not the sum (tspr).
+    round32 : each weight is rounded to float32, as stored float32 weights are.
+    move_cost : (M,) float array added to each move's weight (a library's reshape cost), or None.
+    pad, valid_padded, free_padded, sweeps, tables : the lattice's (:class:`sraf.model.lattice.Lattice`):
+        a move is legal where its target pose is valid and, with obstacles (``sweeps``), no sweep
+        cell is blocked (its source is: every labelled node is a valid pose).
+    layer_start, src_nodes, src_cost, goal, bottleneck, threshold, pred, travel, walked, stop :
+        as in :func:`sraf.search._kernel.search_edges`.
+
+    Returns
+    -------
+    (goal_node, label, n_settled); ``goal_node`` is -1 when no goal is reachable, -2 when stopped.
+    """
+    L, vh, vw = valid_padded.shape
+    H, W = vh - 2 * pad, vw - 2 * pad
+    HW = H * W
+    N = goal.shape[0]
+    mv_dst, mv_dr, mv_dc = tables[1], tables[2], tables[3]
+    delta = _deltas(mv_dst, mv_dr, mv_dc, layer_start, H, W)
+    reads, target, swept, sweep_start = _stencil_offsets(terms, base.shape, tables, pad, valid_padded.shape)
+    K = terms.shape[1]
+    fb = base.ravel()
+    fv = valid_padded.ravel()
+    ff = free_padded.ravel()
+    if base.shape[2] != vw:
+        raise ValueError("base and valid_padded differ in padded width")
+    dist = np.full(N, np.inf)
+    state = np.zeros(N, np.uint8)  # 0 unseen, 1 labelled, 2 settled
+    keys = np.empty(1 << 12, np.float64)
+    vals = np.empty(1 << 12, pred.dtype)
+    wks = np.empty(1 << 12 if walked is not None else 1, np.float64)
+    n = 0
+    for i in range(src_nodes.shape[0]):
+        v = src_nodes[i]
+        d = src_cost[i]
+        if d <= threshold and (state[v] == 0 or d < dist[v]):
+            dist[v] = d
+            state[v] = 1
+            pred[v] = -1
+            if n == keys.shape[0]:
+                keys, vals = _grow(keys), _grow(vals)
+                if walked is not None:
+                    wks = _grow(wks)
+            if walked is None:
+                _push(keys, vals, n, d, v)
+            else:
+                _push_tie(keys, wks, vals, n, d, 0.0, v)
+            n += 1
+    settled = 0
+    while n > 0:
+        d = keys[0]
+        u = vals[0]
+        if walked is None:
+            _pop(keys, vals, n)
+            n -= 1
+            if state[u] == 2 or d > dist[u]:
+                continue  # stale entry
+        else:
+            wk = wks[0]
+            _pop_tie(keys, wks, vals, n)
+            n -= 1
+            if state[u] == 2 or d > dist[u] or wk > walked[u]:
+                continue  # stale: the node was pushed again with a better (cost, travel) label
+        state[u] = 2
+        settled += 1
+        if settled & CHECK_EVERY == 0 and stop[0]:
+            return -2, np.inf, settled
+        if goal[u]:
+            return u, d, settled
+        l = u // HW
+        rem = u - l * HW
+        r = rem // W
+        a = r * vw + (rem - r * W)  # the anchor's flat index in a padded plane, less the pad
+        for k in range(layer_start[l], layer_start[l + 1]):
+            v = u + delta[k]
+            # a settled target is skipped before its weight is computed (search_edges skips it after)
+            if state[v] == 2 or not fv[target[k] + a]:
+                continue
+            if sweeps:
+                blocked = False
+                for j in range(sweep_start[k], sweep_start[k + 1]):
+                    if not ff[swept[j] + a]:
+                        blocked = True
+                        break
+                if blocked:
+                    continue
+            # the team value in the order, and float types, in which sraf.model.moves._gather sums it
+            acc = 0.0
+            for i in range(K):
+                x = fb[reads[k, i] + a]
+                if use_min:
+                    acc = min(acc, x)
+                else:
+                    acc += x
+            w = -acc
+            if round32:
+                w = np.float64(np.float32(w))
+            if move_cost is not None:
+                w = w + move_cost[k]  # as numpy adds a float64 cost to float32 weights: in float64, then rounded
+                if round32:
+                    w = np.float64(np.float32(w))
+            if w > threshold:
+                continue
+            nd = (d if d >= w else w) if bottleneck else d + w
+            if state[v] == 0 or nd < dist[v] or (walked is not None and nd == dist[v] and walked[u] + travel[k] < walked[v]):
+                dist[v] = nd
+                state[v] = 1
+                pred[v] = u
+                if n == keys.shape[0]:
+                    keys, vals = _grow(keys), _grow(vals)
+                    if walked is not None:
+                        wks = _grow(wks)
+                if walked is None:
+                    _push(keys, vals, n, nd, v)
+                else:
+                    walked[v] = walked[u] + travel[k]
+                    _push_tie(keys, wks, vals, n, nd, walked[v], v)
+                n += 1
+    return -1, np.inf, settled
