@@ -1,11 +1,11 @@
-"""sraf benchmarks B1-B11 (with B9b, B9c), side by side in one run; prints a table and writes bench/RESULTS.md.
+"""sraf benchmarks B1-B11 (with B7b, B9b, B9c), side by side in one run; prints a table and writes bench/RESULTS.md.
 
     python bench/run.py                 # every case, full sizes (about 10 minutes on 2 cores)
     python bench/run.py B1 B4           # some cases
     python bench/run.py --quick         # small sizes: checks the cases run and agree (seconds)
 
 Each timed case is the median of ``--repeats`` (default 3) runs, the competitors interleaved in
-the same process on the same data.  Memory cases (B5, B7) and start-up (B11) run in fresh
+the same process on the same data.  Memory cases (B5, B7, B7b) and start-up (B11) run in fresh
 processes.  Timing lives here, not in the test suite; tests/test_bench.py runs the quick sizes
 and checks that every case agrees with its competitor.
 """
@@ -32,9 +32,9 @@ HERE = Path(__file__).resolve().parent
 ROOT = HERE.parent
 sys.path.insert(0, str(ROOT / "tests"))  # the networkx model the tests use
 
-FULL = {"B1": 2000, "B2": 28, "B3": (250, 1000), "B4": 1000, "B5": 1000, "B7": (4000, 2000), "B8": 500,
+FULL = {"B1": 2000, "B2": 28, "B3": (250, 1000), "B4": 1000, "B5": 1000, "B7": (4000, 2000), "B7b": 4000, "B8": 500,
         "B9": (200, 50, 400), "B10": 500, "B11": True, "B9b": (16, 8, 40), "B9c": (200, 50, (200, 400, 800))}
-QUICK = {"B1": 200, "B2": 8, "B3": (20, 40), "B4": 60, "B5": 60, "B7": (200, 60), "B8": 40, "B9": (30, 6, 60),
+QUICK = {"B1": 200, "B2": 8, "B3": (20, 40), "B4": 60, "B5": 60, "B7": (200, 60), "B7b": 60, "B8": 40, "B9": (30, 6, 60),
          "B10": 40, "B11": False, "B9b": (8, 3, 16), "B9c": (30, 6, (30, 60))}
 #: the time cases' team (DESIGN section 5.2): a 3-robot wedge turning by quarter turns
 TIME_SETTINGS = dict(formation="wedge", robots=3, rotation_step=90, start="bottom", goal="top")
@@ -288,6 +288,22 @@ def b7(sizes: tuple[int, int], repeats: int) -> dict:
                        f"{b['poses']:,} poses: {b['seconds']:.1f} s, {b['rss_mb']:.0f} MB")
 
 
+def b7b(n: int, repeats: int) -> dict:
+    """The n x n x 8-layer continuous lattice of B2's team in a fresh process: time and peak RSS.
+
+    At the full size (128 M poses) the stored weights would be 9.2 GB: the search computes
+    each move's weight when it relaxes it (StencilWeights), from 3.2 GB of ln S fields.
+    """
+    out = _child(n, B2_SETTINGS)
+    est = sraf.budget.estimate((n, n), sraf.PlanSettings.build(**B2_SETTINGS), ties=False)  # no harm-free cell
+    return dict(case="B7b", what=f"{n}x{n} x 8 layers continuous (peak RSS)", sraf_s=out["seconds"], other_s=None,
+                ratio=None, target="completes, <= 8 GB peak", ok=out["rss_mb"] <= 8192,
+                agree=bool(np.isfinite(out["objective_log"])),
+                detail=f"peak RSS {out['rss_mb']:.0f} MB (estimate {est.bytes / 2**20:.0f} MB, {est.weights}), "
+                       f"{out['poses']:,} poses, weights {out['stats']['seconds_weights']:.1f} s + search "
+                       f"{out['stats']['seconds_search']:.1f} s, {out['stats']['settled']:,} settled")
+
+
 def b8_map(n: int, n_threats: int = 20, seed: int = 8):
     """The B8 map: background harm in [0, 0.1), n / 10 short walls, line-of-sight threats of range 5-15 % of n."""
     rng = np.random.default_rng(seed)
@@ -495,7 +511,7 @@ def b9c(sizes: tuple[int, int, tuple], repeats: int) -> dict:
                 detail=", ".join(f"N={h}: {secs[h]:.2f} s" for h in horizons))
 
 
-CASES = {"B1": b1, "B1z": b1z, "B2": b2, "B3": b3, "B4": b4, "B5": b5, "B7": b7, "B8": b8, "B9": b9, "B9b": b9b,
+CASES = {"B1": b1, "B1z": b1z, "B2": b2, "B3": b3, "B4": b4, "B5": b5, "B7": b7, "B7b": b7b, "B8": b8, "B9": b9, "B9b": b9b,
          "B9c": b9c, "B10": b10, "B11": b11}
 # B1 with a few harm-free cells: B1's sizes
 FULL["B1z"], QUICK["B1z"] = FULL["B1"], QUICK["B1"]
