@@ -190,15 +190,16 @@ def test_the_estimate_knows_the_weights_and_lattice_the_plan_allocates(kwargs, f
 
 
 def test_the_5000_map_of_the_issue_is_refused_with_what_it_needs_and_has(monkeypatch):
-    monkeypatch.setattr(budget, "available_memory", lambda: int(15.9 * 2**30))
+    monkeypatch.setattr(budget, "available_memory", lambda: int(9.9 * 2**30))
     s = PlanSettings.build("column", robots=9, rotation_step=45, model="continuous")
     t = time.perf_counter()
     with pytest.raises(ResourceError) as info:
         budget.check((5000, 5000), s)
     assert time.perf_counter() - t < 1.0
     msg = str(info.value)
-    assert "needs 27.7 GiB (8 layers x 5000 x 5000 poses, continuous, edge weights float32" in msg
-    assert "15.9 GiB of memory is available" in msg
+    # the search computes the weights (stencil weights): 12.0 GiB, the stored ones would need 27.7 GiB
+    assert "needs 12.0 GiB (8 layers x 5000 x 5000 poses, continuous, stencil weights float32" in msg
+    assert "9.9 GiB of memory is available" in msg
     assert "smaller map" in msg and "fewer rotation layers" in msg and "discrete model" in msg
 
 

@@ -12,9 +12,9 @@ cannot fit.  :func:`sraf.run_plan` checks every plan; scenario and sweep code ma
 >>> from sraf.settings import PlanSettings
 >>> est = estimate((5000, 5000), PlanSettings.build("column", robots=9, rotation_step=45, model="continuous"))
 >>> est.poses, est.moves_per_layer, est.describe()
-(200000000, 26, '8 layers x 5000 x 5000 poses, continuous, edge weights float32')
+(200000000, 26, '8 layers x 5000 x 5000 poses, continuous, stencil weights float32')
 >>> format_bytes(est.bytes), format_bytes(est.parts["search"])
-('27.7 GiB', '24.2 GiB')
+('12.0 GiB', '11.8 GiB')
 """
 
 from __future__ import annotations
@@ -83,7 +83,7 @@ class Estimate:
         return int(p["lattice"] + p["move table"] + max(p["weights"], p["search"]))
 
     def describe(self) -> str:
-        """The sizes that decide the cost, e.g. ``8 layers x 5000 x 5000 poses, continuous, edge weights float32``."""
+        """The sizes that decide the cost, e.g. ``8 layers x 5000 x 5000 poses, continuous, stencil weights float32``."""
         h, w = self.shape
         return f"{self.layers} layer{'s' if self.layers != 1 else ''} x {h} x {w} poses, {self.model}, {self.weights}"
 

@@ -11,7 +11,9 @@ turnings in front of one search engine (like scikit-image's ``MCP`` /
 - ``continuous``: robot ``i`` sliding along its segment gets
   ``ln S_i = sum(coef * ln s)`` over the segment's stencil
   (:func:`sraf.model.geometry.segment_stencil`); a move is worth the team
-  criterion over the robots' ``S_i``: edge weights, :class:`EdgeWeights`.
+  criterion over the robots' ``S_i``: edge weights, :class:`EdgeWeights`; on lattices
+  too large to store them (:data:`STENCIL_ABOVE`), :class:`StencilWeights`, the
+  ``ln S`` fields from which the search computes each weight when it relaxes the move.
 
 Each stencil is applied to every anchor position at once by shifting the
 padded ``ln s`` array; the per-move assembly of the robots' values (and of
