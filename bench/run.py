@@ -301,7 +301,8 @@ def b7b(n: int, repeats: int) -> dict:
                 agree=bool(np.isfinite(out["objective_log"])),
                 detail=f"peak RSS {out['rss_mb']:.0f} MB (estimate {est.bytes / 2**20:.0f} MB, {est.weights}), "
                        f"{out['poses']:,} poses, weights {out['stats']['seconds_weights']:.1f} s + search "
-                       f"{out['stats']['seconds_search']:.1f} s, {out['stats']['settled']:,} settled")
+                       f"{out['stats']['seconds_search']:.1f} s, {out['stats']['settled']:,} settled, "
+                       f"ln objective {out['objective_log']:.12g}")
 
 
 def b8_map(n: int, n_threats: int = 20, seed: int = 8):

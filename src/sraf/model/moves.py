@@ -62,9 +62,11 @@ TEAM_CRITERIA = ("tspr", "tsvi")
 #: and the reported objective is always re-evaluated in float64 from the poses).
 FLOAT32_ABOVE = 32_000_000
 #: Above this many bytes of stored edge weights, the continuous model's weights are computed by the
-#: search from the displacements' ``ln S`` fields when it relaxes each move (:class:`StencilWeights`):
-#: the stored weights of 8 rotation layers of a 5-robot wedge are 4x the fields, and the search
-#: reading them is no faster at such sizes (measured: bench B7b).
+#: search from the displacements' ``ln S`` fields when it relaxes each move (:class:`StencilWeights`).
+#: A 5-robot wedge's 8 rotation layers have 18 moves a layer and 25 displacements: the fields take
+#: a third of the stored float32 weights.  Measured (fresh processes, 2 shared cores): 2000 x 2000
+#: stored 42 s at 3.3 GB peak, in the search 42 s at 1.5 GB; 4000 x 4000 stored 182 s at 12.8 GB
+#: (weights 47 s + search 134 s), in the search 203 s at 5.2 GB (12.5 s + 190 s; bench B7b).
 STENCIL_ABOVE = 2 * 2**30
 
 
