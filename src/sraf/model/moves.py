@@ -65,8 +65,8 @@ FLOAT32_ABOVE = 32_000_000
 #: search from the displacements' ``ln S`` fields when it relaxes each move (:class:`StencilWeights`).
 #: A 5-robot wedge's 8 rotation layers have 18 moves a layer and 25 displacements: the fields take
 #: a third of the stored float32 weights.  Measured (fresh processes, 2 shared cores): 2000 x 2000
-#: stored 42 s at 3.3 GB peak, in the search 42 s at 1.5 GB; 4000 x 4000 stored 182 s at 12.8 GB
-#: (weights 47 s + search 134 s), in the search 203 s at 5.2 GB (12.5 s + 190 s; bench B7b).
+#: stored 42 s at 3.3 GB peak, in the search 42 s at 1.5 GB; 4000 x 4000 (min of 3) stored 95 s at
+#: 12.8 GB (weights 24.6 s + search 70.5 s), in the search 104 s at 5.2 GB (7.0 s + 97.1 s; bench B7b).
 STENCIL_ABOVE = 2 * 2**30
 
 

@@ -12,7 +12,7 @@ lattice's validity and free masks as :func:`sraf.model.lattice.legal_into` does.
 Memory: the fields (displacements x padded map, float64) instead of a weight per pose and
 move; for 8 rotation layers of a 5-robot wedge, 25 fields of 8 bytes a cell against 18 x 8
 float32 weights, a third.  The price is a read per robot of each relaxed move: the search
-is about 1.4x slower, computing the weights 4x faster (bench B7b).  The fields kept in
+is about 1.4x slower, the weights 3.5x faster to compute (bench B7b).  The fields kept in
 their cells' order (all displacements of a cell together) measured no faster.
 """
 
