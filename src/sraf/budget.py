@@ -12,9 +12,9 @@ cannot fit.  :func:`sraf.run_plan` checks every plan; scenario and sweep code ma
 >>> from sraf.settings import PlanSettings
 >>> est = estimate((5000, 5000), PlanSettings.build("column", robots=9, rotation_step=45, model="continuous"))
 >>> est.poses, est.moves_per_layer, est.describe()
-(200000000, 26, '8 layers x 5000 x 5000 poses, continuous, edge weights float32')
+(200000000, 26, '8 layers x 5000 x 5000 poses, continuous, stencil weights float32')
 >>> format_bytes(est.bytes), format_bytes(est.parts["search"])
-('27.7 GiB', '24.2 GiB')
+('12.0 GiB', '11.8 GiB')
 """
 
 from __future__ import annotations
@@ -83,7 +83,7 @@ class Estimate:
         return int(p["lattice"] + p["move table"] + max(p["weights"], p["search"]))
 
     def describe(self) -> str:
-        """The sizes that decide the cost, e.g. ``8 layers x 5000 x 5000 poses, continuous, edge weights float32``."""
+        """The sizes that decide the cost, e.g. ``8 layers x 5000 x 5000 poses, continuous, stencil weights float32``."""
         h, w = self.shape
         return f"{self.layers} layer{'s' if self.layers != 1 else ''} x {h} x {w} poses, {self.model}, {self.weights}"
 
@@ -97,14 +97,16 @@ def _threat_bytes(shape, threats, shielded: bool) -> int:
     return total + (int(shape[0]) * int(shape[1]) * 8 if shielded else 0)  # the table's index per cell
 
 
-def estimate(shape, settings, *, ties: bool = True, threats=()) -> Estimate:
+def estimate(shape, settings, *, ties: bool = True, threats=(), stored: bool = False) -> Estimate:
     """The memory and work of planning with ``settings`` (a :class:`~sraf.settings.PlanSettings`) on a map of ``shape``.
 
     Nothing of the size of the map is allocated.  ``ties``: the map has harm-free cells, so
     the search also ranks equally safe paths by travel (unknown from the shape alone: counted
     unless told).  ``threats``: the map's threat sources (their fields are held while the
-    weights are computed).  Raises :class:`~sraf.errors.SettingsError` when the move model
-    cannot take the formation at all (the discrete model's bit per move).
+    weights are computed).  ``stored``: the weights a time-expanded search reads, never computed in
+    the search (:meth:`sraf.model.moves.MoveModel.weights`).  Raises
+    :class:`~sraf.errors.SettingsError` when the move model cannot take the formation at all (the
+    discrete model's bit per move).
     """
     h, w = (int(x) for x in shape)
     f: Formation = settings.formation
@@ -116,8 +118,7 @@ def estimate(shape, settings, *, ties: bool = True, threats=()) -> Estimate:
         size = lattice_size(tuple(f.layers[j] for j in f.order), settings.connectivity)
     # one ln s field per distinct vulnerability (the robots that share one read the same field)
     fields = 1 if settings.vulnerability is None else len(set(settings.vulnerability))
-    ws = move_model(settings.model).weights_size(size, (h, w), fields) if fields > 1 else \
-        move_model(settings.model).weights_size(size, (h, w))
+    ws = move_model(settings.model).weights_size(size, (h, w), fields, stored=stored)
     shielded = settings.shielding > 0 and any(t.line_of_sight for t in threats)
     poses = size.layers * h * w
     p = size.pad

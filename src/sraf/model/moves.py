@@ -11,7 +11,9 @@ turnings in front of one search engine (like scikit-image's ``MCP`` /
 - ``continuous``: robot ``i`` sliding along its segment gets
   ``ln S_i = sum(coef * ln s)`` over the segment's stencil
   (:func:`sraf.model.geometry.segment_stencil`); a move is worth the team
-  criterion over the robots' ``S_i``: edge weights, :class:`EdgeWeights`.
+  criterion over the robots' ``S_i``: edge weights, :class:`EdgeWeights`; on lattices
+  too large to store them (:data:`STENCIL_ABOVE`), :class:`StencilWeights`, the
+  ``ln S`` fields from which the search computes each weight when it relaxes the move.
 
 Each stencil is applied to every anchor position at once by shifting the
 padded ``ln s`` array; the per-move assembly of the robots' values (and of
@@ -45,6 +47,7 @@ __all__ = [
     "MoveModel",
     "NodeWeights",
     "EdgeWeights",
+    "StencilWeights",
     "WeightsSize",
     "move_model",
     "team_log_value",
@@ -58,6 +61,13 @@ TEAM_CRITERIA = ("tspr", "tsvi")
 #: Above this many weight entries, edge weights are stored as float32 (sums stay float64
 #: and the reported objective is always re-evaluated in float64 from the poses).
 FLOAT32_ABOVE = 32_000_000
+#: Above this many bytes of stored edge weights, the continuous model's weights are computed by the
+#: search from the displacements' ``ln S`` fields when it relaxes each move (:class:`StencilWeights`).
+#: A 5-robot wedge's 8 rotation layers have 18 moves a layer and 25 displacements: the fields take
+#: a third of the stored float32 weights.  Measured (fresh processes, 2 shared cores): 2000 x 2000
+#: stored 42 s at 3.3 GB peak, in the search 42 s at 1.5 GB; 4000 x 4000 (min of 3) stored 95 s at
+#: 12.8 GB (weights 24.6 s + search 70.5 s), in the search 104 s at 5.2 GB (7.0 s + 97.1 s; bench B7b).
+STENCIL_ABOVE = 2 * 2**30
 
 
 @dataclass(frozen=True, eq=False)
@@ -100,18 +110,41 @@ class EdgeWeights:
         return self.cost.dtype
 
 
+@dataclass(frozen=True, eq=False)
+class StencilWeights:
+    """Edge weights of the continuous model that the search computes when it relaxes each move, not stored.
+
+    ``base[t, R, C]`` is ``ln S`` of the ``t``-th displacement (x robot field, field-minor) from the
+    padded anchor ``(R - pad, C - pad)``; robot ``i`` of move ``k`` from anchor ``(r, c)`` reads
+    ``base[terms[k, i, 0], r + pad + terms[k, i, 1], c + pad + terms[k, i, 2]]``, and the move is
+    worth ``-(sum or min, use_min, over robots)`` of them plus ``move_cost[k]``, rounded to
+    ``dtype``: the value :class:`EdgeWeights` would store (:func:`sraf.search._stencilkernel.search_stencil`).
+    """
+
+    base: np.ndarray
+    terms: np.ndarray
+    use_min: bool
+    weight_dtype: np.dtype
+    move_cost: np.ndarray | None = None
+
+    @property
+    def dtype(self) -> np.dtype:
+        return np.dtype(self.weight_dtype)
+
+
 class WeightsSize(NamedTuple):
     """What a move model's weights will take, known before they are computed (:meth:`MoveModel.weights_size`)."""
 
-    kind: type  # NodeWeights or EdgeWeights: which search runs on them
+    kind: type  # NodeWeights, EdgeWeights or StencilWeights: which search runs on them
     dtype: np.dtype  # of the weights
     peak: int  # bytes while they are computed
     held: int  # bytes of the weights themselves, held during the search
     flags: np.dtype | None  # the integer type of NodeWeights.legal (None for edge weights)
 
     def describe(self) -> str:
-        """E.g. ``"edge weights float32"``."""
-        return f"{'node' if self.kind is NodeWeights else 'edge'} weights {np.dtype(self.dtype).name}"
+        """E.g. ``"edge weights float32"`` (``stencil``: computed by the search, rounded to that dtype)."""
+        kind = {NodeWeights: "node", StencilWeights: "stencil"}.get(self.kind, "edge")
+        return f"{kind} weights {np.dtype(self.dtype).name}"
 
 
 def _flags_dtype(moves_per_layer: int) -> np.dtype:
@@ -163,20 +196,23 @@ class MoveModel(ABC):
     shields: ClassVar[bool] = False
 
     @abstractmethod
-    def weights(self, lat: Lattice, harm: Harm | ThreatMap, team: str) -> NodeWeights | EdgeWeights:
+    def weights(self, lat: Lattice, harm: Harm | ThreatMap, team: str,
+                stored: bool = False) -> NodeWeights | EdgeWeights | StencilWeights:
         """The weights of every move of the lattice, for the search.
 
         ``harm`` is what the robots meet (:class:`~sraf.model.harm.Harm`: the map with its
         threat sources, shielding and vulnerabilities); a bare ThreatMap is the paper's model.
+        ``stored``: never :class:`StencilWeights` (the time-expanded search reads stored weights).
         """
 
     @abstractmethod
-    def weights_size(self, size: LatticeSize, shape: tuple[int, int], fields: int = 1) -> WeightsSize:
+    def weights_size(self, size: LatticeSize, shape: tuple[int, int], fields: int = 1,
+                     stored: bool = False) -> WeightsSize:
         """What :meth:`weights` will take for a lattice of ``size`` on a map of ``shape``, before any work.
 
         ``fields`` is how many distinct per-robot fields the harm has (one per distinct
-        vulnerability).  Raises :class:`~sraf.errors.SettingsError` when the model cannot take
-        the lattice.
+        vulnerability); ``stored`` as in :meth:`weights`.  Raises
+        :class:`~sraf.errors.SettingsError` when the model cannot take the lattice.
         """
 
     @abstractmethod
@@ -510,6 +546,40 @@ def _gather(lns, st_start, st_cells, st_coef, terms, layer_start, pad, use_min, 
                         dst[c, q] = ILLEGAL
 
 
+def _stencil_weights(lat: Lattice, harm: Harm, team: str) -> StencilWeights:
+    """The continuous model's weights as :class:`StencilWeights`: its ``ln S`` fields, not a weight per pose and move.
+
+    Each field is the stencil's sum over ``ln s`` from 0.0 in the stencil's order, products then sums,
+    as :func:`_gather` computes its channel rows: the same floats (tests/test_stencil.py checks the
+    plans against the stored weights' to the settled count).
+    """
+    h, w = lat.shape
+    p = lat.pad
+    k = lat.offsets.shape[1]
+    lns = pad_grid(harm.fields(k), 2 * p, 0.0)
+    disp, terms = _gather_table(lat.moves)
+    n_fields = len(lns)
+    if n_fields > 1:  # displacement-major, field-minor: robot i reads base[d * F + field_i]
+        terms = terms.copy()
+        terms[:, :, 0] = terms[:, :, 0] * n_fields + np.array(harm.robot_fields(k), dtype=np.int64)[None, :]
+    base = np.zeros((len(disp) * n_fields, h + 2 * p, w + 2 * p))
+    for d, v in enumerate(disp):
+        for f in range(n_fields):
+            acc = base[d * n_fields + f]
+            for r, c, coef in segment_stencil((0, 0), v):
+                acc += coef * shifted(lns[f], p, r, c, acc.shape)
+    del lns
+    move_cost = lat.move_cost if lat.costed_moves else None
+    return StencilWeights(base, terms, team == "tsvi", np.dtype(_edge_dtype(len(lat.moves), h, w)), move_cost)
+
+
+def _stencil(size: LatticeSize, shape: tuple[int, int]) -> bool:
+    """The continuous model computes its weights in the search (:class:`StencilWeights`) on a lattice of ``size``."""
+    h, w = shape
+    itemsize = np.dtype(_edge_dtype(size.moves, h, w)).itemsize
+    return size.layers * h * w * size.moves_per_layer * itemsize > STENCIL_ABOVE
+
+
 class Discrete(MoveModel):
     """The paper's discrete model: a robot entering a cell survives it with ``s`` of that cell."""
 
@@ -517,7 +587,7 @@ class Discrete(MoveModel):
     counts_start = True
     shields = True
 
-    def weights(self, lat, harm, team):
+    def weights(self, lat, harm, team, stored=False):
         harm = Harm.of(harm)
         if lat.has_reshape and _node_edges(lat_size(lat)):
             return _discrete_edge_weights(lat, harm, team)
@@ -526,7 +596,7 @@ class Discrete(MoveModel):
             return NodeWeights(weights.node_cost, weights.legal, lat.move_cost)
         return weights
 
-    def weights_size(self, size, shape, fields=1):
+    def weights_size(self, size, shape, fields=1, stored=False):
         if _node_edges(size):  # as the continuous model's, with the node costs besides
             h, w = shape
             dtype = np.dtype(_edge_dtype(size.moves, h, w))
@@ -561,20 +631,28 @@ class Continuous(MoveModel):
     name = "continuous"
     counts_start = False
 
-    def weights(self, lat, harm, team):
+    def weights(self, lat, harm, team, stored=False):
         harm = Harm.of(harm)
         self.check(harm)
+        if not stored and _stencil(lat_size(lat), lat.shape):
+            return _stencil_weights(lat, harm, team)
         return _continuous_weights(lat, harm, team)
 
-    def weights_size(self, size, shape, fields=1):
+    def weights_size(self, size, shape, fields=1, stored=False):
         h, w = shape
         p = size.pad
         dtype = np.dtype(_edge_dtype(size.moves, h, w))
         lns = fields * ((h + 4 * p) * (w + 4 * p) * 8 + 2 * h * w * 8)  # ln s, padded and not, per robot field
-        base = fields * size.displacements * (h + 2 * p) * (w + 2 * p) * 8
+        terms = size.moves * size.robots * 3 * 8
+        if not stored and _stencil(size, shape):  # the fields are the weights, held by the search
+            base = fields * size.displacements * (h + 2 * p) * (w + 2 * p) * 8
+            return WeightsSize(StencilWeights, dtype, lns + base + terms, base + terms, None)
         cost = size.layers * h * w * size.moves_per_layer * dtype.itemsize
-        gather = size.moves_per_layer * h * w + size.moves * size.robots * 3 * 8  # one layer's legality, the terms
-        return WeightsSize(EdgeWeights, dtype, lns + base + cost + gather, cost, None)
+        # _gather's ring of channel rows (a band of columns), its band buffers, the terms
+        span = min(w, _GATHER_COLUMNS)
+        ring = fields * size.displacements * (2 * p + 1) * (span + 2 * p) * 8
+        gather = ring + size.moves_per_layer * span * 9 + terms
+        return WeightsSize(EdgeWeights, dtype, lns + cost + gather, cost, None)
 
     def step_log_survival(self, harm, cells):
         harm = Harm.of(harm)

@@ -41,7 +41,7 @@ FRONT_ULPS = 64
 
 def step_weights(mm: MoveModel, lat: Lattice, tmap: ThreatMap, settings: PlanSettings):
     """The weights of one step's map: the move model's own, under the plan's harm model (DESIGN 5.1)."""
-    return mm.weights(lat, Harm.of(tmap, settings), settings.team)
+    return mm.weights(lat, Harm.of(tmap, settings), settings.team, stored=True)
 
 
 @dataclass(frozen=True, eq=False)
@@ -105,7 +105,7 @@ def check_time_budget(shape: tuple[int, int], n_maps: int, settings: PlanSetting
     ``time_states`` are the search's time states (the horizon + 1 with one, else the maps);
     ``sweep``: with a horizon (the pass by step).  Sweeps call it for each of their runs up front.
     """
-    est = budget.estimate(shape, settings)
+    est = budget.estimate(shape, settings, stored=True)  # the time-expanded search reads stored weights
     t = int(n_maps)
     poses = est.poses
     weights = (est.parts["weights"] + (poses * 8 if settings.model != "discrete" else 0)) * t
