@@ -584,6 +584,17 @@ def table(rows: list[dict]) -> str:
         f"{'yes' if r['ok'] else 'NO'} | {r['detail']} |\n" for r in rows)
 
 
+#: the hand-written part of RESULTS.md, kept when the table is rewritten: what each optimisation bought
+LOG_HEADING = "## Optimisation log"
+
+
+def _kept_log(path: Path) -> str:
+    """The optimisation log of an existing RESULTS.md (from its heading on), or nothing."""
+    text = path.read_text() if path.exists() else ""
+    at = text.find("\n" + LOG_HEADING)
+    return "" if at < 0 else "\n" + text[at:].lstrip("\n")
+
+
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("cases", nargs="*", default=list(CASES), help="B1 ... B11 (default all)")
@@ -604,7 +615,7 @@ def main(argv=None) -> int:
         head = ("# Benchmark results\n\nMeasured by `python bench/run.py` (median of "
                 f"{args.repeats}, competitors interleaved in one process).\n\n"
                 + "\n".join(f"- {k}: {v}" for k, v in info.items()) + "\n\n")
-        args.out.write_text(head + text)
+        args.out.write_text(head + text + _kept_log(args.out))
     return 0 if all(r["agree"] for r in rows) else 1
 
 

@@ -293,13 +293,14 @@ def test_budget_counts_robot_fields_and_threat_tables():
     base = sraf.PlanSettings.build("wedge", robots=3, model="continuous")
     uneven = base.replace(vulnerability=(1.0, 2.0, 0.5))
     plain, fields = budget.estimate((300, 300), base), budget.estimate((300, 300), uneven)
-    # three distinct vulnerabilities: two more padded ln s fields and two more sweeps of each displacement
+    # three distinct vulnerabilities: two more padded ln s fields and two more rings of each displacement's
+    # rows in the weights' compiled gather (a band of at most 256 columns)
     from sraf.model.lattice import lattice_size
 
     f = base.formation
     size = lattice_size(tuple(f.layers[j] for j in f.order), 8)
     p = size.pad
-    one = (300 + 4 * p) * (300 + 4 * p) * 8 + 2 * 300 * 300 * 8 + size.displacements * (300 + 2 * p) ** 2 * 8
+    one = (300 + 4 * p) * (300 + 4 * p) * 8 + 2 * 300 * 300 * 8 + size.displacements * (2 * p + 1) * (256 + 2 * p) * 8
     assert fields.parts["weights"] - plain.parts["weights"] == 2 * one
     threats = [Threat((150.0, 150.0), 100.0, line_of_sight=True)] * 3
     shielded = sraf.PlanSettings.build("wedge", robots=3, shielding=1.0)

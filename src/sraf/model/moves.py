@@ -15,9 +15,10 @@ turnings in front of one search engine (like scikit-image's ``MCP`` /
   too large to store them (:data:`STENCIL_ABOVE`), :class:`StencilWeights`, the
   ``ln S`` fields from which the search computes each weight when it relaxes the move.
 
-Each stencil is applied to every anchor position at once by shifting the
-padded ``ln s`` array; the per-move assembly of the robots' values (and of
-legality) is a compiled loop.  Nothing loops over cells in Python.
+The discrete model's pose values are numpy sums of the robots' shifted ``ln s``
+grids; the continuous model's stencils, the per-move assembly of the robots'
+values and legality are compiled loops (:func:`_gather`, a band of map rows at a
+time).  Nothing loops over cells in Python.
 
 A new move model is a subclass of :class:`MoveModel` added to
 :data:`MOVE_MODELS`; nothing else dispatches on the model's name.

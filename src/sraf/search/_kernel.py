@@ -87,8 +87,8 @@ def _grow(a):
 # minimum (every entry moves to a lower bucket, so at most 64 times).  Pops are in exact key
 # order, ties in a fixed order, and bucket 0 after a refill is one whole cost level: what the
 # least-travel tie-break orders by travel.  Measured on bench B1 (2000x2000, 4 M nodes
-# settled, each moved 7 times on average): the search 2x faster than with a 4-ary heap, whose
-# sift-downs mispredict a branch at every level.
+# settled, each moved 7 times on average): the search 1.6x faster than with a 4-ary heap,
+# whose sift-downs mispredict a branch at every level (0.40 s against 0.64 s, min of 5).
 #
 # Bucket ``b`` is row ``b`` of ``bk`` (keys) and ``bv`` (nodes), with ``cnt[b]`` entries;
 # bucket 0 is read from ``cnt[_NB]`` on, oldest first, so that equal keys pop in the order they
