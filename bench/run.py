@@ -104,8 +104,8 @@ def b1(n: int, repeats: int, zeros: int = 0) -> dict:
                    f"on the map without them ({med['sraf'] / med['sraf plain']:.2f}x)")
     return dict(case="B1z" if zeros else "B1",
                 what=f"{n}x{n} 1 robot discrete vs skimage MCP" + (f", {zeros} harm-free cells" if zeros else ""),
-                sraf_s=med["sraf"], other_s=med["skimage MCP"], ratio=ratio, target="sraf >= 2x faster",
-                ok=agree and ratio >= 2, agree=agree, detail=detail)
+                sraf_s=med["sraf"], other_s=med["skimage MCP"], ratio=ratio, target="sraf >= 4x faster",
+                ok=agree and ratio >= 4, agree=agree, detail=detail)
 
 
 def b1b(n: int, repeats: int) -> dict:
@@ -251,7 +251,7 @@ def b5(n: int, repeats: int) -> dict:
     """Peak RSS of the n x n x 8-layer continuous plan in a fresh process."""
     out = _child(n, B2_SETTINGS)
     return dict(case="B5", what=f"peak RSS {n}x{n} x 8 layers continuous", sraf_s=out["seconds"], other_s=None,
-                ratio=None, target="<= 1.5 GB", ok=out["rss_mb"] <= 1536, agree=np.isfinite(out["objective_log"]),
+                ratio=None, target="<= 1.0 GB", ok=out["rss_mb"] <= 1024, agree=np.isfinite(out["objective_log"]),
                 detail=f"peak RSS {out['rss_mb']:.0f} MB, {out['poses']:,} poses, "
                        f"weights {out['stats']['weights_dtype']}")
 
@@ -613,7 +613,7 @@ def main(argv=None) -> int:
     if not args.quick:
         info = machine()
         head = ("# Benchmark results\n\nMeasured by `python bench/run.py` (median of "
-                f"{args.repeats}, competitors interleaved in one process).\n\n"
+                f"{args.repeats}, competitors interleaved in one process); the targets are issue 14's.\n\n"
                 + "\n".join(f"- {k}: {v}" for k, v in info.items()) + "\n\n")
         args.out.write_text(head + text + _kept_log(args.out))
     return 0 if all(r["agree"] for r in rows) else 1
