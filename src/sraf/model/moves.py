@@ -441,14 +441,7 @@ def _continuous_weights(lat: Lattice, harm: Harm, team: str) -> EdgeWeights:
     """
     h, w = lat.shape
     p = lat.pad
-    k = lat.offsets.shape[1]
-    # one ln s field per distinct robot field (one, the map's, in the paper's model)
-    lns = pad_grid(harm.fields(k), 2 * p, 0.0)
-    disp, terms = _gather_table(lat.moves)
-    n_fields = len(lns)
-    if n_fields > 1:  # channels are displacement-major, field-minor: robot i reads channel d * F + field_i
-        terms = terms.copy()
-        terms[:, :, 0] = terms[:, :, 0] * n_fields + np.array(harm.robot_fields(k), dtype=np.int64)[None, :]
+    lns, disp, terms = _channels(lat, harm)
     start, cells, coef = stencil_table(tuple(disp))
     # every entry is written by _gather (ILLEGAL included): no first pass over the array
     cost = np.empty((lat.n_layers, h, w, lat.moves_per_layer), dtype=_edge_dtype(len(lat.moves), h, w))
@@ -457,6 +450,23 @@ def _continuous_weights(lat: Lattice, harm: Harm, team: str) -> EdgeWeights:
     if lat.costed_moves:
         _add_move_costs(lat, cost)
     return EdgeWeights(cost)
+
+
+def _channels(lat: Lattice, harm: Harm):
+    """What the continuous weights read: ``(lns, displacements, terms)``.
+
+    ``lns`` holds one ``ln s`` field per distinct robot field (one, the map's, in the paper's
+    model), padded by ``2 pad``; channel ``d * F + f`` is displacement ``d`` over field ``f``
+    (displacement-major, field-minor), and ``terms[k, i]`` is robot ``i`` of move ``k``'s
+    ``(channel, start row, start column)``.
+    """
+    k = lat.offsets.shape[1]
+    lns = pad_grid(harm.fields(k), 2 * lat.pad, 0.0)
+    disp, terms = _gather_table(lat.moves)
+    if len(lns) > 1:
+        terms = terms.copy()
+        terms[:, :, 0] = terms[:, :, 0] * len(lns) + np.array(harm.robot_fields(k), dtype=np.int64)[None, :]
+    return lns, disp, terms
 
 
 @lru_cache(maxsize=64)
@@ -556,13 +566,8 @@ def _stencil_weights(lat: Lattice, harm: Harm, team: str) -> StencilWeights:
     """
     h, w = lat.shape
     p = lat.pad
-    k = lat.offsets.shape[1]
-    lns = pad_grid(harm.fields(k), 2 * p, 0.0)
-    disp, terms = _gather_table(lat.moves)
+    lns, disp, terms = _channels(lat, harm)
     n_fields = len(lns)
-    if n_fields > 1:  # displacement-major, field-minor: robot i reads base[d * F + field_i]
-        terms = terms.copy()
-        terms[:, :, 0] = terms[:, :, 0] * n_fields + np.array(harm.robot_fields(k), dtype=np.int64)[None, :]
     base = np.zeros((len(disp) * n_fields, h + 2 * p, w + 2 * p))
     for d, v in enumerate(disp):
         for f in range(n_fields):
