@@ -7,10 +7,13 @@ weight exceeds ``threshold`` are skipped, which is how the ``pmm`` tie-break
 runs a ``pts`` search restricted to bottleneck-optimal paths.
 
 Nodes are ``(l * H + r) * W + c``; neighbours come from the move table, so no
-edge list is ever built.  Two loops share the heap: :func:`search_edges` for
-weights per move (the continuous model) and :func:`search_nodes` for weights
-per pose entered (the discrete model), which needs a third of the memory
-traffic.  Compiled code is cached on disk (``cache=True``).
+edge list is ever built.  The loops share one priority queue (a radix heap, below):
+:func:`search_edges` for weights per move (the continuous model),
+:func:`search_nodes` for weights per pose entered (the discrete model), which
+needs a third of the memory traffic, and :func:`search_nodes_costed` for a
+library's costed reshape moves (:mod:`sraf.search._stencilkernel` adds the
+continuous search that computes its weights).  Compiled code is cached on disk
+(``cache=True``).
 """
 
 from __future__ import annotations
