@@ -228,38 +228,31 @@ def _deltas(mv_dst, mv_dr, mv_dc, layer_start, H, W):
     return delta
 
 
+# The searches that keep a label per node, one loop for three sources of a move's weight (the
+# branches on ``costed`` and ``stencil`` are pruned when compiled, as those on ``walked``):
+# stored weights (search_edges), node costs plus a cost per move type (search_nodes_costed),
+# and weights computed from ln S fields (sraf.search._stencilkernel.search_stencil).
 @njit(cache=True, nogil=True, error_model="numpy")
-def search_edges(cost, mv_dst, mv_dr, mv_dc, layer_start, src_nodes, src_cost, goal, bottleneck, threshold, pred,
-                 travel, walked, stop):
-    """Label-setting search with a weight per move and anchor, until the first goal settles.
+def _search_labels(cost, mv_dst, mv_dr, mv_dc, layer_start, src_nodes, src_cost, goal, bottleneck, threshold, pred,
+                   travel, walked, costed, stencil, stop):
+    """:func:`search_edges`, or with ``costed`` / ``stencil`` another source of each move's weight.
 
-    Parameters
-    ----------
-    cost : (L, H, W, P) float array; ``cost[l, r, c, q]`` is the weight of the ``q``-th move of
-        layer ``l`` from anchor ``(r, c)``, ``>= 0`` (``inf`` allowed), ``< 0`` where illegal.
-    mv_dst, mv_dr, mv_dc : (M,) int arrays, each move's target layer and anchor shift.
-    layer_start : (L + 1,) int array, the moves of layer ``l`` are ``layer_start[l]:layer_start[l + 1]``.
-    src_nodes, src_cost : sources (node ``v = (l * H + r) * W + c``) and their initial labels (``>= 0``).
-    goal : (L * H * W,) bool array.
-    bottleneck : max instead of + along the path.
-    threshold : moves (and sources) whose weight exceeds it are skipped.
-    pred : (L * H * W,) int array, filled with each labelled node's predecessor (-1 at sources).
-    travel : (M,) float array, the distance the robots travel in each move (summed over robots).
-    walked : (L * H * W,) float array of zeros, or None.  Given, it is filled with the robots'
-        travel to each labelled node, and equally safe paths are ranked by less travel.
-    stop : (1,) uint8 array, read every :data:`CHECK_EVERY` settled nodes; non-zero stops the
-        search (another thread sets it on Ctrl-C: compiled code cannot see signals).
-
-    Returns
-    -------
-    (goal_node, label, n_settled); ``goal_node`` is -1 when no goal is reachable, -2 when stopped.
+    ``costed``: ``(node_cost, flags, move_cost, goal_bit)``, a move ``k`` into ``v`` weighs
+    ``node_cost[v] + move_cost[k]``, legal where bit ``k - k0`` of ``flags[u]`` is set, goals
+    marked by ``goal_bit`` (``cost`` and ``goal`` are then only shapes).  ``stencil``: the
+    fields and offsets of :func:`sraf.search._stencilkernel.search_stencil`.
     """
     L, H, W, P = cost.shape
     HW = H * W
     one_layer = layer_start.shape[0] == 2
-    N = goal.shape[0]
+    N = L * HW
     flat = cost.ravel()
     delta = _deltas(mv_dst, mv_dr, mv_dc, layer_start, H, W)
+    if costed is not None:
+        node_cost, flags, move_cost, goal_bit = costed
+    if stencil is not None:
+        fb, fv, ff, reads, target, swept, sweep_start, use_min, round32, has_cost, move_cost, sweeps, vw = stencil
+        K = reads.shape[1]
     dist = np.full(N, np.inf)
     state = np.zeros(N, np.uint8)  # 0 unseen, 1 labelled, 2 settled; "labelled at inf" is still reached
     bk, bv, cnt = _rq_new(pred)
@@ -316,17 +309,59 @@ def search_edges(cost, mv_dst, mv_dr, mv_dc, layer_start, src_nodes, src_cost, g
         settled += 1
         if settled & CHECK_EVERY == 0 and stop[0]:
             return -2, np.inf, settled
-        if goal[u]:
+        if costed is not None:
+            f = flags[u]
+            if f & goal_bit:
+                return u, d, settled
+        elif goal[u]:
             return u, d, settled
         l = 0 if one_layer else u // HW  # a division costs 10% of the single-layer search
         k0 = layer_start[l]
+        if stencil is not None:
+            rem = u - l * HW
+            r = rem // W
+            a = r * vw + (rem - r * W)  # the anchor's flat index in a padded plane, less the pad
         for k in range(k0, layer_start[l + 1]):
-            w = flat[u * P + k - k0]
-            if w < 0.0 or w > threshold:
-                continue
             v = u + delta[k]
-            if state[v] == 2:
-                continue
+            if costed is not None:
+                if not (f >> (k - k0)) & 1 or state[v] == 2:
+                    continue
+                w = node_cost[v] + move_cost[k]
+                if w > threshold:
+                    continue
+            elif stencil is not None:
+                # a settled target is skipped before its weight is computed
+                if state[v] == 2 or not fv[target[k] + a]:
+                    continue
+                if sweeps:
+                    blocked = False
+                    for j in range(sweep_start[k], sweep_start[k + 1]):
+                        if not ff[swept[j] + a]:
+                            blocked = True
+                            break
+                    if blocked:
+                        continue
+                # the team value in the order, and float types, in which sraf.model.moves._gather sums it
+                acc = 0.0
+                for i in range(K):
+                    x = fb[reads[k, i] + a]
+                    if use_min:
+                        acc = min(acc, x)
+                    else:
+                        acc += x
+                w = -acc
+                if round32:
+                    w = np.float64(np.float32(w))
+                if has_cost:
+                    w = w + move_cost[k]  # as numpy adds a float64 cost to float32 weights: in float64, then rounded
+                    if round32:
+                        w = np.float64(np.float32(w))
+                if w > threshold:
+                    continue
+            else:
+                w = flat[u * P + k - k0]
+                if w < 0.0 or w > threshold or state[v] == 2:
+                    continue
             nd = (d if d >= w else w) if bottleneck else d + w
             if state[v] == 0 or nd < dist[v] or (walked is not None and nd == dist[v] and walked[u] + travel[k] < walked[v]):
                 dist[v] = nd
@@ -346,6 +381,36 @@ def search_edges(cost, mv_dst, mv_dr, mv_dc, layer_start, src_nodes, src_cost, g
                 full = _rq_put(bk, bv, cnt, full, b, nd, v)
                 queued += 1
     return -1, np.inf, settled
+
+
+@njit(cache=True, nogil=True, error_model="numpy")
+def search_edges(cost, mv_dst, mv_dr, mv_dc, layer_start, src_nodes, src_cost, goal, bottleneck, threshold, pred,
+                 travel, walked, stop):
+    """Label-setting search with a weight per move and anchor, until the first goal settles.
+
+    Parameters
+    ----------
+    cost : (L, H, W, P) float array; ``cost[l, r, c, q]`` is the weight of the ``q``-th move of
+        layer ``l`` from anchor ``(r, c)``, ``>= 0`` (``inf`` allowed), ``< 0`` where illegal.
+    mv_dst, mv_dr, mv_dc : (M,) int arrays, each move's target layer and anchor shift.
+    layer_start : (L + 1,) int array, the moves of layer ``l`` are ``layer_start[l]:layer_start[l + 1]``.
+    src_nodes, src_cost : sources (node ``v = (l * H + r) * W + c``) and their initial labels (``>= 0``).
+    goal : (L * H * W,) bool array.
+    bottleneck : max instead of + along the path.
+    threshold : moves (and sources) whose weight exceeds it are skipped.
+    pred : (L * H * W,) int array, filled with each labelled node's predecessor (-1 at sources).
+    travel : (M,) float array, the distance the robots travel in each move (summed over robots).
+    walked : (L * H * W,) float array of zeros, or None.  Given, it is filled with the robots'
+        travel to each labelled node, and equally safe paths are ranked by less travel.
+    stop : (1,) uint8 array, read every :data:`CHECK_EVERY` settled nodes; non-zero stops the
+        search (another thread sets it on Ctrl-C: compiled code cannot see signals).
+
+    Returns
+    -------
+    (goal_node, label, n_settled); ``goal_node`` is -1 when no goal is reachable, -2 when stopped.
+    """
+    return _search_labels(cost, mv_dst, mv_dr, mv_dc, layer_start, src_nodes, src_cost, goal, bottleneck, threshold,
+                          pred, travel, walked, None, None, stop)
 
 
 @njit(cache=True, nogil=True, error_model="numpy")
@@ -508,98 +573,10 @@ def search_nodes_costed(node_cost, flags, move_cost, mv_dst, mv_dr, mv_dc, layer
     for l in range(layer_start.shape[0] - 1):
         P = max(P, layer_start[l + 1] - layer_start[l])
     goal_bit = flags.dtype.type(1) << flags.dtype.type(P)
-    HW = H * W
-    one_layer = layer_start.shape[0] == 2
-    N = flags.shape[0]
-    delta = _deltas(mv_dst, mv_dr, mv_dc, layer_start, H, W)
-    dist = np.full(N, np.inf)
-    state = np.zeros(N, np.uint8)  # 0 unseen, 1 labelled, 2 settled
-    bk, bv, cnt = _rq_new(pred)
-    queued = 0
-    last = np.uint64(0)
-    full = np.uint64(0)  # bit b - 1: bucket b > 0 has entries
-    tie = walked is not None
-    tks = np.empty(1 << 8 if tie else 1, np.float64)
-    tvs = np.empty(1 << 8 if tie else 1, pred.dtype)
-    m = 0
-    for i in range(src_nodes.shape[0]):
-        v = src_nodes[i]
-        d = src_cost[i] + 0.0  # never -0.0
-        if d <= threshold and (state[v] == 0 or d < dist[v]):
-            dist[v] = d
-            state[v] = 1
-            pred[v] = -1
-            b = _rq_bucket(d, last)
-            if cnt[b] == bk.shape[1]:
-                bk, bv = _rq_grow(bk, bv, cnt)
-            full = _rq_put(bk, bv, cnt, full, b, d, v)
-            queued += 1
-    settled = 0
-    d = 0.0
-    while True:
-        if walked is not None and m > 0:
-            wk = tks[0]
-            u = tvs[0]
-            _pop(tks, tvs, m)
-            m -= 1
-            if state[u] == 2 or wk > walked[u]:
-                continue
-        else:
-            if queued == 0:
-                break
-            if cnt[0] == 0:
-                last, full = _rq_refill(bk, bv, cnt, full)
-            if walked is not None and cnt[0] - cnt[_NB] > 1:
-                while cnt[0] > 0:
-                    d, u = _rq_pop(bk, bv, cnt)
-                    queued -= 1
-                    if state[u] != 2 and d == dist[u]:
-                        if m == tks.shape[0]:
-                            tks, tvs = _grow(tks), _grow(tvs)
-                        _push(tks, tvs, m, walked[u], u)
-                        m += 1
-                continue
-            d, u = _rq_pop(bk, bv, cnt)
-            queued -= 1
-            if state[u] == 2 or d > dist[u]:
-                continue
-        state[u] = 2
-        settled += 1
-        if settled & CHECK_EVERY == 0 and stop[0]:
-            return -2, np.inf, settled
-        f = flags[u]
-        if f & goal_bit:
-            return u, d, settled
-        l = 0 if one_layer else u // HW  # a division costs 10% of the single-layer search
-        k0 = layer_start[l]
-        for k in range(k0, layer_start[l + 1]):
-            if not (f >> (k - k0)) & 1:
-                continue
-            v = u + delta[k]
-            if state[v] == 2:
-                continue
-            w = node_cost[v] + move_cost[k]
-            if w > threshold:
-                continue
-            nd = (d if d >= w else w) if bottleneck else d + w
-            if state[v] == 0 or nd < dist[v] or (walked is not None and nd == dist[v] and walked[u] + travel[k] < walked[v]):
-                dist[v] = nd
-                state[v] = 1
-                pred[v] = u
-                if walked is not None:
-                    walked[v] = walked[u] + travel[k]
-                    if nd == d:
-                        if m == tks.shape[0]:
-                            tks, tvs = _grow(tks), _grow(tvs)
-                        _push(tks, tvs, m, walked[v], v)
-                        m += 1
-                        continue
-                b = _rq_bucket(nd, last)
-                if cnt[b] == bk.shape[1]:
-                    bk, bv = _rq_grow(bk, bv, cnt)
-                full = _rq_put(bk, bv, cnt, full, b, nd, v)
-                queued += 1
-    return -1, np.inf, settled
+    shape = np.empty((layer_start.shape[0] - 1, H, W, 0), np.float64)  # only its shape is read
+    return _search_labels(shape, mv_dst, mv_dr, mv_dc, layer_start, src_nodes, src_cost, np.zeros(1, np.bool_),
+                          bottleneck, threshold, pred, travel, walked, (node_cost, flags, move_cost, goal_bit), None,
+                          stop)
 
 
 @njit(cache=True, nogil=True, error_model="numpy")
