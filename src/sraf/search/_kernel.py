@@ -205,10 +205,11 @@ def _rq_refill(bk, bv, cnt, full):
     return last, full
 
 
-# The kernels below repeat their set-up and the queue's calls on purpose: the least-travel
+# Two loops below, ``_search_labels`` (labels kept) and ``search_nodes`` (a node's first label
+# is its best), repeat their set-up and the queue's calls on purpose: the least-travel
 # tie-break must be a branch on the kernel's own ``walked`` argument for numba to prune it
 # (numba prunes ``is None`` branches on a function's own arguments; inside a shared helper it
-# cost 10%), and the pool grows in the kernel (see the queue above).
+# cost 10%), and the queue's rows grow in the kernel (see the queue above).
 #
 # The tie-break: among equally safe paths the one in which the robots travel least wins, or a
 # zero-harm region lets the plan wander and zigzag.  Ties only happen where moves cost exactly
