@@ -66,11 +66,17 @@ def test_ctrl_c_reaches_the_caller_while_a_kernel_runs_in_its_worker(monkeypatch
         return -2, np.inf, 0
 
     monkeypatch.setattr(planner, "THREAD_ABOVE", 0)
-    timer = threading.Timer(0.3, lambda: os.kill(os.getpid(), signal.SIGINT))
-    timer.start()
-    t0 = time.monotonic()
-    with pytest.raises(KeyboardInterrupt):
-        planner._interruptible(kernel, 10, None, None)
+    # Python's own Ctrl-C handler, as a terminal gives it: a process started in the background by a
+    # shell without job control inherits SIGINT ignored, and would never see the signal
+    previous = signal.signal(signal.SIGINT, signal.default_int_handler)
+    try:
+        timer = threading.Timer(0.3, lambda: os.kill(os.getpid(), signal.SIGINT))
+        timer.start()
+        t0 = time.monotonic()
+        with pytest.raises(KeyboardInterrupt):
+            planner._interruptible(kernel, 10, None, None)
+    finally:
+        signal.signal(signal.SIGINT, previous)
     assert time.monotonic() - t0 < 1.3
     assert 0.2 < seen["stopped_after"] < 1.3
 
