@@ -23,11 +23,12 @@ from llvmlite import ir
 from numba import njit, types
 from numba.extending import intrinsic
 
-__all__ = ["search_edges", "search_nodes", "search_nodes_costed", "trace_nodes", "CHECK_EVERY"]
+__all__ = ["search_edges", "search_nodes", "search_nodes_both", "search_nodes_costed", "trace_nodes", "CHECK_EVERY"]
 
 #: The searches look at their stop flag when ``settled & CHECK_EVERY == 0``: every 16384 settled
 #: nodes, a few milliseconds (a settled node costs well under a microsecond).
 CHECK_EVERY = (1 << 14) - 1
+SWITCH_EVERY = (1 << 10) - 1
 
 
 # A 4-ary min-heap of (key, node) in two arrays: half the depth of a binary heap, and a
@@ -440,47 +441,85 @@ def search_nodes(node_cost, flags, mv_dst, mv_dr, mv_dc, layer_start, H, W, src_
     P = 0
     for l in range(layer_start.shape[0] - 1):
         P = max(P, layer_start[l + 1] - layer_start[l])
-    goal_bit = flags.dtype.type(1) << flags.dtype.type(P)
     seen_bit = flags.dtype.type(1) << flags.dtype.type(P + 1)
-    HW = H * W
-    one_layer = layer_start.shape[0] == 2
     delta = _deltas(mv_dst, mv_dr, mv_dc, layer_start, H, W)
     bk, bv, cnt = _rq_new(pred)
-    queued = 0
-    last = np.uint64(0)
-    full = np.uint64(0)  # bit b - 1: bucket b > 0 has entries
-    # Breaking ties by travel needs labels: a node's first relaxation has its best cost, but a
-    # later predecessor of equal cost may bring it with less travel (a straight step instead of
-    # a diagonal one), so equal-cost improvements are pushed again and stale entries skipped.
-    # A settled node's travel is set to -inf: no equal-cost relabel can pass it (a node settled
-    # before its neighbour carries no more travel), and its stale entries are skipped.
     tie = walked is not None
     tks = np.empty(1 << 8 if tie else 1, np.float64)
     tvs = np.empty(1 << 8 if tie else 1, pred.dtype)
-    m = 0
     dist = np.empty(flags.shape[0] if tie else 1, np.float64)
-    wu = 0.0
-    # A node settled alone at its cost level (``lone``) is the first of its level, so every other
-    # settled node has a smaller label and none of its labelled neighbours can tie with it: their
-    # travel is not read (a read per neighbour, most of the tie-break's cost on a map with a few
-    # harm-free cells).  Not in the bottleneck search, where max(d', w) == max(d, w) for d' < d <= w.
-    lone = False
+    queued = 0
+    full = np.uint64(0)
     for i in range(src_nodes.shape[0]):
         v = src_nodes[i]
         d = src_cost[i] + 0.0  # never -0.0
         if d <= threshold and not flags[v] & seen_bit:
             flags[v] |= seen_bit
             pred[v] = -1
-            if walked is not None:
+            if tie:
                 dist[v] = d  # travel 0: `walked` comes zeroed
-            b = _rq_bucket(d, last)
+            b = _rq_bucket(d, np.uint64(0))
             if cnt[b] == bk.shape[1]:
                 bk, bv = _rq_grow(bk, bv, cnt)
             full = _rq_put(bk, bv, cnt, full, b, d, v)
             queued += 1
-    settled = 0
-    d = 0.0
+    si = np.array([queued, 0, 0, 0, -1])  # queued, settled, tie heap size, lone, goal node
+    su = np.array([0, full], np.uint64)  # last, full
+    sf = np.array([0.0, 0.0, np.inf])  # d, wu, label
     while True:
+        code = _nodes_run(node_cost, flags, delta, layer_start, H * W, P, bottleneck, threshold, pred, travel, walked,
+                          dist, bk, bv, cnt, tks, tvs, si, su, sf, stop)
+        if code == _GROW_QUEUE:
+            bk, bv = _rq_grow(bk, bv, cnt)
+        elif code == _GROW_TIES:
+            tks, tvs = _grow(tks), _grow(tvs)
+        else:
+            return si[4], sf[2], si[1]
+
+
+# The searches' loops never grow an array: a loop that may rebind its queue's arrays runs 25%
+# slower (bench B1's search 0.41 s against 0.31-0.33 s, numba then keeps the arrays' references
+# counted and their pointers reloaded), even when it never grows them.  So the loop runs in a
+# function of its own, which returns when a queue's row, or the tie heap, might not hold what
+# the next settled node pushes (P entries at most); the caller grows it and calls again, the
+# loop's scalars kept in small arrays in between.
+_GROW_QUEUE = 1
+_GROW_TIES = 2
+
+
+@njit(cache=True, nogil=True, error_model="numpy")
+def _nodes_run(node_cost, flags, delta, layer_start, HW, P, bottleneck, threshold, pred, travel, walked, dist, bk,
+               bv, cnt, tks, tvs, si, su, sf, stop):
+    """:func:`search_nodes`' loop, from the state in ``si``, ``su``, ``sf``: 0 when done, or what to grow."""
+    goal_bit = flags.dtype.type(1) << flags.dtype.type(P)
+    seen_bit = flags.dtype.type(1) << flags.dtype.type(P + 1)
+    one_layer = layer_start.shape[0] == 2
+    lim = bk.shape[1] - P  # a row this full may not hold the next node's pushes
+    near = False
+    for b in range(_NB):
+        near |= cnt[b] > lim
+    if near:
+        return _GROW_QUEUE
+    queued, settled, m, lone, _ = si
+    last, full = su
+    d, wu, _ = sf
+    lone = lone != 0
+    tcap = tks.shape[0]
+    # A node settled alone at its cost level (``lone``) is the first of its level, so every other
+    # settled node has a smaller label and none of its labelled neighbours can tie with it: their
+    # travel is not read (a read per neighbour, most of the tie-break's cost on a map with a few
+    # harm-free cells).  Not in the bottleneck search, where max(d', w) == max(d, w) for d' < d <= w.
+    # Breaking ties by travel needs labels: a node's first relaxation has its best cost, but a
+    # later predecessor of equal cost may bring it with less travel (a straight step instead of
+    # a diagonal one), so equal-cost improvements are pushed again and stale entries skipped.
+    # A settled node's travel is set to -inf: no equal-cost relabel can pass it (a node settled
+    # before its neighbour carries no more travel), and its stale entries are skipped.
+    code = 0
+    node = -1
+    while True:
+        if near or (walked is not None and m + P > tcap):
+            code = _GROW_QUEUE if near else _GROW_TIES
+            break
         if walked is not None and m > 0:
             wk = tks[0]
             u = tvs[0]
@@ -498,12 +537,13 @@ def search_nodes(node_cost, flags, mv_dst, mv_dr, mv_dc, layer_start, H, W, src_
                 last, full = _rq_refill(bk, bv, cnt, full)
             if walked is not None and cnt[0] - cnt[_NB] > 1:
                 # a cost level of several entries: settled in order of travel
+                if m + cnt[0] - cnt[_NB] > tcap:
+                    code = _GROW_TIES
+                    break
                 while cnt[0] > 0:
                     d, u = _rq_pop(bk, bv, cnt)
                     queued -= 1
                     if walked[u] != -np.inf:  # not settled (a duplicate entry of a relabelled node)
-                        if m == tks.shape[0]:
-                            tks, tvs = _grow(tks), _grow(tvs)
                         _push(tks, tvs, m, walked[u], u)
                         m += 1
                 continue
@@ -517,10 +557,12 @@ def search_nodes(node_cost, flags, mv_dst, mv_dr, mv_dc, layer_start, H, W, src_
                 lone = not bottleneck
         settled += 1
         if settled & CHECK_EVERY == 0 and stop[0]:
-            return -2, np.inf, settled
+            node = -2
+            break
         f = flags[u]
         if f & goal_bit:
-            return u, d, settled
+            node = u
+            break
         l = 0 if one_layer else u // HW  # a division costs 10% of the single-layer search
         k0 = layer_start[l]
         for k in range(k0, layer_start[l + 1]):
@@ -546,17 +588,221 @@ def search_nodes(node_cost, flags, mv_dst, mv_dr, mv_dc, layer_start, H, W, src_
             if walked is not None:
                 walked[v] = wu + travel[k]
                 if nd == d:  # the level being settled: ordered by travel
-                    if m == tks.shape[0]:
-                        tks, tvs = _grow(tks), _grow(tvs)
                     _push(tks, tvs, m, walked[v], v)
                     m += 1
                     continue
             b = _rq_bucket(nd, last)
-            if cnt[b] == bk.shape[1]:
-                bk, bv = _rq_grow(bk, bv, cnt)
             full = _rq_put(bk, bv, cnt, full, b, nd, v)
+            near |= cnt[b] > lim
             queued += 1
-    return -1, np.inf, settled
+    si[0] = queued
+    si[1] = settled
+    si[2] = m
+    si[3] = 1 if lone else 0
+    si[4] = node
+    su[0] = last
+    su[1] = full
+    sf[0] = d
+    sf[1] = wu
+    sf[2] = d if node >= 0 else np.inf
+    return code
+
+
+@njit(cache=True, nogil=True, error_model="numpy")
+def _reverse_moves(mv_dst, layer_start):
+    """The moves into each layer: ``(start, moves, source layer of each move)``, moves listed by target layer."""
+    L = layer_start.shape[0] - 1
+    M = mv_dst.shape[0]
+    src = np.empty(M, np.int64)
+    for l in range(L):
+        for k in range(layer_start[l], layer_start[l + 1]):
+            src[k] = l
+    start = np.zeros(L + 1, np.int64)
+    for k in range(M):
+        start[mv_dst[k] + 1] += 1
+    for l in range(L):
+        start[l + 1] += start[l]
+    fill = start[:L].copy()
+    moves = np.empty(M, np.int64)
+    for k in range(M):
+        moves[fill[mv_dst[k]]] = k
+        fill[mv_dst[k]] += 1
+    return start, moves, src
+
+
+@njit(cache=True, nogil=True, error_model="numpy")
+def search_nodes_both(node_cost, flags, mv_dst, mv_dr, mv_dc, layer_start, H, W, src_nodes, src_cost, goal_nodes,
+                      threshold, pred, stop):
+    """:func:`search_nodes` (``pts``, no ties to break) from both ends: a forward search from the sources
+    and a backward one from the goals, until no path through their unsettled nodes can be cheaper.
+
+    Both keep the first-label-is-best property: forward, ``df(v) = df(u) + cost(v)`` for the
+    settled ``u``; backward, ``db(u) = cost(u) + db(v)`` (the cost of the rest of the path, ``u``
+    included) for the settled ``v``.  Each step settles the side whose queue has the smaller
+    key.  A move ``u -> v`` seen with ``u`` labelled forward and ``v`` backward is a path of cost
+    ``df(u) + db(v)``; the best, ``mu``, is optimal once ``top_f + top_b >= mu``: on an optimal
+    path, take its first node ``x_j`` not settled forward and its last ``x_i`` not settled
+    backward.  If ``i < j`` the move ``x_i -> x_{i+1}`` joins a node settled forward to one
+    settled backward, so it was seen; if ``i > j``, ``top_f + top_b <= df(x_j) + db(x_i)``, which is
+    at most the path's cost; if ``i == j``, ``x_j`` was labelled from both sides, and the second
+    label saw the move into or out of it.  With two frontiers of half the radius, a search between
+    two cells settles about 3/4 of the poses one search would (bench B1: 2.99 M of 4 M).
+
+    Parameters as :func:`search_nodes`, and ``goal_nodes`` (the backward search's sources).
+    ``flags`` is only read (the marks of both sides are kept apart), and needs three free bits
+    above the moves' (the planner checks).  With no tie to break, every pose costs more than 0,
+    so the two halves of the path share no node.
+
+    Returns
+    -------
+    (goal_node, label, n_settled), as :func:`search_nodes`; ``pred`` leads from the goal node back
+    to a source along the path.
+    """
+    P = 0
+    for l in range(layer_start.shape[0] - 1):
+        P = max(P, layer_start[l + 1] - layer_start[l])
+    fwd = np.uint64(1) << np.uint64(P + 1)  # labelled by the forward search
+    bwd = np.uint64(1) << np.uint64(P + 2)  # labelled by the backward search
+    HW = H * W
+    N = flags.shape[0]
+    one_layer = layer_start.shape[0] == 2
+    delta = _deltas(mv_dst, mv_dr, mv_dc, layer_start, H, W)
+    rstart, rmoves, rsrc = _reverse_moves(mv_dst, layer_start)
+    # each side's marks, in a copy of the flags' (one word to read per neighbour)
+    mark = np.empty(N, np.uint64)
+    for i in range(N):
+        mark[i] = flags[i]
+    df = np.empty(N, np.float64)
+    db = np.empty(N, np.float64)
+    succ = np.empty(N, pred.dtype)
+    fk, fv, fc = _rq_new(pred)
+    bk, bv, bc = _rq_new(pred)
+    fq = 0
+    bq = 0
+    flast = np.uint64(0)
+    blast = np.uint64(0)
+    ffull = np.uint64(0)
+    bfull = np.uint64(0)
+    mu = np.inf
+    mu_u = -1
+    mu_v = -1
+    for i in range(src_nodes.shape[0]):
+        v = src_nodes[i]
+        d = src_cost[i] + 0.0  # never -0.0
+        if d <= threshold and not mark[v] & fwd:
+            mark[v] |= fwd
+            pred[v] = -1
+            df[v] = d
+            b = _rq_bucket(d, flast)
+            if fc[b] == fk.shape[1]:
+                fk, fv = _rq_grow(fk, fv, fc)
+            ffull = _rq_put(fk, fv, fc, ffull, b, d, v)
+            fq += 1
+    for i in range(goal_nodes.shape[0]):
+        v = goal_nodes[i]
+        d = node_cost[v] + 0.0
+        if d <= threshold and not mark[v] & bwd:
+            mark[v] |= bwd
+            succ[v] = -1
+            db[v] = d
+            if mark[v] & fwd and df[v] < mu:  # a source that is a goal: the path of one pose
+                mu = df[v]
+                mu_u = v
+                mu_v = v
+            b = _rq_bucket(d, blast)
+            if bc[b] == bk.shape[1]:
+                bk, bv = _rq_grow(bk, bv, bc)
+            bfull = _rq_put(bk, bv, bc, bfull, b, d, v)
+            bq += 1
+    settled = 0
+    forward = True
+    while fq > 0 and bq > 0:
+        if fc[0] == 0:
+            flast, ffull = _rq_refill(fk, fv, fc, ffull)
+        if bc[0] == 0:
+            blast, bfull = _rq_refill(bk, bv, bc, bfull)
+        tf = fk[0, fc[_NB]]
+        tb = bk[0, bc[_NB]]
+        if tf + tb >= mu:
+            break
+        settled += 1
+        if settled & CHECK_EVERY == 0 and stop[0]:
+            return -2, np.inf, settled
+        if settled & SWITCH_EVERY == 0:
+            forward = tf <= tb
+        if forward:
+            d, u = _rq_pop(fk, fv, fc)
+            fq -= 1
+            f = mark[u]
+            l = 0 if one_layer else u // HW
+            k0 = layer_start[l]
+            for k in range(k0, layer_start[l + 1]):
+                if not (f >> np.uint64(k - k0)) & np.uint64(1):
+                    continue
+                v = u + delta[k]
+                m = mark[v]
+                if m & bwd and d + db[v] < mu:
+                    mu = d + db[v]
+                    mu_u = u
+                    mu_v = v
+                if m & fwd:
+                    continue
+                w = node_cost[v]
+                if w > threshold:
+                    continue
+                nd = d + w
+                mark[v] = m | fwd
+                df[v] = nd
+                pred[v] = u
+                b = _rq_bucket(nd, flast)
+                if fc[b] == fk.shape[1]:
+                    fk, fv = _rq_grow(fk, fv, fc)
+                ffull = _rq_put(fk, fv, fc, ffull, b, nd, v)
+                fq += 1
+        else:
+            d, v = _rq_pop(bk, bv, bc)
+            bq -= 1
+            l = 0 if one_layer else v // HW
+            for j in range(rstart[l], rstart[l + 1]):
+                k = rmoves[j]
+                u = v - delta[k]
+                if u < 0 or u >= N:
+                    continue
+                ls = rsrc[k]
+                if not one_layer and u // HW != ls:
+                    continue
+                m = mark[u]
+                if not (m >> np.uint64(k - layer_start[ls])) & np.uint64(1):
+                    continue  # u + delta[k] is v only where the move is legal from u
+                if m & fwd and df[u] + d < mu:
+                    mu = df[u] + d
+                    mu_u = u
+                    mu_v = v
+                if m & bwd:
+                    continue
+                w = node_cost[u]
+                if w > threshold:
+                    continue
+                nd = w + d
+                mark[u] = m | bwd
+                db[u] = nd
+                succ[u] = v
+                b = _rq_bucket(nd, blast)
+                if bc[b] == bk.shape[1]:
+                    bk, bv = _rq_grow(bk, bv, bc)
+                bfull = _rq_put(bk, bv, bc, bfull, b, nd, u)
+                bq += 1
+    if mu_u < 0:
+        return -1, np.inf, settled
+    # the path: the forward predecessors up to mu_u, then the backward successors from mu_v
+    x = mu_u
+    if mu_v != mu_u:
+        pred[mu_v] = mu_u
+        x = mu_v
+    while succ[x] >= 0:
+        pred[succ[x]] = x
+        x = succ[x]
+    return x, mu, settled
 
 
 @njit(cache=True, nogil=True, error_model="numpy")
