@@ -139,8 +139,9 @@ class ThreatMap:
 
     def log_survivability(self) -> np.ndarray:
         """``ln(1 - harm)``, with ``-inf`` (never NaN) where harm is 1."""
+        out = np.negative(self.harm)
         with np.errstate(divide="ignore"):
-            return np.log1p(-self.harm)
+            return np.log1p(out, out=out)
 
 
 def as_threat_map(harm, obstacles=None) -> ThreatMap:

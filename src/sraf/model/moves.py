@@ -249,25 +249,37 @@ def shielding_refused(shielding: float, model: str) -> str:
             "use the discrete model or shielding 0")
 
 
-def pose_log_tsc(lat: Lattice, lns_padded: np.ndarray, team: str, robot_fields=None) -> np.ndarray:
+def pose_log_tsc(lat: Lattice, lns: np.ndarray, team: str, robot_fields=None) -> np.ndarray:
     """``ln TSC`` of every pose, shape ``(L, H, W)`` (meaningless where invalid).
 
-    ``lns_padded`` is one padded ``ln s`` grid, or with ``robot_fields`` a stack of them
-    of which robot ``i`` reads ``lns_padded[robot_fields[i]]``.  Team criterion over the
-    robots: sum (tspr) or min (tsvi), written into one array (no per-layer temporaries).
+    ``lns`` is one ``ln s`` grid ``(H, W)``, or with ``robot_fields`` a stack of them of which
+    robot ``i`` reads ``lns[robot_fields[i]]``.  Team criterion over the robots: sum (tspr) or
+    min (tsvi), in robot order, written into one array (no per-layer temporaries, no padded
+    copy of the grid): each robot adds its cells over the anchors that keep it on the map, and
+    reads 0 elsewhere (poses that are invalid anyway).
     """
+    h, w = lat.shape
     out = np.empty((lat.n_layers,) + lat.shape)
     for l in range(lat.n_layers):
         acc = out[l]
         for i, (dr, dc) in enumerate(lat.offsets[l]):
-            grid = lns_padded if robot_fields is None else lns_padded[robot_fields[i]]
-            part = shifted(grid, lat.pad, int(dr), int(dc), lat.shape)
+            grid = lns if robot_fields is None else lns[robot_fields[i]]
+            dr, dc = int(dr), int(dc)
+            r0, r1, c0, c1 = max(0, -dr), min(h, h - dr), max(0, -dc), min(w, w - dc)  # anchors, robot on the map
+            if r0 >= r1 or c0 >= c1:
+                if i == 0:
+                    acc[...] = 0.0
+                continue
+            part = grid[r0 + dr:r1 + dr, c0 + dc:c1 + dc]
+            box = acc[r0:r1, c0:c1]
             if i == 0:
-                acc[...] = part
+                if (r0, r1, c0, c1) != (0, h, 0, w):
+                    acc[...] = 0.0
+                box[...] = part
             elif team == "tspr":
-                acc += part
+                box += part
             else:
-                np.minimum(acc, part, out=acc)
+                np.minimum(box, part, out=box)
     return out
 
 
@@ -284,10 +296,12 @@ def _node_costs(lat: Lattice, harm: Harm, team: str) -> np.ndarray:
     if harm.shielded:  # a robot's harm depends on where its teammates stand: a compiled loop over poses
         return np.negative(np.stack([harm.layer_log_tsc(lat.offsets[l], lat.valid[l], team)
                                      for l in range(lat.n_layers)]))
-    if harm.uniform:
-        tsc = pose_log_tsc(lat, pad_grid(harm.tmap.log_survivability(), lat.pad, 0.0), team)
+    if harm.uniform and lat.n_layers == 1 and not lat.offsets.any():  # one robot: its cell's ln s, a fresh array
+        tsc = harm.tmap.log_survivability()[None]
+    elif harm.uniform:
+        tsc = pose_log_tsc(lat, harm.tmap.log_survivability(), team)
     else:
-        tsc = pose_log_tsc(lat, pad_grid(harm.fields(k), lat.pad, 0.0), team, harm.robot_fields(k))
+        tsc = pose_log_tsc(lat, harm.fields(k), team, harm.robot_fields(k))
     return np.negative(tsc, out=tsc)
 
 
@@ -346,16 +360,17 @@ def _open_legal_bits(bits, layer_start, tables, boxes):
             every |= one << bits.dtype.type(q)
         for r in range(r0, r1 + 1):
             inner = i0 <= r <= i1 and j0 <= j1
-            for c in range(c0, c1 + 1):
-                if inner and c == j0:
-                    plane[r, j0:j1 + 1] = every
-                if inner and j0 <= c <= j1:
-                    continue
-                f = bits.dtype.type(0)
-                for q in range(k1 - k0):
-                    if box[q, 0] <= r <= box[q, 1] and box[q, 2] <= c <= box[q, 3]:
-                        f |= one << bits.dtype.type(q)
-                plane[r, c] = f
+            if inner:
+                plane[r, j0:j1 + 1] = every
+            # the columns that test each move: the whole row, or the row's two edges beside its inside
+            for e in range(2 if inner else 1):
+                lo, hi = (c0, c1) if not inner else (c0, j0 - 1) if e == 0 else (j1 + 1, c1)
+                for c in range(lo, hi + 1):
+                    f = bits.dtype.type(0)
+                    for q in range(k1 - k0):
+                        if box[q, 0] <= r <= box[q, 1] and box[q, 2] <= c <= box[q, 3]:
+                            f |= one << bits.dtype.type(q)
+                    plane[r, c] = f
 
 
 @njit(cache=True, nogil=True, error_model="numpy")

@@ -230,6 +230,16 @@ def _deltas(mv_dst, mv_dr, mv_dc, layer_start, H, W):
     return delta
 
 
+# The searches' loops never grow an array: a loop that may rebind its queue's arrays runs 25%
+# slower (bench B1's search 0.41 s against 0.31-0.33 s, numba then keeps the arrays' references
+# counted and their pointers reloaded), even when it never grows them.  So the loop runs in a
+# function of its own, which returns when a queue's row, or the tie heap, might not hold what
+# the next settled node pushes (P entries at most); the caller grows it and calls again, the
+# loop's scalars kept in small arrays in between.
+_GROW_QUEUE = 1
+_GROW_TIES = 2
+
+
 # The searches that keep a label per node, one loop for three sources of a move's weight (the
 # branches on ``costed`` and ``stencil`` are pruned when compiled, as those on ``walked``):
 # stored weights (search_edges), node costs plus a cost per move type (search_nodes_costed),
@@ -244,17 +254,9 @@ def _search_labels(cost, mv_dst, mv_dr, mv_dc, layer_start, src_nodes, src_cost,
     marked by ``goal_bit`` (``cost`` and ``goal`` are then only shapes).  ``stencil``: the
     fields and offsets of :func:`sraf.search._stencilkernel.search_stencil`.
     """
-    L, H, W, P = cost.shape
-    HW = H * W
-    one_layer = layer_start.shape[0] == 2
-    N = L * HW
-    flat = cost.ravel()
+    L, H, W, _ = cost.shape
+    N = L * H * W
     delta = _deltas(mv_dst, mv_dr, mv_dc, layer_start, H, W)
-    if costed is not None:
-        node_cost, flags, move_cost, goal_bit = costed
-    if stencil is not None:
-        fb, fv, ff, reads, target, swept, sweep_start, use_min, round32, has_cost, move_cost, sweeps, vw = stencil
-        K = reads.shape[1]
     dist = np.full(N, np.inf)
     state = np.zeros(N, np.uint8)  # 0 unseen, 1 labelled, 2 settled; "labelled at inf" is still reached
     bk, bv, cnt = _rq_new(pred)
@@ -264,7 +266,6 @@ def _search_labels(cost, mv_dst, mv_dr, mv_dc, layer_start, src_nodes, src_cost,
     tie = walked is not None
     tks = np.empty(1 << 8 if tie else 1, np.float64)
     tvs = np.empty(1 << 8 if tie else 1, pred.dtype)
-    m = 0
     for i in range(src_nodes.shape[0]):
         v = src_nodes[i]
         d = src_cost[i] + 0.0  # never -0.0
@@ -277,9 +278,52 @@ def _search_labels(cost, mv_dst, mv_dr, mv_dc, layer_start, src_nodes, src_cost,
                 bk, bv = _rq_grow(bk, bv, cnt)
             full = _rq_put(bk, bv, cnt, full, b, d, v)
             queued += 1
-    settled = 0
-    d = 0.0
+    si = np.array([queued, 0, 0, -1])  # queued, settled, tie heap size, goal node
+    su = np.array([last, full], np.uint64)
+    sf = np.array([0.0, np.inf])  # d, label
     while True:
+        code = _labels_run(cost, delta, layer_start, goal, bottleneck, threshold, pred, travel, walked, costed, stencil,
+                           dist, state, bk, bv, cnt, tks, tvs, si, su, sf, stop)
+        if code == _GROW_QUEUE:
+            bk, bv = _rq_grow(bk, bv, cnt)
+        elif code == _GROW_TIES:
+            tks, tvs = _grow(tks), _grow(tvs)
+        else:
+            return si[3], sf[1], si[1]
+
+
+@njit(cache=True, nogil=True, error_model="numpy")
+def _labels_run(cost, delta, layer_start, goal, bottleneck, threshold, pred, travel, walked, costed, stencil, dist,
+                state, bk, bv, cnt, tks, tvs, si, su, sf, stop):
+    """:func:`_search_labels`' loop, from the state in ``si``, ``su``, ``sf`` (see :func:`_nodes_run`)."""
+    L, H, W, P = cost.shape
+    HW = H * W
+    one_layer = layer_start.shape[0] == 2
+    flat = cost.ravel()
+    if costed is not None:
+        node_cost, flags, move_cost, goal_bit = costed
+    if stencil is not None:
+        fb, fv, ff, reads, target, swept, sweep_start, use_min, round32, has_cost, move_cost, sweeps, vw = stencil
+        K = reads.shape[1]
+    M = 0  # moves of the largest layer: what a settled node pushes at most
+    for l in range(layer_start.shape[0] - 1):
+        M = max(M, layer_start[l + 1] - layer_start[l])
+    lim = bk.shape[1] - M
+    near = False
+    for b in range(_NB):
+        near |= cnt[b] > lim
+    if near:
+        return _GROW_QUEUE
+    queued, settled, m, _ = si
+    last, full = su
+    d = sf[0]
+    tcap = tks.shape[0]
+    code = 0
+    node = -1
+    while True:
+        if near or (walked is not None and m + M > tcap):
+            code = _GROW_QUEUE if near else _GROW_TIES
+            break
         if walked is not None and m > 0:
             wk = tks[0]
             u = tvs[0]
@@ -294,12 +338,13 @@ def _search_labels(cost, mv_dst, mv_dr, mv_dc, layer_start, src_nodes, src_cost,
                 last, full = _rq_refill(bk, bv, cnt, full)
             if walked is not None and cnt[0] - cnt[_NB] > 1:
                 # a cost level of several entries: settled in order of travel
+                if m + cnt[0] - cnt[_NB] > tcap:
+                    code = _GROW_TIES
+                    break
                 while cnt[0] > 0:
                     d, u = _rq_pop(bk, bv, cnt)
                     queued -= 1
                     if state[u] != 2 and d == dist[u]:
-                        if m == tks.shape[0]:
-                            tks, tvs = _grow(tks), _grow(tvs)
                         _push(tks, tvs, m, walked[u], u)
                         m += 1
                 continue
@@ -310,13 +355,16 @@ def _search_labels(cost, mv_dst, mv_dr, mv_dc, layer_start, src_nodes, src_cost,
         state[u] = 2
         settled += 1
         if settled & CHECK_EVERY == 0 and stop[0]:
-            return -2, np.inf, settled
+            node = -2
+            break
         if costed is not None:
             f = flags[u]
             if f & goal_bit:
-                return u, d, settled
+                node = u
+                break
         elif goal[u]:
-            return u, d, settled
+            node = u
+            break
         l = 0 if one_layer else u // HW  # a division costs 10% of the single-layer search
         k0 = layer_start[l]
         if stencil is not None:
@@ -372,17 +420,24 @@ def _search_labels(cost, mv_dst, mv_dr, mv_dc, layer_start, src_nodes, src_cost,
                 if walked is not None:
                     walked[v] = walked[u] + travel[k]
                     if nd == d:  # the level being settled: ordered by travel
-                        if m == tks.shape[0]:
-                            tks, tvs = _grow(tks), _grow(tvs)
                         _push(tks, tvs, m, walked[v], v)
                         m += 1
                         continue
                 b = _rq_bucket(nd, last)
-                if cnt[b] == bk.shape[1]:
-                    bk, bv = _rq_grow(bk, bv, cnt)
                 full = _rq_put(bk, bv, cnt, full, b, nd, v)
+                near |= cnt[b] > lim
                 queued += 1
-    return -1, np.inf, settled
+    si[0] = queued
+    si[1] = settled
+    si[2] = m
+    si[3] = node
+    su[0] = last
+    su[1] = full
+    sf[0] = d
+    sf[1] = d if node >= 0 else np.inf
+    return code
+
+
 
 
 @njit(cache=True, nogil=True, error_model="numpy")
@@ -475,16 +530,6 @@ def search_nodes(node_cost, flags, mv_dst, mv_dr, mv_dc, layer_start, H, W, src_
             tks, tvs = _grow(tks), _grow(tvs)
         else:
             return si[4], sf[2], si[1]
-
-
-# The searches' loops never grow an array: a loop that may rebind its queue's arrays runs 25%
-# slower (bench B1's search 0.41 s against 0.31-0.33 s, numba then keeps the arrays' references
-# counted and their pointers reloaded), even when it never grows them.  So the loop runs in a
-# function of its own, which returns when a queue's row, or the tie heap, might not hold what
-# the next settled node pushes (P entries at most); the caller grows it and calls again, the
-# loop's scalars kept in small arrays in between.
-_GROW_QUEUE = 1
-_GROW_TIES = 2
 
 
 @njit(cache=True, nogil=True, error_model="numpy")

@@ -472,7 +472,7 @@ def result_from(ev: dict, lat: Lattice, poses_internal, plan_settings: PlanSetti
         pts_value=math.exp(ev["log_pts_value"]),
         log_pts_value=ev["log_pts_value"],
         poses=tuple((lat.rotation[l], r, c) for l, r, c in poses_internal),
-        cells=tuple(tuple((int(r), int(c)) for r, c in step) for step in ev["cells"]),
+        cells=tuple(tuple(map(tuple, step)) for step in np.asarray(ev["cells"]).tolist()),
         team_survival=math.exp(ev["log_team_survival"]),
         log_team_survival=ev["log_team_survival"],
         robot_survival=tuple(math.exp(float(x)) for x in ev["log_robot_survival"]),
