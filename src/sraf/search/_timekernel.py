@@ -176,8 +176,34 @@ def search_time(node_cost, edge_cost, edges, flags, goal, mv_dst, mv_dr, mv_dc, 
                 keys, wks, sts, vals = _grow(keys), _grow(wks), _grow(sts), _grow(vals)
             _push3(keys, wks, sts, vals, n, d, 0.0, 0.0, v)
             n += 1
-    settled = 0
+    si = np.array([n, 0, -1])  # heap size, settled, goal node
+    sf = np.array([np.inf])  # the goal's label
+    while True:
+        if _time_run(node_cost, edge_cost, edges, flags, goal, delta, layer_start, HW, P, nxt, mp, wait, bottleneck,
+                     threshold, pred, travel, move_cost, first_is_best, lab, state, keys, wks, sts, vals, si, sf,
+                     stop):
+            keys, wks, sts, vals = _grow(keys), _grow(wks), _grow(sts), _grow(vals)
+        else:
+            return si[2], sf[0], si[1]
+
+
+@njit(cache=True, nogil=True, error_model="numpy")
+def _time_run(node_cost, edge_cost, edges, flags, goal, delta, layer_start, HW, P, nxt, mp, wait, bottleneck,
+              threshold, pred, travel, move_cost, first_is_best, lab, state, keys, wks, sts, vals, si, sf, stop):
+    """:func:`search_time`'s loop, from the state in ``si``: True when the heap must grow first.
+
+    The loop never grows an array itself (see :mod:`sraf.search._kernel`: a loop that may rebind
+    its arrays runs slower); it returns when the heap might not hold a settled node's pushes.
+    """
+    NP = flags.shape[0]
+    n, settled, _ = si
+    node = -1
+    label = np.inf
+    grow = False
     while n > 0:
+        if n + P + 1 > keys.shape[0]:
+            grow = True
+            break
         d = keys[0]
         wk = wks[0]
         st = sts[0]
@@ -189,11 +215,14 @@ def search_time(node_cost, edge_cost, edges, flags, goal, mv_dst, mv_dr, mv_dc, 
         state[s] = 2
         settled += 1
         if settled & CHECK_EVERY == 0 and stop[0]:
-            return -2, np.inf, settled
+            node = -2
+            break
         tau = s // NP
         u = s - tau * NP
         if goal[u]:
-            return s, d, settled
+            node = s
+            label = d
+            break
         t2 = nxt[tau]
         if t2 < 0:
             continue
@@ -229,11 +258,13 @@ def search_time(node_cost, edge_cost, edges, flags, goal, mv_dst, mv_dr, mv_dc, 
                 lab[x, 2] = st + 1
                 state[x] = 1
                 pred[x] = s
-                if n == keys.shape[0]:
-                    keys, wks, sts, vals = _grow(keys), _grow(wks), _grow(sts), _grow(vals)
                 _push3(keys, wks, sts, vals, n, nd, nw, st + 1, x)
                 n += 1
-    return -1, np.inf, settled
+    si[0] = n
+    si[1] = settled
+    si[2] = node
+    sf[0] = label
+    return grow
 
 
 @njit(cache=True, nogil=True, error_model="numpy")
