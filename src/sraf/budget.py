@@ -125,10 +125,13 @@ def estimate(shape, settings, *, ties: bool = True, threats=(), stored: bool = F
     idx = index_dtype(poses).itemsize
     # what the kernels of sraf.search._kernel allocate besides the predecessors
     tie = 8 if ties else 0  # each pose's travel ("walked"), and the heap entries' own
-    if ws.kind is NodeWeights:  # flags copy (pmm marks them twice), distances when ranking ties
-        kernel = (poses * ws.flags.itemsize if settings.path == "pmm" else 0) + poses * tie
+    if ws.kind is NodeWeights:  # flags copy (pmm marks them twice); when ranking ties the search's
+        # own labels, travels, marks and stack (written only where asked for: at most every pose)
+        kernel = (poses * ws.flags.itemsize if settings.path == "pmm" else 0) + (poses * (17 + idx) if ties else 0)
+        walked = 0  # the planner hands the node search no travel array
     else:  # distances, state
         kernel = poses * (8 + 1)
+        walked = poses * tie
     # The heap holds the search's frontier, grown by doubling: a quarter of the poses is above what
     # large random and harm-free maps reach (it is at most one live entry per pose).
     heap = poses // 4 * (8 + idx + tie)
@@ -136,7 +139,7 @@ def estimate(shape, settings, *, ties: bool = True, threats=(), stored: bool = F
         "lattice": (size.layers + 1) * (h + 2 * p) * (w + 2 * p) + h * w,
         "move table": size.moves * size.robots * _TABLE_BYTES_PER_SEGMENT,
         "weights": ws.peak + _threat_bytes((h, w), threats, shielded),
-        "search": ws.held + poses * (idx + tie) + kernel + heap,
+        "search": ws.held + poses * idx + walked + kernel + heap,
     }
     work = poses * size.robots * 2 + poses * size.moves_per_layer
     return Estimate((h, w), size.layers, size.robots, poses, size.moves_per_layer, size.moves, settings.model,

@@ -475,18 +475,19 @@ def search_nodes(node_cost, flags, mv_dst, mv_dr, mv_dc, layer_start, H, W, src_
     """Label-setting search when every move into a node has the same weight (the discrete model).
 
     A move is worth the pose it enters, ``node_cost[v]``, so the first relaxation of a node
-    already has its best cost: without ties to break (``walked`` None) each node enters the queue
-    once and no distance array is kept.  With ``walked``, an equally costly later predecessor
-    that brings less travel relabels the node (pushed again, the stale entry skipped), so the
-    path is the best in (cost, travel) order.
+    already has its best cost: each node enters the queue once and no distance array is kept.
+    With ``walked``, an equally costly later predecessor that brings less travel relabels the
+    node (pushed again, the stale entry skipped), so the path is the best in (cost, travel) order.
 
     Parameters
     ----------
     node_cost : (N,) float array, ``-ln TSC`` of each pose.
     flags : (N,) unsigned int array, modified in place.  Bit ``q < P`` is set when the ``q``-th
         move of the node's layer is legal from it, bit ``P`` marks goal nodes, bit ``P + 1`` is
-        set by the search on labelled nodes; ``P = flag_bits``.
-    src_nodes, src_cost, bottleneck, threshold, pred, travel, walked, stop : as in :func:`search_edges`.
+        set by the search on labelled nodes; ``P`` is the moves of the largest layer.
+    src_nodes, src_cost, bottleneck, threshold, pred, travel, stop : as in :func:`search_edges`.
+    walked : None, or any float array: given, equally safe paths are ranked by less travel (the
+        search keeps the travel itself, see :func:`_nodes_run`).
 
     Returns
     -------
@@ -499,9 +500,15 @@ def search_nodes(node_cost, flags, mv_dst, mv_dr, mv_dc, layer_start, H, W, src_
     delta = _deltas(mv_dst, mv_dr, mv_dc, layer_start, H, W)
     bk, bv, cnt = _rq_new(pred)
     tie = walked is not None
+    N = flags.shape[0] if tie else 1
     tks = np.empty(1 << 8 if tie else 1, np.float64)
     tvs = np.empty(1 << 8 if tie else 1, pred.dtype)
-    dist = np.empty(flags.shape[0] if tie else 1, np.float64)
+    # with ties: labels, travels and their marks (see _nodes_run), and a stack for walking up the predecessors;
+    # np.empty leaves the pages that are never written unallocated
+    dist = np.empty(N, np.float64)
+    wlk = np.empty(N, np.float64)
+    mark = np.zeros(N, np.uint8)
+    stack = np.empty(N, pred.dtype)
     queued = 0
     full = np.uint64(0)
     for i in range(src_nodes.shape[0]):
@@ -511,7 +518,9 @@ def search_nodes(node_cost, flags, mv_dst, mv_dr, mv_dc, layer_start, H, W, src_
             flags[v] |= seen_bit
             pred[v] = -1
             if tie:
-                dist[v] = d  # travel 0: `walked` comes zeroed
+                dist[v] = d
+                wlk[v] = 0.0
+                mark[v] = _KNOWN_LABEL | _KNOWN_TRAVEL
             b = _rq_bucket(d, np.uint64(0))
             if cnt[b] == bk.shape[1]:
                 bk, bv = _rq_grow(bk, bv, cnt)
@@ -522,7 +531,7 @@ def search_nodes(node_cost, flags, mv_dst, mv_dr, mv_dc, layer_start, H, W, src_
     sf = np.array([0.0, 0.0, np.inf])  # d, wu, label
     while True:
         code = _nodes_run(node_cost, flags, delta, layer_start, H * W, P, bottleneck, threshold, pred, travel, walked,
-                          dist, bk, bv, cnt, tks, tvs, si, su, sf, stop)
+                          dist, wlk, mark, stack, bk, bv, cnt, tks, tvs, si, su, sf, stop)
         if code == _GROW_QUEUE:
             bk, bv = _rq_grow(bk, bv, cnt)
         elif code == _GROW_TIES:
@@ -531,10 +540,68 @@ def search_nodes(node_cost, flags, mv_dst, mv_dr, mv_dc, layer_start, H, W, src_
             return si[4], sf[2], si[1]
 
 
+# The tie-breaking node search's marks of a node (see _nodes_run): a byte a node, since the
+# flags have no bit to spare (a 27-robot column turning by quarter turns has 62 moves a layer)
+_SETTLED = np.uint8(1)
+_KNOWN_TRAVEL = np.uint8(2)
+_KNOWN_LABEL = np.uint8(4)
+
+
+@njit(cache=True, nogil=True, inline="always", error_model="numpy")
+def _along_path(x, label, pred, mark, val, node_cost, flags, delta, layer_start, HW, bottleneck, travel, stack):
+    """The label (``label``) or the travel of labelled node ``x``, from its predecessors', memoised in ``val``.
+
+    Each node's value is what the search would have stored when it labelled it: its
+    predecessor's plus the pose's cost (``max`` in the bottleneck search) or the move's travel.
+    """
+    bit = _KNOWN_LABEL if label else _KNOWN_TRAVEL
+    n = 0
+    y = x
+    while not mark[y] & bit:  # a source is known: every labelled node's predecessors lead to one
+        stack[n] = y
+        n += 1
+        y = pred[y]
+    acc = val[y]
+    one_layer = layer_start.shape[0] == 2
+    for i in range(n - 1, -1, -1):
+        z = stack[i]
+        p = pred[z]
+        if label:
+            w = node_cost[z]
+            acc = (acc if acc >= w else w) if bottleneck else acc + w
+        else:
+            l = 0 if one_layer else p // HW
+            k0 = layer_start[l]
+            f = flags[p]
+            for k in range(k0, layer_start[l + 1]):
+                # the move from p to z: the legal one of that shift (two legal moves to one node are one move)
+                if p + delta[k] == z and (f >> (k - k0)) & 1:
+                    acc = acc + travel[k]
+                    break
+        val[z] = acc
+        mark[z] |= bit
+    return acc
+
+
 @njit(cache=True, nogil=True, error_model="numpy")
-def _nodes_run(node_cost, flags, delta, layer_start, HW, P, bottleneck, threshold, pred, travel, walked, dist, bk,
-               bv, cnt, tks, tvs, si, su, sf, stop):
-    """:func:`search_nodes`' loop, from the state in ``si``, ``su``, ``sf``: 0 when done, or what to grow."""
+def _nodes_run(node_cost, flags, delta, layer_start, HW, P, bottleneck, threshold, pred, travel, walked, dist, wlk,
+               mark, stack, bk, bv, cnt, tks, tvs, si, su, sf, stop):
+    """:func:`search_nodes`' loop, from the state in ``si``, ``su``, ``sf``: 0 when done, or what to grow.
+
+    Breaking ties by travel needs labels: a node's first relaxation has its best cost, but a later
+    predecessor of equal cost may bring it with less travel (a straight step instead of a diagonal
+    one), so equal-cost improvements are pushed again and stale entries skipped (``mark``'s
+    settled bit).  A node settled alone at its cost level
+    (``lone``) is the first of its level, so every other settled node has a smaller label and
+    none of its labelled neighbours can tie with it: it compares no travel (not in the
+    bottleneck search, where max(d', w) == max(d, w) for d' < d <= w).  Travels and labels are
+    compared only at the other nodes, the few of the levels of several nodes on a map with some
+    harm-free cells: a node's are not stored when it is labelled but computed when first asked
+    for, from its predecessors' (:func:`_along_path`, the same sums in the same order), and
+    memoised (``mark``); a relabel stores the new travel.  Bench B1z's search (2000x2000, 375
+    harm-free cells): 0.59 s with both stored for every node and the old loop, 0.38 s now
+    against 0.32 s for the plain search on the same map.
+    """
     goal_bit = flags.dtype.type(1) << flags.dtype.type(P)
     seen_bit = flags.dtype.type(1) << flags.dtype.type(P + 1)
     one_layer = layer_start.shape[0] == 2
@@ -549,17 +616,9 @@ def _nodes_run(node_cost, flags, delta, layer_start, HW, P, bottleneck, threshol
     d, wu, _ = sf
     lone = lone != 0
     tcap = tks.shape[0]
-    # A node settled alone at its cost level (``lone``) is the first of its level, so every other
-    # settled node has a smaller label and none of its labelled neighbours can tie with it: their
-    # travel is not read (a read per neighbour, most of the tie-break's cost on a map with a few
-    # harm-free cells).  Not in the bottleneck search, where max(d', w) == max(d, w) for d' < d <= w.
-    # Breaking ties by travel needs labels: a node's first relaxation has its best cost, but a
-    # later predecessor of equal cost may bring it with less travel (a straight step instead of
-    # a diagonal one), so equal-cost improvements are pushed again and stale entries skipped.
-    # A settled node's travel is set to -inf: no equal-cost relabel can pass it (a node settled
-    # before its neighbour carries no more travel), and its stale entries are skipped.
     code = 0
     node = -1
+    known = False  # wu is u's travel
     while True:
         if near or (walked is not None and m + P > tcap):
             code = _GROW_QUEUE if near else _GROW_TIES
@@ -569,10 +628,11 @@ def _nodes_run(node_cost, flags, delta, layer_start, HW, P, bottleneck, threshol
             u = tvs[0]
             _pop(tks, tvs, m)
             m -= 1
-            if wk > walked[u]:
-                continue  # stale: pushed again with less travel, or settled already
+            if mark[u] & _SETTLED or wk > wlk[u]:
+                continue  # settled already, or pushed again with less travel
             wu = wk
-            walked[u] = -np.inf
+            known = True
+            mark[u] |= _SETTLED
             lone = False
         else:
             if queued == 0:
@@ -587,17 +647,18 @@ def _nodes_run(node_cost, flags, delta, layer_start, HW, P, bottleneck, threshol
                 while cnt[0] > 0:
                     d, u = _rq_pop(bk, bv, cnt)
                     queued -= 1
-                    if walked[u] != -np.inf:  # not settled (a duplicate entry of a relabelled node)
-                        _push(tks, tvs, m, walked[u], u)
+                    if not mark[u] & _SETTLED:  # not a duplicate entry of a settled node
+                        wv = _along_path(u, False, pred, mark, wlk, node_cost, flags, delta, layer_start, HW,
+                                         bottleneck, travel, stack)
+                        _push(tks, tvs, m, wv, u)
                         m += 1
                 continue
             d, u = _rq_pop(bk, bv, cnt)
             queued -= 1
             if walked is not None:
-                wu = walked[u]
-                if wu == -np.inf:
-                    continue  # settled already
-                walked[u] = -np.inf
+                # a level of one entry: never a duplicate (a relabelled node's entries share a level)
+                mark[u] |= _SETTLED
+                known = False
                 lone = not bottleneck
         settled += 1
         if settled & CHECK_EVERY == 0 and stop[0]:
@@ -614,27 +675,49 @@ def _nodes_run(node_cost, flags, delta, layer_start, HW, P, bottleneck, threshol
                 continue
             v = u + delta[k]
             if flags[v] & seen_bit:
-                if walked is None or lone or not wu + travel[k] < walked[v]:
+                if walked is None or lone or mark[v] & _SETTLED:
+                    continue
+                if not known:
+                    wu = _along_path(u, False, pred, mark, wlk, node_cost, flags, delta, layer_start, HW, bottleneck,
+                                     travel, stack)
+                    known = True
+                wv = wu + travel[k]
+                if not wv < _along_path(v, False, pred, mark, wlk, node_cost, flags, delta, layer_start, HW,
+                                        bottleneck, travel, stack):
                     continue
                 w = node_cost[v]
                 nd = (d if d >= w else w) if bottleneck else d + w
-                if nd != dist[v]:
+                if nd != _along_path(v, True, pred, mark, dist, node_cost, flags, delta, layer_start, HW, bottleneck,
+                                     travel, stack):
                     continue  # an equally costly label with less travel: relabel it below
+                pred[v] = u
+                wlk[v] = wv
             else:
                 w = node_cost[v]
                 if w > threshold:
                     continue
                 nd = (d if d >= w else w) if bottleneck else d + w
                 flags[v] |= seen_bit
-                if walked is not None:
-                    dist[v] = nd
-            pred[v] = u
-            if walked is not None:
-                walked[v] = wu + travel[k]
-                if nd == d:  # the level being settled: ordered by travel
-                    _push(tks, tvs, m, walked[v], v)
-                    m += 1
+                pred[v] = u
+                if walked is None or nd != d:
+                    b = _rq_bucket(nd, last)
+                    full = _rq_put(bk, bv, cnt, full, b, nd, v)
+                    near |= cnt[b] > lim
+                    queued += 1
                     continue
+                # a free pose: the level being settled, ordered by travel
+                if not known:
+                    wu = _along_path(u, False, pred, mark, wlk, node_cost, flags, delta, layer_start, HW, bottleneck,
+                                     travel, stack)
+                    known = True
+                wv = wu + travel[k]
+                wlk[v] = wv
+                dist[v] = nd
+                mark[v] |= _KNOWN_TRAVEL | _KNOWN_LABEL
+            if nd == d:  # the level being settled: ordered by travel
+                _push(tks, tvs, m, wv, v)
+                m += 1
+                continue
             b = _rq_bucket(nd, last)
             full = _rq_put(bk, bv, cnt, full, b, nd, v)
             near |= cnt[b] > lim

@@ -507,8 +507,10 @@ def _search(lat: Lattice, weights, src: np.ndarray, goal_mask: np.ndarray, path:
                                       dc, lat.layer_start, h, w, src, node_cost[src], bottleneck, threshold, pred,
                                       lat.travel, _walked(lat, ties))
             flags = legal.copy() if path == "pmm" else legal  # the search marks nodes in place
+            # with ties, the search keeps the travel it needs itself: an empty array asks for the tie-break
             return _interruptible(search_nodes, lat.n_poses, node_cost, flags, dst, dr, dc, lat.layer_start, h, w, src,
-                                  node_cost[src], bottleneck, threshold, pred, lat.travel, _walked(lat, ties))
+                                  node_cost[src], bottleneck, threshold, pred, lat.travel,
+                                  np.zeros(0) if ties else None)
     elif isinstance(weights, EdgeWeights):
         def run(bottleneck, threshold):
             return _interruptible(search_edges, lat.n_poses, weights.cost, dst, dr, dc, lat.layer_start, src, src_cost,
