@@ -23,7 +23,7 @@ from llvmlite import ir
 from numba import njit, types
 from numba.extending import intrinsic
 
-__all__ = ["search_edges", "search_nodes", "search_nodes_costed", "trace_nodes", "CHECK_EVERY"]
+__all__ = ["search_edges", "search_nodes", "search_nodes_costed", "trace_nodes", "tie_arrays", "CHECK_EVERY"]
 
 #: The searches look at their stop flag when ``settled & CHECK_EVERY == 0``: every 16384 settled
 #: nodes, a few milliseconds (a settled node costs well under a microsecond).
@@ -471,12 +471,12 @@ def search_edges(cost, mv_dst, mv_dr, mv_dc, layer_start, src_nodes, src_cost, g
 
 @njit(cache=True, nogil=True, error_model="numpy")
 def search_nodes(node_cost, flags, mv_dst, mv_dr, mv_dc, layer_start, H, W, src_nodes, src_cost, bottleneck,
-                 threshold, pred, travel, walked, stop):
+                 threshold, pred, travel, ties, stop):
     """Label-setting search when every move into a node has the same weight (the discrete model).
 
     A move is worth the pose it enters, ``node_cost[v]``, so the first relaxation of a node
     already has its best cost: each node enters the queue once and no distance array is kept.
-    With ``walked``, an equally costly later predecessor that brings less travel relabels the
+    With ``ties``, an equally costly later predecessor that brings less travel relabels the
     node (pushed again, the stale entry skipped), so the path is the best in (cost, travel) order.
 
     Parameters
@@ -486,8 +486,9 @@ def search_nodes(node_cost, flags, mv_dst, mv_dr, mv_dc, layer_start, H, W, src_
         move of the node's layer is legal from it, bit ``P`` marks goal nodes, bit ``P + 1`` is
         set by the search on labelled nodes; ``P`` is the moves of the largest layer.
     src_nodes, src_cost, bottleneck, threshold, pred, travel, stop : as in :func:`search_edges`.
-    walked : None, or any float array: given, equally safe paths are ranked by less travel (the
-        search keeps the travel itself, see :func:`_nodes_run`).
+    ties : None, or :func:`tie_arrays` ``(N, pred.dtype)``: given, equally safe paths are ranked
+        by less travel, with these as the search's own labels, travels, marks and stack (see
+        :func:`_nodes_run`).
 
     Returns
     -------
@@ -499,16 +500,13 @@ def search_nodes(node_cost, flags, mv_dst, mv_dr, mv_dc, layer_start, H, W, src_
     seen_bit = flags.dtype.type(1) << flags.dtype.type(P + 1)
     delta = _deltas(mv_dst, mv_dr, mv_dc, layer_start, H, W)
     bk, bv, cnt = _rq_new(pred)
-    tie = walked is not None
-    N = flags.shape[0] if tie else 1
+    tie = ties is not None
     tks = np.empty(1 << 8 if tie else 1, np.float64)
     tvs = np.empty(1 << 8 if tie else 1, pred.dtype)
-    # with ties: labels, travels and their marks (see _nodes_run), and a stack for walking up the predecessors;
-    # np.empty leaves the pages that are never written unallocated
-    dist = np.empty(N, np.float64)
-    wlk = np.empty(N, np.float64)
-    mark = np.zeros(N, np.uint8)
-    stack = np.empty(N, pred.dtype)
+    if ties is not None:
+        dist, wlk, mark, stack = ties
+    else:
+        dist, wlk, mark, stack = np.empty(1), np.empty(1), np.zeros(1, np.uint8), np.empty(1, pred.dtype)
     queued = 0
     full = np.uint64(0)
     for i in range(src_nodes.shape[0]):
@@ -530,7 +528,7 @@ def search_nodes(node_cost, flags, mv_dst, mv_dr, mv_dc, layer_start, H, W, src_
     su = np.array([0, full], np.uint64)  # last, full
     sf = np.array([0.0, 0.0, np.inf])  # d, wu, label
     while True:
-        code = _nodes_run(node_cost, flags, delta, layer_start, H * W, P, bottleneck, threshold, pred, travel, walked,
+        code = _nodes_run(node_cost, flags, delta, layer_start, H * W, P, bottleneck, threshold, pred, travel, ties,
                           dist, wlk, mark, stack, bk, bv, cnt, tks, tvs, si, su, sf, stop)
         if code == _GROW_QUEUE:
             bk, bv = _rq_grow(bk, bv, cnt)
@@ -584,7 +582,7 @@ def _along_path(x, label, pred, mark, val, node_cost, flags, delta, layer_start,
 
 
 @njit(cache=True, nogil=True, error_model="numpy")
-def _nodes_run(node_cost, flags, delta, layer_start, HW, P, bottleneck, threshold, pred, travel, walked, dist, wlk,
+def _nodes_run(node_cost, flags, delta, layer_start, HW, P, bottleneck, threshold, pred, travel, ties, dist, wlk,
                mark, stack, bk, bv, cnt, tks, tvs, si, su, sf, stop):
     """:func:`search_nodes`' loop, from the state in ``si``, ``su``, ``sf``: 0 when done, or what to grow.
 
@@ -620,10 +618,10 @@ def _nodes_run(node_cost, flags, delta, layer_start, HW, P, bottleneck, threshol
     node = -1
     known = False  # wu is u's travel
     while True:
-        if near or (walked is not None and m + P > tcap):
+        if near or (ties is not None and m + P > tcap):
             code = _GROW_QUEUE if near else _GROW_TIES
             break
-        if walked is not None and m > 0:
+        if ties is not None and m > 0:
             wk = tks[0]
             u = tvs[0]
             _pop(tks, tvs, m)
@@ -639,7 +637,7 @@ def _nodes_run(node_cost, flags, delta, layer_start, HW, P, bottleneck, threshol
                 break
             if cnt[0] == 0:
                 last, full = _rq_refill(bk, bv, cnt, full)
-            if walked is not None and cnt[0] - cnt[_NB] > 1:
+            if ties is not None and cnt[0] - cnt[_NB] > 1:
                 # a cost level of several entries: settled in order of travel
                 if m + cnt[0] - cnt[_NB] > tcap:
                     code = _GROW_TIES
@@ -655,7 +653,7 @@ def _nodes_run(node_cost, flags, delta, layer_start, HW, P, bottleneck, threshol
                 continue
             d, u = _rq_pop(bk, bv, cnt)
             queued -= 1
-            if walked is not None:
+            if ties is not None:
                 # a level of one entry: never a duplicate (a relabelled node's entries share a level)
                 mark[u] |= _SETTLED
                 known = False
@@ -675,7 +673,7 @@ def _nodes_run(node_cost, flags, delta, layer_start, HW, P, bottleneck, threshol
                 continue
             v = u + delta[k]
             if flags[v] & seen_bit:
-                if walked is None or lone or mark[v] & _SETTLED:
+                if ties is None or lone or mark[v] & _SETTLED:
                     continue
                 if not known:
                     wu = _along_path(u, False, pred, mark, wlk, node_cost, flags, delta, layer_start, HW, bottleneck,
@@ -699,7 +697,7 @@ def _nodes_run(node_cost, flags, delta, layer_start, HW, P, bottleneck, threshol
                 nd = (d if d >= w else w) if bottleneck else d + w
                 flags[v] |= seen_bit
                 pred[v] = u
-                if walked is None or nd != d:
+                if ties is None or nd != d:
                     b = _rq_bucket(nd, last)
                     full = _rq_put(bk, bv, cnt, full, b, nd, v)
                     near |= cnt[b] > lim
@@ -770,3 +768,14 @@ def trace_nodes(pred, node):
         out[i] = v
         v = pred[v]
     return out
+
+
+def tie_arrays(n: int, index_dtype) -> tuple:
+    """The tie-breaking node search's work arrays for ``n`` nodes: labels, travels, marks (zeroed), stack.
+
+    Allocated here by numpy, in the caller's thread, not inside the search: allocated inside a
+    search running in a worker thread (what the planner does, for Ctrl-C) they made its
+    random reads slower (bench B1z's search 0.38 s against 0.35 s; in the caller's own thread
+    either way 0.34 s).  ``np.empty`` leaves the pages that are never written unallocated.
+    """
+    return np.empty(n), np.empty(n), np.zeros(n, np.uint8), np.empty(n, index_dtype)

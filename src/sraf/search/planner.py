@@ -20,7 +20,7 @@ from ..model.timeline import MapStack, as_map_stack, is_stack
 from ..numbers import json_float
 from ..settings import PlanSettings, parse_end
 from . import compiling
-from ._kernel import search_edges, search_nodes, search_nodes_costed, trace_nodes
+from ._kernel import search_edges, search_nodes, search_nodes_costed, tie_arrays, trace_nodes
 from ._stencilkernel import search_stencil
 
 __all__ = ["PlanResult", "plan", "plan_harm", "run_plan", "evaluate_poses"]
@@ -507,10 +507,9 @@ def _search(lat: Lattice, weights, src: np.ndarray, goal_mask: np.ndarray, path:
                                       dc, lat.layer_start, h, w, src, node_cost[src], bottleneck, threshold, pred,
                                       lat.travel, _walked(lat, ties))
             flags = legal.copy() if path == "pmm" else legal  # the search marks nodes in place
-            # with ties, the search keeps the travel it needs itself: an empty array asks for the tie-break
             return _interruptible(search_nodes, lat.n_poses, node_cost, flags, dst, dr, dc, lat.layer_start, h, w, src,
                                   node_cost[src], bottleneck, threshold, pred, lat.travel,
-                                  np.zeros(0) if ties else None)
+                                  tie_arrays(lat.n_poses, pred.dtype) if ties else None)
     elif isinstance(weights, EdgeWeights):
         def run(bottleneck, threshold):
             return _interruptible(search_edges, lat.n_poses, weights.cost, dst, dr, dc, lat.layer_start, src, src_cost,
