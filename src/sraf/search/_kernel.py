@@ -524,18 +524,25 @@ def search_nodes(node_cost, flags, mv_dst, mv_dr, mv_dc, layer_start, H, W, src_
                 bk, bv = _rq_grow(bk, bv, cnt)
             full = _rq_put(bk, bv, cnt, full, b, d, v)
             queued += 1
-    si = np.array([queued, 0, 0, 0, -1])  # queued, settled, tie heap size, lone, goal node
+    si = np.array([queued, 0, 0, -1, -1])  # queued, settled, tie heap size, node with free neighbours, goal node
     su = np.array([0, full], np.uint64)  # last, full
-    sf = np.array([0.0, 0.0, np.inf])  # d, wu, label
+    sf = np.array([0.0, np.inf])  # d, label
+    level = False  # in _nodes_ties
     while True:
-        code = _nodes_run(node_cost, flags, delta, layer_start, H * W, P, bottleneck, threshold, pred, travel, ties,
-                          dist, wlk, mark, stack, bk, bv, cnt, tks, tvs, si, su, sf, stop)
+        if level and ties is not None:
+            code = _nodes_ties(node_cost, flags, delta, layer_start, H * W, P, bottleneck, threshold, pred, travel,
+                               dist, wlk, mark, stack, bk, bv, cnt, tks, tvs, si, su, sf, stop)
+        else:
+            code = _nodes_run(node_cost, flags, delta, layer_start, H * W, P, bottleneck, threshold, pred, travel,
+                              ties, bk, bv, cnt, si, su, sf, stop)
         if code == _GROW_QUEUE:
             bk, bv = _rq_grow(bk, bv, cnt)
         elif code == _GROW_TIES:
             tks, tvs = _grow(tks), _grow(tvs)
+        elif code == _LEVEL or code == _LEVEL_DONE:
+            level = code == _LEVEL
         else:
-            return si[4], sf[2], si[1]
+            return si[4], sf[1], si[1]
 
 
 # The tie-breaking node search's marks of a node (see _nodes_run): a byte a node, since the
@@ -581,24 +588,32 @@ def _along_path(x, label, pred, mark, val, node_cost, flags, delta, layer_start,
     return acc
 
 
+@njit(cache=True, nogil=True, inline="always", error_model="numpy")
+def _free_pose(v, nd, wv, wlk, dist, mark, tks, tvs, m):
+    """Node ``v`` labelled at the level being settled (a free pose), with travel ``wv``: into the level's heap."""
+    wlk[v] = wv
+    dist[v] = nd
+    mark[v] |= _KNOWN_TRAVEL | _KNOWN_LABEL
+    _push(tks, tvs, m, wv, v)
+    return m + 1
+
+
+_LEVEL = 3  # the tie-breaking search's switch to _nodes_ties, and back
+_LEVEL_DONE = 4
+
+
 @njit(cache=True, nogil=True, error_model="numpy")
-def _nodes_run(node_cost, flags, delta, layer_start, HW, P, bottleneck, threshold, pred, travel, ties, dist, wlk,
-               mark, stack, bk, bv, cnt, tks, tvs, si, su, sf, stop):
+def _nodes_run(node_cost, flags, delta, layer_start, HW, P, bottleneck, threshold, pred, travel, ties, bk, bv, cnt,
+               si, su, sf, stop):
     """:func:`search_nodes`' loop, from the state in ``si``, ``su``, ``sf``: 0 when done, or what to grow.
 
-    Breaking ties by travel needs labels: a node's first relaxation has its best cost, but a later
-    predecessor of equal cost may bring it with less travel (a straight step instead of a diagonal
-    one), so equal-cost improvements are pushed again and stale entries skipped (``mark``'s
-    settled bit).  A node settled alone at its cost level
-    (``lone``) is the first of its level, so every other settled node has a smaller label and
-    none of its labelled neighbours can tie with it: it compares no travel (not in the
-    bottleneck search, where max(d', w) == max(d, w) for d' < d <= w).  Travels and labels are
-    compared only at the other nodes, the few of the levels of several nodes on a map with some
-    harm-free cells: a node's are not stored when it is labelled but computed when first asked
-    for, from its predecessors' (:func:`_along_path`, the same sums in the same order), and
-    memoised (``mark``); a relabel stores the new travel.  Bench B1z's search (2000x2000, 375
-    harm-free cells): 0.59 s with both stored for every node and the old loop, 0.38 s now
-    against 0.32 s for the plain search on the same map.
+    With ties, this loop settles only the cost levels of one node, which break no tie: the first
+    node of a level has a smaller label than every other settled node, so none of its labelled
+    neighbours can tie with it.  A level of several entries, or a node with a free neighbour (one
+    entered at the node's own label, left unlabelled here), hands over to :func:`_nodes_ties`
+    (``_LEVEL``): this loop is the plain search's but for those two tests (with the tie-break's
+    work in it, calls and heap included, the search took 5-10% more).  In the bottleneck search,
+    where max(d', w) == max(d, w) for d' < d <= w, every level goes to :func:`_nodes_ties`.
     """
     goal_bit = flags.dtype.type(1) << flags.dtype.type(P)
     seen_bit = flags.dtype.type(1) << flags.dtype.type(P + 1)
@@ -609,19 +624,137 @@ def _nodes_run(node_cost, flags, delta, layer_start, HW, P, bottleneck, threshol
         near |= cnt[b] > lim
     if near:
         return _GROW_QUEUE
-    queued, settled, m, lone, _ = si
+    queued, settled, _, lead, _ = si
     last, full = su
-    d, wu, _ = sf
-    lone = lone != 0
-    tcap = tks.shape[0]
+    d = sf[0]
     code = 0
     node = -1
-    known = False  # wu is u's travel
+    if ties is not None and bottleneck:
+        return _LEVEL
     while True:
-        if near or (ties is not None and m + P > tcap):
+        if near:
+            code = _GROW_QUEUE
+            break
+        if queued == 0:
+            break
+        if cnt[0] == 0:
+            last, full = _rq_refill(bk, bv, cnt, full)
+        if ties is not None and cnt[0] - cnt[_NB] > 1:
+            code = _LEVEL  # a cost level of several entries
+            break
+        d, u = _rq_pop(bk, bv, cnt)
+        queued -= 1
+        settled += 1
+        if settled & CHECK_EVERY == 0 and stop[0]:
+            node = -2
+            break
+        f = flags[u]
+        if f & goal_bit:
+            node = u
+            break
+        free = False
+        l = 0 if one_layer else u // HW  # a division costs 10% of the single-layer search
+        k0 = layer_start[l]
+        for k in range(k0, layer_start[l + 1]):
+            if not (f >> (k - k0)) & 1:
+                continue
+            v = u + delta[k]
+            if flags[v] & seen_bit:
+                continue
+            w = node_cost[v]
+            if w > threshold:
+                continue
+            nd = (d if d >= w else w) if bottleneck else d + w
+            if ties is not None and nd == d:
+                free = True  # labelled by _nodes_ties, in order of travel
+                continue
+            flags[v] |= seen_bit
+            pred[v] = u
+            b = _rq_bucket(nd, last)
+            full = _rq_put(bk, bv, cnt, full, b, nd, v)
+            near |= cnt[b] > lim
+            queued += 1
+        if free:
+            lead = u
+            code = _LEVEL
+            break
+    si[0] = queued
+    si[1] = settled
+    si[3] = lead
+    si[4] = node
+    su[0] = last
+    su[1] = full
+    sf[0] = d
+    sf[1] = d if node >= 0 else np.inf
+    return code
+
+
+@njit(cache=True, nogil=True, error_model="numpy")
+def _nodes_ties(node_cost, flags, delta, layer_start, HW, P, bottleneck, threshold, pred, travel, dist, wlk, mark,
+                stack, bk, bv, cnt, tks, tvs, si, su, sf, stop):
+    """:func:`search_nodes`' loop at a cost level that breaks ties, until it is settled (``_LEVEL_DONE``).
+
+    Breaking ties by travel needs labels: a node's first relaxation has its best cost, but a later
+    predecessor of equal cost may bring it with less travel (a straight step instead of a diagonal
+    one), so equal-cost improvements are pushed again and stale entries skipped (``mark``'s
+    settled bit).  The level's nodes are settled in order of travel through a small heap
+    (``tks``, ``tvs``, ``m`` entries): the entries of a level of several, or the free neighbours
+    of the node :func:`_nodes_run` settled last (``lead``: its own level's first, marked settled
+    here; it labels them first).  Travels and labels are compared only here: a node's are not
+    stored when it is labelled but computed when first asked for, from its predecessors'
+    (:func:`_along_path`, the same sums in the same order), and memoised (``mark``); a relabel
+    stores the new travel.  The other nodes :func:`_nodes_run` settled carry no settled mark:
+    each has a smaller label than any this level offers it, so no relabel can pass.  The
+    bottleneck search runs here to its end.
+    """
+    goal_bit = flags.dtype.type(1) << flags.dtype.type(P)
+    seen_bit = flags.dtype.type(1) << flags.dtype.type(P + 1)
+    one_layer = layer_start.shape[0] == 2
+    lim = bk.shape[1] - P
+    near = False
+    for b in range(_NB):
+        near |= cnt[b] > lim
+    if near:
+        return _GROW_QUEUE
+    tcap = tks.shape[0]
+    if si[2] + P > tcap:
+        return _GROW_TIES
+    queued, settled, m, lead, _ = si
+    last, full = su
+    d = sf[0]
+    if lead >= 0:  # its free neighbours, left unlabelled by _nodes_run
+        u = lead
+        mark[u] |= _SETTLED
+        f = flags[u]
+        wu = _along_path(u, False, pred, mark, wlk, node_cost, flags, delta, layer_start, HW, bottleneck, travel,
+                         stack)
+        l = 0 if one_layer else u // HW
+        k0 = layer_start[l]
+        for k in range(k0, layer_start[l + 1]):
+            if not (f >> (k - k0)) & 1:
+                continue
+            v = u + delta[k]
+            if flags[v] & seen_bit:
+                continue
+            w = node_cost[v]
+            nd = (d if d >= w else w) if bottleneck else d + w
+            if w > threshold or nd != d:
+                continue
+            flags[v] |= seen_bit
+            pred[v] = u
+            m = _free_pose(v, nd, wu + travel[k], wlk, dist, mark, tks, tvs, m)
+        lead = -1
+    wu = 0.0
+    code = 0
+    node = -1
+    while True:
+        if near or m + P > tcap:
             code = _GROW_QUEUE if near else _GROW_TIES
             break
-        if ties is not None and m > 0:
+        if not bottleneck and m == 0 and cnt[0] == 0:
+            code = _LEVEL_DONE
+            break
+        if m > 0:
             wk = tks[0]
             u = tvs[0]
             _pop(tks, tvs, m)
@@ -630,14 +763,12 @@ def _nodes_run(node_cost, flags, delta, layer_start, HW, P, bottleneck, threshol
                 continue  # settled already, or pushed again with less travel
             wu = wk
             known = True
-            mark[u] |= _SETTLED
-            lone = False
         else:
             if queued == 0:
                 break
             if cnt[0] == 0:
                 last, full = _rq_refill(bk, bv, cnt, full)
-            if ties is not None and cnt[0] - cnt[_NB] > 1:
+            if cnt[0] - cnt[_NB] > 1:
                 # a cost level of several entries: settled in order of travel
                 if m + cnt[0] - cnt[_NB] > tcap:
                     code = _GROW_TIES
@@ -651,13 +782,12 @@ def _nodes_run(node_cost, flags, delta, layer_start, HW, P, bottleneck, threshol
                         _push(tks, tvs, m, wv, u)
                         m += 1
                 continue
-            d, u = _rq_pop(bk, bv, cnt)
+            d, u = _rq_pop(bk, bv, cnt)  # (the bottleneck search: a level of one entry)
             queued -= 1
-            if ties is not None:
-                # a level of one entry: never a duplicate (a relabelled node's entries share a level)
-                mark[u] |= _SETTLED
-                known = False
-                lone = not bottleneck
+            if mark[u] & _SETTLED:
+                continue
+            known = False
+        mark[u] |= _SETTLED
         settled += 1
         if settled & CHECK_EVERY == 0 and stop[0]:
             node = -2
@@ -666,30 +796,31 @@ def _nodes_run(node_cost, flags, delta, layer_start, HW, P, bottleneck, threshol
         if f & goal_bit:
             node = u
             break
-        l = 0 if one_layer else u // HW  # a division costs 10% of the single-layer search
+        if not known:
+            wu = _along_path(u, False, pred, mark, wlk, node_cost, flags, delta, layer_start, HW, bottleneck, travel,
+                             stack)
+        l = 0 if one_layer else u // HW
         k0 = layer_start[l]
         for k in range(k0, layer_start[l + 1]):
             if not (f >> (k - k0)) & 1:
                 continue
             v = u + delta[k]
+            wv = wu + travel[k]
             if flags[v] & seen_bit:
-                if ties is None or lone or mark[v] & _SETTLED:
-                    continue
-                if not known:
-                    wu = _along_path(u, False, pred, mark, wlk, node_cost, flags, delta, layer_start, HW, bottleneck,
-                                     travel, stack)
-                    known = True
-                wv = wu + travel[k]
-                if not wv < _along_path(v, False, pred, mark, wlk, node_cost, flags, delta, layer_start, HW,
-                                        bottleneck, travel, stack):
+                if mark[v] & _SETTLED or not wv < _along_path(v, False, pred, mark, wlk, node_cost, flags, delta,
+                                                              layer_start, HW, bottleneck, travel, stack):
                     continue
                 w = node_cost[v]
                 nd = (d if d >= w else w) if bottleneck else d + w
                 if nd != _along_path(v, True, pred, mark, dist, node_cost, flags, delta, layer_start, HW, bottleneck,
                                      travel, stack):
-                    continue  # an equally costly label with less travel: relabel it below
+                    continue  # an equally costly label with less travel: relabel it
                 pred[v] = u
                 wlk[v] = wv
+                if nd == d:  # the level being settled: ordered by travel
+                    _push(tks, tvs, m, wv, v)
+                    m += 1
+                    continue
             else:
                 w = node_cost[v]
                 if w > threshold:
@@ -697,25 +828,9 @@ def _nodes_run(node_cost, flags, delta, layer_start, HW, P, bottleneck, threshol
                 nd = (d if d >= w else w) if bottleneck else d + w
                 flags[v] |= seen_bit
                 pred[v] = u
-                if ties is None or nd != d:
-                    b = _rq_bucket(nd, last)
-                    full = _rq_put(bk, bv, cnt, full, b, nd, v)
-                    near |= cnt[b] > lim
-                    queued += 1
+                if nd == d:
+                    m = _free_pose(v, nd, wv, wlk, dist, mark, tks, tvs, m)
                     continue
-                # a free pose: the level being settled, ordered by travel
-                if not known:
-                    wu = _along_path(u, False, pred, mark, wlk, node_cost, flags, delta, layer_start, HW, bottleneck,
-                                     travel, stack)
-                    known = True
-                wv = wu + travel[k]
-                wlk[v] = wv
-                dist[v] = nd
-                mark[v] |= _KNOWN_TRAVEL | _KNOWN_LABEL
-            if nd == d:  # the level being settled: ordered by travel
-                _push(tks, tvs, m, wv, v)
-                m += 1
-                continue
             b = _rq_bucket(nd, last)
             full = _rq_put(bk, bv, cnt, full, b, nd, v)
             near |= cnt[b] > lim
@@ -723,13 +838,12 @@ def _nodes_run(node_cost, flags, delta, layer_start, HW, P, bottleneck, threshol
     si[0] = queued
     si[1] = settled
     si[2] = m
-    si[3] = 1 if lone else 0
+    si[3] = lead
     si[4] = node
     su[0] = last
     su[1] = full
     sf[0] = d
-    sf[1] = wu
-    sf[2] = d if node >= 0 else np.inf
+    sf[1] = d if node >= 0 else np.inf
     return code
 
 
