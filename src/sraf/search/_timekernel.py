@@ -347,7 +347,6 @@ def sweep_time(node_cost, edge_cost, edges, flags, goal, mv_dst, mv_dr, mv_dc, l
     (n_labelled, stopped): labels set over all steps; ``stopped`` when the stop flag ended the pass.
     """
     NP = flags.shape[0]
-    HW = H * W
     L = layer_start.shape[0] - 1
     steps = mp.shape[0]
     delta = _deltas(mv_dst, mv_dr, mv_dc, layer_start, H, W)
@@ -380,82 +379,111 @@ def sweep_time(node_cost, edge_cost, edges, flags, goal, mv_dst, mv_dr, mv_dc, l
     labelled = 0
     bound = np.inf  # the best arrival so far
     for n in range(steps):
-        for u in range(NP):
-            if seen[u] and goal[u]:
-                if best_node[n] < 0 or dist[u] < best_cost[n] or (dist[u] == best_cost[n] and walk[u] < best_walk[n]):
-                    best_cost[n] = dist[u]
-                    best_walk[n] = walk[u]
-                    best_node[n] = u
-        if best_node[n] >= 0 and best_cost[n] < bound:
-            bound = best_cost[n]
-        # the rows holding labels still carried on: the next step's labels are within a move of them
-        lo, hi = H, -1
-        for u in range(NP):
-            if seen[u] and not goal[u] and dist[u] <= bound:
-                r = (u % HW) // W
-                lo = min(lo, r)
-                hi = max(hi, r)
-        if n + 1 == steps or hi < 0:
+        # a step of its own, called with the two label sets swapped: a loop that rebinds its arrays
+        # runs slower (see sraf.search._kernel), and this one swapped them every step
+        if n % 2 == 0:
+            more, bound = _sweep_step(n, dist, walk, seen, dist2, walk2, seen2, node_cost, edge_cost, edges, flags,
+                                      goal, delta, layer_start, src_layer, inc_start, inc, P, reach, H, W, mp, wait,
+                                      bottleneck, threshold, choice, travel, move_cost, best_cost, best_walk,
+                                      best_node, togo, bound)
+        else:
+            more, bound = _sweep_step(n, dist2, walk2, seen2, dist, walk, seen, node_cost, edge_cost, edges, flags,
+                                      goal, delta, layer_start, src_layer, inc_start, inc, P, reach, H, W, mp, wait,
+                                      bottleneck, threshold, choice, travel, move_cost, best_cost, best_walk,
+                                      best_node, togo, bound)
+        if more < 0:
             break
+        labelled += more
         if stop[0]:
             return labelled, True
-        m_from = mp[n]
-        m_to = mp[n + 1]
-        row = choice[n + 1]
-        r0 = max(0, lo - reach)
-        r1 = min(H, hi + reach + 1)
-        for l in range(L):
-            i0, i1 = inc_start[l], inc_start[l + 1]
-            # outside the rows in reach nothing is labelled at this step
-            seen2[l * HW:l * HW + r0 * W] = False
-            row[l * HW:l * HW + r0 * W] = UNREACHED
-            seen2[l * HW + r1 * W:(l + 1) * HW] = False
-            row[l * HW + r1 * W:(l + 1) * HW] = UNREACHED
-            for v in range(l * HW + r0 * W, l * HW + r1 * W):
-                if togo[v] < 0 or n + 1 + togo[v] > last:
-                    seen2[v] = False  # it cannot reach the goal by the last step
-                    row[v] = UNREACHED
-                    continue
-                bd = np.inf
-                bw = 0.0
-                bk = UNREACHED
-                wv = 0.0 if edges else node_cost[m_to, v]  # the weight of entering v (node weights)
-                if wait and seen[v] and not goal[v] and dist[v] <= bound:
-                    w = node_cost[m_from, v] if edges else wv
-                    if w <= threshold:
-                        bd = (dist[v] if dist[v] >= w else w) if bottleneck else dist[v] + w
-                        bw = walk[v]
-                        bk = WAIT
-                for i in range(i0, i1):
-                    k = inc[i]
-                    u = v - delta[k]
-                    if u < 0 or u >= NP or not seen[u] or goal[u] or u // HW != src_layer[k]:
-                        continue
-                    q = k - layer_start[src_layer[k]]
-                    if not (flags[u] >> q) & 1:
-                        continue
-                    d = dist[u]
-                    if d > bound:
-                        continue
-                    w = edge_cost[m_from, u * P + q] if edges else wv + move_cost[k]
-                    if w > threshold:
-                        continue
-                    nd = (d if d >= w else w) if bottleneck else d + w
-                    nw = walk[u] + travel[k]
-                    if bk == UNREACHED or nd < bd or (nd == bd and nw < bw):
-                        bd = nd
-                        bw = nw
-                        bk = k
-                if bk == UNREACHED:
-                    seen2[v] = False
-                    row[v] = UNREACHED
-                    continue
-                seen2[v] = True
-                dist2[v] = bd
-                walk2[v] = bw
-                row[v] = bk
-                labelled += 1
-        dist, dist2 = dist2, dist
-        walk, walk2 = walk2, walk
-        seen, seen2 = seen2, seen
     return labelled, False
+
+
+@njit(cache=True, nogil=True, error_model="numpy")
+def _sweep_step(n, dist, walk, seen, dist2, walk2, seen2, node_cost, edge_cost, edges, flags, goal, delta, layer_start,
+                src_layer, inc_start, inc, P, reach, H, W, mp, wait, bottleneck, threshold, choice, travel, move_cost,
+                best_cost, best_walk, best_node, togo, bound):
+    """Step ``n`` of :func:`sweep_time`: the arrivals at ``n``, then the labels of step ``n + 1`` (into the ``2`` arrays).
+
+    Returns (labels set, bound); -1 labels when the pass ends at this step.
+    """
+    NP = flags.shape[0]
+    HW = H * W
+    L = layer_start.shape[0] - 1
+    steps = mp.shape[0]
+    last = steps - 1
+    labelled = 0
+    for u in range(NP):
+        if seen[u] and goal[u]:
+            if best_node[n] < 0 or dist[u] < best_cost[n] or (dist[u] == best_cost[n] and walk[u] < best_walk[n]):
+                best_cost[n] = dist[u]
+                best_walk[n] = walk[u]
+                best_node[n] = u
+    if best_node[n] >= 0 and best_cost[n] < bound:
+        bound = best_cost[n]
+    # the rows holding labels still carried on: the next step's labels are within a move of them
+    lo, hi = H, -1
+    for u in range(NP):
+        if seen[u] and not goal[u] and dist[u] <= bound:
+            r = (u % HW) // W
+            lo = min(lo, r)
+            hi = max(hi, r)
+    if n + 1 == steps or hi < 0:
+        return -1, bound
+    m_from = mp[n]
+    m_to = mp[n + 1]
+    row = choice[n + 1]
+    r0 = max(0, lo - reach)
+    r1 = min(H, hi + reach + 1)
+    for l in range(L):
+        i0, i1 = inc_start[l], inc_start[l + 1]
+        # outside the rows in reach nothing is labelled at this step
+        seen2[l * HW:l * HW + r0 * W] = False
+        row[l * HW:l * HW + r0 * W] = UNREACHED
+        seen2[l * HW + r1 * W:(l + 1) * HW] = False
+        row[l * HW + r1 * W:(l + 1) * HW] = UNREACHED
+        for v in range(l * HW + r0 * W, l * HW + r1 * W):
+            if togo[v] < 0 or n + 1 + togo[v] > last:
+                seen2[v] = False  # it cannot reach the goal by the last step
+                row[v] = UNREACHED
+                continue
+            bd = np.inf
+            bw = 0.0
+            bk = UNREACHED
+            wv = 0.0 if edges else node_cost[m_to, v]  # the weight of entering v (node weights)
+            if wait and seen[v] and not goal[v] and dist[v] <= bound:
+                w = node_cost[m_from, v] if edges else wv
+                if w <= threshold:
+                    bd = (dist[v] if dist[v] >= w else w) if bottleneck else dist[v] + w
+                    bw = walk[v]
+                    bk = WAIT
+            for i in range(i0, i1):
+                k = inc[i]
+                u = v - delta[k]
+                if u < 0 or u >= NP or not seen[u] or goal[u] or u // HW != src_layer[k]:
+                    continue
+                q = k - layer_start[src_layer[k]]
+                if not (flags[u] >> q) & 1:
+                    continue
+                d = dist[u]
+                if d > bound:
+                    continue
+                w = edge_cost[m_from, u * P + q] if edges else wv + move_cost[k]
+                if w > threshold:
+                    continue
+                nd = (d if d >= w else w) if bottleneck else d + w
+                nw = walk[u] + travel[k]
+                if bk == UNREACHED or nd < bd or (nd == bd and nw < bw):
+                    bd = nd
+                    bw = nw
+                    bk = k
+            if bk == UNREACHED:
+                seen2[v] = False
+                row[v] = UNREACHED
+                continue
+            seen2[v] = True
+            dist2[v] = bd
+            walk2[v] = bw
+            row[v] = bk
+            labelled += 1
+    return labelled, bound
