@@ -239,6 +239,21 @@ _GROW_QUEUE = 1
 _GROW_TIES = 2
 
 
+@njit(cache=True, nogil=True, inline="always", error_model="numpy")
+def _store(si, su, sf, queued, settled, m, lead, node, last, full, d):
+    """A loop's state as its caller keeps it between calls: ``si`` (queued, settled, tie heap size, the
+    node handed over, goal node), ``su`` (the queue's ``last`` and ``full``), ``sf`` (``d``, the goal's label)."""
+    si[0] = queued
+    si[1] = settled
+    si[2] = m
+    si[3] = lead
+    si[4] = node
+    su[0] = last
+    su[1] = full
+    sf[0] = d
+    sf[1] = d if node >= 0 else np.inf
+
+
 # The searches that keep a label per node, one loop for three sources of a move's weight (the
 # branches on ``costed`` and ``stencil`` are pruned when compiled, as those on ``walked``):
 # stored weights (search_edges), node costs plus a cost per move type (search_nodes_costed),
@@ -277,7 +292,7 @@ def _search_labels(cost, mv_dst, mv_dr, mv_dc, layer_start, src_nodes, src_cost,
                 bk, bv = _rq_grow(bk, bv, cnt)
             full = _rq_put(bk, bv, cnt, full, b, d, v)
             queued += 1
-    si = np.array([queued, 0, 0, -1])  # queued, settled, tie heap size, goal node
+    si = np.array([queued, 0, 0, -1, -1])  # queued, settled, tie heap size, (unused), goal node
     su = np.array([last, full], np.uint64)
     sf = np.array([0.0, np.inf])  # d, label
     while True:
@@ -288,7 +303,7 @@ def _search_labels(cost, mv_dst, mv_dr, mv_dc, layer_start, src_nodes, src_cost,
         elif code == _GROW_TIES:
             tks, tvs = _grow(tks), _grow(tvs)
         else:
-            return si[3], sf[1], si[1]
+            return si[4], sf[1], si[1]
 
 
 @njit(cache=True, nogil=True, error_model="numpy")
@@ -313,7 +328,7 @@ def _labels_run(cost, delta, layer_start, goal, bottleneck, threshold, pred, tra
         near |= cnt[b] > lim
     if near:
         return _GROW_QUEUE
-    queued, settled, m, _ = si
+    queued, settled, m, _, _ = si
     last, full = su
     d = sf[0]
     tcap = tks.shape[0]
@@ -426,17 +441,8 @@ def _labels_run(cost, delta, layer_start, goal, bottleneck, threshold, pred, tra
                 full = _rq_put(bk, bv, cnt, full, b, nd, v)
                 near |= cnt[b] > lim
                 queued += 1
-    si[0] = queued
-    si[1] = settled
-    si[2] = m
-    si[3] = node
-    su[0] = last
-    su[1] = full
-    sf[0] = d
-    sf[1] = d if node >= 0 else np.inf
+    _store(si, su, sf, queued, settled, m, -1, node, last, full, d)
     return code
-
-
 
 
 @njit(cache=True, nogil=True, error_model="numpy")
@@ -678,14 +684,7 @@ def _nodes_run(node_cost, flags, delta, layer_start, HW, P, bottleneck, threshol
             lead = u
             code = _LEVEL
             break
-    si[0] = queued
-    si[1] = settled
-    si[3] = lead
-    si[4] = node
-    su[0] = last
-    su[1] = full
-    sf[0] = d
-    sf[1] = d if node >= 0 else np.inf
+    _store(si, su, sf, queued, settled, si[2], lead, node, last, full, d)
     return code
 
 
@@ -835,15 +834,7 @@ def _nodes_ties(node_cost, flags, delta, layer_start, HW, P, bottleneck, thresho
             full = _rq_put(bk, bv, cnt, full, b, nd, v)
             near |= cnt[b] > lim
             queued += 1
-    si[0] = queued
-    si[1] = settled
-    si[2] = m
-    si[3] = lead
-    si[4] = node
-    su[0] = last
-    su[1] = full
-    sf[0] = d
-    sf[1] = d if node >= 0 else np.inf
+    _store(si, su, sf, queued, settled, m, lead, node, last, full, d)
     return code
 
 
