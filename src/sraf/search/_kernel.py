@@ -205,20 +205,20 @@ def _rq_refill(bk, bv, cnt, full):
     return last, full
 
 
-# Two loops below, ``_search_labels`` (labels kept) and ``search_nodes`` (a node's first label
-# is its best), repeat their set-up and the queue's calls on purpose: the least-travel
-# tie-break must be a branch on the kernel's own ``walked`` argument for numba to prune it
-# (numba prunes ``is None`` branches on a function's own arguments; inside a shared helper it
-# cost 10%), and the queue's rows grow in the kernel (see the queue above).
+# Two kinds of loop below, ``_labels_run`` (labels kept) and ``_nodes_run`` / ``_nodes_ties`` (a
+# node's first label is its best), repeat their set-up and the queue's calls on purpose: the
+# least-travel tie-break must be a branch on the loop's own ``walked`` / ``ties`` argument for
+# numba to prune it (numba prunes ``is None`` branches on a function's own arguments; inside a
+# shared helper it cost 10%), and each loop is kept free of what the others need.
 #
 # The tie-break: among equally safe paths the one in which the robots travel least wins, or a
 # zero-harm region lets the plan wander and zigzag.  Ties only happen where moves cost exactly
-# 0, so the planner passes ``walked=None`` when no move is free.  With ``walked``, the cost
-# level being settled (bucket 0 after a refill, when it holds more than one entry, and the
-# entries pushed at the level's key while it is settled) goes through a small heap ordered
-# by travel (``tks``, ``tvs``, ``m`` entries, each carrying its travel when pushed): pops in
-# (cost, travel) order at the queue's speed.  A level of one node, nearly every level on a map
-# with a few harm-free cells, skips that heap.
+# 0, so the planner passes no tie-break (None) when no move is free.  With it, the cost level
+# being settled (bucket 0 after a refill, when it holds more than one entry, and the entries
+# pushed at the level's key while it is settled) goes through a small heap ordered by travel
+# (``tks``, ``tvs``, ``m`` entries, each carrying its travel when pushed): pops in (cost,
+# travel) order at the queue's speed.  A level of one node, nearly every level on a map with a
+# few harm-free cells, skips that heap (in the node search, it never leaves ``_nodes_run``).
 @njit(cache=True, nogil=True, error_model="numpy")
 def _deltas(mv_dst, mv_dr, mv_dc, layer_start, H, W):
     """Node index shift of each move: (dst - src) layers, dr rows, dc columns."""
