@@ -229,6 +229,9 @@ def _deltas(mv_dst, mv_dr, mv_dc, layer_start, H, W):
     return delta
 
 
+# (Each loop below scans the rows' counts at its entry with the same five lines: the scan as a
+# shared inlined helper made B1's search 6% slower, measured side by side: left repeated.)
+#
 # The searches' loops never grow an array: a loop that may rebind its queue's arrays runs 25%
 # slower (bench B1's search 0.41 s against 0.31-0.33 s, numba then keeps the arrays' references
 # counted and their pointers reloaded), even when it never grows them.  So the loop runs in a
