@@ -31,6 +31,8 @@ from .model.timeline import AFTER
 
 __all__ = [
     "PlanSettings",
+    "SettingSpec",
+    "setting_specs",
     "SIDES",
     "TEAM_CRITERIA",
     "PATH_CRITERIA",
@@ -355,6 +357,34 @@ def candidate_formations(spec, robots: int | None = None) -> tuple:
 # ----------------------------------------------------------------------------- the settings
 
 
+@dataclass(frozen=True)
+class SettingSpec:
+    """What every entry point needs to know of one :class:`PlanSettings` field.
+
+    ``flag``: the CLI flag (``sraf plan``, ``compare``, ``front``, ``simulate``); ``toml``: the
+    scenario file's key (``table.key``); ``sweep``: the sweep file's key (a list of values to
+    try, or one value); ``doc``: one line for the docs.  Read them with :func:`setting_specs`.
+    """
+
+    name: str
+    doc: str
+    flag: str
+    toml: str
+    sweep: str
+
+
+def _setting(doc: str, default=None, *, flag: str, toml: str, sweep: str, factory=None):
+    meta = {"sraf": {"doc": doc, "flag": flag, "toml": toml, "sweep": sweep}}
+    if factory is not None:
+        return field(default_factory=factory, metadata=meta)
+    return field(default=default, metadata=meta)
+
+
+def setting_specs() -> dict[str, SettingSpec]:
+    """Every planner setting's :class:`SettingSpec`, in the order of :class:`PlanSettings`' fields."""
+    return {f.name: SettingSpec(f.name, **f.metadata["sraf"]) for f in fields(PlanSettings)}
+
+
 @dataclass(frozen=True, kw_only=True)
 class PlanSettings:
     """Everything one plan needs besides the map, validated and normalised.
@@ -365,26 +395,44 @@ class PlanSettings:
     spacing, sensing range and rotation layers.
     """
 
-    formation: Formation = field(default_factory=lambda: _quiet_formation(DEFAULT_FORMATION))
-    team: str = "tspr"
-    path: str = "pts"
-    model: str = "discrete"
-    start: End = "bottom"
-    goal: End = "top"
-    connectivity: int = 8
+    formation: Formation = _setting(
+        "the team: its robots, offsets, spacing, sensing range and rotation layers",
+        flag="--formation", toml="formation.name", sweep="formations",
+        factory=lambda: _quiet_formation(DEFAULT_FORMATION))
+    team: str = _setting("team criterion: tspr (every robot survives) or tsvi (the weakest robot)", "tspr",
+                         flag="--team", toml="criteria.team", sweep="teams")
+    path: str = _setting("path criterion: pts (product over the path) or pmm (its weakest step)", "pts",
+                         flag="--path", toml="criteria.path", sweep="paths")
+    model: str = _setting("move model: discrete (cells entered) or continuous (bodies swept)", "discrete",
+                          flag="--model", toml="criteria.model", sweep="models")
+    start: End = _setting("robot 0's cell in layer 0, or a side of the map", "bottom",
+                          flag="--start", toml="plan.start", sweep="start")
+    goal: End = _setting("robot 0's cell in any layer, or a side of the map", "top",
+                         flag="--goal", toml="plan.goal", sweep="goal")
+    connectivity: int = _setting("translations per layer: 4, 8, or 16 (with the knight moves)", 8,
+                                 flag="--connectivity", toml="plan.connectivity", sweep="connectivity")
     #: sigma in [0, 1]: each teammate between a line-of-sight threat and a robot multiplies its harm by 1 - sigma
-    shielding: float = 0.0
+    shielding: float = _setting("sigma in [0, 1]: each teammate in a threat's line of sight multiplies its harm "
+                                "by 1 - sigma", 0.0, flag="--shielding", toml="shielding", sweep="shieldings")
     #: each robot's vulnerability (multiplies every harm it meets, capped at 1); None = every robot 1
-    vulnerability: tuple[float, ...] | None = None
-    reshape: tuple[Formation, ...] = ()
-    reshape_reach: int = 1
-    reshape_cost: float = 0.0
-    #: the goal must be reached by this step (None: no horizon; DESIGN section 5.2)
-    horizon: int | None = None
+    vulnerability: tuple[float, ...] | None = _setting(
+        "each robot's vulnerability, multiplying every harm it meets (capped at 1); None: every robot 1", None,
+        flag="--vulnerability", toml="vulnerability", sweep="vulnerabilities")
+    reshape: tuple[Formation, ...] = _setting("a library of other shapes the team may change into", (),
+                                              flag="--reshape", toml="formation.reshape", sweep="reshapes")
+    reshape_reach: int = _setting("how far (Chebyshev cells) a robot may move to its slot in a reshape", 1,
+                                  flag="--reshape-reach", toml="formation.reshape_reach", sweep="reshape_reach")
+    reshape_cost: float = _setting("c >= 0: a reshape move's team value is multiplied by e^-c", 0.0,
+                                   flag="--reshape-cost", toml="formation.reshape_cost", sweep="reshape_cost")
+    #: the goal must be reached by this step (None: no horizon; docs/model.md section 5.2)
+    horizon: int | None = _setting("the goal must be reached by this step (None: no horizon)", None,
+                                   flag="--horizon", toml="plan.horizon", sweep="horizons")
     #: after a map stack's last map: "hold" it or "cycle" the stack
-    after: str = "hold"
+    after: str = _setting("after a map stack's last map: hold it or cycle the stack", "hold",
+                          flag="--after", toml="plan.after", sweep="afters")
     #: waiting allowed (None: on for a map stack, off for a 2-D map)
-    wait: bool | None = None
+    wait: bool | None = _setting("waiting allowed (None: on for a map stack, off for a 2-D map)", None,
+                                 flag="--wait", toml="plan.wait", sweep="waits")
 
     def __post_init__(self) -> None:
         clean = {
@@ -486,9 +534,7 @@ class PlanSettings:
                                             "sensing_range": form.sensing_range, "rotation_step": form.rotation_step,
                                             "name": g.get("formation", "custom")}) for g in lib)
         return cls(formation=form, reshape=shapes,
-                   **{k: data[k] for k in ("team", "path", "model", "start", "goal", "connectivity", "reshape_reach",
-                                           "reshape_cost", "shielding", "vulnerability", "horizon",
-                                           "after", "wait") if k in data})
+                   **{k: data[k] for k in setting_specs() if k not in ("formation", "reshape") and k in data})
 
 
 def _quiet_formation(spec) -> Formation:

@@ -20,7 +20,7 @@ from ..evaluate.exposure import sampled_exposure
 from ..formats.mapfiles import load_map
 from ..model.maps import Threat, ThreatMap, paper_environment
 from ..search.planner import run_plan
-from ..settings import PlanSettings
+from ..settings import PlanSettings, setting_specs
 from .config import RANDOM, RunSpec, sha256_file
 from .store import COLUMN_NAMES, canonical
 
@@ -104,11 +104,9 @@ def execute_run(spec: RunSpec) -> dict:
             if goal == RANDOM:
                 goal = _random_endpoint(tmap, form.layers[0], int(cols[1]), "top")
         row["start_cell"], row["goal_cell"] = start, goal
-        settings = PlanSettings(formation=form, team=s["team"], path=s["path"], model=s["model"], start=start,
-                                goal=goal, connectivity=s["connectivity"], shielding=s.get("shielding", 0.0),
-                                vulnerability=s.get("vulnerability"), reshape=spec.reshape,
-                                reshape_reach=s.get("reshape_reach", 1), reshape_cost=s.get("reshape_cost", 0.0),
-                                horizon=s.get("horizon"), after=s.get("after", "hold"), wait=s.get("wait"))
+        # every planner setting the run's key holds, under its own name (the rest keep their defaults)
+        given = {k: s[k] for k in setting_specs() if k not in ("formation", "reshape", "start", "goal") and k in s}
+        settings = PlanSettings(formation=form, reshape=spec.reshape, start=start, goal=goal, **given)
         if s.get("threats"):
             tmap = tmap.with_threats(Threat(**(t | {"position": tuple(t["position"])})) for t in s["threats"])
         t_plan = time.perf_counter()

@@ -23,7 +23,7 @@ from . import compiling
 from ._kernel import search_edges, search_nodes, search_nodes_costed, tie_arrays, trace_nodes
 from ._stencilkernel import search_stencil
 
-__all__ = ["PlanResult", "plan", "plan_harm", "run_plan", "evaluate_poses"]
+__all__ = ["PlanResult", "plan", "plan_harm", "plan_map", "run_plan", "evaluate_poses"]
 
 
 @dataclass(frozen=True)
@@ -383,15 +383,20 @@ def plan(
 def plan_harm(harm, formation, *, obstacles=None, threats=None, robots=None, spacing=None, sensing_range=None,
               rotation_step=None, start=PlanSettings.start, goal=PlanSettings.goal, **settings):
     """``(map or map stack, PlanSettings)`` from :func:`plan`'s arguments (shared with :func:`sraf.front`)."""
+    tmap = plan_map(harm, obstacles, threats)
+    start, goal = parse_end("start", start, tmap.shape), parse_end("goal", goal, tmap.shape)
+    return tmap, PlanSettings.build(formation, robots=robots, spacing=spacing, sensing_range=sensing_range,
+                                    rotation_step=rotation_step, start=start, goal=goal, **settings)
+
+
+def plan_map(harm, obstacles=None, threats=None) -> ThreatMap | MapStack:
+    """The map (or map stack) a plan reads from ``harm`` as :func:`plan` takes it, its obstacles and threat sources."""
     if is_stack(harm):
         tmap = as_map_stack(harm, obstacles)
         if threats:
             tmap = MapStack(tuple(with_threats(m, threats) for m in tmap.maps), name=tmap.name)
-    else:
-        tmap = with_threats(as_threat_map(harm, obstacles), threats)
-    start, goal = parse_end("start", start, tmap.shape), parse_end("goal", goal, tmap.shape)
-    return tmap, PlanSettings.build(formation, robots=robots, spacing=spacing, sensing_range=sensing_range,
-                                    rotation_step=rotation_step, start=start, goal=goal, **settings)
+        return tmap
+    return with_threats(as_threat_map(harm, obstacles), threats)
 
 
 def with_threats(tmap: ThreatMap, threats) -> ThreatMap:

@@ -15,11 +15,9 @@ from dataclasses import asdict, dataclass
 
 from ..errors import NoPathError, SettingsError, SrafError
 from ..model.formation import Formation, make_formation
-from ..model.maps import as_threat_map
-from ..model.timeline import MapStack
 from ..numbers import json_float
 from ..settings import PlanSettings, candidate_formations, parse_reshape
-from .planner import PlanResult, run_plan, with_threats
+from .planner import PlanResult, plan_map, run_plan
 
 __all__ = ["Row", "Comparison", "Choice", "SORT_KEYS", "compare", "candidates", "choose"]
 
@@ -138,7 +136,7 @@ def compare(tmap, candidates: Iterable[PlanSettings], *, sort: str | None = None
         sort = "objective" if len({(s.team, s.path) for s in candidates}) <= 1 else "team_survival"
     if sort not in SORT_KEYS:
         raise SettingsError(f"sort key {sort!r} is unknown; choose one of {', '.join(SORT_KEYS)}")
-    tmap = tmap if isinstance(tmap, MapStack) else as_threat_map(tmap)  # a stack plans over time
+    tmap = plan_map(tmap)  # a stack (or a (T, H, W) array) plans over time
     entries = []
     for n, s in enumerate(candidates):
         f = s.formation
@@ -186,19 +184,16 @@ def candidates(base: PlanSettings, formations=None, *, robots: int | None = None
                             make_formation(f, robots=robots if isinstance(f, str) else None, spacing=spacing,
                                            sensing_range=sensing_range), rotation_step=step)
              for f in forms for step in ([None] if rotation_steps is None else rotation_steps)]
-    out = []
-    for form, team, path, model in itertools.product(built, teams, paths, models):
-        out.append(PlanSettings(formation=form, team=team, path=path, model=model, start=base.start,
-                                goal=base.goal, connectivity=base.connectivity, shielding=base.shielding,
-                                vulnerability=base.vulnerability))
+    # every other setting (ends, connectivity, harm model, time) is base's: each candidate is base.replace(...)
+    fixed = {"reshape": (), "reshape_reach": PlanSettings.reshape_reach, "reshape_cost": PlanSettings.reshape_cost}
+    out = [base.replace(formation=form, team=team, path=path, model=model, **fixed)
+           for form, team, path, model in itertools.product(built, teams, paths, models)]
     library = base.reshape if reshape is None else reshape
     if library:
         n_steps = len(built) // len(forms)
         for first, team, path, model in itertools.product(built[:n_steps], teams, paths, models):
-            out.append(PlanSettings(formation=first, team=team, path=path, model=model, start=base.start,
-                                    goal=base.goal, connectivity=base.connectivity, shielding=base.shielding,
-                                    vulnerability=base.vulnerability, reshape=parse_reshape("reshape", library, first),
-                                    reshape_reach=base.reshape_reach, reshape_cost=base.reshape_cost))
+            out.append(base.replace(formation=first, team=team, path=path, model=model,
+                                    reshape=parse_reshape("reshape", library, first)))
     return out
 
 
@@ -238,6 +233,5 @@ def choose(harm, formations=None, *, robots: int | None = None, rotation_steps=N
     base = PlanSettings.build(robots=robots, **{k: v for k, v in settings.items()})
     cands = candidates(base, "all" if formations is None else formations, robots=robots, spacing=spacing,
                        sensing_range=sensing_range, rotation_steps=rotation_steps, reshape=library)
-    tmap = with_threats(as_threat_map(harm, obstacles), threats)
-    cmp = compare(tmap, cands)
+    cmp = compare(plan_map(harm, obstacles, threats), cands)
     return Choice(cmp.best, cmp.rows)

@@ -58,7 +58,7 @@ from ...model.moves import shielding_refused
 from ...model.timeline import MapStack, Patrol, patrol_stack
 from ...search.planner import PlanResult, run_plan
 from ...search.ranking import Choice, candidates, compare
-from ...settings import PlanSettings, candidate_formations, end_to_json, parse_reshape
+from ...settings import PlanSettings, candidate_formations, end_to_json, parse_reshape, setting_specs
 from ..files import atomic_write
 from .fields import (
     FIELDS,
@@ -394,11 +394,9 @@ class Scenario:
         return self._settings(self.formations()[0]).replace(rotation_step=self.rotation_steps[0])
 
     def _settings(self, formation: Formation) -> PlanSettings:
-        return PlanSettings(formation=formation, team=self.team, path=self.path, model=self.model,
-                            start=self.start, goal=self.goal, connectivity=self.connectivity,
-                            shielding=self.shielding, vulnerability=self.vulnerability,
-                            reshape=parse_reshape("reshape", self.reshape, formation), reshape_reach=self.reshape_reach,
-                            reshape_cost=self.reshape_cost, horizon=self.horizon, after=self.after, wait=self.wait)
+        # every planner setting the scenario holds, under its own name (formation and library built here)
+        given = {k: getattr(self, k) for k in setting_specs() if k not in ("formation", "reshape")}
+        return PlanSettings(formation=formation, reshape=parse_reshape("reshape", self.reshape, formation), **given)
 
     def candidate_settings(self, *, rotation_steps=None, teams=None, paths=None, models=None) -> list[PlanSettings]:
         """Every candidate's settings: the formations x rotation steps the scenario names.
