@@ -11,7 +11,7 @@ import pytest
 import sraf
 from sraf.model.lattice import build_lattice
 from sraf.model.moves import move_model
-from sraf.search import planner
+from sraf.search import pipeline
 from sraf.search._kernel import CHECK_EVERY, search_edges, search_nodes
 
 
@@ -65,7 +65,7 @@ def test_ctrl_c_reaches_the_caller_while_a_kernel_runs_in_its_worker(monkeypatch
         seen["stopped_after"] = time.monotonic() - t0
         return -2, np.inf, 0
 
-    monkeypatch.setattr(planner, "THREAD_ABOVE", 0)
+    monkeypatch.setattr(pipeline, "THREAD_ABOVE", 0)
     # Python's own Ctrl-C handler, as a terminal gives it: a process started in the background by a
     # shell without job control inherits SIGINT ignored, and would never see the signal
     previous = signal.signal(signal.SIGINT, signal.default_int_handler)
@@ -74,7 +74,7 @@ def test_ctrl_c_reaches_the_caller_while_a_kernel_runs_in_its_worker(monkeypatch
         timer.start()
         t0 = time.monotonic()
         with pytest.raises(KeyboardInterrupt):
-            planner._interruptible(kernel, 10, None, None)
+            pipeline.interruptible(kernel, 10, None, None)
     finally:
         signal.signal(signal.SIGINT, previous)
     assert time.monotonic() - t0 < 1.3
@@ -85,14 +85,14 @@ def test_a_kernel_error_in_the_worker_is_raised_in_the_caller(monkeypatch):
     def kernel(stop):
         raise ZeroDivisionError("from the worker")
 
-    monkeypatch.setattr(planner, "THREAD_ABOVE", 0)
+    monkeypatch.setattr(pipeline, "THREAD_ABOVE", 0)
     with pytest.raises(ZeroDivisionError, match="from the worker"):
-        planner._interruptible(kernel, 10)
+        pipeline.interruptible(kernel, 10)
 
 
 def test_threaded_and_inline_searches_give_the_same_plan(monkeypatch):
     harm = sraf.paper_environment(2)
     inline = sraf.plan(harm, "wedge", rotation_step=90, model="continuous", path="pmm")
-    monkeypatch.setattr(planner, "THREAD_ABOVE", 0)
+    monkeypatch.setattr(pipeline, "THREAD_ABOVE", 0)
     threaded = sraf.plan(harm, "wedge", rotation_step=90, model="continuous", path="pmm")
     assert threaded == inline

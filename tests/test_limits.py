@@ -27,7 +27,7 @@ from sraf.model.formation import MAX_OFFSET, MAX_ROBOTS, _connected, _ring_step,
 from sraf.model.lattice import build_lattice, lattice_size, move_table
 from sraf.model.maps import as_threat_map
 from sraf.model.moves import MOVE_MODELS, EdgeWeights
-from sraf.search import planner
+from sraf.search import pipeline
 from sraf.settings import PlanSettings
 
 FIELD = str(Path(__file__).resolve().parent.parent / "examples" / "field.csv")
@@ -56,7 +56,7 @@ def no_work(*args, **kwargs):
 
 
 def test_spacing_100000_is_refused_by_the_estimate_within_a_second(capsys, monkeypatch):
-    monkeypatch.setattr(planner, "build_lattice", no_work)  # it was 37 GiB of padded masks
+    monkeypatch.setattr(pipeline, "build_lattice", no_work)  # it was 37 GiB of padded masks
     err = one_error_line(capsys, ["plan", "--map", FIELD, "--spacing", "100000"])
     assert "needs" in err and "available" in err and "fits on the 10 x 12 map in no layer" in err
 
@@ -133,7 +133,7 @@ def test_a_dense_team_is_one_bucket_and_two_far_halves_are_not_connected():
 
 
 def test_discrete_move_limit_is_checked_before_any_work(monkeypatch):
-    monkeypatch.setattr(planner, "build_lattice", no_work)
+    monkeypatch.setattr(pipeline, "build_lattice", no_work)
     t = time.perf_counter()
     with pytest.raises(SettingsError) as info:
         sraf.plan(np.zeros((3000, 3000)), "column", robots=28, rotation_step=90)
@@ -205,7 +205,7 @@ def test_the_5000_map_of_the_issue_is_refused_with_what_it_needs_and_has(monkeyp
 
 def test_run_plan_refuses_without_allocating(monkeypatch):
     monkeypatch.setattr(budget, "available_memory", lambda: 10 * 2**20)
-    monkeypatch.setattr(planner, "build_lattice", no_work)
+    monkeypatch.setattr(pipeline, "build_lattice", no_work)
     with pytest.raises(ResourceError, match=r"needs .* MiB .* but 10.0 MiB of memory is available"):
         sraf.plan(np.full((600, 600), 0.1), "wedge", robots=5, rotation_step=45, model="continuous")
 
@@ -222,7 +222,7 @@ def test_a_memory_error_while_planning_is_a_resource_error(monkeypatch):
     def no_memory(*args, **kwargs):
         raise MemoryError("Unable to allocate 19.4 GiB")
 
-    monkeypatch.setattr(planner, "build_lattice", no_memory)
+    monkeypatch.setattr(pipeline, "build_lattice", no_memory)
     with pytest.raises(ResourceError, match=r"ran out of memory: it needs about .* of memory is available; use"):
         sraf.plan(np.full((10, 10), 0.1), "column", robots=2)
 
@@ -231,7 +231,7 @@ def test_a_memory_error_while_planning_is_one_cli_line(monkeypatch, capsys):
     def no_memory(*args, **kwargs):
         raise MemoryError
 
-    monkeypatch.setattr(planner, "build_lattice", no_memory)
+    monkeypatch.setattr(pipeline, "build_lattice", no_memory)
     assert "ran out of memory" in one_error_line(capsys, ["plan", "--map", FIELD])
 
 

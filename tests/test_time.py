@@ -359,8 +359,8 @@ def test_move_costs_of_their_own_count_in_both_time_kernels(horizon, monkeypatch
 
     real = timed.time_weights
 
-    def costed(lat, stack, settings):
-        tw = real(lat, stack, settings)
+    def costed(lat, stack, settings, pipe=None):
+        tw = real(lat, stack, settings, pipe)
         diagonal = np.array([abs(m.dr) + abs(m.dc) == 2 for m in lat.moves], dtype=float) * 10.0
         return timed.TimeWeights(tw.node_cost, tw.edge_cost, tw.edges, tw.flags, diagonal)
 

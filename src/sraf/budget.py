@@ -27,6 +27,7 @@ from pathlib import Path
 import numpy as np
 
 from .errors import MapError, ResourceError, SrafError
+from .model.criteria import path_criterion
 from .model.formation import Formation
 from .model.lattice import LatticeSize, lattice_size, library_layers
 from .model.moves import NodeWeights, move_model
@@ -127,7 +128,8 @@ def estimate(shape, settings, *, ties: bool = True, threats=(), stored: bool = F
     tie = 8 if ties else 0  # each pose's travel ("walked"), and the heap entries' own
     if ws.kind is NodeWeights:  # flags copy (pmm marks them twice); when ranking ties the search's
         # own labels, travels, marks and stack (written only where asked for: at most every pose)
-        kernel = (poses * ws.flags.itemsize if settings.path == "pmm" else 0) + (poses * (17 + idx) if ties else 0)
+        flags = poses * ws.flags.itemsize if path_criterion(settings.path).bottleneck else 0
+        kernel = flags + (poses * (17 + idx) if ties else 0)
         walked = 0  # the planner hands the node search no travel array
     else:  # distances, state
         kernel = poses * (8 + 1)

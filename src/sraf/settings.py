@@ -25,8 +25,9 @@ import warnings
 from dataclasses import dataclass, field, fields, replace
 
 from .errors import SettingsError, SrafError
+from .model.criteria import PATH_CRITERIA, TEAM_CRITERIA
 from .model.formation import BUILTINS, DEFAULT_FORMATION, DEFAULT_ROBOTS, Formation, make_formation, parse_offsets
-from .model.moves import MODELS, MOVE_MODELS, TEAM_CRITERIA, shielding_refused
+from .model.moves import MODELS, MOVE_MODELS, shielding_refused
 from .model.timeline import AFTER
 
 __all__ = [
@@ -64,7 +65,6 @@ __all__ = [
 ]
 
 SIDES = ("bottom", "top", "left", "right")
-PATH_CRITERIA = ("pts", "pmm")
 #: translations per layer: the 4 orthogonal steps, the 8 unit steps, or those and the 8 knight moves
 CONNECTIVITIES = (4, 8, 16)
 

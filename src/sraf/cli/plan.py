@@ -14,6 +14,7 @@ import sys
 from ..formats.mapfiles import MAP_SUFFIXES
 from ..formats.scenario import Scenario, load_scenario, save_scenario
 from ..formats.scenario.fields import parse_threat_flag
+from ..model.criteria import path_criterion
 from ..model.formation import BUILTINS, DEFAULT_FORMATION, DEFAULT_ROBOTS
 from ..numbers import fmt_prob
 from ..progress import progress
@@ -328,7 +329,7 @@ def format_plan(res: PlanResult, choice: Choice | None = None) -> str:
                      f"waits {'on' if s.get('wait') else 'off'}, horizon {s.get('horizon', 'none')}; "
                      f"{sum(a == b for a, b in zip(res.poses, res.poses[1:]))} wait(s)")
     lines.append(f"objective   {fmt_prob(res.objective, res.log_objective)}  (ln {res.log_objective:.6g})")
-    if s["path"] == "pmm":
+    if path_criterion(s["path"]).bottleneck:
         lines.append(f"pts value   {fmt_prob(res.pts_value, res.log_pts_value)}  (tie-break)")
     lines.append(f"team survival {fmt_prob(res.team_survival, res.log_team_survival)}, "
                  f"expected survivors {res.expected_survivors:.3f} of {f.robots}")

@@ -30,6 +30,7 @@ from dataclasses import dataclass, field
 import numpy as np
 from numba import njit
 
+from .criteria import team_criterion
 from .maps import ThreatMap, as_threat_map
 from .sight import blocks, threat_box, visibility
 
@@ -205,7 +206,7 @@ class Harm:
         fixed, rf, ptr, tid, val, pos, v = self._sources(len(offsets))
         out = np.zeros(valid.shape)
         _layer_logs(np.ascontiguousarray(offsets, dtype=np.int64), valid, fixed, rf, ptr, tid, val, pos, v,
-                    self.shielding, team == "tsvi", out)
+                    self.shielding, team_criterion(team).weakest, out)
         return out
 
     def pose_log_survival(self, cells) -> np.ndarray:

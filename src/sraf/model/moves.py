@@ -35,6 +35,7 @@ import numpy as np
 from numba import njit
 
 from ..errors import SettingsError
+from .criteria import TEAM_CRITERIA, team_criterion
 from .geometry import segment_stencil, stencil_table
 from .harm import Harm, ln_s
 from .lattice import Lattice, LatticeSize, legal_into, legal_span, pad_grid, shifted
@@ -51,6 +52,7 @@ __all__ = [
     "StencilWeights",
     "WeightsSize",
     "move_model",
+    "register_move_model",
     "team_log_value",
     "cell_log_survival",
     "pose_log_tsc",
@@ -58,7 +60,6 @@ __all__ = [
 
 #: Weight of a move that may not be taken (weights of legal moves are >= 0).
 ILLEGAL = -1.0
-TEAM_CRITERIA = ("tspr", "tsvi")
 #: Above this many weight entries, edge weights are stored as float32 (sums stay float64
 #: and the reported objective is always re-evaluated in float64 from the poses).
 FLOAT32_ABOVE = 32_000_000
@@ -170,7 +171,7 @@ def team_log_value(rows: np.ndarray, team: str) -> np.ndarray:
     """Team criterion over per-robot logs, per row: sum (tspr) or min (tsvi)."""
     if rows.shape[0] == 0:
         return np.zeros(0)
-    return rows.sum(axis=1) if team == "tspr" else rows.min(axis=1)
+    return team_criterion(team).combine(rows)
 
 
 def cell_log_survival(tmap: ThreatMap, rows, cols) -> np.ndarray:
@@ -259,6 +260,7 @@ def pose_log_tsc(lat: Lattice, lns: np.ndarray, team: str, robot_fields=None) ->
     reads 0 elsewhere (poses that are invalid anyway).
     """
     h, w = lat.shape
+    weakest = team_criterion(team).weakest
     out = np.empty((lat.n_layers,) + lat.shape)
     for l in range(lat.n_layers):
         acc = out[l]
@@ -276,7 +278,7 @@ def pose_log_tsc(lat: Lattice, lns: np.ndarray, team: str, robot_fields=None) ->
                 if (r0, r1, c0, c1) != (0, h, 0, w):
                     acc[...] = 0.0
                 box[...] = part
-            elif team == "tspr":
+            elif not weakest:
                 box += part
             else:
                 np.minimum(box, part, out=box)
@@ -460,7 +462,7 @@ def _continuous_weights(lat: Lattice, harm: Harm, team: str) -> EdgeWeights:
     start, cells, coef = stencil_table(tuple(disp))
     # every entry is written by _gather (ILLEGAL included): no first pass over the array
     cost = np.empty((lat.n_layers, h, w, lat.moves_per_layer), dtype=_edge_dtype(len(lat.moves), h, w))
-    _gather(lns, start, cells, coef, terms, lat.layer_start, p, team == "tsvi", lat.valid_padded, lat.free_padded,
+    _gather(lns, start, cells, coef, terms, lat.layer_start, p, team_criterion(team).weakest, lat.valid_padded, lat.free_padded,
             lat.has_obstacles, lat.tables, cost)
     if lat.costed_moves:
         _add_move_costs(lat, cost)
@@ -591,7 +593,7 @@ def _stencil_weights(lat: Lattice, harm: Harm, team: str) -> StencilWeights:
                 acc += coef * shifted(lns[f], p, r, c, acc.shape)
     del lns
     move_cost = lat.move_cost if lat.costed_moves else None
-    return StencilWeights(base, terms, team == "tsvi", np.dtype(_edge_dtype(len(lat.moves), h, w)), move_cost)
+    return StencilWeights(base, terms, team_criterion(team).weakest, np.dtype(_edge_dtype(len(lat.moves), h, w)), move_cost)
 
 
 def _stencil(size: LatticeSize, shape: tuple[int, int]) -> bool:
@@ -696,7 +698,17 @@ class Continuous(MoveModel):
 
 #: The move models, by name: the only place a model's name is looked up.
 MOVE_MODELS: dict[str, MoveModel] = {m.name: m for m in (Discrete(), Continuous())}
-MODELS = tuple(MOVE_MODELS)
+#: their names: a live view, so that a model registered later is offered and accepted everywhere
+MODELS = MOVE_MODELS.keys()
+
+
+def register_move_model(model: MoveModel) -> MoveModel:
+    """Add a move model: ``model=model.name`` then works in :func:`sraf.plan`, ``--model``, scenario files,
+    sweeps, Monte Carlo, the exposure metric and the pictures (none of them branches on a model's name)."""
+    if not isinstance(model, MoveModel):
+        raise TypeError(f"a move model must be a MoveModel, got {type(model).__name__}")
+    MOVE_MODELS[model.name] = model
+    return model
 
 
 def move_model(name: str) -> MoveModel:

@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import math
-import threading
 import time
 from dataclasses import dataclass, field
 
@@ -11,9 +10,10 @@ import numpy as np
 
 from .. import budget
 from ..errors import NoPathError, SettingsError
+from ..model.criteria import path_criterion
 from ..model.formation import DEFAULT_FORMATION, Formation
 from ..model.harm import Harm
-from ..model.lattice import Lattice, build_lattice
+from ..model.lattice import Lattice
 from ..model.maps import Threat, ThreatMap, as_threat_map
 from ..model.moves import EdgeWeights, NodeWeights, StencilWeights, move_model, team_log_value
 from ..model.timeline import MapStack, as_map_stack, is_stack
@@ -22,6 +22,7 @@ from ..settings import PlanSettings, parse_end
 from . import compiling
 from ._kernel import search_edges, search_nodes, search_nodes_costed, tie_arrays, trace_nodes
 from ._stencilkernel import search_stencil
+from .pipeline import Pipeline, interruptible
 
 __all__ = ["PlanResult", "plan", "plan_harm", "plan_map", "run_plan", "evaluate_poses"]
 
@@ -162,61 +163,6 @@ class PlanResult:
                             for f in self.library]}
 
 
-def _edge_mask(lat: Lattice, l: int, side: str) -> np.ndarray:
-    """Anchors of layer ``l`` with at least one robot on the map edge ``side``."""
-    h, w = lat.shape
-    dr, dc = lat.offsets[l, :, 0], lat.offsets[l, :, 1]
-    # robot i is on the edge when the anchor's row (or column) is the edge's minus its offset
-    lines = {"bottom": h - 1 - dr, "top": -dr, "left": -dc, "right": w - 1 - dc}[side]
-    size = h if side in ("bottom", "top") else w
-    lines = lines[(lines >= 0) & (lines < size)]
-    out = np.zeros(lat.shape, dtype=bool)
-    if side in ("bottom", "top"):
-        out[lines, :] = True
-    else:
-        out[:, lines] = True
-    return out & lat.valid[l]
-
-
-def _why_not_fit(lat: Lattice, tmap: ThreatMap, l: int, r: int, c: int) -> str:
-    h, w = lat.shape
-    for i, (dr, dc) in enumerate(lat.offsets[l]):
-        rr, cc = r + int(dr), c + int(dc)
-        if not (0 <= rr < h and 0 <= cc < w):
-            return f"robot {i} would be at ({rr}, {cc}), off the {h}x{w} map"
-        if not tmap.free[rr, cc]:
-            return f"robot {i} would be on the obstacle at ({rr}, {cc})"
-    return "the pose is invalid"
-
-
-def _start_nodes(lat: Lattice, tmap: ThreatMap, spec) -> np.ndarray:
-    h, w = lat.shape
-    if isinstance(spec, str):
-        mask = _edge_mask(lat, 0, spec)
-        if not mask.any():
-            raise SettingsError(f"start side {spec!r}: the formation (layer 0) fits nowhere along that edge")
-        return np.flatnonzero(mask).astype(np.int64)
-    r, c = spec
-    if not lat.valid[0, r, c]:
-        raise SettingsError(f"start ({r}, {c}) is invalid: {_why_not_fit(lat, tmap, 0, r, c)}")
-    return np.array([r * w + c], dtype=np.int64)
-
-
-def _goal_mask(lat: Lattice, tmap: ThreatMap, spec) -> np.ndarray:
-    goal = np.zeros((lat.n_layers,) + lat.shape, dtype=bool)
-    if isinstance(spec, str):
-        for l in range(lat.n_layers):
-            goal[l] = _edge_mask(lat, l, spec)
-        if not goal.any():
-            raise SettingsError(f"goal side {spec!r}: the formation fits nowhere along that edge")
-    else:
-        r, c = spec
-        goal[:, r, c] = lat.valid[:, r, c]
-        if not goal.any():
-            raise SettingsError(f"goal ({r}, {c}) is invalid in every layer: {_why_not_fit(lat, tmap, 0, r, c)}")
-    return goal.ravel()
-
-
 def evaluate_poses(lat: Lattice, tmap: ThreatMap | Harm, poses, *, team: str, path: str, model: str) -> dict:
     """Re-evaluate a path of internal poses ``(l, r, c)`` from the map (or the :class:`Harm`) alone.
 
@@ -244,7 +190,7 @@ def path_values(rows: np.ndarray, step: np.ndarray, path: str, cells: np.ndarray
     """
     log_pts = float(step.sum())
     return {
-        "log_objective": log_pts if path == "pts" or not len(step) else float(step.min()),
+        "log_objective": path_criterion(path).value(step),
         "log_pts_value": log_pts,
         "log_team_survival": float(rows.sum()),
         "log_robot_survival": rows.sum(axis=0),
@@ -422,30 +368,25 @@ def run_plan(tmap: ThreatMap, settings: PlanSettings) -> PlanResult:
 
         return run_timed(tmap, settings)
     t0 = time.perf_counter()
-    start = parse_end("start", settings.start, tmap.shape)
-    goal = parse_end("goal", settings.goal, tmap.shape)
-    # a move (or pose) is free only if every cell it touches is harmless: without a harmless
-    # cell there are no ties to break and the search runs the plain heap
-    ties = bool((tmap.harm == 0).any()) or bool(settings.vulnerability and min(settings.vulnerability) == 0.0)
+    pipe = Pipeline(tmap, settings)
+    ties = pipe.ties
     # what cannot fit is refused before any of it is allocated
     budget.check(tmap.shape, settings, ties=ties, threats=tmap.threats)
-    harm = Harm.of(tmap, settings)
+    harm = pipe.harm()
     try:
         # the first plan of a kind compiles its kernels: seconds that are not planning time
         with compiling.watch() as compile_weights:
-            lat = build_lattice(tmap, settings.formation, settings.connectivity, settings.reshape,
-                                settings.reshape_reach, settings.reshape_cost)
-            src = _start_nodes(lat, tmap, start)
-            goal_mask = _goal_mask(lat, tmap, goal)
-            weights = move_model(settings.model).weights(lat, harm, settings.team)
+            lat = pipe.lattice
+            src, goal_mask = pipe.ends()
+            weights = pipe.move.weights(lat, harm, settings.team)
         t_weights = time.perf_counter()
         with compiling.watch() as compile_search:
-            node, pred, settled = _search(lat, weights, src, goal_mask, settings.path, ties)
+            node, pred, settled = _search(pipe, weights, src, goal_mask, ties)
     except MemoryError:
         # the estimate was short, or other processes took the memory meanwhile
         raise budget.out_of_memory(tmap.shape, settings) from None
     if node < 0:
-        raise NoPathError(_no_path_reason(start, goal))
+        raise NoPathError(pipe.no_path())
     poses_internal = _trace(pred, node, lat)
     t_search = time.perf_counter()
 
@@ -490,13 +431,14 @@ def result_from(ev: dict, lat: Lattice, poses_internal, plan_settings: PlanSetti
     )
 
 
-def _search(lat: Lattice, weights, src: np.ndarray, goal_mask: np.ndarray, path: str, ties: bool):
+def _search(pipe: Pipeline, weights, src: np.ndarray, goal_mask: np.ndarray, ties: bool):
     """Run the kernel that fits the weights: ``(goal node or -1, predecessors, poses settled)``.
 
     ``pts`` is one search; ``pmm`` is a bottleneck search, then a ``pts`` search restricted
     to moves that keep to the bottleneck (the tie-break).  With ``ties`` (some move is free),
     equally safe paths are ranked by the robots' travel.
     """
+    lat = pipe.lattice
     h, w = lat.shape
     dst, dr, dc = lat.move_arrays()
     pred = np.empty(lat.n_poses, dtype=budget.index_dtype(lat.n_poses))
@@ -508,21 +450,21 @@ def _search(lat: Lattice, weights, src: np.ndarray, goal_mask: np.ndarray, path:
 
         def run(bottleneck, threshold):
             if weights.move_cost is not None:  # a library's costed reshape moves: labels kept, flags only read
-                return _interruptible(search_nodes_costed, lat.n_poses, node_cost, legal, weights.move_cost, dst, dr,
+                return interruptible(search_nodes_costed, lat.n_poses, node_cost, legal, weights.move_cost, dst, dr,
                                       dc, lat.layer_start, h, w, src, node_cost[src], bottleneck, threshold, pred,
                                       lat.travel, _walked(lat, ties))
-            flags = legal.copy() if path == "pmm" else legal  # the search marks nodes in place
-            return _interruptible(search_nodes, lat.n_poses, node_cost, flags, dst, dr, dc, lat.layer_start, h, w, src,
+            flags = legal.copy() if pipe.path.bottleneck else legal  # the search marks nodes in place
+            return interruptible(search_nodes, lat.n_poses, node_cost, flags, dst, dr, dc, lat.layer_start, h, w, src,
                                   node_cost[src], bottleneck, threshold, pred, lat.travel,
                                   tie_arrays(lat.n_poses, pred.dtype) if ties else None)
     elif isinstance(weights, EdgeWeights):
         def run(bottleneck, threshold):
-            return _interruptible(search_edges, lat.n_poses, weights.cost, dst, dr, dc, lat.layer_start, src, src_cost,
+            return interruptible(search_edges, lat.n_poses, weights.cost, dst, dr, dc, lat.layer_start, src, src_cost,
                                   goal_mask, bottleneck, threshold, pred, lat.travel, _walked(lat, ties))
         src_cost = np.zeros(len(src)) if weights.start_cost is None else weights.start_cost[src].astype(np.float64)
     elif isinstance(weights, StencilWeights):
         def run(bottleneck, threshold):
-            return _interruptible(search_stencil, lat.n_poses, weights.base, weights.terms, weights.use_min,
+            return interruptible(search_stencil, lat.n_poses, weights.base, weights.terms, weights.use_min,
                                   weights.dtype == np.float32, weights.move_cost, lat.pad, lat.valid_padded,
                                   lat.free_padded, lat.has_obstacles, lat.tables, lat.layer_start, src,
                                   np.zeros(len(src)), goal_mask, bottleneck, threshold, pred, lat.travel,
@@ -530,56 +472,8 @@ def _search(lat: Lattice, weights, src: np.ndarray, goal_mask: np.ndarray, path:
     else:
         raise TypeError(f"no search kernel for weights of type {type(weights).__name__}")
 
-    if path == "pts":
-        node, _, settled = run(False, np.inf)
-        return node, pred, settled
-    node, bottleneck, settled = run(True, np.inf)
-    if node >= 0:
-        # Equal weights can differ in the last bits when the same cells are summed in
-        # another robot order (a column turned 180 degrees covers the same cells), so
-        # "keeps to the bottleneck" allows a few ulps of the weights' dtype.
-        slack = 64 * np.finfo(weights.dtype).eps * max(1.0, bottleneck) if np.isfinite(bottleneck) else 0.0
-        node, _, more = run(False, bottleneck + slack)
-        settled += more
+    node, settled = pipe.two_pass(run, weights.dtype)
     return node, pred, settled
-
-
-#: searches on fewer nodes than this run in the caller's thread (they end within milliseconds)
-THREAD_ABOVE = 1 << 20
-
-
-def _interruptible(kernel, n_nodes: int, *args):
-    """Run a search kernel so that Ctrl-C stops it within a fraction of a second.
-
-    Compiled code never sees signals, so a large search runs in a worker thread (the kernels
-    release the GIL) while this thread waits; on KeyboardInterrupt it raises the kernel's stop
-    flag, waits for it to return (it checks every few milliseconds) and re-raises.
-    """
-    stop = np.zeros(1, dtype=np.uint8)
-    if n_nodes < THREAD_ABOVE:
-        return kernel(*args, stop)
-    box: dict = {}
-    done = threading.Event()  # not Thread.join: a join interrupted by Ctrl-C may not wait again
-
-    def work():
-        try:
-            box["out"] = kernel(*args, stop)
-        except BaseException as exc:  # handed to the caller's thread below
-            box["exc"] = exc
-        finally:
-            done.set()
-
-    threading.Thread(target=work, name="sraf-search", daemon=True).start()
-    try:
-        while not done.wait(0.05):
-            pass
-    except KeyboardInterrupt:
-        stop[0] = 1
-        done.wait()
-        raise
-    if "exc" in box:
-        raise box["exc"]
-    return box["out"]
 
 
 def _walked(lat: Lattice, ties: bool):
@@ -594,9 +488,3 @@ def _trace(pred: np.ndarray, node: int, lat: Lattice) -> list[tuple[int, int, in
     l, rem = np.divmod(nodes, h * w)
     r, c = np.divmod(rem, w)
     return list(zip(l.tolist(), r.tolist(), c.tolist()))
-
-
-def _no_path_reason(start, goal) -> str:
-    s = f"side {start!r}" if isinstance(start, str) else f"cell {tuple(start)}"
-    g = f"side {goal!r}" if isinstance(goal, str) else f"cell {tuple(goal)}"
-    return f"no path: the goal ({g}) is unreachable from the start ({s}); obstacles or the map's edges cut it off"

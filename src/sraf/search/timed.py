@@ -19,29 +19,25 @@ import numpy as np
 
 from .. import budget
 from ..errors import NoPathError, SettingsError
+from ..model.criteria import path_criterion
 from ..model.formation import DEFAULT_FORMATION
 from ..model.harm import Harm
-from ..model.lattice import Lattice, build_lattice
-from ..model.maps import ThreatMap
-from ..model.moves import EdgeWeights, MoveModel, NodeWeights, move_model, team_log_value
+from ..model.lattice import Lattice
+from ..model.moves import EdgeWeights, NodeWeights, move_model, team_log_value
 from ..model.timeline import MapStack, as_map_stack, map_steps
 from ..numbers import json_float
-from ..settings import PlanSettings, parse_end
+from ..settings import PlanSettings
 from . import compiling
 from ._timekernel import SOURCE, WAIT, search_time, steps_to_goal, sweep_time
-from .planner import PlanResult, _goal_mask, _interruptible, _no_path_reason, _start_nodes, path_values, result_from
+from .pipeline import Pipeline, interruptible, no_path_reason, tie_slack
+from .planner import PlanResult, path_values, result_from
 
-__all__ = ["run_timed", "evaluate_timed", "step_weights", "stack_step_log_survival", "front", "run_front", "Front",
+__all__ = ["run_timed", "evaluate_timed", "stack_step_log_survival", "front", "run_front", "Front",
            "FrontPoint", "TimeWeights"]
 
 #: a front point must beat the previous one by more than this many ulps of its -ln value: the same
 #: cells summed in another order differ in the last bits, which is no improvement
 FRONT_ULPS = 64
-
-
-def step_weights(mm: MoveModel, lat: Lattice, tmap: ThreatMap, settings: PlanSettings):
-    """The weights of one step's map: the move model's own, under the plan's harm model (DESIGN 5.1)."""
-    return mm.weights(lat, Harm.of(tmap, settings), settings.team, stored=True)
 
 
 @dataclass(frozen=True, eq=False)
@@ -75,10 +71,11 @@ def _flag_dtype(moves_per_layer: int) -> np.dtype:
     return np.dtype(np.uint32 if moves_per_layer + 2 <= 32 else np.uint64)
 
 
-def time_weights(lat: Lattice, stack: MapStack, settings: PlanSettings) -> TimeWeights:
-    """The weights of every map of ``stack`` for the time-expanded search."""
-    mm = move_model(settings.model)
-    per = [step_weights(mm, lat, m, settings) for m in stack.maps]
+def time_weights(lat: Lattice, stack: MapStack, settings: PlanSettings, pipe: Pipeline | None = None) -> TimeWeights:
+    """The weights of every map of ``stack`` for the time-expanded search (each map's harm from ``pipe``, built once)."""
+    pipe = Pipeline(stack, settings) if pipe is None else pipe
+    mm = pipe.move
+    per = [mm.weights(lat, pipe.harm(i), settings.team, stored=True) for i in range(stack.steps)]
     none = np.zeros(len(lat.moves))
     if isinstance(per[0], NodeWeights):
         node = np.stack([w.node_cost for w in per])
@@ -88,7 +85,7 @@ def time_weights(lat: Lattice, stack: MapStack, settings: PlanSettings) -> TimeW
                            none if costs is None else np.asarray(costs, dtype=np.float64))
     if isinstance(per[0], EdgeWeights):
         edge = np.stack([w.cost.reshape(-1) for w in per])
-        node = np.stack([mm.wait_weights(lat, Harm.of(m, settings), settings.team) for m in stack.maps])
+        node = np.stack([mm.wait_weights(lat, pipe.harm(i), settings.team) for i in range(stack.steps)])
         dtype = _flag_dtype(lat.moves_per_layer)
         legal = per[0].cost >= 0  # the same under every map: legality is static
         bits = np.zeros(legal.shape[:-1], dtype=dtype)
@@ -133,24 +130,19 @@ def _wait_on(stack_given: bool, settings: PlanSettings) -> bool:
 
 
 class _Problem:
-    """A time-expanded problem, set up once: lattice, ends, weights (what plans and fronts share)."""
+    """A time-expanded problem, set up once on the :class:`~sraf.search.pipeline.Pipeline`: lattice, ends, weights."""
 
     def __init__(self, stack: MapStack, settings: PlanSettings, wait: bool, time_states: int, sweep: bool):
         self.stack, self.settings, self.wait = stack, settings, wait
-        tmap = stack.first
-        self.start = parse_end("start", settings.start, tmap.shape)
-        self.goal = parse_end("goal", settings.goal, tmap.shape)
+        self.pipe = pipe = Pipeline(stack, settings)
+        self.start, self.goal = pipe.start, pipe.goal
         check_time_budget(stack.shape, stack.steps, settings, time_states, sweep)
-        self.lat = build_lattice(tmap, settings.formation, settings.connectivity, settings.reshape,
-                                 settings.reshape_reach, settings.reshape_cost)
-        self.src = _start_nodes(self.lat, tmap, self.start)
-        self.goal_mask = _goal_mask(self.lat, tmap, self.goal)
-        self.tw = time_weights(self.lat, stack, settings)
-        mm = move_model(settings.model)
-        # as the 2-D planner: only a harmless cell makes a weight 0, and equally safe paths to rank
-        self.ties = (any(bool((m.harm == 0).any()) for m in stack.maps)
-                     or bool(settings.vulnerability and min(settings.vulnerability) == 0.0))
-        self.src_cost = self.tw.node_cost[0, self.src].copy() if mm.counts_start else np.zeros(len(self.src))
+        self.lat = pipe.lattice
+        self.src, self.goal_mask = pipe.ends()
+        self.tw = time_weights(self.lat, stack, settings, pipe)
+        # as the 2-D planner: equally safe paths to rank by travel
+        self.ties = pipe.ties
+        self.src_cost = self.tw.node_cost[0, self.src].copy() if pipe.move.counts_start else np.zeros(len(self.src))
 
     def togo(self) -> np.ndarray:
         """The fewest moves from each pose to the goal (-1: none), computed once."""
@@ -167,14 +159,14 @@ class _Problem:
         return (tw.node_cost, tw.edge_cost, tw.edges, tw.flags, self.goal_mask, dst, dr, dc, lat.layer_start, h, w)
 
     def slack(self, bottleneck: float) -> float:
-        # as the 2-D planner: equal weights can differ in the last bits of the weights' dtype
-        return 64 * np.finfo(self.tw.dtype).eps * max(1.0, bottleneck) if np.isfinite(bottleneck) else 0.0
+        # the one tie rule of every search (docs/model.md §1)
+        return tie_slack(self.tw.dtype, bottleneck)
 
     def no_path(self, horizon: int | None) -> NoPathError:
         reach = self.togo()[self.src]
         fewest = int(reach[reach >= 0].min()) if (reach >= 0).any() else -1
         if fewest < 0 or horizon is None:
-            return NoPathError(_no_path_reason(self.start, self.goal))
+            return NoPathError(no_path_reason(self.start, self.goal))
         return NoPathError(f"no path within {horizon} steps: the shortest possible path from the start to the goal "
                            f"takes {fewest} steps; give a horizon of at least {fewest}")
 
@@ -188,11 +180,12 @@ def _search_unbounded(pb: _Problem):
     args = pb.kernel_args()
 
     def run(bottleneck, threshold):
-        return _interruptible(search_time, n_nodes, *args, nxt, mp, pb.wait, pb.src, pb.src_cost, bottleneck,
+        return interruptible(search_time, n_nodes, *args, nxt, mp, pb.wait, pb.src, pb.src_cost, bottleneck,
                               threshold, pred, pb.lat.travel, pb.tw.move_cost, pb.ties)
 
-    node, label, settled = run(s.path == "pmm", np.inf)
-    if node >= 0 and s.path == "pmm":
+    bottleneck = path_criterion(s.path).bottleneck
+    node, label, settled = run(bottleneck, np.inf)
+    if node >= 0 and bottleneck:
         node, _, more = run(False, label + pb.slack(label))
         settled += more
     if node == -2:
@@ -218,7 +211,7 @@ class _Sweep:
         self.best_walk = np.full(horizon + 1, np.inf)
         self.best_node = np.full(horizon + 1, -1, dtype=np.int64)
         self.pb = pb
-        labelled, stopped = _interruptible(
+        labelled, stopped = interruptible(
             sweep_time, (horizon + 1) * npz, *pb.kernel_args(), self.mp, pb.wait, pb.src, pb.src_cost, bottleneck,
             threshold, self.choice, pb.lat.travel, pb.tw.move_cost, self.best_cost, self.best_walk, self.best_node,
             pb.togo())
@@ -262,7 +255,7 @@ def _unflat(lat: Lattice, v: int) -> tuple[int, int, int]:
 
 
 def stack_step_log_survival(stack: MapStack, after: str, cells, model: str, *, shielding: float = 0.0,
-                            vulnerability=None) -> np.ndarray:
+                            vulnerability=None, harms=None) -> np.ndarray:
     """Each robot's ``ln`` survivability at each step of a path over a stack, from its cells.
 
     ``cells`` is ``(poses, robots, 2)`` with ``poses[n]`` the pose at step ``n`` (waits repeat it).
@@ -280,7 +273,8 @@ def stack_step_log_survival(stack: MapStack, after: str, cells, model: str, *, s
     for a, b in zip(np.r_[0, bounds], np.r_[bounds, n_rows]):
         if a >= b:
             continue
-        tmap = Harm.of(stack.maps[int(mp[a])], shielding=shielding, vulnerability=vulnerability)
+        tmap = (Harm.of(stack.maps[int(mp[a])], shielding=shielding, vulnerability=vulnerability) if harms is None
+                else harms(int(mp[a])))
         out[a:b] = mm.step_log_survival(tmap, cells[a:b] if mm.counts_start else cells[a:b + 1])
         if not mm.counts_start:
             waits = np.flatnonzero((cells[a + 1:b + 1] == cells[a:b]).all(axis=(1, 2))) + a
@@ -290,7 +284,7 @@ def stack_step_log_survival(stack: MapStack, after: str, cells, model: str, *, s
 
 
 def evaluate_timed(lat: Lattice, stack: MapStack, poses, *, team: str, path: str, model: str, after: str,
-                   wait: bool, shielding: float = 0.0, vulnerability=None) -> dict:
+                   wait: bool, shielding: float = 0.0, vulnerability=None, harms=None) -> dict:
     """Re-evaluate a path of internal poses over a stack (as :func:`sraf.search.planner.evaluate_poses`).
 
     Raises ``ValueError`` if the path makes an illegal move, or waits when waits are off.
@@ -306,7 +300,8 @@ def evaluate_timed(lat: Lattice, stack: MapStack, poses, *, team: str, path: str
     if len(poses) == 1:
         lat.path_moves(poses)
     cells = lat.cells(poses)
-    rows = stack_step_log_survival(stack, after, cells, model, shielding=shielding, vulnerability=vulnerability)
+    rows = stack_step_log_survival(stack, after, cells, model, shielding=shielding, vulnerability=vulnerability,
+                                   harms=harms)
     step = team_log_value(rows, team)
     costs = getattr(lat, "move_cost", None)
     if costs is not None and np.any(costs):
@@ -323,7 +318,7 @@ def evaluate_timed(lat: Lattice, stack: MapStack, poses, *, team: str, path: str
 def _result(pb: _Problem, poses_internal, stats: dict, horizon: int | None) -> PlanResult:
     s, lat, stack = pb.settings, pb.lat, pb.stack
     ev = evaluate_timed(lat, stack, poses_internal, team=s.team, path=s.path, model=s.model, after=s.after,
-                        wait=pb.wait, shielding=s.shielding, vulnerability=s.vulnerability)
+                        wait=pb.wait, shielding=s.shielding, vulnerability=s.vulnerability, harms=pb.pipe.harm)
     return result_from(
         ev, lat, poses_internal, s, stats,
         settings=s.to_dict() | {"map": stack.name, "map_shape": list(stack.shape), "maps": stack.steps,
@@ -363,7 +358,7 @@ def run_timed(harm, settings: PlanSettings) -> PlanResult:
                 else:
                     poses = None
             if sweep:
-                if settings.path == "pmm":
+                if path_criterion(settings.path).bottleneck:
                     first = _Sweep(pb, horizon, True, np.inf)
                     n = first.best()
                     threshold = first.best_cost[n] + pb.slack(first.best_cost[n]) if n >= 0 else np.inf
@@ -488,7 +483,7 @@ def run_front(harm, settings: PlanSettings) -> Front:
     With ``settings.horizon`` None, the horizon is the step count of the unbounded optimum
     (no path arriving later can be safer).
     """
-    if settings.path != "pts":
+    if path_criterion(settings.path).bottleneck:
         raise SettingsError(f"path criterion {settings.path!r}: fronts are defined for pts only "
                             "(a pmm front is not supported yet); use path='pts'")
     t0 = time.perf_counter()

@@ -1,0 +1,253 @@
+"""One planning pipeline for every planner: what a plan sets up once, whichever search engine runs it.
+
+A :class:`Pipeline` is built once from a map (or a map stack) and its
+:class:`~sraf.settings.PlanSettings`.  It owns what the 2-D planner
+(:mod:`sraf.search.planner`) and the time-expanded planner (:mod:`sraf.search.timed`) share:
+
+- the ends: the start and goal resolved on the map, the start poses and the goal mask of the
+  lattice, and the messages when a start does not fit or no path exists;
+- the criteria and the move model, looked up once (:mod:`sraf.model.criteria`,
+  :func:`~sraf.model.moves.move_model`);
+- each map's :class:`~sraf.model.harm.Harm`, built once and kept with its visibility cache
+  (the weights, the waits and the re-evaluation of the path read the same one);
+- the tie rule (:func:`tie_slack`, the one definition of "equally safe") and ``pmm``'s two passes
+  (:meth:`Pipeline.two_pass`: the bottleneck, then the ``pts`` tie-break among the paths that
+  keep to it);
+- Ctrl-C (:func:`interruptible`: a compiled search in a worker thread, stopped by a flag).
+
+The engines — :func:`sraf.search.planner.run_plan`'s label-setting search over the implicit pose
+lattice and :func:`sraf.search.timed.run_timed`'s search over (time state, pose) — are siblings
+behind it; :func:`sraf.front`, :func:`sraf.compare` / :func:`sraf.choose` and the sweeps plan
+through them.
+"""
+
+from __future__ import annotations
+
+import threading
+from collections.abc import Callable
+
+import numpy as np
+
+from ..errors import SettingsError
+from ..model.criteria import path_criterion, team_criterion
+from ..model.harm import Harm
+from ..model.lattice import Lattice, build_lattice
+from ..model.maps import ThreatMap
+from ..model.moves import move_model
+from ..model.timeline import MapStack
+from ..settings import PlanSettings, parse_end
+
+__all__ = ["Pipeline", "interruptible", "edge_mask", "start_nodes", "goal_mask", "no_path_reason", "tie_slack",
+           "TIE_ULPS", "THREAD_ABOVE"]
+
+#: searches on fewer nodes than this run in the caller's thread (they end within milliseconds)
+THREAD_ABOVE = 1 << 20
+
+#: equally safe (docs/model.md §1): two path values within this many ulps of the weights' dtype
+#: (relative to the larger of 1 and the value) are a tie; the same cells summed in another
+#: robot order differ in the last bits, and that is no difference in safety
+TIE_ULPS = 64
+
+
+def tie_slack(dtype, value: float) -> float:
+    """How far above ``value`` (a ``-ln`` cost) another cost still ties with it: :data:`TIE_ULPS` ulps of ``dtype``.
+
+    ``pmm``'s tie-break keeps to the bottleneck within it; the front counts a point only when it
+    improves by more.  An infinite value has no slack.
+
+    >>> tie_slack(np.float64, 2.0) == 64 * np.finfo(np.float64).eps * 2.0
+    True
+    """
+    if not np.isfinite(value):
+        return 0.0
+    return TIE_ULPS * float(np.finfo(dtype).eps) * max(1.0, abs(float(value)))
+
+
+def interruptible(kernel: Callable, n_nodes: int, *args):
+    """Run a search kernel so that Ctrl-C stops it within a fraction of a second.
+
+    Compiled code never sees signals, so a large search runs in a worker thread (the kernels
+    release the GIL) while this thread waits; on KeyboardInterrupt it raises the kernel's stop
+    flag (the kernel's last argument), waits for it to return (it checks every few
+    milliseconds) and re-raises.
+    """
+    stop = np.zeros(1, dtype=np.uint8)
+    if n_nodes < THREAD_ABOVE:
+        return kernel(*args, stop)
+    box: dict = {}
+    done = threading.Event()  # not Thread.join: a join interrupted by Ctrl-C may not wait again
+
+    def work():
+        try:
+            box["out"] = kernel(*args, stop)
+        except BaseException as exc:  # handed to the caller's thread below
+            box["exc"] = exc
+        finally:
+            done.set()
+
+    threading.Thread(target=work, name="sraf-search", daemon=True).start()
+    try:
+        while not done.wait(0.05):
+            pass
+    except KeyboardInterrupt:
+        stop[0] = 1
+        done.wait()
+        raise
+    if "exc" in box:
+        raise box["exc"]
+    return box["out"]
+
+
+# ----------------------------------------------------------------------------- the ends
+
+
+def edge_mask(lat: Lattice, l: int, side: str) -> np.ndarray:
+    """Anchors of layer ``l`` with at least one robot on the map edge ``side``."""
+    h, w = lat.shape
+    dr, dc = lat.offsets[l, :, 0], lat.offsets[l, :, 1]
+    # robot i is on the edge when the anchor's row (or column) is the edge's minus its offset
+    lines = {"bottom": h - 1 - dr, "top": -dr, "left": -dc, "right": w - 1 - dc}[side]
+    size = h if side in ("bottom", "top") else w
+    lines = lines[(lines >= 0) & (lines < size)]
+    out = np.zeros(lat.shape, dtype=bool)
+    if side in ("bottom", "top"):
+        out[lines, :] = True
+    else:
+        out[:, lines] = True
+    return out & lat.valid[l]
+
+
+def _why_not_fit(lat: Lattice, tmap: ThreatMap, l: int, r: int, c: int) -> str:
+    h, w = lat.shape
+    for i, (dr, dc) in enumerate(lat.offsets[l]):
+        rr, cc = r + int(dr), c + int(dc)
+        if not (0 <= rr < h and 0 <= cc < w):
+            return f"robot {i} would be at ({rr}, {cc}), off the {h}x{w} map"
+        if not tmap.free[rr, cc]:
+            return f"robot {i} would be on the obstacle at ({rr}, {cc})"
+    return "the pose is invalid"
+
+
+def start_nodes(lat: Lattice, tmap: ThreatMap, spec) -> np.ndarray:
+    """The flat start poses of ``spec`` (a side: every valid layer-0 pose with a robot on it; a cell: that pose)."""
+    h, w = lat.shape
+    if isinstance(spec, str):
+        mask = edge_mask(lat, 0, spec)
+        if not mask.any():
+            raise SettingsError(f"start side {spec!r}: the formation (layer 0) fits nowhere along that edge")
+        return np.flatnonzero(mask).astype(np.int64)
+    r, c = spec
+    if not lat.valid[0, r, c]:
+        raise SettingsError(f"start ({r}, {c}) is invalid: {_why_not_fit(lat, tmap, 0, r, c)}")
+    return np.array([r * w + c], dtype=np.int64)
+
+
+def goal_mask(lat: Lattice, tmap: ThreatMap, spec) -> np.ndarray:
+    """The goal poses of ``spec`` over every layer, flat (a side: any robot on it; a cell: robot 0 there)."""
+    goal = np.zeros((lat.n_layers,) + lat.shape, dtype=bool)
+    if isinstance(spec, str):
+        for l in range(lat.n_layers):
+            goal[l] = edge_mask(lat, l, spec)
+        if not goal.any():
+            raise SettingsError(f"goal side {spec!r}: the formation fits nowhere along that edge")
+    else:
+        r, c = spec
+        goal[:, r, c] = lat.valid[:, r, c]
+        if not goal.any():
+            raise SettingsError(f"goal ({r}, {c}) is invalid in every layer: {_why_not_fit(lat, tmap, 0, r, c)}")
+    return goal.ravel()
+
+
+def no_path_reason(start, goal) -> str:
+    """The message when no legal path joins ``start`` and ``goal``."""
+    s = f"side {start!r}" if isinstance(start, str) else f"cell {tuple(start)}"
+    g = f"side {goal!r}" if isinstance(goal, str) else f"cell {tuple(goal)}"
+    return f"no path: the goal ({g}) is unreachable from the start ({s}); obstacles or the map's edges cut it off"
+
+
+# ----------------------------------------------------------------------------- the pipeline
+
+
+class Pipeline:
+    """What one plan sets up once, for whichever engine searches it (see the module docstring).
+
+    ``tmap`` is a :class:`~sraf.model.maps.ThreatMap` or a :class:`~sraf.model.timeline.MapStack`.
+    The lattice, the ends and each map's harm are built on first use and kept.
+    """
+
+    def __init__(self, tmap: ThreatMap | MapStack, settings: PlanSettings):
+        self.tmap, self.settings = tmap, settings
+        self.stack = tmap if isinstance(tmap, MapStack) else None
+        self.first = tmap.first if self.stack is not None else tmap
+        self.start = parse_end("start", settings.start, self.first.shape)
+        self.goal = parse_end("goal", settings.goal, self.first.shape)
+        self.team = team_criterion(settings.team)
+        self.path = path_criterion(settings.path)
+        self.move = move_model(settings.model)
+        #: waits: as asked, else on for a stack and off for a 2-D map (docs/model.md §5.2)
+        self.wait = (self.stack is not None) if settings.wait is None else settings.wait
+        self._harms: dict[int, Harm] = {}
+        self._lattice: Lattice | None = None
+        self._ends: tuple[np.ndarray, np.ndarray] | None = None
+
+    @property
+    def timed(self) -> bool:
+        """The plan needs the time-expanded engine: a stack, a horizon or waits."""
+        return self.stack is not None or self.settings.timed
+
+    @property
+    def maps(self) -> tuple[ThreatMap, ...]:
+        return self.stack.maps if self.stack is not None else (self.tmap,)
+
+    def harm(self, m: int = 0) -> Harm:
+        """Map ``m``'s harm under the plan's harm model (shielding, vulnerability), built once."""
+        if m not in self._harms:
+            self._harms[m] = Harm.of(self.maps[m], self.settings)
+        return self._harms[m]
+
+    @property
+    def ties(self) -> bool:
+        """Equally safe paths may exist, to be ranked by the robots' travel (docs/model.md §1).
+
+        A move (or pose) is free only if every cell it touches is harmless: without a harmless
+        cell (or a robot that nothing harms) the plain search runs.
+        """
+        s = self.settings
+        return (any(bool((m.harm == 0).any()) for m in self.maps)
+                or bool(s.vulnerability and min(s.vulnerability) == 0.0))
+
+    @property
+    def lattice(self) -> Lattice:
+        """The implicit pose lattice of the formation (and its library) on the map, built once."""
+        if self._lattice is None:
+            s = self.settings
+            self._lattice = build_lattice(self.first, s.formation, s.connectivity, s.reshape, s.reshape_reach,
+                                          s.reshape_cost)
+        return self._lattice
+
+    def ends(self) -> tuple[np.ndarray, np.ndarray]:
+        """``(start poses, goal mask)`` on the lattice (raises SettingsError when an end does not fit)."""
+        if self._ends is None:
+            self._ends = (start_nodes(self.lattice, self.first, self.start),
+                          goal_mask(self.lattice, self.first, self.goal))
+        return self._ends
+
+    def no_path(self) -> str:
+        """The message when no legal path joins the ends."""
+        return no_path_reason(self.start, self.goal)
+
+    def two_pass(self, run: Callable, dtype) -> tuple[int, int]:
+        """Drive a search ``run(bottleneck, threshold) -> (node, label, settled)`` under the path criterion.
+
+        ``pts``: one search.  ``pmm``: a bottleneck search, then a ``pts`` search restricted to
+        the moves that keep to the bottleneck within :func:`tie_slack` (the tie-break).
+        Returns ``(goal node or a negative code, poses settled)``.
+        """
+        if not self.path.bottleneck:
+            node, _, settled = run(False, np.inf)
+            return node, settled
+        node, bottleneck, settled = run(True, np.inf)
+        if node >= 0:
+            node, _, more = run(False, bottleneck + tie_slack(dtype, bottleneck))
+            settled += more
+        return node, settled
