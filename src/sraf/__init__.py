@@ -13,6 +13,7 @@ from .errors import FormationError, MapError, NoPathError, ResourceError, Settin
 from .model.formation import BUILTINS, Formation, make_formation
 from .model.maps import Threat, ThreatMap, paper_environment, threat_field
 from .model.timeline import MapStack, Patrol, patrol_stack
+from .plot import notebook as _notebook  # noqa: F401  (registers what Jupyter shows for results)
 from .search.planner import PlanResult, plan, run_plan
 from .search.ranking import Choice, Comparison, Row, choose, compare
 from .settings import PlanSettings

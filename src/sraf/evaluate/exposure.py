@@ -512,7 +512,7 @@ def exact_exposure(result_or_cells, tmap) -> ExactExposure:
     if stack is not None and steps > 0:
         # over a stack each step is read on its own map: a move's sweep on the map at its departure, a
         # wait (a step of length 0 and duration 1) is a robot standing on its cell under that map
-        from ..search.timed import stack_step_log_survival  # the search imports no evaluator: no cycle
+        from ..model.survival import stack_step_log_survival
 
         after = getattr(result_or_cells, "settings", {}).get("after", "hold")
         mp = map_steps(steps, stack.steps, after)

@@ -34,8 +34,8 @@ import numpy as np
 from ..errors import SettingsError
 from ..model.harm import harm_of_plan
 from ..model.moves import move_model
+from ..model.survival import stack_step_log_survival
 from ..model.timeline import MapStack
-from ..search.timed import stack_step_log_survival
 from ..settings import PlanSettings
 from .exposure import plan_cells
 

@@ -10,13 +10,14 @@ import numpy as np
 
 from .. import budget
 from ..errors import NoPathError, SettingsError
-from ..model.criteria import path_criterion
 from ..model.formation import DEFAULT_FORMATION, Formation
 from ..model.harm import Harm
 from ..model.lattice import Lattice
 from ..model.maps import Threat, ThreatMap, as_threat_map
 from ..model.moves import EdgeWeights, NodeWeights, StencilWeights, move_model, team_log_value
+from ..model.survival import path_values, step_log_survival
 from ..model.timeline import MapStack, as_map_stack, is_stack
+from ..notebook import render
 from ..numbers import json_float
 from ..settings import PlanSettings, parse_end
 from . import compiling
@@ -119,18 +120,12 @@ class PlanResult:
         return float(sum(self.robot_survival))
 
     def _repr_png_(self) -> bytes | None:
-        """The plan's picture: what Jupyter shows for a PlanResult (plotting is imported only here)."""
-        if self.threat_map is None:
-            return None
-        from ..plot.plans import plan_png
-        return plan_png(self, self.threat_map)
+        """The plan's picture: what Jupyter shows for a PlanResult (drawn by :mod:`sraf.plot`, see :mod:`sraf.notebook`)."""
+        return render("plan", "png", self)
 
     def _repr_html_(self) -> str | None:
-        """The plan's browser viewer, inline (in an iframe, so that its page keeps its own ids and styles)."""
-        if self.threat_map is None:
-            return None
-        from ..plot.viewer import inline_html, plan_html
-        return inline_html(plan_html(self, self.threat_map))
+        """The plan's browser viewer, inline."""
+        return render("plan", "html", self)
 
     def to_dict(self) -> dict:
         """JSON-ready dict with the keys of the CLI's ``--json`` output."""
@@ -173,30 +168,13 @@ def evaluate_poses(lat: Lattice, tmap: ThreatMap | Harm, poses, *, team: str, pa
     moves = lat.path_moves(list(poses))
     cells = lat.cells(poses)
     mm = move_model(model)
-    rows = mm.step_log_survival(tmap, cells)
+    rows = step_log_survival(tmap, cells, model)
     step = team_log_value(rows, team)
     if lat.costed_moves and moves:
         # a reshape move's team value is multiplied by e^-c (its row: the pose it enters, or the move)
         index = {id(m): k for k, m in enumerate(lat.moves)}
         step[int(mm.counts_start):] -= lat.move_cost[[index[id(m)] for m in moves]]
     return path_values(rows, step, path, cells)
-
-
-def path_values(rows: np.ndarray, step: np.ndarray, path: str, cells: np.ndarray) -> dict:
-    """A path's values from each robot's ``ln`` survival per step (``rows``) and the team's value per step (``step``).
-
-    What :func:`evaluate_poses` returns (and the plans over time): the log objective under ``path``,
-    the log ``pts`` value, the team's and each robot's log survival, the rows and the cells.
-    """
-    log_pts = float(step.sum())
-    return {
-        "log_objective": path_criterion(path).value(step),
-        "log_pts_value": log_pts,
-        "log_team_survival": float(rows.sum()),
-        "log_robot_survival": rows.sum(axis=0),
-        "step_log_survival": rows,
-        "cells": cells,
-    }
 
 
 def plan(

@@ -15,6 +15,7 @@ from dataclasses import asdict, dataclass
 
 from ..errors import NoPathError, SettingsError, SrafError
 from ..model.formation import Formation, make_formation
+from ..notebook import render
 from ..numbers import json_float
 from ..settings import PlanSettings, candidate_formations, parse_reshape
 from .planner import PlanResult, plan_map, run_plan
@@ -69,12 +70,12 @@ class Comparison:
         return self.results[0]
 
     def _repr_png_(self):
-        """The best plan's picture (Jupyter)."""
-        return _best_png(self)
+        """The best plan's picture (Jupyter; drawn by :mod:`sraf.plot`, see :mod:`sraf.notebook`)."""
+        return render("ranked", "png", self)
 
     def _repr_html_(self):
         """The table and the best plan's viewer (Jupyter)."""
-        return _best_html(self)
+        return render("ranked", "html", self)
 
 
 @dataclass(frozen=True)
@@ -85,30 +86,12 @@ class Choice:
     table: tuple[Row, ...]
 
     def _repr_png_(self):
-        """The best plan's picture (Jupyter)."""
-        return _best_png(self)
+        """The best plan's picture (Jupyter; drawn by :mod:`sraf.plot`, see :mod:`sraf.notebook`)."""
+        return render("ranked", "png", self)
 
     def _repr_html_(self):
         """The table and the best plan's viewer (Jupyter)."""
-        return _best_html(self)
-
-
-def _best_png(ranked):
-    try:
-        return ranked.best._repr_png_()
-    except NoPathError:
-        return None
-
-
-def _best_html(ranked):
-    try:
-        best = ranked.best
-    except NoPathError:
-        return None
-    if best.threat_map is None:
-        return None
-    from ..plot.viewer import comparison_html, inline_html  # plotting only when a notebook asks
-    return inline_html(comparison_html(ranked, best.threat_map))
+        return render("ranked", "html", self)
 
 
 def _log_key(res: PlanResult, sort: str) -> float:

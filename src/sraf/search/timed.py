@@ -21,16 +21,17 @@ from .. import budget
 from ..errors import NoPathError, SettingsError
 from ..model.criteria import path_criterion
 from ..model.formation import DEFAULT_FORMATION
-from ..model.harm import Harm
 from ..model.lattice import Lattice
 from ..model.moves import EdgeWeights, NodeWeights, move_model, team_log_value
+from ..model.survival import path_values, stack_step_log_survival
 from ..model.timeline import MapStack, as_map_stack, map_steps
+from ..notebook import render
 from ..numbers import json_float
 from ..settings import PlanSettings
 from . import compiling
 from ._timekernel import SOURCE, WAIT, search_time, steps_to_goal, sweep_time
 from .pipeline import Pipeline, interruptible, no_path_reason, tie_slack
-from .planner import PlanResult, path_values, result_from
+from .planner import PlanResult, result_from
 
 __all__ = ["run_timed", "evaluate_timed", "stack_step_log_survival", "front", "run_front", "Front",
            "FrontPoint", "TimeWeights"]
@@ -254,35 +255,6 @@ def _unflat(lat: Lattice, v: int) -> tuple[int, int, int]:
     return (l, *divmod(rem, w))
 
 
-def stack_step_log_survival(stack: MapStack, after: str, cells, model: str, *, shielding: float = 0.0,
-                            vulnerability=None, harms=None) -> np.ndarray:
-    """Each robot's ``ln`` survivability at each step of a path over a stack, from its cells.
-
-    ``cells`` is ``(poses, robots, 2)`` with ``poses[n]`` the pose at step ``n`` (waits repeat it).
-    Rows as :meth:`~sraf.model.moves.MoveModel.step_log_survival`: the poses visited, pose ``n``
-    under map ``n`` (discrete), or the moves made, move ``n`` (leaving at step ``n``) under map
-    ``n``, a wait costing each robot ``1 ln s`` of its cell (continuous).
-    """
-    mm = move_model(model)
-    cells = np.asarray(cells, dtype=np.int64)
-    n_rows = len(cells) if mm.counts_start else max(len(cells) - 1, 0)
-    mp = map_steps(n_rows, stack.steps, after)
-    out = np.zeros((n_rows, cells.shape[1]))
-    # runs of steps under one map: a handful of calls (after the stack, one for the rest)
-    bounds = np.flatnonzero(np.diff(mp)) + 1
-    for a, b in zip(np.r_[0, bounds], np.r_[bounds, n_rows]):
-        if a >= b:
-            continue
-        tmap = (Harm.of(stack.maps[int(mp[a])], shielding=shielding, vulnerability=vulnerability) if harms is None
-                else harms(int(mp[a])))
-        out[a:b] = mm.step_log_survival(tmap, cells[a:b] if mm.counts_start else cells[a:b + 1])
-        if not mm.counts_start:
-            waits = np.flatnonzero((cells[a + 1:b + 1] == cells[a:b]).all(axis=(1, 2))) + a
-            if len(waits):
-                out[waits] = mm.wait_log_survival(tmap, cells[waits])
-    return out
-
-
 def evaluate_timed(lat: Lattice, stack: MapStack, poses, *, team: str, path: str, model: str, after: str,
                    wait: bool, shielding: float = 0.0, vulnerability=None, harms=None) -> dict:
     """Re-evaluate a path of internal poses over a stack (as :func:`sraf.search.planner.evaluate_poses`).
@@ -441,22 +413,13 @@ class Front:
         """The safest point (the last)."""
         return self.points[-1]
 
-    def _repr_png_(self) -> bytes:
-        """The front's figure: what Jupyter shows for a Front (plotting is imported only here)."""
-        import io
-
-        from ..plot.front import front_figure
-        buf = io.BytesIO()
-        front_figure(self).savefig(buf, format="png", dpi=80, metadata={"Software": None})
-        return buf.getvalue()
+    def _repr_png_(self) -> bytes | None:
+        """The front's figure: what Jupyter shows for a Front (drawn by :mod:`sraf.plot`, see :mod:`sraf.notebook`)."""
+        return render("front", "png", self)
 
     def _repr_html_(self) -> str | None:
         """The front in the browser viewer, inline: its chart, each point opening its plan."""
-        tmap = self.points[-1].plan.threat_map if self.points else None
-        if tmap is None:
-            return None
-        from ..plot.viewer import front_html, inline_html
-        return inline_html(front_html(self, tmap))
+        return render("front", "html", self)
 
     def to_dict(self) -> dict:
         """``{"points": [...], "horizon", "settings", "stats"}`` (``sraf front --json``)."""
