@@ -21,6 +21,7 @@ import reference as R
 import sraf
 from reference import assert_log_close
 from sraf.errors import SettingsError
+from sraf.search.ranking import solve_scenario
 
 NEG_INF = float("-inf")
 
@@ -352,7 +353,7 @@ def test_corridor_example_reshaping_wins():
 
     sc = load_scenario(Path(__file__).resolve().parent.parent / "examples" / "corridor.toml")
     tmap = sc.threat_map()
-    res, choice = sc.solve(tmap)
+    res, choice = solve_scenario(sc, tmap)
     assert choice is None and res.library and len(res.reshape_steps) >= 1
     assert set(res.shapes) >= {0, 1}  # it leaves the corridor as a column and crosses the field as a wedge
     best_fixed = -math.inf

@@ -14,6 +14,7 @@ from sraf.cli import main
 from sraf.formats.mapfiles import load_map
 from sraf.formats.scenario import Scenario, ScenarioError, load_scenario, save_scenario
 from sraf.model.formation import DEFAULT_FORMATION
+from sraf.search.ranking import solve_scenario
 
 EXAMPLES = Path(__file__).resolve().parent.parent / "examples"
 # named, not globbed: a missing example fails here instead of leaving nothing to test (sweeps: test_experiment)
@@ -244,7 +245,7 @@ def test_a_formation_value_is_saved_as_the_same_team(tmp_path):
     save_scenario(sc, tmp_path / "team.toml")
     back = load_scenario(tmp_path / "team.toml")
     assert (back.formation, back.robots, back.spacing, back.rotation_step) == ("column", 5, 2, 90)
-    res, choice = back.solve()
+    res, choice = solve_scenario(back)
     assert choice is None
     f = res.formation
     assert (f.robots, f.spacing, f.rotation_step, len(f.layers)) == (5, 2, 90, 4)

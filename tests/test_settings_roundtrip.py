@@ -27,7 +27,7 @@ from sraf.experiments.runs import execute_run
 from sraf.formats.mapfiles import load_map
 from sraf.formats.scenario import load_scenario
 from sraf.model.formation import make_formation
-from sraf.search.ranking import candidates
+from sraf.search.ranking import candidates, solve_scenario
 from sraf.settings import PlanSettings, setting_specs
 
 #: a value other than the default for every field, as the API takes it
@@ -128,7 +128,7 @@ def test_scenario_file(name, field_map):
     path.write_text(tomli_w.dumps(doc))
     sc = load_scenario(path)
     _same(sc.plan_settings(), name, "a scenario file")
-    res, _ = sc.solve()
+    res, _ = solve_scenario(sc)
     _same(PlanSettings.from_dict(res.settings), name, "a scenario file's plan")
 
 
@@ -204,7 +204,7 @@ def test_candidates_keep_every_setting(name, field_map):
 def test_compare_over_time_plans_what_plan_plans():
     """The bug that made settings declared once: ``compare --horizon 14`` dropped the horizon."""
     sc = load_scenario("examples/patrol.toml").updated(horizon=14)
-    res, _ = sc.solve()
+    res, _ = solve_scenario(sc)
     cmp = sraf.compare(sc.threat_map(), sc.candidate_settings())
     best = cmp.best
     assert best.steps <= 14 and best.log_objective == res.log_objective and best.poses == res.poses

@@ -13,6 +13,7 @@ import pytest
 import sraf
 from sraf.formats.scenario import Scenario, ScenarioError, load_scenario, save_scenario
 from sraf.formats.scenario.fields import parse_threat_flag
+from sraf.search.ranking import solve_scenario
 
 EXAMPLES = Path(__file__).resolve().parent.parent / "examples"
 
@@ -24,8 +25,8 @@ def _cli(*args, cwd=None):
 def test_example_shield_changes_the_best_formation_and_path():
     sc = load_scenario(EXAMPLES / "shield.toml")
     assert sc.shielding == 1.0 and any(t.line_of_sight for t in sc.threats)
-    shielded, _ = sc.solve()
-    plain, _ = sc.updated(shielding=0.0).solve()
+    shielded, _ = solve_scenario(sc)
+    plain, _ = solve_scenario(sc.updated(shielding=0.0))
     assert shielded.formation.name != plain.formation.name
     assert shielded.cells != plain.cells
     # each is the best of its own model: the other plan, re-planned under it, is no better
@@ -50,7 +51,7 @@ def test_scenario_round_trip(tmp_path):
     assert again == sc
     # with a vulnerability every threat stays a source (baking is exact only at vulnerability 1)
     assert len(sc.threat_map().threats) == 2 and not sc.threat_map().harm.any()
-    res, _ = sc.solve()
+    res, _ = solve_scenario(sc)
     assert res.settings["shielding"] == 0.5 and res.settings["vulnerability"] == [1.0, 2.0, 0.5]
     assert [t["line_of_sight"] for t in res.to_dict()["threats"]] == [True, False]
 

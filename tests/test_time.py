@@ -21,6 +21,7 @@ import reference_time as RT
 import sraf
 from reference import assert_log_close
 from sraf.model.timeline import MapStack, Patrol, as_map_stack, map_steps, patrol_stack
+from sraf.search.ranking import solve_scenario
 
 NEG_INF = float("-inf")
 EXAMPLES = Path(__file__).resolve().parent.parent / "examples"
@@ -205,7 +206,7 @@ def test_example_patrol_scenario_waits():
     sc = load_scenario(EXAMPLES / "patrol.toml")
     stack = sc.threat_map()
     assert isinstance(stack, MapStack) and stack.steps == 26 and sc.after == "cycle"
-    res, _ = sc.solve(stack)
+    res, _ = solve_scenario(sc, stack)
     assert any(a == b for a, b in zip(res.poses, res.poses[1:])), "the best plan waits"
     no = sraf.run_plan(stack, sc.plan_settings().replace(wait=False))
     assert not any(a == b for a, b in zip(no.poses, no.poses[1:]))

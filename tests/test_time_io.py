@@ -17,6 +17,7 @@ from sraf.experiments.runs import execute_run
 from sraf.formats.mapfiles import load_map
 from sraf.formats.scenario import Scenario, load_scenario, save_scenario
 from sraf.model.timeline import MapStack, Patrol, patrol_stack
+from sraf.search.ranking import solve_scenario
 from test_time import EXAMPLES, corridor_patrol
 
 
@@ -211,7 +212,7 @@ def test_exact_exposure_over_a_stack_is_the_sampled_metrics_limit():
 
 def test_compare_over_a_stack():
     sc = load_scenario(EXAMPLES / "patrol.toml").updated(candidates=["column", "line"], formation=None)
-    best, choice = sc.solve()
+    best, choice = solve_scenario(sc)
     assert choice is not None and best.map_steps and len(choice.table) == 2
 
 

@@ -18,6 +18,7 @@ import reference_time as RT
 import sraf
 from sraf.formats.scenario import Scenario
 from sraf.model.timeline import Patrol, patrol_stack
+from sraf.search.ranking import solve_scenario
 
 SHAPE = (7, 9)
 OBST = np.zeros(SHAPE, dtype=bool)
@@ -67,8 +68,8 @@ def test_scenario_patrol_with_line_of_sight_and_vulnerability(tmp_path):
                   formation="column", robots=2, after="cycle")
     stack = sc.threat_map()
     assert [m.threats[0].position for m in stack.maps[:3]] == [guard_at(0), guard_at(1), guard_at(2)]
-    plain = sc.solve()[0]
-    same = sc.updated(vulnerability=(1.0, 1.0)).solve()[0]
+    plain = solve_scenario(sc)[0]
+    same = solve_scenario(sc.updated(vulnerability=(1.0, 1.0)))[0]
     assert abs(same.log_objective - plain.log_objective) <= 1e-12 * abs(plain.log_objective)
-    weak = sc.updated(vulnerability=(1.0, 2.0)).solve()[0]
+    weak = solve_scenario(sc.updated(vulnerability=(1.0, 2.0)))[0]
     assert weak.log_objective < plain.log_objective  # robot 1 meets twice the guard's harm

@@ -18,6 +18,7 @@ from sraf.evaluate import montecarlo_survival
 from sraf.formats.mapfiles import save_map
 from sraf.formats.scenario import load_scenario
 from sraf.model.moves import MOVE_MODELS, Discrete, NodeWeights, register_move_model
+from sraf.search.ranking import solve_scenario
 
 
 class Cautious(Discrete):
@@ -62,7 +63,7 @@ def test_scenario_file(cautious, harm, tmp_path):
     save_map(sraf.ThreatMap(harm), tmp_path / "m.csv")
     (tmp_path / "s.toml").write_text('[map]\nfile = "m.csv"\n[formation]\nname = "wedge"\nrobots = 3\n'
                                      '[criteria]\nmodel = "cautious"\n')
-    res, _ = load_scenario(tmp_path / "s.toml").solve()
+    res, _ = solve_scenario(load_scenario(tmp_path / "s.toml"))
     _check(res, harm)
 
 

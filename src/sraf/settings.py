@@ -19,6 +19,7 @@ True
 
 from __future__ import annotations
 
+import itertools
 import math
 import os
 import warnings
@@ -61,6 +62,7 @@ __all__ = [
     "parse_wait",
     "AFTER",
     "candidate_formations",
+    "candidates",
     "end_to_json",
 ]
 
@@ -541,3 +543,36 @@ def _quiet_formation(spec) -> Formation:
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
         return make_formation(spec)
+
+
+def candidates(base: PlanSettings, formations=None, *, robots: int | None = None, spacing: int | None = None,
+               sensing_range: float | None = None, rotation_steps=None, teams=None, paths=None,
+               models=None, reshape=None) -> list[PlanSettings]:
+    """Every combination of the lists given, on top of ``base`` (a list left out keeps ``base``'s value).
+
+    ``formations`` are names (``"all"``: every built-in for ``robots``), offsets or
+    :class:`~sraf.model.formation.Formation` values; names and offsets are built with
+    ``robots`` (names only), ``spacing`` and ``sensing_range``; each formation x rotation step is
+    built once (so dropped rotation layers are warned about once, not once per criterion).
+
+    ``reshape`` (default ``base.reshape``): a library of shapes is one more candidate per
+    rotation step and criteria, starting in the first formation and changing into the
+    library's shapes (with ``base``'s reach and cost); every formation is also a fixed candidate.
+    """
+    forms = [base.formation] if formations is None else candidate_formations(formations, robots)
+    teams, paths, models = teams or [base.team], paths or [base.path], models or [base.model]
+    built = [make_formation(f if isinstance(f, Formation) else
+                            make_formation(f, robots=robots if isinstance(f, str) else None, spacing=spacing,
+                                           sensing_range=sensing_range), rotation_step=step)
+             for f in forms for step in ([None] if rotation_steps is None else rotation_steps)]
+    # every other setting (ends, connectivity, harm model, time) is base's: each candidate is base.replace(...)
+    fixed = {"reshape": (), "reshape_reach": PlanSettings.reshape_reach, "reshape_cost": PlanSettings.reshape_cost}
+    out = [base.replace(formation=form, team=team, path=path, model=model, **fixed)
+           for form, team, path, model in itertools.product(built, teams, paths, models)]
+    library = base.reshape if reshape is None else reshape
+    if library:
+        n_steps = len(built) // len(forms)
+        for first, team, path, model in itertools.product(built[:n_steps], teams, paths, models):
+            out.append(base.replace(formation=first, team=team, path=path, model=model,
+                                    reshape=parse_reshape("reshape", library, first)))
+    return out

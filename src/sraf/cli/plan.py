@@ -19,7 +19,7 @@ from ..model.formation import BUILTINS, DEFAULT_FORMATION, DEFAULT_ROBOTS
 from ..numbers import fmt_prob
 from ..progress import progress
 from ..search.planner import PlanResult
-from ..search.ranking import Choice
+from ..search.ranking import Choice, solve_scenario
 from ..settings import (
     AFTER,
     CONNECTIVITIES,
@@ -278,7 +278,7 @@ def run(args) -> int:
     # The kernel has no progress hook: a spinner tells the user it is alive.
     with reported_warnings():
         with progress(None, f"planning ({n_poses / 1e6:.1f}M poses: lattice, weights, search)", show):
-            result, choice = sc.solve(tmap)
+            result, choice = solve_scenario(sc, tmap)
     # pictures draw map 0 of a stack (the map of each step in animations is the plotting code's to add)
     write_outputs(args, result, tmap)  # pictures and the viewer draw a stack's map of each step
     if args.save_scenario is not None:

@@ -31,7 +31,7 @@ import numpy as np
 from ..errors import SrafError
 from ..model.maps import ThreatMap, as_threat_map
 from ..optional import require
-from ..search.planner import PlanResult
+from ..results import PlanResult
 from .mapfiles import cell_to_world
 
 __all__ = [

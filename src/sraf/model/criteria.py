@@ -12,7 +12,7 @@ and no module outside this one compares a criterion's name.
 >>> rows = np.log(np.array([[0.9, 0.5], [0.8, 1.0]]))
 >>> np.exp(team_criterion("tspr").combine(rows)).round(3).tolist(), np.exp(team_criterion("tsvi").combine(rows)).tolist()
 ([0.45, 0.8], [0.5, 0.8])
->>> path_criterion("pmm").value(np.log(np.array([0.45, 0.8]))) == np.log(0.45)
+>>> path_criterion("pmm").value(np.log(np.array([0.45, 0.8]))) == float(np.log(0.45))
 True
 """
 

@@ -10,7 +10,7 @@ from matplotlib.figure import Figure
 from matplotlib.ticker import MaxNLocator
 
 from ..numbers import fmt_prob
-from ..search.timed import Front
+from ..results import Front
 from .plans import check_figure_path, save_figure
 
 __all__ = ["front_figure", "save_front_figure"]

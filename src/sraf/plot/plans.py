@@ -36,7 +36,7 @@ from ..model.harm import harm_of_plan, pose_exposure
 from ..model.maps import ThreatMap, as_threat_map
 from ..model.moves import move_model
 from ..numbers import fmt_prob
-from ..search.planner import PlanResult
+from ..results import PlanResult
 from .style import (
     harm_stack,
     label_steps,

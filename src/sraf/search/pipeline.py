@@ -55,7 +55,7 @@ def tie_slack(dtype, value: float) -> float:
     ``pmm``'s tie-break keeps to the bottleneck within it; the front counts a point only when it
     improves by more.  An infinite value has no slack.
 
-    >>> tie_slack(np.float64, 2.0) == 64 * np.finfo(np.float64).eps * 2.0
+    >>> tie_slack(np.float64, 2.0) == 64 * float(np.finfo(np.float64).eps) * 2.0
     True
     """
     if not np.isfinite(value):

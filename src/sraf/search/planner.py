@@ -4,21 +4,19 @@ from __future__ import annotations
 
 import math
 import time
-from dataclasses import dataclass, field
 
 import numpy as np
 
 from .. import budget
 from ..errors import NoPathError, SettingsError
-from ..model.formation import DEFAULT_FORMATION, Formation
+from ..model.formation import DEFAULT_FORMATION
 from ..model.harm import Harm
 from ..model.lattice import Lattice
 from ..model.maps import Threat, ThreatMap, as_threat_map
 from ..model.moves import EdgeWeights, NodeWeights, StencilWeights, move_model, team_log_value
 from ..model.survival import path_values, step_log_survival
 from ..model.timeline import MapStack, as_map_stack, is_stack
-from ..notebook import render
-from ..numbers import json_float
+from ..results import PlanResult
 from ..settings import PlanSettings, parse_end
 from . import compiling
 from ._kernel import search_edges, search_nodes, search_nodes_costed, tie_arrays, trace_nodes
@@ -26,136 +24,6 @@ from ._stencilkernel import search_stencil
 from .pipeline import Pipeline, interruptible
 
 __all__ = ["PlanResult", "plan", "plan_harm", "plan_map", "run_plan", "evaluate_poses"]
-
-
-@dataclass(frozen=True)
-class PlanResult:
-    """An optimal plan, re-evaluated from its poses.
-
-    Attributes
-    ----------
-    objective : float
-        Value of the path under the chosen team and path criteria (a probability).
-    log_objective : float
-        Its natural log; finite even where ``objective`` underflows to 0.0
-        (``-inf`` only when the value is exactly 0).
-    pts_value, log_pts_value : float
-        The path's ``pts`` value under the same team criterion and model (for
-        ``path="pmm"`` this is the tie-break that was maximised).
-    poses : tuple of (j, r, c)
-        Rotation index ``j`` of the layer and robot 0's cell, one per step.
-    cells : tuple of tuple of (r, c)
-        Each robot's cell at each step.
-    team_survival, log_team_survival : float
-        Probability that every robot comes through (robots' harms independent).
-    robot_survival : tuple of float
-        Each robot's own survival probability.
-    formation : Formation
-        The formation planned for, with its kept layers.
-    settings : dict
-        The settings used (criteria, model, start, goal, ...): :meth:`PlanSettings.to_dict`
-        plus the map's name and shape.
-    stats : dict
-        Search statistics: poses in the lattice, poses settled, seconds.
-    step_log_survival : ndarray (steps, robots)
-        Each robot's ``ln`` survivability at each step under the plan's move model: the
-        poses visited (discrete, start included) or the moves made (continuous).  Read-only.
-    threat_map : ThreatMap or None
-        The map planned on (what Jupyter draws the plan on); not part of :meth:`to_dict`.
-    threats : tuple of Threat
-        The map's threat sources (positions, ranges, line of sight), kept apart from its
-        harm grid; empty when there are none.
-        (A reshape cost is no harm: it lowers ``objective`` and ``pts_value``, not these.)
-    shapes : tuple of int
-        The shape of each pose: 0 = ``formation``, ``i`` = ``library[i - 1]``; all 0
-        without a library.  ``poses[n][0]`` is a rotation index of that shape.
-    library : tuple of Formation
-        The other shapes the team could change into (``reshape``), empty for a fixed formation.
-    """
-
-    objective: float
-    log_objective: float
-    pts_value: float
-    log_pts_value: float
-    poses: tuple[tuple[int, int, int], ...]
-    cells: tuple[tuple[tuple[int, int], ...], ...]
-    team_survival: float
-    log_team_survival: float
-    robot_survival: tuple[float, ...]
-    formation: Formation
-    settings: dict = field(compare=False)
-    stats: dict = field(compare=False, default_factory=dict)
-    step_log_survival: np.ndarray = field(compare=False, repr=False, default_factory=lambda: np.zeros((0, 0)))
-    threat_map: ThreatMap | None = field(compare=False, repr=False, default=None)
-    threats: tuple = field(compare=False, default=())
-    shapes: tuple[int, ...] = ()
-    library: tuple[Formation, ...] = ()
-    #: over a map stack, the index of the map in force at each step (``()`` on a 2-D map): what
-    #: animations and evaluators read at step ``n`` (see :func:`sraf.model.timeline.map_steps`)
-    map_steps: tuple[int, ...] = field(compare=False, default=())
-
-    @property
-    def reshape_steps(self) -> tuple[int, ...]:
-        """The steps ``n`` whose move (from pose ``n - 1`` to pose ``n``) changed the shape."""
-        return tuple(n for n in range(1, len(self.shapes)) if self.shapes[n] != self.shapes[n - 1])
-
-    def shape_layers(self, n: int) -> tuple[tuple[int, int], ...]:
-        """The offsets of the team at pose ``n`` (its shape's layer ``poses[n][0]``)."""
-        shape = self.shapes[n] if self.shapes else 0
-        return (self.formation, *self.library)[shape].layers[self.poses[n][0]]
-
-    @property
-    def steps(self) -> int:
-        """Number of moves."""
-        return len(self.poses) - 1
-
-    @property
-    def layers(self) -> dict[int, tuple[tuple[int, int], ...]]:
-        """Kept rotation layers ``{j: offsets}``."""
-        return self.formation.layers
-
-    @property
-    def expected_survivors(self) -> float:
-        """Expected number of robots that come through."""
-        return float(sum(self.robot_survival))
-
-    def _repr_png_(self) -> bytes | None:
-        """The plan's picture: what Jupyter shows for a PlanResult (drawn by :mod:`sraf.plot`, see :mod:`sraf.notebook`)."""
-        return render("plan", "png", self)
-
-    def _repr_html_(self) -> str | None:
-        """The plan's browser viewer, inline."""
-        return render("plan", "html", self)
-
-    def to_dict(self) -> dict:
-        """JSON-ready dict with the keys of the CLI's ``--json`` output."""
-        return {
-            "objective": self.objective,
-            "log_objective": json_float(self.log_objective),
-            "pts_value": self.pts_value,
-            "log_pts_value": json_float(self.log_pts_value),
-            "team_survival": self.team_survival,
-            "log_team_survival": json_float(self.log_team_survival),
-            "robot_survival": list(self.robot_survival),
-            "expected_survivors": self.expected_survivors,
-            "steps": self.steps,
-            "poses": [list(p) for p in self.poses],
-            "cells": [[list(c) for c in step] for step in self.cells],
-            "formation": self.formation.to_dict(),
-            "layers": {str(j): [list(o) for o in offs] for j, offs in self.formation.layers.items()},
-            "settings": dict(self.settings),
-            "step_log_survival": [[json_float(float(v)) for v in row] for row in self.step_log_survival],
-            "threats": [t.to_dict() for t in self.threats],
-            "stats": dict(self.stats),
-        } | self._library_dict() | ({"map_steps": list(self.map_steps)} if self.map_steps else {})
-
-    def _library_dict(self) -> dict:
-        # only with a library of shapes: a fixed formation's --json keeps its bytes
-        if not self.library:
-            return {}
-        return {"shapes": list(self.shapes),
-                "reshape": [f.to_dict() | {"layers": {str(j): [list(o) for o in offs] for j, offs in f.layers.items()}}
-                            for f in self.library]}
 
 
 def evaluate_poses(lat: Lattice, tmap: ThreatMap | Harm, poses, *, team: str, path: str, model: str) -> dict:

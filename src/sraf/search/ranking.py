@@ -8,90 +8,18 @@ One ranker for the library and the CLI: :func:`compare` plans every candidate
 
 from __future__ import annotations
 
-import itertools
 import math
 from collections.abc import Callable, Iterable
-from dataclasses import asdict, dataclass
 
-from ..errors import NoPathError, SettingsError, SrafError
-from ..model.formation import Formation, make_formation
-from ..notebook import render
-from ..numbers import json_float
-from ..settings import PlanSettings, candidate_formations, parse_reshape
-from .planner import PlanResult, plan_map, run_plan
+from ..errors import SettingsError, SrafError
+from ..results import Choice, Comparison, PlanResult, Row
+from ..settings import PlanSettings, candidates
+from .planner import plan_map, run_plan
 
-__all__ = ["Row", "Comparison", "Choice", "SORT_KEYS", "compare", "candidates", "choose"]
+__all__ = ["Row", "Comparison", "Choice", "SORT_KEYS", "compare", "candidates", "choose", "solve_scenario"]
 
 #: what a comparison can be ranked by
 SORT_KEYS = ("objective", "team_survival", "expected_survivors")
-
-
-@dataclass(frozen=True)
-class Row:
-    """One candidate of a comparison: its settings and how it did (``error`` when it has no plan)."""
-
-    formation: str
-    robots: int
-    rotation_step: int
-    team: str
-    path: str
-    model: str
-    objective: float
-    log_objective: float
-    team_survival: float
-    log_team_survival: float
-    expected_survivors: float
-    steps: int | None
-    layers: int | None
-    error: str | None
-
-    def to_dict(self) -> dict:
-        """Plain data, JSON-ready (``-inf`` logs as the string ``"-inf"``, ``None`` where there is no plan)."""
-        d = asdict(self)
-        for k in ("log_objective", "log_team_survival"):
-            d[k] = None if self.error else json_float(d[k])
-        return d
-
-
-@dataclass(frozen=True)
-class Comparison:
-    """Every candidate, best first: ``rows[i]`` and ``results[i]`` (``None`` where it has no plan)."""
-
-    sort: str
-    rows: tuple[Row, ...]
-    results: tuple[PlanResult | None, ...]
-
-    @property
-    def best(self) -> PlanResult:
-        """The best plan (raises :class:`NoPathError` when no candidate has one)."""
-        if self.results[0] is None:
-            raise NoPathError("no candidate has a path: " + "; ".join(
-                f"{r.formation} rot {r.rotation_step}: {r.error}" for r in self.rows[:3]))
-        return self.results[0]
-
-    def _repr_png_(self):
-        """The best plan's picture (Jupyter; drawn by :mod:`sraf.plot`, see :mod:`sraf.notebook`)."""
-        return render("ranked", "png", self)
-
-    def _repr_html_(self):
-        """The table and the best plan's viewer (Jupyter)."""
-        return render("ranked", "html", self)
-
-
-@dataclass(frozen=True)
-class Choice:
-    """Formation choice: the best plan and the table of every candidate, best first."""
-
-    best: PlanResult
-    table: tuple[Row, ...]
-
-    def _repr_png_(self):
-        """The best plan's picture (Jupyter; drawn by :mod:`sraf.plot`, see :mod:`sraf.notebook`)."""
-        return render("ranked", "png", self)
-
-    def _repr_html_(self):
-        """The table and the best plan's viewer (Jupyter)."""
-        return render("ranked", "html", self)
 
 
 def _log_key(res: PlanResult, sort: str) -> float:
@@ -147,39 +75,6 @@ def compare(tmap, candidates: Iterable[PlanSettings], *, sort: str | None = None
     return Comparison(sort, tuple(e[1] for e in entries), tuple(e[2] for e in entries))
 
 
-def candidates(base: PlanSettings, formations=None, *, robots: int | None = None, spacing: int | None = None,
-               sensing_range: float | None = None, rotation_steps=None, teams=None, paths=None,
-               models=None, reshape=None) -> list[PlanSettings]:
-    """Every combination of the lists given, on top of ``base`` (a list left out keeps ``base``'s value).
-
-    ``formations`` are names (``"all"``: every built-in for ``robots``), offsets or
-    :class:`~sraf.model.formation.Formation` values; names and offsets are built with
-    ``robots`` (names only), ``spacing`` and ``sensing_range``; each formation x rotation step is
-    built once (so dropped rotation layers are warned about once, not once per criterion).
-
-    ``reshape`` (default ``base.reshape``): a library of shapes is one more candidate per
-    rotation step and criteria, starting in the first formation and changing into the
-    library's shapes (with ``base``'s reach and cost); every formation is also a fixed candidate.
-    """
-    forms = [base.formation] if formations is None else candidate_formations(formations, robots)
-    teams, paths, models = teams or [base.team], paths or [base.path], models or [base.model]
-    built = [make_formation(f if isinstance(f, Formation) else
-                            make_formation(f, robots=robots if isinstance(f, str) else None, spacing=spacing,
-                                           sensing_range=sensing_range), rotation_step=step)
-             for f in forms for step in ([None] if rotation_steps is None else rotation_steps)]
-    # every other setting (ends, connectivity, harm model, time) is base's: each candidate is base.replace(...)
-    fixed = {"reshape": (), "reshape_reach": PlanSettings.reshape_reach, "reshape_cost": PlanSettings.reshape_cost}
-    out = [base.replace(formation=form, team=team, path=path, model=model, **fixed)
-           for form, team, path, model in itertools.product(built, teams, paths, models)]
-    library = base.reshape if reshape is None else reshape
-    if library:
-        n_steps = len(built) // len(forms)
-        for first, team, path, model in itertools.product(built[:n_steps], teams, paths, models):
-            out.append(base.replace(formation=first, team=team, path=path, model=model,
-                                    reshape=parse_reshape("reshape", library, first)))
-    return out
-
-
 def choose(harm, formations=None, *, robots: int | None = None, rotation_steps=None, spacing: int | None = None,
            sensing_range: float | None = None, obstacles=None, threats=None, **settings) -> Choice:
     """Solve the SRAF problem: plan for each candidate formation and return the best.
@@ -218,3 +113,17 @@ def choose(harm, formations=None, *, robots: int | None = None, rotation_steps=N
                        sensing_range=sensing_range, rotation_steps=rotation_steps, reshape=library)
     cmp = compare(plan_map(harm, obstacles, threats), cands)
     return Choice(cmp.best, cmp.rows)
+
+
+def solve_scenario(scenario, tmap=None) -> tuple[PlanResult, Choice | None]:
+    """Plan a :class:`~sraf.formats.scenario.Scenario`: ``(best plan, Choice or None)``.
+
+    One formation: its plan and ``None``.  Several (a scenario that chooses): every candidate
+    compared, the best plan and the :class:`Choice`.  ``tmap`` defaults to the scenario's own
+    map (:meth:`~sraf.formats.scenario.Scenario.threat_map`).
+    """
+    tmap = scenario.threat_map() if tmap is None else tmap
+    if not scenario.is_choice:
+        return run_plan(tmap, scenario.plan_settings()), None
+    cmp = compare(tmap, scenario.candidate_settings())
+    return cmp.best, Choice(cmp.best, cmp.rows)

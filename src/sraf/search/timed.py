@@ -25,13 +25,12 @@ from ..model.lattice import Lattice
 from ..model.moves import EdgeWeights, NodeWeights, move_model, team_log_value
 from ..model.survival import path_values, stack_step_log_survival
 from ..model.timeline import MapStack, as_map_stack, map_steps
-from ..notebook import render
-from ..numbers import json_float
+from ..results import Front, FrontPoint, PlanResult
 from ..settings import PlanSettings
 from . import compiling
 from ._timekernel import SOURCE, WAIT, search_time, steps_to_goal, sweep_time
 from .pipeline import Pipeline, interruptible, no_path_reason, tie_slack
-from .planner import PlanResult, result_from
+from .planner import result_from
 
 __all__ = ["run_timed", "evaluate_timed", "stack_step_log_survival", "front", "run_front", "Front",
            "FrontPoint", "TimeWeights"]
@@ -363,68 +362,6 @@ def run_timed(harm, settings: PlanSettings) -> PlanResult:
 
 
 # ----------------------------------------------------------------------------- the front
-
-
-@dataclass(frozen=True)
-class FrontPoint:
-    """One point of the front: the best plan arriving within ``steps`` steps."""
-
-    steps: int
-    objective: float
-    log_objective: float
-    plan: PlanResult
-
-    def to_dict(self) -> dict:
-        """``{"steps", "objective", "log_objective", "poses", "cells", "step_log_survival"}`` (``sraf front --json``).
-
-        ``step_log_survival`` (each robot's ``ln`` survivability per step, as in a plan's JSON) is
-        what the viewer shows as survival so far.
-        """
-        return {"steps": self.steps, "objective": self.objective, "log_objective": json_float(self.log_objective),
-                "poses": [list(p) for p in self.plan.poses],
-                "cells": [[list(c) for c in step] for step in self.plan.cells],
-                "step_log_survival": [[json_float(float(v)) for v in row] for row in self.plan.step_log_survival]}
-
-
-@dataclass(frozen=True)
-class Front:
-    """The Pareto front of arrival step (fewer is better) against the ``pts`` objective (higher is better).
-
-    ``points`` are in increasing steps and strictly increasing objective; the last one is
-    the best plan within the horizon.
-    """
-
-    points: tuple[FrontPoint, ...]
-    horizon: int
-    settings: dict
-    stats: dict
-
-    def __len__(self) -> int:
-        return len(self.points)
-
-    def __iter__(self):
-        return iter(self.points)
-
-    def __getitem__(self, i) -> FrontPoint:
-        return self.points[i]
-
-    @property
-    def best(self) -> FrontPoint:
-        """The safest point (the last)."""
-        return self.points[-1]
-
-    def _repr_png_(self) -> bytes | None:
-        """The front's figure: what Jupyter shows for a Front (drawn by :mod:`sraf.plot`, see :mod:`sraf.notebook`)."""
-        return render("front", "png", self)
-
-    def _repr_html_(self) -> str | None:
-        """The front in the browser viewer, inline: its chart, each point opening its plan."""
-        return render("front", "html", self)
-
-    def to_dict(self) -> dict:
-        """``{"points": [...], "horizon", "settings", "stats"}`` (``sraf front --json``)."""
-        return {"points": [p.to_dict() for p in self.points], "horizon": self.horizon,
-                "settings": dict(self.settings), "stats": dict(self.stats)}
 
 
 def _front_steps(best_cost: np.ndarray, best_node: np.ndarray) -> list[int]:

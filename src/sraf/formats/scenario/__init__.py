@@ -56,9 +56,7 @@ from ...model.formation import DEFAULT_FORMATION, Formation, make_formation
 from ...model.maps import Threat, ThreatMap
 from ...model.moves import shielding_refused
 from ...model.timeline import MapStack, Patrol, patrol_stack
-from ...search.planner import PlanResult, run_plan
-from ...search.ranking import Choice, candidates, compare
-from ...settings import PlanSettings, candidate_formations, end_to_json, parse_reshape, setting_specs
+from ...settings import PlanSettings, candidate_formations, candidates, end_to_json, parse_reshape, setting_specs
 from ..files import atomic_write
 from .fields import (
     FIELDS,
@@ -403,7 +401,7 @@ class Scenario:
 
         The lists given replace the scenario's own value (``rotation_steps``)
         or add criteria to try (``teams``, ``paths``, ``models``, as
-        :func:`sraf.search.ranking.candidates` takes them).
+        :func:`sraf.settings.candidates` takes them).
         """
         forms = self.formations()
         steps = self.rotation_steps if rotation_steps is None else rotation_steps
@@ -415,14 +413,6 @@ class Scenario:
         layers = sum((1 if s == 0 else 360 // s) for s in self.rotation_steps) * len(self._formation_specs())
         layers *= 1 + len(self.reshape)  # a library's union lattice holds every shape's layers
         return int(layers * shape[0] * shape[1])
-
-    def solve(self, tmap: ThreatMap | None = None) -> tuple[PlanResult, Choice | None]:
-        """Plan the scenario: ``(best plan, Choice or None)``; ``tmap`` defaults to :meth:`threat_map`."""
-        tmap = self.threat_map() if tmap is None else tmap
-        if not self.is_choice:
-            return run_plan(tmap, self.plan_settings()), None
-        cmp = compare(tmap, self.candidate_settings())
-        return cmp.best, Choice(cmp.best, cmp.rows)
 
 
 def _shape_to_toml(spec):

@@ -1,0 +1,282 @@
+"""The results of planning, as data: :class:`PlanResult`, the front (:class:`Front`, :class:`FrontPoint`)
+and the rankings (:class:`Row`, :class:`Comparison`, :class:`Choice`).
+
+Frozen values with their JSON form (``to_dict``: the keys of the CLI's ``--json``).  They import
+no search, no plotting and no file format: the engines build them, the file formats write them,
+the pictures draw them; what Jupyter shows is looked up in :mod:`sraf.notebook` (filled by
+:mod:`sraf.plot`).
+"""
+
+from __future__ import annotations
+
+from dataclasses import asdict, dataclass, field
+
+import numpy as np
+
+from .errors import NoPathError
+from .model.formation import Formation
+from .model.maps import ThreatMap
+from .notebook import render
+from .numbers import json_float
+
+__all__ = ["PlanResult", "FrontPoint", "Front", "Row", "Comparison", "Choice"]
+
+
+@dataclass(frozen=True)
+class PlanResult:
+    """An optimal plan, re-evaluated from its poses.
+
+    Attributes
+    ----------
+    objective : float
+        Value of the path under the chosen team and path criteria (a probability).
+    log_objective : float
+        Its natural log; finite even where ``objective`` underflows to 0.0
+        (``-inf`` only when the value is exactly 0).
+    pts_value, log_pts_value : float
+        The path's ``pts`` value under the same team criterion and model (for
+        ``path="pmm"`` this is the tie-break that was maximised).
+    poses : tuple of (j, r, c)
+        Rotation index ``j`` of the layer and robot 0's cell, one per step.
+    cells : tuple of tuple of (r, c)
+        Each robot's cell at each step.
+    team_survival, log_team_survival : float
+        Probability that every robot comes through (robots' harms independent).
+    robot_survival : tuple of float
+        Each robot's own survival probability.
+    formation : Formation
+        The formation planned for, with its kept layers.
+    settings : dict
+        The settings used (criteria, model, start, goal, ...): :meth:`PlanSettings.to_dict`
+        plus the map's name and shape.
+    stats : dict
+        Search statistics: poses in the lattice, poses settled, seconds.
+    step_log_survival : ndarray (steps, robots)
+        Each robot's ``ln`` survivability at each step under the plan's move model: the
+        poses visited (discrete, start included) or the moves made (continuous).  Read-only.
+    threat_map : ThreatMap or None
+        The map planned on (what Jupyter draws the plan on); not part of :meth:`to_dict`.
+    threats : tuple of Threat
+        The map's threat sources (positions, ranges, line of sight), kept apart from its
+        harm grid; empty when there are none.
+        (A reshape cost is no harm: it lowers ``objective`` and ``pts_value``, not these.)
+    shapes : tuple of int
+        The shape of each pose: 0 = ``formation``, ``i`` = ``library[i - 1]``; all 0
+        without a library.  ``poses[n][0]`` is a rotation index of that shape.
+    library : tuple of Formation
+        The other shapes the team could change into (``reshape``), empty for a fixed formation.
+    """
+
+    objective: float
+    log_objective: float
+    pts_value: float
+    log_pts_value: float
+    poses: tuple[tuple[int, int, int], ...]
+    cells: tuple[tuple[tuple[int, int], ...], ...]
+    team_survival: float
+    log_team_survival: float
+    robot_survival: tuple[float, ...]
+    formation: Formation
+    settings: dict = field(compare=False)
+    stats: dict = field(compare=False, default_factory=dict)
+    step_log_survival: np.ndarray = field(compare=False, repr=False, default_factory=lambda: np.zeros((0, 0)))
+    threat_map: ThreatMap | None = field(compare=False, repr=False, default=None)
+    threats: tuple = field(compare=False, default=())
+    shapes: tuple[int, ...] = ()
+    library: tuple[Formation, ...] = ()
+    #: over a map stack, the index of the map in force at each step (``()`` on a 2-D map): what
+    #: animations and evaluators read at step ``n`` (see :func:`sraf.model.timeline.map_steps`)
+    map_steps: tuple[int, ...] = field(compare=False, default=())
+
+    @property
+    def reshape_steps(self) -> tuple[int, ...]:
+        """The steps ``n`` whose move (from pose ``n - 1`` to pose ``n``) changed the shape."""
+        return tuple(n for n in range(1, len(self.shapes)) if self.shapes[n] != self.shapes[n - 1])
+
+    def shape_layers(self, n: int) -> tuple[tuple[int, int], ...]:
+        """The offsets of the team at pose ``n`` (its shape's layer ``poses[n][0]``)."""
+        shape = self.shapes[n] if self.shapes else 0
+        return (self.formation, *self.library)[shape].layers[self.poses[n][0]]
+
+    @property
+    def steps(self) -> int:
+        """Number of moves."""
+        return len(self.poses) - 1
+
+    @property
+    def layers(self) -> dict[int, tuple[tuple[int, int], ...]]:
+        """Kept rotation layers ``{j: offsets}``."""
+        return self.formation.layers
+
+    @property
+    def expected_survivors(self) -> float:
+        """Expected number of robots that come through."""
+        return float(sum(self.robot_survival))
+
+    def _repr_png_(self) -> bytes | None:
+        """The plan's picture: what Jupyter shows for a PlanResult (drawn by :mod:`sraf.plot`, see :mod:`sraf.notebook`)."""
+        return render("plan", "png", self)
+
+    def _repr_html_(self) -> str | None:
+        """The plan's browser viewer, inline."""
+        return render("plan", "html", self)
+
+    def to_dict(self) -> dict:
+        """JSON-ready dict with the keys of the CLI's ``--json`` output."""
+        return {
+            "objective": self.objective,
+            "log_objective": json_float(self.log_objective),
+            "pts_value": self.pts_value,
+            "log_pts_value": json_float(self.log_pts_value),
+            "team_survival": self.team_survival,
+            "log_team_survival": json_float(self.log_team_survival),
+            "robot_survival": list(self.robot_survival),
+            "expected_survivors": self.expected_survivors,
+            "steps": self.steps,
+            "poses": [list(p) for p in self.poses],
+            "cells": [[list(c) for c in step] for step in self.cells],
+            "formation": self.formation.to_dict(),
+            "layers": {str(j): [list(o) for o in offs] for j, offs in self.formation.layers.items()},
+            "settings": dict(self.settings),
+            "step_log_survival": [[json_float(float(v)) for v in row] for row in self.step_log_survival],
+            "threats": [t.to_dict() for t in self.threats],
+            "stats": dict(self.stats),
+        } | self._library_dict() | ({"map_steps": list(self.map_steps)} if self.map_steps else {})
+
+    def _library_dict(self) -> dict:
+        # only with a library of shapes: a fixed formation's --json keeps its bytes
+        if not self.library:
+            return {}
+        return {"shapes": list(self.shapes),
+                "reshape": [f.to_dict() | {"layers": {str(j): [list(o) for o in offs] for j, offs in f.layers.items()}}
+                            for f in self.library]}
+
+
+@dataclass(frozen=True)
+class FrontPoint:
+    """One point of the front: the best plan arriving within ``steps`` steps."""
+
+    steps: int
+    objective: float
+    log_objective: float
+    plan: PlanResult
+
+    def to_dict(self) -> dict:
+        """``{"steps", "objective", "log_objective", "poses", "cells", "step_log_survival"}`` (``sraf front --json``).
+
+        ``step_log_survival`` (each robot's ``ln`` survivability per step, as in a plan's JSON) is
+        what the viewer shows as survival so far.
+        """
+        return {"steps": self.steps, "objective": self.objective, "log_objective": json_float(self.log_objective),
+                "poses": [list(p) for p in self.plan.poses],
+                "cells": [[list(c) for c in step] for step in self.plan.cells],
+                "step_log_survival": [[json_float(float(v)) for v in row] for row in self.plan.step_log_survival]}
+
+
+@dataclass(frozen=True)
+class Front:
+    """The Pareto front of arrival step (fewer is better) against the ``pts`` objective (higher is better).
+
+    ``points`` are in increasing steps and strictly increasing objective; the last one is
+    the best plan within the horizon.
+    """
+
+    points: tuple[FrontPoint, ...]
+    horizon: int
+    settings: dict
+    stats: dict
+
+    def __len__(self) -> int:
+        return len(self.points)
+
+    def __iter__(self):
+        return iter(self.points)
+
+    def __getitem__(self, i) -> FrontPoint:
+        return self.points[i]
+
+    @property
+    def best(self) -> FrontPoint:
+        """The safest point (the last)."""
+        return self.points[-1]
+
+    def _repr_png_(self) -> bytes | None:
+        """The front's figure: what Jupyter shows for a Front (drawn by :mod:`sraf.plot`, see :mod:`sraf.notebook`)."""
+        return render("front", "png", self)
+
+    def _repr_html_(self) -> str | None:
+        """The front in the browser viewer, inline: its chart, each point opening its plan."""
+        return render("front", "html", self)
+
+    def to_dict(self) -> dict:
+        """``{"points": [...], "horizon", "settings", "stats"}`` (``sraf front --json``)."""
+        return {"points": [p.to_dict() for p in self.points], "horizon": self.horizon,
+                "settings": dict(self.settings), "stats": dict(self.stats)}
+
+
+@dataclass(frozen=True)
+class Row:
+    """One candidate of a comparison: its settings and how it did (``error`` when it has no plan)."""
+
+    formation: str
+    robots: int
+    rotation_step: int
+    team: str
+    path: str
+    model: str
+    objective: float
+    log_objective: float
+    team_survival: float
+    log_team_survival: float
+    expected_survivors: float
+    steps: int | None
+    layers: int | None
+    error: str | None
+
+    def to_dict(self) -> dict:
+        """Plain data, JSON-ready (``-inf`` logs as the string ``"-inf"``, ``None`` where there is no plan)."""
+        d = asdict(self)
+        for k in ("log_objective", "log_team_survival"):
+            d[k] = None if self.error else json_float(d[k])
+        return d
+
+
+@dataclass(frozen=True)
+class Comparison:
+    """Every candidate, best first: ``rows[i]`` and ``results[i]`` (``None`` where it has no plan)."""
+
+    sort: str
+    rows: tuple[Row, ...]
+    results: tuple[PlanResult | None, ...]
+
+    @property
+    def best(self) -> PlanResult:
+        """The best plan (raises :class:`NoPathError` when no candidate has one)."""
+        if self.results[0] is None:
+            raise NoPathError("no candidate has a path: " + "; ".join(
+                f"{r.formation} rot {r.rotation_step}: {r.error}" for r in self.rows[:3]))
+        return self.results[0]
+
+    def _repr_png_(self):
+        """The best plan's picture (Jupyter; drawn by :mod:`sraf.plot`, see :mod:`sraf.notebook`)."""
+        return render("ranked", "png", self)
+
+    def _repr_html_(self):
+        """The table and the best plan's viewer (Jupyter)."""
+        return render("ranked", "html", self)
+
+
+@dataclass(frozen=True)
+class Choice:
+    """Formation choice: the best plan and the table of every candidate, best first."""
+
+    best: PlanResult
+    table: tuple[Row, ...]
+
+    def _repr_png_(self):
+        """The best plan's picture (Jupyter; drawn by :mod:`sraf.plot`, see :mod:`sraf.notebook`)."""
+        return render("ranked", "png", self)
+
+    def _repr_html_(self):
+        """The table and the best plan's viewer (Jupyter)."""
+        return render("ranked", "html", self)
