@@ -183,11 +183,7 @@ def _search_unbounded(pb: _Problem):
         return interruptible(search_time, n_nodes, *args, nxt, mp, pb.wait, pb.src, pb.src_cost, bottleneck,
                               threshold, pred, pb.lat.travel, pb.tw.move_cost, pb.ties)
 
-    bottleneck = path_criterion(s.path).bottleneck
-    node, label, settled = run(bottleneck, np.inf)
-    if node >= 0 and bottleneck:
-        node, _, more = run(False, label + pb.slack(label))
-        settled += more
+    node, settled = pb.pipe.two_pass(run, pb.tw.dtype)  # pts, or pmm's bottleneck then its tie-break
     if node == -2:
         raise KeyboardInterrupt
     if node < 0:
