@@ -87,6 +87,10 @@ class PlanResult:
     #: over a map stack, the index of the map in force at each step (``()`` on a 2-D map): what
     #: animations and evaluators read at step ``n`` (see :func:`sraf.model.timeline.map_steps`)
     map_steps: tuple[int, ...] = field(compare=False, default=())
+    #: the harm the plan was made under (its first map's, over a stack), built once by the pipeline and
+    #: kept with its visibility cache: what :func:`sraf.model.harm.harm_of_plan` hands the evaluators and
+    #: pictures of this plan on its own map; not part of :meth:`to_dict`
+    harm: object = field(compare=False, repr=False, default=None)
 
     @property
     def reshape_steps(self) -> tuple[int, ...]:

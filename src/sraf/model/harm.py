@@ -226,6 +226,10 @@ def harm_of_plan(result_or_cells, tmap, *, shielding=None, vulnerability=None) -
     ``tmap`` has none) its threat sources; bare cells get the keywords or the paper's model.
     """
     settings = getattr(result_or_cells, "settings", None) or {}
+    kept = getattr(result_or_cells, "harm", None)
+    if (kept is not None and shielding is None and vulnerability is None
+            and any(tmap is m for m in _maps_of(getattr(result_or_cells, "threat_map", None)))):
+        return kept  # the plan's own harm of that map, with the visibilities it computed
     if isinstance(tmap, Harm):
         hm = tmap
         tmap = hm.tmap
@@ -240,6 +244,14 @@ def harm_of_plan(result_or_cells, tmap, *, shielding=None, vulnerability=None) -
     if vulnerability is None:
         vulnerability = settings.get("vulnerability")
     return Harm.of(tmap, shielding=shielding, vulnerability=vulnerability)
+
+
+def _maps_of(planned) -> tuple:
+    """The map a plan was made on, as itself and (a stack) its first map: what its kept harm describes."""
+    if planned is None:
+        return ()
+    first = getattr(planned, "first", None)
+    return (planned,) if first is None else (planned, first)
 
 
 @njit(cache=True, nogil=True, error_model="numpy")

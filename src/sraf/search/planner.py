@@ -247,7 +247,7 @@ def run_plan(tmap: ThreatMap, settings: PlanSettings) -> PlanResult:
     }
     return result_from(ev, lat, poses_internal, settings, stats,
                        settings=settings.to_dict() | {"map": tmap.name, "map_shape": list(tmap.shape)},
-                       threat_map=tmap, threats=tmap.threats)
+                       threat_map=tmap, threats=tmap.threats, harm=harm)
 
 
 def result_from(ev: dict, lat: Lattice, poses_internal, plan_settings: PlanSettings, stats: dict, **more) -> PlanResult:

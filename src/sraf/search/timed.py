@@ -292,6 +292,7 @@ def _result(pb: _Problem, poses_internal, stats: dict, horizon: int | None) -> P
                                 "wait": pb.wait},
         map_steps=tuple(int(x) for x in map_steps(len(poses_internal), stack.steps, s.after)),
         threat_map=stack,
+        harm=pb.pipe.harm(0),
         # sources that stand still are drawn where they stand; patrolling ones move with the map of each step
         threats=stack.first.threats if all(m.threats == stack.first.threats for m in stack.maps) else (),
     )
