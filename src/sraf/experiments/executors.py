@@ -9,9 +9,11 @@ whichever one runs them, the rows are the same.
 
 from __future__ import annotations
 
+import ast
 import logging
 import multiprocessing
 import os
+import sys
 import threading
 import time
 from collections.abc import Iterable, Iterator
@@ -58,6 +60,50 @@ def _mp_context():
     methods = multiprocessing.get_all_start_methods()
     # fork would copy numba's and threads' state into the children; forkserver/spawn start clean.
     return multiprocessing.get_context("forkserver" if "forkserver" in methods else "spawn")
+
+
+#: what to add when a script starts worker processes unguarded (each worker runs the script again)
+_MAIN_GUARD = ('run_sweep starts worker processes that run the calling script again: put the code that calls it '
+               'under `if __name__ == "__main__":` (or pass workers=1)')
+
+
+def _is_main_guard(node: ast.AST) -> bool:
+    """``node`` is ``if __name__ == "__main__":`` (either way round)."""
+    if not (isinstance(node, ast.If) and isinstance(node.test, ast.Compare) and len(node.test.ops) == 1
+            and isinstance(node.test.ops[0], ast.Eq)):
+        return False
+    sides = [node.test.left, *node.test.comparators]
+    return {type(x) for x in sides} == {ast.Name, ast.Constant} and \
+        any(isinstance(x, ast.Name) and x.id == "__name__" for x in sides) and \
+        any(isinstance(x, ast.Constant) and x.value == "__main__" for x in sides)
+
+
+def _unguarded_script_call() -> bool:
+    """The main script's top level is calling us outside ``if __name__ == "__main__":``.
+
+    Worker processes (forkserver, spawn, a local Dask cluster) import the main script again
+    before they start; an unguarded call would then run again in every worker and break the pool.
+    Code run from a REPL, a notebook, ``python -c`` or exec has no script file and is not re-run.
+    """
+    main = sys.modules.get("__main__")
+    path = getattr(main, "__file__", None)
+    name = getattr(getattr(main, "__spec__", None), "name", None)
+    if name is not None and (name == "__main__" or name.endswith(".__main__")):
+        return False  # ``python -m package``: multiprocessing does not run a package's __main__ again
+    frame = sys._getframe(1)
+    while frame is not None and not (frame.f_globals is getattr(main, "__dict__", None)
+                                     and frame.f_code.co_name == "<module>"):
+        frame = frame.f_back
+    if frame is None or path is None or frame.f_code.co_filename != path:
+        return False
+    try:
+        with open(path, encoding="utf-8") as f:
+            tree = ast.parse(f.read())
+    except (OSError, SyntaxError, ValueError):
+        return False
+    line = frame.f_lineno
+    return not any(_is_main_guard(node) and node.lineno <= line <= (node.end_lineno or node.lineno)
+                   for node in tree.body)
 
 
 def _watch_parent(pid: int) -> None:
@@ -194,6 +240,11 @@ def run_sweep(sweep: Sweep, db, *, workers: int | None = None, scheduler: str | 
     """
     if workers is not None:
         workers = parse_int("--workers", workers, lo=1)
+    if getattr(multiprocessing.current_process(), "_inheriting", False):
+        # a worker starting up is running an unguarded script again: stop it before it sweeps
+        raise SystemExit(f"sraf: error: {_MAIN_GUARD}")
+    if (scheduler == "local" or (scheduler is None and (workers is None or workers > 1))) and _unguarded_script_call():
+        raise SweepError(_MAIN_GUARD)
     t0 = time.perf_counter()
     # Read-only first: a corrupt or foreign database is refused before anything is touched ...
     done = done_keys(db)
