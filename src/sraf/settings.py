@@ -379,7 +379,7 @@ class PlanSettings:
     reshape: tuple[Formation, ...] = ()
     reshape_reach: int = 1
     reshape_cost: float = 0.0
-    #: the goal must be reached by this step (None: no horizon; DESIGN section 5.2)
+    #: the goal must be reached by this step (None: no horizon; docs/model.md section 5.2)
     horizon: int | None = None
     #: after a map stack's last map: "hold" it or "cycle" the stack
     after: str = "hold"

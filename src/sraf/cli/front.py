@@ -1,4 +1,4 @@
-"""``sraf front``: how safe the team can be if it must arrive within n steps (DESIGN section 5.3).
+"""``sraf front``: how safe the team can be if it must arrive within n steps (docs/model.md section 5.3).
 
 Prints the Pareto front of arrival step against the ``pts`` objective for a map
 or a scenario (a 2-D map: the safest path with at most n moves; a map stack:

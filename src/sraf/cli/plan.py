@@ -104,7 +104,7 @@ def parse_rotation_steps(label: str, text) -> int | tuple[int, ...]:
 
 
 def add_plan_arguments(p, *, lists: bool = False) -> None:
-    """The planning flags of DESIGN.md section 3 (shared by the commands that plan).
+    """The planning flags of docs/model.md section 3 (shared by the commands that plan).
 
     Defaults are the library's (:class:`~sraf.settings.PlanSettings`);
     :func:`given_flags` tells which were typed.  With ``lists`` (``sraf

@@ -62,7 +62,7 @@ def run(args) -> int:
     if args.world:
         atomic_write(args.world, lambda p: p.write_text(rep.world, encoding="utf-8"))
     planned = sampled_exposure(result, tmap, n_time=args.n_time, n_points=args.n_points)
-    # the exact limit is the continuous sweep, which has no shielding model (DESIGN.md 5.1)
+    # the exact limit is the continuous sweep, which has no shielding model (docs/model.md §5.1)
     exact = None if result.settings.get("shielding") else exact_exposure(result, tmap)
     if args.json:
         out = {

@@ -5,7 +5,7 @@ points on each robot's body are read, each contributing ``-ln s`` of the cell
 it lies in, and the sum is divided by the number of samples (lower is better).
 This module pins that metric down:
 
-**Motion (constant speed, DESIGN section 2).** Every robot drives at one cell
+**Motion (constant speed, docs/model.md section 2).** Every robot drives at one cell
 per time unit from the centre of its cell at step ``t`` to the centre of its
 cell at step ``t + 1``.  The team keeps together: step ``t`` lasts as long as
 its longest move (``T_t = max_i |b_i - a_i|``: 1 for an orthogonal step, sqrt(2)
@@ -47,7 +47,7 @@ that only translates never waits, and then ``time_integral = path_integral =
 
 Survivability 0 gives ``-ln 0 = inf`` readings, so metrics can be ``inf``, never NaN.
 
-**Threat sources, vulnerability, shielding** (DESIGN.md section 5.1,
+**Threat sources, vulnerability, shielding** (docs/model.md section 5.1,
 :mod:`sraf.model.harm`).  Each robot reads its own field: the background and
 the threat sources it meets, with its vulnerability.  With shielding, a reading
 of robot ``i`` counts the shields of its teammates where they are at that

@@ -152,7 +152,7 @@ def _step_log_survival(result_or_cells, tmap, model: str, *, shielding=None, vul
     """Each event's ``ln S`` per robot, read from ``tmap`` (which may not be the map the plan was made on).
 
     One block of rows per part of the harm (the background, then each threat source); over a
-    map stack, one row per step under the map of that step (DESIGN section 5.2), waits included.
+    map stack, one row per step under the map of that step (docs/model.md section 5.2), waits included.
     """
     if isinstance(tmap, MapStack):
         settings = getattr(result_or_cells, "settings", None) or {}

@@ -232,7 +232,7 @@ def _described(f: Formation, where: str) -> dict:
 
 
 def _parse_harm_axes(cfg: dict) -> tuple[list, list, list]:
-    """The sweep axes of DESIGN.md section 5.1: shieldings, vulnerabilities, named threat sets.
+    """The sweep axes of docs/model.md section 5.1: shieldings, vulnerabilities, named threat sets.
 
     Each value is ``(key settings, value)``; the key settings are empty for the paper's model
     (shielding 0, every vulnerability 1, no threat set), so that sweeps without these axes keep
@@ -386,7 +386,7 @@ def parse_config(cfg: dict, *, base: Path | str = ".", name: str = "sweep") -> S
                                  for v in _values(cfg, "reshape_reach", _PLAN.reshape_reach)))
     costs = list(dict.fromkeys(_parse(parse_reshape_cost, "reshape_cost", v)
                                for v in _values(cfg, "reshape_cost", _PLAN.reshape_cost)))
-    # time axes (DESIGN section 5.2): a run's key holds them only when they differ from the default,
+    # time axes (docs/model.md section 5.2): a run's key holds them only when they differ from the default,
     # so the keys of sweeps without them do not change
     times = [{k: v for k, v in (("horizon", h), ("after", a), ("wait", wt)) if v != getattr(_PLAN, k)}
              for h in dict.fromkeys(_parse(parse_horizon, "horizons", v) for v in _values(cfg, "horizons", None))
@@ -487,7 +487,7 @@ def _check_runs_fit(runs: list[RunSpec], map_shapes: dict[str, tuple[tuple[int, 
         try:
             budget.check(shape, plan, threats=threats)
             if n_maps > 1 or s.get("horizon") is not None or s.get("wait"):
-                # over time: the time states multiply the poses (DESIGN 5.2)
+                # over time: the time states multiply the poses (docs/model.md §5.2)
                 horizon = s.get("horizon")
                 check_time_budget(shape, n_maps, plan.replace(horizon=horizon, after=s.get("after", "hold"),
                                                               wait=s.get("wait")),

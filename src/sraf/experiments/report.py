@@ -33,7 +33,7 @@ def _mean(values) -> float | None:
 
 
 def _harm_label(run: dict) -> str:
-    """The harm axes of a run (DESIGN.md 5.1: shielding, vulnerabilities, threat set), ``""`` for the paper's model."""
+    """The harm axes of a run (docs/model.md §5.1: shielding, vulnerabilities, threat set), ``""`` for the paper's model."""
     try:
         s = json.loads(run.get("settings") or "{}")
     except (TypeError, ValueError):

@@ -715,7 +715,7 @@ _CHOICES = [
     ("start and goal", lambda s: "drawn per run from the seed: the column's tail on the bottom edge, robot 0 on the "
                                  "top edge, distinct (start column, goal column) pairs", "fixed by the protocol"),
     ("paired test", lambda s: s["test"], "`--test " + "\\|".join(TESTS) + "`"),
-    ("motion of the metric", lambda s: s["motion"], "fixed (DESIGN section 2)"),
+    ("motion of the metric", lambda s: s["motion"], "fixed (docs/model.md section 2)"),
     ("sampling", lambda s: f"{s['n_time']} time samples per time unit, {s['n_points']} points per robot",
      "`--n-time`, `--n-points`"),
     ("seeds", lambda s: f"{s['seed']} (robustness table: {len(s['robustness_seeds'])} seeds)",

@@ -471,7 +471,7 @@ def _harm_only(read_harm, write_harm) -> _MapFormat:
 
 
 def _harm_map(harm: np.ndarray, name: str):
-    # a (T, H, W) array is a map stack, one map per step (DESIGN section 5.2)
+    # a (T, H, W) array is a map stack, one map per step (docs/model.md section 5.2)
     return as_map_stack(harm, name=name) if np.ndim(harm) == 3 else ThreatMap(harm, name=name)
 
 

@@ -192,7 +192,7 @@ def _rotate(offsets: Offsets, step: int, j: int) -> Offsets:
 
 
 def rotation_layers(offsets: Offsets, rotation_step: int, sensing_range: float) -> dict[int, Offsets]:
-    """Kept rotation layers ``{j: offsets}`` of a formation (DESIGN.md "Layers").
+    """Kept rotation layers ``{j: offsets}`` of a formation (docs/model.md §1 "Layers").
 
     Rotated layers whose robots collide or whose control graph is disconnected
     are dropped with a :class:`UserWarning`; the base layer must be valid.

@@ -1,6 +1,6 @@
 """What each robot survives: the background grid, threat sources with line of sight, shielding, vulnerability.
 
-DESIGN.md section 5.1.  Robot ``i`` standing on cell ``x`` of a pose survives
+docs/model.md section 5.1.  Robot ``i`` standing on cell ``x`` of a pose survives
 
     (1 - min(1, v_i bg(x))) * prod_t (1 - min(1, v_i h_t(x) (1 - sigma)^m_it))
 

@@ -7,7 +7,7 @@ a short table of *move types* (translation or pivot rotation), each the same
 at every anchor position.  Internally layers are numbered ``0..L-1`` in the
 order of their rotation indices; ``Lattice.rotation[l]`` maps back.
 
-With a library of shapes (DESIGN.md section 5.4) the lattice is the union of every
+With a library of shapes (docs/model.md section 5.4) the lattice is the union of every
 shape's kept layers, shape 0 (the formation) first: ``Lattice.shape_of[l]`` is the
 shape of layer ``l`` and ``Lattice.rotation[l]`` its rotation index within that
 shape; *reshape moves* join layers of different shapes, move types like rotations.
@@ -31,7 +31,7 @@ __all__ = ["Move", "MoveTable", "LatticeSize", "Lattice", "build_lattice", "latt
            "legal_span", "shifted", "pad_grid", "library_layers"]
 
 _STEPS8 = ((-1, 0), (0, 1), (1, 0), (0, -1), (-1, 1), (1, 1), (1, -1), (-1, -1))
-#: the eight knight moves of connectivity 16 (DESIGN.md section 5.5), after the eight unit steps
+#: the eight knight moves of connectivity 16 (docs/model.md section 5.5), after the eight unit steps
 _KNIGHTS = ((-2, 1), (-1, 2), (1, 2), (2, 1), (2, -1), (1, -2), (-1, -2), (-2, -1))
 
 

@@ -161,7 +161,7 @@ class Threat:
     Euclidean between cell centres) up to the range, 0 beyond it.  ``profile`` is a
     name in :data:`THREAT_PROFILES` (``step``, ``linear``, ``gaussian``, ``exponential``).
     With ``line_of_sight`` the threat harms only cells it sees past the map's obstacles,
-    and teammates in between shield (DESIGN.md section 5.1, :mod:`sraf.model.sight`).
+    and teammates in between shield (docs/model.md section 5.1, :mod:`sraf.model.sight`).
     The position may be off the map (the threat reaches in) or on an obstacle.
     """
 

@@ -2,7 +2,7 @@
 
 A *move model* turns the map's ``ln s`` into what the search needs (the
 weights of the lattice's moves) and re-evaluates a path: each robot's
-``ln`` survivability at each step.  The two models of DESIGN.md are two such
+``ln`` survivability at each step.  The two models of docs/model.md §1 are two such
 turnings in front of one search engine (like scikit-image's ``MCP`` /
 ``MCP_Geometric``), registered in :data:`MOVE_MODELS`:
 
@@ -232,7 +232,7 @@ class MoveModel(ABC):
     def wait_weights(self, lat: Lattice, harm: Harm | ThreatMap, team: str) -> np.ndarray:
         """``-ln TSC`` of waiting one step at each pose (flat over poses): each robot ``1 ln s`` of its cell.
 
-        The same in every model (DESIGN section 5.2): the discrete model counts the pose
+        The same in every model (docs/model.md section 5.2): the discrete model counts the pose
         again, the continuous model's robots stay a whole step on their cells (each robot
         its own field, its teammates' shields where they stand).
         """

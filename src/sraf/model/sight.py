@@ -1,6 +1,6 @@
 """Line of sight on the grid: which cells a threat sees past the obstacles, and who stands in between.
 
-DESIGN.md section 5.1 pins the rule.  Cell ``(r, c)`` is the unit square
+docs/model.md section 5.1 pins the rule.  Cell ``(r, c)`` is the unit square
 ``[r - 1/2, r + 1/2] x [c - 1/2, c + 1/2]``.  The segment from a threat's
 position ``P`` to a cell centre ``Q`` is *blocked* by a cell when it runs
 through the cell's open interior (a piece of positive length inside the open

@@ -3,7 +3,7 @@
 A :class:`MapStack` holds ``T`` harm grids of one shape over one obstacle mask
 (obstacles do not move).  Step ``n`` of a plan is under map :func:`map_index`
 ``(n)``: the stack in order, then the last map held (``after="hold"``) or the
-stack repeated (``after="cycle"``) — DESIGN section 5.2.  Stacks come from a
+stack repeated (``after="cycle"``) — docs/model.md section 5.2.  Stacks come from a
 ``(T, H, W)`` array (an ``.npy`` file), a list of maps, or threats on patrol
 (:class:`Patrol`, :func:`patrol_stack`).
 """
@@ -257,7 +257,7 @@ def patrol_stack(shape, patrols, *, threats=(), background=None, obstacles=None,
         ``after="cycle"`` repeats the patrols when their periods are whole steps).
     separate : bool
         Keep every threat a threat source of its map (:attr:`ThreatMap.threats`, what
-        vulnerabilities need, DESIGN 5.1) instead of combining it into the harm grid.  Threats
+        vulnerabilities need, docs/model.md §5.1) instead of combining it into the harm grid.  Threats
         with ``line_of_sight`` are always kept as sources: map ``n`` has them at their
         step-``n`` positions.
     """

@@ -78,7 +78,7 @@ FOOTPRINT_COLOR = "#ffffff"
 OUTLINE_COLOR = "#303030"
 OBSTACLE_COLOR = "#8c8c8c"
 THREAT_COLOR = "#ffffff"
-#: lines of sight (DESIGN.md 5.1): Okabe-Ito yellow when clear, grey and dotted when an obstacle blocks them
+#: lines of sight (docs/model.md §5.1): Okabe-Ito yellow when clear, grey and dotted when an obstacle blocks them
 SIGHT_COLOR = "#F0E442"
 BLOCKED_COLOR = "#bdbdbd"
 #: the smallest figure side (inches) that keeps a legend and a two-line title readable
@@ -154,7 +154,7 @@ def _title(result: PlanResult, map_note: str = "") -> str:
     s, f = result.settings, result.formation
     rot = "rigid" if f.rotation_step == 0 else f"rotating {f.rotation_step}\N{DEGREE SIGN}"
     library = getattr(result, "library", ())
-    if library:  # DESIGN.md 5.4: the shapes it may change into
+    if library:  # docs/model.md §5.4: the shapes it may change into
         rot += f", reshaping into {'/'.join(g.name for g in library)} ({len(result.reshape_steps)}x)"
     # both numbers come from the plan's own model, named once, so they are never read as two models' values
     return (f"{f.name}, {f.robots} robots, {rot}; team {s.get('team')}, path {s.get('path')}{map_note}\n"
@@ -284,7 +284,7 @@ def _shields_at(result: PlanResult, tmap, cells) -> dict:
 def _draw_threats(ax, threats, cells_at, obstacles, shape, *, sight_step: int | None, shields=None):
     """Threat centres and ranges; for threats with ``line_of_sight``, the lines to each robot at ``sight_step``.
 
-    A line a teammate shields (DESIGN.md 5.1) is drawn dashed in the shielding robot's colour.
+    A line a teammate shields (docs/model.md §5.1) is drawn dashed in the shielding robot's colour.
     """
     shields = shields or {}
     handles = []
@@ -406,7 +406,7 @@ def plot_plan(result: PlanResult, tmap, ax=None, *, footprints: int = 3, title: 
         The plan (from :func:`sraf.plan`).
     tmap : ThreatMap or array_like
         The map it was planned on: ``(H, W)``, or a stack ``(T, H, W)`` of maps
-        over time (DESIGN.md 5.2; the map of ``step`` is drawn).
+        over time (docs/model.md §5.2; the map of ``step`` is drawn).
     ax : matplotlib Axes, optional
         Where to draw; default a new Agg :class:`~matplotlib.figure.Figure`.
     footprints : int

@@ -16,7 +16,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..model.sight import visible
-from ..model.timeline import map_index  # noqa: F401 (the one rule of DESIGN 5.2, re-exported for pictures)
+from ..model.timeline import map_index  # noqa: F401 (the one rule of docs/model.md §5.2, re-exported for pictures)
 
 __all__ = ["ROBOT_COLORS", "robot_color", "robot_dashes", "Mark", "step_marks", "label_interval", "label_steps",
            "ThreatMark", "read_threats", "sight_blocked", "harm_stack", "map_index"]
@@ -59,7 +59,7 @@ def _get(obj, name, default=None):
 def step_marks(result) -> list[Mark]:
     """The rotation, reshape and wait steps of a plan (a PlanResult or its ``--json`` dict), in step order.
 
-    A wait is a pose repeated (DESIGN.md 5.2); a reshape is a change of
+    A wait is a pose repeated (docs/model.md §5.2); a reshape is a change of
     ``shapes`` (5.4; read when the plan has it); a rotation is a change of layer
     within one shape, pivoting about the robot that keeps its cell.
     """
@@ -127,7 +127,7 @@ def read_threats(*sources) -> list[ThreatMark]:
     """Threats from the first source that has any: a list of Threat values or dicts, or an object with ``threats``.
 
     A threat has ``position`` ``(row, col)`` (or ``row``/``col``), ``range`` and
-    optionally ``line_of_sight`` (DESIGN.md 5.1); ones that cannot be read are
+    optionally ``line_of_sight`` (docs/model.md §5.1); ones that cannot be read are
     skipped (a picture never fails on a decoration).
     """
     for src in sources:
@@ -155,7 +155,7 @@ def read_threats(*sources) -> list[ThreatMark]:
 def sight_blocked(obstacles, source, targets) -> np.ndarray:
     """For each target cell centre, whether an obstacle blocks the line of sight from ``source`` to it.
 
-    The planner's own exact test (:func:`sraf.model.sight.visible`, DESIGN.md 5.1): a
+    The planner's own exact test (:func:`sraf.model.sight.visible`, docs/model.md §5.1): a
     segment is blocked by an obstacle cell whose open interior it crosses; touching an
     edge or a corner does not block, and cells whose closed square holds the source never do.
     """

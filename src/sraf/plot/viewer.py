@@ -201,7 +201,7 @@ def plan_payload(plan, stack: np.ndarray, obstacles: np.ndarray | None, *, threa
 def viewer_html(plans, tmap, *, front=None, initial: int = 0, title: str = "sraf plan", threats=None) -> str:
     """The page for one or more plans on one map (``front``: the points of a front, one per plan)."""
     maps, stack, obstacles = _maps_payload(tmap)
-    # threats given, else a plan's own (to_dict()["threats"]), else the map's (DESIGN.md 5.1), when they have any
+    # threats given, else a plan's own (to_dict()["threats"]), else the map's (docs/model.md §5.1), when they have any
     plans = [plan_payload(p, stack, obstacles, threats=read_threats(threats, _as_dict(p), tmap) or None) for p in plans]
     if not plans:
         raise ViewerError("nothing to show: no plan")

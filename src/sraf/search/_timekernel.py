@@ -1,4 +1,4 @@
-"""The compiled searches over the time-expanded pose lattice (DESIGN section 5.2).
+"""The compiled searches over the time-expanded pose lattice (docs/model.md section 5.2).
 
 A *time state* ``tau`` stands for the steps the search tells apart: ``min(n, T - 1)`` (hold)
 or ``n mod T`` (cycle) without a horizon, ``n`` itself (``0..N``) with a horizon ``N``.

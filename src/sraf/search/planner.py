@@ -314,7 +314,7 @@ def plan(
     threats : list of Threat, optional
         Threat sources on top of ``harm`` (then the background): each harms by its
         distance, and one with ``line_of_sight`` only where it sees past the obstacles
-        (DESIGN.md section 5.1).
+        (docs/model.md section 5.1).
     shielding : float
         ``sigma`` in ``[0, 1]``: each teammate on the line from a line-of-sight threat to a
         robot multiplies that threat's harm by ``1 - sigma`` (discrete model only).
@@ -331,7 +331,7 @@ def plan(
     reshape_cost : float
         ``c >= 0``: each reshape move's team value is multiplied by ``e^-c``.
     horizon : int, optional
-        Reach the goal by this step (DESIGN section 5.2); default: no horizon.
+        Reach the goal by this step (docs/model.md section 5.2); default: no horizon.
     after : {"hold", "cycle"}
         After a stack's last map: the last map holds, or the stack repeats.
     wait : bool, optional

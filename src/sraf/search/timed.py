@@ -1,4 +1,4 @@
-"""Plans over time: map stacks, waiting, a horizon (DESIGN section 5.2), and the survival / arrival-time front (5.3).
+"""Plans over time: map stacks, waiting, a horizon (docs/model.md section 5.2), and the survival / arrival-time front (5.3).
 
 :func:`run_timed` is what :func:`sraf.run_plan` runs for a :class:`~sraf.model.timeline.MapStack`
 or for settings with a horizon or waits.  The search runs over the time-expanded lattice
@@ -40,7 +40,7 @@ FRONT_ULPS = 64
 
 
 def step_weights(mm: MoveModel, lat: Lattice, tmap: ThreatMap, settings: PlanSettings):
-    """The weights of one step's map: the move model's own, under the plan's harm model (DESIGN 5.1)."""
+    """The weights of one step's map: the move model's own, under the plan's harm model (docs/model.md §5.1)."""
     return mm.weights(lat, Harm.of(tmap, settings), settings.team, stored=True)
 
 
@@ -534,7 +534,7 @@ def front(harm, formation=DEFAULT_FORMATION, *, horizon: int | None = None, robo
     """The Pareto front of arrival step against survivability: how safe the team can be if it must arrive within n steps.
 
     For each ``n <= horizon``, the best ``pts`` objective of a path reaching the goal in at
-    most ``n`` steps, keeping the ``n`` where it strictly improves (DESIGN section 5.3).  On a
+    most ``n`` steps, keeping the ``n`` where it strictly improves (docs/model.md section 5.3).  On a
     2-D map (waits off unless asked) each point is the safest path with at most ``n`` moves and
     the last point is :func:`sraf.plan`'s optimum.  One pass over the time-expanded lattice
     gives every point.

@@ -30,7 +30,7 @@ format is described in ``docs/scenarios.md``::
     name = "column"                  # or: offsets = [[0, 0], [1, 0]]  or: candidates = ["column", "line"]
     robots = 3
     rotation_step = 90               # or a list, [0, 90], to choose among them
-    reshape = ["line", "wedge"]      # optional: shapes the team may change into (DESIGN.md 5.4)
+    reshape = ["line", "wedge"]      # optional: shapes the team may change into (docs/model.md §5.4)
     reshape_reach = 1
     reshape_cost = 0.0
 
@@ -146,7 +146,7 @@ class Scenario:
     connectivity: int = _DEFAULT.connectivity
     shielding: float = _DEFAULT.shielding
     vulnerability: tuple[float, ...] | None = None
-    #: a stack of maps, one file per step (DESIGN section 5.2)
+    #: a stack of maps, one file per step (docs/model.md section 5.2)
     map_files: tuple[str, ...] | None = None
     #: how many maps a stack of patrolling threats has (default: the longest patrol's period)
     steps: int | None = None
