@@ -37,7 +37,7 @@ FULL = {"B1": 2000, "B2": 28, "B3": (250, 1000), "B4": 1000, "B5": 1000, "B7": (
         "B9": (200, 50, 400), "B10": 500, "B11": True, "B9b": (16, 8, 40), "B9c": (200, 50, (200, 400, 800))}
 QUICK = {"B1": 200, "B2": 8, "B3": (20, 40), "B4": 60, "B5": 60, "B7": (200, 60), "B7b": 60, "B8": 40, "B9": (30, 6, 60),
          "B10": 40, "B11": False, "B9b": (8, 3, 16), "B9c": (30, 6, (30, 60))}
-#: the time cases' team (DESIGN section 5.2): a 3-robot wedge turning by quarter turns
+#: the time cases' team (docs/model.md section 5.2): a 3-robot wedge turning by quarter turns
 TIME_SETTINGS = dict(formation="wedge", robots=3, rotation_step=90, start="bottom", goal="top")
 B2_SETTINGS = dict(formation="wedge", robots=5, rotation_step=45, model="continuous", team="tspr", path="pts",
                    start="bottom", goal="top")
@@ -461,7 +461,7 @@ def random_stack(n: int, t: int, seed: int = 9) -> np.ndarray:
 
 
 def b9(sizes: tuple[int, int, int], repeats: int) -> dict:
-    """A stack of maps with waits and a horizon: plan and front (DESIGN 5.2, 5.3)."""
+    """A stack of maps with waits and a horizon: plan and front (docs/model.md §5.2, 5.3)."""
     n, t, horizon = sizes
     stack = random_stack(n, t)
     kw = dict(TIME_SETTINGS, horizon=horizon)

@@ -1,7 +1,7 @@
-"""Independent reference implementation of the sraf model (DESIGN.md §1).
+"""Independent reference implementation of the sraf model (docs/model.md §1).
 
 Written without looking at ``src/sraf``: everything here is derived from
-DESIGN.md and the paper, and is deliberately simple (pure Python, exact
+docs/model.md and the paper, and is deliberately simple (pure Python, exact
 rational geometry, plain value iteration).  Speed is irrelevant; it is meant
 for tiny maps only.
 
@@ -46,7 +46,7 @@ def assert_log_close(got: float, want: float, what: str = "", tol: float = 1e-9)
 
 
 def builtin_offsets(name: str, k: int, spacing: int = 1) -> tuple:
-    """Offsets of a built-in formation (DESIGN.md table), spacing applied."""
+    """Offsets of a built-in formation (docs/model.md §1 table), spacing applied."""
     if name == "column":
         offs = [(i, 0) for i in range(k)]
     elif name == "line":
@@ -173,7 +173,7 @@ def raw_layers(offsets, rotation_step) -> dict:
 
 
 def layers(offsets, rotation_step, sensing_range=None) -> dict:
-    """Kept layers {rotation index j: tuple of (dr, dc)} (DESIGN.md 'Layers').
+    """Kept layers {rotation index j: tuple of (dr, dc)} (docs/model.md §1 'Layers').
 
     ``sensing_range`` defaults to 1 (raw offsets; for a built-in with spacing
     d pass d).  Raises ValueError if the base layer itself is invalid.
@@ -329,7 +329,7 @@ class Lattice:
         steps = [(-1, 0), (1, 0), (0, -1), (0, 1)]
         if self.connectivity in (8, 16):
             steps += [(-1, -1), (-1, 1), (1, -1), (1, 1)]
-        if self.connectivity == 16:  # knight moves (DESIGN.md 5.5)
+        if self.connectivity == 16:  # knight moves (docs/model.md §5.5)
             steps += [(a, b) for a in (-2, -1, 1, 2) for b in (-2, -1, 1, 2) if abs(a) != abs(b)]
         for a, b in steps:
             out.add((j, r + a, c + b))
@@ -809,13 +809,13 @@ def assert_same_step_logs(got, want, robots: int, tol: float = 1e-12) -> None:
 
 
 # ---------------------------------------------------------------------------
-# A library of shapes (DESIGN.md 5.4): poses (shape, j, r, c)
+# A library of shapes (docs/model.md §5.4): poses (shape, j, r, c)
 # ---------------------------------------------------------------------------
 
 
 @dataclass
 class LibraryLattice(Lattice):
-    """The lattice of a team that may change shape, written from DESIGN.md 5.4 alone.
+    """The lattice of a team that may change shape, written from docs/model.md §5.4 alone.
 
     ``library[s]`` is shape ``s``'s kept layers ``{j: offsets}`` (shape 0 = the
     formation).  A pose is ``(s, j, r, c)``.  Moves: translations and rotations

@@ -1,6 +1,6 @@
-"""Independent reference for DESIGN.md section 5.1: threat sources, line of sight, shielding, vulnerability.
+"""Independent reference for docs/model.md section 5.1: threat sources, line of sight, shielding, vulnerability.
 
-Written from DESIGN.md alone, in plain Python with exact rational geometry:
+Written from docs/model.md alone, in plain Python with exact rational geometry:
 a segment passes through a cell's open interior when its Liang-Barsky
 clipping against the closed unit square has positive length and the clipped
 piece's midpoint lies strictly inside (a chord of a convex set is interior
@@ -59,7 +59,7 @@ def contains(cell, p) -> bool:
 
 
 def cell_blocks(p, q, cell) -> bool:
-    """DESIGN 5.1: ``cell`` blocks the segment from threat position ``p`` to centre ``q``."""
+    """docs/model.md §5.1: ``cell`` blocks the segment from threat position ``p`` to centre ``q``."""
     return not contains(cell, p) and through_interior(p, q, cell)
 
 

@@ -1,6 +1,6 @@
-"""Independent reference for plans over time (DESIGN.md §5.2, §5.3), on tiny stacks.
+"""Independent reference for plans over time (docs/model.md §5.2, §5.3), on tiny stacks.
 
-Written from DESIGN.md, on top of the explicit lattice of ``reference.py`` (one
+Written from docs/model.md, on top of the explicit lattice of ``reference.py`` (one
 explicit lattice per map: the same poses and moves, that map's logs).  The
 time-expanded graph is built explicitly: nodes ``(time state, pose)``, edges
 one per move and one per wait.

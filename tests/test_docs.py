@@ -313,3 +313,33 @@ def test_an_unguarded_sweep_script_is_told_what_to_add(tmp_path):
                           timeout=300)
     assert proc.returncode == 0, proc.stderr
     assert proc.stdout.split() == ["2"]
+
+
+# ---- citations ----------------------------------------------------------------------------------------------
+
+#: the name of the design notes the model was written from, which the repository does not hold (spelt so
+#: that this file does not contain it)
+_NOTES = "DESI" + "GN"
+
+
+def _tracked_text_files() -> list[Path]:
+    if shutil.which("git") is None or not (ROOT / ".git").exists():
+        pytest.skip("not a git checkout")
+    names = subprocess.run(["git", "ls-files", "-z"], cwd=ROOT, capture_output=True, check=True).stdout
+    files = [ROOT / n for n in names.decode().split("\0") if n.endswith((".py", ".md", ".toml", ".html", ".txt"))]
+    return [f for f in files if f.is_file()]
+
+
+def test_every_citation_of_the_model_names_a_section_docs_model_md_has():
+    """A clone cites no design file it lacks, and each ``model.md §N[.M]`` is a section of docs/model.md."""
+    model = (ROOT / "docs" / "model.md").read_text(encoding="utf-8")
+    sections = set(re.findall(r"^## (\d)\.", model, flags=re.M)) | set(re.findall(r"^### (\d\.\d) ", model, flags=re.M))
+    assert sections >= {"1", "2", "3", "4", "5", "6", "5.1", "5.2", "5.3", "5.4", "5.5", "5.6"}
+    cited, stale = set(), []
+    for path in _tracked_text_files():
+        text = path.read_text(encoding="utf-8", errors="replace")
+        if _NOTES in text:
+            stale.append(path.relative_to(ROOT).as_posix())
+        cited |= set(re.findall(r"model\.md\)? (?:§|section )(\d(?:\.\d)?)\b", text))
+    assert not stale, f"cite docs/model.md, not a design file the repository does not hold: {stale}"
+    assert cited and cited <= sections, cited - sections

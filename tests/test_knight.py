@@ -1,4 +1,4 @@
-"""Knight moves (connectivity 16, DESIGN.md 5.5): exact sweeps, obstacles, the Euclidean bound, the reference,
+"""Knight moves (connectivity 16, docs/model.md §5.5): exact sweeps, obstacles, the Euclidean bound, the reference,
 and the evaluators following knight and reshape segments."""
 
 from __future__ import annotations

@@ -49,7 +49,7 @@ def test_threat_profiles_are_non_increasing_and_bounded(profile):
     assert np.all(h[d > 5.0] == 0.0)
 
 
-# harm at distance d of a threat with range 4, p_exist 0.8, p_harm 0.5, from DESIGN-independent formulas
+# harm at distance d of a threat with range 4, p_exist 0.8, p_harm 0.5, from independent formulas
 @pytest.mark.parametrize(
     "profile, f",
     [

@@ -31,7 +31,7 @@ def cases():
 
 
 def reference_log_survival(harm, cells, model):
-    """Each robot's ln survival along ``cells``, from DESIGN.md by the independent reference model."""
+    """Each robot's ln survival along ``cells``, from docs/model.md by the independent reference model."""
     logs = [[R._log(1.0 - h) for h in row] for row in np.asarray(harm).tolist()]
     k = len(cells[0])
     if model == "discrete":  # every pose visited, the start included

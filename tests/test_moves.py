@@ -1,4 +1,4 @@
-"""Move models: the registry, and each model's per-step values against the reference (DESIGN.md §1)."""
+"""Move models: the registry, and each model's per-step values against the reference (docs/model.md §1)."""
 
 import math
 import zlib
@@ -62,7 +62,7 @@ def test_step_log_survival_equals_the_reference(name, seed):
     robots, poses = int(rng.integers(1, 4)), int(rng.integers(1, 7))
     cells = random_walk(rng, shape, robots, poses, reach=int(rng.integers(1, 3)))  # reach 2: knight and longer moves
     got = move_model(name).step_log_survival(ThreatMap(harm), cells)
-    rows = poses if name == "discrete" else poses - 1  # DESIGN.md: poses visited, or moves made
+    rows = poses if name == "discrete" else poses - 1  # docs/model.md §1: poses visited, or moves made
     assert got.shape == (rows, robots)
     R.assert_same_step_logs(got, R.step_log_survival(harm, cells, name), robots)
 
@@ -125,7 +125,7 @@ def test_a_plans_step_log_survival_is_its_models(name, formation, robots, rot, c
     cells = np.array(res.cells)
     np.testing.assert_array_equal(rows, move_model(name).step_log_survival(ThreatMap(harm), cells))
     R.assert_same_step_logs(rows, R.step_log_survival(harm, cells, name), robots)
-    # the result's numbers are these rows, combined as DESIGN.md says
+    # the result's numbers are these rows, combined as docs/model.md §1 says
     step = rows.sum(axis=1) if team == "tspr" else rows.min(axis=1)
     assert res.log_pts_value == pytest.approx(step.sum(), rel=1e-12, abs=1e-14)
     assert res.log_objective == pytest.approx(step.sum() if path == "pts" else step.min(), rel=1e-12, abs=1e-14)

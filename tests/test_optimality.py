@@ -1,6 +1,6 @@
 """Optimality tests: the planner against the independent reference model.
 
-``tests/reference.py`` re-implements DESIGN.md §1 without looking at the
+``tests/reference.py`` re-implements docs/model.md §1 without looking at the
 planner: exact rational sweep geometry, value iteration over all walks (Pareto
 labels for pmm), and a networkx lattice.  The tests here
 

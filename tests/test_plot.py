@@ -175,7 +175,7 @@ def test_survival_so_far_discrete_by_hand():
 def test_survival_so_far_continuous_by_hand():
     harm = np.array([[0.1], [0.2], [0.3], [0.4]])
     res = sraf.plan(harm, "column", robots=1, start="bottom", goal="top", model="continuous")
-    # an orthogonal unit step is worth s1^0.5 * s2^0.5 (DESIGN.md section 1)
+    # an orthogonal unit step is worth s1^0.5 * s2^0.5 (docs/model.md section 1)
     s = [0.9, 0.8, 0.7, 0.6]
     steps = [math.sqrt(s[3] * s[2]), math.sqrt(s[2] * s[1]), math.sqrt(s[1] * s[0])]
     expected = [1.0, steps[0], steps[0] * steps[1], steps[0] * steps[1] * steps[2]]
@@ -185,7 +185,7 @@ def test_survival_so_far_continuous_by_hand():
 
 
 def test_survival_so_far_continuous_diagonal_by_hand():
-    # a diagonal step sweeps its two side cells with weight sqrt(2)/6 each (DESIGN.md section 1)
+    # a diagonal step sweeps its two side cells with weight sqrt(2)/6 each (docs/model.md section 1)
     harm = np.array([[0.5, 0.0], [0.0, 0.5]])
     res = sraf.plan(harm, "column", robots=1, start=(1, 0), goal=(0, 1), model="continuous")
     assert res.cells == (((1, 0),), ((0, 1),))
@@ -484,7 +484,7 @@ def test_a_stack_of_maps_draws_the_map_of_the_step():
     from sraf.plot.plans import plot_plan
     harm = np.zeros((6, 3))
     res = sraf.plan(harm, "column", robots=1, start="bottom", goal="top")
-    stack = np.stack([np.full((6, 3), v) for v in (0.0, 0.25, 0.5)])  # a fake 3-map stack (DESIGN.md 5.2)
+    stack = np.stack([np.full((6, 3), v) for v in (0.0, 0.25, 0.5)])  # a fake 3-map stack (docs/model.md §5.2)
     ax = plot_plan(res, stack, step=1)
     assert np.array_equal(ax.images[0].get_array(), stack[1]) and "map 1 of 3 (step 1)" in ax.get_title()
     assert np.array_equal(plot_plan(res, stack, step=5).images[0].get_array(), stack[2])  # hold the last map
@@ -632,7 +632,7 @@ def test_replay_gif_in_the_plan_pictures_style(tmp_path):
 
 
 def test_shielded_lines_of_sight_drawn_in_the_shielding_robots_colour():
-    """A column heading at a line-of-sight threat with full shielding: robot 0 covers 1 and 2 (DESIGN 5.1)."""
+    """A column heading at a line-of-sight threat with full shielding: robot 0 covers 1 and 2 (docs/model.md §5.1)."""
     from sraf.model.maps import Threat
     from sraf.plot.plans import plan_figure
     from sraf.plot.style import robot_color

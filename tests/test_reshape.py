@@ -1,6 +1,6 @@
-"""Changing shape over a library of shapes (DESIGN.md 5.4), against the independent reference.
+"""Changing shape over a library of shapes (docs/model.md §5.4), against the independent reference.
 
-``reference.LibraryLattice`` builds the union lattice from DESIGN.md alone
+``reference.LibraryLattice`` builds the union lattice from docs/model.md alone
 (poses ``(shape, j, r, c)``, reshape targets found by trying every anchor near
 a pose), so the planner's move tables are checked, not copied.  Every returned
 path is re-evaluated move by move on that lattice.
@@ -171,7 +171,7 @@ def _untimed(d):
     return d
 
 
-#: the keys of ``--json`` before libraries existed (DESIGN.md section 3 and the fields of PlanResult)
+#: the keys of ``--json`` before libraries existed (docs/model.md section 3 and the fields of PlanResult)
 _KEYS = ["objective", "log_objective", "pts_value", "log_pts_value", "team_survival", "log_team_survival",
          "robot_survival", "expected_survivors", "steps", "poses", "cells", "formation", "layers", "settings",
          "step_log_survival", "threats", "stats"]

@@ -1,4 +1,4 @@
-"""The evaluators follow DESIGN.md section 5.1: Monte Carlo per part of the harm, exposure per robot's own field."""
+"""The evaluators follow docs/model.md section 5.1: Monte Carlo per part of the harm, exposure per robot's own field."""
 
 from __future__ import annotations
 
@@ -101,7 +101,7 @@ def test_sampled_exposure_with_shielding_counts_the_teammates_where_they_are():
 
 def brute_sampled_harm(cells, bg, obs, threats, sigma, v, n_time, m):
     """Each robot's sampled metric written out loop by loop (docs/evaluation.md, lockstep at unit speed) with
-    DESIGN 5.1's harm: robot i's reading at a point counts the shields of its teammates where their centres are."""
+    docs/model.md §5.1's harm: robot i's reading at a point counts the shields of its teammates where their centres are."""
     cells = np.asarray(cells, dtype=float)
     k = cells.shape[1]
     moves = list(zip(cells[:-1], cells[1:]))

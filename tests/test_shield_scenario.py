@@ -1,4 +1,4 @@
-"""Threat sources, shielding and vulnerability in scenario files, the CLI and ``--json`` (DESIGN.md section 5.6)."""
+"""Threat sources, shielding and vulnerability in scenario files, the CLI and ``--json`` (docs/model.md section 5.6)."""
 
 from __future__ import annotations
 

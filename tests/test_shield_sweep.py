@@ -1,4 +1,4 @@
-"""Sweep axes of DESIGN.md section 5.1: shielding, vulnerabilities and named threat sets."""
+"""Sweep axes of docs/model.md section 5.1: shielding, vulnerabilities and named threat sets."""
 
 from __future__ import annotations
 

@@ -1,4 +1,4 @@
-"""Threat sources with line of sight, shielding and vulnerability (DESIGN.md section 5.1).
+"""Threat sources with line of sight, shielding and vulnerability (docs/model.md section 5.1).
 
 Checked against ``tests/reference_sight.py`` (exact rational geometry, explicit
 lattice, networkx), on hand-worked cases, and on properties of the model.

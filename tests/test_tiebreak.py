@@ -1,4 +1,4 @@
-"""Among equally safe paths the robots travel the least (DESIGN.md section 1), in the discrete model.
+"""Among equally safe paths the robots travel the least (docs/model.md section 1), in the discrete model.
 
 The reference is written from the design alone: a lexicographic Dijkstra over (harm count,
 travel) on an explicit lattice of a rigid formation.  With harm 0 or 0.5 only, a path's value
@@ -86,7 +86,7 @@ def test_discrete_plans_travel_least_among_equally_safe_paths(seed, form, connec
     assert travel == pytest.approx(ref[1], abs=1e-9)
 
 
-# DESIGN.md section 1: a unit square sliding one step collects 1/2 of each end cell's ln s; a
+# docs/model.md section 1: a unit square sliding one step collects 1/2 of each end cell's ln s; a
 # diagonal step sqrt(2)/3 of each end cell's and sqrt(2)/6 of each of the two side cells'.  With
 # harm 0 or 1/2 only, a path's -ln value is ln 2 * (a + b sqrt 2) and its travel c + d sqrt 2 with
 # rational a, b, c, d: the reference compares them exactly.

@@ -1,7 +1,7 @@
-"""Plans over time (DESIGN §5.2) and the survival / arrival-time front (§5.3), against an independent reference.
+"""Plans over time (docs/model.md §5.2) and the survival / arrival-time front (§5.3), against an independent reference.
 
 ``tests/reference_time.py`` builds the time-expanded graph explicitly from
-DESIGN.md (networkx without a horizon, a plain DP over all walks with one).
+docs/model.md (networkx without a horizon, a plain DP over all walks with one).
 Every returned path is re-evaluated there from its poses and the maps of its
 steps; small cases are checked against brute force over every walk; a
 hand-built patrol shows waiting strictly beating every path that does not wait.

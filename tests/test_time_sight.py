@@ -1,4 +1,4 @@
-"""Patrolling threats with line of sight (DESIGN §5.1 with §5.2), against the independent references.
+"""Patrolling threats with line of sight (docs/model.md §5.1 with §5.2), against the independent references.
 
 Each step's map is built here from the guard's position at that step (walked by hand, not by the
 code's patrol) and the exact line-of-sight rule of ``tests/reference_sight.py``; the explicit

@@ -187,7 +187,7 @@ def test_front_chart_points_open_their_plans(browser, tmp_path, capsys):
 
 
 def test_stack_threats_and_reshape_from_hand_made_json(browser, tmp_path):
-    # a fake stack of 3 maps (DESIGN.md 5.2), a plan with a wait, a reshape (5.4) and a line-of-sight threat (5.1)
+    # a fake stack of 3 maps (docs/model.md §5.2), a plan with a wait, a reshape (5.4) and a line-of-sight threat (5.1)
     stack = np.stack([np.full((6, 5), v) for v in (0.1, 0.2, 0.3)])
     stack[2, 0, 0] = 0.75
     plan = {"poses": [[0, 5, 2], [0, 5, 2], [0, 4, 2], [0, 3, 2]],
@@ -324,7 +324,7 @@ def test_threats_come_from_the_argument_the_plan_or_the_map():
     harm = np.zeros((5, 5))
     res = sraf.plan(harm, "column", robots=1, start="bottom", goal="top")
 
-    class MapWithThreats:  # what a map with threat sources (DESIGN.md 5.1) looks like to the viewer
+    class MapWithThreats:  # what a map with threat sources (docs/model.md §5.1) looks like to the viewer
         def __init__(self):
             self.harm, self.obstacles = harm, None
             self.threats = [sraf.Threat((2, 2), 1.5, "linear", 1.0, 0.5)]
