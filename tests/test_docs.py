@@ -53,6 +53,11 @@ SLOW = {
     "sraf experiment examples/sweep.toml --db dask.sqlite --scheduler local --workers 2": "starts a Dask cluster",
     "reproduce(\"results\", seed=0, runs=10, simulate=True": "the paper's experiment with IR-SIM replays",
 }
+#: single lines of Python blocks that drive IR-SIM (tens of seconds): dropped unless SRAF_SLOW_DOCS=1 (the
+#: same replay runs from the command line in docs/evaluation.md's shell block)
+SLOW_LINES = {
+    "replay(res, m, kinematics=\"omni\", gif=\"replay.gif\")": "an IR-SIM replay",
+}
 
 
 def fenced_blocks(path: Path) -> list[tuple[str, int, str]]:
@@ -98,14 +103,26 @@ def _env() -> dict:
     return dict(os.environ, PYTHONPATH=str(Path(sraf.__file__).resolve().parents[1]), MPLBACKEND="Agg")
 
 
-def _sraf(argv: list[str], cwd: Path, timeout: float = 300) -> subprocess.CompletedProcess:
-    """``sraf ARGV`` in its own process from ``cwd``; ``... > FILE`` writes stdout to FILE as a shell would."""
+def _sraf(argv: list[str], cwd: Path) -> subprocess.CompletedProcess:
+    """``sraf ARGV`` run from ``cwd``; ``... > FILE`` writes stdout to FILE as a shell would.
+
+    In this process (``sraf.cli.main``, what the console script calls): a process per command
+    would cost a start-up each, and tests/test_readme.py already runs the README's commands as a
+    user's shell does, each in its own process.
+    """
+    from sraf.cli import main
+
     argv, out = (argv[:-2], argv[-1]) if len(argv) > 2 and argv[-2] == ">" else (argv, None)
-    proc = subprocess.run([sys.executable, "-m", "sraf.cli", *argv[1:]], cwd=cwd, env=_env(),
-                          capture_output=True, text=True, timeout=timeout)
-    if out is not None and proc.returncode == 0:
-        (cwd / out).write_text(proc.stdout, encoding="utf-8")
-    return proc
+    stdout, stderr, here = io.StringIO(), io.StringIO(), os.getcwd()
+    try:
+        os.chdir(cwd)
+        with contextlib.redirect_stdout(stdout), contextlib.redirect_stderr(stderr):
+            code = main(argv[1:])
+    finally:
+        os.chdir(here)
+    if out is not None and code == 0:
+        (cwd / out).write_text(stdout.getvalue(), encoding="utf-8")
+    return subprocess.CompletedProcess(argv, code, stdout.getvalue(), stderr.getvalue())
 
 
 def _reason_not_run(line: str) -> str | None:
@@ -123,7 +140,7 @@ def test_the_lists_of_commands_not_run_name_commands_the_docs_show():
     """Every exception above is a command some document shows (no stale entry hides a new command)."""
     lines = [line for doc in (README, *DOCS) for line in command_lines(doc)]
     code = "\n".join(text for doc in (README, *DOCS) for _, text in python_blocks(doc))
-    for prefix in (*NOT_SRAF, *PARSE_ONLY, *SLOW):
+    for prefix in (*NOT_SRAF, *PARSE_ONLY, *SLOW, *SLOW_LINES):
         assert any(line.startswith(prefix) for line in lines) or prefix in code, prefix
 
 
@@ -150,7 +167,9 @@ def test_every_python_block_runs_as_written(doc, tmp_path, monkeypatch):
     for line, text in python_blocks(doc):
         slow = next((why for key, why in SLOW.items() if key in text), None)
         if slow and not SLOW_OK:
-            continue  # shown in the report as skipped below when every block is slow
+            continue  # opt-in: SRAF_SLOW_DOCS=1
+        if not SLOW_OK:
+            text = "\n".join(row for row in text.splitlines() if not any(key in row for key in SLOW_LINES))
         for module in re.findall(r"^\s*import (pandas)\b", text, flags=re.M):
             pytest.importorskip(module)
         code = compile(textwrap.dedent(text), f"{doc.name}:{line}", "exec")
