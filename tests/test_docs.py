@@ -245,21 +245,30 @@ README_FIGURES = [
     (r"while the guard passes: (0\.\d+)", ["plan", "examples/patrol.toml"], _survival),
     (r"the best plan that never waits: (0\.\d+)", ["plan", "examples/patrol.toml", "--no-wait"], _survival),
 ]
+#: the same for docs/time.md
+TIME_FIGURES = [
+    (r"survival (0\.\d+) in \d+ steps", ["plan", "examples/patrol.toml"], _survival),
+    (r"survival 0\.\d+ in (\d+) steps", ["plan", "examples/patrol.toml"], lambda res: res["steps"]),
+    (r"without waiting the best is (0\.\d+)", ["plan", "examples/patrol.toml", "--no-wait"], _survival),
+]
 
 
-def test_the_readme_figures_are_what_the_commands_give(tmp_path):
-    """Each survival the README quotes next to a command is what that command computes today."""
-    text = " ".join(README.read_text(encoding="utf-8").split())
+@pytest.mark.parametrize(("doc", "figures"), [(README, README_FIGURES), (ROOT / "docs" / "time.md", TIME_FIGURES)],
+                         ids=["README.md", "time.md"])
+def test_the_figures_the_docs_quote_are_what_the_commands_give(doc, figures, tmp_path):
+    """Each survival (or step count) a document quotes next to a command is what that command computes today."""
+    text = " ".join(doc.read_text(encoding="utf-8").split())
     work = _workdir(tmp_path)
     cache: dict = {}
-    for phrase, argv, pick in README_FIGURES:
+    for phrase, argv, pick in figures:
         found = re.search(phrase, text)
-        assert found, f"README.md no longer says {phrase!r}"
+        assert found, f"{doc.name} no longer says {phrase!r}"
         if tuple(argv) not in cache:
             cache[tuple(argv)] = _plan_json(argv, work)
         value = pick(cache[tuple(argv)])
-        assert _rounds_to(value, found.group(1)), \
-            f"README.md quotes {found.group(1)}; `sraf {shlex.join(argv)} --json` gives {value:.6g}"
+        quoted = found.group(1)
+        ok = value == int(quoted) if quoted.isdigit() else _rounds_to(value, quoted)
+        assert ok, f"{doc.name} quotes {quoted}; `sraf {shlex.join(argv)} --json` gives {value:.6g}"
 
 
 def test_the_patrol_plan_waits_as_many_steps_as_the_docs_say(tmp_path):
