@@ -144,6 +144,16 @@ def test_the_lists_of_commands_not_run_name_commands_the_docs_show():
         assert any(line.startswith(prefix) for line in lines) or prefix in code, prefix
 
 
+def test_every_readme_command_line_is_run_somewhere():
+    """README.md's shell lines are ``sraf`` commands (run by tests/test_readme.py) or the Quick start (CI)."""
+    from test_readme import shell_commands
+
+    lines = command_lines(README)
+    sraf_lines = [line for line in lines if line.startswith("sraf ")]
+    assert len(sraf_lines) == len(shell_commands(README))
+    assert all(_reason_not_run(line) == NOT_SRAF["python3.11 -m venv"] for line in lines if line not in sraf_lines)
+
+
 def test_every_doc_shows_what_this_file_runs():
     assert len(command_lines(DOCS[0].parent / "time.md")) >= 6
     assert sum(len(python_blocks(doc)) for doc in (README, *DOCS)) >= 15
