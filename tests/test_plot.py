@@ -22,7 +22,8 @@ from sraf.plot.plans import (
     step_log_survival,
     survival_so_far,
 )
-from sraf.plot.style import robot_color
+from sraf.numbers import fmt_prob
+from sraf.plot.style import path_offsets, robot_color
 
 LIGHT_BLUE = (173, 216, 230)  # matplotlib's "lightblue", the paper's harm-0 colour
 
@@ -82,8 +83,12 @@ def test_png_colours_at_known_cells(tmp_path, corridor):
     half = rgb_at(img, fig, ax, 2, 0)  # harm 0.5: between, and bluish (not grey)
     assert 60 < half[2] < 150 and half[2] > half[0] + 15
     # row 3 is on both robots' paths; robot 1 is drawn after robot 0, so its colour is on top
-    assert close(rgb_at(img, fig, ax, 3, 2), hex_rgb(robot_color(1)), 20)
-    assert close(rgb_at(img, fig, ax, 0.5, 2), hex_rgb(robot_color(0)), 20)  # only robot 0 goes above row 1
+    # each robot's line is drawn a little apart (path_offsets): both colours are on row 3, each on its own line
+    off = path_offsets(2)
+    assert close(rgb_at(img, fig, ax, 3 + off[1, 0], 2 + off[1, 1]), hex_rgb(robot_color(1)), 20)
+    assert close(rgb_at(img, fig, ax, 3 + off[0, 0], 2 + off[0, 1]), hex_rgb(robot_color(0)), 20)
+    # only robot 0 goes above row 1
+    assert close(rgb_at(img, fig, ax, 0.5 + off[0, 0], 2 + off[0, 1]), hex_rgb(robot_color(0)), 20)
     # the obstacle is grey (neutral), sampled over its interior to average the hatching
     px = [rgb_at(img, fig, ax, 3 + dr, 4 + dc) for dr in (-0.3, 0, 0.3) for dc in (-0.3, 0, 0.3)]
     mean = np.mean(px, axis=0)
@@ -108,7 +113,8 @@ def test_title_shows_the_objective_and_team_survival_and_its_log_where_it_underf
     # 400 cells of harm 0.9: 0.1 ** 400 underflows to 0.0, its log is 400 * ln 0.1 = -921.03...
     long = sraf.plan(np.full((400, 1), 0.9), "column", robots=1, start="bottom", goal="top")
     assert long.objective == 0.0
-    assert plot_plan(long, np.full((400, 1), 0.9)).get_title().endswith("objective exp(-921), team survival exp(-921)")
+    title = plot_plan(long, np.full((400, 1), 0.9)).get_title().replace("\n", " ")  # lines wrapped to the figure
+    assert title.endswith("objective exp(-921), team survival exp(-921)")
 
 
 def test_footprints_at_start_goal_and_between(corridor):
@@ -265,7 +271,11 @@ def test_plot_plans_side_by_side(tmp_path):
     out = tmp_path / "both.png"
     fig = plot_plans(plans, tmap, out, titles=["discrete", "continuous"])
     maps = [ax for ax in fig.axes if ax.get_title()]
-    assert [ax.get_title() for ax in maps] == ["discrete", "continuous"]
+    # a given title keeps the plan's survival, under its own model
+    assert [ax.get_title().splitlines()[0] for ax in maps] == ["discrete", "continuous"]
+    for ax, p in zip(maps, plans):
+        assert ax.get_title().splitlines()[1] == (f"{p.settings['model']} model: objective {fmt_prob(p.objective)}, "
+                                                  f"team survival {fmt_prob(p.team_survival)}")
     assert len(fig.axes) == 3  # two maps and one shared colorbar
     img = load(out)
     assert img.width > 1.5 * img.height
@@ -455,9 +465,15 @@ def test_threats_ranges_and_lines_of_sight():
     ax = plot_plan(res, tmap, threats=threats, sight_step=0)
     rings = [p for p in ax.patches if isinstance(p, Circle)]
     assert sorted((p.center, p.radius) for p in rings) == [((0.0, 4.0), 3.0), ((7.0, 1.0), 2.5)]
-    # one threat needs a line of sight: a line from (4, 0) to each robot at step 0, at (6, 5) and (7, 5)
-    sight = [ln for ln in ax.lines if len(ln.get_xdata()) == 2 and ln.get_xdata()[0] == 0 and ln.get_ydata()[0] == 4]
-    assert sorted((ln.get_xdata()[1], ln.get_ydata()[1]) for ln in sight) == [(5, 6), (5, 7)]
+    # one threat needs a line of sight: a line from (4, 0) to each robot at step 0, at (6, 5) and (7, 5), each
+    # shifted sideways by the same amount at both ends (sight_offsets), so the two are parallel and apart
+    from sraf.plot.style import sight_offsets
+    shift = sight_offsets((4, 0), [(6, 5), (7, 5)])
+    sight = {ln.get_gid(): ln for ln in ax.lines if (ln.get_gid() or "").startswith("sight-")}
+    for i, (r, c) in enumerate([(6, 5), (7, 5)]):
+        dr, dc = shift[i]
+        assert np.allclose(sight[f"sight-{i}"].get_xydata(), [(0 + dc, 4 + dr), (c + dc, r + dr)])
+    assert np.linalg.norm(shift[0] - shift[1]) == pytest.approx(0.35)
     labels = [t.get_text() for t in ax.get_legend().get_texts()]
     assert "threat centre" in labels and "line of sight, step 0" in labels
 

@@ -73,8 +73,8 @@ class Page:
 
     def hover_cell(self, r: int, c: int) -> str:
         box = self.page.locator("#overlay").bounding_box()
-        pad, scale = self.page.evaluate("[PAD, scale]")
-        self.page.mouse.move(box["x"] + pad + (c + 0.5) * scale, box["y"] + pad + (r + 0.5) * scale)
+        left, top, scale = self.page.evaluate("[PADL, PADT, scale]")
+        self.page.mouse.move(box["x"] + left + (c + 0.5) * scale, box["y"] + top + (r + 0.5) * scale)
         return self.text("#hover")
 
     def close(self) -> None:
@@ -243,8 +243,8 @@ def test_large_map_and_long_path_stay_one_image(browser, tmp_path):
     zoom = page.page.evaluate("zoom")
     assert zoom > 10 and page.text("#zoom-note").startswith("zoom")
     box = page.page.locator("#overlay").bounding_box()
-    pad, scale = page.page.evaluate("[PAD, scale]")
-    x, y = box["x"] + pad + 3.5 * scale, box["y"] + pad + 500.5 * scale
+    left, top, scale = page.page.evaluate("[PADL, PADT, scale]")
+    x, y = box["x"] + left + 3.5 * scale, box["y"] + top + 500.5 * scale
     page.page.mouse.move(x + 0.01, y)
     here = re.fullmatch(r"cell \((\d+), (\d+)\): harm (\S+)", page.text("#hover"))
     r0, c0 = int(here[1]), int(here[2])

@@ -15,6 +15,8 @@ from __future__ import annotations
 
 import io
 import math
+import re
+import textwrap
 from pathlib import Path
 
 import matplotlib
@@ -41,10 +43,12 @@ from .style import (
     harm_stack,
     label_steps,
     map_index,
-    read_threats,
+    path_offsets,
+    plan_threats,
     robot_color,
     robot_dashes,
     sight_blocked,
+    sight_offsets,
     step_marks,
 )
 
@@ -150,6 +154,12 @@ def survival_so_far(result: PlanResult, tmap=None) -> np.ndarray:
 
 # --------------------------------------------------------------------------- drawing
 
+def _survival_line(result: PlanResult) -> str:
+    """The plan's objective and team survival, both under its own model, named once."""
+    return (f"{result.settings.get('model')} model: objective {fmt_prob(result.objective, result.log_objective)}, "
+            f"team survival {fmt_prob(result.team_survival, result.log_team_survival)}")
+
+
 def _title(result: PlanResult, map_note: str = "") -> str:
     s, f = result.settings, result.formation
     rot = "rigid" if f.rotation_step == 0 else f"rotating {f.rotation_step}\N{DEGREE SIGN}"
@@ -157,9 +167,52 @@ def _title(result: PlanResult, map_note: str = "") -> str:
     if library:  # DESIGN.md 5.4: the shapes it may change into
         rot += f", reshaping into {'/'.join(g.name for g in library)} ({len(result.reshape_steps)}x)"
     # both numbers come from the plan's own model, named once, so they are never read as two models' values
-    return (f"{f.name}, {f.robots} robots, {rot}; team {s.get('team')}, path {s.get('path')}{map_note}\n"
-            f"{s.get('model')} model: objective {fmt_prob(result.objective, result.log_objective)}, "
-            f"team survival {fmt_prob(result.team_survival, result.log_team_survival)}")
+    return f"{f.name}, {f.robots} robots, {rot}; team {s.get('team')}, path {s.get('path')}{map_note}\n" + _survival_line(result)
+
+
+def _panel_title(result: PlanResult, title: str | None, map_note: str) -> str:
+    """The title drawn: the default one, or a given one, followed by the survival line when it gives none."""
+    if title is None:
+        return _title(result, map_note)
+    if not title or "survival" in title:  # "" asks for no title; a title with the survival keeps its own
+        return title
+    return f"{title}\n{_survival_line(result)}"
+
+
+#: points of width per character of the title's font, a generous average (DejaVu Sans: about 0.55 em)
+TITLE_EM = 0.6
+
+
+def _wrap_title(ax, text: str, fontsize: float) -> str:
+    """``text`` with each line broken (at spaces) to fit the width of the axes' panel in the figure."""
+    spec = ax.get_subplotspec()
+    panels = spec.get_gridspec().ncols if spec is not None else 1
+    width = ax.figure.get_figwidth() / panels * 72.0 - 24.0  # points, a margin either side
+    most = max(20, int(width / (fontsize * TITLE_EM)))
+    out = []
+    for line in text.splitlines() or [""]:
+        out += _pack(line, most, ("; ", ", "))
+    return "\n".join(out)
+
+
+def _pack(line: str, most: int, seps) -> list[str]:
+    """``line`` in lines of at most ``most`` characters, broken after a ``seps[0]`` where one fits, else further in."""
+    if len(line) <= most:
+        return [line]
+    if not seps:
+        return textwrap.wrap(line, most, break_long_words=False, break_on_hyphens=False) or [""]
+    sep = seps[0]
+    parts = line.split(sep)
+    chunks = [p + sep for p in parts[:-1]] + [parts[-1]]
+    out: list[str] = []
+    for chunk in chunks:
+        if out and len(out[-1]) + len(chunk.rstrip()) <= most:  # the separator ending a line loses its space
+            out[-1] += chunk
+        elif len(chunk.rstrip()) <= most:
+            out.append(chunk)
+        else:
+            out += _pack(chunk, most, seps[1:])
+    return [x.rstrip() for x in out]
 
 
 def _footprint_steps(n_poses: int, footprints: int) -> list[int]:
@@ -281,49 +334,67 @@ def _shields_at(result: PlanResult, tmap, cells) -> dict:
     return out
 
 
-def _draw_threats(ax, threats, cells_at, obstacles, shape, *, sight_step: int | None, shields=None):
-    """Threat centres and ranges; for threats with ``line_of_sight``, the lines to each robot at ``sight_step``.
+def _draw_threats(ax, tracks, step, cells_at, obstacles, shape, *, shields=None):
+    """Threat centres and ranges at pose ``step``; for threats with ``line_of_sight``, the lines to each robot.
 
-    A line a teammate shields (DESIGN.md 5.1) is drawn dashed in the shielding robot's colour.
+    ``tracks`` are :func:`sraf.plot.style.plan_threats`; a patrolling threat is drawn where it stands
+    at ``step``, its walk along the plan dotted.  The lines of sight from one threat are drawn parallel,
+    each shifted by its own amount (:func:`sraf.plot.style.sight_offsets`), so they never merge into one
+    line; a line a teammate shields (DESIGN.md 5.1) is dashed, in the shielding robot's colour.
     """
     shields = shields or {}
     handles = []
-    if not threats:
+    if not tracks:
         return handles
+    step = 0 if step is None else int(step)
+    threats = [tr.at(step) for tr in tracks]
     ms = _marker_size(shape)
     # a threat may stand off the map (it reaches in): widen the view to show its centre
     x0, x1 = ax.get_xlim()
     y1, y0 = ax.get_ylim()  # row 0 at the top: the y axis is inverted
     m = _pad(shape) + 0.5
-    ax.set_xlim(min(x0, *(th.col - m for th in threats)), max(x1, *(th.col + m for th in threats)))
-    ax.set_ylim(max(y1, *(th.row + m for th in threats)), min(y0, *(th.row - m for th in threats)))
-    for th in threats:
+    every = [p for tr in tracks for p in tr.positions]
+    ax.set_xlim(min(x0, *(c - m for _, c in every)), max(x1, *(c + m for _, c in every)))
+    ax.set_ylim(max(y1, *(r + m for r, _ in every)), min(y0, *(r - m for r, _ in every)))
+    moving = False
+    for j, (tr, th) in enumerate(zip(tracks, threats)):
+        if tr.moves:
+            moving = True
+            walk = np.asarray(tr.positions)
+            ax.plot(walk[:, 1], walk[:, 0], color=THREAT_COLOR, linestyle=":", linewidth=1.4, zorder=2.6,
+                    path_effects=_halo(2.8, OUTLINE_COLOR), gid=f"threat-walk-{j}")
         ring = Circle((th.col, th.row), th.range, fill=False, edgecolor=THREAT_COLOR, linewidth=1.2,
-                      linestyle=(0, (4, 3)), zorder=2.5)
+                      linestyle=(0, (4, 3)), zorder=2.5, gid=f"threat-range-{j}")
         ring.set_path_effects(_halo(2.6, OUTLINE_COLOR))
         ax.add_patch(ring)
         ax.plot(th.col, th.row, marker="X", color="black", markeredgecolor="white", markersize=ms, linestyle="none",
-                zorder=8, clip_on=False)
+                zorder=8, clip_on=False, gid=f"threat-{j}")
     handles.append(Line2D([], [], marker="X", color="black", markeredgecolor="white", markersize=9, linestyle="none",
-                          label="threat centre"))
+                          label="threat centre" + (f", step {step}" if moving else "")))
     handles.append(Patch(fill=False, edgecolor=THREAT_COLOR, linestyle=(0, (4, 3)), linewidth=1.2,
                          path_effects=_halo(2.6, OUTLINE_COLOR), label="threat range"))
+    if moving:
+        handles.append(Line2D([], [], color=THREAT_COLOR, linestyle=":", linewidth=1.4,
+                              path_effects=_halo(2.8, OUTLINE_COLOR), label="patrol's walk"))
     sighted = [th for th in threats if th.line_of_sight]
-    if sighted and sight_step is not None:
+    if sighted and len(cells_at):
         targets = np.asarray(cells_at, dtype=float)
         any_blocked = any_shielded = False
         for th in sighted:
             blocked = sight_blocked(obstacles, (th.row, th.col), targets)
+            shift = sight_offsets((th.row, th.col), targets)
             any_blocked = any_blocked or bool(blocked.any())
             for i, ((r, c), b) in enumerate(zip(targets, blocked)):
                 by = shields.get((th.row, th.col, i), []) if not b else []
                 any_shielded = any_shielded or bool(by)
                 color = BLOCKED_COLOR if b else robot_color(by[0]) if by else SIGHT_COLOR
                 style = ":" if b else "--" if by else "-"
-                ax.plot([th.col, c], [th.row, r], color=color, linestyle=style, linewidth=1.3, zorder=4.5,
-                        path_effects=_halo(2.4, OUTLINE_COLOR), gid=f"sight-{i}" + (f"-shielded-by-{by[0]}" if by else ""))
+                dr, dc = shift[i]
+                ax.plot([th.col + dc, c + dc], [th.row + dr, r + dr], color=color, linestyle=style, linewidth=1.3,
+                        zorder=4.5, path_effects=_halo(2.4, OUTLINE_COLOR),
+                        gid=f"sight-{i}" + (f"-shielded-by-{by[0]}" if by else ""))
         handles.append(Line2D([], [], color=SIGHT_COLOR, linewidth=1.3, path_effects=_halo(2.4, OUTLINE_COLOR),
-                              label=f"line of sight, step {sight_step}"))
+                              label=f"line of sight, step {step}"))
         if any_blocked:
             handles.append(Line2D([], [], color=BLOCKED_COLOR, linestyle=":", linewidth=1.3,
                                   path_effects=_halo(2.4, OUTLINE_COLOR), label="sight blocked by an obstacle"))
@@ -359,24 +430,56 @@ def _draw_marks(ax, result, shape) -> list:
 
 
 def _endpoint_markers(ax, cells, shape, *, marker: str, zorder: float = 9):
-    """Each robot's marker (circle at the start, square at the goal) in its colour, with its index inside."""
+    """Each robot's marker with its index inside: a ring in its colour at the start, a filled square at the goal.
+
+    The start is hollow (white inside), so that it never reads as a robot standing there: an
+    animation's and the viewer's robots are filled discs.
+    """
     ms = _marker_size(shape) * 1.5
     fs = ms * 0.55
     for i, (r, c) in enumerate(cells):
         col = robot_color(i)
-        ax.plot(c, r, marker=marker, color=col, markeredgecolor=OUTLINE_COLOR, markersize=ms, linestyle="none",
-                zorder=zorder, clip_on=False)
-        ax.text(c, r, str(i), color=_ink(col), fontsize=fs, ha="center", va="center", zorder=zorder + 0.1,
+        if marker == "o":
+            ax.plot(c, r, marker=marker, color="white", markeredgecolor=col, markeredgewidth=max(2.0, ms * 0.16),
+                    markersize=ms, linestyle="none", zorder=zorder, clip_on=False, gid=f"start-{i}")
+            ink = "black"
+        else:
+            ax.plot(c, r, marker=marker, color=col, markeredgecolor=OUTLINE_COLOR, markersize=ms, linestyle="none",
+                    zorder=zorder, clip_on=False, gid=f"goal-{i}")
+            ink = _ink(col)
+        ax.text(c, r, str(i), color=ink, fontsize=fs, ha="center", va="center", zorder=zorder + 0.1,
                 fontweight="bold", clip_on=False)
 
 
-def _draw_step_labels(ax, cells, shape):
-    """Step numbers next to robot 0's cell at a round interval (:func:`sraf.plot.style.label_steps`)."""
+#: where a step label may go, in cells from robot 0's cell (row, col): beside it first, then further out
+_LABEL_SPOTS = [(dr * d, dc * d) for d in (1, 2, 3) for dr, dc in
+                ((0, 1), (0, -1), (-1, 0), (1, 0), (-1, 1), (1, 1), (-1, -1), (1, -1))]
+
+
+def _label_spot(cell, taken: set) -> tuple[float, float]:
+    """The nearest cell beside ``cell`` that no footprint drawn and no robot at that step stands on."""
+    r, c = int(cell[0]), int(cell[1])
+    for dr, dc in _LABEL_SPOTS:
+        if (r + dr, c + dc) not in taken:
+            return float(r + dr), float(c + dc)
+    return float(r), float(c) + 0.5  # pragma: no cover - 24 spots all covered: a formation of more than 24 robots
+
+
+def _draw_step_labels(ax, cells, shape, footprints=()):
+    """Step numbers at a round interval (:func:`sraf.plot.style.label_steps`), each beside robot 0's cell.
+
+    A label stands on the nearest cell next to robot 0 that neither a drawn footprint nor a robot of
+    that step covers, joined to robot 0 by a thin leader, so it never hides the formation.
+    """
+    covered = {(int(r), int(c)) for f in footprints for r, c in f}
     for t in label_steps(cells):
         r, c = cells[t, 0]
-        ax.annotate(str(t), (c, r), xytext=(7, 7), textcoords="offset points", fontsize=8.5, zorder=10,
-                    color="black", bbox=dict(boxstyle="round,pad=0.15", facecolor="white", edgecolor="none",
-                                             alpha=0.85),
+        taken = covered | {(int(a), int(b)) for a, b in cells[t]}
+        lr, lc = _label_spot((r, c), taken)
+        ax.annotate(str(t), (c, r), xytext=(lc, lr), textcoords="data", fontsize=8.5, zorder=10, ha="center",
+                    va="center", color="black",
+                    bbox=dict(boxstyle="round,pad=0.15", facecolor="white", edgecolor="none", alpha=0.85),
+                    arrowprops=dict(arrowstyle="-", color="black", linewidth=0.6, shrinkA=0, shrinkB=3),
                     gid=f"step-label-{t}", annotation_clip=False)
 
 
@@ -440,21 +543,29 @@ def plot_plan(result: PlanResult, tmap, ax=None, *, footprints: int = 3, title: 
     for t in steps:
         for p in _footprint_patches(cells[t], linestyle="-" if t in (0, len(cells) - 1) else "--", lw=lw * 0.7):
             ax.add_patch(p)
+    # each robot's line shifted by its own small amount: robots filing through the same cells stay apart
+    offsets = path_offsets(k)
     for i in range(k):
-        ax.plot(cells[:, i, 1], cells[:, i, 0], color=robot_color(i), linestyle=robot_dashes(i), linewidth=lw,
-                solid_capstyle="round", zorder=5, clip_on=False, path_effects=_halo(lw + 2.0), gid=f"robot-{i}")
+        ax.plot(cells[:, i, 1] + offsets[i, 1], cells[:, i, 0] + offsets[i, 0], color=robot_color(i),
+                linestyle=robot_dashes(i), linewidth=lw, solid_capstyle="round", zorder=5, clip_on=False,
+                path_effects=_halo(lw + 2.0), gid=f"robot-{i}")
     mark_handles = _draw_marks(ax, result, shape)
-    threat_list = read_threats(threats, tmap, result)
+    tracks = plan_threats(threats, tmap, result)
     n = len(cells)
-    s_step = None if not threat_list else (_sight_step(result, n) if sight_step is None else int(sight_step))
-    threat_handles = _draw_threats(ax, threat_list, cells[s_step] if s_step is not None else [],
-                                   drawn.obstacles, shape, sight_step=s_step,
+    if not tracks:
+        s_step = None
+    elif sight_step is not None:
+        s_step = max(0, min(n - 1, int(sight_step)))
+    else:  # a stack: the step whose map is drawn; one map: the riskiest step
+        s_step = min(n - 1, step) if len(harm_stack(tmap)[0]) > 1 else _sight_step(result, n)
+    threat_handles = _draw_threats(ax, tracks, s_step, cells[s_step] if s_step is not None else [],
+                                   drawn.obstacles, shape,
                                    shields=_shields_at(result, tmap, cells[s_step]) if s_step is not None else None)
     _endpoint_markers(ax, cells[0], shape, marker="o")
     _endpoint_markers(ax, cells[-1], shape, marker="s")
     if labels:
-        _draw_step_labels(ax, cells, shape)
-    ax.set_title(_title(result, map_note) if title is None else title, fontsize="medium")
+        _draw_step_labels(ax, cells, shape, [cells[t] for t in steps])
+    ax.set_title(_wrap_title(ax, _panel_title(result, title, map_note), 10.0), fontsize=10.0)
     if colorbar:
         # a colorbar as tall as the map itself, not as the map plus its legend
         cax = ax.inset_axes([1.04, 0.0, 0.045, 1.0])
@@ -462,20 +573,21 @@ def plot_plan(result: PlanResult, tmap, ax=None, *, footprints: int = 3, title: 
     if legend:
         handles = _robot_handles(k) + [
             Line2D([], [], marker="o", linestyle="none", color="white", markeredgecolor=OUTLINE_COLOR, markersize=9,
-                   label="start (robot index)"),
-            Line2D([], [], marker="s", linestyle="none", color="white", markeredgecolor=OUTLINE_COLOR, markersize=9,
-                   label="goal (robot index)"),
+                   markeredgewidth=2.0, label="start (ring, robot index)"),
+            Line2D([], [], marker="s", linestyle="none", color="#bbbbbb", markeredgecolor=OUTLINE_COLOR, markersize=9,
+                   label="goal (filled, robot index)"),
             Patch(fill=False, edgecolor=FOOTPRINT_COLOR, linestyle="--", path_effects=_halo(2.2, OUTLINE_COLOR),
                   label="formation en route"),
         ]
         if labels and n > 1:
             handles.append(Line2D([], [], marker="$7$", linestyle="none", color="black", markersize=8,
-                                  label="step number (robot 0)"))
+                                  label="step (beside robot 0)"))
         handles += mark_handles + threat_handles
         if drawn.obstacles is not None and drawn.obstacles.any():
             handles.append(Patch(facecolor=OBSTACLE_COLOR, edgecolor="#3c3c3c", hatch="///", label="obstacle"))
         ax.legend(handles=handles, loc="upper center", bbox_to_anchor=(0.5, -0.09), ncol=_legend_columns(ax, len(handles)),
                   fontsize="small", frameon=False, handlelength=2.2, columnspacing=1.2)
+        ax._sraf_handles = handles  # what plot_plans gathers into one legend for the figure
     return ax
 
 
@@ -543,9 +655,13 @@ def plot_plans(results, tmap, path=None, *, titles=None, ncols: int | None = Non
     path : str or Path, optional
         Also write the figure there (.png, .svg, .pdf), atomically.
     titles : sequence of str, optional
-        One per plan; default each plan's formation, criteria and objective.
+        One per plan; default each plan's formation, criteria and objective.  A title that does
+        not give the survival is followed by the plan's objective and team survival under its model.
     ncols : int, optional
         Panels per row (default: all in one row, at most 3).
+
+    Each panel draws its plan's threats (:func:`sraf.plot.style.plan_threats`); the figure has one
+    legend, below the panels, with every entry any panel needs.
     """
     results = list(results)
     if not results:
@@ -557,18 +673,29 @@ def plot_plans(results, tmap, path=None, *, titles=None, ncols: int | None = Non
     shape = harm_stack(tmap)[0].shape[1:]
     ncols = min(3, len(results)) if ncols is None else max(1, int(ncols))
     nrows = math.ceil(len(results) / ncols)
-    fig = Figure(figsize=_figsize(shape, ncols, nrows), layout="constrained")
+    w, h = _figsize(shape, ncols, nrows)
+    fig = Figure(figsize=(w, h + 0.6), layout="constrained")
     FigureCanvasAgg(fig)
     axes = fig.subplots(nrows, ncols, squeeze=False)
+    handles: dict[str, object] = {}
     for n, ax in enumerate(axes.ravel()):
         if n >= len(results):
             ax.set_axis_off()
             continue
-        # each panel has its own legend: panels may differ in team size, marks and threats
         plot_plan(results[n], tmap, ax, footprints=footprints, colorbar=False, legend=True,
                   title=None if titles is None else titles[n])
+        # one legend for the figure: every entry of every panel, once (panels may differ in team size,
+        # marks and threats)
+        for hnd in ax._sraf_handles:
+            label = re.sub(r", step \d+$", "", hnd.get_label())  # panels draw their own steps' lines of sight
+            if label not in handles:
+                hnd.set_label(label)
+                handles[label] = hnd
+        ax.get_legend().remove()
     im = axes[0, 0].images[0]
     fig.colorbar(im, ax=axes.ravel().tolist(), label="harm probability", shrink=0.85)
+    fig.legend(handles=list(handles.values()), loc="outside lower center", ncol=max(1, min(len(handles), 3 * ncols)),
+               fontsize="small", frameon=False, handlelength=2.2, columnspacing=1.2)
     if path is not None:
         save_figure(fig, path, dpi)
     return fig
@@ -605,23 +732,38 @@ def robot_survival_so_far(result: PlanResult) -> np.ndarray:
     return np.exp(cum)
 
 
+#: the smallest text of an animation's survival bars (points): read at 100 % on a GIF of 80 dpi
+BAR_FONT = 9.5
+
+
 def _survival_panel(ax, k: int, names):
     """Horizontal bars, one for the team and one per robot (0 to 1), whose widths the frames update."""
     ys = np.arange(k + 1)
     colors = ["#303030"] + [robot_color(i) for i in range(k)]
     ax.barh(ys, np.ones(k + 1), color="#e6e6e6", height=0.7, zorder=1)
     bars = ax.barh(ys, np.zeros(k + 1), color=colors, height=0.7, edgecolor=OUTLINE_COLOR, linewidth=0.5, zorder=2)
-    texts = [ax.text(0.02, y, "", va="center", ha="left", fontsize=7.5, zorder=3,
+    texts = [ax.text(0.02, y, "", va="center", ha="left", fontsize=BAR_FONT, zorder=3,
                      bbox=dict(boxstyle="round,pad=0.1", facecolor="white", edgecolor="none", alpha=0.8)) for y in ys]
     ax.set_yticks(ys, names)
     ax.set_ylim(k + 0.6, -0.6)
     ax.set_xlim(0, 1)
     ax.set_xticks([0, 0.5, 1])
-    ax.set_xlabel("survival so far")
-    ax.tick_params(labelsize=7.5)
-    ax.set_box_aspect(0.3 * (k + 1))  # compact bars at the top, not stretched over the map's height
-    ax.set_anchor("N")
+    ax.set_xlabel("survival so far", fontsize=BAR_FONT)
+    ax.tick_params(labelsize=BAR_FONT)
     return list(bars), texts
+
+
+def _attach_panel(fig, ax, side, k: int) -> None:
+    """Put the survival bars beside the map: their top level with the map's, just right of its colourbar."""
+    renderer = fig.canvas.get_renderer()
+    fw, fh = fig.bbox.width, fig.bbox.height
+    box = ax.get_position()
+    right = max([box.x1] + [c.get_tightbbox(renderer).x1 / fw for c in ax.child_axes])
+    labels = max((t.get_window_extent(renderer).width for t in side.get_yticklabels()), default=40.0) / fw
+    left = right + labels + 0.03
+    height = min(box.height, (0.32 * (k + 1) + 0.1) * fig.dpi / fh)
+    width = max(0.05, 0.98 - left)
+    side.set_position([left, box.y1 - height, width, height])
 
 
 def animate_plan(result: PlanResult, tmap, path, *, max_frames: int = 40, fps: float = 4.0, dpi: int = 80,
@@ -656,15 +798,23 @@ def animate_plan(result: PlanResult, tmap, path, *, max_frames: int = 40, fps: f
     shape = stack.shape[1:]
 
     w, h = _figsize(shape)
-    fig = Figure(figsize=(w + 2.2, max(h, 1.2 + 0.35 * k)), layout="constrained")
+    fig = Figure(figsize=(w + 2.4, max(h + 0.3, 1.6 + 0.35 * k)), layout="constrained")
     FigureCanvasAgg(fig)
-    ax, side = fig.subplots(1, 2, gridspec_kw={"width_ratios": [w, 2.0]})
+    ax = fig.add_subplot(fig.add_gridspec(1, 2, width_ratios=[w, 2.2])[0, 0])  # the second column: the bars' room
+    side = fig.add_axes([0.8, 0.5, 0.15, 0.3])  # placed beside the map once the layout is done (_attach_panel)
+    side.set_in_layout(False)
     plot_plan(result, tmap, ax, footprints=0, legend=False, title="", labels=False, threats=threats)
+    tracks = plan_threats(threats, tmap, result)
+    walking = [j for j, tr in enumerate(tracks) if tr.moves]
     for line in ax.lines:
-        if (line.get_gid() or "").startswith("robot-"):
+        gid = line.get_gid() or ""
+        if gid.startswith("robot-"):
             line.set_alpha(0.35)  # the full plan stays faint; the travelled part is drawn on top
+        elif gid.startswith("sight-") and walking:
+            line.set_visible(False)  # drawn from where a patrol stood at one step: wrong in every other frame
     image = ax.images[0]
     lw = _line_width(shape)
+    offsets = path_offsets(k)
     done = [ax.plot([], [], color=robot_color(i), linestyle=robot_dashes(i), linewidth=lw * 1.3, zorder=6,
                     path_effects=_halo(lw * 1.3 + 2.0))[0] for i in range(k)]
     now = _footprint_patches(cells[0], lw=lw)
@@ -672,23 +822,38 @@ def animate_plan(result: PlanResult, tmap, path, *, max_frames: int = 40, fps: f
         p.set_zorder(6)
         ax.add_patch(p)
     ms = _marker_size(shape)
-    robots = ax.scatter(cells[0, :, 1], cells[0, :, 0], s=(ms * 1.2) ** 2, c=[robot_color(i) for i in range(k)],
-                        edgecolors=OUTLINE_COLOR, linewidths=0.8, zorder=11)
+    # the robots now: filled discs, larger than the start's rings and with a heavy edge
+    robots = ax.scatter(cells[0, :, 1], cells[0, :, 0], s=(ms * 1.35) ** 2, c=[robot_color(i) for i in range(k)],
+                        edgecolors="black", linewidths=1.8, zorder=11)
+    by_gid = {a.get_gid(): a for a in (*ax.lines, *ax.patches)}
+    guards = [(tracks[j], by_gid.get(f"threat-{j}"), by_gid.get(f"threat-range-{j}")) for j in walking]
     bars, texts = _survival_panel(side, k, ["team"] + [f"robot {i}" for i in range(k)])
     head = ax.set_title("", fontsize="medium")
     s = result.settings
     name = f"{result.formation.name}, {result.formation.robots} robots; {s.get('team')}/{s.get('path')}, {s.get('model')} model"
-    ax.legend(handles=_robot_handles(k), loc="upper center", bbox_to_anchor=(0.5, -0.09), ncol=min(4, k),
+    handles = _robot_handles(k) + [
+        Line2D([], [], marker="o", linestyle="none", color="#bbbbbb", markeredgecolor="black", markeredgewidth=1.8,
+               markersize=10, label="robot now"),
+        Line2D([], [], marker="o", linestyle="none", color="white", markeredgecolor=OUTLINE_COLOR, markeredgewidth=2.0,
+               markersize=9, label="start (ring)")]
+    if tracks:
+        handles.append(Line2D([], [], marker="X", color="black", markeredgecolor="white", markersize=9,
+                              linestyle="none", label="threat (now)" if walking else "threat"))
+    if walking:
+        handles.append(Line2D([], [], color=THREAT_COLOR, linestyle=":", linewidth=1.4,
+                              path_effects=_halo(2.8, OUTLINE_COLOR), label="patrol's walk"))
+    ax.legend(handles=handles, loc="upper center", bbox_to_anchor=(0.5, -0.09), ncol=min(4, len(handles)),
               fontsize="small", frameon=False)
 
-    moving = [*done, *now, robots, head, *bars, *texts]
+    moving = [*done, *now, robots, head, *bars, *texts, *(a for _, *arts in guards for a in arts if a is not None)]
     if len(stack) > 1:
         for cax in ax.child_axes:  # the colourbar names the map of the step each frame shows (in its title)
             cax.set_ylabel("harm probability (the map of the step)")
         # the map changes with the step: drawn per frame too, and then whatever lies on it (obstacles,
         # the faint plan, threats), in their own order, so that the new map does not hide them
         drawn = set(map(id, moving))
-        over = sorted((a for a in (*ax.images[1:], *ax.patches, *ax.lines, *ax.collections) if id(a) not in drawn),
+        over = sorted((a for a in (*ax.images[1:], *ax.patches, *ax.lines, *ax.collections, *ax.texts)
+                       if id(a) not in drawn),
                       key=lambda a: a.get_zorder())
         moving[:0] = [image, *over]
     for a in moving:  # drawn per frame on top of a cached background (blitting), not by a full redraw
@@ -698,7 +863,13 @@ def animate_plan(result: PlanResult, tmap, path, *, max_frames: int = 40, fps: f
         if len(stack) > 1:
             image.set_data(stack[map_index(t, len(stack), after)])
         for i, line in enumerate(done):
-            line.set_data(cells[: t + 1, i, 1], cells[: t + 1, i, 0])
+            line.set_data(cells[: t + 1, i, 1] + offsets[i, 1], cells[: t + 1, i, 0] + offsets[i, 0])
+        for tr, centre, ring in guards:
+            th = tr.at(t)
+            if centre is not None:
+                centre.set_data([th.col], [th.row])
+            if ring is not None:
+                ring.set_center((th.col, th.row))
         for p, (r, c) in zip(now, cells[t]):
             p.set_xy((c - 0.5, r - 0.5))
         robots.set_offsets(np.column_stack([cells[t, :, 1], cells[t, :, 0]]))
@@ -718,6 +889,7 @@ def animate_plan(result: PlanResult, tmap, path, *, max_frames: int = 40, fps: f
     draw(frames[-1])
     fig.canvas.draw()
     fig.set_layout_engine("none")
+    _attach_panel(fig, ax, side, k)
     fig.canvas.draw()
     background = fig.canvas.copy_from_bbox(fig.bbox)
 

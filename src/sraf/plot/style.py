@@ -19,7 +19,8 @@ from ..model.sight import visible
 from ..model.timeline import map_index  # noqa: F401 (the one rule of DESIGN 5.2, re-exported for pictures)
 
 __all__ = ["ROBOT_COLORS", "robot_color", "robot_dashes", "Mark", "step_marks", "label_interval", "label_steps",
-           "ThreatMark", "read_threats", "sight_blocked", "harm_stack", "map_index"]
+           "ThreatMark", "read_threats", "ThreatTrack", "plan_threats", "sight_bits", "sight_blocked", "harm_stack",
+           "map_index", "path_offsets", "sight_offsets"]
 
 #: Okabe & Ito's colour-blind-safe palette (2008), ordered for contrast on the light-blue-to-black harm map
 #: first: vermillion, bluish green, reddish purple, orange, yellow, blue, sky blue, grey.
@@ -176,3 +177,121 @@ def harm_stack(tmap) -> tuple[np.ndarray, np.ndarray | None]:
     return harm, (None if obstacles is None else np.asarray(obstacles, dtype=bool))
 
 
+
+
+@dataclass(frozen=True)
+class ThreatTrack:
+    """A threat as drawn along a plan: where it stands at each pose (one place unless it patrols), its range."""
+
+    positions: tuple[tuple[float, float], ...]
+    range: float
+    line_of_sight: bool = False
+    label: str = ""
+
+    @property
+    def moves(self) -> bool:
+        """Whether it stands in more than one place along the plan (a patrol)."""
+        return len(set(self.positions)) > 1
+
+    def at(self, step: int) -> ThreatMark:
+        """The threat at pose ``step`` (clamped to the plan)."""
+        r, c = self.positions[max(0, min(len(self.positions) - 1, int(step)))]
+        return ThreatMark(r, c, self.range, self.line_of_sight, self.label)
+
+
+def _stack_threats(tmap, n_poses: int, after: str) -> list[ThreatTrack] | None:
+    """A stack's threats at each pose: each map's threat sources, and its patrols where they stand then.
+
+    A patrol's threat combined into the harm grid (no line of sight) is not a source of its map, but it
+    is drawn all the same, where it walks.  ``None`` when the stack has no threats, or when its maps do not
+    hold the same number of them (no threat can then be followed from step to step).
+    """
+    maps, patrols = _get(tmap, "maps", None), tuple(_get(tmap, "patrols", ()) or ())
+    if not maps:
+        return None
+    from dataclasses import replace  # noqa: PLC0415 (only a stack needs it)
+
+    per_pose = []
+    for t in range(n_poses):
+        idx = map_index(t, len(maps), after)
+        sources = list(_get(maps[idx], "threats", ()) or ())
+        baked = []
+        for p in patrols:
+            moved = replace(p.threat, position=p.position(idx))
+            if moved in sources:
+                sources.remove(moved)
+            baked.append(moved)
+        marks = read_threats(sources) + read_threats(baked)
+        per_pose.append(marks)
+    if not per_pose or not per_pose[0] or len({len(m) for m in per_pose}) != 1:
+        return None
+    return [ThreatTrack(tuple((m[j].row, m[j].col) for m in per_pose), per_pose[0][j].range,
+                        per_pose[0][j].line_of_sight, per_pose[0][j].label) for j in range(len(per_pose[0]))]
+
+
+def plan_threats(threats, tmap, result) -> list[ThreatTrack]:
+    """The threats a picture of ``result`` on ``tmap`` draws, at each of its poses: the one rule of every picture.
+
+    The first that has any: ``threats`` as given (Threat values or dicts); a stack of maps' threats,
+    step by step (its patrols walking, DESIGN.md 5.2); the plan's own ``threats`` (a PlanResult or its
+    ``--json`` dict); the map's ``threats``.  The PNG figures, the animations and the browser viewer
+    all read them here, so they draw the same threats for the same plan.
+    """
+    n = max(1, len(_get(result, "poses", ()) or ()))
+    after = (_get(result, "settings", None) or {}).get("after", "hold")
+    fixed = read_threats(threats)
+    if not fixed:
+        tracks = _stack_threats(tmap, n, after)
+        if tracks:
+            return tracks
+        fixed = read_threats(result, None if _get(tmap, "maps", None) else tmap)
+    return [ThreatTrack(((t.row, t.col),) * n, t.range, t.line_of_sight, t.label) for t in fixed]
+
+
+def sight_bits(tracks, obstacles, cells) -> list[str]:
+    """Per pose, for each line-of-sight threat and robot in order, ``"1"`` when an obstacle blocks the sight."""
+    cells = np.asarray(cells, dtype=float)
+    los = [t for t in tracks if t.line_of_sight]
+    if not los or not len(cells):
+        return []
+    out = []
+    for step, at in enumerate(cells):
+        out.append("".join("1" if b else "0" for t in los
+                           for b in sight_blocked(obstacles, t.positions[min(step, len(t.positions) - 1)], at)))
+    return out
+
+
+def path_offsets(k: int) -> np.ndarray:
+    """How far (in cells, ``(d_row, d_col)``) robot ``i``'s path is drawn from its cells' centres.
+
+    Robots that file through the same cells (a column walking along itself) would draw one line over
+    another; each robot's line is shifted by its own amount along a direction that is parallel to no
+    grid move (rows, columns, diagonals, knight's moves), so no two lines coincide.  At most
+    ``0.36`` cells either side: a line stays inside its cells.
+    """
+    if k <= 1:
+        return np.zeros((max(k, 0), 2))
+    gap = min(0.18, 0.72 / (k - 1))
+    rank = (np.arange(k) - (k - 1) / 2) * gap
+    unit = np.array([0.38, 0.925])  # (row, col): about 22 degrees from the rows
+    return rank[:, None] * unit[None, :]
+
+
+def sight_offsets(source, targets, spacing: float = 0.35) -> np.ndarray:
+    """Sideways shifts (cells, ``(d_row, d_col)``) that draw lines of sight from one threat as parallel lines.
+
+    Lines from one point to robots in a row would merge into one bundle; each is shifted across the
+    bundle's mean direction by its own rank, ``spacing`` cells apart, at both ends.
+    """
+    targets = np.asarray(targets, dtype=float).reshape(-1, 2)
+    if len(targets) <= 1:
+        return np.zeros((len(targets), 2))
+    d = targets.mean(axis=0) - np.asarray(source, dtype=float)
+    norm = float(np.hypot(*d))
+    if norm == 0.0:
+        return np.zeros((len(targets), 2))
+    across = np.array([-d[1], d[0]]) / norm
+    # rank the robots across the bundle, so that shifted lines do not cross each other
+    order = np.argsort(np.argsort(targets @ across, kind="stable"), kind="stable")
+    rank = order - (len(targets) - 1) / 2
+    return rank[:, None] * spacing * across[None, :]

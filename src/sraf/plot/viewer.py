@@ -36,7 +36,7 @@ from ..formats.files import atomic_write
 from ..model.maps import ThreatMap
 from ..model.moves import move_model
 from ..numbers import fmt_prob
-from .style import ROBOT_COLORS, harm_stack, map_index, read_threats, sight_blocked, step_marks
+from .style import ROBOT_COLORS, harm_stack, map_index, plan_threats, sight_bits, step_marks
 
 __all__ = ["ViewerError", "plan_html", "front_html", "comparison_html", "viewer_html", "save_html", "check_html_path",
            "plan_payload", "inline_html"]
@@ -152,8 +152,13 @@ def _jlog(v: float):
     return None if v == -math.inf else float(v)  # JSON has no -inf: null is survival 0
 
 
-def plan_payload(plan, stack: np.ndarray, obstacles: np.ndarray | None, *, threats=None, title: str | None = None) -> dict:
-    """What the page needs of one plan (cells, survival so far, marks, threats, sight lines, map per step)."""
+def plan_payload(plan, stack: np.ndarray, obstacles: np.ndarray | None, *, threats=None, title: str | None = None,
+                 tmap=None) -> dict:
+    """What the page needs of one plan (cells, survival so far, marks, threats, sight lines, map per step).
+
+    The threats are :func:`sraf.plot.style.plan_threats` of ``threats``, ``tmap`` and the plan: the ones the
+    PNG figures draw; a patrolling threat has its position at each step (``track``).
+    """
     plan = _as_dict(plan)
     try:
         cells = np.asarray(plan["cells"], dtype=np.int64)
@@ -168,13 +173,8 @@ def plan_payload(plan, stack: np.ndarray, obstacles: np.ndarray | None, *, threa
     settings = plan.get("settings") or {}
     cum, model_note = _so_far(plan, cells, stack)
     after = settings.get("after", "hold")
-    ths = read_threats(threats, plan)
-    sight = []
-    los = [t for t in ths if t.line_of_sight]
-    if los:
-        flat = cells.reshape(-1, 2)
-        bits = np.stack([sight_blocked(obstacles, (t.row, t.col), flat).reshape(len(cells), -1) for t in los], axis=1)
-        sight = ["".join("1" if b else "0" for b in row.ravel()) for row in bits]
+    tracks = plan_threats(threats, tmap, {**plan, "poses": poses})
+    sight = sight_bits(tracks, obstacles, cells)
     form = plan.get("formation") or {}
     name = form.get("name", "plan") if isinstance(form, dict) else str(form)
     k = cells.shape[1]
@@ -192,7 +192,9 @@ def plan_payload(plan, stack: np.ndarray, obstacles: np.ndarray | None, *, threa
         "team_log": None if cum is None else [_jlog(v) for v in cum.sum(axis=1)],
         "robot_log": None if cum is None else [[_jlog(v) for v in row] for row in cum],
         "marks": [{"step": m.step, "kind": m.kind, "robot": m.robot} for m in step_marks({**plan, "poses": poses})],
-        "threats": [{"row": t.row, "col": t.col, "range": t.range, "line_of_sight": t.line_of_sight} for t in ths],
+        "threats": [{"row": t.positions[0][0], "col": t.positions[0][1], "range": t.range,
+                     "line_of_sight": t.line_of_sight, "track": [list(p) for p in t.positions] if t.moves else None}
+                    for t in tracks],
         "sight": sight,
         "map_index": [map_index(t, len(stack), after) for t in range(len(cells))],
     }
@@ -202,7 +204,7 @@ def viewer_html(plans, tmap, *, front=None, initial: int = 0, title: str = "sraf
     """The page for one or more plans on one map (``front``: the points of a front, one per plan)."""
     maps, stack, obstacles = _maps_payload(tmap)
     # threats given, else a plan's own (to_dict()["threats"]), else the map's (DESIGN.md 5.1), when they have any
-    plans = [plan_payload(p, stack, obstacles, threats=read_threats(threats, _as_dict(p), tmap) or None) for p in plans]
+    plans = [plan_payload(p, stack, obstacles, threats=threats, tmap=tmap) for p in plans]
     if not plans:
         raise ViewerError("nothing to show: no plan")
     data = {**maps, "colors": list(ROBOT_COLORS), "plans": plans, "front": front, "initial": int(initial)}
