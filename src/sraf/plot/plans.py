@@ -798,9 +798,9 @@ def animate_plan(result: PlanResult, tmap, path, *, max_frames: int = 40, fps: f
     shape = stack.shape[1:]
 
     w, h = _figsize(shape)
-    fig = Figure(figsize=(w + 2.4, max(h + 0.3, 1.6 + 0.35 * k)), layout="constrained")
+    fig = Figure(figsize=(w + 3.0, max(h + 0.3, 1.6 + 0.35 * k)), layout="constrained")
     FigureCanvasAgg(fig)
-    ax = fig.add_subplot(fig.add_gridspec(1, 2, width_ratios=[w, 2.2])[0, 0])  # the second column: the bars' room
+    ax = fig.add_subplot(fig.add_gridspec(1, 2, width_ratios=[w, 2.8])[0, 0])  # the second column: the bars' room
     side = fig.add_axes([0.8, 0.5, 0.15, 0.3])  # placed beside the map once the layout is done (_attach_panel)
     side.set_in_layout(False)
     plot_plan(result, tmap, ax, footprints=0, legend=False, title="", labels=False, threats=threats)
