@@ -6,6 +6,7 @@ import html
 import io
 import math
 import sys
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -23,7 +24,9 @@ from sraf.plot.plans import (
     survival_so_far,
 )
 from sraf.numbers import fmt_prob
-from sraf.plot.style import path_offsets, robot_color
+from sraf.plot.style import map_index, path_offsets, robot_color
+
+ROOT = Path(__file__).resolve().parent.parent
 
 LIGHT_BLUE = (173, 216, 230)  # matplotlib's "lightblue", the paper's harm-0 colour
 
@@ -661,3 +664,182 @@ def test_shielded_lines_of_sight_drawn_in_the_shielding_robots_colour():
     assert set(lines) == {"sight-0", "sight-1-shielded-by-0", "sight-2-shielded-by-0"}
     assert lines["sight-1-shielded-by-0"].get_color() == robot_color(0)
     assert lines["sight-0"].get_linestyle() == "-"
+
+
+# --------------------------------------------------------------------------- pictures that read (issue 24, item 10)
+
+def _drawn(fig):
+    fig.canvas.draw()
+    return fig.canvas.get_renderer()
+
+
+def _robot_lines(ax) -> dict:
+    return {ln.get_gid(): ln for ln in ax.lines if (ln.get_gid() or "").startswith("robot-")}
+
+
+def test_robots_filing_through_one_column_are_drawn_as_separate_lines():
+    from sraf.plot.plans import plot_plan
+    harm = np.full((9, 5), 0.6)
+    harm[:, 2] = 0.0
+    res = sraf.plan(harm, "column", robots=3, start="bottom", goal="top")
+    assert {c for _, _, c in res.poses} == {2}  # every robot walks column 2, through the same cells
+    lines = _robot_lines(plot_plan(res, harm))
+    xy = [lines[f"robot-{i}"].get_xydata() for i in range(3)]
+    for i in range(3):
+        for j in range(i + 1, 3):
+            # the lines are apart everywhere: no point of one lies on the other (a column is 3 lines, not one)
+            d = np.linalg.norm(xy[i][:, None] - xy[j][None], axis=2)
+            assert d.min() > 0.1, (i, j)
+    for i, line in enumerate(xy):  # and each stays inside its robot's cells (within 0.4 of their centres)
+        cells = np.asarray(res.cells)[:, i, ::-1]
+        assert np.abs(line - cells).max() < 0.4
+
+
+def test_step_labels_do_not_sit_on_footprints_or_robots(corridor):
+    from matplotlib.patches import Rectangle
+    from matplotlib.text import Annotation
+
+    from sraf.plot.plans import plot_plan
+    tmap, res = corridor
+    ax = plot_plan(res, tmap)
+    renderer = _drawn(ax.figure)
+    labels = [a for a in ax.texts if isinstance(a, Annotation) and (a.get_gid() or "").startswith("step-label-")]
+    prints = [p.get_window_extent(renderer) for p in ax.patches
+              if isinstance(p, Rectangle) and p.get_width() == 1 and p.get_height() == 1]
+    assert labels and prints
+    for a in labels:
+        box = a.get_bbox_patch().get_window_extent(renderer)
+        t = int(a.get_gid().rsplit("-", 1)[1])
+        robots = [ax.transData.transform((c, r)) for r, c in res.cells[t]]
+        for p in prints:
+            overlap = min(box.x1, p.x1) - max(box.x0, p.x0), min(box.y1, p.y1) - max(box.y0, p.y0)
+            assert min(overlap) <= 1.0, (a.get_text(), box, p)
+        assert not any(box.contains(x, y) for x, y in robots), a.get_text()
+        r, c = res.cells[t][0]
+        assert a.xy == (c, r)  # its leader points at robot 0's cell
+
+
+def test_a_long_title_is_wrapped_inside_the_figure():
+    from sraf.formats.scenario import load_scenario
+    from sraf.plot.plans import plan_figure
+    sc = load_scenario(ROOT / "examples" / "corridor.toml")
+    tmap = sc.threat_map()
+    res, _ = sc.solve(tmap)
+    fig = plan_figure(res, tmap)
+    renderer = _drawn(fig)
+    title = fig.axes[0].title
+    box, page = title.get_window_extent(renderer), fig.bbox
+    assert page.x0 <= box.x0 and box.x1 <= page.x1 and box.y1 <= page.y1, (box, page)
+    assert "reshaping into" in title.get_text() and "team survival" in title.get_text()
+
+
+def test_start_is_a_ring_and_the_goal_a_filled_square_in_the_robots_colour(corridor):
+    from matplotlib.colors import to_hex
+
+    from sraf.plot.plans import plot_plan
+    tmap, res = corridor
+    ax = plot_plan(res, tmap)
+    k = len(res.cells[0])
+    for i in range(k):
+        r, c = res.cells[0][i]
+        start = [ln for ln in ax.lines if ln.get_marker() == "o" and tuple(ln.get_xydata()[0]) == (c, r)]
+        assert start and to_hex(start[0].get_markerfacecolor()) == "#ffffff", i
+        assert to_hex(start[0].get_markeredgecolor()) == robot_color(i).lower()
+        r, c = res.cells[-1][i]
+        goal = [ln for ln in ax.lines if ln.get_marker() == "s" and tuple(ln.get_xydata()[0]) == (c, r)]
+        assert goal and to_hex(goal[0].get_markerfacecolor()) == robot_color(i).lower()
+
+
+def _animation_figure(monkeypatch, res, tmap, tmp_path, **kwargs):
+    """The figure animate_plan draws (kept when its GIF is written) and the frames it wrote."""
+    import sraf.plot.plans as plans
+    seen = {}
+    finish = plans._CanvasGifWriter.finish
+
+    def keep(self):
+        seen["fig"] = self.fig
+        finish(self)
+    monkeypatch.setattr(plans._CanvasGifWriter, "finish", keep)
+    n = plans.animate_plan(res, tmap, tmp_path / "a.gif", **kwargs)
+    return seen["fig"], n
+
+
+def test_animation_bars_sit_beside_the_map_in_readable_text(monkeypatch, tmp_path):
+    from matplotlib.colors import to_hex
+    tmap = sraf.paper_environment(1, size=12)
+    res = sraf.plan(tmap, "wedge", robots=3)
+    fig, _ = _animation_figure(monkeypatch, res, tmap, tmp_path, max_frames=4)
+    renderer = fig.canvas.get_renderer()
+    side = next(a for a in fig.axes if a.get_xlabel() == "survival so far")
+    ax = next(a for a in fig.axes if a.images)
+    bar, plan = side.get_window_extent(renderer), ax.get_window_extent(renderer)
+    bar_box = ax.get_tightbbox(renderer)  # the map with its colourbar and its label
+    assert abs(bar.y1 - plan.y1) <= 2  # level with the map's top
+    assert 0 <= bar.x0 - bar_box.x1 <= 1.3 * fig.dpi  # just right of the colourbar (its robots' names between)
+    texts = [*side.get_yticklabels(), *side.get_xticklabels(), side.xaxis.label, *side.texts]
+    assert min(t.get_fontsize() for t in texts) >= 9
+    # the robots now are filled discs with a heavy black edge; the start's rings are white inside
+    discs = next(c for c in ax.collections if len(c.get_offsets()) == 3 and c.get_linewidths()[0] > 1)
+    assert [to_hex(c) for c in discs.get_facecolors()] == [robot_color(i).lower() for i in range(3)]
+
+
+def test_a_patrolling_guard_is_drawn_where_it_walks(monkeypatch, tmp_path):
+    from sraf.formats.scenario import load_scenario
+    from sraf.plot.plans import plot_plan
+    sc = load_scenario(ROOT / "examples" / "patrol.toml")
+    stack = sc.threat_map()
+    res, _ = sc.solve(stack)
+    guard = stack.patrols[0]
+    for t in (0, 7):
+        ax = plot_plan(res, stack, step=t)
+        centres = [ln for ln in ax.lines if (ln.get_gid() or "").startswith("threat-") and ln.get_marker() == "X"]
+        where = [tuple(ln.get_xydata()[0]) for ln in centres]
+        r, c = guard.position(map_index(t, stack.steps, res.settings["after"]))
+        assert (c, r) in where, (t, where)
+        walk = [ln for ln in ax.lines if (ln.get_gid() or "").startswith("threat-walk-")]
+        assert walk and "patrol's walk" in [x.get_text() for x in ax.get_legend().get_texts()]
+    # the animation moves it: the marker stands where the guard is at the last frame drawn
+    fig, n = _animation_figure(monkeypatch, res, stack, tmp_path, max_frames=len(res.poses))
+    ax = next(a for a in fig.axes if a.images)
+    centre = next(ln for ln in ax.lines if ln.get_gid() == "threat-0")
+    r, c = guard.position(map_index(len(res.poses) - 1, stack.steps, res.settings["after"]))
+    assert tuple(centre.get_xydata()[0]) == pytest.approx((c, r))
+
+
+def test_plot_plans_draws_each_panels_threats_and_one_legend():
+    from matplotlib.patches import Circle
+    harm = np.zeros((8, 8))
+    sniper = sraf.Threat((-1.0, 4.0), 6.0, "linear", 1.0, 0.4, line_of_sight=True)
+    plans = [sraf.plan(harm, f, robots=3, threats=[sniper]) for f in ("column", "line", "wedge", "column")]
+    fig = plot_plans(plans, harm, ncols=2)
+    maps = [ax for ax in fig.axes if ax.images]
+    assert len(maps) == 4
+    for ax in maps:
+        assert [(p.center, p.radius) for p in ax.patches if isinstance(p, Circle)] == [((4.0, -1.0), 6.0)]
+        assert any((ln.get_gid() or "").startswith("sight-") for ln in ax.lines)
+        assert ax.get_legend() is None
+    assert len(fig.legends) == 1
+    labels = [t.get_text() for t in fig.legends[0].get_texts()]
+    assert len(labels) == len(set(labels)) and "threat centre" in labels and "line of sight" in labels
+    # threats given to plot_plans are drawn on every panel
+    fig = plot_plans(plans[:2], harm, threats=[{"position": [3, 3], "range": 2.0}])
+    for ax in (a for a in fig.axes if a.images):
+        assert [(p.center, p.radius) for p in ax.patches if isinstance(p, Circle)] == [((3.0, 3.0), 2.0)]
+
+
+def test_lines_of_sight_from_one_threat_are_drawn_apart():
+    """The shield example: a column heads straight at the sniper; its three lines of sight must not merge."""
+    from sraf.formats.scenario import load_scenario
+    from sraf.plot.plans import plan_figure
+    sc = load_scenario(ROOT / "examples" / "shield.toml")
+    tmap = sc.threat_map()
+    res, _ = sc.solve(tmap)
+    ax = plan_figure(res, tmap).axes[0]
+    sight = [ln.get_xydata() for ln in ax.lines if (ln.get_gid() or "").startswith("sight-")]
+    assert len(sight) == 3
+    for i in range(3):
+        for j in range(i + 1, 3):
+            # apart by at least 0.3 cells at the threat's end and half way along
+            a, b = sight[i], sight[j]
+            assert np.linalg.norm(a[0] - b[0]) >= 0.3
+            assert np.linalg.norm(a.mean(axis=0) - b.mean(axis=0)) >= 0.3

@@ -645,7 +645,7 @@ def plan_png(result: PlanResult, tmap, *, dpi: int = 80, **kwargs) -> bytes:
 
 
 def plot_plans(results, tmap, path=None, *, titles=None, ncols: int | None = None, dpi: int = 100,
-               footprints: int = 3) -> Figure:
+               footprints: int = 3, threats=None) -> Figure:
     """Several plans on the same map side by side (e.g. discrete vs continuous), with one colorbar.
 
     Parameters
@@ -659,6 +659,8 @@ def plot_plans(results, tmap, path=None, *, titles=None, ncols: int | None = Non
         not give the survival is followed by the plan's objective and team survival under its model.
     ncols : int, optional
         Panels per row (default: all in one row, at most 3).
+    threats : list, optional
+        Threat sources drawn on every panel (as for :func:`plot_plan`); default each plan's or the map's.
 
     Each panel draws its plan's threats (:func:`sraf.plot.style.plan_threats`); the figure has one
     legend, below the panels, with every entry any panel needs.
@@ -683,7 +685,7 @@ def plot_plans(results, tmap, path=None, *, titles=None, ncols: int | None = Non
             ax.set_axis_off()
             continue
         plot_plan(results[n], tmap, ax, footprints=footprints, colorbar=False, legend=True,
-                  title=None if titles is None else titles[n])
+                  title=None if titles is None else titles[n], threats=threats)
         # one legend for the figure: every entry of every panel, once (panels may differ in team size,
         # marks and threats)
         for hnd in ax._sraf_handles:
