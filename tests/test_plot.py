@@ -14,6 +14,7 @@ from PIL import Image
 
 import sraf
 from sraf.cli import main
+from sraf.numbers import fmt_prob
 from sraf.plot.plans import (
     HARM_CMAP,
     PlotError,
@@ -23,7 +24,6 @@ from sraf.plot.plans import (
     step_log_survival,
     survival_so_far,
 )
-from sraf.numbers import fmt_prob
 from sraf.plot.style import map_index, path_offsets, robot_color
 
 ROOT = Path(__file__).resolve().parent.parent

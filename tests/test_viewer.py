@@ -14,6 +14,7 @@ import json
 import os
 import re
 import shutil
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -339,3 +340,116 @@ def test_threats_come_from_the_argument_the_plan_or_the_map():
     assert threats_of(plan_html(res, MapWithThreats(), threats=given)) == [(1.0, 3.0, 2.0, True)]
     in_json = {**res.to_dict(), "threats": [{"position": [4, 0], "range": 1.0}]}
     assert threats_of(plan_html(in_json, harm)) == [(4.0, 0.0, 1.0, False)]
+
+
+# --------------------------------------------------------------------------- pictures that read (issue 24, item 10)
+
+EXAMPLES = Path(__file__).resolve().parent.parent / "examples"
+
+
+def _scenario_plan(name: str):
+    from sraf.formats.scenario import load_scenario
+    sc = load_scenario(EXAMPLES / f"{name}.toml")
+    tmap = sc.threat_map()
+    return tmap, sc.solve(tmap)[0]
+
+
+def _payload(page_text: str) -> dict:
+    return json.loads(re.search(r'<script id="sraf-data" type="application/json">(.*?)</script>', page_text, re.S)[1])
+
+
+def test_a_threat_off_the_map_is_drawn_inside_the_picture(browser, tmp_path):
+    tmap, res = _scenario_plan("shield")  # the sniper stands at row -3, above the map
+    out = save_html(tmp_path / "shield.html", plan_html(res, tmap))
+    page = Page(browser, out)
+    sniper = next(t for t in page.page.evaluate("plan.threats") if t["line_of_sight"])
+    assert sniper["row"] < 0
+    x, y, cw, ch = page.page.evaluate(f"[X({sniper['col']}), Y({sniper['row']}), CW, CH]")
+    assert 8 <= x <= cw - 8 and 8 <= y <= ch - 8, (x, y, cw, ch)
+    # and it is drawn there: the black cross of a threat centre on the overlay
+    box = page.page.locator("#overlay").bounding_box()
+    png = page.page.screenshot(clip={"x": box["x"] + x - 8, "y": box["y"] + y - 8, "width": 16, "height": 16})
+    img = np.asarray(Image.open(io.BytesIO(png)).convert("RGB"), dtype=np.int16)
+    assert (img.max(axis=2) < 40).sum() >= 12
+    page.close()
+
+
+def test_marks_have_their_own_glyphs_and_legend(browser, tmp_path):
+    tmap, res = _scenario_plan("corridor")  # a column that reshapes (DESIGN.md 5.4)
+    out = save_html(tmp_path / "corridor.html", plan_html(res, tmap))
+    page = Page(browser, out)
+    key = page.text("#key")
+    assert "rotation" in key and "+ reshape" in key and "wait" in key and "ring: start" in key
+    shaped = res.reshape_steps[0]
+    page.slide(shaped)
+    assert page.text("#marks") == "this step: reshape"
+    assert page.page.get_attribute("#overlay", "data-mark") == "reshape"
+    page.slide(0)
+    assert page.page.get_attribute("#overlay", "data-mark") is None
+    page.close()
+
+
+def test_the_front_chart_shows_survival_with_ticks(browser, tmp_path):
+    stack, _ = _scenario_plan("patrol")
+    front = sraf.front(stack, "column", robots=3, start=(11, 8), goal="top", horizon=20, after="cycle")
+    out = save_html(tmp_path / "front.html", front_html(front, stack))
+    page = Page(browser, out)
+    ys = [float(t) for t in page.page.locator("#front text.y-tick").all_text_contents()]
+    xs = [int(t) for t in page.page.locator("#front text.x-tick").all_text_contents()]
+    assert ys[0] == 0 and ys[-1] == 1 and len(ys) >= 5  # survival, on a linear axis from 0 to 1
+    steps = [p.steps for p in front]
+    assert len(xs) >= 3 and xs[0] >= min(steps) and xs[-1] <= max(steps) and xs == sorted(xs)
+    assert "survival" in page.page.locator("#front").text_content()
+    # each point stands at its survival: its centre's height on the axis
+    cys = [float(c.get_attribute("cy")) for c in page.page.locator("#front circle.front-point").all()]
+    top, bottom = (float(page.page.locator("#front text.y-tick").nth(i).get_attribute("y")) - 4 for i in (-1, 0))
+    for p, cy in zip(front, cys):
+        assert (bottom - cy) / (bottom - top) == pytest.approx(p.objective, abs=1e-6)
+    page.close()
+
+
+def test_the_slider_keeps_its_width_as_the_step_changes(browser, rotating, tmp_path):
+    tmap, res = rotating
+    assert res.steps >= 10  # the step's text grows from one digit to two
+    page = Page(browser, save_html(tmp_path / "plan.html", plan_html(res, tmap)))
+    widths = []
+    for t in (0, 5, 10, res.steps):
+        page.slide(t)
+        widths.append(page.page.locator("#slider").bounding_box()["width"])
+    assert max(widths) - min(widths) < 0.5, widths
+    page.close()
+
+
+def test_the_png_and_the_viewer_draw_the_same_threats():
+    """Both read sraf.plot.style.plan_threats: the argument, a stack's (patrols walking), the plan's, the map's."""
+    from sraf.plot.plans import plot_plan
+
+    def png_threats(res, tmap, t, threats=None):
+        ax = plot_plan(res, tmap, threats=threats, sight_step=t, step=t)
+        return sorted(tuple(np.round(ln.get_xydata()[0][::-1], 9)) for ln in ax.lines
+                      if ln.get_marker() == "X" and (ln.get_gid() or "").startswith("threat-"))
+
+    def page_threats(page, t):
+        return sorted(tuple(np.round(th["track"][t] if th.get("track") else (th["row"], th["col"]), 9))
+                      for th in _payload(page)["plans"][0]["threats"])
+
+    harm = np.zeros((6, 6))
+    res = sraf.plan(harm, "column", robots=2, start="bottom", goal="top")
+
+    class MapWithThreats:
+        def __init__(self):
+            self.harm, self.obstacles = harm, None
+            self.threats = [sraf.Threat((2, 2), 1.5, "linear", 1.0, 0.5)]
+
+    # a plan with threats of its own, drawn on a map with others: the plan's, in both
+    own = sraf.plan(harm, "column", robots=2, start="bottom", goal="top",
+                    threats=[sraf.Threat((4, 0), 1.0, "linear", 1.0, 0.2)])
+    cases = [(res, MapWithThreats(), None), (res, harm, [{"position": [1, 4], "range": 2.0}]),
+             (own, MapWithThreats(), None)]
+    for r, m, given in cases:
+        assert png_threats(r, m, 0, given) == page_threats(plan_html(r, m, threats=given), 0)
+    # a patrol: the guard where it stands at each step, in both
+    stack, walk = _scenario_plan("patrol")
+    page = plan_html(walk, stack)
+    for t in (0, 3, 7, walk.steps):
+        assert png_threats(walk, stack, t) == page_threats(page, t) != []
