@@ -675,8 +675,10 @@ def plot_plans(results, tmap, path=None, *, titles=None, ncols: int | None = Non
     shape = harm_stack(tmap)[0].shape[1:]
     ncols = min(3, len(results)) if ncols is None else max(1, int(ncols))
     nrows = math.ceil(len(results) / ncols)
-    w, h = _figsize(shape, ncols, nrows)
-    fig = Figure(figsize=(w, h + 0.6), layout="constrained")
+    w, _ = _figsize(shape, ncols, nrows)
+    side = 5.0 / max(shape)
+    # each row: its map, a title of up to three lines and the axis labels; below them one legend for all
+    fig = Figure(figsize=(w, nrows * (shape[0] * side + 1.5) + 0.9), layout="constrained")
     FigureCanvasAgg(fig)
     axes = fig.subplots(nrows, ncols, squeeze=False)
     handles: dict[str, object] = {}
