@@ -5,10 +5,13 @@ Headless and free of pyplot state: every figure is a
 works on servers and in threads.  The map is drawn as in the paper's Figs. 5-6,
 from light blue (harm 0) to black (harm 1); axes are ``x = column`` and
 ``y = row`` with row 0 at the top (the direction of travel).  Each robot has
-its own colour from a colour-blind-safe palette (:data:`sraf.plot.style.ROBOT_COLORS`)
-and its index at its start and goal; step numbers run along robot 0's path;
+its own colour from a colour-blind-safe palette (:data:`sraf.plot.style.ROBOT_COLORS`),
+its line a little apart from the others' (robots filing through the same cells
+stay separate lines), and its index in a ring at its start and a filled square
+at its goal; step numbers stand beside robot 0's path, off the footprints;
 rotation (about its pivot robot), reshape and wait steps are marked; threats
-show their centre, range and (``line_of_sight``) lines of sight.
+(:func:`sraf.plot.style.plan_threats`, as the viewer reads them) show their
+centre, range, a patrol's walk, and (``line_of_sight``) lines of sight.
 """
 
 from __future__ import annotations
@@ -498,10 +501,13 @@ def plot_plan(result: PlanResult, tmap, ax=None, *, footprints: int = 3, title: 
               sight_step: int | None = None, labels: bool = True):
     """Draw a plan on its map and return the matplotlib Axes.
 
-    Each robot's path is drawn in its own colour with its index at the start
-    (circle) and the goal (square); step numbers run along robot 0's path;
-    rotations (a ring on the pivot robot), reshapes and waits are marked;
-    threats show centre and range, and lines of sight where they need one.
+    Each robot's path is drawn in its own colour, a little apart from the
+    others' (:func:`sraf.plot.style.path_offsets`), with its index at the start
+    (a ring) and the goal (a filled square); step numbers stand beside robot 0's
+    cells, off the footprints; rotations (a ring on the pivot robot), reshapes and
+    waits are marked; threats show centre and range (a patrol where it stands at
+    the step drawn, its walk dotted), and lines of sight where they need one,
+    side by side.  The title is broken into lines that fit the figure.
 
     Parameters
     ----------
@@ -521,15 +527,17 @@ def plot_plan(result: PlanResult, tmap, ax=None, *, footprints: int = 3, title: 
         Draw the harm colorbar and the legend.
     threats : list, optional
         Threat sources (``Threat`` values or dicts with ``position``, ``range``,
-        ``line_of_sight``); default the map's or the plan's ``threats`` when they have any.
+        ``line_of_sight``); default a stack's threats step by step (patrols walking), else
+        the plan's, else the map's (:func:`sraf.plot.style.plan_threats`).
     step : int
         Which map of a stack is drawn (ignored for one map).
     sight_step : int, optional
-        The pose whose lines of sight are drawn (default: the one the riskiest step enters).
+        The pose whose threats and lines of sight are drawn (default: for a stack of maps the
+        step drawn, else the pose the riskiest step enters).
     labels : bool
         Step numbers along robot 0's path.
     """
-    drawn, map_note, _ = _as_drawn_map(tmap, result.settings, step)
+    drawn, map_note, n_maps = _as_drawn_map(tmap, result.settings, step)
     shape = drawn.shape
     if ax is None:
         fig = Figure(figsize=_figsize(shape), layout="constrained")
@@ -557,7 +565,7 @@ def plot_plan(result: PlanResult, tmap, ax=None, *, footprints: int = 3, title: 
     elif sight_step is not None:
         s_step = max(0, min(n - 1, int(sight_step)))
     else:  # a stack: the step whose map is drawn; one map: the riskiest step
-        s_step = min(n - 1, step) if len(harm_stack(tmap)[0]) > 1 else _sight_step(result, n)
+        s_step = min(n - 1, step) if n_maps > 1 else _sight_step(result, n)
     threat_handles = _draw_threats(ax, tracks, s_step, cells[s_step] if s_step is not None else [],
                                    drawn.obstacles, shape,
                                    shields=_shields_at(result, tmap, cells[s_step]) if s_step is not None else None)
