@@ -42,16 +42,19 @@ def test_files_and_summary(two_runs):
     for e in envs:
         assert e["runs"] == 2
         # (issue 9: "t_statistic" became "statistic", as --test wilcoxon gives W; the other measures were added)
+        # (issue 24: the paper's claim and the survival counted per cell entered were added)
         assert set(e) == {"name", "map_seed", "runs", "discrete_mean", "continuous_mean", "discrete_sd",
                           "continuous_sd", "statistic", "p_value", "p_value_one_sided", "p_value_note",
-                          "continuous_lower", "total_exposure", "neg_log_survival"}  # no sim_* keys without the simulation
-        for key in ("total_exposure", "neg_log_survival"):
+                          "continuous_lower", "claim", "total_exposure", "neg_log_survival",
+                          "neg_log_survival_discrete"}  # no sim_* keys without the simulation
+        for key in ("total_exposure", "neg_log_survival", "neg_log_survival_discrete"):
             assert set(e[key]) == {"discrete_mean", "continuous_mean", "discrete_sd", "continuous_sd", "statistic",
                                    "p_value", "p_value_one_sided", "p_value_note", "continuous_lower"}
     settings = dict(summary["settings"])
     # issue 9 added the open choices and the measures to the settings
     added = {k: settings.pop(k) for k in ("generator", "generator_description", "paired_test", "motion", "measures",
-                                          "shared_survival_model", "robustness_seeds")}
+                                          "shared_survival_model", "robustness_seeds", "claim", "claim_thresholds",
+                                          "claim_rule")}
     assert settings == {
         "seed": 4, "runs": 2, "environments": 3, "size": 20, "formation": "column", "robots": 3, "team": "tspr",
         "path": "pts", "rotation_step": 0, "connectivity": 8, "n_time": 10, "n_points": 9, "simulate": False,
@@ -61,7 +64,8 @@ def test_files_and_summary(two_runs):
     }
     assert added["generator"] == "smooth" and added["paired_test"] == "ttest"
     assert added["shared_survival_model"] == "continuous" and added["robustness_seeds"] == [4, 5, 6, 7, 8]
-    assert set(added["measures"]) == {"metric", "total_exposure", "neg_log_survival"}
+    assert set(added["measures"]) == {"metric", "total_exposure", "neg_log_survival", "neg_log_survival_discrete"}
+    assert added["claim_thresholds"] == [0.1, 0.1, 0.5] and "p - value < 0.5 in Environment 3" in added["claim"]
     from PIL import Image
 
     with Image.open(two_runs / "paths_env1.png") as im:
@@ -97,6 +101,13 @@ def test_runs_csv_recomputes_summary(two_runs):
             cont = R.evaluate(tmap.harm, None, R.layers([(0, 0), (1, 0), (2, 0)], 0), res.poses, team="tspr",
                               path="pts", model="continuous", connectivity=8)
             assert float(r["neg_log_survival"]) == pytest.approx(-math.log(cont.team_survival), rel=1e-9)
+            # issue 24: the discrete model's reading of this plan, whichever made it (each cell entered counted once)
+            disc = R.evaluate(tmap.harm, None, R.layers([(0, 0), (1, 0), (2, 0)], 0), res.poses, team="tspr",
+                              path="pts", model="discrete", connectivity=8)
+            assert float(r["neg_log_survival_discrete"]) == pytest.approx(-disc.log_team, rel=1e-9)
+            if r["model"] == "discrete":  # the plan's own model: its team survival
+                assert float(r["neg_log_survival_discrete"]) == pytest.approx(-math.log(float(r["team_survival"])),
+                                                                               rel=1e-9)
             # the total exposure: the metric's readings not divided by their number (mean reading x robot-time)
             duration = float(np.sum(step_durations(res)))
             assert float(r["total_exposure"]) == pytest.approx(m * 3 * duration, rel=1e-9)
@@ -109,6 +120,84 @@ def test_runs_csv_recomputes_summary(two_runs):
     # runs differ in their endpoints
     ends = {(r["environment"], r["start_col"], r["goal_col"]) for r in rows}
     assert len(ends) == 3 * 2
+
+
+def test_paper_claim_and_verdict_per_environment(two_runs):
+    """Issue 24: report.md and summary.json state the paper's claim, its thresholds and a verdict per environment.
+
+    Each verdict is recomputed from runs.csv: the claim holds where the continuous model's mean of the paper's
+    metric is lower and the two-sided paired t-test's p-value is below 0.1 (environments 1, 2) or 0.5 (3).
+    """
+    rows = read_rows(two_runs / "runs.csv")
+    summary = json.loads((two_runs / "summary.json").read_text())
+    report = (two_runs / "report.md").read_text()
+    assert ("continuous modeling is significantly more effective compared to discrete modeling (using t-test, "
+            "p - value < 0.1 in Environment 1 and 2, and p - value < 0.5 in Environment 3)") in report
+    held = 0
+    for e, env in enumerate(summary["environments"], start=1):
+        d = [float(r["metric"]) for r in rows if r["environment"] == env["name"] and r["model"] == "discrete"]
+        c = [float(r["metric"]) for r in rows if r["environment"] == env["name"] and r["model"] == "continuous"]
+        threshold = (0.1, 0.1, 0.5)[e - 1]
+        p = paired_test(d, c)[1]
+        holds = p is not None and p < threshold and np.mean(c) < np.mean(d)
+        held += holds
+        claim = env["claim"]
+        assert claim["threshold"] == threshold and claim["measure"] == "metric"
+        assert claim["p_value"] == env["p_value"] and claim["continuous_lower"] == bool(np.mean(c) < np.mean(d))
+        assert claim["verdict"] == ("holds" if holds else "does not hold")
+        assert (claim["reason"] is None) == holds
+        verdict = "holds" if holds else f"does not hold** ({claim['reason']})"
+        assert (f"| {env['name']} | continuous lower, p < {threshold:g} | {'yes' if claim['continuous_lower'] else 'no'}"
+                f" | {'n/a' if p is None else format(p, '.3g')} | **{verdict}") in report
+    assert f"The claim holds in {held} of 3 environment(s)" in report
+
+
+def test_claim_verdict_rules():
+    """The verdict's rule on hand-made per-run values: direction, threshold, undefined test, no claim past 3."""
+    from sraf.experiments.reproduce import ModelComparison, claim_verdict
+
+    lower = ModelComparison.of([1.0, 2.0, 3.5], [0.9, 1.5, 2.0], "ttest")  # p = 0.235
+    assert 0.1 < lower.p_value < 0.5
+    assert claim_verdict(lower, 3).holds and claim_verdict(lower, 3).reason is None
+    assert not claim_verdict(lower, 1).holds and "not below 0.1" in claim_verdict(lower, 2).reason
+    strong = ModelComparison.of([1.0, 2.0, 3.0, 4.0], [0.5, 1.4, 2.6, 3.4], "ttest")
+    assert strong.p_value < 0.1 and claim_verdict(strong, 1).verdict == "holds"
+    higher = ModelComparison.of([0.5, 1.4, 2.6, 3.4], [1.0, 2.0, 3.0, 4.0], "ttest")  # the same p, other way round
+    assert higher.p_value < 0.1 and claim_verdict(higher, 1).verdict == "does not hold"
+    assert claim_verdict(higher, 1).reason == "the continuous model's mean is not lower"
+    same = ModelComparison.of([1.0, 2.0], [1.0, 2.0], "ttest")
+    assert not claim_verdict(same, 1).holds and "undefined" in claim_verdict(same, 1).reason
+    assert claim_verdict(strong, 4) is None and claim_verdict(strong, 0) is None
+
+
+def test_no_claim_past_the_third_environment(tmp_path):
+    reproduce(tmp_path, seed=1, runs=2, simulate=False, environments=4, size=8, robustness_seeds=0)
+    envs = json.loads((tmp_path / "summary.json").read_text())["environments"]
+    assert [e["claim"] is None for e in envs] == [False, False, False, True]
+    assert "| Environment 4 | none (the paper has 3 environments) |" in (tmp_path / "report.md").read_text()
+
+
+def test_survival_counted_per_cell_entered(two_runs):
+    """Issue 24: the discrete model's reading for both plans; under it the discrete plans are optimal by construction,
+    as the continuous plans are under the continuous reading (the report says so)."""
+    rows = read_rows(two_runs / "runs.csv")
+    summary = json.loads((two_runs / "summary.json").read_text())
+    for env in summary["environments"]:
+        mine = [r for r in rows if r["environment"] == env["name"]]
+        disc = [r for r in mine if r["model"] == "discrete"]
+        cont = [r for r in mine if r["model"] == "continuous"]
+        for rd, rc in zip(disc, cont):
+            assert (rd["run"], rd["start_col"], rd["goal_col"]) == (rc["run"], rc["start_col"], rc["goal_col"])
+            x, y = float(rd["neg_log_survival_discrete"]), float(rc["neg_log_survival_discrete"])
+            assert x <= y + 1e-9 * max(1.0, y)  # each model's plan is the safest under its own reading
+            x, y = float(rc["neg_log_survival"]), float(rd["neg_log_survival"])
+            assert x <= y + 1e-9 * max(1.0, y)
+        m = env["neg_log_survival_discrete"]
+        assert m["discrete_mean"] == pytest.approx(np.mean([float(r["neg_log_survival_discrete"]) for r in disc]))
+        assert m["continuous_mean"] == pytest.approx(np.mean([float(r["neg_log_survival_discrete"]) for r in cont]))
+    report = (two_runs / "report.md").read_text()
+    assert "**Team survival under each model's reading, for both plans**" in report
+    assert "| environment | continuous reading: discrete plans | continuous plans | p | per cell entered:" in report
 
 
 def test_same_seed_same_bytes_other_seed_differs(two_runs, tmp_path):
@@ -286,6 +375,13 @@ def test_robustness_table(two_runs):
     report = (two_runs / "report.md").read_text()
     assert "How the conclusion depends on the choices the paper leaves open" in report
     assert "| smooth | Wilcoxon |" in report and "| dense | t-test |" in report and "seed 8" in report
+    # issue 24: the paper's claim counted over the (generator, seed) experiments, from the rows themselves
+    held = {t: sum(all(r[f"p_{t}"] is not None and r[f"p_{t}"] < thr and r["continuous_mean"] < r["discrete_mean"]
+                       for r, thr in zip([x for x in rows if (x["generator"], x["seed"], x["measure"]) == (g, sd, "metric")],
+                                         (0.1, 0.1, 0.5)))
+                   for g in ("smooth", "sparse", "dense") for sd in range(4, 9)) for t in ("ttest", "wilcoxon")}
+    assert (f"in environment(s) 1, 2, 3) holds in every one of them in {held['ttest']} (t-test), {held['wilcoxon']} "
+            "(Wilcoxon) of the 15 (generator, seed) experiments.") in report
 
 
 def test_robustness_progress(tmp_path):

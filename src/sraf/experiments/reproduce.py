@@ -22,8 +22,12 @@ Protocol (what :func:`reproduce` runs):
   (:data:`MEASURES`): the paper's sampled-exposure metric of
   :mod:`sraf.evaluate.exposure` (mean ``-ln s`` per sample, lower is better,
   which rewards longer paths), the total exposure (the same readings not divided
-  by their number) and ``-ln`` of the team's survival under one shared model,
-  the continuous one (the exact swept squares).  Unless ``simulate=False`` the
+  by their number) and ``-ln`` of the team's survival under each model's reading
+  for both plans: the continuous one (the exact swept squares) and the discrete
+  one (each robot's survivability counted once per cell it enters, its start
+  cell included).  Each model's plans are optimal under their own reading by
+  construction; the two readings side by side show what each plan gives up
+  under the other's.  Unless ``simulate=False`` the
   metric and the total exposure are also measured on the trajectories IR-SIM's
   robots drive (:mod:`sraf.evaluate.replay`).
 - **Test.** A paired test per environment and measure on the per-run values,
@@ -31,6 +35,12 @@ Protocol (what :func:`reproduce` runs):
   ``wilcoxon`` (``scipy.stats.wilcoxon``, signed ranks); two-sided, and
   one-sided for "continuous is lower".  When the test is undefined (e.g. both
   models find the same paths) the p-value is ``null`` with the reason.
+- **The paper's claim.** Section IV-E: continuous below discrete in the paper's
+  metric with t-test p < 0.1 in environments 1 and 2 and p < 0.5 in environment 3
+  (:data:`PAPER_CLAIM`, :data:`CLAIM_THRESHOLDS`).  Each environment's verdict
+  (:class:`ClaimVerdict`): the claim holds when the continuous model's mean of the
+  metric is lower and the two-sided p-value of the paired test is below the
+  environment's threshold; environments past the third have no claim.
 - **Robustness.** The plans-only experiment is repeated for every generator and
   for the seeds ``seed .. seed + extra_seeds``; report.md tabulates, for both
   tests, which model has the lower mean and the p-values.
@@ -58,15 +68,25 @@ from pathlib import Path
 import numpy as np
 
 from ..errors import SettingsError
-from ..evaluate.exposure import DEFAULT_N_POINTS, DEFAULT_N_TIME, MAX_READINGS, check_sampling, exact_exposure, sampled_exposure
+from ..evaluate.exposure import (
+    DEFAULT_N_POINTS,
+    DEFAULT_N_TIME,
+    MAX_READINGS,
+    check_sampling,
+    exact_exposure,
+    plan_cells,
+    sampled_exposure,
+)
 from ..formats.files import atomic_write
 from ..model.maps import ThreatMap, paper_environment
+from ..model.moves import move_model
 from ..numbers import json_float
 from ..search.planner import run_plan
 from ..settings import PlanSettings
 
-__all__ = ["RunRecord", "ModelComparison", "EnvironmentSummary", "Reproduction", "reproduce", "paired_test",
-           "environment_seed", "uniform_environment", "results_markdown", "GENERATORS", "TESTS", "MEASURES"]
+__all__ = ["RunRecord", "ModelComparison", "ClaimVerdict", "EnvironmentSummary", "Reproduction", "reproduce",
+           "paired_test", "claim_verdict", "environment_seed", "uniform_environment", "results_markdown", "GENERATORS",
+           "TESTS", "MEASURES", "PAPER_CLAIM", "CLAIM_THRESHOLDS"]
 
 #: The two models the paper compares, in the order of its tables.
 MODELS = ("discrete", "continuous")
@@ -118,7 +138,19 @@ MEASURES = {
     "neg_log_survival": ("-ln team survival (continuous model)",
                          "-ln of the team's survival under the continuous model (exact swept squares), "
                          "the same model for both plans (lower is better)"),
+    "neg_log_survival_discrete": ("-ln team survival (discrete model)",
+                                  "-ln of the team's survival counted per cell entered, the discrete model's reading: "
+                                  "each robot's survivability once per cell it enters (its start cell included), "
+                                  "the same model for both plans (lower is better)"),
 }
+#: The paper's claim (section IV-E, quoted), tested on the paper's metric.
+PAPER_CLAIM = ("In all three environments, continuous modeling is significantly more effective compared to discrete "
+               "modeling (using t-test, p - value < 0.1 in Environment 1 and 2, and p - value < 0.5 in Environment 3).")
+#: The claim's p-value threshold for environments 1, 2, 3 (the paper has no claim past the third).
+CLAIM_THRESHOLDS = (0.1, 0.1, 0.5)
+#: How a verdict is reached (summary.json's settings and report.md say it).
+CLAIM_RULE = ("the claim holds in an environment when the continuous model's mean of the paper's metric is lower and "
+              "the two-sided p-value of the paired test is below the environment's threshold")
 #: What the IR-SIM trajectories are judged by.
 SIM_MEASURES = {"sim_metric": "metric", "sim_total_exposure": "total_exposure"}
 
@@ -141,6 +173,7 @@ class RunRecord:
     exact_metric: float
     total_exposure: float = math.nan
     neg_log_survival: float = math.nan
+    neg_log_survival_discrete: float = math.nan
     sim_metric: float | None = None
     sim_total_exposure: float | None = None
     sim_arrived: bool | None = None
@@ -179,6 +212,62 @@ class ModelComparison:
 
 
 @dataclass(frozen=True)
+class ClaimVerdict:
+    """The paper's claim in one environment: its threshold, the measured p-value and whether the claim holds.
+
+    ``holds`` is true when the continuous model's mean of the paper's metric is lower and
+    ``p_value`` (two-sided, the paired test of the run) is below ``threshold``; ``reason``
+    says why not when it does not.
+    """
+
+    threshold: float
+    p_value: float | None
+    continuous_lower: bool
+    holds: bool
+    reason: str | None
+
+    @property
+    def verdict(self) -> str:
+        """``"holds"`` or ``"does not hold"``."""
+        return "holds" if self.holds else "does not hold"
+
+    def to_dict(self) -> dict:
+        """JSON-ready dict."""
+        return {"measure": "metric", "threshold": self.threshold, "p_value": json_float(self.p_value),
+                "continuous_lower": self.continuous_lower, "verdict": self.verdict, "reason": self.reason}
+
+
+def claim_verdict(comparison: ModelComparison, e: int) -> ClaimVerdict | None:
+    """The paper's claim in environment ``e`` (1-based) judged on ``comparison`` (the paper's metric there).
+
+    ``None`` past the third environment: the paper makes no claim there.
+
+    Examples
+    --------
+    >>> c = ModelComparison.of([1.0, 2.0, 3.5], [0.9, 1.5, 2.0], "ttest")
+    >>> v = claim_verdict(c, 3)
+    >>> v.threshold, round(v.p_value, 3), v.verdict
+    (0.5, 0.235, 'holds')
+    >>> claim_verdict(c, 1).verdict, claim_verdict(c, 4)
+    ('does not hold', None)
+    """
+    if not 1 <= e <= len(CLAIM_THRESHOLDS):
+        return None
+    threshold = CLAIM_THRESHOLDS[e - 1]
+    p = comparison.p_value
+    lower = bool(comparison.continuous_mean < comparison.discrete_mean)
+    if p is None:
+        reason = f"the paired test is undefined: {comparison.p_value_note}"
+    elif not lower:
+        reason = "the continuous model's mean is not lower"
+    elif not p < threshold:
+        reason = f"p = {p:.3g} is not below {threshold:g}"
+    else:
+        reason = None
+    return ClaimVerdict(threshold, p, lower, reason is None, reason)
+
+
+@dataclass(frozen=True)
 class EnvironmentSummary:
     """Per-environment comparison of the models under every measure (``measures[key]``, keys of :data:`MEASURES`,
     and of :data:`SIM_MEASURES` with the simulation).  The paper's metric is also reachable directly
@@ -188,6 +277,8 @@ class EnvironmentSummary:
     map_seed: int
     runs: int
     measures: dict = field(default_factory=dict)
+    #: the paper's claim here (:func:`claim_verdict`), ``None`` past the third environment
+    claim: ClaimVerdict | None = None
 
     def _get(self, key, attr):
         m = self.measures.get(key)
@@ -210,6 +301,7 @@ class EnvironmentSummary:
     def to_dict(self) -> dict:
         """JSON-ready dict: the paper's metric at the top level (as before), every other measure by its key."""
         d = {"name": self.name, "map_seed": self.map_seed, "runs": self.runs, **self.measures["metric"].to_dict()}
+        d["claim"] = None if self.claim is None else self.claim.to_dict()
         for key in MEASURES:
             if key != "metric":
                 d[key] = self.measures[key].to_dict()
@@ -335,6 +427,7 @@ def _experiment(generator: str, seed: int, runs: int, environments: int, size: i
     if simulate:
         from ..evaluate.replay import replay
     make_map = GENERATORS[generator][0]
+    discrete = move_model("discrete")
     records: list[RunRecord] = []
     first_plans = []
     for e in range(1, environments + 1):
@@ -348,6 +441,8 @@ def _experiment(generator: str, seed: int, runs: int, environments: int, size: i
                 run_plans[model] = res
                 sampled = sampled_exposure(res, tmap, n_time=n_time, n_points=n_points)
                 exact = exact_exposure(res, tmap)
+                # the discrete model's reading, the same code for both plans: each cell entered counted once
+                per_cell = discrete.step_log_survival(tmap, plan_cells(res, tmap))
                 sim = {}
                 if simulate:
                     rep = replay(res, tmap, kinematics=kinematics, n_time=n_time, n_points=n_points)
@@ -357,7 +452,8 @@ def _experiment(generator: str, seed: int, runs: int, environments: int, size: i
                     name, mseed, n, model, start, goal, res.steps, res.objective, res.log_objective,
                     res.team_survival, sampled.metric, exact.metric, total_exposure=sampled.time_integral,
                     # the exact swept-square path integral is -ln team survival under the continuous model
-                    neg_log_survival=exact.path_integral, **sim))
+                    neg_log_survival=exact.path_integral, neg_log_survival_discrete=0.0 - float(per_cell.sum()),
+                    **sim))
             if n == 1:
                 first_plans.append((e, tmap, run_plans))
             if on_progress is not None:
@@ -377,11 +473,12 @@ def _summaries(records, environments: int, runs: int, test: str, simulate: bool)
         measures = {k: ModelComparison.of(_values(records, name, "discrete", k), _values(records, name, "continuous", k),
                                           test) for k in keys}
         mseed = next(r.map_seed for r in records if r.environment == name)
-        out.append(EnvironmentSummary(name=name, map_seed=mseed, runs=runs, measures=measures))
+        out.append(EnvironmentSummary(name=name, map_seed=mseed, runs=runs, measures=measures,
+                                      claim=claim_verdict(measures["metric"], e)))
     return out
 
 
-#: The measures of the robustness table (the shared survival model is left out: there the continuous plans are
+#: The measures of the robustness table (the survival under each model is left out: there each model's plans are
 #: optimal by construction, see report.md).
 ROBUSTNESS_MEASURES = ("metric", "total_exposure")
 
@@ -494,6 +591,9 @@ def reproduce(out, *, seed: int = 0, runs: int = 10, simulate: bool = True, envi
         "motion": "constant speed, one cell per time unit; a step lasts its longest move (sraf.evaluate.exposure)",
         "measures": {k: v[1] for k, v in MEASURES.items()},
         "shared_survival_model": "continuous",
+        "claim": PAPER_CLAIM,
+        "claim_thresholds": list(CLAIM_THRESHOLDS),
+        "claim_rule": CLAIM_RULE,
         "robustness_seeds": list(range(seed, seed + robustness_seeds)),
     }
     result = Reproduction(tuple(summaries), tuple(records), settings, robustness=tuple(robustness))
@@ -513,7 +613,7 @@ def _sd(x) -> float:
 
 CSV_FIELDS = ("environment", "map_seed", "run", "model", "start_row", "start_col", "goal_row", "goal_col", "steps",
               "objective", "log_objective", "team_survival", "metric", "exact_metric", "total_exposure",
-              "neg_log_survival", "sim_metric", "sim_total_exposure", "sim_arrived")
+              "neg_log_survival", "neg_log_survival_discrete", "sim_metric", "sim_total_exposure", "sim_arrived")
 
 
 def _csv_value(v) -> str:
@@ -600,6 +700,7 @@ def results_markdown(result: Reproduction) -> str:
         f"Generator `{s['generator']}`, seed {s['seed']}, {s['runs']} runs per environment, paired {test}"
         + (", with IR-SIM." if sim else ", plans only."),
         "",
+        *_claim_markdown(result),
         "**The paper's metric** (mean `-ln s` per sample; lower is better):",
         "",
         "| environment | discrete mean | continuous mean | continuous lower | statistic | p (two-sided) | p (one-sided) |"
@@ -617,26 +718,40 @@ def results_markdown(result: Reproduction) -> str:
         lines.append(row)
         for key, c in e.measures.items():
             if c.p_value_note:
-                notes.append(f"- {e.name}, {key.replace('_', ' ')}: p-value not reported: {c.p_value_note}.")
+                label = MEASURES[key][0] if key in MEASURES else f"IR-SIM {MEASURES[SIM_MEASURES[key]][0]}"
+                notes.append(f"- {e.name}, {label}: p-value not reported: {c.p_value_note}.")
     lines += [
         "",
-        "**Total exposure and survival under one shared model** (lower is better). The total exposure is the "
-        "metric's readings summed over time instead of averaged, so a longer path is not rewarded; the survival "
-        "of both plans is computed under the continuous model:",
+        "**Total exposure** (lower is better): the metric's readings summed over time instead of averaged, so a "
+        "longer path is not rewarded:",
         "",
-        "| environment | total exposure discrete | total exposure continuous | p | -ln team survival discrete "
-        "| -ln team survival continuous | p |" + (" IR-SIM total discrete | IR-SIM total continuous | IR-SIM p |"
-                                                 if sim else ""),
-        "|---|---|---|---|---|---|---|" + ("---|---|---|" if sim else ""),
+        "| environment | discrete mean | continuous mean | p |"
+        + (" IR-SIM discrete | IR-SIM continuous | IR-SIM p |" if sim else ""),
+        "|---|---|---|---|" + ("---|---|---|" if sim else ""),
     ]
     for e in result.environments:
-        t, n = e.measures["total_exposure"], e.measures["neg_log_survival"]
-        row = (f"| {e.name} | {_fmt(t.discrete_mean)} | {_fmt(t.continuous_mean)} | {_fmt(t.p_value, 3)} | "
-               f"{_fmt(n.discrete_mean)} | {_fmt(n.continuous_mean)} | {_fmt(n.p_value, 3)} |")
+        t = e.measures["total_exposure"]
+        row = f"| {e.name} | {_fmt(t.discrete_mean)} | {_fmt(t.continuous_mean)} | {_fmt(t.p_value, 3)} |"
         if sim:
             st = e.measures["sim_total_exposure"]
             row += f" {_fmt(st.discrete_mean)} | {_fmt(st.continuous_mean)} | {_fmt(st.p_value, 3)} |"
         lines.append(row)
+    lines += [
+        "",
+        "**Team survival under each model's reading, for both plans** (`-ln`, lower is better): the continuous "
+        "reading (each robot's square swept along its moves) and the discrete one (survival counted once per cell "
+        "each robot enters, its start cell included). Each model's plans are optimal under their own reading by "
+        "construction, so each reading shows what the other model's plans give up under it; the two together "
+        "favour neither model:",
+        "",
+        "| environment | continuous reading: discrete plans | continuous plans | p "
+        "| per cell entered: discrete plans | continuous plans | p |",
+        "|---|---|---|---|---|---|---|",
+    ]
+    for e in result.environments:
+        n, q = e.measures["neg_log_survival"], e.measures["neg_log_survival_discrete"]
+        lines.append(f"| {e.name} | {_fmt(n.discrete_mean)} | {_fmt(n.continuous_mean)} | {_fmt(n.p_value, 3)} | "
+                     f"{_fmt(q.discrete_mean)} | {_fmt(q.continuous_mean)} | {_fmt(q.p_value, 3)} |")
     lines += [""] + notes + ([""] if notes else [])
     lines += _verdict(result)
     if result.robustness:
@@ -654,11 +769,46 @@ def _verdict(result: Reproduction) -> list[str]:
         sig = sum(c.p_value is not None and c.p_value < 0.05 for c in cs)
         out.append(f"- {MEASURES[key][0]}: the continuous model's mean is lower in {lower} of {k} environment(s); "
                    f"p < 0.05 in {sig} of {k}.")
-    out.append("- Under the shared continuous survival model each continuous plan is optimal by construction (it is "
-               "the safest path for its endpoints under that model), so that column measures how much the discrete "
-               "plans lose, not which planner is better. For this rigid, translating column nobody waits, and the "
-               "total exposure converges to the same number.")
+    out.append("- Under the continuous survival model each continuous plan is optimal by construction (it is the "
+               "safest path for its endpoints under that model), and under the per-cell count each discrete plan is: "
+               "each of those columns measures how much the other model's plans lose, not which planner is better. "
+               "The total exposure converges to the continuous reading (for this rigid, translating column nobody "
+               "waits), so it too favours the continuous plans; the paper's metric is the one measure that neither "
+               "model optimises (it rewards longer paths instead).")
     return out
+
+
+def _claim_markdown(result: Reproduction) -> list[str]:
+    """The paper's claim, its thresholds and the verdict in each environment."""
+    s = result.settings
+    test = _TEST_SHORT[s["paired_test"]]
+    judged = [e for e in result.environments if e.claim is not None]
+    lines = [
+        f"**The paper's claim** (section IV-E): \"{PAPER_CLAIM}\" Verdict per environment: {CLAIM_RULE} "
+        f"(here the paired {test}" + (", the paper's test" if s["paired_test"] == "ttest" else
+                                       "; the paper used the t-test") + ").",
+        "",
+        "| environment | claim | continuous mean lower | p (two-sided) | verdict |",
+        "|---|---|---|---|---|",
+    ]
+    for e in result.environments:
+        v = e.claim
+        if v is None:
+            lines.append(f"| {e.name} | none (the paper has 3 environments) | | | |")
+            continue
+        why = "" if v.reason is None else f" ({v.reason})"
+        lines.append(f"| {e.name} | continuous lower, p < {v.threshold:g} | {'yes' if v.continuous_lower else 'no'} | "
+                     f"{_fmt(v.p_value, 3)} | **{v.verdict}**{why} |")
+    held = sum(e.claim.holds for e in judged)
+    lines += ["", f"The claim holds in {held} of {len(judged)} environment(s)"
+              + (" (all: reproduced)." if judged and held == len(judged) else "."), ""]
+    return lines
+
+
+def _claim_holds(row: dict, p_key: str, threshold: float) -> bool:
+    """The claim's rule (:data:`CLAIM_RULE`) on one robustness row."""
+    p = row[p_key]
+    return p is not None and p < threshold and row["continuous_mean"] < row["discrete_mean"]
 
 
 def _robustness_markdown(result: Reproduction) -> list[str]:
@@ -705,6 +855,15 @@ def _robustness_markdown(result: Reproduction) -> list[str]:
                      + ", ".join(f"{sig[t]} ({_TEST_SHORT[t]})" for t in TESTS)
                      + "; significantly higher in " + ", ".join(f"{against[t]} ({_TEST_SHORT[t]})" for t in TESTS)
                      + ".")
+    claimed = envs[:len(CLAIM_THRESHOLDS)]
+    if "metric" in ROBUSTNESS_MEASURES and claimed:
+        held = {t: sum(all(_claim_holds(by[(g, sd, e, "metric")], f"p_{t}", CLAIM_THRESHOLDS[n])
+                           for n, e in enumerate(claimed)) for g in gens for sd in seeds) for t in TESTS}
+        lines.append(f"- The paper's claim (continuous lower on its metric, two-sided p below "
+                     f"{', '.join(f'{x:g}' for x in CLAIM_THRESHOLDS[:len(claimed)])} in environment(s) "
+                     f"{', '.join(str(n) for n in range(1, len(claimed) + 1))}) holds in every one of them in "
+                     + ", ".join(f"{held[t]} ({_TEST_SHORT[t]})" for t in TESTS)
+                     + f" of the {len(gens) * len(seeds)} (generator, seed) experiments.")
     lines.append(f"- This run's choice: generator `{s['generator']}`, {_TEST_SHORT[s['paired_test']]}, seed {s['seed']}.")
     return lines
 
@@ -731,7 +890,7 @@ def _report(result: Reproduction, files) -> str:
         f"Seed {s['seed']}; {s['environments']} random {s['size']}x{s['size']} environments; column formation of "
         f"{s['robots']} robots, tspr + pts, rigid, 8-connected; {s['runs']} runs per environment; each run planned "
         "under both models and judged by the same yardsticks: the paper's sampled-exposure metric, the total "
-        "exposure, and the team's survival under the continuous model"
+        "exposure, and the team's survival under each model's reading"
         + (", on the plans and on what IR-SIM's robots drove." if s["simulate"] else ", on the plans."),
         "",
         "## The choices the paper leaves open",
