@@ -361,3 +361,69 @@ def test_map_seeds_are_64_bit():
     for bad, fragment in ((2**63, "must be at most 2\\*\\*63 - 1"), (-1, "must be at least 0")):
         with pytest.raises(ScenarioError, match=rf"^s.toml: map.seed {fragment}"):
             Scenario.from_dict({"map": {"generator": "paper", "seed": bad}}, source="s.toml")
+
+
+MERGED = {"map": {"shape": [10, 9], "obstacles": [[5, 0, 5, 3]]},
+          "formation": {"name": "column", "robots": 3},
+          "threats": [{"position": [3, 2], "range": 3.0, "profile": "gaussian", "p_harm": 0.7},
+                      {"position": [-1, 4], "range": 12.0, "profile": "step", "p_harm": 0.2, "line_of_sight": True},
+                      {"position": [6, 7], "range": 2.0, "profile": "linear", "p_harm": 0.5}],
+          "plan": {"start": "bottom", "goal": "top"}}
+
+
+@pytest.mark.parametrize("vulnerability", [None, [1, 1, 1]])
+def test_threats_merged_into_the_grid_are_still_reported(vulnerability, tmp_path, capsys):
+    """Issue 24: threats combined into the harm grid were dropped from res.threats, --json and pictures (DESIGN 5.6),
+    and a vulnerability of all 1 kept them as sources though the README says they are combined then.
+
+    Now they are combined exactly when the README says (no line of sight, every vulnerability 1), the map lists
+    them, every output reports them, the evaluators do not count them twice, and the plan is what it was.
+    """
+    import matplotlib.pyplot as plt
+
+    from sraf.plot.plans import plot_plan, step_log_survival
+    from sraf.search.planner import run_plan
+
+    doc = MERGED | ({} if vulnerability is None else {"vulnerability": vulnerability})
+    sc = Scenario.from_dict(doc)
+    tmap = sc.threat_map()
+    sight, *merged = sorted(sc.threats, key=lambda t: t.line_of_sight, reverse=True)
+    assert tmap.threats == (sight,) and set(tmap.merged_threats) == set(merged)  # the README's condition
+    plain = Scenario.from_dict(MERGED).threat_map()
+    assert np.array_equal(tmap.harm, plain.harm)  # vulnerability 1 is no vulnerability: the same grid
+    res, _ = sc.solve(tmap)
+    assert len(res.threats) == 3 and set(res.threats) == set(sc.threats)
+    # the plan is the one made on the same grid and sources without the list: only the report changed
+    bare = sraf.ThreatMap(tmap.harm, tmap.obstacles, name=tmap.name, threats=tmap.threats)
+    again = run_plan(bare, sc.plan_settings())
+    assert again.poses == res.poses and again.log_objective == res.log_objective and again.threats == (sight,)
+    # the evaluators read each threat once: on the scenario's map (merged ones in the grid) ...
+    np.testing.assert_allclose(step_log_survival(res, tmap), res.step_log_survival, rtol=1e-12, atol=0)
+    # ... and on the map without the merged threats, where the plan's threats are added as sources
+    background = Scenario.from_dict(MERGED | {"threats": []}).threat_map()
+    np.testing.assert_allclose(step_log_survival(res, background), res.step_log_survival, rtol=1e-9, atol=1e-12)
+    # --json
+    path = tmp_path / "s.toml"
+    save_scenario(sc, path)
+    assert main(["plan", str(path), "--json", "-q"]) == 0
+    out = json.loads(capsys.readouterr().out)
+    assert sorted(t["position"] for t in out["threats"]) == sorted([float(x) for x in t["position"]]
+                                                                   for t in doc["threats"])
+    # pictures: every threat centre is drawn
+    fig, ax = plt.subplots()
+    try:
+        plot_plan(res, tmap, ax)
+        centres = {(ln.get_ydata()[0], ln.get_xdata()[0]) for ln in ax.lines if ln.get_marker() == "X"}
+    finally:
+        plt.close(fig)
+    assert centres == {tuple(float(x) for x in t["position"]) for t in doc["threats"]}
+
+
+def test_merged_threats_of_a_patrol_scenario_are_reported():
+    """The fixed threats a patrol scenario combines into each step's map are reported too (the guard moves)."""
+    sc = load_scenario(EXAMPLES / "patrol.toml")
+    tmap = sc.threat_map()
+    sniper, = (t for t in sc.threats if isinstance(t, sraf.Threat))  # the other one is a Patrol
+    assert all(m.merged_threats == (sniper,) for m in tmap.maps)
+    res, _ = sc.solve(tmap)
+    assert res.threats == (sniper,)

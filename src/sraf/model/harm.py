@@ -231,7 +231,8 @@ def harm_of_plan(result_or_cells, tmap, *, shielding=None, vulnerability=None) -
         shielding = hm.shielding if shielding is None else shielding
         vulnerability = hm.vulnerability if vulnerability is None else vulnerability
     tmap = as_threat_map(tmap)
-    threats = getattr(result_or_cells, "threats", ())
+    # the threats this map already holds in its grid are not added again
+    threats = tuple(t for t in getattr(result_or_cells, "threats", ()) if t not in tmap.merged_threats)
     if threats and not tmap.threats:
         tmap = tmap.with_threats(threats)
     if shielding is None:

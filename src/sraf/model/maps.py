@@ -74,6 +74,9 @@ class ThreatMap:
     #: threat sources kept apart from ``harm`` (the background): those with line of sight, or any
     #: threat when robots differ in vulnerability (see :mod:`sraf.model.harm`)
     threats: tuple = ()
+    #: threats already combined into ``harm`` (a scenario's, where that is exact): never read as harm
+    #: again, but reported with a plan's threats (``PlanResult.threats``, ``--json``) and drawn
+    merged_threats: tuple = ()
 
     def __post_init__(self) -> None:
         try:
@@ -109,16 +112,17 @@ class ThreatMap:
         if not (np.isfinite(self.resolution) and self.resolution > 0):
             raise MapError(f"{self.name}: resolution must be a positive number, got {self.resolution}")
         object.__setattr__(self, "origin", (float(self.origin[0]), float(self.origin[1])))
-        threats = tuple(self.threats)
-        for t in threats:
-            if not isinstance(t, Threat):
-                raise MapError(f"{self.name}: threats must be Threat values, got {t!r}")
-        object.__setattr__(self, "threats", threats)
+        for key in ("threats", "merged_threats"):
+            threats = tuple(getattr(self, key))
+            for t in threats:
+                if not isinstance(t, Threat):
+                    raise MapError(f"{self.name}: {key} must be Threat values, got {t!r}")
+            object.__setattr__(self, key, threats)
 
     def with_threats(self, threats) -> ThreatMap:
         """This map with ``threats`` added to its threat sources (the harm grid stays the background)."""
         return ThreatMap(self.harm, self.obstacles, self.resolution, self.origin, self.name, dict(self.meta),
-                         self.threats + tuple(threats))
+                         self.threats + tuple(threats), self.merged_threats)
 
     @property
     def shape(self) -> tuple[int, int]:
@@ -149,7 +153,8 @@ def as_threat_map(harm, obstacles=None) -> ThreatMap:
     if isinstance(harm, ThreatMap):
         if obstacles is None:
             return harm
-        return ThreatMap(harm.harm, obstacles, harm.resolution, harm.origin, harm.name, threats=harm.threats)
+        return ThreatMap(harm.harm, obstacles, harm.resolution, harm.origin, harm.name, threats=harm.threats,
+                         merged_threats=harm.merged_threats)
     return ThreatMap(harm, obstacles)
 
 

@@ -133,7 +133,8 @@ def read_threats(*sources) -> list[ThreatMark]:
     for src in sources:
         if src is None:
             continue
-        items = src if isinstance(src, list | tuple) else _get(src, "threats", None)
+        items = src if isinstance(src, list | tuple) else (
+            tuple(_get(src, "threats", None) or ()) + tuple(_get(src, "merged_threats", None) or ()))
         if not items:
             continue
         out = []

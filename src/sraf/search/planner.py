@@ -62,7 +62,8 @@ class PlanResult:
         The map planned on (what Jupyter draws the plan on); not part of :meth:`to_dict`.
     threats : tuple of Threat
         The map's threat sources (positions, ranges, line of sight), kept apart from its
-        harm grid; empty when there are none.
+        harm grid, then the threats a scenario combined into the grid
+        (:attr:`ThreatMap.merged_threats`); empty when there are none.
         (A reshape cost is no harm: it lowers ``objective`` and ``pts_value``, not these.)
     shapes : tuple of int
         The shape of each pose: 0 = ``formation``, ``i`` = ``library[i - 1]``; all 0
@@ -455,7 +456,7 @@ def run_plan(tmap: ThreatMap, settings: PlanSettings) -> PlanResult:
     }
     return result_from(ev, lat, poses_internal, settings, stats,
                        settings=settings.to_dict() | {"map": tmap.name, "map_shape": list(tmap.shape)},
-                       threat_map=tmap, threats=tmap.threats)
+                       threat_map=tmap, threats=tmap.threats + tmap.merged_threats)
 
 
 def result_from(ev: dict, lat: Lattice, poses_internal, plan_settings: PlanSettings, stats: dict, **more) -> PlanResult:

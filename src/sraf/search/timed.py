@@ -331,7 +331,8 @@ def _result(pb: _Problem, poses_internal, stats: dict, horizon: int | None) -> P
         map_steps=tuple(int(x) for x in map_steps(len(poses_internal), stack.steps, s.after)),
         threat_map=stack,
         # sources that stand still are drawn where they stand; patrolling ones move with the map of each step
-        threats=stack.first.threats if all(m.threats == stack.first.threats for m in stack.maps) else (),
+        threats=(stack.first.threats if all(m.threats == stack.first.threats for m in stack.maps) else ())
+        + stack.first.merged_threats,
     )
 
 

@@ -332,8 +332,10 @@ class Scenario:
         """The scenario's map: the file / generator / empty grid, plus obstacles and threats.
 
         Threats are combined into the harm grid (as before threat sources existed) where that is
-        exact: without line of sight and with every robot's vulnerability 1; the others stay
-        threat sources of the map (:attr:`ThreatMap.threats`).  A stack of maps (a ``(T, H, W)``
+        exact: without line of sight and with every robot's vulnerability 1 (none given, or all
+        1); the map still lists them (:attr:`ThreatMap.merged_threats`), so that plans report and
+        pictures draw them.  The others stay threat sources of the map (:attr:`ThreatMap.threats`).
+        A stack of maps (a ``(T, H, W)``
         ``.npy`` file, ``[map] files``, or threats on patrol) is a
         :class:`~sraf.model.timeline.MapStack`, obstacles and threats added to every map.
         """
@@ -346,13 +348,16 @@ class Scenario:
         name = base.name if self.map_file is not None or not self.name else self.name
         fixed = tuple(t for t in self.threats if not isinstance(t, Patrol))
         patrols = tuple(t for t in self.threats if isinstance(t, Patrol))
-        bake = tuple(t for t in fixed if not t.line_of_sight) if self.vulnerability is None else ()
-        sources = tuple(t for t in fixed if t.line_of_sight or self.vulnerability is not None)
+        # combined into the grid only where that is exact: every robot reads the one field
+        uniform = self.vulnerability is None or all(v == 1.0 for v in self.vulnerability)
+        bake = tuple(t for t in fixed if not t.line_of_sight) if uniform else ()
+        sources = tuple(t for t in fixed if t not in bake)
         maps = base.maps if isinstance(base, MapStack) else (base,)
         maps = tuple(add_obstacles_and_threats(m, self.source, self.obstacles, bake, m.name if len(maps) > 1 else name)
                      for m in maps)
         if sources:
             maps = tuple(m.with_threats(sources) for m in maps)
+        maps = tuple(_merged(m, bake) for m in maps)
         if patrols:
             if len(maps) > 1:
                 raise ScenarioError(f"{self.source}: threats with a patrol go on one map (a file, generator or "
@@ -360,11 +365,12 @@ class Scenario:
             try:
                 # threat sources (line of sight, or any threat when robots differ in vulnerability) stay
                 # sources of each step's map, the patrolling ones where they are at that step
-                return patrol_stack(maps[0].shape, patrols, threats=sources, background=maps[0].harm,
-                                    obstacles=maps[0].obstacles, steps=self.steps, name=name,
-                                    separate=self.vulnerability is not None)
+                stack = patrol_stack(maps[0].shape, patrols, threats=sources, background=maps[0].harm,
+                                     obstacles=maps[0].obstacles, steps=self.steps, name=name, separate=not uniform)
             except SrafError as exc:
                 raise ScenarioError(f"{self.source}: threats: {exc}") from None
+            # each step's map holds the baked threats in its background: it lists them too
+            return MapStack(tuple(_merged(m, bake) for m in stack.maps), name=stack.name, patrols=stack.patrols)
         return MapStack(maps, name=name) if isinstance(base, MapStack) else maps[0]
 
     # ------------------------------------------------------------------------- planning
@@ -425,6 +431,14 @@ class Scenario:
             return run_plan(tmap, self.plan_settings()), None
         cmp = compare(tmap, self.candidate_settings())
         return cmp.best, Choice(cmp.best, cmp.rows)
+
+
+def _merged(tmap: ThreatMap, threats: tuple) -> ThreatMap:
+    """``tmap`` listing ``threats`` as combined into its grid (:attr:`ThreatMap.merged_threats`)."""
+    if not threats:
+        return tmap
+    return ThreatMap(tmap.harm, tmap.obstacles, tmap.resolution, tmap.origin, tmap.name, dict(tmap.meta),
+                     tmap.threats, tmap.merged_threats + tuple(threats))
 
 
 def _shape_to_toml(spec):
