@@ -550,31 +550,13 @@ def brute_force_lattice(lat: Lattice, start, goal, team, path):
     raise ValueError(path)
 
 
-def brute_force(
-    harm,
-    obstacles,
-    offsets,
-    *,
-    start,
-    goal,
-    team,
-    path,
-    model,
-    rotation_step,
-    connectivity,
-    sensing_range=None,
-):
-    """Best objective by value iteration over all walks; None if unreachable."""
-    lat = lattice_for(
-        harm,
-        obstacles,
-        offsets,
-        model=model,
-        rotation_step=rotation_step,
-        connectivity=connectivity,
-        sensing_range=sensing_range,
-    )
-    return brute_force_lattice(lat, start, goal, team, path)
+def brute_force(harm, obstacles, offsets, *, start, goal, team, path, **lattice):
+    """Best objective by value iteration over all walks; None if unreachable.
+
+    ``lattice`` is what :func:`lattice_for` takes: ``model``, ``rotation_step``,
+    ``connectivity`` and optionally ``sensing_range`` (tests/cases.py's ``Case`` passes them all).
+    """
+    return brute_force_lattice(lattice_for(harm, obstacles, offsets, **lattice), start, goal, team, path)
 
 
 # ---------------------------------------------------------------------------
@@ -585,34 +567,14 @@ SRC = "SOURCE"
 SNK = "SINK"
 
 
-def networkx_model(
-    harm,
-    obstacles,
-    offsets,
-    *,
-    start,
-    goal,
-    team,
-    model,
-    rotation_step,
-    connectivity,
-    sensing_range=None,
-) -> nx.DiGraph:
+def networkx_model(harm, obstacles, offsets, *, start, goal, team, **lattice) -> nx.DiGraph:
     """DiGraph of the lattice: nodes = valid poses + SOURCE + SINK.
 
     Edge attributes: ``logv`` (ln of the move value), ``weight`` = -logv.
     SOURCE -> start pose carries the start pose's TSC (discrete) or 1
-    (continuous); goal -> SINK carries 1.
+    (continuous); goal -> SINK carries 1.  ``lattice`` as in :func:`brute_force`.
     """
-    lat = lattice_for(
-        harm,
-        obstacles,
-        offsets,
-        model=model,
-        rotation_step=rotation_step,
-        connectivity=connectivity,
-        sensing_range=sensing_range,
-    )
+    lat = lattice_for(harm, obstacles, offsets, **lattice)
     G = nx.DiGraph()
     G.add_node(SRC)
     G.add_node(SNK)
@@ -651,40 +613,16 @@ def _nx_pts(G, method="dijkstra"):
     return None
 
 
-def networkx_best(
-    harm,
-    obstacles,
-    offsets,
-    *,
-    start,
-    goal,
-    team,
-    path,
-    model,
-    rotation_step,
-    connectivity,
-    sensing_range=None,
-    method="dijkstra",
-):
+def networkx_best(harm, obstacles, offsets, *, path, method="dijkstra", **graph):
     """(log objective, log tie-break pts) via networkx; None if unreachable.
 
     pts: shortest path on -ln weights (edges of value 0 removed; if only
     paths through them exist the value is -inf).  pmm: widest path by binary
     search on the threshold over the sorted distinct edge values with a
     reachability test, then the best pts on the edges above the threshold.
+    ``graph`` is what :func:`networkx_model` takes (start, goal, team and the lattice's settings).
     """
-    G = networkx_model(
-        harm,
-        obstacles,
-        offsets,
-        start=start,
-        goal=goal,
-        team=team,
-        model=model,
-        rotation_step=rotation_step,
-        connectivity=connectivity,
-        sensing_range=sensing_range,
-    )
+    G = networkx_model(harm, obstacles, offsets, **graph)
     if not nx.has_path(G, SRC, SNK):
         return None
     if path == "pts":

@@ -22,6 +22,7 @@ import pytest
 
 import reference as R
 import sraf
+from cases import FORMATIONS, Case
 from reference import assert_log_close
 
 SQ2 = math.sqrt(2.0)
@@ -40,17 +41,6 @@ def ln(x: float) -> float:
 
 def seed_of(text: str) -> int:
     return zlib.crc32(text.encode())
-
-
-# Formations: id -> (offsets for the reference, kwargs for sraf.plan)
-FORMATIONS = {
-    "single": (((0, 0),), {"formation": [(0, 0)]}),
-    "column2": (R.builtin_offsets("column", 2), {"formation": "column", "robots": 2}),
-    "column3": (R.builtin_offsets("column", 3), {"formation": "column", "robots": 3}),
-    "wedge3": (R.builtin_offsets("wedge", 3), {"formation": "wedge", "robots": 3}),
-    "line3": (R.builtin_offsets("line", 3), {"formation": "line", "robots": 3}),
-    "L3": (((0, 0), (1, 0), (1, 1)), {"formation": [(0, 0), (1, 0), (1, 1)]}),
-}
 
 
 def make_map(kind: int, seed: int):
@@ -74,64 +64,33 @@ def make_map(kind: int, seed: int):
     return harm, obst
 
 
-def plan_kwargs(fkw, *, start, goal, team, path, model, rotation_step, connectivity, obstacles, **extra):
-    kw = dict(fkw)
-    kw.update(
-        start=start,
-        goal=goal,
-        team=team,
-        path=path,
-        model=model,
-        rotation_step=rotation_step,
-        connectivity=connectivity,
-    )
-    if obstacles is not None:
-        kw["obstacles"] = obstacles
-    kw.update(extra)
-    return kw
-
-
 def norm_layers(d) -> dict:
     return {int(j): tuple((int(a), int(b)) for a, b in offs) for j, offs in d.items()}
 
 
-def check_plan_against_reference(
-    harm, obst, offs, fkw, *, start, goal, team, path, model, rotation_step, connectivity, sensing_range=None
-):
-    """Plan, compare with brute force, and re-evaluate the returned path."""
-    settings = dict(team=team, path=path, model=model, rotation_step=rotation_step, connectivity=connectivity)
-    ref = R.brute_force(harm, obst, offs, start=start, goal=goal, sensing_range=sensing_range, **settings)
-    kw = plan_kwargs(fkw, start=start, goal=goal, obstacles=obst, **settings)
-    if sensing_range is not None:
-        kw["sensing_range"] = sensing_range
-    lat = R.lattice_for(
-        harm,
-        obst,
-        offs,
-        model=model,
-        rotation_step=rotation_step,
-        connectivity=connectivity,
-        sensing_range=sensing_range,
-    )
+def check_plan_against_reference(case: Case):
+    """Plan ``case``, compare with brute force, and re-evaluate the returned path."""
+    ref = case.brute_force()
+    lat = case.lattice()
     if ref is None:
-        if not lat.start_poses(start):
+        if not lat.start_poses(case.start):
             with pytest.raises(sraf.SettingsError, match="^start "):
-                sraf.plan(harm, **kw)
-        elif not lat.goal_poses(goal):  # a goal the formation cannot stand on at all
+                case.plan()
+        elif not lat.goal_poses(case.goal):  # a goal the formation cannot stand on at all
             with pytest.raises(sraf.SettingsError, match="^goal "):
-                sraf.plan(harm, **kw)
+                case.plan()
         else:
             with pytest.raises(sraf.NoPathError):
-                sraf.plan(harm, **kw)
+                case.plan()
         return None
-    res = sraf.plan(harm, **kw)
-    my_layers = R.layers(offs, rotation_step, sensing_range)
+    res = case.plan()
+    my_layers = case.layers()
     assert norm_layers(res.layers) == my_layers
     # objective
     assert_log_close(res.log_objective, ref.log_objective, "log_objective")
     assert math.isclose(res.objective, ref.objective, rel_tol=1e-9, abs_tol=0.0), (res.objective, ref.objective)
     # pmm tie-break: the best pts among the optimal-pmm paths
-    if path == "pmm":
+    if case.path == "pmm":
         # (exact ties give lo; a planner resolving float near-ties of the
         # bottleneck differently may land anywhere up to hi)
         got = ln(res.pts_value)
@@ -146,17 +105,17 @@ def check_plan_against_reference(
         assert_log_close(ln(res.pts_value), ln(res.objective), "pts_value == objective for pts")
     # the returned path: starts at a start pose, ends at a goal pose, legal moves
     poses = [tuple(int(x) for x in p) for p in res.poses]
-    assert poses[0] in lat.start_poses(start), poses[0]
-    assert poses[-1] in lat.goal_poses(goal), poses[-1]
-    ev = R.evaluate(harm, obst, my_layers, poses, team=team, path=path, model=model, connectivity=connectivity)
+    assert poses[0] in lat.start_poses(case.start), poses[0]
+    assert poses[-1] in lat.goal_poses(case.goal), poses[-1]
+    ev = case.evaluate(poses)
     assert_log_close(ev.log_objective, res.log_objective, "re-evaluated objective")
     assert_log_close(ev.log_pts, ln(res.pts_value), "re-evaluated pts")
     assert math.isclose(ev.team_survival, res.team_survival, rel_tol=1e-9), (ev.team_survival, res.team_survival)
-    assert len(res.robot_survival) == len(offs)
+    assert len(res.robot_survival) == len(case.offsets)
     for i, (a, b) in enumerate(zip(ev.robot_survival, res.robot_survival)):
         assert math.isclose(a, b, rel_tol=1e-9), (i, a, b)
     # each robot's ln survival at each step: poses (discrete) or moves (continuous)
-    R.assert_same_step_logs(res.step_log_survival, ev.step_logs, len(offs), tol=1e-9)
+    R.assert_same_step_logs(res.step_log_survival, ev.step_logs, len(case.offsets), tol=1e-9)
     # cells per step, per robot
     assert len(res.cells) == len(poses)
     for p, cells in zip(poses, res.cells):
@@ -352,10 +311,11 @@ class TestReferenceSelfConsistency:
             harm[1, 1] = 1.0
         if seed == 2:
             harm[0, 2] = 0.0
-        obst = None
-        lat = R.lattice_for(harm, obst, ((0, 0),), model=model, rotation_step=0, connectivity=8)
-        bf = R.brute_force_lattice(lat, "bottom", (0, 1), team, path)
-        sp = simple_path_best(lat, "bottom", (0, 1), team, path)
+        case = Case(harm, None, ((0, 0),), start="bottom", goal=(0, 1), team=team, path=path, model=model,
+                    rotation_step=0, connectivity=8)
+        lat = case.lattice()
+        bf = R.brute_force_lattice(lat, case.start, case.goal, team, path)
+        sp = simple_path_best(lat, case.start, case.goal, team, path)
         assert_log_close(bf.log_objective, sp[0])
         if path == "pmm":
             assert_log_close(bf.log_tiebreak_pts, sp[1])
@@ -382,9 +342,10 @@ class TestReferenceSelfConsistency:
         offs = FORMATIONS[fname][0]
         for team, path in itertools.product(R.TEAMS, R.PATHS):
             for start, goal in [("bottom", "top"), ("left", "right")]:
-                kw = dict(start=start, goal=goal, team=team, path=path, model=model, rotation_step=rot, connectivity=conn)
-                bf = R.brute_force(harm, obst, offs, **kw)
-                nxb = R.networkx_best(harm, obst, offs, **kw)
+                case = Case(harm, obst, offs, start=start, goal=goal, team=team, path=path, model=model,
+                            rotation_step=rot, connectivity=conn)
+                bf = case.brute_force()
+                nxb = case.networkx_best()
                 assert (bf is None) == (nxb is None)
                 if bf is None:
                     continue
@@ -394,9 +355,10 @@ class TestReferenceSelfConsistency:
     def test_bellman_ford_agrees_with_dijkstra(self):
         rng = np.random.default_rng(7)
         harm = rng.uniform(0, 0.9, size=(5, 5))
-        kw = dict(start="bottom", goal="top", team="tspr", path="pts", model="continuous", rotation_step=90, connectivity=8)
-        a = R.networkx_best(harm, None, FORMATIONS["column2"][0], **kw)
-        b = R.networkx_best(harm, None, FORMATIONS["column2"][0], method="bellman-ford", **kw)
+        case = Case.named("column2", harm, start="bottom", goal="top", team="tspr", path="pts", model="continuous",
+                          rotation_step=90, connectivity=8)
+        a = case.networkx_best()
+        b = case.networkx_best(method="bellman-ford")
         assert_log_close(a[0], b[0])
 
     def test_zero_value_path_is_not_unreachable(self):
@@ -404,39 +366,23 @@ class TestReferenceSelfConsistency:
         harm = np.array([[0.1], [1.0], [0.1]])
         for model in R.MODELS:
             for path in R.PATHS:
-                kw = dict(start="bottom", goal="top", team="tspr", path=path, model=model, rotation_step=0, connectivity=8)
-                bf = R.brute_force(harm, None, ((0, 0),), **kw)
+                case = Case(harm, None, ((0, 0),), start="bottom", goal="top", team="tspr", path=path, model=model,
+                            rotation_step=0, connectivity=8)
+                bf = case.brute_force()
                 assert bf is not None and bf.objective == 0.0
-                assert R.networkx_best(harm, None, ((0, 0),), **kw)[0] == NEG_INF
+                assert case.networkx_best()[0] == NEG_INF
 
     def test_pmm_tiebreak_is_exercised(self):
         # hand map of TestHandWorked.test_pmm_tiebreak on the reference
         harm = np.array([[0.1, 0.4, 0.4], [0.5, 0.5, 0.5], [0.1, 0.4, 0.4]])
-        bf = R.brute_force(
-            harm,
-            None,
-            ((0, 0),),
-            start="bottom",
-            goal="top",
-            team="tspr",
-            path="pmm",
-            model="discrete",
-            rotation_step=0,
-            connectivity=4,
-        )
+        case = Case(harm, None, ((0, 0),), start="bottom", goal="top", team="tspr", path="pmm", model="discrete",
+                    rotation_step=0, connectivity=4)
+        bf = case.brute_force()
         assert bf.objective == pytest.approx(0.5)
         assert bf.tiebreak_pts == pytest.approx(0.9 * 0.5 * 0.9)
         # another optimal-pmm path with a worse pts exists: the tie-break matters
-        ev = R.evaluate(
-            harm,
-            None,
-            {0: ((0, 0),)},
-            [(0, 2, 1), (0, 1, 1), (0, 0, 1)],
-            team="tspr",
-            path="pmm",
-            model="discrete",
-            connectivity=4,
-        )
+        assert case.layers() == {0: ((0, 0),)}
+        ev = case.evaluate([(0, 2, 1), (0, 1, 1), (0, 0, 1)])
         assert ev.objective == pytest.approx(0.5) and ev.pts_value == pytest.approx(0.6 * 0.5 * 0.6)
 
 
@@ -480,22 +426,9 @@ def test_grid_planner_matches_brute_force(fname, rot, conn, model, team, path, s
     # the team/path/model variants of one case share the map and lattice
     kind = seed % 4
     harm, obst = make_map(kind, seed)
-    offs, fkw = FORMATIONS[fname]
-    lat = R.lattice_for(harm, obst, offs, model=model, rotation_step=rot, connectivity=conn)
-    start, goal = pick_start_goal(sg, lat, np.random.default_rng(seed))
-    check_plan_against_reference(
-        harm,
-        obst,
-        offs,
-        fkw,
-        start=start,
-        goal=goal,
-        team=team,
-        path=path,
-        model=model,
-        rotation_step=rot,
-        connectivity=conn,
-    )
+    case = Case.named(fname, harm, obst, team=team, path=path, model=model, rotation_step=rot, connectivity=conn)
+    start, goal = pick_start_goal(sg, case.lattice(), np.random.default_rng(seed))
+    check_plan_against_reference(case.replace(start=start, goal=goal))
 
 
 QUANT_CASES = list(itertools.product(("single", "column2", "line3", "wedge3"), (0, 90, 45), R.MODELS))
@@ -507,22 +440,10 @@ def test_pmm_ties_on_quantized_maps(fname, rot, model):
     # and the pts tie-break decides; both teams, sides and cells.
     rng = np.random.default_rng(seed_of(f"quant-{fname}-{rot}"))
     harm = rng.choice([0.1, 0.3, 0.5], size=(5, 5))
-    offs, fkw = FORMATIONS[fname]
     for team in R.TEAMS:
         for start, goal in [("bottom", "top"), ("right", (2, 0))]:
-            check_plan_against_reference(
-                harm,
-                None,
-                offs,
-                fkw,
-                start=start,
-                goal=goal,
-                team=team,
-                path="pmm",
-                model=model,
-                rotation_step=rot,
-                connectivity=8,
-            )
+            check_plan_against_reference(Case.named(fname, harm, start=start, goal=goal, team=team, path="pmm",
+                                                    model=model, rotation_step=rot, connectivity=8))
 
 
 # ---------------------------------------------------------------------------
@@ -553,16 +474,16 @@ def test_networkx_agreement(fname, rot, conn, model, team, path, start, goal):
     harm = rng.uniform(0, 0.9, size=(6, 7))
     obst = np.zeros((6, 7), bool)
     obst[2, 0] = obst[3, 6] = True
-    offs, fkw = NX_FORMATIONS[fname]
-    kw = dict(start=start, goal=goal, team=team, path=path, model=model, rotation_step=rot, connectivity=conn)
-    want = R.networkx_best(harm, obst, offs, **kw)
+    case = Case(harm, obst, *NX_FORMATIONS[fname], start=start, goal=goal, team=team, path=path, model=model,
+                rotation_step=rot, connectivity=conn)
+    want = case.networkx_best()
     assert want is not None
-    res = sraf.plan(harm, **plan_kwargs(fkw, obstacles=obst, **kw))
+    res = case.plan()
     assert_log_close(res.log_objective, want[0], "objective vs networkx")
     if path == "pmm":
         # exact ties only: the networkx tie-break is on edges >= the optimum
         assert_log_close(ln(res.pts_value), want[1], "tie-break vs networkx", tol=1e-8)
-    ev = R.evaluate(harm, obst, R.layers(offs, rot), res.poses, team=team, path=path, model=model, connectivity=conn)
+    ev = case.evaluate(res.poses)
     assert_log_close(ev.log_objective, res.log_objective, "re-evaluated")
 
 
@@ -630,18 +551,8 @@ class TestHandWorked:
             assert res.pts_value == pytest.approx(0.729, rel=1e-12)
             assert [tuple(p) for p in res.poses] == [(0, 2, 1), (0, 1, 1), (0, 0, 1)]
             assert res.team_survival == pytest.approx(0.729, rel=1e-12)
-        b = R.brute_force(
-            self.SAFE_COLUMN,
-            None,
-            ((0, 0),),
-            start="bottom",
-            goal="top",
-            team="tspr",
-            path="pts",
-            model="discrete",
-            rotation_step=0,
-            connectivity=8,
-        )
+        b = Case(self.SAFE_COLUMN, None, ((0, 0),), start="bottom", goal="top", team="tspr", path="pts",
+                 model="discrete", rotation_step=0, connectivity=8).brute_force()
         assert b.objective == pytest.approx(0.729)
 
     def test_safe_column_continuous(self):
@@ -728,16 +639,13 @@ class TestHandWorked:
             sraf.plan(self.ROOM_HARM, rotation_step=0, **kw)
 
     def test_room_on_reference(self):
-        offs = R.builtin_offsets("column", 2)
-        kw = dict(start="left", goal="right", path="pts", rotation_step=90, connectivity=8)
-        b = R.brute_force(self.ROOM_HARM, self.ROOM_OBST, offs, team="tspr", model="discrete", **kw)
+        case = Case.named("column2", self.ROOM_HARM, self.ROOM_OBST, start="left", goal="right", team="tspr",
+                          path="pts", model="discrete", rotation_step=90, connectivity=8)
+        b = case.brute_force()
         assert b.objective == pytest.approx(0.9**6)
-        b = R.brute_force(self.ROOM_HARM, self.ROOM_OBST, offs, team="tspr", model="continuous", **kw)
+        b = case.replace(model="continuous").brute_force()
         assert b.objective == pytest.approx(0.9 ** (2 + SQ2))
-        assert (
-            R.brute_force(self.ROOM_HARM, self.ROOM_OBST, offs, team="tspr", model="discrete", **{**kw, "rotation_step": 0})
-            is None
-        )
+        assert case.replace(rotation_step=0).brute_force() is None
 
     def test_start_is_goal(self):
         # the start pose already touches the goal side: no move needed.
@@ -783,20 +691,9 @@ class TestLayersAgainstPlanner:
         offs = R.builtin_offsets("column", 2, spacing=2)
         assert offs == ((0, 0), (2, 0))
         for model, rot in [("discrete", 45), ("continuous", 90), ("continuous", 45)]:
-            check_plan_against_reference(
-                harm,
-                None,
-                offs,
-                {"formation": "column", "robots": 2, "spacing": 2},
-                start="bottom",
-                goal="top",
-                team="tspr",
-                path="pts",
-                model=model,
-                rotation_step=rot,
-                connectivity=8,
-                sensing_range=2,
-            )
+            check_plan_against_reference(Case(harm, None, offs, {"formation": "column", "robots": 2, "spacing": 2},
+                                              start="bottom", goal="top", team="tspr", path="pts", model=model,
+                                              rotation_step=rot, connectivity=8, sensing_range=2))
 
     def test_sensing_range_custom(self):
         rng = np.random.default_rng(4)
@@ -804,20 +701,9 @@ class TestLayersAgainstPlanner:
         offs = ((0, 0), (2, 1))
         with pytest.raises(sraf.FormationError, match="disconnected at sensing range 1"):
             sraf.plan(harm, formation=list(offs), start="bottom", goal="top")
-        check_plan_against_reference(
-            harm,
-            None,
-            offs,
-            {"formation": list(offs)},
-            start="left",
-            goal="right",
-            team="tsvi",
-            path="pmm",
-            model="continuous",
-            rotation_step=45,
-            connectivity=8,
-            sensing_range=2,
-        )
+        check_plan_against_reference(Case(harm, None, offs, {"formation": list(offs)}, start="left", goal="right",
+                                          team="tsvi", path="pmm", model="continuous", rotation_step=45,
+                                          connectivity=8, sensing_range=2))
 
 
 EUCLID_CASES = [("wedge3", 60), ("column3", 180), ("wedge3", 30), ("L3", 72)]
@@ -831,20 +717,8 @@ def test_other_rotation_steps(fname, rot, model, path):
     # exact .5 ties occur for these formations and steps)
     rng = np.random.default_rng(seed_of(f"euclid-{fname}-{rot}"))
     harm = rng.uniform(0, 0.9, size=(5, 5))
-    offs, fkw = FORMATIONS[fname]
-    check_plan_against_reference(
-        harm,
-        None,
-        offs,
-        fkw,
-        start="bottom",
-        goal="top",
-        team="tspr",
-        path=path,
-        model=model,
-        rotation_step=rot,
-        connectivity=8,
-    )
+    check_plan_against_reference(Case.named(fname, harm, start="bottom", goal="top", team="tspr", path=path,
+                                            model=model, rotation_step=rot, connectivity=8))
 
 
 class TestErrors:
@@ -855,21 +729,8 @@ class TestErrors:
         with pytest.raises(sraf.NoPathError):
             sraf.plan(harm, formation=[(0, 0)], start="bottom", goal="top", obstacles=obst)
         assert issubclass(sraf.NoPathError, ValueError)
-        assert (
-            R.brute_force(
-                harm,
-                obst,
-                ((0, 0),),
-                start="bottom",
-                goal="top",
-                team="tspr",
-                path="pts",
-                model="discrete",
-                rotation_step=0,
-                connectivity=8,
-            )
-            is None
-        )
+        assert Case(harm, obst, ((0, 0),), start="bottom", goal="top", team="tspr", path="pts", model="discrete",
+                    rotation_step=0, connectivity=8).brute_force() is None
 
     def test_invalid_start_cell(self):
         harm = np.full((3, 3), 0.1)
