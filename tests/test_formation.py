@@ -92,8 +92,8 @@ def test_a_formation_value_is_planned_with_its_own_team(harm):
     res = sraf.plan(harm, f)
     assert res.formation is f
     assert res.formation.offsets == ((0, 0), (2, 0), (4, 0), (6, 0), (8, 0))
-    assert len(res.layers) == 4 and res.settings["rotation_step"] == 90
-    assert (res.settings["robots"], res.settings["spacing"], res.settings["sensing_range"]) == (5, 2, 2.0)
+    assert len(res.layers) == 4 and res.settings.formation.rotation_step == 90
+    assert (res.settings.formation.robots, res.settings.formation.spacing, res.settings.formation.sensing_range) == (5, 2, 2.0)
     assert len(res.robot_survival) == 5
     # the robots stand 2 cells apart, in the pose's own layer (layer 1 of a column points left)
     for (j, r, c), cells in zip(res.poses, res.cells):

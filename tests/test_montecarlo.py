@@ -42,7 +42,7 @@ def reference_log_survival(harm, cells, model):
 def test_predictions_match_planner_and_reference(cases):
     for harm, res in cases:
         est = montecarlo_survival(res, harm, trials=10, seed=0)
-        assert est.model == res.settings["model"]
+        assert est.model == res.settings.model
         assert est.predicted_team == pytest.approx(res.team_survival, rel=1e-12)
         assert est.predicted_robots == pytest.approx(res.robot_survival, rel=1e-12)
         for model in ("discrete", "continuous"):

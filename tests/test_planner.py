@@ -188,7 +188,7 @@ def _same(a, b):
     assert (a is None) == (b is None)
     if a is not None:
         assert a.log_objective == pytest.approx(b.log_objective, rel=1e-9, abs=1e-12)
-        if a.settings["path"] == "pmm":
+        if a.settings.path == "pmm":
             assert a.log_pts_value == pytest.approx(b.log_pts_value, rel=1e-9, abs=1e-12)
 
 

@@ -25,6 +25,7 @@ from sraf.plot.plans import (
     survival_so_far,
 )
 from sraf.plot.style import map_index, path_offsets, robot_color
+from sraf.search.ranking import solve_scenario
 
 ROOT = Path(__file__).resolve().parent.parent
 
@@ -277,7 +278,7 @@ def test_plot_plans_side_by_side(tmp_path):
     # a given title keeps the plan's survival, under its own model
     assert [ax.get_title().splitlines()[0] for ax in maps] == ["discrete", "continuous"]
     for ax, p in zip(maps, plans):
-        assert ax.get_title().splitlines()[1] == (f"{p.settings['model']} model: objective {fmt_prob(p.objective)}, "
+        assert ax.get_title().splitlines()[1] == (f"{p.settings.model} model: objective {fmt_prob(p.objective)}, "
                                                   f"team survival {fmt_prob(p.team_survival)}")
     assert len(fig.axes) == 3  # two maps and one shared colorbar
     img = load(out)
@@ -507,7 +508,7 @@ def test_a_stack_of_maps_draws_the_map_of_the_step():
     ax = plot_plan(res, stack, step=1)
     assert np.array_equal(ax.images[0].get_array(), stack[1]) and "map 1 of 3 (step 1)" in ax.get_title()
     assert np.array_equal(plot_plan(res, stack, step=5).images[0].get_array(), stack[2])  # hold the last map
-    cyc = dataclasses.replace(res, settings={**res.settings, "after": "cycle"})
+    cyc = dataclasses.replace(res, settings=res.settings.replace(after="cycle"))
     assert np.array_equal(plot_plan(cyc, stack, step=4).images[0].get_array(), stack[1])  # 4 mod 3
 
 
@@ -724,7 +725,7 @@ def test_a_long_title_is_wrapped_inside_the_figure():
     from sraf.plot.plans import plan_figure
     sc = load_scenario(ROOT / "examples" / "corridor.toml")
     tmap = sc.threat_map()
-    res, _ = sc.solve(tmap)
+    res, _ = solve_scenario(sc, tmap)
     fig = plan_figure(res, tmap)
     renderer = _drawn(fig)
     title = fig.axes[0].title
@@ -788,13 +789,13 @@ def test_a_patrolling_guard_is_drawn_where_it_walks(monkeypatch, tmp_path):
     from sraf.plot.plans import plot_plan
     sc = load_scenario(ROOT / "examples" / "patrol.toml")
     stack = sc.threat_map()
-    res, _ = sc.solve(stack)
+    res, _ = solve_scenario(sc, stack)
     guard = stack.patrols[0]
     for t in (0, 7):
         ax = plot_plan(res, stack, step=t)
         centres = [ln for ln in ax.lines if (ln.get_gid() or "").startswith("threat-") and ln.get_marker() == "X"]
         where = [tuple(ln.get_xydata()[0]) for ln in centres]
-        r, c = guard.position(map_index(t, stack.steps, res.settings["after"]))
+        r, c = guard.position(map_index(t, stack.steps, res.settings.after))
         assert (c, r) in where, (t, where)
         walk = [ln for ln in ax.lines if (ln.get_gid() or "").startswith("threat-walk-")]
         assert walk and "patrol's walk" in [x.get_text() for x in ax.get_legend().get_texts()]
@@ -802,7 +803,7 @@ def test_a_patrolling_guard_is_drawn_where_it_walks(monkeypatch, tmp_path):
     fig, n = _animation_figure(monkeypatch, res, stack, tmp_path, max_frames=len(res.poses))
     ax = next(a for a in fig.axes if a.images)
     centre = next(ln for ln in ax.lines if ln.get_gid() == "threat-0")
-    r, c = guard.position(map_index(len(res.poses) - 1, stack.steps, res.settings["after"]))
+    r, c = guard.position(map_index(len(res.poses) - 1, stack.steps, res.settings.after))
     assert tuple(centre.get_xydata()[0]) == pytest.approx((c, r))
 
 
@@ -833,7 +834,7 @@ def test_lines_of_sight_from_one_threat_are_drawn_apart():
     from sraf.plot.plans import plan_figure
     sc = load_scenario(ROOT / "examples" / "shield.toml")
     tmap = sc.threat_map()
-    res, _ = sc.solve(tmap)
+    res, _ = solve_scenario(sc, tmap)
     ax = plan_figure(res, tmap).axes[0]
     sight = [ln.get_xydata() for ln in ax.lines if (ln.get_gid() or "").startswith("sight-")]
     assert len(sight) == 3

@@ -189,7 +189,7 @@ def test_empty_library_is_the_fixed_formation(model, path):
     empty = sraf.plan(harm, "column", reshape=[], reshape_reach=1, reshape_cost=0.0, **kw)
     assert empty == plain and empty.shapes == (0,) * len(plain.poses) and empty.reshape_steps == ()
     assert _untimed(empty.to_dict()) == _untimed(plain.to_dict())
-    assert list(plain.to_dict()) == _KEYS and list(plain.settings) == _SETTINGS_KEYS
+    assert list(plain.to_dict()) == _KEYS and list(plain.to_dict()["settings"]) == _SETTINGS_KEYS
     np.testing.assert_array_equal(empty.step_log_survival, plain.step_log_survival)
 
 

@@ -392,7 +392,7 @@ def test_threats_merged_into_the_grid_are_still_reported(vulnerability, tmp_path
     assert tmap.threats == (sight,) and set(tmap.merged_threats) == set(merged)  # the README's condition
     plain = Scenario.from_dict(MERGED).threat_map()
     assert np.array_equal(tmap.harm, plain.harm)  # vulnerability 1 is no vulnerability: the same grid
-    res, _ = sc.solve(tmap)
+    res, _ = solve_scenario(sc, tmap)
     assert len(res.threats) == 3 and set(res.threats) == set(sc.threats)
     # the plan is the one made on the same grid and sources without the list: only the report changed
     bare = sraf.ThreatMap(tmap.harm, tmap.obstacles, name=tmap.name, threats=tmap.threats)
@@ -426,5 +426,5 @@ def test_merged_threats_of_a_patrol_scenario_are_reported():
     tmap = sc.threat_map()
     sniper, = (t for t in sc.threats if isinstance(t, sraf.Threat))  # the other one is a Patrol
     assert all(m.merged_threats == (sniper,) for m in tmap.maps)
-    res, _ = sc.solve(tmap)
+    res, _ = solve_scenario(sc, tmap)
     assert res.threats == (sniper,)

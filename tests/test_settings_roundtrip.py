@@ -114,7 +114,7 @@ def _nested(key: str, value) -> dict:
 def test_plan_keyword_and_result(name, field_map):
     _, tmap = field_map
     res = sraf.plan(tmap, **{name: EXAMPLES[name]})
-    _same(PlanSettings.from_dict(res.settings), name, "sraf.plan's result settings")
+    _same(res.settings, name, "sraf.plan's result settings")
     _same(PlanSettings.from_dict(json.loads(json.dumps(res.to_dict()))["settings"]), name, "--json settings")
 
 
@@ -129,7 +129,7 @@ def test_scenario_file(name, field_map):
     sc = load_scenario(path)
     _same(sc.plan_settings(), name, "a scenario file")
     res, _ = solve_scenario(sc)
-    _same(PlanSettings.from_dict(res.settings), name, "a scenario file's plan")
+    _same(res.settings, name, "a scenario file's plan")
 
 
 @pytest.mark.parametrize("name", NAMES)
@@ -195,10 +195,10 @@ def test_candidates_keep_every_setting(name, field_map):
         cmp = sraf.compare(tmap, candidates(lib, ["column"]))
         libs = [r for r in cmp.results if r is not None and r.library]
         assert len(libs) == 1
-        assert PlanSettings.from_dict(libs[0].settings).to_dict() == lib.to_dict(), f"{name} through compare"
+        assert libs[0].settings.to_dict() == lib.to_dict(), f"{name} through compare"
         return
     choice = sraf.choose(tmap, ["column"], **{name: EXAMPLES[name]})
-    _same(PlanSettings.from_dict(choice.best.settings), name, "sraf.choose")
+    _same(choice.best.settings, name, "sraf.choose")
 
 
 def test_compare_over_time_plans_what_plan_plans():

@@ -40,12 +40,12 @@ def shielded_cases():
 
 def test_events_per_part_and_predictions(shielded_cases):
     for bg, obs, threats, sigma, v, res in shielded_cases:
-        probs = event_probabilities(res, sraf.ThreatMap(bg, obs), res.settings["model"])
+        probs = event_probabilities(res, sraf.ThreatMap(bg, obs), res.settings.model)
         # one block of events per part: the background, then each threat
         assert probs.shape[0] == (len(threats) + 1) * res.step_log_survival.shape[0]
         est = montecarlo_survival(res, sraf.ThreatMap(bg, obs), trials=10)
         assert est.predicted_robots == pytest.approx(res.robot_survival, rel=1e-10)
-        if res.settings["model"] == "discrete":
+        if res.settings.model == "discrete":
             # the reference's per-robot, per-pose survivability, summed over the path
             want = [sum(RS.robot_log(bg, obs, threats, list(step), i, sigma, v) for step in res.cells)
                     for i in range(3)]

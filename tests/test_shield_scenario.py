@@ -52,7 +52,7 @@ def test_scenario_round_trip(tmp_path):
     # with a vulnerability every threat stays a source (baking is exact only at vulnerability 1)
     assert len(sc.threat_map().threats) == 2 and not sc.threat_map().harm.any()
     res, _ = solve_scenario(sc)
-    assert res.settings["shielding"] == 0.5 and res.settings["vulnerability"] == [1.0, 2.0, 0.5]
+    assert res.settings.shielding == 0.5 and res.settings.vulnerability == (1.0, 2.0, 0.5)
     assert [t["line_of_sight"] for t in res.to_dict()["threats"]] == [True, False]
 
 

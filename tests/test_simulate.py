@@ -176,7 +176,7 @@ def test_cli_simulate(irsim, tiny, tmp_path, capsys):
     tmap = load_map(path)
     res = sraf.plan(tmap, "column", robots=2, model="continuous")
     assert out["poses"] == [list(p) for p in res.poses] and out["objective"] == res.objective
-    assert out["settings"] == res.settings
+    assert out["settings"] == res.to_dict()["settings"]
     assert out["planned_metric"] == sampled_exposure(res, tmap).metric
     assert out["exact_metric"] == exact_exposure(res, tmap).metric
     rep = replay(res, tmap)

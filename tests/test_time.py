@@ -167,7 +167,7 @@ def test_one_map_stack_with_waits_has_the_same_optimum(model, path, team):
     harm = R_map(1)
     a = sraf.plan(harm, "column", robots=2, rotation_step=90, model=model, path=path, team=team)
     b = sraf.plan(harm[None], "column", robots=2, rotation_step=90, model=model, path=path, team=team)
-    assert b.settings["wait"] is True and b.map_steps == (0,) * len(b.poses)
+    assert b.wait is True and b.map_steps == (0,) * len(b.poses)
     assert_log_close(b.log_objective, a.log_objective, "one-map stack with waits", tol=1e-12)
 
 

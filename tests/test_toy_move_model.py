@@ -52,7 +52,7 @@ def _check(res, harm):
     ref = sraf.plan(harm, "wedge", robots=3, model="discrete")
     assert res.poses == ref.poses
     assert res.log_objective == pytest.approx(2 * ref.log_objective, rel=1e-12)
-    assert res.settings["model"] == "cautious"
+    assert res.settings.model == "cautious"
 
 
 def test_api(cautious, harm):

@@ -25,6 +25,7 @@ from sraf.cli import main
 from sraf.plot.plans import robot_survival_so_far, survival_so_far
 from sraf.plot.style import ROBOT_COLORS, map_index
 from sraf.plot.viewer import ViewerError, front_html, plan_html, save_html
+from sraf.search.ranking import solve_scenario
 
 CHROMIUM = shutil.which("chromium") or shutil.which("chromium-browser")
 ARGS = ["--headless", "--no-sandbox", "--disable-gpu", "--disable-background-networking", "--disable-component-update",
@@ -171,7 +172,7 @@ def test_front_chart_points_open_their_plans(browser, tmp_path, capsys):
     # a hand-made front in sraf front --json's layout (no per-step values: the viewer re-evaluates on the map)
     front = {"points": [{"steps": p.steps, "objective": p.objective, "log_objective": p.log_objective,
                          "poses": [list(x) for x in p.poses], "cells": [[list(c) for c in s] for s in p.cells],
-                         "settings": dict(p.settings)} for p in plans]}
+                         "settings": p.to_dict()["settings"]} for p in plans]}
     src = tmp_path / "front.json"
     src.write_text(json.dumps(front))
     out = tmp_path / "front.html"
@@ -351,7 +352,7 @@ def _scenario_plan(name: str):
     from sraf.formats.scenario import load_scenario
     sc = load_scenario(EXAMPLES / f"{name}.toml")
     tmap = sc.threat_map()
-    return tmap, sc.solve(tmap)[0]
+    return tmap, solve_scenario(sc, tmap)[0]
 
 
 def _payload(page_text: str) -> dict:

@@ -18,6 +18,7 @@ from .model.formation import Formation
 from .model.maps import ThreatMap
 from .notebook import render
 from .numbers import json_float
+from .settings import PlanSettings
 
 __all__ = ["PlanResult", "FrontPoint", "Front", "Row", "Comparison", "Choice"]
 
@@ -46,9 +47,12 @@ class PlanResult:
         Each robot's own survival probability.
     formation : Formation
         The formation planned for, with its kept layers.
-    settings : dict
-        The settings used (criteria, model, start, goal, ...): :meth:`PlanSettings.to_dict`
-        plus the map's name and shape.
+    settings : PlanSettings
+        The settings planned with (criteria, model, start, goal, ...), typed: ``res.settings.model``,
+        ``res.settings.move`` (the move model), ``res.settings.after``.
+    map_info : dict
+        The map planned on: its name and shape (over a stack: the number of maps, and the waits as
+        resolved).  ``to_dict()["settings"]`` is ``settings.to_dict() | map_info``.
     stats : dict
         Search statistics: poses in the lattice, poses settled, seconds.
     step_log_survival : ndarray (steps, robots)
@@ -78,7 +82,7 @@ class PlanResult:
     log_team_survival: float
     robot_survival: tuple[float, ...]
     formation: Formation
-    settings: dict = field(compare=False)
+    settings: PlanSettings = field(compare=False)
     stats: dict = field(compare=False, default_factory=dict)
     step_log_survival: np.ndarray = field(compare=False, repr=False, default_factory=lambda: np.zeros((0, 0)))
     threat_map: ThreatMap | None = field(compare=False, repr=False, default=None)
@@ -92,6 +96,12 @@ class PlanResult:
     #: kept with its visibility cache: what :func:`sraf.model.harm.harm_of_plan` hands the evaluators and
     #: pictures of this plan on its own map; not part of :meth:`to_dict`
     harm: object = field(compare=False, repr=False, default=None)
+    map_info: dict = field(compare=False, default_factory=dict)
+
+    @property
+    def wait(self) -> bool:
+        """Waits were allowed (as resolved: on for a stack unless turned off, off for a 2-D map unless asked)."""
+        return bool(self.map_info.get("wait", self.settings.wait))
 
     @property
     def reshape_steps(self) -> tuple[int, ...]:
@@ -142,7 +152,7 @@ class PlanResult:
             "cells": [[list(c) for c in step] for step in self.cells],
             "formation": self.formation.to_dict(),
             "layers": {str(j): [list(o) for o in offs] for j, offs in self.formation.layers.items()},
-            "settings": dict(self.settings),
+            "settings": self.settings.to_dict() | self.map_info,
             "step_log_survival": [[json_float(float(v)) for v in row] for row in self.step_log_survival],
             "threats": [t.to_dict() for t in self.threats],
             "stats": dict(self.stats),
@@ -188,8 +198,10 @@ class Front:
 
     points: tuple[FrontPoint, ...]
     horizon: int
-    settings: dict
+    #: the settings of the front's plans (typed), and the map they were made on (as :attr:`PlanResult.map_info`)
+    settings: PlanSettings
     stats: dict
+    map_info: dict = field(default_factory=dict)
 
     def __len__(self) -> int:
         return len(self.points)
@@ -216,7 +228,7 @@ class Front:
     def to_dict(self) -> dict:
         """``{"points": [...], "horizon", "settings", "stats"}`` (``sraf front --json``)."""
         return {"points": [p.to_dict() for p in self.points], "horizon": self.horizon,
-                "settings": dict(self.settings), "stats": dict(self.stats)}
+                "settings": self.settings.to_dict() | self.map_info, "stats": dict(self.stats)}
 
 
 @dataclass(frozen=True)

@@ -24,6 +24,7 @@ import math
 import os
 import warnings
 from dataclasses import dataclass, field, fields, replace
+from functools import lru_cache
 
 from .errors import SettingsError, SrafError
 from .model.criteria import PATH_CRITERIA, TEAM_CRITERIA
@@ -63,6 +64,7 @@ __all__ = [
     "AFTER",
     "candidate_formations",
     "candidates",
+    "settings_of",
     "end_to_json",
 ]
 
@@ -520,6 +522,11 @@ class PlanSettings:
         return out | ({"wait": self.wait} if self.wait is not None else {})
 
     @property
+    def move(self):
+        """The move model (:class:`~sraf.model.moves.MoveModel`), looked up once here for every reader."""
+        return MOVE_MODELS[self.model]
+
+    @property
     def timed(self) -> bool:
         """The plan needs the time-expanded search on a 2-D map (a horizon, or waits asked for)."""
         return self.horizon is not None or bool(self.wait)
@@ -537,6 +544,17 @@ class PlanSettings:
                                             "name": g.get("formation", "custom")}) for g in lib)
         return cls(formation=form, reshape=shapes,
                    **{k: data[k] for k in setting_specs() if k not in ("formation", "reshape") and k in data})
+
+
+def settings_of(obj) -> PlanSettings:
+    """The :class:`PlanSettings` a result was planned with (``obj.settings``), or the defaults for bare cells."""
+    s = getattr(obj, "settings", None)
+    return s if isinstance(s, PlanSettings) else _default_settings()
+
+
+@lru_cache(maxsize=1)
+def _default_settings() -> PlanSettings:
+    return PlanSettings()
 
 
 def _quiet_formation(spec) -> Formation:

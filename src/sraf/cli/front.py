@@ -90,7 +90,7 @@ def run(args) -> int:
 def format_front(front: Front) -> str:
     """The front as a table: steps, objective, and the gain over the previous point."""
     s = front.settings
-    lines = [f"front of {s.get('map')} ({s.get('formation')}, team {s.get('team')}, model {s.get('model')}), "
+    lines = [f"front of {front.map_info.get('map')} ({s.formation.name}, team {s.team}, model {s.model}), "
              f"horizon {front.horizon}:",
              f"  {'steps':>5} {'objective':>12} {'ln':>12} {'waits':>5}"]
     for p in front:

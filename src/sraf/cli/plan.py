@@ -28,6 +28,7 @@ from ..settings import (
     SIDES,
     TEAM_CRITERIA,
     PlanSettings,
+    end_to_json,
     parse_rotation_step,
 )
 from . import UsageError, reported_warnings
@@ -300,7 +301,7 @@ def _json_default(x):
 
 def format_plan(res: PlanResult, choice: Choice | None = None) -> str:
     """A readable summary of a plan (and the formation-choice table)."""
-    s = res.settings
+    s, m = res.settings, res.map_info
     lines = []
     if choice is not None:
         lines.append("formation choice (best first):")
@@ -314,22 +315,21 @@ def format_plan(res: PlanResult, choice: Choice | None = None) -> str:
                              f"{row.team_survival:>12.6g} {row.expected_survivors:>9.3f} {row.steps:>5}")
         lines.append("")
     f = res.formation
-    lines.append(f"map         {s['map']} ({s['map_shape'][0]}x{s['map_shape'][1]})")
+    lines.append(f"map         {m['map']} ({m['map_shape'][0]}x{m['map_shape'][1]})")
     lines.append(f"formation   {f.name}, {f.robots} robots, offsets {list(f.offsets)}, "
                  f"rotation step {f.rotation_step} ({len(f.layers)} layer(s))")
     if res.library:
         lines.append("reshape     " + ", ".join(f"{g.name} {list(g.offsets)}" for g in res.library)
-                     + f" (reach {s['reshape_reach']}, cost {s['reshape_cost']:g}); "
+                     + f" (reach {s.reshape_reach}, cost {s.reshape_cost:g}); "
                      f"{len(res.reshape_steps)} reshape move(s) at step(s) {list(res.reshape_steps)}")
-    lines.append(f"criteria    team {s['team']}, path {s['path']}, model {s['model']}, "
-                 f"{s['connectivity']}-connected")
-    lines.append(f"start/goal  {s['start']} -> {s['goal']}")
+    lines.append(f"criteria    team {s.team}, path {s.path}, model {s.model}, {s.connectivity}-connected")
+    lines.append(f"start/goal  {end_to_json(s.start)} -> {end_to_json(s.goal)}")
     if res.map_steps:
-        lines.append(f"time        {s['maps']} map(s), after {s.get('after', 'hold')}, "
-                     f"waits {'on' if s.get('wait') else 'off'}, horizon {s.get('horizon', 'none')}; "
+        lines.append(f"time        {m['maps']} map(s), after {s.after}, "
+                     f"waits {'on' if res.wait else 'off'}, horizon {'none' if s.horizon is None else s.horizon}; "
                      f"{sum(a == b for a, b in zip(res.poses, res.poses[1:]))} wait(s)")
     lines.append(f"objective   {fmt_prob(res.objective, res.log_objective)}  (ln {res.log_objective:.6g})")
-    if path_criterion(s["path"]).bottleneck:
+    if path_criterion(s.path).bottleneck:
         lines.append(f"pts value   {fmt_prob(res.pts_value, res.log_pts_value)}  (tie-break)")
     lines.append(f"team survival {fmt_prob(res.team_survival, res.log_team_survival)}, "
                  f"expected survivors {res.expected_survivors:.3f} of {f.robots}")

@@ -63,13 +63,13 @@ def run(args) -> int:
         atomic_write(args.world, lambda p: p.write_text(rep.world, encoding="utf-8"))
     planned = sampled_exposure(result, tmap, n_time=args.n_time, n_points=args.n_points)
     # the exact limit is the continuous sweep, which has no shielding model (docs/model.md §5.1)
-    exact = None if result.settings.get("shielding") else exact_exposure(result, tmap)
+    exact = None if result.settings.shielding else exact_exposure(result, tmap)
     if args.json:
         out = {
             "objective": result.objective, "team_survival": result.team_survival,
             "robot_survival": list(result.robot_survival), "steps": result.steps,
             "poses": [list(p) for p in result.poses], "cells": [[list(c) for c in s] for s in result.cells],
-            "settings": dict(result.settings),
+            "settings": result.to_dict()["settings"],
             "planned_metric": json_float(planned.metric), "exact_metric": None if exact is None else json_float(exact.metric),
             "simulated_metric": json_float(rep.exposure.metric), "arrived": rep.arrived, "sim_steps": rep.sim_steps,
             "sim_time": rep.sim_time, "kinematics": rep.kinematics, "gif": rep.gif,
@@ -77,11 +77,11 @@ def run(args) -> int:
         json.dump(out, sys.stdout, allow_nan=False)
         sys.stdout.write("\n")
     else:
-        s = result.settings
+        s, m = result.settings, result.map_info
         sys.stdout.write(
-            f"map         {s['map']} ({s['map_shape'][0]}x{s['map_shape'][1]})\n"
-            f"plan        {result.formation.name}, {result.formation.robots} robots, {s['team']}/{s['path']}/"
-            f"{s['model']}, {result.steps} steps, team survival {result.team_survival:.6g}\n"
+            f"map         {m['map']} ({m['map_shape'][0]}x{m['map_shape'][1]})\n"
+            f"plan        {result.formation.name}, {result.formation.robots} robots, {s.team}/{s.path}/"
+            f"{s.model}, {result.steps} steps, team survival {result.team_survival:.6g}\n"
             f"exposure    planned {planned.metric:.6g} "
             f"({'no exact limit with shielding' if exact is None else f'exact limit {exact.metric:.6g}'}), "
             f"driven in IR-SIM {rep.exposure.metric:.6g}  (mean -ln s per sample; lower is better)\n"

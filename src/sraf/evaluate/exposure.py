@@ -68,6 +68,7 @@ from ..model.harm import Harm, harm_of_plan
 from ..model.maps import ThreatMap, as_threat_map  # noqa: F401 (as_threat_map: the doctests use it)
 from ..model.moves import move_model
 from ..model.timeline import MapStack, map_steps
+from ..settings import settings_of
 
 __all__ = [
     "SampledExposure",
@@ -405,7 +406,7 @@ def sampled_exposure(result_or_cells, tmap, *, n_time: int = DEFAULT_N_TIME,
         # a sample at time t reads the map of the step it falls in (steps last as trajectories_from_cells drives them)
         ends = np.cumsum(step_durations(result_or_cells)) if step_ends is None else np.asarray(step_ends, float)
         if after is None:
-            after = getattr(result_or_cells, "settings", {}).get("after", "hold")
+            after = settings_of(result_or_cells).after
         step_map = map_steps(len(ends) + 1, stack.steps, after)
         # (maps, fields, H, W): each step's map, each robot's own field on it
         nls_steps = np.stack([_neg(Harm.of(m, vulnerability=hm.vulnerability).fields(k)) if not hm.uniform
@@ -514,7 +515,7 @@ def exact_exposure(result_or_cells, tmap) -> ExactExposure:
         # wait (a step of length 0 and duration 1) is a robot standing on its cell under that map
         from ..model.survival import stack_step_log_survival
 
-        after = getattr(result_or_cells, "settings", {}).get("after", "hold")
+        after = settings_of(result_or_cells).after
         mp = map_steps(steps, stack.steps, after)
         path_steps = _neg(stack_step_log_survival(stack, after, cells, "continuous", vulnerability=hm.vulnerability))
         path_steps[(cells[1:] == cells[:-1]).all(axis=(1, 2))] = 0.0

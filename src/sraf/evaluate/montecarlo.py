@@ -36,7 +36,7 @@ from ..model.harm import harm_of_plan
 from ..model.moves import move_model
 from ..model.survival import stack_step_log_survival
 from ..model.timeline import MapStack
-from ..settings import PlanSettings
+from ..settings import PlanSettings, settings_of
 from .exposure import plan_cells
 
 __all__ = ["Proportion", "SurvivalEstimate", "montecarlo_survival", "event_probabilities", "wilson_interval"]
@@ -155,10 +155,10 @@ def _step_log_survival(result_or_cells, tmap, model: str, *, shielding=None, vul
     map stack, one row per step under the map of that step (docs/model.md section 5.2), waits included.
     """
     if isinstance(tmap, MapStack):
-        settings = getattr(result_or_cells, "settings", None) or {}
-        after = settings.get("after", "hold")
-        shielding = settings.get("shielding", 0.0) if shielding is None else shielding
-        vulnerability = settings.get("vulnerability") if vulnerability is None else vulnerability
+        settings = settings_of(result_or_cells)
+        after = settings.after
+        shielding = settings.shielding if shielding is None else shielding
+        vulnerability = settings.vulnerability if vulnerability is None else vulnerability
         return stack_step_log_survival(tmap, after, plan_cells(result_or_cells, tmap.first), model,
                                        shielding=shielding or 0.0, vulnerability=vulnerability)
     mm = move_model(model)
@@ -206,7 +206,7 @@ def montecarlo_survival(result_or_cells, tmap, *, model: str | None = None, tria
     (True, 0.5)
     """
     if model is None:
-        model = getattr(result_or_cells, "settings", {}).get("model", PlanSettings.model)
+        model = settings_of(result_or_cells).model
     if int(trials) != trials or trials < 1:
         raise SettingsError(f"trials must be a positive integer, got {trials!r}")
     trials = int(trials)

@@ -55,6 +55,7 @@ from ..model.maps import ThreatMap, as_threat_map
 from ..model.timeline import MapStack, map_index
 from ..optional import require
 from ..plot.style import robot_color
+from ..settings import settings_of
 from .exposure import DEFAULT_N_POINTS, DEFAULT_N_TIME, SampledExposure, plan_cells, sampled_exposure
 
 __all__ = ["Replay", "replay", "world_yaml", "KINEMATICS"]
@@ -325,7 +326,7 @@ def replay(result_or_cells, tmap, *, kinematics: str = "omni", speed: float = 1.
         cell_trajs.append(np.column_stack([tr[:, 0] / nominal, cols, rows]))
     exposure = (sampled_exposure(cell_trajs, harm, n_time=n_time, n_points=n_points) if stack is None else
                 sampled_exposure(cell_trajs, stack, n_time=n_time, n_points=n_points, step_ends=step_ends,
-                                 after=getattr(result_or_cells, "settings", {}).get("after", "hold"),
+                                 after=settings_of(result_or_cells).after,
                                  shielding=harm.shielding, vulnerability=harm.vulnerability))
     return Replay(
         trajectories=tuple(cell_trajs),
@@ -380,10 +381,10 @@ def _draw_background(env, tmap: ThreatMap, xs: np.ndarray, ys: np.ndarray, resul
     ax.legend(loc="upper center", bbox_to_anchor=(0.5, -0.09), ncol=min(4, xs.shape[1]), fontsize=10, frameon=False,
               title="dashed: plan, solid: driven in IR-SIM", title_fontsize=10)
     surv = survival_so_far(result) if hasattr(result, "step_log_survival") else None
-    model = getattr(result, "settings", {}).get("model") if surv is not None else None
+    model = settings_of(result).model if surv is not None else None
     n = xs.shape[0] - 1
 
-    after = getattr(result, "settings", {}).get("after", "hold")
+    after = settings_of(result).after
 
     def caption(step: int, rec) -> None:
         if stack is not None and stack.steps > 1:

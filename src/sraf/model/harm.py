@@ -74,8 +74,8 @@ class Harm:
                 return tmap
             tmap = tmap.tmap
         if settings is not None:
-            shielding = settings.shielding if shielding is None else shielding
-            vulnerability = settings.vulnerability if vulnerability is None else vulnerability
+            shielding = getattr(settings, "shielding", 0.0) if shielding is None else shielding
+            vulnerability = getattr(settings, "vulnerability", None) if vulnerability is None else vulnerability
         v = None if vulnerability is None else tuple(float(x) for x in vulnerability)
         return cls(as_threat_map(tmap), float(shielding or 0.0), v)
 
@@ -225,7 +225,7 @@ def harm_of_plan(result_or_cells, tmap, *, shielding=None, vulnerability=None) -
     A :class:`~sraf.search.planner.PlanResult` brings its shielding, vulnerability and (when
     ``tmap`` has none) its threat sources; bare cells get the keywords or the paper's model.
     """
-    settings = getattr(result_or_cells, "settings", None) or {}
+    settings = getattr(result_or_cells, "settings", None)  # a PlanResult's PlanSettings, or none for bare cells
     kept = getattr(result_or_cells, "harm", None)
     if (kept is not None and shielding is None and vulnerability is None
             and any(tmap is m for m in _maps_of(getattr(result_or_cells, "threat_map", None)))):
@@ -241,9 +241,9 @@ def harm_of_plan(result_or_cells, tmap, *, shielding=None, vulnerability=None) -
     if threats and not tmap.threats:
         tmap = tmap.with_threats(threats)
     if shielding is None:
-        shielding = settings.get("shielding", 0.0)
+        shielding = getattr(settings, "shielding", 0.0)
     if vulnerability is None:
-        vulnerability = settings.get("vulnerability")
+        vulnerability = getattr(settings, "vulnerability", None)
     return Harm.of(tmap, shielding=shielding, vulnerability=vulnerability)
 
 

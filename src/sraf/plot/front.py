@@ -41,8 +41,8 @@ def front_figure(front: Front, *, title: str | None = None) -> Figure:
     ax.xaxis.set_major_locator(MaxNLocator(integer=True))
     ax.grid(True, alpha=0.3)
     s = front.settings
-    ax.set_title(title or f"survival / arrival-time front: {s.get('map', 'map')}, {s.get('formation', '')}, "
-                          f"{s.get('team', '')} {s.get('model', '')}", fontsize=9)
+    ax.set_title(title or f"survival / arrival-time front: {front.map_info.get('map', 'map')}, {s.formation.name}, "
+                          f"{s.team} {s.model}", fontsize=9)
     fig.tight_layout()
     return fig
 

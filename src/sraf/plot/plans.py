@@ -39,9 +39,9 @@ from ..errors import SrafError
 from ..formats.files import atomic_write
 from ..model.harm import harm_of_plan, pose_exposure
 from ..model.maps import ThreatMap, as_threat_map
-from ..model.moves import move_model
 from ..numbers import fmt_prob
 from ..results import PlanResult
+from ..settings import settings_of
 from .style import (
     harm_stack,
     label_steps,
@@ -137,7 +137,7 @@ def step_log_survival(result: PlanResult, tmap=None) -> np.ndarray:
     if tmap is None:
         return result.step_log_survival
     # the plan's own harm model on that map: its threats, shielding and vulnerability
-    return move_model(result.settings["model"]).step_log_survival(harm_of_plan(result, tmap), np.asarray(result.cells))
+    return result.settings.move.step_log_survival(harm_of_plan(result, tmap), np.asarray(result.cells))
 
 
 def survival_so_far(result: PlanResult, tmap=None) -> np.ndarray:
@@ -150,7 +150,7 @@ def survival_so_far(result: PlanResult, tmap=None) -> np.ndarray:
     """
     rows = step_log_survival(result, tmap)
     cum = np.cumsum(rows.sum(axis=1))  # ln s <= 0, so sums of -inf stay -inf, never NaN
-    if not move_model(result.settings["model"]).counts_start:
+    if not result.settings.move.counts_start:
         cum = np.concatenate([[0.0], cum])
     return np.exp(cum)
 
@@ -159,7 +159,7 @@ def survival_so_far(result: PlanResult, tmap=None) -> np.ndarray:
 
 def _survival_line(result: PlanResult) -> str:
     """The plan's objective and team survival, both under its own model, named once."""
-    return (f"{result.settings.get('model')} model: objective {fmt_prob(result.objective, result.log_objective)}, "
+    return (f"{result.settings.model} model: objective {fmt_prob(result.objective, result.log_objective)}, "
             f"team survival {fmt_prob(result.team_survival, result.log_team_survival)}")
 
 
@@ -170,7 +170,7 @@ def _title(result: PlanResult, map_note: str = "") -> str:
     if library:  # docs/model.md §5.4: the shapes it may change into
         rot += f", reshaping into {'/'.join(g.name for g in library)} ({len(result.reshape_steps)}x)"
     # both numbers come from the plan's own model, named once, so they are never read as two models' values
-    return f"{f.name}, {f.robots} robots, {rot}; team {s.get('team')}, path {s.get('path')}{map_note}\n" + _survival_line(result)
+    return f"{f.name}, {f.robots} robots, {rot}; team {s.team}, path {s.path}{map_note}\n" + _survival_line(result)
 
 
 def _panel_title(result: PlanResult, title: str | None, map_note: str) -> str:
@@ -322,7 +322,7 @@ def _sight_step(result: PlanResult, n: int) -> int:
 
 def _shields_at(result: PlanResult, tmap, cells) -> dict:
     """``{(threat row, threat col, robot): [shielding robots]}`` at one pose of the plan (empty without shielding)."""
-    if not result.settings.get("shielding"):
+    if not result.settings.shielding:
         return {}
     try:
         harm = harm_of_plan(result, tmap)
@@ -486,13 +486,13 @@ def _draw_step_labels(ax, cells, shape, footprints=()):
                     gid=f"step-label-{t}", annotation_clip=False)
 
 
-def _as_drawn_map(tmap, settings, step: int) -> tuple[ThreatMap, str, int]:
+def _as_drawn_map(tmap, result, step: int) -> tuple[ThreatMap, str, int]:
     """The 2-D map to draw for step ``step`` of a plan, a note for the title, and the number of maps."""
     harm, obstacles = harm_stack(tmap)
     name = getattr(tmap, "name", "map")
     if len(harm) == 1:
         return (tmap if isinstance(tmap, ThreatMap) else as_threat_map(harm[0], obstacles)), "", 1
-    idx = map_index(step, len(harm), (settings or {}).get("after", "hold"))
+    idx = map_index(step, len(harm), settings_of(result).after)
     return ThreatMap(harm[idx], obstacles, name=str(name)), f"; map {idx} of {len(harm)} (step {step})", len(harm)
 
 
@@ -537,7 +537,7 @@ def plot_plan(result: PlanResult, tmap, ax=None, *, footprints: int = 3, title: 
     labels : bool
         Step numbers along robot 0's path.
     """
-    drawn, map_note, n_maps = _as_drawn_map(tmap, result.settings, step)
+    drawn, map_note, n_maps = _as_drawn_map(tmap, result, step)
     shape = drawn.shape
     if ax is None:
         fig = Figure(figsize=_figsize(shape), layout="constrained")
@@ -800,7 +800,7 @@ def animate_plan(result: PlanResult, tmap, path, *, max_frames: int = 40, fps: f
     if not (fps > 0 and math.isfinite(fps)):
         raise PlotError(f"fps must be a positive number, got {fps}")
     stack, obstacles = harm_stack(tmap)
-    after = result.settings.get("after", "hold")
+    after = result.settings.after
     cells = np.array(result.cells)
     n, k = cells.shape[:2]
     frames = [int(t) for t in np.unique(np.linspace(0, n - 1, min(n, max_frames)).round().astype(int))]
@@ -842,7 +842,7 @@ def animate_plan(result: PlanResult, tmap, path, *, max_frames: int = 40, fps: f
     bars, texts = _survival_panel(side, k, ["team"] + [f"robot {i}" for i in range(k)])
     head = ax.set_title("", fontsize="medium")
     s = result.settings
-    name = f"{result.formation.name}, {result.formation.robots} robots; {s.get('team')}/{s.get('path')}, {s.get('model')} model"
+    name = f"{result.formation.name}, {result.formation.robots} robots; {s.team}/{s.path}, {s.model} model"
     handles = _robot_handles(k) + [
         Line2D([], [], marker="o", linestyle="none", color="#bbbbbb", markeredgecolor="black", markeredgewidth=1.8,
                markersize=10, label="robot now"),

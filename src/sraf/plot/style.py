@@ -17,6 +17,7 @@ import numpy as np
 
 from ..model.sight import visible
 from ..model.timeline import map_index  # noqa: F401 (the one rule of docs/model.md §5.2, re-exported for pictures)
+from ..settings import PlanSettings
 
 __all__ = ["ROBOT_COLORS", "robot_color", "robot_dashes", "Mark", "step_marks", "label_interval", "label_steps",
            "ThreatMark", "read_threats", "ThreatTrack", "plan_threats", "sight_bits", "sight_blocked", "harm_stack",
@@ -239,7 +240,8 @@ def plan_threats(threats, tmap, result) -> list[ThreatTrack]:
     all read them here, so they draw the same threats for the same plan.
     """
     n = max(1, len(_get(result, "poses", ()) or ()))
-    after = (_get(result, "settings", None) or {}).get("after", "hold")
+    s = _get(result, "settings", None)  # a PlanResult's PlanSettings, or a --json dict's settings
+    after = getattr(s, "after", None) or (s.get("after") if isinstance(s, dict) else None) or PlanSettings.after
     fixed = read_threats(threats)
     if not fixed:
         tracks = _stack_threats(tmap, n, after)

@@ -246,7 +246,7 @@ def run_plan(tmap: ThreatMap, settings: PlanSettings) -> PlanResult:
         "seconds_compile": round(compile_weights.seconds + compile_search.seconds, 6),
     }
     return result_from(ev, lat, poses_internal, settings, stats,
-                       settings=settings.to_dict() | {"map": tmap.name, "map_shape": list(tmap.shape)},
+                       map_info={"map": tmap.name, "map_shape": list(tmap.shape)},
                        threat_map=tmap, threats=tmap.threats + tmap.merged_threats, harm=harm)
 
 
@@ -269,6 +269,7 @@ def result_from(ev: dict, lat: Lattice, poses_internal, plan_settings: PlanSetti
         log_team_survival=ev["log_team_survival"],
         robot_survival=tuple(math.exp(float(x)) for x in ev["log_robot_survival"]),
         formation=plan_settings.formation,
+        settings=plan_settings,
         stats=stats,
         step_log_survival=rows,
         shapes=tuple(lat.shape_of[l] for l, _, _ in poses_internal),

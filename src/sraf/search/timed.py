@@ -288,8 +288,7 @@ def _result(pb: _Problem, poses_internal, stats: dict, horizon: int | None) -> P
                         wait=pb.wait, shielding=s.shielding, vulnerability=s.vulnerability, harms=pb.pipe.harm)
     return result_from(
         ev, lat, poses_internal, s, stats,
-        settings=s.to_dict() | {"map": stack.name, "map_shape": list(stack.shape), "maps": stack.steps,
-                                "wait": pb.wait},
+        map_info={"map": stack.name, "map_shape": list(stack.shape), "maps": stack.steps, "wait": pb.wait},
         map_steps=tuple(int(x) for x in map_steps(len(poses_internal), stack.steps, s.after)),
         threat_map=stack,
         harm=pb.pipe.harm(0),
@@ -413,7 +412,7 @@ def run_front(harm, settings: PlanSettings) -> Front:
         points.append(FrontPoint(n, res.objective, res.log_objective, res))
     stats["seconds_total"] = round(time.perf_counter() - t0 - compile_all.seconds, 6)
     stats["seconds_compile"] = round(compile_all.seconds, 6)
-    return Front(tuple(points), horizon, points[-1].plan.settings, stats)
+    return Front(tuple(points), horizon, points[-1].plan.settings, stats, points[-1].plan.map_info)
 
 
 def front(harm, formation=DEFAULT_FORMATION, *, horizon: int | None = None, robots: int | None = None,
