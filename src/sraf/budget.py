@@ -33,11 +33,60 @@ from .model.moves import NodeWeights, move_model
 from .model.sight import threat_box
 
 __all__ = ["Estimate", "estimate", "available_memory", "check", "check_memory", "check_grid_fits", "out_of_memory",
-           "index_dtype", "format_bytes"]
+           "index_dtype", "format_bytes", "MAX_MAPS", "MAX_PLACEMENTS", "MAX_RUNS", "check_stack", "binding_states"]
 
 #: a move type in the move table: the Move, its tuple of segments and their cells, per robot
 #: (measured with sys.getsizeof over a built table: 180-230 bytes a robot)
 _TABLE_BYTES_PER_SEGMENT = 240
+
+
+#: the most maps a stack may hold.  Every map is set up in Python, one by one (its ThreatMap, its
+#: weights for the time-expanded search: 0.1-0.4 ms each, measured), so 10**4 maps cost seconds
+#: and a stack of 10**6 maps minutes; the time-expanded search itself is cheap next to that
+MAX_MAPS = 10_000
+#: the most threat placements (a threat's harm over its box, on one map: ~0.1 ms each, measured)
+#: a patrol stack may compute: patrolling threats x steps
+MAX_PLACEMENTS = 50_000
+#: the most runs a sweep may expand to: each is a settings table, a key and a row in the store
+#: (about 75 us and 1.1 KiB each to expand, measured: 10**5 runs are seconds, and hours to plan)
+MAX_RUNS = 100_000
+#: bytes a map of a stack holds per cell while it is built and planned: its harm, its ln s
+_STACK_BYTES_PER_CELL = 16
+
+
+def check_stack(label: str, what: str, maps: float, shape, placements: float = 0.0,
+                advice: str = "use fewer maps") -> None:
+    """Refuse a stack of ``maps`` maps of ``shape`` (``placements`` threat placements to build them) up front.
+
+    Nothing is allocated: the counts are compared with :data:`MAX_MAPS`, :data:`MAX_PLACEMENTS`
+    and the memory of the maps with :func:`available_memory`.  ``what`` names what asks for the maps
+    (``"patrol 0 at speed 1e-06 walks its loop of 26 cells in"``), followed by the count.
+    """
+    h, w = (int(v) for v in shape)
+    need = float(maps) * h * w * _STACK_BYTES_PER_CELL
+    steps = f"{maps:.3g}" if maps >= 1e6 or maps != int(maps) else f"{int(maps)}"
+    if not maps <= MAX_MAPS:  # also NaN / infinity
+        raise ResourceError(f"{label}: {what} {steps} steps, a map each ({format_bytes(need)} of maps); a stack "
+                            f"holds at most {MAX_MAPS} maps: {advice}")
+    if placements > MAX_PLACEMENTS:
+        raise ResourceError(f"{label}: {what} {steps} steps: {placements:.3g} placements of a threat on a map, at "
+                            f"most {MAX_PLACEMENTS} are computed: {advice}")
+    have = available_memory()
+    if need > have:
+        fit = int(have // max(1, h * w * _STACK_BYTES_PER_CELL))
+        raise ResourceError(f"{label}: {what} {steps} steps, a map each: they need {format_bytes(need)}, but "
+                            f"{format_bytes(have)} of memory is available (at most {fit} maps of {h}x{w} fit): {advice}")
+
+
+def binding_states(time_states: int, n_maps: int, poses: int) -> int:
+    """The time states of a pass by step that can matter: ``time_states`` (a horizon + 1), at most ``n_maps x poses``.
+
+    Exact: a pass by step runs only when the unbounded optimum arrives after the horizon, and
+    that optimum is a path of the time-expanded search over the finite states ``(map state,
+    pose)`` which visits each at most once, so it takes fewer than ``n_maps x poses`` steps;
+    a larger horizon never binds, and the plan is the unbounded one.
+    """
+    return int(min(int(time_states), int(n_maps) * int(poses)))
 
 
 def index_dtype(n_poses: int) -> np.dtype:
@@ -46,10 +95,14 @@ def index_dtype(n_poses: int) -> np.dtype:
 
 
 def format_bytes(n: float) -> str:
-    """``n`` bytes as a short human size (``'19.4 GiB'``)."""
+    """``n`` bytes as a short human size (``'19.4 GiB'``); a count past float range (a huge int) is ``'>1e+308 B'``."""
+    try:
+        n = float(n)
+    except OverflowError:
+        return ">1e+308 B"
     for unit in ("B", "KiB", "MiB", "GiB", "TiB", "PiB"):
         if abs(n) < 1024 or unit == "PiB":
-            return f"{n:.0f} {unit}" if unit == "B" else f"{n:.1f} {unit}"
+            return f"{n:.0f} {unit}" if unit == "B" else f"{n:.1f} {unit}" if abs(n) < 1e5 else f"{n:.3g} {unit}"
         n /= 1024
     raise AssertionError("unreachable")
 

@@ -97,9 +97,19 @@ def parse_int(label: str, v, *, lo: int | None = None) -> int:
     return int(v)
 
 
+def _finite(v) -> bool:
+    """``v`` is an int or float that is a finite float (an integer past 1.8e308 is not: it overflows)."""
+    if not isinstance(v, (int, float)) or isinstance(v, bool):
+        return False
+    try:
+        return math.isfinite(v)
+    except OverflowError:
+        return False
+
+
 def parse_number(label: str, v) -> float:
     """A finite number."""
-    if not (isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v)):
+    if not _finite(v):
         raise _fail(label, f"must be a finite number, got {v!r}")
     return float(v)
 
@@ -148,7 +158,7 @@ def parse_vulnerability(label: str, v, robots: int | None = None) -> tuple[float
                 x = float(x.strip())
             except ValueError:
                 raise _fail(label, f"must be numbers >= 0, got {x!r}") from None
-        if not (isinstance(x, (int, float)) and not isinstance(x, bool) and math.isfinite(x) and x >= 0):
+        if not (_finite(x) and x >= 0):
             raise _fail(label, f"must be finite numbers >= 0, got {x!r}")
         out.append(float(x))
     if robots is not None and len(out) != robots:

@@ -22,6 +22,7 @@ from __future__ import annotations
 import hashlib
 import inspect
 import itertools
+import math
 import warnings
 from dataclasses import dataclass, field, replace
 from pathlib import Path
@@ -431,6 +432,16 @@ def parse_config(cfg: dict, *, base: Path | str = ".", name: str = "sweep") -> S
     options = [(n, reach, cost) for n, lib in enumerate(reshapes) for reach, cost in
                ([(reaches[0], costs[0])] if not lib else [(a, b) for a in reaches for b in costs])]
 
+    # the product is counted, and refused, before a run is expanded (40 M runs took minutes, then all memory)
+    axes = {"maps": len(maps), "formations": len(formations), "rotation_steps": len(rotation_steps),
+            "teams": len(teams), "paths": len(paths), "models": len(models), "seeds": len(seeds),
+            "shieldings": len(shieldings), "vulnerabilities": len(vulnerabilities), "threat_sets": len(threat_sets),
+            "reshapes": len(options), "time axes": len(times)}
+    total = math.prod(axes.values())
+    if total > budget.MAX_RUNS:
+        product = " x ".join(f"{v} {k}" for k, v in axes.items() if v > 1)
+        raise ConfigError(f"the sweep expands to {total} runs ({product}); a sweep holds at most {budget.MAX_RUNS} "
+                          "runs: split it into smaller sweeps or give fewer values")
     runs: list[RunSpec] = []
     seen: set[str] = set()
     for m, map_path in maps:

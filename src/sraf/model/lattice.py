@@ -23,6 +23,7 @@ from typing import NamedTuple
 import numpy as np
 from numba import njit
 
+from ..errors import SettingsError
 from .formation import Formation, Offsets
 from .geometry import sweep_cells
 from .maps import ThreatMap
@@ -248,6 +249,46 @@ def _reshape_shifts(here: Offsets, there: Offsets, reach: int):
             yield dr, dc
 
 
+#: the most cells a library's move table may list for its reshape moves: each reshape move lists,
+#: per robot, its segment and the cells it sweeps (up to ``reach`` of them), in Python: about 14 us a
+#: cell (measured: reach 10 on three 3-robot shapes at 90 degrees is 35544 moves, 1.2e6 cells, 16 s), so
+#: this is about five seconds; a reach of 100 asks for 10**9
+MAX_RESHAPE_CELLS = 400_000
+
+
+def _reshape_count(layers: tuple[Offsets, ...], shapes: tuple[int, ...], reach: int) -> int:
+    """How many reshape moves :func:`move_table` lists, counted without listing them (a rectangle per pair of layers)."""
+    arrays = [np.asarray(o, dtype=np.int64).reshape(-1, 2) for o in layers]
+    total = 0
+    for l in range(len(layers)):
+        for m in range(len(layers)):
+            if shapes[m] != shapes[l] and layers[m] != layers[l]:  # as _layer_moves and _reshape_shifts
+                d = arrays[l] - arrays[m]
+                a, b = (d.min(axis=0) - d.max(axis=0) + 2 * reach + 1).tolist()
+                total += max(0, a) * max(0, b)
+    return total
+
+
+def _reshape_cells(layers, shapes, reach: int) -> int:
+    return _reshape_count(layers, shapes, reach) * len(layers[0]) * (reach + 1)
+
+
+def check_reshape_reach(layers: tuple[Offsets, ...], shapes: tuple[int, ...] | None, reach: int) -> None:
+    """Refuse, before any is listed, a reshape ``reach`` whose moves would list more than :data:`MAX_RESHAPE_CELLS` cells."""
+    if shapes is None or _reshape_cells(layers, shapes, reach) <= MAX_RESHAPE_CELLS:
+        return
+    lo, hi = 0, reach  # the largest reach that fits (0: none does); the count grows with the reach
+    while lo < hi:
+        mid = (lo + hi + 1) // 2
+        lo, hi = (mid, hi) if _reshape_cells(layers, shapes, mid) <= MAX_RESHAPE_CELLS else (lo, mid - 1)
+    tip = f"use a reshape reach of at most {lo}" if lo >= 1 else "use fewer shapes, rotation layers or robots"
+    n = _reshape_count(layers, shapes, reach)
+    raise SettingsError(f"reshape reach {reach}: the library's move table would list {n:.3g} reshape moves of "
+                        f"{len(layers[0])} robots, each robot sweeping up to {reach} cells "
+                        f"({_reshape_cells(layers, shapes, reach):.3g} cells); at most {MAX_RESHAPE_CELLS} are "
+                        f"listed: {tip}")
+
+
 def _layer_moves(layers: tuple[Offsets, ...], l: int, shapes: tuple[int, ...] | None, reach: int):
     """``(target layer, pivot, dr, dc, reshape)`` of each move out of layer ``l`` besides translations.
 
@@ -311,6 +352,7 @@ def lattice_size(layers: tuple[Offsets, ...], connectivity: int, shapes: tuple[i
     >>> lattice_size(((((0, 0), (1, 0), (2, 0))),), 8)
     LatticeSize(layers=1, robots=3, moves_per_layer=8, moves=8, pad=3, displacements=8, reshape_moves=0, costed_moves=0)
     """
+    check_reshape_reach(layers, shapes, reach)
     steps = _steps(connectivity)
     step_reach = max(max(abs(a), abs(b)) for a, b in steps)
     counts, pad, disp, exact, n_reshape = [], 1, set(steps), True, 0
@@ -357,6 +399,7 @@ def move_table(layers: tuple[Offsets, ...], connectivity: int, shapes: tuple[int
     anchor) that move ``k``'s robots sweep besides those of the two poses.  Cached: it
     depends on the formation only, not on the map.
     """
+    check_reshape_reach(layers, shapes, reach)
     n = len(layers)
     moves: list[Move] = []
     for l, here in enumerate(layers):

@@ -25,7 +25,14 @@ import math
 import numpy as np
 from numba import njit
 
-__all__ = ["blocks", "visible", "visibility", "threat_box"]
+from ..errors import MapError
+
+__all__ = ["blocks", "visible", "visibility", "threat_box", "SIGHT_LIMIT"]
+
+#: how far (cells) from the map a line-of-sight threat may stand: the exact test multiplies two
+#: coordinate differences, exact in float64 while each is below 2**24 with a few fractional bits;
+#: past ~1e154 the products overflow to infinity and the test would answer nothing
+SIGHT_LIMIT = 2**24
 
 
 @njit(cache=True, nogil=True)
@@ -90,12 +97,20 @@ def visible(pr, pc, qr, qc, obstacles):
     return True
 
 
+def _clamp(x: float, n: int) -> float:
+    """``x`` within ``[-1, n]``: what rounds to the same box edge on a map of ``n`` cells."""
+    return min(max(x, -1.0), float(n))
+
+
 def threat_box(threat, shape) -> tuple[int, int, int, int]:
     """``(r0, r1, c0, c1)``: the cells of the map within ``threat``'s range lie in ``[r0, r1) x [c0, c1)``."""
     h, w = shape
     (pr, pc), rng = threat.position, threat.range
-    r0, r1 = max(0, math.ceil(pr - rng)), min(h, math.floor(pr + rng) + 1)
-    c0, c1 = max(0, math.ceil(pc - rng)), min(w, math.floor(pc + rng) + 1)
+    # clamped to the map as floats before rounding: a position or range near 1e308 makes an edge
+    # infinite, or an integer far past the map (no int of infinity, no slice of 10**308 cells)
+    r0, r1 = math.ceil(_clamp(pr - rng, h)), math.floor(_clamp(pr + rng, h)) + 1
+    c0, c1 = math.ceil(_clamp(pc - rng, w)), math.floor(_clamp(pc + rng, w)) + 1
+    r0, r1, c0, c1 = max(0, r0), min(r1, h), max(0, c0), min(c1, w)
     return r0, max(r0, r1), c0, max(c0, c1)
 
 
@@ -111,6 +126,12 @@ def visibility(threat, obstacles, shape) -> tuple[tuple[int, int, int, int], np.
 
     ``obstacles`` is the map's mask (``None``: nothing blocks, the mask is all True).
     """
+    h, w = shape
+    pr, pc = (float(x) for x in threat.position)
+    if not (-SIGHT_LIMIT <= pr <= h + SIGHT_LIMIT and -SIGHT_LIMIT <= pc <= w + SIGHT_LIMIT):
+        raise MapError(f"threat at ({pr:g}, {pc:g}) with line of sight: it stands more than {SIGHT_LIMIT} cells "
+                       f"from the {h}x{w} map, too far for the exact sight test; place it nearer, or drop its "
+                       "line of sight")
     box = threat_box(threat, shape)
     r0, r1, c0, c1 = box
     out = np.ones((r1 - r0, c1 - c0), dtype=np.bool_)

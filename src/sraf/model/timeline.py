@@ -10,11 +10,15 @@ stack repeated (``after="cycle"``) — DESIGN section 5.2.  Stacks come from a
 
 from __future__ import annotations
 
+import bisect
+import itertools
 import math
 from dataclasses import dataclass, replace
+from functools import cached_property
 
 import numpy as np
 
+from ..budget import MAX_MAPS, check_stack
 from ..errors import MapError, SettingsError
 from .maps import Threat, ThreatMap, as_threat_map, threat_field
 
@@ -71,6 +75,8 @@ class MapStack:
         maps = tuple(self.maps)
         if not maps:
             raise MapError(f"{self.name}: a map stack needs at least one map")
+        if len(maps) > MAX_MAPS:
+            check_stack(self.name, "the stack has maps for", len(maps), maps[0].shape)
         first = maps[0]
         for i, m in enumerate(maps[1:], 1):
             if m.shape != first.shape:
@@ -156,7 +162,10 @@ def as_map_stack(harm, obstacles=None, *, name: str = "stack") -> MapStack:
         arr = np.asarray(harm, dtype=np.float64)
         if arr.ndim != 3:
             raise MapError(f"{name}: a map stack must be (T, H, W), got {arr.ndim} dimension(s)")
-        items = list(arr)
+        items = list(arr) if len(arr) <= MAX_MAPS else check_stack(name, "the stack has maps for", len(arr),
+                                                                   arr.shape[1:])
+    if len(items) > MAX_MAPS:  # refused before a ThreatMap is made of each (a ThreatMap a map: minutes for 10**6)
+        check_stack(name, "the stack has maps for", len(items), np.shape(items[0])[-2:])
     maps = []
     for i, m in enumerate(items):
         if isinstance(m, ThreatMap):
@@ -194,11 +203,17 @@ class Patrol:
             raise MapError(f"patrol speed must be a positive number of cells per step, got {self.speed}")
         object.__setattr__(self, "waypoints", pts)
 
+    @cached_property
+    def _segments(self) -> tuple[list[float], list[float]]:
+        """Each segment's length and the loop's length up to each waypoint (a step finds its segment by bisection)."""
+        pts = self.waypoints
+        segs = [math.dist(a, b) for a, b in zip(pts, pts[1:] + pts[:1])]
+        return segs, list(itertools.accumulate(segs, initial=0.0))
+
     @property
     def length(self) -> float:
         """Length of the closed loop, in cells."""
-        pts = self.waypoints
-        return sum(math.dist(a, b) for a, b in zip(pts, pts[1:] + pts[:1]))
+        return sum(self._segments[0])
 
     @property
     def period(self) -> float:
@@ -211,14 +226,17 @@ class Patrol:
         total = self.length
         if total == 0.0:
             return pts[0]
-        s = math.fmod(n * self.speed, total)
-        for a, b in zip(pts, pts[1:] + pts[:1]):
-            seg = math.dist(a, b)
-            if s <= seg and seg > 0:
-                f = s / seg
-                return (a[0] + f * (b[0] - a[0]), a[1] + f * (b[1] - a[1]))
-            s -= seg
-        return pts[0]
+        # the speed reduced first: n * speed overflows to infinity for a speed near 1e308
+        s = math.fmod(n * math.fmod(self.speed, total), total)
+        segs, cum = self._segments
+        i = bisect.bisect_left(cum, s, 1) - 1  # the first segment ending at or after s
+        while i < len(segs) and segs[i] == 0:  # a waypoint repeated: the next segment that has a length
+            i += 1
+        if i >= len(segs):
+            return pts[0]
+        a, b = pts[i], pts[(i + 1) % len(pts)]
+        f = (s - cum[i]) / segs[i]
+        return (a[0] + f * (b[0] - a[0]), a[1] + f * (b[1] - a[1]))
 
     def check_on(self, shape: tuple[int, int], label: str = "patrol") -> None:
         """Refuse a waypoint off a map of ``shape``."""
@@ -264,10 +282,22 @@ def patrol_stack(shape, patrols, *, threats=(), background=None, obstacles=None,
     h, w = int(shape[0]), int(shape[1])
     for i, p in enumerate(patrols):
         p.check_on((h, w), f"{name}: patrol {i}")
+    # the maps are counted, and refused, before the first is made (a slow patrol's loop can take
+    # 10**7 steps, a subnormal speed infinitely many)
+    placements = len(patrols) + len(threats)
     if steps is None:
-        steps = max([math.ceil(p.period - 1e-9) for p in patrols] + [1])
+        periods = [p.period for p in patrols] + [1.0]
+        i = int(np.argmax(periods))
+        if not periods[i] - 1e-9 <= MAX_MAPS:
+            p = patrols[i]
+            check_stack(name, f"patrol {i} at speed {p.speed:g} walks its loop of {p.length:g} cells in",
+                        periods[i], (h, w), periods[i] * placements,
+                        "give it a higher speed, or fewer steps ([map] steps)")
+        steps = max([math.ceil(x - 1e-9) for x in periods])
     if steps < 1:
         raise MapError(f"{name}: a patrol stack needs at least one step, got {steps}")
+    check_stack(name, "the patrol stack asks for", steps, (h, w), steps * placements,
+                "use fewer steps ([map] steps), fewer patrols or faster ones")
     bg = None if background is None else as_threat_map(background).log_survivability()
     maps = []
     for n in range(steps):

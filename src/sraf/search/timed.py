@@ -108,6 +108,7 @@ def check_time_budget(shape: tuple[int, int], n_maps: int, settings: PlanSetting
     est = budget.estimate(shape, settings, stored=True)  # the time-expanded search reads stored weights
     t = int(n_maps)
     poses = est.poses
+    time_states = budget.binding_states(time_states, t, poses) if sweep else time_states
     weights = (est.parts["weights"] + (poses * 8 if settings.model != "discrete" else 0)) * t
     # the search over the stack's time states: labels, travel, steps, state and predecessor per node, the heap
     idx = budget.index_dtype(t * poses).itemsize
@@ -140,7 +141,8 @@ class _Problem:
         tmap = stack.first
         self.start = parse_end("start", settings.start, tmap.shape)
         self.goal = parse_end("goal", settings.goal, tmap.shape)
-        check_time_budget(stack.shape, stack.steps, settings, time_states, sweep)
+        # the unbounded search's states: a pass by step, if one runs, is checked by _Sweep at its own horizon
+        check_time_budget(stack.shape, stack.steps, settings, stack.steps, False)
         self.lat = build_lattice(tmap, settings.formation, settings.connectivity, settings.reshape,
                                  settings.reshape_reach, settings.reshape_cost)
         self.src = _start_nodes(self.lat, tmap, self.start)
@@ -211,6 +213,7 @@ class _Sweep:
     """One pass by step up to ``horizon``: the best arrival at every step, and the moves to trace any of them."""
 
     def __init__(self, pb: _Problem, horizon: int, bottleneck: bool, threshold: float):
+        check_time_budget(pb.stack.shape, pb.stack.steps, pb.settings, horizon + 1, True)
         npz = pb.lat.n_poses
         self.mp = map_steps(horizon + 1, pb.stack.steps, pb.settings.after)
         self.choice = np.empty((horizon + 1, npz), dtype=np.int16)
