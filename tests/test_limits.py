@@ -10,6 +10,7 @@ import resource
 import subprocess
 import sys
 import time
+import tracemalloc
 import warnings
 from pathlib import Path
 
@@ -23,6 +24,7 @@ import sraf
 from sraf import FormationError, SettingsError, budget
 from sraf.cli import main
 from sraf.errors import ResourceError
+from sraf.model import formation
 from sraf.model.formation import MAX_OFFSET, MAX_ROBOTS, _connected, _ring_step, make_formation
 from sraf.model.lattice import build_lattice, lattice_size, move_table
 from sraf.model.maps import as_threat_map
@@ -39,10 +41,14 @@ def quiet_formation(*args, **kwargs):
         return make_formation(*args, **kwargs)
 
 
+#: a guard against the minutes these cases once took, far above what they take (timings: bench B12)
+HANG = 10.0
+
+
 def one_error_line(capsys, argv) -> str:
     t = time.perf_counter()
     assert main(argv) == 2
-    assert time.perf_counter() - t < 1.0
+    assert time.perf_counter() - t < HANG
     err = capsys.readouterr().err
     assert err.count("\n") == 1 and "Traceback" not in err, err
     return err
@@ -91,7 +97,7 @@ def test_formation_limits_name_the_value(kwargs, fragment):
 def test_45_degree_ring_walk_is_arithmetic_at_the_largest_spacing():
     t = time.perf_counter()
     f = make_formation("column", robots=2, spacing=MAX_OFFSET, rotation_step=45)
-    assert time.perf_counter() - t < 0.5  # the walk was 8 d steps: seconds here, hours near 2**63
+    assert time.perf_counter() - t < HANG  # the walk was 8 d steps: seconds here, hours near 2**63
     assert [f.layers[j][1] for j in range(3)] == [(MAX_OFFSET, 0), (MAX_OFFSET, -MAX_OFFSET), (0, -MAX_OFFSET)]
 
 
@@ -111,14 +117,18 @@ def test_connectivity_agrees_with_the_reference(cells, sensing_range):
 
 
 @pytest.mark.parametrize("name", ["column", "line", "wedge"])
-def test_thousands_of_robots_are_checked_in_well_under_a_second(name):
+def test_thousands_of_robots_are_checked_in_linear_work(name, monkeypatch):
+    # the pairwise check compared 3000 x 3000 robots (3 s); the bucket walk compares each bucket with
+    # its 8 neighbours at most: the work is counted (its time is bench B12's)
     offsets = quiet_formation(name, robots=3000, rotation_step=45).layers[1]
-    t = time.perf_counter()
+    compared = []
+    real = formation._buckets_see
+    monkeypatch.setattr(formation, "_buckets_see", lambda a, b, *rest: compared.append(len(a) * len(b)) or real(a, b, *rest))
     assert _connected(offsets, 1)
-    assert time.perf_counter() - t < 0.3  # about 0.02 s; the pairwise check took 3 s
+    assert len(compared) <= 8 * len(offsets) and sum(compared) <= 8 * len(offsets)
     t = time.perf_counter()
     f = quiet_formation(name, robots=MAX_ROBOTS, rotation_step=45)
-    assert time.perf_counter() - t < 5  # eight layers of the most robots: about 0.6 s, it was minutes
+    assert time.perf_counter() - t < 60  # eight layers of the most robots: about 0.6 s, it was minutes
     assert f.robots == MAX_ROBOTS and 0 in f.layers
 
 
@@ -133,11 +143,9 @@ def test_a_dense_team_is_one_bucket_and_two_far_halves_are_not_connected():
 
 
 def test_discrete_move_limit_is_checked_before_any_work(monkeypatch):
-    monkeypatch.setattr(planner, "build_lattice", no_work)
-    t = time.perf_counter()
+    monkeypatch.setattr(planner, "build_lattice", no_work)  # refused before the lattice (its time: bench B12)
     with pytest.raises(SettingsError) as info:
         sraf.plan(np.zeros((3000, 3000)), "column", robots=28, rotation_step=90)
-    assert time.perf_counter() - t < 1.0
     msg = str(info.value)
     assert "62" in msg and "continuous model" in msg and "fewer robots" in msg
     # 27 robots with rotations is the largest team it takes
@@ -192,10 +200,14 @@ def test_the_estimate_knows_the_weights_and_lattice_the_plan_allocates(kwargs, f
 def test_the_5000_map_of_the_issue_is_refused_with_what_it_needs_and_has(monkeypatch):
     monkeypatch.setattr(budget, "available_memory", lambda: int(9.9 * 2**30))
     s = PlanSettings.build("column", robots=9, rotation_step=45, model="continuous")
-    t = time.perf_counter()
-    with pytest.raises(ResourceError) as info:
-        budget.check((5000, 5000), s)
-    assert time.perf_counter() - t < 1.0
+    tracemalloc.start()  # nothing of the map's size is allocated: the estimate is arithmetic (its time: bench B12)
+    try:
+        with pytest.raises(ResourceError) as info:
+            budget.check((5000, 5000), s)
+        peak = tracemalloc.get_traced_memory()[1]
+    finally:
+        tracemalloc.stop()
+    assert peak < 2**24  # the plan's peak is 12 GiB, a map of harm alone 200 MB
     msg = str(info.value)
     # the search computes the weights (stencil weights): 12.0 GiB, the stored ones would need 27.7 GiB
     assert "needs 12.0 GiB (8 layers x 5000 x 5000 poses, continuous, stencil weights float32" in msg

@@ -11,6 +11,7 @@ import numpy as np
 
 from .. import budget
 from ..errors import NoPathError, SettingsError
+from ..interrupt import in_worker
 from ..model.formation import DEFAULT_FORMATION, Formation
 from ..model.harm import Harm
 from ..model.lattice import Lattice, build_lattice
@@ -428,11 +429,12 @@ def run_plan(tmap: ThreatMap, settings: PlanSettings) -> PlanResult:
     try:
         # the first plan of a kind compiles its kernels: seconds that are not planning time
         with compiling.watch() as compile_weights:
-            lat = build_lattice(tmap, settings.formation, settings.connectivity, settings.reshape,
-                                settings.reshape_reach, settings.reshape_cost)
-            src = _start_nodes(lat, tmap, start)
-            goal_mask = _goal_mask(lat, tmap, goal)
-            weights = move_model(settings.model).weights(lat, harm, settings.team)
+            def setup():  # seconds of compiled loops on a large map: in a worker, so that Ctrl-C is prompt
+                lat = build_lattice(tmap, settings.formation, settings.connectivity, settings.reshape,
+                                    settings.reshape_reach, settings.reshape_cost)
+                return lat, _start_nodes(lat, tmap, start), _goal_mask(lat, tmap, goal), \
+                    move_model(settings.model).weights(lat, harm, settings.team)
+            lat, src, goal_mask, weights = in_worker(setup, work=len(settings.formation.order) * tmap.harm.size)
         t_weights = time.perf_counter()
         with compiling.watch() as compile_search:
             node, pred, settled = _search(lat, weights, src, goal_mask, settings.path, ties)

@@ -19,6 +19,7 @@ import numpy as np
 
 from .. import budget
 from ..errors import NoPathError, SettingsError
+from ..interrupt import in_worker
 from ..model.formation import DEFAULT_FORMATION
 from ..model.harm import Harm
 from ..model.lattice import Lattice, build_lattice
@@ -147,7 +148,7 @@ class _Problem:
                                  settings.reshape_reach, settings.reshape_cost)
         self.src = _start_nodes(self.lat, tmap, self.start)
         self.goal_mask = _goal_mask(self.lat, tmap, self.goal)
-        self.tw = time_weights(self.lat, stack, settings)
+        self.tw = in_worker(time_weights, self.lat, stack, settings, work=stack.steps * self.lat.n_poses)  # Ctrl-C
         mm = move_model(settings.model)
         # as the 2-D planner: only a harmless cell makes a weight 0, and equally safe paths to rank
         self.ties = (any(bool((m.harm == 0).any()) for m in stack.maps)
