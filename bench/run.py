@@ -1,4 +1,4 @@
-"""sraf benchmarks B1-B11 (with B1b, B1z, B7b, B9b, B9c), side by side in one run; prints a table and writes bench/RESULTS.md.
+"""sraf benchmarks B1-B12 (with B1b, B1z, B7b, B9b, B9c), side by side in one run; prints a table and writes bench/RESULTS.md.
 
     python bench/run.py                 # every case, full sizes (about 10 minutes on 2 cores)
     python bench/run.py B1 B4           # some cases
@@ -34,9 +34,9 @@ ROOT = HERE.parent
 sys.path.insert(0, str(ROOT / "tests"))  # the networkx model the tests use
 
 FULL = {"B1": 2000, "B2": 28, "B3": (250, 1000), "B4": 1000, "B5": 1000, "B7": (4000, 2000), "B7b": 4000, "B8": 500,
-        "B9": (200, 50, 400), "B10": 500, "B11": True, "B9b": (16, 8, 40), "B9c": (200, 50, (200, 400, 800))}
+        "B9": (200, 50, 400), "B10": 500, "B11": True, "B12": True, "B9b": (16, 8, 40), "B9c": (200, 50, (200, 400, 800))}
 QUICK = {"B1": 200, "B2": 8, "B3": (20, 40), "B4": 60, "B5": 60, "B7": (200, 60), "B7b": 60, "B8": 40, "B9": (30, 6, 60),
-         "B10": 40, "B11": False, "B9b": (8, 3, 16), "B9c": (30, 6, (30, 60))}
+         "B10": 40, "B11": False, "B12": False, "B9b": (8, 3, 16), "B9c": (30, 6, (30, 60))}
 #: the time cases' team (DESIGN section 5.2): a 3-robot wedge turning by quarter turns
 TIME_SETTINGS = dict(formation="wedge", robots=3, rotation_step=90, start="bottom", goal="top")
 B2_SETTINGS = dict(formation="wedge", robots=5, rotation_step=45, model="continuous", team="tspr", path="pts",
@@ -549,9 +549,94 @@ def b9c(sizes: tuple[int, int, tuple], repeats: int) -> dict:
                 detail=", ".join(f"N={h}: {secs[h]:.2f} s" for h in horizons))
 
 
+def _refusal_seconds(argv: list) -> tuple[float, int, str]:
+    """Seconds of ``sraf argv`` in this process, its exit code and its one line."""
+    import contextlib
+    import io
+
+    from sraf.cli import main as cli_main
+
+    err = io.StringIO()
+    with contextlib.redirect_stderr(err), contextlib.redirect_stdout(io.StringIO()):
+        t, code = timed(lambda: cli_main(argv))
+    return t, code, err.getvalue().strip()
+
+
+def _ctrl_c_seconds(n: int, delay: float) -> float:
+    """Seconds from SIGINT to exit of ``sraf plan`` on an n x n map (9 robots, 8 layers, continuous)."""
+    import signal
+
+    with tempfile.TemporaryDirectory() as tmp:
+        path = Path(tmp) / "map.npy"
+        np.save(path, random_harm(n))
+        proc = subprocess.Popen([sys.executable, "-m", "sraf.cli", "plan", "--map", str(path), "--formation", "column",
+                                 "--robots", "9", "--rotation-step", "45", "--model", "continuous", "--quiet"],
+                                stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
+                                preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
+        time.sleep(delay)
+        t = time.perf_counter()
+        proc.send_signal(signal.SIGINT)
+        proc.wait()
+        return time.perf_counter() - t
+
+
+def b12(full, repeats: int) -> dict:
+    """Hostile inputs (issue 24, item 12): seconds to refuse each, and from Ctrl-C to exit (the tests count work instead)."""
+    import warnings
+
+    from sraf.experiments.config import ConfigError, parse_config
+    from sraf.model.formation import MAX_ROBOTS, _connected, make_formation
+
+    ex = ROOT / "examples"
+    patrol = (ex / "patrol.toml").read_text()
+    times, ok = {}, True
+    with tempfile.TemporaryDirectory() as tmp:
+        slow = Path(tmp) / "slow.toml"
+        slow.write_text(patrol.replace("speed = 1.0", "speed = 1e-6"))
+        stack = Path(tmp) / "stack.npy"
+        np.save(stack, np.full((10**6, 1, 1), 0.1))
+        for name, argv in {"patrol speed 1e-6": ["plan", str(slow)],
+                           "stack of 10^6 maps": ["plan", "--map", str(stack), "--robots", "1"],
+                           "reshape reach 100": ["plan", str(ex / "corridor.toml"), "--reshape-reach", "100"],
+                           "line of sight at 1e308": ["plan", "--map", str(ex / "field.csv"), "--threat=1e308,5,3,los"]
+                           }.items():
+            t, code, _ = _refusal_seconds(argv)
+            times[name], ok = t, ok and code == 2
+    cfg = {"maps": [{"generator": "paper", "size": 6}], "formations": ["column", "line", "wedge", "diamond"],
+           "models": ["discrete", "continuous"], "teams": ["tspr", "tsvi"], "paths": ["pts", "pmm"],
+           "rotation_steps": [0, 45, 90, 180], "seeds": list(range(62_500)), "shieldings": [0, 0.25, 0.5, 0.75, 1]}
+    t0 = time.perf_counter()
+    try:
+        parse_config(cfg)
+        ok = False
+    except ConfigError:
+        times["sweep of 4e7 runs"] = time.perf_counter() - t0
+    t, code, _ = _refusal_seconds(["plan", str(ex / "patrol.toml"), "--horizon", "1000000000000"])
+    times["horizon 1e12 (planned)"], ok = t, ok and code == 0
+    t, _ = timed(lambda: sraf.budget.estimate((5000, 5000), sraf.PlanSettings.build(
+        "column", robots=9, rotation_step=45, model="continuous")))
+    times["estimate 5000^2"] = t
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        offsets = make_formation("wedge", robots=3000, rotation_step=45).layers[1]
+        times["connected 3000 robots"], _ = timed(lambda: _connected(offsets, 1))
+        times[f"{MAX_ROBOTS} robots x 8 layers"], _ = timed(lambda: make_formation("wedge", robots=MAX_ROBOTS,
+                                                                                    rotation_step=45))
+    worst = max(v for k, v in times.items() if k not in ("horizon 1e12 (planned)", f"{MAX_ROBOTS} robots x 8 layers"))
+    detail = "; ".join(f"{k} {v:.3f} s" for k, v in times.items())
+    ctrl_c = None
+    if full:
+        ctrl_c = _ctrl_c_seconds(1500, 8.0)
+        detail += f"; Ctrl-C to exit at 1500^2 continuous 8 layers, during the weights {ctrl_c:.2f} s"
+    ok = ok and worst < 1.0 and (ctrl_c is None or ctrl_c < 2.0)
+    return dict(case="B12", what="hostile inputs: seconds to refuse (or plan), Ctrl-C to exit",
+                sraf_s=worst, other_s=ctrl_c, ratio=None, target="each refusal < 1 s, Ctrl-C < 2 s", ok=ok,
+                agree=ok, detail=detail)
+
+
 CASES = {"B1": b1, "B1b": b1b, "B1z": b1z, "B2": b2, "B3": b3, "B4": b4, "B5": b5, "B7": b7, "B7b": b7b, "B8": b8,
          "B9": b9, "B9b": b9b,
-         "B9c": b9c, "B10": b10, "B11": b11}
+         "B9c": b9c, "B10": b10, "B11": b11, "B12": b12}
 # B1 with a few harm-free cells: B1's sizes
 FULL["B1z"], QUICK["B1z"] = FULL["B1"], QUICK["B1"]
 FULL["B1b"], QUICK["B1b"] = FULL["B1"], QUICK["B1"]

@@ -344,3 +344,17 @@ def test_a_front_whose_horizon_does_not_bind_is_computed_in_the_memory_of_the_un
 def test_binding_states_caps_the_horizon_at_the_states_of_the_time_expanded_search():
     assert budget.binding_states(10**12 + 1, 26, 224) == 26 * 224
     assert budget.binding_states(11, 26, 224) == 11
+
+
+def test_a_horizon_that_binds_is_checked_at_its_own_time_states(monkeypatch):
+    # the patrol's unbounded optimum waits for the guard and arrives in 17 steps; within 12 it must not
+    # wait as long: the pass by step runs, and its 13 time states are checked before they are allocated
+    from sraf.formats.scenario import load_scenario
+
+    calls = []
+    real = timed.check_time_budget
+    monkeypatch.setattr(timed, "check_time_budget", lambda *a: calls.append(a[3:]) or real(*a))
+    sc = load_scenario(PATROL)
+    res = sraf.run_plan(sc.threat_map(), sc.plan_settings().replace(horizon=12))
+    assert res.steps <= 12
+    assert calls == [(26, False), (13, True)]

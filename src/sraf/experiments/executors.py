@@ -85,6 +85,7 @@ def _processes(pending: list[RunSpec], workers: int) -> Results:
     todo = iter(pending)
     pool = ProcessPoolExecutor(max_workers=workers, mp_context=_mp_context(),
                                initializer=_watch_parent, initargs=(os.getpid(),))
+    finished = False
     try:
         running = {}
         for spec in todo:
@@ -100,9 +101,32 @@ def _processes(pending: list[RunSpec], workers: int) -> Results:
                 nxt = next(todo, None)
                 if nxt is not None:
                     running[pool.submit(execute_run, nxt)] = nxt
+        finished = True
     finally:
-        # Interrupted (Ctrl-C, an error in the parent): drop the queued runs, wait only for those running.
-        pool.shutdown(wait=True, cancel_futures=True)
+        if finished:
+            pool.shutdown(wait=True)
+        else:  # interrupted (Ctrl-C, an error in the parent, the consumer gone): no run in flight is kept
+            _stop_pool(pool)
+
+
+def _stop_pool(pool: ProcessPoolExecutor) -> None:
+    """Drop the queued runs and end the workers now, not when their runs end.
+
+    Their runs are lost either way (the parent alone records a row); waiting for them kept the
+    parent alive for as long as its longest run, and a second Ctrl-C during that wait (or a
+    process-group SIGINT caught in a worker's compiled code) left the workers running with no
+    parent but the watch thread, which needs the GIL to notice.
+    """
+    procs = list((getattr(pool, "_processes", None) or {}).values())  # the pool keeps no public list
+    pool.shutdown(wait=False, cancel_futures=True)
+    for p in procs:
+        if p.is_alive():
+            p.terminate()
+    for p in procs:
+        p.join(timeout=5)
+        if p.is_alive():  # pragma: no cover - ignored SIGTERM
+            p.kill()
+            p.join(timeout=5)
 
 
 #: seconds to wait for a Dask scheduler to answer
