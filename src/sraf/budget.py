@@ -9,6 +9,12 @@ with a :class:`~sraf.errors.ResourceError` saying what it needs and what there i
 cannot fit.  :func:`sraf.run_plan` checks every plan; scenario and sweep code may call
 :func:`estimate` to refuse a whole sweep up front.
 
+Work that no memory estimate bounds is counted from the settings too, and refused before it
+starts: the maps of a stack (:data:`MAX_MAPS`, :func:`check_stack`: each is set up in Python),
+the threats a patrol stack places (:data:`MAX_PLACEMENTS`), the runs of a sweep
+(:data:`MAX_RUNS`); a horizon counts only up to the time states that can matter
+(:func:`binding_states`).
+
 >>> from sraf.settings import PlanSettings
 >>> est = estimate((5000, 5000), PlanSettings.build("column", robots=9, rotation_step=45, model="continuous"))
 >>> est.poses, est.moves_per_layer, est.describe()
