@@ -205,14 +205,20 @@ def test_5000_waypoints_on_a_slow_loop_are_refused_before_its_maps_are_made(caps
     assert count_maps()[0] == 0
 
 
-def test_1000_patrols_are_refused_before_their_maps_are_made(capsys, tmp_path, count_maps):
-    # 74 s: 1000 threats placed on every map of a 100-step loop
-    guards = "".join(f"[[threats]]\npatrol = [[{i % 7}, 0], [{i % 7}, 15], [13, 15], [13, 0]]\nspeed = 1.0\n"
-                     "range = 3.0\np_harm = 0.01\n\n" for i in range(1000))
+@pytest.mark.parametrize("loop", ["[[5, 1], [5, 14]]", "[[0, 0], [0, 15], [13, 15], [13, 0]]"])
+def test_1000_patrols_are_refused_before_their_maps_are_made(capsys, tmp_path, count_maps, loop):
+    # 74 s: 1000 threats placed on every map of the loop (26 and 58 steps)
+    guards = "".join(f"[[threats]]\npatrol = {loop}\nspeed = 1.0\nrange = 3.0\np_harm = 0.01\n\n" for _ in range(1000))
     path = scenario(tmp_path, "[[threats]]", guards + "[[threats]]")
     err = refused(capsys, ["plan", str(path)], tmp_path, [path])
     assert "placements of a threat on a map" in err and f"at most {budget.MAX_PLACEMENTS}" in err
     assert count_maps()[0] == 0
+
+
+def test_a_patrol_stack_within_the_limits_is_made(count_maps):
+    p = Patrol(Threat((0, 0), 2.0), ((0, 0), (0, 5)), 1.0)
+    stack = timeline.patrol_stack((3, 6), [p] * (budget.MAX_PLACEMENTS // 10 - 1))
+    assert stack.steps == 10 and count_maps()[0] == 10
 
 
 @pytest.mark.parametrize("t", [10**6, 10**7])

@@ -52,7 +52,7 @@ _TABLE_BYTES_PER_SEGMENT = 240
 MAX_MAPS = 10_000
 #: the most threat placements (a threat's harm over its box, on one map: ~0.1 ms each, measured)
 #: a patrol stack may compute: patrolling threats x steps
-MAX_PLACEMENTS = 50_000
+MAX_PLACEMENTS = 20_000
 #: the most runs a sweep may expand to: each is a settings table, a key and a row in the store
 #: (about 75 us and 1.1 KiB each to expand, measured: 10**5 runs are seconds, and hours to plan)
 MAX_RUNS = 100_000
