@@ -9,6 +9,7 @@ import numpy as np
 
 from .. import budget
 from ..errors import NoPathError, SettingsError
+from ..interrupt import in_worker
 from ..model.formation import DEFAULT_FORMATION
 from ..model.harm import Harm
 from ..model.lattice import Lattice
@@ -222,9 +223,11 @@ def run_plan(tmap: ThreatMap, settings: PlanSettings) -> PlanResult:
     try:
         # the first plan of a kind compiles its kernels: seconds that are not planning time
         with compiling.watch() as compile_weights:
-            lat = pipe.lattice
-            src, goal_mask = pipe.ends()
-            weights = pipe.move.weights(lat, harm, settings.team)
+            def setup():  # seconds of compiled loops on a large map: in a worker, so that Ctrl-C is prompt
+                lat = pipe.lattice
+                src, goal_mask = pipe.ends()
+                return lat, src, goal_mask, pipe.move.weights(lat, harm, settings.team)
+            lat, src, goal_mask, weights = in_worker(setup, work=len(settings.formation.order) * tmap.harm.size)
         t_weights = time.perf_counter()
         with compiling.watch() as compile_search:
             node, pred, settled = _search(pipe, weights, src, goal_mask, ties)

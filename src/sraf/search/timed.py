@@ -19,6 +19,7 @@ import numpy as np
 
 from .. import budget
 from ..errors import NoPathError, SettingsError
+from ..interrupt import in_worker
 from ..model.criteria import path_criterion
 from ..model.formation import DEFAULT_FORMATION
 from ..model.lattice import Lattice
@@ -105,6 +106,7 @@ def check_time_budget(shape: tuple[int, int], n_maps: int, settings: PlanSetting
     est = budget.estimate(shape, settings, stored=True)  # the time-expanded search reads stored weights
     t = int(n_maps)
     poses = est.poses
+    time_states = budget.binding_states(time_states, t, poses) if sweep else time_states
     weights = (est.parts["weights"] + (poses * 8 if settings.model != "discrete" else 0)) * t
     # the search over the stack's time states: labels, travel, steps, state and predecessor per node, the heap
     idx = budget.index_dtype(t * poses).itemsize
@@ -136,10 +138,11 @@ class _Problem:
         self.stack, self.settings, self.wait = stack, settings, wait
         self.pipe = pipe = Pipeline(stack, settings)
         self.start, self.goal = pipe.start, pipe.goal
-        check_time_budget(stack.shape, stack.steps, settings, time_states, sweep)
+        # the unbounded search's states: a pass by step, if one runs, is checked by _Sweep at its own horizon
+        check_time_budget(stack.shape, stack.steps, settings, stack.steps, False)
         self.lat = pipe.lattice
         self.src, self.goal_mask = pipe.ends()
-        self.tw = time_weights(self.lat, stack, settings, pipe)
+        self.tw = in_worker(time_weights, self.lat, stack, settings, pipe, work=stack.steps * self.lat.n_poses)  # Ctrl-C
         # as the 2-D planner: equally safe paths to rank by travel
         self.ties = pipe.ties
         self.src_cost = self.tw.node_cost[0, self.src].copy() if pipe.move.counts_start else np.zeros(len(self.src))
@@ -200,6 +203,7 @@ class _Sweep:
     """One pass by step up to ``horizon``: the best arrival at every step, and the moves to trace any of them."""
 
     def __init__(self, pb: _Problem, horizon: int, bottleneck: bool, threshold: float):
+        check_time_budget(pb.stack.shape, pb.stack.steps, pb.settings, horizon + 1, True)
         npz = pb.lat.n_poses
         self.mp = map_steps(horizon + 1, pb.stack.steps, pb.settings.after)
         self.choice = np.empty((horizon + 1, npz), dtype=np.int16)
