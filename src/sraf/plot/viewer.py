@@ -24,6 +24,7 @@ import html
 import io
 import json
 import math
+import re
 import zlib
 from importlib import resources
 from pathlib import Path
@@ -206,10 +207,24 @@ def viewer_html(plans, tmap, *, front=None, initial: int = 0, title: str = "sraf
     if not plans:
         raise ViewerError("nothing to show: no plan")
     data = {**maps, "colors": list(ROBOT_COLORS), "plans": plans, "front": front, "initial": int(initial)}
-    text = json.dumps(data, separators=(",", ":"), allow_nan=False)
-    text = text.replace("</", "<\\/")  # inside <script>: no string may close the element
     page = resources.files("sraf.plot").joinpath("viewer.html").read_text(encoding="utf-8")
-    return page.replace("__TITLE__", html.escape(title)).replace("__DATA__", text)
+    # one pass: a title holding "__DATA__" (a map file's name) stays text, and the data is never rescanned
+    fill = {"__TITLE__": html.escape(title), "__DATA__": _script_json(data)}
+    return re.sub("__TITLE__|__DATA__", lambda m: fill[m.group()], page)
+
+
+def _script_json(data) -> str:
+    """``data`` as JSON to put inside a ``<script>`` element: no character of it can end or change the element.
+
+    ``</script>`` ends the element and ``<!--<script>`` makes the parser run past its end, so
+    ``<``, ``>`` and ``&`` are written as JSON escapes (they occur only inside strings, where
+    ``\\u003c`` is the same string); so are U+2028 and U+2029, line ends to older JavaScript parsers.
+    """
+    text = json.dumps(data, separators=(",", ":"), allow_nan=False)
+    for ch, esc in (("<", "\\u003c"), (">", "\\u003e"), ("&", "\\u0026"), ("\u2028", "\\u2028"),
+                    ("\u2029", "\\u2029")):
+        text = text.replace(ch, esc)
+    return text
 
 
 def plan_html(result, tmap, *, threats=None, title: str | None = None) -> str:
