@@ -11,10 +11,10 @@ shows its chart, each point opening its plan.
 from __future__ import annotations
 
 import argparse
-import json
 from pathlib import Path
 
 from ..formats.mapfiles import MAP_SUFFIXES, load_map
+from ..formats.results import read_result
 from . import UsageError
 from .outputs import Target, check_targets, map_inputs
 
@@ -32,31 +32,6 @@ def register(sub) -> None:
                    help="take the map (and its threats) from this scenario file instead")
     p.add_argument("--quiet", "-q", action="store_true", help="print nothing on success")
     p.set_defaults(func=run)
-
-
-def _read_json(path: str):
-    try:
-        text = Path(path).read_text(encoding="utf-8")
-    except FileNotFoundError:
-        raise UsageError(f"{path}: no such file") from None
-    except (OSError, UnicodeDecodeError) as exc:
-        raise UsageError(f"{path}: cannot be read ({exc})") from None
-    try:
-        return json.loads(text)
-    except json.JSONDecodeError as exc:
-        raise UsageError(f"{path}: not JSON ({exc.msg} at line {exc.lineno})") from None
-
-
-def _plan_of(data, path: str):
-    """``("plan", dict)`` or ``("front", dict)`` from the JSON of plan / compare / front."""
-    if isinstance(data, dict) and isinstance(data.get("points"), list):
-        return "front", data
-    if isinstance(data, dict) and isinstance(data.get("best"), dict):
-        return "plan", data["best"]
-    if isinstance(data, dict) and "poses" in data and "cells" in data:
-        return "plan", data
-    raise UsageError(f"{path}: no plan in it: expected the output of sraf plan --json (poses, cells), "
-                     "compare --json (best) or front --json (points)")
 
 
 def _map_for(args, plan: dict):
@@ -87,8 +62,8 @@ def run(args) -> int:
         out = check_html_path(args.output)
     except ViewerError as exc:
         raise UsageError(f"-o {exc}") from None
-    data = _read_json(args.result)
-    kind, plan = _plan_of(data, args.result)
+    kind, data = read_result(args.result)  # every key the viewer reads is checked first, one line naming it
+    kind, plan = ("plan", data["best"]) if kind == "compare" else (kind, data)
     first = plan if kind == "plan" else (plan["points"][0] if plan["points"] else {})
     settings_src = plan if kind == "plan" else data
     tmap, threats, inputs = _map_for(args, {"settings": settings_src.get("settings") or first.get("settings") or {}})
