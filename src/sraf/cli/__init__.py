@@ -136,10 +136,11 @@ def _compile_notice():
 
 def main(argv=None) -> int:
     """Entry point of the ``sraf`` console script."""
-    from ..search import compiling
-
-    compiling.set_notice(_compile_notice())
+    compiling = None
     try:
+        from ..search import compiling  # inside the try: a Ctrl-C while it loads is an interruption too
+
+        compiling.set_notice(_compile_notice())
         with _sigterm_raises():
             args = build_parser(_command_of(argv)).parse_args(argv)
             return int(args.func(args) or 0)
@@ -164,7 +165,8 @@ def main(argv=None) -> int:
         print("sraf: terminated", file=sys.stderr)
         return 143
     finally:
-        compiling.set_notice(None)
+        if compiling is not None:
+            compiling.set_notice(None)
 
 
 if __name__ == "__main__":  # pragma: no cover

@@ -17,7 +17,7 @@ import sys
 from ..numbers import fmt_prob
 from ..search.timed import Front, run_front
 from . import UsageError, reported_warnings
-from .outputs import Target, check_targets
+from .outputs import Target, check_targets, write_all
 from .plan import add_plan_arguments, add_scenario_arguments, scenario_from_args, scenario_inputs
 
 __all__ = ["register", "format_front"]
@@ -55,6 +55,8 @@ def run(args) -> int:
             point = int(args.plot_point[0])
         except ValueError:
             raise UsageError(f"--plot-point: N must be a whole number of steps, got {args.plot_point[0]!r}") from None
+        if point < 0:
+            raise UsageError(f"--plot-point: N is a number of steps, at least 0, got {point}")
         targets.append(Target("--plot-point", str(check_figure_path(args.plot_point[1]))))
     if args.html is not None:
         from ..plot.viewer import check_html_path
@@ -63,10 +65,11 @@ def run(args) -> int:
     check_targets(targets, scenario_inputs(args, sc, tmap))
     with reported_warnings():
         front = run_front(tmap, sc.plan_settings())
+    writes = []  # every check is made before the first file is written; then all of them or none
     if args.plot is not None:
         from ..plot.front import save_front_figure
 
-        save_front_figure(front, args.plot)
+        writes.append((args.plot, lambda: save_front_figure(front, args.plot)))
     if point is not None:
         from ..plot.plans import save_plan_figure
 
@@ -74,11 +77,12 @@ def run(args) -> int:
         if not chosen:
             raise UsageError(f"--plot-point: no plan arrives within {point} steps; the front starts at "
                              f"{front[0].steps}")
-        save_plan_figure(chosen[-1].plan, tmap, args.plot_point[1])
+        writes.append((args.plot_point[1], lambda: save_plan_figure(chosen[-1].plan, tmap, args.plot_point[1])))
     if args.html is not None:
         from ..plot.viewer import front_html, save_html
 
-        save_html(args.html, front_html(front, tmap))
+        writes.append((args.html, lambda: save_html(args.html, front_html(front, tmap))))
+    write_all(writes)
     if args.json:
         json.dump(front.to_dict(), sys.stdout, allow_nan=False)
         sys.stdout.write("\n")

@@ -19,13 +19,14 @@ import os
 import shutil
 from collections.abc import Callable, Iterable
 from dataclasses import dataclass, field
+from functools import partial
 from pathlib import Path
 
 from ..errors import SrafError
 from ..progress import progress
 from . import UsageError
 
-__all__ = ["OUTPUTS", "OutputFlag", "Target", "add_output_arguments", "write_outputs", "figure_path",
+__all__ = ["OUTPUTS", "OutputFlag", "Target", "add_output_arguments", "write_outputs", "write_all", "figure_path",
            "output_targets", "check_targets", "map_inputs"]
 
 
@@ -263,20 +264,22 @@ def add_output_arguments(p) -> None:
             g.add_argument(flag, **kwargs)
 
 
-def write_outputs(args, result, tmap) -> None:
-    """Write the files the output flags ask for (the best plan when several formations were compared).
+def write_all(writes: Iterable[tuple[str | os.PathLike, Callable[[], object]]]) -> None:
+    """Run each ``(path, write)`` in order, all or none.
 
-    All or none: when one fails (or the run is interrupted), the new ones already written, and what the
+    Each writer writes its file atomically (:func:`~sraf.formats.files.atomic_write`:
+    never a partial file); when one fails or the run is interrupted (Ctrl-C,
+    SIGTERM), the files of this call that did not exist before, and what the
     failing one left (a bag directory is not written atomically), are removed.
+    Every check a command makes runs before it calls this.
     """
     written: list[Path] = []
     try:
-        for out in OUTPUTS:
-            value = getattr(args, out.dest, None)
-            if value is not None:
-                if not Path(value).exists():  # a new file or bag: removed again if this or a later one fails
-                    written.append(Path(value))
-                out.write(args, result, tmap)
+        for path, write in writes:
+            path = Path(path)
+            if not path.exists() and not path.is_symlink():  # new: removed again if this or a later one fails
+                written.append(path)
+            write()
     except BaseException:
         for path in written:
             if path.is_dir() and not path.is_symlink():
@@ -284,3 +287,13 @@ def write_outputs(args, result, tmap) -> None:
             else:
                 path.unlink(missing_ok=True)
         raise
+
+
+def write_outputs(args, result, tmap, extra: Iterable[tuple[str | os.PathLike, Callable[[], object]]] = ()) -> None:
+    """Write the files the output flags ask for (the best plan when several formations were compared), then ``extra``.
+
+    All or none (:func:`write_all`): ``extra`` are further ``(path, write)`` outputs of the command
+    (``--save-scenario``), removed with the others if any fails.
+    """
+    write_all([*((getattr(args, out.dest), partial(out.write, args, result, tmap)) for out in OUTPUTS
+                 if getattr(args, out.dest, None) is not None), *extra])

@@ -279,9 +279,9 @@ def run(args) -> int:
         with progress(None, f"planning ({n_poses / 1e6:.1f}M poses: lattice, weights, search)", show):
             result, choice = sc.solve(tmap)
     # pictures draw map 0 of a stack (the map of each step in animations is the plotting code's to add)
-    write_outputs(args, result, tmap)  # pictures and the viewer draw a stack's map of each step
-    if args.save_scenario is not None:
-        save_scenario(sc, args.save_scenario)
+    # pictures and the viewer draw a stack's map of each step; all the files or none
+    write_outputs(args, result, tmap, [(args.save_scenario, lambda: save_scenario(sc, args.save_scenario))]
+                  if args.save_scenario is not None else ())
     if args.json:
         out = result.to_dict()
         if choice is not None:
