@@ -66,6 +66,9 @@ class _GivenConst(_Given):
         super().__init__(option_strings, dest, nargs=0, const=const, **kwargs)
 
     def __call__(self, parser, namespace, values, option_string=None):
+        before = (getattr(namespace, "flag_names", None) or {}).get(self.dest)
+        if before is not None and before != option_string:  # --wait --no-wait: the last would win silently
+            parser.error(f"{before} and {option_string} contradict each other; give one of them")
         super().__call__(parser, namespace, self.const, option_string)
 
 

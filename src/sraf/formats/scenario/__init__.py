@@ -233,6 +233,10 @@ class Scenario:
                                 f"{' and '.join(names)}")
         if self.generator is None and (self.seed is not None or self.size is not None):
             raise ScenarioError(f"{src}: [map] 'seed' and 'size' go with generator = \"paper\"")
+        if self.steps is not None and not any(isinstance(t, Patrol) for t in self.threats):
+            label = labels.get("steps", f"{src}: map.steps")
+            raise ScenarioError(f"{label} is the number of maps of threats on patrol, and no threat has a patrol; "
+                                "remove it, or give a threat 'patrol' and 'speed'")
         if self.formation is None and self.candidates is None:
             raise ScenarioError(f"{src}: [formation] needs 'name', 'offsets' or 'candidates'")
         # every team is built now, so that a bad one is reported before any map is read

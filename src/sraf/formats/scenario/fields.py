@@ -227,6 +227,10 @@ def parse_threat_flag(label: str, text: str) -> Threat:
     for item in items[3:]:
         key, _, value = item.partition("=")
         key = key.strip().lower()
+        field = "profile" if key in PROFILES and not value else "line_of_sight" if key == "los" else key
+        if field in table:  # the last would win silently
+            twice = "two profiles" if field == "profile" else f"{key} twice"
+            raise _fail(label, f"{text!r} gives {twice}; give each at most once ({form})")
         if key == "los" and not value:
             table["line_of_sight"] = True
         elif key in ("p_exist", "p_harm") and value:
