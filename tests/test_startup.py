@@ -80,7 +80,8 @@ def test_plain_plan_gives_the_library_s_plan(map_csv, tmp_path):
 
 
 def test_import_sraf_leaves_the_plans_over_time_unloaded_until_used(tmp_path):
-    modules, _ = _modules_after("import sraf", tmp_path)
+    # sraf.plan loads the planner (import sraf alone loads no numpy: the CLI's Ctrl-C handler comes first)
+    modules, _ = _modules_after("import sraf\nassert callable(sraf.plan)", tmp_path)
     assert "sraf.search.planner" in modules
     assert not _loaded(modules, "sraf.search.timed") and not _loaded(modules, "sraf.search._timekernel")
     modules, _ = _modules_after("import sraf\nassert callable(sraf.front)", tmp_path)

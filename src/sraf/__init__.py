@@ -10,12 +10,6 @@ True
 """
 
 from .errors import FormationError, MapError, NoPathError, ResourceError, SettingsError, SrafError
-from .model.formation import BUILTINS, Formation, make_formation
-from .model.maps import Threat, ThreatMap, paper_environment, threat_field
-from .model.timeline import MapStack, Patrol, patrol_stack
-from .search.planner import PlanResult, plan, run_plan
-from .search.ranking import Choice, Comparison, Row, choose, compare
-from .settings import PlanSettings
 
 __all__ = [
     "plan",
@@ -51,12 +45,22 @@ __all__ = [
 __version__ = "0.2.0"
 
 #: names imported when first used: a plain plan never loads the plans over time and their
-#: compiled kernels (start-up time, bench B11)
-_LAZY = {"front": "search.timed", "Front": "search.timed", "FrontPoint": "search.timed"}
+#: compiled kernels (start-up time, bench B11), and ``import sraf`` loads neither numpy nor
+#: numba, so that the command line's Ctrl-C handler is in place before they load (a Ctrl-C
+#: while they do is "sraf: interrupted", exit 130, not a traceback)
+_LAZY = {
+    **dict.fromkeys(("BUILTINS", "Formation", "make_formation"), "model.formation"),
+    **dict.fromkeys(("Threat", "ThreatMap", "paper_environment", "threat_field"), "model.maps"),
+    **dict.fromkeys(("MapStack", "Patrol", "patrol_stack"), "model.timeline"),
+    **dict.fromkeys(("PlanResult", "plan", "run_plan"), "search.planner"),
+    **dict.fromkeys(("Choice", "Comparison", "Row", "choose", "compare"), "search.ranking"),
+    "PlanSettings": "settings",
+    **dict.fromkeys(("front", "Front", "FrontPoint"), "search.timed"),
+}
 
 
 def __getattr__(name: str):
-    """``sraf.front`` and its types, imported on first use."""
+    """The library's names, each imported on first use."""
     if name in _LAZY:
         from importlib import import_module
 

@@ -134,8 +134,45 @@ def _compile_notice():
     return notice
 
 
+@contextmanager
+def _sigint_noted(exiting: bool):
+    """While the block runs, Ctrl-C raises KeyboardInterrupt as usual, and the list it yields remembers it.
+
+    A library interrupted at the wrong moment may turn the KeyboardInterrupt into an error of its
+    own (numpy interrupted while it loads raises ImportError): the CLI still reports an
+    interruption.  A SIGINT handler that is not Python's default (ignored in a background job, an
+    embedding program's own) is left alone.  ``exiting`` (the process's own command line, which
+    exits next): Ctrl-C is ignored after the block, so that one during the interpreter's exit does
+    not kill the process by signal after its outputs and exit code are settled.
+    """
+    noted: list[int] = []
+
+    def handler(signum, frame):
+        noted.append(signum)
+        raise KeyboardInterrupt
+
+    try:
+        previous = signal.getsignal(signal.SIGINT)
+        if previous is not signal.default_int_handler:
+            previous = None
+        else:
+            signal.signal(signal.SIGINT, handler)
+    except ValueError:  # not the main thread
+        previous = None
+    try:
+        yield noted
+    finally:
+        if previous is not None:
+            signal.signal(signal.SIGINT, signal.SIG_IGN if exiting else previous)
+
+
 def main(argv=None) -> int:
-    """Entry point of the ``sraf`` console script."""
+    """Entry point of the ``sraf`` console script (``argv`` None: the process's own, and it exits next)."""
+    with _sigint_noted(exiting=argv is None) as ctrl_c:
+        return _main(argv, ctrl_c)
+
+
+def _main(argv, ctrl_c: list) -> int:
     compiling = None
     try:
         from ..search import compiling  # inside the try: a Ctrl-C while it loads is an interruption too
@@ -164,6 +201,11 @@ def main(argv=None) -> int:
     except Terminated:
         print("sraf: terminated", file=sys.stderr)
         return 143
+    except Exception:
+        if not ctrl_c:
+            raise
+        print("sraf: interrupted", file=sys.stderr)  # a Ctrl-C that a library turned into its own error
+        return 130
     finally:
         if compiling is not None:
             compiling.set_notice(None)
