@@ -68,6 +68,9 @@ class _GivenConst(_Given):
         super().__init__(option_strings, dest, nargs=0, const=const, **kwargs)
 
     def __call__(self, parser, namespace, values, option_string=None):
+        before = (getattr(namespace, "flag_names", None) or {}).get(self.dest)
+        if before is not None and before != option_string:  # --wait --no-wait: the last would win silently
+            parser.error(f"{before} and {option_string} contradict each other; give one of them")
         super().__call__(parser, namespace, self.const, option_string)
 
 
@@ -281,9 +284,9 @@ def run(args) -> int:
         with progress(None, f"planning ({n_poses / 1e6:.1f}M poses: lattice, weights, search)", show):
             result, choice = solve_scenario(sc, tmap)
     # pictures draw map 0 of a stack (the map of each step in animations is the plotting code's to add)
-    write_outputs(args, result, tmap)  # pictures and the viewer draw a stack's map of each step
-    if args.save_scenario is not None:
-        save_scenario(sc, args.save_scenario)
+    # pictures and the viewer draw a stack's map of each step; all the files or none
+    write_outputs(args, result, tmap, [(args.save_scenario, lambda: save_scenario(sc, args.save_scenario))]
+                  if args.save_scenario is not None else ())
     if args.json:
         out = result.to_dict()
         if choice is not None:
