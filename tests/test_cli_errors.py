@@ -259,7 +259,7 @@ def test_a_failed_write_names_the_users_path_not_a_temporary_file(inputs, capsys
     import sraf.plot.plans
 
     def full_disk(result, tmap, path, **kw):
-        from sraf.formats.files import atomic_write
+        from sraf.files import atomic_write
 
         def write(tmp):
             raise OSError(28, "No space left on device", str(tmp))
@@ -294,7 +294,7 @@ def test_sigterm_during_a_write_leaves_no_temporary_file(inputs, capsys, monkeyp
     import time
 
     import sraf.plot.plans
-    from sraf.formats.files import atomic_write
+    from sraf.files import atomic_write
 
     def killed_midway(result, tmap, path, **kw):
         def write(tmp):

@@ -11,7 +11,7 @@ from PIL import Image
 import sraf
 from sraf import budget
 from sraf.errors import MapError
-from sraf.formats.files import atomic_write
+from sraf.files import atomic_write
 from sraf.formats.mapfiles import MAP_SUFFIXES, cell_to_world, load_map, save_map, world_to_cell
 
 

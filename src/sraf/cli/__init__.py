@@ -2,7 +2,7 @@
 
 Each subcommand lives in its own module with ``register(subparsers)``; bad input
 becomes one line on stderr and exit code 2, never a traceback.  SIGTERM becomes
-:class:`Terminated` (so :func:`~sraf.formats.files.atomic_write` removes its
+:class:`Terminated` (so :func:`~sraf.files.atomic_write` removes its
 temporary file) and exit code 143; running out of memory is one line and exit 2.
 """
 

@@ -267,7 +267,7 @@ def add_output_arguments(p) -> None:
 def write_all(writes: Iterable[tuple[str | os.PathLike, Callable[[], object]]]) -> None:
     """Run each ``(path, write)`` in order, all or none.
 
-    Each writer writes its file atomically (:func:`~sraf.formats.files.atomic_write`:
+    Each writer writes its file atomically (:func:`~sraf.files.atomic_write`:
     never a partial file); when one fails or the run is interrupted (Ctrl-C,
     SIGTERM), the files of this call that did not exist before, and what the
     failing one left (a bag directory is not written atomically), are removed.

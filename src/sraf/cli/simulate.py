@@ -12,7 +12,7 @@ import sys
 
 from ..evaluate.exposure import DEFAULT_N_POINTS, DEFAULT_N_TIME, exact_exposure, sampled_exposure
 from ..evaluate.replay import KINEMATICS, replay
-from ..formats.files import atomic_write
+from ..files import atomic_write
 from ..numbers import json_float
 from ..search.planner import run_plan
 from . import UsageError

@@ -48,7 +48,7 @@ import numpy as np
 import yaml
 
 from ..errors import SettingsError
-from ..formats.files import atomic_write
+from ..files import atomic_write
 from ..formats.mapfiles import cell_to_world
 from ..model.harm import harm_of_plan
 from ..model.maps import ThreatMap, as_threat_map

@@ -8,7 +8,7 @@ import math
 from dataclasses import dataclass
 from pathlib import Path
 
-from ..formats.files import atomic_write
+from ..files import atomic_write
 from .store import read_runs
 
 __all__ = ["GROUP_BY", "SUMMARY_FIELDS", "Report", "summarise", "report"]

@@ -77,7 +77,7 @@ from ..evaluate.exposure import (
     plan_cells,
     sampled_exposure,
 )
-from ..formats.files import atomic_write
+from ..files import atomic_write
 from ..model.maps import ThreatMap, paper_environment
 from ..model.moves import move_model
 from ..numbers import json_float

@@ -44,9 +44,9 @@ import numpy as np
 from .. import budget
 from ..budget import check_memory, format_bytes
 from ..errors import MapError, SrafError
+from ..files import atomic_write
 from ..model.maps import ThreatMap
 from ..model.timeline import as_map_stack
-from .files import atomic_write
 
 __all__ = [
     "load_map",

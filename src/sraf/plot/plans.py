@@ -36,7 +36,7 @@ from matplotlib.ticker import MaxNLocator
 from PIL import Image
 
 from ..errors import SrafError
-from ..formats.files import atomic_write
+from ..files import atomic_write
 from ..model.harm import harm_of_plan, pose_exposure
 from ..model.maps import ThreatMap, as_threat_map
 from ..numbers import fmt_prob

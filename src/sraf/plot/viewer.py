@@ -33,7 +33,7 @@ import numpy as np
 from PIL import Image
 
 from ..errors import SrafError
-from ..formats.files import atomic_write
+from ..files import atomic_write
 from ..model.maps import ThreatMap
 from ..model.moves import move_model
 from ..numbers import fmt_prob

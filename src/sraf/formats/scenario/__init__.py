@@ -52,12 +52,12 @@ from dataclasses import dataclass, field, replace
 from pathlib import Path
 
 from ...errors import SrafError
+from ...files import atomic_write
 from ...model.formation import DEFAULT_FORMATION, Formation, make_formation
 from ...model.maps import Threat, ThreatMap
 from ...model.moves import shielding_refused
 from ...model.timeline import MapStack, Patrol, patrol_stack
 from ...settings import PlanSettings, candidate_formations, candidates, end_to_json, parse_reshape, setting_specs
-from ..files import atomic_write
 from .fields import (
     FIELDS,
     GENERATORS,

@@ -6,7 +6,7 @@ import os
 import tempfile
 from pathlib import Path
 
-from ..errors import SrafError
+from .errors import SrafError
 
 __all__ = ["atomic_write"]
 
