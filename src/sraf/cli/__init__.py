@@ -9,6 +9,7 @@ temporary file) and exit code 143; running out of memory is one line and exit 2.
 from __future__ import annotations
 
 import argparse
+import difflib
 import importlib
 import os
 import re
@@ -18,12 +19,11 @@ import warnings
 from contextlib import contextmanager
 
 from ..errors import SrafError
-from ..progress import should_draw
 
-__all__ = ["main", "UsageError", "ArgumentParser", "Terminated", "reported_warnings"]
+__all__ = ["main", "UsageError", "ArgumentParser", "Terminated", "reported_warnings", "wrote"]
 
 #: subcommand modules, in the order ``sraf --help`` lists them
-COMMANDS = ("plan", "front", "compare", "demo", "simulate", "reproduce", "experiment", "view")
+COMMANDS = ("plan", "front", "compare", "demo", "simulate", "reproduce", "experiment", "view", "compile")
 
 
 class UsageError(SrafError):
@@ -40,15 +40,55 @@ def _rst_to_text(text: str) -> str:
     return re.sub(r"``([^`]+)``", r"\1", text)
 
 
+def wrote(path) -> None:
+    """Say on stderr that an output file (or directory) was written: ``wrote FILE``, one line, for every output."""
+    print(f"wrote {path}", file=sys.stderr, flush=True)
+
+
+def _did_you_mean(word: str, options) -> str:
+    """`` (did you mean --robots?)`` when ``word`` is close to one of ``options``, else ``""``."""
+    close = difflib.get_close_matches(word, list(options), n=1, cutoff=0.6)
+    return f" (did you mean {close[0]}?)" if close else ""
+
+
 class ArgumentParser(argparse.ArgumentParser):
     """argparse that reports a bad argument in one line (exit 2) instead of usage + error.
 
-    Descriptions are often a module's docstring; ``--help`` shows them without RST markup.
+    Flags are never abbreviated (``--robot 5`` is not ``--robots 5``: ``allow_abbrev`` is off for
+    every parser and subcommand); an unknown flag or choice gets a "did you mean" from the
+    parser's own options.  Descriptions are often a module's docstring; ``--help`` shows them
+    without RST markup.
     """
 
+    def __init__(self, *args, **kwargs):
+        kwargs["allow_abbrev"] = False
+        super().__init__(*args, **kwargs)
+
     def error(self, message):  # noqa: D401 - argparse hook
+        m = re.match(r"argument (\S+): invalid choice: '([^']*)'", message)  # (numbers are not quoted: no hint)
+        if m:  # a mistyped subcommand or choice: the closest of the choices argparse lists
+            action = next((a for a in self._actions if m.group(1) in (a.metavar, a.dest, *a.option_strings)), None)
+            if action is not None and action.choices is not None:
+                message += _did_you_mean(m.group(2), [str(c) for c in action.choices])
         sub = self.prog.removeprefix("sraf").strip()
         raise UsageError(f"{sub}: {message}" if sub else message)
+
+    def parse_args(self, args=None, namespace=None):
+        """As argparse's, but an unknown flag is reported by the subcommand it was given to, with a "did you mean"."""
+        ns, extras = self.parse_known_args(args, namespace)
+        if extras:
+            parser = self._subcommand_parser(ns) or self
+            flags = [a.split("=", 1)[0] for a in extras if a.startswith("-") and len(a) > 1]
+            hint = _did_you_mean(flags[0], parser._option_string_actions) if flags else ""
+            parser.error(f"unrecognized arguments: {' '.join(extras)}{hint}")
+        return ns
+
+    def _subcommand_parser(self, ns):
+        """The parser of the subcommand ``ns`` ran (None without subcommands)."""
+        for action in self._actions:
+            if isinstance(action, argparse._SubParsersAction):
+                return action.choices.get(getattr(ns, action.dest, None))
+        return None
 
     def format_help(self) -> str:
         return _rst_to_text(super().format_help())
@@ -119,17 +159,19 @@ def _sigterm_raises():
 
 
 def _compile_notice():
-    """Say once per process that numba is compiling (seconds, first run of a kind of plan only).
+    """Say once per command that numba is compiling (seconds, first run of a kind of plan only).
 
-    On a terminal only, like the progress bar: pipes and logs get exactly the plan's output.
+    Always on stderr, a terminal or not: a log or a pipe waits those seconds too, and should
+    know why.  Stdout keeps exactly the command's output.
     """
+    from ..search.compiling import NOTICE
+
     said = []
 
     def notice() -> None:
-        if not said and should_draw(True, sys.stderr):
+        if not said:
             said.append(True)
-            print("sraf: compiling the search kernel (first run of this kind of plan only; cached afterwards)",
-                  file=sys.stderr, flush=True)
+            print(NOTICE, file=sys.stderr, flush=True)
 
     return notice
 
@@ -138,7 +180,7 @@ def main(argv=None) -> int:
     """Entry point of the ``sraf`` console script."""
     from ..search import compiling
 
-    compiling.set_notice(_compile_notice())
+    previous = compiling.set_notice(_compile_notice())
     try:
         with _sigterm_raises():
             args = build_parser(_command_of(argv)).parse_args(argv)
@@ -164,7 +206,7 @@ def main(argv=None) -> int:
         print("sraf: terminated", file=sys.stderr)
         return 143
     finally:
-        compiling.set_notice(None)
+        compiling.set_notice(previous)
 
 
 if __name__ == "__main__":  # pragma: no cover

@@ -21,7 +21,7 @@ from ..numbers import fmt_prob
 from ..progress import progress
 from ..search.ranking import SORT_KEYS, Comparison, compare
 from ..settings import MODELS, PATH_CRITERIA, TEAM_CRITERIA, parse_choice
-from . import UsageError, reported_warnings
+from . import UsageError, reported_warnings, wrote
 from .outputs import Target, check_targets, figure_path
 from .plan import (
     add_plan_arguments,
@@ -29,6 +29,7 @@ from .plan import (
     flag_name,
     given_flags,
     parse_rotation_steps,
+    ranked_json,
     scenario_from_args,
     scenario_inputs,
 )
@@ -108,7 +109,7 @@ def register(sub) -> None:
         p.add_argument("--" + plural.replace("_", "-"), default=None, help=argparse.SUPPRESS)
     p.add_argument("--sort", choices=SORT_KEYS, default=None,
                    help="rank by this (default: objective for one team and path criterion, else team_survival)")
-    p.add_argument("--json", action="store_true", help="print one JSON object: sort, table, best plan")
+    p.add_argument("--json", action="store_true", help="print one JSON object: the best plan (as sraf plan --json), sort and table")
     p.add_argument("--plot", type=figure_path, metavar="FILE",
                    help="figure of the best plans side by side (.png, .svg, .pdf)")
     p.add_argument("--plot-top", type=int, default=4, metavar="N", help="plans in the --plot figure (default 4)")
@@ -145,9 +146,9 @@ def run(args) -> int:
                   f"team survival {fmt_prob(row.team_survival, row.log_team_survival)}"
                   for i, (row, _) in enumerate(top, start=1)]
         plot_plans([res for _, res in top], tmap, args.plot, titles=titles, ncols=2 if len(top) == 4 else None)
-    if args.json:
-        out = {"sort": cmp.sort, "table": [r.to_dict() for r in cmp.rows], "best": best.to_dict()}
-        json.dump(out, sys.stdout, allow_nan=False)
+        wrote(args.plot)
+    if args.json:  # the shape of plan --json: the best plan's keys, sort and table
+        json.dump(ranked_json(best, cmp.rows, cmp.sort), sys.stdout, allow_nan=False)
         sys.stdout.write("\n")
     else:
         sys.stdout.write(format_table(cmp))

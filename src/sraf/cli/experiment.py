@@ -12,7 +12,8 @@ import sys
 from pathlib import Path
 
 from ..experiments import load_config, report, run_sweep
-from . import UsageError
+from ..experiments.executors import _cpu_count
+from . import UsageError, wrote
 from .outputs import Target, check_targets
 
 #: the files ``--report DB --out DIR`` writes into DIR
@@ -40,6 +41,22 @@ def register(sub) -> None:
     p.set_defaults(func=run)
 
 
+def _capped_workers(workers: int | None, scheduler: str | None) -> int | None:
+    """``--workers``, at most the CPUs this process may use when they run here (a notice on stderr when capped).
+
+    A sweep's runs are CPU-bound: more local processes than cores only share them, and each
+    process adds its start-up and memory.  Workers of a remote Dask scheduler are not counted.
+    """
+    if workers is None or (scheduler is not None and scheduler != "local"):
+        return workers
+    cores = _cpu_count()
+    if workers > cores:
+        print(f"sraf experiment: --workers {workers} is more than the {cores} CPU(s) here; using {cores} "
+              "(more processes than cores only slow a sweep)", file=sys.stderr)
+        return cores
+    return workers
+
+
 def run(args) -> int:
     if args.report is not None:
         if args.config is not None:
@@ -50,7 +67,7 @@ def run(args) -> int:
         rep = report(db, out)
         sys.stdout.write(rep.text)
         for f in rep.files:
-            print(f"wrote {f}")
+            wrote(f)
         return 0
     if args.config is None:
         raise UsageError("sraf experiment: give CONFIG.toml (or --report DB)")
@@ -58,12 +75,13 @@ def run(args) -> int:
         raise UsageError("sraf experiment: --out goes with --report")
     if args.workers is not None and args.workers < 1:
         raise UsageError(f"sraf experiment: --workers must be at least 1, got {args.workers}")
+    workers = _capped_workers(args.workers, args.scheduler)
     sweep = load_config(args.config)
     db = Path(args.db) if args.db else Path(args.config).with_suffix(".sqlite")
     maps = sorted({run.map_path for run in sweep.runs if run.map_path is not None})
     check_targets([Target("--db", str(db))], [("the sweep configuration", args.config)]
                   + [("the sweep's map", m) for m in maps])
-    outcome = run_sweep(sweep, db, workers=args.workers, scheduler=args.scheduler, show_progress=not args.quiet)
+    outcome = run_sweep(sweep, db, workers=workers, scheduler=args.scheduler, show_progress=not args.quiet)
     if not args.quiet:
         print(f"sweep {sweep.name}: {outcome.total} run(s), {outcome.skipped} already done, "
               f"{outcome.computed} computed ({outcome.errors} with an error) in {outcome.seconds:.1f} s -> {db}",

@@ -23,7 +23,7 @@ from pathlib import Path
 
 from ..errors import SrafError
 from ..progress import progress
-from . import UsageError
+from . import UsageError, wrote
 
 __all__ = ["OUTPUTS", "OutputFlag", "Target", "add_output_arguments", "write_outputs", "figure_path",
            "output_targets", "check_targets", "map_inputs"]
@@ -270,6 +270,7 @@ def write_outputs(args, result, tmap) -> None:
     failing one left (a bag directory is not written atomically), are removed.
     """
     written: list[Path] = []
+    done: list = []
     try:
         for out in OUTPUTS:
             value = getattr(args, out.dest, None)
@@ -277,6 +278,7 @@ def write_outputs(args, result, tmap) -> None:
                 if not Path(value).exists():  # a new file or bag: removed again if this or a later one fails
                     written.append(Path(value))
                 out.write(args, result, tmap)
+                done.append(value)
     except BaseException:
         for path in written:
             if path.is_dir() and not path.is_symlink():
@@ -284,3 +286,5 @@ def write_outputs(args, result, tmap) -> None:
             else:
                 path.unlink(missing_ok=True)
         raise
+    for value in done:  # once all are in place: a failed run wrote none
+        wrote(value)

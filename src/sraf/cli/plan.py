@@ -29,12 +29,12 @@ from ..settings import (
     PlanSettings,
     parse_rotation_step,
 )
-from . import UsageError, reported_warnings
+from . import UsageError, reported_warnings, wrote
 from .outputs import Target, add_output_arguments, check_targets, map_inputs, output_targets, write_outputs
 
 __all__ = ["register", "add_plan_arguments", "add_scenario_arguments", "format_plan", "given_flags", "flag_name",
            "scenario_from_args", "scenario_inputs", "parse_rotation_steps", "CHOICE_ROTATION_STEPS",
-           "PROGRESS_POSES"]
+           "PROGRESS_POSES", "ranked_json", "default_sort"]
 
 #: ``sraf plan`` shows a spinner on a terminal when the lattice has more poses than this
 PROGRESS_POSES = 1_000_000
@@ -282,15 +282,31 @@ def run(args) -> int:
     write_outputs(args, result, tmap)  # pictures and the viewer draw a stack's map of each step
     if args.save_scenario is not None:
         save_scenario(sc, args.save_scenario)
+        wrote(args.save_scenario)
     if args.json:
-        out = result.to_dict()
-        if choice is not None:
-            out["table"] = [row.to_dict() for row in choice.table]
+        out = ranked_json(result, choice.table if choice is not None else None)
         json.dump(out, sys.stdout, allow_nan=False, default=_json_default)
         sys.stdout.write("\n")
     else:
         sys.stdout.write(format_plan(result, choice))
     return 0
+
+
+def default_sort(rows) -> str:
+    """What a ranking of ``rows`` is ordered by when no sort is given (the rule of :func:`sraf.compare`)."""
+    return "objective" if len({(r.team, r.path) for r in rows}) <= 1 else "team_survival"
+
+
+def ranked_json(best: PlanResult, rows=None, sort: str | None = None) -> dict:
+    """The one JSON shape of ``plan --json`` and ``compare --json``: the best plan's keys (DESIGN section 3:
+    ``objective``, ``poses``, ``cells``, ``team_survival``, ``robot_survival``, ...) at the top level,
+    and when candidates were ranked, ``sort`` (what they are ordered by) and ``table`` (one row per
+    candidate, best first)."""
+    out = best.to_dict()
+    if rows is not None:
+        out["sort"] = sort or default_sort(rows)
+        out["table"] = [row.to_dict() for row in rows]
+    return out
 
 
 def _json_default(x):

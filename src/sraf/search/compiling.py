@@ -3,8 +3,10 @@
 Compiling takes seconds, once per kind of plan and machine; it must neither pass
 silently nor be reported as planning time.  :func:`watch` measures the compile
 time inside a block (only real compiles: loading a kernel from numba's disk cache
-is not one), and :func:`set_notice` installs what to do when a compile starts (the
-CLI prints one line on stderr).
+is not one), and :func:`set_notice` installs what to do when a compile of sraf's
+kernels starts: by default a warning of the ``sraf`` logger, once per process (on
+stderr when logging is not configured); the CLI prints its own line.
+:func:`compile_all` (``sraf compile``) compiles every kernel ahead of use.
 
 >>> with watch() as w:
 ...     pass
@@ -14,18 +16,40 @@ CLI prints one line on stderr).
 
 from __future__ import annotations
 
+import logging
 import threading
 import time
 from collections.abc import Callable, Iterator
-from contextlib import contextmanager
+from contextlib import ExitStack, contextmanager
 
 from numba.core import event
 
-__all__ = ["watch", "set_notice", "CompileTime"]
+__all__ = ["watch", "set_notice", "CompileTime", "compile_all", "NOTICE"]
+
+#: what a first run says when it compiles (the library once per process, the CLI once per command)
+NOTICE = ("sraf: compiling the search kernels (first run on this machine, about 10-30 s; cached afterwards; "
+          "`sraf compile` does it ahead of use)")
 
 _lock = threading.Lock()
 _watches: list[CompileTime] = []
-_notice: Callable[[], None] | None = None
+_said = threading.Event()
+
+
+def _library_notice() -> None:
+    """The library's notice: one warning of the ``sraf`` logger per process (stderr when logging is not set up)."""
+    if not _said.is_set():
+        _said.set()
+        logging.getLogger("sraf").warning(NOTICE)
+
+
+_notice: Callable[[], None] | None = _library_notice
+
+
+def _ours(ev) -> bool:
+    """True when the compile is of one of sraf's kernels (not the user's own numba code)."""
+    dispatcher = (ev.data or {}).get("dispatcher")
+    module = getattr(getattr(dispatcher, "py_func", None), "__module__", "") or ""
+    return module == "sraf" or module.startswith("sraf.")
 
 
 class CompileTime:
@@ -47,7 +71,7 @@ class _Listener(event.Listener):
         if depth == 0:
             self._depth.t0 = time.perf_counter()
             notice = _notice
-            if notice is not None:
+            if notice is not None and _ours(ev):
                 notice()
 
     def on_end(self, ev) -> None:
@@ -75,7 +99,124 @@ def watch() -> Iterator[CompileTime]:
             _watches.remove(w)
 
 
-def set_notice(callback: Callable[[], None] | None) -> None:
-    """Call ``callback()`` whenever a compile starts (``None``: nothing); the CLI says so on stderr."""
+def set_notice(callback: Callable[[], None] | None) -> Callable[[], None] | None:
+    """Call ``callback()`` whenever a compile of sraf's kernels starts (``None``: nothing); returns the previous one.
+
+    The default is the library's: one warning of the ``sraf`` logger per process.  The CLI
+    installs its own line on stderr for the command's run, and puts the previous back after.
+    """
     global _notice
-    _notice = callback
+    previous, _notice = _notice, callback
+    return previous
+
+
+def _tour() -> list[tuple[str, Callable[[], object]]]:
+    """Small plans, one of each kind that compiles its own kernels: ``(what, run)``.
+
+    Each kind of plan compiles its own specialisation of the searches (the discrete and the
+    continuous model, with and without the least-travel tie-break, weights stored as float64
+    or float32 or computed in the search, a costed library of shapes, line-of-sight threats,
+    plans over time, 64-bit flags for many moves a layer, 64-bit pose numbers for lattices of
+    2**31 poses and more); the thresholds that pick a kind by size are lowered here so that a
+    12x12 map runs every one of them.
+    """
+    import numpy as np
+
+    from .. import budget
+    from ..model import moves
+    from ..model.maps import Threat
+    from ..model.timeline import Patrol, patrol_stack
+    from .planner import plan
+    from .timed import front
+
+    rng = np.random.default_rng(0)
+    harm = rng.uniform(0.05, 0.5, (12, 12))  # no harm-free cell: the plain searches
+    free = harm.copy()
+    free[4:8] = 0.0  # harm-free cells: the tie-breaking searches
+    wall = np.zeros((12, 12), bool)
+    wall[6, 2:9] = True
+    sight = [Threat((3.0, 5.0), 6.0, line_of_sight=True)]
+    patrol = [Patrol(Threat((6.0, 1.0), 3.0), [(6, 1), (6, 10)], 1.0)]
+
+    def both(model, **kw):
+        return lambda: [plan(m, "column", robots=3, rotation_step=90, model=model, **kw) for m in (harm, free)]
+
+    def patched(what, value, run):
+        def go():
+            with ExitStack() as stack:
+                for module, name in what:
+                    stack.enter_context(_set(module, name, value))
+                return run()
+        return go
+
+    int64 = lambda n: np.dtype(np.int64)  # noqa: E731 - as budget.index_dtype above 2**31 poses
+    return [
+        ("discrete model", both("discrete")),
+        ("continuous model", both("continuous")),
+        ("continuous model, float32 weights", patched([(moves, "FLOAT32_ABOVE")], 0, both("continuous"))),
+        ("continuous model, weights computed in the search", patched([(moves, "STENCIL_ABOVE")], 0,
+                                                                      both("continuous"))),
+        ("a library of shapes with a reshape cost", lambda: [
+            plan(m, "column", robots=3, reshape="line", reshape_cost=0.5, model=model)
+            for m in (harm, free) for model in ("discrete", "continuous")]),
+        ("line-of-sight threats, shielding", lambda: [
+            plan(m, "column", robots=3, obstacles=wall, threats=sight, model=model, shielding=shield)
+            for m in (harm, free) for model, shield in (("discrete", 0.5), ("discrete", 0.0), ("continuous", 0.0))]),
+        ("64-bit move flags (many moves a layer)", lambda: [
+            plan(m, "column", robots=8, rotation_step=90, connectivity=16, reshape=reshape)
+            for m in (harm, free) for reshape in ((), "line")]),
+        ("plans over time (horizon, map stacks, patrols, fronts)", lambda: [
+            [plan(m, "column", robots=3, horizon=30, model=model), front(m, "column", robots=3, model=model),
+             plan(patrol_stack(m.shape, patrol, background=m), "column", robots=3, model=model)]
+            for m in (harm, free) for model in ("discrete", "continuous")]),
+        ("64-bit pose numbers (lattices of 2**31 poses and more)", patched(
+            [(budget, "index_dtype")], int64, lambda: [both(model)() for model in ("discrete", "continuous")])),
+    ]
+
+
+@contextmanager
+def _set(module, name: str, value):
+    """``module.name = value`` inside the block."""
+    old = getattr(module, name)
+    setattr(module, name, value)
+    try:
+        yield
+    finally:
+        setattr(module, name, old)
+
+
+def kernels() -> list:
+    """Every compiled kernel of sraf that runs on its own (not inlined into its callers): numba dispatchers."""
+    import importlib
+
+    from numba.core.registry import CPUDispatcher
+
+    names = ("sraf.search._kernel", "sraf.search._stencilkernel", "sraf.search._timekernel", "sraf.model.sight",
+             "sraf.model.moves", "sraf.model.harm", "sraf.model.lattice")
+    found = []
+    for name in names:
+        module = importlib.import_module(name)
+        for value in vars(module).values():
+            if (isinstance(value, CPUDispatcher) and value.py_func.__module__ == name
+                    and value.targetoptions.get("inline", "never") == "never"):
+                found.append(value)
+    return found
+
+
+def compile_all(on_item: Callable[[str, float], None] | None = None) -> list[str]:
+    """Compile every kernel ahead of use (numba caches them on disk): what ``sraf compile`` runs.
+
+    Runs :func:`_tour`'s small plans, so that a first real plan of any kind loads its kernels
+    from the cache instead of compiling them; ``on_item(what, seconds)`` after each.  Returns
+    the kernels still not compiled (none, unless the tour misses a kind of plan).
+    """
+    previous = set_notice(None)
+    try:
+        for what, run in _tour():
+            t = time.perf_counter()
+            run()
+            if on_item is not None:
+                on_item(what, time.perf_counter() - t)
+    finally:
+        set_notice(previous)
+    return [f"{k.py_func.__module__}.{k.py_func.__name__}" for k in kernels() if not k.signatures]

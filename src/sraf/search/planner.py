@@ -189,12 +189,19 @@ def _why_not_fit(lat: Lattice, tmap: ThreatMap, l: int, r: int, c: int) -> str:
     return "the pose is invalid"
 
 
+def _sizes(lat: Lattice) -> str:
+    """E.g. ``5 rows x 1 col; the map is 4x20``: layer 0's footprint and the map, why a side may have no place for it."""
+    rows, cols = (int(n) + 1 for n in np.ptp(lat.offsets[0], axis=0))
+    return f"{rows} row{'s' * (rows != 1)} x {cols} col{'s' * (cols != 1)}; the map is {lat.shape[0]}x{lat.shape[1]}"
+
+
 def _start_nodes(lat: Lattice, tmap: ThreatMap, spec) -> np.ndarray:
     h, w = lat.shape
     if isinstance(spec, str):
         mask = _edge_mask(lat, 0, spec)
         if not mask.any():
-            raise SettingsError(f"start side {spec!r}: the formation (layer 0) fits nowhere along that edge")
+            raise SettingsError(f"start side {spec!r}: the formation (layer 0) fits nowhere along that edge: "
+                                f"it is {_sizes(lat)}")
         return np.flatnonzero(mask).astype(np.int64)
     r, c = spec
     if not lat.valid[0, r, c]:
@@ -208,7 +215,8 @@ def _goal_mask(lat: Lattice, tmap: ThreatMap, spec) -> np.ndarray:
         for l in range(lat.n_layers):
             goal[l] = _edge_mask(lat, l, spec)
         if not goal.any():
-            raise SettingsError(f"goal side {spec!r}: the formation fits nowhere along that edge")
+            raise SettingsError(f"goal side {spec!r}: the formation fits nowhere along that edge: "
+                                f"its layer 0 is {_sizes(lat)}")
     else:
         r, c = spec
         goal[:, r, c] = lat.valid[:, r, c]
@@ -305,8 +313,8 @@ def plan(
         robot's square body swept along its move (paper section IV-D).
     rotation_step : int
         0 for a rigid formation (the default for a name), or a divisor of 360 (90, 45, ...).
-    connectivity : {4, 8}
-        Translation moves.
+    connectivity : {4, 8, 16}
+        Translation moves: 4 (no diagonals), 8, or 16 (and the knight moves).
     spacing, sensing_range : int, float
         Formation spacing (default 1) and the control graph's sensing range (default: spacing).
     obstacles : array_like of bool, optional
