@@ -58,7 +58,7 @@ def test_default_candidates_every_builtin_rigid_and_rotating(capsys, mapfile, ha
         assert r["team_survival"] == pytest.approx(res.team_survival, rel=1e-12)
         assert r["expected_survivors"] == pytest.approx(res.expected_survivors, rel=1e-12)
         assert r["steps"] == res.steps
-    best = out["best"]
+    best = out  # the best plan's keys at the top (the shape of plan --json)
     assert best["objective"] == pytest.approx(ok[0]["objective"])
     assert best["formation"]["name"] == ok[0]["formation"]
 
@@ -195,7 +195,7 @@ def test_scenario_file_supplies_map_and_defaults(capsys, tmp_path):
     # the file's formation is not a restriction: compare tries every built-in, with the file's rotation and model
     assert {(r["formation"], r["rotation_step"], r["model"]) for r in rows} == {
         (f, 90, "continuous") for f in ("column", "line", "wedge")}
-    assert out["best"]["settings"]["map_shape"] == [6, 5]
+    assert out["settings"]["map_shape"] == [6, 5]
     # flags override the file
     out = run_json(capsys, ["compare", str(sc), "--formation", "column", "--models", "discrete,continuous", "--json"])
     assert {(r["formation"], r["model"]) for r in out["table"]} == {("column", "discrete"), ("column", "continuous")}
@@ -215,7 +215,7 @@ def test_one_flag_per_setting_takes_a_comma_list(capsys, mapfile):
                                "--rotation-steps", "0,90", "--teams", "tspr,tsvi", "--paths", "pts,pmm",
                                "--models", "discrete,continuous", "--json"])
     assert singular["table"] == plural["table"] and len(singular["table"]) == 2 * 2 * 2 * 2 * 2
-    assert singular["best"]["poses"] == plural["best"]["poses"]
+    assert singular["poses"] == plural["poses"]
     with pytest.raises(SystemExit):
         main(["compare", "--help"])
     text = capsys.readouterr().out

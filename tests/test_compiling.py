@@ -1,31 +1,61 @@
-"""The compile watcher sees real compiles (not cache loads) and calls the notice once per compile."""
+"""The compile watcher sees real compiles (not cache loads) and calls the notice once per compile of sraf's kernels;
+every first run says so on stderr (CLI and library, a terminal or not); ``sraf compile`` compiles every kernel ahead."""
+
+import logging
 
 from numba import njit
 
 from sraf.search import compiling
 
 
+def _kernels_of(module: str):
+    """``outer`` calling ``helper``, two njit functions of a module named ``module`` (as if sraf's own)."""
+    scope = {"__name__": module, "njit": njit}
+    exec("@njit(cache=False)\ndef helper(x):\n    return x + 1\n\n"
+         "@njit(cache=False)\ndef outer(x):\n    return helper(x) * 2\n", scope)
+    return scope["outer"]
+
+
 def test_watch_times_a_compile_and_the_notice_fires_once(monkeypatch):
     calls = []
-    compiling.set_notice(lambda: calls.append(1))
+    previous = compiling.set_notice(lambda: calls.append(1))
     try:
-        @njit(cache=False)
-        def helper(x):
-            return x + 1
-
-        @njit(cache=False)
-        def outer(x):  # compiling it compiles helper too: one notice, one outermost compile
-            return helper(x) * 2
-
+        outer = _kernels_of("sraf.search._test_kernel")  # compiling it compiles helper too: one notice
         with compiling.watch() as first:
             assert outer(1) == 4
         with compiling.watch() as again:  # compiled already: nothing to do
             assert outer(2) == 6
     finally:
-        compiling.set_notice(None)
+        compiling.set_notice(previous)
     assert first.seconds > 0.0
     assert again.seconds == 0.0
     assert calls == [1]
+
+
+def test_the_notice_is_for_sraf_s_kernels_not_the_user_s_numba_code():
+    calls = []
+    previous = compiling.set_notice(lambda: calls.append(1))
+    try:
+        users = _kernels_of("my_project.kernels")
+        with compiling.watch() as w:  # timed all the same
+            assert users(1) == 4
+    finally:
+        compiling.set_notice(previous)
+    assert w.seconds > 0.0 and calls == []
+
+
+def test_the_library_warns_once_per_process(caplog, monkeypatch):
+    monkeypatch.setattr(compiling, "_said", type(compiling._said)())
+    previous = compiling.set_notice(compiling._library_notice)
+    try:
+        with caplog.at_level(logging.WARNING, logger="sraf"):
+            _kernels_of("sraf._test_once_a")(1)
+            _kernels_of("sraf._test_once_b")(1)
+    finally:
+        compiling.set_notice(previous)
+    said = [r for r in caplog.records if r.name == "sraf"]
+    assert [r.getMessage() for r in said] == [compiling.NOTICE]
+    assert "sraf compile" in compiling.NOTICE and said[0].levelno == logging.WARNING
 
 
 def test_watches_nest_and_end():
@@ -75,13 +105,71 @@ def test_the_cli_says_once_when_it_compiles_and_not_when_cached(tmp_path):
     rc, out, err = _run_on_a_terminal(cmd, env)
     rc2, out2, err2 = _run_on_a_terminal(cmd, env)
     assert rc == rc2 == 0
-    assert err.count("compiling the search kernel") == 1
+    assert err.count("compiling the search kernels") == 1
     assert "compiling" not in err2
     assert out.split("steps")[0] == out2.split("steps")[0]  # the same plan (timings differ)
-    # not on a terminal (a pipe, a log): the plan's output only
+    # not on a terminal (a pipe, a log): the same one line on stderr, stdout the plan only
     env["NUMBA_CACHE_DIR"] = str(tmp_path / "cold")
-    piped = subprocess.run(cmd, capture_output=True, text=True, env=env, timeout=300)
-    assert piped.returncode == 0 and piped.stderr == ""
+    piped = subprocess.run(cmd, capture_output=True, text=True, env=env, timeout=600)
+    assert piped.returncode == 0 and piped.stderr.splitlines() == [compiling.NOTICE]
+    assert piped.stdout.split("steps")[0] == out.split("steps")[0].replace("\r\n", "\n")
+    cached = subprocess.run(cmd, capture_output=True, text=True, env=env, timeout=600)
+    assert cached.returncode == 0 and cached.stderr == ""
+
+
+def test_the_library_s_first_call_says_it_compiles(tmp_path):
+    import os
+    import subprocess
+    import sys
+
+    env = dict(os.environ, NUMBA_CACHE_DIR=str(tmp_path / "cache"))
+    code = "import sraf; print(sraf.plan(sraf.paper_environment(1), 'column').steps)"
+    first = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, env=env, timeout=600)
+    again = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, env=env, timeout=600)
+    assert first.returncode == again.returncode == 0, first.stderr
+    assert first.stderr.splitlines() == [compiling.NOTICE]  # logging's last-resort handler: stderr
+    assert again.stderr == "" and first.stdout == again.stdout
+
+
+def test_sraf_compile_caches_every_kernel_so_that_no_plan_compiles(tmp_path):
+    """After ``sraf compile`` every kernel is in numba's cache and the demo compiles nothing.
+
+    Run on the suite's own numba cache (where the other tests compiled most kernels already),
+    so that it takes seconds, not minutes; a kernel the tour misses fails it all the same.
+    """
+    import os
+    import subprocess
+    import sys
+
+    env = dict(os.environ)
+    proc = subprocess.run([sys.executable, "-m", "sraf", "compile"], capture_output=True, text=True, env=env,
+                          timeout=3600)
+    assert proc.returncode == 0, proc.stderr
+    lines = proc.stderr.splitlines()
+    assert lines[-1].startswith("sraf compile: every search kernel compiled and cached in ")
+    assert not [line for line in lines if "not compiled" in line or "compiling the search" in line]
+    assert len([line for line in lines if line.startswith("ready: ")]) == len(compiling._tour())
+    check = ("from sraf.search import compiling; ks = compiling.kernels(); "
+             "print(len(ks), [k.py_func.__name__ for k in ks if not compiling.cached(k)])")
+    out = subprocess.run([sys.executable, "-c", check], capture_output=True, text=True, env=env, timeout=600)
+    n, missing = out.stdout.strip().split(" ", 1)
+    assert int(n) > 20 and missing == "[]"
+    demo = subprocess.run([sys.executable, "-m", "sraf", "demo", "-q"], capture_output=True, text=True, env=env,
+                          timeout=600)
+    assert demo.returncode == 0 and "sraf demo:" in demo.stdout and demo.stderr == ""
+
+
+def test_cached_is_false_for_a_kernel_never_compiled(tmp_path):
+    import os
+    import subprocess
+    import sys
+
+    env = dict(os.environ, NUMBA_CACHE_DIR=str(tmp_path / "empty"))
+    check = ("from sraf.search import compiling; ks = compiling.kernels(); "
+             "print(sum(compiling.cached(k) for k in ks), len(ks))")
+    out = subprocess.run([sys.executable, "-c", check], capture_output=True, text=True, env=env, timeout=600)
+    assert out.returncode == 0, out.stderr
+    assert out.stdout.split()[0] == "0" and int(out.stdout.split()[1]) > 20
 
 
 def test_a_new_kind_of_plan_reuses_the_compiled_search(tmp_path):

@@ -452,9 +452,10 @@ def test_report_tables_csv_and_png(tmp_path, capsys):
     assert not [p for p in out.iterdir() if p.name.startswith(".")]  # atomic writes leave no temp files
 
     assert main(["experiment", "--report", str(db), "--out", str(tmp_path / "cli")]) == 0
-    printed = capsys.readouterr().out
+    captured = capsys.readouterr()
+    printed = captured.out
     assert "6 run(s)" not in printed and f"{len(runs)} run(s)" in printed
-    assert "continuous" in printed and "summary.png" in printed
+    assert "continuous" in printed and f"wrote {tmp_path / 'cli' / 'summary.png'}" in captured.err.splitlines()
     assert (tmp_path / "cli" / "summary.csv").read_text() == (out / "summary.csv").read_text()
 
 

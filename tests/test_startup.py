@@ -26,7 +26,7 @@ NEVER_FOR_A_PLAIN_PLAN = (
     "sraf.plot", "sraf.evaluate", "sraf.experiments", "sraf.formats.rosbag",
     "sraf.search.timed", "sraf.search._timekernel",
     "sraf.cli.front", "sraf.cli.compare", "sraf.cli.demo", "sraf.cli.simulate", "sraf.cli.reproduce",
-    "sraf.cli.experiment", "sraf.cli.view",
+    "sraf.cli.experiment", "sraf.cli.view", "sraf.cli.compile",
 )
 
 CHILD = """

@@ -26,7 +26,7 @@ def run(args) -> int:
 
     def item(what: str, seconds: float) -> None:
         if not args.quiet:
-            print(f"compiled: {what} ({seconds:.1f} s)", file=sys.stderr, flush=True)
+            print(f"ready: {what} ({seconds:.1f} s)", file=sys.stderr, flush=True)
 
     t = time.perf_counter()
     missing = compile_all(item)

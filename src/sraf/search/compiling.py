@@ -162,9 +162,10 @@ def _tour() -> list[tuple[str, Callable[[], object]]]:
         ("line-of-sight threats, shielding", lambda: [
             plan(m, "column", robots=3, obstacles=wall, threats=sight, model=model, shielding=shield)
             for m in (harm, free) for model, shield in (("discrete", 0.5), ("discrete", 0.0), ("continuous", 0.0))]),
-        ("64-bit move flags (many moves a layer)", lambda: [
-            plan(m, "column", robots=8, rotation_step=90, connectivity=16, reshape=reshape)
-            for m in (harm, free) for reshape in ((), "line")]),
+        ("many moves a layer (64-bit flags; a library searched move by move)", lambda: [
+            [plan(m, "column", robots=8, rotation_step=90, connectivity=16),
+             plan(m, "column", robots=5, rotation_step=90, connectivity=16, reshape="line", reshape_reach=3)]
+            for m in (harm, free)]),
         ("plans over time (horizon, map stacks, patrols, fronts)", lambda: [
             [plan(m, "column", robots=3, horizon=30, model=model), front(m, "column", robots=3, model=model),
              plan(patrol_stack(m.shape, patrol, background=m), "column", robots=3, model=model)]
@@ -208,7 +209,7 @@ def compile_all(on_item: Callable[[str, float], None] | None = None) -> list[str
 
     Runs :func:`_tour`'s small plans, so that a first real plan of any kind loads its kernels
     from the cache instead of compiling them; ``on_item(what, seconds)`` after each.  Returns
-    the kernels still not compiled (none, unless the tour misses a kind of plan).
+    the kernels not in the cache afterwards (none, unless the tour misses a kind of plan).
     """
     previous = set_notice(None)
     try:
@@ -219,4 +220,12 @@ def compile_all(on_item: Callable[[str, float], None] | None = None) -> list[str
                 on_item(what, time.perf_counter() - t)
     finally:
         set_notice(previous)
-    return [f"{k.py_func.__module__}.{k.py_func.__name__}" for k in kernels() if not k.signatures]
+    return [f"{k.py_func.__module__}.{k.py_func.__name__}" for k in kernels() if not cached(k)]
+
+
+def cached(kernel) -> bool:
+    """True when numba's disk cache holds a compiled ``kernel`` of its current source (any signature)."""
+    try:
+        return bool(kernel._cache._cache_file._load_index())  # numba's index of the kernel's cached signatures
+    except Exception:  # noqa: BLE001 - no cache (or another numba layout): not known to be cached
+        return False
