@@ -109,7 +109,8 @@ def register(sub) -> None:
         p.add_argument("--" + plural.replace("_", "-"), default=None, help=argparse.SUPPRESS)
     p.add_argument("--sort", choices=SORT_KEYS, default=None,
                    help="rank by this (default: objective for one team and path criterion, else team_survival)")
-    p.add_argument("--json", action="store_true", help="print one JSON object: the best plan (as sraf plan --json), sort and table")
+    p.add_argument("--json", action="store_true",
+                   help="print one JSON object: the best plan (as sraf plan --json), sort and table")
     p.add_argument("--plot", type=figure_path, metavar="FILE",
                    help="figure of the best plans side by side (.png, .svg, .pdf)")
     p.add_argument("--plot-top", type=int, default=4, metavar="N", help="plans in the --plot figure (default 4)")

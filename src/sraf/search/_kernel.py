@@ -77,7 +77,8 @@ def _pop(keys, vals, n):
 @njit(cache=True, nogil=True, error_model="numpy")
 def _grow(a):
     b = np.empty(2 * a.shape[0], a.dtype)
-    b[: a.shape[0]] = a
+    for i in range(a.shape[0]):  # not b[:n] = a: a slice copy compiles numba's error message code (2 s, cold)
+        b[i] = a[i]
     return b
 
 
@@ -144,8 +145,9 @@ def _rq_grow(bk, bv, cnt):
     nk = np.empty((_NB, 2 * bk.shape[1]), bk.dtype)
     nv = np.empty((_NB, 2 * bk.shape[1]), bv.dtype)
     for b in range(_NB):
-        nk[b, : cnt[b]] = bk[b, : cnt[b]]
-        nv[b, : cnt[b]] = bv[b, : cnt[b]]
+        for j in range(cnt[b]):  # (a loop, not a slice copy: see _grow)
+            nk[b, j] = bk[b, j]
+            nv[b, j] = bv[b, j]
     return nk, nv
 
 
@@ -261,7 +263,9 @@ def _store(si, su, sf, queued, settled, m, lead, node, last, full, d):
 # branches on ``costed`` and ``stencil`` are pruned when compiled, as those on ``walked``):
 # stored weights (search_edges), node costs plus a cost per move type (search_nodes_costed),
 # and weights computed from ln S fields (sraf.search._stencilkernel.search_stencil).
-@njit(cache=True, nogil=True, error_model="numpy")
+# (Inlined into each caller: as a function of its own, its whole module, _labels_run's loop included,
+# was optimised and compiled once more: 1.6 s of the first `sraf demo`.  The loop stays a function.)
+@njit(cache=True, nogil=True, inline="always", error_model="numpy")
 def _search_labels(cost, mv_dst, mv_dr, mv_dc, layer_start, src_nodes, src_cost, goal, bottleneck, threshold, pred,
                    travel, walked, costed, stencil, stop):
     """:func:`search_edges`, or with ``costed`` / ``stencil`` another source of each move's weight.
@@ -503,7 +507,7 @@ def search_nodes(node_cost, flags, mv_dst, mv_dr, mv_dc, layer_start, H, W, src_
     -------
     (goal_node, label, n_settled); ``goal_node`` is -1 when no goal is reachable.
     """
-    P = 0
+    P = np.int64(0)  # not 0: a literal 0 is typed first, and compiled the loops for it too (twice the compile time)
     for l in range(layer_start.shape[0] - 1):
         P = max(P, layer_start[l + 1] - layer_start[l])
     seen_bit = flags.dtype.type(1) << flags.dtype.type(P + 1)

@@ -142,7 +142,7 @@ def search_time(node_cost, edge_cost, edges, flags, goal, mv_dst, mv_dr, mv_dc, 
     (goal_node, label, n_settled); ``goal_node`` is -1 when no goal is reachable, -2 when stopped.
     """
     NP = flags.shape[0]
-    P = 0
+    P = np.int64(0)  # not 0: a literal 0 compiled _time_run twice (see sraf.search._kernel.search_nodes)
     for l in range(layer_start.shape[0] - 1):
         P = max(P, layer_start[l + 1] - layer_start[l])
     HW = H * W
@@ -354,11 +354,11 @@ def sweep_time(node_cost, edge_cost, edges, flags, goal, mv_dst, mv_dr, mv_dc, l
     for l in range(L):
         for k in range(layer_start[l], layer_start[l + 1]):
             src_layer[k] = l
-    P = 0
+    P = np.int64(0)
     for l in range(L):
         P = max(P, layer_start[l + 1] - layer_start[l])
     inc_start, inc = _incoming(mv_dst, layer_start)
-    reach = 0  # how many rows a move shifts the anchor at most
+    reach = np.int64(0)  # how many rows a move shifts the anchor at most
     for k in range(mv_dr.shape[0]):
         reach = max(reach, abs(mv_dr[k]))
     dist = np.full(NP, np.inf)
