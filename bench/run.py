@@ -18,6 +18,7 @@ import importlib.metadata
 import json
 import os
 import platform
+import resource
 import statistics
 import subprocess
 import sys
@@ -290,7 +291,10 @@ def b11(full, repeats: int) -> dict:
             env.pop("PYTHONDONTWRITEBYTECODE", None)
             subprocess.run([sys.executable, "-m", "compileall", "-q", str(Path(sraf.__file__).parent)], env=env,
                            check=True, capture_output=True)
+            before = resource.getrusage(resource.RUSAGE_CHILDREN)
             cold, demo = _wall(sraf_cli + ["demo", "--quiet"], dict(env, NUMBA_CACHE_DIR=str(tmp / "demo-cache")))
+            after = resource.getrusage(resource.RUSAGE_CHILDREN)
+            cold_cpu = (after.ru_utime - before.ru_utime) + (after.ru_stime - before.ru_stime)
             warm = min(_wall(plan_cmd, env)[0] for _ in range(runs))
             # where the time goes: numpy and numba, then sraf's CLI on top of them (in-process clocks)
             probe = "import time; t = time.perf_counter(); import {}; print(time.perf_counter() - t)"
@@ -304,13 +308,16 @@ def b11(full, repeats: int) -> dict:
     detail = f"warm plan, this environment (bytecode {'not ' * bool(os.environ.get('PYTHONDONTWRITEBYTECODE'))}" \
              f"written): min of {runs} {as_env:.2f} s"
     if full:
-        detail = (f"cold demo {cold:.2f} s; warm plan after install min of {runs} {warm:.2f} s, of which import "
+        detail = (f"cold demo {cold:.2f} s ({cold_cpu:.2f} s CPU); warm plan after install min of {runs} {warm:.2f} s, "
+                  f"of which import "
                   f"numpy + numba {imports['numpy, numba']:.2f} s, import sraf.cli.plan (numpy, numba and sraf) "
                   f"{imports['sraf.cli.plan']:.2f} s, plan {result['stats']['seconds_total']:.2f} s (numba's first "
                   f"kernel load: its registries and scipy.linalg, included); {detail}")
     return dict(case="B11", what="start-up: first `sraf demo` (empty numba cache); warm `sraf plan`, 20x20 map",
-                sraf_s=warm if full else as_env, other_s=cold, ratio=None, target="warm <= 1.0 s wall",
-                ok=agree and (warm if full else as_env) <= 1.0, agree=agree, detail=detail)
+                sraf_s=warm if full else as_env, other_s=cold, ratio=None,
+                target="warm <= 1.0 s wall" + ("; cold demo <= 5 s wall" if full else ""),
+                ok=agree and (warm if full else as_env) <= 1.0 and (not full or cold <= 5.0), agree=agree,
+                detail=detail)
 
 
 def b7(sizes: tuple[int, int], repeats: int) -> dict:
