@@ -2,10 +2,18 @@
 every first run says so on stderr (CLI and library, a terminal or not); ``sraf compile`` compiles every kernel ahead."""
 
 import logging
+import os
 
+import pytest
 from numba import njit
 
 from sraf.search import compiling
+
+
+@pytest.fixture(autouse=True)
+def _notice_on(monkeypatch):
+    """The suite silences the compile notice (tests/conftest.py); here it is what is tested."""
+    monkeypatch.setenv("SRAF_COMPILE_NOTICE", "1")
 
 
 def _kernels_of(module: str):
@@ -44,6 +52,17 @@ def test_the_notice_is_for_sraf_s_kernels_not_the_user_s_numba_code():
     assert w.seconds > 0.0 and calls == []
 
 
+def test_the_environment_silences_the_notice(monkeypatch):
+    calls = []
+    previous = compiling.set_notice(lambda: calls.append(1))
+    monkeypatch.setenv("SRAF_COMPILE_NOTICE", "0")
+    try:
+        _kernels_of("sraf._test_silenced")(1)
+    finally:
+        compiling.set_notice(previous)
+    assert calls == []
+
+
 def test_the_library_warns_once_per_process(caplog, monkeypatch):
     monkeypatch.setattr(compiling, "_said", type(compiling._said)())
     previous = compiling.set_notice(compiling._library_notice)
@@ -75,7 +94,6 @@ def test_watches_nest_and_end():
 
 def _run_on_a_terminal(cmd, env):
     """Run ``cmd`` with stderr on a pseudo-terminal; (exit code, stdout, stderr)."""
-    import os
     import pty
     import subprocess
 
@@ -96,7 +114,6 @@ def _run_on_a_terminal(cmd, env):
 
 
 def test_the_cli_says_once_when_it_compiles_and_not_when_cached(tmp_path):
-    import os
     import subprocess
     import sys
 
@@ -118,7 +135,6 @@ def test_the_cli_says_once_when_it_compiles_and_not_when_cached(tmp_path):
 
 
 def test_the_library_s_first_call_says_it_compiles(tmp_path):
-    import os
     import subprocess
     import sys
 
@@ -137,7 +153,6 @@ def test_sraf_compile_caches_every_kernel_so_that_no_plan_compiles(tmp_path):
     Run on the suite's own numba cache (where the other tests compiled most kernels already),
     so that it takes seconds, not minutes; a kernel the tour misses fails it all the same.
     """
-    import os
     import subprocess
     import sys
 
@@ -160,7 +175,6 @@ def test_sraf_compile_caches_every_kernel_so_that_no_plan_compiles(tmp_path):
 
 
 def test_cached_is_false_for_a_kernel_never_compiled(tmp_path):
-    import os
     import subprocess
     import sys
 
@@ -174,7 +188,6 @@ def test_cached_is_false_for_a_kernel_never_compiled(tmp_path):
 
 def test_a_new_kind_of_plan_reuses_the_compiled_search(tmp_path):
     """A rotating wedge has more moves a layer than a rigid column: it must not compile the search again."""
-    import os
     import subprocess
     import sys
 

@@ -5,7 +5,9 @@ silently nor be reported as planning time.  :func:`watch` measures the compile
 time inside a block (only real compiles: loading a kernel from numba's disk cache
 is not one), and :func:`set_notice` installs what to do when a compile of sraf's
 kernels starts: by default a warning of the ``sraf`` logger, once per process (on
-stderr when logging is not configured); the CLI prints its own line.
+stderr when logging is not configured); the CLI prints its own line.  The environment
+variable ``SRAF_COMPILE_NOTICE=0`` silences both (the test suite sets it, so that
+tests of messages see exactly their lines whichever test compiles first).
 :func:`compile_all` (``sraf compile``) compiles every kernel ahead of use.
 
 >>> with watch() as w:
@@ -17,6 +19,7 @@ stderr when logging is not configured); the CLI prints its own line.
 from __future__ import annotations
 
 import logging
+import os
 import threading
 import time
 from collections.abc import Callable, Iterator
@@ -71,7 +74,7 @@ class _Listener(event.Listener):
         if depth == 0:
             self._depth.t0 = time.perf_counter()
             notice = _notice
-            if notice is not None and _ours(ev):
+            if notice is not None and _ours(ev) and os.environ.get("SRAF_COMPILE_NOTICE", "1") != "0":
                 notice()
 
     def on_end(self, ev) -> None:
