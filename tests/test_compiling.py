@@ -199,3 +199,56 @@ def test_a_new_kind_of_plan_reuses_the_compiled_search(tmp_path):
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, env=env, timeout=300)
     assert out.returncode == 0, out.stderr
     assert out.stdout.strip() == "True [0.0, 0.0]"
+
+
+COMPILES = """
+import json, sys
+from numba.core import event
+seen = []
+
+class Record(event.Listener):
+    def on_start(self, ev):
+        d = ev.data["dispatcher"]
+        seen.append([d.py_func.__module__ + "." + d.py_func.__qualname__, str(ev.data["args"])])
+
+    def on_end(self, ev):
+        pass
+
+event.register("numba:compile", Record())
+import numpy as np
+import sraf
+m = sraf.paper_environment(1).harm
+z = m.copy()
+z[8:11] = 0.0  # harm-free rows: the tie-breaking searches
+for harm in (m, z):
+    sraf.plan(harm, "column", robots=3, rotation_step=90)
+    sraf.plan(harm, "column", robots=3, model="continuous")
+sraf.front(m, "column", robots=3)
+print(json.dumps(seen))
+"""
+
+
+def test_a_cold_start_compiles_each_kernel_once_and_no_error_message_code(tmp_path):
+    """What the cold start costs, counted (not timed): each kernel compiles once per kind of plan.
+
+    A literal ``0`` typed first made numba compile the search loops once for ``Literal[int](0)``
+    and again for ``int64`` (the first ``sraf.plan`` took 19 s of CPU instead of 10), and a slice
+    copy compiled numba's error-message code (2 s of the first ``sraf demo``).
+    """
+    import json
+    import os
+    import subprocess
+    import sys
+
+    env = dict(os.environ, NUMBA_CACHE_DIR=str(tmp_path / "cache"), SRAF_COMPILE_NOTICE="0")
+    proc = subprocess.run([sys.executable, "-c", COMPILES], capture_output=True, text=True, env=env, timeout=1800)
+    assert proc.returncode == 0, proc.stderr
+    seen = json.loads(proc.stdout)
+    ours = [(name, sig) for name, sig in seen if name.startswith("sraf.")]
+    names = {name for name, _ in ours}
+    assert {"sraf.search._kernel.search_nodes", "sraf.search._kernel.search_edges",
+            "sraf.search._kernel._nodes_ties", "sraf.search._kernel._labels_run",
+            "sraf.search._timekernel.sweep_time"} <= names  # the check sees the searches compile
+    assert [(name, sig) for name, sig in ours if "Literal" in sig] == []
+    assert len(ours) == len(set(ours))  # no kernel compiled twice for one signature
+    assert [name for name, _ in seen if "raise_with_shape_context" in name] == []
