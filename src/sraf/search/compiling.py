@@ -213,6 +213,8 @@ def compile_all(on_item: Callable[[str, float], None] | None = None) -> list[str
     Runs :func:`_tour`'s small plans, so that a first real plan of any kind loads its kernels
     from the cache instead of compiling them; ``on_item(what, seconds)`` after each.  Returns
     the kernels not in the cache afterwards (none, unless the tour misses a kind of plan).
+    While it runs, the size thresholds of :func:`_tour` are lowered module-wide: plan nothing
+    else in other threads meanwhile (``sraf compile`` is a process of its own).
     """
     previous = set_notice(None)
     try:
