@@ -24,7 +24,7 @@ from pathlib import Path
 
 from ..errors import SrafError
 from ..progress import progress
-from . import UsageError
+from . import UsageError, wrote
 
 __all__ = ["OUTPUTS", "OutputFlag", "Target", "add_output_arguments", "write_outputs", "write_all", "figure_path",
            "output_targets", "check_targets", "map_inputs"]
@@ -274,12 +274,14 @@ def write_all(writes: Iterable[tuple[str | os.PathLike, Callable[[], object]]]) 
     Every check a command makes runs before it calls this.
     """
     written: list[Path] = []
+    done: list = []
     try:
         for path, write in writes:
             path = Path(path)
             if not path.exists() and not path.is_symlink():  # new: removed again if this or a later one fails
                 written.append(path)
             write()
+            done.append(path)
     except BaseException:
         for path in written:
             if path.is_dir() and not path.is_symlink():
@@ -287,13 +289,16 @@ def write_all(writes: Iterable[tuple[str | os.PathLike, Callable[[], object]]]) 
             else:
                 path.unlink(missing_ok=True)
         raise
+    for path in done:  # once all are in place: a failed run wrote none
+        wrote(path)
 
 
 def write_outputs(args, result, tmap, extra: Iterable[tuple[str | os.PathLike, Callable[[], object]]] = ()) -> None:
     """Write the files the output flags ask for (the best plan when several formations were compared), then ``extra``.
 
     All or none (:func:`write_all`): ``extra`` are further ``(path, write)`` outputs of the command
-    (``--save-scenario``), removed with the others if any fails.
+    (``--save-scenario``), removed with the others if any fails; each is announced (``wrote FILE``
+    on stderr) once all are written.
     """
     write_all([*((getattr(args, out.dest), partial(out.write, args, result, tmap)) for out in OUTPUTS
                  if getattr(args, out.dest, None) is not None), *extra])

@@ -128,13 +128,20 @@ def _why_not_fit(lat: Lattice, tmap: ThreatMap, l: int, r: int, c: int) -> str:
     return "the pose is invalid"
 
 
+def _sizes(lat: Lattice) -> str:
+    """E.g. ``5 rows x 1 col; the map is 4x20``: layer 0's footprint and the map, why a side may have no place for it."""
+    rows, cols = (int(n) + 1 for n in np.ptp(lat.offsets[0], axis=0))
+    return f"{rows} row{'s' * (rows != 1)} x {cols} col{'s' * (cols != 1)}; the map is {lat.shape[0]}x{lat.shape[1]}"
+
+
 def start_nodes(lat: Lattice, tmap: ThreatMap, spec) -> np.ndarray:
     """The flat start poses of ``spec`` (a side: every valid layer-0 pose with a robot on it; a cell: that pose)."""
     h, w = lat.shape
     if isinstance(spec, str):
         mask = edge_mask(lat, 0, spec)
         if not mask.any():
-            raise SettingsError(f"start side {spec!r}: the formation (layer 0) fits nowhere along that edge")
+            raise SettingsError(f"start side {spec!r}: the formation (layer 0) fits nowhere along that edge: "
+                                f"it is {_sizes(lat)}")
         return np.flatnonzero(mask).astype(np.int64)
     r, c = spec
     if not lat.valid[0, r, c]:
@@ -149,7 +156,8 @@ def goal_mask(lat: Lattice, tmap: ThreatMap, spec) -> np.ndarray:
         for l in range(lat.n_layers):
             goal[l] = edge_mask(lat, l, spec)
         if not goal.any():
-            raise SettingsError(f"goal side {spec!r}: the formation fits nowhere along that edge")
+            raise SettingsError(f"goal side {spec!r}: the formation fits nowhere along that edge: "
+                                f"its layer 0 is {_sizes(lat)}")
     else:
         r, c = spec
         goal[:, r, c] = lat.valid[:, r, c]

@@ -98,8 +98,8 @@ def plan(
         robot's square body swept along its move (paper section IV-D).
     rotation_step : int
         0 for a rigid formation (the default for a name), or a divisor of 360 (90, 45, ...).
-    connectivity : {4, 8}
-        Translation moves.
+    connectivity : {4, 8, 16}
+        Translation moves: 4 (no diagonals), 8, or 16 (and the knight moves).
     spacing, sensing_range : int, float
         Formation spacing (default 1) and the control graph's sensing range (default: spacing).
     obstacles : array_like of bool, optional
