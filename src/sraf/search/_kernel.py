@@ -23,6 +23,8 @@ from llvmlite import ir
 from numba import njit, types
 from numba.extending import intrinsic
 
+from .tierule import k_tied, level_top
+
 __all__ = ["search_edges", "search_nodes", "search_nodes_costed", "trace_nodes", "tie_arrays", "CHECK_EVERY"]
 
 #: The searches look at their stop flag when ``settled & CHECK_EVERY == 0``: every 16384 settled
@@ -30,9 +32,11 @@ __all__ = ["search_edges", "search_nodes", "search_nodes_costed", "trace_nodes",
 CHECK_EVERY = (1 << 14) - 1
 
 
-# A 4-ary min-heap of (key, node) in two arrays: half the depth of a binary heap, and a
-# node's four children share a cache line.  The searches order one cost level by travel with
-# it (see the queue below); the time searches have their own, with three keys.
+# The 4-ary min-heap of (key, node) in two arrays, the one heap of every search: half the depth of
+# a binary heap, and a node's four children share a cache line.  The 2-D searches order one cost
+# level by travel with it (see the queue below); the time searches (sraf.search._timekernel) order
+# their labels by cost with it, and take a level's entry of least travel out of its top
+# (:func:`_take`).
 @njit(cache=True, nogil=True, inline="always", error_model="numpy")
 def _push(keys, vals, n, key, val):
     i = n
@@ -48,12 +52,8 @@ def _push(keys, vals, n, key, val):
 
 
 @njit(cache=True, nogil=True, inline="always", error_model="numpy")
-def _pop(keys, vals, n):
-    """Remove the root of a heap of size ``n`` (the caller reads it first)."""
-    n -= 1
-    key = keys[n]
-    val = vals[n]
-    i = 0
+def _sift_down(keys, vals, n, i, key, val):
+    """Put ``(key, val)`` into the hole at ``i`` of a heap of size ``n``, moving it down to its place."""
     while True:
         ch = 4 * i + 1
         if ch >= n:
@@ -72,6 +72,26 @@ def _pop(keys, vals, n):
         i = best
     keys[i] = key
     vals[i] = val
+
+
+@njit(cache=True, nogil=True, inline="always", error_model="numpy")
+def _pop(keys, vals, n):
+    """Remove the root of a heap of size ``n`` (the caller reads it first)."""
+    _sift_down(keys, vals, n - 1, 0, keys[n - 1], vals[n - 1])
+
+
+@njit(cache=True, nogil=True, error_model="numpy")
+def _take(keys, vals, n, i):
+    """Remove entry ``i`` of a heap of size ``n`` (the caller reads it first): the last entry fills its hole."""
+    n -= 1
+    if i == n:
+        return
+    key = keys[n]
+    val = vals[n]
+    if i > 0 and key < keys[(i - 1) >> 2]:
+        _push(keys, vals, i, key, val)  # up from the hole: the entries below it stay in order
+        return
+    _sift_down(keys, vals, n, i, key, val)
 
 
 @njit(cache=True, nogil=True, error_model="numpy")
@@ -205,6 +225,60 @@ def _rq_refill(bk, bv, cnt, full):
     return last, full
 
 
+@njit(cache=True, nogil=True, inline="always", error_model="numpy")
+def _rq_near(full, last, top):
+    """The non-empty buckets ``b > 0`` that may hold keys in ``(last, top]`` (as ``full``'s bits): a level's others.
+
+    Keys between ``last`` and ``top`` share the bits above the highest one where ``top``
+    differs from ``last``, so they lie in the buckets up to ``top``'s.
+    """
+    y = _bits(top) ^ last
+    if y == 0:
+        return np.uint64(0)
+    return full & ((np.uint64(1) << np.uint64(64 - np.int64(_clz(y)))) - np.uint64(1))
+
+
+@njit(cache=True, nogil=True, inline="always", error_model="numpy")
+def _rq_count(cnt, near):
+    """The entries of the buckets whose bits are set in ``near``."""
+    n = 0
+    x = near
+    while x:
+        n += cnt[np.int64(_ctz(x)) + 1]
+        x &= x - np.uint64(1)
+    return n
+
+
+@njit(cache=True, nogil=True, error_model="numpy")
+def _rq_gather(bk, bv, cnt, full, near, top):
+    """Move the entries of keys ``<= top`` from the buckets in ``near`` to bucket 0 (which has room): ``full``.
+
+    Bucket 0 then holds a whole level (keys from ``last`` to ``top``, the tie rule's): the caller
+    empties it at once into the level's heap, so bucket 0 never holds keys other than ``last`` after.
+    """
+    x = near
+    while x:
+        i = np.int64(_ctz(x)) + 1
+        x &= x - np.uint64(1)
+        c = cnt[i]
+        keep = 0
+        for j in range(c):
+            y = bk[i, j]
+            if y <= top:
+                e = cnt[0]
+                bk[0, e] = y
+                bv[0, e] = bv[i, j]
+                cnt[0] = e + 1
+            else:
+                bk[i, keep] = y
+                bv[i, keep] = bv[i, j]
+                keep += 1
+        cnt[i] = keep
+        if keep == 0:
+            full ^= np.uint64(1) << np.uint64(i - 1)
+    return full
+
+
 # Two kinds of loop below, ``_labels_run`` (labels kept) and ``_nodes_run`` / ``_nodes_ties`` (a
 # node's first label is its best), repeat their set-up and the queue's calls on purpose: the
 # least-travel tie-break must be a branch on the loop's own ``walked`` / ``ties`` argument for
@@ -212,13 +286,17 @@ def _rq_refill(bk, bv, cnt, full):
 # shared helper it cost 10%), and each loop is kept free of what the others need.
 #
 # The tie-break: among equally safe paths the one in which the robots travel least wins, or a
-# zero-harm region lets the plan wander and zigzag.  Ties only happen where moves cost exactly
-# 0, so the planner passes no tie-break (None) when no move is free.  With it, the cost level
-# being settled (bucket 0 after a refill, when it holds more than one entry, and the entries
-# pushed at the level's key while it is settled) goes through a small heap ordered by travel
-# (``tks``, ``tvs``, ``m`` entries, each carrying its travel when pushed): pops in (cost,
-# travel) order at the queue's speed.  A level of one node, nearly every level on a map with a
-# few harm-free cells, skips that heap (in the node search, it never leaves ``_nodes_run``).
+# zero-harm region lets the plan wander and zigzag.  Ties happen on every map (the same cells
+# entered in another order, or by robots in another order, sum to values a few ulps apart; a
+# quantized map has many exactly equal ones), so the planner always passes it; "equally safe"
+# is :mod:`sraf.search.tierule`'s rule.  The cost *level* being settled -- the queue's entries
+# from its least key ``m`` to ``top = level_top(m)`` (bucket 0 after a refill and the entries up
+# to ``top`` in the buckets just above, :func:`_rq_near`), and the labels made at most ``top``
+# while it is settled -- goes through a small heap ordered by travel (``tks``, ``tvs``, ``m``
+# entries, each carrying its travel when pushed): pops in (level, travel) order at the queue's
+# speed.  A level of one node, nearly every level on a map of real numbers, skips that heap
+# (in the node search, it never leaves ``_nodes_run``): the test is one bucket count and one
+# mask of the non-empty buckets.
 @njit(cache=True, nogil=True, error_model="numpy")
 def _deltas(mv_dst, mv_dr, mv_dc, layer_start, H, W):
     """Node index shift of each move: (dst - src) layers, dr rows, dc columns."""
@@ -297,7 +375,7 @@ def _search_labels(cost, mv_dst, mv_dr, mv_dc, layer_start, src_nodes, src_cost,
             queued += 1
     si = np.array([queued, 0, 0, -1, -1])  # queued, settled, tie heap size, (unused), goal node
     su = np.array([last, full], np.uint64)
-    sf = np.array([0.0, np.inf])  # d, label
+    sf = np.array([0.0, np.inf, 0.0])  # d, label, the top of the level being settled
     while True:
         code = _labels_run(cost, delta, layer_start, goal, bottleneck, threshold, pred, travel, walked, costed, stencil,
                            dist, state, bk, bv, cnt, tks, tvs, si, su, sf, stop)
@@ -334,6 +412,7 @@ def _labels_run(cost, delta, layer_start, goal, bottleneck, threshold, pred, tra
     queued, settled, m, _, _ = si
     last, full = su
     d = sf[0]
+    top = sf[2]
     tcap = tks.shape[0]
     code = 0
     node = -1
@@ -348,26 +427,36 @@ def _labels_run(cost, delta, layer_start, goal, bottleneck, threshold, pred, tra
             m -= 1
             if state[u] == 2 or wk > walked[u]:
                 continue  # stale: the node was pushed again with less travel, or settled
+            d = dist[u]  # a level's labels differ (within the tie rule's slack)
         else:
             if queued == 0:
                 break
             if cnt[0] == 0:
                 last, full = _rq_refill(bk, bv, cnt, full)
-            if walked is not None and cnt[0] - cnt[_NB] > 1:
-                # a cost level of several entries: settled in order of travel
-                if m + cnt[0] - cnt[_NB] > tcap:
-                    code = _GROW_TIES
-                    break
-                while cnt[0] > 0:
-                    d, u = _rq_pop(bk, bv, cnt)
-                    queued -= 1
-                    if state[u] != 2 and d == dist[u]:
-                        _push(tks, tvs, m, walked[u], u)
-                        m += 1
-                continue
+            if walked is not None:
+                top = level_top(bk[0, cnt[_NB]])
+                lvl = _rq_near(full, last, top)
+                if cnt[0] - cnt[_NB] > 1 or lvl:
+                    # a cost level of several entries: settled in order of travel
+                    more = _rq_count(cnt, lvl)
+                    if m + cnt[0] - cnt[_NB] + more > tcap:
+                        code = _GROW_TIES
+                        break
+                    if cnt[0] + more > bk.shape[1]:
+                        code = _GROW_QUEUE
+                        break
+                    if lvl:
+                        full = _rq_gather(bk, bv, cnt, full, lvl, top)
+                    while cnt[0] > 0:
+                        x, u = _rq_pop(bk, bv, cnt)
+                        queued -= 1
+                        if state[u] != 2 and x == dist[u]:
+                            _push(tks, tvs, m, walked[u], u)
+                            m += 1
+                    continue
             d, u = _rq_pop(bk, bv, cnt)
             queued -= 1
-            if state[u] == 2 or d > dist[u]:
+            if state[u] == 2 or d != dist[u]:
                 continue  # stale entry (an entry with the current key carries the current label)
         state[u] = 2
         settled += 1
@@ -430,13 +519,21 @@ def _labels_run(cost, delta, layer_start, goal, bottleneck, threshold, pred, tra
                 if w < 0.0 or w > threshold or state[v] == 2:
                     continue
             nd = (d if d >= w else w) if bottleneck else d + w
-            if state[v] == 0 or nd < dist[v] or (walked is not None and nd == dist[v] and walked[u] + travel[k] < walked[v]):
+            if state[v] == 0:
+                better = True
+            elif walked is None:
+                better = nd < dist[v]
+            elif k_tied(nd, dist[v]):
+                better = walked[u] + travel[k] < walked[v]  # equally safe (the tie rule): less travel
+            else:
+                better = nd < dist[v]
+            if better:
                 dist[v] = nd
                 state[v] = 1
                 pred[v] = u
                 if walked is not None:
                     walked[v] = walked[u] + travel[k]
-                    if nd == d:  # the level being settled: ordered by travel
+                    if nd <= top:  # the level being settled: ordered by travel
                         _push(tks, tvs, m, walked[v], v)
                         m += 1
                         continue
@@ -445,6 +542,7 @@ def _labels_run(cost, delta, layer_start, goal, bottleneck, threshold, pred, tra
                 near |= cnt[b] > lim
                 queued += 1
     _store(si, su, sf, queued, settled, m, -1, node, last, full, d)
+    sf[2] = top
     return code
 
 
@@ -535,7 +633,7 @@ def search_nodes(node_cost, flags, mv_dst, mv_dr, mv_dc, layer_start, H, W, src_
             queued += 1
     si = np.array([queued, 0, 0, -1, -1])  # queued, settled, tie heap size, node with free neighbours, goal node
     su = np.array([0, full], np.uint64)  # last, full
-    sf = np.array([0.0, np.inf])  # d, label
+    sf = np.array([0.0, np.inf, 0.0])  # d, label, the top of the level being settled
     level = False  # in _nodes_ties
     while True:
         if level and ties is not None:
@@ -638,6 +736,7 @@ def _nodes_run(node_cost, flags, delta, layer_start, HW, P, bottleneck, threshol
     d = sf[0]
     code = 0
     node = -1
+    top = 0.0
     if ties is not None and bottleneck:
         return _LEVEL
     while True:
@@ -648,9 +747,11 @@ def _nodes_run(node_cost, flags, delta, layer_start, HW, P, bottleneck, threshol
             break
         if cnt[0] == 0:
             last, full = _rq_refill(bk, bv, cnt, full)
-        if ties is not None and cnt[0] - cnt[_NB] > 1:
-            code = _LEVEL  # a cost level of several entries
-            break
+        if ties is not None:
+            top = level_top(bk[0, cnt[_NB]])
+            if cnt[0] - cnt[_NB] > 1 or _rq_near(full, last, top):
+                code = _LEVEL  # a cost level of several entries
+                break
         d, u = _rq_pop(bk, bv, cnt)
         queued -= 1
         settled += 1
@@ -674,7 +775,7 @@ def _nodes_run(node_cost, flags, delta, layer_start, HW, P, bottleneck, threshol
             if w > threshold:
                 continue
             nd = (d if d >= w else w) if bottleneck else d + w
-            if ties is not None and nd == d:
+            if ties is not None and nd <= top:
                 free = True  # labelled by _nodes_ties, in order of travel
                 continue
             flags[v] |= seen_bit
@@ -724,9 +825,14 @@ def _nodes_ties(node_cost, flags, delta, layer_start, HW, P, bottleneck, thresho
     queued, settled, m, lead, _ = si
     last, full = su
     d = sf[0]
+    top = sf[2]
     if lead >= 0:  # its free neighbours, left unlabelled by _nodes_run
         u = lead
-        mark[u] |= _SETTLED
+        top = level_top(d)  # its level: itself and them
+        if not mark[u] & _KNOWN_LABEL:
+            dist[u] = d
+        mark[u] |= _SETTLED | _KNOWN_LABEL
+        d = dist[u]
         f = flags[u]
         wu = _along_path(u, False, pred, mark, wlk, node_cost, flags, delta, layer_start, HW, bottleneck, travel,
                          stack)
@@ -740,7 +846,7 @@ def _nodes_ties(node_cost, flags, delta, layer_start, HW, P, bottleneck, thresho
                 continue
             w = node_cost[v]
             nd = (d if d >= w else w) if bottleneck else d + w
-            if w > threshold or nd != d:
+            if w > threshold or nd > top:
                 continue
             flags[v] |= seen_bit
             pred[v] = u
@@ -770,26 +876,44 @@ def _nodes_ties(node_cost, flags, delta, layer_start, HW, P, bottleneck, thresho
                 break
             if cnt[0] == 0:
                 last, full = _rq_refill(bk, bv, cnt, full)
-            if cnt[0] - cnt[_NB] > 1:
+            top = level_top(bk[0, cnt[_NB]])
+            lvl = _rq_near(full, last, top)
+            if cnt[0] - cnt[_NB] > 1 or lvl:
                 # a cost level of several entries: settled in order of travel
-                if m + cnt[0] - cnt[_NB] > tcap:
+                more = _rq_count(cnt, lvl)
+                if m + cnt[0] - cnt[_NB] + more > tcap:
                     code = _GROW_TIES
                     break
+                if cnt[0] + more > bk.shape[1]:
+                    code = _GROW_QUEUE
+                    break
+                if lvl:
+                    full = _rq_gather(bk, bv, cnt, full, lvl, top)
                 while cnt[0] > 0:
-                    d, u = _rq_pop(bk, bv, cnt)
+                    x, u = _rq_pop(bk, bv, cnt)
                     queued -= 1
-                    if not mark[u] & _SETTLED:  # not a duplicate entry of a settled node
-                        wv = _along_path(u, False, pred, mark, wlk, node_cost, flags, delta, layer_start, HW,
-                                         bottleneck, travel, stack)
-                        _push(tks, tvs, m, wv, u)
-                        m += 1
+                    if mark[u] & _SETTLED:
+                        continue  # a duplicate entry of a settled node
+                    if mark[u] & _KNOWN_LABEL:
+                        if x != dist[u]:
+                            continue  # stale: relabelled since, and queued again with its label
+                    else:
+                        dist[u] = x  # the label it was queued with (a node's first label is its key)
+                        mark[u] |= _KNOWN_LABEL
+                    wv = _along_path(u, False, pred, mark, wlk, node_cost, flags, delta, layer_start, HW,
+                                     bottleneck, travel, stack)
+                    _push(tks, tvs, m, wv, u)
+                    m += 1
                 continue
-            d, u = _rq_pop(bk, bv, cnt)  # (the bottleneck search: a level of one entry)
+            x, u = _rq_pop(bk, bv, cnt)  # (the bottleneck search: a level of one entry)
             queued -= 1
-            if mark[u] & _SETTLED:
+            if mark[u] & _SETTLED or (mark[u] & _KNOWN_LABEL and x != dist[u]):
                 continue
+            dist[u] = x
+            mark[u] |= _KNOWN_LABEL
             known = False
         mark[u] |= _SETTLED
+        d = dist[u]  # the node's own label: a level's labels differ within the tie rule's slack
         settled += 1
         if settled & CHECK_EVERY == 0 and stop[0]:
             node = -2
@@ -814,12 +938,13 @@ def _nodes_ties(node_cost, flags, delta, layer_start, HW, P, bottleneck, thresho
                     continue
                 w = node_cost[v]
                 nd = (d if d >= w else w) if bottleneck else d + w
-                if nd != _along_path(v, True, pred, mark, dist, node_cost, flags, delta, layer_start, HW, bottleneck,
-                                     travel, stack):
-                    continue  # an equally costly label with less travel: relabel it
+                if not k_tied(nd, _along_path(v, True, pred, mark, dist, node_cost, flags, delta, layer_start, HW,
+                                              bottleneck, travel, stack)):
+                    continue  # an equally costly label (the tie rule) with less travel: relabel it
                 pred[v] = u
                 wlk[v] = wv
-                if nd == d:  # the level being settled: ordered by travel
+                dist[v] = nd
+                if nd <= top:  # the level being settled: ordered by travel
                     _push(tks, tvs, m, wv, v)
                     m += 1
                     continue
@@ -830,7 +955,7 @@ def _nodes_ties(node_cost, flags, delta, layer_start, HW, P, bottleneck, thresho
                 nd = (d if d >= w else w) if bottleneck else d + w
                 flags[v] |= seen_bit
                 pred[v] = u
-                if nd == d:
+                if nd <= top:
                     m = _free_pose(v, nd, wv, wlk, dist, mark, tks, tvs, m)
                     continue
             b = _rq_bucket(nd, last)
@@ -838,6 +963,7 @@ def _nodes_ties(node_cost, flags, delta, layer_start, HW, P, bottleneck, thresho
             near |= cnt[b] > lim
             queued += 1
     _store(si, su, sf, queued, settled, m, lead, node, last, full, d)
+    sf[2] = top
     return code
 
 

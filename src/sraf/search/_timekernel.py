@@ -23,8 +23,9 @@ Two algorithms, one per shape of the time states:
   horizon is acyclic, so one pass in step order is exact), which records the best arrival at
   every step: the plan with a horizon and the survival / arrival-time front are the same pass.
 
-Both rank equally safe labels by the robots' travel (least first), as the 2-D kernels do, then
-by arrival (earliest first: a harmless wait ties with going at once), and
+Both rank equally safe labels (:mod:`sraf.search.tierule`'s rule) by the robots' travel (least
+first), as the 2-D kernels do, then by arrival (earliest first: a harmless wait ties with going
+at once), and
 both stop on the ``stop`` flag (Ctrl-C, see :func:`sraf.search.planner._interruptible`).
 """
 
@@ -33,7 +34,8 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
-from ._kernel import CHECK_EVERY, _deltas, _grow
+from ._kernel import CHECK_EVERY, _deltas, _grow, _pop, _push, _take
+from .tierule import k_tied, level_top
 
 __all__ = ["search_time", "sweep_time", "steps_to_goal", "WAIT", "SOURCE", "UNREACHED"]
 
@@ -44,59 +46,44 @@ UNREACHED = -3
 
 
 @njit(cache=True, nogil=True, inline="always", error_model="numpy")
-def _before(k1, w1, s1, k2, w2, s2):
-    """Label (k1, w1, s1) comes first: less cost, then less travel, then fewer steps."""
-    return k1 < k2 or (k1 == k2 and (w1 < w2 or (w1 == w2 and s1 < s2)))
+def _better(k1, w1, s1, k2, w2, s2):
+    """Label (k1, w1, s1) replaces (k2, w2, s2): less cost beyond the tie rule's slack, or tied and less travel,
+    or tied, as much travel and fewer steps (a harmless wait would otherwise tie with going)."""
+    if k_tied(k1, k2):
+        return w1 < w2 or (w1 == w2 and s1 < s2)
+    return k1 < k2
 
 
-# The 4-ary heap of sraf.search._kernel with a third key, the label's steps: among equally safe
-# paths of equal travel the earliest arrival wins (a harmless wait would otherwise tie with going).
-@njit(cache=True, nogil=True, inline="always", error_model="numpy")
-def _push3(keys, wks, sts, vals, n, key, wk, st, val):
-    i = n
-    while i > 0:
-        p = (i - 1) >> 2
-        if not _before(key, wk, st, keys[p], wks[p], sts[p]):
-            break
-        keys[i] = keys[p]
-        wks[i] = wks[p]
-        sts[i] = sts[p]
-        vals[i] = vals[p]
-        i = p
-    keys[i] = key
-    wks[i] = wk
-    sts[i] = st
-    vals[i] = val
+@njit(cache=True, nogil=True, error_model="numpy")
+def _level_pick(keys, vals, n, lab, state, scan):
+    """The heap index of the entry to settle: of the live entries tied with the root (the level), least travel, then steps.
 
-
-@njit(cache=True, nogil=True, inline="always", error_model="numpy")
-def _pop3(keys, wks, sts, vals, n):
-    n -= 1
-    key = keys[n]
-    wk = wks[n]
-    st = sts[n]
-    val = vals[n]
-    i = 0
-    while True:
-        ch = 4 * i + 1
-        if ch >= n:
-            break
-        best = ch
-        last = ch + 4 if ch + 4 <= n else n
-        for j in range(ch + 1, last):
-            if _before(keys[j], wks[j], sts[j], keys[best], wks[best], sts[best]):
-                best = j
-        if not _before(keys[best], wks[best], sts[best], key, wk, st):
-            break
-        keys[i] = keys[best]
-        wks[i] = wks[best]
-        sts[i] = sts[best]
-        vals[i] = vals[best]
-        i = best
-    keys[i] = key
-    wks[i] = wk
-    sts[i] = st
-    vals[i] = val
+    The root is live (the caller drops stale roots).  The entries of keys up to the level's top
+    form a subtree at the root, walked with ``scan`` as the stack (as long as the heap).
+    """
+    top = level_top(keys[0])
+    best = 0
+    s0 = vals[0]
+    bw = lab[s0, 1]
+    bs = lab[s0, 2]
+    m = 0
+    for c in range(1, min(5, n)):
+        if keys[c] <= top:
+            scan[m] = c
+            m += 1
+    while m > 0:
+        m -= 1
+        i = scan[m]
+        x = vals[i]
+        if state[x] != 2 and keys[i] == lab[x, 0] and (lab[x, 1] < bw or (lab[x, 1] == bw and lab[x, 2] < bs)):
+            best = i
+            bw = lab[x, 1]
+            bs = lab[x, 2]
+        for c in range(4 * i + 1, min(4 * i + 5, n)):
+            if keys[c] <= top:
+                scan[m] = c
+                m += 1
+    return best
 
 
 @njit(cache=True, nogil=True, inline="always", error_model="numpy")
@@ -132,9 +119,9 @@ def search_time(node_cost, edge_cost, edges, flags, goal, mv_dst, mv_dr, mv_dc, 
     travel : (M,) float, the robots' travel in each move (a wait travels 0).
     move_cost : (M,) float, a cost of each move's own added to the pose it enters (node weights only:
         a library's reshape cost; zeros otherwise).
-    ties : some weight may be 0, so equally safe labels happen and are ranked by (travel, steps).
-        Without ties, node weights (the weight of a node is that of every way into it) give a
-        node its best label at its first relaxation, and later ones are skipped unread.
+    ties : equally safe labels (the tie rule's) are ranked by (travel, steps): the planner always
+        asks it.  Without, node weights (the weight of a node is that of every way into it) give
+        a node its best label at its first relaxation, and later ones are skipped unread.
     stop : (1,) uint8, non-zero stops the search.
 
     Returns
@@ -158,10 +145,11 @@ def search_time(node_cost, edge_cost, edges, flags, goal, mv_dst, mv_dr, mv_dc, 
     # (the search is memory-bound: a large stack's nodes are far apart); steps as floats are exact
     lab = np.empty((N, 3))
     state = np.zeros(N, np.uint8)  # 0 unseen, 1 labelled, 2 settled
+    # the heap of (cost, node) (sraf.search._kernel's): a node's travel and steps are read from its label;
+    # an entry whose cost is not its node's label's is stale (the node was relabelled and queued again)
     keys = np.empty(1 << 12, np.float64)
-    wks = np.empty(1 << 12, np.float64)
-    sts = np.empty(1 << 12, np.float64)
     vals = np.empty(1 << 12, pred.dtype)
+    scan = np.empty(1 << 12, np.int64)
     n = 0
     for i in range(src_nodes.shape[0]):
         v = src_nodes[i]
@@ -173,23 +161,23 @@ def search_time(node_cost, edge_cost, edges, flags, goal, mv_dst, mv_dr, mv_dc, 
             state[v] = 1
             pred[v] = -1
             if n == keys.shape[0]:
-                keys, wks, sts, vals = _grow(keys), _grow(wks), _grow(sts), _grow(vals)
-            _push3(keys, wks, sts, vals, n, d, 0.0, 0.0, v)
+                keys, vals, scan = _grow(keys), _grow(vals), _grow(scan)
+            _push(keys, vals, n, d, v)
             n += 1
     si = np.array([n, 0, -1])  # heap size, settled, goal node
     sf = np.array([np.inf])  # the goal's label
     while True:
         if _time_run(node_cost, edge_cost, edges, flags, goal, delta, layer_start, HW, P, nxt, mp, wait, bottleneck,
-                     threshold, pred, travel, move_cost, first_is_best, lab, state, keys, wks, sts, vals, si, sf,
+                     threshold, pred, travel, move_cost, first_is_best, ties, lab, state, keys, vals, scan, si, sf,
                      stop):
-            keys, wks, sts, vals = _grow(keys), _grow(wks), _grow(sts), _grow(vals)
+            keys, vals, scan = _grow(keys), _grow(vals), _grow(scan)
         else:
             return si[2], sf[0], si[1]
 
 
 @njit(cache=True, nogil=True, error_model="numpy")
 def _time_run(node_cost, edge_cost, edges, flags, goal, delta, layer_start, HW, P, nxt, mp, wait, bottleneck,
-              threshold, pred, travel, move_cost, first_is_best, lab, state, keys, wks, sts, vals, si, sf, stop):
+              threshold, pred, travel, move_cost, first_is_best, ties, lab, state, keys, vals, scan, si, sf, stop):
     """:func:`search_time`'s loop, from the state in ``si``: True when the heap must grow first.
 
     The loop never grows an array itself (see :mod:`sraf.search._kernel`: a loop that may rebind
@@ -204,14 +192,18 @@ def _time_run(node_cost, edge_cost, edges, flags, goal, delta, layer_start, HW, 
         if n + P + 1 > keys.shape[0]:
             grow = True
             break
-        d = keys[0]
-        wk = wks[0]
-        st = sts[0]
         s = vals[0]
-        _pop3(keys, wks, sts, vals, n)
+        if state[s] == 2 or keys[0] != lab[s, 0]:
+            _pop(keys, vals, n)  # stale: settled, or pushed again with another label
+            n -= 1
+            continue
+        i = _level_pick(keys, vals, n, lab, state, scan) if ties else 0
+        s = vals[i]
+        _take(keys, vals, n, i)
         n -= 1
-        if state[s] == 2 or _before(lab[s, 0], lab[s, 1], lab[s, 2], d, wk, st):
-            continue  # stale: pushed again with a better (cost, travel, steps) label
+        d = lab[s, 0]
+        wk = lab[s, 1]
+        st = lab[s, 2]
         state[s] = 2
         settled += 1
         if settled & CHECK_EVERY == 0 and stop[0]:
@@ -252,13 +244,14 @@ def _time_run(node_cost, edge_cost, edges, flags, goal, delta, layer_start, HW, 
                 continue
             nd = (d if d >= w else w) if bottleneck else d + w
             nw = wk + tr
-            if state[x] == 0 or _before(nd, nw, st + 1, lab[x, 0], lab[x, 1], lab[x, 2]):
+            if state[x] == 0 or (_better(nd, nw, st + 1, lab[x, 0], lab[x, 1], lab[x, 2]) if ties
+                                 else nd < lab[x, 0]):
                 lab[x, 0] = nd
                 lab[x, 1] = nw
                 lab[x, 2] = st + 1
                 state[x] = 1
                 pred[x] = s
-                _push3(keys, wks, sts, vals, n, nd, nw, st + 1, x)
+                _push(keys, vals, n, nd, x)
                 n += 1
     si[0] = n
     si[1] = settled
@@ -415,16 +408,18 @@ def _sweep_step(n, dist, walk, seen, dist2, walk2, seen2, node_cost, edge_cost, 
     labelled = 0
     for u in range(NP):
         if seen[u] and goal[u]:
-            if best_node[n] < 0 or dist[u] < best_cost[n] or (dist[u] == best_cost[n] and walk[u] < best_walk[n]):
+            if best_node[n] < 0 or _better(dist[u], walk[u], 0.0, best_cost[n], best_walk[n], 0.0):
                 best_cost[n] = dist[u]
                 best_walk[n] = walk[u]
                 best_node[n] = u
     if best_node[n] >= 0 and best_cost[n] < bound:
         bound = best_cost[n]
+    # a label tied with the best arrival is still carried on: it may arrive with less travel
+    btop = level_top(bound) if bound < np.inf else np.inf
     # the rows holding labels still carried on: the next step's labels are within a move of them
     lo, hi = H, -1
     for u in range(NP):
-        if seen[u] and not goal[u] and dist[u] <= bound:
+        if seen[u] and not goal[u] and dist[u] <= btop:
             r = (u % HW) // W
             lo = min(lo, r)
             hi = max(hi, r)
@@ -451,7 +446,7 @@ def _sweep_step(n, dist, walk, seen, dist2, walk2, seen2, node_cost, edge_cost, 
             bw = 0.0
             bk = UNREACHED
             wv = 0.0 if edges else node_cost[m_to, v]  # the weight of entering v (node weights)
-            if wait and seen[v] and not goal[v] and dist[v] <= bound:
+            if wait and seen[v] and not goal[v] and dist[v] <= btop:
                 w = node_cost[m_from, v] if edges else wv
                 if w <= threshold:
                     bd = (dist[v] if dist[v] >= w else w) if bottleneck else dist[v] + w
@@ -466,14 +461,14 @@ def _sweep_step(n, dist, walk, seen, dist2, walk2, seen2, node_cost, edge_cost, 
                 if not (flags[u] >> q) & 1:
                     continue
                 d = dist[u]
-                if d > bound:
+                if d > btop:
                     continue
                 w = edge_cost[m_from, u * P + q] if edges else wv + move_cost[k]
                 if w > threshold:
                     continue
                 nd = (d if d >= w else w) if bottleneck else d + w
                 nw = walk[u] + travel[k]
-                if bk == UNREACHED or nd < bd or (nd == bd and nw < bw):
+                if bk == UNREACHED or _better(nd, nw, 0.0, bd, bw, 0.0):
                     bd = nd
                     bw = nw
                     bk = k

@@ -19,7 +19,7 @@ from ..model.moves import EdgeWeights, NodeWeights, StencilWeights, move_model, 
 from ..model.timeline import MapStack, as_map_stack, is_stack
 from ..numbers import json_float
 from ..settings import PlanSettings, parse_end
-from . import compiling
+from . import compiling, tierule
 from ._kernel import search_edges, search_nodes, search_nodes_costed, tie_arrays, trace_nodes
 from ._stencilkernel import search_stencil
 
@@ -419,9 +419,8 @@ def run_plan(tmap: ThreatMap, settings: PlanSettings) -> PlanResult:
     t0 = time.perf_counter()
     start = parse_end("start", settings.start, tmap.shape)
     goal = parse_end("goal", settings.goal, tmap.shape)
-    # a move (or pose) is free only if every cell it touches is harmless: without a harmless
-    # cell there are no ties to break and the search runs the plain heap
-    ties = bool((tmap.harm == 0).any()) or bool(settings.vulnerability and min(settings.vulnerability) == 0.0)
+    # equally safe paths (sraf.search.tierule) happen on every map: the least-travel tie-break always runs
+    ties = True
     # what cannot fit is refused before any of it is allocated
     budget.check(tmap.shape, settings, ties=ties, threats=tmap.threats)
     harm = Harm.of(tmap, settings)
@@ -532,9 +531,8 @@ def _search(lat: Lattice, weights, src: np.ndarray, goal_mask: np.ndarray, path:
     if node >= 0:
         # Equal weights can differ in the last bits when the same cells are summed in
         # another robot order (a column turned 180 degrees covers the same cells), so
-        # "keeps to the bottleneck" allows a few ulps of the weights' dtype.
-        slack = 64 * np.finfo(weights.dtype).eps * max(1.0, bottleneck) if np.isfinite(bottleneck) else 0.0
-        node, _, more = run(False, bottleneck + slack)
+        # "keeps to the bottleneck" is the tie rule's (in the weights' dtype).
+        node, _, more = run(False, tierule.threshold(bottleneck, weights.dtype))
         settled += more
     return node, pred, settled
 

@@ -27,7 +27,7 @@ from ..model.moves import EdgeWeights, MoveModel, NodeWeights, move_model, team_
 from ..model.timeline import MapStack, as_map_stack, map_steps
 from ..numbers import json_float
 from ..settings import PlanSettings, parse_end
-from . import compiling
+from . import compiling, tierule
 from ._timekernel import SOURCE, WAIT, search_time, steps_to_goal, sweep_time
 from .planner import PlanResult, _goal_mask, _interruptible, _no_path_reason, _start_nodes, path_values, result_from
 
@@ -35,8 +35,8 @@ __all__ = ["run_timed", "evaluate_timed", "step_weights", "stack_step_log_surviv
            "FrontPoint", "TimeWeights"]
 
 #: a front point must beat the previous one by more than this many ulps of its -ln value: the same
-#: cells summed in another order differ in the last bits, which is no improvement
-FRONT_ULPS = 64
+#: cells summed in another order differ in the last bits, which is no improvement (the tie rule's)
+FRONT_ULPS = tierule.ULPS
 
 
 def step_weights(mm: MoveModel, lat: Lattice, tmap: ThreatMap, settings: PlanSettings):
@@ -147,9 +147,8 @@ class _Problem:
         self.goal_mask = _goal_mask(self.lat, tmap, self.goal)
         self.tw = time_weights(self.lat, stack, settings)
         mm = move_model(settings.model)
-        # as the 2-D planner: only a harmless cell makes a weight 0, and equally safe paths to rank
-        self.ties = (any(bool((m.harm == 0).any()) for m in stack.maps)
-                     or bool(settings.vulnerability and min(settings.vulnerability) == 0.0))
+        # as the 2-D planner: equally safe paths (sraf.search.tierule) happen on every map
+        self.ties = True
         self.src_cost = self.tw.node_cost[0, self.src].copy() if mm.counts_start else np.zeros(len(self.src))
 
     def togo(self) -> np.ndarray:
@@ -167,8 +166,8 @@ class _Problem:
         return (tw.node_cost, tw.edge_cost, tw.edges, tw.flags, self.goal_mask, dst, dr, dc, lat.layer_start, h, w)
 
     def slack(self, bottleneck: float) -> float:
-        # as the 2-D planner: equal weights can differ in the last bits of the weights' dtype
-        return 64 * np.finfo(self.tw.dtype).eps * max(1.0, bottleneck) if np.isfinite(bottleneck) else 0.0
+        # as the 2-D planner: equal weights can differ in the last bits of the weights' dtype (the tie rule)
+        return tierule.slack(bottleneck, self.tw.dtype)
 
     def no_path(self, horizon: int | None) -> NoPathError:
         reach = self.togo()[self.src]
@@ -231,7 +230,10 @@ class _Sweep:
         ok = np.flatnonzero(self.best_node >= 0)
         if not len(ok):
             return -1
-        order = np.lexsort((ok, self.best_walk[ok], self.best_cost[ok]))
+        # the arrivals tied with the least label (the tie rule): least travel, then earliest
+        least = float(self.best_cost[ok].min())
+        ok = ok[self.best_cost[ok] <= tierule.threshold(least)]
+        order = np.lexsort((ok, self.best_walk[ok]))
         return int(ok[order[0]])
 
     def trace(self, n: int) -> list[int]:
@@ -475,8 +477,7 @@ def _front_steps(best_cost: np.ndarray, best_node: np.ndarray) -> list[int]:
     best = math.inf
     for n in np.flatnonzero(best_node >= 0).tolist():
         c = float(best_cost[n])
-        tol = FRONT_ULPS * np.finfo(np.float64).eps * max(1.0, abs(c)) if math.isfinite(c) else 0.0
-        if not out or c < best - tol:
+        if not out or tierule.improves(c, best):
             out.append(n)
             best = c
     return out
