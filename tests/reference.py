@@ -963,3 +963,46 @@ def exhaustive_best(lat: Lattice, start, goal, team, path):
                 v = _lsum(vals) if path == "pts" else min(vals)
                 best = v if best is None or v > best else best
     return best
+
+
+# ---------------------------------------------------------------------------
+# Ties: least travel among equally safe paths (DESIGN.md section 1), exactly
+# ---------------------------------------------------------------------------
+
+
+def least_travel(lat: Lattice, start, goal):
+    """``(log objective, travel)`` of the least-travel path among the optimal ones (discrete, tspr, pts); None if none.
+
+    Exact in the values: a path's cost is kept as the multiset of the ``ln s`` of the cells its
+    robots enter (start pose included), so two paths are equally safe when their multisets are
+    equal -- what exact arithmetic says whatever the order of the sums -- and ordered by the
+    correctly rounded sum otherwise.  A lexicographic Dijkstra over (cost, travel), travel being
+    the robots' summed Euclidean displacement per move.
+    """
+    import heapq
+    from collections import Counter
+
+    def key(cnt):
+        items = tuple(sorted(cnt.items()))
+        return -math.fsum(n * x for x, n in items), items  # the cost, -ln
+
+    goals = set(lat.goal_poses(goal))
+    heap = []
+    for p in lat.start_poses(start):
+        c = Counter(lat.pose_robot_logs(p))
+        heapq.heappush(heap, (*key(c), 0.0, p, c))
+    done = set()
+    while heap:
+        cost, _, travel, p, c = heapq.heappop(heap)
+        if p in done:
+            continue
+        done.add(p)
+        if p in goals:
+            return -cost, travel
+        for mv in lat.moves[p]:
+            if mv.target in done:
+                continue
+            c2 = c + Counter(mv.robot_logs)
+            t2 = travel + math.fsum(math.dist(a, b) for a, b in zip(lat.cells(p), lat.cells(mv.target)))
+            heapq.heappush(heap, (*key(c2), t2, mv.target, c2))
+    return None

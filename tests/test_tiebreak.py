@@ -200,3 +200,87 @@ def test_discrete_travel_least_with_a_few_free_cells(seed, connectivity):
     assert count == ref[0]
     assert travel == pytest.approx(ref[1], abs=1e-9)
     assert -res.log_objective == pytest.approx(count * math.log(2), abs=1e-9)
+
+
+# ----------------------------------------------------------------------------- ties on every map (issue 24 items 1-2)
+# The tie rule is sraf.search.tierule's: values within 64 ulps are equally safe.  The reference
+# (tests/reference.py: least_travel) is exact: a path's cost is the multiset of ln s entered.
+
+import reference as R  # noqa: E402
+from sraf.search import tierule  # noqa: E402
+
+
+def _travel(res):
+    return sum(math.dist(a, b) for s0, s1 in zip(res.cells[:-1], res.cells[1:]) for a, b in zip(s0, s1))
+
+
+def test_ties_are_broken_on_a_map_without_a_harm_free_cell():
+    # issue 24 item 1: the plan travelled 7.243, 7.0 once a harm-free row no path uses was added
+    harm = np.array([[.1, .1, .1, .1], [.1, .3, .1, .1], [.1, .1, .3, .1], [.1, .1, .1, .1]])
+    kw = dict(robots=3, rotation_step=90, start=(2, 2), goal="top")
+    res = sraf.plan(harm, "wedge", **kw)
+    padded = sraf.plan(np.vstack([harm, np.zeros((1, 4))]), "wedge", **kw)
+    lat = R.lattice_for(harm, None, R.builtin_offsets("wedge", 3), model="discrete", rotation_step=90, connectivity=8)
+    value, travel = R.least_travel(lat, (2, 2), "top")
+    assert res.log_objective == pytest.approx(value, rel=1e-12)
+    assert _travel(res) == pytest.approx(travel, abs=1e-9) and travel == pytest.approx(7.0)
+    assert _travel(padded) == pytest.approx(_travel(res), abs=1e-9)
+
+
+# A column of 3 turned 180 degrees covers the cells of the straight column two rows up, its robots in
+# the other order: the same sums, a few ulps apart.  The plan turned and walked up (7 moves, travel
+# 20.66) when its sum was an ulp below the straight path's (5 moves, travel 15).
+ULP_MAPS = [[0.5715, 0.3219, 0.5943, 0.3379, 0.3916], [0.4046, 0.1985, 0.0908, 0.5803, 0.2987]]
+
+
+@pytest.mark.parametrize("kw", [{}, {"path": "pmm"}, {"wait": True}, {"horizon": 12}, {"path": "pmm", "horizon": 12}],
+                         ids=["2-D", "pmm", "wait", "horizon", "pmm-horizon"])
+@pytest.mark.parametrize("col", ULP_MAPS)
+def test_ties_a_few_ulps_apart_are_ties(col, kw):
+    harm = np.zeros((8, 3))
+    harm[:5] = 0.9
+    harm[:5, 1] = col
+    res = sraf.plan(harm, "column", robots=3, rotation_step=90, start=(5, 1), goal="top", **kw)
+    assert res.steps == 5 and _travel(res) == pytest.approx(15.0)
+    assert all(p[0] == 0 for p in res.poses)  # it never turns
+    if "path" not in kw:
+        lat = R.lattice_for(harm, None, R.builtin_offsets("column", 3), model="discrete", rotation_step=90,
+                            connectivity=8)
+        value, travel = R.least_travel(lat, (5, 1), "top")
+        assert tierule.tied(-res.log_objective, -value) and _travel(res) == pytest.approx(travel, abs=1e-9)
+
+
+def _quantized_case(seed):
+    """A small map of few harm levels and none harm-free (a PNG's 256 levels, a ROS map's percents): many exact ties."""
+    rng = np.random.default_rng(7000 + seed)
+    h, w = int(rng.integers(4, 7)), int(rng.integers(4, 7))
+    levels = np.array([1, 2, 3]) / 10 if seed % 2 else np.array([26, 51, 77]) / 256
+    return levels[rng.integers(0, 3, (h, w))]
+
+
+@pytest.mark.parametrize("form", [("wedge", 3), ("column", 2), ("column", 1)], ids=["wedge3", "column2", "single"])
+@pytest.mark.parametrize("seed", range(40))
+def test_least_travel_among_equally_safe_paths_on_maps_without_free_cells(seed, form):
+    harm = _quantized_case(seed)
+    name, k = form
+    rot = 90 if k > 1 else 0
+    lat = R.lattice_for(harm, None, R.builtin_offsets(name, k), model="discrete", rotation_step=rot, connectivity=8)
+    ref = R.least_travel(lat, "bottom", "top")
+    if ref is None:
+        return
+    res = sraf.plan(harm, name, robots=k, rotation_step=rot, start="bottom", goal="top")
+    assert tierule.tied(-res.log_objective, -ref[0])
+    assert _travel(res) == pytest.approx(ref[1], abs=1e-9)
+    # over time (waits on: the time search, a harmless wait ties with going) the same plan
+    timed = sraf.plan(harm, name, robots=k, rotation_step=rot, start="bottom", goal="top", wait=True)
+    assert tierule.tied(-timed.log_objective, -ref[0])
+    assert _travel(timed) == pytest.approx(ref[1], abs=1e-9)
+
+
+def test_the_tie_rule():
+    x = 265.3379
+    assert tierule.tied(x, x + 32 * np.spacing(x)) and not tierule.tied(x, x + 1e-9)
+    assert tierule.tied(0.0, 1e-15) and not tierule.tied(0.0, 1e-13)
+    assert not tierule.tied(1.0, np.inf) and tierule.tied(np.inf, np.inf)
+    assert tierule.threshold(2.0) == 2.0 + tierule.slack(2.0) and tierule.slack(np.inf) == 0.0
+    assert tierule.improves(1.0, np.inf) and not tierule.improves(x - np.spacing(x), x)
