@@ -1,4 +1,4 @@
-"""sraf benchmarks B1-B11 (with B1b, B1z, B7b, B9b, B9c), side by side in one run; prints a table and writes bench/RESULTS.md.
+"""sraf benchmarks B1-B11 (with B1b, B1z, B1p, B1r, B7b, B9b, B9c), side by side in one run; writes bench/RESULTS.md.
 
     python bench/run.py                 # every case, full sizes (about 10 minutes on 2 cores)
     python bench/run.py B1 B4           # some cases
@@ -65,11 +65,13 @@ def interleaved(fns: dict, repeats: int) -> tuple[dict, dict]:
     return {k: statistics.median(v) for k, v in times.items()}, outs
 
 
-def b1(n: int, repeats: int, zeros: int = 0) -> dict:
+def b1(n: int, repeats: int, zeros: int = 0, levels: int = 0) -> dict:
     """One robot, one layer, discrete, tspr + pts, 8-connected: sraf.plan vs scikit-image MCP.
 
-    ``zeros`` harm-free cells (seeded) make moves free, so sraf ranks equally safe paths by
-    travel (the tie-breaking search); the plain map is then timed too, for the tie-break's cost.
+    ``zeros`` harm-free cells (seeded) make moves free, so many paths are equally safe; ``levels``
+    rounds the harms to multiples of ``1 / levels`` (256: a PNG's grey levels, 100: a ROS map's
+    whole percents), so many sums are exactly equal.  The plain map is then timed too: the cost
+    of the ties (sraf breaks them on every map, by :mod:`sraf.search.tierule`'s rule).
     """
     from skimage.graph import MCP
 
@@ -78,6 +80,8 @@ def b1(n: int, repeats: int, zeros: int = 0) -> dict:
     if zeros:
         harm = harm.copy()
         harm.flat[np.random.default_rng(1).choice(harm.size, zeros, replace=False)] = 0.0
+    if levels:
+        harm = np.round(harm * levels) / levels
     cost = -np.log1p(-harm)
     start, goal = (n - 1, 0), (0, n - 1)
 
@@ -92,7 +96,7 @@ def b1(n: int, repeats: int, zeros: int = 0) -> dict:
     sraf.plan(harm[:8, :8], [(0, 0)])  # load the compiled kernel outside the timing
     sraf.plan(harm[:8, :8] * 0.0, [(0, 0)])  # and the tie-breaking one
     fns = {"sraf": run_sraf, "skimage MCP": run_mcp}
-    if zeros:
+    if zeros or levels:
         fns["sraf plain"] = lambda: run_sraf(plain)
     med, outs = interleaved(fns, repeats)
     res, (mcp_cost, _) = outs["sraf"], outs["skimage MCP"]
@@ -102,8 +106,13 @@ def b1(n: int, repeats: int, zeros: int = 0) -> dict:
     if zeros:
         detail += (f"; {zeros} harm-free cells: tie-breaking search {med['sraf']:.3g} s vs {med['sraf plain']:.3g} s "
                    f"on the map without them ({med['sraf'] / med['sraf plain']:.2f}x)")
-    return dict(case="B1z" if zeros else "B1",
-                what=f"{n}x{n} 1 robot discrete vs skimage MCP" + (f", {zeros} harm-free cells" if zeros else ""),
+    if levels:
+        detail += (f"; harm in {levels} levels ({np.unique(harm).size} distinct): {med['sraf']:.3g} s vs "
+                   f"{med['sraf plain']:.3g} s on the map unrounded ({med['sraf'] / med['sraf plain']:.2f}x)")
+    case = "B1z" if zeros else {0: "B1", 256: "B1p", 100: "B1r"}.get(levels, f"B1q{levels}")
+    return dict(case=case,
+                what=f"{n}x{n} 1 robot discrete vs skimage MCP" + (f", {zeros} harm-free cells" if zeros else "")
+                + (f", harm rounded to 1/{levels}" if levels else ""),
                 sraf_s=med["sraf"], other_s=med["skimage MCP"], ratio=ratio, target="sraf >= 4x faster",
                 ok=agree and ratio >= 4, agree=agree, detail=detail)
 
@@ -147,6 +156,16 @@ def b1b(n: int, repeats: int) -> dict:
 def b1z(n: int, repeats: int) -> dict:
     """B1 with 375 harm-free cells (0.01% of 2000x2000): the least-travel tie-break's cost."""
     return b1(n, repeats, zeros=max(1, round(375 * n * n / 2000**2)))
+
+
+def b1p(n: int, repeats: int) -> dict:
+    """B1's map in 256 levels (a PNG's): exact ties everywhere, broken by travel."""
+    return b1(n, repeats, levels=256)
+
+
+def b1r(n: int, repeats: int) -> dict:
+    """B1's map in whole percents (a ROS occupancy map's): exact ties everywhere, broken by travel."""
+    return b1(n, repeats, levels=100)
 
 
 def b2(n: int, repeats: int) -> dict:
@@ -549,12 +568,15 @@ def b9c(sizes: tuple[int, int, tuple], repeats: int) -> dict:
                 detail=", ".join(f"N={h}: {secs[h]:.2f} s" for h in horizons))
 
 
-CASES = {"B1": b1, "B1b": b1b, "B1z": b1z, "B2": b2, "B3": b3, "B4": b4, "B5": b5, "B7": b7, "B7b": b7b, "B8": b8,
+CASES = {"B1": b1, "B1b": b1b, "B1z": b1z, "B1p": b1p, "B1r": b1r,
+         "B2": b2, "B3": b3, "B4": b4, "B5": b5, "B7": b7, "B7b": b7b, "B8": b8,
          "B9": b9, "B9b": b9b,
          "B9c": b9c, "B10": b10, "B11": b11}
 # B1 with a few harm-free cells: B1's sizes
 FULL["B1z"], QUICK["B1z"] = FULL["B1"], QUICK["B1"]
 FULL["B1b"], QUICK["B1b"] = FULL["B1"], QUICK["B1"]
+FULL["B1p"], QUICK["B1p"] = FULL["B1"], QUICK["B1"]
+FULL["B1r"], QUICK["B1r"] = FULL["B1"], QUICK["B1"]
 
 
 def machine() -> dict:

@@ -715,8 +715,9 @@ def _nodes_run(node_cost, flags, delta, layer_start, HW, P, bottleneck, threshol
     """:func:`search_nodes`' loop, from the state in ``si``, ``su``, ``sf``: 0 when done, or what to grow.
 
     With ties, this loop settles only the cost levels of one node, which break no tie: the first
-    node of a level has a smaller label than every other settled node, so none of its labelled
-    neighbours can tie with it.  A level of several entries, or a node with a free neighbour (one
+    node of a level (no other entry within the tie rule's slack of it) has a smaller label than
+    every other settled node, so none of its labelled neighbours is taken to tie with it (levels
+    are anchored at their least key: a label made just above an earlier level's top starts a new one).  A level of several entries, or a node with a free neighbour (one
     entered at the node's own label, left unlabelled here), hands over to :func:`_nodes_ties`
     (``_LEVEL``): this loop is the plain search's but for those two tests (with the tie-break's
     work in it, calls and heap included, the search took 5-10% more).  In the bottleneck search,
@@ -736,9 +737,15 @@ def _nodes_run(node_cost, flags, delta, layer_start, HW, P, bottleneck, threshol
     d = sf[0]
     code = 0
     node = -1
-    top = 0.0
     if ties is not None and bottleneck:
         return _LEVEL
+    # the level of bucket 0's key (``last``): its top, and the buckets that may hold the rest of it
+    # (both change only with ``last``, at a refill: per pop, the test is a mask of ``full``)
+    top = 0.0
+    lmask = np.uint64(0)
+    if ties is not None and cnt[0] > 0:
+        top = level_top(bk[0, cnt[_NB]])
+        lmask = _rq_near(~np.uint64(0), last, top)
     while True:
         if near:
             code = _GROW_QUEUE
@@ -747,11 +754,12 @@ def _nodes_run(node_cost, flags, delta, layer_start, HW, P, bottleneck, threshol
             break
         if cnt[0] == 0:
             last, full = _rq_refill(bk, bv, cnt, full)
-        if ties is not None:
-            top = level_top(bk[0, cnt[_NB]])
-            if cnt[0] - cnt[_NB] > 1 or _rq_near(full, last, top):
-                code = _LEVEL  # a cost level of several entries
-                break
+            if ties is not None:
+                top = level_top(bk[0, 0])
+                lmask = _rq_near(~np.uint64(0), last, top)
+        if ties is not None and (cnt[0] - cnt[_NB] > 1 or full & lmask):
+            code = _LEVEL  # a cost level of several entries
+            break
         d, u = _rq_pop(bk, bv, cnt)
         queued -= 1
         settled += 1

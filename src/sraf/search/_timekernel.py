@@ -51,7 +51,11 @@ def _better(k1, w1, s1, k2, w2, s2):
     or tied, as much travel and fewer steps (a harmless wait would otherwise tie with going)."""
     if k_tied(k1, k2):
         return w1 < w2 or (w1 == w2 and s1 < s2)
-    return k1 < k2
+    return k1 < k2  # (the common case: costs that differ)
+
+
+#: :func:`search_time`'s ``state`` of a settled node; 0 is unseen, 1..254 labelled (the level's stamp)
+_SETTLED = np.uint8(255)
 
 
 @njit(cache=True, nogil=True, error_model="numpy")
@@ -75,7 +79,7 @@ def _level_pick(keys, vals, n, lab, state, scan):
         m -= 1
         i = scan[m]
         x = vals[i]
-        if state[x] != 2 and keys[i] == lab[x, 0] and (lab[x, 1] < bw or (lab[x, 1] == bw and lab[x, 2] < bs)):
+        if state[x] != _SETTLED and keys[i] == lab[x, 0] and (lab[x, 1] < bw or (lab[x, 1] == bw and lab[x, 2] < bs)):
             best = i
             bw = lab[x, 1]
             bs = lab[x, 2]
@@ -137,14 +141,20 @@ def search_time(node_cost, edge_cost, edges, flags, goal, mv_dst, mv_dr, mv_dc, 
     N = Tn * NP
     delta = _deltas(mv_dst, mv_dr, mv_dc, layer_start, H, W)
     # a node's weight is that of every way into it only without move costs of their own
-    first_is_best = not ties and not edges
+    node_first = not edges
     for k in range(move_cost.shape[0]):
         if move_cost[k] != 0.0:
-            first_is_best = False
+            node_first = False
+    first_is_best = node_first and not ties
+    # With ties and node weights (pts), a later way into a labelled node is worth reading only if the
+    # node was labelled in this level or the one before: from older levels its label is less by more
+    # than the slack (the same weight added to a smaller label).  ``state`` stamps each label with its
+    # level (1..254, cycling: a stamp met again only costs a comparison), so the rest are skipped unread.
+    stamps = node_first and ties and not bottleneck
     # a node's label (cost, travel, steps) side by side: one cache line read per neighbour, not three
     # (the search is memory-bound: a large stack's nodes are far apart); steps as floats are exact
     lab = np.empty((N, 3))
-    state = np.zeros(N, np.uint8)  # 0 unseen, 1 labelled, 2 settled
+    state = np.zeros(N, np.uint8)  # 0 unseen, 1..254 labelled (the level's stamp), _SETTLED
     # the heap of (cost, node) (sraf.search._kernel's): a node's travel and steps are read from its label;
     # an entry whose cost is not its node's label's is stale (the node was relabelled and queued again)
     keys = np.empty(1 << 12, np.float64)
@@ -164,12 +174,12 @@ def search_time(node_cost, edge_cost, edges, flags, goal, mv_dst, mv_dr, mv_dc, 
                 keys, vals, scan = _grow(keys), _grow(vals), _grow(scan)
             _push(keys, vals, n, d, v)
             n += 1
-    si = np.array([n, 0, -1])  # heap size, settled, goal node
-    sf = np.array([np.inf])  # the goal's label
+    si = np.array([n, 0, -1, 1, 1])  # heap size, settled, goal node, the level's stamp, the previous level's
+    sf = np.array([np.inf, -1.0])  # the goal's label, the level's top
     while True:
         if _time_run(node_cost, edge_cost, edges, flags, goal, delta, layer_start, HW, P, nxt, mp, wait, bottleneck,
-                     threshold, pred, travel, move_cost, first_is_best, ties, lab, state, keys, vals, scan, si, sf,
-                     stop):
+                     threshold, pred, travel, move_cost, first_is_best, ties, stamps, lab, state, keys, vals, scan,
+                     si, sf, stop):
             keys, vals, scan = _grow(keys), _grow(vals), _grow(scan)
         else:
             return si[2], sf[0], si[1]
@@ -177,14 +187,16 @@ def search_time(node_cost, edge_cost, edges, flags, goal, mv_dst, mv_dr, mv_dc, 
 
 @njit(cache=True, nogil=True, error_model="numpy")
 def _time_run(node_cost, edge_cost, edges, flags, goal, delta, layer_start, HW, P, nxt, mp, wait, bottleneck,
-              threshold, pred, travel, move_cost, first_is_best, ties, lab, state, keys, vals, scan, si, sf, stop):
+              threshold, pred, travel, move_cost, first_is_best, ties, stamps, lab, state, keys, vals, scan, si, sf,
+              stop):
     """:func:`search_time`'s loop, from the state in ``si``: True when the heap must grow first.
 
     The loop never grows an array itself (see :mod:`sraf.search._kernel`: a loop that may rebind
     its arrays runs slower); it returns when the heap might not hold a settled node's pushes.
     """
     NP = flags.shape[0]
-    n, settled, _ = si
+    n, settled, _, cur, prev = si
+    ltop = sf[1]
     node = -1
     label = np.inf
     grow = False
@@ -193,10 +205,14 @@ def _time_run(node_cost, edge_cost, edges, flags, goal, delta, layer_start, HW, 
             grow = True
             break
         s = vals[0]
-        if state[s] == 2 or keys[0] != lab[s, 0]:
+        if state[s] == _SETTLED or keys[0] != lab[s, 0]:
             _pop(keys, vals, n)  # stale: settled, or pushed again with another label
             n -= 1
             continue
+        if stamps and keys[0] > ltop:  # a new level, anchored at the least key
+            ltop = level_top(keys[0])
+            prev = cur
+            cur = cur % 254 + 1
         i = _level_pick(keys, vals, n, lab, state, scan) if ties else 0
         s = vals[i]
         _take(keys, vals, n, i)
@@ -204,7 +220,7 @@ def _time_run(node_cost, edge_cost, edges, flags, goal, delta, layer_start, HW, 
         d = lab[s, 0]
         wk = lab[s, 1]
         st = lab[s, 2]
-        state[s] = 2
+        state[s] = _SETTLED
         settled += 1
         if settled & CHECK_EVERY == 0 and stop[0]:
             node = -2
@@ -237,26 +253,30 @@ def _time_run(node_cost, edge_cost, edges, flags, goal, delta, layer_start, HW, 
                 v = u + delta[k0 + q]
                 tr = travel[k0 + q]
             x = base + v
-            if state[x] == 2 or (state[x] == 1 and first_is_best):
+            sx = state[x]
+            if sx == _SETTLED or (sx != 0 and (first_is_best or (stamps and sx != cur and sx != prev))):
                 continue
             w = _move_weight(edges, node_cost, edge_cost, move_cost, P, m_from, m_to, u, v, q, k0 + q)
             if w > threshold:
                 continue
             nd = (d if d >= w else w) if bottleneck else d + w
             nw = wk + tr
-            if state[x] == 0 or (_better(nd, nw, st + 1, lab[x, 0], lab[x, 1], lab[x, 2]) if ties
-                                 else nd < lab[x, 0]):
+            if sx == 0 or (_better(nd, nw, st + 1, lab[x, 0], lab[x, 1], lab[x, 2]) if ties
+                           else nd < lab[x, 0]):
                 lab[x, 0] = nd
                 lab[x, 1] = nw
                 lab[x, 2] = st + 1
-                state[x] = 1
+                state[x] = cur
                 pred[x] = s
                 _push(keys, vals, n, nd, x)
                 n += 1
     si[0] = n
     si[1] = settled
     si[2] = node
+    si[3] = cur
+    si[4] = prev
     sf[0] = label
+    sf[1] = ltop
     return grow
 
 

@@ -488,8 +488,8 @@ def _search(lat: Lattice, weights, src: np.ndarray, goal_mask: np.ndarray, path:
     """Run the kernel that fits the weights: ``(goal node or -1, predecessors, poses settled)``.
 
     ``pts`` is one search; ``pmm`` is a bottleneck search, then a ``pts`` search restricted
-    to moves that keep to the bottleneck (the tie-break).  With ``ties`` (some move is free),
-    equally safe paths are ranked by the robots' travel.
+    to moves that keep to the bottleneck (the tie-break).  With ``ties`` (always, today),
+    equally safe paths (:mod:`sraf.search.tierule`) are ranked by the robots' travel.
     """
     h, w = lat.shape
     dst, dr, dc = lat.move_arrays()
