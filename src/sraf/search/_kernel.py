@@ -717,8 +717,9 @@ def _nodes_run(node_cost, flags, delta, layer_start, HW, P, bottleneck, threshol
     With ties, this loop settles only the cost levels of one node, which break no tie: the first
     node of a level (no other entry within the tie rule's slack of it) has a smaller label than
     every other settled node, so none of its labelled neighbours is taken to tie with it (levels
-    are anchored at their least key: a label made just above an earlier level's top starts a new one).  A level of several entries, or a node with a free neighbour (one
-    entered at the node's own label, left unlabelled here), hands over to :func:`_nodes_ties`
+    are anchored at their least key: a label made just above an earlier level's top starts a new
+    one).  A level of several entries, or a node with a free neighbour (one entered within the
+    level, left unlabelled here), hands over to :func:`_nodes_ties`
     (``_LEVEL``): this loop is the plain search's but for those two tests (with the tie-break's
     work in it, calls and heap included, the search took 5-10% more).  In the bottleneck search,
     where max(d', w) == max(d, w) for d' < d <= w, every level goes to :func:`_nodes_ties`.
