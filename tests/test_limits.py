@@ -198,7 +198,7 @@ def test_the_5000_map_of_the_issue_is_refused_with_what_it_needs_and_has(monkeyp
     assert time.perf_counter() - t < 1.0
     msg = str(info.value)
     # the search computes the weights (stencil weights): 12.0 GiB, the stored ones would need 27.7 GiB
-    assert "needs 12.0 GiB (8 layers x 5000 x 5000 poses, continuous, stencil weights float32" in msg
+    assert "needs 12.0 GiB (8 layers x 5000 x 5000 poses, continuous, stencil weights float64" in msg
     assert "9.9 GiB of memory is available" in msg
     assert "smaller map" in msg and "fewer rotation layers" in msg and "discrete model" in msg
 
@@ -250,8 +250,9 @@ def _address_space(limit):
 
 def test_a_map_that_does_not_fit_under_an_address_space_limit_is_one_line(tmp_path):
     # prlimit --as=2GiB sraf plan --map <1500x1500> --formation column --robots 9 --rotation-step 45 --model continuous:
-    # 2.5 GiB, a MemoryError traceback before the estimate
-    np.save(tmp_path / "big.npy", np.random.default_rng(0).uniform(0, 0.5, (1500, 1500)))
+    # 2.5 GiB, a MemoryError traceback before the estimate (with float64 weights the search computes them
+    # at 1500x1500, in less: 3000x3000 does not fit)
+    np.save(tmp_path / "big.npy", np.random.default_rng(0).uniform(0, 0.5, (3000, 3000)))
     proc = subprocess.run(
         [sys.executable, "-m", "sraf.cli", "plan", "--map", str(tmp_path / "big.npy"), "--formation", "column",
          "--robots", "9", "--rotation-step", "45", "--model", "continuous", "--plot", str(tmp_path / "plan.png")],

@@ -12,7 +12,7 @@ cannot fit.  :func:`sraf.run_plan` checks every plan; scenario and sweep code ma
 >>> from sraf.settings import PlanSettings
 >>> est = estimate((5000, 5000), PlanSettings.build("column", robots=9, rotation_step=45, model="continuous"))
 >>> est.poses, est.moves_per_layer, est.describe()
-(200000000, 26, '8 layers x 5000 x 5000 poses, continuous, stencil weights float32')
+(200000000, 26, '8 layers x 5000 x 5000 poses, continuous, stencil weights float64')
 >>> format_bytes(est.bytes), format_bytes(est.parts["search"])
 ('12.0 GiB', '11.8 GiB')
 """

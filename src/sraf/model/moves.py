@@ -59,9 +59,14 @@ __all__ = [
 #: Weight of a move that may not be taken (weights of legal moves are >= 0).
 ILLEGAL = -1.0
 TEAM_CRITERIA = ("tspr", "tsvi")
-#: Above this many weight entries, edge weights are stored as float32 (sums stay float64
-#: and the reported objective is always re-evaluated in float64 from the poses).
-FLOAT32_ABOVE = 32_000_000
+#: float32 edge weights, a memory option: ``None`` (the default) keeps every weight float64, so
+#: the plan is optimal (to the tie rule's slack, :mod:`sraf.search.tierule`); a number stores the
+#: continuous model's weights as float32 above that many entries (half their memory).  Each
+#: weight is then rounded by at most ``2**-24`` of itself, so the plan found is optimal for the
+#: rounded weights and its ``-ln`` value within a relative ``2**-23`` (1.2e-7) of the optimum:
+#: two routes closer than that (mirror routes 3e-8 apart in harm) may be taken for one another.
+#: Sums stay float64, and the reported objective is re-evaluated in float64 from the poses.
+FLOAT32_ABOVE: int | None = None
 #: Above this many bytes of stored edge weights, the continuous model's weights are computed by the
 #: search from the displacements' ``ln S`` fields when it relaxes each move (:class:`StencilWeights`).
 #: A 5-robot wedge's 8 rotation layers have 18 moves a layer and 25 displacements: the fields take
@@ -163,7 +168,7 @@ def _flags_dtype(moves_per_layer: int) -> np.dtype:
 
 
 def _edge_dtype(n_moves: int, h: int, w: int) -> type:
-    return np.float32 if n_moves * h * w > FLOAT32_ABOVE else np.float64
+    return np.float32 if FLOAT32_ABOVE is not None and n_moves * h * w > FLOAT32_ABOVE else np.float64
 
 
 def team_log_value(rows: np.ndarray, team: str) -> np.ndarray:
