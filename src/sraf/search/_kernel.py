@@ -740,13 +740,15 @@ def _nodes_run(node_cost, flags, delta, layer_start, HW, P, bottleneck, threshol
     node = -1
     if ties is not None and bottleneck:
         return _LEVEL
-    # the level of bucket 0's key (``last``): its top, and the buckets that may hold the rest of it
-    # (both change only with ``last``, at a refill: per pop, the test is a mask of ``full``)
+    # The level of bucket 0's key (``last``): its top, and whether it holds other entries (in bucket 0
+    # or, up to its top, in the buckets just above).  This loop never queues into bucket 0 (a label
+    # within the level is a free pose), so a level is tested once, when ``last`` is set by a refill
+    # (each pop of a level of one is followed by one), or here for the bucket 0 left by the last call.
     top = 0.0
-    lmask = np.uint64(0)
     if ties is not None and cnt[0] > 0:
         top = level_top(bk[0, cnt[_NB]])
-        lmask = _rq_near(~np.uint64(0), last, top)
+        if cnt[0] - cnt[_NB] > 1 or _rq_near(full, last, top):
+            return _LEVEL
     while True:
         if near:
             code = _GROW_QUEUE
@@ -757,10 +759,9 @@ def _nodes_run(node_cost, flags, delta, layer_start, HW, P, bottleneck, threshol
             last, full = _rq_refill(bk, bv, cnt, full)
             if ties is not None:
                 top = level_top(bk[0, 0])
-                lmask = _rq_near(~np.uint64(0), last, top)
-        if ties is not None and (cnt[0] - cnt[_NB] > 1 or full & lmask):
-            code = _LEVEL  # a cost level of several entries
-            break
+                if cnt[0] > 1 or _rq_near(full, last, top):
+                    code = _LEVEL  # a cost level of several entries
+                    break
         d, u = _rq_pop(bk, bv, cnt)
         queued -= 1
         settled += 1
