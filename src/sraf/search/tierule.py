@@ -8,10 +8,11 @@ their last bits in floating point.  sraf calls two ``-ln`` values ``a <= b`` **t
     unless the values are float32 weights),
 
 64 ulps of the larger value, and of 1 below 1 (an absolute ``1.4e-14`` for small values).
-Bound: reordering a sum of ``n`` terms changes it by at most ``(n - 1) * eps`` of its
-magnitude, and by a few ulps in practice (rounding errors of random sign), so equal sums of
-paths of hundreds of steps tie; values of the model that differ in exact arithmetic differ by
-far more (a harm grid of 256 levels or whole percents: by ``1e-3`` and more in ``-ln``).
+Bound: reordering a sum of ``n`` non-negative terms changes it by at most ``(n - 1) * eps`` of
+its magnitude, and by a few ulps in practice (rounding errors of random sign), so equal sums
+of paths of hundreds of steps tie.  Values that differ in exact arithmetic differ by far more
+in practice (one cell of another harm level on a 256-level grid: ``1e-3`` and more in ``-ln``);
+two that differ by less than the slack are taken as equally safe, which costs at most the slack.
 
 What a tie does, in every search (:mod:`sraf.search._kernel`, :mod:`sraf.search._stencilkernel`,
 :mod:`sraf.search._timekernel`):
