@@ -10,9 +10,9 @@ A :class:`Pipeline` is built once from a map (or a map stack) and its
   :func:`~sraf.model.moves.move_model`);
 - each map's :class:`~sraf.model.harm.Harm`, built once and kept with its visibility cache
   (the weights, the waits and the re-evaluation of the path read the same one);
-- the tie rule (:func:`tie_slack`, the one definition of "equally safe") and ``pmm``'s two passes
-  (:meth:`Pipeline.two_pass`: the bottleneck, then the ``pts`` tie-break among the paths that
-  keep to it);
+- the tie rule (:mod:`sraf.search.tierule`, the one definition of "equally safe") and ``pmm``'s
+  two passes (:meth:`Pipeline.two_pass`: the bottleneck, then the ``pts`` tie-break among the
+  paths that keep to it);
 - Ctrl-C (:func:`interruptible`: a compiled search in a worker thread, stopped by a flag).
 
 The engines — :func:`sraf.search.planner.run_plan`'s label-setting search over the implicit pose
@@ -36,32 +36,12 @@ from ..model.maps import ThreatMap
 from ..model.moves import move_model
 from ..model.timeline import MapStack
 from ..settings import PlanSettings, parse_end
+from . import tierule
 
-__all__ = ["Pipeline", "interruptible", "edge_mask", "start_nodes", "goal_mask", "no_path_reason", "tie_slack",
-           "TIE_ULPS", "THREAD_ABOVE"]
+__all__ = ["Pipeline", "interruptible", "edge_mask", "start_nodes", "goal_mask", "no_path_reason", "THREAD_ABOVE"]
 
 #: searches on fewer nodes than this run in the caller's thread (they end within milliseconds)
 THREAD_ABOVE = 1 << 20
-
-#: equally safe (docs/model.md §1): two path values within this many ulps of the weights' dtype
-#: (relative to the larger of 1 and the value) are a tie; the same cells summed in another
-#: robot order differ in the last bits, and that is no difference in safety
-TIE_ULPS = 64
-
-
-def tie_slack(dtype, value: float) -> float:
-    """How far above ``value`` (a ``-ln`` cost) another cost still ties with it: :data:`TIE_ULPS` ulps of ``dtype``.
-
-    ``pmm``'s tie-break keeps to the bottleneck within it; the front counts a point only when it
-    improves by more.  An infinite value has no slack.
-
-    >>> tie_slack(np.float64, 2.0) == 64 * float(np.finfo(np.float64).eps) * 2.0
-    True
-    """
-    if not np.isfinite(value):
-        return 0.0
-    return TIE_ULPS * float(np.finfo(dtype).eps) * max(1.0, abs(float(value)))
-
 
 def interruptible(kernel: Callable, n_nodes: int, *args):
     """Run a search kernel so that Ctrl-C stops it within a fraction of a second.
@@ -215,14 +195,12 @@ class Pipeline:
 
     @property
     def ties(self) -> bool:
-        """Equally safe paths may exist, to be ranked by the robots' travel (docs/model.md §1).
+        """Equally safe paths are ranked by the robots' travel (docs/model.md §1): on every map.
 
-        A move (or pose) is free only if every cell it touches is harmless: without a harmless
-        cell (or a robot that nothing harms) the plain search runs.
+        Ties are not only where moves cost exactly 0: the same harms entered in another order, or
+        by the robots in another order, tie too (:mod:`sraf.search.tierule`), on any map.
         """
-        s = self.settings
-        return (any(bool((m.harm == 0).any()) for m in self.maps)
-                or bool(s.vulnerability and min(s.vulnerability) == 0.0))
+        return True
 
     @property
     def lattice(self) -> Lattice:
@@ -248,7 +226,7 @@ class Pipeline:
         """Drive a search ``run(bottleneck, threshold) -> (node, label, settled)`` under the path criterion.
 
         ``pts``: one search.  ``pmm``: a bottleneck search, then a ``pts`` search restricted to
-        the moves that keep to the bottleneck within :func:`tie_slack` (the tie-break).
+        the moves that keep to the bottleneck within the tie rule's slack (the tie-break).
         Returns ``(goal node or a negative code, poses settled)``.
         """
         if not self.path.bottleneck:
@@ -256,6 +234,6 @@ class Pipeline:
             return node, settled
         node, bottleneck, settled = run(True, np.inf)
         if node >= 0:
-            node, _, more = run(False, bottleneck + tie_slack(dtype, bottleneck))
+            node, _, more = run(False, tierule.threshold(bottleneck, dtype))
             settled += more
         return node, settled

@@ -28,17 +28,17 @@ from ..model.survival import path_values, stack_step_log_survival
 from ..model.timeline import MapStack, as_map_stack, map_steps
 from ..results import Front, FrontPoint, PlanResult
 from ..settings import PlanSettings
-from . import compiling
+from . import compiling, tierule
 from ._timekernel import SOURCE, WAIT, search_time, steps_to_goal, sweep_time
-from .pipeline import Pipeline, interruptible, no_path_reason, tie_slack
+from .pipeline import Pipeline, interruptible, no_path_reason
 from .planner import result_from
 
 __all__ = ["run_timed", "evaluate_timed", "stack_step_log_survival", "front", "run_front", "Front",
            "FrontPoint", "TimeWeights"]
 
 #: a front point must beat the previous one by more than this many ulps of its -ln value: the same
-#: cells summed in another order differ in the last bits, which is no improvement
-FRONT_ULPS = 64
+#: cells summed in another order differ in the last bits, which is no improvement (the tie rule's)
+FRONT_ULPS = tierule.ULPS
 
 
 @dataclass(frozen=True, eq=False)
@@ -143,7 +143,7 @@ class _Problem:
         self.lat = pipe.lattice
         self.src, self.goal_mask = pipe.ends()
         self.tw = in_worker(time_weights, self.lat, stack, settings, pipe, work=stack.steps * self.lat.n_poses)  # Ctrl-C
-        # as the 2-D planner: equally safe paths to rank by travel
+        # as the 2-D planner: equally safe paths (sraf.search.tierule) to rank by travel
         self.ties = pipe.ties
         self.src_cost = self.tw.node_cost[0, self.src].copy() if pipe.move.counts_start else np.zeros(len(self.src))
 
@@ -162,8 +162,8 @@ class _Problem:
         return (tw.node_cost, tw.edge_cost, tw.edges, tw.flags, self.goal_mask, dst, dr, dc, lat.layer_start, h, w)
 
     def slack(self, bottleneck: float) -> float:
-        # the one tie rule of every search (docs/model.md §1)
-        return tie_slack(self.tw.dtype, bottleneck)
+        # the one tie rule of every search (sraf.search.tierule)
+        return tierule.slack(bottleneck, self.tw.dtype)
 
     def no_path(self, horizon: int | None) -> NoPathError:
         reach = self.togo()[self.src]
@@ -224,7 +224,10 @@ class _Sweep:
         ok = np.flatnonzero(self.best_node >= 0)
         if not len(ok):
             return -1
-        order = np.lexsort((ok, self.best_walk[ok], self.best_cost[ok]))
+        # the arrivals tied with the least label (the tie rule): least travel, then earliest
+        least = float(self.best_cost[ok].min())
+        ok = ok[self.best_cost[ok] <= tierule.threshold(least)]
+        order = np.lexsort((ok, self.best_walk[ok]))
         return int(ok[order[0]])
 
     def trace(self, n: int) -> list[int]:
@@ -371,8 +374,7 @@ def _front_steps(best_cost: np.ndarray, best_node: np.ndarray) -> list[int]:
     best = math.inf
     for n in np.flatnonzero(best_node >= 0).tolist():
         c = float(best_cost[n])
-        tol = FRONT_ULPS * np.finfo(np.float64).eps * max(1.0, abs(c)) if math.isfinite(c) else 0.0
-        if not out or c < best - tol:
+        if not out or tierule.improves(c, best):
             out.append(n)
             best = c
     return out
