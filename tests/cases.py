@@ -39,7 +39,7 @@ class Case:
 
     ``offsets`` is the team for the reference; ``formation`` the same team as
     ``sraf.plan`` keywords (``{"formation": "column", "robots": 3}``, or offsets).
-    The settings default to the library's (DESIGN section 1) and are always
+    The settings default to the library's (docs/model.md §1) and are always
     passed explicitly to both sides.
     """
 

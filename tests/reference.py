@@ -904,7 +904,7 @@ def exhaustive_best(lat: Lattice, start, goal, team, path):
 
 
 # ---------------------------------------------------------------------------
-# Ties: least travel among equally safe paths (DESIGN.md section 1), exactly
+# Ties: least travel among equally safe paths (docs/model.md §1), exactly
 # ---------------------------------------------------------------------------
 
 

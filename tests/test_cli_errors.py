@@ -239,7 +239,7 @@ def test_every_output_is_checked_before_planning(inputs, capsys, monkeypatch):
     def no_planning(*a, **k):
         raise AssertionError("planned before checking the outputs")
 
-    monkeypatch.setattr("sraf.formats.scenario.Scenario.solve", no_planning)
+    monkeypatch.setattr("sraf.cli.plan.solve_scenario", no_planning)
     before = _snapshot(inputs)
     code = main(["plan", "--map", str(inputs / "m.csv"), "--animate", str(inputs / "ok.gif"),
                  "--plot", str(inputs / "ro" / "plan.png")])
@@ -336,7 +336,7 @@ def test_out_of_memory_is_one_line(inputs, capsys, monkeypatch):
     def huge(*a, **k):
         raise MemoryError("Unable to allocate 19.4 GiB for an array with shape (8, 5000, 5000, 26)")
 
-    monkeypatch.setattr("sraf.formats.scenario.Scenario.solve", huge)
+    monkeypatch.setattr("sraf.cli.plan.solve_scenario", huge)
     assert main(["plan", "--map", str(inputs / "m.csv"), "--plot", str(inputs / "p.png")]) == 2
     err = capsys.readouterr().err
     assert err.startswith("sraf: error: out of memory: Unable to allocate 19.4 GiB") and err.count("\n") == 1

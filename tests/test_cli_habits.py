@@ -102,7 +102,7 @@ def test_plan_formation_all_and_compare_print_one_json_shape(map_csv, capsys):
     assert main(["compare", "--map", str(map_csv), "--json"]) == 0
     compared = json.loads(capsys.readouterr().out)
     assert set(planned) == set(compared)
-    # DESIGN section 3's keys at the top, the ranking beside them
+    # docs/model.md §3's keys at the top, the ranking beside them
     assert {"objective", "poses", "cells", "team_survival", "robot_survival", "sort", "table"} <= set(planned)
     assert planned["sort"] == compared["sort"] == "objective"
     assert planned["table"] == compared["table"]

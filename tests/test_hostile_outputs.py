@@ -155,6 +155,7 @@ def test_ctrl_c_while_the_cli_starts_is_exit_130(capsys, monkeypatch):
             raise KeyboardInterrupt
 
     fake.set_notice = set_notice
+    fake.NOTICE = "sraf: compiling"  # what the notice says (read before it is set)
     monkeypatch.setitem(sys.modules, "sraf.search.compiling", fake)
     monkeypatch.setattr(sraf.search, "compiling", fake, raising=False)
     assert main(["plan", "--help"]) == 130

@@ -10,6 +10,7 @@ import pytest
 
 import reference as R
 import sraf
+from cases import Case
 from sraf.evaluate.exposure import exact_exposure, sampled_exposure
 from sraf.evaluate.montecarlo import montecarlo_survival
 from sraf.model.geometry import segment_stencil, sweep_cells
@@ -120,8 +121,8 @@ def test_connectivity_16_matches_reference(model, fid, kind):
     offs, fkw = FORMATIONS[fid]
     harm, obst = make_map(kind, 1600 + kind)
     for team, path in (("tspr", "pts"), ("tsvi", "pmm"), ("tspr", "pmm")):
-        check_plan_against_reference(harm, obst, offs, fkw, start="bottom", goal="top", team=team, path=path,
-                                     model=model, rotation_step=90 if fid == "L3" else 0, connectivity=16)
+        check_plan_against_reference(Case(harm, obst, offs, fkw, start="bottom", goal="top", team=team, path=path,
+                                          model=model, rotation_step=90 if fid == "L3" else 0, connectivity=16))
 
 
 # ---------------------------------------------------------------------------

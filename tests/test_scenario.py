@@ -374,7 +374,7 @@ MERGED = {"map": {"shape": [10, 9], "obstacles": [[5, 0, 5, 3]]},
 
 @pytest.mark.parametrize("vulnerability", [None, [1, 1, 1]])
 def test_threats_merged_into_the_grid_are_still_reported(vulnerability, tmp_path, capsys):
-    """Issue 24: threats combined into the harm grid were dropped from res.threats, --json and pictures (DESIGN 5.6),
+    """Issue 24: threats combined into the harm grid were dropped from res.threats, --json and pictures (docs/model.md §5.6),
     and a vulnerability of all 1 kept them as sources though the README says they are combined then.
 
     Now they are combined exactly when the README says (no line of sight, every vulnerability 1), the map lists

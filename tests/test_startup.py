@@ -23,7 +23,9 @@ SRC = str(Path(sraf.__file__).resolve().parent.parent)
 NEVER_FOR_A_PLAIN_PLAN = (
     "matplotlib", "PIL", "networkx", "irsim", "rosbags", "dask", "tomli_w", "sqlite3", "multiprocessing",
     "skimage", "imageio",
-    "sraf.plot", "sraf.evaluate", "sraf.experiments", "sraf.formats.rosbag",
+    # sraf.plot.notebook (what Jupyter shows for results: a registry, no matplotlib) loads with sraf
+    "sraf.plot.plans", "sraf.plot.viewer", "sraf.plot.front", "sraf.plot.experiments", "sraf.plot.style",
+    "sraf.evaluate", "sraf.experiments", "sraf.formats.rosbag",
     "sraf.search.timed", "sraf.search._timekernel",
     "sraf.cli.front", "sraf.cli.compare", "sraf.cli.demo", "sraf.cli.simulate", "sraf.cli.reproduce",
     "sraf.cli.experiment", "sraf.cli.view", "sraf.cli.compile",

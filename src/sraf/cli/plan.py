@@ -302,7 +302,7 @@ def default_sort(rows) -> str:
 
 
 def ranked_json(best: PlanResult, rows=None, sort: str | None = None) -> dict:
-    """The one JSON shape of ``plan --json`` and ``compare --json``: the best plan's keys (DESIGN section 3:
+    """The one JSON shape of ``plan --json`` and ``compare --json``: the best plan's keys (docs/model.md §3:
     ``objective``, ``poses``, ``cells``, ``team_survival``, ``robot_survival``, ...) at the top level,
     and when candidates were ranked, ``sort`` (what they are ordered by) and ``table`` (one row per
     candidate, best first)."""
