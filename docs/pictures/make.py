@@ -232,7 +232,7 @@ def _hand_front():
     assert short.steps < safe.steps and points[0][1] < points[1][1]
     front = {"points": [{"steps": p.steps, "objective": float(np.exp(lo)), "log_objective": lo,
                          "poses": [list(x) for x in p.poses], "cells": [[list(c) for c in s] for s in p.cells],
-                         "settings": {**p.settings, "map": near.name}} for p, lo in points]}
+                         "settings": {**p.to_dict()["settings"], "map": near.name}} for p, lo in points]}
     return near, front
 
 
