@@ -129,8 +129,10 @@ def test_the_4000_lattice_of_the_issue_fits_in_8_gb_with_in_kernel_weights():
     assert est.bytes < 8 * 10**9
     size = lattice_size(tuple(s.formation.layers[j] for j in s.formation.order), s.connectivity)
     assert MOVE_MODELS["continuous"].weights_size(size, (4000, 4000)).kind is StencilWeights
-    # and the 1000 x 1000 lattice keeps its stored weights (bench B3, B5)
-    assert budget.estimate((1000, 1000), s).weights.startswith("edge weights")
+    # float64 weights: the 1000 x 1000 lattice computes them in the search too (bench B3, B5: less
+    # memory, about as fast), a 500 x 500 one keeps them stored
+    assert budget.estimate((1000, 1000), s).weights.startswith("stencil weights")
+    assert budget.estimate((500, 500), s).weights.startswith("edge weights")
 
 
 @pytest.mark.parametrize("vulnerability", [None, [1.0, 0.5, 2.0]])

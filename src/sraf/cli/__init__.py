@@ -15,6 +15,7 @@ import os
 import re
 import signal
 import sys
+import threading
 import warnings
 from contextlib import contextmanager
 
@@ -211,7 +212,15 @@ def _sigint_noted(exiting: bool):
 def main(argv=None) -> int:
     """Entry point of the ``sraf`` console script (``argv`` None: the process's own, and it exits next)."""
     with _sigint_noted(exiting=argv is None) as ctrl_c:
-        return _main(argv, ctrl_c)
+        code = _main(argv, ctrl_c)
+    if argv is None and code == 130 and threading.active_count() > 1:
+        # interrupted with a worker still running (a compiled phase that sees no signal, abandoned by
+        # sraf.interrupt.in_worker): its outputs are settled and no file is open, so exit now rather than
+        # wait seconds for the interpreter's shutdown to get past the worker
+        sys.stdout.flush()
+        sys.stderr.flush()
+        os._exit(130)
+    return code
 
 
 def _main(argv, ctrl_c: list) -> int:

@@ -66,7 +66,7 @@ import numpy as np
 from ..errors import SettingsError
 from ..model.harm import Harm, harm_of_plan
 from ..model.maps import ThreatMap, as_threat_map  # noqa: F401 (as_threat_map: the doctests use it)
-from ..model.moves import move_model
+from ..model.survival import step_log_survival as path_step_log_survival
 from ..model.timeline import MapStack, map_steps
 from ..settings import settings_of
 
@@ -522,25 +522,25 @@ def exact_exposure(result_or_cells, tmap) -> ExactExposure:
         there = np.empty((steps, k))
         for j in np.unique(mp).tolist():
             at = np.flatnonzero(mp == j)
-            there[at] = _neg(move_model("discrete").step_log_survival(
-                Harm.of(stack.maps[j], vulnerability=hm.vulnerability), cells[at + 1]))
+            there[at] = _neg(path_step_log_survival(
+                Harm.of(stack.maps[j], vulnerability=hm.vulnerability), cells[at + 1], "discrete"))
         length = _move_lengths(cells)
         durations = _durations(length)
         wait = durations[:, None] - length
         time_steps = path_steps + np.where(wait > 0.0, wait * np.where(wait > 0.0, there, 0.0), 0.0)
         duration = float(np.cumsum(durations)[-1])
     elif steps == 0:
-        time_steps = _neg(move_model("discrete").step_log_survival(hm, cells))
+        time_steps = _neg(path_step_log_survival(hm, cells, "discrete"))
         path_steps = np.zeros((1, k))
         duration = 1.0
     else:
         # the continuous model's rows are exactly each robot's swept-square ln S per move
-        path_steps = _neg(move_model("continuous").step_log_survival(hm, cells))
+        path_steps = _neg(path_step_log_survival(hm, cells, "continuous"))
         length = _move_lengths(cells)
         durations = _durations(length)
         # at unit speed a move's time integral is its distance integral; then the robot waits on its next cell
         wait = durations[:, None] - length
-        there = _neg(move_model("discrete").step_log_survival(hm, cells[1:]))
+        there = _neg(path_step_log_survival(hm, cells[1:], "discrete"))
         time_steps = path_steps + np.where(wait > 0.0, wait * np.where(wait > 0.0, there, 0.0), 0.0)
         duration = float(np.cumsum(durations)[-1])
     # steps are added in order, robot by robot: the totals do not depend on numpy's pairwise summation

@@ -34,7 +34,7 @@ import numpy as np
 from ..errors import SettingsError
 from ..model.harm import harm_of_plan
 from ..model.moves import move_model
-from ..model.survival import stack_step_log_survival
+from ..model.survival import stack_step_log_survival, step_log_survival
 from ..model.timeline import MapStack
 from ..settings import PlanSettings, settings_of
 from .exposure import plan_cells
@@ -164,7 +164,7 @@ def _step_log_survival(result_or_cells, tmap, model: str, *, shielding=None, vul
     mm = move_model(model)
     hm = harm_of_plan(result_or_cells, tmap, shielding=shielding, vulnerability=vulnerability)
     cells = plan_cells(result_or_cells, hm.tmap)
-    return np.concatenate([mm.step_log_survival(part, cells) for part in hm.components()])
+    return np.concatenate([step_log_survival(part, cells, mm.name) for part in hm.components()])
 
 
 def _harm(log_s: np.ndarray) -> np.ndarray:

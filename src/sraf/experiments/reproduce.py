@@ -79,7 +79,7 @@ from ..evaluate.exposure import (
 )
 from ..files import atomic_write
 from ..model.maps import ThreatMap, paper_environment
-from ..model.moves import move_model
+from ..model.survival import step_log_survival
 from ..numbers import json_float
 from ..search.planner import run_plan
 from ..settings import PlanSettings
@@ -427,7 +427,6 @@ def _experiment(generator: str, seed: int, runs: int, environments: int, size: i
     if simulate:
         from ..evaluate.replay import replay
     make_map = GENERATORS[generator][0]
-    discrete = move_model("discrete")
     records: list[RunRecord] = []
     first_plans = []
     for e in range(1, environments + 1):
@@ -442,7 +441,7 @@ def _experiment(generator: str, seed: int, runs: int, environments: int, size: i
                 sampled = sampled_exposure(res, tmap, n_time=n_time, n_points=n_points)
                 exact = exact_exposure(res, tmap)
                 # the discrete model's reading, the same code for both plans: each cell entered counted once
-                per_cell = discrete.step_log_survival(tmap, plan_cells(res, tmap))
+                per_cell = step_log_survival(tmap, plan_cells(res, tmap), "discrete")
                 sim = {}
                 if simulate:
                     rep = replay(res, tmap, kinematics=kinematics, n_time=n_time, n_points=n_points)

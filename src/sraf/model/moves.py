@@ -74,7 +74,10 @@ FLOAT32_ABOVE: int | None = None
 #: a third of the stored float32 weights.  Measured (fresh processes, 2 shared cores): 2000 x 2000
 #: stored 42 s at 3.3 GB peak, in the search 42 s at 1.5 GB; 4000 x 4000 (min of 3) stored 95 s at
 #: 12.8 GB (weights 24.6 s + search 70.5 s), in the search 104 s at 5.2 GB (7.0 s + 97.1 s; bench B7b).
-STENCIL_ABOVE = 2 * 2**30
+#: With float64 weights by default (exactly optimal, issue 24) the limit is 512 MiB: at 1000 x 1000 x
+#: 8 layers (bench B3, B5; side by side, this session) stored float64 weights took 4.48 s at 1455 MB peak,
+#: computed in the search 4.29 s at 543 MB (the float32 weights of before: 3.57 s at 900 MB).
+STENCIL_ABOVE = 2**29
 
 
 @dataclass(frozen=True, eq=False)

@@ -39,6 +39,7 @@ from ..errors import SrafError
 from ..files import atomic_write
 from ..model.harm import harm_of_plan, pose_exposure
 from ..model.maps import ThreatMap, as_threat_map
+from ..model.survival import step_log_survival as path_step_log_survival
 from ..numbers import fmt_prob
 from ..results import PlanResult
 from ..settings import settings_of
@@ -137,7 +138,7 @@ def step_log_survival(result: PlanResult, tmap=None) -> np.ndarray:
     if tmap is None:
         return result.step_log_survival
     # the plan's own harm model on that map: its threats, shielding and vulnerability
-    return result.settings.move.step_log_survival(harm_of_plan(result, tmap), np.asarray(result.cells))
+    return path_step_log_survival(harm_of_plan(result, tmap), np.asarray(result.cells), result.settings.model)
 
 
 def survival_so_far(result: PlanResult, tmap=None) -> np.ndarray:

@@ -35,7 +35,7 @@ from PIL import Image
 from ..errors import SrafError
 from ..files import atomic_write
 from ..model.maps import ThreatMap
-from ..model.moves import move_model
+from ..model.survival import step_log_survival
 from ..numbers import fmt_prob
 from .style import ROBOT_COLORS, harm_stack, map_index, plan_threats, sight_bits, step_marks
 
@@ -133,7 +133,7 @@ def _so_far(plan: dict, cells: np.ndarray, stack: np.ndarray) -> tuple[np.ndarra
         note = "the planner's own per-step values"
     elif model is not None and len(stack) == 1:
         try:
-            rows = move_model(model).step_log_survival(ThreatMap(stack[0]), cells)
+            rows = step_log_survival(ThreatMap(stack[0]), cells, model)
         except SrafError:
             return None, ""
         note = "re-evaluated on this map"
