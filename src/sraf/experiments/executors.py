@@ -187,8 +187,11 @@ def _dask_connect(workers: int | None, scheduler: str) -> tuple:
         if scheduler == "local":
             # No dashboard, and the scheduler's HTTP server on a free port: a second cluster on the machine
             # would otherwise clash over port 8787.
+            # Worker logs below CRITICAL are silenced: at shutdown a worker's last heartbeat may meet the closed
+            # scheduler and log CommClosedError with a traceback (seen in CI once, the sweep complete); a run's
+            # own errors come back with its future and are reported per run.
             cluster = distributed.LocalCluster(n_workers=workers or _cpu_count(), threads_per_worker=1,
-                                               processes=True, dashboard_address=None, silence_logs=logging.ERROR,
+                                               processes=True, dashboard_address=None, silence_logs=logging.CRITICAL,
                                                scheduler_kwargs={"dashboard_address": ":0"})
             return distributed.Client(cluster), cluster
         return distributed.Client(scheduler, timeout=_CONNECT_TIMEOUT), None
