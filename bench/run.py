@@ -358,7 +358,7 @@ def b7b(n: int, repeats: int) -> dict:
     each move's weight when it relaxes it (StencilWeights), from 3.2 GB of ln S fields.
     """
     out = _child(n, B2_SETTINGS)
-    est = sraf.budget.estimate((n, n), sraf.PlanSettings.build(**B2_SETTINGS), ties=False)  # no harm-free cell
+    est = sraf.budget.estimate((n, n), sraf.PlanSettings.build(**B2_SETTINGS))  # as the planner checks it: ties on every map
     return dict(case="B7b", what=f"{n}x{n} x 8 layers continuous (peak RSS)", sraf_s=out["seconds"], other_s=None,
                 ratio=None, target="completes, <= 8 GB peak", ok=out["rss_mb"] <= 8192,
                 agree=bool(np.isfinite(out["objective_log"])),
