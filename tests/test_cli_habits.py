@@ -81,6 +81,22 @@ def test_every_output_file_is_said_on_stderr(map_csv, tmp_path, capsys):
     assert f"wrote {demo}" in capsys.readouterr().err.splitlines() and demo.is_file()
 
 
+def test_view_and_reproduce_say_their_files_on_stderr(map_csv, tmp_path, capsys):
+    res = tmp_path / "r.json"
+    assert main(["plan", "--map", str(map_csv), "--json", "-q"]) == 0
+    res.write_text(capsys.readouterr().out)
+    page = tmp_path / "v.html"
+    assert main(["view", str(res), "--map", str(map_csv), "-o", str(page)]) == 0
+    captured = capsys.readouterr()
+    assert f"wrote {page}" in captured.err.splitlines() and "wrote" not in captured.out and page.is_file()
+    out = tmp_path / "quick"
+    assert main(["reproduce", "--out", str(out), "--runs", "2", "--no-sim", "--robustness-seeds", "1", "-q"]) == 0
+    captured = capsys.readouterr()
+    said = [line for line in captured.err.splitlines() if line.startswith("wrote ")]
+    assert f"wrote {out / 'report.md'}" in said and all((out / line[len(f"wrote {out}/"):]).exists() for line in said)
+    assert "wrote" not in captured.out  # stdout keeps the table
+
+
 def test_a_failed_plan_says_it_wrote_nothing(tmp_path, capsys):
     path = tmp_path / "wall.csv"
     harm = np.full((6, 5), 0.1)

@@ -12,10 +12,12 @@ choices.  Writes summary.json, runs.csv, figures and report.md.
 from __future__ import annotations
 
 import sys
+from pathlib import Path
 
 from ..evaluate.exposure import DEFAULT_N_POINTS, DEFAULT_N_TIME
 from ..evaluate.replay import KINEMATICS
 from ..experiments.reproduce import GENERATORS, TESTS, reproduce
+from . import wrote
 
 __all__ = ["register", "run"]
 
@@ -67,5 +69,6 @@ def run(args) -> int:
         out.write(line + "\n")
         if e.p_value_note:
             out.write(f"  (p-value n/a: {e.p_value_note})\n")
-    out.write(f"wrote {', '.join(res.files)} in {args.out}\n")
+    for name in res.files:  # on stderr, as every command's outputs: stdout keeps the table
+        wrote(Path(args.out) / name)
     return 0

@@ -15,7 +15,7 @@ from pathlib import Path
 
 from ..formats.mapfiles import MAP_SUFFIXES, load_map
 from ..formats.results import read_result
-from . import UsageError
+from . import UsageError, wrote
 from .outputs import Target, check_targets, map_inputs
 
 __all__ = ["register", "run"]
@@ -78,5 +78,5 @@ def run(args) -> int:
         raise UsageError(f"{args.result}: {exc}") from None
     save_html(out, page)
     if not args.quiet:
-        print(f"wrote {out} ({out.stat().st_size / 1e6:.2f} MB)")
+        wrote(out)  # on stderr, as every command's outputs
     return 0
