@@ -90,7 +90,7 @@ def test_view_and_reproduce_say_their_files_on_stderr(map_csv, tmp_path, capsys)
     captured = capsys.readouterr()
     assert f"wrote {page}" in captured.err.splitlines() and "wrote" not in captured.out and page.is_file()
     out = tmp_path / "quick"
-    assert main(["reproduce", "--out", str(out), "--runs", "2", "--no-sim", "--robustness-seeds", "1", "-q"]) == 0
+    assert main(["reproduce", "--out", str(out), "--runs", "2", "--no-sim", "--robustness-seeds", "1"]) == 0
     captured = capsys.readouterr()
     said = [line for line in captured.err.splitlines() if line.startswith("wrote ")]
     assert f"wrote {out / 'report.md'}" in said and all((out / line[len(f"wrote {out}/"):]).exists() for line in said)

@@ -253,8 +253,10 @@ def test_progress_messages(tmp_path, capsys):
                     "Environment 2: run 1/2 done", "Environment 2: run 2/2 done"]
     assert main(["reproduce", "--out", str(tmp_path / "cli"), "--seed", "2", "--runs", "2", "--environments", "1",
                  "--size", "8", "--no-sim", "--robustness-seeds", "0"]) == 0
-    err = capsys.readouterr().err
-    assert err == "sraf reproduce: Environment 1: run 1/2 done\nsraf reproduce: Environment 1: run 2/2 done\n"
+    err = capsys.readouterr().err.splitlines()
+    assert [line for line in err if not line.startswith("wrote ")] == [
+        "sraf reproduce: Environment 1: run 1/2 done", "sraf reproduce: Environment 1: run 2/2 done"]
+    assert f"wrote {tmp_path / 'cli' / 'report.md'}" in err  # then each file written
 
 
 def test_cli_errors(tmp_path, capsys):

@@ -69,6 +69,7 @@ def run(args) -> int:
         out.write(line + "\n")
         if e.p_value_note:
             out.write(f"  (p-value n/a: {e.p_value_note})\n")
-    for name in res.files:  # on stderr, as every command's outputs: stdout keeps the table
-        wrote(Path(args.out) / name)
+    if not args.quiet:  # on stderr, as every command's outputs: stdout keeps the table
+        for name in res.files:
+            wrote(Path(args.out) / name)
     return 0
