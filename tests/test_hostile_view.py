@@ -19,7 +19,7 @@ import pytest
 
 import sraf
 from sraf.cli import main
-from sraf.formats.results import ResultError, check_result
+from sraf.formats.result_schema import ResultError, check_result
 
 SRC = os.path.join(os.path.dirname(__file__), "..", "src")
 

@@ -14,7 +14,7 @@ import argparse
 from pathlib import Path
 
 from ..formats.mapfiles import MAP_SUFFIXES, load_map
-from ..formats.results import read_result
+from ..formats.result_schema import read_result
 from . import UsageError, wrote
 from .outputs import Target, check_targets, map_inputs
 

@@ -172,16 +172,9 @@ class Pipeline:
         self.team = team_criterion(settings.team)
         self.path = path_criterion(settings.path)
         self.move = move_model(settings.model)
-        #: waits: as asked, else on for a stack and off for a 2-D map (docs/model.md §5.2)
-        self.wait = (self.stack is not None) if settings.wait is None else settings.wait
         self._harms: dict[int, Harm] = {}
         self._lattice: Lattice | None = None
         self._ends: tuple[np.ndarray, np.ndarray] | None = None
-
-    @property
-    def timed(self) -> bool:
-        """The plan needs the time-expanded engine: a stack, a horizon or waits."""
-        return self.stack is not None or self.settings.timed
 
     @property
     def maps(self) -> tuple[ThreatMap, ...]:

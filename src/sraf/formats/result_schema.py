@@ -13,7 +13,7 @@ Keys it does not know are left alone (later versions may add some).
 >>> check_result({"poses": [[0, 1]], "cells": [[[1, 2]]]}, "r.json")
 Traceback (most recent call last):
 ...
-sraf.formats.results.ResultError: r.json: poses[0]: expected [layer, row, col] of ints, got [0, 1]
+sraf.formats.result_schema.ResultError: r.json: poses[0]: expected [layer, row, col] of ints, got [0, 1]
 """
 
 from __future__ import annotations
