@@ -46,6 +46,7 @@ __all__ = [
     "parse_positive",
     "parse_choice",
     "parse_end",
+    "parse_start",
     "parse_rotation_step",
     "parse_rotation_steps",
     "parse_offsets",
@@ -74,6 +75,9 @@ CONNECTIVITIES = (4, 8, 16)
 
 Cell = tuple[int, int]
 End = str | Cell
+#: a start pose: ``(j, r, c)`` as in ``res.poses`` (rotation index j of the formation), or with a library of
+#: shapes ``(j, r, c, shape)`` as ``res.poses[n] + (res.shapes[n],)``
+Pose = tuple[int, ...]
 
 
 def _fail(label: str, what: str) -> SettingsError:
@@ -257,9 +261,31 @@ def parse_end(label: str, v, shape: tuple[int, int] | None = None) -> End:
     return (r, c)
 
 
-def end_to_json(v: End):
-    """A start/goal as plain data: the side name, or ``[r, c]``."""
-    return v if isinstance(v, str) else [int(v[0]), int(v[1])]
+def parse_start(label: str, v, shape: tuple[int, int] | None = None) -> End | Pose:
+    """A start: what :func:`parse_end` takes, or a pose ``(j, r, c)`` / ``(j, r, c, shape)`` (also ``"j,r,c"``).
+
+    A pose is robot 0 at ``(r, c)`` in rotation layer ``j`` (of shape ``shape`` of a library, 0 the
+    formation), as in ``res.poses``: the plan starts from exactly that pose.
+    """
+    if isinstance(v, str) and len(v.split(",")) in (3, 4):
+        parts = v.split(",")
+        if not all(p.strip().lstrip("-").isdigit() for p in parts):
+            raise _fail(label, f"{v!r} is neither a pose 'J,R,C' nor a cell 'R,C' nor a side ({', '.join(SIDES)})")
+        v = [int(p) for p in parts]
+    if isinstance(v, (tuple, list)) and len(v) in (3, 4):
+        if not all(_is_int(x) or (isinstance(x, float) and x.is_integer()) for x in v):
+            raise _fail(label, f"pose {v!r} must be integers (j, r, c) or (j, r, c, shape)")
+        pose = tuple(int(x) for x in v)
+        if pose[0] < 0 or (len(pose) == 4 and pose[3] < 0):
+            raise _fail(label, f"pose {list(pose)} has a negative layer or shape")
+        parse_end(label, pose[1:3], shape)  # the anchor on the map
+        return pose
+    return parse_end(label, v, shape)
+
+
+def end_to_json(v: End | Pose):
+    """A start/goal as plain data: the side name, or ``[r, c]`` (a start pose: ``[j, r, c]``, ``[j, r, c, shape]``)."""
+    return v if isinstance(v, str) else [int(x) for x in v]
 
 
 def parse_rotation_step(label: str, v) -> int:
@@ -419,7 +445,7 @@ class PlanSettings:
                          flag="--path", toml="criteria.path", sweep="paths")
     model: str = _setting("move model: discrete (cells entered) or continuous (bodies swept)", "discrete",
                           flag="--model", toml="criteria.model", sweep="models")
-    start: End = _setting("robot 0's cell in layer 0, or a side of the map", "bottom",
+    start: End | Pose = _setting("robot 0's cell in layer 0, a side of the map, or a pose (j, r, c)", "bottom",
                           flag="--start", toml="plan.start", sweep="start")
     goal: End = _setting("robot 0's cell in any layer, or a side of the map", "top",
                          flag="--goal", toml="plan.goal", sweep="goal")
@@ -453,7 +479,7 @@ class PlanSettings:
             "team": parse_choice("team criterion", self.team, TEAM_CRITERIA, "team criterion"),
             "path": parse_choice("path criterion", self.path, PATH_CRITERIA, "path criterion"),
             "model": parse_choice("model", self.model, MODELS, "model"),
-            "start": parse_end("start", self.start),
+            "start": parse_start("start", self.start),
             "goal": parse_end("goal", self.goal),
             "connectivity": parse_connectivity("connectivity", self.connectivity),
             "reshape_reach": parse_reshape_reach("reshape_reach", self.reshape_reach),

@@ -35,7 +35,7 @@ from ..model.lattice import Lattice, build_lattice
 from ..model.maps import ThreatMap
 from ..model.moves import move_model
 from ..model.timeline import MapStack
-from ..settings import PlanSettings, parse_end
+from ..settings import PlanSettings, parse_end, parse_start
 from . import tierule
 
 __all__ = ["Pipeline", "interruptible", "edge_mask", "start_nodes", "goal_mask", "no_path_reason", "THREAD_ABOVE"]
@@ -115,8 +115,23 @@ def _sizes(lat: Lattice) -> str:
 
 
 def start_nodes(lat: Lattice, tmap: ThreatMap, spec) -> np.ndarray:
-    """The flat start poses of ``spec`` (a side: every valid layer-0 pose with a robot on it; a cell: that pose)."""
+    """The flat start poses of ``spec`` (a side: every valid layer-0 pose with a robot on it; a cell: that pose).
+
+    A pose ``(j, r, c)`` or ``(j, r, c, shape)`` (:func:`~sraf.settings.parse_start`): exactly that pose.
+    """
     h, w = lat.shape
+    if not isinstance(spec, str) and len(spec) in (3, 4):
+        j, r, c = spec[:3]
+        s = spec[3] if len(spec) == 4 else 0
+        layers = [l for l in range(lat.n_layers) if lat.rotation[l] == j and lat.shape_of[l] == s]
+        if not layers:
+            kept = sorted({lat.rotation[l] for l in range(lat.n_layers) if lat.shape_of[l] == s})
+            what = f"shape {s} has no layer {j}" if kept else f"there is no shape {s}"
+            raise SettingsError(f"start pose {list(spec)}: {what}" + (f" (its layers: {kept})" if kept else ""))
+        l = layers[0]
+        if not lat.valid[l, r, c]:
+            raise SettingsError(f"start pose {list(spec)} is invalid: {_why_not_fit(lat, tmap, l, r, c)}")
+        return np.array([l * h * w + r * w + c], dtype=np.int64)
     if isinstance(spec, str):
         mask = edge_mask(lat, 0, spec)
         if not mask.any():
@@ -148,7 +163,7 @@ def goal_mask(lat: Lattice, tmap: ThreatMap, spec) -> np.ndarray:
 
 def no_path_reason(start, goal) -> str:
     """The message when no legal path joins ``start`` and ``goal``."""
-    s = f"side {start!r}" if isinstance(start, str) else f"cell {tuple(start)}"
+    s = f"side {start!r}" if isinstance(start, str) else f"{'pose' if len(start) > 2 else 'cell'} {tuple(start)}"
     g = f"side {goal!r}" if isinstance(goal, str) else f"cell {tuple(goal)}"
     return f"no path: the goal ({g}) is unreachable from the start ({s}); obstacles or the map's edges cut it off"
 
@@ -167,7 +182,7 @@ class Pipeline:
         self.tmap, self.settings = tmap, settings
         self.stack = tmap if isinstance(tmap, MapStack) else None
         self.first = tmap.first if self.stack is not None else tmap
-        self.start = parse_end("start", settings.start, self.first.shape)
+        self.start = parse_start("start", settings.start, self.first.shape)
         self.goal = parse_end("goal", settings.goal, self.first.shape)
         self.team = team_criterion(settings.team)
         self.path = path_criterion(settings.path)

@@ -18,7 +18,7 @@ from ..model.moves import EdgeWeights, NodeWeights, StencilWeights, move_model, 
 from ..model.survival import path_values, step_log_survival
 from ..model.timeline import MapStack, as_map_stack, is_stack
 from ..results import PlanResult
-from ..settings import PlanSettings, parse_end
+from ..settings import PlanSettings, parse_end, parse_start
 from . import compiling
 from ._kernel import search_edges, search_nodes, search_nodes_costed, tie_arrays, trace_nodes
 from ._stencilkernel import search_stencil
@@ -83,9 +83,10 @@ def plan(
         sensing range and rotation step).
     robots : int
         Team size for a built-in formation (default 3).
-    start : (r, c) or side
+    start : (r, c), side or pose
         Robot 0's cell in layer 0, or ``bottom``/``top``/``left``/``right``: any
-        valid layer-0 pose with a robot on that edge.
+        valid layer-0 pose with a robot on that edge; or a pose ``(j, r, c)`` as in
+        ``res.poses`` (``(j, r, c, shape)`` with a library of shapes): exactly that pose.
     goal : (r, c) or side
         Robot 0's cell in any layer, or a side (any layer).
     team : {"tspr", "tsvi"}
@@ -177,7 +178,7 @@ def plan_harm(harm, formation, *, obstacles=None, threats=None, robots=None, spa
               rotation_step=None, start=PlanSettings.start, goal=PlanSettings.goal, **settings):
     """``(map or map stack, PlanSettings)`` from :func:`plan`'s arguments (shared with :func:`sraf.front`)."""
     tmap = plan_map(harm, obstacles, threats)
-    start, goal = parse_end("start", start, tmap.shape), parse_end("goal", goal, tmap.shape)
+    start, goal = parse_start("start", start, tmap.shape), parse_end("goal", goal, tmap.shape)
     return tmap, PlanSettings.build(formation, robots=robots, spacing=spacing, sensing_range=sensing_range,
                                     rotation_step=rotation_step, start=start, goal=goal, **settings)
 
