@@ -16,6 +16,8 @@ __all__ = [
     "plan",
     "run_plan",
     "front",
+    "mission",
+    "MissionResult",
     "Front",
     "FrontPoint",
     "MapStack",
@@ -57,6 +59,7 @@ _LAZY = {
     **dict.fromkeys(("Choice", "Comparison", "Row", "choose", "compare"), "search.ranking"),
     "PlanSettings": "settings",
     **dict.fromkeys(("front", "Front", "FrontPoint"), "search.timed"),
+    **dict.fromkeys(("mission", "MissionResult"), "evaluate.mission"),
 }
 
 
