@@ -62,6 +62,9 @@ __all__ = [
     "parse_horizon",
     "parse_after",
     "parse_wait",
+    "REPLANS",
+    "parse_sensing_radius",
+    "parse_replan",
     "AFTER",
     "candidate_formations",
     "candidates",
@@ -231,6 +234,28 @@ def parse_wait(label: str, v) -> bool | None:
     if isinstance(v, str) and v.strip().lower() in ("true", "yes", "on", "1", "false", "no", "off", "0"):
         return v.strip().lower() in ("true", "yes", "on", "1")
     raise _fail(label, f"must be true or false, got {v!r}")
+
+
+#: when a mission replans after step 0 (docs/model.md section 6.4)
+REPLANS = ("on_change", "every_step", "never")
+
+
+def parse_sensing_radius(label: str, v) -> float:
+    """A mission's sensing radius: a number >= 0 (cells, Euclidean; ``inf``: the whole map in sight), also as text."""
+    x = v
+    if isinstance(v, str):
+        try:
+            x = float(v.strip())
+        except ValueError:
+            raise _fail(label, f"must be a number >= 0 (cells), got {v!r}") from None
+    if isinstance(x, bool) or not isinstance(x, (int, float)) or math.isnan(x) or x < 0:
+        raise _fail(label, f"must be a number >= 0 (cells), got {v!r}")
+    return float(x)
+
+
+def parse_replan(label: str, v) -> str:
+    """A mission's replanning policy: ``on_change``, ``every_step`` or ``never``."""
+    return parse_choice(label, v, REPLANS, "replan policy")
 
 
 def parse_end(label: str, v, shape: tuple[int, int] | None = None) -> End:

@@ -24,7 +24,7 @@ from ..errors import SrafError
 __all__ = ["main", "UsageError", "ArgumentParser", "Terminated", "reported_warnings", "wrote"]
 
 #: subcommand modules, in the order ``sraf --help`` lists them
-COMMANDS = ("plan", "front", "compare", "demo", "simulate", "reproduce", "experiment", "view", "compile")
+COMMANDS = ("plan", "front", "mission", "compare", "demo", "simulate", "reproduce", "experiment", "view", "compile")
 
 
 class UsageError(SrafError):

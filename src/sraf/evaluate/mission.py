@@ -41,32 +41,10 @@ from ..numbers import json_float
 from ..results import PlanResult
 from ..search.pipeline import Pipeline
 from ..search.planner import evaluate_poses, plan_harm, run_plan
-from ..settings import PlanSettings, parse_choice
+from ..settings import REPLANS, PlanSettings, parse_replan, parse_sensing_radius
 
 __all__ = ["mission", "run_mission", "MissionResult", "MissionPlan", "Sensed", "REPLANS", "parse_sensing_radius",
            "parse_replan", "observed_cells"]
-
-#: when the team replans after step 0
-REPLANS = ("on_change", "every_step", "never")
-
-
-def parse_sensing_radius(label: str, v) -> float:
-    """The sensing radius: a number >= 0 (cells, Euclidean; ``inf``: the whole map in sight), also as text."""
-    x = v
-    if isinstance(v, str):
-        try:
-            x = float(v.strip())
-        except ValueError:
-            raise SettingsError(f"{label} must be a number >= 0, got {v!r}") from None
-    if isinstance(x, bool) or not isinstance(x, (int, float)) or math.isnan(x) or x < 0:
-        raise SettingsError(f"{label} must be a number >= 0 (cells), got {v!r}")
-    return float(x)
-
-
-def parse_replan(label: str, v) -> str:
-    """The replanning policy: ``on_change``, ``every_step`` or ``never``."""
-    return parse_choice(label, v, REPLANS, "replan policy")
-
 
 # ----------------------------------------------------------------------------- sensing
 

@@ -80,6 +80,9 @@ _DEFAULT = PlanSettings()
 _RENAMED = {("map", "file"): "map_file", ("map", "files"): "map_files", ("formation", "name"): "formation",
             ("formation", "offsets"): "offsets"}
 
+#: the [mission] table (docs/model.md section 6.4): ``sraf mission`` reads it, planning ignores it
+_MISSION_FIELDS = ("prior", "sensing_radius", "replan")
+
 _MAP_FIELDS = ("map_file", "map_files", "generator", "shape")
 
 
@@ -151,6 +154,10 @@ class Scenario:
     horizon: int | None = _DEFAULT.horizon
     after: str = _DEFAULT.after
     wait: bool | None = _DEFAULT.wait
+    #: [mission]: the prior's map file, the sensing radius and the replanning policy (``sraf mission``)
+    prior: str | None = None
+    sensing_radius: float | None = None
+    replan: str | None = None
     #: directory relative paths are written relative to (the scenario file's directory)
     base_dir: str = field(default=".", compare=False)
     #: where the scenario came from, for messages
@@ -170,7 +177,7 @@ class Scenario:
         no_unknown(source, data, tuple(SECTIONS))
         kw = {key: data[key] for key in ("name", "description", "threats", "shielding", "vulnerability")
               if key in data}
-        for section in ("map", "formation", "criteria", "plan"):
+        for section in ("map", "formation", "criteria", "plan", "mission"):
             if section not in data:
                 continue
             table = data[section]
@@ -189,6 +196,8 @@ class Scenario:
             kw["formation"] = None
         if isinstance(kw.get("map_file"), str) and not os.path.isabs(kw["map_file"]):
             kw["map_file"] = os.path.normpath(os.path.join(str(base_dir), kw["map_file"]))
+        if isinstance(kw.get("prior"), str) and not os.path.isabs(kw["prior"]):
+            kw["prior"] = os.path.normpath(os.path.join(str(base_dir), kw["prior"]))
         if isinstance(kw.get("map_files"), list):
             kw["map_files"] = [os.path.normpath(os.path.join(str(base_dir), f)) if isinstance(f, str)
                                and not os.path.isabs(f) else f for f in kw["map_files"]]
@@ -327,6 +336,12 @@ class Scenario:
         out["plan"] |= {k: getattr(self, k) for k in ("horizon", "wait") if getattr(self, k) is not None}
         if self.after != _DEFAULT.after:
             out["plan"]["after"] = self.after
+        mission = {k: getattr(self, k) for k in _MISSION_FIELDS if getattr(self, k) is not None}
+        if "prior" in mission and not os.path.isabs(mission["prior"]):
+            base = str(self.base_dir if relative_to is None else relative_to)
+            mission["prior"] = Path(os.path.relpath(mission["prior"], base)).as_posix()
+        if mission:
+            out["mission"] = mission
         return out
 
     # ------------------------------------------------------------------------- the map

@@ -31,11 +31,14 @@ from ...settings import (
     parse_offsets,
     parse_path,
     parse_positive,
+    parse_replan,
     parse_reshape_cost,
     parse_reshape_reach,
     parse_rotation_step,
     parse_rotation_steps,
+    parse_sensing_radius,
     parse_shielding,
+    parse_start,
     parse_vulnerability,
     parse_wait,
 )
@@ -62,6 +65,7 @@ SECTIONS = {
                   "reshape_reach", "reshape_cost"),
     "criteria": ("team", "path", "model"),
     "plan": ("start", "goal", "connectivity", "horizon", "after", "wait"),
+    "mission": ("prior", "sensing_radius", "replan"),
 }
 
 #: keys of a candidate given as a table (its rotation steps are the scenario's)
@@ -342,7 +346,7 @@ FIELDS = {
     "team": ("criteria.team", _setting(parse_choice, TEAM_CRITERIA, "team criterion")),
     "path": ("criteria.path", _setting(parse_choice, PATH_CRITERIA, "path criterion")),
     "model": ("criteria.model", _setting(parse_choice, MODELS, "model")),
-    "start": ("plan.start", _setting(parse_end)),
+    "start": ("plan.start", _setting(parse_start)),
     "goal": ("plan.goal", _setting(parse_end)),
     "connectivity": ("plan.connectivity", _setting(parse_connectivity)),
     "shielding": ("shielding", _setting(parse_shielding)),
@@ -352,9 +356,12 @@ FIELDS = {
     "horizon": ("plan.horizon", _setting(parse_horizon)),
     "after": ("plan.after", _setting(parse_after)),
     "wait": ("plan.wait", _setting(parse_wait)),
+    "prior": ("mission.prior", _setting(parse_path)),
+    "sensing_radius": ("mission.sensing_radius", _setting(parse_sensing_radius)),
+    "replan": ("mission.replan", _setting(parse_replan)),
 }
 
 #: fields that ``None`` clears (the others always have a value)
 NULLABLE = frozenset({"name", "description", "map_file", "generator", "seed", "size", "shape", "formation",
                       "candidates", "robots", "sensing_range", "vulnerability", "map_files", "steps", "horizon",
-                      "wait"})
+                      "wait", "prior", "sensing_radius", "replan"})
