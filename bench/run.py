@@ -1,4 +1,4 @@
-"""sraf benchmarks B1-B12 (with B1b, B1z, B1p, B1r, B7b, B9b, B9c), side by side in one run; writes bench/RESULTS.md.
+"""sraf benchmarks B1-B12, B19 (with B1b, B1z, B1p, B1r, B7b, B9b, B9c), side by side in one run; writes bench/RESULTS.md.
 
     python bench/run.py                 # every case, full sizes (about 10 minutes on 2 cores)
     python bench/run.py B1 B4           # some cases
@@ -35,9 +35,10 @@ ROOT = HERE.parent
 sys.path.insert(0, str(ROOT / "tests"))  # the networkx model the tests use
 
 FULL = {"B1": 2000, "B2": 28, "B3": (250, 1000), "B4": 1000, "B5": 1000, "B7": (4000, 2000), "B7b": 4000, "B8": 500,
-        "B9": (200, 50, 400), "B10": 500, "B11": True, "B12": True, "B9b": (16, 8, 40), "B9c": (200, 50, (200, 400, 800))}
+        "B9": (200, 50, 400), "B10": 500, "B11": True, "B12": True, "B9b": (16, 8, 40), "B9c": (200, 50, (200, 400, 800)),
+        "B19": 500}
 QUICK = {"B1": 200, "B2": 8, "B3": (20, 40), "B4": 60, "B5": 60, "B7": (200, 60), "B7b": 60, "B8": 40, "B9": (30, 6, 60),
-         "B10": 40, "B11": False, "B12": False, "B9b": (8, 3, 16), "B9c": (30, 6, (30, 60))}
+         "B10": 40, "B11": False, "B12": False, "B9b": (8, 3, 16), "B9c": (30, 6, (30, 60)), "B19": 40}
 #: the time cases' team (docs/model.md section 5.2): a 3-robot wedge turning by quarter turns
 TIME_SETTINGS = dict(formation="wedge", robots=3, rotation_step=90, start="bottom", goal="top")
 B2_SETTINGS = dict(formation="wedge", robots=5, rotation_step=45, model="continuous", team="tspr", path="pts",
@@ -660,10 +661,55 @@ def b12(full, repeats: int) -> dict:
                 agree=ok, detail=detail)
 
 
+#: B19's team and mission: a 3-robot wedge turning by quarter turns, sensing 10 cells, replanning on change
+B19_SETTINGS = dict(formation="wedge", robots=3, rotation_step=90, goal="top")
+
+
+def b19_truth(n: int, n_threats: int = 30, seed: int = 19):
+    """B19's world: a known background (harm uniform in [0, 0.2)) and ``n_threats`` hidden threat sources.
+
+    The threats stand in the band of columns the team crosses (within n/8 of the middle, where it
+    starts), so that it meets them: each one sensed is a replan.
+    """
+    rng = np.random.default_rng(seed)
+    background = rng.uniform(0.0, 0.2, (n, n))
+    threats = [sraf.Threat((float(rng.uniform(0, n - 1)), float(n / 2 + rng.uniform(-n / 8, n / 8))),
+                           float(rng.uniform(0.01, 0.025) * n), str(rng.choice(["step", "linear", "gaussian"])),
+                           p_harm=float(rng.uniform(0.5, 0.9))) for _ in range(n_threats)]
+    return background, threats
+
+
+def b19(n: int, repeats: int) -> dict:
+    """A whole mission (docs/model.md section 6.4): every plan's time summed, against one fresh plan on the truth."""
+    background, threats = b19_truth(n)
+    small, small_threats = b19_truth(20, 3)
+    sraf.mission(small, **B19_SETTINGS, start=(17, 10), threats=small_threats, prior=small,
+                 sensing_radius=3)  # kernels loaded
+    truth = sraf.ThreatMap(background, threats=tuple(threats))
+    start = (n - 2, n // 2)
+    t0 = time.perf_counter()
+    m = sraf.mission(truth, **B19_SETTINGS, start=start, prior=background, sensing_radius=10, replan="on_change")
+    wall = time.perf_counter() - t0
+    med, outs = interleaved({"fresh": lambda: sraf.plan(truth, **B19_SETTINGS, start=start)}, repeats)
+    planning = m.stats["seconds_planning"]
+    ratio = planning / med["fresh"]
+    agree = m.log_objective <= m.omniscient.log_objective + 1e-9 * abs(m.omniscient.log_objective)
+    seen = sum(len(s.threats) for s in m.sensed)
+    per = [p.seconds for p in m.plans]
+    return dict(case="B19", what=f"{n}x{n} mission, {len(threats)} hidden threats, wedge 3 at 90 deg, sensing 10, "
+                                 "replan on change, fresh replans",
+                sraf_s=planning, other_s=med["fresh"], ratio=ratio, target="<= 3x one fresh plan",
+                ok=agree and ratio <= 3, agree=agree,
+                detail=f"{len(m.plans)} plans ({m.replans} replans; {seen} threats sensed) over {m.steps} steps, "
+                       f"each {min(per):.2f}-{max(per):.2f} s; mission wall {wall:.1f} s; survival executed "
+                       f"{m.team_survival:.3g}, omniscient {m.omniscient_survival:.3g}, first plan "
+                       f"{m.first_plan_survival:.3g}")
+
+
 CASES = {"B1": b1, "B1b": b1b, "B1z": b1z, "B1p": b1p, "B1r": b1r,
          "B2": b2, "B3": b3, "B4": b4, "B5": b5, "B7": b7, "B7b": b7b, "B8": b8,
          "B9": b9, "B9b": b9b,
-         "B9c": b9c, "B10": b10, "B11": b11, "B12": b12}
+         "B9c": b9c, "B10": b10, "B11": b11, "B12": b12, "B19": b19}
 # B1 with a few harm-free cells: B1's sizes
 FULL["B1z"], QUICK["B1z"] = FULL["B1"], QUICK["B1"]
 FULL["B1b"], QUICK["B1b"] = FULL["B1"], QUICK["B1"]

@@ -282,3 +282,15 @@ def test_a_stack_is_refused():
     with pytest.raises(SettingsError, match="stack of maps; missions run on one 2-D map") as err:
         sraf.mission(np.zeros((3, 6, 5)), "column", robots=2, sensing_radius=2.0)
     assert "\n" not in str(err.value)
+
+
+def test_a_horizon_counts_from_step_0():
+    rng = np.random.default_rng(3)
+    harm = rng.uniform(0, 0.2, (10, 8))
+    threats = [Threat((4, 4), 2.0, "step", p_harm=0.8)]
+    m = sraf.mission(harm, "column", robots=2, threats=threats, prior=harm, sensing_radius=3, horizon=14, wait=True)
+    assert m.replans >= 1 and m.steps <= 14
+    for p in m.plans[1:]:
+        fresh = sraf.plan(harm, "column", robots=2, threats=threats, start=p.poses[0], horizon=14 - p.step, wait=True)
+        assert p.log_objective == pytest.approx(fresh.log_objective, rel=1e-12)
+        assert len(p.poses) - 1 <= 14 - p.step
