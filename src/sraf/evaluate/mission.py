@@ -96,13 +96,13 @@ class MissionPlan:
     objective: float  # on the belief
     log_objective: float
     seconds: float
-    shapes: tuple = ()
-    plan: PlanResult | None = field(default=None, repr=False, compare=False)
+    shapes: tuple = ()  # the shape of each pose (all 0 without a library)
+    library: bool = False  # the team has a library of shapes (then to_dict holds the shapes)
 
     def to_dict(self) -> dict:
         out = {"step": self.step, "poses": [list(p) for p in self.poses], "objective": self.objective,
                "log_objective": json_float(self.log_objective), "seconds": self.seconds}
-        return out | ({"shapes": list(self.shapes)} if self.plan is not None and self.plan.library else {})
+        return out | ({"shapes": list(self.shapes)} if self.library else {})
 
 
 @dataclass(frozen=True)
@@ -289,7 +289,8 @@ def run_mission(truth: ThreatMap, settings: PlanSettings, *, prior=None, sensing
         t0 = time.perf_counter()
         res = run_plan(belief.map, s)
         seconds = res.stats.get("seconds_total", time.perf_counter() - t0)
-        plans.append(MissionPlan(step, res.poses, res.objective, res.log_objective, seconds, res.shapes, res))
+        # not the PlanResult itself: it holds the belief's map and harm, megabytes a plan on a large map
+        plans.append(MissionPlan(step, res.poses, res.objective, res.log_objective, seconds, res.shapes, library))
         return res
 
     def pose_spec(res: PlanResult, n: int):
