@@ -690,18 +690,24 @@ def b19(n: int, repeats: int) -> dict:
     t0 = time.perf_counter()
     m = sraf.mission(truth, **B19_SETTINGS, start=start, prior=background, sensing_radius=10, replan="on_change")
     wall = time.perf_counter() - t0
+    # the same mission with every replan a fresh search, and replanning at every step
+    f = sraf.mission(truth, **B19_SETTINGS, start=start, prior=background, sensing_radius=10, reuse=False)
+    e = sraf.mission(truth, **B19_SETTINGS, start=start, prior=background, sensing_radius=10, replan="every_step")
     med, outs = interleaved({"fresh": lambda: sraf.plan(truth, **B19_SETTINGS, start=start)}, repeats)
     planning = m.stats["seconds_planning"]
     ratio = planning / med["fresh"]
     agree = m.log_objective <= m.omniscient.log_objective + 1e-9 * abs(m.omniscient.log_objective)
     seen = sum(len(s.threats) for s in m.sensed)
-    per = [p.seconds for p in m.plans]
+    searched = [p.seconds for p in m.plans if not p.kept]
     return dict(case="B19", what=f"{n}x{n} mission, {len(threats)} hidden threats, wedge 3 at 90 deg, sensing 10, "
-                                 "replan on change, fresh replans",
+                                 "replan on change",
                 sraf_s=planning, other_s=med["fresh"], ratio=ratio, target="<= 3x one fresh plan",
                 ok=agree and ratio <= 3, agree=agree,
-                detail=f"{len(m.plans)} plans ({m.replans} replans; {seen} threats sensed) over {m.steps} steps, "
-                       f"each {min(per):.2f}-{max(per):.2f} s; mission wall {wall:.1f} s; survival executed "
+                detail=f"{len(m.plans)} plans ({m.replans} replans, {sum(p.kept for p in m.plans)} kept; {seen} "
+                       f"threats sensed) over {m.steps} steps, searches {min(searched):.2f}-{max(searched):.2f} s; "
+                       f"every replan searched: {f.stats['seconds_planning']:.2f} s; replanning every step: "
+                       f"{e.stats['seconds_planning']:.2f} s ({len(e.plans)} plans, "
+                       f"{sum(p.kept for p in e.plans)} kept); mission wall {wall:.1f} s; survival executed "
                        f"{m.team_survival:.3g}, omniscient {m.omniscient_survival:.3g}, first plan "
                        f"{m.first_plan_survival:.3g}")
 

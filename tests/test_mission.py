@@ -294,3 +294,23 @@ def test_a_horizon_counts_from_step_0():
         fresh = sraf.plan(harm, "column", robots=2, threats=threats, start=p.poses[0], horizon=14 - p.step, wait=True)
         assert p.log_objective == pytest.approx(fresh.log_objective, rel=1e-12)
         assert len(p.poses) - 1 <= 14 - p.step
+
+
+def test_a_replan_keeps_the_rest_of_the_plan_only_when_nothing_can_beat_it():
+    rng = np.random.default_rng(5)
+    harm = rng.uniform(0, 0.3, (14, 9))
+    far = [Threat((1.0, 8.0), 1.0, "step", p_harm=0.5)]  # off to the side: seen, but no better path appears
+    kw = dict(formation="column", robots=2, start=(11, 4), goal=(0, 4), threats=far, prior=harm, sensing_radius=3)
+    m = sraf.mission(harm, **kw, replan="every_step")
+    assert m.replans >= 5 and all(p.kept for p in m.plans if p.step > 0)
+    fresh = sraf.mission(harm, **kw, replan="every_step", reuse=False)
+    assert not any(p.kept for p in fresh.plans)
+    for a, b in zip(m.plans, fresh.plans):
+        assert a.log_objective == pytest.approx(b.log_objective, rel=1e-12)
+    # a prior that overestimates: sensing lowers harm, so a better path may appear: every replan searches afresh
+    high = np.minimum(harm + 0.3, 1.0)
+    m = sraf.mission(harm, **(kw | {"prior": high}), replan="on_change")
+    assert m.replans >= 1 and not any(p.kept for p in m.plans)
+    # pmm's value does not add up step by step: always a fresh search
+    m = sraf.mission(harm, **kw, replan="every_step", path="pmm")
+    assert m.replans >= 5 and not any(p.kept for p in m.plans)

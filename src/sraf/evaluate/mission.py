@@ -16,6 +16,15 @@ current plan until it reaches the goal.  Every plan is :func:`sraf.search.planne
 the belief from that pose, so it is exactly what :func:`sraf.plan` returns there.  What was
 executed is scored on the truth by the one path evaluator (:mod:`sraf.model.survival`).
 
+A replan is a fresh search, unless the rest of the current plan is provably still optimal: with
+``pts`` (whose value adds up step by step, so the rest of an optimal path is optimal from where the
+team is) and no time-expanded search, when no cell's believed harm went down since the plan was
+last shown optimal (new threat sources and higher harms only make paths worse) and the rest of the
+plan's per-robot values on the new belief are exactly those on the old one, no path can beat it:
+the replan keeps it (``MissionPlan.kept``), at the cost of evaluating one path.  Its objective is
+then exactly the optimum on the belief; a fresh search would return the same value, perhaps by
+another path of equal value.  ``pmm`` always searches afresh.
+
 A start on a side of the map is several poses: the team's first plan, on the prior, picks the
 pose it starts in; it senses there and, if that changed the belief, plans again at step 0.  The
 step-0 plan (``first_plan_survival``) is the last plan made at step 0.  The belief's obstacles
@@ -28,12 +37,14 @@ from __future__ import annotations
 import math
 import time
 from dataclasses import dataclass, field
+from typing import NamedTuple
 
 import numpy as np
 from numba import njit
 
 from ..errors import SettingsError
 from ..model.formation import DEFAULT_FORMATION
+from ..model.harm import Harm
 from ..model.maps import ThreatMap, as_threat_map
 from ..model.sight import visible
 from ..model.timeline import MapStack, is_stack
@@ -98,10 +109,12 @@ class MissionPlan:
     seconds: float
     shapes: tuple = ()  # the shape of each pose (all 0 without a library)
     library: bool = False  # the team has a library of shapes (then to_dict holds the shapes)
+    #: the rest of the plan before, kept: the belief's change could not make any path better than it
+    kept: bool = False
 
     def to_dict(self) -> dict:
         out = {"step": self.step, "poses": [list(p) for p in self.poses], "objective": self.objective,
-               "log_objective": json_float(self.log_objective), "seconds": self.seconds}
+               "log_objective": json_float(self.log_objective), "seconds": self.seconds, "kept": self.kept}
         return out | ({"shapes": list(self.shapes)} if self.library else {})
 
 
@@ -182,7 +195,7 @@ class MissionResult:
 
 
 def mission(truth, formation=DEFAULT_FORMATION, *, sensing_radius, prior=None, replan: str = "on_change",
-            obstacles=None, threats=None, robots=None, spacing=None, sensing_range=None, rotation_step=None,
+            reuse: bool = True, obstacles=None, threats=None, robots=None, spacing=None, sensing_range=None, rotation_step=None,
             start=PlanSettings.start, goal=PlanSettings.goal, **settings) -> MissionResult:
     """Run a team through ``truth`` that it knows only as ``prior`` and what it senses (docs/model.md section 6.4).
 
@@ -191,6 +204,8 @@ def mission(truth, formation=DEFAULT_FORMATION, *, sensing_radius, prior=None, r
     :class:`~sraf.model.maps.ThreatMap` of the truth's shape (its threat sources are believed
     from the start); default: harm 0 and no threat sources.  ``sensing_radius`` (cells, >= 0)
     is how far each robot observes; ``replan`` is ``"on_change"``, ``"every_step"`` or ``"never"``.
+    ``reuse=False`` makes every replan a fresh search (the values are the same; a tie may pick
+    another path of equal value).
 
     >>> import numpy as np
     >>> from sraf.model.maps import Threat
@@ -207,7 +222,7 @@ def mission(truth, formation=DEFAULT_FORMATION, *, sensing_radius, prior=None, r
     tmap, plan_settings = plan_harm(truth, formation, obstacles=obstacles, threats=threats, robots=robots,
                                     spacing=spacing, sensing_range=sensing_range, rotation_step=rotation_step,
                                     start=start, goal=goal, **settings)
-    return run_mission(tmap, plan_settings, prior=prior, sensing_radius=sensing_radius, replan=replan)
+    return run_mission(tmap, plan_settings, prior=prior, sensing_radius=sensing_radius, replan=replan, reuse=reuse)
 
 
 def _prior_map(prior, truth: ThreatMap) -> ThreatMap:
@@ -235,6 +250,8 @@ class _Belief:
         self.harm = np.array(prior.harm, dtype=np.float64)
         self.threats = list(prior.threats)
         self.known = [t in self.threats for t in truth.threats]  # a prior may already hold a truth's source
+        #: some cell's harm went down since this was last reset (a path elsewhere may have become better)
+        self.lowered = False
         self._map: ThreatMap | None = prior
 
     def sense(self, robot_cells) -> tuple[Sensed, bool]:
@@ -243,6 +260,7 @@ class _Belief:
         seen = observed_cells(robot_cells, self.radius, t.obstacles, t.shape)
         changed = bool((self.harm[seen] != t.harm[seen]).any())
         if changed:
+            self.lowered |= bool((t.harm[seen] < self.harm[seen]).any())
             self.harm[seen] = t.harm[seen]
         joined = []
         for i, th in enumerate(t.threats):
@@ -264,9 +282,20 @@ class _Belief:
         return self._map
 
 
+class _Route(NamedTuple):
+    """The plan the team follows: its poses and the shape of each."""
+
+    poses: tuple
+    shapes: tuple
+
+
 def run_mission(truth: ThreatMap, settings: PlanSettings, *, prior=None, sensing_radius, replan: str = "on_change",
-                ) -> MissionResult:
-    """:func:`mission` once its arguments are parsed: ``truth`` a :class:`ThreatMap`, ``settings`` a :class:`PlanSettings`."""
+                reuse: bool = True) -> MissionResult:
+    """:func:`mission` once its arguments are parsed: ``truth`` a :class:`ThreatMap`, ``settings`` a :class:`PlanSettings`.
+
+    ``reuse``: a replan keeps the rest of the current plan where that is provably still optimal
+    (see the module docstring); ``False``: every replan is a fresh search.
+    """
     if isinstance(truth, MapStack):
         raise SettingsError("mission: the truth is a stack of maps; missions run on one 2-D map for now")
     radius = parse_sensing_radius("sensing_radius", sensing_radius)
@@ -279,8 +308,13 @@ def run_mission(truth: ThreatMap, settings: PlanSettings, *, prior=None, sensing
     t_start = time.perf_counter()
 
     plans: list[MissionPlan] = []
+    # a replan may keep the rest of the current route where the belief's change provably cannot beat it
+    # (see _keeps); validated: the belief's harm the current route was last shown optimal on
+    keeping = reuse and not pipe.path.bottleneck and not settings.timed
+    validated: Harm | None = None
 
-    def plan_from(step: int, pose) -> PlanResult:
+    def plan_from(step: int, pose) -> _Route:
+        nonlocal validated
         s = settings
         if pose is not None:
             s = s.replace(start=pose)
@@ -291,10 +325,31 @@ def run_mission(truth: ThreatMap, settings: PlanSettings, *, prior=None, sensing
         seconds = res.stats.get("seconds_total", time.perf_counter() - t0)
         # not the PlanResult itself: it holds the belief's map and harm, megabytes a plan on a large map
         plans.append(MissionPlan(step, res.poses, res.objective, res.log_objective, seconds, res.shapes, library))
-        return res
+        if keeping:
+            validated, belief.lowered = Harm.of(belief.map, settings), False
+        return _Route(res.poses, res.shapes)
 
-    def pose_spec(res: PlanResult, n: int):
-        return tuple(res.poses[n]) + ((res.shapes[n],) if library else ())
+    def kept(step: int, route: _Route, index: int) -> _Route | None:
+        """The rest of ``route`` from ``index`` when it is still optimal on the belief (then recorded as the plan)."""
+        nonlocal validated
+        if validated is None or belief.lowered:
+            return None
+        t0 = time.perf_counter()
+        rest = _Route(route.poses[index:], route.shapes[index:])
+        moves = [internal(tuple(p) + ((k,) if library else ())) for p, k in zip(rest.poses, rest.shapes)]
+        now = validated if belief.map is validated.tmap else Harm.of(belief.map, settings)
+        ev = evaluate_poses(lat, now, moves, team=settings.team, path=settings.path, model=settings.model)
+        if now is not validated:
+            before = evaluate_poses(lat, validated, moves, team=settings.team, path=settings.path, model=settings.model)
+            if not np.array_equal(ev["step_log_survival"], before["step_log_survival"]):
+                return None
+        validated, belief.lowered = now, False
+        plans.append(MissionPlan(step, rest.poses, math.exp(ev["log_objective"]), ev["log_objective"],
+                                 round(time.perf_counter() - t0, 6), rest.shapes, library, kept=True))
+        return rest
+
+    def pose_spec(route: _Route, n: int):
+        return tuple(route.poses[n]) + ((route.shapes[n],) if library else ())
 
     def internal(pose) -> tuple[int, int, int]:
         return layer_of[(pose[0], pose[3] if library else 0)], pose[1], pose[2]
@@ -303,7 +358,7 @@ def run_mission(truth: ThreatMap, settings: PlanSettings, *, prior=None, sensing
         return lat.cells([internal(pose)])[0]
 
     start = pipe.start
-    current: PlanResult | None = None
+    current: _Route | None = None
     if isinstance(start, str):  # the first plan picks the pose the team starts in
         current = plan_from(0, None)
         here = pose_spec(current, 0)
@@ -331,7 +386,7 @@ def run_mission(truth: ThreatMap, settings: PlanSettings, *, prior=None, sensing
         if index == len(current.poses) - 1:
             break  # arrived
         if policy == "every_step" or (policy == "on_change" and changed):
-            current, index = plan_from(step, here), 0
+            current, index = kept(step, current, index) or plan_from(step, here), 0
 
     path = [internal(p) for p in executed]
     ev = _evaluate(pipe, lat, path)
