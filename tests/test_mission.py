@@ -314,3 +314,15 @@ def test_a_replan_keeps_the_rest_of_the_plan_only_when_nothing_can_beat_it():
     # pmm's value does not add up step by step: always a fresh search
     m = sraf.mission(harm, **kw, replan="every_step", path="pmm")
     assert m.replans >= 5 and not any(p.kept for p in m.plans)
+
+
+@pytest.mark.parametrize("position,seen", [((1.5, 1.5), False), ((0.5, 1.5), True), ((1.4, 0.0), True),
+                                           ((1.6, 0.0), False), ((-0.5, 0.0), True), ((-0.6, 0.0), False)])
+def test_a_threat_is_sensed_when_it_stands_in_an_observed_cell(position, seen):
+    # a robot at (0, 0) with radius 1 observes (0, 0), (0, 1) and (1, 0); a threat stands in every cell whose
+    # closed square holds its position (on an edge or a corner: two or four); off the map in none
+    t = Threat(position, 0.5, "step", p_harm=0.5)
+    m = sraf.mission(np.zeros((4, 4)), [(0, 0)], threats=[t], start=(0, 0), goal=(0, 1), sensing_radius=1.0,
+                     replan="never")
+    assert set(m.sensed[0].cells) == {(0, 0), (0, 1), (1, 0)}
+    assert (m.sensed[0].threats == (0,)) is seen
