@@ -89,10 +89,13 @@ def format_mission(m) -> str:
     lines = [f"mission     {s.formation.name}, {s.formation.robots} robots; team {s.team}, path {s.path}, "
              f"model {s.model}; sensing radius {m.sensing_radius:g}, replan {m.replan}",
              f"steps       {m.steps}, {len(m.plans)} plan(s) ({m.replans} after step 0, at steps "
-             f"{[p.step for p in m.plans if p.step > 0]}), {m.stats.get('seconds_planning', 0.0):.3f} s planning",
+             f"{[p.step for p in m.plans if p.step > 0]}; {sum(p.kept for p in m.plans)} kept the plan before), "
+             f"{m.stats.get('seconds_planning', 0.0):.3f} s planning",
              f"sensed      {sum(len(x.threats) for x in m.sensed)} threat source(s) joined the belief",
              f"survival    executed {fmt_prob(m.team_survival, m.log_team_survival)}, omniscient "
              f"{fmt_prob(m.omniscient_survival)}, first plan {fmt_prob(m.first_plan_survival)}",
              "robot survival " + ", ".join(f"r{i}={p:.4g}" for i, p in enumerate(m.robot_survival)),
+             "poses (shape, layer j, row, col): " + " ".join(f"({k},{j},{r},{c})" for k, (j, r, c)
+                                                             in zip(m.shapes, m.poses)) if s.reshape else
              "poses (layer j, row, col): " + " ".join(f"({j},{r},{c})" for j, r, c in m.poses)]
     return "\n".join(lines) + "\n"
