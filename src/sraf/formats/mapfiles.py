@@ -26,6 +26,8 @@ Formats (chosen by the file's extension, one entry each in the table
     comes from the optional sraf key ``harm: FILE`` (a ``.csv``/``.npy``/
     ``.png``/``.pgm`` next to the YAML), else it is 0 everywhere (add threats
     in a scenario file).
+``.map``
+    A MovingAI grid benchmark map (``sraf.formats.movingai``): obstacles, harm 0.
 """
 
 from __future__ import annotations
@@ -47,6 +49,8 @@ from ..errors import MapError, SrafError
 from ..files import atomic_write
 from ..model.maps import ThreatMap
 from ..model.timeline import as_map_stack
+from .movingai import read_map as _read_movingai
+from .movingai import write_map as _write_movingai
 
 __all__ = [
     "load_map",
@@ -485,6 +489,7 @@ _FORMATS: dict[str, _MapFormat] = {
     ".pgm": _harm_only(_read_pgm_harm, _write_pgm16),
     ".yaml": _ROS_YAML,
     ".yml": _ROS_YAML,
+    ".map": _MapFormat(read=_read_movingai, write=_write_movingai),
 }
 #: extensions :func:`load_map` and :func:`save_map` understand
 MAP_SUFFIXES = tuple(_FORMATS)
