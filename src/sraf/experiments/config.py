@@ -31,7 +31,8 @@ from .. import budget
 from ..budget import check_grid_fits, check_memory
 from ..errors import SettingsError, SrafError
 from ..evaluate.exposure import DEFAULT_N_POINTS, DEFAULT_N_TIME, body_offsets
-from ..formats.mapfiles import load_map
+from ..formats.mapfiles import check_input_file, load_map
+from ..formats.movingai import read_scen
 from ..formats.scenario.fields import FIELDS as SCENARIO_FIELDS
 from ..formats.scenario.fields import check_seed
 from ..formats.scenario.tomlfile import read_toml
@@ -196,9 +197,10 @@ def _parse_maps(cfg: dict, base: Path) -> tuple[list[tuple[dict, str | None]], d
             for s in seeds:
                 out.append(({"generator": "paper", "size": size, "n_threats": n_threats, "seed": s}, None))
         elif "file" in entry or "files" in entry:
-            unknown = set(entry) - {"file", "files"}
+            unknown = set(entry) - {"file", "files", *_SCEN_KEYS}
             if unknown:
-                raise ConfigError(f"{where}{sorted(unknown)[0]}: unknown key for a map file (allowed: file, files)")
+                raise ConfigError(f"{where}{sorted(unknown)[0]}: unknown key for a map file "
+                                  f"(allowed: file, files, {', '.join(_SCEN_KEYS)})")
             files = [_parse(parse_path, f"{where}{key}", f) for key in ("file", "files") if key in entry
                      for f in _values(entry, key, None, where)]
             for f in files:
@@ -209,10 +211,77 @@ def _parse_maps(cfg: dict, base: Path) -> tuple[list[tuple[dict, str | None]], d
                     shapes[str(path)] = (loaded.shape, getattr(loaded, "steps", 1))
                 except SrafError as exc:
                     raise ConfigError(f"{where}file: {exc}") from None
-                out.append(({"file": f, "sha256": sha256_file(path)}, str(path)))
+                m = {"file": f, "sha256": sha256_file(path)}
+                if "scen" in entry:  # one map entry per pair, which parse_config takes apart again
+                    out += [(m | {"scen": pair}, str(path)) for pair in _scen_pairs(entry, base, f, loaded, where)]
+                else:
+                    out.append((m, str(path)))
         else:
             raise ConfigError(f"maps[{i}]: give generator = \"paper\" or file = \"PATH\"")
     return out, shapes
+
+
+#: keys of a [[maps]] file entry whose runs are the start/goal pairs of a MovingAI .scen (docs/experiments.md)
+_SCEN_KEYS = ("scen", "scen_rows", "scen_buckets")
+
+
+def _scen_pairs(entry: dict, base: Path, map_file: str, tmap, where: str) -> list[dict]:
+    """The pairs of a map entry's ``scen`` that ``scen_rows`` / ``scen_buckets`` select, each
+    ``{file, row, bucket, optimal, start, goal}`` (``"R,C"`` cells: row = the file's y, column = x)."""
+    if "files" in entry:
+        raise ConfigError(f"{where}scen: a .scen belongs to one map; give it with file = \"...\", not files")
+    scen = _parse(parse_path, f"{where}scen", entry["scen"])
+    path = (base / scen).resolve()
+    try:
+        check_input_file(path, "MovingAI .scen file", ConfigError)
+        pairs = read_scen(path, ConfigError)
+    except OSError as exc:
+        raise ConfigError(f"{where}scen: {path}: cannot read ({exc.strerror or exc})") from None
+    except SrafError as exc:
+        raise ConfigError(f"{where}scen: {exc}") from None
+    h, w = tmap.shape
+    name = Path(map_file).name
+    for p in pairs:
+        if p.map.replace("\\", "/").rsplit("/", 1)[-1] != name or (p.height, p.width) != (h, w):
+            raise ConfigError(f"{where}scen: {path}: line {p.line} is a pair on map {p.map!r} of height "
+                              f"{p.height}, width {p.width}; the entry's map is {name!r} of height {h}, width {w}")
+    rows = None if "scen_rows" not in entry else _scen_rows(entry["scen_rows"], len(pairs), f"{where}scen_rows")
+    buckets = None if "scen_buckets" not in entry else {
+        _parse(parse_int, f"{where}scen_buckets", b, lo=0) for b in _values(entry, "scen_buckets", None, where)}
+    chosen = [{"file": scen, "row": p.row, "bucket": p.bucket, "optimal": p.optimal, "start": f"{p.start_y},{p.start_x}",
+               "goal": f"{p.goal_y},{p.goal_x}"} for p in pairs
+              if (rows is None or p.row in rows) and (buckets is None or p.bucket in buckets)]
+    if not chosen:
+        raise ConfigError(f"{where}scen_buckets: no pair of {path} is in buckets {sorted(buckets)}"
+                          + (" among the rows scen_rows selects" if rows is not None else ""))
+    return chosen
+
+
+def _scen_rows(value, n: int, label: str) -> set[int]:
+    """``scen_rows``: 0-based rows of a .scen, as whole numbers and ``"A-B"`` ranges (both ends included)."""
+    out: set[int] = set()
+    for v in value if isinstance(value, (list, tuple)) else [value]:
+        if isinstance(v, str) and "-" in v.strip()[1:]:
+            a, _, b = v.strip().partition("-")
+            lo, hi = _parse(parse_int, label, a.strip(), lo=0), _parse(parse_int, label, b.strip(), lo=0)
+            if hi < lo:
+                raise ConfigError(f"{label}: range {v!r} ends before it starts")
+        else:
+            lo = hi = _parse(parse_int, label, v, lo=0)
+        if hi >= n:
+            raise ConfigError(f"{label}: row {hi} is past the file's {n} pairs (rows 0..{n - 1})")
+        out.update(range(lo, hi + 1))
+    if not out:
+        raise ConfigError(f"{label}: must not be empty")
+    return out
+
+
+def _scen_ends(pair: dict | None) -> dict:
+    """A run's start and goal from its .scen pair, and the pair (file, row, bucket, optimal) in its settings."""
+    if pair is None:
+        return {}
+    return {"start": pair["start"], "goal": pair["goal"], "scen": {k: pair[k] for k in ("file", "row", "bucket",
+                                                                                         "optimal")}}
 
 
 def _described(f: Formation, where: str) -> dict:
@@ -456,13 +525,14 @@ def parse_config(cfg: dict, *, base: Path | str = ".", name: str = "sweep") -> S
                                     raise ConfigError(f"vulnerabilities: {list(v)} has {len(v)} values for the "
                                                       f"{f['robots']} robots of formations[{i}] ({f['name']})")
                                 map_settings = dict(m)
+                                pair = map_settings.pop("scen", None)  # a MovingAI .scen pair's run
                                 if "generator" in m and m["seed"] is None:
                                     map_settings["seed"] = seed  # no map seeds given: the run seed makes the map
                                 settings = {
                                     "map": map_settings, "formation": f, "rotation_step": rot, "team": team,
                                     "path": path, "model": model, "seed": seed, "start": start, "goal": goal,
                                     "connectivity": connectivity, "metric": metric,
-                                } | sh | vu | ts | time_axes
+                                } | sh | vu | ts | time_axes | _scen_ends(pair)
                                 if reshapes[n]:
                                     settings |= {"reshape": reshapes[n], "reshape_reach": reach,
                                                  "reshape_cost": cost}
