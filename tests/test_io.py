@@ -354,7 +354,7 @@ def random_map(rng, shape=(4, 5), obstacles=False, **kw):
 
 def test_map_suffixes_are_the_documented_formats_and_case_blind(tmp_path):
     # sraf plan tells a map file from a scenario file by these extensions
-    assert MAP_SUFFIXES == (".csv", ".npy", ".png", ".pgm", ".yaml", ".yml")
+    assert MAP_SUFFIXES == (".csv", ".npy", ".png", ".pgm", ".yaml", ".yml", ".map")
     (tmp_path / "UP.CSV").write_text("0.5,0\n")
     assert load_map(tmp_path / "UP.CSV").harm.tolist() == [[0.5, 0.0]]
     save_map(sraf.ThreatMap([[0.25]]), tmp_path / "o.NPY")
