@@ -44,7 +44,7 @@ def one_line_error(capsys, argv) -> str:
 
 
 def test_every_character_class_and_line_end(tmp_path):
-    # DESIGN's classes (docs/maps.md): . G S passable, @ O T W obstacles; letters case-blind as HOG2 reads them
+    # the classes of docs/model.md §6 (docs/maps.md): . G S passable, @ O T W obstacles; letters case-blind as HOG2 reads them
     p = write(tmp_path, "type octile\r\nheight 2\r\nwidth 7\r\nmap\r\n.GS@OTW\r\ngsotw.G\r\n\r\n\n")
     m = load_map(p)
     assert m.shape == (2, 7) and not m.harm.any()
