@@ -24,7 +24,7 @@ from sraf.formats.mapfiles import MAP_SUFFIXES, load_map, save_map
 from sraf.formats.movingai import read_scen, write_scen
 
 ROOT = Path(__file__).resolve().parents[1]
-EXAMPLE = ROOT / "examples" / "den201d-small.map"
+EXAMPLE = ROOT / "examples" / "movingai" / "den201d-small.map"
 
 
 def write(tmp_path, text, name="m.map") -> Path:
@@ -73,7 +73,7 @@ def test_a_map_without_obstacles_has_none(tmp_path):
 def test_the_example_map_is_the_benchmark_file_with_its_licence():
     m = load_map(EXAMPLE)
     assert m.shape == (15, 25) and int(m.free.sum()) == 139
-    assert "MIT License" in (ROOT / "examples" / "LICENSE-HOG2.txt").read_text()
+    assert "MIT License" in (ROOT / "examples" / "movingai" / "LICENSE-HOG2.txt").read_text()
 
 
 H = "type octile\nheight 2\nwidth 3\nmap\n"
@@ -235,7 +235,7 @@ def test_bad_scen_files_are_one_line_errors(tmp_path, text, fragment):
 
 def scen_cfg(tmp_path, **entry):
     (tmp_path / "den.map").write_bytes(EXAMPLE.read_bytes())
-    (tmp_path / "den.map.scen").write_text((ROOT / "examples" / "den201d-small.map.scen").read_text()
+    (tmp_path / "den.map.scen").write_text((ROOT / "examples" / "movingai" / "den201d-small.map.scen").read_text()
                                            .replace("den201d-small.map", "maps/dao/den.map"))
     return {"robots": 1, "maps": [{"file": "den.map", "scen": "den.map.scen"} | entry]}
 

@@ -13,7 +13,7 @@ they are not the benchmark's official files (whose optimal lengths assume the ru
 maps' own games, corner cutting on the ``octile-corner`` maps among them).  Run as a script to
 write one:
 
-    python tests/test_movingai_reference.py examples/den201d-small.map 20 0 > examples/den201d-small.map.scen
+    python tests/test_movingai_reference.py examples/movingai/den201d-small.map 20 0 > examples/movingai/den201d-small.map.scen
 """
 
 from __future__ import annotations
@@ -27,7 +27,7 @@ import numpy as np
 import pytest
 
 ROOT = Path(__file__).resolve().parents[1]
-DATA = Path("/work/shared/data/movingai")
+DATA = ROOT / "examples" / "movingai"
 MAPS = ("battleground.map", "bootybay.map", "den201d-small.map")
 SQRT2 = math.sqrt(2.0)
 
@@ -132,10 +132,6 @@ def test_sraf_never_cuts_a_corner_either():
                   goal=(0, 1), connectivity=8)
 
 
-needs_data = pytest.mark.skipif(not DATA.is_dir(), reason=f"the benchmark maps are not at {DATA}")
-
-
-@needs_data
 @pytest.mark.parametrize("name", MAPS)
 def test_sraf_reads_the_map_as_the_reference_does(name):
     from sraf.formats.mapfiles import load_map
@@ -145,7 +141,6 @@ def test_sraf_reads_the_map_as_the_reference_does(name):
     assert not m.harm.any()
 
 
-@needs_data
 @pytest.mark.parametrize("name", MAPS)
 def test_least_travel_plan_has_the_reference_length_on_a_real_map(name, tmp_path):
     """20 seeded start/goal pairs a map: sraf's harm-0 plan is exactly the reference's least length.
@@ -181,10 +176,10 @@ def test_least_travel_plan_has_the_reference_length_on_a_real_map(name, tmp_path
 
 
 def test_example_scen_is_what_the_reference_writes():
-    """examples/den201d-small.map.scen (the docs' sweep) is this reference's, seed 0, 20 pairs."""
-    free = reference_free(ROOT / "examples" / "den201d-small.map")
+    """examples/movingai/den201d-small.map.scen (the docs' sweep) is this reference's, seed 0, 20 pairs."""
+    free = reference_free(DATA / "den201d-small.map")
     text = scen_text("den201d-small.map", free, seeded_pairs(free, 20, seed=0))
-    assert (ROOT / "examples" / "den201d-small.map.scen").read_text() == text
+    assert (ROOT / "examples" / "movingai" / "den201d-small.map.scen").read_text() == text
 
 
 if __name__ == "__main__":
