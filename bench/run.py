@@ -1,4 +1,4 @@
-"""sraf benchmarks B1-B12 (with B1b, B1z, B1p, B1r, B7b, B9b, B9c), side by side in one run; writes bench/RESULTS.md.
+"""sraf benchmarks B1-B12 and B20 (with B1b, B1z, B1p, B1r, B7b, B9b, B9c), side by side in one run; writes bench/RESULTS.md.
 
     python bench/run.py                 # every case, full sizes (about 10 minutes on 2 cores)
     python bench/run.py B1 B4           # some cases
@@ -660,15 +660,80 @@ def b12(full, repeats: int) -> dict:
                 agree=ok, detail=detail)
 
 
+def b20(name: str, repeats: int) -> dict:
+    """A real benchmark map (issue 21): one robot, harm 0, sraf's least-travel plan vs networkx and skimage MCP.
+
+    The map is a MovingAI ``.map`` of ``examples/movingai/`` (FULL: the largest, battleground, 160 x 160).
+    networkx: ``dijkstra_path`` over the 8-connected grid of free cells with octile weights (1, sqrt 2) and
+    sraf's corner rule (a diagonal needs both orthogonal neighbours free), the graph built outside the
+    timing; its length must be sraf's exactly.  scikit-image ``MCP_Geometric`` (costs 1, obstacles inf) has
+    no corner rule: it may cut a corner, so its length is at most sraf's.  The pair: the free cell first in
+    row order of the largest component, and the cell farthest from it.
+    """
+    import math
+
+    import networkx as nx
+    from skimage.graph import MCP_Geometric
+
+    from sraf.formats.mapfiles import load_map
+
+    tmap = load_map(ROOT / "examples" / "movingai" / name)
+    free = tmap.free
+    h, w = free.shape
+    t_graph = time.perf_counter()
+    g = nx.Graph()
+    for r, c in zip(*np.nonzero(free)):
+        for dr, dc in ((0, 1), (1, 0), (1, 1), (1, -1)):
+            nr, nc = r + dr, c + dc
+            if 0 <= nr < h and 0 <= nc < w and free[nr, nc] and (not (dr and dc) or (free[nr, c] and free[r, nc])):
+                g.add_edge((int(r), int(c)), (int(nr), int(nc)), weight=math.sqrt(2.0) if dr and dc else 1.0)
+    t_graph = time.perf_counter() - t_graph
+    start = min(max(nx.connected_components(g), key=len))
+    far = nx.single_source_dijkstra_path_length(g, start)
+    goal = max(far, key=lambda v: (far[v], v))
+    cost = np.where(free, 1.0, np.inf)
+
+    def travel(cells):
+        return sum(math.dist(a, b) for a, b in zip(cells, cells[1:]))
+
+    def run_sraf():
+        return sraf.plan(tmap, [(0, 0)], start=start, goal=goal, connectivity=8)
+
+    def run_nx():
+        return nx.dijkstra_path(g, start, goal)
+
+    def run_mcp():
+        m = MCP_Geometric(cost, fully_connected=True)
+        costs, _ = m.find_costs([start], [goal])
+        return costs[goal], m.traceback(goal)
+
+    sraf.plan(np.zeros((8, 8)), [(0, 0)])  # the compiled tie-breaking kernel, outside the timing
+    med, outs = interleaved({"sraf": run_sraf, "networkx": run_nx, "skimage MCP": run_mcp}, repeats)
+    res = outs["sraf"]
+    ours, theirs = travel([c[0] for c in res.cells]), travel(outs["networkx"])
+    mcp_len = float(outs["skimage MCP"][0])
+    agree = abs(ours - theirs) < 1e-9 and res.objective == 1.0 and mcp_len <= ours + 1e-9
+    return dict(case="B20", what=f"MovingAI {name} ({h}x{w}, {int(free.sum()):,} free): 1 robot, harm 0, vs networkx "
+                                 "dijkstra and skimage MCP",
+                sraf_s=med["sraf"], other_s=med["networkx"], ratio=med["networkx"] / med["sraf"],
+                target="networkx's least length; times side by side", ok=agree, agree=agree,
+                detail=f"{start} -> {goal}: sraf {ours:.6f} ({res.steps} moves; weights "
+                       f"{res.stats['seconds_weights']:.3g} s, search {res.stats['seconds_search']:.3g} s), networkx "
+                       f"{theirs:.6f} in {med['networkx']:.3g} s (graph built in {t_graph:.3g} s, not timed), "
+                       f"skimage MCP_Geometric {mcp_len:.6f} in {med['skimage MCP']:.3g} s (cuts corners: "
+                       f"{ours - mcp_len:.3f} shorter; {med['skimage MCP'] / med['sraf']:.2f}x sraf's time)")
+
+
 CASES = {"B1": b1, "B1b": b1b, "B1z": b1z, "B1p": b1p, "B1r": b1r,
          "B2": b2, "B3": b3, "B4": b4, "B5": b5, "B7": b7, "B7b": b7b, "B8": b8,
          "B9": b9, "B9b": b9b,
-         "B9c": b9c, "B10": b10, "B11": b11, "B12": b12}
+         "B9c": b9c, "B10": b10, "B11": b11, "B12": b12, "B20": b20}
 # B1 with a few harm-free cells: B1's sizes
 FULL["B1z"], QUICK["B1z"] = FULL["B1"], QUICK["B1"]
 FULL["B1b"], QUICK["B1b"] = FULL["B1"], QUICK["B1"]
 FULL["B1p"], QUICK["B1p"] = FULL["B1"], QUICK["B1"]
 FULL["B1r"], QUICK["B1r"] = FULL["B1"], QUICK["B1"]
+FULL["B20"], QUICK["B20"] = "battleground.map", "den201d-small.map"
 
 
 def machine() -> dict:

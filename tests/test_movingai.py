@@ -337,3 +337,14 @@ def test_the_example_sweep_plans_each_pair_at_its_least_length(tmp_path):
         length = sum(math.hypot(b[1] - a[1], b[2] - a[2]) for a, b in zip(poses, poses[1:]))
         assert abs(length - scen["optimal"]) < 1e-9 and r["objective"] == 1.0
         assert r["start_cell"] == f"{poses[0][1]},{poses[0][2]}" and r["goal_cell"] == f"{poses[-1][1]},{poses[-1][2]}"
+
+
+def test_bench_b20_agrees_with_networkx():
+    """bench/run.py's B20 at its quick size: sraf's least length is networkx's, MCP (corner cutting) no longer."""
+    import importlib.util
+
+    spec = importlib.util.spec_from_file_location("bench_run", ROOT / "bench" / "run.py")
+    bench = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(bench)
+    row = bench.CASES["B20"](bench.QUICK["B20"], 1)
+    assert row["case"] == "B20" and row["agree"], row["detail"]
