@@ -52,6 +52,12 @@ def test_every_character_class_and_line_end(tmp_path):
     assert m.meta == {"format": "movingai", "type": "octile"} and m.name == str(p)
 
 
+def test_a_byte_order_mark_is_ignored(tmp_path):
+    assert load_map(write(tmp_path, b"\xef\xbb\xbftype octile\nheight 1\nwidth 1\nmap\n@\n")).obstacles.tolist() == [[True]]
+    p = write(tmp_path, b"\xef\xbb\xbfversion 1\n0\tm.map\t1\t1\t0\t0\t0\t0\t0\n", "m.scen")
+    assert read_scen(p)[0].goal == (0, 0)
+
+
 def test_header_may_give_width_before_height(tmp_path):
     m = load_map(write(tmp_path, "type octile\nwidth 3\nheight 1\nmap\n.@.\n"))
     assert m.obstacles.tolist() == [[False, True, False]]

@@ -56,6 +56,8 @@ def _readline(f, path: Path, lineno: int, what: str) -> bytes | None:
     line = f.readline(_LINE + 1)
     if not line:
         return None
+    if lineno == 1 and line.startswith(b"\xef\xbb\xbf"):  # a UTF-8 byte-order mark, as some editors write
+        line = line[3:]
     if len(line) > _LINE and not line.endswith(b"\n"):
         raise MapError(f"{path}: line {lineno}: longer than {_LINE} bytes; not {what}")
     return line.rstrip(b"\r\n")
@@ -192,8 +194,9 @@ def write_map(tmap: ThreatMap, path) -> None:
         raise MapError(f"{path}: a MovingAI .map holds obstacles only and this map has harm > 0; save it as .yaml "
                        "or .npy")
     h, w = harm.shape
-    body = b"\n".join(np.where(obstacles, ord("@"), ord(".")).astype(np.uint8)[r].tobytes() for r in range(h))
-    data = f"type octile\nheight {h}\nwidth {w}\nmap\n".encode() + body + b"\n"
+    cells = np.full((h, w + 1), ord("\n"), dtype=np.uint8)  # each row and its line end
+    cells[:, :w] = np.where(obstacles, ord("@"), ord("."))
+    data = f"type octile\nheight {h}\nwidth {w}\nmap\n".encode() + cells.tobytes()
     atomic_write(path, lambda p: p.write_bytes(data))
 
 
