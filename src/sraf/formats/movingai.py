@@ -24,7 +24,7 @@ from pathlib import Path
 
 import numpy as np
 
-from ..budget import check_grid_fits
+from ..budget import MAX_RUNS, check_grid_fits
 from ..errors import MapError, SrafError
 from ..files import atomic_write
 from ..model.maps import ThreatMap
@@ -234,7 +234,7 @@ class ScenPair:
 
 
 #: at most this many pairs are read from one file (a sweep holds no more runs: sraf.budget.MAX_RUNS)
-MAX_PAIRS = 100_000
+MAX_PAIRS = MAX_RUNS
 
 
 def read_scen(path, error: type[SrafError] = MapError) -> tuple[ScenPair, ...]:
