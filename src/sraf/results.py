@@ -10,6 +10,7 @@ the pictures draw them; what Jupyter shows is looked up in :mod:`sraf.notebook` 
 from __future__ import annotations
 
 from dataclasses import asdict, dataclass, field
+from functools import cached_property
 
 import numpy as np
 
@@ -128,6 +129,37 @@ class PlanResult:
         """Expected number of robots that come through."""
         return float(sum(self.robot_survival))
 
+    @cached_property
+    def losses(self) -> dict | None:
+        """Where survival was lost: ``-ln`` survival split into sources (docs/model.md §6.3).
+
+        ``{"sources", "by_robot", "by_step", "total"}``: the sources are ``"background"``,
+        ``"threat 0"``, ``"threat 1"``, ... (the index in :attr:`threats`) and ``"reshape"``;
+        ``by_robot`` (robots x S) robot ``i``'s ``-ln`` survival from each source, a row summing to
+        ``-ln robot_survival[i]``; ``by_step`` (a row per row of :attr:`step_log_survival`) the
+        team's, for ``tspr`` summing to ``-ln team_survival`` plus the reshape costs, for ``tsvi``
+        each step's weakest robot's (summing to ``-log_pts_value``); ``total`` the column sums of
+        ``by_step``.  Computed from the poses by the path evaluator, source by source
+        (:func:`sraf.model.survival.path_losses`); ``None`` for a result without its map.
+        """
+        if self.threat_map is None or not self.cells:
+            return None
+        from .model.survival import path_losses, source_step_log_survival
+
+        s = self.settings
+        per_threat = getattr(s, "existence", "per_cell") == "per_threat"
+        parts = source_step_log_survival(self.threat_map, np.asarray(self.cells), s.model, after=s.after,
+                                         shielding=s.shielding, vulnerability=s.vulnerability,
+                                         given_exists=per_threat, kept=self.harm)
+        p_exist = None
+        if per_threat:  # each threat source exists once, with its p_exist (a combined threat's is in the grid)
+            first = getattr(self.threat_map, "first", self.threat_map)
+            p_exist = [getattr(first.threats[t], "p_exist", 1.0) if t < len(first.threats) else None
+                       for t in range(len(parts) - 1)]
+        off = 0 if s.move.counts_start else 1
+        return path_losses(parts, self.step_log_survival, s.team, reshape_rows=[n - off for n in self.reshape_steps],
+                           reshape_cost=s.reshape_cost, p_exist=p_exist)
+
     def _repr_png_(self) -> bytes | None:
         """The plan's picture: what Jupyter shows for a PlanResult (drawn by :mod:`sraf.plot`, see :mod:`sraf.notebook`)."""
         return render("plan", "png", self)
@@ -156,7 +188,16 @@ class PlanResult:
             "step_log_survival": [[json_float(float(v)) for v in row] for row in self.step_log_survival],
             "threats": [t.to_dict() for t in self.threats],
             "stats": dict(self.stats),
-        } | self._library_dict() | ({"map_steps": list(self.map_steps)} if self.map_steps else {})
+        } | self._library_dict() | ({"map_steps": list(self.map_steps)} if self.map_steps else {}) | self._losses_dict()
+
+    def _losses_dict(self) -> dict:
+        # only for a result that has them (planned on its map)
+        lo = self.losses
+        if lo is None:
+            return {}
+        rows = lambda a: [[json_float(float(x)) for x in row] for row in a]  # noqa: E731
+        return {"losses": {"sources": list(lo["sources"]), "by_robot": rows(lo["by_robot"]),
+                           "by_step": rows(lo["by_step"]), "total": [json_float(float(x)) for x in lo["total"]]}}
 
     def _library_dict(self) -> dict:
         # only with a library of shapes: a fixed formation's --json keeps its bytes
