@@ -124,6 +124,17 @@ class _Log(_Node):
         return v == "-inf" or (type(v) is int and -10**300 < v <= 0)
 
 
+class _Loss(_Node):
+    """A ``-ln`` of a probability: a number >= 0, or ``"inf"`` (how sraf writes ``-ln 0`` in strict JSON)."""
+
+    what = 'a loss (a number >= 0, or "inf")'
+
+    def ok(self, v) -> bool:
+        if type(v) is float:
+            return 0.0 <= v < math.inf
+        return v == "inf" or (type(v) is int and 0 <= v < 10**300)
+
+
 class _Str(_Node):
     def __init__(self, choices=None):
         self.choices = choices
@@ -231,6 +242,13 @@ _POSES = _List(_Ints(3, "[layer, row, col] of ints"), "a non-empty list of poses
 _CELLS = _List(_List(_Ints(2, "[row, col] of ints"), "a non-empty list of cells [row, col], one per robot", 1),
                "a non-empty list of steps, each a list of cells [row, col]", 1)
 _STEP_LOGS = _Opt(_List(_List(_LOG, "a list of logs, one per robot"), "a list of rows of logs, one per step"))
+_LOSS_ROWS = _List(_List(_Loss(), "a list of losses, one per source"), "a list of rows of losses")
+_LOSSES = _Obj({
+    "sources": _List(_Str(), "a non-empty list of source names", 1),
+    "by_robot": _LOSS_ROWS,
+    "by_step": _LOSS_ROWS,
+    "total": _List(_Loss(), "a list of losses, one per source"),
+}, "an object of losses (sources, by_robot, by_step, total)", ("sources", "by_robot", "by_step", "total"))
 _SETTINGS = _Obj({
     "map": _Opt(_Str()),
     "map_shape": _Ints(2, "[rows, cols] of positive ints", lo=1),
@@ -281,6 +299,7 @@ _PLAN_FIELDS = {
     "shapes": _Opt(_List(_Int(0), "a list of shape indices, one per pose")),
     "reshape": _List(_OBJECT, "a list of formations"),
     "map_steps": _List(_Int(0), "a list of map indices, one per pose"),
+    "losses": _LOSSES,
 }
 _PLAN = _Obj(_PLAN_FIELDS, "a plan (the output of sraf plan --json)", ("poses", "cells"))
 _COMPARE = _Obj({"best": _PLAN, "table": _List(_OBJECT, "a list of rows"), "sort": _Str()},
@@ -313,6 +332,26 @@ def _check_plan(plan: dict, path: tuple) -> None:
     for key in ("shapes", "map_steps"):
         if plan.get(key) is not None and len(plan[key]) != len(poses):
             raise _Fail((*path, key), f"expected one value per pose ({len(poses)}), got {len(plan[key])}")
+    if plan.get("losses") is not None:
+        _check_losses(plan["losses"], rows, len(poses), k, (*path, "losses"))
+
+
+def _check_losses(losses: dict, rows, poses: int, k: int, path: tuple) -> None:
+    """The losses agree with the plan: a row per robot, a row per row of step_log_survival, an entry per source."""
+    n = len(losses["sources"])
+    by_robot, by_step = losses["by_robot"], losses["by_step"]
+    if len(by_robot) != k:
+        raise _Fail((*path, "by_robot"), f"expected {k} rows (one per robot), got {len(by_robot)}")
+    want = (len(rows),) if rows else (poses, poses - 1)
+    if len(by_step) not in want:
+        raise _Fail((*path, "by_step"), f"expected a row per row of step_log_survival ({want[0]}), "
+                                        f"got {len(by_step)} rows")
+    for key, table in (("by_robot", by_robot), ("by_step", by_step)):
+        for t, row in enumerate(table):
+            if len(row) != n:
+                raise _Fail((*path, key, t), f"expected one entry per source ({n}), got {len(row)}")
+    if len(losses["total"]) != n:
+        raise _Fail((*path, "total"), f"expected one entry per source ({n}), got {len(losses['total'])}")
 
 
 def check_result(data, label: str) -> str:

@@ -206,7 +206,8 @@ def path_losses(sources: np.ndarray, rows: np.ndarray, team: str, *, reshape_row
     who = np.argmin(rows, axis=1) if n_rows and weakest else np.zeros(n_rows, dtype=np.int64)
     for s in range(n_src):
         part = sources[s]
-        given = p_exist is not None and s >= 1 and p_exist[s - 1] is not None
+        # p_exist 1: the per-cell value itself (log1p(expm1(x)) may differ from x in the last bit)
+        given = p_exist is not None and s >= 1 and p_exist[s - 1] is not None and float(p_exist[s - 1]) != 1.0
         if not given:
             by_robot[:, s] = -part.sum(axis=0)
             by_step[:, s] = -(part[np.arange(n_rows), who] if weakest else part.sum(axis=1))
