@@ -454,3 +454,84 @@ def test_the_png_and_the_viewer_draw_the_same_threats():
     page = plan_html(walk, stack)
     for t in (0, 3, 7, walk.steps):
         assert png_threats(walk, stack, t) == page_threats(page, t) != []
+
+
+# --------------------------------------------------------------------------- shielded lines of sight, losses (issues 24, 22)
+
+def _overlay_pixels(page, x0, y0, x1, y1, ts) -> np.ndarray:
+    """The overlay canvas's RGBA around points ``t`` of the segment (CSS pixels): ``(len(ts), 9, 4)``, a 3x3 patch each.
+
+    A line 1.3 pixels wide may fall between two pixel centres: a patch holds it wherever it is.
+    """
+    return np.array(page.page.evaluate(
+        """([x0, y0, x1, y1, ts]) => { const ctx = over.getContext("2d"), d = window.devicePixelRatio || 1;
+             return ts.map(t => { const x = Math.round((x0 + t * (x1 - x0)) * d), y = Math.round((y0 + t * (y1 - y0)) * d);
+                                  const px = ctx.getImageData(x - 1, y - 1, 3, 3).data, out = [];
+                                  for (let i = 0; i < 36; i += 4) out.push([px[i], px[i + 1], px[i + 2], px[i + 3]]);
+                                  return out; }); }""",
+        [x0, y0, x1, y1, list(ts)]), dtype=float)
+
+
+def _rgb(hex_color: str) -> np.ndarray:
+    return np.array([int(hex_color[i:i + 2], 16) for i in (1, 3, 5)], dtype=float)
+
+
+def test_shielded_lines_of_sight_are_dashed_in_the_shielding_robots_colour(browser, tmp_path):
+    """As the PNG (sraf.plot.plans._draw_threats): a line a teammate shields is dashed, in that teammate's colour."""
+    from sraf.plot.plans import _shields_at, plot_plan
+
+    tmap, res = _scenario_plan("shield")  # a column under a sniper, shielding 1: its rear robots are shielded
+    step = 5
+    png = {ln.get_gid(): ln for ln in plot_plan(res, tmap, sight_step=step).lines if (ln.get_gid() or "").startswith("sight-")}
+    png_shielded = {int(g.split("-")[1]): int(g.rsplit("-", 1)[1]) for g in png if "shielded" in g}
+    assert png_shielded and _shields_at(res, tmap, res.cells[step])  # the case under test
+    page = Page(browser, save_html(tmp_path / "shield.html", plan_html(res, tmap)))
+    page.slide(step)
+    drawn = page.page.evaluate("drawnSight")
+    assert {d["robot"]: d["by"] for d in drawn if d["by"] >= 0} == png_shielded
+    for d in drawn:
+        # the part of each line above the map (the sniper stands off it): nothing else is drawn there
+        px = _overlay_pixels(page, d["x0"], d["y0"], d["x1"], d["y1"], np.linspace(0.02, 0.12, 60))
+        rgb, alpha = px[..., :3], px[..., 3]
+        near = lambda c: ((np.abs(rgb - _rgb(c)).max(axis=2) < 40) & (alpha > 200)).any(axis=1)  # noqa: E731
+        if d["by"] >= 0:
+            own = near(ROBOT_COLORS[d["by"]])
+            assert own.sum() >= 10, (d, own.sum())  # in the shielding robot's colour
+            assert not near("#F0E442").any()  # not the clear line's yellow
+            assert (~own).sum() >= 10  # with gaps: dashed
+        elif not d["blocked"]:
+            assert near("#F0E442").sum() >= 50  # a clear line: solid yellow
+    page.close()
+
+
+def test_the_viewer_shows_where_survival_was_lost_at_each_step(browser, tmp_path):
+    tmap, res = _scenario_plan("shield")
+    lo = res.losses
+    page = Page(browser, save_html(tmp_path / "shield.html", plan_html(res, tmap)))
+    assert page.page.is_visible("#losses-box")
+    shown = [s for s in range(len(lo["sources"])) if lo["total"][s] > 0]
+    names = page.page.locator("#losses tbody tr td:first-child").all_text_contents()
+    assert [n.strip() for n in names] == [lo["sources"][s] for s in shown]
+    for t in (0, 3, 5, res.steps):
+        page.slide(t)
+        row = lo["by_step"][t]  # discrete: a row per pose
+        assert float(page.text("#loss-step")) == pytest.approx(row[shown].sum(), rel=1e-3, abs=1e-9)
+        assert float(page.text("#loss-sofar")) == pytest.approx(lo["by_step"][:t + 1, shown].sum(), rel=1e-3, abs=1e-9)
+        for j, s in enumerate(shown):
+            assert float(page.text(f"#loss-step-{j}")) == pytest.approx(row[s], rel=1e-3, abs=1e-9)
+        spans = page.page.locator("#loss-bar-sofar span")
+        assert spans.count() == len(shown)
+    # at the goal the bar of losses so far is full: its parts in proportion to each source's total
+    widths = [b["width"] for b in (page.page.locator("#loss-bar-sofar span").nth(j).bounding_box()
+                                   for j in range(len(shown)))]
+    total = lo["total"][shown]
+    assert np.allclose(np.array(widths) / sum(widths), total / total.sum(), atol=0.02)
+    page.close()
+    # the continuous model: pose t shows the move into it, nothing at the start
+    res2 = sraf.plan(tmap, "column", robots=3, model="continuous", start="bottom", goal="top")
+    page = Page(browser, save_html(tmp_path / "cont.html", plan_html(res2.to_dict(), tmap)))
+    page.slide(0)
+    assert page.text("#loss-step").startswith("0")
+    page.slide(1)
+    assert float(page.text("#loss-step")) == pytest.approx(res2.losses["by_step"][0].sum(), rel=1e-3, abs=1e-9)
+    page.close()

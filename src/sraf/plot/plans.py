@@ -38,6 +38,7 @@ from PIL import Image
 from ..errors import SrafError
 from ..files import atomic_write
 from ..model.harm import harm_of_plan, pose_exposure
+from ..model.criteria import team_criterion
 from ..model.maps import ThreatMap, as_threat_map
 from ..model.survival import step_log_survival as path_step_log_survival
 from ..numbers import fmt_prob
@@ -67,6 +68,10 @@ __all__ = [
     "survival_so_far",
     "plot_plan",
     "plan_figure",
+    "LOSS_COLORS",
+    "loss_colors",
+    "plot_losses",
+    "losses_figure",
     "save_plan_figure",
     "plot_plans",
     "plan_png",
@@ -89,6 +94,11 @@ THREAT_COLOR = "#ffffff"
 #: lines of sight (docs/model.md §5.1): Okabe-Ito yellow when clear, grey and dotted when an obstacle blocks them
 SIGHT_COLOR = "#F0E442"
 BLOCKED_COLOR = "#bdbdbd"
+#: where survival was lost (docs/model.md §6.3): the background grey, each threat a colour of its own (repeating
+#: after nine), the reshape cost near black; the viewer uses the same (:func:`loss_colors`)
+LOSS_COLORS = {"background": "#8f8f8f", "reshape": "#2b2b2b",
+               "threats": ("#1f77b4", "#ff7f0e", "#2ca02c", "#d62728", "#9467bd", "#8c564b", "#e377c2", "#bcbd22",
+                           "#17becf")}
 #: the smallest figure side (inches) that keeps a legend and a two-line title readable
 MIN_FIGURE_WIDTH = 5.0
 #: Obstacles are hatched as one path with a rectangle per horizontal run of obstacle cells;
@@ -615,9 +625,129 @@ def _figsize(shape, ncols: int = 1, nrows: int = 1) -> tuple[float, float]:
     return (ncols * max(MIN_FIGURE_WIDTH, w * side + 1.8), nrows * (h * side + 2.6))
 
 
-def plan_figure(result: PlanResult, tmap, **kwargs) -> Figure:
-    """A new Figure showing one plan (keywords as for :func:`plot_plan`)."""
-    return plot_plan(result, tmap, **kwargs).figure
+def plan_figure(result: PlanResult, tmap, *, losses: bool = False, **kwargs) -> Figure:
+    """A new Figure showing one plan (keywords as for :func:`plot_plan`).
+
+    ``losses=True`` adds, under the map, where survival was lost (:func:`plot_losses`): by source
+    along the path, and per robot.  Off by default: the map alone stays as it was.
+    """
+    if not losses:
+        return plot_plan(result, tmap, **kwargs).figure
+    if result.losses is None:
+        raise PlotError("this plan has no losses (a result without its map); plan it with sraf.plan")
+    shape = harm_stack(tmap)[0].shape[1:]
+    w, h = _figsize(shape)
+    fig = Figure(figsize=(max(w, 7.0), h + 2.9), layout="constrained")
+    FigureCanvasAgg(fig)
+    outer = fig.add_gridspec(2, 1, height_ratios=[h, 2.9])
+    plot_plan(result, tmap, fig.add_subplot(outer[0]), **kwargs)
+    below = outer[1].subgridspec(1, 2, width_ratios=[3, 1])
+    plot_losses(result, fig.add_subplot(below[0]), fig.add_subplot(below[1]))
+    return fig
+
+
+def loss_colors(sources) -> list[str]:
+    """The colour of each source of :attr:`PlanResult.losses` (``"background"``, ``"threat t"``, ``"reshape"``)."""
+    out = []
+    for name in sources:
+        if name.startswith("threat "):
+            out.append(LOSS_COLORS["threats"][int(name.split()[1]) % len(LOSS_COLORS["threats"])])
+        else:
+            out.append(LOSS_COLORS.get(name, "#bbbbbb"))
+    return out
+
+
+def team_weakest(team) -> bool:
+    return team_criterion(team).weakest
+
+
+def _source_label(result: PlanResult, name: str) -> str:
+    """A source's name, a threat's with where it stands (when the plan lists it)."""
+    if not name.startswith("threat "):
+        return name
+    t = int(name.split()[1])
+    if t >= len(result.threats):
+        return name
+    th = result.threats[t]
+    r, c = th.position
+    return f"{name} at ({r:g}, {c:g})" + (", line of sight" if th.line_of_sight else "")
+
+
+def _loss(x: float) -> str:
+    return "inf" if math.isinf(x) else f"{x:.3g}"
+
+
+def plot_losses(result: PlanResult, ax=None, robot_ax=None):
+    """Where survival was lost (docs/model.md §6.3): ``-ln`` survival by source, along the path and per robot.
+
+    ``ax`` gets a bar per step of :attr:`PlanResult.step_log_survival` (the pose entered, or the move
+    made), stacked by source: the team's loss at that step (``tspr``; ``tsvi``: that step's weakest
+    robot), the reshape cost included; the legend gives each source's total.  ``robot_ax``
+    (optional) gets a bar per robot: its own ``-ln`` survival by source.  Only the sources that cost
+    something are drawn; a loss of ``inf`` (survival 0) is drawn to the top of the axes, marked ``inf``.
+    Default: a new Figure with both.  Returns ``ax``.
+    """
+    lo = result.losses
+    if lo is None:
+        raise PlotError("this plan has no losses (a result without its map); plan it with sraf.plan")
+    if ax is None:
+        fig = Figure(figsize=(8.0, 3.2), layout="constrained")
+        FigureCanvasAgg(fig)
+        grid = fig.add_gridspec(1, 2, width_ratios=[3, 1])
+        ax, robot_ax = fig.add_subplot(grid[0]), fig.add_subplot(grid[1])
+    names, by_step, by_robot, total = lo["sources"], lo["by_step"], lo["by_robot"], lo["total"]
+    colors = loss_colors(names)
+    shown = [s for s in range(len(names)) if total[s] > 0] or [0]
+    counts_start = result.settings.move.counts_start
+    x = np.arange(len(by_step)) + (0 if counts_start else 1)
+    finite = np.where(np.isinf(by_step), 0.0, by_step)
+    top = float(finite.sum(axis=1).max()) if len(finite) else 0.0
+    top = top * 1.15 if top > 0 else 1.0
+    bottom = np.zeros(len(x))
+    for s in shown:
+        v = np.where(np.isinf(by_step[:, s]), top - bottom, finite[:, s])
+        ax.bar(x, v, bottom=bottom, width=0.8, color=colors[s], edgecolor="none",
+               label=f"{_source_label(result, names[s])}: {_loss(total[s])}",
+               gid=f"loss-{names[s].replace(' ', '-')}")
+        bottom += v
+    for n in np.flatnonzero(np.isinf(by_step).any(axis=1)):
+        ax.text(x[n], top, "inf", ha="center", va="bottom", fontsize=8)
+    ax.set_ylim(0, top)
+    ax.set_xlim(-0.7, len(result.poses) - 0.3)
+    ax.xaxis.set_major_locator(MaxNLocator(integer=True))
+    ax.set_xlabel("step (the pose entered)" if counts_start else "step (the move into that pose)")
+    ax.set_ylabel("-ln survival lost")
+    whom = "each step's weakest robot" if team_weakest(result.settings.team) else "the team"
+    ax.set_title(f"where survival was lost, {whom}: -ln {_loss(float(total.sum()))} in all", fontsize=9.5)
+    ax.legend(loc="upper left", fontsize="small", frameon=False, ncol=max(1, min(3, math.ceil(len(shown) / 3))),
+              title="source: total -ln", title_fontsize="small")
+    if robot_ax is not None:
+        k = by_robot.shape[0]
+        ys = np.arange(k)
+        fin = np.where(np.isinf(by_robot), 0.0, by_robot)
+        right = float(fin.sum(axis=1).max()) if k else 0.0
+        right = right * 1.45 if right > 0 else 1.0  # room for the totals written after the bars
+        left = np.zeros(k)
+        for s in shown:
+            v = np.where(np.isinf(by_robot[:, s]), right - left, fin[:, s])
+            robot_ax.barh(ys, v, left=left, height=0.7, color=colors[s], edgecolor="none")
+            left += v
+        for i in range(k):
+            robot_ax.text(min(left[i], right), i, f" {_loss(float(by_robot[i].sum()))}", va="center", ha="left",
+                          fontsize=8, clip_on=False)
+        robot_ax.set_yticks(ys, [f"robot {i}" for i in range(k)])
+        for i, lab in enumerate(robot_ax.get_yticklabels()):
+            lab.set_color(robot_color(i))
+        robot_ax.set_ylim(k - 0.4, -0.6)
+        robot_ax.set_xlim(0, right)
+        robot_ax.set_xlabel("-ln survival")
+        robot_ax.set_title("per robot", fontsize=9.5)
+    return ax
+
+
+def losses_figure(result: PlanResult) -> Figure:
+    """A new Figure of where a plan's survival was lost (:func:`plot_losses`: along the path and per robot)."""
+    return plot_losses(result).figure
 
 
 def save_figure(fig: Figure, path: Path, dpi: int) -> None:

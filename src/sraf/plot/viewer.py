@@ -34,7 +34,8 @@ from PIL import Image
 
 from ..errors import SrafError
 from ..files import atomic_write
-from ..model.maps import ThreatMap
+from ..model.maps import Threat, ThreatMap
+from ..model.sight import blocks
 from ..model.survival import step_log_survival
 from ..numbers import fmt_prob
 from .style import ROBOT_COLORS, harm_stack, map_index, plan_threats, sight_bits, step_marks
@@ -153,6 +154,78 @@ def _jlog(v: float):
     return None if v == -math.inf else float(v)  # JSON has no -inf: null is survival 0
 
 
+def _losses_payload(plan: dict, n_poses: int) -> dict | None:
+    """What the page shows of ``losses`` (docs/model.md §6.3): each source's loss per step, its colour, its total."""
+    from .plans import loss_colors
+
+    lo = plan.get("losses")
+    if not isinstance(lo, dict) or not lo.get("by_step") or not lo.get("sources"):
+        return None
+    names = [str(x) for x in lo["sources"]]
+    try:
+        rows = np.array(lo["by_step"], dtype=object).astype(float).reshape(len(lo["by_step"]), -1)  # "inf" too
+    except (TypeError, ValueError):
+        raise ViewerError("losses.by_step is not a table of numbers, one row per step") from None
+    if rows.shape[1] != len(names) or len(rows) not in (n_poses, n_poses - 1) or np.isnan(rows).any() \
+            or (rows < 0).any():
+        raise ViewerError(f"losses.by_step must hold a loss >= 0 per source ({len(names)}) for each step")
+    total = rows.sum(axis=0)
+    shown = [s for s in range(len(names)) if total[s] > 0]
+    team = ((plan.get("settings") or {}).get("team"))
+    return {"sources": [names[s] for s in shown], "colors": [loss_colors(names)[s] for s in shown],
+            "by_step": [[None if math.isinf(v) else float(v) for v in row[shown]] for row in rows],
+            "offset": n_poses - len(rows),  # pose t shows row t - offset (continuous: the move into pose t)
+            "whom": "each step's weakest robot" if team == "tsvi" else "the team"}
+
+
+def _plan_threat_values(plan: dict) -> list:
+    """The plan's own threats as Threat values (what decides whether a threat reaches a robot), where they read."""
+    out = []
+    for t in plan.get("threats") or ():
+        if isinstance(t, Threat):
+            out.append(t)
+            continue
+        try:
+            out.append(Threat(tuple(t["position"]), float(t["range"]), t.get("profile", "linear"),
+                              float(t.get("p_exist", 1.0)), float(t.get("p_harm", 1.0)),
+                              bool(t.get("line_of_sight", False))))
+        except (KeyError, TypeError, ValueError, SrafError):
+            continue
+    return out
+
+
+def shield_bits(plan: dict, tracks, sight: list[str], cells: np.ndarray) -> list[list[int]]:
+    """Per pose, for each line-of-sight threat and robot (the order of :func:`sraf.plot.style.sight_bits`), the
+    teammate that shields that line (docs/model.md §5.1), or -1: what the PNG dashes in that teammate's colour.
+
+    As :func:`sraf.model.harm.pose_exposure` counts shields: only with shielding above 0, for a robot the
+    threat reaches (in its range with harm above 0, seen past the obstacles), the first teammate whose cell
+    the segment from the threat to the robot crosses.
+    """
+    shielding = float((plan.get("settings") or {}).get("shielding") or 0.0)
+    los = [t for t in tracks if t.line_of_sight]
+    if shielding <= 0.0 or not los or not sight:
+        return []
+    known = {(float(t.position[0]), float(t.position[1]), float(t.range)): t for t in _plan_threat_values(plan)
+             if t.line_of_sight}
+    k = cells.shape[1]
+    out = []
+    for step, at in enumerate(cells.tolist()):
+        row, s = [], 0
+        for tr in los:
+            pr, pc = (float(x) for x in tr.positions[min(step, len(tr.positions) - 1)])
+            th = known.get((pr, pc, float(tr.range))) or Threat((pr, pc), float(tr.range), "step", 1.0, 1.0, True)
+            for i, (r, c) in enumerate(at):
+                by = -1
+                if sight[step][s] != "1" and float(th.harm_at(np.float64(r), np.float64(c))) > 0.0:
+                    by = next((j for j, (rj, cj) in enumerate(at) if j != i and blocks(pr, pc, float(r), float(c), rj, cj)),
+                              -1)
+                row.append(by)
+                s += 1
+        out.append(row)
+    return out
+
+
 def plan_payload(plan, stack: np.ndarray, obstacles: np.ndarray | None, *, threats=None, title: str | None = None,
                  tmap=None) -> dict:
     """What the page needs of one plan (cells, survival so far, marks, threats, sight lines, map per step).
@@ -197,6 +270,8 @@ def plan_payload(plan, stack: np.ndarray, obstacles: np.ndarray | None, *, threa
                      "line_of_sight": t.line_of_sight, "track": [list(p) for p in t.positions] if t.moves else None}
                     for t in tracks],
         "sight": sight,
+        "shield": shield_bits(plan, tracks, sight, cells),
+        "losses": _losses_payload(plan, len(cells)),
         "map_index": [map_index(t, len(stack), after) for t in range(len(cells))],
     }
 
