@@ -19,7 +19,7 @@ from sraf.errors import SrafError
 from sraf.formats.result_schema import ResultError, check_result
 from sraf.model.harm import Harm, pose_exposure
 from sraf.model.maps import Threat, ThreatMap
-from sraf.model.survival import path_losses, source_step_log_survival
+from sraf.model.survival import SourceRows, path_losses, source_step_log_survival
 from sraf.model.timeline import MapStack, Patrol, patrol_stack
 
 REL = 1e-12
@@ -105,7 +105,13 @@ def check_sums(res) -> None:
     rows = np.asarray(res.step_log_survival)
     S = len(lo["sources"])
     assert lo["sources"][0] == "background" and lo["sources"][-1] == "reshape"
-    assert list(lo["sources"][1:-1]) == [f"threat {t}" for t in range(S - 2)]
+    n_t = len(res.threats)
+    patrols = [n for n in lo["sources"][1 + n_t:-1]]
+    assert list(lo["sources"][1:1 + n_t]) == [f"threat {t}" for t in range(n_t)]
+    # a stack's source that is neither in the plan's list nor a patrol (its sources move, its static ones are not
+    # listed in res.threats): "other threats"
+    assert all(n.startswith("patrol ") for n in patrols[:-1]), lo["sources"]
+    assert not patrols or patrols[-1].startswith("patrol ") or patrols[-1] == "other threats"
     assert lo["by_robot"].shape == (len(res.robot_survival), S)
     assert lo["by_step"].shape == (len(rows), S) and lo["total"].shape == (S,)
     for a in (lo["by_robot"], lo["by_step"], lo["total"]):
@@ -205,19 +211,48 @@ def test_losses_sum_over_stacks_and_patrols(block):
 
 
 def test_a_patrol_source_is_a_threat_of_its_own_step_by_step():
-    """A line-of-sight guard on patrol is threat 0 of every step's map: its loss is what it alone costs on each map."""
+    """A line-of-sight guard on patrol, a source of every step's map: "patrol 0", what it alone costs on each map."""
     guard = Threat((0, 0), 6.0, "linear", 1.0, 0.8, line_of_sight=True)
     stack = patrol_stack((9, 9), [Patrol(guard, ((4.0, 0.0), (4.0, 8.0)), 1.0)], background=np.full((9, 9), 0.01))
     res = sraf.plan(stack, "column", robots=2, start="bottom", goal="top", after="cycle")
     check_sums(res)
     lo = res.losses
-    assert lo["sources"] == ("background", "threat 0", "reshape")
+    assert lo["sources"] == ("background", "patrol 0", "reshape")
     want = 0.0
     for n, cells in enumerate(res.cells):  # discrete: pose n under map n
         m = stack.maps[res.map_steps[n]]
         e = pose_exposure(ThreatMap(np.zeros(m.shape), threats=m.threats), cells)
         want -= np.log1p(-e.threat_harm).sum()
     assert lo["total"][1] > 0 and close(lo["total"][1], want)
+
+
+def test_a_patrol_combined_into_the_grids_is_split_out_of_them():
+    """examples/patrol.toml: the guard (no line of sight) is combined into each step's grid, and still has its own loss."""
+    from pathlib import Path
+
+    from sraf.formats.scenario import load_scenario
+    from sraf.search.ranking import solve_scenario
+
+    sc = load_scenario(Path(__file__).resolve().parent.parent / "examples" / "patrol.toml")
+    stack = sc.threat_map()
+    assert stack.patrols and not any(m.threats for m in stack.maps)  # the case under test
+    res = solve_scenario(sc, stack)[0]
+    check_sums(res)
+    lo = res.losses
+    assert lo["sources"] == ("background", "threat 0", "patrol 0", "reshape")
+    # the same stack with every threat a source of its maps
+    apart = patrol_stack(stack.shape, stack.patrols, threats=res.threats, obstacles=stack.obstacles,
+                         steps=stack.steps, separate=True)
+    kw = dict(threats=res.threats, after=res.settings.after)
+    a = source_step_log_survival(apart, np.asarray(res.cells), "discrete", **kw)
+    b = source_step_log_survival(stack, np.asarray(res.cells), "discrete", **kw)
+    assert a.names == b.names == lo["sources"][:-1]
+    assert np.allclose(a.rows, b.rows, rtol=0, atol=1e-12)
+    # the plan waits for the guard to pass; a team walking straight up column 8 meets it
+    walk = np.array([[(r, 8), (r + 1, 8), (r + 2, 8)] for r in range(11, -1, -1) if r + 2 < stack.shape[0]])
+    a = source_step_log_survival(apart, walk, "discrete", **kw)
+    b = source_step_log_survival(stack, walk, "discrete", **kw)
+    assert b.rows[2].sum() < -0.1 and np.allclose(a.rows, b.rows, rtol=0, atol=1e-12)
 
 
 def test_threats_combined_into_the_grid_are_split_out_of_it():
@@ -234,9 +269,11 @@ def test_threats_combined_into_the_grid_are_split_out_of_it():
     check_sums(res)
     # the same cells on the map whose every threat is a source (its grid the background alone, 0 here)
     sources = ThreatMap(np.zeros(tmap.shape), tmap.obstacles, threats=tmap.threats + tmap.merged_threats)
-    apart = source_step_log_survival(sources, np.asarray(res.cells), "discrete", shielding=res.settings.shielding)
-    merged = source_step_log_survival(tmap, np.asarray(res.cells), "discrete", shielding=res.settings.shielding)
-    assert np.allclose(merged, apart, rtol=0, atol=1e-12)
+    kw = dict(threats=res.threats, shielding=res.settings.shielding)
+    apart = source_step_log_survival(sources, np.asarray(res.cells), "discrete", **kw)
+    merged = source_step_log_survival(tmap, np.asarray(res.cells), "discrete", **kw)
+    assert merged.names == apart.names
+    assert np.allclose(merged.rows, apart.rows, rtol=0, atol=1e-12)
     lo = res.losses
     assert lo["total"][0] == 0.0  # no background harm: nothing is left to it
     assert sum(lo["total"][1 + t] > 0 for t in range(len(res.threats))) >= 2
@@ -280,7 +317,8 @@ def test_per_threat_entries_and_sums():
     parts = np.log1p(-rng.uniform(0, 0.3, (1 + n_t, steps, k)) * (rng.random((1 + n_t, steps, k)) < 0.7))
     rows = parts.sum(axis=0)
     p = [0.3, None, 0.9]  # threat 1: combined into a grid, per cell
-    lo = path_losses(parts, rows, "tspr", p_exist=p)
+    names = ("background", "threat 0", "threat 1", "threat 2")
+    lo = path_losses(SourceRows(names, parts, (None, *p)), rows, "tspr")
     S_t = np.exp(parts[1:].sum(axis=(1, 2)))  # the team's survival of each threat, given it exists
     team = np.exp(parts[0].sum()) * ((1 - p[0]) + p[0] * S_t[0]) * S_t[1] * ((1 - p[2]) + p[2] * S_t[2])
     assert close(lo["total"].sum(), -math.log(team))
@@ -295,8 +333,8 @@ def test_per_threat_entries_and_sums():
     share = parts[1].sum(axis=1) / parts[1].sum()
     assert np.allclose(lo["by_step"][:, 1], share * lo["total"][1], rtol=1e-12)
     # every p_exist 1: per cell exactly
-    assert np.array_equal(path_losses(parts, rows, "tspr", p_exist=[1.0] * n_t)["by_robot"],
-                          path_losses(parts, rows, "tspr")["by_robot"])
+    assert np.array_equal(path_losses(SourceRows(names, parts, (None, 1.0, 1.0, 1.0)), rows, "tspr")["by_robot"],
+                          path_losses(SourceRows(names, parts, (None,) * 4), rows, "tspr")["by_robot"])
 
 
 def test_per_threat_from_the_plan_settings():

@@ -134,7 +134,8 @@ class PlanResult:
         """Where survival was lost: ``-ln`` survival split into sources (docs/model.md §6.3).
 
         ``{"sources", "by_robot", "by_step", "total"}``: the sources are ``"background"``,
-        ``"threat 0"``, ``"threat 1"``, ... (the index in :attr:`threats`) and ``"reshape"``;
+        ``"threat 0"``, ``"threat 1"``, ... (the index in :attr:`threats`), over a stack of patrols
+        ``"patrol 0"``, ... (the index in the stack's patrols), and ``"reshape"``;
         ``by_robot`` (robots x S) robot ``i``'s ``-ln`` survival from each source, a row summing to
         ``-ln robot_survival[i]``; ``by_step`` (a row per row of :attr:`step_log_survival`) the
         team's, for ``tspr`` summing to ``-ln team_survival`` plus the reshape costs, for ``tsvi``
@@ -147,26 +148,14 @@ class PlanResult:
         from .model.survival import path_losses, source_step_log_survival
 
         s = self.settings
+        # existence="per_threat" (docs/model.md §6.3): each threat source exists once, with its p_exist
         per_threat = getattr(s, "existence", "per_cell") == "per_threat"
-        parts = source_step_log_survival(self.threat_map, np.asarray(self.cells), s.model, after=s.after,
-                                         shielding=s.shielding, vulnerability=s.vulnerability,
+        parts = source_step_log_survival(self.threat_map, np.asarray(self.cells), s.model, threats=self.threats,
+                                         after=s.after, shielding=s.shielding, vulnerability=s.vulnerability,
                                          given_exists=per_threat, kept=self.harm)
-        p_exist = None
-        if per_threat:  # each threat source exists once, with its p_exist (a combined threat's is in the grid)
-            first = getattr(self.threat_map, "first", self.threat_map)
-            p_exist = [getattr(first.threats[t], "p_exist", 1.0) if t < len(first.threats) else None
-                       for t in range(len(parts) - 1)]
         off = 0 if s.move.counts_start else 1
         return path_losses(parts, self.step_log_survival, s.team, reshape_rows=[n - off for n in self.reshape_steps],
-                           reshape_cost=s.reshape_cost, p_exist=p_exist)
-
-    def _repr_png_(self) -> bytes | None:
-        """The plan's picture: what Jupyter shows for a PlanResult (drawn by :mod:`sraf.plot`, see :mod:`sraf.notebook`)."""
-        return render("plan", "png", self)
-
-    def _repr_html_(self) -> str | None:
-        """The plan's browser viewer, inline."""
-        return render("plan", "html", self)
+                           reshape_cost=s.reshape_cost)
 
     def to_dict(self) -> dict:
         """JSON-ready dict with the keys of the CLI's ``--json`` output."""

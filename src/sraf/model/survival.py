@@ -9,6 +9,8 @@ each robot ``1 ln s`` of its cell), as :meth:`~sraf.model.moves.MoveModel.step_l
 
 from __future__ import annotations
 
+from dataclasses import dataclass
+
 import numpy as np
 
 from .criteria import path_criterion
@@ -17,7 +19,8 @@ from .maps import ThreatMap
 from .moves import move_model
 from .timeline import MapStack, map_steps
 
-__all__ = ["step_log_survival", "stack_step_log_survival", "path_values", "source_step_log_survival", "path_losses"]
+__all__ = ["step_log_survival", "stack_step_log_survival", "path_values", "source_step_log_survival", "path_losses",
+           "SourceRows"]
 
 
 def step_log_survival(harm: Harm | ThreatMap, cells, model: str) -> np.ndarray:
@@ -74,31 +77,48 @@ def path_values(rows: np.ndarray, step: np.ndarray, path: str, cells: np.ndarray
 
 # ----------------------------------------------------------------------------- where survival was lost
 
-def source_step_log_survival(tmap, cells, model: str, *, after: str = "hold", shielding: float = 0.0,
-                             vulnerability=None, given_exists: bool = False, kept=None) -> np.ndarray:
-    """Each robot's ``ln`` survivability per step of a path, source by source: ``(1 + T, rows, robots)``.
+@dataclass(frozen=True)
+class SourceRows:
+    """Each robot's ``ln`` survivability per step of a path, source by source (:func:`source_step_log_survival`).
 
-    Source 0 is the background grid, source ``1 + t`` the ``t``-th threat of the map, in the order a
-    plan lists them (``PlanResult.threats``: the map's threat sources, then the threats combined into
-    its grid, :attr:`~sraf.model.maps.ThreatMap.merged_threats`).  ``tmap`` is a
-    :class:`~sraf.model.maps.ThreatMap` (rows as :func:`step_log_survival`) or a
-    :class:`~sraf.model.timeline.MapStack` (rows as :func:`stack_step_log_survival`, ``after`` and the
-    waits as there; threat ``t`` is the ``t``-th threat of each step's map).  Every source is
-    evaluated alone by the same move model, so the sources add up to what the path evaluator gives
-    (docs/model.md §6.3):
+    ``names[s]`` is source ``s``: ``"background"``, ``"threat t"`` (``t`` indexes the plan's threat
+    list, ``PlanResult.threats``), ``"patrol j"`` (``j`` indexes the stack's patrols) and
+    ``"other threats"`` (a map's threat source that is neither: a hand-made stack whose maps hold
+    other threats); ``rows[s]`` its ``(rows, robots)`` values, rows as the path evaluator's;
+    ``p_exist[s]`` the probability that the source exists once for the whole mission, when its rows
+    are given that it exists (``given_exists``), else ``None``.
+    """
 
-    - a robot's ``ln s`` of a cell is a sum over sources (each capped at harm 1 on its own, vulnerability
-      and shields applied), and the continuous model's swept ``ln S`` is a positive-weighted sum of cell
-      values: both are linear in the sources, so the sum over sources equals the evaluator's rows up to
-      the floats' rounding (a sum taken in another order);
-    - a threat combined into the grid is split out of it (its own ``ln(1 - h_t)`` at each cell, the
-      background what is left), where that is exact: every vulnerability 1, as a scenario combines
-      them; otherwise it stays in the background (its rows 0).  Where the grid's harm is 1 and a
-      combined threat's harm is 1 too, that threat takes the ``-inf`` and the background nothing.
+    names: tuple[str, ...]
+    rows: np.ndarray
+    p_exist: tuple
 
-    ``given_exists``: each threat's rows given that it exists (its ``p_exist`` taken as 1), for
-    ``existence="per_threat"`` (combined threats keep their ``p_exist``: it is inside the grid).
-    ``kept``: the plan's own :class:`~sraf.model.harm.Harm` of the (first) map, whose visibilities
+
+def source_step_log_survival(tmap, cells, model: str, *, threats=(), after: str = "hold", shielding: float = 0.0,
+                             vulnerability=None, given_exists: bool = False, kept=None) -> SourceRows:
+    """Each robot's ``ln`` survivability per step of a path, split by source (docs/model.md §6.3).
+
+    ``tmap`` is a :class:`~sraf.model.maps.ThreatMap` (rows as :func:`step_log_survival`) or a
+    :class:`~sraf.model.timeline.MapStack` (rows as :func:`stack_step_log_survival`, ``after`` and
+    the waits as there); ``threats`` the plan's list of threats (``PlanResult.threats``), by which
+    the threats are named.  Each source is evaluated alone by the same move model, so the sources
+    add up to what the path evaluator gives:
+
+    - a robot's ``ln s`` of a cell is a sum over sources (each capped at harm 1 on its own,
+      vulnerability and shields applied), and the continuous model's swept ``ln S`` is a
+      positive-weighted sum of cell values: both are linear in the sources, so the sum over sources
+      equals the evaluator's rows up to the floats' rounding (a sum taken in another order);
+    - a threat combined into the grid (:attr:`~sraf.model.maps.ThreatMap.merged_threats`, or a
+      patrol of a stack that is not a source of its maps) is split out of it: its own
+      ``ln(1 - h_t)`` at each cell, the background what is left, where that is exact: every
+      vulnerability 1, as scenarios combine them; otherwise it stays in the background.  Where the
+      grid's harm is 1 and a combined threat's is 1 too, that threat takes the ``-inf`` and the
+      background nothing; where the grid's harm rounds to 1 and no single threat's does, the
+      background takes it.
+
+    ``given_exists`` (``existence="per_threat"``): each threat source's rows given that it exists
+    (its ``p_exist`` taken as 1); combined threats keep their ``p_exist``, which is inside the grid.
+    ``kept``: the plan's own :class:`~sraf.model.harm.Harm` of its (first) map, whose visibilities
     are reused.
     """
     from dataclasses import replace
@@ -107,98 +127,125 @@ def source_step_log_survival(tmap, cells, model: str, *, after: str = "hold", sh
     cells = np.asarray(cells, dtype=np.int64)
     stack = tmap if isinstance(tmap, MapStack) else None
     maps = stack.maps if stack is not None else (Harm.of(tmap).tmap,)
-    slots = max(len(m.threats) + len(m.merged_threats) for m in maps)
+    patrols = tuple(getattr(stack, "patrols", ()) or ())
+    threats = tuple(threats)
+    sigma = float(shielding or 0.0)
     v = None if vulnerability is None else tuple(float(x) for x in vulnerability)
-    split_merged = v is None or all(x == 1.0 for x in v)
-    parts: dict[int, list[Harm]] = {}
+    split = v is None or all(x == 1.0 for x in v)
+    n_rows = len(cells) if mm.counts_start else max(len(cells) - 1, 0)
+    used = sorted({int(i) for i in (map_steps(n_rows, stack.steps, after) if stack is not None else [0])})
 
-    def parts_of(i: int) -> list[Harm]:
-        if i not in parts:
+    # each map's threats, named: (name, threat, combined into the grid?, index among the map's sources)
+    def named(i: int) -> list:
+        m = maps[i]
+        free_t, free_p, out = set(range(len(threats))), set(range(len(patrols))), []
+        moved = [replace(p.threat, position=p.position(i)) for p in patrols]
+
+        def name_of(th) -> str:
+            for t in sorted(free_t):
+                if threats[t] == th:
+                    free_t.discard(t)
+                    return f"threat {t}"
+            for j in sorted(free_p):
+                if moved[j] == th:
+                    free_p.discard(j)
+                    return f"patrol {j}"
+            return "other threats"
+
+        for q, th in enumerate(m.threats):
+            out.append((name_of(th), th, False, q))
+        for th in m.merged_threats:
+            out.append((name_of(th), th, True, None))
+        for j in sorted(free_p):  # a patrol that is no source of this map: patrol_stack combined it into the grid
+            out.append((f"patrol {j}", moved[j], True, None))
+        return out
+
+    per_map = {i: named(i) for i in used}
+    found = {n for i in used for n, *_ in per_map[i]}
+    names = ("background", *(f"threat {t}" for t in range(len(threats))),
+             *(f"patrol {j}" for j in range(len(patrols)) if f"patrol {j}" in found),
+             *(("other threats",) if "other threats" in found else ()))
+    p_exist = [None] * len(names)
+    if given_exists:
+        for i in used:
+            for name, th, merged, _ in per_map[i]:
+                if not merged and name != "other threats":
+                    p_exist[names.index(name)] = float(getattr(th, "p_exist", 1.0))
+    harms: dict = {}
+
+    def harm_of(i: int, name: str, merged: bool) -> Harm:
+        key = (i, name, merged)
+        if key not in harms:
             m = maps[i]
             plain = dict(resolution=m.resolution, origin=m.origin, name=m.name)
-            zero = np.zeros(m.shape)
-            out = [Harm(ThreatMap(m.harm, m.obstacles, **plain), float(shielding or 0.0), v)]
-            for t, th in enumerate(m.threats + m.merged_threats):
-                source = t < len(m.threats)
-                if given_exists and source:
-                    th = replace(th, p_exist=1.0)
-                one = Harm(ThreatMap(zero, m.obstacles, **plain, threats=(th,)), float(shielding or 0.0), v)
-                cached = None if kept is None or i != 0 or given_exists or not source else \
-                    getattr(kept, "_cache", {}).get(("threat", t))
-                if cached is not None and kept.threats[t] == th:
-                    one._cache[("threat", 0)] = cached  # the plan's own visibility of this threat
-                out.append(one)
-            parts[i] = out
-        return parts[i]
+            if name == "background":
+                harms[key] = Harm(ThreatMap(m.harm, m.obstacles, **plain), sigma, v)
+            else:
+                mine = [(th, q) for nm, th, mg, q in per_map[i] if nm == name and mg == merged]
+                if given_exists and not merged and name != "other threats":
+                    mine = [(replace(th, p_exist=1.0), q) for th, q in mine]
+                h = Harm(ThreatMap(np.zeros(m.shape), m.obstacles, **plain, threats=tuple(th for th, _ in mine)), sigma, v)
+                if len(mine) == 1 and i == 0 and kept is not None and not given_exists and mine[0][1] is not None:
+                    q = mine[0][1]
+                    cached = getattr(kept, "_cache", {}).get(("threat", q))
+                    if cached is not None and q < len(kept.threats) and kept.threats[q] == mine[0][0]:
+                        h._cache[("threat", 0)] = cached  # the plan's own visibility of this threat
+                harms[key] = h
+        return harms[key]
 
-    n_rows = len(cells) if mm.counts_start else max(len(cells) - 1, 0)
-    out = np.zeros((1 + slots, n_rows, cells.shape[1]))
-    for s in range(1 + slots):
-        def harm_of(i: int, s=s) -> Harm:
-            p = parts_of(i)
-            if s < len(p):
-                return p[s]
-            m = maps[i]  # a map with fewer threats than another: this slot harms nothing there
-            return Harm(ThreatMap(np.zeros(m.shape), m.obstacles), float(shielding or 0.0), v)
-
+    def evaluate(name: str, merged: bool) -> np.ndarray:
+        if name != "background" and not any(nm == name and mg == merged for i in used for nm, _, mg, _ in per_map[i]):
+            return np.zeros((n_rows, cells.shape[1]))
         if stack is None:
-            out[s] = mm.step_log_survival(harm_of(0), cells)
-        else:
-            out[s] = stack_step_log_survival(stack, after, cells, model, harms=harm_of)
-    # threats combined into a grid: split out of the background (rows of the maps that hold them)
-    merged = np.zeros(out.shape[1:])
-    if stack is None:
-        step_maps = np.zeros(n_rows, dtype=np.int64)
-    else:
-        step_maps = map_steps(n_rows, stack.steps, after)
-    for s in range(1, 1 + slots):
-        holds = np.array([s - 1 >= len(maps[i].threats) and s - 1 < len(maps[i].threats) + len(maps[i].merged_threats)
-                          for i in step_maps], dtype=bool)
-        if not holds.any():
+            return mm.step_log_survival(harm_of(0, name, merged), cells)
+        return stack_step_log_survival(stack, after, cells, model, harms=lambda i: harm_of(i, name, merged))
+
+    out = np.zeros((len(names), n_rows, cells.shape[1]))
+    combined = np.zeros(out.shape[1:])
+    for s, name in enumerate(names):
+        if name == "background":
+            out[s] = evaluate(name, False)
             continue
-        if not split_merged:
-            out[s][holds] = 0.0
-            continue
-        merged[holds] += out[s][holds]
+        out[s] = evaluate(name, False)
+        mg = evaluate(name, True)
+        if split:
+            out[s] += mg
+            combined += mg
     with np.errstate(invalid="ignore"):
-        rest = out[0] - merged
-    both_inf = np.isnan(rest)  # -inf in the grid and in a combined threat: the threat takes it
-    rest[both_inf] = 0.0
+        rest = out[0] - combined
+    rest[np.isnan(rest)] = 0.0  # -inf in the grid and in a combined threat: the threat takes it
     out[0] = np.minimum(rest, 0.0)  # rounding never shows as a background gain
-    return out
+    return SourceRows(names, out, tuple(p_exist))
 
 
-def path_losses(sources: np.ndarray, rows: np.ndarray, team: str, *, reshape_rows=(), reshape_cost: float = 0.0,
-                p_exist=None) -> dict:
+def path_losses(parts: SourceRows, rows: np.ndarray, team: str, *, reshape_rows=(), reshape_cost: float = 0.0) -> dict:
     """Where a path's survival was lost: ``-ln`` survival split into sources (docs/model.md §6.3).
 
-    ``sources`` is :func:`source_step_log_survival` (background, then each threat), ``rows`` the
-    evaluator's own rows (steps x robots, what the weakest robot of a step is read from),
-    ``reshape_rows`` the rows whose move changed the shape (each costing ``reshape_cost``).
-    ``p_exist`` (``existence="per_threat"``): each threat's probability of existing, the
-    threats' rows then given that they exist.  Returns ``{"sources", "by_robot", "by_step",
-    "total"}``, the sources named ``"background"``, ``"threat 0"``, ... and ``"reshape"``:
+    ``parts`` is :func:`source_step_log_survival`, ``rows`` the evaluator's own rows (steps x robots,
+    what the weakest robot of a step is read from), ``reshape_rows`` the rows whose move changed the
+    shape (each costing ``reshape_cost``).  Returns ``{"sources", "by_robot", "by_step", "total"}``,
+    the sources ``parts.names`` and ``"reshape"``:
 
     - ``by_robot`` (robots x S): robot ``i``'s ``-ln`` survival from each source; a row sums to
-      ``-ln`` of its survival (the reshape column is 0: a cost is no harm).  With ``p_exist``,
-      threat ``t``'s entry is ``-ln[(1 - p) + p S_it]``, ``S_it`` robot ``i``'s survival of ``t`` given
-      that ``t`` exists.
+      ``-ln`` of its survival (the reshape column is 0: a cost is no harm).  For a source that
+      exists once (``parts.p_exist``), ``-ln[(1 - p) + p S_i]``, ``S_i`` robot ``i``'s survival of it
+      given that it exists.
     - ``by_step`` (rows x S), the team's: for a criterion of every robot (``tspr``) the team's loss
-      at each step, from each source, plus the reshape cost of the step; with ``p_exist`` a
-      threat's ``-ln[(1 - p) + p S_t]`` (``S_t`` the whole team's, given it exists) is spread over
+      at each step from each source, plus the reshape cost of the step; a source that exists once
+      has ``-ln[(1 - p) + p S]`` (``S`` the whole team's survival of it, given it exists) spread over
       the steps in proportion to what each step lost to it given that it exists.  For the weakest
-      robot's criterion (``tsvi``), each step's weakest robot (the first if several): its loss
-      from each source, plus the step's reshape cost.
-    - ``total`` (S): the column sums of ``by_step``.  They sum to ``-ln`` of the path's ``pts``
-      value under its team criterion: ``tspr``'s team survival times ``e^-c`` per reshape;
-      ``tsvi``'s product of the steps' weakest robots, times the same.
+      robot's criterion (``tsvi``): each step's weakest robot (the first if several), its loss from
+      each source, plus the step's reshape cost.
+    - ``total`` (S): the column sums of ``by_step``.  They sum to ``-ln`` of the path's ``pts`` value
+      under its team criterion: ``tspr``'s team survival times ``e^-c`` per reshape; ``tsvi``'s
+      product over the steps of the weakest robot, times the same.
     """
     from .criteria import team_criterion
 
-    sources = np.asarray(sources, dtype=np.float64)
+    sources = np.asarray(parts.rows, dtype=np.float64)
     rows = np.asarray(rows, dtype=np.float64)
     n_src, n_rows, k = sources.shape
-    names = ("background", *(f"threat {t}" for t in range(n_src - 1)), "reshape")
+    names = (*parts.names, "reshape")
     S = len(names)
     by_robot = np.zeros((k, S))
     by_step = np.zeros((n_rows, S))
@@ -206,13 +253,13 @@ def path_losses(sources: np.ndarray, rows: np.ndarray, team: str, *, reshape_row
     who = np.argmin(rows, axis=1) if n_rows and weakest else np.zeros(n_rows, dtype=np.int64)
     for s in range(n_src):
         part = sources[s]
+        p = parts.p_exist[s]
         # p_exist 1: the per-cell value itself (log1p(expm1(x)) may differ from x in the last bit)
-        given = p_exist is not None and s >= 1 and p_exist[s - 1] is not None and float(p_exist[s - 1]) != 1.0
-        if not given:
+        if p is None or float(p) == 1.0:
             by_robot[:, s] = -part.sum(axis=0)
             by_step[:, s] = -(part[np.arange(n_rows), who] if weakest else part.sum(axis=1))
             continue
-        p = float(p_exist[s - 1])
+        p = float(p)
         by_robot[:, s] = -np.log1p(p * np.expm1(part.sum(axis=0)))
         team_loss = float(-np.log1p(p * np.expm1(part.sum())))
         per = -part.sum(axis=1)  # what each step lost to it given that it exists
@@ -224,8 +271,7 @@ def path_losses(sources: np.ndarray, rows: np.ndarray, team: str, *, reshape_row
         by_step[int(n), S - 1] += float(reshape_cost)
     by_robot += 0.0  # no -0.0
     by_step += 0.0
-    for a in (by_robot, by_step):
-        a.setflags(write=False)
     total = by_step.sum(axis=0) + 0.0
-    total.setflags(write=False)
+    for a in (by_robot, by_step, total):
+        a.setflags(write=False)
     return {"sources": names, "by_robot": by_robot, "by_step": by_step, "total": total}

@@ -647,11 +647,19 @@ def plan_figure(result: PlanResult, tmap, *, losses: bool = False, **kwargs) -> 
 
 
 def loss_colors(sources) -> list[str]:
-    """The colour of each source of :attr:`PlanResult.losses` (``"background"``, ``"threat t"``, ``"reshape"``)."""
+    """The colour of each source of :attr:`PlanResult.losses` (``"background"``, ``"threat t"``, ``"patrol j"``, ...).
+
+    Threats take the palette in order, the patrols after them; the background is grey, the reshape
+    cost near black, anything else light grey.
+    """
+    sources = list(sources)
+    palette = LOSS_COLORS["threats"]
+    n_threats = sum(1 for n in sources if n.startswith("threat "))
     out = []
     for name in sources:
-        if name.startswith("threat "):
-            out.append(LOSS_COLORS["threats"][int(name.split()[1]) % len(LOSS_COLORS["threats"])])
+        kind, _, index = name.partition(" ")
+        if kind in ("threat", "patrol") and index.isdigit():
+            out.append(palette[(int(index) + (n_threats if kind == "patrol" else 0)) % len(palette)])
         else:
             out.append(LOSS_COLORS.get(name, "#bbbbbb"))
     return out
