@@ -493,7 +493,8 @@ def test_shielded_lines_of_sight_are_dashed_in_the_shielding_robots_colour(brows
         # the part of each line above the map (the sniper stands off it): nothing else is drawn there
         px = _overlay_pixels(page, d["x0"], d["y0"], d["x1"], d["y1"], np.linspace(0.02, 0.12, 60))
         rgb, alpha = px[..., :3], px[..., 3]
-        near = lambda c: ((np.abs(rgb - _rgb(c)).max(axis=2) < 40) & (alpha > 200)).any(axis=1)  # noqa: E731
+        def near(c, rgb=rgb, alpha=alpha):
+            return ((np.abs(rgb - _rgb(c)).max(axis=2) < 40) & (alpha > 200)).any(axis=1)
         if d["by"] >= 0:
             own = near(ROBOT_COLORS[d["by"]])
             assert own.sum() >= 10, (d, own.sum())  # in the shielding robot's colour

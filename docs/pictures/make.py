@@ -193,6 +193,32 @@ def _threats_png(out: Path) -> None:
     small(out)
 
 
+@functools.cache
+def _shield_plan():
+    from sraf.formats.scenario import load_scenario
+    from sraf.search.ranking import solve_scenario
+    sc = load_scenario(SHIELD)
+    tmap = sc.threat_map()
+    return tmap, solve_scenario(sc, tmap)[0]
+
+
+def _losses_png(out: Path) -> None:
+    from sraf.plot.plans import save_plan_figure
+    tmap, res = _shield_plan()
+    save_plan_figure(res, tmap, out, losses=True)
+    small(out)
+
+
+def _losses_record() -> dict:
+    _, res = _shield_plan()
+    lo = res.losses
+    names = lo["sources"]  # what the bars show, as ln survival (<= 0) of each source
+    return {"plans": {"plan": plan_record(res)},
+            "values": {"total": {n: _log(-x) for n, x in zip(names, lo["total"])},
+                       **{f"robot {i}": {n: _log(-x) for n, x in zip(names, row)}
+                          for i, row in enumerate(lo["by_robot"])}}}
+
+
 def _animation_frame(out: Path) -> None:
     from sraf.plot.plans import animate_plan
     tmap, res = _env1_wedge()
@@ -335,6 +361,8 @@ PICTURES = [
             _env1_record, _plan_png),
     Picture("docs/pictures/threats.png", "save_plan_figure of a line of 3 between two threats (make.py: _two_threats)",
             _threats_record, _threats_png),
+    Picture("docs/pictures/losses.png", "save_plan_figure(examples/shield.toml's plan, losses=True)",
+            _losses_record, _losses_png),
     Picture("docs/pictures/animation_frame.png", "frame 9 of animate_plan(paper environment 1's wedge, max_frames=20)",
             _env1_record, _animation_frame),
     Picture("docs/pictures/replay_frame.png", "frame 12 of replay(paper environment 1's wedge, gif=..., frames_per_step=1)",

@@ -37,8 +37,8 @@ from PIL import Image
 
 from ..errors import SrafError
 from ..files import atomic_write
-from ..model.harm import harm_of_plan, pose_exposure
 from ..model.criteria import team_criterion
+from ..model.harm import harm_of_plan, pose_exposure
 from ..model.maps import ThreatMap, as_threat_map
 from ..model.survival import step_log_survival as path_step_log_survival
 from ..numbers import fmt_prob

@@ -208,7 +208,6 @@ def shield_bits(plan: dict, tracks, sight: list[str], cells: np.ndarray) -> list
         return []
     known = {(float(t.position[0]), float(t.position[1]), float(t.range)): t for t in _plan_threat_values(plan)
              if t.line_of_sight}
-    k = cells.shape[1]
     out = []
     for step, at in enumerate(cells.tolist()):
         row, s = [], 0
