@@ -157,6 +157,14 @@ class PlanResult:
         return path_losses(parts, self.step_log_survival, s.team, reshape_rows=[n - off for n in self.reshape_steps],
                            reshape_cost=s.reshape_cost)
 
+    def _repr_png_(self) -> bytes | None:
+        """The plan's picture: what Jupyter shows for a PlanResult (drawn by :mod:`sraf.plot`, see :mod:`sraf.notebook`)."""
+        return render("plan", "png", self)
+
+    def _repr_html_(self) -> str | None:
+        """The plan's browser viewer, inline."""
+        return render("plan", "html", self)
+
     def to_dict(self) -> dict:
         """JSON-ready dict with the keys of the CLI's ``--json`` output."""
         return {
@@ -184,7 +192,8 @@ class PlanResult:
         lo = self.losses
         if lo is None:
             return {}
-        rows = lambda a: [[json_float(float(x)) for x in row] for row in a]  # noqa: E731
+        def rows(a):
+            return [[json_float(float(x)) for x in row] for row in a]
         return {"losses": {"sources": list(lo["sources"]), "by_robot": rows(lo["by_robot"]),
                            "by_step": rows(lo["by_step"]), "total": [json_float(float(x)) for x in lo["total"]]}}
 
