@@ -374,3 +374,50 @@ def test_json_schema_and_to_dict():
                                                                    "log_team_survival", "robot_survival", "formation",
                                                                    "settings")})
     assert bare.losses is None and "losses" not in bare.to_dict()
+
+
+def test_the_picture_draws_each_sources_loss_along_the_path_and_per_robot(tmp_path):
+    from sraf.plot.plans import loss_colors, plan_figure, plot_losses, save_plan_figure
+
+    obstacles = np.zeros((12, 7), bool)
+    obstacles[4:8, :3] = obstacles[4:8, 4:] = True
+    res = sraf.plan(np.full((12, 7), 0.02), "line", robots=3, obstacles=obstacles, reshape=["column"],
+                    reshape_cost=0.3, start="bottom", goal="top",
+                    threats=[Threat((2.0, 3.0), 3.0, "linear", 1.0, 0.4, line_of_sight=True)])
+    lo = res.losses
+    ax = plot_losses(res)
+    colors = dict(zip(lo["sources"], loss_colors(lo["sources"])))
+    shown = [s for s in range(len(lo["sources"])) if lo["total"][s] > 0]
+    assert [lo["sources"][s] for s in shown] == ["background", "threat 0", "reshape"]
+    for s in shown:  # one bar per step, stacked in the order of the sources, each as high as its loss
+        name = lo["sources"][s]
+        bars = [p for p in ax.patches if p.get_gid() == f"loss-{name.replace(' ', '-')}"]
+        assert len(bars) == len(lo["by_step"])
+        assert np.allclose([b.get_height() for b in bars], lo["by_step"][:, s], rtol=1e-12, atol=0)
+        assert matplotlib_color(bars[0].get_facecolor()) == colors[name]
+    labels = [t.get_text() for t in ax.get_legend().get_texts()]
+    assert labels[1].startswith("threat 0 at (2, 3), line of sight: ")
+    robot_ax = ax.figure.axes[1]
+    assert [t.get_text() for t in robot_ax.get_yticklabels()] == ["robot 0", "robot 1", "robot 2"]
+    # with the plan: the map above, the losses under it; without, the map alone (as before)
+    assert len(plan_figure(res, res.threat_map).axes) == 1  # the map (its colourbar an inset of it)
+    fig = plan_figure(res, res.threat_map, losses=True)
+    assert len(fig.axes) == 3
+    out = save_plan_figure(res, res.threat_map, tmp_path / "l.png", losses=True)
+    assert (tmp_path / "l.png").stat().st_size > 10_000 and out is not None
+
+
+def test_the_picture_marks_a_loss_of_inf():
+    from sraf.plot.plans import plot_losses
+
+    harm = np.zeros((6, 5))
+    wall = Threat((2.5, -10.0), 30.0, "step", 1.0, 0.6)
+    res = sraf.plan(harm, "line", robots=2, start="bottom", goal="top", threats=[wall], vulnerability=[1.0, 2.0])
+    ax = plot_losses(res)
+    assert "inf" in [t.get_text() for t in ax.texts]
+    assert any(t.get_text().strip() == "inf" for t in ax.figure.axes[1].texts)
+
+
+def matplotlib_color(rgba) -> str:
+    from matplotlib.colors import to_hex
+    return to_hex(rgba)
