@@ -203,6 +203,7 @@ def source_step_log_survival(tmap, cells, model: str, *, threats=(), after: str 
     out = np.zeros((len(names), n_rows, cells.shape[1]))
     combined = np.zeros(out.shape[1:])
     for s, name in enumerate(names):
+        harms.clear()  # one source's maps at a time: each is a grid of the map's size
         if name == "background":
             out[s] = evaluate(name, False)
             continue
