@@ -215,7 +215,11 @@ def source_step_log_survival(tmap, cells, model: str, *, threats=(), after: str 
     with np.errstate(invalid="ignore"):
         rest = out[0] - combined
     rest[np.isnan(rest)] = 0.0  # -inf in the grid and in a combined threat: the threat takes it
-    out[0] = np.minimum(rest, 0.0)  # rounding never shows as a background gain
+    # what is left of a grid that held nothing but its combined threats is the rounding of the grid's
+    # 1 - prod(1 - h_t) (a few ulps of their sum): 0, and never a background gain
+    with np.errstate(invalid="ignore"):
+        rest[np.abs(rest) <= 64 * np.finfo(np.float64).eps * np.abs(combined)] = 0.0
+    out[0] = np.minimum(rest, 0.0)
     return SourceRows(names, out, tuple(p_exist))
 
 
