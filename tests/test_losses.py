@@ -240,6 +240,7 @@ def test_a_patrol_combined_into_the_grids_is_split_out_of_them():
     check_sums(res)
     lo = res.losses
     assert lo["sources"] == ("background", "threat 0", "patrol 0", "reshape")
+    assert lo["total"][0] == 0.0  # the grids hold nothing but the combined threats: no rounding left to it
     # the same stack with every threat a source of its maps
     apart = patrol_stack(stack.shape, stack.patrols, threats=res.threats, obstacles=stack.obstacles,
                          steps=stack.steps, separate=True)
