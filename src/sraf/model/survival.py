@@ -240,7 +240,8 @@ def path_losses(parts: SourceRows, rows: np.ndarray, team: str, *, reshape_rows=
       has ``-ln[(1 - p) + p S]`` (``S`` the whole team's survival of it, given it exists) spread over
       the steps in proportion to what each step lost to it given that it exists.  For the weakest
       robot's criterion (``tsvi``): each step's weakest robot (the first if several), its loss from
-      each source, plus the step's reshape cost.
+      each source, plus the step's reshape cost.  Any other criterion (``k_of_n``) gets ``tspr``'s
+      rows: every robot's loss.
     - ``total`` (S): the column sums of ``by_step``.  They sum to ``-ln`` of the path's ``pts`` value
       under its team criterion: ``tspr``'s team survival times ``e^-c`` per reshape; ``tsvi``'s
       product over the steps of the weakest robot, times the same.
