@@ -512,7 +512,8 @@ def test_the_viewer_shows_where_survival_was_lost_at_each_step(browser, tmp_path
     assert page.page.is_visible("#losses-box")
     shown = [s for s in range(len(lo["sources"])) if lo["total"][s] > 0]
     names = page.page.locator("#losses tbody tr td:first-child").all_text_contents()
-    assert [n.strip() for n in names] == [lo["sources"][s] for s in shown]
+    assert [n.strip().split(" at ")[0] for n in names] == [lo["sources"][s] for s in shown]
+    assert names[0].strip() == "threat 0 at (-3, 5), line of sight"  # the sniper, named as in the PNG's legend
     for t in (0, 3, 5, res.steps):
         page.slide(t)
         row = lo["by_step"][t]  # discrete: a row per pose

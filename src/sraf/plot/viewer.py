@@ -172,7 +172,21 @@ def _losses_payload(plan: dict, n_poses: int) -> dict | None:
     total = rows.sum(axis=0)
     shown = [s for s in range(len(names)) if total[s] > 0]
     team = ((plan.get("settings") or {}).get("team"))
-    return {"sources": [names[s] for s in shown], "colors": [loss_colors(names)[s] for s in shown],
+    listed = plan.get("threats") or []
+
+    def label(name: str) -> str:  # a threat with where it stands, as the PNG's legend
+        kind, _, t = name.partition(" ")
+        if kind != "threat" or not t.isdigit() or int(t) >= len(listed) or not isinstance(listed[int(t)], dict):
+            return name
+        th = listed[int(t)]
+        try:
+            r, c = (float(x) for x in th["position"])
+        except (KeyError, TypeError, ValueError):
+            return name
+        return f"{name} at ({r:g}, {c:g})" + (", line of sight" if th.get("line_of_sight") else "")
+
+    return {"sources": [names[s] for s in shown], "labels": [label(names[s]) for s in shown],
+            "colors": [loss_colors(names)[s] for s in shown],
             "by_step": [[None if math.isinf(v) else float(v) for v in row[shown]] for row in rows],
             "offset": n_poses - len(rows),  # pose t shows row t - offset (continuous: the move into pose t)
             "whom": "each step's weakest robot" if team == "tsvi" else "the team"}
