@@ -175,7 +175,7 @@ def _untimed(d):
 #: the keys of ``--json`` before libraries existed (docs/model.md section 3 and the fields of PlanResult)
 _KEYS = ["objective", "log_objective", "pts_value", "log_pts_value", "team_survival", "log_team_survival",
          "robot_survival", "expected_survivors", "steps", "poses", "cells", "formation", "layers", "settings",
-         "step_log_survival", "threats", "stats"]
+         "step_log_survival", "threats", "stats", "losses"]
 _SETTINGS_KEYS = ["team", "path", "model", "rotation_step", "connectivity", "start", "goal", "formation", "robots",
                   "spacing", "sensing_range", "offsets", "map", "map_shape"]
 
