@@ -608,12 +608,12 @@ def save_map(tmap: ThreatMap, path) -> None:
 
 
 def cell_to_world(tmap: ThreatMap, r, c):
-    """World ``(x, y)`` of the centre of cell ``(r, c)`` (scalars or arrays).
+    """World ``(x, y)`` of the centre of cell ``(r, c)`` (scalars or arrays), in the map's CRS.
 
-    Row 0 is the top of the image; the map's ``origin`` is the world position
-    of its lower-left corner (as in ROS map_server), x to the right, y up, and
-    a cell is ``resolution`` metres wide.  The origin's yaw is ignored, as by
-    most of ROS.
+    The map's :class:`~sraf.model.maps.Transform` (docs/model.md §6.1) maps cells to the world; a
+    ROS map's is north-up: its ``origin`` is the world position of its lower-left corner (as in ROS
+    map_server), x to the right, y up, and a cell is ``resolution`` metres wide.  The origin's yaw
+    is ignored, as by most of ROS.
 
     Examples
     --------
@@ -623,10 +623,7 @@ def cell_to_world(tmap: ThreatMap, r, c):
     >>> cell_to_world(m, 0, 3)   # top-right cell
     (11.75, 21.25)
     """
-    h = tmap.shape[0]
-    res = tmap.resolution
-    x = tmap.origin[0] + (np.asarray(c, dtype=np.float64) + 0.5) * res
-    y = tmap.origin[1] + (h - np.asarray(r, dtype=np.float64) - 0.5) * res
+    x, y = getattr(tmap, "first", tmap).cell_centres(r, c)
     if x.ndim == 0 and y.ndim == 0:
         return float(x), float(y)
     return x, y
@@ -636,8 +633,9 @@ def world_to_cell(tmap: ThreatMap, x, y):
     """Cell ``(r, c)`` that contains world point ``(x, y)`` (scalars or arrays).
 
     The inverse of :func:`cell_to_world`.  A point on the boundary between two
-    cells belongs to the cell to its right / below it in the world (the upper
-    row index).
+    cells belongs to the cell beyond it from the corner the transform is kept
+    at (:meth:`sraf.model.maps.Transform.cells`; on a ROS map: the cell above
+    it and to its right in the world).
 
     Raises
     ------
@@ -652,19 +650,16 @@ def world_to_cell(tmap: ThreatMap, x, y):
     >>> world_to_cell(m, *cell_to_world(m, 1, 2))
     (1, 2)
     """
+    tmap = getattr(tmap, "first", tmap)
     h, w = tmap.shape
-    res = tmap.resolution
     xa, ya = np.broadcast_arrays(np.asarray(x, dtype=np.float64), np.asarray(y, dtype=np.float64))
-    col = np.floor((xa - tmap.origin[0]) / res)
-    row_up = np.floor((ya - tmap.origin[1]) / res)
-    outside = ~((col >= 0) & (col < w) & (row_up >= 0) & (row_up < h))
+    rows, cols = tmap.transform.cells(xa, ya)
+    outside = ~((cols >= 0) & (cols < w) & (rows >= 0) & (rows < h))
     if outside.any():
         i = tuple(np.argwhere(outside)[0])
-        raise MapError(f"{tmap.name}: world point ({xa[i]:g}, {ya[i]:g}) is off the map "
-                       f"(x in [{tmap.origin[0]:g}, {tmap.origin[0] + w * res:g}), "
-                       f"y in [{tmap.origin[1]:g}, {tmap.origin[1] + h * res:g}))")
-    r = (h - 1 - row_up).astype(np.int64)
-    c = col.astype(np.int64)
+        raise MapError(f"{tmap.name}: world point ({xa[i]:g}, {ya[i]:g}) is off the map ({tmap._bounds_text()})")
+    r = rows.astype(np.int64)
+    c = cols.astype(np.int64)
     if r.ndim == 0 and c.ndim == 0:
         return int(r), int(c)
     return r, c

@@ -89,10 +89,10 @@ class Harm:
         if not self.threats:
             return (self,)
         m = self.tmap
-        background = ThreatMap(m.harm, m.obstacles, m.resolution, m.origin, m.name)
+        background = m.replace(meta={}, threats=(), merged_threats=())
         zero = np.zeros(m.shape)
         return (Harm(background, self.shielding, self.vulnerability),) + tuple(
-            Harm(ThreatMap(zero, m.obstacles, m.resolution, m.origin, m.name, threats=(t,)), self.shielding,
+            Harm(m.replace(harm=zero, meta={}, threats=(t,), merged_threats=()), self.shielding,
                  self.vulnerability) for t in self.threats)
 
     # ------------------------------------------------------------------------- what differs from the paper's map

@@ -7,8 +7,10 @@ is the top of the map and "forward" is towards row 0.
 
 from __future__ import annotations
 
+import math
 from collections.abc import Callable
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
+from functools import lru_cache
 
 import numpy as np
 
@@ -17,6 +19,12 @@ from ..errors import MapError
 __all__ = [
     "ThreatMap",
     "Threat",
+    "Transform",
+    "normalise_crs",
+    "same_crs",
+    "parse_world_point",
+    "world_point_text",
+    "WORLD_KINDS",
     "PROFILES",
     "THREAT_PROFILES",
     "as_threat_map",
@@ -39,7 +47,164 @@ PROFILES = tuple(THREAT_PROFILES)
 _PAPER_PROFILES = ("step", "linear", "gaussian", "exponential")
 
 
-@dataclass(frozen=True, eq=False)
+class Transform(tuple):
+    """A map's affine transform, in GDAL's order: ``(a, b, c, d, e, f)`` with world
+    ``x = a·col + b·row + c`` and ``y = d·col + e·row + f`` at a cell's *corner* (its centre is at
+    ``col + ½, row + ½``) — docs/model.md §6.1.  A plain 6-tuple to read (``affine.Affine(*t)``).
+
+    The ROS ``resolution``/``origin`` is the north-up case (:meth:`north_up`).  The translation is
+    kept exactly at the corner the source gave (a raster's top-left corner, a ROS map's bottom-left
+    one), so that neither a GeoTIFF's nor a ROS map's numbers are rounded on their way back out;
+    ``explicit`` is False for the north-up transform of ``resolution``/``origin`` (a ROS map, or the
+    default 1 unit per cell), True for one given as coefficients (a raster's).
+    """
+
+    def __new__(cls, coefficients, *, anchor=None, explicit: bool = True):
+        try:
+            vals = tuple(float(v) for v in coefficients)
+        except (TypeError, ValueError):
+            raise MapError(f"transform must be 6 numbers (a, b, c, d, e, f), got {coefficients!r}") from None
+        if len(vals) == 9 and vals[6:] == (0.0, 0.0, 1.0):  # an affine.Affine: its last row
+            vals = vals[:6]
+        if len(vals) != 6 or not all(math.isfinite(v) for v in vals):
+            raise MapError(f"transform must be 6 finite numbers (a, b, c, d, e, f), got {coefficients!r}")
+        a, b, _, d, e, _ = vals
+        if a * e - b * d == 0.0:
+            raise MapError(f"transform {vals} is singular (its cells have no area)")
+        self = super().__new__(cls, vals)
+        self.anchor = (0, vals[2], vals[5]) if anchor is None else anchor  # (row0, x, y) of corner (0, row0)
+        self.explicit = bool(explicit)
+        return self
+
+    def __reduce__(self):
+        return (_transform, (tuple(self), self.anchor, self.explicit))
+
+    @classmethod
+    def north_up(cls, resolution: float, origin, height: int) -> Transform:
+        """The ROS map's transform: ``resolution`` units per cell, ``origin`` the lower-left corner's world point."""
+        ox, oy = float(origin[0]), float(origin[1])
+        return cls((resolution, 0.0, ox, 0.0, -resolution, oy + resolution * height), anchor=(int(height), ox, oy),
+                   explicit=False)
+
+    @property
+    def north_up_square(self) -> bool:
+        """No rotation, square cells, row 0 at the top (what ROS's resolution/origin can say)."""
+        a, b, _, d, e, _ = self
+        return b == 0.0 and d == 0.0 and a > 0 and e == -a
+
+    def corner(self, rows, cols):
+        """World ``(x, y)`` of the points ``(row, col)`` in cell units (cell corners at integers)."""
+        a, b, _, d, e, _ = self
+        row0, x0, y0 = self.anchor
+        u = np.asarray(cols, dtype=np.float64)
+        v = np.asarray(rows, dtype=np.float64) - row0
+        return x0 + a * u + b * v, y0 + d * u + e * v
+
+    def offsets(self, x, y):
+        """``(row - row0, col)`` in cell units of world points, from the kept corner: the inverse of :meth:`corner`."""
+        a, b, _, d, e, _ = self
+        _, x0, y0 = self.anchor
+        dx = np.asarray(x, dtype=np.float64) - x0
+        dy = np.asarray(y, dtype=np.float64) - y0
+        if b == 0.0 and d == 0.0:
+            return dy / e, dx / a
+        det = a * e - b * d
+        return (a * dy - d * dx) / det, (e * dx - b * dy) / det
+
+    def cells(self, x, y):
+        """The cells ``(rows, cols)`` (integer arrays, maybe off the map) containing world points.
+
+        A point on the edge between two cells belongs to the cell beyond it seen from the kept corner
+        (a raster's top-left: the lower row and right column; a ROS map's bottom-left: the cell above
+        in the world and to the right, as ROS's map_server has it).
+        """
+        v, u = self.offsets(x, y)
+        row0 = self.anchor[0]
+        with np.errstate(invalid="ignore"):
+            rows = np.floor(v) if row0 == 0 else row0 - 1 - np.floor(-v)
+            return rows, np.floor(u)
+
+
+def _transform(coefficients, anchor, explicit) -> Transform:
+    return Transform(coefficients, anchor=anchor, explicit=explicit)
+
+
+def _geo(feature: str):
+    """pyproj, or the one-line error naming the ``geo`` extra."""
+    from ..optional import require
+
+    return require("pyproj", "geo", feature)
+
+
+@lru_cache(maxsize=64)
+def normalise_crs(crs) -> str:
+    """``crs`` (anything pyproj accepts) as one string: ``"EPSG:N"`` when an authority names it exactly, else WKT."""
+    pyproj = _geo("a map's CRS")
+    try:
+        c = pyproj.CRS.from_user_input(crs)
+    except (pyproj.exceptions.CRSError, TypeError, ValueError) as exc:
+        raise MapError(f"crs {str(crs)[:80]!r} is not a coordinate reference system pyproj knows "
+                       f"({str(exc).splitlines()[0][:120]})") from None
+    auth = c.to_authority(min_confidence=100)
+    if auth is not None and pyproj.CRS.from_authority(*auth) == c:
+        return f"{auth[0]}:{auth[1]}"
+    return c.to_wkt()
+
+
+def same_crs(a: str | None, b: str | None) -> bool:
+    """Two normalised CRSs are the same (pyproj's equality; both ``None`` too)."""
+    if a is None or b is None:
+        return a is b
+    if a == b:
+        return True
+    pyproj = _geo("a map's CRS")
+    return pyproj.CRS.from_user_input(a) == pyproj.CRS.from_user_input(b)
+
+
+@lru_cache(maxsize=64)
+def _to_map(crs: str):
+    return _geo("lon/lat points").Transformer.from_crs("EPSG:4326", crs, always_xy=True)
+
+
+@lru_cache(maxsize=64)
+def _to_lonlat(crs: str):
+    return _geo("lon/lat output").Transformer.from_crs(crs, "EPSG:4326", always_xy=True)
+
+
+#: world points as text: ``xy:X,Y`` (the map's CRS) or ``lonlat:LON,LAT`` (EPSG:4326)
+WORLD_KINDS = ("xy", "lonlat")
+
+
+def parse_world_point(text) -> tuple[str, float, float] | None:
+    """``("xy" | "lonlat", X, Y)`` of ``"xy:X,Y"`` / ``"lonlat:LON,LAT"``; ``None`` if ``text`` is not one.
+
+    >>> parse_world_point("lonlat:-84.3, 36.6"), parse_world_point("3,4")
+    (('lonlat', -84.3, 36.6), None)
+    """
+    if not isinstance(text, str) or ":" not in text:
+        return None
+    kind, _, rest = text.partition(":")
+    kind = kind.strip().lower()
+    if kind not in WORLD_KINDS:
+        return None
+    parts = rest.split(",")
+    try:
+        x, y = (float(p) for p in parts)
+    except ValueError:
+        raise MapError(f"world point {text!r} must be {kind}:X,Y with two numbers") from None
+    if not (math.isfinite(x) and math.isfinite(y)):
+        raise MapError(f"world point {text!r} must have finite coordinates")
+    if kind == "lonlat" and not (-180.0 <= x <= 180.0 and -90.0 <= y <= 90.0):
+        raise MapError(f"world point {text!r}: longitude must be in [-180, 180] and latitude in [-90, 90]")
+    return kind, x, y
+
+
+def world_point_text(kind: str, x: float, y: float) -> str:
+    """The normal form of a world point: ``"xy:X,Y"`` with every digit (``repr`` of each float)."""
+    return f"{kind}:{x!r},{y!r}"
+
+
+@dataclass(frozen=True, eq=False, init=False)
 class ThreatMap:
     """A harm grid with an optional obstacle mask, validated on construction.
 
@@ -49,12 +214,19 @@ class ThreatMap:
         Harm probabilities, finite, every value in ``[0, 1]``.
     obstacles : array_like of bool, shape (H, W), optional
         ``True`` where no robot may stand or sweep.
-    resolution : float
-        Metres per cell (used for world coordinates by I/O and export).
-    origin : (float, float)
-        World ``(x, y)`` of the lower-left corner of the map, as in ROS map_server.
+    resolution, origin : float, (float, float)
+        The ROS map's georeference: units per cell, and the world ``(x, y)`` of the map's
+        lower-left corner (default 1 and ``(0, 0)``): the north-up case of ``transform``
+        (give one or the other).  Read back as properties (north-up square cells only).
     name : str
         Where the map came from, used in messages and figure titles.
+    crs : optional
+        The coordinate reference system of the world coordinates (anything pyproj accepts; kept
+        as ``"EPSG:N"`` or WKT, see :func:`normalise_crs`); needs the ``geo`` extra.
+    transform : 6 numbers, optional
+        The affine transform in GDAL's order (:class:`Transform`, docs/model.md §6.1).
+    elevation : array_like, shape (H, W), optional
+        Ground height of each cell (metres), for terrain line of sight (docs/model.md §6.2).
 
     Examples
     --------
@@ -63,12 +235,13 @@ class ThreatMap:
     (2, 2)
     >>> float(m.survivability[0, 1])
     0.5
+    >>> g = ThreatMap(np.zeros((2, 3)), transform=(10.0, 0, 500.0, 0, -10.0, 1000.0))
+    >>> g.cell_of("xy:525,995"), g.world_cells([(1, 0)])
+    ((0, 2), [(505.0, 985.0)])
     """
 
     harm: np.ndarray
     obstacles: np.ndarray | None = None
-    resolution: float = 1.0
-    origin: tuple[float, float] = (0.0, 0.0)
     name: str = "map"
     meta: dict = field(default_factory=dict, compare=False)
     #: threat sources kept apart from ``harm`` (the background): those with line of sight, or any
@@ -77,8 +250,22 @@ class ThreatMap:
     #: threats already combined into ``harm`` (a scenario's, where that is exact): never read as harm
     #: again, but reported with a plan's threats (``PlanResult.threats``, ``--json``) and drawn
     merged_threats: tuple = ()
+    #: the world's coordinate reference system (``"EPSG:N"`` or WKT), or None
+    crs: str | None = None
+    #: the affine transform (:class:`Transform`): always set (ROS resolution/origin, or 1 unit per cell)
+    transform: Transform | None = None
+    #: ground height per cell (metres), or None: terrain line of sight (docs/model.md §6.2)
+    elevation: np.ndarray | None = None
 
-    def __post_init__(self) -> None:
+    def __init__(self, harm, obstacles=None, resolution=None, origin=None, name: str = "map", meta=None,
+                 threats=(), merged_threats=(), crs=None, transform=None, elevation=None) -> None:
+        for key, value in (("harm", harm), ("obstacles", obstacles), ("name", name),
+                           ("meta", {} if meta is None else meta), ("threats", threats),
+                           ("merged_threats", merged_threats), ("crs", crs), ("elevation", elevation)):
+            object.__setattr__(self, key, value)
+        self.__post_init__(resolution, origin, transform)
+
+    def __post_init__(self, resolution=None, origin=None, transform=None) -> None:
         try:
             harm = np.array(self.harm, dtype=np.float64)
         except (TypeError, ValueError) as exc:
@@ -109,20 +296,47 @@ class ThreatMap:
             obs = obs.astype(bool, copy=True)
             obs.setflags(write=False)
             object.__setattr__(self, "obstacles", obs)
-        if not (np.isfinite(self.resolution) and self.resolution > 0):
-            raise MapError(f"{self.name}: resolution must be a positive number, got {self.resolution}")
-        object.__setattr__(self, "origin", (float(self.origin[0]), float(self.origin[1])))
+        object.__setattr__(self, "transform", self._georeference(resolution, origin, transform))
+        if self.crs is not None:
+            object.__setattr__(self, "crs", normalise_crs(self.crs))
+        if self.elevation is not None:
+            try:
+                elev = np.array(self.elevation, dtype=np.float64)
+            except (TypeError, ValueError) as exc:
+                raise MapError(f"{self.name}: elevation is not a numeric grid ({exc})") from None
+            if elev.shape != harm.shape:
+                raise MapError(f"{self.name}: elevation has shape {elev.shape}, harm has {harm.shape}")
+            elev.setflags(write=False)
+            object.__setattr__(self, "elevation", elev)
         for key in ("threats", "merged_threats"):
             threats = tuple(getattr(self, key))
             for t in threats:
                 if not isinstance(t, Threat):
                     raise MapError(f"{self.name}: {key} must be Threat values, got {t!r}")
-            object.__setattr__(self, key, threats)
+            object.__setattr__(self, key, tuple(self.place(t) for t in threats))
+
+    def _georeference(self, resolution, origin, transform) -> Transform:
+        if transform is not None:
+            if resolution is not None or origin is not None:
+                raise MapError(f"{self.name}: give transform or resolution/origin, not both")
+            return transform if isinstance(transform, Transform) else Transform(transform)
+        resolution = 1.0 if resolution is None else resolution
+        try:
+            res = float(resolution)
+        except (TypeError, ValueError):
+            res = math.nan
+        if not (np.isfinite(res) and res > 0):
+            raise MapError(f"{self.name}: resolution must be a positive number, got {resolution}")
+        origin = (0.0, 0.0) if origin is None else origin
+        return Transform.north_up(res, (float(origin[0]), float(origin[1])), self.harm.shape[0])
+
+    def replace(self, **changes) -> ThreatMap:
+        """A copy with ``changes`` (fields by name), keeping everything else: CRS, transform, elevation, threats."""
+        return replace(self, **changes)
 
     def with_threats(self, threats) -> ThreatMap:
         """This map with ``threats`` added to its threat sources (the harm grid stays the background)."""
-        return ThreatMap(self.harm, self.obstacles, self.resolution, self.origin, self.name, dict(self.meta),
-                         self.threats + tuple(threats), self.merged_threats)
+        return self.replace(meta=dict(self.meta), threats=self.threats + tuple(threats))
 
     @property
     def shape(self) -> tuple[int, int]:
@@ -147,14 +361,141 @@ class ThreatMap:
         with np.errstate(divide="ignore"):
             return np.log1p(out, out=out)
 
+    # ------------------------------------------------------------------------- the world (docs/model.md §6.1)
+    @property
+    def georeferenced(self) -> bool:
+        """The map has a CRS or a transform given as such (a raster's): its plans report world coordinates."""
+        return self.crs is not None or self.transform.explicit
+
+    def _ros(self, what: str):
+        if not self.transform.north_up_square:
+            raise MapError(f"{self.name}: {what} (ROS) needs a north-up map with square cells; its transform is "
+                           f"{tuple(self.transform)}")
+
+    @property
+    def resolution(self) -> float:
+        """Units per cell (ROS): the north-up transform's cell size."""
+        self._ros("resolution")
+        return self.transform[0]
+
+    @property
+    def origin(self) -> tuple[float, float]:
+        """World ``(x, y)`` of the map's lower-left corner (ROS map_server)."""
+        self._ros("origin")
+        row0, x0, y0 = self.transform.anchor
+        if row0 == self.shape[0]:
+            return (x0, y0)
+        x, y = self.transform.corner(self.shape[0], 0)
+        return (float(x), float(y))
+
+    @property
+    def cell_size(self) -> tuple[float, float]:
+        """``(along a row, along a column)``: the lengths of a cell's sides in the CRS's units."""
+        a, b, _, d, e, _ = self.transform
+        return (math.hypot(a, d), math.hypot(b, e))
+
+    @property
+    def bounds(self) -> tuple[float, float, float, float]:
+        """``(xmin, ymin, xmax, ymax)`` of the map's corners in its CRS."""
+        h, w = self.shape
+        x, y = self.transform.corner([0, 0, h, h], [0, w, 0, w])
+        return (float(x.min()), float(y.min()), float(x.max()), float(y.max()))
+
+    def _bounds_text(self) -> str:
+        x0, y0, x1, y1 = self.bounds
+        return f"x in [{x0:.10g}, {x1:.10g}], y in [{y0:.10g}, {y1:.10g}]" + (f" ({self.crs})" if self.crs and
+                                                                             len(self.crs) < 40 else "")
+
+    def world_cells(self, cells):
+        """World ``(x, y)`` of the centres of ``cells`` (``(r, c)`` pairs, any nesting), same nesting."""
+        arr = np.asarray(cells, dtype=np.float64)
+        x, y = self.cell_centres(arr[..., 0], arr[..., 1])
+        return _pairs(np.stack([x, y], axis=-1))
+
+    def cell_centres(self, rows, cols):
+        """World ``(x, y)`` arrays of the centres of cells ``(rows, cols)``."""
+        return self.transform.corner(np.asarray(rows, dtype=np.float64) + 0.5, np.asarray(cols, dtype=np.float64) + 0.5)
+
+    def to_map_crs(self, point) -> tuple[float, float]:
+        """World ``(x, y)`` in the map's CRS of a world point ``"xy:X,Y"`` / ``"lonlat:LON,LAT"``."""
+        parsed = parse_world_point(point) if isinstance(point, str) else None
+        if parsed is None:
+            raise MapError(f"{point!r} is not a world point ('xy:X,Y' or 'lonlat:LON,LAT')")
+        kind, x, y = parsed
+        if kind == "xy":
+            return x, y
+        if self.crs is None:
+            raise MapError(f"{self.name}: world point {point!r} is in lon/lat and the map has no CRS; "
+                           "give a georeferenced map (a GeoTIFF) or use xy:X,Y")
+        tx, ty = _to_map(self.crs).transform(x, y)
+        if not (math.isfinite(tx) and math.isfinite(ty)):
+            raise MapError(f"{self.name}: world point {point!r} has no position in the map's CRS")
+        return float(tx), float(ty)
+
+    def lonlat(self, x, y):
+        """``(lon, lat)`` arrays of world points ``(x, y)`` in the map's CRS (needs a CRS)."""
+        if self.crs is None:
+            raise MapError(f"{self.name}: the map has no CRS, so its points have no lon/lat")
+        return _to_lonlat(self.crs).transform(np.asarray(x, dtype=np.float64), np.asarray(y, dtype=np.float64))
+
+    def position_of(self, point) -> tuple[float, float]:
+        """A world point as a threat position: continuous ``(row, col)``, cell centres at integers (may be off the map)."""
+        x, y = self.to_map_crs(point)
+        v, u = self.transform.offsets(x, y)
+        return float(self.transform.anchor[0] + v) - 0.5, float(u) - 0.5
+
+    def cell_of(self, point) -> tuple[int, int]:
+        """The cell ``(r, c)`` that contains a world point; off the map is a MapError naming its bounds.
+
+        A point on the edge between two cells: see :meth:`Transform.cells`.
+        """
+        x, y = self.to_map_crs(point)
+        h, w = self.shape
+        r, c = (float(v) for v in self.transform.cells(x, y))
+        if not (0 <= r < h and 0 <= c < w):
+            raise MapError(f"{self.name}: world point {point!r} ({x:.10g}, {y:.10g}) is off the map "
+                           f"({self._bounds_text()})")
+        return int(r), int(c)
+
+    def metres_per_unit(self, what: str) -> float:
+        """Metres per unit of the CRS (1 without a CRS, as ROS maps are in metres); a geographic CRS is refused."""
+        if self.crs is None:
+            return 1.0
+        c = _geo(what).CRS.from_user_input(self.crs)
+        if c.is_geographic:
+            raise MapError(f"{self.name}: {what} needs a map in metres and its CRS is geographic (degrees); "
+                           "put it into a metric CRS first (--to-crs EPSG:N, docs/geo.md)")
+        return float(c.axis_info[0].unit_conversion_factor)
+
+    def cells_of_metres(self, metres: float, what: str) -> float:
+        """``metres`` in cells (square cells required)."""
+        w, h = self.cell_size
+        if not math.isclose(w, h, rel_tol=1e-9):
+            raise MapError(f"{self.name}: {what} needs square cells; this map's are {w:.6g} x {h:.6g} "
+                           "(put it into a metric CRS with square cells: --to-crs EPSG:N)")
+        return metres / (w * self.metres_per_unit(what))
+
+    def place(self, t: Threat) -> Threat:
+        """``t`` on this map: a world position becomes ``(row, col)`` and ``range_m`` a range in cells."""
+        if t.placed:
+            return t
+        pos = self.position_of(t.position) if isinstance(t.position, str) else t.position
+        rng = t.range if t.range_m is None else self.cells_of_metres(t.range_m, f"threat range_m = {t.range_m:g}")
+        return replace(t, position=pos, range=rng, range_m=None)
+
+
+def _pairs(arr: np.ndarray):
+    if arr.ndim == 1:
+        return (float(arr[0]), float(arr[1]))
+    return [_pairs(a) for a in arr]
+
 
 def as_threat_map(harm, obstacles=None) -> ThreatMap:
     """Return ``harm`` as a :class:`ThreatMap` (arrays and nested lists are validated)."""
     if isinstance(harm, ThreatMap):
         if obstacles is None:
             return harm
-        return ThreatMap(harm.harm, obstacles, harm.resolution, harm.origin, harm.name, threats=harm.threats,
-                         merged_threats=harm.merged_threats)
+        return harm.replace(obstacles=obstacles, meta={})
     return ThreatMap(harm, obstacles)
 
 
@@ -168,45 +509,75 @@ class Threat:
     With ``line_of_sight`` the threat harms only cells it sees past the map's obstacles,
     and teammates in between shield (docs/model.md section 5.1, :mod:`sraf.model.sight`).
     The position may be off the map (the threat reaches in) or on an obstacle.
+
+    World threats (docs/model.md §6.1): ``position`` may be a world point (``"xy:X,Y"`` in the
+    map's CRS, ``"lonlat:LON,LAT"``) and ``range_m`` (metres) replace ``range``; such a threat is
+    placed on the map it is given to (:meth:`ThreatMap.place`: its exact point, in cells).
     """
 
-    position: tuple[float, float]
-    range: float
+    position: tuple[float, float] | str
+    range: float | None = None
     profile: str = "linear"
     p_exist: float = 1.0
     p_harm: float = 1.0
     line_of_sight: bool = False
+    #: the range in metres, for a map that knows its units (square cells); placed as ``range``
+    range_m: float | None = field(default=None, repr=False)
 
     def __post_init__(self) -> None:
-        try:
-            r, c = (float(x) for x in self.position)
-        except (TypeError, ValueError):
-            raise MapError(f"threat position must be (row, col) numbers, got {self.position!r}") from None
-        if not (np.isfinite(r) and np.isfinite(c)):
-            raise MapError(f"threat position must be finite, got {self.position!r}")
-        object.__setattr__(self, "position", (r, c))
+        if isinstance(self.position, str):
+            if parse_world_point(self.position) is None:
+                raise MapError(f"threat position must be (row, col) numbers or a world point 'xy:X,Y' / "
+                               f"'lonlat:LON,LAT', got {self.position!r}")
+            kind, x, y = parse_world_point(self.position)
+            object.__setattr__(self, "position", world_point_text(kind, x, y))
+        else:
+            try:
+                r, c = (float(x) for x in self.position)
+            except (TypeError, ValueError):
+                raise MapError(f"threat position must be (row, col) numbers, got {self.position!r}") from None
+            if not (np.isfinite(r) and np.isfinite(c)):
+                raise MapError(f"threat position must be finite, got {self.position!r}")
+            object.__setattr__(self, "position", (r, c))
         if not isinstance(self.line_of_sight, (bool, np.bool_)):
             raise MapError(f"threat line_of_sight must be true or false, got {self.line_of_sight!r}")
         object.__setattr__(self, "line_of_sight", bool(self.line_of_sight))
         if self.profile not in THREAT_PROFILES:
             raise MapError(f"threat profile {self.profile!r} is unknown; choose one of {', '.join(THREAT_PROFILES)}")
-        if not (np.isfinite(self.range) and self.range > 0):
-            raise MapError(f"threat range must be a positive number, got {self.range}")
+        if (self.range is None) == (self.range_m is None):
+            raise MapError("a threat needs a range: give range (cells) or range_m (metres), one of them")
+        for key in ("range", "range_m"):
+            v = getattr(self, key)
+            if v is not None and not (isinstance(v, (int, float, np.number)) and np.isfinite(v) and v > 0):
+                raise MapError(f"threat {key} must be a positive number, got {v}")
         for name in ("p_exist", "p_harm"):
             v = getattr(self, name)
             if not (0.0 <= v <= 1.0):
                 raise MapError(f"threat {name} = {v} is outside [0, 1]")
 
+    @property
+    def placed(self) -> bool:
+        """Its position and range are in cells (not a world point or metres still to place on a map)."""
+        return not isinstance(self.position, str) and self.range_m is None
+
     def harm_at(self, rows: np.ndarray, cols: np.ndarray) -> np.ndarray:
         """Harm this threat alone causes at the given cell centres."""
+        if not self.placed:
+            raise MapError(f"threat at {self.position!r} (range_m {self.range_m}) must be placed on a map first: "
+                           "give it to a georeferenced map (ThreatMap.place)")
         d = np.hypot(rows - self.position[0], cols - self.position[1]) / self.range
         f = THREAT_PROFILES[self.profile](d)
         return np.where(d <= 1.0, self.p_exist * self.p_harm * f, 0.0)
 
     def to_dict(self) -> dict:
         """Plain data: ``position, range, profile, p_exist, p_harm, line_of_sight`` (the scenario's keys)."""
-        return {"position": list(self.position), "range": self.range, "profile": self.profile,
-                "p_exist": self.p_exist, "p_harm": self.p_harm, "line_of_sight": self.line_of_sight}
+        pos = self.position if isinstance(self.position, str) else list(self.position)
+        out = {"position": pos, "range": self.range, "profile": self.profile,
+               "p_exist": self.p_exist, "p_harm": self.p_harm, "line_of_sight": self.line_of_sight}
+        if self.range_m is not None:
+            del out["range"]
+            out["range_m"] = self.range_m
+        return out
 
 
 def threat_field(shape: tuple[int, int], threats, *, obstacles=None, name: str = "threats") -> ThreatMap:

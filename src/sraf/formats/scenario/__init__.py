@@ -429,8 +429,7 @@ def _merged(tmap: ThreatMap, threats: tuple) -> ThreatMap:
     """``tmap`` listing ``threats`` as combined into its grid (:attr:`ThreatMap.merged_threats`)."""
     if not threats:
         return tmap
-    return ThreatMap(tmap.harm, tmap.obstacles, tmap.resolution, tmap.origin, tmap.name, dict(tmap.meta),
-                     tmap.threats, tmap.merged_threats + tuple(threats))
+    return tmap.replace(meta=dict(tmap.meta), merged_threats=tmap.merged_threats + tuple(threats))
 
 
 def _shape_to_toml(spec):

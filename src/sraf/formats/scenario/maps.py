@@ -43,5 +43,4 @@ def add_obstacles_and_threats(base: ThreatMap, source: str, obstacles: tuple[tup
     if threats:
         extra = threat_field((h, w), threats).harm
         harm = np.clip(1.0 - (1.0 - harm) * (1.0 - extra), 0.0, 1.0)
-    return ThreatMap(harm, blocked if blocked.any() else None, resolution=base.resolution,
-                     origin=base.origin, name=name, meta=dict(base.meta))
+    return base.replace(harm=harm, obstacles=blocked if blocked.any() else None, name=name, meta=dict(base.meta))
