@@ -354,7 +354,8 @@ def random_map(rng, shape=(4, 5), obstacles=False, **kw):
 
 def test_map_suffixes_are_the_documented_formats_and_case_blind(tmp_path):
     # sraf plan tells a map file from a scenario file by these extensions
-    assert MAP_SUFFIXES == (".csv", ".npy", ".png", ".pgm", ".yaml", ".yml")
+    assert MAP_SUFFIXES == (".csv", ".npy", ".png", ".pgm", ".yaml", ".yml", ".tif", ".tiff", ".vrt", ".asc", ".img",
+                            ".hgt", ".jp2", ".nc", ".grd", ".bil", ".dem")
     (tmp_path / "UP.CSV").write_text("0.5,0\n")
     assert load_map(tmp_path / "UP.CSV").harm.tolist() == [[0.5, 0.0]]
     save_map(sraf.ThreatMap([[0.25]]), tmp_path / "o.NPY")
@@ -406,8 +407,8 @@ def test_extras_in_pyproject_match_sraf_optional():
         return [re.split(r"[<>=!~ ]", r, maxsplit=1)[0] for r in reqs]
 
     assert {e: tuple(names(extras[e])) for e in EXTRAS} == EXTRAS == {
-        "sim": ("ir-sim",), "ros": ("rosbags",), "dask": ("dask[distributed]",)}
-    assert extras["all"] == ["sraf[sim,ros,dask]"]
+        "sim": ("ir-sim",), "ros": ("rosbags",), "dask": ("dask[distributed]",), "geo": ("rasterio", "pyproj")}
+    assert extras["all"] == ["sraf[sim,ros,dask,geo]"]
     assert "sraf[all]" in extras["test"]
     core = names(project["dependencies"])
     assert not {n.split("[")[0] for reqs in EXTRAS.values() for n in reqs} & {n.split("[")[0] for n in core}

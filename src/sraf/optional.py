@@ -6,6 +6,7 @@ bags and Dask clusters come with extras::
     pip install "sraf[sim]"    # IR-SIM replay (sraf simulate)
     pip install "sraf[ros]"    # ROS 2 bags (--bag)
     pip install "sraf[dask]"   # sweeps on a Dask cluster (--scheduler)
+    pip install "sraf[geo]"    # GeoTIFF and other rasters, CRSs, world points, GeoJSON (docs/geo.md)
     pip install "sraf[all]"
 
 >>> import math
@@ -22,7 +23,7 @@ from .errors import SrafError
 __all__ = ["require", "MissingDependencyError", "EXTRAS"]
 
 #: extra -> the distributions it installs (kept in step with pyproject.toml)
-EXTRAS = {"sim": ("ir-sim",), "ros": ("rosbags",), "dask": ("dask[distributed]",)}
+EXTRAS = {"sim": ("ir-sim",), "ros": ("rosbags",), "dask": ("dask[distributed]",), "geo": ("rasterio", "pyproj")}
 
 
 class MissingDependencyError(SrafError):

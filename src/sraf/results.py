@@ -13,7 +13,7 @@ from dataclasses import asdict, dataclass, field
 
 import numpy as np
 
-from .errors import NoPathError
+from .errors import MapError, NoPathError
 from .model.formation import Formation
 from .model.maps import ThreatMap
 from .notebook import render
@@ -156,7 +156,65 @@ class PlanResult:
             "step_log_survival": [[json_float(float(v)) for v in row] for row in self.step_log_survival],
             "threats": [t.to_dict() for t in self.threats],
             "stats": dict(self.stats),
-        } | self._library_dict() | ({"map_steps": list(self.map_steps)} if self.map_steps else {})
+        } | self._library_dict() | ({"map_steps": list(self.map_steps)} if self.map_steps else {}) | self._world_dict()
+
+    # ------------------------------------------------------------------------- the world (docs/model.md §6.1)
+    def _world_map(self) -> ThreatMap:
+        m = getattr(self.threat_map, "first", self.threat_map)
+        if m is None:
+            raise MapError("this plan keeps no map, so it has no world coordinates")
+        return m
+
+    @property
+    def world_cells(self) -> list:
+        """Each robot's cell centre per step in the map's CRS: ``world_cells[n][i] = (x, y)`` (as ``cells``)."""
+        return self._world_map().world_cells(self.cells)
+
+    def _world_dict(self) -> dict:
+        # only on a georeferenced map (a CRS, or a raster's transform): other maps keep their --json bytes
+        m = getattr(self.threat_map, "first", self.threat_map)
+        if m is None or not m.georeferenced:
+            return {}
+        return {"world_cells": [[list(p) for p in step] for step in self.world_cells], "crs": m.crs}
+
+    def to_geojson(self) -> dict:
+        """The plan as an RFC 7946 FeatureCollection in lon/lat (docs/model.md §6.1); needs a map with a CRS.
+
+        One LineString per robot (properties ``robot``, and per vertex ``step`` and ``survival``: that
+        robot's survival so far), each threat a Point (its parameters, its range also in metres when
+        the map's cells are square), and in the collection's ``sraf`` member the objective, team
+        survival and settings.
+        """
+        m = self._world_map()
+        if m.crs is None:
+            raise MapError(f"{m.name}: GeoJSON is in lon/lat and the map has no CRS; plan on a georeferenced raster")
+        cells = np.asarray(self.cells, dtype=np.float64)  # (steps, robots, 2)
+        lon, lat = m.lonlat(*m.cell_centres(cells[..., 0], cells[..., 1]))
+        so_far = np.exp(np.cumsum(self.step_log_survival, axis=0)) if self.step_log_survival.size else None
+        steps = len(self.cells)
+        features = []
+        for i in range(cells.shape[1]):
+            # the continuous model's ln s is per move: survival at vertex n is after the n moves so far
+            surv = [1.0] * steps if so_far is None else (
+                list(so_far[:, i]) if len(so_far) == steps else [1.0] + list(so_far[:, i]))
+            features.append({"type": "Feature", "properties": {"robot": i, "step": list(range(steps)),
+                                                              "survival": [float(v) for v in surv]},
+                             "geometry": {"type": "LineString",
+                                          "coordinates": [[float(lon[n, i]), float(lat[n, i])] for n in range(steps)]}})
+        for k, t in enumerate(self.threats):
+            x, y = m.transform.corner(t.position[0] + 0.5, t.position[1] + 0.5)
+            tl, tb = m.lonlat(x, y)
+            props = {"threat": k} | {key: v for key, v in t.to_dict().items() if key != "position"}
+            props["position"] = list(t.position)
+            w, h = m.cell_size
+            if abs(w - h) <= 1e-9 * max(w, h) and not m.lonlat_crs:
+                props["range_m"] = float(t.range * w * m.metres_per_unit("range_m"))
+            features.append({"type": "Feature", "properties": props,
+                             "geometry": {"type": "Point", "coordinates": [float(tl), float(tb)]}})
+        return {"type": "FeatureCollection", "features": features,
+                "sraf": {"objective": self.objective, "log_objective": json_float(self.log_objective),
+                         "team_survival": self.team_survival, "robot_survival": list(self.robot_survival),
+                         "steps": self.steps, "crs": m.crs, "settings": self.settings.to_dict() | self.map_info}}
 
     def _library_dict(self) -> dict:
         # only with a library of shapes: a fixed formation's --json keeps its bytes

@@ -29,6 +29,7 @@ from functools import lru_cache
 from .errors import SettingsError, SrafError
 from .model.criteria import PATH_CRITERIA, TEAM_CRITERIA
 from .model.formation import BUILTINS, DEFAULT_FORMATION, DEFAULT_ROBOTS, Formation, make_formation, parse_offsets
+from .model.maps import parse_world_point, world_point_text
 from .model.moves import MODELS, MOVE_MODELS, shielding_refused
 from .model.timeline import AFTER
 
@@ -229,12 +230,22 @@ def parse_wait(label: str, v) -> bool | None:
     raise _fail(label, f"must be true or false, got {v!r}")
 
 
-def parse_end(label: str, v, shape: tuple[int, int] | None = None) -> End:
-    """A start or goal: a side name, ``"R,C"`` or ``(r, c)``; with ``shape``, the cell must be on the map."""
+def parse_end(label: str, v, shape: tuple[int, int] | None = None, *, tmap=None) -> End:
+    """A start or goal: a side name, ``"R,C"`` or ``(r, c)``; with ``shape``, the cell must be on the map.
+
+    A world point ``"xy:X,Y"`` / ``"lonlat:LON,LAT"`` (docs/model.md §6.1) is kept as its normal text
+    until ``tmap`` (the map planned on) names the cell that contains it.
+    """
     if isinstance(v, str):
         s = v.strip().lower()
         if s in SIDES:
             return s
+        try:
+            point = parse_world_point(v.strip())
+            if point is not None:
+                return world_point_text(*point) if tmap is None else tmap.cell_of(world_point_text(*point))
+        except SrafError as exc:
+            raise _fail(label, str(exc)) from None
         parts = s.split(",")
         if len(parts) == 2 and all(p.strip().lstrip("-").isdigit() for p in parts):
             v = [int(p) for p in parts]

@@ -27,7 +27,7 @@ from ..progress import progress
 from . import UsageError, wrote
 
 __all__ = ["OUTPUTS", "OutputFlag", "Target", "add_output_arguments", "write_outputs", "write_all", "figure_path",
-           "output_targets", "check_targets", "map_inputs"]
+           "output_targets", "check_targets", "map_inputs", "check_map_outputs"]
 
 
 def _as_type(check, what: str):
@@ -87,6 +87,28 @@ def _write_bag(args, result, tmap) -> None:
     write_bag(result, getattr(tmap, "first", tmap), args.bag)
 
 
+def _check_geojson(value: str) -> Path:
+    path = Path(value)
+    if path.suffix.lower() not in (".geojson", ".json"):
+        raise SrafError(f"{value!r} must end in .geojson (or .json)")
+    return path
+
+
+def _write_geojson(args, result, tmap) -> None:
+    import json
+
+    from ..files import atomic_write
+    text = json.dumps(result.to_geojson(), allow_nan=False) + "\n"
+    atomic_write(Path(args.geojson), lambda p: p.write_text(text, encoding="utf-8"))
+
+
+def check_map_outputs(args, tmap) -> None:
+    """Refuse, before planning, an output the map cannot give: GeoJSON (lon/lat) needs a map with a CRS."""
+    if getattr(args, "geojson", None) is not None and getattr(getattr(tmap, "first", tmap), "crs", None) is None:
+        raise UsageError(f"--geojson {args.geojson}: the map has no CRS, so its paths have no lon/lat; "
+                         "plan on a georeferenced raster (a GeoTIFF, docs/geo.md)")
+
+
 def _frames(value: str) -> int:
     try:
         n = int(value)
@@ -137,6 +159,9 @@ OUTPUTS = (
     OutputFlag("--bag", "bag directory", "DIR",
                "write a ROS 2 bag (MCAP) to the new directory DIR: /robot_<i>/plan paths and /threat_map",
                _check_bag, _write_bag),
+    OutputFlag("--geojson", "GeoJSON file", "FILE.geojson",
+               "each robot's path and the threats in lon/lat (RFC 7946), for QGIS; needs a map with a CRS",
+               _check_geojson, _write_geojson),
 )
 
 #: argparse type of a figure file (``sraf compare --plot``)
@@ -199,8 +224,9 @@ def map_inputs(tmap, map_file=None) -> list[tuple[str, str]]:
     """The files a map was read from, as ``(what, path)``: the map file, a ROS map's image and harm layer."""
     found = [("the map", map_file)] if map_file is not None else []
     meta = getattr(tmap, "meta", None) or {}
-    found += [(what, meta[key]) for key, what in (("image", "the map's image"), ("harm_layer", "the map's harm layer"))
-              if meta.get(key)]
+    found += [(what, meta[key]) for key, what in (("image", "the map's image"), ("harm_layer", "the map's harm layer"),
+                                                  ("obstacles_layer", "the obstacle raster"),
+                                                  ("elevation_layer", "the elevation raster")) if meta.get(key)]
     return found
 
 

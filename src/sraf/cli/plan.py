@@ -32,7 +32,15 @@ from ..settings import (
     parse_rotation_step,
 )
 from . import UsageError, reported_warnings
-from .outputs import Target, add_output_arguments, check_targets, map_inputs, output_targets, write_outputs
+from .outputs import (
+    Target,
+    add_output_arguments,
+    check_map_outputs,
+    check_targets,
+    map_inputs,
+    output_targets,
+    write_outputs,
+)
 
 __all__ = ["register", "add_plan_arguments", "add_scenario_arguments", "format_plan", "given_flags", "flag_name",
            "scenario_from_args", "scenario_inputs", "parse_rotation_steps", "CHOICE_ROTATION_STEPS",
@@ -148,8 +156,9 @@ def add_plan_arguments(p, *, lists: bool = False) -> None:
     p.add_argument("--model", default=d.model, action=_Given,
                    help=f"{_choices(MODELS)}{many} (default {d.model})")
     p.add_argument("--start", default=d.start, action=_Given,
-                   help=f"R,C or a side: {_choices(SIDES)} (default {d.start})")
-    p.add_argument("--goal", default=d.goal, action=_Given, help=f"R,C or a side (default {d.goal})")
+                   help=f"R,C, a side ({_choices(SIDES)}) or a world point xy:X,Y / lonlat:LON,LAT (default {d.start})")
+    p.add_argument("--goal", default=d.goal, action=_Given,
+                   help=f"R,C, a side or a world point (default {d.goal})")
     p.add_argument("--threat", action="append", default=None, metavar="ROW,COL,RANGE[,PROFILE][,p_exist=X][,p_harm=X][,los]",
                    help="a threat source, added to the scenario's [[threats]] (repeat for more): position (may be "
                         "off the map), range in cells, profile (default linear), probabilities (default 1), 'los' = "
@@ -177,6 +186,13 @@ def add_scenario_arguments(p, command: str) -> None:
                    help="scenario file (map, threats, formation, criteria, start/goal); flags override it")
     p.add_argument("--map", default=None, metavar="FILE",
                    help=f"map file ({', '.join(MAP_SUFFIXES)}; see docs/maps.md); replaces the scenario's map")
+    # georeferenced layers (docs/geo.md): same shape, CRS and transform as the map
+    p.add_argument("--obstacles", default=None, metavar="FILE", dest="obstacle_file",
+                   help="an obstacle raster (GeoTIFF, or .npy/.csv): non-zero and nodata cells are obstacles")
+    p.add_argument("--elevation", default=None, metavar="FILE", dest="elevation_file",
+                   help="an elevation raster (metres; nodata cells are obstacles): the map's ThreatMap.elevation")
+    p.add_argument("--to-crs", default=None, metavar="CRS", dest="to_crs",
+                   help="put the map and its layers into this CRS first (e.g. EPSG:32616: a lon/lat raster into metres)")
     p.set_defaults(command_name=f"sraf {command}")
 
 
@@ -252,8 +268,11 @@ def scenario_from_args(args, *, choice: bool = False) -> Scenario:
         labels["threats"] = "--threat"
     if getattr(args, "map", None) is not None:
         changes.update(map_file=args.map, map_files=None, generator=None, seed=None, size=None, shape=None,
-                       obstacles=())
+                       obstacles=(), obstacle_file=None, elevation_file=None, to_crs=None)
         labels["map_file"] = "--map"
+    for dest, flag in (("obstacle_file", "--obstacles"), ("elevation_file", "--elevation"), ("to_crs", "--to-crs")):
+        if getattr(args, dest, None) is not None:
+            changes[dest], labels[dest] = getattr(args, dest), flag
     sc = sc.updated(labels, **changes)
     if (choice or sc.candidates is not None) and path is None and "rotation_step" not in given:
         sc = sc.updated(rotation_step=CHOICE_ROTATION_STEPS)
@@ -277,6 +296,7 @@ def run(args) -> int:
     if args.save_scenario is not None:
         targets.append(Target("--save-scenario", args.save_scenario))
     check_targets(targets, scenario_inputs(args, sc, tmap))
+    check_map_outputs(args, tmap)
     n_poses = sc.poses_estimate(tmap.shape)
     show = not args.quiet and n_poses > PROGRESS_POSES
     # The kernel has no progress hook: a spinner tells the user it is alive.

@@ -17,6 +17,10 @@ Formats (chosen by the file's extension, one entry each in the table
     is 255 (8-bit PNG), 65535 (16-bit PNG) or the PGM's maxval; 1-bit PNGs give
     0 or 1.  Colour images whose channels are all equal are read as gray;
     other colour images and images with transparency are refused.
+``.tif``, ``.tiff`` and other rasters rasterio opens (``.vrt``, ``.asc``, ``.img``, ...)
+    A single-band georeferenced raster of harm in ``[0, 1]`` (nodata cells are obstacles), with its
+    CRS and transform (:mod:`sraf.formats.raster`, the ``geo`` extra); written back as a float64
+    GeoTIFF with the map's CRS and transform, obstacles as nodata.
 ``.yaml``, ``.yml``
     A ROS ``map_server`` map (``image``, ``resolution``, ``origin``,
     ``negate``, ``occupied_thresh``, ``free_thresh``, ``mode``), read by the
@@ -477,6 +481,20 @@ def _harm_map(harm: np.ndarray, name: str):
 
 _ROS_YAML = _MapFormat(read=_read_ros_yaml, write=_save_ros_yaml)
 
+
+def _read_raster(path: Path) -> ThreatMap:
+    from .raster import read_raster_map
+    return read_raster_map(path)
+
+
+def _save_raster(tmap: ThreatMap, path: Path) -> None:
+    from .raster import save_raster_map
+    save_raster_map(tmap, path)
+
+
+#: georeferenced rasters (rasterio, the ``geo`` extra; :mod:`sraf.formats.raster`)
+_RASTER = _MapFormat(read=_read_raster, write=_save_raster)
+
 #: every map format, by extension: a new format is one more entry here
 _FORMATS: dict[str, _MapFormat] = {
     ".csv": _harm_only(_read_csv, _write_csv),
@@ -485,6 +503,8 @@ _FORMATS: dict[str, _MapFormat] = {
     ".pgm": _harm_only(_read_pgm_harm, _write_pgm16),
     ".yaml": _ROS_YAML,
     ".yml": _ROS_YAML,
+    # GeoTIFF and the other single-band rasters rasterio reads (kept in step with raster.RASTER_SUFFIXES)
+    **dict.fromkeys((".tif", ".tiff", ".vrt", ".asc", ".img", ".hgt", ".jp2", ".nc", ".grd", ".bil", ".dem"), _RASTER),
 }
 #: extensions :func:`load_map` and :func:`save_map` understand
 MAP_SUFFIXES = tuple(_FORMATS)

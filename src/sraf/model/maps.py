@@ -457,6 +457,11 @@ class ThreatMap:
                            f"({self._bounds_text()})")
         return int(r), int(c)
 
+    @property
+    def lonlat_crs(self) -> bool:
+        """The map's CRS is geographic (degrees)."""
+        return self.crs is not None and _geo("a map's CRS").CRS.from_user_input(self.crs).is_geographic
+
     def metres_per_unit(self, what: str) -> float:
         """Metres per unit of the CRS (1 without a CRS, as ROS maps are in metres); a geographic CRS is refused."""
         if self.crs is None:

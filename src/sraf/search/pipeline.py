@@ -167,8 +167,8 @@ class Pipeline:
         self.tmap, self.settings = tmap, settings
         self.stack = tmap if isinstance(tmap, MapStack) else None
         self.first = tmap.first if self.stack is not None else tmap
-        self.start = parse_end("start", settings.start, self.first.shape)
-        self.goal = parse_end("goal", settings.goal, self.first.shape)
+        self.start = parse_end("start", settings.start, self.first.shape, tmap=self.first)
+        self.goal = parse_end("goal", settings.goal, self.first.shape, tmap=self.first)
         self.team = team_criterion(settings.team)
         self.path = path_criterion(settings.path)
         self.move = move_model(settings.model)

@@ -151,6 +151,11 @@ class Scenario:
     horizon: int | None = _DEFAULT.horizon
     after: str = _DEFAULT.after
     wait: bool | None = _DEFAULT.wait
+    #: georeferenced layers (docs/model.md §6.1): an obstacle raster (non-zero = obstacle), an elevation
+    #: raster, and a CRS to put the map into (a lon/lat raster into metres)
+    obstacle_file: str | None = None
+    elevation_file: str | None = None
+    to_crs: str | None = None
     #: directory relative paths are written relative to (the scenario file's directory)
     base_dir: str = field(default=".", compare=False)
     #: where the scenario came from, for messages
@@ -187,8 +192,9 @@ class Scenario:
                 raise ScenarioError(
                     f"{source}: [formation] give 'candidates' or one formation ('name'/'offsets'), not both")
             kw["formation"] = None
-        if isinstance(kw.get("map_file"), str) and not os.path.isabs(kw["map_file"]):
-            kw["map_file"] = os.path.normpath(os.path.join(str(base_dir), kw["map_file"]))
+        for key in ("map_file", "obstacle_file", "elevation_file"):
+            if isinstance(kw.get(key), str) and not os.path.isabs(kw[key]):
+                kw[key] = os.path.normpath(os.path.join(str(base_dir), kw[key]))
         if isinstance(kw.get("map_files"), list):
             kw["map_files"] = [os.path.normpath(os.path.join(str(base_dir), f)) if isinstance(f, str)
                                and not os.path.isabs(f) else f for f in kw["map_files"]]
@@ -260,8 +266,8 @@ class Scenario:
 
     @property
     def has_map(self) -> bool:
-        """True when the scenario names a map (file, generator or shape)."""
-        return any(getattr(self, k) is not None for k in _MAP_FIELDS)
+        """True when the scenario names a map (file, generator or shape; or a raster layer, whose grid it takes)."""
+        return any(getattr(self, k) is not None for k in _MAP_FIELDS + ("obstacle_file", "elevation_file"))
 
     @property
     def is_choice(self) -> bool:
@@ -295,6 +301,13 @@ class Scenario:
         mp |= {key: getattr(self, key) for key in ("generator", "seed", "size") if getattr(self, key) is not None}
         if self.shape is not None:
             mp["shape"] = list(self.shape)
+        for key in ("obstacle_file", "elevation_file"):
+            if getattr(self, key) is not None:
+                f = getattr(self, key)
+                mp[key] = Path(f if os.path.isabs(f) else os.path.relpath(
+                    f, str(self.base_dir if relative_to is None else relative_to))).as_posix()
+        if self.to_crs is not None:
+            mp["to_crs"] = self.to_crs
         if self.obstacles:
             mp["obstacles"] = [list(o) for o in self.obstacles]
         if self.steps is not None:
@@ -341,14 +354,27 @@ class Scenario:
         ``.npy`` file, ``[map] files``, or threats on patrol) is a
         :class:`~sraf.model.timeline.MapStack`, obstacles and threats added to every map.
         """
+        layered = self.obstacle_file is not None or self.elevation_file is not None or self.to_crs is not None
         if self.map_files is not None:
+            if layered:
+                raise ScenarioError(f"{self.source}: [map] obstacle_file, elevation_file and to_crs go with one map "
+                                    "(a file), not a stack of map files")
             base = MapStack(tuple(base_map(self.source, map_file=f) for f in self.map_files),
                             name=self.name or "stack")
+        elif layered:
+            from ..raster import with_layers
+
+            only_layers = not any(getattr(self, k) is not None for k in _MAP_FIELDS)
+            base = with_layers(None if only_layers else base_map(
+                self.source, map_file=self.map_file, generator=self.generator, seed=self.seed, size=self.size,
+                shape=self.shape, name=self.name), self.map_file, obstacle_file=self.obstacle_file,
+                elevation_file=self.elevation_file, to_crs=self.to_crs, name=self.name)
         else:
             base = base_map(self.source, map_file=self.map_file, generator=self.generator, seed=self.seed,
                             size=self.size, shape=self.shape, name=self.name)
         name = base.name if self.map_file is not None or not self.name else self.name
-        fixed = tuple(t for t in self.threats if not isinstance(t, Patrol))
+        fixed = tuple(_placed(base, t, f"{self.source}: threats[{i}]") for i, t in enumerate(self.threats)
+                      if not isinstance(t, Patrol))
         patrols = tuple(t for t in self.threats if isinstance(t, Patrol))
         # combined into the grid only where that is exact: every robot reads the one field
         uniform = self.vulnerability is None or all(v == 1.0 for v in self.vulnerability)
@@ -423,6 +449,16 @@ class Scenario:
         layers = sum((1 if s == 0 else 360 // s) for s in self.rotation_steps) * len(self._formation_specs())
         layers *= 1 + len(self.reshape)  # a library's union lattice holds every shape's layers
         return int(layers * shape[0] * shape[1])
+
+
+def _placed(base, t: Threat, label: str) -> Threat:
+    """A world threat (a world position, ``range_m``) placed on the scenario's map, in cells."""
+    if t.placed:
+        return t
+    try:
+        return (base.first if isinstance(base, MapStack) else base).place(t)
+    except SrafError as exc:
+        raise ScenarioError(f"{label}: {exc}") from None
 
 
 def _merged(tmap: ThreatMap, threats: tuple) -> ThreatMap:

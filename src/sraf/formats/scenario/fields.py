@@ -13,7 +13,7 @@ from __future__ import annotations
 from ...budget import check_grid_fits
 from ...errors import FormationError, SettingsError, SrafError
 from ...model.formation import BUILTINS, Formation, make_formation
-from ...model.maps import PROFILES, Threat
+from ...model.maps import PROFILES, WORLD_KINDS, Threat, normalise_crs, parse_world_point
 from ...model.timeline import Patrol
 from ...settings import (
     MODELS,
@@ -56,8 +56,9 @@ SECTIONS = {
     "description": None,
     "shielding": None,
     "vulnerability": None,
-    "map": ("file", "files", "generator", "seed", "size", "shape", "obstacles", "steps"),
-    "threats": ("position", "range", "profile", "p_exist", "p_harm", "line_of_sight", "patrol", "speed"),
+    "map": ("file", "files", "generator", "seed", "size", "shape", "obstacles", "steps", "obstacle_file",
+            "elevation_file", "to_crs"),
+    "threats": ("position", "range", "profile", "p_exist", "p_harm", "line_of_sight", "patrol", "speed", "range_m"),
     "formation": ("name", "offsets", "candidates", "robots", "spacing", "sensing_range", "rotation_step", "reshape",
                   "reshape_reach", "reshape_cost"),
     "criteria": ("team", "path", "model"),
@@ -186,13 +187,27 @@ def _threat(label, t) -> Threat | Patrol:
         return _patrol(label, t)
     if "speed" in t:
         raise _fail(label, "has a 'speed' but no 'patrol' waypoints")
-    for k in ("position", "range"):
-        if k not in t:
-            raise _fail(label, f"is missing {k!r}")
+    if "position" not in t:
+        raise _fail(label, "is missing 'position'")
+    if ("range" in t) == ("range_m" in t):
+        raise _fail(label, "needs 'range' (cells) or 'range_m' (metres), one of them")
     pos = t["position"]
-    if not (isinstance(pos, (list, tuple)) and len(pos) == 2):
+    if isinstance(pos, str):  # a world point, placed on the map (docs/model.md §6.1)
+        try:
+            point = parse_world_point(pos)
+        except SrafError as exc:
+            raise _fail(f"{label}.position", str(exc)) from None
+        if point is None:
+            raise _fail(f"{label}.position", f"must be [row, col] or a world point 'xy:X,Y' / 'lonlat:LON,LAT', "
+                                             f"got {pos!r}")
+        kw = {"position": pos}
+    elif not (isinstance(pos, (list, tuple)) and len(pos) == 2):
         raise _fail(f"{label}.position", f"must be [row, col] numbers, got {pos!r}")
-    kw = {"position": tuple(_number(f"{label}.position", x) for x in pos), "range": _number(f"{label}.range", t["range"])}
+    else:
+        kw = {"position": tuple(_number(f"{label}.position", x) for x in pos)}
+    for k in ("range", "range_m"):
+        if k in t:
+            kw[k] = _number(f"{label}.{k}", t[k])
     if "profile" in t:
         kw["profile"] = _setting(parse_choice, PROFILES, "threat profile")(f"{label}.profile", t["profile"])
     for k in ("p_exist", "p_harm"):
@@ -219,11 +234,20 @@ def parse_threat_flag(label: str, text: str) -> Threat:
     if len(items) < 3:
         raise _fail(label, f"{text!r} must be {form}")
     table: dict = {}
+    world = items[0].partition(":")[0].strip().lower() in WORLD_KINDS
+    if world:  # xy:X,Y or lonlat:LON,LAT, then RANGE (cells) or range_m=M
+        table["position"] = f"{items[0]},{items[1]}"
+    key, _, value = items[2].partition("=")
     try:
-        table["position"] = [float(items[0]), float(items[1])]
-        table["range"] = float(items[2])
+        if not world:
+            table["position"] = [float(items[0]), float(items[1])]
+        if key.strip().lower() == "range_m" and value:
+            table["range_m"] = float(value)
+        else:
+            table["range"] = float(items[2])
     except ValueError:
-        raise _fail(label, f"{text!r}: row, column and range must be numbers ({form})") from None
+        raise _fail(label, f"{text!r}: row, column and range must be numbers ({form}; a world threat: "
+                           "xy:X,Y or lonlat:LON,LAT, then RANGE or range_m=METRES)") from None
     for item in items[3:]:
         key, _, value = item.partition("=")
         key = key.strip().lower()
@@ -244,6 +268,17 @@ def parse_threat_flag(label: str, text: str) -> Threat:
             raise _fail(label, f"{text!r}: {item!r} is neither a profile ({', '.join(PROFILES)}), p_exist=X, "
                                f"p_harm=X nor los ({form})")
     return _threat(label, table)
+
+
+def _crs(label, v) -> str:
+    """A CRS to put the map into (``"EPSG:32616"``, anything pyproj accepts), as the user wrote it."""
+    if not isinstance(v, str) or not v.strip():
+        raise _fail(label, f"must be a CRS such as \"EPSG:32616\", got {v!r}")
+    try:
+        normalise_crs(v.strip())
+    except SrafError as exc:
+        raise _fail(label, str(exc)) from None
+    return v.strip()
 
 
 def _files(label, v) -> tuple[str, ...]:
@@ -352,9 +387,12 @@ FIELDS = {
     "horizon": ("plan.horizon", _setting(parse_horizon)),
     "after": ("plan.after", _setting(parse_after)),
     "wait": ("plan.wait", _setting(parse_wait)),
+    "obstacle_file": ("map.obstacle_file", _setting(parse_path)),
+    "elevation_file": ("map.elevation_file", _setting(parse_path)),
+    "to_crs": ("map.to_crs", _crs),
 }
 
 #: fields that ``None`` clears (the others always have a value)
 NULLABLE = frozenset({"name", "description", "map_file", "generator", "seed", "size", "shape", "formation",
                       "candidates", "robots", "sensing_range", "vulnerability", "map_files", "steps", "horizon",
-                      "wait"})
+                      "wait", "obstacle_file", "elevation_file", "to_crs"})
