@@ -203,6 +203,10 @@ def test_every_command_line_runs_as_written(doc, tmp_path):
             if line.startswith("sraf "):  # not run, but it must still be a valid command line
                 build_parser(argv[1]).parse_args(argv[1:] if argv[-2:-1] != [">"] else argv[1:-2])
             continue
+        if argv[0] == "python" and argv[1].startswith("examples/"):  # a script of the repository's examples/
+            proc = subprocess.run([sys.executable, *argv[1:]], cwd=work, env=_env(), capture_output=True, text=True)
+            assert proc.returncode == 0, f"{doc.name}: {line}\n{proc.stderr}"
+            continue
         assert argv[0] == "sraf", f"{doc.name}: a command this test does not know how to run: {line}"
         proc = _sraf(argv, work)
         assert proc.returncode == 0, f"{doc.name}: {line}\n{proc.stderr}"

@@ -223,6 +223,13 @@ class _Grid:
 
 
 def warp_map(tmap: ThreatMap, crs, *, resolution: float | None = None) -> ThreatMap:
+    """``tmap`` put into the CRS ``crs``: see :func:`_warp_map` (rasterio's own deprecation notices silenced)."""
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", PendingDeprecationWarning)  # affine's "use @", inside rasterio.warp
+        return _warp_map(tmap, crs, resolution=resolution)
+
+
+def _warp_map(tmap: ThreatMap, crs, *, resolution: float | None = None) -> ThreatMap:
     """``tmap`` put into the CRS ``crs`` (e.g. ``"EPSG:32616"``): north-up square cells (rasterio.warp).
 
     The cell size is rasterio's default (about the source's), or ``resolution`` units of ``crs``.
