@@ -34,8 +34,9 @@ def jacksboro() -> tuple[np.ndarray, tuple[float, float, float, float]]:
 def write(out: Path) -> None:
     z, (west, south, east, north) = jacksboro()
     h, w = z.shape
+    transform = rasterio.Affine((east - west) / w, 0.0, west, 0.0, -(north - south) / h, north)  # GDAL order
     profile = {"driver": "GTiff", "height": h, "width": w, "count": 1, "dtype": "float32", "crs": "EPSG:4326",
-               "transform": rasterio.Affine((east - west) / w, 0.0, west, 0.0, -(north - south) / h, north), "compress": "deflate"}
+               "transform": transform, "compress": "deflate"}
     tmp = out.with_name(out.name + ".part")
     with rasterio.open(tmp, "w", **profile) as dst:
         dst.write(z, 1)

@@ -181,10 +181,10 @@ def with_layers(base: ThreatMap | None, base_file: str | None, *, obstacle_file=
     layers = {k: _any_layer(f, k) for k, f in (("obstacles", obstacle_file), ("elevation", elevation_file))
               if f is not None}
     if base is None:
-        first_kind, first = next(iter(layers.items()))
+        first = next(iter(layers.values()))
         base = _layer_map(first, None, None, name or first.path)
         base_file = first.path
-    for kind, layer in layers.items():
+    for layer in layers.values():
         check_same_grid(str(base_file or base.name), _Grid(base), layer.path, layer)
     obstacles = None if base.obstacles is None else np.array(base.obstacles)
     elevation = None
