@@ -285,7 +285,7 @@ def test_world_points_in_a_scenario_file_round_trip(tmp_path):
     save_scenario(sc, tmp_path / "again.toml")
     back = load_scenario(tmp_path / "again.toml")
     assert back == sc and back.threats[0].position == "xy:500080.0,3999940.0" and back.map_file == tif
-    with pytest.raises(SettingsError, match="needs 'range' .cells. or 'range_m' .metres., one of them"):
+    with pytest.raises(SettingsError, match="gives both 'range' .cells. and 'range_m' .metres.; give one of them"):
         Scenario.from_dict({"map": {"shape": [4, 4]}, "threats": [{"position": [1, 1], "range": 2, "range_m": 3}]})
 
 

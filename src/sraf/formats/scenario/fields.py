@@ -189,8 +189,10 @@ def _threat(label, t) -> Threat | Patrol:
         raise _fail(label, "has a 'speed' but no 'patrol' waypoints")
     if "position" not in t:
         raise _fail(label, "is missing 'position'")
-    if ("range" in t) == ("range_m" in t):
-        raise _fail(label, "needs 'range' (cells) or 'range_m' (metres), one of them")
+    if "range" not in t and "range_m" not in t:
+        raise _fail(label, "is missing 'range' (cells; or 'range_m', metres)")
+    if "range" in t and "range_m" in t:
+        raise _fail(label, "gives both 'range' (cells) and 'range_m' (metres); give one of them")
     pos = t["position"]
     if isinstance(pos, str):  # a world point, placed on the map (docs/model.md §6.1)
         try:
