@@ -147,8 +147,20 @@ def test_rasters_that_disagree_are_one_line_naming_both(tmp_path, capsys, other,
     harm = write_tif(tmp_path / "h.tif", harm_grid())
     kw = {"crs": other.get("crs", UTM), "transform": other.get("transform", NORTH_UP)}
     obs = write_tif(tmp_path / "o.tif", other.get("values", np.zeros((12, 16), np.uint8)), **kw)
-    err = one_error_line(capsys, ["plan", "--map", harm, "--obstacles", obs, "--json"])
-    assert says in err and "o.tif" in err and "h.tif" in err
+    out = tmp_path / "plan.geojson"
+    err = one_error_line(capsys, ["plan", "--map", harm, "--obstacles", obs, "--geojson", str(out)])
+    assert says in err and "o.tif" in err and "h.tif" in err and not out.exists()
+
+
+def test_nan_elevations_without_nodata_are_one_line(tmp_path, capsys):
+    harm = write_tif(tmp_path / "h.tif", harm_grid())
+    elev = np.full((12, 16), 300.0, np.float32)
+    elev[2, 3] = np.nan
+    err = one_error_line(capsys, ["plan", "--map", harm, "--elevation", write_tif(tmp_path / "e.tif", elev)])
+    assert "e.tif: elevation[2, 3] is NaN" in err and "nodata" in err
+    # declared as nodata, the same cell is an obstacle
+    m = with_layers(load_map(harm), harm, elevation_file=write_tif(tmp_path / "e2.tif", elev, nodata=float("nan")))
+    assert m.obstacles[2, 3] and m.obstacles.sum() == 1
 
 
 def test_a_raster_that_is_not_single_band_is_one_line(tmp_path, capsys):

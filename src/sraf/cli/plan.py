@@ -161,7 +161,8 @@ def add_plan_arguments(p, *, lists: bool = False) -> None:
                    help=f"R,C, a side or a world point (default {d.goal})")
     p.add_argument("--threat", action="append", default=None, metavar="ROW,COL,RANGE[,PROFILE][,p_exist=X][,p_harm=X][,los]",
                    help="a threat source, added to the scenario's [[threats]] (repeat for more): position (may be "
-                        "off the map), range in cells, profile (default linear), probabilities (default 1), 'los' = "
+                        "off the map; or a world point xy:X,Y / lonlat:LON,LAT), range in cells (or range_m=METRES), "
+                        "profile (default linear), probabilities (default 1), 'los' = "
                         "harms only where it sees past the obstacles, and teammates in between shield; "
                         "a negative row needs '=': --threat=-2,5,20,los")
     p.add_argument("--shielding", default=d.shielding, metavar="SIGMA", action=_Given,
