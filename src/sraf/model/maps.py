@@ -226,7 +226,7 @@ class ThreatMap:
     transform : 6 numbers, optional
         The affine transform in GDAL's order (:class:`Transform`, docs/model.md §6.1).
     elevation : array_like, shape (H, W), optional
-        Ground height of each cell (metres), for terrain line of sight (docs/model.md §6.2).
+        Ground height of each cell (metres), for terrain line of sight (docs/model.md §6).
 
     Examples
     --------
@@ -254,18 +254,19 @@ class ThreatMap:
     crs: str | None = None
     #: the affine transform (:class:`Transform`): always set (ROS resolution/origin, or 1 unit per cell)
     transform: Transform | None = None
-    #: ground height per cell (metres), or None: terrain line of sight (docs/model.md §6.2)
+    #: ground height per cell (metres), or None: terrain line of sight (docs/model.md §6)
     elevation: np.ndarray | None = None
 
     def __init__(self, harm, obstacles=None, resolution=None, origin=None, name: str = "map", meta=None,
                  threats=(), merged_threats=(), crs=None, transform=None, elevation=None) -> None:
         for key, value in (("harm", harm), ("obstacles", obstacles), ("name", name),
                            ("meta", {} if meta is None else meta), ("threats", threats),
-                           ("merged_threats", merged_threats), ("crs", crs), ("elevation", elevation)):
+                           ("merged_threats", merged_threats), ("crs", crs), ("elevation", elevation),
+                           ("transform", _Georeference(resolution, origin, transform))):
             object.__setattr__(self, key, value)
-        self.__post_init__(resolution, origin, transform)
+        self.__post_init__()
 
-    def __post_init__(self, resolution=None, origin=None, transform=None) -> None:
+    def __post_init__(self) -> None:
         try:
             harm = np.array(self.harm, dtype=np.float64)
         except (TypeError, ValueError) as exc:
@@ -296,7 +297,7 @@ class ThreatMap:
             obs = obs.astype(bool, copy=True)
             obs.setflags(write=False)
             object.__setattr__(self, "obstacles", obs)
-        object.__setattr__(self, "transform", self._georeference(resolution, origin, transform))
+        object.__setattr__(self, "transform", self._georeference(*self.transform))
         if self.crs is not None:
             object.__setattr__(self, "crs", normalise_crs(self.crs))
         if self.elevation is not None:
@@ -487,6 +488,18 @@ class ThreatMap:
         pos = self.position_of(t.position) if isinstance(t.position, str) else t.position
         rng = t.range if t.range_m is None else self.cells_of_metres(t.range_m, f"threat range_m = {t.range_m:g}")
         return replace(t, position=pos, range=rng, range_m=None)
+
+
+@dataclass(frozen=True)
+class _Georeference:
+    """What the constructor was given, until :meth:`ThreatMap.__post_init__` makes it the map's transform."""
+
+    resolution: object
+    origin: object
+    transform: object
+
+    def __iter__(self):
+        return iter((self.resolution, self.origin, self.transform))
 
 
 def _pairs(arr: np.ndarray):
