@@ -29,6 +29,7 @@ from functools import lru_cache
 from .errors import SettingsError, SrafError
 from .model.criteria import PATH_CRITERIA, TEAM_CRITERIA
 from .model.formation import BUILTINS, DEFAULT_FORMATION, DEFAULT_ROBOTS, Formation, make_formation, parse_offsets
+from .model.maps import parse_world_point, world_point_text
 from .model.moves import MODELS, MOVE_MODELS, shielding_refused
 from .model.timeline import AFTER
 
@@ -258,12 +259,22 @@ def parse_replan(label: str, v) -> str:
     return parse_choice(label, v, REPLANS, "replan policy")
 
 
-def parse_end(label: str, v, shape: tuple[int, int] | None = None) -> End:
-    """A start or goal: a side name, ``"R,C"`` or ``(r, c)``; with ``shape``, the cell must be on the map."""
+def parse_end(label: str, v, shape: tuple[int, int] | None = None, *, tmap=None) -> End:
+    """A start or goal: a side name, ``"R,C"`` or ``(r, c)``; with ``shape``, the cell must be on the map.
+
+    A world point ``"xy:X,Y"`` / ``"lonlat:LON,LAT"`` (docs/model.md §6.1) is kept as its normal text
+    until ``tmap`` (the map planned on) names the cell that contains it.
+    """
     if isinstance(v, str):
         s = v.strip().lower()
         if s in SIDES:
             return s
+        try:
+            point = parse_world_point(v.strip())
+            if point is not None:
+                return world_point_text(*point) if tmap is None else tmap.cell_of(world_point_text(*point))
+        except SrafError as exc:
+            raise _fail(label, str(exc)) from None
         parts = s.split(",")
         if len(parts) == 2 and all(p.strip().lstrip("-").isdigit() for p in parts):
             v = [int(p) for p in parts]
@@ -286,7 +297,7 @@ def parse_end(label: str, v, shape: tuple[int, int] | None = None) -> End:
     return (r, c)
 
 
-def parse_start(label: str, v, shape: tuple[int, int] | None = None) -> End | Pose:
+def parse_start(label: str, v, shape: tuple[int, int] | None = None, *, tmap=None) -> End | Pose:
     """A start: what :func:`parse_end` takes, or a pose ``(j, r, c)`` / ``(j, r, c, shape)`` (also ``"j,r,c"``).
 
     A pose is robot 0 at ``(r, c)`` in rotation layer ``j`` (of shape ``shape`` of a library, 0 the
@@ -305,7 +316,7 @@ def parse_start(label: str, v, shape: tuple[int, int] | None = None) -> End | Po
             raise _fail(label, f"pose {list(pose)} has a negative layer or shape")
         parse_end(label, pose[1:3], shape)  # the anchor on the map
         return pose
-    return parse_end(label, v, shape)
+    return parse_end(label, v, shape, tmap=tmap)
 
 
 def end_to_json(v: End | Pose):

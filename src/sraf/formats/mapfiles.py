@@ -17,6 +17,10 @@ Formats (chosen by the file's extension, one entry each in the table
     is 255 (8-bit PNG), 65535 (16-bit PNG) or the PGM's maxval; 1-bit PNGs give
     0 or 1.  Colour images whose channels are all equal are read as gray;
     other colour images and images with transparency are refused.
+``.tif``, ``.tiff`` and other rasters rasterio opens (``.vrt``, ``.asc``, ``.img``, ...)
+    A single-band georeferenced raster of harm in ``[0, 1]`` (nodata cells are obstacles), with its
+    CRS and transform (:mod:`sraf.formats.raster`, the ``geo`` extra); written back as a float64
+    GeoTIFF with the map's CRS and transform, obstacles as nodata.
 ``.yaml``, ``.yml``
     A ROS ``map_server`` map (``image``, ``resolution``, ``origin``,
     ``negate``, ``occupied_thresh``, ``free_thresh``, ``mode``), read by the
@@ -481,6 +485,20 @@ def _harm_map(harm: np.ndarray, name: str):
 
 _ROS_YAML = _MapFormat(read=_read_ros_yaml, write=_save_ros_yaml)
 
+
+def _read_raster(path: Path) -> ThreatMap:
+    from .raster import read_raster_map
+    return read_raster_map(path)
+
+
+def _save_raster(tmap: ThreatMap, path: Path) -> None:
+    from .raster import save_raster_map
+    save_raster_map(tmap, path)
+
+
+#: georeferenced rasters (rasterio, the ``geo`` extra; :mod:`sraf.formats.raster`)
+_RASTER = _MapFormat(read=_read_raster, write=_save_raster)
+
 #: every map format, by extension: a new format is one more entry here
 _FORMATS: dict[str, _MapFormat] = {
     ".csv": _harm_only(_read_csv, _write_csv),
@@ -490,6 +508,8 @@ _FORMATS: dict[str, _MapFormat] = {
     ".yaml": _ROS_YAML,
     ".yml": _ROS_YAML,
     ".map": _MapFormat(read=_read_movingai, write=_write_movingai),
+    # GeoTIFF and the other single-band rasters rasterio reads (kept in step with raster.RASTER_SUFFIXES)
+    **dict.fromkeys((".tif", ".tiff", ".vrt", ".asc", ".img", ".hgt", ".jp2", ".nc", ".grd", ".bil", ".dem"), _RASTER),
 }
 #: extensions :func:`load_map` and :func:`save_map` understand
 MAP_SUFFIXES = tuple(_FORMATS)
@@ -613,12 +633,12 @@ def save_map(tmap: ThreatMap, path) -> None:
 
 
 def cell_to_world(tmap: ThreatMap, r, c):
-    """World ``(x, y)`` of the centre of cell ``(r, c)`` (scalars or arrays).
+    """World ``(x, y)`` of the centre of cell ``(r, c)`` (scalars or arrays), in the map's CRS.
 
-    Row 0 is the top of the image; the map's ``origin`` is the world position
-    of its lower-left corner (as in ROS map_server), x to the right, y up, and
-    a cell is ``resolution`` metres wide.  The origin's yaw is ignored, as by
-    most of ROS.
+    The map's :class:`~sraf.model.maps.Transform` (docs/model.md §6.1) maps cells to the world; a
+    ROS map's is north-up: its ``origin`` is the world position of its lower-left corner (as in ROS
+    map_server), x to the right, y up, and a cell is ``resolution`` metres wide.  The origin's yaw
+    is ignored, as by most of ROS.
 
     Examples
     --------
@@ -628,10 +648,7 @@ def cell_to_world(tmap: ThreatMap, r, c):
     >>> cell_to_world(m, 0, 3)   # top-right cell
     (11.75, 21.25)
     """
-    h = tmap.shape[0]
-    res = tmap.resolution
-    x = tmap.origin[0] + (np.asarray(c, dtype=np.float64) + 0.5) * res
-    y = tmap.origin[1] + (h - np.asarray(r, dtype=np.float64) - 0.5) * res
+    x, y = getattr(tmap, "first", tmap).cell_centres(r, c)
     if x.ndim == 0 and y.ndim == 0:
         return float(x), float(y)
     return x, y
@@ -641,8 +658,9 @@ def world_to_cell(tmap: ThreatMap, x, y):
     """Cell ``(r, c)`` that contains world point ``(x, y)`` (scalars or arrays).
 
     The inverse of :func:`cell_to_world`.  A point on the boundary between two
-    cells belongs to the cell to its right / below it in the world (the upper
-    row index).
+    cells belongs to the cell beyond it from the corner the transform is kept
+    at (:meth:`sraf.model.maps.Transform.cells`; on a ROS map: the cell above
+    it and to its right in the world).
 
     Raises
     ------
@@ -657,19 +675,16 @@ def world_to_cell(tmap: ThreatMap, x, y):
     >>> world_to_cell(m, *cell_to_world(m, 1, 2))
     (1, 2)
     """
+    tmap = getattr(tmap, "first", tmap)
     h, w = tmap.shape
-    res = tmap.resolution
     xa, ya = np.broadcast_arrays(np.asarray(x, dtype=np.float64), np.asarray(y, dtype=np.float64))
-    col = np.floor((xa - tmap.origin[0]) / res)
-    row_up = np.floor((ya - tmap.origin[1]) / res)
-    outside = ~((col >= 0) & (col < w) & (row_up >= 0) & (row_up < h))
+    rows, cols = tmap.transform.cells(xa, ya)
+    outside = ~((cols >= 0) & (cols < w) & (rows >= 0) & (rows < h))
     if outside.any():
         i = tuple(np.argwhere(outside)[0])
-        raise MapError(f"{tmap.name}: world point ({xa[i]:g}, {ya[i]:g}) is off the map "
-                       f"(x in [{tmap.origin[0]:g}, {tmap.origin[0] + w * res:g}), "
-                       f"y in [{tmap.origin[1]:g}, {tmap.origin[1] + h * res:g}))")
-    r = (h - 1 - row_up).astype(np.int64)
-    c = col.astype(np.int64)
+        raise MapError(f"{tmap.name}: world point ({xa[i]:g}, {ya[i]:g}) is off the map ({tmap._bounds_text()})")
+    r = rows.astype(np.int64)
+    c = cols.astype(np.int64)
     if r.ndim == 0 and c.ndim == 0:
         return int(r), int(c)
     return r, c
