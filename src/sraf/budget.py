@@ -36,7 +36,7 @@ from .errors import MapError, ResourceError, SrafError
 from .model.criteria import path_criterion
 from .model.formation import Formation
 from .model.lattice import LatticeSize, lattice_size, library_layers
-from .model.moves import NodeWeights, move_model
+from .model.moves import move_model
 from .model.sight import threat_box
 
 __all__ = ["Estimate", "estimate", "available_memory", "check", "check_memory", "check_grid_fits", "out_of_memory",
@@ -183,16 +183,9 @@ def estimate(shape, settings, *, ties: bool = True, threats=(), stored: bool = F
     poses = size.layers * h * w
     p = size.pad
     idx = index_dtype(poses).itemsize
-    # what the kernels of sraf.search._kernel allocate besides the predecessors
+    # what the kernels of sraf.search._kernel allocate besides the predecessors: the weights' kind says
     tie = 8 if ties else 0  # each pose's travel ("walked"), and the heap entries' own
-    if ws.kind is NodeWeights:  # flags copy (pmm marks them twice); when ranking ties the search's
-        # own labels, travels, marks and stack (written only where asked for: at most every pose)
-        flags = poses * ws.flags.itemsize if path_criterion(settings.path).bottleneck else 0
-        kernel = flags + (poses * (17 + idx) if ties else 0)
-        walked = 0  # the planner hands the node search no travel array
-    else:  # distances, state
-        kernel = poses * (8 + 1)
-        walked = poses * tie
+    kernel, walked = ws.search_bytes(poses, idx, ties, path_criterion(settings.path).bottleneck)
     # The heap holds the search's frontier, grown by doubling: a quarter of the poses is above what
     # large random and harm-free maps reach (it is at most one live entry per pose).
     heap = poses // 4 * (8 + idx + tie)

@@ -27,6 +27,7 @@ A new move model is a subclass of :class:`MoveModel` added to
 from __future__ import annotations
 
 from abc import ABC, abstractmethod
+from collections.abc import Callable
 from dataclasses import dataclass
 from functools import lru_cache
 from typing import ClassVar, NamedTuple
@@ -47,6 +48,8 @@ __all__ = [
     "MODELS",
     "MOVE_MODELS",
     "MoveModel",
+    "Weights",
+    "SearchKernels",
     "NodeWeights",
     "EdgeWeights",
     "StencilWeights",
@@ -80,8 +83,79 @@ FLOAT32_ABOVE: int | None = None
 STENCIL_ABOVE = 2**29
 
 
+class SearchKernels(NamedTuple):
+    """The compiled searches the kinds of weights run on, handed in by the search layer.
+
+    The model layer names what each kind needs; :mod:`sraf.search.planner` fills it from
+    :mod:`sraf.search._kernel` and :mod:`sraf.search._stencilkernel` (the model never imports
+    the search).  Every kernel takes a stop flag as its last argument (Ctrl-C).
+    """
+
+    nodes: Callable  # search_nodes
+    nodes_costed: Callable  # search_nodes_costed
+    edges: Callable  # search_edges
+    stencil: Callable  # search_stencil
+    tie_arrays: Callable  # the tie-breaking node search's work arrays
+
+
+#: one pass of a search: ``(bottleneck, threshold) -> (kernel, its arguments but the stop flag)``
+SearchPass = Callable[[bool, float], tuple[Callable, tuple]]
+
+
+def _walked(lat: Lattice, ties: bool):
+    """Each search's own travelled distances (only when there are ties to break)."""
+    return np.zeros(lat.n_poses) if ties else None
+
+
+class Weights(ABC):
+    """A kind of weights: what a move model gives the search, with the search it runs on and what that costs.
+
+    Each kind owns its kernel (:meth:`search`), its form for the time-expanded search
+    (:meth:`time_stack`) and the memory of its search (:meth:`search_bytes`), so that the
+    planners and :mod:`sraf.budget` call one method whatever the kind.
+    """
+
+    #: the kind in a plan's description (``"node"``: ``node weights float64``)
+    label: ClassVar[str]
+
+    @property
+    @abstractmethod
+    def dtype(self) -> np.dtype:
+        """The type of the weights the search reads."""
+
+    @abstractmethod
+    def search(self, kernels: SearchKernels, lat: Lattice, src: np.ndarray, goal_mask: np.ndarray,
+               pred: np.ndarray, ties: bool, bottleneck_path: bool) -> SearchPass:
+        """Set up the search on these weights; returns what each pass of the path criterion runs.
+
+        ``src``: the start poses (flat); ``goal_mask``: the goal poses (flat, bool); ``pred``: the
+        predecessors, written by the search; ``ties``: equally safe paths are ranked by travel;
+        ``bottleneck_path``: the path criterion runs two passes (pmm), the first a bottleneck one.
+        """
+
+    def time_stack(self, per: list, waits: Callable[[], np.ndarray], flags: np.dtype) -> tuple:
+        """``(node_cost, edge_cost, edges, flags, move_cost)`` of the time-expanded search over one map's weights each.
+
+        ``per``: this kind's weights of every map of the stack (``self`` is the first);
+        ``waits()``: the stack of wait weights, ``(maps, poses)``; ``flags``: the integer type of
+        the legal-move bits (:class:`sraf.search.timed.TimeWeights`).  ``move_cost`` is each move
+        type's own cost added to the pose it enters, or ``None`` (edge weights carry theirs).
+        """
+        raise TypeError(f"no time-expanded search for weights of type {type(self).__name__}")
+
+    @staticmethod
+    def search_bytes(size: WeightsSize, poses: int, index_bytes: int, ties: bool, bottleneck_path: bool
+                     ) -> tuple[int, int]:
+        """``(kernel, walked)``: the bytes the search allocates besides its predecessors and heap.
+
+        ``kernel``: its distances and states; ``walked``: each pose's travel, when ranking ties.
+        The label-keeping searches' (edge and stencil weights): a distance and a state per pose.
+        """
+        return poses * (8 + 1), poses * (8 if ties else 0)
+
+
 @dataclass(frozen=True, eq=False)
-class NodeWeights:
+class NodeWeights(Weights):
     """Weights of a node-weighted model: a move is worth the pose it enters.
 
     ``node_cost[v] = -ln TSC`` of pose ``v`` (flat over poses); bit ``q`` of
@@ -97,13 +171,47 @@ class NodeWeights:
     legal: np.ndarray
     move_cost: np.ndarray | None = None
 
+    label: ClassVar[str] = "node"
+
     @property
     def dtype(self) -> np.dtype:
         return self.node_cost.dtype
 
+    def search(self, kernels, lat, src, goal_mask, pred, ties, bottleneck_path):
+        h, w = lat.shape
+        dst, dr, dc = lat.move_arrays()
+        node_cost, legal = self.node_cost, self.legal
+        goal_bit = legal.dtype.type(1) << legal.dtype.type(lat.moves_per_layer)
+        legal[goal_mask] |= goal_bit
+
+        if self.move_cost is not None:  # a library's costed reshape moves: labels kept, flags only read
+            def run(bottleneck, threshold):
+                return kernels.nodes_costed, (node_cost, legal, self.move_cost, dst, dr, dc, lat.layer_start, h, w,
+                                              src, node_cost[src], bottleneck, threshold, pred, lat.travel,
+                                              _walked(lat, ties))
+            return run
+
+        def run(bottleneck, threshold):
+            flags = legal.copy() if bottleneck_path else legal  # the search marks nodes in place
+            return kernels.nodes, (node_cost, flags, dst, dr, dc, lat.layer_start, h, w, src, node_cost[src],
+                                   bottleneck, threshold, pred, lat.travel,
+                                   kernels.tie_arrays(lat.n_poses, pred.dtype) if ties else None)
+        return run
+
+    def time_stack(self, per, waits, flags):
+        node = np.stack([w.node_cost for w in per])
+        return node, np.zeros((1, 1)), False, self.legal.astype(flags), self.move_cost
+
+    @staticmethod
+    def search_bytes(size, poses, index_bytes, ties, bottleneck_path):
+        # the flags' copy (pmm marks them twice); when ranking ties the search's own labels, travels,
+        # marks and stack (written only where asked for: at most every pose); no travel array
+        flags = poses * size.flags.itemsize if bottleneck_path else 0
+        return flags + (poses * (17 + index_bytes) if ties else 0), 0
+
 
 @dataclass(frozen=True, eq=False)
-class EdgeWeights:
+class EdgeWeights(Weights):
     """Weights of an edge-weighted model, pose-major: ``cost[l, r, c, q] = -ln TSC`` of the move.
 
     ``q`` is the move's index within layer ``l`` (``lat.moves[lat.layer_start[l] + q]``);
@@ -115,13 +223,33 @@ class EdgeWeights:
     cost: np.ndarray
     start_cost: np.ndarray | None = None
 
+    label: ClassVar[str] = "edge"
+
     @property
     def dtype(self) -> np.dtype:
         return self.cost.dtype
 
+    def search(self, kernels, lat, src, goal_mask, pred, ties, bottleneck_path):
+        dst, dr, dc = lat.move_arrays()
+        src_cost = np.zeros(len(src)) if self.start_cost is None else self.start_cost[src].astype(np.float64)
+
+        def run(bottleneck, threshold):
+            return kernels.edges, (self.cost, dst, dr, dc, lat.layer_start, src, src_cost, goal_mask, bottleneck,
+                                   threshold, pred, lat.travel, _walked(lat, ties))
+        return run
+
+    def time_stack(self, per, waits, flags):
+        edge = np.stack([w.cost.reshape(-1) for w in per])
+        node = waits()
+        legal = self.cost >= 0  # the same under every map: legality is static
+        bits = np.zeros(legal.shape[:-1], dtype=flags)
+        for q in range(legal.shape[-1]):
+            bits |= legal[..., q].astype(flags) << flags.type(q)
+        return node, edge, True, bits.ravel(), None
+
 
 @dataclass(frozen=True, eq=False)
-class StencilWeights:
+class StencilWeights(Weights):
     """Edge weights of the continuous model that the search computes when it relaxes each move, not stored.
 
     ``base[t, R, C]`` is ``ln S`` of the ``t``-th displacement (x robot field, field-minor) from the
@@ -129,6 +257,7 @@ class StencilWeights:
     ``base[terms[k, i, 0], r + pad + terms[k, i, 1], c + pad + terms[k, i, 2]]``, and the move is
     worth ``-(sum or min, use_min, over robots)`` of them plus ``move_cost[k]``, rounded to
     ``dtype``: the value :class:`EdgeWeights` would store (:func:`sraf.search._stencilkernel.search_stencil`).
+    The time-expanded search reads stored weights (``stored=True``), never these.
     """
 
     base: np.ndarray
@@ -137,15 +266,25 @@ class StencilWeights:
     weight_dtype: np.dtype
     move_cost: np.ndarray | None = None
 
+    label: ClassVar[str] = "stencil"
+
     @property
     def dtype(self) -> np.dtype:
         return np.dtype(self.weight_dtype)
+
+    def search(self, kernels, lat, src, goal_mask, pred, ties, bottleneck_path):
+        def run(bottleneck, threshold):
+            return kernels.stencil, (self.base, self.terms, self.use_min, self.dtype == np.float32, self.move_cost,
+                                     lat.pad, lat.valid_padded, lat.free_padded, lat.has_obstacles, lat.tables,
+                                     lat.layer_start, src, np.zeros(len(src)), goal_mask, bottleneck, threshold,
+                                     pred, lat.travel, _walked(lat, ties))
+        return run
 
 
 class WeightsSize(NamedTuple):
     """What a move model's weights will take, known before they are computed (:meth:`MoveModel.weights_size`)."""
 
-    kind: type  # NodeWeights, EdgeWeights or StencilWeights: which search runs on them
+    kind: type[Weights]  # NodeWeights, EdgeWeights or StencilWeights: which search runs on them
     dtype: np.dtype  # of the weights
     peak: int  # bytes while they are computed
     held: int  # bytes of the weights themselves, held during the search
@@ -153,8 +292,11 @@ class WeightsSize(NamedTuple):
 
     def describe(self) -> str:
         """E.g. ``"edge weights float32"`` (``stencil``: computed by the search, rounded to that dtype)."""
-        kind = {NodeWeights: "node", StencilWeights: "stencil"}.get(self.kind, "edge")
-        return f"{kind} weights {np.dtype(self.dtype).name}"
+        return f"{self.kind.label} weights {np.dtype(self.dtype).name}"
+
+    def search_bytes(self, poses: int, index_bytes: int, ties: bool, bottleneck_path: bool) -> tuple[int, int]:
+        """``(kernel, walked)`` bytes of the search on these weights (:meth:`Weights.search_bytes`)."""
+        return self.kind.search_bytes(self, poses, index_bytes, ties, bottleneck_path)
 
 
 def _flags_dtype(moves_per_layer: int) -> np.dtype:

@@ -14,7 +14,7 @@ from ..model.formation import DEFAULT_FORMATION
 from ..model.harm import Harm
 from ..model.lattice import Lattice
 from ..model.maps import Threat, ThreatMap, as_threat_map
-from ..model.moves import EdgeWeights, NodeWeights, StencilWeights, move_model, team_log_value
+from ..model.moves import SearchKernels, Weights, move_model, team_log_value
 from ..model.survival import path_values, step_log_survival
 from ..model.timeline import MapStack, as_map_stack, is_stack
 from ..results import PlanResult
@@ -281,54 +281,28 @@ def result_from(ev: dict, lat: Lattice, poses_internal, plan_settings: PlanSetti
     )
 
 
-def _search(pipe: Pipeline, weights, src: np.ndarray, goal_mask: np.ndarray, ties: bool):
-    """Run the kernel that fits the weights: ``(goal node or -1, predecessors, poses settled)``.
+#: the compiled searches the kinds of weights run on (:meth:`sraf.model.moves.Weights.search`)
+KERNELS = SearchKernels(nodes=search_nodes, nodes_costed=search_nodes_costed, edges=search_edges,
+                        stencil=search_stencil, tie_arrays=tie_arrays)
+
+
+def _search(pipe: Pipeline, weights: Weights, src: np.ndarray, goal_mask: np.ndarray, ties: bool):
+    """Run the kernel of the weights' kind: ``(goal node or -1, predecessors, poses settled)``.
 
     ``pts`` is one search; ``pmm`` is a bottleneck search, then a ``pts`` search restricted
     to moves that keep to the bottleneck (the tie-break).  With ``ties`` (always, today),
     equally safe paths (:mod:`sraf.search.tierule`) are ranked by the robots' travel.
     """
     lat = pipe.lattice
-    h, w = lat.shape
-    dst, dr, dc = lat.move_arrays()
     pred = np.empty(lat.n_poses, dtype=budget.index_dtype(lat.n_poses))
+    one_pass = weights.search(KERNELS, lat, src, goal_mask, pred, ties, pipe.path.bottleneck)
 
-    if isinstance(weights, NodeWeights):
-        node_cost, legal = weights.node_cost, weights.legal
-        goal_bit = legal.dtype.type(1) << legal.dtype.type(lat.moves_per_layer)
-        legal[goal_mask] |= goal_bit
-
-        def run(bottleneck, threshold):
-            if weights.move_cost is not None:  # a library's costed reshape moves: labels kept, flags only read
-                return interruptible(search_nodes_costed, lat.n_poses, node_cost, legal, weights.move_cost, dst, dr,
-                                      dc, lat.layer_start, h, w, src, node_cost[src], bottleneck, threshold, pred,
-                                      lat.travel, _walked(lat, ties))
-            flags = legal.copy() if pipe.path.bottleneck else legal  # the search marks nodes in place
-            return interruptible(search_nodes, lat.n_poses, node_cost, flags, dst, dr, dc, lat.layer_start, h, w, src,
-                                  node_cost[src], bottleneck, threshold, pred, lat.travel,
-                                  tie_arrays(lat.n_poses, pred.dtype) if ties else None)
-    elif isinstance(weights, EdgeWeights):
-        def run(bottleneck, threshold):
-            return interruptible(search_edges, lat.n_poses, weights.cost, dst, dr, dc, lat.layer_start, src, src_cost,
-                                  goal_mask, bottleneck, threshold, pred, lat.travel, _walked(lat, ties))
-        src_cost = np.zeros(len(src)) if weights.start_cost is None else weights.start_cost[src].astype(np.float64)
-    elif isinstance(weights, StencilWeights):
-        def run(bottleneck, threshold):
-            return interruptible(search_stencil, lat.n_poses, weights.base, weights.terms, weights.use_min,
-                                  weights.dtype == np.float32, weights.move_cost, lat.pad, lat.valid_padded,
-                                  lat.free_padded, lat.has_obstacles, lat.tables, lat.layer_start, src,
-                                  np.zeros(len(src)), goal_mask, bottleneck, threshold, pred, lat.travel,
-                                  _walked(lat, ties))
-    else:
-        raise TypeError(f"no search kernel for weights of type {type(weights).__name__}")
+    def run(bottleneck, threshold):
+        kernel, args = one_pass(bottleneck, threshold)
+        return interruptible(kernel, lat.n_poses, *args)
 
     node, settled = pipe.two_pass(run, weights.dtype)
     return node, pred, settled
-
-
-def _walked(lat: Lattice, ties: bool):
-    """Each search's own travelled distances (only when there are ties to break)."""
-    return np.zeros(lat.n_poses) if ties else None
 
 
 def _trace(pred: np.ndarray, node: int, lat: Lattice) -> list[tuple[int, int, int]]:

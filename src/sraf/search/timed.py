@@ -23,7 +23,7 @@ from ..interrupt import in_worker
 from ..model.criteria import path_criterion
 from ..model.formation import DEFAULT_FORMATION
 from ..model.lattice import Lattice
-from ..model.moves import EdgeWeights, NodeWeights, move_model, team_log_value
+from ..model.moves import move_model, team_log_value
 from ..model.survival import path_values, stack_step_log_survival
 from ..model.timeline import MapStack, as_map_stack, map_steps
 from ..results import Front, FrontPoint, PlanResult
@@ -77,23 +77,13 @@ def time_weights(lat: Lattice, stack: MapStack, settings: PlanSettings, pipe: Pi
     pipe = Pipeline(stack, settings) if pipe is None else pipe
     mm = pipe.move
     per = [mm.weights(lat, pipe.harm(i), settings.team, stored=True) for i in range(stack.steps)]
-    none = np.zeros(len(lat.moves))
-    if isinstance(per[0], NodeWeights):
-        node = np.stack([w.node_cost for w in per])
-        dtype = _flag_dtype(lat.moves_per_layer)
-        costs = getattr(per[0], "move_cost", None)
-        return TimeWeights(node, np.zeros((1, 1)), False, per[0].legal.astype(dtype),
-                           none if costs is None else np.asarray(costs, dtype=np.float64))
-    if isinstance(per[0], EdgeWeights):
-        edge = np.stack([w.cost.reshape(-1) for w in per])
-        node = np.stack([mm.wait_weights(lat, pipe.harm(i), settings.team) for i in range(stack.steps)])
-        dtype = _flag_dtype(lat.moves_per_layer)
-        legal = per[0].cost >= 0  # the same under every map: legality is static
-        bits = np.zeros(legal.shape[:-1], dtype=dtype)
-        for q in range(legal.shape[-1]):
-            bits |= legal[..., q].astype(dtype) << dtype.type(q)
-        return TimeWeights(node, edge, True, bits.ravel(), none)
-    raise TypeError(f"no time-expanded search for weights of type {type(per[0]).__name__}")
+
+    def waits():  # each map's weights of waiting, read by edge weights only
+        return np.stack([mm.wait_weights(lat, pipe.harm(i), settings.team) for i in range(stack.steps)])
+
+    node, edge, edges, flags, move_cost = per[0].time_stack(per, waits, _flag_dtype(lat.moves_per_layer))
+    move_cost = np.zeros(len(lat.moves)) if move_cost is None else np.asarray(move_cost, dtype=np.float64)
+    return TimeWeights(node, edge, edges, flags, move_cost)
 
 
 def check_time_budget(shape: tuple[int, int], n_maps: int, settings: PlanSettings, time_states: int,
