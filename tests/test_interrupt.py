@@ -71,7 +71,7 @@ def test_ctrl_c_reaches_the_caller_while_a_kernel_runs_in_its_worker(monkeypatch
         seen["sent_at"] = time.monotonic()
         os.kill(os.getpid(), signal.SIGINT)
 
-    monkeypatch.setattr(pipeline, "THREAD_ABOVE", 0)
+    monkeypatch.setattr(interrupt, "WORKER_ABOVE", 0)
     # Python's own Ctrl-C handler, as a terminal gives it: a process started in the background by a
     # shell without job control inherits SIGINT ignored, and would never see the signal
     previous = signal.signal(signal.SIGINT, signal.default_int_handler)
@@ -79,7 +79,7 @@ def test_ctrl_c_reaches_the_caller_while_a_kernel_runs_in_its_worker(monkeypatch
         timer = threading.Timer(0.3, ctrl_c)
         timer.start()
         with pytest.raises(KeyboardInterrupt):
-            pipeline.interruptible(kernel, 10, None, None)
+            interrupt.interruptible(kernel, 10, None, None)
     finally:
         signal.signal(signal.SIGINT, previous)
     # the kernel was stopped by its flag, raised after the signal, not by running out
@@ -90,15 +90,15 @@ def test_a_kernel_error_in_the_worker_is_raised_in_the_caller(monkeypatch):
     def kernel(stop):
         raise ZeroDivisionError("from the worker")
 
-    monkeypatch.setattr(pipeline, "THREAD_ABOVE", 0)
+    monkeypatch.setattr(interrupt, "WORKER_ABOVE", 0)
     with pytest.raises(ZeroDivisionError, match="from the worker"):
-        pipeline.interruptible(kernel, 10)
+        interrupt.interruptible(kernel, 10)
 
 
 def test_threaded_and_inline_searches_give_the_same_plan(monkeypatch):
     harm = sraf.paper_environment(2)
     inline = sraf.plan(harm, "wedge", rotation_step=90, model="continuous", path="pmm")
-    monkeypatch.setattr(pipeline, "THREAD_ABOVE", 0)
+    monkeypatch.setattr(interrupt, "WORKER_ABOVE", 0)
     threaded = sraf.plan(harm, "wedge", rotation_step=90, model="continuous", path="pmm")
     assert threaded == inline
 

@@ -26,7 +26,7 @@ Two algorithms, one per shape of the time states:
 Both rank equally safe labels (:mod:`sraf.search.tierule`'s rule) by the robots' travel (least
 first), as the 2-D kernels do, then by arrival (earliest first: a harmless wait ties with going
 at once), and
-both stop on the ``stop`` flag (Ctrl-C, see :func:`sraf.search.pipeline.interruptible`).
+both stop on the ``stop`` flag (Ctrl-C, see :func:`sraf.interrupt.interruptible`).
 """
 
 from __future__ import annotations

@@ -13,7 +13,8 @@ A :class:`Pipeline` is built once from a map (or a map stack) and its
 - the tie rule (:mod:`sraf.search.tierule`, the one definition of "equally safe") and ``pmm``'s
   two passes (:meth:`Pipeline.two_pass`: the bottleneck, then the ``pts`` tie-break among the
   paths that keep to it);
-- Ctrl-C (:func:`interruptible`: a compiled search in a worker thread, stopped by a flag).
+- Ctrl-C: the engines run their compiled searches through :func:`sraf.interrupt.interruptible` (a
+  worker thread, stopped by a flag) and their long set-up through :func:`sraf.interrupt.in_worker`.
 
 The engines — :func:`sraf.search.planner.run_plan`'s label-setting search over the implicit pose
 lattice and :func:`sraf.search.timed.run_timed`'s search over (time state, pose) — are siblings
@@ -23,7 +24,6 @@ through them.
 
 from __future__ import annotations
 
-import threading
 from collections.abc import Callable
 
 import numpy as np
@@ -38,45 +38,7 @@ from ..model.timeline import MapStack
 from ..settings import PlanSettings, parse_end
 from . import tierule
 
-__all__ = ["Pipeline", "interruptible", "edge_mask", "start_nodes", "goal_mask", "no_path_reason", "THREAD_ABOVE"]
-
-#: searches on fewer nodes than this run in the caller's thread (they end within milliseconds)
-THREAD_ABOVE = 1 << 20
-
-def interruptible(kernel: Callable, n_nodes: int, *args):
-    """Run a search kernel so that Ctrl-C stops it within a fraction of a second.
-
-    Compiled code never sees signals, so a large search runs in a worker thread (the kernels
-    release the GIL) while this thread waits; on KeyboardInterrupt it raises the kernel's stop
-    flag (the kernel's last argument), waits for it to return (it checks every few
-    milliseconds) and re-raises.
-    """
-    stop = np.zeros(1, dtype=np.uint8)
-    if n_nodes < THREAD_ABOVE:
-        return kernel(*args, stop)
-    box: dict = {}
-    done = threading.Event()  # not Thread.join: a join interrupted by Ctrl-C may not wait again
-
-    def work():
-        try:
-            box["out"] = kernel(*args, stop)
-        except BaseException as exc:  # handed to the caller's thread below
-            box["exc"] = exc
-        finally:
-            done.set()
-
-    threading.Thread(target=work, name="sraf-search", daemon=True).start()
-    try:
-        while not done.wait(0.05):
-            pass
-    except KeyboardInterrupt:
-        stop[0] = 1
-        done.wait()
-        raise
-    if "exc" in box:
-        raise box["exc"]
-    return box["out"]
-
+__all__ = ["Pipeline", "edge_mask", "start_nodes", "goal_mask", "no_path_reason"]
 
 # ----------------------------------------------------------------------------- the ends
 

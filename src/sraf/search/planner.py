@@ -9,7 +9,7 @@ import numpy as np
 
 from .. import budget
 from ..errors import NoPathError, SettingsError
-from ..interrupt import in_worker
+from ..interrupt import in_worker, interruptible
 from ..model.formation import DEFAULT_FORMATION
 from ..model.harm import Harm
 from ..model.lattice import Lattice
@@ -22,7 +22,7 @@ from ..settings import PlanSettings, parse_end
 from . import compiling
 from ._kernel import search_edges, search_nodes, search_nodes_costed, tie_arrays, trace_nodes
 from ._stencilkernel import search_stencil
-from .pipeline import Pipeline, interruptible
+from .pipeline import Pipeline
 
 __all__ = ["PlanResult", "plan", "plan_harm", "plan_map", "run_plan", "evaluate_poses"]
 

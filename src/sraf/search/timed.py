@@ -19,7 +19,7 @@ import numpy as np
 
 from .. import budget
 from ..errors import NoPathError, SettingsError
-from ..interrupt import in_worker
+from ..interrupt import in_worker, interruptible
 from ..model.criteria import path_criterion
 from ..model.formation import DEFAULT_FORMATION
 from ..model.lattice import Lattice
@@ -30,7 +30,7 @@ from ..results import Front, FrontPoint, PlanResult
 from ..settings import PlanSettings
 from . import compiling, tierule
 from ._timekernel import SOURCE, WAIT, search_time, steps_to_goal, sweep_time
-from .pipeline import Pipeline, interruptible, no_path_reason
+from .pipeline import Pipeline, no_path_reason
 from .planner import result_from
 
 __all__ = ["run_timed", "evaluate_timed", "stack_step_log_survival", "front", "run_front", "Front",
