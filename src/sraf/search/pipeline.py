@@ -13,6 +13,9 @@ A :class:`Pipeline` is built once from a map (or a map stack) and its
 - the tie rule (:mod:`sraf.search.tierule`, the one definition of "equally safe") and ``pmm``'s
   two passes (:meth:`Pipeline.two_pass`: the bottleneck, then the ``pts`` tie-break among the
   paths that keep to it);
+- the statistics of a plan (:meth:`Pipeline.phase`, :meth:`Pipeline.stats`, :meth:`Pipeline.close`):
+  the lattice's sizes, the poses settled, the weights' type and each phase's seconds, numba's
+  compiling counted apart;
 - Ctrl-C: the engines run their compiled searches through :func:`sraf.interrupt.interruptible` (a
   worker thread, stopped by a flag) and their long set-up through :func:`sraf.interrupt.in_worker`.
 
@@ -24,7 +27,9 @@ through them.
 
 from __future__ import annotations
 
-from collections.abc import Callable
+import time
+from collections.abc import Callable, Iterator
+from contextlib import contextmanager
 
 import numpy as np
 
@@ -36,7 +41,7 @@ from ..model.maps import ThreatMap
 from ..model.moves import move_model
 from ..model.timeline import MapStack
 from ..settings import PlanSettings, parse_end
-from . import tierule
+from . import compiling, tierule
 
 __all__ = ["Pipeline", "edge_mask", "start_nodes", "goal_mask", "no_path_reason"]
 
@@ -122,10 +127,15 @@ class Pipeline:
     """What one plan sets up once, for whichever engine searches it (see the module docstring).
 
     ``tmap`` is a :class:`~sraf.model.maps.ThreatMap` or a :class:`~sraf.model.timeline.MapStack`.
-    The lattice, the ends and each map's harm are built on first use and kept.
+    The lattice, the ends and each map's harm are built on first use and kept.  ``started``: when
+    the plan started (:func:`time.perf_counter`; default now), what its seconds count from.
     """
 
-    def __init__(self, tmap: ThreatMap | MapStack, settings: PlanSettings):
+    def __init__(self, tmap: ThreatMap | MapStack, settings: PlanSettings, started: float | None = None):
+        self.started = time.perf_counter() if started is None else started
+        self._mark = self.started  # the end of the last phase timed
+        self._seconds: dict[str, float] = {}
+        self.compile_seconds = 0.0
         self.tmap, self.settings = tmap, settings
         self.stack = tmap if isinstance(tmap, MapStack) else None
         self.first = tmap.first if self.stack is not None else tmap
@@ -192,3 +202,37 @@ class Pipeline:
             node, _, more = run(False, tierule.threshold(bottleneck, dtype))
             settled += more
         return node, settled
+
+    # ------------------------------------------------------------------------- statistics
+
+    @contextmanager
+    def phase(self, name: str | None = None) -> Iterator[None]:
+        """Time a phase of the plan: its seconds run from the end of the last phase (or the start).
+
+        numba's compiling inside it (:func:`sraf.search.compiling.watch`) is not planning time: it
+        is counted apart (``seconds_compile``).  ``name``: the phase's ``seconds_{name}`` in
+        :meth:`stats`; ``None``: only its compiling is counted.
+        """
+        with compiling.watch() as compile_time:
+            yield
+        self.compile_seconds += compile_time.seconds
+        now = time.perf_counter()
+        if name is not None:
+            self._seconds[name] = now - self._mark - compile_time.seconds
+        self._mark = now
+
+    def stats(self, settled: int, dtype, **counts) -> dict:
+        """The statistics of the plan so far: the lattice's sizes, ``counts``, the poses settled, the weights' type
+        and the seconds of each phase timed (:meth:`close` adds the totals)."""
+        lat = self.lattice
+        out = {"poses": int(lat.n_poses), "valid_poses": int(lat.valid.sum()),
+               "moves_per_pose": len(lat.moves) // lat.n_layers, **counts, "settled": int(settled),
+               "weights_dtype": np.dtype(dtype).name}
+        out.update({f"seconds_{k}": round(v, 6) for k, v in self._seconds.items()})
+        return out
+
+    def close(self, stats: dict) -> dict:
+        """``stats`` with the plan's ``seconds_total`` (since it started, compiling apart) and ``seconds_compile``."""
+        stats["seconds_total"] = round(time.perf_counter() - self.started - self.compile_seconds, 6)
+        stats["seconds_compile"] = round(self.compile_seconds, 6)
+        return stats

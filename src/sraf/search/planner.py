@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import math
-import time
 
 import numpy as np
 
@@ -19,7 +18,6 @@ from ..model.survival import path_values, step_log_survival
 from ..model.timeline import MapStack, as_map_stack, is_stack
 from ..results import PlanResult
 from ..settings import PlanSettings, parse_end
-from . import compiling
 from ._kernel import search_edges, search_nodes, search_nodes_costed, tie_arrays, trace_nodes
 from ._stencilkernel import search_stencil
 from .pipeline import Pipeline
@@ -214,43 +212,35 @@ def run_plan(tmap: ThreatMap, settings: PlanSettings) -> PlanResult:
         from .timed import run_timed  # it builds on this module
 
         return run_timed(tmap, settings)
-    t0 = time.perf_counter()
     pipe = Pipeline(tmap, settings)
     ties = pipe.ties
     # what cannot fit is refused before any of it is allocated
     budget.check(tmap.shape, settings, ties=ties, threats=tmap.threats)
     harm = pipe.harm()
     try:
-        # the first plan of a kind compiles its kernels: seconds that are not planning time
-        with compiling.watch() as compile_weights:
+        # the first plan of a kind compiles its kernels: seconds that are not planning time (the phases')
+        with pipe.phase("weights"):
             def setup():  # seconds of compiled loops on a large map: in a worker, so that Ctrl-C is prompt
                 lat = pipe.lattice
                 src, goal_mask = pipe.ends()
                 return lat, src, goal_mask, pipe.move.weights(lat, harm, settings.team)
             lat, src, goal_mask, weights = in_worker(setup, work=len(settings.formation.order) * tmap.harm.size)
-        t_weights = time.perf_counter()
-        with compiling.watch() as compile_search:
+        with pipe.phase("search"):
             node, pred, settled = _search(pipe, weights, src, goal_mask, ties)
+            if node < 0:
+                raise NoPathError(pipe.no_path())
+            poses_internal = _trace(pred, node, lat)
     except MemoryError:
         # the estimate was short, or other processes took the memory meanwhile
         raise budget.out_of_memory(tmap.shape, settings) from None
-    if node < 0:
-        raise NoPathError(pipe.no_path())
-    poses_internal = _trace(pred, node, lat)
-    t_search = time.perf_counter()
 
     ev = evaluate_poses(lat, harm, poses_internal, team=settings.team, path=settings.path, model=settings.model)
-    stats = {
-        "poses": int(lat.n_poses), "valid_poses": int(lat.valid.sum()), "moves_per_pose": len(lat.moves) // lat.n_layers,
-        "settled": int(settled), "weights_dtype": np.dtype(weights.dtype).name,
-        "seconds_weights": round(t_weights - t0 - compile_weights.seconds, 6),
-        "seconds_search": round(t_search - t_weights - compile_search.seconds, 6),
-        "seconds_total": round(time.perf_counter() - t0 - compile_weights.seconds - compile_search.seconds, 6),
-        "seconds_compile": round(compile_weights.seconds + compile_search.seconds, 6),
-    }
-    return result_from(ev, lat, poses_internal, settings, stats,
-                       map_info={"map": tmap.name, "map_shape": list(tmap.shape)},
-                       threat_map=tmap, threats=tmap.threats + tmap.merged_threats, harm=harm)
+    stats = pipe.stats(settled, weights.dtype)
+    res = result_from(ev, lat, poses_internal, settings, stats,
+                      map_info={"map": tmap.name, "map_shape": list(tmap.shape)},
+                      threat_map=tmap, threats=tmap.threats + tmap.merged_threats, harm=harm)
+    pipe.close(stats)  # the result holds this dict: its totals are the whole plan's
+    return res
 
 
 def result_from(ev: dict, lat: Lattice, poses_internal, plan_settings: PlanSettings, stats: dict, **more) -> PlanResult:

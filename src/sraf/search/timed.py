@@ -28,7 +28,7 @@ from ..model.survival import path_values, stack_step_log_survival
 from ..model.timeline import MapStack, as_map_stack, map_steps
 from ..results import Front, FrontPoint, PlanResult
 from ..settings import PlanSettings
-from . import compiling, tierule
+from . import tierule
 from ._timekernel import SOURCE, WAIT, search_time, steps_to_goal, sweep_time
 from .pipeline import Pipeline, no_path_reason
 from .planner import result_from
@@ -124,9 +124,10 @@ def _wait_on(stack_given: bool, settings: PlanSettings) -> bool:
 class _Problem:
     """A time-expanded problem, set up once on the :class:`~sraf.search.pipeline.Pipeline`: lattice, ends, weights."""
 
-    def __init__(self, stack: MapStack, settings: PlanSettings, wait: bool, time_states: int, sweep: bool):
+    def __init__(self, stack: MapStack, settings: PlanSettings, wait: bool, time_states: int, sweep: bool,
+                 pipe: Pipeline | None = None):
         self.stack, self.settings, self.wait = stack, settings, wait
-        self.pipe = pipe = Pipeline(stack, settings)
+        self.pipe = pipe = Pipeline(stack, settings) if pipe is None else pipe
         self.start, self.goal = pipe.start, pipe.goal
         # the unbounded search's states: a pass by step, if one runs, is checked by _Sweep at its own horizon
         check_time_budget(stack.shape, stack.steps, settings, stack.steps, False)
@@ -302,17 +303,16 @@ def run_timed(harm, settings: PlanSettings) -> PlanResult:
     unbounded optimum, with ``settings.horizon = N`` the best path reaching the goal by step ``N``.
     Raises :class:`~sraf.errors.NoPathError` (for a horizon too short: naming the fewest steps possible).
     """
-    t0 = time.perf_counter()
     stack = as_map_stack(harm)
+    pipe = Pipeline(stack, settings)
     wait = _wait_on(isinstance(harm, MapStack), settings)
     horizon = settings.horizon
     sweep = horizon is not None
     states = horizon + 1 if sweep else stack.steps
     try:
-        with compiling.watch() as compile_weights:
-            pb = _Problem(stack, settings, wait, states, sweep)
-        t_weights = time.perf_counter()
-        with compiling.watch() as compile_search:
+        with pipe.phase("weights"):
+            pb = _Problem(stack, settings, wait, states, sweep, pipe)
+        with pipe.phase("search"):
             poses, settled = None, 0
             if sweep:
                 # the unbounded optimum over the few time states of the stack is cheap; arriving within
@@ -336,22 +336,14 @@ def run_timed(harm, settings: PlanSettings) -> PlanResult:
                 settled += sw.labelled if sw is not None else 0
             elif horizon is None:
                 poses, settled = _search_unbounded(pb)
+            if poses is None:
+                raise pb.no_path(horizon)
     except MemoryError:
         raise budget.out_of_memory(stack.shape, settings) from None
-    if poses is None:
-        raise pb.no_path(horizon)
-    t_search = time.perf_counter()
     internal = [_unflat(pb.lat, v) for v in poses]
-    stats = {
-        "poses": int(pb.lat.n_poses), "valid_poses": int(pb.lat.valid.sum()),
-        "moves_per_pose": len(pb.lat.moves) // pb.lat.n_layers, "time_states": int(states),
-        "settled": int(settled), "weights_dtype": np.dtype(pb.tw.dtype).name,
-        "seconds_weights": round(t_weights - t0 - compile_weights.seconds, 6),
-        "seconds_search": round(t_search - t_weights - compile_search.seconds, 6),
-    }
+    stats = pipe.stats(settled, pb.tw.dtype, time_states=int(states))
     res = _result(pb, internal, stats, horizon)
-    stats["seconds_total"] = round(time.perf_counter() - t0 - compile_weights.seconds - compile_search.seconds, 6)
-    stats["seconds_compile"] = round(compile_weights.seconds + compile_search.seconds, 6)
+    pipe.close(stats)  # the result holds this dict: its totals are the whole plan's
     return res
 
 
@@ -379,7 +371,7 @@ def run_front(harm, settings: PlanSettings) -> Front:
     if path_criterion(settings.path).bottleneck:
         raise SettingsError(f"path criterion {settings.path!r}: fronts are defined for pts only "
                             "(a pmm front is not supported yet); use path='pts'")
-    t0 = time.perf_counter()
+    started = time.perf_counter()
     stack = as_map_stack(harm)
     wait = _wait_on(isinstance(harm, MapStack), settings)
     horizon = settings.horizon
@@ -389,8 +381,9 @@ def run_front(harm, settings: PlanSettings) -> Front:
         base = run_plan(harm, settings)
         horizon = base.steps
         settings = settings.replace(horizon=horizon)
-    with compiling.watch() as compile_all:
-        pb = _Problem(stack, settings, wait, horizon + 1, True)
+    pipe = Pipeline(stack, settings, started)  # its seconds count the unbounded plan above
+    with pipe.phase():
+        pb = _Problem(stack, settings, wait, horizon + 1, True, pipe)
         # the unbounded optimum is the front's last point when it arrives in time: no later arrival is
         # safer, so the pass by step can stop at its step (and, knowing the end, labels fewer poses)
         poses, _ = _search_unbounded(pb)
@@ -400,14 +393,14 @@ def run_front(harm, settings: PlanSettings) -> Front:
     steps = _front_steps(sw.best_cost, sw.best_node)
     if not steps:
         raise pb.no_path(horizon)
+    # each point's plan carries these counts; the front's own stats, its seconds too
     stats = {"poses": int(pb.lat.n_poses), "time_states": horizon + 1, "settled": sw.labelled}
     points = []
     for n in steps:
         internal = [_unflat(pb.lat, v) for v in sw.trace(n)]
         res = _result(pb, internal, dict(stats), n)
         points.append(FrontPoint(n, res.objective, res.log_objective, res))
-    stats["seconds_total"] = round(time.perf_counter() - t0 - compile_all.seconds, 6)
-    stats["seconds_compile"] = round(compile_all.seconds, 6)
+    pipe.close(stats)
     return Front(tuple(points), horizon, points[-1].plan.settings, stats, points[-1].plan.map_info)
 
 
