@@ -18,7 +18,7 @@ import pytest
 
 import reference as R
 import sraf
-from sraf import budget
+from sraf import memory
 from sraf.cli import main
 from sraf.experiments import (
     COLUMN_NAMES,
@@ -515,7 +515,7 @@ def test_sizes_that_cannot_fit_are_refused_up_front(tmp_path, monkeypatch):
     with pytest.raises(ConfigError, match=r"^maps\[0\].size: the harm grid of a 1000000x1000000 map alone needs "
                                           r"7.3 TiB, but .* of memory is available; use a smaller map$"):
         parse_config(_base(maps=[{"generator": "paper", "size": 1000000}]))
-    monkeypatch.setattr(budget, "available_memory", lambda: 1 << 30)
+    monkeypatch.setattr(memory, "available_memory", lambda: 1 << 30)
     with pytest.raises(ConfigError, match=r"^metric: the samples of one robot over one plan step \(n_time = "
                                           r"100000000 x n_points = 9\) need 34.4 GiB, but 1.0 GiB of memory is "
                                           r"available; lower n_time or n_points$"):
@@ -638,7 +638,7 @@ def test_a_sweep_whose_plan_cannot_fit_is_refused_before_any_run(tmp_path, monke
     fits = parse_config(cfg)  # plenty of memory: every run is kept
     assert len(fits.runs) == 4
     # a 300x300 map x 8 layers of a 5-robot wedge needs far more than 50 MB; the 6x6 map and the rigid wedge do not
-    monkeypatch.setattr(budget, "available_memory", lambda: 50 << 20)
+    monkeypatch.setattr(memory, "available_memory", lambda: 50 << 20)
     with pytest.raises(ConfigError, match=r"formation wedge at rotation step 45, continuous model, on the 300x300 map: "
                                           r"the plan needs .* but 50.0 MiB of memory is available"):
         parse_config(cfg)

@@ -9,7 +9,7 @@ from hypothesis import strategies as st
 from PIL import Image
 
 import sraf
-from sraf import budget
+from sraf import memory
 from sraf.errors import MapError
 from sraf.files import atomic_write
 from sraf.formats.mapfiles import MAP_SUFFIXES, cell_to_world, load_map, save_map, world_to_cell
@@ -172,11 +172,11 @@ def test_available_memory_follows_the_address_space_limit():
     import subprocess
     import sys
 
-    from sraf.budget import available_memory
+    from sraf.memory import available_memory
 
     assert 0 < available_memory() < 2**60
     code = ("import resource; resource.setrlimit(resource.RLIMIT_AS, (2 << 30, resource.RLIM_INFINITY)); "
-            "from sraf.budget import available_memory; print(available_memory())")
+            "from sraf.memory import available_memory; print(available_memory())")
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True,
                          env=os.environ | {"OMP_NUM_THREADS": "1", "NUMBA_NUM_THREADS": "1"})
     assert 0 <= int(out.stdout) < 2 << 30
@@ -578,7 +578,7 @@ def test_maps_that_cannot_fit_are_refused_before_decoding(tmp_path, monkeypatch)
     (tmp_path / "p.pgm").write_text("P2\n10 10\n255\n" + "0 " * 100)
     for name in ("m.npy", "m.png", "m.pgm", "p.pgm"):
         assert load_map(tmp_path / name).shape == (10, 10)
-    monkeypatch.setattr(budget, "available_memory", lambda: 1000)
+    monkeypatch.setattr(memory, "available_memory", lambda: 1000)
     with pytest.raises(MapError, match=r"m.npy: loading its 10x10 float32 array needs 1.2 KiB, but 1000 B of memory "
                                        r"is available; use a smaller map$"):
         load_map(tmp_path / "m.npy")

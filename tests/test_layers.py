@@ -120,3 +120,12 @@ def test_the_search_never_imports_plotting():
     """Not even lazily: results are drawn through sraf.notebook's registry (filled by sraf.plot)."""
     bad = [(a, b) for a, b in _imports() if a.startswith("sraf.search") and b.startswith(("sraf.plot", "sraf.cli"))]
     assert not bad
+
+
+def test_the_model_and_the_evaluators_import_no_layer_above_their_own():
+    """The model's stack limits read the ground floor's memory probe, not the budget; the IR-SIM replay
+    asks sraf.notebook's registry how it is drawn (filled by sraf.plot), never plotting itself."""
+    bad = [(a, b) for a, b in _imports()
+           if (a.startswith("sraf.model") and b.startswith("sraf.budget"))
+           or (a.startswith("sraf.evaluate") and b.startswith(("sraf.plot", "sraf.search")))]
+    assert not bad

@@ -21,7 +21,7 @@ from hypothesis import strategies as st
 
 import reference as R
 import sraf
-from sraf import FormationError, SettingsError, budget
+from sraf import FormationError, SettingsError, budget, memory
 from sraf.cli import main
 from sraf.errors import ResourceError
 from sraf.model import formation
@@ -198,7 +198,7 @@ def test_the_estimate_knows_the_weights_and_lattice_the_plan_allocates(kwargs, f
 
 
 def test_the_5000_map_of_the_issue_is_refused_with_what_it_needs_and_has(monkeypatch):
-    monkeypatch.setattr(budget, "available_memory", lambda: int(9.9 * 2**30))
+    monkeypatch.setattr(memory, "available_memory", lambda: int(9.9 * 2**30))
     s = PlanSettings.build("column", robots=9, rotation_step=45, model="continuous")
     tracemalloc.start()  # nothing of the map's size is allocated: the estimate is arithmetic (its time: bench B12)
     try:
@@ -216,7 +216,7 @@ def test_the_5000_map_of_the_issue_is_refused_with_what_it_needs_and_has(monkeyp
 
 
 def test_run_plan_refuses_without_allocating(monkeypatch):
-    monkeypatch.setattr(budget, "available_memory", lambda: 10 * 2**20)
+    monkeypatch.setattr(memory, "available_memory", lambda: 10 * 2**20)
     monkeypatch.setattr(pipeline, "build_lattice", no_work)
     with pytest.raises(ResourceError, match=r"needs .* MiB .* but 10.0 MiB of memory is available"):
         sraf.plan(np.full((600, 600), 0.1), "wedge", robots=5, rotation_step=45, model="continuous")
@@ -226,7 +226,7 @@ def test_plans_that_fit_are_planned_as_before(monkeypatch):
     harm = np.random.default_rng(3).uniform(0, 0.4, (12, 9))
     before = sraf.plan(harm, "column", robots=2, rotation_step=90)
     est = budget.estimate(harm.shape, PlanSettings.build("column", robots=2, rotation_step=90))
-    monkeypatch.setattr(budget, "available_memory", lambda: est.bytes)  # exactly enough
+    monkeypatch.setattr(memory, "available_memory", lambda: est.bytes)  # exactly enough
     assert sraf.plan(harm, "column", robots=2, rotation_step=90) == before
 
 

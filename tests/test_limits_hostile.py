@@ -16,7 +16,7 @@ import numpy as np
 import pytest
 
 import sraf
-from sraf import budget
+from sraf import budget, memory
 from sraf.cli import main
 from sraf.errors import SettingsError
 from sraf.experiments.config import ConfigError, parse_config
@@ -340,7 +340,7 @@ def test_a_front_whose_horizon_does_not_bind_is_computed_in_the_memory_of_the_un
     # what the check asked for before: the pass by step over all 5001 time states
     timed.check_time_budget((80, 80), 1, sraf.PlanSettings.build("column", robots=1, horizon=5000), 5001, True)
     full = seen.pop()
-    monkeypatch.setattr(budget, "available_memory", lambda: full - 1)
+    monkeypatch.setattr(memory, "available_memory", lambda: full - 1)
     bound = sraf.front(harm, horizon=5000, **kw)
     assert seen and max(seen) < full
     assert [(p.steps, p.objective) for p in bound] == [(p.steps, p.objective) for p in free]

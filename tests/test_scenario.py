@@ -9,7 +9,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 import sraf
-from sraf import budget
+from sraf import memory
 from sraf.cli import main
 from sraf.formats.mapfiles import load_map
 from sraf.formats.scenario import Scenario, ScenarioError, load_scenario, save_scenario
@@ -349,9 +349,9 @@ def test_a_map_that_cannot_fit_is_refused_before_it_is_built(table, label, monke
                                             r"but .* of memory is available; use a smaller map$"):
         Scenario.from_dict({"map": table}, source="s.toml")
     # the limit is the machine's: 1000 x 1000 float64 (7.6 MiB) fits 16 MiB, not 4 MiB
-    monkeypatch.setattr(budget, "available_memory", lambda: 16 << 20)
+    monkeypatch.setattr(memory, "available_memory", lambda: 16 << 20)
     Scenario.from_dict({"map": {"shape": [1000, 1000]}})
-    monkeypatch.setattr(budget, "available_memory", lambda: 4 << 20)
+    monkeypatch.setattr(memory, "available_memory", lambda: 4 << 20)
     with pytest.raises(ScenarioError, match=r"a 1000x1000 map alone needs 7.6 MiB, but 4.0 MiB of memory"):
         Scenario.from_dict({"map": {"shape": [1000, 1000]}})
 

@@ -300,14 +300,14 @@ def test_map_steps_and_stack_basics():
 def test_a_plan_over_time_that_cannot_fit_is_refused_up_front(monkeypatch):
     import sraf.budget
 
-    monkeypatch.setattr(sraf.budget, "available_memory", lambda: 10_000_000)
+    monkeypatch.setattr(sraf.memory, "available_memory", lambda: 10_000_000)
     stack = np.zeros((20, 100, 100))
     # the unbounded search over the stack's 20 time states runs first (it is the plan when it arrives
     # within the horizon, as here in 99 steps): it is what cannot fit
     with pytest.raises(sraf.ResourceError, match=r"^the plan over time: \(1 layers x 100 x 100 poses x 20 time "
                                                  r"states, 20 maps\) needs .* use a shorter horizon"):
         sraf.plan(stack, [(0, 0)], horizon=400)
-    monkeypatch.setattr(sraf.budget, "available_memory", lambda: 400_000_000)
+    monkeypatch.setattr(sraf.memory, "available_memory", lambda: 400_000_000)
     assert sraf.plan(stack, [(0, 0)]).steps == 99
     assert sraf.plan(stack, [(0, 0)], horizon=400).steps == 99
 

@@ -241,17 +241,17 @@ def test_a_stack_reads_like_a_map_where_pictures_need_it():
 
 def test_sweep_whose_time_dimension_cannot_fit_is_refused_up_front(tmp_path, monkeypatch):
     """The time states multiply the poses: a sweep is refused when read, not run by run hours later."""
-    from sraf import budget
+    from sraf import memory
 
     base = {"maps": [{"generator": "paper", "size": 60}], "formations": ["column"], "robots": 2}
     parse_config(base | {"horizons": [50]})  # fits
-    monkeypatch.setattr(budget, "available_memory", lambda: 16 * 2**20)  # a 16 MB machine
+    monkeypatch.setattr(memory, "available_memory", lambda: 16 * 2**20)  # a 16 MB machine
     parse_config(base)  # a 2-D plan still fits
     # a horizon of 20 000 counts as the 3600 (state, pose) nodes it can bind over (budget.binding_states):
     # 26 MB of moves for the pass by step
     with pytest.raises(sraf.SrafError, match=r"horizons|x 3600 time states"):
         parse_config(base | {"horizons": [20_000]})
-    monkeypatch.setattr(budget, "available_memory", lambda: 64 * 2**20)  # the stack loads, its plan cannot fit
+    monkeypatch.setattr(memory, "available_memory", lambda: 64 * 2**20)  # the stack loads, its plan cannot fit
     np.save(tmp_path / "st.npy", np.random.default_rng(1).uniform(0.0, 0.5, (600, 60, 60)))
     with pytest.raises(sraf.SrafError, match="600 maps"):
         parse_config({"maps": [{"file": "st.npy"}], "formations": ["column"], "robots": 2}, base=tmp_path)

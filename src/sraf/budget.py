@@ -4,14 +4,14 @@
 every array a plan holds at its peak: the lattice's validity masks, the move model's
 weights (the model itself says how it stores them: :meth:`sraf.model.moves.MoveModel.weights_size`),
 the search's predecessors, distances and heap, and the move table.  :func:`check` compares
-that with the memory this process may still use (:func:`available_memory`) and refuses,
+that with the memory this process may still use (:func:`sraf.memory.available_memory`) and refuses,
 with a :class:`~sraf.errors.ResourceError` saying what it needs and what there is, what
 cannot fit.  :func:`sraf.run_plan` checks every plan; scenario and sweep code may call
 :func:`estimate` to refuse a whole sweep up front.
 
 Work that no memory estimate bounds is counted from the settings too, and refused before it
-starts: the maps of a stack (:data:`MAX_MAPS`, :func:`check_stack`: each is set up in Python),
-the threats a patrol stack places (:data:`MAX_PLACEMENTS`), the runs of a sweep
+starts: the maps of a stack (:data:`MAX_MAPS`, :func:`check_stack`, from :mod:`sraf.model.timeline`:
+each is set up in Python), the threats a patrol stack places (:data:`MAX_PLACEMENTS`), the runs of a sweep
 (:data:`MAX_RUNS`); a horizon counts only up to the time states that can matter
 (:func:`binding_states`).
 
@@ -25,21 +25,21 @@ the threats a patrol stack places (:data:`MAX_PLACEMENTS`), the runs of a sweep
 
 from __future__ import annotations
 
-import os
-import sys
 from dataclasses import dataclass
-from pathlib import Path
 
 import numpy as np
 
+from . import memory
 from .errors import MapError, ResourceError, SrafError
+from .memory import format_bytes
 from .model.criteria import path_criterion
 from .model.formation import Formation
 from .model.lattice import LatticeSize, lattice_size, library_layers
 from .model.moves import move_model
 from .model.sight import threat_box
+from .model.timeline import MAX_MAPS, MAX_PLACEMENTS, check_stack
 
-__all__ = ["Estimate", "estimate", "available_memory", "check", "check_memory", "check_grid_fits", "out_of_memory",
+__all__ = ["Estimate", "estimate", "check", "check_memory", "check_grid_fits", "out_of_memory",
            "index_dtype", "format_bytes", "MAX_MAPS", "MAX_PLACEMENTS", "MAX_RUNS", "check_stack", "binding_states"]
 
 #: a move type in the move table: the Move, its tuple of segments and their cells, per robot
@@ -47,44 +47,9 @@ __all__ = ["Estimate", "estimate", "available_memory", "check", "check_memory", 
 _TABLE_BYTES_PER_SEGMENT = 240
 
 
-#: the most maps a stack may hold.  Every map is set up in Python, one by one (its ThreatMap, its
-#: weights for the time-expanded search: 0.1-0.4 ms each, measured), so 10**4 maps cost seconds
-#: and a stack of 10**6 maps minutes; the time-expanded search itself is cheap next to that
-MAX_MAPS = 10_000
-#: the most threat placements (a threat's harm over its box, on one map: ~0.1 ms each, measured)
-#: a patrol stack may compute: patrolling threats x steps
-MAX_PLACEMENTS = 20_000
 #: the most runs a sweep may expand to: each is a settings table, a key and a row in the store
 #: (about 75 us and 1.1 KiB each to expand, measured: 10**5 runs are seconds, and hours to plan)
 MAX_RUNS = 100_000
-#: bytes a map of a stack holds per cell while it is built and planned: its harm, its ln s
-_STACK_BYTES_PER_CELL = 16
-
-
-def check_stack(label: str, what: str, maps: float, shape, placements: float = 0.0,
-                advice: str = "use fewer maps") -> None:
-    """Refuse a stack of ``maps`` maps of ``shape`` (``placements`` threat placements to build them) up front.
-
-    Nothing is allocated: the counts are compared with :data:`MAX_MAPS`, :data:`MAX_PLACEMENTS`
-    and the memory of the maps with :func:`available_memory`.  ``what`` names what asks for the maps
-    (``"patrol 0 at speed 1e-06 walks its loop of 26 cells in"``), followed by the count.
-    """
-    h, w = (int(v) for v in shape)
-    need = float(maps) * h * w * _STACK_BYTES_PER_CELL
-    steps = f"{maps:.3g}" if maps >= 1e6 or maps != int(maps) else f"{int(maps)}"
-    if not maps <= MAX_MAPS:  # also NaN / infinity
-        raise ResourceError(f"{label}: {what} {steps} steps, a map each ({format_bytes(need)} of maps); a stack "
-                            f"holds at most {MAX_MAPS} maps: {advice}")
-    if placements > MAX_PLACEMENTS:
-        raise ResourceError(f"{label}: {what} {steps} steps: {placements:.3g} placements of a threat on a map, at "
-                            f"most {MAX_PLACEMENTS} are computed: {advice}")
-    have = available_memory()
-    if need > have:
-        fit = int(have // max(1, h * w * _STACK_BYTES_PER_CELL))
-        raise ResourceError(f"{label}: {what} {steps} steps, a map each: they need {format_bytes(need)}, but "
-                            f"{format_bytes(have)} of memory is available (at most {fit} maps of {h}x{w} fit): {advice}")
-
-
 def binding_states(time_states: int, n_maps: int, poses: int) -> int:
     """The time states of a pass by step that can matter: ``time_states`` (a horizon + 1), at most ``n_maps x poses``.
 
@@ -99,19 +64,6 @@ def binding_states(time_states: int, n_maps: int, poses: int) -> int:
 def index_dtype(n_poses: int) -> np.dtype:
     """The integer type of pose numbers in the search (predecessors, heap): 32 bits while they fit."""
     return np.dtype(np.int64 if n_poses >= 2**31 else np.int32)
-
-
-def format_bytes(n: float) -> str:
-    """``n`` bytes as a short human size (``'19.4 GiB'``); a count past float range (a huge int) is ``'>1e+308 B'``."""
-    try:
-        n = float(n)
-    except OverflowError:
-        return ">1e+308 B"
-    for unit in ("B", "KiB", "MiB", "GiB", "TiB", "PiB"):
-        if abs(n) < 1024 or unit == "PiB":
-            return f"{n:.0f} {unit}" if unit == "B" else f"{n:.1f} {unit}" if abs(n) < 1e5 else f"{n:.3g} {unit}"
-        n /= 1024
-    raise AssertionError("unreachable")
 
 
 @dataclass(frozen=True)
@@ -200,57 +152,19 @@ def estimate(shape, settings, *, ties: bool = True, threats=(), stored: bool = F
                     ws.describe(), parts, int(work))
 
 
-def available_memory() -> int:
-    """Bytes this process can still allocate: the least of free RAM, its address-space limit and its cgroup's."""
-    page = os.sysconf("SC_PAGE_SIZE") if hasattr(os, "sysconf") else 4096
-    limits = []
-    try:
-        with open("/proc/meminfo", "rb") as f:  # MemAvailable counts reclaimable cache, which AVPHYS_PAGES does not
-            limits += [int(line.split()[1]) * 1024 for line in f if line.startswith(b"MemAvailable:")]
-    except (OSError, ValueError, IndexError):
-        pass
-    if not limits:
-        try:
-            limits.append(os.sysconf("SC_AVPHYS_PAGES") * page)
-        except (AttributeError, ValueError, OSError):  # pragma: no cover - not Linux: the limits below, if any
-            pass
-    try:
-        import resource
-
-        soft = resource.getrlimit(resource.RLIMIT_AS)[0]
-        if soft != resource.RLIM_INFINITY:
-            with open("/proc/self/statm", "rb") as f:
-                used = int(f.read().split()[0]) * page
-            limits.append(soft - used)
-    except (ImportError, OSError, ValueError, IndexError):
-        pass
-    # the cgroup's limit less its use: v2 (memory.max, "max" = none), else v1 (a huge number = none)
-    for cap_file, used_file in (("memory.max", "memory.current"),
-                                ("memory/memory.limit_in_bytes", "memory/memory.usage_in_bytes")):
-        try:
-            cg = Path("/sys/fs/cgroup")
-            cap = (cg / cap_file).read_text().strip()
-            if cap != "max" and int(cap) < 2**60:
-                limits.append(int(cap) - int((cg / used_file).read_text()))
-            break
-        except (OSError, ValueError):
-            continue
-    return max(0, min(limits)) if limits else sys.maxsize  # nothing known: refuse nothing up front
-
-
 def check_memory(label: str, what: str, need: int, advice: str, error: type[SrafError] = ResourceError) -> None:
-    """Refuse ``need`` bytes that exceed :func:`available_memory`, before they are spent.
+    """Refuse ``need`` bytes that exceed :func:`sraf.memory.available_memory`, before they are spent.
 
     The message is ``"{label}: {what} {need}, but {have} of memory is available; {advice}"``
     (``what`` ends in its verb: ``"the samples need"``).
     """
-    have = available_memory()
+    have = memory.available_memory()
     if need > have:
         raise error(f"{label}: {what} {format_bytes(need)}, but {format_bytes(have)} of memory is available; {advice}")
 
 
 def check_grid_fits(label: str, shape, error: type[SrafError] = MapError) -> None:
-    """Refuse a map ``shape`` whose float64 harm grid alone exceeds :func:`available_memory` (nothing allocated)."""
+    """Refuse a map ``shape`` whose float64 harm grid alone exceeds :func:`sraf.memory.available_memory` (nothing allocated)."""
     rows, cols = (int(v) for v in shape)
     check_memory(label, f"the harm grid of a {rows}x{cols} map alone needs",
                  rows * cols * np.dtype(np.float64).itemsize, "use a smaller map", error)
@@ -283,10 +197,10 @@ def _refusal(est: Estimate, formation: Formation, have: int) -> ResourceError:
 def check(shape, settings, *, ties: bool = True, available: int | None = None, threats=()) -> Estimate:
     """:func:`estimate`, refused with a :class:`~sraf.errors.ResourceError` when it does not fit in memory.
 
-    ``available`` (bytes) replaces :func:`available_memory`.
+    ``available`` (bytes) replaces :func:`sraf.memory.available_memory`.
     """
     est = estimate(shape, settings, ties=ties, threats=threats)
-    have = available_memory() if available is None else available
+    have = memory.available_memory() if available is None else available
     if est.bytes > have:
         raise _refusal(est, settings.formation, have)
     return est
@@ -296,4 +210,5 @@ def out_of_memory(shape, settings) -> ResourceError:
     """The error for a MemoryError raised while planning anyway (the estimate was short, or memory went)."""
     est = estimate(shape, settings)
     return ResourceError(f"the plan ran out of memory: it needs about {format_bytes(est.bytes)} ({est.describe()}) "
-                         f"and {format_bytes(available_memory())} of memory is available; {_advice(est, settings.formation)}")
+                         f"and {format_bytes(memory.available_memory())} of memory is available; "
+                         f"{_advice(est, settings.formation)}")

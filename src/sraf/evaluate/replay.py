@@ -52,16 +52,15 @@ from ..files import atomic_write
 from ..formats.mapfiles import cell_to_world
 from ..model.harm import harm_of_plan
 from ..model.maps import ThreatMap, as_threat_map
-from ..model.timeline import MapStack, map_index
+from ..model.timeline import MapStack
+from ..notebook import render
 from ..optional import require
-from ..plot.style import robot_color
 from ..settings import settings_of
 from .exposure import DEFAULT_N_POINTS, DEFAULT_N_TIME, SampledExposure, plan_cells, sampled_exposure
 
 __all__ = ["Replay", "replay", "world_yaml", "KINEMATICS"]
 
 KINEMATICS = ("omni", "diff")
-
 
 @dataclass(frozen=True)
 class Replay:
@@ -107,6 +106,11 @@ class Replay:
             "sim_time": self.sim_time, "kinematics": self.kinematics, "gif": self.gif,
             "world_trajectories": [tr.tolist() for tr in self.world_trajectories],
         }
+
+
+def _robot_color(i: int) -> str:
+    """Robot ``i``'s colour in the world file and the GIF: the plan pictures' (registered by :mod:`sraf.plot.notebook`)."""
+    return render("replay", "color", i)
 
 
 def _world_to_cell_coords(tmap: ThreatMap, x, y) -> tuple[np.ndarray, np.ndarray]:
@@ -161,8 +165,8 @@ def world_yaml(result_or_cells, tmap, *, kinematics: str = "omni", speed: float 
             "goal_threshold": thr,
             "behavior": {"name": "dash"},
             # sraf's colour of robot i (as in its plan pictures) for the body and the driven trajectory
-            "color": robot_color(i),
-            "plot": {"show_trajectory": True, "show_goal": False, "traj_color": robot_color(i), "traj_width": 0.9},
+            "color": _robot_color(i),
+            "plot": {"show_trajectory": True, "show_goal": False, "traj_color": _robot_color(i), "traj_width": 0.9},
         }
         if kinematics == "omni":
             robot["vel_max"] = [speed, speed]
@@ -267,7 +271,7 @@ def replay(result_or_cells, tmap, *, kinematics: str = "omni", speed: float = 1.
             if gif_path is not None:
                 env._path_manager.ani_buffer_path = str(Path(tmp) / "frames")
                 env._path_manager.ani_path = str(Path(tmp) / "animation")
-                caption = _draw_background(env, tmap, xs, ys, result_or_cells, stack=stack)
+                caption = render("replay", "gif", (env, tmap, xs, ys, result_or_cells, stack))
             robots = env.robot_list
             if len(robots) != k:  # pragma: no cover - IR-SIM built another scene
                 raise RuntimeError(f"IR-SIM created {len(robots)} robots for {k} formation members")
@@ -344,56 +348,3 @@ def replay(result_or_cells, tmap, *, kinematics: str = "omni", speed: float = 1.
 def _state_row(t: float, robot) -> list[float]:
     st = np.asarray(robot.state, dtype=float).ravel()
     return [t, float(st[0]), float(st[1]), float(st[2]) if st.size > 2 else 0.0]
-
-
-def _draw_background(env, tmap: ThreatMap, xs: np.ndarray, ys: np.ndarray, result=None, stack=None):
-    """The GIF in the style of sraf's plan pictures: harm map with colourbar, each robot's plan in its colour.
-
-    The planned paths are drawn faint, under the trajectories IR-SIM's robots
-    drive (in the same colours).  Over a map stack the map drawn is the one of the
-    step the team is making (the map its move leaves under).  Returns ``caption(step)``, which sets the
-    title: the waypoint the team is heading for and, for a PlanResult, the
-    team's survival so far under the plan's model, and draws the recorded
-    trajectories ``rec`` (per robot, rows ``(t, x, y, heading)``) so far.
-    """
-    # matplotlib only when a GIF is drawn: the evaluators import without it
-    from matplotlib import patheffects
-    from matplotlib.colors import ListedColormap
-
-    from ..plot.plans import HARM_CMAP, OBSTACLE_COLOR, survival_so_far
-
-    ax = env._env_plot.ax
-    h, w = tmap.shape
-    res, (ox, oy) = tmap.resolution, tmap.origin
-    extent = (ox, ox + w * res, oy, oy + h * res)
-    im = ax.imshow(tmap.harm, cmap=HARM_CMAP, vmin=0.0, vmax=1.0, extent=extent, origin="upper", zorder=0,
-                   interpolation="nearest")
-    if tmap.obstacles is not None and tmap.obstacles.any():
-        ax.imshow(np.ma.masked_where(~tmap.obstacles, np.ones(tmap.shape)), cmap=ListedColormap([OBSTACLE_COLOR]),
-                  vmin=0, vmax=1, extent=extent, origin="upper", zorder=0.5, interpolation="nearest")
-    halo = [patheffects.withStroke(linewidth=4.0, foreground="white")]
-    for i in range(xs.shape[1]):
-        ax.plot(xs[:, i], ys[:, i], "--", color=robot_color(i), lw=1.6, zorder=1, label=f"robot {i}")
-    # what the robots drove, drawn by sraf (solid, over the dashed plan), updated with each frame
-    driven = [ax.plot([], [], "-", color=robot_color(i), lw=2.2, zorder=2, path_effects=halo)[0]
-              for i in range(xs.shape[1])]
-    ax.figure.colorbar(im, ax=ax, label="harm probability", shrink=0.8)
-    ax.legend(loc="upper center", bbox_to_anchor=(0.5, -0.09), ncol=min(4, xs.shape[1]), fontsize=10, frameon=False,
-              title="dashed: plan, solid: driven in IR-SIM", title_fontsize=10)
-    surv = survival_so_far(result) if hasattr(result, "step_log_survival") else None
-    model = settings_of(result).model if surv is not None else None
-    n = xs.shape[0] - 1
-
-    after = settings_of(result).after
-
-    def caption(step: int, rec) -> None:
-        if stack is not None and stack.steps > 1:
-            im.set_data(stack.maps[map_index(max(step - 1, 0), stack.steps, after)].harm)
-        for line, rows in zip(driven, rec):
-            line.set_data([r[1] for r in rows], [r[2] for r in rows])
-        text = f"IR-SIM replay: heading for step {step}/{n}"
-        if surv is not None:
-            text += f"\nplanned team survival so far {surv[step]:.4g} ({model} model)"
-        ax.set_title(text, fontsize=11)
-
-    return caption

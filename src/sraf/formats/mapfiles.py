@@ -43,7 +43,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .. import budget
+from .. import memory
 from ..budget import check_memory, format_bytes
 from ..errors import MapError, SrafError
 from ..files import atomic_write
@@ -542,7 +542,7 @@ def _reading(path: Path, read):
     except OSError as exc:
         raise MapError(f"{path}: cannot read ({exc.strerror or exc})") from None
     except MemoryError:
-        raise MapError(f"{path}: too large to load: ran out of memory ({format_bytes(budget.available_memory())} "
+        raise MapError(f"{path}: too large to load: ran out of memory ({format_bytes(memory.available_memory())} "
                        "available); use a smaller map") from None
 
 

@@ -18,15 +18,51 @@ from functools import cached_property
 
 import numpy as np
 
-from ..budget import MAX_MAPS, check_stack
-from ..errors import MapError, SettingsError
+from .. import memory
+from ..errors import MapError, ResourceError, SettingsError
+from ..memory import format_bytes
 from .maps import Threat, ThreatMap, as_threat_map, threat_field
 
-__all__ = ["AFTER", "MapStack", "Patrol", "as_map_stack", "is_stack", "map_index", "map_steps", "patrol_stack",
+__all__ = ["AFTER", "MAX_MAPS", "MAX_PLACEMENTS", "check_stack",
+           "MapStack", "Patrol", "as_map_stack", "is_stack", "map_index", "map_steps", "patrol_stack",
            "step_threats"]
 
 #: what follows the last map of a stack: it holds, or the stack starts again
 AFTER = ("hold", "cycle")
+
+#: the most maps a stack may hold.  Every map is set up in Python, one by one (its ThreatMap, its
+#: weights for the time-expanded search: 0.1-0.4 ms each, measured), so 10**4 maps cost seconds
+#: and a stack of 10**6 maps minutes; the time-expanded search itself is cheap next to that
+MAX_MAPS = 10_000
+#: the most threat placements (a threat's harm over its box, on one map: ~0.1 ms each, measured)
+#: a patrol stack may compute: patrolling threats x steps
+MAX_PLACEMENTS = 20_000
+#: bytes a map of a stack holds per cell while it is built and planned: its harm, its ln s
+_STACK_BYTES_PER_CELL = 16
+
+
+def check_stack(label: str, what: str, maps: float, shape, placements: float = 0.0,
+                advice: str = "use fewer maps") -> None:
+    """Refuse a stack of ``maps`` maps of ``shape`` (``placements`` threat placements to build them) up front.
+
+    Nothing is allocated: the counts are compared with :data:`MAX_MAPS`, :data:`MAX_PLACEMENTS`
+    and the memory of the maps with :func:`sraf.memory.available_memory`.  ``what`` names what asks for the maps
+    (``"patrol 0 at speed 1e-06 walks its loop of 26 cells in"``), followed by the count.
+    """
+    h, w = (int(v) for v in shape)
+    need = float(maps) * h * w * _STACK_BYTES_PER_CELL
+    steps = f"{maps:.3g}" if maps >= 1e6 or maps != int(maps) else f"{int(maps)}"
+    if not maps <= MAX_MAPS:  # also NaN / infinity
+        raise ResourceError(f"{label}: {what} {steps} steps, a map each ({format_bytes(need)} of maps); a stack "
+                            f"holds at most {MAX_MAPS} maps: {advice}")
+    if placements > MAX_PLACEMENTS:
+        raise ResourceError(f"{label}: {what} {steps} steps: {placements:.3g} placements of a threat on a map, at "
+                            f"most {MAX_PLACEMENTS} are computed: {advice}")
+    have = memory.available_memory()
+    if need > have:
+        fit = int(have // max(1, h * w * _STACK_BYTES_PER_CELL))
+        raise ResourceError(f"{label}: {what} {steps} steps, a map each: they need {format_bytes(need)}, but "
+                            f"{format_bytes(have)} of memory is available (at most {fit} maps of {h}x{w} fit): {advice}")
 
 
 def map_index(n: int, t: int, after: str) -> int:

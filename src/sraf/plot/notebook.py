@@ -9,7 +9,7 @@ from ..errors import NoPathError
 from ..notebook import register
 
 __all__ = ["plan_png_repr", "plan_html_repr", "front_png_repr", "front_html_repr", "ranked_png_repr",
-           "ranked_html_repr"]
+           "ranked_html_repr", "replay_color", "replay_gif_drawing"]
 
 
 def plan_png_repr(res):
@@ -73,3 +73,21 @@ for _kind, _png, _html in (("plan", plan_png_repr, plan_html_repr), ("front", fr
                            ("ranked", ranked_png_repr, ranked_html_repr)):
     register(_kind, "png", _png)
     register(_kind, "html", _html)
+
+
+# The IR-SIM replay (sraf.evaluate.replay, a layer below plotting) asks this registry how it is drawn:
+# each robot's colour in its world file, and the GIF's picture under the simulator's robots.
+def replay_color(i: int) -> str:
+    """Robot ``i``'s colour, as in the plan pictures (:func:`sraf.plot.style.robot_color`)."""
+    from .style import robot_color
+    return robot_color(i)
+
+
+def replay_gif_drawing(args: tuple):
+    """:func:`sraf.plot.replay.replay_background` of ``(env, tmap, xs, ys, result, stack)``: its ``caption``."""
+    from .replay import replay_background
+    return replay_background(*args)
+
+
+register("replay", "color", replay_color)
+register("replay", "gif", replay_gif_drawing)
