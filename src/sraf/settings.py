@@ -23,8 +23,9 @@ import itertools
 import math
 import os
 import warnings
-from dataclasses import dataclass, field, fields, replace
-from functools import lru_cache
+from collections.abc import Callable
+from dataclasses import MISSING, dataclass, field, fields, replace
+from functools import lru_cache, partial
 
 from .errors import SettingsError, SrafError
 from .model.criteria import PATH_CRITERIA, TEAM_CRITERIA
@@ -373,11 +374,25 @@ def candidate_formations(spec, robots: int | None = None) -> tuple:
 
 @dataclass(frozen=True)
 class SettingSpec:
-    """What every entry point needs to know of one :class:`PlanSettings` field.
+    """What every entry point needs to know of one :class:`PlanSettings` field, declared once with the field.
 
     ``flag``: the CLI flag (``sraf plan``, ``compare``, ``front``, ``simulate``); ``toml``: the
-    scenario file's key (``table.key``); ``sweep``: the sweep file's key (a list of values to
-    try, or one value); ``doc``: one line for the docs.  Read them with :func:`setting_specs`.
+    scenario file's key (``table.key``, or a top-level ``key``); ``sweep``: the sweep file's key (a
+    list of values to try, or one value); ``doc``: one line for the docs; ``default``: the
+    field's default.  The entry points are generated from these (the CLI's
+    :func:`sraf.cli.plan.add_plan_arguments`, the scenario's ``FIELDS``/``SECTIONS``, the sweep
+    axes of :func:`sraf.experiments.config.parse_config`):
+
+    - ``parse(label, value)``: the entry points' parser (its message starts with ``label``: the
+      flag, the file and key, the sweep key); ``None`` for the fields whose entry points parse
+      them by hand (``formation``, ``reshape``: a scenario or a sweep holds specs of shapes, built
+      with the team later);
+    - ``help``: the CLI help, formatted with ``{default}``, ``{choices}`` (the live ``options``
+      joined by `` | ``) and ``{many}`` (what ``sraf compare``'s lists add, with ``lists``);
+      default: ``doc`` and the default;
+    - ``metavar``, ``cli``: the flag's argparse metavar and other keywords (``type``, ``choices``, ``default``);
+    - ``options``: the values offered (a live view, so that a registered criterion or model is offered);
+    - ``lists``: ``sraf compare`` takes a comma list of values to try.
     """
 
     name: str
@@ -385,10 +400,37 @@ class SettingSpec:
     flag: str
     toml: str
     sweep: str
+    default: object = None
+    parse: Callable | None = None
+    help: str | None = None
+    metavar: str | None = None
+    cli: dict = field(default_factory=dict)
+    options: object = None
+    lists: bool = False
+
+    @property
+    def table(self) -> str | None:
+        """The scenario file's table of the key (``None``: a top-level key)."""
+        return self.toml.split(".")[0] if "." in self.toml else None
+
+    @property
+    def key(self) -> str:
+        """The key within its table (or the top-level key)."""
+        return self.toml.split(".")[-1]
+
+    def help_text(self, lists: bool = False) -> str:
+        """The CLI help (``lists``: ``sraf compare``, whose list-taking flags try each value of a comma list)."""
+        if self.help is None:
+            return f"{self.doc} (default {self.default})"
+        many = " (a comma list: each is tried)" if lists and self.lists else ""
+        choices = " | ".join(map(str, self.options)) if self.options is not None else ""
+        return self.help.format(default=self.default, choices=choices, many=many)
 
 
-def _setting(doc: str, default=None, *, flag: str, toml: str, sweep: str, factory=None):
-    meta = {"sraf": {"doc": doc, "flag": flag, "toml": toml, "sweep": sweep}}
+def _setting(doc: str, default=None, *, flag: str, toml: str, sweep: str, factory=None, parse=None, help=None,
+             metavar=None, cli=None, options=None, lists=False):
+    meta = {"sraf": {"doc": doc, "flag": flag, "toml": toml, "sweep": sweep, "parse": parse, "help": help,
+                     "metavar": metavar, "cli": dict(cli or {}), "options": options, "lists": lists}}
     if factory is not None:
         return field(default_factory=factory, metadata=meta)
     return field(default=default, metadata=meta)
@@ -396,7 +438,16 @@ def _setting(doc: str, default=None, *, flag: str, toml: str, sweep: str, factor
 
 def setting_specs() -> dict[str, SettingSpec]:
     """Every planner setting's :class:`SettingSpec`, in the order of :class:`PlanSettings`' fields."""
-    return {f.name: SettingSpec(f.name, **f.metadata["sraf"]) for f in fields(PlanSettings)}
+    return dict(_specs())
+
+
+@lru_cache(maxsize=1)
+def _specs() -> tuple[tuple[str, SettingSpec], ...]:
+    out = []
+    for f in fields(PlanSettings):
+        default = f.default_factory() if f.default is MISSING else f.default
+        out.append((f.name, SettingSpec(f.name, default=default, **f.metadata["sraf"])))
+    return tuple(out)
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -414,39 +465,64 @@ class PlanSettings:
         flag="--formation", toml="formation.name", sweep="formations",
         factory=lambda: _quiet_formation(DEFAULT_FORMATION))
     team: str = _setting("team criterion: tspr (every robot survives) or tsvi (the weakest robot)", "tspr",
-                         flag="--team", toml="criteria.team", sweep="teams")
+                         flag="--team", toml="criteria.team", sweep="teams",
+                         parse=partial(parse_choice, options=TEAM_CRITERIA, what="team criterion"),
+                         help="{choices}{many} (default {default})", options=TEAM_CRITERIA, lists=True)
     path: str = _setting("path criterion: pts (product over the path) or pmm (its weakest step)", "pts",
-                         flag="--path", toml="criteria.path", sweep="paths")
+                         flag="--path", toml="criteria.path", sweep="paths",
+                         parse=partial(parse_choice, options=PATH_CRITERIA, what="path criterion"),
+                         help="{choices}{many} (default {default})", options=PATH_CRITERIA, lists=True)
     model: str = _setting("move model: discrete (cells entered) or continuous (bodies swept)", "discrete",
-                          flag="--model", toml="criteria.model", sweep="models")
+                          flag="--model", toml="criteria.model", sweep="models",
+                          parse=partial(parse_choice, options=MODELS, what="model"),
+                          help="{choices}{many} (default {default})", options=MODELS, lists=True)
     start: End = _setting("robot 0's cell in layer 0, or a side of the map", "bottom",
-                          flag="--start", toml="plan.start", sweep="start")
+                          flag="--start", toml="plan.start", sweep="start", parse=parse_end,
+                          help="R,C or a side: {choices} (default {default})", options=SIDES)
     goal: End = _setting("robot 0's cell in any layer, or a side of the map", "top",
-                         flag="--goal", toml="plan.goal", sweep="goal")
+                         flag="--goal", toml="plan.goal", sweep="goal", parse=parse_end,
+                         help="R,C or a side (default {default})")
     connectivity: int = _setting("translations per layer: 4, 8, or 16 (with the knight moves)", 8,
-                                 flag="--connectivity", toml="plan.connectivity", sweep="connectivity")
+                                 flag="--connectivity", toml="plan.connectivity", sweep="connectivity",
+                                 parse=parse_connectivity, cli={"type": int, "choices": CONNECTIVITIES},
+                                 help="moves per step: 4 (no diagonals), 8, or 16 (and the knight moves) "
+                                      "(default {default})")
     #: sigma in [0, 1]: each teammate between a line-of-sight threat and a robot multiplies its harm by 1 - sigma
     shielding: float = _setting("sigma in [0, 1]: each teammate in a threat's line of sight multiplies its harm "
-                                "by 1 - sigma", 0.0, flag="--shielding", toml="shielding", sweep="shieldings")
+                                "by 1 - sigma", 0.0, flag="--shielding", toml="shielding", sweep="shieldings",
+                                parse=parse_shielding, metavar="SIGMA",
+                                help="0..1: each teammate between a line-of-sight threat and a robot multiplies "
+                                     "that threat's harm by 1 - SIGMA (discrete model only; default {default:g})")
     #: each robot's vulnerability (multiplies every harm it meets, capped at 1); None = every robot 1
     vulnerability: tuple[float, ...] | None = _setting(
         "each robot's vulnerability, multiplying every harm it meets (capped at 1); None: every robot 1", None,
-        flag="--vulnerability", toml="vulnerability", sweep="vulnerabilities")
-    reshape: tuple[Formation, ...] = _setting("a library of other shapes the team may change into", (),
-                                              flag="--reshape", toml="formation.reshape", sweep="reshapes")
+        flag="--vulnerability", toml="vulnerability", sweep="vulnerabilities", parse=parse_vulnerability,
+        metavar="V,V,...", help="one number >= 0 per robot, multiplying every harm it meets, capped at 1 (default all 1)")
+    reshape: tuple[Formation, ...] = _setting(
+        "a library of other shapes the team may change into", (), flag="--reshape", toml="formation.reshape",
+        sweep="reshapes", metavar="SHAPE[,SHAPE...]", cli={"default": None},
+        help="a library of shapes the team may change into on the way: names (line,wedge) for as many robots, or "
+             "one shape's offsets 'r,c;r,c;...' (default: none, a fixed formation)")
     reshape_reach: int = _setting("how far (Chebyshev cells) a robot may move to its slot in a reshape", 1,
-                                  flag="--reshape-reach", toml="formation.reshape_reach", sweep="reshape_reach")
+                                  flag="--reshape-reach", toml="formation.reshape_reach", sweep="reshape_reach",
+                                  parse=parse_reshape_reach, metavar="CELLS",
+                                  help="how far each robot may move in a reshape move (default {default})")
     reshape_cost: float = _setting("c >= 0: a reshape move's team value is multiplied by e^-c", 0.0,
-                                   flag="--reshape-cost", toml="formation.reshape_cost", sweep="reshape_cost")
+                                   flag="--reshape-cost", toml="formation.reshape_cost", sweep="reshape_cost",
+                                   parse=parse_reshape_cost, metavar="C",
+                                   help="a reshape move's team value is multiplied by e^-C (default {default:g})")
     #: the goal must be reached by this step (None: no horizon; docs/model.md section 5.2)
     horizon: int | None = _setting("the goal must be reached by this step (None: no horizon)", None,
-                                   flag="--horizon", toml="plan.horizon", sweep="horizons")
+                                   flag="--horizon", toml="plan.horizon", sweep="horizons", parse=parse_horizon,
+                                   metavar="STEPS", help="reach the goal by this step (default: no horizon); every "
+                                                         "move and wait takes one step")
     #: after a map stack's last map: "hold" it or "cycle" the stack
     after: str = _setting("after a map stack's last map: hold it or cycle the stack", "hold",
-                          flag="--after", toml="plan.after", sweep="afters")
+                          flag="--after", toml="plan.after", sweep="afters", parse=parse_after,
+                          help="after a map stack's last map: {choices} (default {default})", options=AFTER)
     #: waiting allowed (None: on for a map stack, off for a 2-D map)
     wait: bool | None = _setting("waiting allowed (None: on for a map stack, off for a 2-D map)", None,
-                                 flag="--wait", toml="plan.wait", sweep="waits")
+                                 flag="--wait", toml="plan.wait", sweep="waits", parse=parse_wait)
 
     def __post_init__(self) -> None:
         clean = {

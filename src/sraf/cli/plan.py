@@ -20,17 +20,7 @@ from ..numbers import fmt_prob
 from ..progress import progress
 from ..search.planner import PlanResult
 from ..search.ranking import Choice, solve_scenario
-from ..settings import (
-    AFTER,
-    CONNECTIVITIES,
-    MODELS,
-    PATH_CRITERIA,
-    SIDES,
-    TEAM_CRITERIA,
-    PlanSettings,
-    end_to_json,
-    parse_rotation_step,
-)
+from ..settings import PlanSettings, end_to_json, parse_rotation_step, setting_specs
 from . import UsageError, reported_warnings
 from .outputs import Target, add_output_arguments, check_targets, map_inputs, output_targets, write_outputs
 
@@ -108,6 +98,13 @@ def parse_rotation_steps(label: str, text) -> int | tuple[int, ...]:
     return steps[0] if len(items) == 1 else tuple(steps)
 
 
+#: the planner settings whose flags are written by hand in :func:`add_plan_arguments`, because their
+#: flags differ from one flag taking one value: ``--formation`` also takes a list of candidates or
+#: ``all`` (and comes with the team's --robots, --spacing, --sensing-range, --rotation-step, which are
+#: parts of the Formation, not settings); ``--wait`` is a pair of value-less flags, ``--wait`` / ``--no-wait``
+_FLAGS_BY_HAND = frozenset({"formation", "wait"})
+
+
 def add_plan_arguments(p, *, lists: bool = False) -> None:
     """The planning flags of docs/model.md section 3 (shared by the commands that plan).
 
@@ -118,7 +115,6 @@ def add_plan_arguments(p, *, lists: bool = False) -> None:
     """
     d = PlanSettings()
     f = d.formation
-    many = " (a comma list: each is tried)" if lists else ""
     p.add_argument("--formation", default=DEFAULT_FORMATION, action=_Given,
                    help=f"{_choices(BUILTINS)} | 'r,c;r,c;...' offsets | a comma list of names | all")
     p.add_argument("--robots", type=int, default=None, action=_Given,
@@ -132,38 +128,19 @@ def add_plan_arguments(p, *, lists: bool = False) -> None:
                    help="0 = rigid; 90, 45 or another divisor of 360; a comma list tries each (default "
                         f"{f.rotation_step}; {','.join(map(str, CHOICE_ROTATION_STEPS))} when choosing among "
                         "formations)")
-    p.add_argument("--connectivity", type=int, choices=CONNECTIVITIES, default=d.connectivity, action=_Given,
-                   help=f"moves per step: 4 (no diagonals), 8, or 16 (and the knight moves) (default {d.connectivity})")
-    p.add_argument("--reshape", default=None, metavar="SHAPE[,SHAPE...]", action=_Given,
-                   help="a library of shapes the team may change into on the way: names (line,wedge) for as many "
-                        "robots, or one shape's offsets 'r,c;r,c;...' (default: none, a fixed formation)")
-    p.add_argument("--reshape-reach", default=d.reshape_reach, metavar="CELLS", action=_Given,
-                   help=f"how far each robot may move in a reshape move (default {d.reshape_reach})")
-    p.add_argument("--reshape-cost", default=d.reshape_cost, metavar="C", action=_Given,
-                   help=f"a reshape move's team value is multiplied by e^-C (default {d.reshape_cost:g})")
-    p.add_argument("--team", default=d.team, action=_Given,
-                   help=f"{_choices(TEAM_CRITERIA)}{many} (default {d.team})")
-    p.add_argument("--path", default=d.path, action=_Given,
-                   help=f"{_choices(PATH_CRITERIA)}{many} (default {d.path})")
-    p.add_argument("--model", default=d.model, action=_Given,
-                   help=f"{_choices(MODELS)}{many} (default {d.model})")
-    p.add_argument("--start", default=d.start, action=_Given,
-                   help=f"R,C or a side: {_choices(SIDES)} (default {d.start})")
-    p.add_argument("--goal", default=d.goal, action=_Given, help=f"R,C or a side (default {d.goal})")
+    # every planner setting's flag, from its SettingSpec (sraf.settings): flag, help, metavar, argparse keywords
+    for name, spec in setting_specs().items():
+        if name in _FLAGS_BY_HAND:
+            continue
+        kwargs = {"default": spec.default, "action": _Given, "help": spec.help_text(lists)}
+        if spec.metavar is not None:
+            kwargs["metavar"] = spec.metavar
+        p.add_argument(spec.flag, dest=name, **(kwargs | spec.cli))
     p.add_argument("--threat", action="append", default=None, metavar="ROW,COL,RANGE[,PROFILE][,p_exist=X][,p_harm=X][,los]",
                    help="a threat source, added to the scenario's [[threats]] (repeat for more): position (may be "
                         "off the map), range in cells, profile (default linear), probabilities (default 1), 'los' = "
                         "harms only where it sees past the obstacles, and teammates in between shield; "
                         "a negative row needs '=': --threat=-2,5,20,los")
-    p.add_argument("--shielding", default=d.shielding, metavar="SIGMA", action=_Given,
-                   help="0..1: each teammate between a line-of-sight threat and a robot multiplies that threat's "
-                        f"harm by 1 - SIGMA (discrete model only; default {d.shielding:g})")
-    p.add_argument("--vulnerability", default=None, metavar="V,V,...", action=_Given,
-                   help="one number >= 0 per robot, multiplying every harm it meets, capped at 1 (default all 1)")
-    p.add_argument("--horizon", default=d.horizon, metavar="STEPS", action=_Given,
-                   help="reach the goal by this step (default: no horizon); every move and wait takes one step")
-    p.add_argument("--after", default=d.after, action=_Given,
-                   help=f"after a map stack's last map: {_choices(AFTER)} (default {d.after})")
     p.add_argument("--wait", dest="wait", const=True, default=d.wait, action=_GivenConst,
                    help="allow waiting (staying at the pose for a step; the default on a map stack)")
     p.add_argument("--no-wait", dest="wait", const=False, action=_GivenConst,
@@ -206,10 +183,10 @@ def _toml_path(value: str) -> str:
     return value
 
 
-#: planning flags (argparse dest) that set the Scenario field of the same name; errors name the flag
-_FLAG_FIELDS = ("robots", "spacing", "sensing_range", "rotation_step", "connectivity", "team", "path", "model",
-                "start", "goal", "shielding", "vulnerability", "reshape", "reshape_reach", "reshape_cost", "horizon",
-                "after", "wait")
+#: planning flags (argparse dest) that set the Scenario field of the same name; errors name the flag: the
+#: team's parts, then every planner setting but the formation (its flag may name candidates: see below)
+_FLAG_FIELDS = ("robots", "spacing", "sensing_range", "rotation_step") + tuple(
+    name for name in setting_specs() if name != "formation")
 
 
 def _is_choice(spec: str) -> bool:
