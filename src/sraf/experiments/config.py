@@ -40,26 +40,19 @@ from ..model.formation import BUILTINS, DEFAULT_FORMATION, Formation, builtin_of
 from ..model.maps import paper_environment
 from ..search.timed import check_time_budget
 from ..settings import (
-    MODELS,
-    PATH_CRITERIA,
-    TEAM_CRITERIA,
     PlanSettings,
     candidate_formations,
-    parse_after,
     parse_choice,
     parse_connectivity,
     parse_end,
-    parse_horizon,
     parse_int,
     parse_offsets,
     parse_path,
     parse_reshape,
-    parse_reshape_cost,
-    parse_reshape_reach,
     parse_rotation_steps,
     parse_shielding,
     parse_vulnerability,
-    parse_wait,
+    setting_specs,
 )
 from .store import run_key
 
@@ -68,9 +61,17 @@ __all__ = ["ConfigError", "RunSpec", "Sweep", "RANDOM", "parse_config", "load_co
 #: The sweep-only endpoint: a start or goal drawn from the run seed (see docs/experiments.md).
 RANDOM = "random"
 
-_TOP_KEYS = {"name", "maps", "formations", "robots", "spacing", "rotation_steps", "teams", "paths", "models",
-             "seeds", "start", "goal", "connectivity", "metric", "shieldings", "vulnerabilities", "threat_sets",
-             "reshapes", "reshape_reach", "reshape_cost", "horizons", "afters", "waits"}
+#: The planner settings whose sweep keys are read by hand in :func:`parse_config`, because they are
+#: no plain list of values run by run: ``formations`` (names, offsets, tables, built with robots and
+#: spacing), ``start``/``goal`` (one value, or ``random``: drawn from the run seed), ``connectivity``
+#: (one value), ``shieldings``/``vulnerabilities`` (with the threat sets: the harm axes),
+#: ``reshapes``/``reshape_reach``/``reshape_cost`` (a library's reach and cost only with a library),
+#: and ``teams``/``paths``/``models`` (always in a run's settings, in their loops of their own: the
+#: runs' order).  Every other setting is a generated axis (:func:`_setting_axes`).
+_AXES_BY_HAND = frozenset({"formation", "start", "goal", "connectivity", "shielding", "vulnerability", "reshape",
+                           "reshape_reach", "reshape_cost", "team", "path", "model"})
+_TOP_KEYS = {"name", "maps", "robots", "spacing", "rotation_steps", "seeds", "metric", "threat_sets"} | {
+    spec.sweep for spec in setting_specs().values()}
 _METRIC_DEFAULTS = {"n_time": DEFAULT_N_TIME, "n_points": DEFAULT_N_POINTS}
 #: What a sweep leaves out is what a plan leaves out.
 _PLAN = PlanSettings()
@@ -129,8 +130,20 @@ def _seeds(cfg: dict, key: str, default, where: str = "") -> list[int]:
     return list(dict.fromkeys(check_seed(f"{where}{key}", v, ConfigError) for v in _values(cfg, key, default, where)))
 
 
-def _choices(cfg: dict, key: str, default: str, options, what: str) -> list[str]:
-    return list(dict.fromkeys(_parse(parse_choice, key, v, options, what) for v in _values(cfg, key, default)))
+def _axis(cfg: dict, name: str) -> list:
+    """The values a sweep tries of the planner setting ``name``: its sweep key's list (or one value), parsed, without repeats."""
+    spec = setting_specs()[name]
+    return list(dict.fromkeys(_parse(spec.parse, spec.sweep, v) for v in _values(cfg, spec.sweep, spec.default)))
+
+
+def _setting_axes(cfg: dict) -> list[dict]:
+    """Every combination of the generated axes (the settings not in :data:`_AXES_BY_HAND`: horizons, afters,
+    waits, ...), each as the settings that differ from the default: a run's key holds only those, so the
+    keys of sweeps without them do not change."""
+    names = [name for name in setting_specs() if name not in _AXES_BY_HAND]
+    defaults = {name: setting_specs()[name].default for name in names}
+    return [{k: v for k, v in zip(names, values) if v != defaults[k]}
+            for values in itertools.product(*(_axis(cfg, name) for name in names))]
 
 
 def _endpoint(cfg: dict, key: str, default) -> str:
@@ -446,22 +459,13 @@ def parse_config(cfg: dict, *, base: Path | str = ".", name: str = "sweep") -> S
     formations = _parse_formations(cfg)
     rotation_steps = _parse(parse_rotation_steps, "rotation_steps",
                             cfg.get("rotation_steps", _PLAN.formation.rotation_step))
-    teams = _choices(cfg, "teams", _PLAN.team, TEAM_CRITERIA, "team criterion")
-    paths = _choices(cfg, "paths", _PLAN.path, PATH_CRITERIA, "path criterion")
-    models = _choices(cfg, "models", _PLAN.model, MODELS, "model")
+    teams, paths, models = _axis(cfg, "team"), _axis(cfg, "path"), _axis(cfg, "model")
     seeds = _seeds(cfg, "seeds", 0)
     connectivity = _parse(parse_connectivity, "connectivity", cfg.get("connectivity", _PLAN.connectivity))
     reshapes = _parse_reshapes(cfg)
-    reaches = list(dict.fromkeys(_parse(parse_reshape_reach, "reshape_reach", v)
-                                 for v in _values(cfg, "reshape_reach", _PLAN.reshape_reach)))
-    costs = list(dict.fromkeys(_parse(parse_reshape_cost, "reshape_cost", v)
-                               for v in _values(cfg, "reshape_cost", _PLAN.reshape_cost)))
-    # time axes (docs/model.md section 5.2): a run's key holds them only when they differ from the default,
-    # so the keys of sweeps without them do not change
-    times = [{k: v for k, v in (("horizon", h), ("after", a), ("wait", wt)) if v != getattr(_PLAN, k)}
-             for h in dict.fromkeys(_parse(parse_horizon, "horizons", v) for v in _values(cfg, "horizons", None))
-             for a in dict.fromkeys(_parse(parse_after, "afters", v) for v in _values(cfg, "afters", _PLAN.after))
-             for wt in dict.fromkeys(_parse(parse_wait, "waits", v) for v in _values(cfg, "waits", None))]
+    reaches, costs = _axis(cfg, "reshape_reach"), _axis(cfg, "reshape_cost")
+    # the generated axes (docs/model.md section 5.2's horizons, afters, waits, and any new setting)
+    times = _setting_axes(cfg)
     start = _endpoint(cfg, "start", _PLAN.start)
     goal = _endpoint(cfg, "goal", _PLAN.goal)
     metric = cfg.get("metric", {})

@@ -82,6 +82,17 @@ _RENAMED = {("map", "file"): "map_file", ("map", "files"): "map_files", ("format
 
 _MAP_FIELDS = ("map_file", "map_files", "generator", "shape")
 
+#: the keys of the file's top level that are Scenario fields of the same name: names, threats, and the
+#: planner settings without a table (shielding, vulnerability)
+_TOP_LEVEL = ("name", "description", "threats") + tuple(
+    spec.key for spec in setting_specs().values() if spec.table is None)
+
+#: the planner settings :meth:`Scenario.to_dict` writes by hand (the others it writes under their keys
+#: when they differ from the default): the team is written as a formation table, a library with its
+#: reach and cost, the criteria and the ends always (a saved scenario says what it planned)
+_WRITTEN_BY_HAND = frozenset({"formation", "reshape", "reshape_reach", "reshape_cost", "team", "path", "model",
+                              "start", "goal", "connectivity"})
+
 
 def _shown(spec) -> str:
     """A formation as the user would type it, for messages."""
@@ -90,7 +101,27 @@ def _shown(spec) -> str:
     return spec if isinstance(spec, str) else ";".join(f"{r},{c}" for r, c in spec)
 
 
+def _with_plan_settings(cls):
+    """Give the class every planner setting it does not declare, as a field of the same name and default.
+
+    They go before the fields that are no setting of the file (``base_dir``, ``source``), in the
+    order of :class:`~sraf.settings.PlanSettings`' fields; a scenario holds them as parsed values.
+    """
+    declared = cls.__dict__["__annotations__"]
+    added = {name: spec for name, spec in setting_specs().items() if name not in declared}
+    ann: dict = {}
+    for name, kind in declared.items():
+        if name == "base_dir":
+            ann |= {n: "object" for n in added}
+        ann[name] = kind
+    cls.__annotations__ = ann
+    for name, spec in added.items():
+        setattr(cls, name, spec.default)
+    return cls
+
+
 @dataclass(frozen=True)
+@_with_plan_settings
 class Scenario:
     """Everything one planning run needs, validated; build it with :func:`load_scenario` or :meth:`from_dict`.
 
@@ -134,23 +165,13 @@ class Scenario:
     rotation_step: int | tuple[int, ...] = _DEFAULT.formation.rotation_step
     #: a library of other shapes (names, offsets or Formations), built with the team's robots and spacing
     reshape: tuple = ()
-    reshape_reach: int = _DEFAULT.reshape_reach
-    reshape_cost: float = _DEFAULT.reshape_cost
-    team: str = _DEFAULT.team
-    path: str = _DEFAULT.path
-    model: str = _DEFAULT.model
-    start: str | tuple[int, int] = _DEFAULT.start
-    goal: str | tuple[int, int] = _DEFAULT.goal
-    connectivity: int = _DEFAULT.connectivity
-    shielding: float = _DEFAULT.shielding
-    vulnerability: tuple[float, ...] | None = None
     #: a stack of maps, one file per step (docs/model.md section 5.2)
     map_files: tuple[str, ...] | None = None
     #: how many maps a stack of patrolling threats has (default: the longest patrol's period)
     steps: int | None = None
-    horizon: int | None = _DEFAULT.horizon
-    after: str = _DEFAULT.after
-    wait: bool | None = _DEFAULT.wait
+    # every other planner setting (team, path, model, start, goal, connectivity, shielding,
+    # vulnerability, reshape_reach, reshape_cost, horizon, after, wait, ...) is a field of the same
+    # name and default, added here from its SettingSpec (_with_plan_settings)
     #: directory relative paths are written relative to (the scenario file's directory)
     base_dir: str = field(default=".", compare=False)
     #: where the scenario came from, for messages
@@ -168,8 +189,7 @@ class Scenario:
         if not isinstance(data, dict):
             raise ScenarioError(f"{source}: a scenario must be a table of sections, got {type(data).__name__}")
         no_unknown(source, data, tuple(SECTIONS))
-        kw = {key: data[key] for key in ("name", "description", "threats", "shielding", "vulnerability")
-              if key in data}
+        kw = {key: data[key] for key in _TOP_LEVEL if key in data}
         for section in ("map", "formation", "criteria", "plan"):
             if section not in data:
                 continue
@@ -279,10 +299,12 @@ class Scenario:
         that rebuild the same team, so it loads as a name or offsets).
         """
         out = {key: getattr(self, key) for key in ("name", "description") if getattr(self, key) is not None}
-        if self.shielding:
-            out["shielding"] = self.shielding
-        if self.vulnerability is not None:
-            out["vulnerability"] = list(self.vulnerability)
+        # every other planner setting under its key, when it differs from the default
+        tables: dict = {}
+        for name, spec in setting_specs().items():
+            value = getattr(self, name)
+            if name not in _WRITTEN_BY_HAND and value != spec.default:
+                (out if spec.table is None else tables.setdefault(spec.table, {}))[spec.key] = _to_toml(value)
         mp: dict = {}
         if self.map_file is not None:
             f = self.map_file
@@ -320,14 +342,11 @@ class Scenario:
         if self.reshape or self.reshape_reach != _DEFAULT.reshape_reach or self.reshape_cost != _DEFAULT.reshape_cost:
             form["reshape_reach"] = self.reshape_reach
             form["reshape_cost"] = self.reshape_cost
-        out["formation"] = form
-        out["criteria"] = {"team": self.team, "path": self.path, "model": self.model}
+        out["formation"] = form | tables.pop("formation", {})
+        out["criteria"] = {"team": self.team, "path": self.path, "model": self.model} | tables.pop("criteria", {})
         out["plan"] = {"start": end_to_json(self.start), "goal": end_to_json(self.goal),
-                       "connectivity": self.connectivity}
-        out["plan"] |= {k: getattr(self, k) for k in ("horizon", "wait") if getattr(self, k) is not None}
-        if self.after != _DEFAULT.after:
-            out["plan"]["after"] = self.after
-        return out
+                       "connectivity": self.connectivity} | tables.pop("plan", {})
+        return out | tables
 
     # ------------------------------------------------------------------------- the map
     def threat_map(self) -> ThreatMap | MapStack:
@@ -423,6 +442,11 @@ class Scenario:
         layers = sum((1 if s == 0 else 360 // s) for s in self.rotation_steps) * len(self._formation_specs())
         layers *= 1 + len(self.reshape)  # a library's union lattice holds every shape's layers
         return int(layers * shape[0] * shape[1])
+
+
+def _to_toml(value):
+    """A planner setting's value as TOML: tuples as lists (``None`` is never written: it is a default)."""
+    return [_to_toml(v) for v in value] if isinstance(value, (tuple, list)) else value
 
 
 def _merged(tmap: ThreatMap, threats: tuple) -> ThreatMap:

@@ -16,28 +16,17 @@ from ...model.formation import BUILTINS, Formation, make_formation
 from ...model.maps import PROFILES, Threat
 from ...model.timeline import Patrol
 from ...settings import (
-    MODELS,
-    PATH_CRITERIA,
-    TEAM_CRITERIA,
-    parse_after,
     parse_candidates,
     parse_choice,
-    parse_connectivity,
-    parse_end,
     parse_formation,
-    parse_horizon,
     parse_int,
     parse_number,
     parse_offsets,
     parse_path,
     parse_positive,
-    parse_reshape_cost,
-    parse_reshape_reach,
     parse_rotation_step,
     parse_rotation_steps,
-    parse_shielding,
-    parse_vulnerability,
-    parse_wait,
+    setting_specs,
 )
 
 __all__ = ["ScenarioError", "GENERATORS", "SECTIONS", "FIELDS", "NULLABLE", "MAX_SEED", "check_offsets",
@@ -50,19 +39,32 @@ MAX_SEED = 2**63 - 1
 #: map generators a scenario may name
 GENERATORS = ("paper",)
 
-#: the file's layout: top-level key -> the keys of its table (``None``: a plain value)
-SECTIONS = {
+#: the file's layout written by hand: what is not a planner setting (names, the map, threats, the team's
+#: parts), and the tables in their order; every planner setting's key (its SettingSpec's ``toml``) is added
+#: to its table (or to the top level) below, in the order of PlanSettings' fields
+_LAYOUT = {
     "name": None,
     "description": None,
-    "shielding": None,
-    "vulnerability": None,
     "map": ("file", "files", "generator", "seed", "size", "shape", "obstacles", "steps"),
     "threats": ("position", "range", "profile", "p_exist", "p_harm", "line_of_sight", "patrol", "speed"),
-    "formation": ("name", "offsets", "candidates", "robots", "spacing", "sensing_range", "rotation_step", "reshape",
-                  "reshape_reach", "reshape_cost"),
-    "criteria": ("team", "path", "model"),
-    "plan": ("start", "goal", "connectivity", "horizon", "after", "wait"),
+    "formation": ("name", "offsets", "candidates", "robots", "spacing", "sensing_range", "rotation_step"),
+    "criteria": (),
+    "plan": (),
 }
+
+
+def _sections() -> dict:
+    top = [k for k, v in _LAYOUT.items() if v is None]
+    tables = {k: list(v) for k, v in _LAYOUT.items() if v is not None}
+    for spec in setting_specs().values():
+        keys = top if spec.table is None else tables.setdefault(spec.table, [])
+        if spec.key not in keys:
+            keys.append(spec.key)
+    return {k: None for k in top} | {k: tuple(v) for k, v in tables.items()}
+
+
+#: the file's layout: top-level key -> the keys of its table (``None``: a plain value)
+SECTIONS = _sections()
 
 #: keys of a candidate given as a table (its rotation steps are the scenario's)
 _CANDIDATE_KEYS = ("name", "offsets", "robots", "spacing", "sensing_range")
@@ -319,7 +321,10 @@ def formation_table(f: Formation) -> dict:
     return out | {"spacing": sp, "sensing_range": f.sensing_range}
 
 
-#: Scenario field -> (its dotted key in the file, its check)
+#: Scenario field -> (its dotted key in the file, its check): by hand, what is not a planner setting and
+#: the two settings a scenario holds as specs (``formation``: a name or offsets, built with the team's
+#: fields; ``reshape``: the library's shapes, built with the team later); every other planner setting
+#: from its SettingSpec (its key, its parser), below
 FIELDS = {
     "name": ("name", _text),
     "description": ("description", _text),
@@ -337,24 +342,11 @@ FIELDS = {
     "sensing_range": ("formation.sensing_range", _setting(parse_positive)),
     "rotation_step": ("formation.rotation_step", _rotation),
     "reshape": ("formation.reshape", _shapes),
-    "reshape_reach": ("formation.reshape_reach", _setting(parse_reshape_reach)),
-    "reshape_cost": ("formation.reshape_cost", _setting(parse_reshape_cost)),
-    "team": ("criteria.team", _setting(parse_choice, TEAM_CRITERIA, "team criterion")),
-    "path": ("criteria.path", _setting(parse_choice, PATH_CRITERIA, "path criterion")),
-    "model": ("criteria.model", _setting(parse_choice, MODELS, "model")),
-    "start": ("plan.start", _setting(parse_end)),
-    "goal": ("plan.goal", _setting(parse_end)),
-    "connectivity": ("plan.connectivity", _setting(parse_connectivity)),
-    "shielding": ("shielding", _setting(parse_shielding)),
-    "vulnerability": ("vulnerability", _setting(parse_vulnerability)),
     "map_files": ("map.files", _files),
     "steps": ("map.steps", _setting(parse_int, lo=1)),
-    "horizon": ("plan.horizon", _setting(parse_horizon)),
-    "after": ("plan.after", _setting(parse_after)),
-    "wait": ("plan.wait", _setting(parse_wait)),
-}
+} | {name: (spec.toml, _setting(spec.parse)) for name, spec in setting_specs().items() if spec.parse is not None}
 
 #: fields that ``None`` clears (the others always have a value)
 NULLABLE = frozenset({"name", "description", "map_file", "generator", "seed", "size", "shape", "formation",
-                      "candidates", "robots", "sensing_range", "vulnerability", "map_files", "steps", "horizon",
-                      "wait"})
+                      "candidates", "robots", "sensing_range", "map_files", "steps"}
+                     | {name for name, spec in setting_specs().items() if spec.default is None})
