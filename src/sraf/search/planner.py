@@ -68,6 +68,7 @@ def plan(
     horizon: int | None = None,
     after: str = PlanSettings.after,
     wait: bool | None = None,
+    **settings,
 ) -> PlanResult:
     """Plan the path of maximal survivability for a formation across a threat map.
 
@@ -127,6 +128,9 @@ def plan(
         After a stack's last map: the last map holds, or the stack repeats.
     wait : bool, optional
         Waiting (staying at the pose for a step) allowed; default: on for a stack, off for a 2-D map.
+    **settings
+        Any other planner setting, by its name (a field of :class:`~sraf.settings.PlanSettings`:
+        :func:`sraf.settings.setting_specs` lists them); an unknown name is a TypeError.
 
     ``harm`` may also be a stack of maps, one per step: a ``(T, H, W)`` array, a list of maps
     or a :class:`~sraf.model.timeline.MapStack`; every move (and wait) takes one step and
@@ -162,13 +166,13 @@ def plan(
     >>> res.robot_survival
     (0.0625, 1.0, 1.0)
     """
-    tmap, settings = plan_harm(harm, formation, obstacles=obstacles, threats=threats, robots=robots, start=start,
-                               goal=goal, team=team, path=path, model=model, rotation_step=rotation_step,
-                               connectivity=connectivity, spacing=spacing, sensing_range=sensing_range,
-                               shielding=shielding, vulnerability=vulnerability, reshape=reshape,
-                               reshape_reach=reshape_reach, reshape_cost=reshape_cost, horizon=horizon, after=after,
-                               wait=wait)
-    return run_plan(tmap, settings)
+    tmap, plan_settings = plan_harm(harm, formation, obstacles=obstacles, threats=threats, robots=robots, start=start,
+                                    goal=goal, team=team, path=path, model=model, rotation_step=rotation_step,
+                                    connectivity=connectivity, spacing=spacing, sensing_range=sensing_range,
+                                    shielding=shielding, vulnerability=vulnerability, reshape=reshape,
+                                    reshape_reach=reshape_reach, reshape_cost=reshape_cost, horizon=horizon,
+                                    after=after, wait=wait, **settings)
+    return run_plan(tmap, plan_settings)
 
 
 def plan_harm(harm, formation, *, obstacles=None, threats=None, robots=None, spacing=None, sensing_range=None,

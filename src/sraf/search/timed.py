@@ -411,7 +411,7 @@ def front(harm, formation=DEFAULT_FORMATION, *, horizon: int | None = None, robo
           sensing_range: float | None = None, obstacles=None, after: str = PlanSettings.after,
           wait: bool | None = None, threats=None, shielding: float = PlanSettings.shielding, vulnerability=None,
           reshape=(), reshape_reach: int = PlanSettings.reshape_reach,
-          reshape_cost: float = PlanSettings.reshape_cost) -> Front:
+          reshape_cost: float = PlanSettings.reshape_cost, **settings) -> Front:
     """The Pareto front of arrival step against survivability: how safe the team can be if it must arrive within n steps.
 
     For each ``n <= horizon``, the best ``pts`` objective of a path reaching the goal in at
@@ -426,7 +426,7 @@ def front(harm, formation=DEFAULT_FORMATION, *, horizon: int | None = None, robo
     horizon : int, optional
         The largest arrival step; default: the steps of the unbounded optimum.
     Other parameters are those of :func:`sraf.plan` (threat sources, shielding and
-    vulnerability, a library of shapes included).
+    vulnerability, a library of shapes included, and any other planner setting by its name).
 
     Returns
     -------
@@ -443,10 +443,10 @@ def front(harm, formation=DEFAULT_FORMATION, *, horizon: int | None = None, robo
     """
     from .planner import plan_harm
 
-    tmap, settings = plan_harm(harm, formation, obstacles=obstacles, threats=threats, robots=robots, start=start,
-                               goal=goal, team=team, path=path, model=model, rotation_step=rotation_step,
-                               connectivity=connectivity, spacing=spacing, sensing_range=sensing_range,
-                               horizon=horizon, after=after, wait=wait, shielding=shielding,
-                               vulnerability=vulnerability, reshape=reshape, reshape_reach=reshape_reach,
-                               reshape_cost=reshape_cost)
-    return run_front(tmap, settings)
+    tmap, plan_settings = plan_harm(harm, formation, obstacles=obstacles, threats=threats, robots=robots, start=start,
+                                    goal=goal, team=team, path=path, model=model, rotation_step=rotation_step,
+                                    connectivity=connectivity, spacing=spacing, sensing_range=sensing_range,
+                                    horizon=horizon, after=after, wait=wait, shielding=shielding,
+                                    vulnerability=vulnerability, reshape=reshape, reshape_reach=reshape_reach,
+                                    reshape_cost=reshape_cost, **settings)
+    return run_front(tmap, plan_settings)
