@@ -16,7 +16,7 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 import sraf
-from sraf import budget
+from sraf import memory
 from sraf.cli import main
 from sraf.errors import MapError
 from sraf.experiments import ConfigError, load_config, parse_config, read_runs, run_sweep
@@ -129,7 +129,7 @@ def test_a_huge_declared_size_is_refused_without_reading_the_rows(tmp_path, monk
     p = write(tmp_path, "type octile\nheight 100\nwidth 100\nmap\n" + ("x" * 100 + "\n") * 100, "big.map")
     with pytest.raises(MapError, match="line 5, column 1: unknown character 'x'"):
         load_map(p)
-    monkeypatch.setattr(budget, "available_memory", lambda: 10_000)
+    monkeypatch.setattr(memory, "available_memory", lambda: 10_000)
     with pytest.raises(MapError, match=r"big.map: the harm grid of a 100x100 map alone needs .* use a smaller map"):
         load_map(p)
 
