@@ -179,10 +179,10 @@ def _huge_sparse_tif(path):
 
 
 def test_a_raster_that_cannot_fit_is_refused_from_its_header(tmp_path, monkeypatch):
-    from sraf import budget
+    from sraf import memory
 
     path = _huge_sparse_tif(tmp_path / "huge.tif")
-    monkeypatch.setattr(budget, "available_memory", lambda: 4 << 30)
+    monkeypatch.setattr(memory, "available_memory", lambda: 4 << 30)
 
     def no_pixels(*args, **kwargs):
         raise AssertionError("pixels read before the size was checked")

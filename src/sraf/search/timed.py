@@ -19,18 +19,18 @@ import numpy as np
 
 from .. import budget
 from ..errors import NoPathError, SettingsError
-from ..interrupt import in_worker
+from ..interrupt import in_worker, interruptible
 from ..model.criteria import path_criterion
 from ..model.formation import DEFAULT_FORMATION
 from ..model.lattice import Lattice
-from ..model.moves import EdgeWeights, NodeWeights, move_model, team_log_value
+from ..model.moves import move_model, team_log_value
 from ..model.survival import path_values, stack_step_log_survival
 from ..model.timeline import MapStack, as_map_stack, map_steps
 from ..results import Front, FrontPoint, PlanResult
 from ..settings import PlanSettings
-from . import compiling, tierule
+from . import tierule
 from ._timekernel import SOURCE, WAIT, search_time, steps_to_goal, sweep_time
-from .pipeline import Pipeline, interruptible, no_path_reason
+from .pipeline import Pipeline, no_path_reason
 from .planner import result_from
 
 __all__ = ["run_timed", "evaluate_timed", "stack_step_log_survival", "front", "run_front", "Front",
@@ -77,23 +77,13 @@ def time_weights(lat: Lattice, stack: MapStack, settings: PlanSettings, pipe: Pi
     pipe = Pipeline(stack, settings) if pipe is None else pipe
     mm = pipe.move
     per = [mm.weights(lat, pipe.harm(i), settings.team, stored=True) for i in range(stack.steps)]
-    none = np.zeros(len(lat.moves))
-    if isinstance(per[0], NodeWeights):
-        node = np.stack([w.node_cost for w in per])
-        dtype = _flag_dtype(lat.moves_per_layer)
-        costs = getattr(per[0], "move_cost", None)
-        return TimeWeights(node, np.zeros((1, 1)), False, per[0].legal.astype(dtype),
-                           none if costs is None else np.asarray(costs, dtype=np.float64))
-    if isinstance(per[0], EdgeWeights):
-        edge = np.stack([w.cost.reshape(-1) for w in per])
-        node = np.stack([mm.wait_weights(lat, pipe.harm(i), settings.team) for i in range(stack.steps)])
-        dtype = _flag_dtype(lat.moves_per_layer)
-        legal = per[0].cost >= 0  # the same under every map: legality is static
-        bits = np.zeros(legal.shape[:-1], dtype=dtype)
-        for q in range(legal.shape[-1]):
-            bits |= legal[..., q].astype(dtype) << dtype.type(q)
-        return TimeWeights(node, edge, True, bits.ravel(), none)
-    raise TypeError(f"no time-expanded search for weights of type {type(per[0]).__name__}")
+
+    def waits():  # each map's weights of waiting, read by edge weights only
+        return np.stack([mm.wait_weights(lat, pipe.harm(i), settings.team) for i in range(stack.steps)])
+
+    node, edge, edges, flags, move_cost = per[0].time_stack(per, waits, _flag_dtype(lat.moves_per_layer))
+    move_cost = np.zeros(len(lat.moves)) if move_cost is None else np.asarray(move_cost, dtype=np.float64)
+    return TimeWeights(node, edge, edges, flags, move_cost)
 
 
 def check_time_budget(shape: tuple[int, int], n_maps: int, settings: PlanSettings, time_states: int,
@@ -134,9 +124,10 @@ def _wait_on(stack_given: bool, settings: PlanSettings) -> bool:
 class _Problem:
     """A time-expanded problem, set up once on the :class:`~sraf.search.pipeline.Pipeline`: lattice, ends, weights."""
 
-    def __init__(self, stack: MapStack, settings: PlanSettings, wait: bool, time_states: int, sweep: bool):
+    def __init__(self, stack: MapStack, settings: PlanSettings, wait: bool, time_states: int, sweep: bool,
+                 pipe: Pipeline | None = None):
         self.stack, self.settings, self.wait = stack, settings, wait
-        self.pipe = pipe = Pipeline(stack, settings)
+        self.pipe = pipe = Pipeline(stack, settings) if pipe is None else pipe
         self.start, self.goal = pipe.start, pipe.goal
         # the unbounded search's states: a pass by step, if one runs, is checked by _Sweep at its own horizon
         check_time_budget(stack.shape, stack.steps, settings, stack.steps, False)
@@ -312,17 +303,16 @@ def run_timed(harm, settings: PlanSettings) -> PlanResult:
     unbounded optimum, with ``settings.horizon = N`` the best path reaching the goal by step ``N``.
     Raises :class:`~sraf.errors.NoPathError` (for a horizon too short: naming the fewest steps possible).
     """
-    t0 = time.perf_counter()
     stack = as_map_stack(harm)
+    pipe = Pipeline(stack, settings)
     wait = _wait_on(isinstance(harm, MapStack), settings)
     horizon = settings.horizon
     sweep = horizon is not None
     states = horizon + 1 if sweep else stack.steps
     try:
-        with compiling.watch() as compile_weights:
-            pb = _Problem(stack, settings, wait, states, sweep)
-        t_weights = time.perf_counter()
-        with compiling.watch() as compile_search:
+        with pipe.phase("weights"):
+            pb = _Problem(stack, settings, wait, states, sweep, pipe)
+        with pipe.phase("search"):
             poses, settled = None, 0
             if sweep:
                 # the unbounded optimum over the few time states of the stack is cheap; arriving within
@@ -346,22 +336,14 @@ def run_timed(harm, settings: PlanSettings) -> PlanResult:
                 settled += sw.labelled if sw is not None else 0
             elif horizon is None:
                 poses, settled = _search_unbounded(pb)
+            if poses is None:
+                raise pb.no_path(horizon)
     except MemoryError:
         raise budget.out_of_memory(stack.shape, settings) from None
-    if poses is None:
-        raise pb.no_path(horizon)
-    t_search = time.perf_counter()
     internal = [_unflat(pb.lat, v) for v in poses]
-    stats = {
-        "poses": int(pb.lat.n_poses), "valid_poses": int(pb.lat.valid.sum()),
-        "moves_per_pose": len(pb.lat.moves) // pb.lat.n_layers, "time_states": int(states),
-        "settled": int(settled), "weights_dtype": np.dtype(pb.tw.dtype).name,
-        "seconds_weights": round(t_weights - t0 - compile_weights.seconds, 6),
-        "seconds_search": round(t_search - t_weights - compile_search.seconds, 6),
-    }
+    stats = pipe.stats(settled, pb.tw.dtype, time_states=int(states))
     res = _result(pb, internal, stats, horizon)
-    stats["seconds_total"] = round(time.perf_counter() - t0 - compile_weights.seconds - compile_search.seconds, 6)
-    stats["seconds_compile"] = round(compile_weights.seconds + compile_search.seconds, 6)
+    pipe.close(stats)  # the result holds this dict: its totals are the whole plan's
     return res
 
 
@@ -389,7 +371,7 @@ def run_front(harm, settings: PlanSettings) -> Front:
     if path_criterion(settings.path).bottleneck:
         raise SettingsError(f"path criterion {settings.path!r}: fronts are defined for pts only "
                             "(a pmm front is not supported yet); use path='pts'")
-    t0 = time.perf_counter()
+    started = time.perf_counter()
     stack = as_map_stack(harm)
     wait = _wait_on(isinstance(harm, MapStack), settings)
     horizon = settings.horizon
@@ -399,8 +381,9 @@ def run_front(harm, settings: PlanSettings) -> Front:
         base = run_plan(harm, settings)
         horizon = base.steps
         settings = settings.replace(horizon=horizon)
-    with compiling.watch() as compile_all:
-        pb = _Problem(stack, settings, wait, horizon + 1, True)
+    pipe = Pipeline(stack, settings, started)  # its seconds count the unbounded plan above
+    with pipe.phase():
+        pb = _Problem(stack, settings, wait, horizon + 1, True, pipe)
         # the unbounded optimum is the front's last point when it arrives in time: no later arrival is
         # safer, so the pass by step can stop at its step (and, knowing the end, labels fewer poses)
         poses, _ = _search_unbounded(pb)
@@ -410,14 +393,14 @@ def run_front(harm, settings: PlanSettings) -> Front:
     steps = _front_steps(sw.best_cost, sw.best_node)
     if not steps:
         raise pb.no_path(horizon)
+    # each point's plan carries these counts; the front's own stats, its seconds too
     stats = {"poses": int(pb.lat.n_poses), "time_states": horizon + 1, "settled": sw.labelled}
     points = []
     for n in steps:
         internal = [_unflat(pb.lat, v) for v in sw.trace(n)]
         res = _result(pb, internal, dict(stats), n)
         points.append(FrontPoint(n, res.objective, res.log_objective, res))
-    stats["seconds_total"] = round(time.perf_counter() - t0 - compile_all.seconds, 6)
-    stats["seconds_compile"] = round(compile_all.seconds, 6)
+    pipe.close(stats)
     return Front(tuple(points), horizon, points[-1].plan.settings, stats, points[-1].plan.map_info)
 
 
@@ -428,7 +411,7 @@ def front(harm, formation=DEFAULT_FORMATION, *, horizon: int | None = None, robo
           sensing_range: float | None = None, obstacles=None, after: str = PlanSettings.after,
           wait: bool | None = None, threats=None, shielding: float = PlanSettings.shielding, vulnerability=None,
           reshape=(), reshape_reach: int = PlanSettings.reshape_reach,
-          reshape_cost: float = PlanSettings.reshape_cost) -> Front:
+          reshape_cost: float = PlanSettings.reshape_cost, **settings) -> Front:
     """The Pareto front of arrival step against survivability: how safe the team can be if it must arrive within n steps.
 
     For each ``n <= horizon``, the best ``pts`` objective of a path reaching the goal in at
@@ -443,7 +426,7 @@ def front(harm, formation=DEFAULT_FORMATION, *, horizon: int | None = None, robo
     horizon : int, optional
         The largest arrival step; default: the steps of the unbounded optimum.
     Other parameters are those of :func:`sraf.plan` (threat sources, shielding and
-    vulnerability, a library of shapes included).
+    vulnerability, a library of shapes included, and any other planner setting by its name).
 
     Returns
     -------
@@ -460,10 +443,10 @@ def front(harm, formation=DEFAULT_FORMATION, *, horizon: int | None = None, robo
     """
     from .planner import plan_harm
 
-    tmap, settings = plan_harm(harm, formation, obstacles=obstacles, threats=threats, robots=robots, start=start,
-                               goal=goal, team=team, path=path, model=model, rotation_step=rotation_step,
-                               connectivity=connectivity, spacing=spacing, sensing_range=sensing_range,
-                               horizon=horizon, after=after, wait=wait, shielding=shielding,
-                               vulnerability=vulnerability, reshape=reshape, reshape_reach=reshape_reach,
-                               reshape_cost=reshape_cost)
-    return run_front(tmap, settings)
+    tmap, plan_settings = plan_harm(harm, formation, obstacles=obstacles, threats=threats, robots=robots, start=start,
+                                    goal=goal, team=team, path=path, model=model, rotation_step=rotation_step,
+                                    connectivity=connectivity, spacing=spacing, sensing_range=sensing_range,
+                                    horizon=horizon, after=after, wait=wait, shielding=shielding,
+                                    vulnerability=vulnerability, reshape=reshape, reshape_reach=reshape_reach,
+                                    reshape_cost=reshape_cost, **settings)
+    return run_front(tmap, plan_settings)
