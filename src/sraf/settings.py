@@ -30,6 +30,7 @@ from .errors import SettingsError, SrafError
 from .model.criteria import PATH_CRITERIA, TEAM_CRITERIA
 from .model.formation import BUILTINS, DEFAULT_FORMATION, DEFAULT_ROBOTS, Formation, make_formation, parse_offsets
 from .model.moves import MODELS, MOVE_MODELS, shielding_refused
+from .model.terrain import TARGET_HEIGHT
 from .model.timeline import AFTER
 
 __all__ = [
@@ -55,6 +56,7 @@ __all__ = [
     "parse_path",
     "parse_shielding",
     "parse_vulnerability",
+    "parse_target_height",
     "parse_reshape",
     "parse_reshape_reach",
     "parse_reshape_cost",
@@ -170,6 +172,14 @@ def parse_vulnerability(label: str, v, robots: int | None = None) -> tuple[float
     if robots is not None and len(out) != robots:
         raise _fail(label, f"has {len(out)} value{'s' if len(out) != 1 else ''} for {robots} robots; give one per robot")
     return tuple(out)
+
+
+def parse_target_height(label: str, v) -> float:
+    """A robot's target height above its cell's ground, in metres: a number >= 0 (docs/model.md section 6.2)."""
+    x = _number_or_text(label, v, "a number of metres >= 0")
+    if x < 0:
+        raise _fail(label, f"must be at least 0 (metres above the cell's ground), got {v!r}")
+    return x + 0.0  # -0.0 is 0
 
 
 def parse_choice(label: str, v, options, what: str) -> str:
@@ -432,6 +442,10 @@ class PlanSettings:
     vulnerability: tuple[float, ...] | None = _setting(
         "each robot's vulnerability, multiplying every harm it meets (capped at 1); None: every robot 1", None,
         flag="--vulnerability", toml="vulnerability", sweep="vulnerabilities")
+    #: metres above its cell's ground at which a line-of-sight threat looks at a robot (over an elevation)
+    target_height: float = _setting("metres above its cell's ground at which a line-of-sight threat looks at a "
+                                    "robot, over a map with an elevation", TARGET_HEIGHT,
+                                    flag="--target-height", toml="target_height", sweep="target_heights")
     reshape: tuple[Formation, ...] = _setting("a library of other shapes the team may change into", (),
                                               flag="--reshape", toml="formation.reshape", sweep="reshapes")
     reshape_reach: int = _setting("how far (Chebyshev cells) a robot may move to its slot in a reshape", 1,
@@ -466,6 +480,7 @@ class PlanSettings:
             raise SettingsError(f"formation must be a Formation (see make_formation), got {self.formation!r}")
         clean["shielding"] = parse_shielding("shielding", self.shielding)
         clean["vulnerability"] = parse_vulnerability("vulnerability", self.vulnerability, self.formation.robots)
+        clean["target_height"] = parse_target_height("target_height", self.target_height)
         if clean["shielding"] > 0 and not MOVE_MODELS[clean["model"]].shields:
             raise SettingsError(shielding_refused(clean["shielding"], clean["model"]))
         if self.reshape:
@@ -516,6 +531,8 @@ class PlanSettings:
             out["shielding"] = self.shielding
         if self.vulnerability is not None:
             out["vulnerability"] = list(self.vulnerability)
+        if self.target_height != TARGET_HEIGHT:
+            out["target_height"] = self.target_height
         return out
 
     def _reshape_dict(self) -> dict:

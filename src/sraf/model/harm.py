@@ -33,6 +33,7 @@ from numba import njit
 from .criteria import team_criterion
 from .maps import ThreatMap, as_threat_map
 from .sight import blocks, threat_box, visibility
+from .terrain import TARGET_HEIGHT, box_visibility, check_target_height
 
 __all__ = ["Harm", "PoseExposure", "pose_exposure", "harm_of_plan", "ln_s"]
 
@@ -55,29 +56,35 @@ class Harm:
     """A map's harm as a team meets it: background, threat sources, shielding ``sigma``, vulnerabilities.
 
     Build it with :meth:`of`.  ``vulnerability`` is ``None`` (every robot 1) or one
-    value per robot.
+    value per robot.  ``target_height`` (metres) is where a line-of-sight threat looks at a
+    robot above its cell's ground, over a map with an elevation (docs/model.md section 6.2).
     """
 
     tmap: ThreatMap
     shielding: float = 0.0
     vulnerability: tuple[float, ...] | None = None
     _cache: dict = field(default_factory=dict, repr=False, compare=False)
+    target_height: float = TARGET_HEIGHT
 
     @classmethod
-    def of(cls, tmap, settings=None, *, shielding=None, vulnerability=None) -> Harm:
+    def of(cls, tmap, settings=None, *, shielding=None, vulnerability=None, target_height=None) -> Harm:
         """The harm of ``tmap`` (a ThreatMap, a Harm or a grid) under ``settings`` (a PlanSettings) or the keywords.
 
         A :class:`Harm` given without settings or keywords is returned as it is.
         """
         if isinstance(tmap, Harm):
-            if settings is None and shielding is None and vulnerability is None:
+            if settings is None and shielding is None and vulnerability is None and target_height is None:
                 return tmap
+            target_height = tmap.target_height if target_height is None and settings is None else target_height
             tmap = tmap.tmap
         if settings is not None:
             shielding = getattr(settings, "shielding", 0.0) if shielding is None else shielding
             vulnerability = getattr(settings, "vulnerability", None) if vulnerability is None else vulnerability
+            target_height = (getattr(settings, "target_height", TARGET_HEIGHT) if target_height is None
+                             else target_height)
         v = None if vulnerability is None else tuple(float(x) for x in vulnerability)
-        return cls(as_threat_map(tmap), float(shielding or 0.0), v)
+        th = TARGET_HEIGHT if target_height is None else check_target_height(target_height)
+        return cls(as_threat_map(tmap), float(shielding or 0.0), v, target_height=th)
 
     def components(self) -> tuple[Harm, ...]:
         """The independent parts of the harm: the background alone, then each threat source alone.
@@ -89,11 +96,11 @@ class Harm:
         if not self.threats:
             return (self,)
         m = self.tmap
-        background = ThreatMap(m.harm, m.obstacles, m.resolution, m.origin, m.name)
+        background = ThreatMap(m.harm, m.obstacles, m.resolution, m.origin, m.name, elevation=m.elevation)
         zero = np.zeros(m.shape)
-        return (Harm(background, self.shielding, self.vulnerability),) + tuple(
-            Harm(ThreatMap(zero, m.obstacles, m.resolution, m.origin, m.name, threats=(t,)), self.shielding,
-                 self.vulnerability) for t in self.threats)
+        return (Harm(background, self.shielding, self.vulnerability, target_height=self.target_height),) + tuple(
+            Harm(ThreatMap(zero, m.obstacles, m.resolution, m.origin, m.name, threats=(t,), elevation=m.elevation),
+                 self.shielding, self.vulnerability, target_height=self.target_height) for t in self.threats)
 
     # ------------------------------------------------------------------------- what differs from the paper's map
     @property
@@ -130,7 +137,10 @@ class Harm:
         key = ("threat", t)
         if key not in self._cache:
             th = self.threats[t]
-            if th.line_of_sight:
+            if th.line_of_sight and self.tmap.elevation is not None:  # over the terrain (section 6.2)
+                box, seen = box_visibility(th, self.tmap.obstacles, self.tmap.elevation, self.target_height,
+                                           self.tmap.shape)
+            elif th.line_of_sight:
                 box, seen = visibility(th, self.tmap.obstacles, self.tmap.shape)
             else:
                 box, seen = threat_box(th, self.tmap.shape), None
@@ -219,7 +229,7 @@ class Harm:
         return out
 
 
-def harm_of_plan(result_or_cells, tmap, *, shielding=None, vulnerability=None) -> Harm:
+def harm_of_plan(result_or_cells, tmap, *, shielding=None, vulnerability=None, target_height=None) -> Harm:
     """The :class:`Harm` an evaluator reads for a plan: ``tmap`` with the plan's own settings unless given.
 
     A :class:`~sraf.search.planner.PlanResult` brings its shielding, vulnerability and (when
@@ -227,7 +237,7 @@ def harm_of_plan(result_or_cells, tmap, *, shielding=None, vulnerability=None) -
     """
     settings = getattr(result_or_cells, "settings", None)  # a PlanResult's PlanSettings, or none for bare cells
     kept = getattr(result_or_cells, "harm", None)
-    if (kept is not None and shielding is None and vulnerability is None
+    if (kept is not None and shielding is None and vulnerability is None and target_height is None
             and any(tmap is m for m in _maps_of(getattr(result_or_cells, "threat_map", None)))):
         return kept  # the plan's own harm of that map, with the visibilities it computed
     if isinstance(tmap, Harm):
@@ -235,6 +245,7 @@ def harm_of_plan(result_or_cells, tmap, *, shielding=None, vulnerability=None) -
         tmap = hm.tmap
         shielding = hm.shielding if shielding is None else shielding
         vulnerability = hm.vulnerability if vulnerability is None else vulnerability
+        target_height = hm.target_height if target_height is None else target_height
     tmap = as_threat_map(tmap)
     # the threats this map already holds in its grid are not added again
     threats = tuple(t for t in getattr(result_or_cells, "threats", ()) if t not in tmap.merged_threats)
@@ -244,7 +255,9 @@ def harm_of_plan(result_or_cells, tmap, *, shielding=None, vulnerability=None) -
         shielding = getattr(settings, "shielding", 0.0)
     if vulnerability is None:
         vulnerability = getattr(settings, "vulnerability", None)
-    return Harm.of(tmap, shielding=shielding, vulnerability=vulnerability)
+    if target_height is None:
+        target_height = getattr(settings, "target_height", None)
+    return Harm.of(tmap, shielding=shielding, vulnerability=vulnerability, target_height=target_height)
 
 
 def _maps_of(planned) -> tuple:
@@ -336,7 +349,7 @@ class PoseExposure:
 
 
 def pose_exposure(harm: Harm | ThreatMap, cells, *, shielding: float | None = None,
-                  vulnerability=None) -> PoseExposure:
+                  vulnerability=None, target_height=None) -> PoseExposure:
     """Each robot's harm per threat at one pose, and which robot shields which from which threat.
 
     ``cells`` is ``(k, 2)``: each robot's cell (a row of ``PlanResult.cells``).
@@ -349,7 +362,7 @@ def pose_exposure(harm: Harm | ThreatMap, cells, *, shielding: float | None = No
     >>> e.threat_harm[:, 0].tolist(), e.shields
     ([0.5, 0.0, 0.0], ((0, 1, 0), (0, 2, 0), (0, 2, 1)))
     """
-    hm = Harm.of(harm, shielding=shielding, vulnerability=vulnerability)
+    hm = Harm.of(harm, shielding=shielding, vulnerability=vulnerability, target_height=target_height)
     cells = np.asarray(cells, dtype=np.int64).reshape(-1, 2)
     k = len(cells)
     v = hm.vulnerabilities(k)

@@ -13,6 +13,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from ..errors import MapError
+from .terrain import check_elevation, eye_elevation
 
 __all__ = [
     "ThreatMap",
@@ -55,6 +56,10 @@ class ThreatMap:
         World ``(x, y)`` of the lower-left corner of the map, as in ROS map_server.
     name : str
         Where the map came from, used in messages and figure titles.
+    elevation : array_like, shape (H, W), optional
+        The ground in metres (finite): line-of-sight threats see over it as columns of
+        constant height per cell (docs/model.md section 6.2); ``None``: section 5.1's line
+        of sight past the obstacles alone.
 
     Examples
     --------
@@ -77,6 +82,8 @@ class ThreatMap:
     #: threats already combined into ``harm`` (a scenario's, where that is exact): never read as harm
     #: again, but reported with a plan's threats (``PlanResult.threats``, ``--json``) and drawn
     merged_threats: tuple = ()
+    #: the ground in metres, ``(H, W)`` finite, or ``None`` (docs/model.md section 6.2)
+    elevation: np.ndarray | None = None
 
     def __post_init__(self) -> None:
         try:
@@ -118,11 +125,22 @@ class ThreatMap:
                 if not isinstance(t, Threat):
                     raise MapError(f"{self.name}: {key} must be Threat values, got {t!r}")
             object.__setattr__(self, key, threats)
+        if self.elevation is not None:
+            object.__setattr__(self, "elevation", check_elevation(self.elevation, harm.shape,
+                                                                  f"{self.name}: elevation"))
+            for t in self.threats:
+                if t.line_of_sight:
+                    eye_elevation(t, self.elevation)  # off the map without eye_elevation: refused here
 
     def with_threats(self, threats) -> ThreatMap:
         """This map with ``threats`` added to its threat sources (the harm grid stays the background)."""
         return ThreatMap(self.harm, self.obstacles, self.resolution, self.origin, self.name, dict(self.meta),
-                         self.threats + tuple(threats), self.merged_threats)
+                         self.threats + tuple(threats), self.merged_threats, self.elevation)
+
+    def with_elevation(self, elevation) -> ThreatMap:
+        """This map with the ground ``elevation`` (metres, ``(H, W)``; ``None`` removes it)."""
+        return ThreatMap(self.harm, self.obstacles, self.resolution, self.origin, self.name, dict(self.meta),
+                         self.threats, self.merged_threats, elevation)
 
     @property
     def shape(self) -> tuple[int, int]:
@@ -154,7 +172,7 @@ def as_threat_map(harm, obstacles=None) -> ThreatMap:
         if obstacles is None:
             return harm
         return ThreatMap(harm.harm, obstacles, harm.resolution, harm.origin, harm.name, threats=harm.threats,
-                         merged_threats=harm.merged_threats)
+                         merged_threats=harm.merged_threats, elevation=harm.elevation)
     return ThreatMap(harm, obstacles)
 
 
@@ -168,6 +186,11 @@ class Threat:
     With ``line_of_sight`` the threat harms only cells it sees past the map's obstacles,
     and teammates in between shield (docs/model.md section 5.1, :mod:`sraf.model.sight`).
     The position may be off the map (the threat reaches in) or on an obstacle.
+
+    Over a map with an ``elevation`` (docs/model.md section 6.2, :mod:`sraf.model.terrain`) the
+    eye is ``height`` metres (default 2) above the ground of its cell, or at the absolute
+    ``eye_elevation`` (required for a threat off the map); give at most one of the two.
+    Without an elevation both are unused.
     """
 
     position: tuple[float, float]
@@ -176,6 +199,17 @@ class Threat:
     p_exist: float = 1.0
     p_harm: float = 1.0
     line_of_sight: bool = False
+    #: the eye above its cell's ground in metres (``None``: 2), over a map with an elevation
+    height: float | None = None
+    #: the eye's absolute height in metres (instead of ``height``; required off the map)
+    eye_elevation: float | None = None
+
+    def __repr__(self) -> str:
+        # height and eye_elevation only when given, so that a threat without them reads as it always did
+        extra = "".join(f", {k}={getattr(self, k)!r}" for k in ("height", "eye_elevation")
+                        if getattr(self, k) is not None)
+        return (f"Threat(position={self.position!r}, range={self.range!r}, profile={self.profile!r}, "
+                f"p_exist={self.p_exist!r}, p_harm={self.p_harm!r}, line_of_sight={self.line_of_sight!r}{extra})")
 
     def __post_init__(self) -> None:
         try:
@@ -196,6 +230,18 @@ class Threat:
             v = getattr(self, name)
             if not (0.0 <= v <= 1.0):
                 raise MapError(f"threat {name} = {v} is outside [0, 1]")
+        for name in ("height", "eye_elevation"):
+            v = getattr(self, name)
+            if v is None:
+                continue
+            if isinstance(v, bool) or not isinstance(v, (int, float, np.integer, np.floating)) or not np.isfinite(v):
+                raise MapError(f"threat {name} must be a finite number of metres, got {v!r}")
+            if name == "height" and v < 0:
+                raise MapError(f"threat height must be >= 0 (metres above its cell's ground), got {v!r}")
+            object.__setattr__(self, name, float(v) + 0.0)
+        if self.height is not None and self.eye_elevation is not None:
+            raise MapError("threat gives both height and eye_elevation; give one (height above its cell's ground, "
+                           "or the eye's absolute elevation)")
 
     def harm_at(self, rows: np.ndarray, cols: np.ndarray) -> np.ndarray:
         """Harm this threat alone causes at the given cell centres."""
@@ -204,9 +250,11 @@ class Threat:
         return np.where(d <= 1.0, self.p_exist * self.p_harm * f, 0.0)
 
     def to_dict(self) -> dict:
-        """Plain data: ``position, range, profile, p_exist, p_harm, line_of_sight`` (the scenario's keys)."""
-        return {"position": list(self.position), "range": self.range, "profile": self.profile,
-                "p_exist": self.p_exist, "p_harm": self.p_harm, "line_of_sight": self.line_of_sight}
+        """Plain data: ``position, range, profile, p_exist, p_harm, line_of_sight`` (the scenario's keys), and
+        ``height`` / ``eye_elevation`` when given."""
+        out = {"position": list(self.position), "range": self.range, "profile": self.profile,
+               "p_exist": self.p_exist, "p_harm": self.p_harm, "line_of_sight": self.line_of_sight}
+        return out | {k: getattr(self, k) for k in ("height", "eye_elevation") if getattr(self, k) is not None}
 
 
 def threat_field(shape: tuple[int, int], threats, *, obstacles=None, name: str = "threats") -> ThreatMap:

@@ -1,0 +1,358 @@
+"""Terrain line of sight (docs/model.md section 6.2): which cells a threat's eye sees over an elevation grid.
+
+The terrain is piecewise constant: cell ``q`` is a column of height ``E[q]`` over its
+unit square (cell ``(r, c)`` is ``[r - 1/2, r + 1/2] x [c - 1/2, c + 1/2]``, as in
+:mod:`.sight`); obstacle cells are columns of infinite height.  A threat whose eye is
+at ``(P, z0)`` sees robot cell ``c`` iff the 3-D segment from its eye to
+``(centre of c, E[c] + target_height)`` has no point strictly inside the open square
+of a cell ``q`` at a height at or below ``E[q]``, for every ``q`` other than ``c`` and
+the cells whose closed square contains ``P``.
+
+Which squares the segment runs through is §5.1's exact test (:func:`.sight.blocks`: a
+piece of positive length inside the open square; through a corner or along an edge is
+not through).  Height is linear along the segment, so inside a square it is above its
+smaller value at the square's entry or exit: the segment clears column ``q`` iff that
+smaller value is at or above ``E[q]`` (strictly above when the segment is level).  So a
+column top grazed exactly at the point where the segment enters or leaves the square
+does not block, and a level segment at exactly the top does.
+
+Every comparison is made without division (``t = num / den`` is compared as
+``num * dz`` against ``(E - z0) * den``), so with positions on a few fractional bits and
+elevations on a few bits (integers, centimetres times a power of two) the test is exact
+in float64 and ties are decided as the rule says.
+
+:func:`visibility` is the viewshed: every cell at once, compiled.  Each cell's segment is
+walked strip by strip along its major axis; a group of ``BLOCK`` strips is skipped at
+once when the highest column of the blocks it crosses lies clearly below the segment's
+lowest point over the group (a margin far above float rounding, so a skip never changes
+an answer), and the walk stops at the first column that blocks.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numba import njit
+
+from ..errors import MapError
+from .sight import SIGHT_LIMIT, blocks, threat_box
+from .sight import _visibility as _flat_visibility
+
+__all__ = ["visibility", "box_visibility", "eye_elevation", "check_elevation", "check_target_height",
+           "TARGET_HEIGHT", "EYE_HEIGHT", "BLOCK"]
+
+#: a robot's target height above its cell's ground (m), docs/model.md section 6.2
+TARGET_HEIGHT = 0.5
+#: a threat's eye above its cell's ground (m), unless it gives ``height`` or ``eye_elevation``
+EYE_HEIGHT = 2.0
+#: strips (and cells across) per block of the walk's skip test
+BLOCK = 8
+#: strips per block of the walk's coarser skip test (a multiple of BLOCK)
+BIG = 64
+
+
+# ----------------------------------------------------------------------------- the exact test of one column
+
+
+@njit(cache=True, nogil=True)
+def column_blocks(pr, pc, z0, qr, qc, z1, r, c, e):
+    """True when the segment ``(pr, pc, z0) -> (qr, qc, z1)`` has a point inside the open square of cell
+    ``(r, c)`` at a height at or below ``e`` (``inf``: an obstacle).  Cells whose closed square holds
+    ``(pr, pc)`` never block.
+
+    >>> bool(column_blocks(0.0, 0.0, 10.0, 0.0, 4.0, 0.0, 0, 2, 5.0))  # the height is 5 at the middle
+    True
+    >>> bool(column_blocks(0.0, 0.0, 10.0, 0.0, 4.0, 0.0, 0, 2, 3.75))  # it leaves the square at 3.75
+    False
+    """
+    if not blocks(pr, pc, qr, qc, r, c):
+        return False
+    if e == np.inf:
+        return True
+    dz = z1 - z0
+    if dz == 0.0:
+        return z0 <= e
+    # the segment is lowest inside the square where it enters (rising) or leaves it (falling):
+    # that parameter t = num / den, the latest entry (or earliest exit) over the two axes
+    entry = dz > 0.0
+    have = False
+    num, den = 0.0, 1.0
+    for axis in range(2):
+        if axis == 0:
+            p, d, lo, hi = pr, qr - pr, r - 0.5, r + 0.5
+        else:
+            p, d, lo, hi = pc, qc - pc, c - 0.5, c + 0.5
+        if d == 0.0:
+            continue  # the segment runs inside this slab all along (blocks() said it crosses the square)
+        if d > 0.0:
+            n = (lo - p) if entry else (hi - p)
+            dd = d
+        else:
+            n = (p - hi) if entry else (p - lo)
+            dd = -d
+        if not have:
+            num, den, have = n, dd, True
+        elif (n * den > num * dd) if entry else (n * den < num * dd):
+            num, den = n, dd
+    # z(t) = z0 + t dz < e  <=>  num dz < (e - z0) den  (den > 0)
+    return num * dz < (e - z0) * den
+
+
+@njit(cache=True, nogil=True, inline="always")
+def _span(ks, ke, lo, hi, a0, da, b0, db, z0, dz, n_b):
+    """Strips ``ks..ke`` of the walk: ``(any, lowest height, first and last cell across that it may cross)``."""
+    s0, s1 = max(ks - 0.5, lo), min(ke + 0.5, hi)
+    if s0 > s1:
+        return False, 0.0, 0, -1
+    f0, f1 = (s0 - a0) / da, (s1 - a0) / da
+    zl = min(z0 + f0 * dz, z0 + f1 * dz)
+    m0, m1 = b0 + f0 * db, b0 + f1 * db
+    j0 = max(0, int(math.floor(min(m0, m1) + 0.5)) - 1)
+    j1 = min(n_b - 1, int(math.floor(max(m0, m1) + 0.5)) + 1)
+    return True, zl, j0, j1
+
+
+@njit(cache=True, nogil=True, inline="always")
+def _highest(bmax, g, jb0, jb1, rows_major):
+    mx = -np.inf
+    for jb in range(jb0, jb1 + 1):
+        v = bmax[g, jb] if rows_major else bmax[jb, g]
+        if v > mx:
+            mx = v
+    return mx
+
+
+@njit(cache=True, nogil=True, inline="always")
+def _strip_blocker(k, lo, hi, a0, da, b0, db, z0, dz, n_b, rows_major, pr, pc, qr, qc, z1, tr, tc, elev, tol):
+    """The cell of strip ``k`` (along the walk's major axis) whose column blocks the segment, as ``r * W + c``, or -1."""
+    ok, zs, j0, j1 = _span(k, k, lo, hi, a0, da, b0, db, z0, dz, n_b)
+    if ok:
+        for j in range(j0, j1 + 1):
+            r, c = (k, j) if rows_major else (j, k)
+            if r == tr and c == tc:
+                continue
+            e = elev[r, c]
+            if e < zs - tol:
+                continue
+            if column_blocks(pr, pc, z0, qr, qc, z1, r, c, e):
+                return r * elev.shape[1] + c
+    return -1
+
+
+@njit(cache=True, nogil=True)
+def _clear(pr, pc, z0, qr, qc, z1, tr, tc, elev, big, small, bb, bs, hint):
+    """The cell whose column blocks the segment to cell ``(tr, tc)``'s centre ``(qr, qc)`` (at ``z1``), as
+    ``r * W + c``, or -1 when none does.
+
+    ``big`` and ``small`` are the highest columns of blocks of ``bb`` and ``bs`` cells (``bb`` a multiple
+    of ``bs``): a stretch of the walk is skipped when they lie clearly below it.  ``hint`` (a cell, or -1)
+    is where a neighbouring segment was blocked: its strip and the two beside it are tried first (only
+    a cell that blocks is ever reported, so the hint changes the time, never the answer).
+    """
+    h, w = elev.shape
+    dr, dc = qr - pr, qc - pc
+    if dr == 0.0 and dc == 0.0:
+        return -1
+    dz = z1 - z0
+    tol = 1e-7 * (1.0 + abs(z0) + abs(z1))
+    rows_major = abs(dr) >= abs(dc)
+    if rows_major:
+        a0, a1, b0, da, db, n_a, n_b = pr, qr, pc, dr, dc, h, w
+    else:
+        a0, a1, b0, da, db, n_a, n_b = pc, qc, pr, dc, dr, w, h
+    lo, hi = min(a0, a1), max(a0, a1)
+    k0 = max(0, int(math.floor(lo + 0.5)))
+    k1 = min(n_a - 1, int(math.floor(hi + 0.5)))
+    if k0 > k1:
+        return -1
+    if hint >= 0:
+        kh = hint // w if rows_major else hint % w
+        for k in range(max(k0, kh - 1), min(k1, kh + 1) + 1):
+            q = _strip_blocker(k, lo, hi, a0, da, b0, db, z0, dz, n_b, rows_major, pr, pc, qr, qc, z1, tr, tc,
+                               elev, tol)
+            if q >= 0:
+                return q
+    for G in range(k0 // bb, k1 // bb + 1):
+        Ks, Ke = max(k0, G * bb), min(k1, G * bb + bb - 1)
+        ok, zl, j0, j1 = _span(Ks, Ke, lo, hi, a0, da, b0, db, z0, dz, n_b)
+        if not ok or _highest(big, G, j0 // bb, j1 // bb, rows_major) < zl - tol:
+            continue  # every column this stretch can cross lies clearly below it
+        for g in range(Ks // bs, Ke // bs + 1):
+            ks, ke = max(Ks, g * bs), min(Ke, g * bs + bs - 1)
+            ok, zl, j0, j1 = _span(ks, ke, lo, hi, a0, da, b0, db, z0, dz, n_b)
+            if not ok or _highest(small, g, j0 // bs, j1 // bs, rows_major) < zl - tol:
+                continue
+            for k in range(ks, ke + 1):
+                q = _strip_blocker(k, lo, hi, a0, da, b0, db, z0, dz, n_b, rows_major, pr, pc, qr, qc, z1, tr,
+                                   tc, elev, tol)
+                if q >= 0:
+                    return q
+    return -1
+
+
+@njit(cache=True, nogil=True)
+def _block_max(elev, bs):
+    h, w = elev.shape
+    out = np.full(((h + bs - 1) // bs, (w + bs - 1) // bs), -np.inf)
+    for r in range(h):
+        for c in range(w):
+            v = elev[r, c]
+            if v > out[r // bs, c // bs]:
+                out[r // bs, c // bs] = v
+    return out
+
+
+@njit(cache=True, nogil=True)
+def _viewshed(pr, pc, z0, target_height, r0, c0, elev, ground, big, small, bb, bs, out):
+    above = np.full(out.shape[1], -1, np.int64)  # the blocker of the cell above, per column: a hint
+    for i in range(out.shape[0]):
+        left = -1
+        for j in range(out.shape[1]):
+            r, c = r0 + i, c0 + j
+            if elev[r, c] == np.inf:
+                out[i, j] = False
+                continue
+            q = _clear(pr, pc, z0, float(r), float(c), ground[r, c] + target_height, r, c, elev, big, small, bb,
+                       bs, left if left >= 0 else above[j])
+            out[i, j] = q < 0
+            above[j] = q
+            left = q
+
+
+# ----------------------------------------------------------------------------- checks
+
+
+def check_elevation(elevation, shape=None, name: str = "elevation") -> np.ndarray:
+    """``elevation`` as a read-only float64 ``(H, W)`` array; NaN, infinities or another shape are a MapError."""
+    try:
+        e = np.array(elevation, dtype=np.float64)
+    except (TypeError, ValueError) as exc:
+        raise MapError(f"{name} is not a numeric grid ({exc})") from None
+    if e.ndim != 2 or e.size == 0:
+        raise MapError(f"{name} must be a non-empty 2-D grid of metres, got shape {e.shape}")
+    if shape is not None and e.shape != tuple(shape):
+        raise MapError(f"{name} has shape {e.shape}, the map has {tuple(shape)}; they must agree")
+    bad = ~np.isfinite(e)
+    if bad.any():
+        r, c = np.argwhere(bad)[0]
+        raise MapError(f"{name}[{r}, {c}] is {e[r, c]}; every elevation must be a finite number of metres "
+                       "(mark cells without ground as obstacles)")
+    e.setflags(write=False)
+    return e
+
+
+def check_target_height(v, label: str = "target_height") -> float:
+    """A target height: a finite number >= 0 (metres)."""
+    if isinstance(v, bool) or not isinstance(v, (int, float, np.floating, np.integer)) or not math.isfinite(v):
+        raise MapError(f"{label} must be a finite number of metres >= 0, got {v!r}")
+    if v < 0:
+        raise MapError(f"{label} must be >= 0 (metres above the cell's ground), got {v!r}")
+    return float(v) + 0.0
+
+
+def _eye_cells(position, shape):
+    """The cells of the map whose closed square holds ``position``: ``(r0, r1, c0, c1)``, empty when off the map."""
+    h, w = shape
+    pr, pc = position
+    r0, r1 = max(0, math.ceil(pr - 0.5)), min(h - 1, math.floor(pr + 0.5))
+    c0, c1 = max(0, math.ceil(pc - 0.5)), min(w - 1, math.floor(pc + 0.5))
+    return r0, r1, c0, c1
+
+
+def eye_elevation(threat, elevation) -> float:
+    """The absolute height of ``threat``'s eye over ``elevation``: its ``eye_elevation``, or ``height`` (default
+    :data:`EYE_HEIGHT`) above the highest ground of the cells its position touches.
+
+    A threat off the map (no cell's closed square holds its position) must give ``eye_elevation``.
+    """
+    if threat.eye_elevation is not None:
+        return float(threat.eye_elevation)
+    r0, r1, c0, c1 = _eye_cells(threat.position, elevation.shape)
+    if r0 > r1 or c0 > c1:
+        h, w = elevation.shape
+        raise MapError(f"threat at ({threat.position[0]:g}, {threat.position[1]:g}) stands off the {h}x{w} "
+                       "elevation map: give its eye_elevation (metres, absolute)")
+    height = EYE_HEIGHT if threat.height is None else threat.height
+    return float(np.max(elevation[r0:r1 + 1, c0:c1 + 1])) + height
+
+
+def _check_far(threat, shape) -> tuple[float, float]:
+    h, w = shape
+    pr, pc = (float(x) for x in threat.position)
+    if not (-SIGHT_LIMIT <= pr <= h + SIGHT_LIMIT and -SIGHT_LIMIT <= pc <= w + SIGHT_LIMIT):
+        raise MapError(f"threat at ({pr:g}, {pc:g}) with line of sight: it stands more than {SIGHT_LIMIT} cells "
+                       f"from the {h}x{w} map, too far for the exact sight test; place it nearer, or drop its "
+                       "line of sight")
+    return pr, pc
+
+
+def _columns(elevation, obstacles) -> np.ndarray:
+    cols = np.array(elevation, dtype=np.float64)
+    if obstacles is not None:
+        cols[np.asarray(obstacles, dtype=bool)] = np.inf
+    return cols
+
+
+def box_visibility(threat, obstacles, elevation, target_height, shape, box=None):
+    """Which cells of ``threat``'s box (:func:`.sight.threat_box`) its eye sees over ``elevation``: ``(box, mask)``.
+
+    What the harm of a line-of-sight threat reads when the map has an elevation (the
+    counterpart of :func:`.sight.visibility`); ``box`` defaults to the threat's range box.
+    """
+    pr, pc = _check_far(threat, shape)
+    z0 = eye_elevation(threat, elevation)
+    if box is None:
+        box = threat_box(threat, shape)
+    r0, r1, c0, c1 = box
+    out = np.ones((r1 - r0, c1 - c0), dtype=np.bool_)
+    if out.size:
+        cols = _columns(elevation, obstacles)
+        _viewshed(pr, pc, z0, float(target_height), r0, c0, cols, np.ascontiguousarray(elevation, np.float64),
+                  _block_max(cols, BIG), _block_max(cols, BLOCK), BIG, BLOCK, out)
+    return box, out
+
+
+def visibility(elevation, threat, target_height: float = TARGET_HEIGHT, obstacles=None) -> np.ndarray:
+    """The viewshed: the ``(H, W)`` boolean array of the cell centres ``threat``'s eye sees (obstacle cells False).
+
+    Every cell of the map, whatever the threat's range (its range bounds its harm, not its
+    sight).  ``elevation`` is the ``(H, W)`` ground in metres; ``obstacles`` an optional mask
+    of columns of infinite height.  The eye is the threat's ``eye_elevation``, or its
+    ``height`` (default 2 m) above its cell's ground; each cell is seen at ``target_height``
+    above its own ground (docs/model.md section 6.2).  ``elevation=None`` is section 5.1's
+    line of sight past the obstacles alone (``obstacles`` then gives the shape).
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from sraf.model.maps import Threat
+    >>> ground = np.zeros((1, 5)); ground[0, 2] = 3.0           # a wall of 3 m between the eye and the far end
+    >>> visibility(ground, Threat((0, 0), 10.0)).astype(int).tolist()
+    [[1, 1, 1, 0, 0]]
+    >>> visibility(ground, Threat((0, 0), 10.0, height=10.0)).astype(int).tolist()
+    [[1, 1, 1, 0, 1]]
+    """
+    from .maps import Threat  # maps imports this module
+
+    if not isinstance(threat, Threat):
+        raise MapError(f"threat must be a Threat, got {threat!r}")
+    th = check_target_height(target_height)
+    if elevation is None:
+        if obstacles is None:
+            raise MapError("visibility needs an elevation grid, or obstacles (then section 5.1's line of sight)")
+        obs = np.asarray(obstacles, dtype=bool)
+        pr, pc = _check_far(threat, obs.shape)
+        out = np.ones(obs.shape, dtype=np.bool_)
+        if obs.any():
+            _flat_visibility(pr, pc, 0, 0, np.ascontiguousarray(obs), out)
+        return out & ~obs
+    e = check_elevation(elevation)
+    obs = None
+    if obstacles is not None:
+        obs = np.asarray(obstacles, dtype=bool)
+        if obs.shape != e.shape:
+            raise MapError(f"obstacles have shape {obs.shape}, the elevation {e.shape}; they must agree")
+    _, seen = box_visibility(threat, obs, e, th, e.shape, box=(0, e.shape[0], 0, e.shape[1]))
+    return seen
+
