@@ -47,6 +47,7 @@ EXAMPLES = {
     "horizon": 30,
     "after": "cycle",
     "wait": True,
+    "target_height": 1.5,
 }
 
 NAMES = [f.name for f in dataclasses.fields(PlanSettings)]

@@ -32,6 +32,7 @@ __all__ = [
     "Threat",
     "threat_field",
     "paper_environment",
+    "visibility",
     "Formation",
     "make_formation",
     "BUILTINS",
@@ -56,6 +57,7 @@ _LAZY = {
     **dict.fromkeys(("PlanResult", "plan", "run_plan"), "search.planner"),
     **dict.fromkeys(("Choice", "Comparison", "Row", "choose", "compare"), "search.ranking"),
     "PlanSettings": "settings",
+    "visibility": "model.terrain",
     **dict.fromkeys(("front", "Front", "FrontPoint"), "search.timed"),
 }
 

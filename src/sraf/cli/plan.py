@@ -150,11 +150,19 @@ def add_plan_arguments(p, *, lists: bool = False) -> None:
     p.add_argument("--start", default=d.start, action=_Given,
                    help=f"R,C or a side: {_choices(SIDES)} (default {d.start})")
     p.add_argument("--goal", default=d.goal, action=_Given, help=f"R,C or a side (default {d.goal})")
-    p.add_argument("--threat", action="append", default=None, metavar="ROW,COL,RANGE[,PROFILE][,p_exist=X][,p_harm=X][,los]",
+    p.add_argument("--threat", action="append", default=None,
+                   metavar="ROW,COL,RANGE[,PROFILE][,p_exist=X][,p_harm=X][,los][,height=M][,eye_elevation=M]",
                    help="a threat source, added to the scenario's [[threats]] (repeat for more): position (may be "
                         "off the map), range in cells, profile (default linear), probabilities (default 1), 'los' = "
-                        "harms only where it sees past the obstacles, and teammates in between shield; "
-                        "a negative row needs '=': --threat=-2,5,20,los")
+                        "harms only where it sees past the obstacles, and teammates in between shield; with "
+                        "--elevation its eye is height=M above its cell's ground (default 2) or at eye_elevation=M "
+                        "(required off the map); a negative row needs '=': --threat=-2,5,20,los")
+    p.add_argument("--elevation", default=None, metavar="FILE", action=_Given,
+                   help="the ground in metres (.csv or .npy, the map's shape): line-of-sight threats see over it, "
+                        "each cell a column of its height (docs/model.md section 6.2)")
+    p.add_argument("--target-height", default=d.target_height, metavar="M", action=_Given,
+                   help="metres above its cell's ground at which a line-of-sight threat looks at a robot, with "
+                        f"--elevation (default {d.target_height:g})")
     p.add_argument("--shielding", default=d.shielding, metavar="SIGMA", action=_Given,
                    help="0..1: each teammate between a line-of-sight threat and a robot multiplies that threat's "
                         f"harm by 1 - SIGMA (discrete model only; default {d.shielding:g})")
@@ -209,7 +217,7 @@ def _toml_path(value: str) -> str:
 #: planning flags (argparse dest) that set the Scenario field of the same name; errors name the flag
 _FLAG_FIELDS = ("robots", "spacing", "sensing_range", "rotation_step", "connectivity", "team", "path", "model",
                 "start", "goal", "shielding", "vulnerability", "reshape", "reshape_reach", "reshape_cost", "horizon",
-                "after", "wait")
+                "after", "wait", "target_height", "elevation")
 
 
 def _is_choice(spec: str) -> bool:
@@ -253,6 +261,7 @@ def scenario_from_args(args, *, choice: bool = False) -> Scenario:
     if getattr(args, "map", None) is not None:
         changes.update(map_file=args.map, map_files=None, generator=None, seed=None, size=None, shape=None,
                        obstacles=())
+        changes.setdefault("elevation", None)  # the scenario's ground is its map's
         labels["map_file"] = "--map"
     sc = sc.updated(labels, **changes)
     if (choice or sc.candidates is not None) and path is None and "rotation_step" not in given:

@@ -409,7 +409,7 @@ def sampled_exposure(result_or_cells, tmap, *, n_time: int = DEFAULT_N_TIME,
             after = settings_of(result_or_cells).after
         step_map = map_steps(len(ends) + 1, stack.steps, after)
         # (maps, fields, H, W): each step's map, each robot's own field on it
-        nls_steps = np.stack([_neg(Harm.of(m, vulnerability=hm.vulnerability).fields(k)) if not hm.uniform
+        nls_steps = np.stack([_neg(Harm.of(m, vulnerability=hm.vulnerability, target_height=hm.target_height).fields(k)) if not hm.uniform
                               else _neg(m.log_survivability())[None] for m in stack.maps])
     h, w = tmap.shape
     totals, counts, durations, outside = [], [], [], 0
@@ -517,13 +517,15 @@ def exact_exposure(result_or_cells, tmap) -> ExactExposure:
 
         after = settings_of(result_or_cells).after
         mp = map_steps(steps, stack.steps, after)
-        path_steps = _neg(stack_step_log_survival(stack, after, cells, "continuous", vulnerability=hm.vulnerability))
+        path_steps = _neg(stack_step_log_survival(stack, after, cells, "continuous", vulnerability=hm.vulnerability,
+                                                  target_height=hm.target_height))
         path_steps[(cells[1:] == cells[:-1]).all(axis=(1, 2))] = 0.0
         there = np.empty((steps, k))
         for j in np.unique(mp).tolist():
             at = np.flatnonzero(mp == j)
             there[at] = _neg(path_step_log_survival(
-                Harm.of(stack.maps[j], vulnerability=hm.vulnerability), cells[at + 1], "discrete"))
+                Harm.of(stack.maps[j], vulnerability=hm.vulnerability, target_height=hm.target_height), cells[at + 1],
+                "discrete"))
         length = _move_lengths(cells)
         durations = _durations(length)
         wait = durations[:, None] - length

@@ -160,7 +160,8 @@ def _step_log_survival(result_or_cells, tmap, model: str, *, shielding=None, vul
         shielding = settings.shielding if shielding is None else shielding
         vulnerability = settings.vulnerability if vulnerability is None else vulnerability
         return stack_step_log_survival(tmap, after, plan_cells(result_or_cells, tmap.first), model,
-                                       shielding=shielding or 0.0, vulnerability=vulnerability)
+                                       shielding=shielding or 0.0, vulnerability=vulnerability,
+                                       target_height=settings.target_height)
     mm = move_model(model)
     hm = harm_of_plan(result_or_cells, tmap, shielding=shielding, vulnerability=vulnerability)
     cells = plan_cells(result_or_cells, hm.tmap)

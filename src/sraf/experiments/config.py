@@ -57,6 +57,7 @@ from ..settings import (
     parse_reshape_reach,
     parse_rotation_steps,
     parse_shielding,
+    parse_target_height,
     parse_vulnerability,
     parse_wait,
 )
@@ -69,7 +70,7 @@ RANDOM = "random"
 
 _TOP_KEYS = {"name", "maps", "formations", "robots", "spacing", "rotation_steps", "teams", "paths", "models",
              "seeds", "start", "goal", "connectivity", "metric", "shieldings", "vulnerabilities", "threat_sets",
-             "reshapes", "reshape_reach", "reshape_cost", "horizons", "afters", "waits"}
+             "reshapes", "reshape_reach", "reshape_cost", "horizons", "afters", "waits", "target_heights"}
 _METRIC_DEFAULTS = {"n_time": DEFAULT_N_TIME, "n_points": DEFAULT_N_POINTS}
 #: What a sweep leaves out is what a plan leaves out.
 _PLAN = PlanSettings()
@@ -393,6 +394,10 @@ def parse_config(cfg: dict, *, base: Path | str = ".", name: str = "sweep") -> S
              for h in dict.fromkeys(_parse(parse_horizon, "horizons", v) for v in _values(cfg, "horizons", None))
              for a in dict.fromkeys(_parse(parse_after, "afters", v) for v in _values(cfg, "afters", _PLAN.after))
              for wt in dict.fromkeys(_parse(parse_wait, "waits", v) for v in _values(cfg, "waits", None))]
+    # the target height (docs/model.md section 6.2) rides with them, in a run's key only when not the default
+    times = [t | ({"target_height": x} if x != _PLAN.target_height else {}) for t in times
+             for x in dict.fromkeys(_parse(parse_target_height, "target_heights", v)
+                                    for v in _values(cfg, "target_heights", _PLAN.target_height))]
     start = _endpoint(cfg, "start", _PLAN.start)
     goal = _endpoint(cfg, "goal", _PLAN.goal)
     metric = cfg.get("metric", {})

@@ -26,7 +26,7 @@ def step_log_survival(harm: Harm | ThreatMap, cells, model: str) -> np.ndarray:
 
 
 def stack_step_log_survival(stack: MapStack, after: str, cells, model: str, *, shielding: float = 0.0,
-                            vulnerability=None, harms=None) -> np.ndarray:
+                            vulnerability=None, harms=None, target_height=None) -> np.ndarray:
     """Each robot's ``ln`` survivability at each step of a path over a stack, from its cells.
 
     ``cells`` is ``(poses, robots, 2)`` with ``poses[n]`` the pose at step ``n`` (waits repeat it).
@@ -44,7 +44,8 @@ def stack_step_log_survival(stack: MapStack, after: str, cells, model: str, *, s
     for a, b in zip(np.r_[0, bounds], np.r_[bounds, n_rows]):
         if a >= b:
             continue
-        tmap = (Harm.of(stack.maps[int(mp[a])], shielding=shielding, vulnerability=vulnerability) if harms is None
+        tmap = (Harm.of(stack.maps[int(mp[a])], shielding=shielding, vulnerability=vulnerability,
+                        target_height=target_height) if harms is None
                 else harms(int(mp[a])))
         out[a:b] = mm.step_log_survival(tmap, cells[a:b] if mm.counts_start else cells[a:b + 1])
         if not mm.counts_start:

@@ -70,6 +70,8 @@ def plan(
     horizon: int | None = None,
     after: str = PlanSettings.after,
     wait: bool | None = None,
+    elevation=None,
+    target_height: float = PlanSettings.target_height,
 ) -> PlanResult:
     """Plan the path of maximal survivability for a formation across a threat map.
 
@@ -129,6 +131,12 @@ def plan(
         After a stack's last map: the last map holds, or the stack repeats.
     wait : bool, optional
         Waiting (staying at the pose for a step) allowed; default: on for a stack, off for a 2-D map.
+    elevation : array_like (H, W), optional
+        The ground in metres: line-of-sight threats see over it (docs/model.md section 6.2),
+        the terrain as columns of constant height per cell; obstacles are infinitely high.
+        Default: the map's own (``ThreatMap.elevation``), or none (section 5.1's line of sight).
+    target_height : float
+        Metres above its cell's ground at which a threat looks at a robot (default 0.5).
 
     ``harm`` may also be a stack of maps, one per step: a ``(T, H, W)`` array, a list of maps
     or a :class:`~sraf.model.timeline.MapStack`; every move (and wait) takes one step and
@@ -169,31 +177,36 @@ def plan(
                                connectivity=connectivity, spacing=spacing, sensing_range=sensing_range,
                                shielding=shielding, vulnerability=vulnerability, reshape=reshape,
                                reshape_reach=reshape_reach, reshape_cost=reshape_cost, horizon=horizon, after=after,
-                               wait=wait)
+                               wait=wait, elevation=elevation, target_height=target_height)
     return run_plan(tmap, settings)
 
 
 def plan_harm(harm, formation, *, obstacles=None, threats=None, robots=None, spacing=None, sensing_range=None,
-              rotation_step=None, start=PlanSettings.start, goal=PlanSettings.goal, **settings):
+              rotation_step=None, start=PlanSettings.start, goal=PlanSettings.goal, elevation=None, **settings):
     """``(map or map stack, PlanSettings)`` from :func:`plan`'s arguments (shared with :func:`sraf.front`)."""
-    tmap = plan_map(harm, obstacles, threats)
+    tmap = plan_map(harm, obstacles, threats, elevation)
     start, goal = parse_end("start", start, tmap.shape), parse_end("goal", goal, tmap.shape)
     return tmap, PlanSettings.build(formation, robots=robots, spacing=spacing, sensing_range=sensing_range,
                                     rotation_step=rotation_step, start=start, goal=goal, **settings)
 
 
-def plan_map(harm, obstacles=None, threats=None) -> ThreatMap | MapStack:
-    """The map (or map stack) a plan reads from ``harm`` as :func:`plan` takes it, its obstacles and threat sources."""
+def plan_map(harm, obstacles=None, threats=None, elevation=None) -> ThreatMap | MapStack:
+    """The map (or map stack) a plan reads from ``harm`` as :func:`plan` takes it, its obstacles, threat sources
+    and elevation (on every map of a stack)."""
     if is_stack(harm):
         tmap = as_map_stack(harm, obstacles)
-        if threats:
-            tmap = MapStack(tuple(with_threats(m, threats) for m in tmap.maps), name=tmap.name)
+        if threats or elevation is not None:
+            tmap = MapStack(tuple(with_threats(m, threats, elevation) for m in tmap.maps), name=tmap.name,
+                            patrols=tmap.patrols)
         return tmap
-    return with_threats(as_threat_map(harm, obstacles), threats)
+    return with_threats(as_threat_map(harm, obstacles), threats, elevation)
 
 
-def with_threats(tmap: ThreatMap, threats) -> ThreatMap:
-    """``tmap`` with the threat sources ``threats`` (a list of :class:`~sraf.model.maps.Threat`) added."""
+def with_threats(tmap: ThreatMap, threats, elevation=None) -> ThreatMap:
+    """``tmap`` with the threat sources ``threats`` (a list of :class:`~sraf.model.maps.Threat`) added, and its
+    ``elevation`` (when given)."""
+    if elevation is not None:
+        tmap = tmap.with_elevation(elevation)
     if not threats:
         return tmap
     threats = tuple(threats)

@@ -12,11 +12,13 @@ format is described in ``docs/scenarios.md``::
 
     name = "gap-in-the-wall"
     shielding = 0.5                  # teammates in between cover from line-of-sight threats (discrete model)
+    target_height = 0.5              # metres above the ground at which threats look at a robot (with an elevation)
     vulnerability = [1.0, 2.0, 1.0]  # one per robot: multiplies every harm it meets (default all 1)
 
     [map]
     shape = [12, 16]                 # or: file = "map.csv"  or: generator = "paper", seed = 3
     obstacles = [[6, 0, 6, 6], [6, 9, 6, 15]]   # cells [r, c] or rectangles [r0, c0, r1, c1]
+    elevation = "dem.npy"            # optional: the ground in metres (.csv, .npy), seen over by line of sight
 
     [[threats]]
     position = [3, 8]
@@ -25,6 +27,7 @@ format is described in ``docs/scenarios.md``::
     p_exist = 0.9
     p_harm = 0.8
     line_of_sight = true             # harms only where it sees past the obstacles (default false)
+    height = 2.0                     # with an elevation: its eye above its cell's ground (or eye_elevation = M)
 
     [formation]
     name = "column"                  # or: offsets = [[0, 0], [1, 0]]  or: candidates = ["column", "line"]
@@ -144,6 +147,10 @@ class Scenario:
     connectivity: int = _DEFAULT.connectivity
     shielding: float = _DEFAULT.shielding
     vulnerability: tuple[float, ...] | None = None
+    #: metres above its cell's ground at which a line-of-sight threat looks at a robot (docs/model.md section 6.2)
+    target_height: float = _DEFAULT.target_height
+    #: the ground's file (metres, ``.csv`` / ``.npy``), seen over by line-of-sight threats
+    elevation: str | None = None
     #: a stack of maps, one file per step (docs/model.md section 5.2)
     map_files: tuple[str, ...] | None = None
     #: how many maps a stack of patrolling threats has (default: the longest patrol's period)
@@ -168,8 +175,8 @@ class Scenario:
         if not isinstance(data, dict):
             raise ScenarioError(f"{source}: a scenario must be a table of sections, got {type(data).__name__}")
         no_unknown(source, data, tuple(SECTIONS))
-        kw = {key: data[key] for key in ("name", "description", "threats", "shielding", "vulnerability")
-              if key in data}
+        kw = {key: data[key] for key in ("name", "description", "threats", "shielding", "vulnerability",
+                                         "target_height") if key in data}
         for section in ("map", "formation", "criteria", "plan"):
             if section not in data:
                 continue
@@ -187,8 +194,9 @@ class Scenario:
                 raise ScenarioError(
                     f"{source}: [formation] give 'candidates' or one formation ('name'/'offsets'), not both")
             kw["formation"] = None
-        if isinstance(kw.get("map_file"), str) and not os.path.isabs(kw["map_file"]):
-            kw["map_file"] = os.path.normpath(os.path.join(str(base_dir), kw["map_file"]))
+        for key in ("map_file", "elevation"):
+            if isinstance(kw.get(key), str) and not os.path.isabs(kw[key]):
+                kw[key] = os.path.normpath(os.path.join(str(base_dir), kw[key]))
         if isinstance(kw.get("map_files"), list):
             kw["map_files"] = [os.path.normpath(os.path.join(str(base_dir), f)) if isinstance(f, str)
                                and not os.path.isabs(f) else f for f in kw["map_files"]]
@@ -283,6 +291,8 @@ class Scenario:
             out["shielding"] = self.shielding
         if self.vulnerability is not None:
             out["vulnerability"] = list(self.vulnerability)
+        if self.target_height != _DEFAULT.target_height:
+            out["target_height"] = self.target_height
         mp: dict = {}
         if self.map_file is not None:
             f = self.map_file
@@ -299,6 +309,11 @@ class Scenario:
             mp["obstacles"] = [list(o) for o in self.obstacles]
         if self.steps is not None:
             mp["steps"] = self.steps
+        if self.elevation is not None:
+            f = self.elevation
+            if not os.path.isabs(f):
+                f = os.path.relpath(f, str(self.base_dir if relative_to is None else relative_to))
+            mp["elevation"] = Path(f).as_posix()
         if mp:
             out["map"] = mp
         if self.threats:
@@ -331,6 +346,25 @@ class Scenario:
 
     # ------------------------------------------------------------------------- the map
     def threat_map(self) -> ThreatMap | MapStack:
+        """The scenario's map (:meth:`_threat_map`), with its ``elevation`` on every map when it names one."""
+        tmap = self._threat_map()
+        if self.elevation is None:
+            return tmap
+        from ..elevation import load_elevation
+
+        ground = load_elevation(self.elevation)
+        if ground.shape != tmap.shape:
+            raise ScenarioError(f"{self.source}: the elevation {self.elevation} has shape {ground.shape}, the map "
+                                f"{tmap.name} {tuple(tmap.shape)}; they must agree")
+        try:
+            if isinstance(tmap, MapStack):
+                return MapStack(tuple(m.with_elevation(ground) for m in tmap.maps), name=tmap.name,
+                                patrols=tmap.patrols)
+            return tmap.with_elevation(ground)
+        except SrafError as exc:  # a line-of-sight threat off the map without its eye_elevation
+            raise ScenarioError(f"{self.source}: threats: {exc}") from None
+
+    def _threat_map(self) -> ThreatMap | MapStack:
         """The scenario's map: the file / generator / empty grid, plus obstacles and threats.
 
         Threats are combined into the harm grid (as before threat sources existed) where that is
@@ -430,7 +464,7 @@ def _merged(tmap: ThreatMap, threats: tuple) -> ThreatMap:
     if not threats:
         return tmap
     return ThreatMap(tmap.harm, tmap.obstacles, tmap.resolution, tmap.origin, tmap.name, dict(tmap.meta),
-                     tmap.threats, tmap.merged_threats + tuple(threats))
+                     tmap.threats, tmap.merged_threats + tuple(threats), tmap.elevation)
 
 
 def _shape_to_toml(spec):
@@ -445,7 +479,7 @@ def _threat_to_toml(t) -> dict:
     """A ``[[threats]]`` table: the threat, and for one on patrol its waypoints and speed."""
     if isinstance(t, Patrol):
         return _threat_to_toml(t.threat) | {"patrol": [list(p) for p in t.waypoints], "speed": t.speed}
-    # line_of_sight only when set, so that older scenarios save as they did
+    # line_of_sight only when set, so that older scenarios save as they did (height, eye_elevation: to_dict's own)
     return {k: v for k, v in t.to_dict().items() if k != "line_of_sight" or v}
 
 

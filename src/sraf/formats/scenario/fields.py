@@ -36,6 +36,7 @@ from ...settings import (
     parse_rotation_step,
     parse_rotation_steps,
     parse_shielding,
+    parse_target_height,
     parse_vulnerability,
     parse_wait,
 )
@@ -56,8 +57,10 @@ SECTIONS = {
     "description": None,
     "shielding": None,
     "vulnerability": None,
-    "map": ("file", "files", "generator", "seed", "size", "shape", "obstacles", "steps"),
-    "threats": ("position", "range", "profile", "p_exist", "p_harm", "line_of_sight", "patrol", "speed"),
+    "target_height": None,
+    "map": ("file", "files", "generator", "seed", "size", "shape", "obstacles", "steps", "elevation"),
+    "threats": ("position", "range", "profile", "p_exist", "p_harm", "line_of_sight", "height", "eye_elevation",
+                "patrol", "speed"),
     "formation": ("name", "offsets", "candidates", "robots", "spacing", "sensing_range", "rotation_step", "reshape",
                   "reshape_reach", "reshape_cost"),
     "criteria": ("team", "path", "model"),
@@ -202,6 +205,9 @@ def _threat(label, t) -> Threat | Patrol:
         if not isinstance(t["line_of_sight"], bool):
             raise _fail(f"{label}.line_of_sight", f"must be true or false, got {t['line_of_sight']!r}")
         kw["line_of_sight"] = t["line_of_sight"]
+    for k in ("height", "eye_elevation"):  # docs/model.md section 6.2: over a map with an elevation
+        if k in t:
+            kw[k] = _number(f"{label}.{k}", t[k])
     try:
         return Threat(**kw)
     except SrafError as exc:
@@ -209,12 +215,15 @@ def _threat(label, t) -> Threat | Patrol:
 
 
 def parse_threat_flag(label: str, text: str) -> Threat:
-    """A threat from ``ROW,COL,RANGE[,PROFILE][,p_exist=X][,p_harm=X][,los]`` (the CLI's ``--threat``).
+    """A threat from ``ROW,COL,RANGE[,PROFILE][,p_exist=X][,p_harm=X][,los][,height=M][,eye_elevation=M]``
+    (the CLI's ``--threat``).
 
     >>> parse_threat_flag("--threat", "3,8,4,gaussian,p_harm=0.8,los")
     Threat(position=(3.0, 8.0), range=4.0, profile='gaussian', p_exist=1.0, p_harm=0.8, line_of_sight=True)
+    >>> parse_threat_flag("--threat", "3,8,4,los,height=10").height
+    10.0
     """
-    form = "ROW,COL,RANGE[,PROFILE][,p_exist=X][,p_harm=X][,los]"
+    form = "ROW,COL,RANGE[,PROFILE][,p_exist=X][,p_harm=X][,los][,height=M][,eye_elevation=M]"
     items = [x.strip() for x in str(text).split(",")]
     if len(items) < 3:
         raise _fail(label, f"{text!r} must be {form}")
@@ -233,7 +242,7 @@ def parse_threat_flag(label: str, text: str) -> Threat:
             raise _fail(label, f"{text!r} gives {twice}; give each at most once ({form})")
         if key == "los" and not value:
             table["line_of_sight"] = True
-        elif key in ("p_exist", "p_harm") and value:
+        elif key in ("p_exist", "p_harm", "height", "eye_elevation") and value:
             try:
                 table[key] = float(value)
             except ValueError:
@@ -242,7 +251,7 @@ def parse_threat_flag(label: str, text: str) -> Threat:
             table["profile"] = key
         else:
             raise _fail(label, f"{text!r}: {item!r} is neither a profile ({', '.join(PROFILES)}), p_exist=X, "
-                               f"p_harm=X nor los ({form})")
+                               f"p_harm=X, los, height=M nor eye_elevation=M ({form})")
     return _threat(label, table)
 
 
@@ -347,6 +356,8 @@ FIELDS = {
     "connectivity": ("plan.connectivity", _setting(parse_connectivity)),
     "shielding": ("shielding", _setting(parse_shielding)),
     "vulnerability": ("vulnerability", _setting(parse_vulnerability)),
+    "target_height": ("target_height", _setting(parse_target_height)),
+    "elevation": ("map.elevation", _setting(parse_path)),
     "map_files": ("map.files", _files),
     "steps": ("map.steps", _setting(parse_int, lo=1)),
     "horizon": ("plan.horizon", _setting(parse_horizon)),
@@ -357,4 +368,4 @@ FIELDS = {
 #: fields that ``None`` clears (the others always have a value)
 NULLABLE = frozenset({"name", "description", "map_file", "generator", "seed", "size", "shape", "formation",
                       "candidates", "robots", "sensing_range", "vulnerability", "map_files", "steps", "horizon",
-                      "wait"})
+                      "wait", "elevation"})
