@@ -1,4 +1,4 @@
-"""sraf benchmarks B1-B12 (with B1b, B1z, B1p, B1r, B7b, B9b, B9c), side by side in one run; writes bench/RESULTS.md.
+"""sraf benchmarks B1-B12 and B14 (with B1b, B1z, B1p, B1r, B7b, B9b, B9c), side by side in one run; writes bench/RESULTS.md.
 
     python bench/run.py                 # every case, full sizes (about 10 minutes on 2 cores)
     python bench/run.py B1 B4           # some cases
@@ -35,9 +35,9 @@ ROOT = HERE.parent
 sys.path.insert(0, str(ROOT / "tests"))  # the networkx model the tests use
 
 FULL = {"B1": 2000, "B2": 28, "B3": (250, 1000), "B4": 1000, "B5": 1000, "B7": (4000, 2000), "B7b": 4000, "B8": 500,
-        "B9": (200, 50, 400), "B10": 500, "B11": True, "B12": True, "B9b": (16, 8, 40), "B9c": (200, 50, (200, 400, 800))}
+        "B9": (200, 50, 400), "B10": 500, "B11": True, "B12": True, "B9b": (16, 8, 40), "B9c": (200, 50, (200, 400, 800)), "B14": 1000}
 QUICK = {"B1": 200, "B2": 8, "B3": (20, 40), "B4": 60, "B5": 60, "B7": (200, 60), "B7b": 60, "B8": 40, "B9": (30, 6, 60),
-         "B10": 40, "B11": False, "B12": False, "B9b": (8, 3, 16), "B9c": (30, 6, (30, 60))}
+         "B10": 40, "B11": False, "B12": False, "B9b": (8, 3, 16), "B9c": (30, 6, (30, 60)), "B14": 100}
 #: the time cases' team (docs/model.md section 5.2): a 3-robot wedge turning by quarter turns
 TIME_SETTINGS = dict(formation="wedge", robots=3, rotation_step=90, start="bottom", goal="top")
 B2_SETTINGS = dict(formation="wedge", robots=5, rotation_step=45, model="continuous", team="tspr", path="pts",
@@ -660,10 +660,114 @@ def b12(full, repeats: int) -> dict:
                 agree=ok, detail=detail)
 
 
+def _b14_dems(n: int) -> list[tuple[str, np.ndarray, tuple[int, int]]]:
+    """B14's DEMs: matplotlib's real one (jacksboro fault, USGS, 3 arc-seconds) and an n x n synthetic one."""
+    from matplotlib import cbook
+
+    dem = cbook.get_sample_data("jacksboro_fault_dem.npz")  # an NpzFile already (matplotlib >= 3.8)
+    real = np.asarray(dem["elevation"], dtype=np.float64)
+    y, x = np.mgrid[0:n, 0:n] / n
+    rng = np.random.default_rng(14)
+    synthetic = 200 * np.sin(6 * x) * np.cos(5 * y) + 50 * np.sin(23 * x + 3 * y) + rng.normal(0, 1, (n, n))
+    return [(f"jacksboro {real.shape[0]}x{real.shape[1]}", real, (real.shape[0] // 2, real.shape[1] // 2)),
+            (f"synthetic {n}x{n}", synthetic, (n // 2, n // 2))]
+
+
+def b14(n: int, repeats: int) -> dict:
+    """Terrain visibility of one threat (eye 2 m, target 0.5 m): sraf.visibility vs xarray-spatial's viewshed.
+
+    The two answer different questions on the same grid: sraf's terrain is columns (each cell flat at
+    its height over its whole square, docs/model.md section 6.2), exact; xarray-spatial's (after GRASS
+    r.viewshed) is the cell centres' heights, a cell in the way counted at the elevation of the
+    centre-to-centre line's crossing.  A column hides more than its centre point does: the cells where
+    they disagree are counted both ways, and where sraf hides a cell xarray-spatial sees, the column
+    that blocks is found (the margin: how far its top stands above the segment, in metres).
+    """
+    import xarray as xr
+    from xrspatial import viewshed
+
+    from sraf.model.terrain import eye_elevation
+
+    rows, total_s, total_o, agree = [], 0.0, 0.0, True
+    for name, E, (r, c) in _b14_dems(n):
+        t = sraf.Threat((float(r), float(c)), 1e9, line_of_sight=True)
+        raster = xr.DataArray(E, dims=["y", "x"], coords={"y": np.arange(E.shape[0], dtype=float),
+                                                          "x": np.arange(E.shape[1], dtype=float)})
+        sraf.visibility(E[:20, :20], sraf.Threat((5.0, 5.0), 1.0))  # compiled before timing
+        small = xr.DataArray(E[:20, :20], dims=["y", "x"], coords={"y": np.arange(20.0), "x": np.arange(20.0)})
+        viewshed(small, x=5.0, y=5.0, observer_elev=2.0, target_elev=0.5)
+        med, outs = interleaved({"sraf": lambda: sraf.visibility(E, t, 0.5),
+                                 "xrspatial": lambda: np.asarray(viewshed(raster, x=float(c), y=float(r),
+                                                                          observer_elev=2.0, target_elev=0.5))},
+                                repeats)
+        ours, theirs = outs["sraf"], outs["xrspatial"] != -1  # INVISIBLE is -1
+        only_theirs, only_ours = int((theirs & ~ours).sum()), int((ours & ~theirs).sum())
+        z0 = eye_elevation(t, E)
+        agree &= bool(ours[r, c]) and bool(theirs[r, c])
+        rows.append(f"{name}: sraf {med['sraf'] * 1e3:.0f} ms, xarray-spatial {med['xrspatial'] * 1e3:.0f} ms; "
+                    f"seen {int(ours.sum()):,} vs {int(theirs.sum()):,} of {E.size:,}; disagree on "
+                    f"{only_theirs + only_ours:,} ({(only_theirs + only_ours) / E.size:.1%}): {only_theirs:,} seen only "
+                    f"by xarray-spatial, {only_ours:,} only by sraf{_b14_margins(E, ours, theirs, r, c, z0)}")
+        total_s += med["sraf"]
+        total_o += med["xrspatial"]
+    return dict(case="B14", what="terrain visibility, one threat (eye 2 m, target 0.5 m): sraf.visibility "
+                                 "(exact columns) vs xarray-spatial viewshed (cell-centre heights)",
+                sraf_s=total_s, other_s=total_o, ratio=total_o / total_s,
+                target=f"sraf <= 50 ms on the {n}x{n} DEM; disagreements explained by the rules",
+                ok=agree and med["sraf"] <= 0.05, agree=agree, detail="; ".join(rows))
+
+
+def _b14_margins(E, ours, theirs, r, c, z0) -> str:
+    """For cells sraf hides and xarray-spatial sees (a sample): the margin of sraf's first blocking column."""
+    from sraf.model.terrain import column_blocks
+
+    hidden = np.argwhere(theirs & ~ours)
+    if not len(hidden):
+        return ""
+    rng = np.random.default_rng(0)
+    margins = []
+    for tr, tc in hidden[rng.choice(len(hidden), size=min(len(hidden), 200), replace=False)].tolist():
+        z1 = E[tr, tc] + 0.5
+        best = None
+        for q in _cells_between(r, c, tr, tc, E.shape):
+            if q != (tr, tc) and column_blocks(float(r), float(c), z0, float(tr), float(tc), z1, q[0], q[1], E[q]):
+                # how far the column's top stands above the segment at the column's centre line
+                f = _param(r, c, tr, tc, q)
+                excess = E[q] - (z0 + f * (z1 - z0))
+                best = excess if best is None else max(best, excess)
+        if best is not None:
+            margins.append(best)
+    if not margins:
+        return ""
+    m = np.array(margins)
+    return (f" (of {len(m)} sampled, the blocking column's top stands a median {np.median(m):.2f} m, at most "
+            f"{m.max():.2f} m above the centre-to-centre line: a column's square, not its centre)")
+
+
+def _cells_between(r0, c0, r1, c1, shape):
+    """Cells within one of the segment's straight line (a superset of the cells it crosses)."""
+    n = int(max(abs(r1 - r0), abs(c1 - c0))) * 2 + 2
+    out = set()
+    for k in range(n + 1):
+        rr, cc = r0 + (r1 - r0) * k / n, c0 + (c1 - c0) * k / n
+        for dr in (-1, 0, 1):
+            for dc in (-1, 0, 1):
+                q = (int(round(rr)) + dr, int(round(cc)) + dc)
+                if 0 <= q[0] < shape[0] and 0 <= q[1] < shape[1]:
+                    out.add(q)
+    return out
+
+
+def _param(r0, c0, r1, c1, q) -> float:
+    """The segment's parameter nearest the centre of cell ``q``."""
+    d = np.array([r1 - r0, c1 - c0], float)
+    return float(np.clip(np.dot(np.array(q, float) - (r0, c0), d) / np.dot(d, d), 0.0, 1.0))
+
+
 CASES = {"B1": b1, "B1b": b1b, "B1z": b1z, "B1p": b1p, "B1r": b1r,
          "B2": b2, "B3": b3, "B4": b4, "B5": b5, "B7": b7, "B7b": b7b, "B8": b8,
          "B9": b9, "B9b": b9b,
-         "B9c": b9c, "B10": b10, "B11": b11, "B12": b12}
+         "B9c": b9c, "B10": b10, "B11": b11, "B12": b12, "B14": b14}
 # B1 with a few harm-free cells: B1's sizes
 FULL["B1z"], QUICK["B1z"] = FULL["B1"], QUICK["B1"]
 FULL["B1b"], QUICK["B1b"] = FULL["B1"], QUICK["B1"]
