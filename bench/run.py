@@ -35,7 +35,8 @@ ROOT = HERE.parent
 sys.path.insert(0, str(ROOT / "tests"))  # the networkx model the tests use
 
 FULL = {"B1": 2000, "B2": 28, "B3": (250, 1000), "B4": 1000, "B5": 1000, "B7": (4000, 2000), "B7b": 4000, "B8": 500,
-        "B9": (200, 50, 400), "B10": 500, "B11": True, "B12": True, "B9b": (16, 8, 40), "B9c": (200, 50, (200, 400, 800)), "B14": 1000}
+        "B9": (200, 50, 400), "B10": 500, "B11": True, "B12": True, "B9b": (16, 8, 40), "B9c": (200, 50, (200, 400, 800)),
+        "B14": 1000}
 QUICK = {"B1": 200, "B2": 8, "B3": (20, 40), "B4": 60, "B5": 60, "B7": (200, 60), "B7b": 60, "B8": 40, "B9": (30, 6, 60),
          "B10": 40, "B11": False, "B12": False, "B9b": (8, 3, 16), "B9c": (30, 6, (30, 60)), "B14": 100}
 #: the time cases' team (docs/model.md section 5.2): a 3-robot wedge turning by quarter turns
@@ -696,9 +697,9 @@ def b14(n: int, repeats: int) -> dict:
         sraf.visibility(E[:20, :20], sraf.Threat((5.0, 5.0), 1.0))  # compiled before timing
         small = xr.DataArray(E[:20, :20], dims=["y", "x"], coords={"y": np.arange(20.0), "x": np.arange(20.0)})
         viewshed(small, x=5.0, y=5.0, observer_elev=2.0, target_elev=0.5)
-        med, outs = interleaved({"sraf": lambda: sraf.visibility(E, t, 0.5),
-                                 "xrspatial": lambda: np.asarray(viewshed(raster, x=float(c), y=float(r),
-                                                                          observer_elev=2.0, target_elev=0.5))},
+        med, outs = interleaved({"sraf": lambda E=E, t=t: sraf.visibility(E, t, 0.5),
+                                 "xrspatial": lambda raster=raster, r=r, c=c: np.asarray(
+                                     viewshed(raster, x=float(c), y=float(r), observer_elev=2.0, target_elev=0.5))},
                                 repeats)
         ours, theirs = outs["sraf"], outs["xrspatial"] != -1  # INVISIBLE is -1
         only_theirs, only_ours = int((theirs & ~ours).sum()), int((ours & ~theirs).sum())

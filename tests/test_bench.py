@@ -12,7 +12,7 @@ bench = importlib.util.module_from_spec(spec)
 spec.loader.exec_module(bench)
 
 
-@pytest.mark.parametrize("case", ["B1", "B1b", "B1z", "B2", "B4", "B8", "B9", "B9b", "B9c", "B10", "B11"])
+@pytest.mark.parametrize("case", ["B1", "B1b", "B1z", "B2", "B4", "B8", "B9", "B9b", "B9c", "B10", "B11", "B14"])
 def test_benchmark_case_agrees_with_its_competitor(case):
     row = bench.CASES[case](bench.QUICK[case], 1)
     assert row["case"] == case

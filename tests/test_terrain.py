@@ -399,3 +399,22 @@ def test_cli_bad_input_is_one_line_exit_2(files, capsys, args, msg):
     lines = err.strip().splitlines()
     assert len(lines) == 1 and pytest.importorskip("re").search(msg, lines[0]), err
     assert out == "" and not out_file.exists() and not (files / "saved.toml").exists()
+
+
+def test_evaluators_read_the_plans_target_height():
+    from sraf.model.harm import harm_of_plan
+    from sraf.model.survival import stack_step_log_survival
+
+    E = np.zeros((7, 3))
+    E[3, :] = 5.0
+    t = Threat((-2, 1), 30.0, "step", p_harm=0.5, line_of_sight=True, eye_elevation=3.0)
+    res = sraf.plan(np.zeros((7, 3)), "column", robots=1, threats=[t], start=(6, 1), goal=(2, 1), elevation=E,
+                    target_height=6.0)
+    again = ThreatMap(np.zeros((7, 3)), threats=(t,), elevation=E)  # not the plan's own map: rebuilt from settings
+    hm = harm_of_plan(res, again)
+    assert hm.target_height == 6.0
+    assert np.allclose(hm.pose_log_survival(np.array(res.cells)).ravel(), res.step_log_survival.ravel())
+    stack = MapStack((again, again))
+    rows = stack_step_log_survival(stack, "hold", np.array(res.cells), "discrete", target_height=6.0)
+    assert np.allclose(rows, res.step_log_survival)
+    assert not np.allclose(stack_step_log_survival(stack, "hold", np.array(res.cells), "discrete"), rows)

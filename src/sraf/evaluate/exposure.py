@@ -409,7 +409,8 @@ def sampled_exposure(result_or_cells, tmap, *, n_time: int = DEFAULT_N_TIME,
             after = settings_of(result_or_cells).after
         step_map = map_steps(len(ends) + 1, stack.steps, after)
         # (maps, fields, H, W): each step's map, each robot's own field on it
-        nls_steps = np.stack([_neg(Harm.of(m, vulnerability=hm.vulnerability, target_height=hm.target_height).fields(k)) if not hm.uniform
+        nls_steps = np.stack([_neg(Harm.of(m, vulnerability=hm.vulnerability,
+                                           target_height=hm.target_height).fields(k)) if not hm.uniform
                               else _neg(m.log_survivability())[None] for m in stack.maps])
     h, w = tmap.shape
     totals, counts, durations, outside = [], [], [], 0
