@@ -100,12 +100,16 @@ def column_blocks(pr, pc, z0, qr, qc, z1, r, c, e):
 
 
 @njit(cache=True, nogil=True, inline="always")
-def _span(ks, ke, lo, hi, a0, da, b0, db, z0, dz, n_b):
-    """Strips ``ks..ke`` of the walk: ``(any, lowest height, first and last cell across that it may cross)``."""
+def _span(ks, ke, lo, hi, a0, inv, b0, db, z0, dz, n_b):
+    """Strips ``ks..ke`` of the walk: ``(any, lowest height, first and last cell across that it may cross)``.
+
+    Bounds only (``inv`` is ``1 / da``, a rounding off the quotient): the skip tests keep a margin,
+    the cells across one more on each side, and every cell that may block is decided exactly.
+    """
     s0, s1 = max(ks - 0.5, lo), min(ke + 0.5, hi)
     if s0 > s1:
         return False, 0.0, 0, -1
-    f0, f1 = (s0 - a0) / da, (s1 - a0) / da
+    f0, f1 = (s0 - a0) * inv, (s1 - a0) * inv
     zl = min(z0 + f0 * dz, z0 + f1 * dz)
     m0, m1 = b0 + f0 * db, b0 + f1 * db
     j0 = max(0, int(math.floor(min(m0, m1) + 0.5)) - 1)
@@ -124,9 +128,9 @@ def _highest(bmax, g, jb0, jb1, rows_major):
 
 
 @njit(cache=True, nogil=True, inline="always")
-def _strip_blocker(k, lo, hi, a0, da, b0, db, z0, dz, n_b, rows_major, pr, pc, qr, qc, z1, tr, tc, elev, tol):
+def _strip_blocker(k, lo, hi, a0, inv, b0, db, z0, dz, n_b, rows_major, pr, pc, qr, qc, z1, tr, tc, elev, tol):
     """The cell of strip ``k`` (along the walk's major axis) whose column blocks the segment, as ``r * W + c``, or -1."""
-    ok, zs, j0, j1 = _span(k, k, lo, hi, a0, da, b0, db, z0, dz, n_b)
+    ok, zs, j0, j1 = _span(k, k, lo, hi, a0, inv, b0, db, z0, dz, n_b)
     if ok:
         for j in range(j0, j1 + 1):
             r, c = (k, j) if rows_major else (j, k)
@@ -166,25 +170,26 @@ def _clear(pr, pc, z0, qr, qc, z1, tr, tc, elev, big, small, bb, bs, hint):
     k1 = min(n_a - 1, int(math.floor(hi + 0.5)))
     if k0 > k1:
         return -1
+    inv = 1.0 / da
     if hint >= 0:
         kh = hint // w if rows_major else hint % w
         for k in range(max(k0, kh - 1), min(k1, kh + 1) + 1):
-            q = _strip_blocker(k, lo, hi, a0, da, b0, db, z0, dz, n_b, rows_major, pr, pc, qr, qc, z1, tr, tc,
+            q = _strip_blocker(k, lo, hi, a0, inv, b0, db, z0, dz, n_b, rows_major, pr, pc, qr, qc, z1, tr, tc,
                                elev, tol)
             if q >= 0:
                 return q
     for G in range(k0 // bb, k1 // bb + 1):
         Ks, Ke = max(k0, G * bb), min(k1, G * bb + bb - 1)
-        ok, zl, j0, j1 = _span(Ks, Ke, lo, hi, a0, da, b0, db, z0, dz, n_b)
+        ok, zl, j0, j1 = _span(Ks, Ke, lo, hi, a0, inv, b0, db, z0, dz, n_b)
         if not ok or _highest(big, G, j0 // bb, j1 // bb, rows_major) < zl - tol:
             continue  # every column this stretch can cross lies clearly below it
         for g in range(Ks // bs, Ke // bs + 1):
             ks, ke = max(Ks, g * bs), min(Ke, g * bs + bs - 1)
-            ok, zl, j0, j1 = _span(ks, ke, lo, hi, a0, da, b0, db, z0, dz, n_b)
+            ok, zl, j0, j1 = _span(ks, ke, lo, hi, a0, inv, b0, db, z0, dz, n_b)
             if not ok or _highest(small, g, j0 // bs, j1 // bs, rows_major) < zl - tol:
                 continue
             for k in range(ks, ke + 1):
-                q = _strip_blocker(k, lo, hi, a0, da, b0, db, z0, dz, n_b, rows_major, pr, pc, qr, qc, z1, tr,
+                q = _strip_blocker(k, lo, hi, a0, inv, b0, db, z0, dz, n_b, rows_major, pr, pc, qr, qc, z1, tr,
                                    tc, elev, tol)
                 if q >= 0:
                     return q
