@@ -418,3 +418,38 @@ def test_evaluators_read_the_plans_target_height():
     rows = stack_step_log_survival(stack, "hold", np.array(res.cells), "discrete", target_height=6.0)
     assert np.allclose(rows, res.step_log_survival)
     assert not np.allclose(stack_step_log_survival(stack, "hold", np.array(res.cells), "discrete"), rows)
+
+
+def test_the_front_sees_over_the_terrain_too():
+    E = np.zeros((7, 3))
+    E[3, :] = 5.0
+    t = Threat((-2, 1), 30.0, "step", p_harm=0.5, line_of_sight=True, eye_elevation=3.0)
+    kw = dict(robots=1, threats=[t], start=(6, 1), goal=(4, 1), horizon=4)
+    assert sraf.front(np.zeros((7, 3)), "column", elevation=E, **kw)[-1].objective == 1.0
+    assert sraf.front(np.zeros((7, 3)), "column", **kw)[-1].objective < 1.0
+
+
+@pytest.mark.parametrize("seed", range(3))
+def test_the_compiled_shortcuts_change_no_answer(seed):
+    """Block skips, bundles of targets and blocker hints only save time: every cell as the plain walk says."""
+    from sraf.model import terrain as T
+
+    rng = np.random.default_rng(900 + seed)
+    n = 260
+    y, x = np.mgrid[0:n, 0:n] / n
+    E = np.round(4 * (60 * np.sin(7 * x + seed) * np.cos(5 * y) + rng.normal(0, 1.5, (n, n)))) / 4
+    if seed == 1:
+        E = np.round(((x - 0.5) ** 2 + (y - 0.5) ** 2) * 400 * 4) / 4  # a bowl: long near-misses
+    obs = rng.random((n, n)) < 0.002
+    pos = [(130.0, 130.0), (-20.5, 60.0), (200.0, 17.5)][seed]
+    t = Threat(pos, 1e4, height=2.0) if seed != 1 else Threat(pos, 1e4, eye_elevation=120.0)
+    seen = sraf.visibility(E, t, 0.5, obs)
+    cols = np.where(obs, np.inf, E)
+    z0 = T.eye_elevation(t, E)
+    big, small = T._block_max(cols, T.BIG), T._block_max(cols, T.BLOCK)
+    none = np.zeros((n + T.BIG - 1) // T.BIG, np.bool_)
+    for r, c in rng.integers(0, n, size=(3000, 2)).tolist():
+        plain = (not obs[r, c]) and T._clear(*t.position, z0, float(r), float(c), E[r, c] + 0.5, r, c, cols, big,
+                                             small, T.BIG, T.BLOCK, -1, none) < 0
+        assert seen[r, c] == plain, (r, c)
+    assert 0.02 < seen.mean() < 0.98

@@ -145,14 +145,15 @@ def _strip_blocker(k, lo, hi, a0, inv, b0, db, z0, dz, n_b, rows_major, pr, pc, 
 
 
 @njit(cache=True, nogil=True)
-def _clear(pr, pc, z0, qr, qc, z1, tr, tc, elev, big, small, bb, bs, hint):
+def _clear(pr, pc, z0, qr, qc, z1, tr, tc, elev, big, small, bb, bs, hint, skip):
     """The cell whose column blocks the segment to cell ``(tr, tc)``'s centre ``(qr, qc)`` (at ``z1``), as
     ``r * W + c``, or -1 when none does.
 
     ``big`` and ``small`` are the highest columns of blocks of ``bb`` and ``bs`` cells (``bb`` a multiple
     of ``bs``): a stretch of the walk is skipped when they lie clearly below it.  ``hint`` (a cell, or -1)
     is where a neighbouring segment was blocked: its strip and the two beside it are tried first (only
-    a cell that blocks is ever reported, so the hint changes the time, never the answer).
+    a cell that blocks is ever reported, so the hint changes the time, never the answer).  ``skip[G]``
+    says that group ``G`` of ``bb`` strips was cleared for a whole bundle of segments (:func:`_bundle_skips`).
     """
     h, w = elev.shape
     dr, dc = qr - pr, qc - pc
@@ -179,6 +180,8 @@ def _clear(pr, pc, z0, qr, qc, z1, tr, tc, elev, big, small, bb, bs, hint):
             if q >= 0:
                 return q
     for G in range(k0 // bb, k1 // bb + 1):
+        if skip[G]:
+            continue
         Ks, Ke = max(k0, G * bb), min(k1, G * bb + bb - 1)
         ok, zl, j0, j1 = _span(Ks, Ke, lo, hi, a0, inv, b0, db, z0, dz, n_b)
         if not ok or _highest(big, G, j0 // bb, j1 // bb, rows_major) < zl - tol:
@@ -209,20 +212,112 @@ def _block_max(elev, bs):
 
 
 @njit(cache=True, nogil=True)
-def _viewshed(pr, pc, z0, target_height, r0, c0, elev, ground, big, small, bb, bs, out):
-    above = np.full(out.shape[1], -1, np.int64)  # the blocker of the cell above, per column: a hint
-    for i in range(out.shape[0]):
-        left = -1
-        for j in range(out.shape[1]):
-            r, c = r0 + i, c0 + j
-            if elev[r, c] == np.inf:
-                out[i, j] = False
+def _bundle_skips(pr, pc, z0, R0, R1, C0, C1, zmin, zmax, big, bb, n_groups, skip):
+    """Which groups of ``bb`` strips every segment from the eye to the targets ``[R0, R1] x [C0, C1]`` clears.
+
+    The targets' heights lie in ``[zmin, zmax]``.  Only when the eye sees the whole block along one
+    major axis, one way (``rows_major`` and the direction alike for every target), and only for the
+    groups that lie wholly between the eye and the block: there every segment's stretch is the same
+    interval ``[s0, s1]`` of the major axis, its parameter ``t`` lies in ``[|s0 - a0| / far,
+    |s1 - a0| / near]`` and its height and minor coordinate are bilinear in ``t`` and the target's
+    height or minor coordinate, so their extremes are at the corners.  Returns False when no group
+    can be skipped this way.
+    """
+    skip[:] = False
+    # the block in one closed cone of the eye: rows major (|dr| >= |dc|) or columns major (|dc| > |dr|)
+    rows = True
+    cols = True
+    sign_r = 0
+    sign_c = 0
+    for qr in (float(R0), float(R1)):
+        for qc in (float(C0), float(C1)):
+            dr, dc = qr - pr, qc - pc
+            if not abs(dr) >= abs(dc):
+                rows = False
+            if not abs(dc) > abs(dr):
+                cols = False
+            sr = 1 if dr > 0 else (-1 if dr < 0 else 0)
+            sc = 1 if dc > 0 else (-1 if dc < 0 else 0)
+            if sign_r == 0:
+                sign_r = sr
+            elif sr != sign_r:
+                rows = False
+            if sign_c == 0:
+                sign_c = sc
+            elif sc != sign_c:
+                cols = False
+    if rows and sign_r != 0:
+        a0, b0, A0, A1, B0, B1, sign = pr, pc, float(R0), float(R1), float(C0), float(C1), sign_r
+    elif cols and sign_c != 0:
+        a0, b0, A0, A1, B0, B1, sign = pc, pr, float(C0), float(C1), float(R0), float(R1), sign_c
+    else:
+        return False
+    near, far = (A0 - a0, A1 - a0) if sign > 0 else (a0 - A1, a0 - A0)
+    if not near > 1.0:
+        return False
+    nb_b = big.shape[1] if rows else big.shape[0]
+    tol = 1e-7 * (1.0 + abs(z0) + abs(zmax))
+    any_skip = False
+    for G in range(n_groups):
+        s0, s1 = G * bb - 0.5, G * bb + bb - 0.5
+        if sign > 0:
+            if not (s1 <= A0 - 0.5 and s1 > a0):
                 continue
-            q = _clear(pr, pc, z0, float(r), float(c), ground[r, c] + target_height, r, c, elev, big, small, bb,
-                       bs, left if left >= 0 else above[j])
-            out[i, j] = q < 0
-            above[j] = q
-            left = q
+            d0, d1 = max(s0, a0) - a0, s1 - a0
+        else:
+            if not (s0 >= A1 + 0.5 and s0 < a0):
+                continue
+            d0, d1 = a0 - min(s1, a0), a0 - s0
+        t0, t1 = d0 / far, d1 / near
+        zl = min(min(z0 + t0 * (zmin - z0), z0 + t0 * (zmax - z0)), min(z0 + t1 * (zmin - z0), z0 + t1 * (zmax - z0)))
+        m_lo = min(min(b0 + t0 * (B0 - b0), b0 + t0 * (B1 - b0)), min(b0 + t1 * (B0 - b0), b0 + t1 * (B1 - b0)))
+        m_hi = max(max(b0 + t0 * (B0 - b0), b0 + t0 * (B1 - b0)), max(b0 + t1 * (B0 - b0), b0 + t1 * (B1 - b0)))
+        j0 = max(0, int(math.floor(m_lo + 0.5)) - 1)
+        j1 = min(nb_b * bb - 1, int(math.floor(m_hi + 0.5)) + 1)
+        if j0 > j1:
+            skip[G] = True
+            any_skip = True
+            continue
+        mx = _highest(big, G, j0 // bb, min(j1 // bb, nb_b - 1), rows)
+        if mx < zl - tol:
+            skip[G] = True
+            any_skip = True
+    return any_skip
+
+
+@njit(cache=True, nogil=True)
+def _viewshed(pr, pc, z0, target_height, r0, c0, elev, ground, big, small, bb, bs, out):
+    h, w = elev.shape
+    nr, nc = out.shape
+    above = np.full(nc, -1, np.int64)  # the blocker of the cell above, per column: a hint
+    n_groups = (max(h, w) + bb - 1) // bb
+    skip = np.zeros(n_groups, np.bool_)
+    none = np.zeros(n_groups, np.bool_)
+    tb = bs  # targets per bundle, each way
+    for bi in range(0, nr, tb):
+        for bj in range(0, nc, tb):
+            i1, j1 = min(nr, bi + tb), min(nc, bj + tb)
+            zmin, zmax = np.inf, -np.inf
+            for i in range(bi, i1):
+                for j in range(bj, j1):
+                    v = ground[r0 + i, c0 + j] + target_height
+                    zmin = min(zmin, v)
+                    zmax = max(zmax, v)
+            bundled = _bundle_skips(pr, pc, z0, r0 + bi, r0 + i1 - 1, c0 + bj, c0 + j1 - 1, zmin, zmax, big, bb,
+                                    n_groups, skip)
+            groups = skip if bundled else none
+            for i in range(bi, i1):
+                left = -1
+                for j in range(bj, j1):
+                    r, c = r0 + i, c0 + j
+                    if elev[r, c] == np.inf:
+                        out[i, j] = False
+                        continue
+                    q = _clear(pr, pc, z0, float(r), float(c), ground[r, c] + target_height, r, c, elev, big, small,
+                               bb, bs, left if left >= 0 else above[j], groups)
+                    out[i, j] = q < 0
+                    above[j] = q
+                    left = q
 
 
 # ----------------------------------------------------------------------------- checks

@@ -428,7 +428,8 @@ def front(harm, formation=DEFAULT_FORMATION, *, horizon: int | None = None, robo
           sensing_range: float | None = None, obstacles=None, after: str = PlanSettings.after,
           wait: bool | None = None, threats=None, shielding: float = PlanSettings.shielding, vulnerability=None,
           reshape=(), reshape_reach: int = PlanSettings.reshape_reach,
-          reshape_cost: float = PlanSettings.reshape_cost) -> Front:
+          reshape_cost: float = PlanSettings.reshape_cost, elevation=None,
+          target_height: float = PlanSettings.target_height) -> Front:
     """The Pareto front of arrival step against survivability: how safe the team can be if it must arrive within n steps.
 
     For each ``n <= horizon``, the best ``pts`` objective of a path reaching the goal in at
@@ -443,7 +444,7 @@ def front(harm, formation=DEFAULT_FORMATION, *, horizon: int | None = None, robo
     horizon : int, optional
         The largest arrival step; default: the steps of the unbounded optimum.
     Other parameters are those of :func:`sraf.plan` (threat sources, shielding and
-    vulnerability, a library of shapes included).
+    vulnerability, a library of shapes, the terrain's elevation and target height included).
 
     Returns
     -------
@@ -465,5 +466,5 @@ def front(harm, formation=DEFAULT_FORMATION, *, horizon: int | None = None, robo
                                connectivity=connectivity, spacing=spacing, sensing_range=sensing_range,
                                horizon=horizon, after=after, wait=wait, shielding=shielding,
                                vulnerability=vulnerability, reshape=reshape, reshape_reach=reshape_reach,
-                               reshape_cost=reshape_cost)
+                               reshape_cost=reshape_cost, elevation=elevation, target_height=target_height)
     return run_front(tmap, settings)
