@@ -25,7 +25,9 @@ in float64 and ties are decided as the rule says.
 walked strip by strip along its major axis; a group of ``BLOCK`` strips is skipped at
 once when the highest column of the blocks it crosses lies clearly below the segment's
 lowest point over the group (a margin far above float rounding, so a skip never changes
-an answer), and the walk stops at the first column that blocks.
+an answer), and the walk stops at the first column that blocks.  A bundle of 8 x 8 targets
+clears the groups wholly between the eye and it at once (:func:`_bundle_skips`), and the column
+that hid the neighbouring target is tried first.
 """
 
 from __future__ import annotations
