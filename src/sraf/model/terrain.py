@@ -131,18 +131,29 @@ def _highest(bmax, g, jb0, jb1, rows_major):
 
 @njit(cache=True, nogil=True, inline="always")
 def _strip_blocker(k, lo, hi, a0, inv, b0, db, z0, dz, n_b, rows_major, pr, pc, qr, qc, z1, tr, tc, elev, tol):
-    """The cell of strip ``k`` (along the walk's major axis) whose column blocks the segment, as ``r * W + c``, or -1."""
-    ok, zs, j0, j1 = _span(k, k, lo, hi, a0, inv, b0, db, z0, dz, n_b)
-    if ok:
-        for j in range(j0, j1 + 1):
-            r, c = (k, j) if rows_major else (j, k)
-            if r == tr and c == tc:
-                continue
-            e = elev[r, c]
-            if e < zs - tol:
-                continue
-            if column_blocks(pr, pc, z0, qr, qc, z1, r, c, e):
-                return r * elev.shape[1] + c
+    """The cell of strip ``k`` (along the walk's major axis) whose column blocks the segment, as ``r * W + c``, or -1.
+
+    The cells across that the strip's stretch may cross: those whose open interval meets its minor
+    extent widened by ``eps``, far above the rounding of the extent (the exact test decides each).
+    """
+    s0, s1 = max(k - 0.5, lo), min(k + 0.5, hi)
+    if s0 > s1:
+        return -1
+    f0, f1 = (s0 - a0) * inv, (s1 - a0) * inv
+    zs = min(z0 + f0 * dz, z0 + f1 * dz)
+    m0, m1 = b0 + f0 * db, b0 + f1 * db
+    eps = 1e-9 * (1.0 + abs(b0) + abs(db))
+    j0 = max(0, int(math.floor(min(m0, m1) + 0.5 - eps)))
+    j1 = min(n_b - 1, int(math.floor(max(m0, m1) + 0.5 + eps)))
+    for j in range(j0, j1 + 1):
+        r, c = (k, j) if rows_major else (j, k)
+        if r == tr and c == tc:
+            continue
+        e = elev[r, c]
+        if e < zs - tol:
+            continue
+        if column_blocks(pr, pc, z0, qr, qc, z1, r, c, e):
+            return r * elev.shape[1] + c
     return -1
 
 
