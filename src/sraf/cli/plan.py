@@ -144,12 +144,14 @@ def add_plan_arguments(p, *, lists: bool = False) -> None:
         if spec.metavar is not None:
             kwargs["metavar"] = spec.metavar
         p.add_argument(spec.flag, dest=name, **(kwargs | spec.cli))
-    p.add_argument("--threat", action="append", default=None, metavar="ROW,COL,RANGE[,PROFILE][,p_exist=X][,p_harm=X][,los]",
+    p.add_argument("--threat", action="append", default=None,
+                   metavar="ROW,COL,RANGE[,PROFILE][,p_exist=X][,p_harm=X][,los][,height=M][,eye_elevation=M]",
                    help="a threat source, added to the scenario's [[threats]] (repeat for more): position (may be "
                         "off the map; or a world point xy:X,Y / lonlat:LON,LAT), range in cells (or range_m=METRES), "
                         "profile (default linear), probabilities (default 1), 'los' = "
-                        "harms only where it sees past the obstacles, and teammates in between shield; "
-                        "a negative row needs '=': --threat=-2,5,20,los")
+                        "harms only where it sees past the obstacles, and teammates in between shield; with "
+                        "--elevation its eye is height=M above its cell's ground (default 2) or at eye_elevation=M "
+                        "(required off the map); a negative row needs '=': --threat=-2,5,20,los")
     p.add_argument("--wait", dest="wait", const=True, default=d.wait, action=_GivenConst,
                    help="allow waiting (staying at the pose for a step; the default on a map stack)")
     p.add_argument("--no-wait", dest="wait", const=False, action=_GivenConst,

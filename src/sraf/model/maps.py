@@ -15,6 +15,7 @@ from functools import lru_cache
 import numpy as np
 
 from ..errors import MapError
+from .terrain import check_elevation, eye_elevation
 
 __all__ = [
     "ThreatMap",
@@ -226,7 +227,9 @@ class ThreatMap:
     transform : 6 numbers, optional
         The affine transform in GDAL's order (:class:`Transform`, docs/model.md §6.1).
     elevation : array_like, shape (H, W), optional
-        Ground height of each cell (metres), for terrain line of sight (docs/model.md §6).
+        The ground in metres (finite): line-of-sight threats see over it as columns of
+        constant height per cell (docs/model.md section 6.2); ``None``: section 5.1's line
+        of sight past the obstacles alone.
 
     Examples
     --------
@@ -300,21 +303,18 @@ class ThreatMap:
         object.__setattr__(self, "transform", self._georeference(*self.transform))
         if self.crs is not None:
             object.__setattr__(self, "crs", normalise_crs(self.crs))
-        if self.elevation is not None:
-            try:
-                elev = np.array(self.elevation, dtype=np.float64)
-            except (TypeError, ValueError) as exc:
-                raise MapError(f"{self.name}: elevation is not a numeric grid ({exc})") from None
-            if elev.shape != harm.shape:
-                raise MapError(f"{self.name}: elevation has shape {elev.shape}, harm has {harm.shape}")
-            elev.setflags(write=False)
-            object.__setattr__(self, "elevation", elev)
         for key in ("threats", "merged_threats"):
             threats = tuple(getattr(self, key))
             for t in threats:
                 if not isinstance(t, Threat):
                     raise MapError(f"{self.name}: {key} must be Threat values, got {t!r}")
             object.__setattr__(self, key, tuple(self.place(t) for t in threats))
+        if self.elevation is not None:
+            object.__setattr__(self, "elevation", check_elevation(self.elevation, harm.shape,
+                                                                  f"{self.name}: elevation"))
+            for t in self.threats:
+                if t.line_of_sight:
+                    eye_elevation(t, self.elevation)  # off the map without eye_elevation: refused here
 
     def _georeference(self, resolution, origin, transform) -> Transform:
         if transform is not None:
@@ -338,6 +338,10 @@ class ThreatMap:
     def with_threats(self, threats) -> ThreatMap:
         """This map with ``threats`` added to its threat sources (the harm grid stays the background)."""
         return self.replace(meta=dict(self.meta), threats=self.threats + tuple(threats))
+
+    def with_elevation(self, elevation) -> ThreatMap:
+        """This map with the ground ``elevation`` (metres, ``(H, W)``; ``None`` removes it)."""
+        return self.replace(meta=dict(self.meta), elevation=elevation)
 
     @property
     def shape(self) -> tuple[int, int]:
@@ -531,6 +535,11 @@ class Threat:
     World threats (docs/model.md §6.1): ``position`` may be a world point (``"xy:X,Y"`` in the
     map's CRS, ``"lonlat:LON,LAT"``) and ``range_m`` (metres) replace ``range``; such a threat is
     placed on the map it is given to (:meth:`ThreatMap.place`: its exact point, in cells).
+
+    Over a map with an ``elevation`` (docs/model.md section 6.2, :mod:`sraf.model.terrain`) the
+    eye is ``height`` metres (default 2) above the ground of its cell, or at the absolute
+    ``eye_elevation`` (required for a threat off the map); give at most one of the two.
+    Without an elevation both are unused.
     """
 
     position: tuple[float, float] | str
@@ -541,6 +550,17 @@ class Threat:
     line_of_sight: bool = False
     #: the range in metres, for a map that knows its units (square cells); placed as ``range``
     range_m: float | None = field(default=None, repr=False)
+    #: the eye above its cell's ground in metres (``None``: 2), over a map with an elevation
+    height: float | None = None
+    #: the eye's absolute height in metres (instead of ``height``; required off the map)
+    eye_elevation: float | None = None
+
+    def __repr__(self) -> str:
+        # height and eye_elevation only when given, so that a threat without them reads as it always did
+        extra = "".join(f", {k}={getattr(self, k)!r}" for k in ("height", "eye_elevation")
+                        if getattr(self, k) is not None)
+        return (f"Threat(position={self.position!r}, range={self.range!r}, profile={self.profile!r}, "
+                f"p_exist={self.p_exist!r}, p_harm={self.p_harm!r}, line_of_sight={self.line_of_sight!r}{extra})")
 
     def __post_init__(self) -> None:
         if isinstance(self.position, str):
@@ -572,6 +592,18 @@ class Threat:
             v = getattr(self, name)
             if not (0.0 <= v <= 1.0):
                 raise MapError(f"threat {name} = {v} is outside [0, 1]")
+        for name in ("height", "eye_elevation"):
+            v = getattr(self, name)
+            if v is None:
+                continue
+            if isinstance(v, bool) or not isinstance(v, (int, float, np.integer, np.floating)) or not np.isfinite(v):
+                raise MapError(f"threat {name} must be a finite number of metres, got {v!r}")
+            if name == "height" and v < 0:
+                raise MapError(f"threat height must be >= 0 (metres above its cell's ground), got {v!r}")
+            object.__setattr__(self, name, float(v) + 0.0)
+        if self.height is not None and self.eye_elevation is not None:
+            raise MapError("threat gives both height and eye_elevation; give one (height above its cell's ground, "
+                           "or the eye's absolute elevation)")
 
     @property
     def placed(self) -> bool:
@@ -588,14 +620,15 @@ class Threat:
         return np.where(d <= 1.0, self.p_exist * self.p_harm * f, 0.0)
 
     def to_dict(self) -> dict:
-        """Plain data: ``position, range, profile, p_exist, p_harm, line_of_sight`` (the scenario's keys)."""
+        """Plain data: ``position, range, profile, p_exist, p_harm, line_of_sight`` (the scenario's keys), and
+        ``range_m`` / ``height`` / ``eye_elevation`` when given."""
         pos = self.position if isinstance(self.position, str) else list(self.position)
         out = {"position": pos, "range": self.range, "profile": self.profile,
                "p_exist": self.p_exist, "p_harm": self.p_harm, "line_of_sight": self.line_of_sight}
         if self.range_m is not None:
             del out["range"]
             out["range_m"] = self.range_m
-        return out
+        return out | {k: getattr(self, k) for k in ("height", "eye_elevation") if getattr(self, k) is not None}
 
 
 def threat_field(shape: tuple[int, int], threats, *, obstacles=None, name: str = "threats") -> ThreatMap:

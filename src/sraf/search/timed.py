@@ -411,7 +411,7 @@ def front(harm, formation=DEFAULT_FORMATION, *, horizon: int | None = None, robo
           sensing_range: float | None = None, obstacles=None, after: str = PlanSettings.after,
           wait: bool | None = None, threats=None, shielding: float = PlanSettings.shielding, vulnerability=None,
           reshape=(), reshape_reach: int = PlanSettings.reshape_reach,
-          reshape_cost: float = PlanSettings.reshape_cost, **settings) -> Front:
+          reshape_cost: float = PlanSettings.reshape_cost, elevation=None, **settings) -> Front:
     """The Pareto front of arrival step against survivability: how safe the team can be if it must arrive within n steps.
 
     For each ``n <= horizon``, the best ``pts`` objective of a path reaching the goal in at
@@ -426,7 +426,7 @@ def front(harm, formation=DEFAULT_FORMATION, *, horizon: int | None = None, robo
     horizon : int, optional
         The largest arrival step; default: the steps of the unbounded optimum.
     Other parameters are those of :func:`sraf.plan` (threat sources, shielding and
-    vulnerability, a library of shapes included, and any other planner setting by its name).
+    vulnerability, a library of shapes, the terrain's elevation, and any other planner setting by its name).
 
     Returns
     -------
@@ -448,5 +448,5 @@ def front(harm, formation=DEFAULT_FORMATION, *, horizon: int | None = None, robo
                                     connectivity=connectivity, spacing=spacing, sensing_range=sensing_range,
                                     horizon=horizon, after=after, wait=wait, shielding=shielding,
                                     vulnerability=vulnerability, reshape=reshape, reshape_reach=reshape_reach,
-                                    reshape_cost=reshape_cost, **settings)
+                                    reshape_cost=reshape_cost, elevation=elevation, **settings)
     return run_front(tmap, plan_settings)

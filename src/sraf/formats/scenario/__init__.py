@@ -12,11 +12,13 @@ format is described in ``docs/scenarios.md``::
 
     name = "gap-in-the-wall"
     shielding = 0.5                  # teammates in between cover from line-of-sight threats (discrete model)
+    target_height = 0.5              # metres above the ground at which threats look at a robot (with an elevation)
     vulnerability = [1.0, 2.0, 1.0]  # one per robot: multiplies every harm it meets (default all 1)
 
     [map]
     shape = [12, 16]                 # or: file = "map.csv"  or: generator = "paper", seed = 3
     obstacles = [[6, 0, 6, 6], [6, 9, 6, 15]]   # cells [r, c] or rectangles [r0, c0, r1, c1]
+    elevation_file = "dem.npy"       # optional: the ground in metres (a raster, .csv, .npy), seen over by line of sight
 
     [[threats]]
     position = [3, 8]
@@ -25,6 +27,7 @@ format is described in ``docs/scenarios.md``::
     p_exist = 0.9
     p_harm = 0.8
     line_of_sight = true             # harms only where it sees past the obstacles (default false)
+    height = 2.0                     # with an elevation: its eye above its cell's ground (or eye_elevation = M)
 
     [formation]
     name = "column"                  # or: offsets = [[0, 0], [1, 0]]  or: candidates = ["column", "line"]
@@ -378,6 +381,22 @@ class Scenario:
 
     # ------------------------------------------------------------------------- the map
     def threat_map(self) -> ThreatMap | MapStack:
+        """The scenario's map (:meth:`_threat_map`); a stack's maps all stand on its ``elevation_file``."""
+        tmap = self._threat_map()
+        if self.elevation_file is None or not isinstance(tmap, MapStack):
+            return tmap
+        from ..raster import with_layers
+
+        ground = with_layers(None, None, elevation_file=self.elevation_file).elevation
+        if ground.shape != tmap.shape:
+            raise ScenarioError(f"{self.source}: the elevation {self.elevation_file} has shape {ground.shape}, the "
+                                f"map {tmap.name} {tuple(tmap.shape)}; they must agree")
+        try:
+            return MapStack(tuple(m.with_elevation(ground) for m in tmap.maps), name=tmap.name, patrols=tmap.patrols)
+        except SrafError as exc:  # a line-of-sight threat off the map without its eye_elevation
+            raise ScenarioError(f"{self.source}: threats: {exc}") from None
+
+    def _threat_map(self) -> ThreatMap | MapStack:
         """The scenario's map: the file / generator / empty grid, plus obstacles and threats.
 
         Threats are combined into the harm grid (as before threat sources existed) where that is
@@ -390,8 +409,8 @@ class Scenario:
         """
         layered = self.obstacle_file is not None or self.elevation_file is not None or self.to_crs is not None
         if self.map_files is not None:
-            if layered:
-                raise ScenarioError(f"{self.source}: [map] obstacle_file, elevation_file and to_crs go with one map "
+            if self.obstacle_file is not None or self.to_crs is not None:
+                raise ScenarioError(f"{self.source}: [map] obstacle_file and to_crs go with one map "
                                     "(a file), not a stack of map files")
             base = MapStack(tuple(base_map(self.source, map_file=f) for f in self.map_files),
                             name=self.name or "stack")
@@ -519,7 +538,7 @@ def _threat_to_toml(t) -> dict:
     """A ``[[threats]]`` table: the threat, and for one on patrol its waypoints and speed."""
     if isinstance(t, Patrol):
         return _threat_to_toml(t.threat) | {"patrol": [list(p) for p in t.waypoints], "speed": t.speed}
-    # line_of_sight only when set, so that older scenarios save as they did
+    # line_of_sight only when set, so that older scenarios save as they did (height, eye_elevation: to_dict's own)
     return {k: v for k, v in t.to_dict().items() if k != "line_of_sight" or v}
 
 
