@@ -23,7 +23,7 @@ import pytest
 import sraf
 from reference_sight import through_interior
 from sraf.errors import NoPathError, SettingsError
-from sraf.evaluate.mission import observed_cells
+from sraf.missions import observed_cells
 from sraf.model.maps import Threat, ThreatMap
 from sraf.search.pipeline import Pipeline
 from sraf.search.planner import evaluate_poses

@@ -61,7 +61,7 @@ _LAZY = {
     "PlanSettings": "settings",
     "visibility": "model.terrain",
     **dict.fromkeys(("front", "Front", "FrontPoint"), "search.timed"),
-    **dict.fromkeys(("mission", "MissionResult"), "evaluate.mission"),
+    **dict.fromkeys(("mission", "MissionResult"), "missions"),
 }
 
 

@@ -71,7 +71,7 @@ def run(args) -> int:
         if prior.shape != truth.shape:
             raise UsageError(f"{label} {prior_file}: its shape {prior.shape[0]}x{prior.shape[1]} differs from the "
                              f"map's {truth.shape[0]}x{truth.shape[1]}")
-    from ..evaluate.mission import run_mission
+    from ..missions import run_mission
 
     with reported_warnings():
         m = run_mission(truth, sc.plan_settings(), prior=prior, sensing_radius=radius, replan=replan)

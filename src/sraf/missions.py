@@ -42,17 +42,17 @@ from typing import NamedTuple
 import numpy as np
 from numba import njit
 
-from ..errors import SettingsError
-from ..model.formation import DEFAULT_FORMATION
-from ..model.harm import Harm
-from ..model.maps import ThreatMap, as_threat_map
-from ..model.sight import visible
-from ..model.timeline import MapStack, is_stack
-from ..numbers import json_float
-from ..results import PlanResult
-from ..search.pipeline import Pipeline
-from ..search.planner import evaluate_poses, plan_harm, run_plan
-from ..settings import REPLANS, PlanSettings, parse_replan, parse_sensing_radius
+from .errors import SettingsError
+from .model.formation import DEFAULT_FORMATION
+from .model.harm import Harm
+from .model.maps import ThreatMap, as_threat_map
+from .model.sight import visible
+from .model.timeline import MapStack, is_stack
+from .numbers import json_float
+from .results import PlanResult
+from .search.pipeline import Pipeline
+from .search.planner import evaluate_poses, plan_harm, run_plan
+from .settings import REPLANS, PlanSettings, parse_replan, parse_sensing_radius
 
 __all__ = ["mission", "run_mission", "MissionResult", "MissionPlan", "Sensed", "REPLANS", "parse_sensing_radius",
            "parse_replan", "observed_cells"]
@@ -414,7 +414,7 @@ def _evaluate(pipe: Pipeline, lat, internal) -> dict:
     """A path of internal poses under the truth: the planners' own re-evaluation (over time when it may wait)."""
     s = pipe.settings
     if s.timed:
-        from ..search.timed import evaluate_timed
+        from .search.timed import evaluate_timed
 
         stack = MapStack((pipe.tmap,), name=pipe.tmap.name)
         return evaluate_timed(lat, stack, internal, team=s.team, path=s.path, model=s.model, after=s.after,
