@@ -6,6 +6,7 @@ import sys
 
 from ..model.formation import DEFAULT_ROBOTS
 from ..model.maps import paper_environment
+from ..search.compiling import compile_aside
 from ..search.ranking import choose
 from ..settings import MODELS
 from .outputs import add_output_arguments, check_targets, output_targets, write_outputs
@@ -39,6 +40,7 @@ def ascii_map(harm, cells) -> str:
 
 def run(args) -> int:
     check_targets(output_targets(args))
+    compile_aside(args.model)  # a first run: the search's kernels compile on the second core meanwhile
     tmap = paper_environment(args.seed)
     choice = choose(tmap, robots=args.robots, rotation_steps=CHOICE_ROTATION_STEPS, model=args.model)
     write_outputs(args, choice.best, tmap)

@@ -23,6 +23,7 @@ from llvmlite import ir
 from numba import njit, types
 from numba.extending import intrinsic
 
+from .compiling import settle
 from .tierule import k_tied, level_top
 
 __all__ = ["search_edges", "search_nodes", "search_nodes_costed", "trace_nodes", "tie_arrays", "CHECK_EVERY"]
@@ -341,9 +342,10 @@ def _store(si, su, sf, queued, settled, m, lead, node, last, full, d):
 # branches on ``costed`` and ``stencil`` are pruned when compiled, as those on ``walked``):
 # stored weights (search_edges), node costs plus a cost per move type (search_nodes_costed),
 # and weights computed from ln S fields (sraf.search._stencilkernel.search_stencil).
-# (Inlined into each caller: as a function of its own, its whole module, _labels_run's loop included,
-# was optimised and compiled once more: 1.6 s of the first `sraf demo`.  The loop stays a function.)
-@njit(cache=True, nogil=True, inline="always", error_model="numpy")
+# The set-up and the calls of the loop are Python, not compiled: a compiled caller links the loop's
+# code into its own module and optimises and compiles it all once more (numba's linking), and its
+# allocations compile numba's array code: 3.3 s of CPU of the first `sraf demo`, for work that takes
+# microseconds (the loop is called again only when an array must grow, a few times a search).
 def _search_labels(cost, mv_dst, mv_dr, mv_dc, layer_start, src_nodes, src_cost, goal, bottleneck, threshold, pred,
                    travel, walked, costed, stencil, stop):
     """:func:`search_edges`, or with ``costed`` / ``stencil`` another source of each move's weight.
@@ -353,48 +355,87 @@ def _search_labels(cost, mv_dst, mv_dr, mv_dc, layer_start, src_nodes, src_cost,
     marked by ``goal_bit`` (``cost`` and ``goal`` are then only shapes).  ``stencil``: the
     fields and offsets of :func:`sraf.search._stencilkernel.search_stencil`.
     """
+    # the loop may be compiling in another process (sraf demo's first run): the path's kernel meanwhile
+    settle(lambda: trace_nodes(np.full(1, -1, pred.dtype), -1))
     L, H, W, _ = cost.shape
     N = L * H * W
-    delta = _deltas(mv_dst, mv_dr, mv_dc, layer_start, H, W)
+    delta = deltas(mv_dst, mv_dr, mv_dc, layer_start, H, W)
     dist = np.full(N, np.inf)
     state = np.zeros(N, np.uint8)  # 0 unseen, 1 labelled, 2 settled; "labelled at inf" is still reached
-    bk, bv, cnt = _rq_new(pred)
-    queued = 0
-    last = np.uint64(0)
-    full = np.uint64(0)  # bit b - 1: bucket b > 0 has entries
+    rows = 256  # the queue's rows hold every source: the loop queues them at its first call
+    while rows < src_nodes.shape[0]:
+        rows *= 2
+    bk, bv, cnt = np.empty((_NB, rows)), np.empty((_NB, rows), pred.dtype), np.zeros(_NB + 1, np.int64)
     tie = walked is not None
     tks = np.empty(1 << 8 if tie else 1, np.float64)
     tvs = np.empty(1 << 8 if tie else 1, pred.dtype)
-    for i in range(src_nodes.shape[0]):
-        v = src_nodes[i]
-        d = src_cost[i] + 0.0  # never -0.0
-        if d <= threshold and (state[v] == 0 or d < dist[v]):
-            dist[v] = d
-            state[v] = 1
-            pred[v] = -1
-            b = _rq_bucket(d, last)
-            if cnt[b] == bk.shape[1]:
-                bk, bv = _rq_grow(bk, bv, cnt)
-            full = _rq_put(bk, bv, cnt, full, b, d, v)
-            queued += 1
-    si = np.array([queued, 0, 0, -1, -1])  # queued, settled, tie heap size, (unused), goal node
-    su = np.array([last, full], np.uint64)
+    si = np.array([0, 0, 0, 1, -1], np.int64)  # queued, settled, tie heap size, sources to queue, goal node
+    su = np.zeros(2, np.uint64)  # the queue's last and full
     sf = np.array([0.0, np.inf, 0.0])  # d, label, the top of the level being settled
     while True:
-        code = _labels_run(cost, delta, layer_start, goal, bottleneck, threshold, pred, travel, walked, costed, stencil,
-                           dist, state, bk, bv, cnt, tks, tvs, si, su, sf, stop)
+        code = _labels_run(cost, delta, layer_start, src_nodes, src_cost, goal, bottleneck, threshold, pred, travel,
+                           walked, costed, stencil, dist, state, bk, bv, cnt, tks, tvs, si, su, sf, stop)
         if code == _GROW_QUEUE:
-            bk, bv = _rq_grow(bk, bv, cnt)
+            bk, bv = rq_grown(bk, bv, cnt)
         elif code == _GROW_TIES:
-            tks, tvs = _grow(tks), _grow(tvs)
+            tks, tvs = grown(tks), grown(tvs)
         else:
-            return si[4], sf[1], si[1]
+            return int(si[4]), float(sf[1]), int(si[1])
+
+
+def deltas(mv_dst, mv_dr, mv_dc, layer_start, H: int, W: int) -> np.ndarray:
+    """:func:`_deltas` by numpy (for callers that are not compiled): the node index shift of each move."""
+    layer_start = np.asarray(layer_start, np.int64)
+    delta = np.zeros(len(mv_dst), np.int64)
+    k = np.arange(layer_start[0], layer_start[-1])
+    src = np.repeat(np.arange(len(layer_start) - 1, dtype=np.int64), np.diff(layer_start))
+    delta[k] = ((np.asarray(mv_dst, np.int64)[k] - src) * (H * W) + np.asarray(mv_dr, np.int64)[k] * W
+                + np.asarray(mv_dc, np.int64)[k])
+    return delta
+
+
+def rq_grown(bk, bv, cnt):
+    """:func:`_rq_grow` by numpy: the rows doubled, only the entries copied."""
+    nk = np.empty((_NB, 2 * bk.shape[1]), bk.dtype)
+    nv = np.empty((_NB, 2 * bk.shape[1]), bv.dtype)
+    for b in range(_NB):
+        c = int(cnt[b])
+        if c:
+            nk[b, :c] = bk[b, :c]
+            nv[b, :c] = bv[b, :c]
+    return nk, nv
+
+
+def grown(a):
+    """:func:`_grow` by numpy: twice the length, the entries kept."""
+    b = np.empty(2 * a.shape[0], a.dtype)
+    b[:a.shape[0]] = a
+    return b
 
 
 @njit(cache=True, nogil=True, error_model="numpy")
-def _labels_run(cost, delta, layer_start, goal, bottleneck, threshold, pred, travel, walked, costed, stencil, dist,
-                state, bk, bv, cnt, tks, tvs, si, su, sf, stop):
-    """:func:`_search_labels`' loop, from the state in ``si``, ``su``, ``sf`` (see :func:`_nodes_run`)."""
+def _labels_run(cost, delta, layer_start, src_nodes, src_cost, goal, bottleneck, threshold, pred, travel, walked,
+                costed, stencil, dist, state, bk, bv, cnt, tks, tvs, si, su, sf, stop):
+    """:func:`_search_labels`' loop, from the state in ``si``, ``su``, ``sf`` (see :func:`_nodes_run`).
+
+    At its first call (``si[3]``), it queues the sources first (the queue's rows hold them all).
+    """
+    if si[3]:
+        si[3] = 0
+        queued = si[0]
+        full = su[1]
+        for i in range(src_nodes.shape[0]):
+            v = src_nodes[i]
+            d = src_cost[i] + 0.0  # never -0.0
+            if d <= threshold and (state[v] == 0 or d < dist[v]):
+                dist[v] = d
+                state[v] = 1
+                pred[v] = -1
+                b = _rq_bucket(d, np.uint64(0))
+                full = _rq_put(bk, bv, cnt, full, b, d, v)
+                queued += 1
+        si[0] = queued
+        su[1] = full
     L, H, W, P = cost.shape
     HW = H * W
     one_layer = layer_start.shape[0] == 2
@@ -550,7 +591,6 @@ def _labels_run(cost, delta, layer_start, goal, bottleneck, threshold, pred, tra
     return code
 
 
-@njit(cache=True, nogil=True, error_model="numpy")
 def search_edges(cost, mv_dst, mv_dr, mv_dc, layer_start, src_nodes, src_cost, goal, bottleneck, threshold, pred,
                  travel, walked, stop):
     """Label-setting search with a weight per move and anchor, until the first goal settles.
@@ -981,7 +1021,6 @@ def _nodes_ties(node_cost, flags, delta, layer_start, HW, P, bottleneck, thresho
     return code
 
 
-@njit(cache=True, nogil=True, error_model="numpy")
 def search_nodes_costed(node_cost, flags, move_cost, mv_dst, mv_dr, mv_dc, layer_start, H, W, src_nodes, src_cost,
                         bottleneck, threshold, pred, travel, walked, stop):
     """:func:`search_nodes` when some moves add a cost of their own to the pose they enter (a library's reshape cost).
@@ -992,11 +1031,9 @@ def search_nodes_costed(node_cost, flags, move_cost, mv_dst, mv_dr, mv_dc, layer
     (legal moves, the goal bit); other parameters as in :func:`search_nodes`.  Used only with a
     costed library, so the plain node search is untouched.
     """
-    P = 0
-    for l in range(layer_start.shape[0] - 1):
-        P = max(P, layer_start[l + 1] - layer_start[l])
+    P = int(np.diff(layer_start).max())
     goal_bit = flags.dtype.type(1) << flags.dtype.type(P)
-    shape = np.empty((layer_start.shape[0] - 1, H, W, 0), np.float64)  # only its shape is read
+    shape = np.empty((len(layer_start) - 1, H, W, 0), np.float64)  # only its shape is read
     return _search_labels(shape, mv_dst, mv_dr, mv_dc, layer_start, src_nodes, src_cost, np.zeros(1, np.bool_),
                           bottleneck, threshold, pred, travel, walked, (node_cost, flags, move_cost, goal_bit), None,
                           stop)

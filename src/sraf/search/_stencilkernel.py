@@ -50,7 +50,6 @@ def _stencil_offsets(terms, base_shape, tables, pad, valid_shape):
     return reads, target, swept, sweep_start
 
 
-@njit(cache=True, nogil=True, error_model="numpy")
 def search_stencil(base, terms, use_min, round32, move_cost, pad, valid_padded, free_padded, sweeps, tables,
                    layer_start, src_nodes, src_cost, goal, bottleneck, threshold, pred, travel, walked, stop):
     """Label-setting search of the continuous model, each move's weight computed when it is relaxed.

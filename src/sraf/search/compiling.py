@@ -27,7 +27,7 @@ from contextlib import ExitStack, contextmanager
 
 from numba.core import event
 
-__all__ = ["watch", "set_notice", "CompileTime", "compile_all", "NOTICE"]
+__all__ = ["watch", "set_notice", "CompileTime", "compile_all", "compile_aside", "settle", "NOTICE"]
 
 #: what a first run says when it compiles (the library once per process, the CLI once per command)
 NOTICE = ("sraf: compiling the search kernels (first run on this machine, about 10-30 s; cached afterwards; "
@@ -226,6 +226,105 @@ def compile_all(on_item: Callable[[str, float], None] | None = None) -> list[str
     finally:
         set_notice(previous)
     return [f"{k.py_func.__module__}.{k.py_func.__name__}" for k in kernels() if not cached(k)]
+
+
+#: the search loop that a plan of each move model compiles (what :func:`compile_aside` compiles)
+_SEARCH_LOOPS = {"continuous": ("sraf.search._kernel", "_labels_run")}
+_pending: list = []
+
+
+def compile_aside(model: str) -> bool:
+    """Compile ``model``'s search kernels in a process of its own, while this one compiles the rest.
+
+    A first plan compiles its weights kernels and then its search kernels, one after the other,
+    on one core; the search's do not depend on the weights' (only on the dtypes of what they are
+    handed), so a second process compiles them into numba's disk cache meanwhile, from a small
+    plan whose weights it computes uncompiled.  The search waits for it (:func:`settle`) and
+    loads them from the cache.  Started only when the search loop is not cached yet, the cache
+    is on disk, and the machine has a second core; ``SRAF_COMPILE_ASIDE=0`` turns it off.
+    Returns whether a process was started.  If it fails, the search compiles its kernels itself.
+    """
+    import importlib
+    import subprocess
+    import sys
+
+    where = _SEARCH_LOOPS.get(model)
+    if where is None or os.environ.get("SRAF_COMPILE_ASIDE", "1") == "0" or len(os.sched_getaffinity(0)) < 2:
+        return False
+    kernel = getattr(importlib.import_module(where[0]), where[1])
+    if cached(kernel) or not _cache_writable(kernel):
+        return False
+    env = dict(os.environ, SRAF_COMPILE_NOTICE="0", SRAF_COMPILE_ASIDE="0")
+    proc = subprocess.Popen([sys.executable, "-c", f"from sraf.search.compiling import _aside; _aside({model!r})"],
+                            env=env, stdin=subprocess.DEVNULL, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    _pending.append(proc)
+    if len(_pending) == 1:
+        import atexit
+
+        atexit.register(_abandon)
+    return True
+
+
+def settle(before: Callable[[], object] | None = None) -> None:
+    """Wait for the kernels being compiled aside (:func:`compile_aside`), if any: the searches call it first.
+
+    ``before()`` runs first when there is something to wait for (a kernel the search needs
+    after, compiled here meanwhile).  The wait counts as compile time in :func:`watch`.
+    """
+    if not _pending:
+        return
+    t = time.perf_counter()
+    if before is not None:
+        before()
+    while _pending:
+        _pending.pop().wait()
+    spent = time.perf_counter() - t
+    with _lock:
+        for w in _watches:
+            w.seconds += spent
+
+
+def _abandon() -> None:
+    """At exit: stop a compile aside still running (numba writes its cache files whole, or not at all)."""
+    while _pending:
+        proc = _pending.pop()
+        if proc.poll() is None:
+            proc.terminate()
+            proc.wait()
+
+
+def _cache_writable(kernel) -> bool:
+    """True when numba can write ``kernel``'s cache (else a compile aside is lost)."""
+    try:
+        return kernel._cache._cache_path is not None and os.access(kernel._cache._cache_path, os.W_OK)
+    except Exception:  # noqa: BLE001 - another numba layout: not known to be writable
+        return False
+
+
+def _aside(model: str) -> None:
+    """The process of :func:`compile_aside`: a small plan of ``model``, its weights computed uncompiled.
+
+    Every compiled function of :mod:`sraf.model` is replaced by its Python source (they compute
+    the weights of a 6x6 map in milliseconds), and the path's tracing too, so only the search's
+    loop compiles, for the types a plan of that model hands it.
+    """
+    import importlib
+    import sys
+
+    import numpy as np
+    from numba.core.registry import CPUDispatcher
+
+    from .planner import plan
+
+    for name, module in list(sys.modules.items()):
+        if name.startswith("sraf.model") and module is not None:
+            for attr, value in list(vars(module).items()):
+                if isinstance(value, CPUDispatcher) and value.py_func.__module__.startswith("sraf.model"):
+                    setattr(module, attr, value.py_func)
+    planner = importlib.import_module("sraf.search.planner")
+    planner.trace_nodes = planner.trace_nodes.py_func  # compiled by the search's caller while it waits (settle)
+    harm = np.random.default_rng(0).uniform(0.05, 0.5, (6, 6))
+    plan(harm, "column", robots=3, rotation_step=90, model=model)
 
 
 def cached(kernel) -> bool:
