@@ -252,3 +252,42 @@ def test_a_cold_start_compiles_each_kernel_once_and_no_error_message_code(tmp_pa
     assert [(name, sig) for name, sig in ours if "Literal" in sig] == []
     assert len(ours) == len(set(ours))  # no kernel compiled twice for one signature
     assert [name for name, _ in seen if "raise_with_shape_context" in name] == []
+
+
+ASIDE = """
+import json, sys
+from numba.core import event
+seen = []
+
+class Record(event.Listener):
+    def on_start(self, ev):
+        d = ev.data["dispatcher"]
+        seen.append(d.py_func.__module__ + "." + d.py_func.__qualname__)
+
+    def on_end(self, ev):
+        pass
+
+event.register("numba:compile", Record())
+from sraf.cli import main
+code = main(["demo", "-q"])
+print(json.dumps([code, seen]), file=sys.stderr)
+"""
+
+
+def test_a_first_demo_compiles_its_search_loop_in_a_second_process(tmp_path):
+    """The first ``sraf demo`` compiles the weights here and the search loop aside (sraf.search.aside), into the cache."""
+    import json
+    import subprocess
+    import sys
+
+    cache = tmp_path / "cache"
+    env = dict(os.environ, NUMBA_CACHE_DIR=str(cache), SRAF_COMPILE_ASIDE="1")
+    proc = subprocess.run([sys.executable, "-c", ASIDE], capture_output=True, text=True, env=env, timeout=1800)
+    code, seen = json.loads(proc.stderr.splitlines()[-1])
+    assert code == 0 and "sraf demo:" in proc.stdout
+    assert "sraf.model.moves._gather" in seen  # this process compiled the weights
+    assert "sraf.search._kernel._labels_run" not in seen  # and loaded the search loop from the cache
+    assert list(cache.rglob("_kernel._labels_run-*.nbi"))
+    again = subprocess.run([sys.executable, "-m", "sraf", "demo", "-q"], capture_output=True, text=True,
+                           env=dict(env, SRAF_COMPILE_ASIDE="0"), timeout=600)
+    assert again.stdout.split("\n")[:18] == proc.stdout.split("\n")[:18]  # the plan (its seconds aside)

@@ -68,3 +68,12 @@ def test_harm_free_map_plans_the_diagonal(model):
     res = sraf.plan(np.zeros((n, n)), [(0, 0)], start=(n - 1, 0), goal=(0, n - 1), model=model)
     assert res.log_objective == 0.0
     assert _travel(res) == pytest.approx((n - 1) * math.sqrt(2), abs=1e-9)
+
+
+def test_continuous_search_from_more_sources_than_a_queue_row_holds():
+    # 700 sources at cost 0, all in one bucket: the labelled search queues them at its loop's first call
+    harm = np.where(np.random.default_rng(6).random((4, 700)) < 0.5, 0.0, 0.5)  # the reference's two harm levels
+    ref = continuous_reference(harm, np.zeros(harm.shape, bool), 8)
+    res = sraf.plan(harm, [(0, 0)], start="bottom", goal="top", model="continuous")
+    assert -res.log_objective == pytest.approx(ref[0] * math.log(2), abs=1e-12)
+    assert _travel(res) == pytest.approx(ref[1], abs=1e-9)

@@ -223,9 +223,26 @@ def main(argv=None) -> int:
     return code
 
 
+def _compile_aside(argv) -> None:
+    """A first ``sraf demo``: its search loop starts compiling in a second process before this one's imports."""
+    args = sys.argv[1:] if argv is None else list(argv)
+    if not args or args[0] != "demo":
+        return
+    model = "continuous"  # the demo's default
+    for i, a in enumerate(args):
+        if a == "--model" and i + 1 < len(args):
+            model = args[i + 1]
+        elif a.startswith("--model="):
+            model = a.split("=", 1)[1]
+    from ..search import aside  # no numpy or numba: the second process starts at once
+
+    aside.start(model)
+
+
 def _main(argv, ctrl_c: list) -> int:
     compiling = previous_notice = None
     try:
+        _compile_aside(argv)
         from ..search import compiling  # inside the try: a Ctrl-C while it loads is an interruption too
 
         previous_notice = compiling.set_notice(_compile_notice())

@@ -228,69 +228,53 @@ def compile_all(on_item: Callable[[str, float], None] | None = None) -> list[str
     return [f"{k.py_func.__module__}.{k.py_func.__name__}" for k in kernels() if not cached(k)]
 
 
-#: the search loop that a plan of each move model compiles (what :func:`compile_aside` compiles)
+#: the search loop that a plan of each move model compiles after its weights (:mod:`sraf.search.aside`)
 _SEARCH_LOOPS = {"continuous": ("sraf.search._kernel", "_labels_run")}
-_pending: list = []
+
+
+def _search_loop(model: str):
+    """The compiled search loop a plan of ``model`` runs (None: not one compiled aside)."""
+    import importlib
+
+    where = _SEARCH_LOOPS.get(model)
+    return None if where is None else getattr(importlib.import_module(where[0]), where[1])
 
 
 def compile_aside(model: str) -> bool:
-    """Compile ``model``'s search kernels in a process of its own, while this one compiles the rest.
+    """Compile ``model``'s search loop in a second process while this one compiles the weights (:mod:`sraf.search.aside`).
 
-    A first plan compiles its weights kernels and then its search kernels, one after the other,
-    on one core; the search's do not depend on the weights' (only on the dtypes of what they are
-    handed), so a second process compiles them into numba's disk cache meanwhile, from a small
-    plan whose weights it computes uncompiled.  The search waits for it (:func:`settle`) and
-    loads them from the cache.  Started only when the search loop is not cached yet, the cache
-    is on disk, and the machine has a second core; ``SRAF_COMPILE_ASIDE=0`` turns it off.
-    Returns whether a process was started.  If it fails, the search compiles its kernels itself.
+    Started when the loop is not cached yet and numba's cache is writable (else a second
+    process started already, by ``sraf demo`` before its imports, is stopped).  The search
+    waits for it (:func:`settle`) and loads the loop from the cache; if it failed, the search
+    compiles the loop itself.  Returns whether a second process is compiling.
     """
-    import importlib
-    import subprocess
-    import sys
+    from . import aside
 
-    where = _SEARCH_LOOPS.get(model)
-    if where is None or os.environ.get("SRAF_COMPILE_ASIDE", "1") == "0" or len(os.sched_getaffinity(0)) < 2:
+    kernel = _search_loop(model)
+    if kernel is None or cached(kernel) or not _cache_writable(kernel):
+        aside.abandon()
         return False
-    kernel = getattr(importlib.import_module(where[0]), where[1])
-    if cached(kernel) or not _cache_writable(kernel):
-        return False
-    env = dict(os.environ, SRAF_COMPILE_NOTICE="0", SRAF_COMPILE_ASIDE="0")
-    proc = subprocess.Popen([sys.executable, "-c", f"from sraf.search.compiling import _aside; _aside({model!r})"],
-                            env=env, stdin=subprocess.DEVNULL, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
-    _pending.append(proc)
-    if len(_pending) == 1:
-        import atexit
-
-        atexit.register(_abandon)
-    return True
+    return aside.pending() or aside.start(model)
 
 
 def settle(before: Callable[[], object] | None = None) -> None:
-    """Wait for the kernels being compiled aside (:func:`compile_aside`), if any: the searches call it first.
+    """Wait for the search loop being compiled aside (:func:`compile_aside`), if any: the searches call it first.
 
     ``before()`` runs first when there is something to wait for (a kernel the search needs
     after, compiled here meanwhile).  The wait counts as compile time in :func:`watch`.
     """
-    if not _pending:
+    from . import aside
+
+    if not aside.pending():
         return
     t = time.perf_counter()
     if before is not None:
         before()
-    while _pending:
-        _pending.pop().wait()
+    aside.wait()
     spent = time.perf_counter() - t
     with _lock:
         for w in _watches:
             w.seconds += spent
-
-
-def _abandon() -> None:
-    """At exit: stop a compile aside still running (numba writes its cache files whole, or not at all)."""
-    while _pending:
-        proc = _pending.pop()
-        if proc.poll() is None:
-            proc.terminate()
-            proc.wait()
 
 
 def _cache_writable(kernel) -> bool:
@@ -314,6 +298,9 @@ def _aside(model: str) -> None:
     import numpy as np
     from numba.core.registry import CPUDispatcher
 
+    kernel = _search_loop(model)
+    if kernel is None or cached(kernel):
+        return
     from .planner import plan
 
     for name, module in list(sys.modules.items()):
