@@ -89,6 +89,36 @@ class _Listener(event.Listener):
 event.register("numba:compile", _Listener())
 
 
+def _blas_known() -> None:
+    """Spare numba's start-up the import of ``scipy.linalg`` (0.2-0.5 s of every process's first kernel).
+
+    When numba first compiles or loads a kernel it imports ``numba.np.arraymath``, which asks
+    whether scipy's BLAS is there (``ensure_blas``: ``import scipy.linalg.cython_blas``), to know
+    whether ``np.dot`` compiles.  sraf requires scipy, so the answer is yes without asking: the
+    module is imported here with the check answered, and ``ensure_blas`` put back for the first
+    kernel (anyone's) that calls BLAS, which imports scipy's then as before.
+    """
+    import importlib.util
+    import sys
+
+    if "numba.np.arraymath" in sys.modules or importlib.util.find_spec("scipy") is None:
+        return
+    try:
+        import numba.np.linalg as linalg
+
+        ensure_blas = linalg.ensure_blas
+    except (ImportError, AttributeError):  # another numba layout: its own start-up as it is
+        return
+    linalg.ensure_blas = lambda: None
+    try:
+        import numba.np.arraymath  # noqa: F401 - imported with the check answered
+    finally:
+        linalg.ensure_blas = ensure_blas
+
+
+_blas_known()
+
+
 @contextmanager
 def watch() -> Iterator[CompileTime]:
     """Measure the seconds numba spends compiling inside the block (in any thread)."""
