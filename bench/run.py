@@ -286,6 +286,10 @@ def _wall(cmd: list, env: dict) -> tuple[float, subprocess.CompletedProcess]:
 def b11(full, repeats: int) -> dict:
     """Start-up: the first `sraf demo` after install (empty numba cache), then warm `sraf plan` on a 20x20 map.
 
+    The cold demo runs ``repeats`` times (at least 3), each with a cache of its own: its min, as the warm
+    plan's, and its median.  It compiles its search loop in a second process (sraf.search.aside):
+    the CPU reported is both processes'.
+
     Warm is the min of ``repeats`` (at least 3) fresh processes with this plan's kernels cached:
     start-up has no competitor, and the min is the run least disturbed by the rest of the machine.
     "After install" means every module compiled to bytecode, as pip does: sraf's package is
@@ -310,10 +314,14 @@ def b11(full, repeats: int) -> dict:
             env.pop("PYTHONDONTWRITEBYTECODE", None)
             subprocess.run([sys.executable, "-m", "compileall", "-q", str(Path(sraf.__file__).parent)], env=env,
                            check=True, capture_output=True)
-            before = resource.getrusage(resource.RUSAGE_CHILDREN)
-            cold, demo = _wall(sraf_cli + ["demo", "--quiet"], dict(env, NUMBA_CACHE_DIR=str(tmp / "demo-cache")))
-            after = resource.getrusage(resource.RUSAGE_CHILDREN)
-            cold_cpu = (after.ru_utime - before.ru_utime) + (after.ru_stime - before.ru_stime)
+            colds = []  # (wall, CPU of the demo and its second process), each with an empty cache of its own
+            for i in range(runs):
+                before = resource.getrusage(resource.RUSAGE_CHILDREN)
+                wall, demo = _wall(sraf_cli + ["demo", "--quiet"], dict(env, NUMBA_CACHE_DIR=str(tmp / f"demo-cache{i}")))
+                after = resource.getrusage(resource.RUSAGE_CHILDREN)
+                colds.append((wall, (after.ru_utime - before.ru_utime) + (after.ru_stime - before.ru_stime)))
+            cold, cold_cpu = min(colds)
+            cold_median = statistics.median(w for w, _ in colds)
             warm = min(_wall(plan_cmd, env)[0] for _ in range(runs))
             # where the time goes: numpy and numba, then sraf's CLI on top of them (in-process clocks)
             probe = "import time; t = time.perf_counter(); import {}; print(time.perf_counter() - t)"
@@ -327,7 +335,8 @@ def b11(full, repeats: int) -> dict:
     detail = f"warm plan, this environment (bytecode {'not ' * bool(os.environ.get('PYTHONDONTWRITEBYTECODE'))}" \
              f"written): min of {runs} {as_env:.2f} s"
     if full:
-        detail = (f"cold demo {cold:.2f} s ({cold_cpu:.2f} s CPU); warm plan after install min of {runs} {warm:.2f} s, "
+        detail = (f"cold demo min of {runs} {cold:.2f} s ({cold_cpu:.2f} s CPU, both processes), median "
+                  f"{cold_median:.2f} s; warm plan after install min of {runs} {warm:.2f} s, "
                   f"of which import "
                   f"numpy + numba {imports['numpy, numba']:.2f} s, import sraf.cli.plan (numpy, numba and sraf) "
                   f"{imports['sraf.cli.plan']:.2f} s, plan {result['stats']['seconds_total']:.2f} s (numba's first "
