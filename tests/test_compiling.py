@@ -291,3 +291,18 @@ def test_a_first_demo_compiles_its_search_loop_in_a_second_process(tmp_path):
     again = subprocess.run([sys.executable, "-m", "sraf", "demo", "-q"], capture_output=True, text=True,
                            env=dict(env, SRAF_COMPILE_ASIDE="0"), timeout=600)
     assert again.stdout.split("\n")[:18] == proc.stdout.split("\n")[:18]  # the plan (its seconds aside)
+
+
+def test_a_plan_loads_no_scipy_linalg_and_blas_still_compiles_after():
+    """numba's start-up asks scipy.linalg for BLAS (0.2-0.5 s): sraf answers it; a BLAS kernel still imports it."""
+    import subprocess
+    import sys
+
+    code = ("import sys, numpy as np, numba, sraf\n"
+            "sraf.plan(sraf.paper_environment(1), 'column')\n"
+            "before = 'scipy.linalg' in sys.modules\n"
+            "dot = numba.njit(lambda a, b: np.dot(a, b))\n"
+            "print(before, dot(np.arange(3.0), np.arange(3.0)), 'scipy.linalg' in sys.modules)")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=600)
+    assert out.returncode == 0, out.stderr
+    assert out.stdout.split() == ["False", "5.0", "True"]
