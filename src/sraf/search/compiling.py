@@ -319,7 +319,7 @@ def _aside(model: str) -> None:
     """The process of :func:`compile_aside`: a small plan of ``model``, its weights computed uncompiled.
 
     Every compiled function of :mod:`sraf.model` is replaced by its Python source (they compute
-    the weights of a 6x6 map in milliseconds), and the path's tracing too, so only the search's
+    the weights of a 4x4 map in milliseconds), and the path's tracing too, so only the search's
     loop compiles, for the types a plan of that model hands it.
     """
     import importlib
@@ -340,7 +340,7 @@ def _aside(model: str) -> None:
                     setattr(module, attr, value.py_func)
     planner = importlib.import_module("sraf.search.planner")
     planner.trace_nodes = planner.trace_nodes.py_func  # compiled by the search's caller while it waits (settle)
-    harm = np.random.default_rng(0).uniform(0.05, 0.5, (6, 6))
+    harm = np.random.default_rng(0).uniform(0.05, 0.5, (4, 4))
     plan(harm, "column", robots=3, rotation_step=90, model=model)
 
 
