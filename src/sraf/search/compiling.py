@@ -284,7 +284,28 @@ def compile_aside(model: str) -> bool:
     if kernel is None or cached(kernel) or not _cache_writable(kernel):
         aside.abandon()
         return False
-    return aside.pending() or aside.start(model)
+    if not (aside.pending() or aside.start(model)):
+        return False
+    _share_helpers()
+    return True
+
+
+def _share_helpers() -> None:
+    """Compile here, first, the loop's helper that the second process needs: it loads it from the cache.
+
+    ``_rq_gather`` (a level's gathering, compiled on its own) is compiled when the second process
+    types the loop, a second after it starts; compiled here by then (it is quick), the second
+    process only loads it, and both processes' shares of the work come out about even.  Its types
+    are the queue's, which the loop's caller makes: a queue of ``int32`` nodes (lattices of fewer
+    than 2**31 poses).  If the second process gets there first, both compile it, nothing worse.
+    """
+    from numba import types
+
+    from . import _kernel
+
+    if not cached(_kernel._rq_gather):
+        _kernel._rq_gather.compile((types.float64[:, ::1], types.int32[:, ::1], types.int64[::1], types.uint64,
+                                    types.uint64, types.float64))
 
 
 def settle(before: Callable[[], object] | None = None) -> None:
