@@ -340,7 +340,7 @@ def b11(full, repeats: int) -> dict:
                   f"of which import "
                   f"numpy + numba {imports['numpy, numba']:.2f} s, import sraf.cli.plan (numpy, numba and sraf) "
                   f"{imports['sraf.cli.plan']:.2f} s, plan {result['stats']['seconds_total']:.2f} s (numba's first "
-                  f"kernel load: its registries and scipy.linalg, included); {detail}")
+                  f"kernel load: its registries, included); {detail}")
     return dict(case="B11", what="start-up: first `sraf demo` (empty numba cache); warm `sraf plan`, 20x20 map",
                 sraf_s=warm if full else as_env, other_s=cold, ratio=None,
                 target="warm <= 1.0 s wall" + ("; cold demo <= 5 s wall" if full else ""),
