@@ -346,6 +346,8 @@ class MoveModel(ABC):
     counts_start: ClassVar[bool]
     #: the model can plan with shielding (harm that depends on the whole pose)
     shields: ClassVar[bool] = False
+    #: bytes per pose and map its time-expanded search keeps beyond the weights (a per-pose field of its own)
+    time_bytes_per_pose: ClassVar[int] = 0
 
     @abstractmethod
     def weights(self, lat: Lattice, harm: Harm | ThreatMap, team: str,
@@ -803,6 +805,7 @@ class Continuous(MoveModel):
 
     name = "continuous"
     counts_start = False
+    time_bytes_per_pose = 8  # each pose's ln S of standing still: a wait's weight over the stack
 
     def weights(self, lat, harm, team, stored=False):
         harm = Harm.of(harm)

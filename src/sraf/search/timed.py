@@ -97,7 +97,7 @@ def check_time_budget(shape: tuple[int, int], n_maps: int, settings: PlanSetting
     t = int(n_maps)
     poses = est.poses
     time_states = budget.binding_states(time_states, t, poses) if sweep else time_states
-    weights = (est.parts["weights"] + (poses * 8 if settings.model != "discrete" else 0)) * t
+    weights = (est.parts["weights"] + poses * move_model(settings.model).time_bytes_per_pose) * t
     # the search over the stack's time states: labels, travel, steps, state and predecessor per node, the heap
     idx = budget.index_dtype(t * poses).itemsize
     search = t * poses * (8 + 8 + 8 + 1 + idx) + t * poses // 4 * (24 + idx)

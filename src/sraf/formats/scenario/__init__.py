@@ -58,7 +58,7 @@ from ...errors import SrafError
 from ...files import atomic_write
 from ...model.formation import DEFAULT_FORMATION, Formation, make_formation
 from ...model.maps import Threat, ThreatMap
-from ...model.moves import shielding_refused
+from ...model.moves import move_model, shielding_refused
 from ...model.timeline import MapStack, Patrol, patrol_stack
 from ...settings import PlanSettings, candidate_formations, candidates, end_to_json, parse_reshape, setting_specs
 from .fields import (
@@ -292,7 +292,7 @@ class Scenario:
                     parse_reshape(labels.get("reshape", f"{src}: formation.reshape"), self.reshape, team)
                 except SrafError as exc:
                     raise ScenarioError(str(exc)) from None
-        if self.shielding > 0 and self.model != "discrete":
+        if self.shielding > 0 and not move_model(self.model).shields:
             label = labels.get("shielding", f"{src}: shielding")
             raise ScenarioError(f"{label}: {shielding_refused(self.shielding, self.model)}")
 
