@@ -21,13 +21,14 @@ from __future__ import annotations
 
 import itertools
 import math
+import numbers
 import os
 import warnings
 from dataclasses import dataclass, field, fields, replace
 from functools import lru_cache
 
 from .errors import SettingsError, SrafError
-from .model.criteria import PATH_CRITERIA, TEAM_CRITERIA
+from .model.criteria import PATH_CRITERIA, TEAM_CRITERIA, path_criterion, team_criterion
 from .model.formation import BUILTINS, DEFAULT_FORMATION, DEFAULT_ROBOTS, Formation, make_formation, parse_offsets
 from .model.moves import MODELS, MOVE_MODELS, shielding_refused
 from .model.timeline import AFTER
@@ -447,6 +448,16 @@ class PlanSettings:
     #: waiting allowed (None: on for a map stack, off for a 2-D map)
     wait: bool | None = _setting("waiting allowed (None: on for a map stack, off for a 2-D map)", None,
                                  flag="--wait", toml="plan.wait", sweep="waits")
+    #: k_of_n's k: at least k of the n robots must survive (docs/model.md section 6.3); None with other criteria
+    k: int | None = _setting("k_of_n: at least k of the n robots survive (1 <= k <= n; only with team k_of_n)", None,
+                             flag="--k", toml="k", sweep="ks")
+    #: "per_cell" (the paper's: a fresh harm event at every exposure) or "per_threat" (each threat exists once)
+    existence: str = _setting("per_cell (a harm event at every exposure) or per_threat (each threat source exists "
+                              "once, with p_exist)", "per_cell", flag="--existence", toml="existence",
+                              sweep="existences")
+    #: eps >= 0: the exact Pareto search may stop within eps of the optimum's log (log objective >= log optimum - eps)
+    tolerance: float = _setting("eps >= 0: k_of_n / per_threat plans guarantee log objective >= log optimum - eps",
+                                0.0, flag="--tolerance", toml="tolerance", sweep="tolerances")
 
     def __post_init__(self) -> None:
         clean = {
@@ -468,6 +479,7 @@ class PlanSettings:
         clean["vulnerability"] = parse_vulnerability("vulnerability", self.vulnerability, self.formation.robots)
         if clean["shielding"] > 0 and not MOVE_MODELS[clean["model"]].shields:
             raise SettingsError(shielding_refused(clean["shielding"], clean["model"]))
+        clean.update(_mission_objective(self, clean["team"], clean["path"]))
         if self.reshape:
             # every shape plans with the formation's rotation step (re-layered if it has another)
             clean["reshape"] = parse_reshape("reshape", self.reshape, self.formation)
@@ -507,7 +519,7 @@ class PlanSettings:
             "connectivity": self.connectivity, "start": end_to_json(self.start), "goal": end_to_json(self.goal),
             "formation": f.name, "robots": f.robots, "spacing": f.spacing, "sensing_range": f.sensing_range,
             "offsets": [list(o) for o in f.offsets],
-        } | self._harm_dict() | self._reshape_dict() | self._time_dict()
+        } | self._harm_dict() | self._reshape_dict() | self._time_dict() | self._objective_dict()
 
     def _harm_dict(self) -> dict:
         # only when set, so that the paper's model keeps its JSON to the byte
@@ -530,6 +542,12 @@ class PlanSettings:
         out = {"horizon": self.horizon} if self.horizon is not None else {}
         out |= {"after": self.after} if self.after != "hold" else {}
         return out | ({"wait": self.wait} if self.wait is not None else {})
+
+    def _objective_dict(self) -> dict:
+        # only when set (docs/model.md section 6.3), so that other plans keep their JSON to the byte
+        out = {"k": self.k} if self.k is not None else {}
+        out |= {"existence": self.existence} if self.existence != "per_cell" else {}
+        return out | ({"tolerance": self.tolerance} if self.tolerance else {})
 
     @property
     def move(self):
@@ -554,6 +572,39 @@ class PlanSettings:
                                             "name": g.get("formation", "custom")}) for g in lib)
         return cls(formation=form, reshape=shapes,
                    **{k: data[k] for k in setting_specs() if k not in ("formation", "reshape") and k in data})
+
+
+#: the existence models of docs/model.md section 6.3
+EXISTENCES = ("per_cell", "per_threat")
+
+
+def _mission_objective(s: PlanSettings, team: str, path: str) -> dict:
+    """``k``, ``existence`` and ``tolerance`` validated against the criteria (docs/model.md section 6.3)."""
+    n = s.formation.robots if isinstance(s.formation, Formation) else None
+    existence = parse_choice("existence", s.existence, EXISTENCES, "existence")
+    k = s.k
+    if team == "k_of_n":
+        if k is None:
+            raise SettingsError(f"k: team k_of_n needs k, an integer in 1..{n} (at least k of the {n} robots survive)")
+        if isinstance(k, bool) or not (isinstance(k, numbers.Integral) or isinstance(k, float) and k.is_integer()):
+            raise SettingsError(f"k must be an integer in 1..{n}, got {k!r}")
+        k = int(k)
+        if n is not None and not 1 <= k <= n:
+            raise SettingsError(f"k must be in 1..{n} (the team has {n} robots), got {k}")
+        if path_criterion(path).bottleneck:
+            raise SettingsError(f"team k_of_n takes path criterion pts only, not {path} (docs/model.md section 6.3)")
+    elif k is not None:
+        raise SettingsError(f"k is only for team k_of_n, not team {team}")
+    if existence == "per_threat" and team_criterion(team).weakest:
+        raise SettingsError(f"existence per_threat cannot be used with team {team}: its per-step minimum has no "
+                            "once-per-mission form; use tspr or k_of_n")
+    try:
+        tol = float(s.tolerance)
+    except (TypeError, ValueError):
+        raise SettingsError(f"tolerance must be a number >= 0, got {s.tolerance!r}") from None
+    if not (math.isfinite(tol) and tol >= 0.0):
+        raise SettingsError(f"tolerance must be a finite number >= 0, got {s.tolerance!r}")
+    return {"k": k, "existence": existence, "tolerance": tol}
 
 
 def settings_of(obj) -> PlanSettings:

@@ -4,8 +4,9 @@ A team criterion turns each robot's ``ln`` survivability at a step into the team
 step (docs/model.md §1: ``tspr`` the product over robots, ``tsvi`` the weakest robot); a path
 criterion turns the team's values along a path into the path's value (``pts`` the product over
 the path, ``pmm`` its weakest step, ties broken by ``pts``).  As OMPL's ``OptimizationObjective``,
-each says how values combine and whether the objective decomposes step by step (every criterion
-here does: a label-setting search is exact for it); the searches and evaluators ask the object,
+each says how values combine and whether the objective decomposes step by step (``tspr`` and
+``tsvi`` do: a label-setting search is exact for them; ``k_of_n`` does not, and is searched over
+Pareto sets of per-robot survivals, :mod:`sraf.search.pareto`); the searches and evaluators ask the object,
 and no module outside this one compares a criterion's name.
 
 >>> import numpy as np
@@ -90,6 +91,11 @@ def register_path(criterion: PathCriterion) -> PathCriterion:
 
 register_team(TeamCriterion("tspr", "every robot survives: the product over robots", weakest=False))
 register_team(TeamCriterion("tsvi", "the most vulnerable robot survives: the minimum over robots", weakest=True))
+# P(at least k of the n robots survive), a Poisson binomial of the robots' survivals over the whole path
+# (docs/model.md section 6.3): not a sum of per-step values, so it is searched by sraf.search.pareto;
+# ``combine`` is tspr's (each robot's step values still multiply along the path)
+register_team(TeamCriterion("k_of_n", "at least k of the n robots survive (with k): the Poisson binomial of their "
+                            "survivals", weakest=False, decomposes=False))
 register_path(PathCriterion("pts", "the product over the path", bottleneck=False))
 register_path(PathCriterion("pmm", "the path's weakest step, ties broken by the product", bottleneck=True))
 

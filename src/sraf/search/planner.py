@@ -22,6 +22,7 @@ from ..settings import PlanSettings, parse_end
 from . import compiling
 from ._kernel import search_edges, search_nodes, search_nodes_costed, tie_arrays, trace_nodes
 from ._stencilkernel import search_stencil
+from .pareto import needs_pareto, run_pareto
 from .pipeline import Pipeline, interruptible
 
 __all__ = ["PlanResult", "plan", "plan_harm", "plan_map", "run_plan", "evaluate_poses"]
@@ -70,6 +71,9 @@ def plan(
     horizon: int | None = None,
     after: str = PlanSettings.after,
     wait: bool | None = None,
+    k: int | None = None,
+    existence: str = PlanSettings.existence,
+    tolerance: float = PlanSettings.tolerance,
 ) -> PlanResult:
     """Plan the path of maximal survivability for a formation across a threat map.
 
@@ -88,8 +92,9 @@ def plan(
         valid layer-0 pose with a robot on that edge.
     goal : (r, c) or side
         Robot 0's cell in any layer, or a side (any layer).
-    team : {"tspr", "tsvi"}
-        Team survivability: product over robots, or the most vulnerable robot.
+    team : {"tspr", "tsvi", "k_of_n"}
+        Team survivability: product over robots, the most vulnerable robot, or at least ``k`` of
+        the robots (``k_of_n``, with ``k``: an exact search over Pareto sets, :mod:`sraf.search.pareto`).
     path : {"pts", "pmm"}
         Path survivability: product over the path, or its weakest step (ties
         broken by the best ``pts`` value).
@@ -129,6 +134,12 @@ def plan(
         After a stack's last map: the last map holds, or the stack repeats.
     wait : bool, optional
         Waiting (staying at the pose for a step) allowed; default: on for a stack, off for a 2-D map.
+    k : int, optional
+        With ``team="k_of_n"``: at least ``k`` of the ``n`` robots must survive (docs/model.md section 6.3).
+    existence : {"per_cell", "per_threat"}
+        ``per_threat``: each threat source exists once for the whole mission, with its ``p_exist``.
+    tolerance : float
+        ``eps >= 0`` for ``k_of_n`` / ``per_threat``: the plan's log objective is within ``eps`` of the optimum's.
 
     ``harm`` may also be a stack of maps, one per step: a ``(T, H, W)`` array, a list of maps
     or a :class:`~sraf.model.timeline.MapStack`; every move (and wait) takes one step and
@@ -169,7 +180,7 @@ def plan(
                                connectivity=connectivity, spacing=spacing, sensing_range=sensing_range,
                                shielding=shielding, vulnerability=vulnerability, reshape=reshape,
                                reshape_reach=reshape_reach, reshape_cost=reshape_cost, horizon=horizon, after=after,
-                               wait=wait)
+                               wait=wait, k=k, existence=existence, tolerance=tolerance)
     return run_plan(tmap, settings)
 
 
@@ -210,6 +221,11 @@ def run_plan(tmap: ThreatMap, settings: PlanSettings) -> PlanResult:
     or waits, plan over time (:func:`sraf.search.timed.run_timed`); a 2-D map without them is
     planned here exactly as it always was.
     """
+    if needs_pareto(settings):  # k_of_n, per_threat: objectives that do not decompose (docs/model.md section 6.3)
+        if isinstance(tmap, MapStack) or settings.timed:
+            raise SettingsError(f"team {settings.team} with existence {settings.existence} plans on a 2-D map "
+                                "without a horizon or waits (map stacks and time are not supported with it yet)")
+        return run_pareto(Pipeline(tmap, settings), tmap, settings)
     if isinstance(tmap, MapStack) or settings.timed:
         from .timed import run_timed  # it builds on this module
 

@@ -1,0 +1,362 @@
+"""The exact plan for objectives that do not decompose step by step: ``k_of_n`` and ``existence="per_threat"``.
+
+docs/model.md section 6.3.  P(at least ``k`` of ``n`` robots survive) — and the team's survival
+when each threat source exists once — is not a sum of per-step values, so a label-setting search
+over poses is not exact for it.  This engine keeps, per pose, the **Pareto set** of label vectors:
+
+- ``k_of_n`` (per cell): one coordinate per robot, its ``-ln`` survival so far;
+- ``tspr`` with ``per_threat``: the team's ``-ln`` background survival and, for each threat ``t``
+  with ``0 < p_exist < 1``, the team's ``-ln S_t`` given ``t`` exists;
+- ``k_of_n`` with ``per_threat``: for each robot, its background and each threat's coordinate;
+
+and, last, the reshape cost paid so far.  Every objective here is non-increasing in each
+coordinate, and coordinates only grow along a path, so a label that another label at the same pose
+is at least as good as in every coordinate (within the tie slack of :mod:`sraf.search.tierule`)
+can never do better and is dropped; since survival never rises, revisiting a pose never helps.
+
+**Bounds.**  For each coordinate a backward Dijkstra from the goal gives the least cost it can
+still meet from each pose (for ``k_of_n`` per cell: each robot's own single-criterion optimum
+to the goal).  A label's *optimistic objective* is the objective of its coordinates plus those
+bounds: no completion of it does better (the objective is monotone).  Labels are expanded best
+first by that bound, the first goal label found is the incumbent, and a label whose bound does
+not exceed the incumbent is dropped: when the best bound left does not exceed the incumbent, the
+incumbent is optimal.
+
+**Tolerance** ``eps``: labels whose bound is at most ``incumbent + eps`` are dropped too, and the
+search stops when the best bound left is at most ``incumbent + eps``.  Every path dropped or
+never reached has a log objective ``<= bound <= log incumbent + eps``, hence the returned plan has
+``log objective >= log optimum - eps`` (dominance stays exact).
+
+**Bounded up front.**  The coordinates (``threats x robots``) and the threat sets summed over
+(``2^T`` for ``k_of_n`` with ``per_threat``) are capped before anything is built; the labels are
+rows of one array whose capacity comes from the memory available (:mod:`sraf.budget`): a search
+that outgrows it is refused, saying how many labels it held and how much memory that took.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import time
+
+import numpy as np
+
+from .. import budget
+from ..errors import NoPathError, ResourceError, SettingsError
+from ..interrupt import in_worker
+from ..model.geometry import segment_stencil
+from ..model.harm import Harm
+from ..model.lattice import Lattice, pad_grid, shifted
+from ..model.maps import ThreatMap
+from ..model.survival import step_log_survival
+from ..results import PlanResult
+from ._paretokernel import (FOUND, FULL, MODE_KOFN, MODE_KOFN_THREATS, MODE_TSPR_THREATS, backward_bounds,
+                            log_objective, search_labels)
+from .pipeline import Pipeline, interruptible
+
+__all__ = ["run_pareto", "needs_pareto", "MAX_COORDINATES", "MAX_THREAT_SETS", "MAX_LABELS_PER_POSE"]
+
+#: at most this many coordinates per label (``k_of_n`` per threat: robots x (1 + threats))
+MAX_COORDINATES = 64
+#: ``k_of_n`` with ``per_threat`` sums over the sets of threats that exist: at most this many sets
+MAX_THREAT_SETS = 1 << 10
+#: the labels' capacity is at most this many per valid pose (work bounded with memory)
+MAX_LABELS_PER_POSE = 512
+
+
+def needs_pareto(settings) -> bool:
+    """The plan's objective does not decompose step by step: :func:`run_pareto` searches it."""
+    from ..model.criteria import team_criterion
+
+    return not team_criterion(settings.team).decomposes or settings.existence != "per_cell"
+
+
+# ----------------------------------------------------------------------------- what the labels hold
+
+
+@dataclasses.dataclass(frozen=True)
+class _Objective:
+    """The objective's mode and parameters, and the harm parts whose per-robot logs make the coordinates."""
+
+    mode: int
+    k: int
+    n: int
+    parts: tuple  # Harm parts: (the whole harm,) per cell; (background, threat 0, ...) per threat
+    logp: np.ndarray  # (T,) ln p_exist of the threats that may be absent
+    log1mp: np.ndarray  # (T,) ln (1 - p_exist)
+
+    @property
+    def n_threats(self) -> int:
+        return len(self.logp)
+
+    @property
+    def dim(self) -> int:
+        """Coordinates per label, the reshape cost's included."""
+        if self.mode == MODE_KOFN:
+            return self.n + 1
+        if self.mode == MODE_TSPR_THREATS:
+            return self.n_threats + 2
+        return self.n * (1 + self.n_threats) + 1
+
+    def coordinates(self, logs: np.ndarray) -> np.ndarray:
+        """``-ln`` coordinates (without the reshape cost) from each part's per-robot logs ``(parts, ..., n)``."""
+        if self.mode == MODE_KOFN:
+            return 0.0 - logs[0]
+        if self.mode == MODE_TSPR_THREATS:
+            return np.moveaxis(0.0 - logs.sum(axis=-1), 0, -1)
+        # robot-major: robot i's parts side by side
+        return np.moveaxis(0.0 - logs, 0, -1).reshape(logs.shape[1:-1] + (-1,))
+
+    def value(self, c: np.ndarray) -> float:
+        """The log objective of a full coordinate vector (the reshape cost last)."""
+        c = np.ascontiguousarray(c, dtype=np.float64)
+        return float(log_objective(c, self.mode, self.k, self.n, self.n_threats, self.logp, self.log1mp,
+                                   np.empty(max(self.n, 1)), np.empty(max(self.n, 1) + 1)))
+
+
+def _objective(tmap: ThreatMap, settings, pipe: Pipeline) -> _Objective:
+    """The mode, parts and threat probabilities of ``settings`` on ``tmap`` (refusing what cannot be planned)."""
+    n = settings.formation.robots
+    k = settings.k if settings.team == "k_of_n" else n
+    harm = pipe.harm()
+    if settings.existence == "per_cell":
+        return _Objective(MODE_KOFN, k, n, (harm,), np.zeros(0), np.zeros(0))
+    if not tmap.threats and not tmap.merged_threats:
+        raise SettingsError("existence per_threat needs threat sources (--threat / [[threats]]); this map has none")
+    merged = [t for t in tmap.merged_threats if 0.0 < t.p_exist < 1.0]
+    if merged:
+        raise SettingsError(f"existence per_threat: {len(merged)} threat(s) with p_exist < 1 are combined into the "
+                            "map's grid; give them as threat sources")
+    maybe = tuple(t for t in tmap.threats if 0.0 < t.p_exist < 1.0)
+    sure = tuple(t for t in tmap.threats if t not in maybe)
+    if not maybe:  # every threat exists (or never does): per cell exactly
+        return _Objective(MODE_KOFN, k, n, (harm,), np.zeros(0), np.zeros(0))
+    mode = MODE_TSPR_THREATS if k == n and settings.team != "k_of_n" else MODE_KOFN_THREATS
+    dim = len(maybe) + 2 if mode == MODE_TSPR_THREATS else n * (1 + len(maybe)) + 1
+    if dim - 1 > MAX_COORDINATES:
+        what = f"{len(maybe)} + 1" if mode == MODE_TSPR_THREATS else f"{n} robots x (1 + {len(maybe)} threats)"
+        raise ResourceError(f"existence per_threat: the labels would need {what} = {dim - 1} coordinates, more than "
+                            f"{MAX_COORDINATES}; use fewer threats with 0 < p_exist < 1 or fewer robots")
+    if mode == MODE_KOFN_THREATS and (1 << len(maybe)) > MAX_THREAT_SETS:
+        raise ResourceError(f"existence per_threat with k_of_n sums over the 2^{len(maybe)} sets of threats that may "
+                            f"exist, more than {MAX_THREAT_SETS}; use at most {MAX_THREAT_SETS.bit_length() - 1} "
+                            "threats with 0 < p_exist < 1")
+    m = tmap
+    background = Harm(ThreatMap(m.harm, m.obstacles, m.resolution, m.origin, m.name, threats=sure),
+                      harm.shielding, harm.vulnerability)
+    zero = np.zeros(m.shape)
+    parts = (background,) + tuple(
+        Harm(ThreatMap(zero, m.obstacles, m.resolution, m.origin, m.name,
+                       threats=(dataclasses.replace(t, p_exist=1.0),)), harm.shielding, harm.vulnerability)
+        for t in maybe)
+    p = np.array([t.p_exist for t in maybe], dtype=np.float64)
+    with np.errstate(divide="ignore"):
+        return _Objective(mode, k, n, parts, np.log(p), np.log1p(-p))
+
+
+# ----------------------------------------------------------------------------- the explicit graph and its weights
+
+
+@dataclasses.dataclass
+class _Graph:
+    indptr: np.ndarray  # (N + 1,) each pose's moves, sorted by source
+    dst: np.ndarray  # (E,)
+    src: np.ndarray  # (E,)
+    move: np.ndarray  # (E,) the move type
+    anchor: np.ndarray  # (E,) the source anchor r * W + c
+
+
+def _graph(lat: Lattice) -> _Graph:
+    """Every legal move of the lattice as an edge, sorted by source pose."""
+    h, w = lat.shape
+    hw = h * w
+    srcs, dsts, moves, anchors = [], [], [], []
+    for k, mv in enumerate(lat.moves):
+        a = np.flatnonzero(lat.legal(k))
+        srcs.append(mv.src * hw + a)
+        dsts.append(mv.dst * hw + a + mv.dr * w + mv.dc)
+        moves.append(np.full(len(a), k, dtype=np.int32))
+        anchors.append(a)
+    src = np.concatenate(srcs) if srcs else np.zeros(0, np.int64)
+    order = np.argsort(src, kind="stable")
+    src = src[order]
+    indptr = np.zeros(lat.n_poses + 1, dtype=np.int64)
+    np.cumsum(np.bincount(src, minlength=lat.n_poses), out=indptr[1:])
+    return _Graph(indptr, np.concatenate(dsts)[order], src, np.concatenate(moves)[order],
+                  np.concatenate(anchors)[order])
+
+
+def _node_logs(part: Harm, lat: Lattice) -> np.ndarray:
+    """Each robot's ``ln`` survivability at every pose, ``(N, n)`` (0 at invalid poses): the discrete model."""
+    n = lat.offsets.shape[1]
+    valid = lat.valid
+    out = np.zeros((lat.n_layers,) + lat.shape + (n,))
+    if part.shielded:
+        idx = np.argwhere(valid)
+        for a in range(0, len(idx), 1 << 16):
+            chunk = idx[a:a + (1 << 16)]
+            out[chunk[:, 0], chunk[:, 1], chunk[:, 2]] = part.pose_log_survival(lat.cells(chunk))
+    else:
+        fields = pad_grid(part.fields(n), lat.pad, 0.0)
+        rf = part.robot_fields(n)
+        for l in range(lat.n_layers):
+            for i in range(n):
+                dr, dc = (int(x) for x in lat.offsets[l, i])
+                out[l, :, :, i] = np.where(valid[l], shifted(fields[rf[i]], lat.pad, dr, dc, lat.shape), 0.0)
+    return out.reshape(-1, n)
+
+
+def _edge_logs(part: Harm, lat: Lattice, g: _Graph) -> np.ndarray:
+    """Each robot's ``ln S`` of every move (its body swept along its segment), ``(E, n)``: the continuous model."""
+    n = lat.offsets.shape[1]
+    h, w = lat.shape
+    p = lat.pad
+    fields = pad_grid(part.fields(n), 2 * p, 0.0)
+    rf = part.robot_fields(n)
+    out = np.zeros((len(g.dst), n))
+    starts = np.r_[0, np.flatnonzero(np.diff(g.move)) + 1] if len(g.move) else np.zeros(0, np.int64)
+    # edges of one move type: gathered together
+    by_move = np.argsort(g.move, kind="stable")
+    bounds = np.searchsorted(g.move[by_move], np.arange(len(lat.moves) + 1))
+    del starts
+    for k, mv in enumerate(lat.moves):
+        e = by_move[bounds[k]:bounds[k + 1]]
+        if not len(e):
+            continue
+        r, c = np.divmod(g.anchor[e], w)
+        for i, (a, b) in enumerate(mv.segments):
+            acc = np.zeros(len(e))
+            f = fields[rf[i]]
+            for rr, cc, coef in segment_stencil((0, 0), (b[0] - a[0], b[1] - a[1])):
+                acc += coef * f[2 * p + r + a[0] + rr, 2 * p + c + a[1] + cc]
+            out[e, i] = acc
+    return out
+
+
+# ----------------------------------------------------------------------------- the plan
+
+
+def run_pareto(pipe: Pipeline, tmap: ThreatMap, settings) -> PlanResult:
+    """The exact plan under ``k_of_n`` and/or ``per_threat`` (see the module docstring)."""
+    from .planner import result_from, run_plan
+
+    if settings.team == "k_of_n" and settings.k == settings.formation.robots:
+        # k = n is tspr exactly (docs/model.md section 6.3): the same search, the same path
+        res = run_plan(tmap, settings.replace(team="tspr", k=None))
+        return dataclasses.replace(res, settings=settings)
+    t0 = time.perf_counter()
+    obj = _objective(tmap, settings, pipe)
+    if obj.mode == MODE_KOFN and settings.team != "k_of_n":  # tspr, every threat certain: per cell exactly
+        res = run_plan(tmap, settings.replace(existence="per_cell"))
+        return dataclasses.replace(res, settings=settings)
+    lat = pipe.lattice
+    src, goal = pipe.ends()
+    n_valid = int(lat.valid.sum())
+    discrete = pipe.move.counts_start
+    dim = obj.dim
+    # the graph, weights and bounds, counted before they are built
+    moves_per_pose = max(1, len(lat.moves) // max(1, lat.n_layers))
+    edges = n_valid * moves_per_pose
+    weights_rows = lat.n_poses if discrete else edges
+    fixed = edges * 40 + lat.n_poses * 16 + weights_rows * 8 * (dim - 1) + lat.n_poses * 8 * dim
+    label_bytes = 8 * dim + 65
+    have = budget.available_memory()
+    need = fixed + n_valid * label_bytes
+    what = f"{settings.team}{' k=' + str(obj.k) if settings.team == 'k_of_n' else ''}, {settings.existence}"
+    if need > have:
+        raise ResourceError(f"{what}: the Pareto search needs {budget.format_bytes(need)} (its graph, {dim} "
+                            f"coordinates per pose and per label, one label per pose) but "
+                            f"{budget.format_bytes(have)} of memory is available; use a smaller map, fewer "
+                            "rotation layers, robots or threats")
+    cap = int(min((have * 0.6 - fixed) // label_bytes, MAX_LABELS_PER_POSE * n_valid + 4096))
+    cap = max(cap, n_valid)
+
+    def setup():
+        g = _graph(lat)
+        logs = np.stack([_node_logs(part, lat) if discrete else _edge_logs(part, lat, g) for part in obj.parts])
+        wts = np.ascontiguousarray(obj.coordinates(logs))
+        del logs
+        return g, wts
+
+    try:
+        g, wts = in_worker(setup, work=lat.n_poses * len(obj.parts))
+        rptr = np.zeros(lat.n_poses + 1, dtype=np.int64)
+        np.cumsum(np.bincount(g.dst, minlength=lat.n_poses), out=rptr[1:])
+        redge = np.argsort(g.dst, kind="stable")
+        goal_b = np.ascontiguousarray(goal, dtype=np.bool_)
+        nodew = wts if discrete else np.zeros((0, dim - 1))
+        edgew = np.zeros((0, dim - 1)) if discrete else wts
+        bound = np.zeros((lat.n_poses, dim))
+        reach = np.zeros(lat.n_poses, dtype=np.bool_)
+        col = np.empty(lat.n_poses)
+        for d in range(dim - 1):
+            interruptible(backward_bounds, len(g.dst), rptr, redge, g.src, g.dst, nodew, edgew, discrete, goal_b, d,
+                          col, reach)
+            bound[:, d] = col
+        t_bounds = time.perf_counter()
+        srccost = np.zeros((len(src), dim))
+        if discrete:
+            srccost[:, :dim - 1] = wts[src]
+        ecost = lat.move_cost.astype(np.float64) if lat.costed_moves else np.zeros(0)
+        lc = np.empty((cap, dim))
+        lnode = np.empty(cap, dtype=np.int64)
+        lpred = np.empty(cap, dtype=np.int64)
+        ltrav = np.empty(cap)
+        stats = np.zeros(5, dtype=np.int64)
+        best = interruptible(search_labels, len(g.dst) * dim, g.indptr, g.dst, g.move, nodew, edgew, discrete, ecost,
+                             lat.travel.astype(np.float64), bound, reach, goal_b, src.astype(np.int64), srccost,
+                             obj.mode, obj.k, obj.n, obj.n_threats, obj.logp, obj.log1mp, float(settings.tolerance),
+                             lc, lnode, lpred, ltrav, stats)
+    except MemoryError:
+        raise ResourceError(f"{what}: the Pareto search ran out of memory ({budget.format_bytes(have)} was "
+                            "available); use a smaller map, fewer rotation layers, robots or threats") from None
+    status, label, made, expanded, kept = (int(x) for x in stats)
+    if status == FULL:
+        raise ResourceError(f"{what}: the Pareto labels outgrew their cap of {cap} labels "
+                            f"({budget.format_bytes(cap * label_bytes)}, {dim} coordinates each; "
+                            f"{cap / max(n_valid, 1):.0f} per pose); use tolerance > 0, fewer robots or threats, "
+                            "or a smaller map")
+    if status != FOUND:
+        raise NoPathError(pipe.no_path())
+    nodes = []
+    while label >= 0:
+        nodes.append(int(lnode[label]))
+        label = int(lpred[label])
+    nodes.reverse()
+    h, w = lat.shape
+    poses = [(v // (h * w), (v % (h * w)) // w, v % w) for v in nodes]
+    t_search = time.perf_counter()
+    ev = evaluate_path(lat, pipe, obj, poses, settings)
+    del lc, lnode, lpred, ltrav
+    stats_out = {
+        "poses": int(lat.n_poses), "valid_poses": n_valid, "moves_per_pose": len(lat.moves) // lat.n_layers,
+        "settled": expanded, "engine": "pareto", "coordinates": dim, "labels_made": made,
+        "labels_expanded": expanded, "labels_kept": kept, "labels_per_pose": round(kept / max(n_valid, 1), 4),
+        "label_cap": cap, "log_bound_gap": round(float(ev["log_objective"] - best), 15),
+        "seconds_bounds": round(t_bounds - t0, 6), "seconds_search": round(t_search - t_bounds, 6),
+        "seconds_total": round(time.perf_counter() - t0, 6),
+    }
+    return result_from(ev, lat, poses, settings, stats_out, map_info={"map": tmap.name, "map_shape": list(tmap.shape)},
+                       threat_map=tmap, threats=tmap.threats + tmap.merged_threats, harm=pipe.harm())
+
+
+def evaluate_path(lat: Lattice, pipe: Pipeline, obj: _Objective, poses, settings) -> dict:
+    """A path's values re-evaluated from its poses alone (the one path evaluator, per harm part)."""
+    from .planner import evaluate_poses
+
+    ev = evaluate_poses(lat, pipe.harm(), poses, team="tspr", path="pts", model=settings.model)
+    cells = lat.cells(poses)
+    logs = np.stack([step_log_survival(part, cells, settings.model).sum(axis=0) for part in obj.parts])
+    extra = 0.0
+    if lat.costed_moves and len(poses) > 1:
+        index = {id(m): k for k, m in enumerate(lat.moves)}
+        extra = float(sum(lat.move_cost[index[id(m)]] for m in lat.path_moves(list(poses))))
+    ev = dict(ev)
+    c = np.r_[obj.coordinates(logs), extra]
+    ev["log_objective"] = ev["log_pts_value"] = obj.value(c)
+    if obj.mode != MODE_KOFN:
+        # the team and each robot under threats that exist once
+        team = _Objective(MODE_TSPR_THREATS, obj.n, obj.n, obj.parts, obj.logp, obj.log1mp)
+        ev["log_team_survival"] = team.value(np.r_[team.coordinates(logs), 0.0])
+        ev["log_robot_survival"] = np.array([team.value(np.r_[team.coordinates(logs[:, i:i + 1]), 0.0])
+                                             for i in range(obj.n)])
+    return ev
