@@ -139,6 +139,8 @@ def _before(ka, ta, kb, tb):
     if ka == kb:
         return ta < tb
     hi = ka if ka > kb else kb
+    if hi == np.inf or -hi == np.inf:
+        return ka < kb
     if abs(ka - kb) <= _REL * (abs(hi) if abs(hi) > 1.0 else 1.0):
         return ta < tb
     return ka < kb

@@ -235,17 +235,21 @@ def _edge_logs(part: Harm, lat: Lattice, g: _Graph) -> np.ndarray:
 # ----------------------------------------------------------------------------- the plan
 
 
-def run_pareto(pipe: Pipeline, tmap: ThreatMap, settings) -> PlanResult:
-    """The exact plan under ``k_of_n`` and/or ``per_threat`` (see the module docstring)."""
+def run_pareto(pipe: Pipeline, tmap: ThreatMap, settings, *, delegate: bool = True) -> PlanResult:
+    """The exact plan under ``k_of_n`` and/or ``per_threat`` (see the module docstring).
+
+    ``delegate=False`` searches labels even where another engine gives the same plan (``k = n``:
+    tspr's; every threat certain: per cell), which the tests compare.
+    """
     from .planner import result_from, run_plan
 
-    if settings.team == "k_of_n" and settings.k == settings.formation.robots:
+    if delegate and settings.team == "k_of_n" and settings.k == settings.formation.robots:
         # k = n is tspr exactly (docs/model.md section 6.3): the same search, the same path
         res = run_plan(tmap, settings.replace(team="tspr", k=None))
         return dataclasses.replace(res, settings=settings)
     t0 = time.perf_counter()
     obj = _objective(tmap, settings, pipe)
-    if obj.mode == MODE_KOFN and settings.team != "k_of_n":  # tspr, every threat certain: per cell exactly
+    if delegate and obj.mode == MODE_KOFN and settings.team != "k_of_n":  # tspr, every threat certain: per cell exactly
         res = run_plan(tmap, settings.replace(existence="per_cell"))
         return dataclasses.replace(res, settings=settings)
     lat = pipe.lattice
