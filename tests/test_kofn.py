@@ -131,14 +131,17 @@ def test_raising_k_never_raises_the_optimum(seed, c, pb, ref):
         assert lo <= hi + 1e-12, f"seed {seed}: optimum by k {vals}"
 
 
-@pytest.mark.parametrize("seed,c,pb,ref", [x for x in CASES if x[1]["threats"]][:60])
+@pytest.mark.parametrize("seed,c,pb,ref", [x for x in CASES if x[1]["threats"] and x[1]["model"] == "discrete"][:60])
 def test_per_threat_at_least_per_cell_for_tspr(seed, c, pb, ref):
-    """For the same path, tspr per threat >= tspr per cell.
+    """For the same path, tspr per threat >= tspr per cell (discrete model: whole exposures).
 
     Per cell, threat ``t`` harms every exposure ``x`` independently with ``p h_x``: ``prod_x (1 - p + p a_x)``
     (``a_x = 1 - h_x``); per threat: ``1 - p + p prod_x a_x``.  By induction over exposures,
     ``(1 - p + p A)(1 - p + p a) <= 1 - p + p A a`` (the difference is ``p (1 - p)(1 - A)(1 - a) >= 0``):
-    one gamble on the threat's existence is never worse than a fresh gamble at every exposure.
+    one gamble on the threat's existence is never worse than a fresh gamble at every exposure.  Vulnerability
+    keeps it (``min(1, v p h) >= p min(1, v h)``).  Not in the continuous model: a swept exposure of weight
+    ``alpha < 1`` gives ``(1 - p h)^alpha >= 1 - p + p (1 - h)^alpha`` (Jensen, ``x^alpha`` concave), so a
+    fraction of a cell is safer per cell.
     """
     cell = _plan(dict(c, team="tspr", k=None, existence="per_cell"))
     threat_pb = _problem(dict(c, existence="per_threat", k=c["n"]))
@@ -190,21 +193,24 @@ def test_hand_robots_split_risk():
 
 
 def test_hand_column_safer_than_line_when_threats_exist_once():
-    """Two threats of p_exist 0.5: the line's wings are in both threats' ranges, the column's robots all in one's.
+    """Two threats side by side cover rows 2-3 of a 4-wide map (each a 2 x 2 block); p_exist 0.5.
 
-    Per cell the column meets more harm events (3 robots x 1 threat x 3 steps); per threat it bets on one
-    threat, the line on two.
+    Every plan makes 6 exposures (3 robots x 2 rows), so per cell the column and the line tie.  The
+    column puts all 6 on one threat (one gamble on its existence); the line's wing meets the other
+    threat (two gambles): per threat the column is strictly safer.
     """
-    bg = np.zeros((7, 7))
-    threats = [Threat((3.0, 0.0), 2.2, "step", p_exist=0.5, p_harm=0.6),
-               Threat((3.0, 6.0), 2.2, "step", p_exist=0.5, p_harm=0.6)]
-    obstacles = np.zeros((7, 7), bool)
-    obstacles[:, 4:] = True  # the corridor of columns 0..3: the column runs down column 1 (or 0..3)
-    kw = dict(start="bottom", goal="top", threats=threats, obstacles=obstacles)
-    col = {e: sraf.plan(bg, "column", robots=3, existence=e, **kw).log_objective for e in ("per_cell", "per_threat")}
-    line = {e: sraf.plan(bg, "line", robots=3, existence=e, **kw).log_objective for e in ("per_cell", "per_threat")}
-    assert col["per_threat"] >= line["per_threat"] - 1e-12
-    assert col["per_threat"] > col["per_cell"]
+    bg = np.zeros((7, 4))
+    threats = [Threat((2.5, 0.5), 1.2, "step", p_exist=0.5, p_harm=0.5),
+               Threat((2.5, 2.5), 1.2, "step", p_exist=0.5, p_harm=0.5)]
+    kw = dict(start="bottom", goal="top", threats=threats, connectivity=4)
+    col = {e: sraf.plan(bg, "column", robots=3, existence=e, **kw) for e in ("per_cell", "per_threat")}
+    line = {e: sraf.plan(bg, "line", robots=3, existence=e, **kw) for e in ("per_cell", "per_threat")}
+    assert abs(col["per_cell"].log_objective - line["per_cell"].log_objective) < 1e-12
+    want_col = math.log(0.5 + 0.5 * 0.5 ** 6)
+    want_line = math.log(0.5 + 0.5 * 0.5 ** 4) + math.log(0.5 + 0.5 * 0.5 ** 2)
+    _close(col["per_threat"].log_objective, want_col, "the column per threat")
+    _close(line["per_threat"].log_objective, want_line, "the line per threat")
+    assert want_col > want_line
 
 
 def test_tolerance_guarantee():
