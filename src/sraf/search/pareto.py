@@ -49,8 +49,16 @@ from ..model.lattice import Lattice, pad_grid, shifted
 from ..model.maps import ThreatMap
 from ..model.survival import step_log_survival
 from ..results import PlanResult
-from ._paretokernel import (FOUND, FULL, MODE_KOFN, MODE_KOFN_THREATS, MODE_TSPR_THREATS, backward_bounds,
-                            log_objective, search_labels)
+from ._paretokernel import (
+    FOUND,
+    FULL,
+    MODE_KOFN,
+    MODE_KOFN_THREATS,
+    MODE_TSPR_THREATS,
+    backward_bounds,
+    log_objective,
+    search_labels,
+)
 from .pipeline import Pipeline, interruptible
 
 __all__ = ["run_pareto", "needs_pareto", "MAX_COORDINATES", "MAX_THREAT_SETS", "MAX_LABELS_PER_POSE"]
