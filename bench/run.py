@@ -660,11 +660,66 @@ def b12(full, repeats: int) -> dict:
                 agree=ok, detail=detail)
 
 
+def _hwm_mb() -> float:
+    return next(int(line.split()[1]) for line in open("/proc/self/status") if line.startswith("VmHWM")) / 1024
+
+
+def b16(n: int, repeats: int) -> dict:
+    """k_of_n (k = 2 of 3) against tspr: wedge, rotation 90, a paper-like n x n map with 5 threat sources."""
+    harm = sraf.paper_environment(16, size=n, n_threats=5).harm
+    kw = dict(formation="wedge", robots=3, rotation_step=90, start="bottom", goal="top")
+    for team, k in (("tspr", None), ("k_of_n", 2)):
+        sraf.plan(harm[:20, :20], team=team, k=k, **kw)  # compiled first
+    med, outs = interleaved({"tspr": lambda: sraf.plan(harm, **kw),
+                             "k_of_n": lambda: sraf.plan(harm, team="k_of_n", k=2, **kw),
+                             "k_of_n eps 0.01": lambda: sraf.plan(harm, team="k_of_n", k=2, tolerance=0.01, **kw)},
+                            repeats)
+    exact, loose = med["k_of_n"] / med["tspr"], med["k_of_n eps 0.01"] / med["tspr"]
+    st, sl = outs["k_of_n"].stats, outs["k_of_n eps 0.01"].stats
+    agree = (outs["k_of_n"].log_objective >= outs["tspr"].log_objective - 1e-9
+             and sl and outs["k_of_n eps 0.01"].log_objective >= outs["k_of_n"].log_objective - 0.01)
+    return dict(case="B16", what=f"{n}x{n} k_of_n k=2 of 3 vs tspr, wedge rot 90", sraf_s=med["k_of_n"],
+                other_s=med["tspr"], ratio=exact, target="<= 20x exact, <= 5x with tolerance 0.01",
+                ok=bool(agree and exact <= 20 and loose <= 5), agree=bool(agree),
+                detail=(f"exact {exact:.2f}x ({st['labels_per_pose']} labels kept a pose, {st['labels_made']:,} made, "
+                        f"bounds {st['seconds_bounds']:.2f} s + search {st['seconds_search']:.2f} s); tolerance 0.01 "
+                        f"{loose:.2f}x ({med['k_of_n eps 0.01']:.2f} s, {sl['labels_per_pose']} a pose); "
+                        f"objective k_of_n {outs['k_of_n'].objective:.4g} vs tspr {outs['tspr'].objective:.4g}; "
+                        f"peak RSS {_hwm_mb():.0f} MB"))
+
+
+def b17(n: int, repeats: int) -> dict:
+    """per_threat with 8 threat sources against per_cell: tspr, discrete, n x n."""
+    from sraf.model.maps import Threat
+
+    rng = np.random.default_rng(17)
+    harm = rng.uniform(0.0, 0.02, (n, n))
+    threats = [Threat((float(rng.uniform(0, n)), float(rng.uniform(0, n))), float(rng.uniform(n / 12, n / 5)),
+                      str(rng.choice(["linear", "gaussian"])), p_exist=float(rng.uniform(0.3, 0.9)),
+                      p_harm=float(rng.uniform(0.3, 0.9))) for _ in range(8)]
+    kw = dict(formation="column", robots=3, start="bottom", goal="top", threats=threats)
+    for e in ("per_cell", "per_threat"):
+        sraf.plan(harm[:20, :20], existence=e, **dict(kw, threats=threats[:2]))
+    med, outs = interleaved({"per_cell": lambda: sraf.plan(harm, **kw),
+                             "per_threat": lambda: sraf.plan(harm, existence="per_threat", **kw)}, repeats)
+    ratio = med["per_threat"] / med["per_cell"]
+    st = outs["per_threat"].stats
+    agree = outs["per_threat"].log_objective >= outs["per_cell"].log_objective - 1e-9
+    return dict(case="B17", what=f"{n}x{n} per_threat 8 threats vs per_cell, tspr discrete", sraf_s=med["per_threat"],
+                other_s=med["per_cell"], ratio=ratio, target="<= 10x", ok=bool(agree and ratio <= 10),
+                agree=bool(agree),
+                detail=(f"{st['coordinates']} coordinates, {st['labels_per_pose']} labels kept a pose "
+                        f"({st['labels_made']:,} made), bounds {st['seconds_bounds']:.2f} s + search "
+                        f"{st['seconds_search']:.2f} s; objective {outs['per_threat'].objective:.4g} per threat vs "
+                        f"{outs['per_cell'].objective:.4g} per cell; peak RSS {_hwm_mb():.0f} MB"))
+
+
 CASES = {"B1": b1, "B1b": b1b, "B1z": b1z, "B1p": b1p, "B1r": b1r,
          "B2": b2, "B3": b3, "B4": b4, "B5": b5, "B7": b7, "B7b": b7b, "B8": b8,
          "B9": b9, "B9b": b9b,
-         "B9c": b9c, "B10": b10, "B11": b11, "B12": b12}
+         "B9c": b9c, "B10": b10, "B11": b11, "B12": b12, "B16": b16, "B17": b17}
 # B1 with a few harm-free cells: B1's sizes
+FULL["B16"], QUICK["B16"], FULL["B17"], QUICK["B17"] = 200, 40, 500, 60
 FULL["B1z"], QUICK["B1z"] = FULL["B1"], QUICK["B1"]
 FULL["B1b"], QUICK["B1b"] = FULL["B1"], QUICK["B1"]
 FULL["B1p"], QUICK["B1p"] = FULL["B1"], QUICK["B1"]
