@@ -248,8 +248,9 @@ def search_labels(indptr, edst, emove, nodew, edgew, node_based, ecost, travel, 
     n_nodes = indptr.shape[0] - 1
     dim = lc.shape[1]
     head = np.full(n_nodes, -1, dtype=np.int64)
-    lnext = np.full(cap, -1, dtype=np.int64)
-    dead = np.zeros(cap, dtype=np.bool_)
+    # written as labels are made: the capacity is only address space until then
+    lnext = np.empty(cap, dtype=np.int64)
+    dead = np.empty(cap, dtype=np.bool_)
     hk = np.empty(cap)
     ht = np.empty(cap)
     hi = np.empty(cap, dtype=np.int64)
@@ -293,6 +294,7 @@ def search_labels(indptr, edst, emove, nodew, edgew, node_based, ecost, travel, 
         for d in range(dim):
             lc[made, d] = cand[d]
         lnode[made], lpred[made], ltrav[made] = s, -1, 0.0
+        dead[made] = False
         lnext[made] = head[s]
         head[s] = made
         size = _push(hk, ht, hi, size, -ub, 0.0, made)
@@ -352,6 +354,7 @@ def search_labels(indptr, edst, emove, nodew, edgew, node_based, ecost, travel, 
             for d in range(dim):
                 lc[made, d] = cand[d]
             lnode[made], lpred[made], ltrav[made] = v, lab, trav
+            dead[made] = False
             lnext[made] = head[v]
             head[v] = made
             size = _push(hk, ht, hi, size, -ub, trav, made)
