@@ -9,9 +9,10 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
+from ..model.lattice import legal_span
 from .tierule import _REL
 
-__all__ = ["log_objective", "backward_bounds", "search_labels"]
+__all__ = ["log_objective", "backward_bounds", "search_labels", "build_graph", "reverse_graph", "backward_hops"]
 
 #: what :func:`search_labels` returns in ``status``
 FOUND, NO_PATH, FULL, STOPPED = 0, 1, 2, 3
@@ -183,7 +184,136 @@ def _pop(hk, ht, hi, size):
     return size
 
 
+# ----------------------------------------------------------------------------- the explicit graph
+
+
+@njit(cache=True, nogil=True, error_model="numpy")
+def build_graph(valid_padded, free_padded, pad, sweeps, tables, layer_start, h, w):
+    """Every legal move as an edge, by source pose (pose-major, a layer's moves in order): CSR arrays
+    ``(indptr, dst, move, anchor)`` (``legal_span``: the one legality rule)."""
+    n_layers = layer_start.shape[0] - 1
+    n = n_layers * h * w
+    hw = h * w
+    dl, dr, dc = tables[1], tables[2], tables[3]
+    n_q = 0
+    for l in range(n_layers):
+        n_q = max(n_q, layer_start[l + 1] - layer_start[l])
+    ok = np.empty((max(n_q, 1), w), dtype=np.bool_)
+    count = np.zeros(n + 1, dtype=np.int64)
+    for l in range(n_layers):
+        k0, k1 = layer_start[l], layer_start[l + 1]
+        for r in range(h):
+            for k in range(k0, k1):
+                legal_span(ok[k - k0], valid_padded, free_padded, pad, sweeps, tables, k, r, 0)
+            for c in range(w):
+                m = 0
+                for k in range(k0, k1):
+                    if ok[k - k0, c]:
+                        m += 1
+                count[l * hw + r * w + c + 1] = m
+    for v in range(n):
+        count[v + 1] += count[v]
+    e_total = count[n]
+    dst = np.empty(e_total, dtype=np.int64)
+    move = np.empty(e_total, dtype=np.int32)
+    anchor = np.empty(e_total, dtype=np.int64)
+    for l in range(n_layers):
+        k0, k1 = layer_start[l], layer_start[l + 1]
+        for r in range(h):
+            for k in range(k0, k1):
+                legal_span(ok[k - k0], valid_padded, free_padded, pad, sweeps, tables, k, r, 0)
+            for c in range(w):
+                j = count[l * hw + r * w + c]
+                for k in range(k0, k1):
+                    if ok[k - k0, c]:
+                        dst[j] = dl[k] * hw + (r + dr[k]) * w + c + dc[k]
+                        move[j] = k
+                        anchor[j] = r * w + c
+                        j += 1
+    return count, dst, move, anchor
+
+
+@njit(cache=True, nogil=True, error_model="numpy")
+def reverse_graph(indptr, dst):
+    """``(rptr, redge, src)``: each pose's incoming edges (a counting sort), and each edge's source."""
+    n = indptr.shape[0] - 1
+    e_total = dst.shape[0]
+    src = np.empty(e_total, dtype=np.int64)
+    rptr = np.zeros(n + 1, dtype=np.int64)
+    for u in range(n):
+        for e in range(indptr[u], indptr[u + 1]):
+            src[e] = u
+            rptr[dst[e] + 1] += 1
+    for v in range(n):
+        rptr[v + 1] += rptr[v]
+    fill = rptr[:-1].copy()
+    redge = np.empty(e_total, dtype=np.int64)
+    for e in range(e_total):
+        v = dst[e]
+        redge[fill[v]] = e
+        fill[v] += 1
+    return rptr, redge, src
+
+
+@njit(cache=True, nogil=True, error_model="numpy")
+def backward_hops(rptr, redge, esrc, goal, out):
+    """``out[v]``: the fewest moves from pose ``v`` to a goal (a breadth-first search; ``-1`` unreachable)."""
+    n = out.shape[0]
+    queue = np.empty(n, dtype=np.int64)
+    head, tail = 0, 0
+    for v in range(n):
+        out[v] = -1
+        if goal[v]:
+            out[v] = 0
+            queue[tail] = v
+            tail += 1
+    while head < tail:
+        v = queue[head]
+        head += 1
+        for j in range(rptr[v], rptr[v + 1]):
+            u = esrc[redge[j]]
+            if out[u] < 0 and not goal[u]:
+                out[u] = out[v] + 1
+                queue[tail] = u
+                tail += 1
+
+
 # ----------------------------------------------------------------------------- the bounds
+
+
+@njit(cache=True, nogil=True, inline="always", error_model="numpy")
+def _fpush(hk, hi, size, key, ident):
+    j = size
+    while j > 0:
+        p = (j - 1) >> 1
+        if key < hk[p]:
+            hk[j], hi[j] = hk[p], hi[p]
+            j = p
+        else:
+            break
+    hk[j], hi[j] = key, ident
+    return size + 1
+
+
+@njit(cache=True, nogil=True, inline="always", error_model="numpy")
+def _fpop(hk, hi, size):
+    size -= 1
+    key, ident = hk[size], hi[size]
+    j = 0
+    while True:
+        a = 2 * j + 1
+        if a >= size:
+            break
+        if a + 1 < size and hk[a + 1] < hk[a]:
+            a += 1
+        if hk[a] < key:
+            hk[j], hi[j] = hk[a], hi[a]
+            j = a
+        else:
+            break
+    if size > 0:
+        hk[j], hi[j] = key, ident
+    return size
 
 
 @njit(cache=True, nogil=True, error_model="numpy")
@@ -192,7 +322,9 @@ def backward_bounds(rptr, redge, esrc, edst, nodew, edgew, node_based, goal, d, 
 
     The moves after ``v`` only (what a label at ``v`` has yet to meet); ``inf`` where no goal is
     reachable (``reach[v]`` False; a pose whose every path meets a survival of 0 is reachable at
-    ``inf``).  Admissible: no path from ``v`` does better in coordinate ``d``.
+    ``inf``).  Admissible: no path from ``v`` does better in coordinate ``d``.  Poses reached at the
+    key being settled (moves of weight 0: most of a threat's coordinate, a harm-free region) go
+    through a queue, not the heap.
     """
     n = out.shape[0]
     for v in range(n):
@@ -200,49 +332,62 @@ def backward_bounds(rptr, redge, esrc, edst, nodew, edgew, node_based, goal, d, 
         reach[v] = False
     cap = edst.shape[0] + n + 1
     hk = np.empty(cap)
-    ht = np.zeros(cap)
     hi = np.empty(cap, dtype=np.int64)
+    queue = np.empty(n, dtype=np.int64)
     size = 0
     for v in range(n):
         if goal[v]:
             out[v] = 0.0
             reach[v] = True
-            size = _push(hk, ht, hi, size, 0.0, 0.0, v)
+            size = _fpush(hk, hi, size, 0.0, v)
     done = np.zeros(n, dtype=np.bool_)
     pops = 0
     while size > 0:
-        key, v = hk[0], hi[0]
-        size = _pop(hk, ht, hi, size)
-        if done[v] or not key <= out[v]:
+        key, v0 = hk[0], hi[0]
+        size = _fpop(hk, hi, size)
+        if done[v0] or not key <= out[v0]:
             continue
-        done[v] = True
-        pops += 1
-        if (pops & 4095) == 0 and stop[0]:
-            return
-        for j in range(rptr[v], rptr[v + 1]):
-            e = redge[j]
-            u = esrc[e]
-            if goal[u] or done[u]:
-                continue
-            w = nodew[v, d] if node_based else edgew[e, d]
-            nd = key + w
-            if nd < out[u] or not reach[u]:
-                out[u] = nd
-                reach[u] = True
-                size = _push(hk, ht, hi, size, nd, 0.0, u)
+        qh, qt = 0, 1
+        queue[0] = v0
+        done[v0] = True
+        while qh < qt:
+            v = queue[qh]
+            qh += 1
+            pops += 1
+            if (pops & 4095) == 0 and stop[0]:
+                return
+            for j in range(rptr[v], rptr[v + 1]):
+                e = redge[j]
+                u = esrc[e]
+                if goal[u] or done[u]:
+                    continue
+                wt = nodew[v, d] if node_based else edgew[e, d]
+                nd = key + wt
+                if nd == key:  # settled at this key: no heap
+                    out[u] = nd
+                    reach[u] = True
+                    done[u] = True
+                    queue[qt] = u
+                    qt += 1
+                elif nd < out[u] or not reach[u]:
+                    out[u] = nd
+                    reach[u] = True
+                    size = _fpush(hk, hi, size, nd, u)
 
 
 # ----------------------------------------------------------------------------- the label search
 
 
 @njit(cache=True, nogil=True, error_model="numpy")
-def search_labels(indptr, edst, emove, nodew, edgew, node_based, ecost, travel, bound, reach, goal, src, srccost, mode, k,
+def search_labels(indptr, edst, emove, nodew, edgew, node_based, ecost, travel, rest, bound, reach, goal, src, srccost, mode, k,
                   n, n_threats, logp, log1mp, eps, lc, lnode, lpred, ltrav, stats, stop):
     """Best-first search over Pareto sets of labels (see :mod:`sraf.search.pareto`).
 
     Writes the labels into ``lc`` (``-ln`` coordinates), ``lnode``, ``lpred``, ``ltrav`` (capacity:
     their length) and ``stats`` = ``[status, best label, labels made, labels expanded, labels kept]``;
-    returns the best log objective found.
+    returns the best log objective found.  Labels of tied bounds are expanded by least travel so
+    far plus ``rest`` (a lower bound on the travel left: A* among ties, which reaches the goal
+    straight across a harm-free region).
     """
     cap = lnode.shape[0]
     n_nodes = indptr.shape[0] - 1
@@ -297,7 +442,7 @@ def search_labels(indptr, edst, emove, nodew, edgew, node_based, ecost, travel, 
         dead[made] = False
         lnext[made] = head[s]
         head[s] = made
-        size = _push(hk, ht, hi, size, -ub, 0.0, made)
+        size = _push(hk, ht, hi, size, -ub, rest[s], made)
         made += 1
         kept += 1
     expanded = 0
@@ -357,7 +502,7 @@ def search_labels(indptr, edst, emove, nodew, edgew, node_based, ecost, travel, 
             dead[made] = False
             lnext[made] = head[v]
             head[v] = made
-            size = _push(hk, ht, hi, size, -ub, trav, made)
+            size = _push(hk, ht, hi, size, -ub, trav + rest[v], made)
             made += 1
             kept += 1
     stats[0] = FOUND if best_label >= 0 else NO_PATH

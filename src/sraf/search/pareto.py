@@ -56,7 +56,10 @@ from ._paretokernel import (
     MODE_KOFN_THREATS,
     MODE_TSPR_THREATS,
     backward_bounds,
+    backward_hops,
+    build_graph,
     log_objective,
+    reverse_graph,
     search_labels,
 )
 from .pipeline import Pipeline, interruptible
@@ -168,29 +171,17 @@ def _objective(tmap: ThreatMap, settings, pipe: Pipeline) -> _Objective:
 class _Graph:
     indptr: np.ndarray  # (N + 1,) each pose's moves, sorted by source
     dst: np.ndarray  # (E,)
-    src: np.ndarray  # (E,)
+    src: np.ndarray | None  # (E,) the source pose (from reverse_graph)
     move: np.ndarray  # (E,) the move type
     anchor: np.ndarray  # (E,) the source anchor r * W + c
 
 
 def _graph(lat: Lattice) -> _Graph:
-    """Every legal move of the lattice as an edge, sorted by source pose."""
+    """Every legal move of the lattice as an edge, sorted by source pose (compiled: no sort)."""
     h, w = lat.shape
-    hw = h * w
-    srcs, dsts, moves, anchors = [], [], [], []
-    for k, mv in enumerate(lat.moves):
-        a = np.flatnonzero(lat.legal(k))
-        srcs.append(mv.src * hw + a)
-        dsts.append(mv.dst * hw + a + mv.dr * w + mv.dc)
-        moves.append(np.full(len(a), k, dtype=np.int32))
-        anchors.append(a)
-    src = np.concatenate(srcs) if srcs else np.zeros(0, np.int64)
-    order = np.argsort(src, kind="stable")
-    src = src[order]
-    indptr = np.zeros(lat.n_poses + 1, dtype=np.int64)
-    np.cumsum(np.bincount(src, minlength=lat.n_poses), out=indptr[1:])
-    return _Graph(indptr, np.concatenate(dsts)[order], src, np.concatenate(moves)[order],
-                  np.concatenate(anchors)[order])
+    indptr, dst, move, anchor = build_graph(lat.valid_padded, lat.free_padded, lat.pad, lat.has_obstacles,
+                                            lat.tables, lat.layer_start, h, w)
+    return _Graph(indptr, dst, None, move, anchor)
 
 
 def _node_logs(part: Harm, lat: Lattice) -> np.ndarray:
@@ -221,11 +212,9 @@ def _edge_logs(part: Harm, lat: Lattice, g: _Graph) -> np.ndarray:
     fields = pad_grid(part.fields(n), 2 * p, 0.0)
     rf = part.robot_fields(n)
     out = np.zeros((len(g.dst), n))
-    starts = np.r_[0, np.flatnonzero(np.diff(g.move)) + 1] if len(g.move) else np.zeros(0, np.int64)
     # edges of one move type: gathered together
     by_move = np.argsort(g.move, kind="stable")
     bounds = np.searchsorted(g.move[by_move], np.arange(len(lat.moves) + 1))
-    del starts
     for k, mv in enumerate(lat.moves):
         e = by_move[bounds[k]:bounds[k + 1]]
         if not len(e):
@@ -291,9 +280,7 @@ def run_pareto(pipe: Pipeline, tmap: ThreatMap, settings, *, delegate: bool = Tr
 
     try:
         g, wts = in_worker(setup, work=lat.n_poses * len(obj.parts))
-        rptr = np.zeros(lat.n_poses + 1, dtype=np.int64)
-        np.cumsum(np.bincount(g.dst, minlength=lat.n_poses), out=rptr[1:])
-        redge = np.argsort(g.dst, kind="stable")
+        rptr, redge, g.src = reverse_graph(g.indptr, g.dst)
         goal_b = np.ascontiguousarray(goal, dtype=np.bool_)
         nodew = wts if discrete else np.zeros((0, dim - 1))
         edgew = np.zeros((0, dim - 1)) if discrete else wts
@@ -304,6 +291,10 @@ def run_pareto(pipe: Pipeline, tmap: ThreatMap, settings, *, delegate: bool = Tr
             interruptible(backward_bounds, len(g.dst), rptr, redge, g.src, g.dst, nodew, edgew, discrete, goal_b, d,
                           col, reach)
             bound[:, d] = col
+        # the travel left is at least the fewest moves left times the least travel of a move
+        hops = np.empty(lat.n_poses, dtype=np.int64)
+        backward_hops(rptr, redge, g.src, goal_b, hops)
+        rest = np.maximum(hops, 0) * float(lat.travel[lat.travel > 0].min(initial=0.0))
         t_bounds = time.perf_counter()
         srccost = np.zeros((len(src), dim))
         if discrete:
@@ -315,7 +306,7 @@ def run_pareto(pipe: Pipeline, tmap: ThreatMap, settings, *, delegate: bool = Tr
         ltrav = np.empty(cap)
         stats = np.zeros(5, dtype=np.int64)
         best = interruptible(search_labels, len(g.dst) * dim, g.indptr, g.dst, g.move, nodew, edgew, discrete, ecost,
-                             lat.travel.astype(np.float64), bound, reach, goal_b, src.astype(np.int64), srccost,
+                             lat.travel.astype(np.float64), rest, bound, reach, goal_b, src.astype(np.int64), srccost,
                              obj.mode, obj.k, obj.n, obj.n_threats, obj.logp, obj.log1mp, float(settings.tolerance),
                              lc, lnode, lpred, ltrav, stats)
     except MemoryError:
