@@ -271,3 +271,22 @@ def test_too_many_threat_coordinates_refused():
     threats = [Threat((0.0, float(i)), 1.0, p_exist=0.5) for i in range(12)]
     with pytest.raises(ResourceError, match="sets of threats"):
         sraf.plan(np.zeros((5, 12)), "line", robots=3, team="k_of_n", k=2, existence="per_threat", threats=threats)
+
+
+def test_every_move_has_its_inverse():
+    """The backward bounds of the discrete model read each pose's moves as its incoming ones: check the symmetry."""
+    from sraf.model.lattice import build_lattice
+    from sraf.model.maps import ThreatMap
+    from sraf.search.pareto import _graph
+    from sraf.settings import PlanSettings
+
+    rng = np.random.default_rng(0)
+    for it in range(8):
+        tm = ThreatMap(np.zeros((10, 10)), rng.random((10, 10)) < 0.15)
+        s = PlanSettings.build(str(rng.choice(["column", "line", "wedge"])), robots=3,
+                               rotation_step=int(rng.choice([0, 90, 45])), connectivity=int(rng.choice([4, 8, 16])),
+                               reshape=["line", "wedge"] if it % 2 else ())
+        lat = build_lattice(tm, s.formation, s.connectivity, s.reshape, s.reshape_reach, s.reshape_cost)
+        g = _graph(lat)
+        src = np.repeat(np.arange(lat.n_poses), np.diff(g.indptr))
+        assert set(zip(src.tolist(), g.dst.tolist())) == set(zip(g.dst.tolist(), src.tolist()))

@@ -200,36 +200,26 @@ def build_graph(valid_padded, free_padded, pad, sweeps, tables, layer_start, h, 
         n_q = max(n_q, layer_start[l + 1] - layer_start[l])
     ok = np.empty((max(n_q, 1), w), dtype=np.bool_)
     count = np.zeros(n + 1, dtype=np.int64)
+    # one pass into arrays of the most edges there can be (views of their filled part are returned)
+    cap = n * n_q
+    dst = np.empty(cap, dtype=np.int64)
+    move = np.empty(cap, dtype=np.int32)
+    anchor = np.empty(cap, dtype=np.int64)
+    j = 0
     for l in range(n_layers):
         k0, k1 = layer_start[l], layer_start[l + 1]
         for r in range(h):
             for k in range(k0, k1):
                 legal_span(ok[k - k0], valid_padded, free_padded, pad, sweeps, tables, k, r, 0)
             for c in range(w):
-                m = 0
-                for k in range(k0, k1):
-                    if ok[k - k0, c]:
-                        m += 1
-                count[l * hw + r * w + c + 1] = m
-    for v in range(n):
-        count[v + 1] += count[v]
-    e_total = count[n]
-    dst = np.empty(e_total, dtype=np.int64)
-    move = np.empty(e_total, dtype=np.int32)
-    anchor = np.empty(e_total, dtype=np.int64)
-    for l in range(n_layers):
-        k0, k1 = layer_start[l], layer_start[l + 1]
-        for r in range(h):
-            for k in range(k0, k1):
-                legal_span(ok[k - k0], valid_padded, free_padded, pad, sweeps, tables, k, r, 0)
-            for c in range(w):
-                j = count[l * hw + r * w + c]
                 for k in range(k0, k1):
                     if ok[k - k0, c]:
                         dst[j] = dl[k] * hw + (r + dr[k]) * w + c + dc[k]
                         move[j] = k
                         anchor[j] = r * w + c
                         j += 1
+                count[l * hw + r * w + c + 1] = j
+    dst, move, anchor = dst[:j], move[:j], anchor[:j]
     return count, dst, move, anchor
 
 
@@ -442,7 +432,7 @@ def search_labels(indptr, edst, emove, nodew, edgew, node_based, ecost, travel, 
         dead[made] = False
         lnext[made] = head[s]
         head[s] = made
-        size = _push(hk, ht, hi, size, -ub, rest[s], made)
+        size = _push(hk, ht, hi, size, -ub, rest[s] * (1.0 + 1e-9), made)
         made += 1
         kept += 1
     expanded = 0
@@ -502,7 +492,8 @@ def search_labels(indptr, edst, emove, nodew, edgew, node_based, ecost, travel, 
             dead[made] = False
             lnext[made] = head[v]
             head[v] = made
-            size = _push(hk, ht, hi, size, -ub, trav + rest[v], made)
+            # estimated total travel, the travel left weighing a hair more: deepest first among equals
+            size = _push(hk, ht, hi, size, -ub, trav + rest[v] * (1.0 + 1e-9), made)
             made += 1
             kept += 1
     stats[0] = FOUND if best_label >= 0 else NO_PATH

@@ -280,7 +280,13 @@ def run_pareto(pipe: Pipeline, tmap: ThreatMap, settings, *, delegate: bool = Tr
 
     try:
         g, wts = in_worker(setup, work=lat.n_poses * len(obj.parts))
-        rptr, redge, g.src = reverse_graph(g.indptr, g.dst)
+        if discrete:
+            # every move's inverse is a legal move (translations, rotations through the same pivot,
+            # reshapes, knights; tests/test_kofn.py checks it), and a node weight is the pose entered's:
+            # the backward searches read each pose's own moves as its incoming ones
+            rptr, redge, g.src = g.indptr, np.arange(len(g.dst), dtype=np.int64), g.dst
+        else:
+            rptr, redge, g.src = reverse_graph(g.indptr, g.dst)
         goal_b = np.ascontiguousarray(goal, dtype=np.bool_)
         nodew = wts if discrete else np.zeros((0, dim - 1))
         edgew = np.zeros((0, dim - 1)) if discrete else wts
@@ -291,10 +297,13 @@ def run_pareto(pipe: Pipeline, tmap: ThreatMap, settings, *, delegate: bool = Tr
             interruptible(backward_bounds, len(g.dst), rptr, redge, g.src, g.dst, nodew, edgew, discrete, goal_b, d,
                           col, reach)
             bound[:, d] = col
-        # the travel left is at least the fewest moves left times the least travel of a move
+        # ties are expanded A*-wise on travel: the travel so far plus the fewest moves left times a
+        # translation's travel (every robot one cell), deepest first among equal estimates, so that a
+        # harm-free stretch is crossed straight rather than breadth first (an order among equal bounds
+        # only: the objective stays exact)
         hops = np.empty(lat.n_poses, dtype=np.int64)
         backward_hops(rptr, redge, g.src, goal_b, hops)
-        rest = np.maximum(hops, 0) * float(lat.travel[lat.travel > 0].min(initial=0.0))
+        rest = np.maximum(hops, 0) * float(settings.formation.robots)
         t_bounds = time.perf_counter()
         srccost = np.zeros((len(src), dim))
         if discrete:
