@@ -111,7 +111,9 @@ def log_objective(c, mode, k, n, n_threats, logp, log1mp, ls, q):
     if mode == MODE_TSPR_THREATS:
         v = -c[0]
         for t in range(n_threats):
-            v += _lae(log1mp[t], logp[t] - c[1 + t])
+            x = c[1 + t]
+            if x > 0.0:  # ln(1 - p + p e^-x) = ln(1 + p (e^-x - 1)); 0 where the threat was never met
+                v += np.log1p(np.exp(logp[t]) * np.expm1(-x))
         return v - extra
     stride = 1 + n_threats
     tot = _NEG_INF
@@ -474,13 +476,13 @@ def search_labels(indptr, edst, emove, nodew, edgew, node_based, ecost, travel, 
                 best, best_trav, best_label = val, trav, made
                 made += 1
                 continue
+            if not reach[v] or _dominated(lc, head, lnext, dead, v, cand, dim):
+                continue
             for d in range(dim):
                 opt[d] = cand[d] + bound[v, d]
             ub = log_objective(opt, mode, k, n, n_threats, logp, log1mp, ls, q)
-            if not reach[v] or (best_label >= 0 and ub <= best + eps):
+            if best_label >= 0 and ub <= best + eps:
                 continue  # it cannot beat the incumbent (by more than eps)
-            if _dominated(lc, head, lnext, dead, v, cand, dim):
-                continue
             if made >= cap:
                 stats[0] = FULL
                 stats[1], stats[2], stats[3], stats[4] = best_label, made, expanded, kept

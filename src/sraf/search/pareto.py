@@ -273,9 +273,16 @@ def run_pareto(pipe: Pipeline, tmap: ThreatMap, settings, *, delegate: bool = Tr
 
     def setup():
         g = _graph(lat)
-        logs = np.stack([_node_logs(part, lat) if discrete else _edge_logs(part, lat, g) for part in obj.parts])
-        wts = np.ascontiguousarray(obj.coordinates(logs))
-        del logs
+        wts = np.empty((lat.n_poses if discrete else len(g.dst), dim - 1))
+        stride = len(obj.parts)
+        for p, part in enumerate(obj.parts):  # one part's logs at a time, into its coordinates
+            logs = _node_logs(part, lat) if discrete else _edge_logs(part, lat, g)
+            if obj.mode == MODE_KOFN:
+                np.subtract(0.0, logs, out=wts)
+            elif obj.mode == MODE_TSPR_THREATS:
+                wts[:, p] = 0.0 - logs.sum(axis=1)
+            else:
+                wts[:, p::stride] = 0.0 - logs
         return g, wts
 
     try:
