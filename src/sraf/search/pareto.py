@@ -14,9 +14,10 @@ coordinate, and coordinates only grow along a path, so a label that another labe
 is at least as good as in every coordinate (within the tie slack of :mod:`sraf.search.tierule`)
 can never do better and is dropped; since survival never rises, revisiting a pose never helps.
 
-**Bounds.**  For each coordinate a backward Dijkstra from the goal gives the least cost it can
-still meet from each pose (for ``k_of_n`` per cell: each robot's own single-criterion optimum
-to the goal).  A label's *optimistic objective* is the objective of its coordinates plus those
+**Bounds.**  For each robot's coordinate (and the background's) a backward Dijkstra from the goal
+gives the least cost it can still meet from each pose (for ``k_of_n`` per cell: each robot's own
+single-criterion optimum to the goal); a threat's coordinate is bounded by 0 (admissible as well:
+measured on bench B17, its own search cost more time than the labels it saved).  A label's *optimistic objective* is the objective of its coordinates plus those
 bounds: no completion of it does better (the objective is monotone).  Labels are expanded best
 first by that bound, the first goal label found is the incumbent, and a label whose bound does
 not exceed the incumbent is dropped: when the best bound left does not exceed the incumbent, the
@@ -107,6 +108,13 @@ class _Objective:
         if self.mode == MODE_TSPR_THREATS:
             return self.n_threats + 2
         return self.n * (1 + self.n_threats) + 1
+
+    def searched_bound(self, d: int) -> bool:
+        """Coordinate ``d`` is bounded by a backward search (each robot's, the background's); a threat's
+        coordinate is bounded by 0, admissible too: on B17 its search cost more than the labels it saved."""
+        if self.mode == MODE_KOFN:
+            return True
+        return d % (1 + self.n_threats) == 0 if self.mode == MODE_KOFN_THREATS else d == 0
 
     def coordinates(self, logs: np.ndarray) -> np.ndarray:
         """``-ln`` coordinates (without the reshape cost) from each part's per-robot logs ``(parts, ..., n)``."""
@@ -301,9 +309,10 @@ def run_pareto(pipe: Pipeline, tmap: ThreatMap, settings, *, delegate: bool = Tr
         reach = np.zeros(lat.n_poses, dtype=np.bool_)
         col = np.empty(lat.n_poses)
         for d in range(dim - 1):
-            interruptible(backward_bounds, len(g.dst), rptr, redge, g.src, g.dst, nodew, edgew, discrete, goal_b, d,
-                          col, reach)
-            bound[:, d] = col
+            if obj.searched_bound(d):
+                interruptible(backward_bounds, len(g.dst), rptr, redge, g.src, g.dst, nodew, edgew, discrete, goal_b,
+                              d, col, reach)
+                bound[:, d] = col
         # ties are expanded A*-wise on travel: the travel so far plus the fewest moves left times a
         # translation's travel (every robot one cell), deepest first among equal estimates, so that a
         # harm-free stretch is crossed straight rather than breadth first (an order among equal bounds
