@@ -17,10 +17,11 @@ can never do better and is dropped; since survival never rises, revisiting a pos
 **Bounds.**  For each robot's coordinate (and the background's) a backward Dijkstra from the goal
 gives the least cost it can still meet from each pose (for ``k_of_n`` per cell: each robot's own
 single-criterion optimum to the goal); a threat's coordinate is bounded by 0 (admissible as well:
-measured on bench B17, its own search cost more time than the labels it saved).  A label's *optimistic objective* is the objective of its coordinates plus those
-bounds: no completion of it does better (the objective is monotone).  Labels are expanded best
-first by that bound, the first goal label found is the incumbent, and a label whose bound does
-not exceed the incumbent is dropped: when the best bound left does not exceed the incumbent, the
+measured on bench B17, its own search cost more time than the labels it saved).  A label's
+*optimistic objective* is the objective of its coordinates plus those bounds: no completion of
+it does better (the objective is monotone).  Labels are expanded best first by that bound,
+the first goal label found is the incumbent, and a label whose bound does not exceed
+the incumbent is dropped: when the best bound left does not exceed the incumbent, the
 incumbent is optimal.
 
 **Tolerance** ``eps``: labels whose bound is at most ``incumbent + eps`` are dropped too, and the
