@@ -35,6 +35,8 @@ from .model.timeline import AFTER
 
 __all__ = [
     "PlanSettings",
+    "EXISTENCES",
+    "parse_tolerance",
     "SettingSpec",
     "setting_specs",
     "SIDES",
@@ -207,6 +209,14 @@ def parse_reshape_cost(label: str, v) -> float:
     if x < 0:
         raise _fail(label, f"must be at least 0, got {v!r}")
     return x + 0.0  # -0.0 is 0
+
+
+def parse_tolerance(label: str, v) -> float:
+    """The tolerance ``eps >= 0`` of k_of_n / per_threat plans (log objective >= log optimum - eps)."""
+    try:
+        return parse_reshape_cost(label, v)
+    except SettingsError:
+        raise _fail(label, f"must be a finite number >= 0, got {v!r}") from None
 
 
 def parse_horizon(label: str, v) -> int | None:
@@ -598,12 +608,7 @@ def _mission_objective(s: PlanSettings, team: str, path: str) -> dict:
     if existence == "per_threat" and team_criterion(team).weakest:
         raise SettingsError(f"existence per_threat cannot be used with team {team}: its per-step minimum has no "
                             "once-per-mission form; use tspr or k_of_n")
-    try:
-        tol = float(s.tolerance)
-    except (TypeError, ValueError):
-        raise SettingsError(f"tolerance must be a number >= 0, got {s.tolerance!r}") from None
-    if not (math.isfinite(tol) and tol >= 0.0):
-        raise SettingsError(f"tolerance must be a finite number >= 0, got {s.tolerance!r}")
+    tol = parse_tolerance("tolerance", s.tolerance)
     return {"k": k, "existence": existence, "tolerance": tol}
 
 

@@ -144,6 +144,10 @@ class Scenario:
     connectivity: int = _DEFAULT.connectivity
     shielding: float = _DEFAULT.shielding
     vulnerability: tuple[float, ...] | None = None
+    #: docs/model.md section 6.3: k of k_of_n, the existence model, the tolerance of their exact search
+    k: int | None = None
+    existence: str = _DEFAULT.existence
+    tolerance: float = _DEFAULT.tolerance
     #: a stack of maps, one file per step (docs/model.md section 5.2)
     map_files: tuple[str, ...] | None = None
     #: how many maps a stack of patrolling threats has (default: the longest patrol's period)
@@ -168,8 +172,8 @@ class Scenario:
         if not isinstance(data, dict):
             raise ScenarioError(f"{source}: a scenario must be a table of sections, got {type(data).__name__}")
         no_unknown(source, data, tuple(SECTIONS))
-        kw = {key: data[key] for key in ("name", "description", "threats", "shielding", "vulnerability")
-              if key in data}
+        kw = {key: data[key] for key in ("name", "description", "threats", "shielding", "vulnerability", "k",
+                                         "existence", "tolerance") if key in data}
         for section in ("map", "formation", "criteria", "plan"):
             if section not in data:
                 continue
@@ -283,6 +287,9 @@ class Scenario:
             out["shielding"] = self.shielding
         if self.vulnerability is not None:
             out["vulnerability"] = list(self.vulnerability)
+        out |= {"k": self.k} if self.k is not None else {}
+        out |= {"existence": self.existence} if self.existence != _DEFAULT.existence else {}
+        out |= {"tolerance": self.tolerance} if self.tolerance else {}
         mp: dict = {}
         if self.map_file is not None:
             f = self.map_file
@@ -352,7 +359,9 @@ class Scenario:
         patrols = tuple(t for t in self.threats if isinstance(t, Patrol))
         # combined into the grid only where that is exact: every robot reads the one field
         uniform = self.vulnerability is None or all(v == 1.0 for v in self.vulnerability)
-        bake = tuple(t for t in fixed if not t.line_of_sight) if uniform else ()
+        # per_threat (docs/model.md section 6.3) reads each threat apart: none is baked
+        per_cell = getattr(self, "existence", "per_cell") == "per_cell"
+        bake = tuple(t for t in fixed if not t.line_of_sight) if uniform and per_cell else ()
         sources = tuple(t for t in fixed if t not in bake)
         maps = base.maps if isinstance(base, MapStack) else (base,)
         maps = tuple(add_obstacles_and_threats(m, self.source, self.obstacles, bake, m.name if len(maps) > 1 else name)

@@ -16,6 +16,7 @@ from ...model.formation import BUILTINS, Formation, make_formation
 from ...model.maps import PROFILES, Threat
 from ...model.timeline import Patrol
 from ...settings import (
+    EXISTENCES,
     MODELS,
     PATH_CRITERIA,
     TEAM_CRITERIA,
@@ -36,6 +37,7 @@ from ...settings import (
     parse_rotation_step,
     parse_rotation_steps,
     parse_shielding,
+    parse_tolerance,
     parse_vulnerability,
     parse_wait,
 )
@@ -56,6 +58,9 @@ SECTIONS = {
     "description": None,
     "shielding": None,
     "vulnerability": None,
+    "k": None,
+    "existence": None,
+    "tolerance": None,
     "map": ("file", "files", "generator", "seed", "size", "shape", "obstacles", "steps"),
     "threats": ("position", "range", "profile", "p_exist", "p_harm", "line_of_sight", "patrol", "speed"),
     "formation": ("name", "offsets", "candidates", "robots", "spacing", "sensing_range", "rotation_step", "reshape",
@@ -347,6 +352,9 @@ FIELDS = {
     "connectivity": ("plan.connectivity", _setting(parse_connectivity)),
     "shielding": ("shielding", _setting(parse_shielding)),
     "vulnerability": ("vulnerability", _setting(parse_vulnerability)),
+    "k": ("k", _setting(parse_int, lo=1)),
+    "existence": ("existence", _setting(parse_choice, EXISTENCES, "existence")),
+    "tolerance": ("tolerance", _setting(parse_tolerance)),
     "map_files": ("map.files", _files),
     "steps": ("map.steps", _setting(parse_int, lo=1)),
     "horizon": ("plan.horizon", _setting(parse_horizon)),
@@ -357,4 +365,4 @@ FIELDS = {
 #: fields that ``None`` clears (the others always have a value)
 NULLABLE = frozenset({"name", "description", "map_file", "generator", "seed", "size", "shape", "formation",
                       "candidates", "robots", "sensing_range", "vulnerability", "map_files", "steps", "horizon",
-                      "wait"})
+                      "wait", "k"})
