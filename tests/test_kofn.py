@@ -290,3 +290,40 @@ def test_every_move_has_its_inverse():
         g = _graph(lat)
         src = np.repeat(np.arange(lat.n_poses), np.diff(g.indptr))
         assert set(zip(src.tolist(), g.dst.tolist())) == set(zip(g.dst.tolist(), src.tolist()))
+
+
+@pytest.mark.parametrize("flags,msg", [
+    (["--team", "k_of_n", "--k", "0"], "--k must be at least 1"),
+    (["--team", "k_of_n", "--k", "4"], "k must be in 1..3"),
+    (["--team", "tsvi", "--k", "2"], "only for team k_of_n"),
+    (["--existence", "per_threat", "--team", "tsvi", "--threat", "1,1,2,p_exist=0.5"], "cannot be used with team tsvi"),
+    (["--existence", "per_threat"], "needs threat sources"),
+    (["--tolerance", "-0.5"], "--tolerance"),
+    (["--tolerance", "nan"], "--tolerance"),
+    (["--team", "k_of_n", "--k", "2", "--path", "pmm"], "pts only"),
+])
+def test_cli_bad_input_one_line_exit_2(tmp_path, capsys, flags, msg):
+    from sraf.cli import main
+
+    np.savetxt(tmp_path / "m.csv", np.full((6, 5), 0.1), delimiter=",")
+    out = tmp_path / "plan.json"
+    code = main(["plan", "--map", str(tmp_path / "m.csv"), "--formation", "line", "--robots", "3", "--json", "-q",
+                 "--save-scenario", str(tmp_path / "s.toml"), *flags])
+    err = capsys.readouterr().err.strip().splitlines()
+    assert code == 2 and len(err) == 1 and msg in err[0], err
+    assert not out.exists() and not (tmp_path / "s.toml").exists()
+
+
+def test_cli_k_of_n_json(tmp_path, capsys):
+    import json
+
+    from sraf.cli import main
+
+    rng = np.random.default_rng(4)
+    np.savetxt(tmp_path / "m.csv", rng.uniform(0, 0.3, (6, 5)), delimiter=",")
+    assert main(["plan", "--map", str(tmp_path / "m.csv"), "--formation", "line", "--robots", "3", "--team",
+                 "k_of_n", "--k", "2", "--json", "-q"]) == 0
+    got = json.loads(capsys.readouterr().out)
+    res = sraf.plan(np.loadtxt(tmp_path / "m.csv", delimiter=","), "line", robots=3, team="k_of_n", k=2)
+    assert got["settings"]["k"] == 2 and got["settings"]["team"] == "k_of_n"
+    assert got["log_objective"] == res.log_objective

@@ -168,6 +168,13 @@ def add_plan_arguments(p, *, lists: bool = False) -> None:
                    help="allow waiting (staying at the pose for a step; the default on a map stack)")
     p.add_argument("--no-wait", dest="wait", const=False, action=_GivenConst,
                    help="no waiting (the default on a 2-D map)")
+    p.add_argument("--k", default=d.k, metavar="K", action=_Given,
+                   help="with --team k_of_n: at least K of the robots must survive (1..robots)")
+    p.add_argument("--existence", default=d.existence, action=_Given,
+                   help="per_cell (a harm event at every exposure) or per_threat (each threat source exists once, "
+                        f"with its p_exist) (default {d.existence})")
+    p.add_argument("--tolerance", default=d.tolerance, metavar="EPS", action=_Given,
+                   help="k_of_n / per_threat: log objective >= log optimum - EPS (default 0: exact)")
     p.add_argument("--quiet", "-q", action="store_true", help="no progress display on the terminal")
 
 
@@ -209,7 +216,7 @@ def _toml_path(value: str) -> str:
 #: planning flags (argparse dest) that set the Scenario field of the same name; errors name the flag
 _FLAG_FIELDS = ("robots", "spacing", "sensing_range", "rotation_step", "connectivity", "team", "path", "model",
                 "start", "goal", "shielding", "vulnerability", "reshape", "reshape_reach", "reshape_cost", "horizon",
-                "after", "wait")
+                "after", "wait", "k", "existence", "tolerance")
 
 
 def _is_choice(spec: str) -> bool:
