@@ -327,3 +327,21 @@ def test_cli_k_of_n_json(tmp_path, capsys):
     res = sraf.plan(np.loadtxt(tmp_path / "m.csv", delimiter=","), "line", robots=3, team="k_of_n", k=2)
     assert got["settings"]["k"] == 2 and got["settings"]["team"] == "k_of_n"
     assert got["log_objective"] == res.log_objective
+
+
+@pytest.mark.parametrize("k", [1, 2])
+def test_seeded_search_equals_the_unseeded(monkeypatch, k):
+    """Past a few labels a pose the search restarts with tspr's path as the incumbent: the same optimum."""
+    from sraf.search import pareto
+
+    rng = np.random.default_rng(21)
+    harm = rng.uniform(0, 0.05, (14, 14))
+    kw = dict(formation="wedge", robots=3, rotation_step=90, team="k_of_n", k=k)
+    monkeypatch.setattr(pareto, "SEEDLESS_LABELS_PER_POSE", 10**6)  # never seeded
+    plain = sraf.plan(harm, **kw)
+    assert not plain.stats["seeded"]
+    monkeypatch.setattr(pareto, "SEEDLESS_LABELS_PER_POSE", 0)
+    seeded = sraf.plan(harm, **kw)
+    assert seeded.stats["seeded"]
+    _close(seeded.log_objective, plain.log_objective, f"k={k} seeded")
+    assert seeded.stats["labels_made"] <= plain.stats["labels_made"]

@@ -15,7 +15,7 @@ from .tierule import _REL
 __all__ = ["log_objective", "backward_bounds", "search_labels", "build_graph", "reverse_graph", "backward_hops"]
 
 #: what :func:`search_labels` returns in ``status``
-FOUND, NO_PATH, FULL, STOPPED = 0, 1, 2, 3
+FOUND, NO_PATH, FULL, STOPPED, SEED = 0, 1, 2, 3, 4
 #: objective modes: k of n robots (per cell); tspr with threats that exist once; k of n with them
 MODE_KOFN, MODE_TSPR_THREATS, MODE_KOFN_THREATS = 0, 1, 2
 
@@ -372,14 +372,15 @@ def backward_bounds(rptr, redge, esrc, edst, nodew, edgew, node_based, goal, d, 
 
 @njit(cache=True, nogil=True, error_model="numpy")
 def search_labels(indptr, edst, emove, nodew, edgew, node_based, ecost, travel, rest, bound, reach, goal, src, srccost, mode, k,
-                  n, n_threats, logp, log1mp, eps, lc, lnode, lpred, ltrav, stats, stop):
+                  n, n_threats, logp, log1mp, eps, seed, lc, lnode, lpred, ltrav, stats, stop):
     """Best-first search over Pareto sets of labels (see :mod:`sraf.search.pareto`).
 
     Writes the labels into ``lc`` (``-ln`` coordinates), ``lnode``, ``lpred``, ``ltrav`` (capacity:
     their length) and ``stats`` = ``[status, best label, labels made, labels expanded, labels kept]``;
-    returns the best log objective found.  Labels of tied bounds are expanded by least travel so
-    far plus ``rest`` (a lower bound on the travel left: A* among ties, which reaches the goal
-    straight across a harm-free region).
+    returns the best log objective found.  ``seed`` (``-inf``: none) is the log objective of a known
+    path (the incumbent to beat); status :data:`SEED` says that no path beats it.  Labels of tied
+    bounds are expanded by least travel so far plus ``rest`` (an estimate of the travel left: A*
+    among ties, which crosses a harm-free region straight).
     """
     cap = lnode.shape[0]
     n_nodes = indptr.shape[0] - 1
@@ -396,7 +397,8 @@ def search_labels(indptr, edst, emove, nodew, edgew, node_based, ecost, travel, 
     q = np.empty(max(n, 1) + 1)
     cand = np.empty(dim)
     opt = np.empty(dim)
-    best, best_trav, best_label = _NEG_INF, np.inf, -1
+    best, best_trav, best_label = seed, np.inf, -1
+    have = seed > _NEG_INF
     made = 0
     kept = 0
     for j in range(src.shape[0]):
@@ -405,7 +407,7 @@ def search_labels(indptr, edst, emove, nodew, edgew, node_based, ecost, travel, 
             cand[d] = srccost[j, d]
         if goal[s]:
             val = log_objective(cand, mode, k, n, n_threats, logp, log1mp, ls, q)
-            if val > best or best_label < 0:
+            if val > best or not have:
                 if made >= cap:
                     stats[0] = FULL
                     return best
@@ -413,6 +415,7 @@ def search_labels(indptr, edst, emove, nodew, edgew, node_based, ecost, travel, 
                     lc[made, d] = cand[d]
                 lnode[made], lpred[made], ltrav[made] = s, -1, 0.0
                 best, best_trav, best_label = val, 0.0, made
+                have = True
                 dead[made] = True
                 made += 1
             continue
@@ -421,7 +424,7 @@ def search_labels(indptr, edst, emove, nodew, edgew, node_based, ecost, travel, 
         for d in range(dim):
             opt[d] = cand[d] + bound[s, d]
         ub = log_objective(opt, mode, k, n, n_threats, logp, log1mp, ls, q)
-        if best_label >= 0 and ub <= best + eps:
+        if have and ub <= best + eps:
             continue
         if made >= cap:
             stats[0] = FULL
@@ -443,7 +446,7 @@ def search_labels(indptr, edst, emove, nodew, edgew, node_based, ecost, travel, 
         size = _pop(hk, ht, hi, size)
         if dead[lab]:
             continue
-        if best_label >= 0 and -key <= best + eps:
+        if have and -key <= best + eps:
             break
         expanded += 1
         if (expanded & 1023) == 0 and stop[0]:
@@ -463,7 +466,7 @@ def search_labels(indptr, edst, emove, nodew, edgew, node_based, ecost, travel, 
             trav = ltrav[lab] + travel[emove[e]]
             if goal[v]:
                 val = log_objective(cand, mode, k, n, n_threats, logp, log1mp, ls, q)
-                if best_label >= 0 and not (val > best or (val == best and trav < best_trav)):
+                if have and not (val > best or (val == best and trav < best_trav)):
                     continue
                 if made >= cap:
                     stats[0] = FULL
@@ -474,6 +477,7 @@ def search_labels(indptr, edst, emove, nodew, edgew, node_based, ecost, travel, 
                 lnode[made], lpred[made], ltrav[made] = v, lab, trav
                 dead[made] = True  # a goal is terminal: never expanded
                 best, best_trav, best_label = val, trav, made
+                have = True
                 made += 1
                 continue
             if not reach[v] or _dominated(lc, head, lnext, dead, v, cand, dim):
@@ -481,7 +485,7 @@ def search_labels(indptr, edst, emove, nodew, edgew, node_based, ecost, travel, 
             for d in range(dim):
                 opt[d] = cand[d] + bound[v, d]
             ub = log_objective(opt, mode, k, n, n_threats, logp, log1mp, ls, q)
-            if best_label >= 0 and ub <= best + eps:
+            if have and ub <= best + eps:
                 continue  # it cannot beat the incumbent (by more than eps)
             if made >= cap:
                 stats[0] = FULL
@@ -498,7 +502,7 @@ def search_labels(indptr, edst, emove, nodew, edgew, node_based, ecost, travel, 
             size = _push(hk, ht, hi, size, -ub, trav + rest[v] * (1.0 + 1e-9), made)
             made += 1
             kept += 1
-    stats[0] = FOUND if best_label >= 0 else NO_PATH
+    stats[0] = FOUND if best_label >= 0 else (SEED if have else NO_PATH)
     stats[1], stats[2], stats[3], stats[4] = best_label, made, expanded, kept
     return best
 

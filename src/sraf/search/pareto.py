@@ -22,7 +22,8 @@ measured on bench B17, its own search cost more time than the labels it saved). 
 it does better (the objective is monotone).  Labels are expanded best first by that bound,
 the first goal label found is the incumbent, and a label whose bound does not exceed
 the incumbent is dropped: when the best bound left does not exceed the incumbent, the
-incumbent is optimal.
+incumbent is optimal.  A search that makes more than a few labels a pose starts again with
+tspr's optimal path (one label-setting search) as the incumbent to beat.
 
 **Tolerance** ``eps``: labels whose bound is at most ``incumbent + eps`` are dropped too, and the
 search stops when the best bound left is at most ``incumbent + eps``.  Every path dropped or
@@ -38,6 +39,7 @@ that outgrows it is refused, saying how many labels it held and how much memory 
 from __future__ import annotations
 
 import dataclasses
+import math
 import time
 
 import numpy as np
@@ -57,6 +59,7 @@ from ._paretokernel import (
     MODE_KOFN,
     MODE_KOFN_THREATS,
     MODE_TSPR_THREATS,
+    SEED,
     backward_bounds,
     backward_hops,
     build_graph,
@@ -74,6 +77,8 @@ MAX_COORDINATES = 64
 MAX_THREAT_SETS = 1 << 10
 #: the labels' capacity is at most this many per valid pose (work bounded with memory)
 MAX_LABELS_PER_POSE = 512
+#: labels a pose the search may make before tspr's optimal path is computed as the incumbent to beat
+SEEDLESS_LABELS_PER_POSE = 4
 
 
 def needs_pareto(settings) -> bool:
@@ -331,10 +336,24 @@ def run_pareto(pipe: Pipeline, tmap: ThreatMap, settings, *, delegate: bool = Tr
         lpred = np.empty(cap, dtype=np.int64)
         ltrav = np.empty(cap)
         stats = np.zeros(5, dtype=np.int64)
-        best = interruptible(search_labels, len(g.dst) * dim, g.indptr, g.dst, g.move, nodew, edgew, discrete, ecost,
-                             lat.travel.astype(np.float64), rest, bound, reach, goal_b, src.astype(np.int64), srccost,
-                             obj.mode, obj.k, obj.n, obj.n_threats, obj.logp, obj.log1mp, float(settings.tolerance),
-                             lc, lnode, lpred, ltrav, stats)
+
+        def search(seed: float, n_labels: int) -> float:
+            return interruptible(search_labels, len(g.dst) * dim, g.indptr, g.dst, g.move, nodew, edgew, discrete,
+                                 ecost, lat.travel.astype(np.float64), rest, bound, reach, goal_b, src.astype(np.int64),
+                                 srccost, obj.mode, obj.k, obj.n, obj.n_threats, obj.logp, obj.log1mp,
+                                 float(settings.tolerance), seed, lc[:n_labels], lnode[:n_labels], lpred[:n_labels],
+                                 ltrav[:n_labels], stats)
+
+        # first without an incumbent and a few labels a pose (what a map with harm-free stretches needs);
+        # past them, tspr's optimal path (one search) is the incumbent to beat: on a map where every
+        # cell harms a little it prunes most labels from the start
+        first = min(cap, SEEDLESS_LABELS_PER_POSE * n_valid + 4096)
+        best = search(-np.inf, first)
+        seeded = None
+        if int(stats[0]) == FULL and first < cap:
+            seeded = _seed_path(tmap, settings, lat, pipe, obj)
+            if seeded is not None:
+                best = search(seeded[1], cap)
     except MemoryError:
         raise ResourceError(f"{what}: the Pareto search ran out of memory ({budget.format_bytes(have)} was "
                             "available); use a smaller map, fewer rotation layers, robots or threats") from None
@@ -344,7 +363,9 @@ def run_pareto(pipe: Pipeline, tmap: ThreatMap, settings, *, delegate: bool = Tr
                             f"({budget.format_bytes(cap * label_bytes)}, {dim} coordinates each; "
                             f"{cap / max(n_valid, 1):.0f} per pose); use tolerance > 0, fewer robots or threats, "
                             "or a smaller map")
-    if status != FOUND:
+    if status == SEED:
+        label = -1
+    elif status != FOUND:
         raise NoPathError(pipe.no_path())
     nodes = []
     while label >= 0:
@@ -352,20 +373,33 @@ def run_pareto(pipe: Pipeline, tmap: ThreatMap, settings, *, delegate: bool = Tr
         label = int(lpred[label])
     nodes.reverse()
     h, w = lat.shape
-    poses = [(v // (h * w), (v % (h * w)) // w, v % w) for v in nodes]
+    poses = seeded[0] if status == SEED else [(v // (h * w), (v % (h * w)) // w, v % w) for v in nodes]
     t_search = time.perf_counter()
     ev = evaluate_path(lat, pipe, obj, poses, settings)
-    del lc, lnode, lpred, ltrav
     stats_out = {
         "poses": int(lat.n_poses), "valid_poses": n_valid, "moves_per_pose": len(lat.moves) // lat.n_layers,
         "settled": expanded, "engine": "pareto", "coordinates": dim, "labels_made": made,
         "labels_expanded": expanded, "labels_kept": kept, "labels_per_pose": round(kept / max(n_valid, 1), 4),
-        "label_cap": cap, "log_bound_gap": round(float(ev["log_objective"] - best), 15),
+        "label_cap": cap, "seeded": seeded is not None, "log_bound_gap": (round(float(ev["log_objective"] - best), 15)
+                                                            if math.isfinite(best) else 0.0),
         "seconds_bounds": round(t_bounds - t0, 6), "seconds_search": round(t_search - t_bounds, 6),
         "seconds_total": round(time.perf_counter() - t0, 6),
     }
     return result_from(ev, lat, poses, settings, stats_out, map_info={"map": tmap.name, "map_shape": list(tmap.shape)},
                        threat_map=tmap, threats=tmap.threats + tmap.merged_threats, harm=pipe.harm())
+
+
+def _seed_path(tmap, settings, lat: Lattice, pipe: Pipeline, obj: _Objective):
+    """``(internal poses, log objective)`` of tspr's optimal path (per cell) under this objective, or None."""
+    from .planner import run_plan
+
+    try:
+        res = run_plan(tmap, settings.replace(team="tspr", k=None, existence="per_cell", tolerance=0.0))
+    except NoPathError:
+        return None
+    layer = {(lat.shape_of[l] if lat.shape_of else 0, lat.rotation[l]): l for l in range(lat.n_layers)}
+    poses = [(layer[(sh, j)], r, c) for (j, r, c), sh in zip(res.poses, res.shapes)]
+    return poses, float(evaluate_path(lat, pipe, obj, poses, settings)["log_objective"])
 
 
 def evaluate_path(lat: Lattice, pipe: Pipeline, obj: _Objective, poses, settings) -> dict:
