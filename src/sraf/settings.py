@@ -21,6 +21,7 @@ from __future__ import annotations
 
 import itertools
 import math
+import numbers
 import os
 import warnings
 from collections.abc import Callable
@@ -28,7 +29,7 @@ from dataclasses import MISSING, dataclass, field, fields, replace
 from functools import lru_cache, partial
 
 from .errors import SettingsError, SrafError
-from .model.criteria import PATH_CRITERIA, TEAM_CRITERIA
+from .model.criteria import PATH_CRITERIA, TEAM_CRITERIA, path_criterion, team_criterion
 from .model.formation import BUILTINS, DEFAULT_FORMATION, DEFAULT_ROBOTS, Formation, make_formation, parse_offsets
 from .model.maps import parse_world_point, world_point_text
 from .model.moves import MODELS, MOVE_MODELS, shielding_refused
@@ -37,6 +38,9 @@ from .model.timeline import AFTER
 
 __all__ = [
     "PlanSettings",
+    "EXISTENCES",
+    "parse_k",
+    "parse_tolerance",
     "SettingSpec",
     "setting_specs",
     "SIDES",
@@ -225,6 +229,25 @@ def parse_reshape_cost(label: str, v) -> float:
     if x < 0:
         raise _fail(label, f"must be at least 0, got {v!r}")
     return x + 0.0  # -0.0 is 0
+
+
+#: the existence models of docs/model.md section 6.3
+EXISTENCES = ("per_cell", "per_threat")
+
+
+def parse_k(label: str, v) -> int | None:
+    """k of ``k_of_n``: an integer >= 1 (checked against the team's robots with the criteria), or ``None``."""
+    if v is None or (isinstance(v, str) and v.strip().lower() in ("", "none")):
+        return None
+    return parse_int(label, v, lo=1)
+
+
+def parse_tolerance(label: str, v) -> float:
+    """The tolerance ``eps >= 0`` of k_of_n / per_threat plans (log objective >= log optimum - eps)."""
+    try:
+        return parse_reshape_cost(label, v)
+    except SettingsError:
+        raise _fail(label, f"must be a finite number >= 0, got {v!r}") from None
 
 
 def parse_horizon(label: str, v) -> int | None:
@@ -603,6 +626,21 @@ class PlanSettings:
     #: waiting allowed (None: on for a map stack, off for a 2-D map)
     wait: bool | None = _setting("waiting allowed (None: on for a map stack, off for a 2-D map)", None,
                                  flag="--wait", toml="plan.wait", sweep="waits", parse=parse_wait)
+    #: k_of_n's k: at least k of the n robots must survive (docs/model.md section 6.3); None with other criteria
+    k: int | None = _setting("k_of_n: at least k of the n robots survive (1 <= k <= n; only with team k_of_n)", None,
+                             flag="--k", toml="k", sweep="ks", parse=parse_k, metavar="K",
+                             help="with --team k_of_n: at least K of the robots must survive (1..robots)")
+    #: "per_cell" (the paper's: a fresh harm event at every exposure) or "per_threat" (each threat exists once)
+    existence: str = _setting("per_cell (a harm event at every exposure) or per_threat (each threat source exists "
+                              "once, with p_exist)", "per_cell", flag="--existence", toml="existence",
+                              sweep="existences", parse=partial(parse_choice, options=EXISTENCES, what="existence"),
+                              help="{choices}: a harm event at every exposure, or each threat source existing once "
+                                   "for the whole mission with its p_exist (default {default})", options=EXISTENCES)
+    #: eps >= 0: the exact Pareto search may stop within eps of the optimum's log (log objective >= log optimum - eps)
+    tolerance: float = _setting("eps >= 0: k_of_n / per_threat plans guarantee log objective >= log optimum - eps",
+                                0.0, flag="--tolerance", toml="tolerance", sweep="tolerances", parse=parse_tolerance,
+                                metavar="EPS", help="k_of_n / per_threat: stop within EPS of the optimum's ln "
+                                                    "objective (default {default:g}: exact)")
 
     def __post_init__(self) -> None:
         clean = {
@@ -625,6 +663,7 @@ class PlanSettings:
         clean["target_height"] = parse_target_height("target_height", self.target_height)
         if clean["shielding"] > 0 and not MOVE_MODELS[clean["model"]].shields:
             raise SettingsError(shielding_refused(clean["shielding"], clean["model"]))
+        clean.update(_mission_objective(self, clean["team"], clean["path"]))
         if self.reshape:
             # every shape plans with the formation's rotation step (re-layered if it has another)
             clean["reshape"] = parse_reshape("reshape", self.reshape, self.formation)
@@ -664,7 +703,7 @@ class PlanSettings:
             "connectivity": self.connectivity, "start": end_to_json(self.start), "goal": end_to_json(self.goal),
             "formation": f.name, "robots": f.robots, "spacing": f.spacing, "sensing_range": f.sensing_range,
             "offsets": [list(o) for o in f.offsets],
-        } | self._harm_dict() | self._reshape_dict() | self._time_dict()
+        } | self._harm_dict() | self._reshape_dict() | self._time_dict() | self._objective_dict()
 
     def _harm_dict(self) -> dict:
         # only when set, so that the paper's model keeps its JSON to the byte
@@ -690,6 +729,12 @@ class PlanSettings:
         out |= {"after": self.after} if self.after != "hold" else {}
         return out | ({"wait": self.wait} if self.wait is not None else {})
 
+    def _objective_dict(self) -> dict:
+        # only when set (docs/model.md section 6.3), so that other plans keep their JSON to the byte
+        out = {"k": self.k} if self.k is not None else {}
+        out |= {"existence": self.existence} if self.existence != "per_cell" else {}
+        return out | ({"tolerance": self.tolerance} if self.tolerance else {})
+
     @property
     def move(self):
         """The move model (:class:`~sraf.model.moves.MoveModel`), looked up once here for every reader."""
@@ -713,6 +758,31 @@ class PlanSettings:
                                             "name": g.get("formation", "custom")}) for g in lib)
         return cls(formation=form, reshape=shapes,
                    **{k: data[k] for k in setting_specs() if k not in ("formation", "reshape") and k in data})
+
+
+
+def _mission_objective(s: PlanSettings, team: str, path: str) -> dict:
+    """``k``, ``existence`` and ``tolerance`` validated against the criteria (docs/model.md section 6.3)."""
+    n = s.formation.robots if isinstance(s.formation, Formation) else None
+    existence = parse_choice("existence", s.existence, EXISTENCES, "existence")
+    k = s.k
+    if team_criterion(team).takes_k:
+        if k is None:
+            raise SettingsError(f"k: team k_of_n needs k, an integer in 1..{n} (at least k of the {n} robots survive)")
+        if isinstance(k, bool) or not (isinstance(k, numbers.Integral) or isinstance(k, float) and k.is_integer()):
+            raise SettingsError(f"k must be an integer in 1..{n}, got {k!r}")
+        k = int(k)
+        if n is not None and not 1 <= k <= n:
+            raise SettingsError(f"k must be in 1..{n} (the team has {n} robots), got {k}")
+        if path_criterion(path).bottleneck:
+            raise SettingsError(f"team k_of_n takes path criterion pts only, not {path} (docs/model.md section 6.3)")
+    elif k is not None:
+        raise SettingsError(f"k is only for team k_of_n, not team {team}")
+    if existence == "per_threat" and team_criterion(team).weakest:
+        raise SettingsError(f"existence per_threat cannot be used with team {team}: its per-step minimum has no "
+                            "once-per-mission form; use tspr or k_of_n")
+    tol = parse_tolerance("tolerance", s.tolerance)
+    return {"k": k, "existence": existence, "tolerance": tol}
 
 
 def settings_of(obj) -> PlanSettings:

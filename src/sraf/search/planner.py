@@ -20,6 +20,7 @@ from ..results import PlanResult
 from ..settings import PlanSettings, parse_end, parse_start
 from ._kernel import search_edges, search_nodes, search_nodes_costed, tie_arrays, trace_nodes
 from ._stencilkernel import search_stencil
+from .pareto import needs_pareto, run_pareto
 from .pipeline import Pipeline
 
 __all__ = ["PlanResult", "plan", "plan_harm", "plan_map", "run_plan", "evaluate_poses"]
@@ -89,8 +90,9 @@ def plan(
         ``res.poses`` (``(j, r, c, shape)`` with a library of shapes): exactly that pose.
     goal : (r, c) or side
         Robot 0's cell in any layer, or a side (any layer).
-    team : {"tspr", "tsvi"}
-        Team survivability: product over robots, or the most vulnerable robot.
+    team : {"tspr", "tsvi", "k_of_n"}
+        Team survivability: product over robots, the most vulnerable robot, or at least ``k`` of
+        the robots (``k_of_n``, with ``k``: an exact search over Pareto sets, :mod:`sraf.search.pareto`).
     path : {"pts", "pmm"}
         Path survivability: product over the path, or its weakest step (ties
         broken by the best ``pts`` value).
@@ -139,6 +141,12 @@ def plan(
         Default: the map's own (``ThreatMap.elevation``), or none (section 5.1's line of sight).
     target_height : float
         Metres above its cell's ground at which a threat looks at a robot (default 0.5).
+    k : int, optional
+        With ``team="k_of_n"``: at least ``k`` of the ``n`` robots must survive (docs/model.md section 6.3).
+    existence : {"per_cell", "per_threat"}
+        ``per_threat``: each threat source exists once for the whole mission, with its ``p_exist``.
+    tolerance : float
+        ``eps >= 0`` for ``k_of_n`` / ``per_threat``: the plan's log objective is within ``eps`` of the optimum's.
 
     ``harm`` may also be a stack of maps, one per step: a ``(T, H, W)`` array, a list of maps
     or a :class:`~sraf.model.timeline.MapStack`; every move (and wait) takes one step and
@@ -225,6 +233,11 @@ def run_plan(tmap: ThreatMap, settings: PlanSettings) -> PlanResult:
     or waits, plan over time (:func:`sraf.search.timed.run_timed`); a 2-D map without them is
     planned here exactly as it always was.
     """
+    if needs_pareto(settings):  # k_of_n, per_threat: objectives that do not decompose (docs/model.md section 6.3)
+        if isinstance(tmap, MapStack) or settings.timed:
+            raise SettingsError(f"team {settings.team} with existence {settings.existence} plans on a 2-D map "
+                                "without a horizon or waits (map stacks and time are not supported with it yet)")
+        return run_pareto(Pipeline(tmap, settings), tmap, settings)
     if isinstance(tmap, MapStack) or settings.timed:
         from .timed import run_timed  # it builds on this module
 

@@ -431,7 +431,9 @@ class Scenario:
         patrols = tuple(t for t in self.threats if isinstance(t, Patrol))
         # combined into the grid only where that is exact: every robot reads the one field
         uniform = self.vulnerability is None or all(v == 1.0 for v in self.vulnerability)
-        bake = tuple(t for t in fixed if not t.line_of_sight) if uniform else ()
+        # per_threat (docs/model.md section 6.3) reads each threat apart: none is baked
+        per_cell = getattr(self, "existence", "per_cell") == "per_cell"
+        bake = tuple(t for t in fixed if not t.line_of_sight) if uniform and per_cell else ()
         sources = tuple(t for t in fixed if t not in bake)
         maps = base.maps if isinstance(base, MapStack) else (base,)
         maps = tuple(add_obstacles_and_threats(m, self.source, self.obstacles, bake, m.name if len(maps) > 1 else name)
