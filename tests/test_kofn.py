@@ -247,10 +247,10 @@ def test_per_threat_without_threats_refused():
 
 
 def test_labels_that_cannot_fit_refused(monkeypatch):
-    from sraf import budget
+    from sraf import memory
     from sraf.errors import ResourceError
 
-    monkeypatch.setattr(budget, "available_memory", lambda: 1000)
+    monkeypatch.setattr(memory, "available_memory", lambda: 1000)
     with pytest.raises(ResourceError, match="Pareto search needs"):
         sraf.plan(np.zeros((8, 8)), "line", robots=3, team="k_of_n", k=2)
 

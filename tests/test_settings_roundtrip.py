@@ -48,7 +48,17 @@ EXAMPLES = {
     "after": "cycle",
     "wait": True,
     "target_height": 1.5,
+    "k": 2,
+    "existence": "per_threat",
+    "tolerance": 0.01,
 }
+
+#: what a field's example needs beside it to be valid: other settings (k goes with team k_of_n), or a threat
+#: source (per_threat needs one); each channel below gives them its own way
+COMPANIONS = {"k": {"team": "k_of_n"}}
+NEEDS_THREAT = {"existence"}
+#: the threat source given where one is needed: in cells, seen past the obstacles (a source in every channel)
+THREAT = dict(position=[4.0, 6.0], range=5.0, profile="linear", p_exist=0.5, p_harm=0.6, line_of_sight=True)
 
 NAMES = [f.name for f in dataclasses.fields(PlanSettings)]
 
@@ -63,7 +73,30 @@ def test_every_field_has_an_example_and_a_spec():
 
 
 def _expected(name) -> PlanSettings:
-    return PlanSettings().replace(**{name: EXAMPLES[name]})
+    return PlanSettings().replace(**COMPANIONS.get(name, {}), **{name: EXAMPLES[name]})
+
+
+def _companion_flags(name: str) -> list[str]:
+    out = [f"{setting_specs()[k].flag}={v}" for k, v in COMPANIONS.get(name, {}).items()]
+    if name in NEEDS_THREAT:
+        t = THREAT
+        out.append(f"--threat={t['position'][0]},{t['position'][1]},{t['range']},{t['profile']},"
+                   f"p_exist={t['p_exist']},p_harm={t['p_harm']},los")
+    return out
+
+
+def _companion_doc(name: str, sweep: bool = False) -> dict:
+    doc: dict = {}
+    for k, v in COMPANIONS.get(name, {}).items():
+        spec = setting_specs()[k]
+        doc |= {spec.sweep: [v]} if sweep else _nested(spec.toml, v)
+    if name in NEEDS_THREAT:
+        doc |= {"threat_sets": {"one": [THREAT]}} if sweep else {"threats": [THREAT]}
+    return doc
+
+
+def _threats(name: str) -> list:
+    return [sraf.Threat(**THREAT)] if name in NEEDS_THREAT else []
 
 
 def _same(got: PlanSettings, name: str, where: str) -> None:
@@ -114,7 +147,7 @@ def _nested(key: str, value) -> dict:
 @pytest.mark.parametrize("name", NAMES)
 def test_plan_keyword_and_result(name, field_map):
     _, tmap = field_map
-    res = sraf.plan(tmap, **{name: EXAMPLES[name]})
+    res = sraf.plan(tmap, threats=_threats(name), **COMPANIONS.get(name, {}), **{name: EXAMPLES[name]})
     _same(res.settings, name, "sraf.plan's result settings")
     _same(PlanSettings.from_dict(json.loads(json.dumps(res.to_dict()))["settings"]), name, "--json settings")
 
@@ -123,6 +156,8 @@ def test_plan_keyword_and_result(name, field_map):
 def test_scenario_file(name, field_map):
     d, _ = field_map
     doc = {"map": {"file": "m.csv"}} | _nested(setting_specs()[name].toml, _file_value(name))
+    for key, value in _companion_doc(name).items():
+        doc[key] = doc.get(key, {}) | value if isinstance(value, dict) else value
     if name == "formation":
         doc["formation"]["robots"] = EXAMPLES[name].robots
     path = d / f"{name}.toml"
@@ -136,7 +171,8 @@ def test_scenario_file(name, field_map):
 @pytest.mark.parametrize("name", NAMES)
 def test_cli_flag(name, field_map, capsys):
     d, _ = field_map
-    assert main(["plan", "--map", str(d / "m.csv"), *_cli_args(name), "--json", "--quiet"]) == 0
+    assert main(["plan", "--map", str(d / "m.csv"), *_cli_args(name), *_companion_flags(name), "--json",
+                 "--quiet"]) == 0
     out = json.loads(capsys.readouterr().out)
     _same(PlanSettings.from_dict(out["settings"]), name, "the CLI flag")
 
@@ -157,7 +193,7 @@ def test_sweep_key(name, field_map, monkeypatch):
         doc = {spec.sweep: [value]}
     if name == "reshape_reach" or name == "reshape_cost":
         doc["reshapes"] = [["line"]]  # a reach and a cost belong to a library
-    doc |= {"maps": [{"file": "m.csv"}]}
+    doc |= {"maps": [{"file": "m.csv"}]} | _companion_doc(name, sweep=True)
     if "formations" not in doc:
         doc["formations"] = ["column"]
     path = d / f"sweep-{name}.toml"
@@ -198,7 +234,8 @@ def test_candidates_keep_every_setting(name, field_map):
         assert len(libs) == 1
         assert libs[0].settings.to_dict() == lib.to_dict(), f"{name} through compare"
         return
-    choice = sraf.choose(tmap, ["column"], **{name: EXAMPLES[name]})
+    choice = sraf.choose(tmap, ["column"], threats=_threats(name), **COMPANIONS.get(name, {}),
+                         **{name: EXAMPLES[name]})
     _same(choice.best.settings, name, "sraf.choose")
 
 

@@ -556,16 +556,20 @@ def _check_runs_fit(runs: list[RunSpec], map_shapes: dict[str, tuple[tuple[int, 
     for spec in runs:
         s = spec.settings
         shape, n_maps = ((s["map"]["size"],) * 2, 1) if spec.map_path is None else map_shapes[spec.map_path]
-        what = (shape, id(spec.formation), s["model"], s["path"], s["connectivity"], str(s.get("vulnerability")),
+        what = (shape, id(spec.formation), s["team"], s.get("k"), s["model"], s["path"], s["connectivity"],
+                str(s.get("vulnerability")),
                 s.get("threat_set"), bool(s.get("shielding")), id(spec.reshape), s.get("reshape_reach"),
                 s.get("reshape_cost"), n_maps, s.get("horizon"), s.get("wait"))
         if what in checked:
             continue
         checked.add(what)
         # shielding only where the model takes it: the others are runs with an error, not a refused sweep
+        # the generated axes' settings ride along (k goes with team k_of_n); the time ones are checked below
+        extra = {name: s[name] for name in setting_specs()
+                 if name not in _AXES_BY_HAND and name in s and name not in ("horizon", "after", "wait")}
         plan = PlanSettings(formation=spec.formation, team=s["team"], path=s["path"], model=s["model"],
                             connectivity=s["connectivity"], vulnerability=s.get("vulnerability"), reshape=spec.reshape,
-                            reshape_reach=s.get("reshape_reach", 1), reshape_cost=s.get("reshape_cost", 0.0))
+                            reshape_reach=s.get("reshape_reach", 1), reshape_cost=s.get("reshape_cost", 0.0), **extra)
         threats = SCENARIO_FIELDS["threats"][1]("threats", s.get("threats", []))
         if s.get("shielding"):
             plan = plan.replace(model="discrete", shielding=s["shielding"])

@@ -44,7 +44,7 @@ import time
 
 import numpy as np
 
-from .. import budget
+from .. import budget, memory
 from ..errors import NoPathError, ResourceError, SettingsError
 from ..interrupt import in_worker, interruptible
 from ..model.criteria import team_criterion
@@ -274,7 +274,7 @@ def run_pareto(pipe: Pipeline, tmap: ThreatMap, settings, *, delegate: bool = Tr
     weights_rows = lat.n_poses if discrete else edges
     fixed = edges * 40 + lat.n_poses * 16 + weights_rows * 8 * (dim - 1) + lat.n_poses * 8 * dim
     label_bytes = 8 * dim + 65
-    have = budget.available_memory()
+    have = memory.available_memory()
     need = fixed + n_valid * label_bytes
     what = f"{settings.team}{' k=' + str(obj.k) if settings.team == 'k_of_n' else ''}, {settings.existence}"
     if need > have:
