@@ -21,6 +21,7 @@ from ..model.timeline import MapStack, Patrol
 from ..numbers import fmt_prob
 from ..settings import REPLANS, parse_replan, parse_sensing_radius
 from . import UsageError, reported_warnings
+from .outputs import OUTPUTS, Target, check_targets, map_inputs, write_all
 from .plan import add_plan_arguments, add_scenario_arguments, scenario_from_args
 
 __all__ = ["register", "format_mission"]
@@ -38,7 +39,17 @@ def register(sub) -> None:
     p.add_argument("--replan", metavar="POLICY", default=None,
                    help=f"{' | '.join(REPLANS)}: when the team plans again after step 0 (default on_change)")
     p.add_argument("--json", action="store_true", help="print one JSON object instead of a summary")
+    g = p.add_argument_group("output files")
+    g.add_argument("--animate", metavar="FILE.gif", default=None, type=_ANIMATION.type,
+                   help="GIF of the mission: the belief beside the truth, the sensed cells, threats as they are "
+                        "sensed, the path executed so far and the plan followed (changing at each replan)")
+    g.add_argument("--animate-frames", type=_ANIMATION.options[0][1]["type"], default=60, metavar="N",
+                   help="about N frames; long missions are subsampled, every replan step kept (default 60)")
     p.set_defaults(func=run)
+
+
+#: the animation row of the output table: mission's --animate is checked like plan's
+_ANIMATION = next(out for out in OUTPUTS if out.flag == "--animate")
 
 
 def _truth(sc):
@@ -71,10 +82,22 @@ def run(args) -> int:
         if prior.shape != truth.shape:
             raise UsageError(f"{label} {prior_file}: its shape {prior.shape[0]}x{prior.shape[1]} differs from the "
                              f"map's {truth.shape[0]}x{truth.shape[1]}")
+    targets = [Target(flag, str(value)) for flag, value in (("--animate", args.animate),)
+               if value is not None]
+    inputs = ([("the scenario file", args.scenario)] if args.scenario is not None else []) + \
+        map_inputs(truth, sc.map_file) + ([("the prior", prior_file)] if prior_file is not None else [])
+    check_targets(targets, inputs)
     from ..evaluate.mission import run_mission
 
     with reported_warnings():
         m = run_mission(truth, sc.plan_settings(), prior=prior, sensing_radius=radius, replan=replan)
+    writes = []
+    if args.animate is not None:
+        from ..plot.mission import animate_mission
+
+        writes.append((args.animate, lambda: animate_mission(m, truth, args.animate, prior=prior,
+                                                             max_frames=args.animate_frames)))
+    write_all(writes)
     if args.json:
         json.dump(m.to_dict(), sys.stdout, allow_nan=False)
         sys.stdout.write("\n")
