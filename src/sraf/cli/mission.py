@@ -45,9 +45,14 @@ def register(sub) -> None:
                         "sensed, the path executed so far and the plan followed (changing at each replan)")
     g.add_argument("--animate-frames", type=_ANIMATION.options[0][1]["type"], default=60, metavar="N",
                    help="about N frames; long missions are subsampled, every replan step kept (default 60)")
+    g.add_argument("--html", metavar="FILE.html", default=None, type=_HTML.type,
+                   help="a mission viewer for the browser (one self-contained file): belief and truth side by side, "
+                        "a step slider, the sensed cells, the threats as they are sensed and the plan followed")
     p.set_defaults(func=run)
 
 
+#: the viewer row of the output table: mission's --html is checked like plan's
+_HTML = next(out for out in OUTPUTS if out.flag == "--html")
 #: the animation row of the output table: mission's --animate is checked like plan's
 _ANIMATION = next(out for out in OUTPUTS if out.flag == "--animate")
 
@@ -82,7 +87,7 @@ def run(args) -> int:
         if prior.shape != truth.shape:
             raise UsageError(f"{label} {prior_file}: its shape {prior.shape[0]}x{prior.shape[1]} differs from the "
                              f"map's {truth.shape[0]}x{truth.shape[1]}")
-    targets = [Target(flag, str(value)) for flag, value in (("--animate", args.animate),)
+    targets = [Target(flag, str(value)) for flag, value in (("--animate", args.animate), ("--html", args.html))
                if value is not None]
     inputs = ([("the scenario file", args.scenario)] if args.scenario is not None else []) + \
         map_inputs(truth, sc.map_file) + ([("the prior", prior_file)] if prior_file is not None else [])
@@ -97,6 +102,12 @@ def run(args) -> int:
 
         writes.append((args.animate, lambda: animate_mission(m, truth, args.animate, prior=prior,
                                                              max_frames=args.animate_frames)))
+    if args.html is not None:
+        from ..plot.mission import mission_html
+        from ..plot.viewer import save_html
+
+        writes.append((args.html, lambda: save_html(args.html, mission_html(
+            m, truth, prior=prior, title=f"sraf mission: {getattr(truth, 'name', '') or 'map'}"))))
     write_all(writes)
     if args.json:
         json.dump(m.to_dict(), sys.stdout, allow_nan=False)

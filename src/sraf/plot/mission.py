@@ -11,8 +11,11 @@ the same steps.
 
 from __future__ import annotations
 
+import html
 import math
+import re
 from dataclasses import dataclass
+from importlib import resources
 from pathlib import Path
 
 import numpy as np
@@ -39,9 +42,10 @@ from .plans import (
     _robot_handles,
     check_animation_path,
 )
-from .style import path_offsets, robot_color, robot_dashes
+from .style import ROBOT_COLORS, path_offsets, robot_color, robot_dashes
+from .viewer import _map_png, _palette, _script_json
 
-__all__ = ["MissionSteps", "mission_steps", "plan_cells", "combined_harm", "animate_mission"]
+__all__ = ["MissionSteps", "mission_steps", "plan_cells", "combined_harm", "animate_mission", "mission_html"]
 
 #: cells never observed are veiled (the belief there is the prior's); the cells observed at a step are outlined
 FOG = (1.0, 1.0, 1.0, 0.55)
@@ -289,3 +293,56 @@ def animate_mission(result, truth, path, *, prior=None, max_frames: int = 60, fp
 
     atomic_write(path, write)
     return len(frames)
+
+
+# --------------------------------------------------------------------------- the browser viewer
+
+def mission_html(result, truth, *, prior=None, title: str | None = None) -> str:
+    """A self-contained HTML page of a mission: the belief beside the truth, with a step slider.
+
+    As the animation: the sensed cells, threat sources appearing in the belief when sensed, the
+    path executed so far and the plan followed from each step (it changes at each replan).  The
+    page loads nothing from a network; the belief's picture is sent once per step it changed.
+    """
+    steps = mission_steps(result, truth, prior)
+    t_map = steps.truth
+    n = len(result.poses)
+    obstacles = t_map.obstacles if t_map.obstacles is not None and t_map.obstacles.any() else None
+    palette = _palette()
+    beliefs, last = [], None
+    for t in range(n):
+        harm = combined_harm(steps.belief(t))
+        if last is None or not np.array_equal(harm, last):
+            beliefs.append({"step": t, "png": _map_png(harm, obstacles, palette)})
+            last = harm
+    first = np.where(steps.observed.any(axis=0), steps.observed.argmax(axis=0), -1)
+    w = t_map.shape[1]
+    known_at = {}
+    for t, ks in enumerate(steps.known):
+        for j in ks:
+            known_at.setdefault(j, t)
+    joined = {j for js in steps.joined for j in js}
+    s = result.settings
+    data = {
+        "shape": list(t_map.shape),
+        "title": title or "sraf mission",
+        "subtitle": (f"{s.formation.name}, {s.formation.robots} robots; team {s.team}, path {s.path}, model {s.model}; "
+                     f"sensing radius {result.sensing_radius:g}, replan {result.replan}; {len(result.plans)} plan(s), "
+                     f"{result.replans} after step 0"),
+        "survival": (f"survival on the truth: executed {result.team_survival:.4g}, omniscient "
+                     f"{result.omniscient_survival:.4g}, first plan unrevised {result.first_plan_survival:.4g}"),
+        "colors": list(ROBOT_COLORS),
+        "truth": _map_png(combined_harm(t_map), obstacles, palette),
+        "beliefs": beliefs,
+        "observed_at": first.ravel().astype(int).tolist(),
+        "sensed": [[int(r) * w + int(c) for r, c in x.cells] for x in result.sensed],
+        "threats": [{"row": float(th.position[0]), "col": float(th.position[1]), "range": float(th.range),
+                     "known": known_at.get(j), "joined": j in joined} for j, th in enumerate(t_map.threats)],
+        "cells": np.asarray(steps.cells).astype(int).tolist(),
+        "plan_index": list(steps.plan_index),
+        "plans": [{"step": p.step, "kept": p.kept, "objective": float(p.objective),
+                   "cells": c.astype(int).tolist()} for p, c in zip(result.plans, steps.plan_cells)],
+    }
+    page = resources.files("sraf.plot").joinpath("mission.html").read_text(encoding="utf-8")
+    fill = {"__TITLE__": html.escape(data["title"]), "__DATA__": _script_json(data)}
+    return re.sub("__TITLE__|__DATA__", lambda m: fill[m.group()], page)
