@@ -17,7 +17,7 @@ from . import UsageError, wrote
 from .outputs import Target, check_targets
 
 #: the files ``--report DB --out DIR`` writes into DIR
-REPORT_FILES = ("summary.csv", "summary.png")
+REPORT_FILES = ("summary.csv", "summary.png", "missions.png")
 
 __all__ = ["register", "run"]
 

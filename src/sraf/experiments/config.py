@@ -53,10 +53,12 @@ from ..settings import (
     parse_int,
     parse_offsets,
     parse_path,
+    parse_replan,
     parse_reshape,
     parse_reshape_cost,
     parse_reshape_reach,
     parse_rotation_steps,
+    parse_sensing_radius,
     parse_shielding,
     parse_vulnerability,
     parse_wait,
@@ -68,9 +70,11 @@ __all__ = ["ConfigError", "RunSpec", "Sweep", "RANDOM", "parse_config", "load_co
 #: The sweep-only endpoint: a start or goal drawn from the run seed (see docs/experiments.md).
 RANDOM = "random"
 
+#: the mission axes (docs/model.md section 6.4, docs/mission.md): with either, every run is a mission
+_MISSION_KEYS = ("sensing_radii", "replans")
 _TOP_KEYS = {"name", "maps", "formations", "robots", "spacing", "rotation_steps", "teams", "paths", "models",
              "seeds", "start", "goal", "connectivity", "metric", "shieldings", "vulnerabilities", "threat_sets",
-             "reshapes", "reshape_reach", "reshape_cost", "horizons", "afters", "waits"}
+             "reshapes", "reshape_reach", "reshape_cost", "horizons", "afters", "waits"} | set(_MISSION_KEYS)
 _METRIC_DEFAULTS = {"n_time": DEFAULT_N_TIME, "n_points": DEFAULT_N_POINTS}
 #: What a sweep leaves out is what a plan leaves out.
 _PLAN = PlanSettings()
@@ -301,6 +305,22 @@ def _described(f: Formation, where: str) -> dict:
     return entry
 
 
+def _parse_missions(cfg: dict) -> list[dict]:
+    """The mission axes: each run's ``{"mission": {"sensing_radius": r, "replan": p}}`` (``[{}]``: plans, not missions).
+
+    A run's key holds ``mission`` only in a sweep that gives ``sensing_radii`` or ``replans``, so
+    the keys of other sweeps do not change.  An infinite radius is kept as the text ``"inf"``.
+    """
+    if not any(k in cfg for k in _MISSION_KEYS):
+        return [{}]
+    if "sensing_radii" not in cfg:
+        raise ConfigError("sensing_radii: a mission sweep (replans = ...) needs the sensing radii, e.g. [2, 4, 8]")
+    radii = list(dict.fromkeys(_parse(parse_sensing_radius, "sensing_radii", v) for v in _values(cfg, "sensing_radii", None)))
+    replans = list(dict.fromkeys(_parse(parse_replan, "replans", v) for v in _values(cfg, "replans", "on_change")))
+    return [{"mission": {"sensing_radius": r if math.isfinite(r) else "inf", "replan": p}}
+            for r in radii for p in replans]
+
+
 def _parse_harm_axes(cfg: dict) -> tuple[list, list, list]:
     """The sweep axes of docs/model.md section 5.1: shieldings, vulnerabilities, named threat sets.
 
@@ -477,6 +497,7 @@ def parse_config(cfg: dict, *, base: Path | str = ".", name: str = "sweep") -> S
         raise ConfigError(f"metric.n_points: {exc}") from None
     _check_metric_fits(metric["n_time"], metric["n_points"])
     shieldings, vulnerabilities, threat_sets = _parse_harm_axes(cfg)
+    missions = _parse_missions(cfg)
 
     # Every formation at every rotation step is built now, so that a bad one is a config error naming its entry.
     layered: dict[tuple[int, int], Formation] = {}
@@ -505,7 +526,7 @@ def parse_config(cfg: dict, *, base: Path | str = ".", name: str = "sweep") -> S
     axes = {"maps": len(maps), "formations": len(formations), "rotation_steps": len(rotation_steps),
             "teams": len(teams), "paths": len(paths), "models": len(models), "seeds": len(seeds),
             "shieldings": len(shieldings), "vulnerabilities": len(vulnerabilities), "threat_sets": len(threat_sets),
-            "reshapes": len(options), "time axes": len(times)}
+            "reshapes": len(options), "time axes": len(times), "missions": len(missions)}
     total = math.prod(axes.values())
     if total > budget.MAX_RUNS:
         product = " x ".join(f"{v} {k}" for k, v in axes.items() if v > 1)
@@ -519,8 +540,9 @@ def parse_config(cfg: dict, *, base: Path | str = ".", name: str = "sweep") -> S
                 for team in teams:
                     for path in paths:
                         for model in models:
-                            for seed, (sh, _), (vu, v), (ts, _), (n, reach, cost), time_axes in itertools.product(
-                                    seeds, shieldings, vulnerabilities, threat_sets, options, times):
+                            for seed, (sh, _), (vu, v), (ts, _), (n, reach, cost), time_axes, mission in \
+                                    itertools.product(seeds, shieldings, vulnerabilities, threat_sets, options, times,
+                                                      missions):
                                 if v is not None and len(v) != f["robots"]:
                                     raise ConfigError(f"vulnerabilities: {list(v)} has {len(v)} values for the "
                                                       f"{f['robots']} robots of formations[{i}] ({f['name']})")
@@ -532,7 +554,7 @@ def parse_config(cfg: dict, *, base: Path | str = ".", name: str = "sweep") -> S
                                     "map": map_settings, "formation": f, "rotation_step": rot, "team": team,
                                     "path": path, "model": model, "seed": seed, "start": start, "goal": goal,
                                     "connectivity": connectivity, "metric": metric,
-                                } | sh | vu | ts | time_axes | _scen_ends(pair)
+                                } | sh | vu | ts | time_axes | _scen_ends(pair) | mission
                                 if reshapes[n]:
                                     settings |= {"reshape": reshapes[n], "reshape_reach": reach,
                                                  "reshape_cost": cost}

@@ -1,4 +1,7 @@
-"""A sweep's report: its runs grouped by formation x rotation x model x criteria, as a table, CSV and figure."""
+"""A sweep's report: its runs grouped by formation x rotation x model x criteria, as a table, CSV and figure.
+
+A mission sweep (docs/mission.md) also gets ``missions.png``: executed survival against the sensing radius.
+"""
 
 from __future__ import annotations
 
@@ -45,6 +48,9 @@ def _harm_label(run: dict) -> str:
         parts.append(f"shielding {s['shielding']:g}")
     if s.get("vulnerability") is not None:
         parts.append("vulnerability " + ",".join(f"{x:g}" for x in s["vulnerability"]))
+    if s.get("mission") is not None:  # docs/mission.md: the executed path's values, one group per radius and policy
+        r = s["mission"]["sensing_radius"]
+        parts.append(f"mission r={r if isinstance(r, str) else format(r, 'g')}, replan {s['mission']['replan']}")
     return "; ".join(parts)
 
 
@@ -128,4 +134,9 @@ def report(db, out=None) -> Report:
 
             save_sweep_figure(out / "summary.png", rows, f"{Path(db).name}: {len(runs)} runs", runs=runs)
             files.append(str(out / "summary.png"))
+        if any(r.get("mission") for r in runs if r["error"] is None):
+            from ..plot.experiments import save_mission_figure
+
+            save_mission_figure(out / "missions.png", runs, f"{Path(db).name}: missions")
+            files.append(str(out / "missions.png"))
     return Report(tuple(rows), text, tuple(files))

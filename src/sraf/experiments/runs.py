@@ -71,6 +71,36 @@ def _random_endpoint(tmap: ThreatMap, offsets, target_col: int, edge: str) -> st
     return f"{row},{best[1]}"
 
 
+def _mission_run(tmap: ThreatMap, settings: PlanSettings, spec: dict, row: dict):
+    """A mission on ``tmap`` (the truth; prior harm 0): its ``mission`` column, and what it executed as a plan.
+
+    What it returns holds, under a plan's names, what the mission executed and its score on the truth.
+    """
+    from ..evaluate.mission import run_mission
+
+    m = run_mission(tmap, settings, sensing_radius=spec["sensing_radius"], replan=spec["replan"])
+    row["mission"] = json.dumps({"sensing_radius": spec["sensing_radius"], "replan": m.replan,
+                                 "omniscient_survival": m.omniscient_survival,
+                                 "omniscient_objective": m.omniscient_objective,
+                                 "first_plan_survival": m.first_plan_survival,
+                                 "first_plan_objective": m.first_plan_objective, "plans": len(m.plans),
+                                 "replans": m.replans, "seconds_planning": m.stats.get("seconds_planning")},
+                                allow_nan=False)
+    return _Executed(m)
+
+
+class _Executed:
+    """A mission's executed path, read as a plan by the sweep's columns and its metric."""
+
+    def __init__(self, m):
+        self.m = m
+        self.objective, self.log_objective = m.objective, m.log_objective
+        self.team_survival, self.log_team_survival = m.team_survival, m.log_team_survival
+        self.robot_survival = m.robot_survival
+        self.expected_survivors = float(sum(m.robot_survival))
+        self.steps, self.poses, self.cells = m.steps, m.poses, m.cells
+
+
 def execute_run(spec: RunSpec) -> dict:
     """Compute one run and return its row (column -> value); a SrafError is recorded in ``error``.
 
@@ -110,7 +140,10 @@ def execute_run(spec: RunSpec) -> dict:
         if s.get("threats"):
             tmap = tmap.with_threats(Threat(**(t | {"position": tuple(t["position"])})) for t in s["threats"])
         t_plan = time.perf_counter()
-        res = run_plan(tmap, settings)
+        if "mission" in s:  # docs/mission.md: the executed path is the run's plan, scored on the truth
+            res = _mission_run(tmap, settings, s["mission"], row)
+        else:
+            res = run_plan(tmap, settings)
         row["seconds_plan"] = time.perf_counter() - t_plan
         row.update(
             objective=res.objective, log_objective=res.log_objective, team_survival=res.team_survival,
@@ -119,8 +152,11 @@ def execute_run(spec: RunSpec) -> dict:
             poses=json.dumps([list(p) for p in res.poses]),
         )
         t_metric = time.perf_counter()
-        row["metric"] = sampled_exposure(res, tmap, n_time=s["metric"]["n_time"],
-                                         n_points=s["metric"]["n_points"]).metric
+        measured = res if "mission" not in s else np.asarray(res.cells)  # a mission: the cells it executed
+        extra = {} if "mission" not in s else {"shielding": settings.shielding or None,
+                                               "vulnerability": settings.vulnerability}
+        row["metric"] = sampled_exposure(measured, tmap, n_time=s["metric"]["n_time"],
+                                         n_points=s["metric"]["n_points"], **extra).metric
         row["seconds_metric"] = time.perf_counter() - t_metric
     except SrafError as exc:
         row["error"] = f"{type(exc).__name__}: {exc}".splitlines()[0]

@@ -62,7 +62,11 @@ COLUMNS: tuple[tuple[str, str, str], ...] = (
     ("finished_at", "REAL", "Unix time the parent committed the row (timing)"),
     ("error", "TEXT", "`ErrorType: message` when the run failed with a SrafError, else NULL"),
     ("sraf_version", "TEXT", "sraf version that computed the run"),
+    ("mission", "TEXT", "a mission run's JSON (docs/mission.md): sensing_radius, replan, omniscient_survival, "
+                        "first_plan_survival, plans, replans, seconds_planning; NULL for a plan"),
 )
+#: columns added after schema version 1: an older database lacks them until it is next opened for writing
+ADDED_COLUMNS = ("mission",)
 COLUMN_NAMES = tuple(c[0] for c in COLUMNS)
 #: Columns that legitimately differ between two computations of the same run.
 TIMING_COLUMNS = ("seconds_plan", "seconds_metric", "seconds_total", "finished_at")
@@ -103,7 +107,7 @@ def _check(con: sqlite3.Connection, path: Path) -> bool:
     if not tables:
         return False
     have = [r[1] for r in con.execute("PRAGMA table_info(runs)")]
-    missing = [c for c in COLUMN_NAMES if c not in have]
+    missing = [c for c in COLUMN_NAMES if c not in have and c not in ADDED_COLUMNS]
     if missing:
         raise SrafError(f"{path}: table 'runs' lacks column {missing[0]!r}; not an sraf sweep database "
                         f"(schema version {SCHEMA_VERSION}); nothing was changed")
@@ -174,6 +178,10 @@ def open_db(path, *, checked: bool = False) -> sqlite3.Connection:
         con.execute("PRAGMA synchronous = NORMAL")
         cols = ",\n  ".join(f"{n} {t}" for n, t, _ in COLUMNS)
         con.execute(f"CREATE TABLE IF NOT EXISTS runs (\n  {cols}\n)")
+        have = {r[1] for r in con.execute("PRAGMA table_info(runs)")}
+        for name, sql_type, _ in COLUMNS:
+            if name in ADDED_COLUMNS and name not in have:
+                con.execute(f"ALTER TABLE runs ADD COLUMN {name} {sql_type}")
         if con.execute("PRAGMA user_version").fetchone()[0] == 0:
             con.execute(f"PRAGMA user_version = {SCHEMA_VERSION}")
     except sqlite3.DatabaseError as exc:

@@ -17,7 +17,8 @@ from matplotlib.lines import Line2D
 
 from .plans import plot_plans, save_figure
 
-__all__ = ["MODEL_COLORS", "save_paths_figure", "save_model_bars", "save_sweep_figure"]
+__all__ = ["MODEL_COLORS", "save_paths_figure", "save_model_bars", "save_sweep_figure", "mission_points",
+           "save_mission_figure"]
 
 #: A model's colour in every experiment figure: red = discrete, blue = continuous, as in the paper's Fig. 7.
 MODEL_COLORS = {"discrete": "#d62728", "continuous": "#1f77b4"}
@@ -180,5 +181,68 @@ def save_sweep_figure(path, rows, title: str, runs=None) -> Figure:
     note = "; bars: 95 % interval of the mean over the runs" if runs is not None else ""
     fig.legend(handles=handles, loc="outside lower center", ncol=min(6, len(handles)), fontsize=9, frameon=False)
     fig.suptitle(f"{title}\npoints: mean over the runs of each setting{note}", fontsize=10)
+    save_figure(fig, Path(path), dpi=100)
+    return fig
+
+
+#: a mission sweep's lines: each replanning policy, and the two references every mission scores (docs/mission.md)
+MISSION_POLICY_COLORS = {"on_change": "#0072B2", "every_step": "#009E73", "never": "#E69F00"}
+
+
+def mission_points(runs) -> dict:
+    """A mission sweep's runs (those with a ``mission`` column) as ``{line: {radius: [survivals]}}``.
+
+    Lines: ``"executed, replan P"`` per policy, ``"omniscient"`` (the plan on the truth) and
+    ``"never replan"`` (the step-0 plan executed unrevised; ``replan = "never"`` runs are this line), each
+    against the sensing radius; a reference counts each mission once.
+    """
+    import json
+
+    out: dict = {}
+    seen: set = set()  # a reference line counts each mission once, whatever the policies swept beside it
+    for r in runs:
+        if r.get("error") is not None or not r.get("mission"):
+            continue
+        m = json.loads(r["mission"])
+        radius = float(m["sensing_radius"])
+        lines = [] if m["replan"] == "never" else [(f"executed, replan {m['replan']}", r["team_survival"])]
+        same = (r["map"], r["map_seed"], r["seed"], r["formation"], r["rotation_step"], r["model"], r["team"],
+                r["path"], r["start_cell"], r["goal_cell"], radius)
+        if same not in seen:
+            seen.add(same)
+            lines += [("omniscient", m["omniscient_survival"]), ("never replan", m["first_plan_survival"])]
+        for line, value in lines:
+            out.setdefault(line, {}).setdefault(radius, []).append(float(value))
+    return out
+
+
+def save_mission_figure(path, runs, title: str) -> Figure:
+    """Executed survival against the sensing radius, with the omniscient and never-replan lines (means, 95 % bars).
+
+    An infinite radius (sees all it can) stands at the right end, labelled ``inf``.
+    """
+    points = mission_points(runs)
+    radii = sorted({x for line in points.values() for x in line})
+    finite = [x for x in radii if math.isfinite(x)]
+    far = (max(finite) * 1.25 + 1.0) if finite else 1.0
+    where = {x: (x if math.isfinite(x) else far) for x in radii}
+    fig = _new_figure((6.4, 4.2))
+    ax = fig.subplots()
+    styles = {"omniscient": ("#303030", "--", "s"), "never replan": ("#D55E00", ":", "v")}
+    for line in sorted(points, key=lambda s: (s in styles, s)):
+        color, ls, marker = styles.get(line, (MISSION_POLICY_COLORS.get(line.rsplit(" ", 1)[-1], OTHER_COLOR),
+                                              "-", "o"))
+        xs = [x for x in radii if x in points[line]]
+        stats = [_interval(points[line][x]) for x in xs]
+        ax.errorbar([where[x] for x in xs], [s[0] for s in stats], yerr=[s[1] for s in stats], color=color,
+                    linestyle=ls, marker=marker, markeredgecolor="black", capsize=3, linewidth=1.8, label=line,
+                    elinewidth=0.9, ecolor=color + "80")
+    ax.set_xticks([where[x] for x in radii], [f"{x:g}" for x in radii], fontsize=9)
+    ax.set_xlabel("sensing radius (cells)", fontsize=9)
+    ax.set_ylabel("team survival on the truth\n(mean over the runs)", fontsize=9)
+    ax.set_ylim(-0.03, 1.03)
+    ax.grid(alpha=0.3)
+    fig.legend(*ax.get_legend_handles_labels(), loc="outside lower center", ncol=3, fontsize=8.5, frameon=False)
+    ax.set_title(f"{title}\nbars: 95 % interval of the mean", fontsize=10)
     save_figure(fig, Path(path), dpi=100)
     return fig
