@@ -24,7 +24,7 @@ from . import UsageError, reported_warnings
 from .outputs import OUTPUTS, Target, check_targets, map_inputs, write_all
 from .plan import add_plan_arguments, add_scenario_arguments, scenario_from_args
 
-__all__ = ["register", "format_mission"]
+__all__ = ["register", "format_mission", "add_mission_arguments", "mission_inputs"]
 
 
 def register(sub) -> None:
@@ -32,12 +32,7 @@ def register(sub) -> None:
                        description=__doc__.split("\n\n")[1].replace("\n", " "))
     add_scenario_arguments(p, "mission")
     add_plan_arguments(p)
-    p.add_argument("--prior", metavar="FILE", default=None,
-                   help="the map the team believes at the start (same shape as the truth; default: harm 0)")
-    p.add_argument("--sensing-radius", metavar="R", default=None,
-                   help="each robot observes the cells it sees within R cells (Euclidean; 'inf': all it sees)")
-    p.add_argument("--replan", metavar="POLICY", default=None,
-                   help=f"{' | '.join(REPLANS)}: when the team plans again after step 0 (default on_change)")
+    add_mission_arguments(p)
     p.add_argument("--json", action="store_true", help="print one JSON object instead of a summary")
     g = p.add_argument_group("output files")
     g.add_argument("--animate", metavar="FILE.gif", default=None, type=_ANIMATION.type,
@@ -57,29 +52,39 @@ _HTML = next(out for out in OUTPUTS if out.flag == "--html")
 _ANIMATION = next(out for out in OUTPUTS if out.flag == "--animate")
 
 
-def _truth(sc):
+def _truth(sc, command: str = "sraf mission"):
     """The scenario's map with its threats as threat sources (never combined into the grid: each is sensed)."""
     if any(isinstance(t, Patrol) for t in sc.threats):
-        raise UsageError("sraf mission: threats on patrol make a stack of maps; missions run on one 2-D map for now")
+        raise UsageError(f"{command}: threats on patrol make a stack of maps; missions run on one 2-D map for now")
     tmap = dataclasses.replace(sc, threats=()).threat_map()
     if isinstance(tmap, MapStack):
-        raise UsageError(f"sraf mission: the map is a stack of {tmap.steps} maps; missions run on one 2-D map for now")
+        raise UsageError(f"{command}: the map is a stack of {tmap.steps} maps; missions run on one 2-D map for now")
     return tmap.with_threats(sc.threats) if sc.threats else tmap
 
 
-def run(args) -> int:
-    # every value is checked before anything is planned
+def add_mission_arguments(p) -> None:
+    """``--prior``, ``--sensing-radius`` and ``--replan``: a mission's flags (``sraf mission``, ``sraf simulate --mission``)."""
+    p.add_argument("--prior", metavar="FILE", default=None,
+                   help="the map the team believes at the start (same shape as the truth; default: harm 0)")
+    p.add_argument("--sensing-radius", metavar="R", default=None,
+                   help="each robot observes the cells it sees within R cells (Euclidean; 'inf': all it sees)")
+    p.add_argument("--replan", metavar="POLICY", default=None,
+                   help=f"{' | '.join(REPLANS)}: when the team plans again after step 0 (default on_change)")
+
+
+def mission_inputs(args, command: str = "sraf mission"):
+    """The scenario, truth, prior, radius, policy and input files of a mission run, every value checked first."""
     radius_text = args.sensing_radius
     radius = parse_sensing_radius("--sensing-radius", radius_text) if radius_text is not None else None
     replan = parse_replan("--replan", args.replan) if args.replan is not None else None
     sc = scenario_from_args(args)
     if sc.is_choice:
-        raise UsageError("sraf mission: give one formation and one rotation step (a mission is one team's)")
+        raise UsageError(f"{command}: give one formation and one rotation step (a mission is one team's)")
     radius = sc.sensing_radius if radius is None else radius
     if radius is None:
-        raise UsageError("sraf mission: give --sensing-radius R (or [mission] sensing_radius in the scenario)")
+        raise UsageError(f"{command}: give --sensing-radius R (or [mission] sensing_radius in the scenario)")
     replan = replan or sc.replan or "on_change"
-    truth = _truth(sc)
+    truth = _truth(sc, command)
     prior = None
     prior_file, label = (args.prior, "--prior") if args.prior is not None else (sc.prior, f"{sc.source}: mission.prior")
     if prior_file is not None:
@@ -87,10 +92,16 @@ def run(args) -> int:
         if prior.shape != truth.shape:
             raise UsageError(f"{label} {prior_file}: its shape {prior.shape[0]}x{prior.shape[1]} differs from the "
                              f"map's {truth.shape[0]}x{truth.shape[1]}")
-    targets = [Target(flag, str(value)) for flag, value in (("--animate", args.animate), ("--html", args.html))
-               if value is not None]
     inputs = ([("the scenario file", args.scenario)] if args.scenario is not None else []) + \
         map_inputs(truth, sc.map_file) + ([("the prior", prior_file)] if prior_file is not None else [])
+    return sc, truth, prior, radius, replan, inputs
+
+
+def run(args) -> int:
+    # every value is checked before anything is planned
+    sc, truth, prior, radius, replan, inputs = mission_inputs(args)
+    targets = [Target(flag, str(value)) for flag, value in (("--animate", args.animate), ("--html", args.html))
+               if value is not None]
     check_targets(targets, inputs)
     from ..evaluate.mission import run_mission
 
