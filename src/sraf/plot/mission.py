@@ -217,7 +217,7 @@ def animate_mission(result, truth, path, *, prior=None, max_frames: int = 60, fp
     handles = _robot_handles(k) + [
         Line2D([], [], color="#555555", linewidth=2.0, label="executed so far"),
         Line2D([], [], color="#555555", linewidth=1.6, linestyle=(0, (2, 1.5)), label="current plan"),
-        Patch(facecolor=SENSED_NOW, edgecolor="none", label="observed this step"),
+        Patch(facecolor=SENSED_NOW[:3] + (0.8,), edgecolor="#999999", label="observed this step"),
         Patch(facecolor="#d8e9ef", edgecolor="#999999", label="never observed (belief: the prior)"),
     ]
     if truth.threats:
@@ -284,7 +284,8 @@ def animate_mission(result, truth, path, *, prior=None, max_frames: int = 60, fp
             fig.canvas.draw()
             cw, ch = fig.canvas.get_width_height()
             rgba = Image.frombuffer("RGBA", (cw, ch), bytes(fig.canvas.buffer_rgba()), "raw", "RGBA", 0, 1)
-            images.append(rgba.convert("RGB"))
+            # one adaptive palette per frame (median cut): the pale overlays keep their hue in the GIF
+            images.append(rgba.convert("RGB").quantize(colors=256, method=Image.Quantize.MEDIANCUT, dither=Image.Dither.NONE))
             if on_progress is not None:
                 on_progress(i + 1, len(frames))
         # a frame a plan was made at is held longer, so the change of plan can be seen
