@@ -11,7 +11,7 @@ from PIL import Image
 import sraf
 from sraf.cli import main
 from sraf.model.maps import ThreatMap
-from sraf.plot.mission import animate_mission, combined_harm, mission_steps
+from sraf.plot.mission import _remaining, animate_mission, combined_harm, mission_steps
 
 SCENARIO = """
 [map]
@@ -65,6 +65,17 @@ def test_steps_rebuild_the_belief_and_the_plans(run):
     for t in range(n):
         p = m.plans[steps.plan_index[t]]
         assert p.step <= t and np.array_equal(steps.plan_cells[steps.plan_index[t]][t - p.step], m.cells[t])
+    # the plan drawn at each step starts where the team stands and ends at the goal
+    for t in range(n):
+        drawn = _remaining(steps, m, t)
+        assert np.array_equal(drawn[0], m.cells[t]) and np.array_equal(drawn[-1], m.cells[-1])
+    # the plan drawn from a replan step on is the new plan, not the rest of the one before (it was not kept)
+    for i, p in enumerate(m.plans):
+        if p.step > 0 and not p.kept:
+            drawn = _remaining(steps, m, p.step)
+            assert np.array_equal(drawn, steps.plan_cells[i])
+            before = steps.plan_cells[i - 1][p.step - m.plans[i - 1].step:]
+            assert not np.array_equal(before, drawn)
     # a threat is in the belief's harm only from the step it is sensed
     joined = next(t for t, s in enumerate(m.sensed) if 0 in s.threats)
     assert joined > 0

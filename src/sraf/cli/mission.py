@@ -8,6 +8,7 @@ cell within ``--sensing-radius R`` cells that it sees past the obstacles, and re
 the executed poses and cells, every plan (step, poses, objective on the belief, seconds), what was
 sensed at each step, and the truth's survival of what was executed, of the omniscient plan and of
 the first plan.  The scenario's threats stay threat sources (a threat is sensed where it stands).
+``--animate FILE.gif`` and ``--html FILE.html`` show the belief beside the truth step by step.
 """
 
 from __future__ import annotations
