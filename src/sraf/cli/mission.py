@@ -8,6 +8,7 @@ cell within ``--sensing-radius R`` cells that it sees past the obstacles, and re
 the executed poses and cells, every plan (step, poses, objective on the belief, seconds), what was
 sensed at each step, and the truth's survival of what was executed, of the omniscient plan and of
 the first plan.  The scenario's threats stay threat sources (a threat is sensed where it stands).
+``--animate FILE.gif`` and ``--html FILE.html`` show the belief beside the truth step by step.
 """
 
 from __future__ import annotations
@@ -21,9 +22,10 @@ from ..model.timeline import MapStack, Patrol
 from ..numbers import fmt_prob
 from ..settings import REPLANS, parse_replan, parse_sensing_radius
 from . import UsageError, reported_warnings
+from .outputs import OUTPUTS, Target, check_targets, map_inputs, write_all
 from .plan import add_plan_arguments, add_scenario_arguments, scenario_from_args
 
-__all__ = ["register", "format_mission"]
+__all__ = ["register", "format_mission", "add_mission_arguments", "mission_inputs"]
 
 
 def register(sub) -> None:
@@ -31,39 +33,59 @@ def register(sub) -> None:
                        description=__doc__.split("\n\n")[1].replace("\n", " "))
     add_scenario_arguments(p, "mission")
     add_plan_arguments(p)
+    add_mission_arguments(p)
+    p.add_argument("--json", action="store_true", help="print one JSON object instead of a summary")
+    g = p.add_argument_group("output files")
+    g.add_argument("--animate", metavar="FILE.gif", default=None, type=_ANIMATION.type,
+                   help="GIF of the mission: the belief beside the truth, the sensed cells, threats as they are "
+                        "sensed, the path executed so far and the plan followed (changing at each replan)")
+    g.add_argument("--animate-frames", type=_ANIMATION.options[0][1]["type"], default=60, metavar="N",
+                   help="about N frames; long missions are subsampled, every replan step kept (default 60)")
+    g.add_argument("--html", metavar="FILE.html", default=None, type=_HTML.type,
+                   help="a mission viewer for the browser (one self-contained file): belief and truth side by side, "
+                        "a step slider, the sensed cells, the threats as they are sensed and the plan followed")
+    p.set_defaults(func=run)
+
+
+#: the viewer row of the output table: mission's --html is checked like plan's
+_HTML = next(out for out in OUTPUTS if out.flag == "--html")
+#: the animation row of the output table: mission's --animate is checked like plan's
+_ANIMATION = next(out for out in OUTPUTS if out.flag == "--animate")
+
+
+def _truth(sc, command: str = "sraf mission"):
+    """The scenario's map with its threats as threat sources (never combined into the grid: each is sensed)."""
+    if any(isinstance(t, Patrol) for t in sc.threats):
+        raise UsageError(f"{command}: threats on patrol make a stack of maps; missions run on one 2-D map for now")
+    tmap = dataclasses.replace(sc, threats=()).threat_map()
+    if isinstance(tmap, MapStack):
+        raise UsageError(f"{command}: the map is a stack of {tmap.steps} maps; missions run on one 2-D map for now")
+    return tmap.with_threats(sc.threats) if sc.threats else tmap
+
+
+def add_mission_arguments(p) -> None:
+    """``--prior``, ``--sensing-radius`` and ``--replan``: a mission's flags (``sraf mission``, ``sraf simulate --mission``)."""
     p.add_argument("--prior", metavar="FILE", default=None,
                    help="the map the team believes at the start (same shape as the truth; default: harm 0)")
     p.add_argument("--sensing-radius", metavar="R", default=None,
                    help="each robot observes the cells it sees within R cells (Euclidean; 'inf': all it sees)")
     p.add_argument("--replan", metavar="POLICY", default=None,
                    help=f"{' | '.join(REPLANS)}: when the team plans again after step 0 (default on_change)")
-    p.add_argument("--json", action="store_true", help="print one JSON object instead of a summary")
-    p.set_defaults(func=run)
 
 
-def _truth(sc):
-    """The scenario's map with its threats as threat sources (never combined into the grid: each is sensed)."""
-    if any(isinstance(t, Patrol) for t in sc.threats):
-        raise UsageError("sraf mission: threats on patrol make a stack of maps; missions run on one 2-D map for now")
-    tmap = dataclasses.replace(sc, threats=()).threat_map()
-    if isinstance(tmap, MapStack):
-        raise UsageError(f"sraf mission: the map is a stack of {tmap.steps} maps; missions run on one 2-D map for now")
-    return tmap.with_threats(sc.threats) if sc.threats else tmap
-
-
-def run(args) -> int:
-    # every value is checked before anything is planned
+def mission_inputs(args, command: str = "sraf mission"):
+    """The scenario, truth, prior, radius, policy and input files of a mission run, every value checked first."""
     radius_text = args.sensing_radius
     radius = parse_sensing_radius("--sensing-radius", radius_text) if radius_text is not None else None
     replan = parse_replan("--replan", args.replan) if args.replan is not None else None
     sc = scenario_from_args(args)
     if sc.is_choice:
-        raise UsageError("sraf mission: give one formation and one rotation step (a mission is one team's)")
+        raise UsageError(f"{command}: give one formation and one rotation step (a mission is one team's)")
     radius = sc.sensing_radius if radius is None else radius
     if radius is None:
-        raise UsageError("sraf mission: give --sensing-radius R (or [mission] sensing_radius in the scenario)")
+        raise UsageError(f"{command}: give --sensing-radius R (or [mission] sensing_radius in the scenario)")
     replan = replan or sc.replan or "on_change"
-    truth = _truth(sc)
+    truth = _truth(sc, command)
     prior = None
     prior_file, label = (args.prior, "--prior") if args.prior is not None else (sc.prior, f"{sc.source}: mission.prior")
     if prior_file is not None:
@@ -71,10 +93,34 @@ def run(args) -> int:
         if prior.shape != truth.shape:
             raise UsageError(f"{label} {prior_file}: its shape {prior.shape[0]}x{prior.shape[1]} differs from the "
                              f"map's {truth.shape[0]}x{truth.shape[1]}")
+    inputs = ([("the scenario file", args.scenario)] if args.scenario is not None else []) + \
+        map_inputs(truth, sc.map_file) + ([("the prior", prior_file)] if prior_file is not None else [])
+    return sc, truth, prior, radius, replan, inputs
+
+
+def run(args) -> int:
+    # every value is checked before anything is planned
+    sc, truth, prior, radius, replan, inputs = mission_inputs(args)
+    targets = [Target(flag, str(value)) for flag, value in (("--animate", args.animate), ("--html", args.html))
+               if value is not None]
+    check_targets(targets, inputs)
     from ..missions import run_mission
 
     with reported_warnings():
         m = run_mission(truth, sc.plan_settings(), prior=prior, sensing_radius=radius, replan=replan)
+    writes = []
+    if args.animate is not None:
+        from ..plot.mission import animate_mission
+
+        writes.append((args.animate, lambda: animate_mission(m, truth, args.animate, prior=prior,
+                                                             max_frames=args.animate_frames)))
+    if args.html is not None:
+        from ..plot.mission import mission_html
+        from ..plot.viewer import save_html
+
+        writes.append((args.html, lambda: save_html(args.html, mission_html(
+            m, truth, prior=prior, title=f"sraf mission: {getattr(truth, 'name', '') or 'map'}"))))
+    write_all(writes)
     if args.json:
         json.dump(m.to_dict(), sys.stdout, allow_nan=False)
         sys.stdout.write("\n")

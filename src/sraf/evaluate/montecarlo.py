@@ -205,7 +205,7 @@ def _threat_blocks(result_or_cells, tmap, model: str, *, shielding=None, vulnera
 
 def _predicted(blocks, k: int | None):
     """``(ln team, ln robots, ln k of n)`` the blocks imply (threats with a ``p_exist`` summed over existing or not)."""
-    from ..search._paretokernel import log_at_least
+    from ..model.survivors import log_at_least
 
     sure = sum(b.sum(axis=0) for b, p in blocks if p is None)
     maybe = [(b.sum(axis=0), p) for b, p in blocks if p is not None]
