@@ -77,6 +77,9 @@ __all__ = [
     "plan_png",
     "robot_survival_so_far",
     "animate_plan",
+    "draw_terrain",
+    "terrain_viewsheds",
+    "hillshade_rgb",
 ]
 
 #: Harm 0 is light blue, harm 1 black (the paper's Figs. 5-6).
@@ -348,7 +351,7 @@ def _shields_at(result: PlanResult, tmap, cells) -> dict:
     return out
 
 
-def _draw_threats(ax, tracks, step, cells_at, obstacles, shape, *, shields=None):
+def _draw_threats(ax, tracks, step, cells_at, obstacles, shape, *, shields=None, viewsheds=None):
     """Threat centres and ranges at pose ``step``; for threats with ``line_of_sight``, the lines to each robot.
 
     ``tracks`` are :func:`sraf.plot.style.plan_threats`; a patrolling threat is drawn where it stands
@@ -396,6 +399,9 @@ def _draw_threats(ax, tracks, step, cells_at, obstacles, shape, *, shields=None)
         any_blocked = any_shielded = False
         for th in sighted:
             blocked = sight_blocked(obstacles, (th.row, th.col), targets)
+            seen = (viewsheds or {}).get((th.row, th.col))
+            if seen is not None:  # over terrain (docs/model.md §6.2): what the eye does not see is blocked too
+                blocked = blocked | ~seen[targets[:, 0].astype(int), targets[:, 1].astype(int)]
             shift = sight_offsets((th.row, th.col), targets)
             any_blocked = any_blocked or bool(blocked.any())
             for i, ((r, c), b) in enumerate(zip(targets, blocked)):
@@ -411,7 +417,8 @@ def _draw_threats(ax, tracks, step, cells_at, obstacles, shape, *, shields=None)
                               label=f"line of sight, step {step}"))
         if any_blocked:
             handles.append(Line2D([], [], color=BLOCKED_COLOR, linestyle=":", linewidth=1.3,
-                                  path_effects=_halo(2.4, OUTLINE_COLOR), label="sight blocked by an obstacle"))
+                                  path_effects=_halo(2.4, OUTLINE_COLOR),
+                                  label="sight blocked by the terrain" if viewsheds else "sight blocked by an obstacle"))
         if any_shielded:
             handles.append(Line2D([], [], color="black", linestyle="--", linewidth=1.3,
                                   path_effects=_halo(2.4, OUTLINE_COLOR), label="shielded (colour: the shielding robot)"))
@@ -555,6 +562,8 @@ def plot_plan(result: PlanResult, tmap, ax=None, *, footprints: int = 3, title: 
         FigureCanvasAgg(fig)
         ax = fig.add_subplot()
     im = _draw_map(ax, drawn)
+    views = terrain_viewsheds(result, drawn, threats) if n_maps == 1 else []
+    terrain_handles = draw_terrain(ax, result, drawn, views=views) if n_maps == 1 else []
     lw = _line_width(shape)
     cells = np.array(result.cells)  # (T, k, 2)
     k = cells.shape[1]
@@ -579,7 +588,8 @@ def plot_plan(result: PlanResult, tmap, ax=None, *, footprints: int = 3, title: 
         s_step = min(n - 1, step) if n_maps > 1 else _sight_step(result, n)
     threat_handles = _draw_threats(ax, tracks, s_step, cells[s_step] if s_step is not None else [],
                                    drawn.obstacles, shape,
-                                   shields=_shields_at(result, tmap, cells[s_step]) if s_step is not None else None)
+                                   shields=_shields_at(result, tmap, cells[s_step]) if s_step is not None else None,
+                                   viewsheds={tuple(t.position): seen for t, _, seen in views} or None)
     _endpoint_markers(ax, cells[0], shape, marker="o")
     _endpoint_markers(ax, cells[-1], shape, marker="s")
     if labels:
@@ -601,13 +611,225 @@ def plot_plan(result: PlanResult, tmap, ax=None, *, footprints: int = 3, title: 
         if labels and n > 1:
             handles.append(Line2D([], [], marker="$7$", linestyle="none", color="black", markersize=8,
                                   label="step (beside robot 0)"))
-        handles += mark_handles + threat_handles
+        handles += mark_handles + threat_handles + terrain_handles
         if drawn.obstacles is not None and drawn.obstacles.any():
             handles.append(Patch(facecolor=OBSTACLE_COLOR, edgecolor="#3c3c3c", hatch="///", label="obstacle"))
         ax.legend(handles=handles, loc="upper center", bbox_to_anchor=(0.5, -0.09), ncol=_legend_columns(ax, len(handles)),
                   fontsize="small", frameon=False, handlelength=2.2, columnspacing=1.2)
         ax._sraf_handles = handles  # what plot_plans gathers into one legend for the figure
     return ax
+
+
+# --------------------------------------------------------------------------- terrain (docs/geo.md, docs/model.md §6.2)
+
+#: the visibility layers' colours, one per line-of-sight threat (vermillion, purple, ...: apart from the harm's blues)
+VIEWSHED_COLORS = ("#D55E00", "#7B3294", "#E69F00", "#1B7837", "#CC79A7", "#555555")
+#: how opaque a threat's visibility layer is over the hillshade
+VIEWSHED_ALPHA = 0.32
+
+
+def _terrain(tmap):
+    """The map's elevation, or None (then no terrain layer is drawn and the picture is as before)."""
+    e = getattr(tmap, "elevation", None)
+    return None if e is None else np.asarray(e, dtype=np.float64)
+
+
+def _world_frame(tmap):
+    """``(crs, transform, geographic)`` when the map is georeferenced north-up, else None (axes stay column/row)."""
+    crs, tr = getattr(tmap, "crs", None), getattr(tmap, "transform", None)
+    if crs is None or tr is None:
+        return None
+    a, b, _, d, e, _ = tr
+    if b != 0.0 or d != 0.0 or a <= 0 or e >= 0:
+        return None
+    try:
+        geographic = bool(tmap.lonlat_crs)
+    except SrafError:
+        return None
+    return crs, tr, geographic
+
+
+def _cell_metres(tmap, frame) -> float:
+    """Metres across one cell (east-west), for the scale bar; a geographic cell at the map's middle latitude."""
+    _, tr, geographic = frame
+    if geographic:
+        h, _ = tmap.shape
+        _, lat = tr.corner(h / 2.0, 0.0)
+        return abs(tr[0]) * 111_320.0 * math.cos(math.radians(float(lat)))
+    return abs(tr[0]) * tmap.metres_per_unit("a scale bar")
+
+
+def hillshade_rgb(tmap, elevation: np.ndarray) -> np.ndarray:
+    """The harm's colours shaded by the ground (matplotlib's LightSource, light from the north-west)."""
+    from matplotlib.colors import LightSource  # noqa: PLC0415 (terrain pictures only)
+
+    frame = _world_frame(tmap)
+    cell = _cell_metres(tmap, frame) if frame is not None else 1.0
+    rgb = np.asarray(HARM_CMAP(np.clip(np.asarray(tmap.harm, dtype=np.float64), 0.0, 1.0)))[..., :3]
+    if tmap.obstacles is not None:
+        rgb[tmap.obstacles] = matplotlib.colors.to_rgb(OBSTACLE_COLOR)
+    relief = float(np.ptp(elevation))
+    # the relief as seen from the air, exaggerated so that a flat map still shows its hills
+    exag = 1.0 if relief == 0 else max(1.0, 0.05 * cell * max(elevation.shape) / relief)
+    ls = LightSource(azdeg=315, altdeg=45)
+    return ls.shade_rgb(rgb, elevation, blend_mode="soft", vert_exag=exag, dx=cell, dy=cell, fraction=1.0)
+
+
+def _draw_hillshade(ax, tmap, elevation, extent, zorder) -> None:
+    ax.imshow(hillshade_rgb(tmap, elevation), origin="upper", extent=extent, interpolation="nearest", zorder=zorder,
+              gid="hillshade")
+
+
+def _sight_threats(threats, tmap, result):
+    """The line-of-sight threats as :class:`~sraf.model.maps.Threat` values (eye heights kept), picked as plan_threats does."""
+    from ..model.maps import Threat  # noqa: PLC0415
+
+    def items(src):
+        if src is None:
+            return ()
+        if isinstance(src, list | tuple):
+            return tuple(src)
+        g = (lambda n: src.get(n)) if isinstance(src, dict) else (lambda n: getattr(src, n, None))
+        return tuple(g("threats") or ()) + tuple(g("merged_threats") or ())
+
+    for src in (threats, result, tmap):
+        got = items(src)
+        if not got:
+            continue
+        out = []
+        for t in got:
+            g = (lambda n, t=t: t.get(n)) if isinstance(t, dict) else (lambda n, t=t: getattr(t, n, None))
+            if not g("line_of_sight"):
+                continue
+            pos = g("position")
+            try:
+                out.append(Threat((float(pos[0]), float(pos[1])), float(g("range") or 0.0), line_of_sight=True,
+                                  height=g("height"), eye_elevation=g("eye_elevation")))
+            except (TypeError, ValueError, IndexError, SrafError):
+                continue  # a picture never fails on a decoration
+        return out
+    return []
+
+
+def terrain_viewsheds(result, tmap, threats=None) -> list[tuple]:
+    """Per line-of-sight threat of the picture, ``(threat, eye elevation in metres, seen)`` on the map's terrain.
+
+    ``seen`` is :func:`sraf.visibility` at the plan's ``target_height`` (the cells the threat's eye sees,
+    docs/model.md §6.2); empty when the map has no elevation.
+    """
+    from ..model.terrain import eye_elevation, visibility  # noqa: PLC0415
+
+    elevation = _terrain(tmap)
+    if elevation is None:
+        return []
+    s = getattr(result, "settings", None)
+    th = getattr(s, "target_height", None) if s is not None and not isinstance(s, dict) else (s or {}).get("target_height")
+    th = 0.5 if th is None else float(th)
+    obstacles = getattr(tmap, "obstacles", None)
+    out = []
+    for t in _sight_threats(threats, tmap, result):
+        try:
+            out.append((t, float(eye_elevation(t, elevation)), visibility(elevation, t, th, obstacles)))
+        except SrafError:
+            continue
+    return out
+
+
+def _draw_viewsheds(ax, views, extent, shape) -> list:
+    """Each threat's visibility as a translucent layer in its own colour, its eye marked; the legend's entries."""
+    handles = []
+    ms = _marker_size(shape)
+    for j, (t, z, seen) in enumerate(views):
+        color = VIEWSHED_COLORS[j % len(VIEWSHED_COLORS)]
+        layer = np.zeros(seen.shape + (4,))
+        layer[seen] = (*matplotlib.colors.to_rgb(color), VIEWSHED_ALPHA)
+        ax.imshow(layer, origin="upper", extent=extent, interpolation="nearest", zorder=1.5, gid=f"viewshed-{j}")
+        r, c = t.position
+        ax.plot(c, r, marker="o", markersize=ms * 2.0, color=color, markeredgecolor="white", markeredgewidth=1.5,
+                linestyle="none", zorder=7.5, clip_on=False, gid=f"eye-{j}")
+        share = 100.0 * float(seen.mean())
+        handles.append(Patch(facecolor=matplotlib.colors.to_rgba(color, 0.55), edgecolor=color,
+                             label=f"seen by threat {j} (eye {z:.0f} m, {share:.0f}% of the map)"))
+    return handles
+
+
+def _nice(x: float) -> float:
+    """The largest 1, 2 or 5 times a power of ten not above ``x``."""
+    p = 10.0 ** math.floor(math.log10(x))
+    return max(m * p for m in (1.0, 2.0, 5.0) if m * p <= x)
+
+
+def _draw_world_axes(ax, tmap, frame) -> None:
+    """Ticks in world coordinates: easting/northing in the map's CRS (km when in metres), or lon/lat in degrees."""
+    crs, tr, geographic = frame
+    h, w = tmap.shape
+    a, _, _, _, e, _ = tr
+    x_left, y_top = tr.corner(0.0, 0.0)
+    x_right, y_bottom = tr.corner(float(h), float(w))
+    unit = 1.0 if geographic else 1000.0 * (1.0 / tmap.metres_per_unit("world axes"))
+
+    def ticks(lo, hi):
+        loc = MaxNLocator(nbins=5, steps=[1, 2, 2.5, 5, 10])
+        return [v for v in loc.tick_values(lo / unit, hi / unit) if lo / unit <= v <= hi / unit]
+
+    def fmt(v, step):
+        digits = max(0, -math.floor(math.log10(step)) if step > 0 else 0)
+        return f"{v:.{digits}f}"
+
+    xs = ticks(float(x_left), float(x_right))
+    ys = ticks(float(y_bottom), float(y_top))
+    if len(xs) >= 2:
+        ax.set_xticks([(v * unit - float(x_left)) / a - 0.5 for v in xs],
+                      [fmt(v, xs[1] - xs[0]) + ("°" if geographic else "") for v in xs])
+    if len(ys) >= 2:
+        ax.set_yticks([(v * unit - float(y_top)) / e - 0.5 for v in ys],
+                      [fmt(v, ys[1] - ys[0]) + ("°" if geographic else "") for v in ys])
+    if geographic:
+        ax.set_xlabel("longitude (°)")
+        ax.set_ylabel("latitude (°)")
+    else:
+        label = crs if len(crs) < 30 else "map CRS"
+        ax.set_xlabel(f"easting (km, {label})")
+        ax.set_ylabel(f"northing (km, {label})")
+
+
+def _draw_scale_bar(ax, tmap, frame) -> None:
+    """A scale bar in the lower left corner: a round number of metres or kilometres, about a fifth of the map."""
+    from mpl_toolkits.axes_grid1.anchored_artists import AnchoredSizeBar  # noqa: PLC0415
+
+    cell = _cell_metres(tmap, frame)
+    if not (cell > 0 and math.isfinite(cell)):
+        return
+    metres = _nice(0.2 * tmap.shape[1] * cell)
+    text = f"{metres / 1000:g} km" if metres >= 1000 else f"{metres:g} m"
+    bar = AnchoredSizeBar(ax.transData, metres / cell, text, "lower left", pad=0.4, borderpad=0.6, sep=3,
+                          color="black", frameon=True, size_vertical=max(0.5, 0.008 * tmap.shape[0]),
+                          fontproperties={"size": "small"})
+    bar.patch.set_alpha(0.8)
+    bar.set_zorder(9)
+    bar.set_gid("scale-bar")
+    ax.add_artist(bar)
+
+
+def draw_terrain(ax, result, tmap, *, threats=None, views=None) -> list:
+    """The terrain layers of a plan's picture (docs/geo.md): hillshade, what each threat's eye sees, world axes, scale.
+
+    Nothing is drawn for a map without elevation or CRS: the picture stays as it was.  Returns the
+    legend's entries.
+    """
+    h, w = tmap.shape
+    extent = (-0.5, w - 0.5, h - 0.5, -0.5)
+    handles = []
+    elevation = _terrain(tmap)
+    if elevation is not None:
+        _draw_hillshade(ax, tmap, elevation, extent, zorder=0.5)
+        views = terrain_viewsheds(result, tmap, threats) if views is None else views
+        handles += _draw_viewsheds(ax, views, extent, tmap.shape)
+    frame = _world_frame(tmap)
+    if frame is not None:
+        _draw_world_axes(ax, tmap, frame)
+        _draw_scale_bar(ax, tmap, frame)
+    return handles
 
 
 def _legend_columns(ax, n: int) -> int:
