@@ -722,7 +722,7 @@ def terrain_viewsheds(result, tmap, threats=None) -> list[tuple]:
     elevation = _terrain(tmap)
     if elevation is None:
         return []
-    s = getattr(result, "settings", None)
+    s = result.get("settings") if isinstance(result, dict) else getattr(result, "settings", None)
     th = getattr(s, "target_height", None) if s is not None and not isinstance(s, dict) else (s or {}).get("target_height")
     th = 0.5 if th is None else float(th)
     obstacles = getattr(tmap, "obstacles", None)
@@ -772,8 +772,10 @@ def _draw_world_axes(ax, tmap, frame) -> None:
         loc = MaxNLocator(nbins=5, steps=[1, 2, 2.5, 5, 10])
         return [v for v in loc.tick_values(lo / unit, hi / unit) if lo / unit <= v <= hi / unit]
 
-    def fmt(v, step):
-        digits = max(0, -math.floor(math.log10(step)) if step > 0 else 0)
+    def fmt(v, step):  # as many decimals as the step needs (0.25 km: two), the same for every tick
+        digits = 0
+        while digits < 6 and abs(round(step, digits) - step) > 1e-9 * max(1.0, abs(step)):
+            digits += 1
         return f"{v:.{digits}f}"
 
     xs = ticks(float(x_left), float(x_right))

@@ -102,6 +102,67 @@ def _maps_payload(tmap) -> tuple[dict, np.ndarray, np.ndarray | None]:
     return data, stack, obstacles
 
 
+# --------------------------------------------------------------------------- terrain and world coordinates (docs/geo.md)
+
+#: the lon/lat of every LONLAT_STEP-th cell centre is sent; the page interpolates between them (bilinear)
+LONLAT_STEP = 4
+
+
+def _rgb_png(rgb: np.ndarray) -> str:
+    img = Image.fromarray(np.asarray(np.clip(rgb, 0.0, 1.0) * 255).round().astype(np.uint8))
+    buf = io.BytesIO()
+    img.save(buf, format="PNG", compress_level=6)
+    return "data:image/png;base64," + base64.b64encode(buf.getvalue()).decode("ascii")
+
+
+def terrain_payload(tmap, plan=None, *, threats=None) -> dict | None:
+    """The page's terrain layers and world frame: what the PNG pictures draw (:func:`sraf.plot.plans.draw_terrain`).
+
+    ``None`` for a map with neither elevation nor CRS (the page is then as before).  ``hillshade``: the
+    harm shaded by the ground; ``viewsheds``: each line-of-sight threat's visible cells, translucent in its
+    colour; ``world``: the transform (cell centre ``(r, c)`` at ``x0 + a·(c+½) + b·(r+½-row0)``, ``y`` alike)
+    and, when pyproj can transform the CRS, lon/lat of every :data:`LONLAT_STEP`-th cell centre.
+    """
+    from matplotlib.colors import to_rgba
+
+    from .plans import VIEWSHED_ALPHA, VIEWSHED_COLORS, hillshade_rgb, terrain_viewsheds
+
+    if not isinstance(tmap, ThreatMap):
+        return None
+    elevation, crs = tmap.elevation, tmap.crs
+    if elevation is None and crs is None:
+        return None
+    out: dict = {"hillshade": None, "viewsheds": [], "world": None}
+    if elevation is not None:
+        out["hillshade"] = _rgb_png(hillshade_rgb(tmap, np.asarray(elevation, dtype=np.float64)))
+        for j, (_, z, seen) in enumerate(terrain_viewsheds(plan, tmap, threats) if plan is not None else []):
+            color = VIEWSHED_COLORS[j % len(VIEWSHED_COLORS)]
+            layer = np.zeros(seen.shape + (4,))
+            layer[seen] = to_rgba(color, VIEWSHED_ALPHA)
+            img = Image.fromarray((layer * 255).round().astype(np.uint8), mode="RGBA")
+            buf = io.BytesIO()
+            img.save(buf, format="PNG", compress_level=6)
+            out["viewsheds"].append({"png": "data:image/png;base64," + base64.b64encode(buf.getvalue()).decode("ascii"),
+                                     "color": color, "label": f"seen by threat {j} (eye {z:.0f} m)"})
+    if crs is not None:
+        a, b, _, d, e, _ = tmap.transform
+        row0, x0, y0 = tmap.transform.anchor
+        world = {"crs": crs, "x0": x0, "y0": y0, "a": a, "b": b, "d": d, "e": e, "row0": row0, "lonlat": None}
+        try:
+            h, w = tmap.shape
+            rows = np.unique(np.r_[np.arange(0, h, LONLAT_STEP), h - 1])
+            cols = np.unique(np.r_[np.arange(0, w, LONLAT_STEP), w - 1])
+            x, y = tmap.cell_centres(*np.meshgrid(rows, cols, indexing="ij"))
+            lon, lat = tmap.lonlat(x, y)
+            if np.isfinite(lon).all() and np.isfinite(lat).all():
+                world["lonlat"] = {"rows": rows.tolist(), "cols": cols.tolist(),
+                                   "lon": _blob(np.asarray(lon, dtype="<f8")), "lat": _blob(np.asarray(lat, dtype="<f8"))}
+        except SrafError:
+            pass  # pyproj missing or the CRS has no lon/lat: x, y alone
+        out["world"] = world
+    return out
+
+
 # --------------------------------------------------------------------------- a plan
 
 def _as_dict(plan) -> dict:
@@ -293,10 +354,15 @@ def viewer_html(plans, tmap, *, front=None, initial: int = 0, title: str = "sraf
     """The page for one or more plans on one map (``front``: the points of a front, one per plan)."""
     maps, stack, obstacles = _maps_payload(tmap)
     # threats given, else a plan's own (to_dict()["threats"]), else the map's (docs/model.md §5.1), when they have any
-    plans = [plan_payload(p, stack, obstacles, threats=threats, tmap=tmap) for p in plans]
+    plans_in = list(plans)
+    plans = [plan_payload(p, stack, obstacles, threats=threats, tmap=tmap) for p in plans_in]
     if not plans:
         raise ViewerError("nothing to show: no plan")
     data = {**maps, "colors": list(ROBOT_COLORS), "plans": plans, "front": front, "initial": int(initial)}
+    first = plans_in[0] if plans_in else None
+    terrain = terrain_payload(tmap, first, threats=threats)
+    if terrain is not None:  # only for a map with elevation or CRS: every other page is as before
+        data["terrain"] = terrain
     page = resources.files("sraf.plot").joinpath("viewer.html").read_text(encoding="utf-8")
     # one pass: a title holding "__DATA__" (a map file's name) stays text, and the data is never rescanned
     fill = {"__TITLE__": html.escape(title), "__DATA__": _script_json(data)}
