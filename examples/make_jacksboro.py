@@ -44,5 +44,34 @@ def write(out: Path) -> None:
     print(f"wrote {out} ({h}x{w} cells, {z.min():.0f}-{z.max():.0f} m, EPSG:4326)", file=sys.stderr)
 
 
+def compare(scenario: Path | None = None) -> dict:
+    """The scenario's plan with terrain line of sight against the plan without it, both judged on the terrain.
+
+    ``examples/jacksboro.toml`` (its GeoTIFF made first if missing): the plan that knows the ridge hides
+    (docs/model.md section 6.2), and the plan over the same map without its elevation (the observers'
+    line of sight then passes everything in range). Returns both plans, the map, and each plan's team
+    survival under the terrain model (the second re-evaluated there, sraf.evaluate).
+    """
+    import sraf
+    from sraf.evaluate.montecarlo import event_probabilities
+    from sraf.formats.scenario import load_scenario
+
+    here = Path(__file__).with_name("jacksboro.tif")
+    if not here.exists():
+        write(here)
+    sc = load_scenario(scenario or Path(__file__).with_name("jacksboro.toml"))
+    tmap = sc.threat_map()
+    kw = {"robots": sc.robots, "rotation_step": sc.rotation_step, "start": sc.start, "goal": sc.goal}
+    terrain = sraf.plan(tmap, sc.formation, **kw)
+    plain = sraf.plan(tmap.with_elevation(None), sc.formation, **kw)
+
+    def on_terrain(res) -> float:  # the team's survival (every robot's), each step's harm read on the terrain
+        p = event_probabilities(res, tmap, res.settings.model)
+        return float(np.exp(np.log1p(-np.minimum(p, 1.0)).sum()))
+
+    return {"map": tmap, "terrain": terrain, "plain": plain,
+            "terrain_survival": on_terrain(terrain), "plain_survival": on_terrain(plain)}
+
+
 if __name__ == "__main__":
     write(Path(sys.argv[1]) if len(sys.argv) > 1 else Path(__file__).with_name("jacksboro.tif"))

@@ -345,12 +345,57 @@ def _front_hand_record() -> dict:
     return {"plans": {f"{p['steps']} steps": plan_record(p) for p in front["points"]}}
 
 
+JACKSBORO = str(EXAMPLES / "jacksboro.toml")
+
+
+@functools.cache
+def _jacksboro() -> dict:
+    """examples/make_jacksboro.py's comparison (its GeoTIFF written first when missing)."""
+    import runpy
+    return runpy.run_path(str(EXAMPLES / "make_jacksboro.py"))["compare"]()
+
+
+def _jacksboro_tif() -> None:
+    if not (EXAMPLES / "jacksboro.tif").exists():
+        _jacksboro()
+
+
+def _jacksboro_record() -> dict:
+    _jacksboro_tif()
+    return {"plans": {"plan": cli_plan(JACKSBORO)}}
+
+
+def _jacksboro_png(out: Path) -> None:
+    _jacksboro_tif()
+    cli("plan", JACKSBORO, "--plot", out, "--quiet")
+    small(out)
+
+
+def _jacksboro_plain_record() -> dict:
+    c = _jacksboro()
+    return {"plans": {"plain": plan_record(c["plain"])},
+            "survival_on_terrain": {"terrain": c["terrain_survival"], "plain": c["plain_survival"]}}
+
+
+def _jacksboro_plain_png(out: Path) -> None:
+    from sraf.plot.plans import save_plan_figure
+    c = _jacksboro()
+    title = (f"the plan without terrain line of sight: team survival {c['plain_survival']:.3f} on the terrain "
+             f"(it expected {c['plain'].team_survival:.3f}). The plan with it: {c['terrain_survival']:.3f}")
+    save_plan_figure(c["plain"], c["map"], out, title=title)
+    small(out)
+
+
 REPRODUCE_CMD = "sraf " + " ".join(REPRODUCE) + " --out DIR"
 PICTURES = [
     _cli_picture("shield.png", (SHIELD,), "sraf plan examples/shield.toml --plot shield.png"),
     _cli_picture("shield-unshielded.png", (SHIELD, "--shielding", "0"),
                  "sraf plan examples/shield.toml --shielding 0 --plot shield-unshielded.png"),
     _cli_picture("corridor.png", (CORRIDOR,), "sraf plan examples/corridor.toml --plot corridor.png"),
+    Picture("examples/jacksboro.png", "sraf plan examples/jacksboro.toml --plot jacksboro.png",
+            _jacksboro_record, _jacksboro_png),
+    Picture("examples/jacksboro-plain.png", "compare() of examples/make_jacksboro.py: the plan without terrain line "
+            "of sight, drawn on the terrain", _jacksboro_plain_record, _jacksboro_plain_png),
     Picture("examples/patrol-frame.png", f"frame {PATROL_FRAME} of sraf plan examples/patrol.toml --animate patrol.gif",
             lambda: {"plans": {"plan": cli_plan(PATROL)}}, _patrol_frame),
     Picture("examples/patrol-front.png", "sraf front examples/patrol.toml --horizon 24 --plot front.png",
