@@ -151,7 +151,9 @@ def test_every_readme_command_line_is_run_somewhere():
     lines = command_lines(README)
     sraf_lines = [line for line in lines if line.startswith("sraf ")]
     assert len(sraf_lines) == len(shell_commands(README))
-    assert all(_reason_not_run(line) == NOT_SRAF["python3.11 -m venv"] for line in lines if line not in sraf_lines)
+    scripts = [line for line in lines if line.startswith("python examples/")]  # run there too, before the others
+    assert all(_reason_not_run(line) == NOT_SRAF["python3.11 -m venv"] for line in lines
+               if line not in sraf_lines and line not in scripts)
 
 
 def test_every_doc_shows_what_this_file_runs():

@@ -45,6 +45,16 @@ def shell_commands(path: Path) -> list[list[str]]:
     return found
 
 
+def example_scripts(path: Path) -> list[list[str]]:
+    """The ``python examples/...`` lines of a Markdown file's shell blocks (a script of the repository's examples/)."""
+    found = []
+    for block in _blocks(path.read_text(encoding="utf-8")):
+        for line in block.replace("\\\n", " ").splitlines():
+            if line.startswith("python examples/"):
+                found.append(shlex.split(line, comments=True))
+    return found
+
+
 def _tracked_copy(dest: Path) -> Path:
     """The files git tracks in this checkout, copied to ``dest`` (what a fresh clone holds)."""
     if shutil.which("git") is None or not (ROOT / ".git").exists():
@@ -72,6 +82,9 @@ def test_every_readme_command_runs_as_written_in_a_fresh_copy(tmp_path):
     """
     repo = _tracked_copy(tmp_path / "repo")
     env = dict(os.environ, PYTHONPATH=str(Path(sraf.__file__).resolve().parents[1]))
+    for argv in example_scripts(ROOT / "README.md"):  # first, as the README says (the Jacksboro GeoTIFF)
+        proc = subprocess.run([sys.executable, *argv[1:]], cwd=repo, env=env, capture_output=True, text=True, timeout=300)
+        assert proc.returncode == 0, f"{shlex.join(argv)}\n{proc.stderr}"
     for argv in shell_commands(ROOT / "README.md"):
         # "sraf ... > FILE" writes the command's output to FILE, as the shell would
         argv, out = (argv[:-2], argv[-1]) if len(argv) > 2 and argv[-2] == ">" else (argv, None)
