@@ -8,6 +8,7 @@ mouse, compared with :meth:`ThreatMap.cell_centres` and :meth:`ThreatMap.lonlat`
 
 from __future__ import annotations
 
+import json
 import re
 
 import numpy as np
@@ -96,3 +97,15 @@ def test_viewer_world_coordinate_under_the_cursor(browser, terrain, tmp_path):  
             assert float(m[3]) == pytest.approx(float(lon), abs=2e-6) and float(m[4]) == pytest.approx(float(lat), abs=2e-6)
     finally:
         page.close()
+
+
+def test_viewer_sight_lines_blocked_by_the_terrain(terrain):
+    """The page's lines of sight over terrain: blocked exactly where the eye does not see the robot (as the PNG)."""
+    tmap, res = terrain
+    page = plan_html(res, tmap)
+    bits = json.loads("[" + re.search(r'"sight":\[(.*?)\]', page)[1] + "]")
+    seen = sraf.visibility(tmap.elevation, tmap.threats[0], 0.5)
+    cells = np.asarray(res.cells)
+    assert len(bits) == len(cells)
+    assert bits == ["".join("0" if seen[r, c] else "1" for r, c in at) for at in cells]
+    assert any("1" in b for b in bits) and any("0" in b for b in bits)

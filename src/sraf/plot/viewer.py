@@ -115,6 +115,20 @@ def _rgb_png(rgb: np.ndarray) -> str:
     return "data:image/png;base64," + base64.b64encode(buf.getvalue()).decode("ascii")
 
 
+def _terrain_sight(payloads, plans, tmap, threats) -> None:
+    """Over terrain, a line of sight the eye does not see (docs/model.md §6.2) is shown blocked, as in the PNGs."""
+    from .plans import terrain_viewsheds
+
+    for pay, plan in zip(payloads, plans):
+        views = terrain_viewsheds(plan, tmap, threats)
+        if not views or not pay["sight"] or len(pay["sight"][0]) != len(views) * len(pay["cells"][0]):
+            continue  # no terrain, or threats that do not line up with the page's: left as they are
+        cells = np.asarray(pay["cells"], dtype=np.int64)
+        hidden = np.stack([~seen[cells[..., 0], cells[..., 1]] for _, _, seen in views], axis=1)  # (T, threats, k)
+        pay["sight"] = ["".join("1" if b == "1" or h else "0" for b, h in zip(bits, row.ravel()))
+                        for bits, row in zip(pay["sight"], hidden)]
+
+
 def terrain_payload(tmap, plan=None, *, threats=None) -> dict | None:
     """The page's terrain layers and world frame: what the PNG pictures draw (:func:`sraf.plot.plans.draw_terrain`).
 
@@ -363,6 +377,7 @@ def viewer_html(plans, tmap, *, front=None, initial: int = 0, title: str = "sraf
     terrain = terrain_payload(tmap, first, threats=threats)
     if terrain is not None:  # only for a map with elevation or CRS: every other page is as before
         data["terrain"] = terrain
+        _terrain_sight(plans, plans_in, tmap, threats)
     page = resources.files("sraf.plot").joinpath("viewer.html").read_text(encoding="utf-8")
     # one pass: a title holding "__DATA__" (a map file's name) stays text, and the data is never rescanned
     fill = {"__TITLE__": html.escape(title), "__DATA__": _script_json(data)}
