@@ -365,10 +365,17 @@ def _jacksboro_record() -> dict:
     return {"plans": {"plan": cli_plan(JACKSBORO)}}
 
 
+def small_octree(path: Path) -> None:
+    """:func:`small` for a hillshaded picture: an octree palette, which keeps the robots' and layers' colours
+    (a median cut spends its colours on the hillshade's shades and turns robot 0 brown)."""
+    with Image.open(path) as img:
+        img.convert("RGB").quantize(256, method=Image.Quantize.FASTOCTREE).save(path, optimize=True)
+
+
 def _jacksboro_png(out: Path) -> None:
     _jacksboro_tif()
     cli("plan", JACKSBORO, "--plot", out, "--quiet")
-    small(out)
+    small_octree(out)
 
 
 def _jacksboro_plain_record() -> dict:
@@ -383,7 +390,7 @@ def _jacksboro_plain_png(out: Path) -> None:
     title = (f"the plan without terrain line of sight: team survival {c['plain_survival']:.3f} on the terrain "
              f"(it expected {c['plain'].team_survival:.3f}). The plan with it: {c['terrain_survival']:.3f}")
     save_plan_figure(c["plain"], c["map"], out, title=title)
-    small(out)
+    small_octree(out)
 
 
 REPRODUCE_CMD = "sraf " + " ".join(REPRODUCE) + " --out DIR"
