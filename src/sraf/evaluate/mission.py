@@ -50,6 +50,7 @@ from ..model.sight import visible
 from ..model.timeline import MapStack, is_stack
 from ..numbers import json_float
 from ..results import PlanResult
+from ..search.incremental import BackwardSearch, supported
 from ..search.pipeline import Pipeline
 from ..search.planner import evaluate_poses, plan_harm, run_plan
 from ..settings import REPLANS, PlanSettings, parse_replan, parse_sensing_radius
@@ -312,6 +313,8 @@ def run_mission(truth: ThreatMap, settings: PlanSettings, *, prior=None, sensing
     # (see _keeps); validated: the belief's harm the current route was last shown optimal on
     keeping = reuse and not pipe.path.bottleneck and not settings.timed
     validated: Harm | None = None
+    # a plan from a pose: the backward search from the goal, repaired where the belief changed (search.incremental)
+    backward = BackwardSearch(lat, settings, pipe.ends()[1]) if reuse and supported(settings, pipe) else None
 
     def plan_from(step: int, pose) -> _Route:
         nonlocal validated
@@ -321,13 +324,21 @@ def run_mission(truth: ThreatMap, settings: PlanSettings, *, prior=None, sensing
         if s.horizon is not None and step:
             s = s.replace(horizon=max(0, s.horizon - step))
         t0 = time.perf_counter()
-        res = run_plan(belief.map, s)
-        seconds = res.stats.get("seconds_total", time.perf_counter() - t0)
-        # not the PlanResult itself: it holds the belief's map and harm, megabytes a plan on a large map
-        plans.append(MissionPlan(step, res.poses, res.objective, res.log_objective, seconds, res.shapes, library))
+        found = None if backward is None or pose is None else backward.plan(Harm.of(belief.map, settings),
+                                                                            internal(pose))
+        if found is not None:
+            poses, shapes, log_objective = found
+            plans.append(MissionPlan(step, poses, math.exp(log_objective), log_objective,
+                                     round(time.perf_counter() - t0, 6), shapes, library))
+        else:
+            res = run_plan(belief.map, s)
+            seconds = res.stats.get("seconds_total", time.perf_counter() - t0)
+            # not the PlanResult itself: it holds the belief's map and harm, megabytes a plan on a large map
+            plans.append(MissionPlan(step, res.poses, res.objective, res.log_objective, seconds, res.shapes, library))
+            poses, shapes = res.poses, res.shapes
         if keeping:
             validated, belief.lowered = Harm.of(belief.map, settings), False
-        return _Route(res.poses, res.shapes)
+        return _Route(poses, shapes)
 
     def kept(step: int, route: _Route, index: int) -> _Route | None:
         """The rest of ``route`` from ``index`` when it is still optimal on the belief (then recorded as the plan)."""
@@ -396,6 +407,8 @@ def run_mission(truth: ThreatMap, settings: PlanSettings, *, prior=None, sensing
     stats = {"plans": len(plans), "replans": sum(1 for p in plans if p.step > 0),
              "seconds_planning": round(sum(p.seconds for p in plans), 6),
              "seconds_total": round(time.perf_counter() - t_start, 6)}
+    if backward is not None:
+        stats["backward"] = dict(backward.counts) | {"bytes": backward.nbytes}
     return MissionResult(
         poses=tuple((p[0], p[1], p[2]) for p in executed),
         cells=tuple(tuple(map(tuple, step)) for step in lat.cells(path).tolist()),

@@ -28,17 +28,16 @@ objectives then differ by at most the slack (about ``1.4e-14`` of a value below 
 
 from __future__ import annotations
 
-import time
-
 import numpy as np
 
-from ..model.harm import Harm
 from ..model.geometry import segment_stencil
+from ..model.harm import Harm
 from ..model.lattice import Lattice
-from ..model.moves import _channels, _stencil_weights
+from ..model.moves import _channels, _gather_table, _stencil_weights
 from ..settings import PlanSettings
 from . import _dstarkernel as K
 from ._stencilkernel import _stencil_offsets
+from .planner import evaluate_poses
 
 __all__ = ["BackwardSearch", "supported", "LIMIT"]
 
@@ -63,6 +62,7 @@ class BackwardSearch:
         self.counts = {"fresh": 0, "repaired": 0, "lookups": 0, "popped": 0, "reset": 0}
         self.lns = None  # the padded ln s fields the labels are of
         self.base = None
+        self.g = self.t = self.via = self.mark = self.hg = self.ht = self.hv = None
 
     # ------------------------------------------------------------------------ set-up
     def _fields(self, harm: Harm):
@@ -166,7 +166,7 @@ class BackwardSearch:
             self.lns = lns
             return "same"
         cr, ccs = np.nonzero(changed.any(axis=0))
-        terms = _channels_terms(self)
+        terms = _gather_terms(lat)
         h, w = lat.shape
         # anchor r reads base row r + p + terms[k, i, 1]
         a0 = max(0, R0 + cr.min() - p - int(terms[:, :, 1].max()))
@@ -218,6 +218,20 @@ class BackwardSearch:
         r, c = np.divmod(rem, w)
         return list(zip(l.tolist(), r.tolist(), c.tolist()))
 
+    def plan(self, harm: Harm, pose: tuple[int, int, int]):
+        """``(poses, shapes, log objective)`` of an optimal plan from the internal pose ``(l, r, c)`` (``None``: no path).
+
+        The poses are as :class:`~sraf.results.PlanResult`'s, the value re-evaluated by the one path evaluator.
+        """
+        lat, s = self.lat, self.settings
+        l, r, c = pose
+        internal = self.path(harm, l * self.hw + r * lat.shape[1] + c)
+        if internal is None:
+            return None
+        ev = evaluate_poses(lat, harm, internal, team=s.team, path=s.path, model=s.model)
+        poses = tuple((lat.rotation[a], b, d) for a, b, d in internal)
+        return poses, tuple(lat.shape_of[a] for a, _, _ in internal), float(ev["log_objective"])
+
     @property
     def nbytes(self) -> int:
         """Bytes the kept search holds: labels, moves, marks, queue, the ``ln S`` fields and ``ln s``."""
@@ -225,18 +239,6 @@ class BackwardSearch:
         return int(sum(a.nbytes for a in arrays if a is not None))
 
 
-def _channels_terms(bs: BackwardSearch) -> np.ndarray:
-    return _gather_terms(bs.lat)
-
-
 def _gather_terms(lat: Lattice) -> np.ndarray:
-    from ..model.moves import _gather_table
-
+    """Each move's robots' ``(displacement, start row, start column)`` (the offsets the fields are read at)."""
     return _gather_table(lat.moves)[1]
-
-
-def timed_path(bs: BackwardSearch, harm: Harm, start_node: int):
-    """``(poses, seconds)`` of :meth:`BackwardSearch.path`."""
-    t0 = time.perf_counter()
-    out = bs.path(harm, start_node)
-    return out, time.perf_counter() - t0
