@@ -1,4 +1,4 @@
-"""sraf benchmarks B1-B12, B19 and B20 (with B1b, B1z, B1p, B1r, B7b, B9b, B9c), side by side in one run; writes bench/RESULTS.md.
+"""sraf benchmarks B1-B12, B18, B19 and B20 (with B1b, B1z, B1p, B1r, B7b, B9b, B9c), side by side in one run; writes bench/RESULTS.md.
 
     python bench/run.py                 # every case, full sizes (about 10 minutes on 2 cores)
     python bench/run.py B1 B4           # some cases
@@ -19,6 +19,7 @@ import json
 import os
 import platform
 import resource
+import math
 import statistics
 import subprocess
 import sys
@@ -36,9 +37,9 @@ sys.path.insert(0, str(ROOT / "tests"))  # the networkx model the tests use
 
 FULL = {"B1": 2000, "B2": 28, "B3": (250, 1000), "B4": 1000, "B5": 1000, "B7": (4000, 2000), "B7b": 4000, "B8": 500,
         "B9": (200, 50, 400), "B10": 500, "B11": True, "B12": True, "B9b": (16, 8, 40), "B9c": (200, 50, (200, 400, 800)),
-        "B19": 500}
+        "B18": 1000, "B19": 500}
 QUICK = {"B1": 200, "B2": 8, "B3": (20, 40), "B4": 60, "B5": 60, "B7": (200, 60), "B7b": 60, "B8": 40, "B9": (30, 6, 60),
-         "B10": 40, "B11": False, "B12": False, "B9b": (8, 3, 16), "B9c": (30, 6, (30, 60)), "B19": 40}
+         "B10": 40, "B11": False, "B12": False, "B9b": (8, 3, 16), "B9c": (30, 6, (30, 60)), "B18": 60, "B19": 40}
 #: the time cases' team (docs/model.md section 5.2): a 3-robot wedge turning by quarter turns
 TIME_SETTINGS = dict(formation="wedge", robots=3, rotation_step=90, start="bottom", goal="top")
 B2_SETTINGS = dict(formation="wedge", robots=5, rotation_step=45, model="continuous", team="tspr", path="pts",
@@ -712,6 +713,74 @@ def b19(n: int, repeats: int) -> dict:
                        f"{m.first_plan_survival:.3g}")
 
 
+#: B18's team: a 5-robot wedge turning by eighth turns, continuous model (B2's), from a pose near the bottom
+B18_SETTINGS = dict(formation="wedge", robots=5, rotation_step=45, model="continuous", team="tspr", path="pts",
+                    goal="top")
+
+
+def b18(n: int, repeats: int) -> dict:
+    """Replanning when a threat is revealed 20 cells ahead of the team: the backward search repaired vs a fresh plan.
+
+    The team follows its plan; 20 times (every ``n / 25`` steps) a threat source (radius ``n / 100``, linear,
+    p 0.9) is revealed at robot 0's cell 20 poses ahead on the current plan and the team replans from
+    where it is: :class:`sraf.search.incremental.BackwardSearch` repaired (its update and the lookup, timed)
+    against ``run_plan`` on the same belief.  The revealed threats stay in the belief.
+    """
+    from sraf.model.harm import Harm
+    from sraf.search.incremental import BackwardSearch
+    from sraf.search.pipeline import Pipeline
+    from sraf.search.planner import plan_harm, run_plan
+
+    sraf.plan(random_harm(20), **B18_SETTINGS, start=(17, 10))  # kernels loaded
+    base = random_harm(n, seed=18)
+    start = (n - 4, n // 2)
+    tmap, s = plan_harm(base, **B18_SETTINGS, start=start)
+    pipe = Pipeline(tmap, s)
+    lat = pipe.lattice
+    layer = {lat.rotation[l]: l for l in range(lat.n_layers)}
+    bs = BackwardSearch(lat, s, pipe.ends()[1])
+    t0 = time.perf_counter()
+    poses, _, first = bs.plan(Harm.of(tmap, s), (0,) + start)
+    t_first = time.perf_counter() - t0
+    t0 = time.perf_counter()
+    fresh0 = run_plan(tmap, s)
+    t_fresh0 = time.perf_counter() - t0
+    agree = math.isclose(first, fresh0.log_objective, rel_tol=1e-12)
+    threats, rows, here = [], [], poses[0]
+    for i in range(20):
+        ahead = poses[min(20, len(poses) - 1)]
+        cell = lat.cells([(layer[ahead[0]], ahead[1], ahead[2])])[0][0]
+        threats.append(sraf.Threat((float(cell[0]), float(cell[1])), max(2.0, n / 100), "linear", p_harm=0.9))
+        belief = sraf.ThreatMap(base, threats=tuple(threats))
+        pose = (layer[here[0]], here[1], here[2])
+        t0 = time.perf_counter()
+        found = bs.plan(Harm.of(belief, s), pose)
+        t_rep = time.perf_counter() - t0
+        t0 = time.perf_counter()
+        res = run_plan(belief, s.replace(start=here))
+        t_fresh = time.perf_counter() - t0
+        exact = math.isclose(found[2], res.log_objective, rel_tol=1e-12)
+        agree &= exact
+        rows.append((t_rep, t_fresh, len(found[0]), exact))
+        poses = found[0]
+        step = max(1, n // 25)
+        here = poses[min(step, len(poses) - 1)]
+        poses = poses[min(step, len(poses) - 1):]
+    rep = statistics.median(r[0] for r in rows)
+    fr = statistics.median(r[1] for r in rows)
+    ratio = fr / rep
+    slow = [f"{k} ({r[2]} poses to go: {r[1] / r[0]:.1f}x)" for k, r in enumerate(rows) if r[1] / r[0] < 10]
+    c = bs.counts
+    return dict(case="B18", what=f"{n}x{n}, wedge 5 at 45 deg, continuous: a threat revealed 20 cells ahead, "
+                                 "replan repaired vs fresh (median of 20 reveals)",
+                sraf_s=rep, other_s=fr, ratio=ratio, target=">= 10x faster, exact", ok=agree and ratio >= 10,
+                agree=agree,
+                detail=f"first plan: backward {t_first:.2f} s vs fresh {t_fresh0:.2f} s; searches {c['fresh']} fresh, "
+                       f"{c['repaired']} repaired ({c['reset']:,} poses reset, {c['popped']:,} popped in all); "
+                       f"under 10x: {', '.join(slow) or 'none'}; kept search {bs.nbytes / 2**20:.0f} MiB "
+                       f"({lat.n_poses:,} poses)")
+
+
 def b20(name: str, repeats: int) -> dict:
     """A real benchmark map (issue 21): one robot, harm 0, sraf's least-travel plan vs networkx and skimage MCP.
 
@@ -779,7 +848,7 @@ def b20(name: str, repeats: int) -> dict:
 CASES = {"B1": b1, "B1b": b1b, "B1z": b1z, "B1p": b1p, "B1r": b1r,
          "B2": b2, "B3": b3, "B4": b4, "B5": b5, "B7": b7, "B7b": b7b, "B8": b8,
          "B9": b9, "B9b": b9b,
-         "B9c": b9c, "B10": b10, "B11": b11, "B12": b12, "B19": b19, "B20": b20}
+         "B9c": b9c, "B10": b10, "B11": b11, "B12": b12, "B18": b18, "B19": b19, "B20": b20}
 # B1 with a few harm-free cells: B1's sizes
 FULL["B1z"], QUICK["B1z"] = FULL["B1"], QUICK["B1"]
 FULL["B1b"], QUICK["B1b"] = FULL["B1"], QUICK["B1"]
