@@ -1,4 +1,4 @@
-"""sraf benchmarks B1-B12, B18, B19 and B20 (with B1b, B1z, B1p, B1r, B7b, B9b, B9c), side by side in one run; writes bench/RESULTS.md.
+"""sraf benchmarks B1-B12, B18-B20 (with B1b, B1z, B1p, B1r, B7b, B9b, B9c), side by side in one run; writes bench/RESULTS.md.
 
     python bench/run.py                 # every case, full sizes (about 10 minutes on 2 cores)
     python bench/run.py B1 B4           # some cases
@@ -16,10 +16,10 @@ import argparse
 import datetime
 import importlib.metadata
 import json
+import math
 import os
 import platform
 import resource
-import math
 import statistics
 import subprocess
 import sys
@@ -747,7 +747,7 @@ def b18(n: int, repeats: int) -> dict:
     t_fresh0 = time.perf_counter() - t0
     agree = math.isclose(first, fresh0.log_objective, rel_tol=1e-12)
     threats, rows, here = [], [], poses[0]
-    for i in range(20):
+    for _ in range(20):
         ahead = poses[min(20, len(poses) - 1)]
         cell = lat.cells([(layer[ahead[0]], ahead[1], ahead[2])])[0][0]
         threats.append(sraf.Threat((float(cell[0]), float(cell[1])), max(2.0, n / 100), "linear", p_harm=0.9))

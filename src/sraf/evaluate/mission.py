@@ -25,6 +25,13 @@ the replan keeps it (``MissionPlan.kept``), at the cost of evaluating one path. 
 then exactly the optimum on the belief; a fresh search would return the same value, perhaps by
 another path of equal value.  ``pmm`` always searches afresh.
 
+With the continuous model, ``pts`` and no time-expanded search, a plan from a pose is
+:class:`sraf.search.incremental.BackwardSearch`'s: one search from the goal, kept for the whole
+mission and repaired where the belief's harm changed (exact: the same optimum as ``run_plan``,
+re-evaluated by the one path evaluator; among paths within the tie rule's slack of each other
+it may pick another, see that module).  ``stats["backward"]`` counts its fresh searches, repairs
+and lookups and the bytes it keeps.  ``reuse=False``: every plan is a fresh ``run_plan``.
+
 A start on a side of the map is several poses: the team's first plan, on the prior, picks the
 pose it starts in; it senses there and, if that changed the belief, plans again at step 0.  The
 step-0 plan (``first_plan_survival``) is the last plan made at step 0.  The belief's obstacles
