@@ -106,11 +106,12 @@ def reverse_moves(lat) -> tuple[np.ndarray, np.ndarray]:
 
 @njit(cache=True, nogil=True, error_model="numpy")
 def run(fb, fv, ff, reads, target, swept, sweep_start, srcoff, use_min, round32, has_cost, move_cost, sweeps,
-        vw, msrc, dr, dc, travel, rin_start, rin, H, W, g, t, via, hg, ht, hv, hn, stop_at):
+        vw, msrc, dr, dc, travel, rin_start, rin, H, W, g, t, via, hg, ht, hv, hn, stop_at, budget):
     """Pop the queue (``hn[0]`` entries) until it is empty or its least key exceeds node ``stop_at``'s label.
 
-    ``stop_at < 0``: until it is empty.  Returns 0, or 1 when the heap must grow (the caller
-    doubles it and calls again).  Relaxes each popped pose's predecessors.
+    ``stop_at < 0``: until it is empty.  Returns 0, 1 when the heap must grow (the caller
+    doubles it and calls again) or 2 after ``budget`` pops (the caller calls again: between
+    calls, Python sees Ctrl-C).  Relaxes each popped pose's predecessors.
     """
     HW = H * W
     K = reads.shape[1]
@@ -124,6 +125,9 @@ def run(fb, fv, ff, reads, target, swept, sweep_start, srcoff, use_min, round32,
     while n > 0:
         if n + M > cap:
             code = 1
+            break
+        if popped >= budget:
+            code = 2
             break
         gu, tu, u = hg[0], ht[0], hv[0]
         if stop_at >= 0 and _less(g[stop_at], t[stop_at], gu, tu):

@@ -39,9 +39,14 @@ from . import _dstarkernel as K
 from ._stencilkernel import _stencil_offsets
 from .planner import evaluate_poses
 
-__all__ = ["BackwardSearch", "supported", "LIMIT"]
+__all__ = ["BackwardSearch", "supported", "LIMIT", "POPS_PER_CALL"]
 
-#: the repair resets at most this share of the poses; beyond it a fresh backward search is cheaper
+#: the compiled search returns to Python after this many pops (tens of milliseconds), so that Ctrl-C stops it
+POPS_PER_CALL = 1 << 17
+
+#: the repair resets at most this share of the poses, beyond it a fresh backward search is made.  Measured
+#: (150 x 150, wedge 5 at 45 deg, a disk of harm raised 1/3 of the way from the goal, start near the bottom):
+#: 15% of the poses reset, repair 0.18 s against a fresh backward search's 1.08 s; 31%: 0.69 s against 0.65 s.
 LIMIT = 0.25
 
 
@@ -132,9 +137,10 @@ class BackwardSearch:
         h, w = lat.shape
         dst, dr, dc = lat.move_arrays()
         before = int(self.hn[1])
-        while K.run(*self._common(), lat.tables[0], dr, dc, lat.travel, self.rin_start, self.rin, h, w, self.g, self.t,
-                    self.via, self.hg, self.ht, self.hv, self.hn, node):
-            self._grow(2 * self.hg.shape[0])
+        while code := K.run(*self._common(), lat.tables[0], dr, dc, lat.travel, self.rin_start, self.rin, h, w, self.g,
+                            self.t, self.via, self.hg, self.ht, self.hv, self.hn, node, POPS_PER_CALL):
+            if code == 1:
+                self._grow(2 * self.hg.shape[0])
         self.counts["popped"] += int(self.hn[1]) - before
 
     # ------------------------------------------------------------------------ the map changes
