@@ -9,7 +9,7 @@ from hypothesis import strategies as st
 from PIL import Image
 
 import sraf
-from sraf import budget
+from sraf import memory
 from sraf.errors import MapError
 from sraf.files import atomic_write
 from sraf.formats.mapfiles import MAP_SUFFIXES, cell_to_world, load_map, save_map, world_to_cell
@@ -172,11 +172,11 @@ def test_available_memory_follows_the_address_space_limit():
     import subprocess
     import sys
 
-    from sraf.budget import available_memory
+    from sraf.memory import available_memory
 
     assert 0 < available_memory() < 2**60
     code = ("import resource; resource.setrlimit(resource.RLIMIT_AS, (2 << 30, resource.RLIM_INFINITY)); "
-            "from sraf.budget import available_memory; print(available_memory())")
+            "from sraf.memory import available_memory; print(available_memory())")
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True,
                          env=os.environ | {"OMP_NUM_THREADS": "1", "NUMBA_NUM_THREADS": "1"})
     assert 0 <= int(out.stdout) < 2 << 30
@@ -354,7 +354,8 @@ def random_map(rng, shape=(4, 5), obstacles=False, **kw):
 
 def test_map_suffixes_are_the_documented_formats_and_case_blind(tmp_path):
     # sraf plan tells a map file from a scenario file by these extensions
-    assert MAP_SUFFIXES == (".csv", ".npy", ".png", ".pgm", ".yaml", ".yml", ".map")
+    assert MAP_SUFFIXES == (".csv", ".npy", ".png", ".pgm", ".yaml", ".yml", ".map", ".tif", ".tiff", ".vrt", ".asc", ".img",
+                            ".hgt", ".jp2", ".nc", ".grd", ".bil", ".dem")
     (tmp_path / "UP.CSV").write_text("0.5,0\n")
     assert load_map(tmp_path / "UP.CSV").harm.tolist() == [[0.5, 0.0]]
     save_map(sraf.ThreatMap([[0.25]]), tmp_path / "o.NPY")
@@ -406,8 +407,8 @@ def test_extras_in_pyproject_match_sraf_optional():
         return [re.split(r"[<>=!~ ]", r, maxsplit=1)[0] for r in reqs]
 
     assert {e: tuple(names(extras[e])) for e in EXTRAS} == EXTRAS == {
-        "sim": ("ir-sim",), "ros": ("rosbags",), "dask": ("dask[distributed]",)}
-    assert extras["all"] == ["sraf[sim,ros,dask]"]
+        "sim": ("ir-sim",), "ros": ("rosbags",), "dask": ("dask[distributed]",), "geo": ("rasterio", "pyproj")}
+    assert extras["all"] == ["sraf[sim,ros,dask,geo]"]
     assert "sraf[all]" in extras["test"]
     core = names(project["dependencies"])
     assert not {n.split("[")[0] for reqs in EXTRAS.values() for n in reqs} & {n.split("[")[0] for n in core}
@@ -578,7 +579,7 @@ def test_maps_that_cannot_fit_are_refused_before_decoding(tmp_path, monkeypatch)
     (tmp_path / "p.pgm").write_text("P2\n10 10\n255\n" + "0 " * 100)
     for name in ("m.npy", "m.png", "m.pgm", "p.pgm"):
         assert load_map(tmp_path / name).shape == (10, 10)
-    monkeypatch.setattr(budget, "available_memory", lambda: 1000)
+    monkeypatch.setattr(memory, "available_memory", lambda: 1000)
     with pytest.raises(MapError, match=r"m.npy: loading its 10x10 float32 array needs 1.2 KiB, but 1000 B of memory "
                                        r"is available; use a smaller map$"):
         load_map(tmp_path / "m.npy")

@@ -34,6 +34,7 @@ __all__ = [
     "Threat",
     "threat_field",
     "paper_environment",
+    "visibility",
     "Formation",
     "make_formation",
     "BUILTINS",
@@ -58,8 +59,9 @@ _LAZY = {
     **dict.fromkeys(("PlanResult", "plan", "run_plan"), "search.planner"),
     **dict.fromkeys(("Choice", "Comparison", "Row", "choose", "compare"), "search.ranking"),
     "PlanSettings": "settings",
+    "visibility": "model.terrain",
     **dict.fromkeys(("front", "Front", "FrontPoint"), "search.timed"),
-    **dict.fromkeys(("mission", "MissionResult"), "evaluate.mission"),
+    **dict.fromkeys(("mission", "MissionResult"), "missions"),
 }
 
 

@@ -21,19 +21,26 @@ from __future__ import annotations
 
 import itertools
 import math
+import numbers
 import os
 import warnings
-from dataclasses import dataclass, field, fields, replace
-from functools import lru_cache
+from collections.abc import Callable
+from dataclasses import MISSING, dataclass, field, fields, replace
+from functools import lru_cache, partial
 
 from .errors import SettingsError, SrafError
-from .model.criteria import PATH_CRITERIA, TEAM_CRITERIA
+from .model.criteria import PATH_CRITERIA, TEAM_CRITERIA, path_criterion, team_criterion
 from .model.formation import BUILTINS, DEFAULT_FORMATION, DEFAULT_ROBOTS, Formation, make_formation, parse_offsets
+from .model.maps import parse_world_point, world_point_text
 from .model.moves import MODELS, MOVE_MODELS, shielding_refused
+from .model.terrain import TARGET_HEIGHT
 from .model.timeline import AFTER
 
 __all__ = [
     "PlanSettings",
+    "EXISTENCES",
+    "parse_k",
+    "parse_tolerance",
     "SettingSpec",
     "setting_specs",
     "SIDES",
@@ -56,6 +63,7 @@ __all__ = [
     "parse_path",
     "parse_shielding",
     "parse_vulnerability",
+    "parse_target_height",
     "parse_reshape",
     "parse_reshape_reach",
     "parse_reshape_cost",
@@ -179,6 +187,14 @@ def parse_vulnerability(label: str, v, robots: int | None = None) -> tuple[float
     return tuple(out)
 
 
+def parse_target_height(label: str, v) -> float:
+    """A robot's target height above its cell's ground, in metres: a number >= 0 (docs/model.md section 6.2)."""
+    x = _number_or_text(label, v, "a number of metres >= 0")
+    if x < 0:
+        raise _fail(label, f"must be at least 0 (metres above the cell's ground), got {v!r}")
+    return x + 0.0  # -0.0 is 0
+
+
 def parse_choice(label: str, v, options, what: str) -> str:
     """One of ``options`` (case-insensitive); ``what`` names the kind of thing in the message."""
     if not isinstance(v, str) or v.strip().lower() not in options:
@@ -213,6 +229,25 @@ def parse_reshape_cost(label: str, v) -> float:
     if x < 0:
         raise _fail(label, f"must be at least 0, got {v!r}")
     return x + 0.0  # -0.0 is 0
+
+
+#: the existence models of docs/model.md section 6.3
+EXISTENCES = ("per_cell", "per_threat")
+
+
+def parse_k(label: str, v) -> int | None:
+    """k of ``k_of_n``: an integer >= 1 (checked against the team's robots with the criteria), or ``None``."""
+    if v is None or (isinstance(v, str) and v.strip().lower() in ("", "none")):
+        return None
+    return parse_int(label, v, lo=1)
+
+
+def parse_tolerance(label: str, v) -> float:
+    """The tolerance ``eps >= 0`` of k_of_n / per_threat plans (log objective >= log optimum - eps)."""
+    try:
+        return parse_reshape_cost(label, v)
+    except SettingsError:
+        raise _fail(label, f"must be a finite number >= 0, got {v!r}") from None
 
 
 def parse_horizon(label: str, v) -> int | None:
@@ -258,12 +293,22 @@ def parse_replan(label: str, v) -> str:
     return parse_choice(label, v, REPLANS, "replan policy")
 
 
-def parse_end(label: str, v, shape: tuple[int, int] | None = None) -> End:
-    """A start or goal: a side name, ``"R,C"`` or ``(r, c)``; with ``shape``, the cell must be on the map."""
+def parse_end(label: str, v, shape: tuple[int, int] | None = None, *, tmap=None) -> End:
+    """A start or goal: a side name, ``"R,C"`` or ``(r, c)``; with ``shape``, the cell must be on the map.
+
+    A world point ``"xy:X,Y"`` / ``"lonlat:LON,LAT"`` (docs/model.md §6.1) is kept as its normal text
+    until ``tmap`` (the map planned on) names the cell that contains it.
+    """
     if isinstance(v, str):
         s = v.strip().lower()
         if s in SIDES:
             return s
+        try:
+            point = parse_world_point(v.strip())
+            if point is not None:
+                return world_point_text(*point) if tmap is None else tmap.cell_of(world_point_text(*point))
+        except SrafError as exc:
+            raise _fail(label, str(exc)) from None
         parts = s.split(",")
         if len(parts) == 2 and all(p.strip().lstrip("-").isdigit() for p in parts):
             v = [int(p) for p in parts]
@@ -286,7 +331,7 @@ def parse_end(label: str, v, shape: tuple[int, int] | None = None) -> End:
     return (r, c)
 
 
-def parse_start(label: str, v, shape: tuple[int, int] | None = None) -> End | Pose:
+def parse_start(label: str, v, shape: tuple[int, int] | None = None, *, tmap=None) -> End | Pose:
     """A start: what :func:`parse_end` takes, or a pose ``(j, r, c)`` / ``(j, r, c, shape)`` (also ``"j,r,c"``).
 
     A pose is robot 0 at ``(r, c)`` in rotation layer ``j`` (of shape ``shape`` of a library, 0 the
@@ -305,7 +350,7 @@ def parse_start(label: str, v, shape: tuple[int, int] | None = None) -> End | Po
             raise _fail(label, f"pose {list(pose)} has a negative layer or shape")
         parse_end(label, pose[1:3], shape)  # the anchor on the map
         return pose
-    return parse_end(label, v, shape)
+    return parse_end(label, v, shape, tmap=tmap)
 
 
 def end_to_json(v: End | Pose):
@@ -424,11 +469,25 @@ def candidate_formations(spec, robots: int | None = None) -> tuple:
 
 @dataclass(frozen=True)
 class SettingSpec:
-    """What every entry point needs to know of one :class:`PlanSettings` field.
+    """What every entry point needs to know of one :class:`PlanSettings` field, declared once with the field.
 
     ``flag``: the CLI flag (``sraf plan``, ``compare``, ``front``, ``simulate``); ``toml``: the
-    scenario file's key (``table.key``); ``sweep``: the sweep file's key (a list of values to
-    try, or one value); ``doc``: one line for the docs.  Read them with :func:`setting_specs`.
+    scenario file's key (``table.key``, or a top-level ``key``); ``sweep``: the sweep file's key (a
+    list of values to try, or one value); ``doc``: one line for the docs; ``default``: the
+    field's default.  The entry points are generated from these (the CLI's
+    :func:`sraf.cli.plan.add_plan_arguments`, the scenario's ``FIELDS``/``SECTIONS``, the sweep
+    axes of :func:`sraf.experiments.config.parse_config`):
+
+    - ``parse(label, value)``: the entry points' parser (its message starts with ``label``: the
+      flag, the file and key, the sweep key); ``None`` for the fields whose entry points parse
+      them by hand (``formation``, ``reshape``: a scenario or a sweep holds specs of shapes, built
+      with the team later);
+    - ``help``: the CLI help, formatted with ``{default}``, ``{choices}`` (the live ``options``
+      joined by `` | ``) and ``{many}`` (what ``sraf compare``'s lists add, with ``lists``);
+      default: ``doc`` and the default;
+    - ``metavar``, ``cli``: the flag's argparse metavar and other keywords (``type``, ``choices``, ``default``);
+    - ``options``: the values offered (a live view, so that a registered criterion or model is offered);
+    - ``lists``: ``sraf compare`` takes a comma list of values to try.
     """
 
     name: str
@@ -436,10 +495,37 @@ class SettingSpec:
     flag: str
     toml: str
     sweep: str
+    default: object = None
+    parse: Callable | None = None
+    help: str | None = None
+    metavar: str | None = None
+    cli: dict = field(default_factory=dict)
+    options: object = None
+    lists: bool = False
+
+    @property
+    def table(self) -> str | None:
+        """The scenario file's table of the key (``None``: a top-level key)."""
+        return self.toml.split(".")[0] if "." in self.toml else None
+
+    @property
+    def key(self) -> str:
+        """The key within its table (or the top-level key)."""
+        return self.toml.split(".")[-1]
+
+    def help_text(self, lists: bool = False) -> str:
+        """The CLI help (``lists``: ``sraf compare``, whose list-taking flags try each value of a comma list)."""
+        if self.help is None:
+            return f"{self.doc} (default {self.default})"
+        many = " (a comma list: each is tried)" if lists and self.lists else ""
+        choices = " | ".join(map(str, self.options)) if self.options is not None else ""
+        return self.help.format(default=self.default, choices=choices, many=many)
 
 
-def _setting(doc: str, default=None, *, flag: str, toml: str, sweep: str, factory=None):
-    meta = {"sraf": {"doc": doc, "flag": flag, "toml": toml, "sweep": sweep}}
+def _setting(doc: str, default=None, *, flag: str, toml: str, sweep: str, factory=None, parse=None, help=None,
+             metavar=None, cli=None, options=None, lists=False):
+    meta = {"sraf": {"doc": doc, "flag": flag, "toml": toml, "sweep": sweep, "parse": parse, "help": help,
+                     "metavar": metavar, "cli": dict(cli or {}), "options": options, "lists": lists}}
     if factory is not None:
         return field(default_factory=factory, metadata=meta)
     return field(default=default, metadata=meta)
@@ -447,7 +533,16 @@ def _setting(doc: str, default=None, *, flag: str, toml: str, sweep: str, factor
 
 def setting_specs() -> dict[str, SettingSpec]:
     """Every planner setting's :class:`SettingSpec`, in the order of :class:`PlanSettings`' fields."""
-    return {f.name: SettingSpec(f.name, **f.metadata["sraf"]) for f in fields(PlanSettings)}
+    return dict(_specs())
+
+
+@lru_cache(maxsize=1)
+def _specs() -> tuple[tuple[str, SettingSpec], ...]:
+    out = []
+    for f in fields(PlanSettings):
+        default = f.default_factory() if f.default is MISSING else f.default
+        out.append((f.name, SettingSpec(f.name, default=default, **f.metadata["sraf"])))
+    return tuple(out)
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -465,39 +560,87 @@ class PlanSettings:
         flag="--formation", toml="formation.name", sweep="formations",
         factory=lambda: _quiet_formation(DEFAULT_FORMATION))
     team: str = _setting("team criterion: tspr (every robot survives) or tsvi (the weakest robot)", "tspr",
-                         flag="--team", toml="criteria.team", sweep="teams")
+                         flag="--team", toml="criteria.team", sweep="teams",
+                         parse=partial(parse_choice, options=TEAM_CRITERIA, what="team criterion"),
+                         help="{choices}{many} (default {default})", options=TEAM_CRITERIA, lists=True)
     path: str = _setting("path criterion: pts (product over the path) or pmm (its weakest step)", "pts",
-                         flag="--path", toml="criteria.path", sweep="paths")
+                         flag="--path", toml="criteria.path", sweep="paths",
+                         parse=partial(parse_choice, options=PATH_CRITERIA, what="path criterion"),
+                         help="{choices}{many} (default {default})", options=PATH_CRITERIA, lists=True)
     model: str = _setting("move model: discrete (cells entered) or continuous (bodies swept)", "discrete",
-                          flag="--model", toml="criteria.model", sweep="models")
+                          flag="--model", toml="criteria.model", sweep="models",
+                          parse=partial(parse_choice, options=MODELS, what="model"),
+                          help="{choices}{many} (default {default})", options=MODELS, lists=True)
     start: End | Pose = _setting("robot 0's cell in layer 0, a side of the map, or a pose (j, r, c)", "bottom",
-                          flag="--start", toml="plan.start", sweep="start")
+                          flag="--start", toml="plan.start", sweep="start", parse=parse_start,
+                          help="R,C, a side ({choices}), a world point xy:X,Y / lonlat:LON,LAT, or a pose J,R,C "
+                                "(default {default})", options=SIDES)
     goal: End = _setting("robot 0's cell in any layer, or a side of the map", "top",
-                         flag="--goal", toml="plan.goal", sweep="goal")
+                         flag="--goal", toml="plan.goal", sweep="goal", parse=parse_end,
+                         help="R,C, a side or a world point (default {default})")
     connectivity: int = _setting("translations per layer: 4, 8, or 16 (with the knight moves)", 8,
-                                 flag="--connectivity", toml="plan.connectivity", sweep="connectivity")
+                                 flag="--connectivity", toml="plan.connectivity", sweep="connectivity",
+                                 parse=parse_connectivity, cli={"type": int, "choices": CONNECTIVITIES},
+                                 help="moves per step: 4 (no diagonals), 8, or 16 (and the knight moves) "
+                                      "(default {default})")
     #: sigma in [0, 1]: each teammate between a line-of-sight threat and a robot multiplies its harm by 1 - sigma
     shielding: float = _setting("sigma in [0, 1]: each teammate in a threat's line of sight multiplies its harm "
-                                "by 1 - sigma", 0.0, flag="--shielding", toml="shielding", sweep="shieldings")
+                                "by 1 - sigma", 0.0, flag="--shielding", toml="shielding", sweep="shieldings",
+                                parse=parse_shielding, metavar="SIGMA",
+                                help="0..1: each teammate between a line-of-sight threat and a robot multiplies "
+                                     "that threat's harm by 1 - SIGMA (discrete model only; default {default:g})")
     #: each robot's vulnerability (multiplies every harm it meets, capped at 1); None = every robot 1
     vulnerability: tuple[float, ...] | None = _setting(
         "each robot's vulnerability, multiplying every harm it meets (capped at 1); None: every robot 1", None,
-        flag="--vulnerability", toml="vulnerability", sweep="vulnerabilities")
-    reshape: tuple[Formation, ...] = _setting("a library of other shapes the team may change into", (),
-                                              flag="--reshape", toml="formation.reshape", sweep="reshapes")
+        flag="--vulnerability", toml="vulnerability", sweep="vulnerabilities", parse=parse_vulnerability,
+        metavar="V,V,...", help="one number >= 0 per robot, multiplying every harm it meets, capped at 1 (default all 1)")
+    #: metres above its cell's ground at which a line-of-sight threat looks at a robot (over an elevation)
+    target_height: float = _setting("metres above its cell's ground at which a line-of-sight threat looks at a "
+                                    "robot, over a map with an elevation", TARGET_HEIGHT,
+                                    flag="--target-height", toml="target_height", sweep="target_heights",
+                                    parse=parse_target_height, metavar="METRES",
+                                    help="metres above its cell's ground at which a line-of-sight threat looks at "
+                                         "a robot, over --elevation (default {default:g})")
+    reshape: tuple[Formation, ...] = _setting(
+        "a library of other shapes the team may change into", (), flag="--reshape", toml="formation.reshape",
+        sweep="reshapes", metavar="SHAPE[,SHAPE...]", cli={"default": None},
+        help="a library of shapes the team may change into on the way: names (line,wedge) for as many robots, or "
+             "one shape's offsets 'r,c;r,c;...' (default: none, a fixed formation)")
     reshape_reach: int = _setting("how far (Chebyshev cells) a robot may move to its slot in a reshape", 1,
-                                  flag="--reshape-reach", toml="formation.reshape_reach", sweep="reshape_reach")
+                                  flag="--reshape-reach", toml="formation.reshape_reach", sweep="reshape_reach",
+                                  parse=parse_reshape_reach, metavar="CELLS",
+                                  help="how far each robot may move in a reshape move (default {default})")
     reshape_cost: float = _setting("c >= 0: a reshape move's team value is multiplied by e^-c", 0.0,
-                                   flag="--reshape-cost", toml="formation.reshape_cost", sweep="reshape_cost")
+                                   flag="--reshape-cost", toml="formation.reshape_cost", sweep="reshape_cost",
+                                   parse=parse_reshape_cost, metavar="C",
+                                   help="a reshape move's team value is multiplied by e^-C (default {default:g})")
     #: the goal must be reached by this step (None: no horizon; docs/model.md section 5.2)
     horizon: int | None = _setting("the goal must be reached by this step (None: no horizon)", None,
-                                   flag="--horizon", toml="plan.horizon", sweep="horizons")
+                                   flag="--horizon", toml="plan.horizon", sweep="horizons", parse=parse_horizon,
+                                   metavar="STEPS", help="reach the goal by this step (default: no horizon); every "
+                                                         "move and wait takes one step")
     #: after a map stack's last map: "hold" it or "cycle" the stack
     after: str = _setting("after a map stack's last map: hold it or cycle the stack", "hold",
-                          flag="--after", toml="plan.after", sweep="afters")
+                          flag="--after", toml="plan.after", sweep="afters", parse=parse_after,
+                          help="after a map stack's last map: {choices} (default {default})", options=AFTER)
     #: waiting allowed (None: on for a map stack, off for a 2-D map)
     wait: bool | None = _setting("waiting allowed (None: on for a map stack, off for a 2-D map)", None,
-                                 flag="--wait", toml="plan.wait", sweep="waits")
+                                 flag="--wait", toml="plan.wait", sweep="waits", parse=parse_wait)
+    #: k_of_n's k: at least k of the n robots must survive (docs/model.md section 6.3); None with other criteria
+    k: int | None = _setting("k_of_n: at least k of the n robots survive (1 <= k <= n; only with team k_of_n)", None,
+                             flag="--k", toml="k", sweep="ks", parse=parse_k, metavar="K",
+                             help="with --team k_of_n: at least K of the robots must survive (1..robots)")
+    #: "per_cell" (the paper's: a fresh harm event at every exposure) or "per_threat" (each threat exists once)
+    existence: str = _setting("per_cell (a harm event at every exposure) or per_threat (each threat source exists "
+                              "once, with p_exist)", "per_cell", flag="--existence", toml="existence",
+                              sweep="existences", parse=partial(parse_choice, options=EXISTENCES, what="existence"),
+                              help="{choices}: a harm event at every exposure, or each threat source existing once "
+                                   "for the whole mission with its p_exist (default {default})", options=EXISTENCES)
+    #: eps >= 0: the exact Pareto search may stop within eps of the optimum's log (log objective >= log optimum - eps)
+    tolerance: float = _setting("eps >= 0: k_of_n / per_threat plans guarantee log objective >= log optimum - eps",
+                                0.0, flag="--tolerance", toml="tolerance", sweep="tolerances", parse=parse_tolerance,
+                                metavar="EPS", help="k_of_n / per_threat: stop within EPS of the optimum's ln "
+                                                    "objective (default {default:g}: exact)")
 
     def __post_init__(self) -> None:
         clean = {
@@ -517,8 +660,10 @@ class PlanSettings:
             raise SettingsError(f"formation must be a Formation (see make_formation), got {self.formation!r}")
         clean["shielding"] = parse_shielding("shielding", self.shielding)
         clean["vulnerability"] = parse_vulnerability("vulnerability", self.vulnerability, self.formation.robots)
+        clean["target_height"] = parse_target_height("target_height", self.target_height)
         if clean["shielding"] > 0 and not MOVE_MODELS[clean["model"]].shields:
             raise SettingsError(shielding_refused(clean["shielding"], clean["model"]))
+        clean.update(_mission_objective(self, clean["team"], clean["path"]))
         if self.reshape:
             # every shape plans with the formation's rotation step (re-layered if it has another)
             clean["reshape"] = parse_reshape("reshape", self.reshape, self.formation)
@@ -558,7 +703,7 @@ class PlanSettings:
             "connectivity": self.connectivity, "start": end_to_json(self.start), "goal": end_to_json(self.goal),
             "formation": f.name, "robots": f.robots, "spacing": f.spacing, "sensing_range": f.sensing_range,
             "offsets": [list(o) for o in f.offsets],
-        } | self._harm_dict() | self._reshape_dict() | self._time_dict()
+        } | self._harm_dict() | self._reshape_dict() | self._time_dict() | self._objective_dict()
 
     def _harm_dict(self) -> dict:
         # only when set, so that the paper's model keeps its JSON to the byte
@@ -567,6 +712,8 @@ class PlanSettings:
             out["shielding"] = self.shielding
         if self.vulnerability is not None:
             out["vulnerability"] = list(self.vulnerability)
+        if self.target_height != TARGET_HEIGHT:
+            out["target_height"] = self.target_height
         return out
 
     def _reshape_dict(self) -> dict:
@@ -581,6 +728,12 @@ class PlanSettings:
         out = {"horizon": self.horizon} if self.horizon is not None else {}
         out |= {"after": self.after} if self.after != "hold" else {}
         return out | ({"wait": self.wait} if self.wait is not None else {})
+
+    def _objective_dict(self) -> dict:
+        # only when set (docs/model.md section 6.3), so that other plans keep their JSON to the byte
+        out = {"k": self.k} if self.k is not None else {}
+        out |= {"existence": self.existence} if self.existence != "per_cell" else {}
+        return out | ({"tolerance": self.tolerance} if self.tolerance else {})
 
     @property
     def move(self):
@@ -605,6 +758,31 @@ class PlanSettings:
                                             "name": g.get("formation", "custom")}) for g in lib)
         return cls(formation=form, reshape=shapes,
                    **{k: data[k] for k in setting_specs() if k not in ("formation", "reshape") and k in data})
+
+
+
+def _mission_objective(s: PlanSettings, team: str, path: str) -> dict:
+    """``k``, ``existence`` and ``tolerance`` validated against the criteria (docs/model.md section 6.3)."""
+    n = s.formation.robots if isinstance(s.formation, Formation) else None
+    existence = parse_choice("existence", s.existence, EXISTENCES, "existence")
+    k = s.k
+    if team_criterion(team).takes_k:
+        if k is None:
+            raise SettingsError(f"k: team k_of_n needs k, an integer in 1..{n} (at least k of the {n} robots survive)")
+        if isinstance(k, bool) or not (isinstance(k, numbers.Integral) or isinstance(k, float) and k.is_integer()):
+            raise SettingsError(f"k must be an integer in 1..{n}, got {k!r}")
+        k = int(k)
+        if n is not None and not 1 <= k <= n:
+            raise SettingsError(f"k must be in 1..{n} (the team has {n} robots), got {k}")
+        if path_criterion(path).bottleneck:
+            raise SettingsError(f"team k_of_n takes path criterion pts only, not {path} (docs/model.md section 6.3)")
+    elif k is not None:
+        raise SettingsError(f"k is only for team k_of_n, not team {team}")
+    if existence == "per_threat" and team_criterion(team).weakest:
+        raise SettingsError(f"existence per_threat cannot be used with team {team}: its per-step minimum has no "
+                            "once-per-mission form; use tspr or k_of_n")
+    tol = parse_tolerance("tolerance", s.tolerance)
+    return {"k": k, "existence": existence, "tolerance": tol}
 
 
 def settings_of(obj) -> PlanSettings:

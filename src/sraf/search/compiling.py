@@ -27,7 +27,7 @@ from contextlib import ExitStack, contextmanager
 
 from numba.core import event
 
-__all__ = ["watch", "set_notice", "CompileTime", "compile_all", "NOTICE"]
+__all__ = ["watch", "set_notice", "CompileTime", "compile_all", "compile_aside", "settle", "NOTICE"]
 
 #: what a first run says when it compiles (the library once per process, the CLI once per command)
 NOTICE = ("sraf: compiling the search kernels (first run on this machine, about 10-30 s; cached afterwards; "
@@ -87,6 +87,36 @@ class _Listener(event.Listener):
 
 
 event.register("numba:compile", _Listener())
+
+
+def _blas_known() -> None:
+    """Spare numba's start-up the import of ``scipy.linalg`` (0.2-0.5 s of every process's first kernel).
+
+    When numba first compiles or loads a kernel it imports ``numba.np.arraymath``, which asks
+    whether scipy's BLAS is there (``ensure_blas``: ``import scipy.linalg.cython_blas``), to know
+    whether ``np.dot`` compiles.  sraf requires scipy, so the answer is yes without asking: the
+    module is imported here with the check answered, and ``ensure_blas`` put back for the first
+    kernel (anyone's) that calls BLAS, which imports scipy's then as before.
+    """
+    import importlib.util
+    import sys
+
+    if "numba.np.arraymath" in sys.modules or importlib.util.find_spec("scipy") is None:
+        return
+    try:
+        import numba.np.linalg as linalg
+
+        ensure_blas = linalg.ensure_blas
+    except (ImportError, AttributeError):  # another numba layout: its own start-up as it is
+        return
+    linalg.ensure_blas = lambda: None
+    try:
+        import numba.np.arraymath  # noqa: F401 - imported with the check answered
+    finally:
+        linalg.ensure_blas = ensure_blas
+
+
+_blas_known()
 
 
 @contextmanager
@@ -226,6 +256,113 @@ def compile_all(on_item: Callable[[str, float], None] | None = None) -> list[str
     finally:
         set_notice(previous)
     return [f"{k.py_func.__module__}.{k.py_func.__name__}" for k in kernels() if not cached(k)]
+
+
+#: the search loop that a plan of each move model compiles after its weights (:mod:`sraf.search.aside`)
+_SEARCH_LOOPS = {"continuous": ("sraf.search._kernel", "_labels_run")}
+
+
+def _search_loop(model: str):
+    """The compiled search loop a plan of ``model`` runs (None: not one compiled aside)."""
+    import importlib
+
+    where = _SEARCH_LOOPS.get(model)
+    return None if where is None else getattr(importlib.import_module(where[0]), where[1])
+
+
+def compile_aside(model: str) -> bool:
+    """Compile ``model``'s search loop in a second process while this one compiles the weights (:mod:`sraf.search.aside`).
+
+    Started when the loop is not cached yet and numba's cache is writable (else a second
+    process started already, by ``sraf demo`` before its imports, is stopped).  The search
+    waits for it (:func:`settle`) and loads the loop from the cache; if it failed, the search
+    compiles the loop itself.  Returns whether a second process is compiling.
+    """
+    from . import aside
+
+    kernel = _search_loop(model)
+    if kernel is None or cached(kernel) or not _cache_writable(kernel):
+        aside.abandon()
+        return False
+    if not (aside.pending() or aside.start(model)):
+        return False
+    _share_helpers()
+    return True
+
+
+def _share_helpers() -> None:
+    """Compile here, first, the loop's helper that the second process needs: it loads it from the cache.
+
+    ``_rq_gather`` (a level's gathering, compiled on its own) is compiled when the second process
+    types the loop, a second after it starts; compiled here by then (it is quick), the second
+    process only loads it, and both processes' shares of the work come out about even.  Its types
+    are the queue's, which the loop's caller makes: a queue of ``int32`` nodes (lattices of fewer
+    than 2**31 poses).  If the second process gets there first, both compile it, nothing worse.
+    """
+    from numba import types
+
+    from . import _kernel
+
+    if not cached(_kernel._rq_gather):
+        _kernel._rq_gather.compile((types.float64[:, ::1], types.int32[:, ::1], types.int64[::1], types.uint64,
+                                    types.uint64, types.float64))
+
+
+def settle(before: Callable[[], object] | None = None) -> None:
+    """Wait for the search loop being compiled aside (:func:`compile_aside`), if any: the searches call it first.
+
+    ``before()`` runs first when there is something to wait for (a kernel the search needs
+    after, compiled here meanwhile).  The wait counts as compile time in :func:`watch`.
+    """
+    from . import aside
+
+    if not aside.pending():
+        return
+    t = time.perf_counter()
+    if before is not None:
+        before()
+    aside.wait()
+    spent = time.perf_counter() - t
+    with _lock:
+        for w in _watches:
+            w.seconds += spent
+
+
+def _cache_writable(kernel) -> bool:
+    """True when numba can write ``kernel``'s cache (else a compile aside is lost)."""
+    try:
+        return kernel._cache._cache_path is not None and os.access(kernel._cache._cache_path, os.W_OK)
+    except Exception:  # noqa: BLE001 - another numba layout: not known to be writable
+        return False
+
+
+def _aside(model: str) -> None:
+    """The process of :func:`compile_aside`: a small plan of ``model``, its weights computed uncompiled.
+
+    Every compiled function of :mod:`sraf.model` is replaced by its Python source (they compute
+    the weights of a 4x4 map in milliseconds), and the path's tracing too, so only the search's
+    loop compiles, for the types a plan of that model hands it.
+    """
+    import importlib
+    import sys
+
+    import numpy as np
+    from numba.core.registry import CPUDispatcher
+
+    kernel = _search_loop(model)
+    if kernel is None or cached(kernel):
+        return
+    from .planner import plan
+
+    for name, module in list(sys.modules.items()):
+        if name.startswith("sraf.model") and module is not None:
+            for attr, value in list(vars(module).items()):
+                if isinstance(value, CPUDispatcher) and value.py_func.__module__.startswith("sraf.model"):
+                    setattr(module, attr, value.py_func)
+    planner = importlib.import_module("sraf.search.planner")
+    planner.trace_nodes = planner.trace_nodes.py_func  # compiled by the search's caller while it waits (settle)
+    harm = np.random.default_rng(0).uniform(0.05, 0.5, (4, 4))
+    plan(harm, "column", robots=3, rotation_step=90, model=model)
 
 
 def cached(kernel) -> bool:

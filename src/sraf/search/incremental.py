@@ -37,6 +37,7 @@ from ..model.moves import _channels, _gather_table, _stencil_weights
 from ..settings import PlanSettings
 from . import _dstarkernel as K
 from ._stencilkernel import _stencil_offsets
+from .pareto import needs_pareto
 from .planner import evaluate_poses
 
 __all__ = ["BackwardSearch", "supported", "LIMIT", "POPS_PER_CALL"]
@@ -51,8 +52,10 @@ LIMIT = 0.25
 
 
 def supported(settings: PlanSettings, pipe) -> bool:
-    """The backward search covers these settings: continuous model, ``pts``, no time-expanded search."""
-    return settings.model == "continuous" and not pipe.path.bottleneck and not settings.timed
+    """The backward search covers these settings: continuous model, ``pts``, an additive team criterion (``tspr``,
+    ``tsvi``; not ``k_of_n`` or ``per_threat``, searched over Pareto sets), no time-expanded search."""
+    return (settings.model == "continuous" and not pipe.path.bottleneck and pipe.team.decomposes
+            and not settings.timed and not needs_pareto(settings))
 
 
 class BackwardSearch:

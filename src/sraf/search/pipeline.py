@@ -13,7 +13,11 @@ A :class:`Pipeline` is built once from a map (or a map stack) and its
 - the tie rule (:mod:`sraf.search.tierule`, the one definition of "equally safe") and ``pmm``'s
   two passes (:meth:`Pipeline.two_pass`: the bottleneck, then the ``pts`` tie-break among the
   paths that keep to it);
-- Ctrl-C (:func:`interruptible`: a compiled search in a worker thread, stopped by a flag).
+- the statistics of a plan (:meth:`Pipeline.phase`, :meth:`Pipeline.stats`, :meth:`Pipeline.close`):
+  the lattice's sizes, the poses settled, the weights' type and each phase's seconds, numba's
+  compiling counted apart;
+- Ctrl-C: the engines run their compiled searches through :func:`sraf.interrupt.interruptible` (a
+  worker thread, stopped by a flag) and their long set-up through :func:`sraf.interrupt.in_worker`.
 
 The engines — :func:`sraf.search.planner.run_plan`'s label-setting search over the implicit pose
 lattice and :func:`sraf.search.timed.run_timed`'s search over (time state, pose) — are siblings
@@ -23,8 +27,9 @@ through them.
 
 from __future__ import annotations
 
-import threading
-from collections.abc import Callable
+import time
+from collections.abc import Callable, Iterator
+from contextlib import contextmanager
 
 import numpy as np
 
@@ -36,47 +41,9 @@ from ..model.maps import ThreatMap
 from ..model.moves import move_model
 from ..model.timeline import MapStack
 from ..settings import PlanSettings, parse_end, parse_start
-from . import tierule
+from . import compiling, tierule
 
-__all__ = ["Pipeline", "interruptible", "edge_mask", "start_nodes", "goal_mask", "no_path_reason", "THREAD_ABOVE"]
-
-#: searches on fewer nodes than this run in the caller's thread (they end within milliseconds)
-THREAD_ABOVE = 1 << 20
-
-def interruptible(kernel: Callable, n_nodes: int, *args):
-    """Run a search kernel so that Ctrl-C stops it within a fraction of a second.
-
-    Compiled code never sees signals, so a large search runs in a worker thread (the kernels
-    release the GIL) while this thread waits; on KeyboardInterrupt it raises the kernel's stop
-    flag (the kernel's last argument), waits for it to return (it checks every few
-    milliseconds) and re-raises.
-    """
-    stop = np.zeros(1, dtype=np.uint8)
-    if n_nodes < THREAD_ABOVE:
-        return kernel(*args, stop)
-    box: dict = {}
-    done = threading.Event()  # not Thread.join: a join interrupted by Ctrl-C may not wait again
-
-    def work():
-        try:
-            box["out"] = kernel(*args, stop)
-        except BaseException as exc:  # handed to the caller's thread below
-            box["exc"] = exc
-        finally:
-            done.set()
-
-    threading.Thread(target=work, name="sraf-search", daemon=True).start()
-    try:
-        while not done.wait(0.05):
-            pass
-    except KeyboardInterrupt:
-        stop[0] = 1
-        done.wait()
-        raise
-    if "exc" in box:
-        raise box["exc"]
-    return box["out"]
-
+__all__ = ["Pipeline", "edge_mask", "start_nodes", "goal_mask", "no_path_reason"]
 
 # ----------------------------------------------------------------------------- the ends
 
@@ -175,15 +142,20 @@ class Pipeline:
     """What one plan sets up once, for whichever engine searches it (see the module docstring).
 
     ``tmap`` is a :class:`~sraf.model.maps.ThreatMap` or a :class:`~sraf.model.timeline.MapStack`.
-    The lattice, the ends and each map's harm are built on first use and kept.
+    The lattice, the ends and each map's harm are built on first use and kept.  ``started``: when
+    the plan started (:func:`time.perf_counter`; default now), what its seconds count from.
     """
 
-    def __init__(self, tmap: ThreatMap | MapStack, settings: PlanSettings):
+    def __init__(self, tmap: ThreatMap | MapStack, settings: PlanSettings, started: float | None = None):
+        self.started = time.perf_counter() if started is None else started
+        self._mark = self.started  # the end of the last phase timed
+        self._seconds: dict[str, float] = {}
+        self.compile_seconds = 0.0
         self.tmap, self.settings = tmap, settings
         self.stack = tmap if isinstance(tmap, MapStack) else None
         self.first = tmap.first if self.stack is not None else tmap
-        self.start = parse_start("start", settings.start, self.first.shape)
-        self.goal = parse_end("goal", settings.goal, self.first.shape)
+        self.start = parse_start("start", settings.start, self.first.shape, tmap=self.first)
+        self.goal = parse_end("goal", settings.goal, self.first.shape, tmap=self.first)
         self.team = team_criterion(settings.team)
         self.path = path_criterion(settings.path)
         self.move = move_model(settings.model)
@@ -245,3 +217,37 @@ class Pipeline:
             node, _, more = run(False, tierule.threshold(bottleneck, dtype))
             settled += more
         return node, settled
+
+    # ------------------------------------------------------------------------- statistics
+
+    @contextmanager
+    def phase(self, name: str | None = None) -> Iterator[None]:
+        """Time a phase of the plan: its seconds run from the end of the last phase (or the start).
+
+        numba's compiling inside it (:func:`sraf.search.compiling.watch`) is not planning time: it
+        is counted apart (``seconds_compile``).  ``name``: the phase's ``seconds_{name}`` in
+        :meth:`stats`; ``None``: only its compiling is counted.
+        """
+        with compiling.watch() as compile_time:
+            yield
+        self.compile_seconds += compile_time.seconds
+        now = time.perf_counter()
+        if name is not None:
+            self._seconds[name] = now - self._mark - compile_time.seconds
+        self._mark = now
+
+    def stats(self, settled: int, dtype, **counts) -> dict:
+        """The statistics of the plan so far: the lattice's sizes, ``counts``, the poses settled, the weights' type
+        and the seconds of each phase timed (:meth:`close` adds the totals)."""
+        lat = self.lattice
+        out = {"poses": int(lat.n_poses), "valid_poses": int(lat.valid.sum()),
+               "moves_per_pose": len(lat.moves) // lat.n_layers, **counts, "settled": int(settled),
+               "weights_dtype": np.dtype(dtype).name}
+        out.update({f"seconds_{k}": round(v, 6) for k, v in self._seconds.items()})
+        return out
+
+    def close(self, stats: dict) -> dict:
+        """``stats`` with the plan's ``seconds_total`` (since it started, compiling apart) and ``seconds_compile``."""
+        stats["seconds_total"] = round(time.perf_counter() - self.started - self.compile_seconds, 6)
+        stats["seconds_compile"] = round(self.compile_seconds, 6)
+        return stats

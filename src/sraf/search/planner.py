@@ -3,26 +3,25 @@
 from __future__ import annotations
 
 import math
-import time
 
 import numpy as np
 
 from .. import budget
 from ..errors import NoPathError, SettingsError
-from ..interrupt import in_worker
+from ..interrupt import in_worker, interruptible
 from ..model.formation import DEFAULT_FORMATION
 from ..model.harm import Harm
 from ..model.lattice import Lattice
 from ..model.maps import Threat, ThreatMap, as_threat_map
-from ..model.moves import EdgeWeights, NodeWeights, StencilWeights, move_model, team_log_value
+from ..model.moves import SearchKernels, Weights, move_model, team_log_value
 from ..model.survival import path_values, step_log_survival
 from ..model.timeline import MapStack, as_map_stack, is_stack
 from ..results import PlanResult
 from ..settings import PlanSettings, parse_end, parse_start
-from . import compiling
 from ._kernel import search_edges, search_nodes, search_nodes_costed, tie_arrays, trace_nodes
 from ._stencilkernel import search_stencil
-from .pipeline import Pipeline, interruptible
+from .pareto import needs_pareto, run_pareto
+from .pipeline import Pipeline
 
 __all__ = ["PlanResult", "plan", "plan_harm", "plan_map", "run_plan", "evaluate_poses"]
 
@@ -70,6 +69,8 @@ def plan(
     horizon: int | None = None,
     after: str = PlanSettings.after,
     wait: bool | None = None,
+    elevation=None,
+    **settings,
 ) -> PlanResult:
     """Plan the path of maximal survivability for a formation across a threat map.
 
@@ -89,8 +90,9 @@ def plan(
         ``res.poses`` (``(j, r, c, shape)`` with a library of shapes): exactly that pose.
     goal : (r, c) or side
         Robot 0's cell in any layer, or a side (any layer).
-    team : {"tspr", "tsvi"}
-        Team survivability: product over robots, or the most vulnerable robot.
+    team : {"tspr", "tsvi", "k_of_n"}
+        Team survivability: product over robots, the most vulnerable robot, or at least ``k`` of
+        the robots (``k_of_n``, with ``k``: an exact search over Pareto sets, :mod:`sraf.search.pareto`).
     path : {"pts", "pmm"}
         Path survivability: product over the path, or its weakest step (ties
         broken by the best ``pts`` value).
@@ -130,6 +132,21 @@ def plan(
         After a stack's last map: the last map holds, or the stack repeats.
     wait : bool, optional
         Waiting (staying at the pose for a step) allowed; default: on for a stack, off for a 2-D map.
+    **settings
+        Any other planner setting, by its name (a field of :class:`~sraf.settings.PlanSettings`:
+        :func:`sraf.settings.setting_specs` lists them); an unknown name is a TypeError.
+    elevation : array_like (H, W), optional
+        The ground in metres: line-of-sight threats see over it (docs/model.md section 6.2),
+        the terrain as columns of constant height per cell; obstacles are infinitely high.
+        Default: the map's own (``ThreatMap.elevation``), or none (section 5.1's line of sight).
+    target_height : float
+        Metres above its cell's ground at which a threat looks at a robot (default 0.5).
+    k : int, optional
+        With ``team="k_of_n"``: at least ``k`` of the ``n`` robots must survive (docs/model.md section 6.3).
+    existence : {"per_cell", "per_threat"}
+        ``per_threat``: each threat source exists once for the whole mission, with its ``p_exist``.
+    tolerance : float
+        ``eps >= 0`` for ``k_of_n`` / ``per_threat``: the plan's log objective is within ``eps`` of the optimum's.
 
     ``harm`` may also be a stack of maps, one per step: a ``(T, H, W)`` array, a list of maps
     or a :class:`~sraf.model.timeline.MapStack`; every move (and wait) takes one step and
@@ -165,36 +182,41 @@ def plan(
     >>> res.robot_survival
     (0.0625, 1.0, 1.0)
     """
-    tmap, settings = plan_harm(harm, formation, obstacles=obstacles, threats=threats, robots=robots, start=start,
-                               goal=goal, team=team, path=path, model=model, rotation_step=rotation_step,
-                               connectivity=connectivity, spacing=spacing, sensing_range=sensing_range,
-                               shielding=shielding, vulnerability=vulnerability, reshape=reshape,
-                               reshape_reach=reshape_reach, reshape_cost=reshape_cost, horizon=horizon, after=after,
-                               wait=wait)
-    return run_plan(tmap, settings)
+    tmap, plan_settings = plan_harm(harm, formation, obstacles=obstacles, threats=threats, robots=robots, start=start,
+                                    goal=goal, team=team, path=path, model=model, rotation_step=rotation_step,
+                                    connectivity=connectivity, spacing=spacing, sensing_range=sensing_range,
+                                    shielding=shielding, vulnerability=vulnerability, reshape=reshape,
+                                    reshape_reach=reshape_reach, reshape_cost=reshape_cost, horizon=horizon,
+                                    after=after, wait=wait, elevation=elevation, **settings)
+    return run_plan(tmap, plan_settings)
 
 
 def plan_harm(harm, formation, *, obstacles=None, threats=None, robots=None, spacing=None, sensing_range=None,
-              rotation_step=None, start=PlanSettings.start, goal=PlanSettings.goal, **settings):
+              rotation_step=None, start=PlanSettings.start, goal=PlanSettings.goal, elevation=None, **settings):
     """``(map or map stack, PlanSettings)`` from :func:`plan`'s arguments (shared with :func:`sraf.front`)."""
-    tmap = plan_map(harm, obstacles, threats)
+    tmap = plan_map(harm, obstacles, threats, elevation)
     start, goal = parse_start("start", start, tmap.shape), parse_end("goal", goal, tmap.shape)
     return tmap, PlanSettings.build(formation, robots=robots, spacing=spacing, sensing_range=sensing_range,
                                     rotation_step=rotation_step, start=start, goal=goal, **settings)
 
 
-def plan_map(harm, obstacles=None, threats=None) -> ThreatMap | MapStack:
-    """The map (or map stack) a plan reads from ``harm`` as :func:`plan` takes it, its obstacles and threat sources."""
+def plan_map(harm, obstacles=None, threats=None, elevation=None) -> ThreatMap | MapStack:
+    """The map (or map stack) a plan reads from ``harm`` as :func:`plan` takes it, its obstacles, threat sources
+    and elevation (on every map of a stack)."""
     if is_stack(harm):
         tmap = as_map_stack(harm, obstacles)
-        if threats:
-            tmap = MapStack(tuple(with_threats(m, threats) for m in tmap.maps), name=tmap.name)
+        if threats or elevation is not None:
+            tmap = MapStack(tuple(with_threats(m, threats, elevation) for m in tmap.maps), name=tmap.name,
+                            patrols=tmap.patrols)
         return tmap
-    return with_threats(as_threat_map(harm, obstacles), threats)
+    return with_threats(as_threat_map(harm, obstacles), threats, elevation)
 
 
-def with_threats(tmap: ThreatMap, threats) -> ThreatMap:
-    """``tmap`` with the threat sources ``threats`` (a list of :class:`~sraf.model.maps.Threat`) added."""
+def with_threats(tmap: ThreatMap, threats, elevation=None) -> ThreatMap:
+    """``tmap`` with the threat sources ``threats`` (a list of :class:`~sraf.model.maps.Threat`) added, and its
+    ``elevation`` (when given)."""
+    if elevation is not None:
+        tmap = tmap.with_elevation(elevation)
     if not threats:
         return tmap
     threats = tuple(threats)
@@ -211,47 +233,44 @@ def run_plan(tmap: ThreatMap, settings: PlanSettings) -> PlanResult:
     or waits, plan over time (:func:`sraf.search.timed.run_timed`); a 2-D map without them is
     planned here exactly as it always was.
     """
+    if needs_pareto(settings):  # k_of_n, per_threat: objectives that do not decompose (docs/model.md section 6.3)
+        if isinstance(tmap, MapStack) or settings.timed:
+            raise SettingsError(f"team {settings.team} with existence {settings.existence} plans on a 2-D map "
+                                "without a horizon or waits (map stacks and time are not supported with it yet)")
+        return run_pareto(Pipeline(tmap, settings), tmap, settings)
     if isinstance(tmap, MapStack) or settings.timed:
         from .timed import run_timed  # it builds on this module
 
         return run_timed(tmap, settings)
-    t0 = time.perf_counter()
     pipe = Pipeline(tmap, settings)
     ties = pipe.ties
     # what cannot fit is refused before any of it is allocated
     budget.check(tmap.shape, settings, ties=ties, threats=tmap.threats)
     harm = pipe.harm()
     try:
-        # the first plan of a kind compiles its kernels: seconds that are not planning time
-        with compiling.watch() as compile_weights:
+        # the first plan of a kind compiles its kernels: seconds that are not planning time (the phases')
+        with pipe.phase("weights"):
             def setup():  # seconds of compiled loops on a large map: in a worker, so that Ctrl-C is prompt
                 lat = pipe.lattice
                 src, goal_mask = pipe.ends()
                 return lat, src, goal_mask, pipe.move.weights(lat, harm, settings.team)
             lat, src, goal_mask, weights = in_worker(setup, work=len(settings.formation.order) * tmap.harm.size)
-        t_weights = time.perf_counter()
-        with compiling.watch() as compile_search:
+        with pipe.phase("search"):
             node, pred, settled = _search(pipe, weights, src, goal_mask, ties)
+            if node < 0:
+                raise NoPathError(pipe.no_path())
+            poses_internal = _trace(pred, node, lat)
     except MemoryError:
         # the estimate was short, or other processes took the memory meanwhile
         raise budget.out_of_memory(tmap.shape, settings) from None
-    if node < 0:
-        raise NoPathError(pipe.no_path())
-    poses_internal = _trace(pred, node, lat)
-    t_search = time.perf_counter()
 
     ev = evaluate_poses(lat, harm, poses_internal, team=settings.team, path=settings.path, model=settings.model)
-    stats = {
-        "poses": int(lat.n_poses), "valid_poses": int(lat.valid.sum()), "moves_per_pose": len(lat.moves) // lat.n_layers,
-        "settled": int(settled), "weights_dtype": np.dtype(weights.dtype).name,
-        "seconds_weights": round(t_weights - t0 - compile_weights.seconds, 6),
-        "seconds_search": round(t_search - t_weights - compile_search.seconds, 6),
-        "seconds_total": round(time.perf_counter() - t0 - compile_weights.seconds - compile_search.seconds, 6),
-        "seconds_compile": round(compile_weights.seconds + compile_search.seconds, 6),
-    }
-    return result_from(ev, lat, poses_internal, settings, stats,
-                       map_info={"map": tmap.name, "map_shape": list(tmap.shape)},
-                       threat_map=tmap, threats=tmap.threats + tmap.merged_threats, harm=harm)
+    stats = pipe.stats(settled, weights.dtype)
+    res = result_from(ev, lat, poses_internal, settings, stats,
+                      map_info={"map": tmap.name, "map_shape": list(tmap.shape)},
+                      threat_map=tmap, threats=tmap.threats + tmap.merged_threats, harm=harm)
+    pipe.close(stats)  # the result holds this dict: its totals are the whole plan's
+    return res
 
 
 def result_from(ev: dict, lat: Lattice, poses_internal, plan_settings: PlanSettings, stats: dict, **more) -> PlanResult:
@@ -282,54 +301,28 @@ def result_from(ev: dict, lat: Lattice, poses_internal, plan_settings: PlanSetti
     )
 
 
-def _search(pipe: Pipeline, weights, src: np.ndarray, goal_mask: np.ndarray, ties: bool):
-    """Run the kernel that fits the weights: ``(goal node or -1, predecessors, poses settled)``.
+#: the compiled searches the kinds of weights run on (:meth:`sraf.model.moves.Weights.search`)
+KERNELS = SearchKernels(nodes=search_nodes, nodes_costed=search_nodes_costed, edges=search_edges,
+                        stencil=search_stencil, tie_arrays=tie_arrays)
+
+
+def _search(pipe: Pipeline, weights: Weights, src: np.ndarray, goal_mask: np.ndarray, ties: bool):
+    """Run the kernel of the weights' kind: ``(goal node or -1, predecessors, poses settled)``.
 
     ``pts`` is one search; ``pmm`` is a bottleneck search, then a ``pts`` search restricted
     to moves that keep to the bottleneck (the tie-break).  With ``ties`` (always, today),
     equally safe paths (:mod:`sraf.search.tierule`) are ranked by the robots' travel.
     """
     lat = pipe.lattice
-    h, w = lat.shape
-    dst, dr, dc = lat.move_arrays()
     pred = np.empty(lat.n_poses, dtype=budget.index_dtype(lat.n_poses))
+    one_pass = weights.search(KERNELS, lat, src, goal_mask, pred, ties, pipe.path.bottleneck)
 
-    if isinstance(weights, NodeWeights):
-        node_cost, legal = weights.node_cost, weights.legal
-        goal_bit = legal.dtype.type(1) << legal.dtype.type(lat.moves_per_layer)
-        legal[goal_mask] |= goal_bit
-
-        def run(bottleneck, threshold):
-            if weights.move_cost is not None:  # a library's costed reshape moves: labels kept, flags only read
-                return interruptible(search_nodes_costed, lat.n_poses, node_cost, legal, weights.move_cost, dst, dr,
-                                      dc, lat.layer_start, h, w, src, node_cost[src], bottleneck, threshold, pred,
-                                      lat.travel, _walked(lat, ties))
-            flags = legal.copy() if pipe.path.bottleneck else legal  # the search marks nodes in place
-            return interruptible(search_nodes, lat.n_poses, node_cost, flags, dst, dr, dc, lat.layer_start, h, w, src,
-                                  node_cost[src], bottleneck, threshold, pred, lat.travel,
-                                  tie_arrays(lat.n_poses, pred.dtype) if ties else None)
-    elif isinstance(weights, EdgeWeights):
-        def run(bottleneck, threshold):
-            return interruptible(search_edges, lat.n_poses, weights.cost, dst, dr, dc, lat.layer_start, src, src_cost,
-                                  goal_mask, bottleneck, threshold, pred, lat.travel, _walked(lat, ties))
-        src_cost = np.zeros(len(src)) if weights.start_cost is None else weights.start_cost[src].astype(np.float64)
-    elif isinstance(weights, StencilWeights):
-        def run(bottleneck, threshold):
-            return interruptible(search_stencil, lat.n_poses, weights.base, weights.terms, weights.use_min,
-                                  weights.dtype == np.float32, weights.move_cost, lat.pad, lat.valid_padded,
-                                  lat.free_padded, lat.has_obstacles, lat.tables, lat.layer_start, src,
-                                  np.zeros(len(src)), goal_mask, bottleneck, threshold, pred, lat.travel,
-                                  _walked(lat, ties))
-    else:
-        raise TypeError(f"no search kernel for weights of type {type(weights).__name__}")
+    def run(bottleneck, threshold):
+        kernel, args = one_pass(bottleneck, threshold)
+        return interruptible(kernel, lat.n_poses, *args)
 
     node, settled = pipe.two_pass(run, weights.dtype)
     return node, pred, settled
-
-
-def _walked(lat: Lattice, ties: bool):
-    """Each search's own travelled distances (only when there are ties to break)."""
-    return np.zeros(lat.n_poses) if ties else None
 
 
 def _trace(pred: np.ndarray, node: int, lat: Lattice) -> list[tuple[int, int, int]]:

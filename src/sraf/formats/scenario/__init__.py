@@ -12,11 +12,13 @@ format is described in ``docs/scenarios.md``::
 
     name = "gap-in-the-wall"
     shielding = 0.5                  # teammates in between cover from line-of-sight threats (discrete model)
+    target_height = 0.5              # metres above the ground at which threats look at a robot (with an elevation)
     vulnerability = [1.0, 2.0, 1.0]  # one per robot: multiplies every harm it meets (default all 1)
 
     [map]
     shape = [12, 16]                 # or: file = "map.csv"  or: generator = "paper", seed = 3
     obstacles = [[6, 0, 6, 6], [6, 9, 6, 15]]   # cells [r, c] or rectangles [r0, c0, r1, c1]
+    elevation_file = "dem.npy"       # optional: the ground in metres (a raster, .csv, .npy), seen over by line of sight
 
     [[threats]]
     position = [3, 8]
@@ -25,6 +27,7 @@ format is described in ``docs/scenarios.md``::
     p_exist = 0.9
     p_harm = 0.8
     line_of_sight = true             # harms only where it sees past the obstacles (default false)
+    height = 2.0                     # with an elevation: its eye above its cell's ground (or eye_elevation = M)
 
     [formation]
     name = "column"                  # or: offsets = [[0, 0], [1, 0]]  or: candidates = ["column", "line"]
@@ -55,7 +58,7 @@ from ...errors import SrafError
 from ...files import atomic_write
 from ...model.formation import DEFAULT_FORMATION, Formation, make_formation
 from ...model.maps import Threat, ThreatMap
-from ...model.moves import shielding_refused
+from ...model.moves import move_model, shielding_refused
 from ...model.timeline import MapStack, Patrol, patrol_stack
 from ...settings import PlanSettings, candidate_formations, candidates, end_to_json, parse_reshape, setting_specs
 from .fields import (
@@ -85,6 +88,17 @@ _MISSION_FIELDS = ("prior", "sensing_radius", "replan")
 
 _MAP_FIELDS = ("map_file", "map_files", "generator", "shape")
 
+#: the keys of the file's top level that are Scenario fields of the same name: names, threats, and the
+#: planner settings without a table (shielding, vulnerability)
+_TOP_LEVEL = ("name", "description", "threats") + tuple(
+    spec.key for spec in setting_specs().values() if spec.table is None)
+
+#: the planner settings :meth:`Scenario.to_dict` writes by hand (the others it writes under their keys
+#: when they differ from the default): the team is written as a formation table, a library with its
+#: reach and cost, the criteria and the ends always (a saved scenario says what it planned)
+_WRITTEN_BY_HAND = frozenset({"formation", "reshape", "reshape_reach", "reshape_cost", "team", "path", "model",
+                              "start", "goal", "connectivity"})
+
 
 def _shown(spec) -> str:
     """A formation as the user would type it, for messages."""
@@ -93,7 +107,27 @@ def _shown(spec) -> str:
     return spec if isinstance(spec, str) else ";".join(f"{r},{c}" for r, c in spec)
 
 
+def _with_plan_settings(cls):
+    """Give the class every planner setting it does not declare, as a field of the same name and default.
+
+    They go before the fields that are no setting of the file (``base_dir``, ``source``), in the
+    order of :class:`~sraf.settings.PlanSettings`' fields; a scenario holds them as parsed values.
+    """
+    declared = cls.__dict__["__annotations__"]
+    added = {name: spec for name, spec in setting_specs().items() if name not in declared}
+    ann: dict = {}
+    for name, kind in declared.items():
+        if name == "base_dir":
+            ann |= {n: "object" for n in added}
+        ann[name] = kind
+    cls.__annotations__ = ann
+    for name, spec in added.items():
+        setattr(cls, name, spec.default)
+    return cls
+
+
 @dataclass(frozen=True)
+@_with_plan_settings
 class Scenario:
     """Everything one planning run needs, validated; build it with :func:`load_scenario` or :meth:`from_dict`.
 
@@ -137,27 +171,22 @@ class Scenario:
     rotation_step: int | tuple[int, ...] = _DEFAULT.formation.rotation_step
     #: a library of other shapes (names, offsets or Formations), built with the team's robots and spacing
     reshape: tuple = ()
-    reshape_reach: int = _DEFAULT.reshape_reach
-    reshape_cost: float = _DEFAULT.reshape_cost
-    team: str = _DEFAULT.team
-    path: str = _DEFAULT.path
-    model: str = _DEFAULT.model
-    start: str | tuple[int, int] = _DEFAULT.start
-    goal: str | tuple[int, int] = _DEFAULT.goal
-    connectivity: int = _DEFAULT.connectivity
-    shielding: float = _DEFAULT.shielding
-    vulnerability: tuple[float, ...] | None = None
     #: a stack of maps, one file per step (docs/model.md section 5.2)
     map_files: tuple[str, ...] | None = None
     #: how many maps a stack of patrolling threats has (default: the longest patrol's period)
     steps: int | None = None
-    horizon: int | None = _DEFAULT.horizon
-    after: str = _DEFAULT.after
-    wait: bool | None = _DEFAULT.wait
     #: [mission]: the prior's map file, the sensing radius and the replanning policy (``sraf mission``)
     prior: str | None = None
     sensing_radius: float | None = None
     replan: str | None = None
+    #: georeferenced layers (docs/model.md §6.1): an obstacle raster (non-zero = obstacle), an elevation
+    #: raster, and a CRS to put the map into (a lon/lat raster into metres)
+    obstacle_file: str | None = None
+    elevation_file: str | None = None
+    to_crs: str | None = None
+    # every other planner setting (team, path, model, start, goal, connectivity, shielding,
+    # vulnerability, reshape_reach, reshape_cost, horizon, after, wait, ...) is a field of the same
+    # name and default, added here from its SettingSpec (_with_plan_settings)
     #: directory relative paths are written relative to (the scenario file's directory)
     base_dir: str = field(default=".", compare=False)
     #: where the scenario came from, for messages
@@ -175,8 +204,7 @@ class Scenario:
         if not isinstance(data, dict):
             raise ScenarioError(f"{source}: a scenario must be a table of sections, got {type(data).__name__}")
         no_unknown(source, data, tuple(SECTIONS))
-        kw = {key: data[key] for key in ("name", "description", "threats", "shielding", "vulnerability")
-              if key in data}
+        kw = {key: data[key] for key in _TOP_LEVEL if key in data}
         for section in ("map", "formation", "criteria", "plan", "mission"):
             if section not in data:
                 continue
@@ -194,8 +222,9 @@ class Scenario:
                 raise ScenarioError(
                     f"{source}: [formation] give 'candidates' or one formation ('name'/'offsets'), not both")
             kw["formation"] = None
-        if isinstance(kw.get("map_file"), str) and not os.path.isabs(kw["map_file"]):
-            kw["map_file"] = os.path.normpath(os.path.join(str(base_dir), kw["map_file"]))
+        for key in ("map_file", "obstacle_file", "elevation_file"):
+            if isinstance(kw.get(key), str) and not os.path.isabs(kw[key]):
+                kw[key] = os.path.normpath(os.path.join(str(base_dir), kw[key]))
         if isinstance(kw.get("prior"), str) and not os.path.isabs(kw["prior"]):
             kw["prior"] = os.path.normpath(os.path.join(str(base_dir), kw["prior"]))
         if isinstance(kw.get("map_files"), list):
@@ -263,14 +292,14 @@ class Scenario:
                     parse_reshape(labels.get("reshape", f"{src}: formation.reshape"), self.reshape, team)
                 except SrafError as exc:
                     raise ScenarioError(str(exc)) from None
-        if self.shielding > 0 and self.model != "discrete":
+        if self.shielding > 0 and not move_model(self.model).shields:
             label = labels.get("shielding", f"{src}: shielding")
             raise ScenarioError(f"{label}: {shielding_refused(self.shielding, self.model)}")
 
     @property
     def has_map(self) -> bool:
-        """True when the scenario names a map (file, generator or shape)."""
-        return any(getattr(self, k) is not None for k in _MAP_FIELDS)
+        """True when the scenario names a map (file, generator or shape; or a raster layer, whose grid it takes)."""
+        return any(getattr(self, k) is not None for k in _MAP_FIELDS + ("obstacle_file", "elevation_file"))
 
     @property
     def is_choice(self) -> bool:
@@ -288,10 +317,12 @@ class Scenario:
         that rebuild the same team, so it loads as a name or offsets).
         """
         out = {key: getattr(self, key) for key in ("name", "description") if getattr(self, key) is not None}
-        if self.shielding:
-            out["shielding"] = self.shielding
-        if self.vulnerability is not None:
-            out["vulnerability"] = list(self.vulnerability)
+        # every other planner setting under its key, when it differs from the default
+        tables: dict = {}
+        for name, spec in setting_specs().items():
+            value = getattr(self, name)
+            if name not in _WRITTEN_BY_HAND and value != spec.default:
+                (out if spec.table is None else tables.setdefault(spec.table, {}))[spec.key] = _to_toml(value)
         mp: dict = {}
         if self.map_file is not None:
             f = self.map_file
@@ -304,6 +335,13 @@ class Scenario:
         mp |= {key: getattr(self, key) for key in ("generator", "seed", "size") if getattr(self, key) is not None}
         if self.shape is not None:
             mp["shape"] = list(self.shape)
+        for key in ("obstacle_file", "elevation_file"):
+            if getattr(self, key) is not None:
+                f = getattr(self, key)
+                mp[key] = Path(f if os.path.isabs(f) else os.path.relpath(
+                    f, str(self.base_dir if relative_to is None else relative_to))).as_posix()
+        if self.to_crs is not None:
+            mp["to_crs"] = self.to_crs
         if self.obstacles:
             mp["obstacles"] = [list(o) for o in self.obstacles]
         if self.steps is not None:
@@ -329,23 +367,36 @@ class Scenario:
         if self.reshape or self.reshape_reach != _DEFAULT.reshape_reach or self.reshape_cost != _DEFAULT.reshape_cost:
             form["reshape_reach"] = self.reshape_reach
             form["reshape_cost"] = self.reshape_cost
-        out["formation"] = form
-        out["criteria"] = {"team": self.team, "path": self.path, "model": self.model}
+        out["formation"] = form | tables.pop("formation", {})
+        out["criteria"] = {"team": self.team, "path": self.path, "model": self.model} | tables.pop("criteria", {})
         out["plan"] = {"start": end_to_json(self.start), "goal": end_to_json(self.goal),
-                       "connectivity": self.connectivity}
-        out["plan"] |= {k: getattr(self, k) for k in ("horizon", "wait") if getattr(self, k) is not None}
-        if self.after != _DEFAULT.after:
-            out["plan"]["after"] = self.after
+                       "connectivity": self.connectivity} | tables.pop("plan", {})
         mission = {k: getattr(self, k) for k in _MISSION_FIELDS if getattr(self, k) is not None}
         if "prior" in mission and not os.path.isabs(mission["prior"]):
             base = str(self.base_dir if relative_to is None else relative_to)
             mission["prior"] = Path(os.path.relpath(mission["prior"], base)).as_posix()
         if mission:
             out["mission"] = mission
-        return out
+        return out | tables
 
     # ------------------------------------------------------------------------- the map
     def threat_map(self) -> ThreatMap | MapStack:
+        """The scenario's map (:meth:`_threat_map`); a stack's maps all stand on its ``elevation_file``."""
+        tmap = self._threat_map()
+        if self.elevation_file is None or not isinstance(tmap, MapStack):
+            return tmap
+        from ..raster import with_layers
+
+        ground = with_layers(None, None, elevation_file=self.elevation_file).elevation
+        if ground.shape != tmap.shape:
+            raise ScenarioError(f"{self.source}: the elevation {self.elevation_file} has shape {ground.shape}, the "
+                                f"map {tmap.name} {tuple(tmap.shape)}; they must agree")
+        try:
+            return MapStack(tuple(m.with_elevation(ground) for m in tmap.maps), name=tmap.name, patrols=tmap.patrols)
+        except SrafError as exc:  # a line-of-sight threat off the map without its eye_elevation
+            raise ScenarioError(f"{self.source}: threats: {exc}") from None
+
+    def _threat_map(self) -> ThreatMap | MapStack:
         """The scenario's map: the file / generator / empty grid, plus obstacles and threats.
 
         Threats are combined into the harm grid (as before threat sources existed) where that is
@@ -356,18 +407,33 @@ class Scenario:
         ``.npy`` file, ``[map] files``, or threats on patrol) is a
         :class:`~sraf.model.timeline.MapStack`, obstacles and threats added to every map.
         """
+        layered = self.obstacle_file is not None or self.elevation_file is not None or self.to_crs is not None
         if self.map_files is not None:
+            if self.obstacle_file is not None or self.to_crs is not None:
+                raise ScenarioError(f"{self.source}: [map] obstacle_file and to_crs go with one map "
+                                    "(a file), not a stack of map files")
             base = MapStack(tuple(base_map(self.source, map_file=f) for f in self.map_files),
                             name=self.name or "stack")
+        elif layered:
+            from ..raster import with_layers
+
+            only_layers = not any(getattr(self, k) is not None for k in _MAP_FIELDS)
+            base = with_layers(None if only_layers else base_map(
+                self.source, map_file=self.map_file, generator=self.generator, seed=self.seed, size=self.size,
+                shape=self.shape, name=self.name), self.map_file, obstacle_file=self.obstacle_file,
+                elevation_file=self.elevation_file, to_crs=self.to_crs, name=self.name)
         else:
             base = base_map(self.source, map_file=self.map_file, generator=self.generator, seed=self.seed,
                             size=self.size, shape=self.shape, name=self.name)
         name = base.name if self.map_file is not None or not self.name else self.name
-        fixed = tuple(t for t in self.threats if not isinstance(t, Patrol))
+        fixed = tuple(_placed(base, t, f"{self.source}: threats[{i}]") for i, t in enumerate(self.threats)
+                      if not isinstance(t, Patrol))
         patrols = tuple(t for t in self.threats if isinstance(t, Patrol))
         # combined into the grid only where that is exact: every robot reads the one field
         uniform = self.vulnerability is None or all(v == 1.0 for v in self.vulnerability)
-        bake = tuple(t for t in fixed if not t.line_of_sight) if uniform else ()
+        # per_threat (docs/model.md section 6.3) reads each threat apart: none is baked
+        per_cell = getattr(self, "existence", "per_cell") == "per_cell"
+        bake = tuple(t for t in fixed if not t.line_of_sight) if uniform and per_cell else ()
         sources = tuple(t for t in fixed if t not in bake)
         maps = base.maps if isinstance(base, MapStack) else (base,)
         maps = tuple(add_obstacles_and_threats(m, self.source, self.obstacles, bake, m.name if len(maps) > 1 else name)
@@ -440,12 +506,26 @@ class Scenario:
         return int(layers * shape[0] * shape[1])
 
 
+def _placed(base, t: Threat, label: str) -> Threat:
+    """A world threat (a world position, ``range_m``) placed on the scenario's map, in cells."""
+    if t.placed:
+        return t
+    try:
+        return (base.first if isinstance(base, MapStack) else base).place(t)
+    except SrafError as exc:
+        raise ScenarioError(f"{label}: {exc}") from None
+
+
+def _to_toml(value):
+    """A planner setting's value as TOML: tuples as lists (``None`` is never written: it is a default)."""
+    return [_to_toml(v) for v in value] if isinstance(value, (tuple, list)) else value
+
+
 def _merged(tmap: ThreatMap, threats: tuple) -> ThreatMap:
     """``tmap`` listing ``threats`` as combined into its grid (:attr:`ThreatMap.merged_threats`)."""
     if not threats:
         return tmap
-    return ThreatMap(tmap.harm, tmap.obstacles, tmap.resolution, tmap.origin, tmap.name, dict(tmap.meta),
-                     tmap.threats, tmap.merged_threats + tuple(threats))
+    return tmap.replace(meta=dict(tmap.meta), merged_threats=tmap.merged_threats + tuple(threats))
 
 
 def _shape_to_toml(spec):
@@ -460,7 +540,7 @@ def _threat_to_toml(t) -> dict:
     """A ``[[threats]]`` table: the threat, and for one on patrol its waypoints and speed."""
     if isinstance(t, Patrol):
         return _threat_to_toml(t.threat) | {"patrol": [list(p) for p in t.waypoints], "speed": t.speed}
-    # line_of_sight only when set, so that older scenarios save as they did
+    # line_of_sight only when set, so that older scenarios save as they did (height, eye_elevation: to_dict's own)
     return {k: v for k, v in t.to_dict().items() if k != "line_of_sight" or v}
 
 

@@ -13,34 +13,22 @@ from __future__ import annotations
 from ...budget import check_grid_fits
 from ...errors import FormationError, SettingsError, SrafError
 from ...model.formation import BUILTINS, Formation, make_formation
-from ...model.maps import PROFILES, Threat
+from ...model.maps import PROFILES, WORLD_KINDS, Threat, normalise_crs, parse_world_point
 from ...model.timeline import Patrol
 from ...settings import (
-    MODELS,
-    PATH_CRITERIA,
-    TEAM_CRITERIA,
-    parse_after,
     parse_candidates,
     parse_choice,
-    parse_connectivity,
-    parse_end,
     parse_formation,
-    parse_horizon,
     parse_int,
     parse_number,
     parse_offsets,
     parse_path,
     parse_positive,
     parse_replan,
-    parse_reshape_cost,
-    parse_reshape_reach,
     parse_rotation_step,
     parse_rotation_steps,
     parse_sensing_radius,
-    parse_shielding,
-    parse_start,
-    parse_vulnerability,
-    parse_wait,
+    setting_specs,
 )
 
 __all__ = ["ScenarioError", "GENERATORS", "SECTIONS", "FIELDS", "NULLABLE", "MAX_SEED", "check_offsets",
@@ -53,20 +41,35 @@ MAX_SEED = 2**63 - 1
 #: map generators a scenario may name
 GENERATORS = ("paper",)
 
-#: the file's layout: top-level key -> the keys of its table (``None``: a plain value)
-SECTIONS = {
+#: the file's layout written by hand: what is not a planner setting (names, the map, threats, the team's
+#: parts), and the tables in their order; every planner setting's key (its SettingSpec's ``toml``) is added
+#: to its table (or to the top level) below, in the order of PlanSettings' fields
+_LAYOUT = {
     "name": None,
     "description": None,
-    "shielding": None,
-    "vulnerability": None,
-    "map": ("file", "files", "generator", "seed", "size", "shape", "obstacles", "steps"),
-    "threats": ("position", "range", "profile", "p_exist", "p_harm", "line_of_sight", "patrol", "speed"),
-    "formation": ("name", "offsets", "candidates", "robots", "spacing", "sensing_range", "rotation_step", "reshape",
-                  "reshape_reach", "reshape_cost"),
-    "criteria": ("team", "path", "model"),
-    "plan": ("start", "goal", "connectivity", "horizon", "after", "wait"),
+    "map": ("file", "files", "generator", "seed", "size", "shape", "obstacles", "steps", "obstacle_file",
+            "elevation_file", "to_crs"),
+    "threats": ("position", "range", "profile", "p_exist", "p_harm", "line_of_sight", "patrol", "speed", "range_m",
+                "height", "eye_elevation"),
+    "formation": ("name", "offsets", "candidates", "robots", "spacing", "sensing_range", "rotation_step"),
+    "criteria": (),
+    "plan": (),
     "mission": ("prior", "sensing_radius", "replan"),
 }
+
+
+def _sections() -> dict:
+    top = [k for k, v in _LAYOUT.items() if v is None]
+    tables = {k: list(v) for k, v in _LAYOUT.items() if v is not None}
+    for spec in setting_specs().values():
+        keys = top if spec.table is None else tables.setdefault(spec.table, [])
+        if spec.key not in keys:
+            keys.append(spec.key)
+    return {k: None for k in top} | {k: tuple(v) for k, v in tables.items()}
+
+
+#: the file's layout: top-level key -> the keys of its table (``None``: a plain value)
+SECTIONS = _sections()
 
 #: keys of a candidate given as a table (its rotation steps are the scenario's)
 _CANDIDATE_KEYS = ("name", "offsets", "robots", "spacing", "sensing_range")
@@ -190,13 +193,29 @@ def _threat(label, t) -> Threat | Patrol:
         return _patrol(label, t)
     if "speed" in t:
         raise _fail(label, "has a 'speed' but no 'patrol' waypoints")
-    for k in ("position", "range"):
-        if k not in t:
-            raise _fail(label, f"is missing {k!r}")
+    if "position" not in t:
+        raise _fail(label, "is missing 'position'")
+    if "range" not in t and "range_m" not in t:
+        raise _fail(label, "is missing 'range' (cells; or 'range_m', metres)")
+    if "range" in t and "range_m" in t:
+        raise _fail(label, "gives both 'range' (cells) and 'range_m' (metres); give one of them")
     pos = t["position"]
-    if not (isinstance(pos, (list, tuple)) and len(pos) == 2):
+    if isinstance(pos, str):  # a world point, placed on the map (docs/model.md §6.1)
+        try:
+            point = parse_world_point(pos)
+        except SrafError as exc:
+            raise _fail(f"{label}.position", str(exc)) from None
+        if point is None:
+            raise _fail(f"{label}.position", f"must be [row, col] or a world point 'xy:X,Y' / 'lonlat:LON,LAT', "
+                                             f"got {pos!r}")
+        kw = {"position": pos}
+    elif not (isinstance(pos, (list, tuple)) and len(pos) == 2):
         raise _fail(f"{label}.position", f"must be [row, col] numbers, got {pos!r}")
-    kw = {"position": tuple(_number(f"{label}.position", x) for x in pos), "range": _number(f"{label}.range", t["range"])}
+    else:
+        kw = {"position": tuple(_number(f"{label}.position", x) for x in pos)}
+    for k in ("range", "range_m"):
+        if k in t:
+            kw[k] = _number(f"{label}.{k}", t[k])
     if "profile" in t:
         kw["profile"] = _setting(parse_choice, PROFILES, "threat profile")(f"{label}.profile", t["profile"])
     for k in ("p_exist", "p_harm"):
@@ -206,6 +225,9 @@ def _threat(label, t) -> Threat | Patrol:
         if not isinstance(t["line_of_sight"], bool):
             raise _fail(f"{label}.line_of_sight", f"must be true or false, got {t['line_of_sight']!r}")
         kw["line_of_sight"] = t["line_of_sight"]
+    for k in ("height", "eye_elevation"):  # docs/model.md section 6.2: over a map with an elevation
+        if k in t:
+            kw[k] = _number(f"{label}.{k}", t[k])
     try:
         return Threat(**kw)
     except SrafError as exc:
@@ -213,21 +235,33 @@ def _threat(label, t) -> Threat | Patrol:
 
 
 def parse_threat_flag(label: str, text: str) -> Threat:
-    """A threat from ``ROW,COL,RANGE[,PROFILE][,p_exist=X][,p_harm=X][,los]`` (the CLI's ``--threat``).
+    """A threat from ``ROW,COL,RANGE[,PROFILE][,p_exist=X][,p_harm=X][,los][,height=M][,eye_elevation=M]``
+    (the CLI's ``--threat``).
 
     >>> parse_threat_flag("--threat", "3,8,4,gaussian,p_harm=0.8,los")
     Threat(position=(3.0, 8.0), range=4.0, profile='gaussian', p_exist=1.0, p_harm=0.8, line_of_sight=True)
+    >>> parse_threat_flag("--threat", "3,8,4,los,height=10").height
+    10.0
     """
-    form = "ROW,COL,RANGE[,PROFILE][,p_exist=X][,p_harm=X][,los]"
+    form = "ROW,COL,RANGE[,PROFILE][,p_exist=X][,p_harm=X][,los][,height=M][,eye_elevation=M]"
     items = [x.strip() for x in str(text).split(",")]
     if len(items) < 3:
         raise _fail(label, f"{text!r} must be {form}")
     table: dict = {}
+    world = items[0].partition(":")[0].strip().lower() in WORLD_KINDS
+    if world:  # xy:X,Y or lonlat:LON,LAT, then RANGE (cells) or range_m=M
+        table["position"] = f"{items[0]},{items[1]}"
+    key, _, value = items[2].partition("=")
     try:
-        table["position"] = [float(items[0]), float(items[1])]
-        table["range"] = float(items[2])
+        if not world:
+            table["position"] = [float(items[0]), float(items[1])]
+        if key.strip().lower() == "range_m" and value:
+            table["range_m"] = float(value)
+        else:
+            table["range"] = float(items[2])
     except ValueError:
-        raise _fail(label, f"{text!r}: row, column and range must be numbers ({form})") from None
+        raise _fail(label, f"{text!r}: row, column and range must be numbers ({form}; a world threat: "
+                           "xy:X,Y or lonlat:LON,LAT, then RANGE or range_m=METRES)") from None
     for item in items[3:]:
         key, _, value = item.partition("=")
         key = key.strip().lower()
@@ -237,7 +271,7 @@ def parse_threat_flag(label: str, text: str) -> Threat:
             raise _fail(label, f"{text!r} gives {twice}; give each at most once ({form})")
         if key == "los" and not value:
             table["line_of_sight"] = True
-        elif key in ("p_exist", "p_harm") and value:
+        elif key in ("p_exist", "p_harm", "height", "eye_elevation") and value:
             try:
                 table[key] = float(value)
             except ValueError:
@@ -246,8 +280,19 @@ def parse_threat_flag(label: str, text: str) -> Threat:
             table["profile"] = key
         else:
             raise _fail(label, f"{text!r}: {item!r} is neither a profile ({', '.join(PROFILES)}), p_exist=X, "
-                               f"p_harm=X nor los ({form})")
+                               f"p_harm=X, los, height=M nor eye_elevation=M ({form})")
     return _threat(label, table)
+
+
+def _crs(label, v) -> str:
+    """A CRS to put the map into (``"EPSG:32616"``, anything pyproj accepts), as the user wrote it."""
+    if not isinstance(v, str) or not v.strip():
+        raise _fail(label, f"must be a CRS such as \"EPSG:32616\", got {v!r}")
+    try:
+        normalise_crs(v.strip())
+    except SrafError as exc:
+        raise _fail(label, str(exc)) from None
+    return v.strip()
 
 
 def _files(label, v) -> tuple[str, ...]:
@@ -323,7 +368,10 @@ def formation_table(f: Formation) -> dict:
     return out | {"spacing": sp, "sensing_range": f.sensing_range}
 
 
-#: Scenario field -> (its dotted key in the file, its check)
+#: Scenario field -> (its dotted key in the file, its check): by hand, what is not a planner setting and
+#: the two settings a scenario holds as specs (``formation``: a name or offsets, built with the team's
+#: fields; ``reshape``: the library's shapes, built with the team later); every other planner setting
+#: from its SettingSpec (its key, its parser), below
 FIELDS = {
     "name": ("name", _text),
     "description": ("description", _text),
@@ -341,27 +389,18 @@ FIELDS = {
     "sensing_range": ("formation.sensing_range", _setting(parse_positive)),
     "rotation_step": ("formation.rotation_step", _rotation),
     "reshape": ("formation.reshape", _shapes),
-    "reshape_reach": ("formation.reshape_reach", _setting(parse_reshape_reach)),
-    "reshape_cost": ("formation.reshape_cost", _setting(parse_reshape_cost)),
-    "team": ("criteria.team", _setting(parse_choice, TEAM_CRITERIA, "team criterion")),
-    "path": ("criteria.path", _setting(parse_choice, PATH_CRITERIA, "path criterion")),
-    "model": ("criteria.model", _setting(parse_choice, MODELS, "model")),
-    "start": ("plan.start", _setting(parse_start)),
-    "goal": ("plan.goal", _setting(parse_end)),
-    "connectivity": ("plan.connectivity", _setting(parse_connectivity)),
-    "shielding": ("shielding", _setting(parse_shielding)),
-    "vulnerability": ("vulnerability", _setting(parse_vulnerability)),
     "map_files": ("map.files", _files),
     "steps": ("map.steps", _setting(parse_int, lo=1)),
-    "horizon": ("plan.horizon", _setting(parse_horizon)),
-    "after": ("plan.after", _setting(parse_after)),
-    "wait": ("plan.wait", _setting(parse_wait)),
     "prior": ("mission.prior", _setting(parse_path)),
     "sensing_radius": ("mission.sensing_radius", _setting(parse_sensing_radius)),
     "replan": ("mission.replan", _setting(parse_replan)),
-}
+    "obstacle_file": ("map.obstacle_file", _setting(parse_path)),
+    "elevation_file": ("map.elevation_file", _setting(parse_path)),
+    "to_crs": ("map.to_crs", _crs),
+} | {name: (spec.toml, _setting(spec.parse)) for name, spec in setting_specs().items() if spec.parse is not None}
 
 #: fields that ``None`` clears (the others always have a value)
 NULLABLE = frozenset({"name", "description", "map_file", "generator", "seed", "size", "shape", "formation",
-                      "candidates", "robots", "sensing_range", "vulnerability", "map_files", "steps", "horizon",
-                      "wait", "prior", "sensing_radius", "replan"})
+                      "candidates", "robots", "sensing_range", "map_files", "steps", "prior", "sensing_radius", "replan",
+                      "obstacle_file", "elevation_file", "to_crs"}
+                     | {name for name, spec in setting_specs().items() if spec.default is None})
