@@ -1,4 +1,4 @@
-"""sraf benchmarks B1-B12, B14, B19, B20 (with B1b, B1z, B1p, B1r, B7b, B9b, B9c), side by side; writes bench/RESULTS.md.
+"""sraf benchmarks B1-B15, B19-B21 (with B1b, B1z, B1p, B1r, B7b, B9b, B9c), side by side; writes bench/RESULTS.md.
 
     python bench/run.py                 # every case, full sizes (about 10 minutes on 2 cores)
     python bench/run.py B1 B4           # some cases
@@ -36,9 +36,10 @@ sys.path.insert(0, str(ROOT / "tests"))  # the networkx model the tests use
 
 FULL = {"B1": 2000, "B2": 28, "B3": (250, 1000), "B4": 1000, "B5": 1000, "B7": (4000, 2000), "B7b": 4000, "B8": 500,
         "B9": (200, 50, 400), "B10": 500, "B11": True, "B12": True, "B9b": (16, 8, 40), "B9c": (200, 50, (200, 400, 800)),
-        "B19": 500, "B14": 1000}
+        "B19": 500, "B14": 1000, "B13": 5000, "B15": 2000, "B21": (10_000, 1000)}
 QUICK = {"B1": 200, "B2": 8, "B3": (20, 40), "B4": 60, "B5": 60, "B7": (200, 60), "B7b": 60, "B8": 40, "B9": (30, 6, 60),
-         "B10": 40, "B11": False, "B12": False, "B9b": (8, 3, 16), "B9c": (30, 6, (30, 60)), "B19": 40, "B14": 100}
+         "B10": 40, "B11": False, "B12": False, "B9b": (8, 3, 16), "B9c": (30, 6, (30, 60)), "B19": 40, "B14": 100,
+         "B13": 60, "B15": 60, "B21": (300, 100)}
 #: the time cases' team (docs/model.md section 5.2): a 3-robot wedge turning by quarter turns
 TIME_SETTINGS = dict(formation="wedge", robots=3, rotation_step=90, start="bottom", goal="top")
 B2_SETTINGS = dict(formation="wedge", robots=5, rotation_step=45, model="continuous", team="tspr", path="pts",
@@ -889,11 +890,221 @@ def _param(r0, c0, r1, c1, q) -> float:
     return float(np.clip(np.dot(np.array(q, float) - (r0, c0), d) / np.dot(d, d), 0.0, 1.0))
 
 
+def write_harm_tif(path: Path, n: int, seed: int = 21, block: int = 512) -> None:
+    """A seeded n x n harm GeoTIFF (float32, uniform in [0, 0.5), tiled 512 x 512, deflate), written band by band.
+
+    North-up 10 m cells in UTM 33N: the pixels are made and written one band of ``block`` rows at a
+    time, so the bench never holds the whole raster to write it.
+    """
+    import rasterio
+    from rasterio.transform import from_origin
+
+    rng = np.random.default_rng(seed)
+    with rasterio.open(path, "w", driver="GTiff", height=n, width=n, count=1, dtype="float32", crs="EPSG:32633",
+                       transform=from_origin(500000.0, 5000000.0 + 10.0 * n, 10.0, 10.0), tiled=True,
+                       blockxsize=block, blockysize=block, compress="deflate") as dst:
+        for r0 in range(0, n, block):
+            rows = min(block, n - r0)
+            dst.write(rng.uniform(0.0, 0.5, (rows, n)).astype(np.float32), 1, window=((r0, r0 + rows), (0, n)))
+
+
+#: B21's child: read a harm GeoTIFF and plan one robot on it (discrete), bottom to top; its time and peak RSS
+B21_CHILD = """
+import json, resource, sys, time
+import numpy as np
+import sraf
+from sraf.budget import estimate
+from sraf.formats.raster import read_raster_map
+sraf.plan(np.full((8, 8), 0.1), "column", robots=1, start="bottom", goal="top")  # kernels loaded before timing
+import pyproj, rasterio  # their libraries mapped before the address space is measured
+base = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
+vm = next(int(x.split()[1]) for x in open("/proc/self/status") if x.startswith("VmSize:"))  # kB
+t = time.perf_counter()
+m = read_raster_map(sys.argv[1])
+t_read = time.perf_counter() - t
+rss_read = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
+res = sraf.plan(m, "column", robots=1, start="bottom", goal="top")
+total = time.perf_counter() - t
+est = estimate(m.shape, sraf.PlanSettings.build("column", robots=1), ties=bool((m.harm == 0).any()))
+print(json.dumps({"seconds": total, "read": t_read, "rss_mb": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024,
+                  "rss_read_mb": rss_read / 1024, "base_mb": base / 1024, "vm_mb": vm / 1024, "estimate_mb": est.bytes / 2**20,
+                  "log_objective": res.log_objective, "weights": res.stats["seconds_weights"],
+                  "search": res.stats["seconds_search"]}))
+"""
+
+
+def _b21_child(path: Path) -> dict:
+    proc = subprocess.run([sys.executable, "-c", B21_CHILD, str(path)], capture_output=True, text=True)
+    if proc.returncode != 0:
+        raise RuntimeError(proc.stderr)
+    return json.loads(proc.stdout.strip().splitlines()[-1])
+
+
+def _b21_refusal(path: Path, limit: int) -> tuple[float, int, str]:
+    """``sraf plan --map path`` (one robot) under an address-space limit of ``limit`` bytes: seconds, exit code, line."""
+    def cap():
+        resource.setrlimit(resource.RLIMIT_AS, (limit, limit))
+
+    argv = [sys.executable, "-m", "sraf.cli", "plan", "--map", str(path), "--formation", "column", "--robots", "1",
+            "--quiet"]
+    t, proc = timed(lambda: subprocess.run(argv, capture_output=True, text=True, preexec_fn=cap))
+    return t, proc.returncode, (proc.stderr.strip().splitlines() or [""])[-1]
+
+
+def b21(sizes: tuple[int, int], repeats: int) -> dict:
+    """Scale (issue 21, item 7; the issue calls it B12): one robot, discrete, on an n x n harm GeoTIFF, read included.
+
+    Each size runs in a fresh process (peak RSS: ``ru_maxrss``), its raster written by the bench
+    into a temporary directory (:func:`write_harm_tif`, seeded).  The large plan's time per cell
+    against the small one's (linear growth: <= 1.5x), its peak (<= 4 GiB) against
+    :func:`sraf.budget.estimate`, and the same command refused up front under an address-space
+    limit the budget says no to (``RLIMIT_AS``: the refusal's seconds and its one line).
+    """
+    big, small = sizes
+    with tempfile.TemporaryDirectory() as tmp:
+        paths = {n: Path(tmp) / f"harm{n}.tif" for n in (big, small)}
+        for n, path in paths.items():
+            write_harm_tif(path, n)
+        _b21_child(paths[small])  # the kernels compiled and cached before timing
+        runs = {n: _b21_child(paths[n]) for n in (small, big)}
+        # the process's own address space (interpreter, numpy, numba's kernels) plus half the plan's estimate
+        limit = int((runs[big]["vm_mb"] + runs[big]["estimate_mb"] / 2) * 2**20)
+        t_ref, code, line = _b21_refusal(paths[big], limit)
+    per = {n: runs[n]["seconds"] / n ** 2 for n in runs}
+    growth = per[big] / per[small]
+    peak = runs[big]["rss_mb"]
+    agree = all(np.isfinite(r["log_objective"]) for r in runs.values()) and code == 2 and "memory is available" in line
+    ok = agree and growth <= 1.5 and (big < 10_000 or peak <= 4096)
+    b, s = runs[big], runs[small]
+    return dict(case="B21", what=f"scale: 1 robot, discrete, {big}x{big} harm GeoTIFF ({big * big:,} cells, tiled, "
+                                 f"deflate) vs {small}x{small}, read included",
+                sraf_s=b["seconds"], other_s=s["seconds"], ratio=growth,
+                target="peak <= 4 GiB; time per cell <= 1.5x the small raster's; refused up front when it cannot fit",
+                ok=ok, agree=agree,
+                detail=f"{big}^2: {b['seconds']:.1f} s (read {b['read']:.1f} s, weights {b['weights']:.1f} s, "
+                       f"search {b['search']:.1f} s), {per[big] * 1e9:.0f} ns per cell, peak RSS {peak:.0f} MiB "
+                       f"(read {b['rss_read_mb']:.0f} MiB, process before {b['base_mb']:.0f} MiB; budget estimate "
+                       f"{b['estimate_mb']:.0f} MiB); {small}^2: {s['seconds']:.2f} s, {per[small] * 1e9:.0f} ns per "
+                       f"cell, peak {s['rss_mb']:.0f} MiB; time per cell {growth:.2f}x; under RLIMIT_AS "
+                       f"{limit / 2**30:.1f} GiB refused in {t_ref:.2f} s, exit {code}: {line[:200]}")
+
+
+def b13_world(n: int, n_threats: int = 10, seed: int = 13):
+    """B13's world: an n x n DEM (hills of 200 m and 50 m, noise of 1 m), harm uniform in [0, 0.05), and
+    ``n_threats`` terrain line-of-sight threats (eye 2 m above the ground, range n / 5, weight 0.5), seeded."""
+    rng = np.random.default_rng(seed)
+    y, x = np.mgrid[0:n, 0:n] / n
+    dem = 200 * np.sin(6 * x) * np.cos(5 * y) + 50 * np.sin(23 * x + 3 * y) + rng.normal(0, 1, (n, n))
+    del x, y
+    harm = rng.uniform(0.0, 0.05, (n, n))
+    threats = [sraf.Threat((float(r), float(c)), n / 5, p_harm=0.5, line_of_sight=True)
+               for r, c in rng.integers(n // 10, n - n // 10, (n_threats, 2)).tolist()]
+    return harm, dem, threats
+
+
+#: B13's team: a 3-robot wedge turning by 45 degrees (8 layers), discrete
+B13_SETTINGS = dict(formation="wedge", robots=3, rotation_step=45, start="bottom", goal="top")
+
+B13_CHILD = """
+import json, resource, sys, time
+import numpy as np
+import sraf
+sys.path.insert(0, sys.argv[2])
+from run import B13_SETTINGS, b13_world
+n = int(sys.argv[1])
+h, e, th = b13_world(20, 2)
+sraf.plan(h, **B13_SETTINGS, threats=th, elevation=e)  # kernels loaded before timing
+harm, dem, threats = b13_world(n)
+t = time.perf_counter()
+res = sraf.plan(harm, **B13_SETTINGS, threats=threats, elevation=dem)
+total = time.perf_counter() - t
+st = res.stats
+print(json.dumps({"seconds": total, "rss_mb": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024,
+                  "weights": st["seconds_weights"], "search": st["seconds_search"], "poses": st["poses"],
+                  "log_objective": res.log_objective, "steps": res.steps,
+                  "phases": {k: v for k, v in st.items() if k.startswith("seconds_")}}))
+"""
+
+
+def b13(n: int, repeats: int) -> dict:
+    """A 3-robot wedge at 45 degrees on an n x n DEM with 10 terrain line-of-sight threats: time and peak RSS, apart.
+
+    One fresh process (peak RSS: ``ru_maxrss``); the weights' time includes every threat's exact
+    terrain visibility (docs/model.md section 6.2), the search's the 8-layer lattice's Dijkstra.
+    """
+    proc = subprocess.run([sys.executable, "-c", B13_CHILD, str(n), str(HERE)], capture_output=True, text=True)
+    if proc.returncode != 0:
+        raise RuntimeError(proc.stderr)
+    out = json.loads(proc.stdout.strip().splitlines()[-1])
+    agree = bool(np.isfinite(out["log_objective"]))
+    phases = ", ".join(f"{k[8:]} {v:.3g} s" for k, v in out["phases"].items() if v)
+    return dict(case="B13", what=f"wedge 3 at 45 deg, discrete, {n}x{n} DEM, 10 terrain line-of-sight threats",
+                sraf_s=out["seconds"], other_s=None, ratio=None, target="report time and memory, weights and search apart",
+                ok=agree, agree=agree,
+                detail=f"{out['poses']:,} poses: weights (with the visibility) {out['weights']:.1f} s, search "
+                       f"{out['search']:.1f} s, total {out['seconds']:.1f} s; peak RSS {out['rss_mb']:.0f} MiB; "
+                       f"{out['steps']} moves, ln TSC {out['log_objective']:.4f} (phases: {phases})")
+
+
+def b15(n: int, repeats: int) -> dict:
+    """One robot on an n x n harm raster: sraf's plan vs xarray-spatial's ``cost_distance`` and skimage ``MCP_Geometric``.
+
+    The same raster and the same cost, ``-ln(1 - harm)`` per cell, side by side in one run, from
+    the bottom row's middle cell to the top row's.  The models differ: sraf's discrete plan sums
+    the cost of every cell entered (the start's too, docs/model.md section 5.2); ``MCP_Geometric``
+    and ``cost_distance`` weight each edge by its length times the mean of its two cells' costs.
+    Each competitor computes the whole accumulated-cost surface (``cost_distance`` has no goal)
+    and ``MCP_Geometric`` traces the path; sraf stops at the goal.  Agreement: the competitors'
+    path, scored by sraf's rule, is never safer than sraf's optimum.
+    """
+    import xarray as xr
+    from skimage.graph import MCP_Geometric
+    from xrspatial import cost_distance
+
+    harm = random_harm(n, seed=15)
+    cost = -np.log1p(-harm)
+    start, goal = (n - 1, n // 2), (0, n // 2)
+    coords = {"y": np.arange(n, dtype=float), "x": np.arange(n, dtype=float)}
+    source = np.zeros((n, n))
+    source[start] = 1.0
+    src_da, fric_da = xr.DataArray(source, dims=["y", "x"], coords=coords), xr.DataArray(cost, dims=["y", "x"],
+                                                                                           coords=coords)
+    small = xr.DataArray(np.ones((8, 8)), dims=["y", "x"], coords={"y": np.arange(8.0), "x": np.arange(8.0)})
+    cost_distance(small, small)  # compiled before timing
+    sraf.plan(harm[:8, :8], "column", robots=1, start=(7, 4), goal=(0, 4))
+
+    def run_mcp():
+        m = MCP_Geometric(cost, fully_connected=True)
+        m.find_costs([start], [goal])
+        return m.traceback(goal)
+
+    med, outs = interleaved({
+        "sraf": lambda: sraf.plan(harm, "column", robots=1, start=start, goal=goal),
+        "cost_distance": lambda: np.asarray(cost_distance(src_da, fric_da)),
+        "MCP_Geometric": run_mcp}, repeats)
+    res = outs["sraf"]
+    ours = -res.log_objective
+    mcp_path = outs["MCP_Geometric"]
+    theirs = float(sum(cost[r, c] for r, c in mcp_path))
+    agree = bool(np.isfinite(ours) and ours <= theirs + 1e-9 * max(1.0, theirs)
+                 and np.isfinite(outs["cost_distance"][goal]))
+    r_cd, r_mcp = med["cost_distance"] / med["sraf"], med["MCP_Geometric"] / med["sraf"]
+    return dict(case="B15", what=f"1 robot, {n}x{n} harm raster, cost -ln(1-harm): sraf vs xarray-spatial "
+                                 "cost_distance and skimage MCP_Geometric",
+                sraf_s=med["sraf"], other_s=min(med["cost_distance"], med["MCP_Geometric"]),
+                ratio=min(r_cd, r_mcp), target="sraf faster than both", ok=agree and min(r_cd, r_mcp) > 1.0,
+                agree=agree,
+                detail=f"sraf {med['sraf']:.3g} s (weights {res.stats['seconds_weights']:.3g} s, search "
+                       f"{res.stats['seconds_search']:.3g} s), cost_distance {med['cost_distance']:.3g} s "
+                       f"({r_cd:.2f}x sraf), MCP_Geometric {med['MCP_Geometric']:.3g} s ({r_mcp:.2f}x sraf); "
+                       f"sraf's path costs {ours:.4f}, MCP_Geometric's path scored by sraf's rule {theirs:.4f}")
+
+
 CASES = {"B1": b1, "B1b": b1b, "B1z": b1z, "B1p": b1p, "B1r": b1r,
          "B2": b2, "B3": b3, "B4": b4, "B5": b5, "B7": b7, "B7b": b7b, "B8": b8,
          "B9": b9, "B9b": b9b,
          "B9c": b9c, "B10": b10, "B11": b11, "B12": b12, "B14": b14, "B19": b19,
-         "B20": b20}
+         "B20": b20, "B13": b13, "B15": b15, "B21": b21}
 # B1 with a few harm-free cells: B1's sizes
 FULL["B1z"], QUICK["B1z"] = FULL["B1"], QUICK["B1"]
 FULL["B1b"], QUICK["B1b"] = FULL["B1"], QUICK["B1"]
