@@ -897,11 +897,11 @@ def write_harm_tif(path: Path, n: int, seed: int = 21, block: int = 512) -> None
     time, so the bench never holds the whole raster to write it.
     """
     import rasterio
-    from rasterio.transform import from_origin
+    from rasterio.transform import Affine
 
     rng = np.random.default_rng(seed)
     with rasterio.open(path, "w", driver="GTiff", height=n, width=n, count=1, dtype="float32", crs="EPSG:32633",
-                       transform=from_origin(500000.0, 5000000.0 + 10.0 * n, 10.0, 10.0), tiled=True,
+                       transform=Affine(10.0, 0.0, 500000.0, 0.0, -10.0, 5000000.0 + 10.0 * n), tiled=True,
                        blockxsize=block, blockysize=block, compress="deflate") as dst:
         for r0 in range(0, n, block):
             rows = min(block, n - r0)

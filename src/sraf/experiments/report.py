@@ -1,4 +1,8 @@
-"""A sweep's report: its runs grouped by formation x rotation x model x criteria, as a table, CSV and figure."""
+"""A sweep's report: its runs grouped by formation x rotation x model x criteria, as a table, CSV and figure.
+
+When runs planned on georeferenced map files (a raster with a CRS), the report also writes their
+paths as ``paths.geojson`` (RFC 7946, lon/lat; docs/model.md §6.1): :func:`paths_geojson`.
+"""
 
 from __future__ import annotations
 
@@ -11,7 +15,7 @@ from pathlib import Path
 from ..files import atomic_write
 from .store import read_runs
 
-__all__ = ["GROUP_BY", "SUMMARY_FIELDS", "Report", "summarise", "report"]
+__all__ = ["GROUP_BY", "SUMMARY_FIELDS", "Report", "summarise", "report", "paths_geojson"]
 
 GROUP_BY = ("formation", "rotation_step", "model", "team", "path")
 SUMMARY_FIELDS = GROUP_BY + ("runs", "errors", "mean_objective", "mean_team_survival", "mean_log_team_survival",
@@ -94,6 +98,72 @@ def _table(rows: list[dict]) -> str:
     return "\n".join(lines) + "\n"
 
 
+#: the run's columns each path's Feature carries as properties
+_PATH_PROPERTIES = ("run_key", "sweep", "map", "formation", "robots", "rotation_step", "model", "team", "path", "seed",
+                    "objective", "team_survival", "steps")
+
+
+def _map_file(run: dict, db: Path) -> Path | None:
+    """The map file a run planned on (its ``map`` column: relative to the sweep's config), or None if not found.
+
+    Looked for as given (absolute, or from the working directory), then beside the database.
+    """
+    try:
+        m = json.loads(run.get("settings") or "{}").get("map") or {}
+    except (TypeError, ValueError):
+        return None
+    name = m.get("file") if isinstance(m, dict) else None
+    if not isinstance(name, str):
+        return None
+    for p in (Path(name), db.parent / name):
+        if p.is_file():
+            return p
+    return None
+
+
+def paths_geojson(db, runs: list[dict] | None = None) -> dict | None:
+    """The paths of a sweep's runs on georeferenced map files, as an RFC 7946 FeatureCollection (lon/lat).
+
+    One LineString per run without error that has poses: the cell centres of its anchor robot
+    (robot 0, whose cell the ``poses`` column keeps) in lon/lat, with per-vertex ``step`` and the
+    run's columns (:data:`_PATH_PROPERTIES`) as properties.  Runs on generated maps, on map files
+    without a CRS, or whose file is not found (nor has the sha256 the sweep recorded) are left
+    out.  ``None`` when no run is left.
+    """
+    from .config import sha256_file
+    from ..formats.mapfiles import load_map
+
+    db = Path(db)
+    runs = read_runs(db) if runs is None else runs
+    maps: dict = {}
+    features = []
+    for run in runs:
+        if run.get("error") is not None or not run.get("poses"):
+            continue
+        path = _map_file(run, db)
+        if path is None:
+            continue
+        key = str(path.resolve())
+        if key not in maps:
+            want = json.loads(run["settings"])["map"].get("sha256")
+            tmap = load_map(path) if want is None or sha256_file(path) == want else None
+            maps[key] = tmap if tmap is not None and tmap.crs is not None else None
+        tmap = maps[key]
+        if tmap is None:
+            continue
+        poses = json.loads(run["poses"])
+        rows = [float(p[1]) for p in poses]
+        cols = [float(p[2]) for p in poses]
+        lon, lat = tmap.lonlat(*tmap.cell_centres(rows, cols))
+        props = {k: run.get(k) for k in _PATH_PROPERTIES} | {"robot": 0, "step": list(range(len(poses)))}
+        features.append({"type": "Feature", "properties": props,
+                         "geometry": {"type": "LineString",
+                                      "coordinates": [[float(x), float(y)] for x, y in zip(lon, lat)]}})
+    if not features:
+        return None
+    return {"type": "FeatureCollection", "features": features}
+
+
 def report(db, out=None) -> Report:
     """Summarise a sweep database: a text table, and (with ``out``) ``summary.csv`` and ``summary.png``.
 
@@ -102,7 +172,8 @@ def report(db, out=None) -> Report:
     db : path
         A database written by :func:`~sraf.experiments.executors.run_sweep`.
     out : path, optional
-        Directory for the files (created if needed); nothing is written without it.
+        Directory for the files (created if needed); nothing is written without it.  With runs
+        on georeferenced map files it also holds ``paths.geojson`` (:func:`paths_geojson`).
     """
     runs = read_runs(db)
     rows = summarise(runs)
@@ -128,4 +199,8 @@ def report(db, out=None) -> Report:
 
             save_sweep_figure(out / "summary.png", rows, f"{Path(db).name}: {len(runs)} runs", runs=runs)
             files.append(str(out / "summary.png"))
+        geo = paths_geojson(db, runs)
+        if geo is not None:
+            atomic_write(out / "paths.geojson", lambda p: p.write_text(json.dumps(geo) + "\n", encoding="utf-8"))
+            files.append(str(out / "paths.geojson"))
     return Report(tuple(rows), text, tuple(files))
