@@ -14,6 +14,7 @@ import rasterio  # noqa: E402
 from rasterio.transform import Affine  # noqa: E402
 
 from sraf.experiments import parse_config, report, run_sweep  # noqa: E402
+from sraf.experiments.store import read_runs  # noqa: E402
 from sraf.formats.mapfiles import load_map  # noqa: E402
 
 spec = importlib.util.spec_from_file_location("bench_run", Path(__file__).parent.parent / "bench" / "run.py")
@@ -62,7 +63,7 @@ def test_report_writes_paths_geojson_that_a_gis_reader_reads_back(tmp_path):
     rep = report(db, out)
     path = out / "paths.geojson"
     assert str(path) in rep.files
-    runs = {r["run_key"]: r for r in __import__("sraf.experiments.store", fromlist=["read_runs"]).read_runs(db)}
+    runs = {r["run_key"]: r for r in read_runs(db)}
     geo_runs = {k for k, r in runs.items() if r["map"] == "geo.tif"}
     doc = json.loads(path.read_text())
     assert {f["properties"]["run_key"] for f in doc["features"]} == geo_runs and len(geo_runs) == 2
@@ -70,8 +71,8 @@ def test_report_writes_paths_geojson_that_a_gis_reader_reads_back(tmp_path):
     meta, _, geometry, fields = pyogrio.raw.read(path)
     assert "4326" in meta["crs"] and meta["geometry_type"] == "LineString" and len(geometry) == 2
     keys = list(fields[list(meta["fields"]).index("run_key")])
-    import shapely  # noqa: PLC0415  (pyogrio's geometries are WKB)
     import pyproj  # noqa: PLC0415
+    import shapely  # noqa: PLC0415  (pyogrio's geometries are WKB)
 
     to_utm = pyproj.Transformer.from_crs("EPSG:4326", "EPSG:32633", always_xy=True)
     tmap = load_map(tmp_path / "geo.tif")

@@ -130,8 +130,8 @@ def paths_geojson(db, runs: list[dict] | None = None) -> dict | None:
     without a CRS, or whose file is not found (nor has the sha256 the sweep recorded) are left
     out.  ``None`` when no run is left.
     """
-    from .config import sha256_file
     from ..formats.mapfiles import load_map
+    from .config import sha256_file
 
     db = Path(db)
     runs = read_runs(db) if runs is None else runs
