@@ -925,7 +925,7 @@ t_read = time.perf_counter() - t
 rss_read = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
 res = sraf.plan(m, "column", robots=1, start="bottom", goal="top")
 total = time.perf_counter() - t
-est = estimate(m.shape, sraf.PlanSettings.build("column", robots=1), ties=bool((m.harm == 0).any()))
+est = estimate(m.shape, sraf.PlanSettings.build("column", robots=1))  # ties ranked on every map (Pipeline.ties)
 print(json.dumps({"seconds": total, "read": t_read, "rss_mb": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024,
                   "rss_read_mb": rss_read / 1024, "base_mb": base / 1024, "vm_mb": vm / 1024, "estimate_mb": est.bytes / 2**20,
                   "log_objective": res.log_objective, "weights": res.stats["seconds_weights"],
@@ -1094,7 +1094,7 @@ def b15(n: int, repeats: int) -> dict:
                 sraf_s=med["sraf"], other_s=min(med["cost_distance"], med["MCP_Geometric"]),
                 ratio=min(r_cd, r_mcp), target="sraf faster than both", ok=agree and min(r_cd, r_mcp) > 1.0,
                 agree=agree,
-                detail=f"sraf {med['sraf']:.3g} s (weights {res.stats['seconds_weights']:.3g} s, search "
+                detail=f"sraf {med['sraf']:.3g} s (its last run: weights {res.stats['seconds_weights']:.3g} s, search "
                        f"{res.stats['seconds_search']:.3g} s), cost_distance {med['cost_distance']:.3g} s "
                        f"({r_cd:.2f}x sraf), MCP_Geometric {med['MCP_Geometric']:.3g} s ({r_mcp:.2f}x sraf); "
                        f"sraf's path costs {ours:.4f}, MCP_Geometric's path scored by sraf's rule {theirs:.4f}")
