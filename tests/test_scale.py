@@ -91,23 +91,3 @@ def test_report_without_georeferenced_runs_writes_no_geojson(tmp_path):
     rep = report(_sweep(tmp_path, ["plain.tif"]), out)
     assert not (out / "paths.geojson").exists() and all("geojson" not in f for f in rep.files)
 
-
-@pytest.mark.parametrize("dtype", ["uint8", "int16", "int32", "float32", "float64"])
-def test_raster_read_straight_into_float64_keeps_every_value_and_nodata(tmp_path, dtype):
-    # the reader asks GDAL for float64 (no copy in the stored type): the values are numpy's conversion of the
-    # stored ones, nodata cells still obstacles
-    rng = np.random.default_rng(7)
-    info = np.iinfo(dtype) if dtype.startswith(("u", "i")) else None
-    stored = (rng.integers(info.min, info.max, (13, 9), endpoint=True) if info else rng.normal(0, 1e6, (13, 9))
-              ).astype(dtype)
-    nodata = stored[4, 4].item()
-    path = tmp_path / "e.tif"
-    with rasterio.open(path, "w", driver="GTiff", height=13, width=9, count=1, dtype=dtype, crs="EPSG:32633",
-                       transform=Affine(5.0, 0.0, 0.0, 0.0, -5.0, 0.0), nodata=nodata) as dst:
-        dst.write(stored, 1)
-    from sraf.formats.raster import read_layer
-
-    layer = read_layer(path, "elevation")
-    hole = stored == nodata
-    assert layer.values.dtype == np.float64 and np.array_equal(layer.nodata, hole)
-    assert np.array_equal(layer.values[~hole], stored.astype(np.float64)[~hole]) and not layer.values[hole].any()

@@ -30,9 +30,8 @@ __all__ = ["RASTER_SUFFIXES", "Layer", "read_layer", "read_raster_map", "write_r
 RASTER_SUFFIXES = (".tif", ".tiff", ".vrt", ".asc", ".img", ".hgt", ".jp2", ".nc", ".grd", ".bil", ".dem")
 #: what a layer is, by kind: its name in messages
 LAYER_KINDS = {"harm": "harm map", "obstacles": "obstacle map", "elevation": "elevation"}
-#: bytes per cell while a raster becomes a map: its float64 values (read straight into float64, whatever
-#: the raster stores: no copy in the stored type), the map's validated float64 copy, the nodata mask
-#: and the obstacle mask
+#: bytes per cell while a raster becomes a map, besides the pixels as stored: float64 values, the
+#: validated float64 copy, the nodata mask and the obstacle mask
 _BYTES_PER_CELL = 8 + 8 + 1 + 1
 
 
@@ -74,11 +73,12 @@ def read_layer(path, kind: str = "harm") -> Layer:
                     raise MapError(f"{path}: has {src.count} bands; a {LAYER_KINDS[kind]} must be a single-band "
                                    "raster (one value per cell)")
                 h, w = src.height, src.width
-                check_memory(str(path), f"reading its {h}x{w} cells needs", h * w * _BYTES_PER_CELL,
+                itemsize = np.dtype(src.dtypes[0]).itemsize
+                check_memory(str(path), f"reading its {h}x{w} cells needs", h * w * (itemsize + _BYTES_PER_CELL),
                              "use a smaller raster (crop it, e.g. gdal_translate -srcwin)", MapError)
                 crs = None if src.crs is None else normalise_crs(src.crs.to_wkt())
                 coeffs = tuple(src.transform)[:6]
-                band = src.read(1, masked=True, out_dtype=np.float64)  # GDAL converts block by block
+                band = src.read(1, masked=True)
     except MapError:
         raise
     except rasterio.errors.RasterioError as exc:
