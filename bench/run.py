@@ -1019,7 +1019,9 @@ t = time.perf_counter()
 res = sraf.plan(harm, **B13_SETTINGS, threats=threats, elevation=dem)
 total = time.perf_counter() - t
 st = res.stats
+est = sraf.budget.estimate((n, n), sraf.PlanSettings.build("wedge", robots=3, rotation_step=45), threats=threats)
 print(json.dumps({"seconds": total, "rss_mb": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024,
+                  "estimate_mb": est.bytes / 2**20,
                   "weights": st["seconds_weights"], "search": st["seconds_search"], "poses": st["poses"],
                   "log_objective": res.log_objective, "steps": res.steps,
                   "phases": {k: v for k, v in st.items() if k.startswith("seconds_")}}))
@@ -1042,7 +1044,8 @@ def b13(n: int, repeats: int) -> dict:
                 sraf_s=out["seconds"], other_s=None, ratio=None, target="report time and memory, weights and search apart",
                 ok=agree, agree=agree,
                 detail=f"{out['poses']:,} poses: weights (with the visibility) {out['weights']:.1f} s, search "
-                       f"{out['search']:.1f} s, total {out['seconds']:.1f} s; peak RSS {out['rss_mb']:.0f} MiB; "
+                       f"{out['search']:.1f} s, total {out['seconds']:.1f} s; peak RSS {out['rss_mb']:.0f} MiB (budget estimate "
+                       f"{out['estimate_mb']:.0f} MiB); "
                        f"{out['steps']} moves, ln TSC {out['log_objective']:.4f} (phases: {phases})")
 
 
