@@ -58,6 +58,7 @@ from .model.timeline import MapStack, is_stack
 from .numbers import json_float
 from .results import PlanResult
 from .search.incremental import BackwardSearch, supported
+from .search.pareto import evaluate_objective, needs_pareto
 from .search.pipeline import Pipeline
 from .search.planner import evaluate_poses, plan_harm, run_plan
 from .settings import REPLANS, PlanSettings, parse_replan, parse_sensing_radius
@@ -318,7 +319,8 @@ def run_mission(truth: ThreatMap, settings: PlanSettings, *, prior=None, sensing
     plans: list[MissionPlan] = []
     # a replan may keep the rest of the current route where the belief's change provably cannot beat it
     # (see _keeps); validated: the belief's harm the current route was last shown optimal on
-    keeping = reuse and not pipe.path.bottleneck and not settings.timed
+    # (the rest of an optimal path is optimal from where it stands only for objectives that decompose)
+    keeping = reuse and not pipe.path.bottleneck and not settings.timed and not needs_pareto(settings)
     validated: Harm | None = None
     # a plan from a pose: the backward search from the goal, repaired where the belief changed (search.incremental)
     backward = BackwardSearch(lat, settings, pipe.ends()[1]) if reuse and supported(settings, pipe) else None
@@ -330,6 +332,8 @@ def run_mission(truth: ThreatMap, settings: PlanSettings, *, prior=None, sensing
             s = s.replace(start=pose)
         if s.horizon is not None and step:
             s = s.replace(horizon=max(0, s.horizon - step))
+        if not belief.map.threats and s.existence != PlanSettings.existence:
+            s = s.replace(existence=PlanSettings.existence)  # no source believed yet: nothing exists once
         t0 = time.perf_counter()
         found = None if backward is None or pose is None else backward.plan(Harm.of(belief.map, settings),
                                                                             internal(pose))
@@ -440,4 +444,6 @@ def _evaluate(pipe: Pipeline, lat, internal) -> dict:
         return evaluate_timed(lat, stack, internal, team=s.team, path=s.path, model=s.model, after=s.after,
                               wait=bool(s.wait), shielding=s.shielding, vulnerability=s.vulnerability,
                               harms=pipe.harm)
+    if needs_pareto(s):  # k_of_n, per_threat: the objective over the whole path (docs/model.md section 6.3)
+        return evaluate_objective(pipe, internal)
     return evaluate_poses(lat, pipe.harm(), internal, team=s.team, path=s.path, model=s.model)

@@ -70,7 +70,7 @@ from ._paretokernel import (
 )
 from .pipeline import Pipeline
 
-__all__ = ["run_pareto", "needs_pareto", "MAX_COORDINATES", "MAX_THREAT_SETS", "MAX_LABELS_PER_POSE"]
+__all__ = ["run_pareto", "needs_pareto", "evaluate_objective", "MAX_COORDINATES", "MAX_THREAT_SETS", "MAX_LABELS_PER_POSE"]
 
 #: at most this many coordinates per label (``k_of_n`` per threat: robots x (1 + threats))
 MAX_COORDINATES = 64
@@ -400,6 +400,11 @@ def _seed_path(tmap, settings, lat: Lattice, pipe: Pipeline, obj: _Objective):
     layer = {(lat.shape_of[l] if lat.shape_of else 0, lat.rotation[l]): l for l in range(lat.n_layers)}
     poses = [(layer[(sh, j)], r, c) for (j, r, c), sh in zip(res.poses, res.shapes)]
     return poses, float(evaluate_path(lat, pipe, obj, poses, settings)["log_objective"])
+
+
+def evaluate_objective(pipe: Pipeline, poses) -> dict:
+    """A path of internal poses re-evaluated under the pipeline's ``k_of_n`` / ``per_threat`` objective (its map)."""
+    return evaluate_path(pipe.lattice, pipe, _objective(pipe.first, pipe.settings, pipe), poses, pipe.settings)
 
 
 def evaluate_path(lat: Lattice, pipe: Pipeline, obj: _Objective, poses, settings) -> dict:
