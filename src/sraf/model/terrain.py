@@ -333,6 +333,199 @@ def _viewshed(pr, pc, z0, target_height, r0, c0, elev, ground, big, small, bb, b
                     left = q
 
 
+# ----------------------------------------------------------------------------- the sweep
+
+
+@njit(cache=True, nogil=True)
+def _reach(pr, pc, elev, z0, R0, R1, C0, C1):
+    """Per cell of the window ``[R0, R1) x [C0, C1)``: the highest slope (metres per cell of Chebyshev distance
+    from the eye) at which any segment from the eye meets its column (``-inf``: a cell holding the eye)."""
+    U = np.empty((R1 - R0, C1 - C0))
+    for r in range(R0, R1):
+        gr = abs(r - pr) - 0.5
+        for c in range(C0, C1):
+            gc = abs(c - pc) - 0.5
+            g = max(gr, gc)
+            e = elev[r, c]
+            if g <= 0.0:
+                U[r - R0, c - C0] = -np.inf
+            elif e > z0:
+                U[r - R0, c - C0] = (e - z0) / g
+            else:
+                U[r - R0, c - C0] = (e - z0) / (g + 1.0)
+    return U
+
+
+@njit(cache=True, nogil=True, inline="always")
+def _at(A, rows_major, k, j, R0, C0):
+    return A[k - R0, j - C0] if rows_major else A[j - R0, k - C0]
+
+
+@njit(cache=True, nogil=True)
+def _scan(U, rows_major, a0, b0, da, db, ka, kb, k_t, j_t, na0, na1, nb0, nb1, R0, C0):
+    """The highest ``U`` of the cells (other than the target ``(k_t, j_t)``) whose closed square the segment's
+    stretch over the strips ``ka..kb`` may touch (widened by a margin far above rounding)."""
+    mx = -np.inf
+    lo, hi = min(a0, a0 + da), max(a0, a0 + da)
+    eps = 1e-9 * (1.0 + abs(b0) + abs(db))
+    for k in range(max(ka, na0), min(kb, na1 - 1) + 1):
+        s0, s1 = max(k - 0.5, lo), min(k + 0.5, hi)
+        if s0 > s1:
+            continue
+        m0 = b0 + (s0 - a0) / da * db
+        m1 = b0 + (s1 - a0) / da * db
+        j0 = max(nb0, int(math.ceil(min(m0, m1) - 0.5 - eps)))
+        j1 = min(nb1 - 1, int(math.floor(max(m0, m1) + 0.5 + eps)))
+        for j in range(j0, j1 + 1):
+            if k == k_t and j == j_t:
+                continue
+            v = _at(U, rows_major, k, j, R0, C0)
+            if v > mx:
+                mx = v
+    return mx
+
+
+@njit(cache=True, nogil=True)
+def _sweep(pr, pc, z0, target_height, elev, ground, big, small, bb, bs, R0, R1, C0, C1, out_r0, out_c0, out):
+    """The viewshed over the window ``[R0, R1) x [C0, C1)`` (every segment from the eye to a cell of ``out``,
+    whose top-left cell is ``(out_r0, out_c0)``, lies in it); see :func:`_decide` for the rule of each cell."""
+    U = _reach(pr, pc, elev, z0, R0, R1, C0, C1)
+    H = np.full((R1 - R0, C1 - C0), np.inf)  # an upper bound of U over the cells the segment to a cell touches
+    blk = np.full((R1 - R0, C1 - C0), -1, np.int64)  # the cell whose column hid it, or -1
+    h, w = elev.shape
+    none = np.zeros((max(h, w) + bb - 1) // bb, np.bool_)
+    done = np.zeros(out.shape, np.bool_)
+    # four sides: rows beyond the eye downward / upward, columns rightward / leftward
+    first = np.empty(4, np.int64)
+    sgn = np.array([1, -1, 1, -1], np.int64)
+    frac = np.empty(4)
+    first[0] = int(math.floor(pr)) + 1
+    first[1] = int(math.ceil(pr)) - 1
+    first[2] = int(math.floor(pc)) + 1
+    first[3] = int(math.ceil(pc)) - 1
+    frac[0], frac[1], frac[2], frac[3] = first[0] - pr, pr - first[1], first[2] - pc, pc - first[3]
+    lo_l = np.zeros(4, np.int64)
+    hi_l = np.zeros(4, np.int64)
+    L_lo, L_hi = 1 << 62, -1
+    for s in range(4):
+        n0, n1 = (R0, R1) if s < 2 else (C0, C1)
+        if sgn[s] > 0:
+            a, b = max(1, n0 - first[s] + 1), n1 - 1 - first[s] + 1
+        else:
+            a, b = max(1, first[s] - (n1 - 1) + 1), first[s] - n0 + 1
+        lo_l[s], hi_l[s] = a, b
+        if a <= b:
+            L_lo, L_hi = min(L_lo, a), max(L_hi, b)
+    # within a layer, the sides nearer the eye first; on a tie the columns' (a diagonal cell's neighbours
+    # that bracket its segment may lie on them, at the same distance)
+    order = np.argsort(np.array([2.0 * frac[0] + 1.0, 2.0 * frac[1] + 1.0, 2.0 * frac[2], 2.0 * frac[3]]),
+                       kind="mergesort")
+    # the eye's own cell centre, when the eye stands on one: seen (a segment of no length)
+    if pr == math.floor(pr) and pc == math.floor(pc):
+        r, c = int(pr), int(pc)
+        if R0 <= r < R1 and C0 <= c < C1:
+            if 0 <= r - out_r0 < out.shape[0] and 0 <= c - out_c0 < out.shape[1]:
+                out[r - out_r0, c - out_c0] = elev[r, c] != np.inf
+                done[r - out_r0, c - out_c0] = True
+            H[r - R0, c - C0] = -np.inf
+    for L in range(L_lo, L_hi + 1):
+        for oi in range(4):
+            s = order[oi]
+            if not lo_l[s] <= L <= hi_l[s]:
+                continue
+            rows_major = s < 2
+            k = first[s] + (L - 1) * sgn[s]
+            a0, b0 = (pr, pc) if rows_major else (pc, pr)
+            na0, na1, nb0, nb1 = (R0, R1, C0, C1) if rows_major else (C0, C1, R0, R1)
+            da = k - a0
+            ad = abs(da)
+            inv_ad = 1.0 / ad
+            if rows_major:
+                j_lo, j_hi = int(math.ceil(b0 - ad)), int(math.floor(b0 + ad))
+            else:
+                j_lo, j_hi = int(math.floor(b0 - ad)) + 1, int(math.ceil(b0 + ad)) - 1
+            j_lo, j_hi = max(j_lo, nb0), min(j_hi, nb1 - 1)
+            ell = L - lo_l[s] + 1
+            step = 0 if ell == 1 else 1
+            kp = k - step * sgn[s]
+            lo, hi = min(a0, float(k)), max(a0, float(k))
+            # per line: where the segments cross the line before (kp) and their stretches over strips kp and k
+            fp = (kp - a0) / da
+            g00, g01 = (max(kp - 0.5, lo) - a0) / da, (min(kp + 0.5, hi) - a0) / da
+            g10, g11 = (max(k - 0.5, lo) - a0) / da, (min(k + 0.5, hi) - a0) / da
+            for j in range(j_lo, j_hi + 1):
+                r, c = (k, j) if rows_major else (j, k)
+                db = j - b0
+                hb = -np.inf
+                have = False
+                ja, jb = 0, -1
+                eps = 1e-9 * (1.0 + abs(b0) + abs(db))
+                if step == 0:
+                    ka, kb = (int(math.floor(a0 + 0.5)), k) if sgn[s] > 0 else (k, int(math.ceil(a0 - 0.5)))
+                    hb = _scan(U, rows_major, a0, b0, da, db, ka, kb, k, j, na0, na1, nb0, nb1, R0, C0)
+                else:
+                    x = b0 + db * fp
+                    ja, jb = int(math.floor(x - eps)), int(math.floor(x + eps)) + 1
+                    if ja < nb0 or jb > nb1 - 1:
+                        hb = np.inf
+                    else:
+                        have = True
+                        for jj in range(ja, jb + 1):
+                            hb = max(hb, max(_at(H, rows_major, kp, jj, R0, C0), _at(U, rows_major, kp, jj, R0, C0)))
+                        if hb < np.inf:
+                            m0, m1 = b0 + g00 * db, b0 + g01 * db
+                            j0 = max(nb0, int(math.ceil(min(m0, m1) - 0.5 - eps)))
+                            j1 = min(nb1 - 1, int(math.floor(max(m0, m1) + 0.5 + eps)))
+                            for jj in range(j0, j1 + 1):
+                                hb = max(hb, _at(U, rows_major, kp, jj, R0, C0))
+                            m0, m1 = b0 + g10 * db, b0 + g11 * db
+                            j0 = max(nb0, int(math.ceil(min(m0, m1) - 0.5 - eps)))
+                            j1 = min(nb1 - 1, int(math.floor(max(m0, m1) + 0.5 + eps)))
+                            for jj in range(j0, j1 + 1):
+                                if jj != j:
+                                    hb = max(hb, _at(U, rows_major, k, jj, R0, C0))
+                H[r - R0, c - C0] = hb
+                i_o, j_o = r - out_r0, c - out_c0
+                if not (0 <= i_o < out.shape[0] and 0 <= j_o < out.shape[1]):
+                    continue
+                done[i_o, j_o] = True
+                if elev[r, c] == np.inf:
+                    out[i_o, j_o] = False
+                    continue
+                z1 = ground[r, c] + target_height
+                sigma = (z1 - z0) * inv_ad
+                if hb == -np.inf:
+                    out[i_o, j_o] = True
+                    continue
+                if hb < np.inf and hb < sigma - 1e-9 * (1.0 + abs(sigma) + abs(hb) + abs(z0) + abs(z1)):
+                    out[i_o, j_o] = True  # every column the segment may touch lies clearly below it
+                    continue
+                # hidden or too close to call: the columns that hid the cells it came from, then the exact walk
+                q = -1
+                hint = -1
+                if have:
+                    for jj in range(ja, jb + 1):
+                        cand = _at(blk, rows_major, kp, jj, R0, C0)
+                        if cand >= 0 and cand != r * w + c:
+                            if hint < 0:
+                                hint = cand
+                            if column_blocks(pr, pc, z0, float(r), float(c), z1, cand // w, cand % w,
+                                             elev[cand // w, cand % w]):
+                                q = cand
+                                break
+                if q < 0:
+                    q = _clear(pr, pc, z0, float(r), float(c), z1, r, c, elev, big, small, bb, bs, hint, none)
+                out[i_o, j_o] = q < 0
+                blk[r - R0, c - C0] = q
+    # a cell no side took (a rounding of a position off the few-bit grid): the exact walk
+    for i in range(out.shape[0]):
+        for j in range(out.shape[1]):
+            if not done[i, j]:
+                r, c = out_r0 + i, out_c0 + j
+                out[i, j] = elev[r, c] != np.inf and _clear(pr, pc, z0, float(r), float(c), ground[r, c] + target_height,
+                                                           r, c, elev, big, small, bb, bs, -1, none) < 0
+
+
 # ----------------------------------------------------------------------------- checks
 
 
@@ -421,8 +614,14 @@ def box_visibility(threat, obstacles, elevation, target_height, shape, box=None)
     out = np.ones((r1 - r0, c1 - c0), dtype=np.bool_)
     if out.size:
         cols = _columns(elevation, obstacles)
-        _viewshed(pr, pc, z0, float(target_height), r0, c0, cols, np.ascontiguousarray(elevation, np.float64),
-                  _block_max(cols, BIG), _block_max(cols, BLOCK), BIG, BLOCK, out)
+        h, w = shape
+        # every segment from the eye to a cell of the box lies in the box and the eye's cells, widened by one
+        R0 = max(0, min(r0, math.floor(pr) - 1))
+        R1 = min(h, max(r1, math.ceil(pr) + 2))
+        C0 = max(0, min(c0, math.floor(pc) - 1))
+        C1 = min(w, max(c1, math.ceil(pc) + 2))
+        _sweep(pr, pc, z0, float(target_height), cols, np.ascontiguousarray(elevation, np.float64),
+               _block_max(cols, BIG), _block_max(cols, BLOCK), BIG, BLOCK, R0, R1, C0, C1, r0, c0, out)
     return box, out
 
 
