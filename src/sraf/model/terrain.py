@@ -459,6 +459,8 @@ def _sweep(pr, pc, z0, target_height, elev, ground, big, small, bb, bs, R0, R1, 
                 hb = -np.inf
                 have = False
                 ja, jb = 0, -1
+                hfar = -np.inf
+                n0, n1, n2, n3 = 0, -1, 0, -1
                 eps = 1e-9 * (1.0 + abs(b0) + abs(db))
                 if step == 0:
                     ka, kb = (int(math.floor(a0 + 0.5)), k) if sgn[s] > 0 else (k, int(math.ceil(a0 - 0.5)))
@@ -471,19 +473,21 @@ def _sweep(pr, pc, z0, target_height, elev, ground, big, small, bb, bs, R0, R1, 
                     else:
                         have = True
                         for jj in range(ja, jb + 1):
-                            hb = max(hb, max(_at(H, rows_major, kp, jj, R0, C0), _at(U, rows_major, kp, jj, R0, C0)))
-                        if hb < np.inf:
+                            hfar = max(hfar, _at(H, rows_major, kp, jj, R0, C0))
+                            hb = max(hb, _at(U, rows_major, kp, jj, R0, C0))
+                        if hfar < np.inf:
                             m0, m1 = b0 + g00 * db, b0 + g01 * db
-                            j0 = max(nb0, int(math.ceil(min(m0, m1) - 0.5 - eps)))
-                            j1 = min(nb1 - 1, int(math.floor(max(m0, m1) + 0.5 + eps)))
-                            for jj in range(j0, j1 + 1):
+                            n0 = max(nb0, int(math.ceil(min(m0, m1) - 0.5 - eps)))
+                            n1 = min(nb1 - 1, int(math.floor(max(m0, m1) + 0.5 + eps)))
+                            for jj in range(n0, n1 + 1):
                                 hb = max(hb, _at(U, rows_major, kp, jj, R0, C0))
                             m0, m1 = b0 + g10 * db, b0 + g11 * db
-                            j0 = max(nb0, int(math.ceil(min(m0, m1) - 0.5 - eps)))
-                            j1 = min(nb1 - 1, int(math.floor(max(m0, m1) + 0.5 + eps)))
-                            for jj in range(j0, j1 + 1):
+                            n2 = max(nb0, int(math.ceil(min(m0, m1) - 0.5 - eps)))
+                            n3 = min(nb1 - 1, int(math.floor(max(m0, m1) + 0.5 + eps)))
+                            for jj in range(n2, n3 + 1):
                                 if jj != j:
                                     hb = max(hb, _at(U, rows_major, k, jj, R0, C0))
+                        hb = max(hb, hfar)
                 H[r - R0, c - C0] = hb
                 i_o, j_o = r - out_r0, c - out_c0
                 if not (0 <= i_o < out.shape[0] and 0 <= j_o < out.shape[1]):
@@ -500,9 +504,28 @@ def _sweep(pr, pc, z0, target_height, elev, ground, big, small, bb, bs, R0, R1, 
                 if hb < np.inf and hb < sigma - 1e-9 * (1.0 + abs(sigma) + abs(hb) + abs(z0) + abs(z1)):
                     out[i_o, j_o] = True  # every column the segment may touch lies clearly below it
                     continue
-                # hidden or too close to call: the columns that hid the cells it came from, then the exact walk
                 q = -1
                 hint = -1
+                tol = 1e-9 * (1.0 + abs(sigma) + abs(z0) + abs(z1))
+                if have and hfar < sigma - tol - 1e-9 * abs(hfar):
+                    # the far columns clear it: the near ones (the two lines it crosses last) decide, exactly
+                    near = True
+                    for t in range(2):
+                        kk, a_, b_ = (kp, n0, n1) if t == 0 else (k, n2, n3)
+                        for jj in range(a_, b_ + 1):
+                            if (kk == k and jj == j) or _at(U, rows_major, kk, jj, R0, C0) < sigma - tol:
+                                continue
+                            rr, cc = (kk, jj) if rows_major else (jj, kk)
+                            if column_blocks(pr, pc, z0, float(r), float(c), z1, rr, cc, elev[rr, cc]):
+                                q = rr * w + cc
+                                near = False
+                                break
+                        if not near:
+                            break
+                    out[i_o, j_o] = near
+                    blk[r - R0, c - C0] = q
+                    continue
+                # hidden or too close to call: the columns that hid the cells it came from, then the exact walk
                 if have:
                     for jj in range(ja, jb + 1):
                         cand = _at(blk, rows_major, kp, jj, R0, C0)
