@@ -52,6 +52,8 @@ EYE_HEIGHT = 2.0
 BLOCK = 8
 #: strips per block of the walk's coarser skip test (a multiple of BLOCK)
 BIG = 64
+#: the sweep's longest step back toward the eye (lines)
+STRIDE = 1
 
 
 # ----------------------------------------------------------------------------- the exact test of one column
@@ -395,6 +397,8 @@ def _sweep(pr, pc, z0, target_height, elev, ground, big, small, bb, bs, R0, R1, 
     h, w = elev.shape
     none = np.zeros((max(h, w) + bb - 1) // bb, np.bool_)
     done = np.zeros(out.shape, np.bool_)
+    gs0, gs1 = np.empty(STRIDE + 1), np.empty(STRIDE + 1)
+    nlo, nhi = np.zeros(STRIDE + 1, np.int64), np.full(STRIDE + 1, -1, np.int64)
     # four sides: rows beyond the eye downward / upward, columns rightward / leftward
     first = np.empty(4, np.int64)
     sgn = np.array([1, -1, 1, -1], np.int64)
@@ -446,13 +450,21 @@ def _sweep(pr, pc, z0, target_height, elev, ground, big, small, bb, bs, R0, R1, 
                 j_lo, j_hi = int(math.floor(b0 - ad)) + 1, int(math.ceil(b0 + ad)) - 1
             j_lo, j_hi = max(j_lo, nb0), min(j_hi, nb1 - 1)
             ell = L - lo_l[s] + 1
-            step = 0 if ell == 1 else 1
+            if ell == 1:
+                step = 0
+            else:
+                step = ell & -ell
+                if step == ell:
+                    step = ell // 2
+                step = min(step, STRIDE)
             kp = k - step * sgn[s]
             lo, hi = min(a0, float(k)), max(a0, float(k))
-            # per line: where the segments cross the line before (kp) and their stretches over strips kp and k
+            # per line: where the segments cross the line kp and their stretches over the strips kp..k
             fp = (kp - a0) / da
-            g00, g01 = (max(kp - 0.5, lo) - a0) / da, (min(kp + 0.5, hi) - a0) / da
-            g10, g11 = (max(k - 0.5, lo) - a0) / da, (min(k + 0.5, hi) - a0) / da
+            for t in range(step + 1):
+                kk = kp + t * sgn[s]
+                gs0[t] = (max(kk - 0.5, lo) - a0) / da
+                gs1[t] = (min(kk + 0.5, hi) - a0) / da
             for j in range(j_lo, j_hi + 1):
                 r, c = (k, j) if rows_major else (j, k)
                 db = j - b0
@@ -460,7 +472,6 @@ def _sweep(pr, pc, z0, target_height, elev, ground, big, small, bb, bs, R0, R1, 
                 have = False
                 ja, jb = 0, -1
                 hfar = -np.inf
-                n0, n1, n2, n3 = 0, -1, 0, -1
                 eps = 1e-9 * (1.0 + abs(b0) + abs(db))
                 if step == 0:
                     ka, kb = (int(math.floor(a0 + 0.5)), k) if sgn[s] > 0 else (k, int(math.ceil(a0 - 0.5)))
@@ -476,17 +487,15 @@ def _sweep(pr, pc, z0, target_height, elev, ground, big, small, bb, bs, R0, R1, 
                             hfar = max(hfar, _at(H, rows_major, kp, jj, R0, C0))
                             hb = max(hb, _at(U, rows_major, kp, jj, R0, C0))
                         if hfar < np.inf:
-                            m0, m1 = b0 + g00 * db, b0 + g01 * db
-                            n0 = max(nb0, int(math.ceil(min(m0, m1) - 0.5 - eps)))
-                            n1 = min(nb1 - 1, int(math.floor(max(m0, m1) + 0.5 + eps)))
-                            for jj in range(n0, n1 + 1):
-                                hb = max(hb, _at(U, rows_major, kp, jj, R0, C0))
-                            m0, m1 = b0 + g10 * db, b0 + g11 * db
-                            n2 = max(nb0, int(math.ceil(min(m0, m1) - 0.5 - eps)))
-                            n3 = min(nb1 - 1, int(math.floor(max(m0, m1) + 0.5 + eps)))
-                            for jj in range(n2, n3 + 1):
-                                if jj != j:
-                                    hb = max(hb, _at(U, rows_major, k, jj, R0, C0))
+                            for t in range(step + 1):
+                                kk = kp + t * sgn[s]
+                                m0, m1 = b0 + gs0[t] * db, b0 + gs1[t] * db
+                                n0 = max(nb0, int(math.ceil(min(m0, m1) - 0.5 - eps)))
+                                n1 = min(nb1 - 1, int(math.floor(max(m0, m1) + 0.5 + eps)))
+                                nlo[t], nhi[t] = n0, n1
+                                for jj in range(n0, n1 + 1):
+                                    if kk != k or jj != j:
+                                        hb = max(hb, _at(U, rows_major, kk, jj, R0, C0))
                         hb = max(hb, hfar)
                 H[r - R0, c - C0] = hb
                 i_o, j_o = r - out_r0, c - out_c0
@@ -510,9 +519,9 @@ def _sweep(pr, pc, z0, target_height, elev, ground, big, small, bb, bs, R0, R1, 
                 if have and hfar < sigma - tol - 1e-9 * abs(hfar):
                     # the far columns clear it: the near ones (the two lines it crosses last) decide, exactly
                     near = True
-                    for t in range(2):
-                        kk, a_, b_ = (kp, n0, n1) if t == 0 else (k, n2, n3)
-                        for jj in range(a_, b_ + 1):
+                    for t in range(step + 1):
+                        kk = kp + t * sgn[s]
+                        for jj in range(nlo[t], nhi[t] + 1):
                             if (kk == k and jj == j) or _at(U, rows_major, kk, jj, R0, C0) < sigma - tol:
                                 continue
                             rr, cc = (kk, jj) if rows_major else (jj, kk)
