@@ -21,13 +21,22 @@ Every comparison is made without division (``t = num / den`` is compared as
 elevations on a few bits (integers, centimetres times a power of two) the test is exact
 in float64 and ties are decided as the rule says.
 
-:func:`visibility` is the viewshed: every cell at once, compiled.  Each cell's segment is
-walked strip by strip along its major axis; a group of ``BLOCK`` strips is skipped at
-once when the highest column of the blocks it crosses lies clearly below the segment's
-lowest point over the group (a margin far above float rounding, so a skip never changes
-an answer), and the walk stops at the first column that blocks.  A bundle of 8 x 8 targets
-clears the groups wholly between the eye and it at once (:func:`_bundle_skips`), and the column
-that hid the neighbouring target is tried first.
+:func:`visibility` is the viewshed: every cell at once, compiled, by a sweep outward from the eye
+(:func:`_sweep`).  Distances are Chebyshev cells from the eye: along a segment whose major axis is
+the rows its height is ``z0 + sigma * a`` at row distance ``a``, so a column ``q`` can block it only
+when ``sigma <= U[q]``, the highest ``(E[q] - z0) / a`` over the points of ``q``'s square
+(:func:`_reach`).  The cells are taken line by line (rows beyond the eye on either side, columns
+likewise, nearest first), and each cell gets ``H``, an upper bound of ``U`` over every column its
+segment touches: the segment meets the line before at ``x``, between the cells there that
+bracket ``x``, whose segments (a gap of less than a cell between them at every nearer line) touch
+every square it touches nearer the eye; so ``H`` is their ``H`` and the ``U`` of the cells it
+touches on those two lines.  A cell is seen when ``H`` lies below its ``sigma`` by a margin far above
+rounding; when the far part alone clears it, the few near columns are decided by the exact test;
+else the columns that hid the cells it came from are tried, then the exact walk: each cell's
+segment strip by strip along its major axis, groups of ``BLOCK`` and ``BIG`` strips skipped when
+their highest column lies clearly below it (:func:`_clear`).  Every answer is the exact rule's:
+the bounds only decide cells they clear by the margin.  :func:`_viewshed` is the walk alone for
+every cell (the tests hold the sweep to it).
 """
 
 from __future__ import annotations
@@ -390,7 +399,7 @@ def _scan(U, rows_major, a0, b0, da, db, ka, kb, k_t, j_t, na0, na1, nb0, nb1, R
 @njit(cache=True, nogil=True)
 def _sweep(pr, pc, z0, target_height, elev, ground, big, small, bb, bs, R0, R1, C0, C1, out_r0, out_c0, out):
     """The viewshed over the window ``[R0, R1) x [C0, C1)`` (every segment from the eye to a cell of ``out``,
-    whose top-left cell is ``(out_r0, out_c0)``, lies in it); see :func:`_decide` for the rule of each cell."""
+    whose top-left cell is ``(out_r0, out_c0)``, lies in it), by the module's sweep."""
     U = _reach(pr, pc, elev, z0, R0, R1, C0, C1)
     H = np.full((R1 - R0, C1 - C0), np.inf)  # an upper bound of U over the cells the segment to a cell touches
     blk = np.full((R1 - R0, C1 - C0), -1, np.int64)  # the cell whose column hid it, or -1
