@@ -246,7 +246,7 @@ def test_a_cold_start_compiles_each_kernel_once_and_no_error_message_code(tmp_pa
     seen = json.loads(proc.stdout)
     ours = [(name, sig) for name, sig in seen if name.startswith("sraf.")]
     names = {name for name, _ in ours}
-    assert {"sraf.search._kernel.search_nodes",
+    assert {"sraf.search._kernel._nodes_loop",
             "sraf.search._kernel._nodes_ties", "sraf.search._kernel._labels_run",
             "sraf.search._timekernel.sweep_time"} <= names  # the check sees the searches compile
     assert [(name, sig) for name, sig in ours if "Literal" in sig] == []

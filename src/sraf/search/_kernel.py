@@ -620,7 +620,6 @@ def search_edges(cost, mv_dst, mv_dr, mv_dc, layer_start, src_nodes, src_cost, g
                           pred, travel, walked, None, None, stop)
 
 
-@njit(cache=True, nogil=True, error_model="numpy")
 def search_nodes(node_cost, flags, mv_dst, mv_dr, mv_dc, layer_start, H, W, src_nodes, src_cost, bottleneck,
                  threshold, pred, travel, ties, stop):
     """Label-setting search when every move into a node has the same weight (the discrete model).
@@ -644,56 +643,83 @@ def search_nodes(node_cost, flags, mv_dst, mv_dr, mv_dc, layer_start, H, W, src_
     Returns
     -------
     (goal_node, label, n_settled); ``goal_node`` is -1 when no goal is reachable.
+
+    The set-up is Python, as :func:`_search_labels`' (a compiled caller re-optimised the loops it
+    links and compiled numba's array code: seconds of the first plan); only :func:`_nodes_loop` is
+    compiled, and it returns here only when an array must grow.
     """
-    P = np.int64(0)  # not 0: a literal 0 is typed first, and compiled the loops for it too (twice the compile time)
-    for l in range(layer_start.shape[0] - 1):
-        P = max(P, layer_start[l + 1] - layer_start[l])
-    seen_bit = flags.dtype.type(1) << flags.dtype.type(P + 1)
-    delta = _deltas(mv_dst, mv_dr, mv_dc, layer_start, H, W)
-    bk, bv, cnt = _rq_new(pred)
+    settle(lambda: trace_nodes(np.full(1, -1, pred.dtype), -1))
+    layer_start = np.asarray(layer_start, np.int64)
+    P = int(np.diff(layer_start).max())
+    delta = deltas(mv_dst, mv_dr, mv_dc, layer_start, H, W)
+    rows = 256  # the queue's rows hold every source: the loop queues them at its first call
+    while rows < src_nodes.shape[0]:
+        rows *= 2
+    bk, bv, cnt = np.empty((_NB, rows)), np.empty((_NB, rows), pred.dtype), np.zeros(_NB + 1, np.int64)
     tie = ties is not None
     tks = np.empty(1 << 8 if tie else 1, np.float64)
     tvs = np.empty(1 << 8 if tie else 1, pred.dtype)
-    if ties is not None:
+    if tie:
         dist, wlk, mark, stack = ties
     else:
         dist, wlk, mark, stack = np.empty(1), np.empty(1), np.zeros(1, np.uint8), np.empty(1, pred.dtype)
-    queued = 0
-    full = np.uint64(0)
-    for i in range(src_nodes.shape[0]):
-        v = src_nodes[i]
-        d = src_cost[i] + 0.0  # never -0.0
-        if d <= threshold and not flags[v] & seen_bit:
-            flags[v] |= seen_bit
-            pred[v] = -1
-            if tie:
-                dist[v] = d
-                wlk[v] = 0.0
-                mark[v] = _KNOWN_LABEL | _KNOWN_TRAVEL
-            b = _rq_bucket(d, np.uint64(0))
-            if cnt[b] == bk.shape[1]:
-                bk, bv = _rq_grow(bk, bv, cnt)
-            full = _rq_put(bk, bv, cnt, full, b, d, v)
-            queued += 1
-    si = np.array([queued, 0, 0, -1, -1])  # queued, settled, tie heap size, node with free neighbours, goal node
-    su = np.array([0, full], np.uint64)  # last, full
+    # queued, settled, tie heap size, node with free neighbours, goal node, sources to queue, in _nodes_ties
+    si = np.array([0, 0, 0, -1, -1, 1, 0], np.int64)
+    su = np.zeros(2, np.uint64)  # the queue's last and full
     sf = np.array([0.0, np.inf, 0.0])  # d, label, the top of the level being settled
-    level = False  # in _nodes_ties
+    while True:
+        code = _nodes_loop(node_cost, flags, delta, layer_start, H * W, P, bottleneck, threshold, pred, travel,
+                           src_nodes, src_cost, ties, dist, wlk, mark, stack, bk, bv, cnt, tks, tvs, si, su, sf,
+                           stop)
+        if code == _GROW_QUEUE:
+            bk, bv = rq_grown(bk, bv, cnt)
+        elif code == _GROW_TIES:
+            tks, tvs = grown(tks), grown(tvs)
+        else:
+            return int(si[4]), float(sf[1]), int(si[1])
+
+
+@njit(cache=True, nogil=True, error_model="numpy")
+def _nodes_loop(node_cost, flags, delta, layer_start, HW, P, bottleneck, threshold, pred, travel, src_nodes, src_cost,
+                ties, dist, wlk, mark, stack, bk, bv, cnt, tks, tvs, si, su, sf, stop):
+    """:func:`search_nodes`' loop: :func:`_nodes_run` and, at levels that break ties, :func:`_nodes_ties`.
+
+    At its first call (``si[5]``) it queues the sources (the queue's rows hold them all).  Returns
+    0 when done, or what to grow; whether it was in :func:`_nodes_ties` is kept in ``si[6]``.
+    """
+    if si[5]:
+        si[5] = 0
+        seen_bit = flags.dtype.type(1) << flags.dtype.type(P + 1)
+        queued = si[0]
+        full = su[1]
+        for i in range(src_nodes.shape[0]):
+            v = src_nodes[i]
+            d = src_cost[i] + 0.0  # never -0.0
+            if d <= threshold and not flags[v] & seen_bit:
+                flags[v] |= seen_bit
+                pred[v] = -1
+                if ties is not None:
+                    dist[v] = d
+                    wlk[v] = 0.0
+                    mark[v] = _KNOWN_LABEL | _KNOWN_TRAVEL
+                b = _rq_bucket(d, np.uint64(0))
+                full = _rq_put(bk, bv, cnt, full, b, d, v)
+                queued += 1
+        si[0] = queued
+        su[1] = full
+    level = si[6] != 0
     while True:
         if level and ties is not None:
-            code = _nodes_ties(node_cost, flags, delta, layer_start, H * W, P, bottleneck, threshold, pred, travel,
+            code = _nodes_ties(node_cost, flags, delta, layer_start, HW, P, bottleneck, threshold, pred, travel,
                                dist, wlk, mark, stack, bk, bv, cnt, tks, tvs, si, su, sf, stop)
         else:
-            code = _nodes_run(node_cost, flags, delta, layer_start, H * W, P, bottleneck, threshold, pred, travel,
+            code = _nodes_run(node_cost, flags, delta, layer_start, HW, P, bottleneck, threshold, pred, travel,
                               ties, bk, bv, cnt, si, su, sf, stop)
-        if code == _GROW_QUEUE:
-            bk, bv = _rq_grow(bk, bv, cnt)
-        elif code == _GROW_TIES:
-            tks, tvs = _grow(tks), _grow(tvs)
-        elif code == _LEVEL or code == _LEVEL_DONE:
+        if code == _LEVEL or code == _LEVEL_DONE:
             level = code == _LEVEL
         else:
-            return si[4], sf[1], si[1]
+            si[6] = 1 if level else 0
+            return code
 
 
 # The tie-breaking node search's marks of a node (see _nodes_run): a byte a node, since the
@@ -777,7 +803,7 @@ def _nodes_run(node_cost, flags, delta, layer_start, HW, P, bottleneck, threshol
         near |= cnt[b] > lim
     if near:
         return _GROW_QUEUE
-    queued, settled, _, lead, _ = si
+    queued, settled, lead = si[0], si[1], si[3]
     last, full = su
     d = sf[0]
     code = 0
@@ -876,7 +902,7 @@ def _nodes_ties(node_cost, flags, delta, layer_start, HW, P, bottleneck, thresho
     tcap = tks.shape[0]
     if si[2] + P > tcap:
         return _GROW_TIES
-    queued, settled, m, lead, _ = si
+    queued, settled, m, lead = si[0], si[1], si[2], si[3]
     last, full = su
     d = sf[0]
     top = sf[2]
