@@ -306,3 +306,53 @@ def test_a_plan_loads_no_scipy_linalg_and_blas_still_compiles_after():
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=600)
     assert out.returncode == 0, out.stderr
     assert out.stdout.split() == ["False", "5.0", "True"]
+
+
+NESTED = """
+import json
+from numba.core import event
+seen, depth = [], [0]
+
+class Record(event.Listener):
+    def on_start(self, ev):
+        d = ev.data["dispatcher"]
+        seen.append([depth[0], d.py_func.__module__ + "." + d.py_func.__qualname__])
+        depth[0] += 1
+
+    def on_end(self, ev):
+        depth[0] -= 1
+
+event.register("numba:compile", Record())
+import sraf
+sraf.plan(sraf.paper_environment(1).harm)  # discrete, default settings: the tie-breaking node search
+print(json.dumps(seen))
+"""
+
+
+def test_a_cold_discrete_plan_compiles_only_the_search_loops_not_a_compiled_caller(tmp_path):
+    """The discrete search's set-up is Python: what compiles is its loop and the loops it calls (counted, not timed).
+
+    A compiled caller (``search_nodes`` as it was) linked the loops into its own module, optimised and
+    compiled them once more, and compiled numba's array code for its allocations: seconds of CPU.
+    """
+    import json
+    import os
+    import subprocess
+    import sys
+
+    env = dict(os.environ, NUMBA_CACHE_DIR=str(tmp_path / "cache"), SRAF_COMPILE_NOTICE="0")
+    proc = subprocess.run([sys.executable, "-c", NESTED], capture_output=True, text=True, env=env, timeout=1800)
+    assert proc.returncode == 0, proc.stderr
+    seen = json.loads(proc.stdout)
+    kernel = "sraf.search._kernel."
+    outer = {name for depth, name in seen if depth == 0 and name.startswith(kernel)}
+    assert kernel + "_nodes_loop" in outer and kernel + "search_nodes" not in outer
+    i = next(i for i, (depth, name) in enumerate(seen) if depth == 0 and name == kernel + "_nodes_loop")
+    inside = []
+    for depth, name in seen[i + 1:]:
+        if depth == 0:
+            break
+        inside.append(name)
+    assert {kernel + "_nodes_run", kernel + "_nodes_ties"} <= set(inside)
+    assert [name for name in inside if not name.startswith(kernel)] == []  # no numba array code
+    assert {kernel + name for name in ("_deltas", "_rq_new", "_rq_grow", "_grow")}.isdisjoint(inside)  # no set-up
