@@ -355,4 +355,4 @@ def test_a_cold_discrete_plan_compiles_only_the_search_loops_not_a_compiled_call
         inside.append(name)
     assert {kernel + "_nodes_run", kernel + "_nodes_ties"} <= set(inside)
     assert [name for name in inside if not name.startswith(kernel)] == []  # no numba array code
-    assert {kernel + name for name in ("_deltas", "_rq_new", "_rq_grow", "_grow")}.isdisjoint(inside)  # no set-up
+    assert {kernel + name for name in ("_deltas", "_grow")}.isdisjoint(inside)  # no set-up

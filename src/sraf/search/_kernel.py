@@ -124,7 +124,7 @@ def _grow(a):
 # in one instruction (scanning ``cnt`` read 32 counts a pop on bench B1).
 # Rows are allocated uninitialised, so memory is only touched where a bucket has been that
 # full (measured: buckets as chunks of a shared pool, linked, made the search 5x slower).
-# A push that would overflow its row first doubles the rows (:func:`_rq_grow`, by the caller:
+# A push that would overflow its row first doubles the rows (:func:`rq_grown`, by the caller:
 # growing inside a helper returns arrays, which costs reference counting on every push); a
 # refill cannot overflow, since the buckets below the one it empties are empty.
 _NB = 65
@@ -152,24 +152,6 @@ def _bits(typingctx, x):
     def codegen(context, builder, signature, args):
         return builder.bitcast(args[0], ir.IntType(64))
     return types.uint64(types.float64), codegen
-
-
-@njit(cache=True, nogil=True, error_model="numpy")
-def _rq_new(like):
-    """An empty queue of nodes of ``like``'s dtype: ``(bk, bv, cnt)``."""
-    return np.empty((_NB, 256), np.float64), np.empty((_NB, 256), like.dtype), np.zeros(_NB + 1, np.int64)
-
-
-@njit(cache=True, nogil=True, error_model="numpy")
-def _rq_grow(bk, bv, cnt):
-    """The rows doubled, the entries kept (only those are copied: the rest is never touched)."""
-    nk = np.empty((_NB, 2 * bk.shape[1]), bk.dtype)
-    nv = np.empty((_NB, 2 * bk.shape[1]), bv.dtype)
-    for b in range(_NB):
-        for j in range(cnt[b]):  # (a loop, not a slice copy: see _grow)
-            nk[b, j] = bk[b, j]
-            nv[b, j] = bv[b, j]
-    return nk, nv
 
 
 @njit(cache=True, nogil=True, inline="always", error_model="numpy")
@@ -395,7 +377,7 @@ def deltas(mv_dst, mv_dr, mv_dc, layer_start, H: int, W: int) -> np.ndarray:
 
 
 def rq_grown(bk, bv, cnt):
-    """:func:`_rq_grow` by numpy: the rows doubled, only the entries copied."""
+    """The queue's rows doubled, only the entries copied (by numpy: the searches' callers are not compiled)."""
     nk = np.empty((_NB, 2 * bk.shape[1]), bk.dtype)
     nv = np.empty((_NB, 2 * bk.shape[1]), bv.dtype)
     for b in range(_NB):
