@@ -133,7 +133,7 @@ def search_time(node_cost, edge_cost, edges, flags, goal, mv_dst, mv_dr, mv_dc, 
     (goal_node, label, n_settled); ``goal_node`` is -1 when no goal is reachable, -2 when stopped.
     """
     NP = flags.shape[0]
-    P = np.int64(0)  # not 0: a literal 0 compiled _time_run twice (the same holds in sraf.search._kernel._nodes_loop)
+    P = np.int64(0)  # not 0: a literal 0 compiled _time_run twice (an int literal and an int64 are two signatures)
     for l in range(layer_start.shape[0] - 1):
         P = max(P, layer_start[l + 1] - layer_start[l])
     HW = H * W
