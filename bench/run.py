@@ -1090,13 +1090,17 @@ def b21(sizes: tuple[int, int], repeats: int) -> dict:
             write_harm_tif(path, n)
         _b21_child(paths[small])  # the kernels compiled and cached before timing
         runs = {n: _b21_child(paths[n]) for n in (small, big)}
-        # the process's own address space (interpreter, numpy, numba's kernels) plus half the plan's estimate
+        # the process's own address space (interpreter, numpy, numba's kernels) plus half the plan's estimate;
+        # only where the plan dwarfs the interpreter: at a quick size (a few MiB) the limit is the command's own
+        # imports, which die before sraf can refuse anything (tests/test_geo.py refuses 10^9 cells under a limit)
         limit = int((runs[big]["vm_mb"] + runs[big]["estimate_mb"] / 2) * 2**20)
-        t_ref, code, line = _b21_refusal(paths[big], limit)
+        tried = runs[big]["estimate_mb"] >= 1024
+        t_ref, code, line = _b21_refusal(paths[big], limit) if tried else (0.0, None, "not tried (estimate < 1 GiB)")
     per = {n: runs[n]["seconds"] / n ** 2 for n in runs}
     growth = per[big] / per[small]
     peak = runs[big]["rss_mb"]
-    agree = all(np.isfinite(r["log_objective"]) for r in runs.values()) and code == 2 and "memory is available" in line
+    refused = not tried or (code == 2 and "memory is available" in line)
+    agree = all(np.isfinite(r["log_objective"]) for r in runs.values()) and refused
     ok = agree and growth <= 1.5 and (big < 10_000 or peak <= 4096)
     b, s = runs[big], runs[small]
     return dict(case="B21", what=f"scale: 1 robot, discrete, {big}x{big} harm GeoTIFF ({big * big:,} cells, tiled, "
