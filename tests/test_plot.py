@@ -722,7 +722,7 @@ def test_step_labels_do_not_sit_on_footprints_or_robots(corridor):
 
 def test_a_long_title_is_wrapped_inside_the_figure():
     from sraf.formats.scenario import load_scenario
-    from sraf.plot.plans import plan_figure
+    from sraf.plot.plans import _title, plan_figure
     sc = load_scenario(ROOT / "examples" / "corridor.toml")
     tmap = sc.threat_map()
     res, _ = solve_scenario(sc, tmap)
@@ -732,6 +732,9 @@ def test_a_long_title_is_wrapped_inside_the_figure():
     box, page = title.get_window_extent(renderer), fig.bbox
     assert page.x0 <= box.x0 and box.x1 <= page.x1 and box.y1 <= page.y1, (box, page)
     assert "reshaping into" in title.get_text() and "team survival" in title.get_text()
+    # a wrapped line keeps every word its own: "...(2x);team tspr" lost the separator's space once
+    words = title.get_text().replace("\n", " ").split()
+    assert words == _title(res).replace("\n", " ").split(), title.get_text()
 
 
 def test_start_is_a_ring_and_the_goal_a_filled_square_in_the_robots_colour(corridor):

@@ -228,7 +228,10 @@ def _pack(line: str, most: int, seps) -> list[str]:
         elif len(chunk.rstrip()) <= most:
             out.append(chunk)
         else:
-            out += _pack(chunk, most, seps[1:])
+            sub = _pack(chunk, most, seps[1:])
+            if chunk.endswith(sep):  # the recursion strips the separator's space: keep it for what follows
+                sub[-1] += sep[len(sep.rstrip()):]
+            out += sub
     return [x.rstrip() for x in out]
 
 
